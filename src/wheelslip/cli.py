@@ -128,7 +128,7 @@ def simulate(
     if plots:
         from .plots import save_overview
 
-        save_overview(res, out)
+        save_overview(res, out, lost_control_t=metrics.get("lost_control_t"))
     typer.echo(summary_line(res, metrics) + f" -> {out}/")
 
 

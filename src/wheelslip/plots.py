@@ -121,6 +121,39 @@ def plot_friction(res: SimResult) -> Figure:
     return fig
 
 
+def plot_stability(res: SimResult) -> Figure:
+    """Yaw rate and body sideslip (truth and the stability layer's estimate), and the layer's
+    torque cap (1 = no intervention)."""
+    fig, (a1, a2, a3) = _figure(3, "Stability", res)
+    a1.plot(res.t, res["yaw_rate"], "k-", lw=1.0, label="yaw rate (true)")
+    if "ctrl_yaw_rate_error" in res:
+        a1.plot(res.t, res["ctrl_yaw_rate_error"], "C3-", lw=1.0, label="oversteer yaw error")
+    a1.set_ylabel("yaw rate (rad/s)")
+    a2.plot(res.t, np.degrees(np.arctan2(res["vy"], res["vx"])), "k-", lw=1.0,
+            label="body sideslip (true)")  # fmt: skip
+    if "ctrl_beta_est" in res:
+        a2.plot(res.t, np.degrees(res["ctrl_beta_est"]), "C0--", lw=1.0, label="estimate (ECU)")
+    a2.set_ylabel("sideslip (deg)")
+    if "ctrl_stability_scale" in res:
+        a3.plot(res.t, res["ctrl_stability_scale"], "C2-", lw=1.2, label="torque cap")
+    a3.set_ylim(-0.05, 1.1)
+    a3.set_ylabel("torque cap (-)")
+    for ax in (a1, a2, a3):
+        ax.legend(fontsize=8, loc="best")
+        ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def mark_lost_control(fig: Figure, t: float) -> None:
+    """A red line at time ``t`` (s) on every panel, labelled on the first."""
+    for i, ax in enumerate(fig.axes):
+        ax.axvline(t, color="red", lw=1.5, alpha=0.8)
+        if i == 0:
+            ax.annotate(f"control lost {t:.2f} s", (t, 1.0), xycoords=("data", "axes fraction"),
+                        xytext=(4, -12), textcoords="offset points", color="red", fontsize=9)
+
+
 OVERVIEW = {
     "speeds": plot_speeds,
     "slips": plot_slips,
@@ -128,15 +161,21 @@ OVERVIEW = {
     "loads": plot_loads,
     "torques": plot_torques,
     "friction": plot_friction,
+    "stability": plot_stability,
 }
 
 
-def save_overview(res: SimResult, out_dir: str | Path, dpi: int = 110) -> list[Path]:
-    """Write the overview figures as ``<name>.png`` into ``out_dir``; returns the paths."""
+def save_overview(
+    res: SimResult, out_dir: str | Path, dpi: int = 110, lost_control_t: float | None = None
+) -> list[Path]:
+    """Write the overview figures as ``<name>.png`` into ``out_dir``; returns the paths.
+    ``lost_control_t`` (s): mark the moment control was lost on every figure."""
     out = Path(out_dir)
     paths = []
     for name, fn in OVERVIEW.items():
         fig = fn(res)
+        if lost_control_t is not None:
+            mark_lost_control(fig, lost_control_t)
         path = out / f"{name}.png"
         fig.savefig(path, dpi=dpi)
         plt.close(fig)

@@ -53,6 +53,10 @@ class ModelConfig(StrictModel):
     )
     wheel_radius: float = Field(0.33, gt=0.0, description="fixed rear wheel radius r_w (m)")
     mass: float = Field(1200.0, gt=0.0, description="vehicle mass m (kg), in B_d only")
+    wheelbase: float = Field(3.0, gt=0.0, description="wheelbase L (m), stability layer")
+    cg_to_rear: float = Field(
+        1.35, gt=0.0, description="CoG to rear axle b (m), stability layer"
+    )
 
 
 class LimitsConfig(StrictModel):
@@ -117,6 +121,30 @@ class ESCConfig(StrictModel):
     activation_delay: float = Field(1.0, ge=0.0, description="slip control active for (s)")
     ay_threshold: float = Field(1.0, ge=0.0, description="ESC off above this |a_y| (m/s^2)")
     brake_threshold: float = Field(0.0, ge=0.0, description="ESC off above this brake pedal (-)")
+    symmetric_slip: bool = Field(
+        True, description="estimate in ISO slip, converted per direction (paper: false)"
+    )
+    direction_coupling: float = Field(
+        1.0, ge=0.0, le=1.0,
+        description="share of a traction update applied to the braking estimate and vice versa "
+        "(1: one shared estimate, as the paper; 0: independent estimates)",
+    )
+    robust: bool = Field(
+        True, description="gate, rate limit, bound fallback, trusted resume (paper: false)"
+    )
+    gate_slip: float = Field(
+        2.5, gt=0.0, description="reject gradient samples while |H(kappa)| > gate_slip amplitude (-)"
+    )
+    gate_ax: float = Field(
+        1.5, gt=0.0, description="reject gradient samples while |H(a_x)| > gate_ax (m/s^2)"
+    )
+    reject_hold: float = Field(
+        1.0, ge=0.0, description="gradient samples also rejected for this long after a gate (s)"
+    )
+    rate_max: float = Field(0.02, gt=0.0, description="largest rate of kappa_hat (1/s)")
+    bound_time: float = Field(
+        0.5, gt=0.0, description="at a bound this long, the estimate falls back to kappa_init (s)"
+    )
 
     @model_validator(mode="after")
     def _range(self) -> Any:
@@ -181,6 +209,37 @@ class SupervisorConfig(StrictModel):
     )
 
 
+class StabilityConfig(StrictModel):
+    """Stability layer: torque cap on oversteer, rear slip angle or rear slip beyond grip."""
+
+    enabled: bool = Field(True, description="layer on (false: the paper's scheme alone)")
+    understeer_gradient: float = Field(
+        0.0015, ge=0.0, description="K_us of the yaw-rate reference (rad per m/s^2)"
+    )
+    v_min: float = Field(5.0, gt=0.0, description="layer inactive below this vx_est (m/s)")
+    sideslip_time_constant: float = Field(
+        1.0, gt=0.0, description="leak of the kinematic sideslip integrator (s)"
+    )
+    yaw_response_time_constant: float = Field(
+        0.2, gt=0.0, description="first-order lag of the yaw-rate reference (s)"
+    )
+    yaw_rate_tolerance: float = Field(
+        0.06, gt=0.0, description="oversteer yaw rate above the reference tolerated (rad/s)"
+    )
+    rear_slip_angle_max: float = Field(
+        0.07, gt=0.0, description="rear-axle slip angle tolerated (rad)"
+    )
+    rear_slip_max: float = Field(
+        0.2, gt=0.0, description="rear longitudinal slip magnitude tolerated (-)"
+    )
+    cut_gain: float = Field(
+        2.0, gt=0.0, description="torque fraction removed per unit of normalised excess (-)"
+    )
+    recover_rate: float = Field(
+        2.0, gt=0.0, description="rate at which the torque cap is given back (1/s)"
+    )
+
+
 class ControllerConfig(StrictModel):
     """All controller parameters, one section per block of the stack."""
 
@@ -192,6 +251,7 @@ class ControllerConfig(StrictModel):
     pid: PIDConfig = PIDConfig()
     smc: SMCConfig = SMCConfig()
     supervisor: SupervisorConfig = SupervisorConfig()
+    stability: StabilityConfig = StabilityConfig()
 
 
 def controller_config(data: dict[str, Any] | None = None, source: str = "") -> ControllerConfig:

@@ -37,19 +37,33 @@ class ESCParams:
     b2: float
     a1: float  #: denominator (a0 = 1)
     a2: float
+    symmetric: bool  #: estimate in ISO slip, converted to the paper's slip per direction
+    coupling: float  #: share of one direction's update applied to the other's estimate (-)
+    robust: bool  #: gate, rate limit, bound fallback and trusted resume (False: the paper's ESC)
+    gate_k: float  #: |H(kappa)| above this rejects the gradient sample (-)
+    gate_a: float  #: |H(a_x)| above this rejects the gradient sample (m/s^2)
+    hold_samples: int  #: samples rejected after the last gate violation
+    dk_max: float  #: largest change of kappa_hat per sample (-)
+    bound_samples: int  #: samples at a bound before the estimate falls back to the prior
+    prior: float  #: the safe prior (kappa_init) (-)
 
 
 @dataclass(slots=True)
 class ESCState:
-    """ESC memory: estimate, perturbation phase, biquad states (direct form II transposed)."""
+    """ESC memory: estimates (per direction), perturbation phase, biquad states (direct form II
+    transposed) and the gate."""
 
-    kappa_hat: float = 0.03
+    kappa_hat: float = 0.03  #: estimate in use, paper definition of its direction (-)
+    hat_drive: float = 0.03  #: traction estimate (ISO slip if ``symmetric``) (-)
+    hat_brake: float = 0.03  #: braking estimate (-)
     phase: float = 0.0
     k_z1: float = 0.0
     k_z2: float = 0.0
     a_z1: float = 0.0
     a_z2: float = 0.0
     xi: float = 0.0
+    hold: int = 0  #: samples left in which gradient samples are rejected
+    n_bound: int = 0  #: consecutive adapting samples at a bound
     enabled: bool = False
     primed: bool = False  #: filters initialised at steady state for the first input
 
@@ -72,25 +86,46 @@ def esc_params(cfg, Ts: float) -> ESCParams:
     return ESCParams(
         Ts, 2.0 * math.pi * cfg.frequency * Ts, cfg.amplitude, cfg.gain,
         cfg.kappa_min, cfg.kappa_max, b0, b1, b2, a1, a2,
+        cfg.symmetric_slip, cfg.direction_coupling, cfg.robust, cfg.gate_slip * cfg.amplitude, cfg.gate_ax,
+        int(round(cfg.reject_hold / Ts)), cfg.rate_max * Ts, int(round(cfg.bound_time / Ts)),
+        cfg.kappa_init,
     )
 
 
 def esc_reset(state: ESCState, kappa_init: float) -> None:
-    """Initial estimate, filters at rest."""
+    """Initial estimates, filters at rest."""
     state.kappa_hat = kappa_init
+    state.hat_drive = state.hat_brake = kappa_init
     state.phase = 0.0
     state.k_z1 = state.k_z2 = state.a_z1 = state.a_z2 = 0.0
     state.xi = 0.0
+    state.hold = 0
+    state.n_bound = 0
     state.enabled = False
     state.primed = False
 
 
-def esc_update(state: ESCState, kappa_est: float, perf: float, enable: bool, p: ESCParams) -> float:
+def esc_update(
+    state: ESCState, kappa_est: float, perf: float, enable: bool, braking: bool, p: ESCParams
+) -> float:
     """One ESC sample; returns the slip reference magnitude (-).
 
     ``kappa_est``: estimated slip magnitude of the controlled wheels (-); ``perf``: the performance
-    signal, ``a_x`` in traction and ``-a_x`` in braking (m/s^2); ``enable``: the activation rule.
+    signal, ``a_x`` in traction and ``-a_x`` in braking (m/s^2); ``enable``: the activation rule;
+    ``braking``: the event is a braking one (selects the braking estimate).
+
+    With ``p.symmetric`` the estimates and the filtered slip are ISO slips, in which the tire's
+    force curve is (nearly) symmetric, so one optimum serves both directions; ``to_paper``
+    converts at the edges. ``p.coupling`` = 1 keeps one shared estimate, 0 two independent ones.
+
+    Robust mode (``p.robust``), each rule one line below: a gradient sample is rejected, and so
+    are the next ``hold_samples``, when the slip or the acceleration moves more than the
+    perturbation can explain (a friction step, a bump, a tracking oscillation); the estimate moves
+    at most ``dk_max`` per sample; an estimate that stays at a bound for ``bound_samples`` falls
+    back to the prior. While the ESC is off, or samples are rejected, the estimate is held: it
+    resumes from the last value that accepted samples made (the last trusted value).
     """
+    kappa_est = from_paper(kappa_est, braking, p)
     if not state.primed:  # steady state of the high-pass (zero output) for a constant input
         state.k_z1, state.k_z2 = -p.b0 * kappa_est, p.b2 * kappa_est
         state.a_z1, state.a_z2 = -p.b0 * perf, p.b2 * perf
@@ -105,17 +140,68 @@ def esc_update(state: ESCState, kappa_est: float, perf: float, enable: bool, p: 
     state.a_z2 = p.b2 * perf - p.a2 * ha
     xi = hk * ha
     state.xi = xi
+    own = state.hat_brake if braking else state.hat_drive
+    if p.robust:
+        if -p.gate_k <= hk <= p.gate_k and -p.gate_a <= ha <= p.gate_a:
+            if state.hold > 0:
+                state.hold -= 1
+        else:
+            state.hold = p.hold_samples + 1
     if not enable:
         state.enabled = False
+        state.kappa_hat = to_paper(own, braking, p)
         return state.kappa_hat
     if not state.enabled:  # perturbation restarts at phase 0: no step in the reference
         state.enabled = True
         state.phase = 0.0
-    k = state.kappa_hat + p.Ts * p.gain * xi
-    state.kappa_hat = p.kappa_min if k < p.kappa_min else (p.kappa_max if k > p.kappa_max else k)
+        state.n_bound = 0
+    if not p.robust:
+        k = own + p.Ts * p.gain * xi
+        hat = p.kappa_min if k < p.kappa_min else (p.kappa_max if k > p.kappa_max else k)
+    elif state.hold == 0:
+        dk = p.Ts * p.gain * xi
+        dk = -p.dk_max if dk < -p.dk_max else (p.dk_max if dk > p.dk_max else dk)
+        k = own + dk
+        if k <= p.kappa_min or k >= p.kappa_max:
+            hat = p.kappa_min if k <= p.kappa_min else p.kappa_max
+            state.n_bound += 1
+            if state.n_bound >= p.bound_samples:  # stuck at a bound: back to the safe prior
+                hat = p.prior
+                state.n_bound = 0
+        else:
+            hat = k
+            state.n_bound = 0
+    else:
+        hat = own
+    # the other direction's estimate follows a share of this update
+    if p.coupling == 1.0:
+        other = hat
+    else:
+        o = (state.hat_drive if braking else state.hat_brake) + p.coupling * (hat - own)
+        other = p.kappa_min if o < p.kappa_min else (p.kappa_max if o > p.kappa_max else o)
+    if braking:
+        state.hat_brake = hat
+        state.hat_drive = other
+    else:
+        state.hat_drive = hat
+        state.hat_brake = other
     ph = state.phase + p.dphase
     state.phase = ph - 2.0 * math.pi if ph >= 2.0 * math.pi else ph
-    return state.kappa_hat + p.amplitude * math.sin(state.phase)
+    state.kappa_hat = to_paper(hat, braking, p)
+    return to_paper(hat + p.amplitude * math.sin(state.phase), braking, p)
+
+
+def to_paper(kappa: float, braking: bool, p: ESCParams) -> float:
+    """The estimator's slip magnitude in the paper's definition of the direction: ISO slip
+    ``kappa`` is the driving slip ``kappa / (1 + kappa)`` in traction and itself in braking."""
+    return kappa / (1.0 + kappa) if p.symmetric and not braking else kappa
+
+
+def from_paper(kappa: float, braking: bool, p: ESCParams) -> float:
+    """Inverse of :func:`to_paper` (driving slip below 1)."""
+    if p.symmetric and not braking:
+        return kappa / (1.0 - kappa) if kappa < 0.99 else 99.0
+    return kappa
 
 
 class ExtremumSeeker:
@@ -130,9 +216,11 @@ class ExtremumSeeker:
     def reset(self) -> None:
         esc_reset(self.state, self.cfg.kappa_init)
 
-    def step(self, kappa_est: float, perf: float, enable: bool = True) -> float:
+    def step(
+        self, kappa_est: float, perf: float, enable: bool = True, braking: bool = False
+    ) -> float:
         """Slip reference magnitude for the next sample."""
-        return esc_update(self.state, kappa_est, perf, enable, self.params)
+        return esc_update(self.state, kappa_est, perf, enable, braking, self.params)
 
     @property
     def kappa_hat(self) -> float:

@@ -27,6 +27,13 @@ from .lateral import check_lateral, lateral_scale
 from .mpc import MPCParams, MPCState, mpc_params, mpc_update
 from .pid import PIDParams, PIDState, pid_integrate, pid_output, pid_params, pid_start
 from .sliding_mode import SMCParams, SMCState, smc_params, smc_reset, smc_update
+from .stability import (
+    StabilityParams,
+    StabilityState,
+    stability_params,
+    stability_reset,
+    stability_update,
+)
 from .supervisor import (
     MODE_ACTIVE,
     MODE_DRIVER,
@@ -34,6 +41,7 @@ from .supervisor import (
     SupervisorParams,
     SupervisorState,
     bad_input,
+    clip,
     driver_torque,
     limit_torque,
     supervisor_params,
@@ -62,6 +70,7 @@ class StackParams:
     pid: PIDParams
     esc: ESCParams
     smc: SMCParams
+    stab: StabilityParams
     a_kappa: float
     a_0: float
     kappa_fixed: float
@@ -79,6 +88,7 @@ class StackState:
     pid: PIDState = field(default_factory=PIDState)
     esc: ESCState = field(default_factory=ESCState)
     smc: SMCState = field(default_factory=SMCState)
+    stab: StabilityState = field(default_factory=StabilityState)
     kappa_est: float = 0.0  #: mean rear slip, paper definition, signed (-)
     kappa_ref: float = 0.0  #: signed slip reference of the last step (-)
 
@@ -95,6 +105,7 @@ def compile_params(cfg: ControllerConfig, name: str) -> StackParams:
         pid=pid_params(cfg.pid, Ts),
         esc=esc_params(cfg.esc, Ts),
         smc=smc_params(cfg.smc, Ts),
+        stab=stability_params(cfg.stability, cfg.model.wheelbase, cfg.model.cg_to_rear, Ts),
         a_kappa=cfg.lateral.a_kappa,
         a_0=cfg.lateral.a_0,
         kappa_fixed=cfg.supervisor.kappa_fixed,
@@ -111,6 +122,7 @@ def reset_state(state: StackState, cfg: ControllerConfig) -> None:
     esc_reset(state.esc, cfg.esc.kappa_init)
     state.smc.rho = state.smc.s = 0.0
     state.smc.kappa_hat = cfg.smc.kappa_init
+    stability_reset(state.stab)
     state.kappa_est = 0.0
     state.kappa_ref = 0.0
 
@@ -130,9 +142,12 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
     ay = m.ay
     req = m.torque_request
     brake = m.brake_pedal
+    yaw = m.yaw_rate
+    steer = m.steering
     if not (
         _isfinite(wl) and _isfinite(wr) and _isfinite(vx) and _isfinite(ax)
-        and _isfinite(ay) and _isfinite(req) and _isfinite(brake)
+        and _isfinite(ay) and _isfinite(req) and _isfinite(brake) and _isfinite(yaw)
+        and _isfinite(steer)
     ):
         u, active = bad_input(sup, req, sp)
         return state, Command(u, active, state.kappa_ref)
@@ -148,6 +163,10 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
     kr = paper_slip_scalar(wr, vx, r)
     kmean = 0.5 * (kl + kr)
     state.kappa_est = kmean
+    # --- stability layer: the torque range this sample, whoever commands the torque
+    scale = stability_update(state.stab, vx, ay, yaw, steer, kl, kr, p.stab)
+    lo = scale * sp.torque_min
+    hi = scale * sp.torque_max
     d = 1.0 if req > sp.deadband else (-1.0 if req < -sp.deadband else 0.0)
     active = sup.active
     if active and (d != sup.direction or vx < sp.v_min):
@@ -162,7 +181,7 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
             active and sup.t_active >= p.esc_delay and -p.esc_ay <= ay <= p.esc_ay
             and brake <= p.esc_brake
         )
-        kmag = esc_update(state.esc, dd * kmean, dd * ax, enable, p.esc)
+        kmag = esc_update(state.esc, dd * kmean, dd * ax, enable, dd < 0.0, p.esc)
     elif est == EST_SMC:
         kmag = smc_update(state.smc, dd * ax, p.smc) if active else state.smc.kappa_hat
     else:
@@ -174,7 +193,7 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
         dd = d
         sup.direction = d
         sup.t_active = 0.0
-        sup.u_prev = driver_torque(req, sp)
+        sup.u_prev = clip(driver_torque(req, sp), lo, hi)
         if est == EST_SMC:
             smc_reset(state.smc, d * ax, p.smc)
             kmag = state.smc.kappa_hat * lateral_scale(ay, p.a_kappa, p.a_0)
@@ -193,15 +212,15 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
         state.mpc.vx_prev = vx
         v = pid_output(state.pid, kmean, kref, p.pid) if active else 0.0
     if active:
-        u = limit_torque(v, sup.u_prev, dd, sp)
+        u = limit_torque(v, sup.u_prev, dd, sp, lo, hi)
         if dd * req < dd * u:  # the driver asks for less than the controller gives: hand back
             active = False
-            u = driver_torque(req, sp)
+            u = clip(driver_torque(req, sp), lo, hi)
         elif not p.use_mpc:
             pid_integrate(state.pid, kmean, kref, v, u, p.pid)
         sup.t_active += sp.Ts
     else:
-        u = driver_torque(req, sp)
+        u = clip(driver_torque(req, sp), lo, hi)
     sup.active = active
     sup.mode = MODE_ACTIVE if active else MODE_DRIVER
     sup.u_prev = u
@@ -219,7 +238,9 @@ class SlipControlStack:
         Settable at any time; takes effect at the next step.
     diagnostics : dict
         Per-step values for the recorder: ``kappa_hat``, ``xi``, ``mode`` (name), ``mode_id``,
-        ``esc_enabled``, ``kappa_est``, ``kappa_ref``, ``smc_s``.
+        ``esc_enabled``, ``kappa_est``, ``kappa_ref``, ``smc_s``, ``stability_scale`` (torque
+        cap of the stability layer, 1 = none), ``beta_est`` (rad), ``yaw_rate_error`` (rad/s),
+        ``esc_hold`` (samples the ESC still rejects gradient samples).
     """
 
     def __init__(self, name: str, config: ControllerConfig) -> None:
@@ -282,6 +303,10 @@ class SlipControlStack:
             "kappa_est": s.kappa_est,
             "kappa_ref": s.kappa_ref,
             "smc_s": s.smc.s,
+            "stability_scale": s.stab.scale,
+            "beta_est": s.stab.beta,
+            "yaw_rate_error": s.stab.yaw_error,
+            "esc_hold": s.esc.hold,
         }
 
 
@@ -312,7 +337,8 @@ class PassThrough:
     @property
     def diagnostics(self) -> dict[str, Any]:
         return {"kappa_hat": 0.0, "xi": 0.0, "mode": "driver", "mode_id": MODE_DRIVER,
-                "esc_enabled": False, "kappa_est": 0.0, "kappa_ref": 0.0, "smc_s": 0.0}
+                "esc_enabled": False, "kappa_est": 0.0, "kappa_ref": 0.0, "smc_s": 0.0,
+                "stability_scale": 1.0, "beta_est": 0.0, "yaw_rate_error": 0.0, "esc_hold": 0}
 
 
 def make_controller(

@@ -90,16 +90,24 @@ def wants_activation(
     return d != 0.0 and vx >= p.v_min and (d * kl > kappa_mag or d * kr > kappa_mag)
 
 
-def limit_torque(u: float, u_prev: float, d: float, p: SupervisorParams) -> float:
-    """Rate limit, torque limits, and the driver's side of zero."""
+def clip(u: float, lo: float, hi: float) -> float:
+    """``u`` within ``[lo, hi]``."""
+    return lo if u < lo else (hi if u > hi else u)
+
+
+def limit_torque(
+    u: float, u_prev: float, d: float, p: SupervisorParams, lo: float, hi: float
+) -> float:
+    """Rate limit, the torque range ``[lo, hi]`` (the limits, scaled by the stability layer),
+    and the driver's side of zero."""
     if u > u_prev + p.du_max:
         u = u_prev + p.du_max
     elif u < u_prev - p.du_max:
         u = u_prev - p.du_max
-    if u > p.torque_max:
-        u = p.torque_max
-    elif u < p.torque_min:
-        u = p.torque_min
+    if u > hi:
+        u = hi
+    elif u < lo:
+        u = lo
     if d * u < 0.0:
         u = 0.0
     return u

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from ..tire import optimal_slip
-from .metrics import segments
+from .series import segments
 from .result import SimResult
 
 ESC_BAND = 0.0025  #: the paper's accuracy band (fraction of slip)

@@ -12,10 +12,12 @@ from typing import Any
 
 import numpy as np
 
-from ..slip import iso_to_driving
+from .control_loss import loss_of_control_metrics
+from .esc_truth import esc_metrics
 from .result import SimResult
+from .series import REAR, paper_kappa, segments
 
-REAR = ("RL", "RR")
+__all__ = ["REAR", "paper_kappa", "segments", "compute_metrics", "summary_line"]
 #: Band around the reference used for the settling time (fraction of slip).
 SETTLE_BAND = 0.005
 #: Window after an event in which an overshoot is looked for (s).
@@ -24,21 +26,8 @@ OVERSHOOT_WINDOW = 1.0
 ESC_BAND = 0.0025
 
 
-def paper_kappa(res: SimResult, wheel: str) -> np.ndarray:
-    """True slip of ``wheel`` in the paper's signed definitions (from the ISO channel)."""
-    k = res[f"kappa_{wheel}"]
-    return np.where(k > 0, iso_to_driving(np.maximum(k, 0.0)), k)
-
-
 def _integral(y: np.ndarray, dt: float) -> float:
     return float(np.sum(y[:-1]) * dt) if y.size > 1 else 0.0
-
-
-def segments(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Index ranges [start, stop) where ``mask`` is true."""
-    m = np.concatenate(([False], mask.astype(bool), [False]))
-    d = np.diff(m.astype(np.int8))
-    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True))
 
 
 def _finite(x: float) -> float | None:
@@ -151,15 +140,19 @@ def compute_metrics(res: SimResult, cfg: Any = None) -> dict[str, Any]:
         out["accel_time_20_60_mean_s"] = float(np.mean(acc))
     out.update(slip_control_metrics(res))
     if cfg is not None and "ctrl_kappa_hat" in res:  # an optimal-slip estimator ran
-        from .esc_truth import esc_metrics
-
         out.update(esc_metrics(res, cfg))
+    out.update(loss_of_control_metrics(res, cfg))
     return {k: (_finite(v) if isinstance(v, float) else v) for k, v in out.items()}
 
 
 def summary_line(res: SimResult, m: dict[str, Any]) -> str:
-    """One line for the terminal."""
-    parts = [
+    """One line for the terminal; it starts with a warning when control was lost."""
+    parts = []
+    if m.get("lost_control"):
+        spin = ", then spins" if m.get("spin") and m["lost_control_cause"] != "spin" else ""
+        parts.append(f"LOST CONTROL ({m['lost_control_cause']} at {m['lost_control_t']:.2f} s"
+                     f"{spin}):")  # fmt: skip
+    parts += [
         f"{res.meta.get('scenario')} [{res.meta.get('controller')}] {m['duration_s']:.1f} s:",
         f"v {m['v_start_mps']:.1f} -> {m['v_end_mps']:.1f} m/s,",
         f"{m['distance_m']:.0f} m,",

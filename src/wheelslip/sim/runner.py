@@ -61,6 +61,8 @@ def controller_config_for(cfg: Config) -> ControllerConfig:
             "wheel_inertia": effective_wheel_inertia(cfg),
             "wheel_radius": v.sensors.wheel_radius,
             "mass": v.body.mass,
+            "wheelbase": v.body.wheelbase,
+            "cg_to_rear": v.body.cg_to_rear,
         },
         "limits": {"torque_max": v.motor.torque_max, "torque_min": -v.motor.regen_torque_max},
     }

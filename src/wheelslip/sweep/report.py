@@ -17,7 +17,8 @@ from .runs import Run, plan_runs, write_run_config
 from .spec import SweepSpec
 from .store import RunStore
 
-#: (metric, label, scale to the unit shown, unit); for every one of them more is worse.
+#: (metric, label, scale to the unit shown, unit). More is worse for most, but both ends are
+#: reported: a lost car can make a metric small (a spun car brakes over a short distance).
 KEY_METRICS = (
     ("slip_rms_error", "slip RMS error", 100.0, "pp"),
     ("overshoot_onset_pp", "overshoot at activation", 1.0, "pp"),
@@ -66,13 +67,43 @@ def _values(rows: list[dict[str, Any]], metric: str) -> np.ndarray:
     return np.array([v for v in vals if _is_number(v) and math.isfinite(v)], dtype=float)
 
 
-def _worst(rows: list[dict[str, Any]], metric: str) -> dict[str, Any] | None:
+def _extreme(rows: list[dict[str, Any]], metric: str, sign: float) -> dict[str, Any] | None:
+    """The row with the largest (``sign`` = 1) or smallest (-1) finite value of ``metric``."""
     best = None
     for r in rows:
         v = r["metrics"].get(metric)
-        if _is_number(v) and math.isfinite(v) and (best is None or v > best["metrics"][metric]):
+        if _is_number(v) and math.isfinite(v) and (
+            best is None or sign * v > sign * best["metrics"][metric]
+        ):
             best = r
     return best
+
+
+def _lost(row: dict[str, Any]) -> bool:
+    return bool(row["metrics"].get("lost_control"))
+
+
+def _drivers(spec: SweepSpec, rows: list[dict[str, Any]]) -> list[str]:
+    """Per swept parameter: how the lost runs differ from all runs of a controller."""
+    lost = [r for r in rows if _lost(r)]
+    out = []
+    for name, p in spec.parameters.items():
+        cats = p.values if p.kind == "values" else (p.choice if p.kind == "choice" else None)
+        if cats is not None:
+            parts = []
+            for i, v in enumerate(cats):
+                n_all = sum(r["params"].get(name) == v for r in rows)
+                n_lost = sum(r["params"].get(name) == v for r in lost)
+                tag = f"#{i + 1}" if not _is_number(v) else _label(v)
+                parts.append(f"{tag}: {n_lost}/{n_all}")
+            out.append(f"| `{name}` | lost/runs per value: {', '.join(parts)} |")
+        else:
+            va = [r["params"][name] for r in rows if _is_number(r["params"].get(name))]
+            vl = [r["params"][name] for r in lost if _is_number(r["params"].get(name))]
+            if va and vl:
+                out.append(f"| `{name}` | median {_fmt(float(np.median(vl)))} in the lost runs, "
+                           f"{_fmt(float(np.median(va)))} in all |")  # fmt: skip
+    return out
 
 
 def _plot_distributions(ok: list[dict[str, Any]], controllers: list[str], path: Path) -> bool:
@@ -203,27 +234,48 @@ def write_report(spec: SweepSpec, out: str | Path) -> Path:
         lines += [f"Faults: `{json.dumps(spec.faults.model_dump())}` (wheel-speed dropouts "
                   "injected between the sensors and the controller).", ""]  # fmt: skip
 
+    lines += ["## Loss of control", ""]
+    lines.append("A run is lost when the car spins (body sideslip beyond 15 degrees, or it "
+                 "travels backwards) or a rear wheel stays spun up or locked (slip beyond "
+                 "+-50 % for 0.2 s) above 5 m/s (`lost_control` in each run's metrics).")  # fmt: skip
+    lines += ["", "| controller | runs | lost | share | spins |", "| --- | --- | --- | --- | --- |"]
+    for c in controllers:
+        rc = [r for r in ok if r["controller"] == c]
+        n_lost = sum(_lost(r) for r in rc)
+        n_spin = sum(bool(r["metrics"].get("spin")) for r in rc)
+        share = f"{100.0 * n_lost / len(rc):.1f} %" if rc else "-"
+        lines.append(f"| `{c}` | {len(rc)} | {n_lost} | {share} | {n_spin} |")
+    lost_rows = [r for r in ok if _lost(r)]
+    for c in controllers:
+        rc = [r for r in ok if r["controller"] == c]
+        if any(_lost(r) for r in rc):
+            lines += ["", f"What the lost `{c}` runs have in common:", "",
+                      "| parameter | lost runs |", "| --- | --- |", *_drivers(spec, rc)]
+    lines.append("")
+
     lines += ["## Results per controller", ""]
-    lines.append("Percentiles over the runs that finished; *worst* is the largest value "
-                 "(more is worse for every metric here).")  # fmt: skip
+    lines.append("Percentiles over the runs that finished, and both ends: the largest value is "
+                 "the worst for every metric here, but a lost car can make a metric small.")
     worst_keys: list[tuple[str, str, float, str, str]] = []  # controller, label, value, unit, key
     for c in controllers:
         rc = [r for r in ok if r["controller"] == c]
         n_bad = sum(r["controller"] == c for r in bad)
         lines += ["", f"### `{c}`: {len(rc)} ok, {n_bad} failed or diverged", ""]
-        lines += ["| metric | unit | runs | median | p5 | p95 | worst | worst run |",
-                  "| --- | --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+        lines += ["| metric | unit | runs | median | p5 | p95 | lowest | lowest run | highest "
+                  "| highest run |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         for m, label, scale, unit in KEY_METRICS:
             v = _values(rc, m) * scale
             if not v.size:
-                lines.append(f"| {label} | {unit} | 0 | - | - | - | - | - |")
+                lines.append(f"| {label} | {unit} | 0 | - | - | - | - | - | - | - |")
                 continue
-            w = _worst(rc, m)
-            assert w is not None  # v is not empty
+            hi, lo = _extreme(rc, m, 1.0), _extreme(rc, m, -1.0)
+            assert hi is not None and lo is not None  # v is not empty
             p5, p50, p95 = np.percentile(v, [5, 50, 95])
             lines.append(f"| {label} | {unit} | {v.size} | {_fmt(p50)} | {_fmt(p5)} | "
-                         f"{_fmt(p95)} | {_fmt(v.max())} | `{w['key']}` |")  # fmt: skip
-            worst_keys.append((c, label, float(v.max()), unit, w["key"]))
+                         f"{_fmt(p95)} | {_fmt(v.min())} | `{lo['key']}` | {_fmt(v.max())} | "
+                         f"`{hi['key']}` |")  # fmt: skip
+            worst_keys.append((c, f"highest {label}", float(v.max()), unit, hi["key"]))
+            worst_keys.append((c, f"lowest {label}", float(v.min()), unit, lo["key"]))
 
     lines += ["", "## Plots", ""]
     if _plot_distributions(ok, controllers, out / "distributions.png"):
@@ -246,9 +298,23 @@ def write_report(spec: SweepSpec, out: str | Path) -> Path:
         if key not in written:
             write_run_config(run, out / "runs" / f"{key}.toml")
             written.add(key)
-        lines += ["", f"**`{c}`, worst {label}: {_fmt(value)} {unit}** (run `{key}`, "
+        lost = " **(control lost)**" if any(r["key"] == key for r in lost_rows) else ""
+        lines += ["", f"**`{c}`, {label}: {_fmt(value)} {unit}**{lost} (run `{key}`, "
                   f"{_values_text(run.params)})", "", "```sh",
                   rerun_command(spec, run, out), "```"]  # fmt: skip
+
+    if lost_rows:
+        lines += ["", "## Lost runs", "", "Re-simulate one (up to 10 per controller listed):"]
+        for c in controllers:
+            for r in [r for r in lost_rows if r["controller"] == c][:10]:
+                run = runs[r["key"]]
+                if r["key"] not in written:
+                    write_run_config(run, out / "runs" / f"{r['key']}.toml")
+                    written.add(r["key"])
+                why = r["metrics"].get("lost_control_cause")
+                t = r["metrics"].get("lost_control_t")
+                lines += ["", f"`{c}`, {why} at {_fmt(t)} s ({_values_text(run.params)}):", "",
+                          "```sh", rerun_command(spec, run, out), "```"]  # fmt: skip
 
     lines += ["", "## Failures", ""]
     if not bad:

@@ -1,0 +1,120 @@
+"""Stability layer: a torque cap that keeps the car when grip is exceeded, independent of the
+optimal-slip estimate (as production traction control layers a yaw-stability function over the
+slip controller).
+
+Per sample, from signals every ECU has (yaw rate ``r``, lateral acceleration ``a_y``, steering
+``delta``, speed ``v_x`` and the rear slips)::
+
+    r_ref    = v_x delta / (L + K_us v_x^2)              steady-state bicycle model (rad/s)
+    r_f     <- r_f + Ts/tau_r (r_ref - r_f)              the car's yaw response lag
+    beta    <- beta + Ts (a_y / v_x - r) - Ts/tau beta   kinematic sideslip, leaky integral (rad)
+    alpha_r  = beta - b r / v_x                          rear-axle slip angle estimate (rad)
+    e_r      = |r| - |r_f|   (|r| if r and r_f differ in sign)    oversteer yaw rate (rad/s)
+    x        = max(0, e_r/r_tol - 1) + max(0, |alpha_r|/alpha_max - 1)
+               + max(0, max|kappa_rear|/kappa_max - 1)   normalised excess (-)
+    target   = clip(1 - cut_gain x, 0, 1)
+    scale   <- target if target < scale, else min(target, scale + Ts recover_rate)
+
+The motor torque (drive and regen alike: regen on the rear axle destabilises as drive does) is
+then kept within ``scale`` times the torque limits, whether the slip controller or the driver
+commands it. Cuts are immediate, recovery is rate limited. Below ``v_min`` the layer only lets the
+sideslip estimate decay (the kinematic relations divide by ``v_x``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(slots=True)
+class StabilityParams:
+    """Run-time parameters (compiled from StabilityConfig, the car and Ts)."""
+
+    on: bool
+    Ts: float
+    wheelbase: float  #: L (m)
+    cg_to_rear: float  #: b (m)
+    understeer: float  #: K_us (rad s^2/m)
+    v_min: float  #: (m/s)
+    leak: float  #: Ts / tau of the sideslip integrator (-)
+    lag: float  #: Ts / tau_r of the yaw-rate reference (-)
+    yaw_tol: float  #: r_tol (rad/s)
+    alpha_max: float  #: (rad)
+    kappa_max: float  #: (-)
+    cut_gain: float  #: (-)
+    recover: float  #: recover_rate Ts (-)
+
+
+@dataclass(slots=True)
+class StabilityState:
+    """Memory of the layer and its diagnostics."""
+
+    beta: float = 0.0  #: kinematic sideslip estimate (rad)
+    r_ref: float = 0.0  #: yaw-rate reference r_f (rad/s)
+    scale: float = 1.0  #: torque scale in [0, 1]
+    alpha_r: float = 0.0  #: rear slip angle estimate of the last sample (rad)
+    yaw_error: float = 0.0  #: oversteer yaw rate e_r of the last sample (rad/s)
+
+
+def stability_params(cfg, wheelbase: float, cg_to_rear: float, Ts: float) -> StabilityParams:
+    """Compile StabilityParams from a :class:`~wheelslip.control.config.StabilityConfig`."""
+    return StabilityParams(
+        cfg.enabled, Ts, wheelbase, cg_to_rear, cfg.understeer_gradient, cfg.v_min,
+        Ts / cfg.sideslip_time_constant, Ts / cfg.yaw_response_time_constant,
+        cfg.yaw_rate_tolerance, cfg.rear_slip_angle_max,
+        cfg.rear_slip_max, cfg.cut_gain, cfg.recover_rate * Ts,
+    )
+
+
+def stability_reset(state: StabilityState) -> None:
+    state.beta = 0.0
+    state.r_ref = 0.0
+    state.scale = 1.0
+    state.alpha_r = 0.0
+    state.yaw_error = 0.0
+
+
+def yaw_rate_reference(vx: float, steering: float, wheelbase: float, understeer: float) -> float:
+    """Steady-state yaw rate (rad/s) the steering angle (rad) asks for at speed ``vx`` (m/s)."""
+    return vx * steering / (wheelbase + understeer * vx * vx)
+
+
+def _excess(value: float, limit: float) -> float:
+    x = value / limit - 1.0
+    return x if x > 0.0 else 0.0
+
+
+def stability_update(
+    state: StabilityState, vx: float, ay: float, r: float, steering: float, kl: float,
+    kr: float, p: StabilityParams,
+) -> float:
+    """One sample; returns the torque scale in [0, 1] (1 while the layer is off)."""
+    if not p.on:
+        return 1.0
+    if vx > p.v_min:
+        state.beta += p.Ts * (ay / vx - r) - p.leak * state.beta
+        state.r_ref += p.lag * (yaw_rate_reference(vx, steering, p.wheelbase, p.understeer)
+                                - state.r_ref)
+        rr = state.r_ref
+        ar = r if r >= 0.0 else -r
+        e = ar - (rr if rr >= 0.0 else -rr) if r * rr >= 0.0 else ar
+        alpha = state.beta - p.cg_to_rear * r / vx
+        ka = kl if kl >= 0.0 else -kl
+        kb = kr if kr >= 0.0 else -kr
+        x = (_excess(e, p.yaw_tol) + _excess(alpha if alpha >= 0.0 else -alpha, p.alpha_max)
+             + _excess(ka if ka > kb else kb, p.kappa_max))
+    else:
+        state.beta -= p.leak * state.beta
+        e = 0.0
+        alpha = 0.0
+        x = 0.0
+    state.yaw_error = e
+    state.alpha_r = alpha
+    target = 1.0 - p.cut_gain * x
+    target = 0.0 if target < 0.0 else target
+    if target < state.scale:
+        state.scale = target
+    else:
+        s = state.scale + p.recover
+        state.scale = target if s > target else s
+    return state.scale
