@@ -204,6 +204,11 @@ class SupervisorConfig(StrictModel):
     hold_samples: int = Field(
         20, ge=0, description="samples the last torque is held on bad input before hand-back"
     )
+    counter_torque: float = Field(
+        150.0, ge=0.0,
+        description="drive torque the slip controller may apply against the hydraulic brakes "
+        "to keep the rear wheels from locking (N m; 0: the paper's rule)",
+    )
     kappa_fixed: float = Field(
         0.044, ge=0.0, lt=0.99, description="slip reference magnitude without an estimator (-)"
     )

@@ -44,6 +44,7 @@ from .supervisor import (
     clip,
     driver_torque,
     limit_torque,
+    request_direction,
     supervisor_params,
     supervisor_reset,
     wants_activation,
@@ -167,7 +168,7 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
     scale = stability_update(state.stab, vx, ay, yaw, steer, kl, kr, p.stab)
     lo = scale * sp.torque_min
     hi = scale * sp.torque_max
-    d = 1.0 if req > sp.deadband else (-1.0 if req < -sp.deadband else 0.0)
+    d = request_direction(req, brake, sp)
     active = sup.active
     if active and (d != sup.direction or vx < sp.v_min):
         active = False
@@ -212,7 +213,7 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
         state.mpc.vx_prev = vx
         v = pid_output(state.pid, kmean, kref, p.pid) if active else 0.0
     if active:
-        u = limit_torque(v, sup.u_prev, dd, sp, lo, hi)
+        u = limit_torque(v, sup.u_prev, dd, sp, lo, hi, brake)
         if dd * req < dd * u:  # the driver asks for less than the controller gives: hand back
             active = False
             u = clip(driver_torque(req, sp), lo, hi)

@@ -10,7 +10,9 @@
   request is then output, so the hand-back is continuous), the request changes direction or goes
   neutral, or ``vx_est < v_min``.
 * Controller output: rate limit ``|u - u(k-1)| <= rate_max Ts``, torque limits, and kept on the
-  driver's side of zero (``d u >= 0``). The limited torque is stored as ``u(k-1)`` (anti-windup of
+  driver's side of zero (``d u >= 0``), except under hydraulic braking, where up to
+  ``counter_torque`` of drive torque may keep the rear wheels from locking (the direction is then
+  braking even with a neutral motor request; 0 restores the paper's rule). The limited torque is stored as ``u(k-1)`` (anti-windup of
   the delta-form MPC).
 * Bad input (any non-finite field that the stack reads): hold the last torque for
   ``hold_samples`` samples if control was active, then hand control to the driver
@@ -40,6 +42,7 @@ class SupervisorParams:
     torque_min: float
     torque_max: float
     du_max: float  #: rate_max * Ts (N m per sample)
+    counter: float  #: drive torque allowed against the hydraulic brakes (N m)
 
 
 @dataclass(slots=True)
@@ -57,7 +60,7 @@ def supervisor_params(cfg_model, cfg_limits, cfg_sup) -> SupervisorParams:
     return SupervisorParams(
         cfg_model.Ts, cfg_model.wheel_radius, cfg_sup.v_min, cfg_sup.torque_deadband,
         cfg_sup.hold_samples, cfg_limits.torque_min, cfg_limits.torque_max,
-        cfg_limits.rate_max * cfg_model.Ts,
+        cfg_limits.rate_max * cfg_model.Ts, min(cfg_sup.counter_torque, cfg_limits.torque_max),
     )
 
 
@@ -71,9 +74,14 @@ def supervisor_reset(state: SupervisorState) -> None:
     state.have_prev = False
 
 
-def request_direction(req: float, p: SupervisorParams) -> float:
-    """+1 traction, -1 regenerative braking, 0 neutral."""
-    return 1.0 if req > p.deadband else (-1.0 if req < -p.deadband else 0.0)
+def request_direction(req: float, brake: float, p: SupervisorParams) -> float:
+    """+1 traction, -1 braking (regenerative, or hydraulic while the motor request is neutral and
+    counter torque is allowed), 0 neutral."""
+    if req > p.deadband:
+        return 1.0
+    if req < -p.deadband or (brake > 0.0 and p.counter > 0.0):
+        return -1.0
+    return 0.0
 
 
 def driver_torque(req: float, p: SupervisorParams) -> float:
@@ -96,21 +104,23 @@ def clip(u: float, lo: float, hi: float) -> float:
 
 
 def limit_torque(
-    u: float, u_prev: float, d: float, p: SupervisorParams, lo: float, hi: float
+    u: float, u_prev: float, d: float, p: SupervisorParams, lo: float, hi: float, brake: float
 ) -> float:
-    """Rate limit, the torque range ``[lo, hi]`` (the limits, scaled by the stability layer),
-    and the driver's side of zero."""
+    """Rate limit, then the range of direction ``d`` within ``[lo, hi]`` (the torque limits,
+    scaled by the stability layer): ``[0, hi]`` in traction, ``[lo, 0]`` in braking (the
+    driver's side of zero), ``[lo, counter]`` under hydraulic braking (``brake > 0``), where up
+    to ``counter`` N m of drive torque may turn locking rear wheels back up."""
     if u > u_prev + p.du_max:
         u = u_prev + p.du_max
     elif u < u_prev - p.du_max:
         u = u_prev - p.du_max
-    if u > hi:
-        u = hi
-    elif u < lo:
-        u = lo
-    if d * u < 0.0:
-        u = 0.0
-    return u
+    if d > 0.0:
+        lo = 0.0
+    elif d < 0.0 and brake > 0.0:
+        hi = p.counter
+    else:
+        hi = 0.0
+    return lo if u < lo else (hi if u > hi else u)
 
 
 def bad_input(state: SupervisorState, req: float, p: SupervisorParams) -> tuple[float, bool]:
