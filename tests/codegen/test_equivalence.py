@@ -227,8 +227,8 @@ def _esc_off_python(ctrl):
 @pytest.mark.parametrize("change_c,change_py", [
     (lambda c: c.set_lateral_map(1.0, 4.0), lambda p: p.set_lateral_map(1.0, 4.0)),
     (lambda c: c.set_esc_enabled(False), _esc_off_python),
-    (lambda c: c.set_slip_limits(0.02, 0.05),
-     lambda p: p.update_config({"esc": {"kappa_min": 0.02, "kappa_max": 0.05}})),
+    (lambda c: c.set_slip_limits(0.02, 0.035),
+     lambda p: p.update_config({"esc": {"kappa_min": 0.02, "kappa_max": 0.035}})),
 ])  # fmt: skip
 def test_setters_mid_run_match_python(c_controller, python_runs, change_c, change_py):
     scenario, duration = RUNS[0]
@@ -242,8 +242,13 @@ def test_setters_mid_run_match_python(c_controller, python_runs, change_c, chang
     base = python_runs("mpc-esc", scenario, duration)
     assert np.abs(rp["motor_torque_cmd"] - base["motor_torque_cmd"])[at:].max() > 1.0  # it acts
     if change_py is _esc_off_python:
-        kh = rc["ctrl_kappa_hat"]
-        assert np.all(kh[at:] == kh[at])
+        # the estimate is held; it is reported in the paper's slip of the direction, so it is
+        # one value in traction and one in braking (ISO slip: the same estimate)
+        kh, drive = rc["ctrl_kappa_hat"][at:], rc["kappa_ref"][at:] >= 0.0
+        for part in (kh[drive], kh[~drive]):
+            assert part.size and np.all(part == part[0])
+        k_iso = kh[drive][0] / (1.0 - kh[drive][0])
+        assert kh[~drive][0] == pytest.approx(k_iso, rel=1e-12)
 
 
 def test_setters_reject_bad_values_and_keep_state(c_controller):

@@ -24,10 +24,14 @@ def test_highpass_is_second_order_with_bandwidth_omega_p():
     assert abs(h[2]) == pytest.approx((0.01 / 1.0) ** 2, rel=0.02)  # 40 dB/decade
 
 
-def _static_map_run(k_peak, T=40.0, lag=0.03, delay_steps=8, kappa0=0.03, gain=60.0, ymax=3.0):
+PAPER = {"robust": False, "symmetric_slip": False}  #: the paper's ESC exactly
+
+
+def _static_map_run(k_peak, T=40.0, lag=0.03, delay_steps=8, kappa0=0.03, gain=60.0, ymax=3.0,
+                    **cfg):
     """Slip follows kappa_ref through a first-order lag; a_x = map(slip), both measured late."""
     B = mf_B_for_peak(k_peak)
-    esc = ExtremumSeeker(ESCConfig(kappa_init=kappa0, gain=gain), TS)
+    esc = ExtremumSeeker(ESCConfig(kappa_init=kappa0, gain=gain, **(cfg or PAPER)), TS)
     slip = kappa0
     buf = deque([(kappa0, ymax * magic_formula(kappa0, B))] * (delay_steps + 1),
                 maxlen=delay_steps + 1)
@@ -41,9 +45,11 @@ def _static_map_run(k_peak, T=40.0, lag=0.03, delay_steps=8, kappa0=0.03, gain=6
     return np.array(hist)
 
 
+@pytest.mark.parametrize("robust", [False, True])
 @pytest.mark.parametrize("k_peak", [0.044, 0.08, 0.025])
-def test_converges_to_the_maximum_of_a_static_map_with_phase_lag(k_peak):
-    hist = _static_map_run(k_peak)
+def test_converges_to_the_maximum_of_a_static_map_with_phase_lag(k_peak, robust):
+    """The paper's ESC and the robust one (gate, rate limit; map in the input's slip) alike."""
+    hist = _static_map_run(k_peak, **({"robust": True, "symmetric_slip": False} if robust else {}))
     # a 40 ms delay + 30 ms lag is ~25 deg of phase at 1 Hz: the slip-based gradient is unaffected
     assert abs(hist[-1] - k_peak) < 0.0025
     assert abs(np.mean(hist[-2000:]) - k_peak) < 0.0025
@@ -96,8 +102,45 @@ def test_saturates_to_the_configured_range():
     assert hist.min() >= 0.01
 
 
+def test_robust_estimate_at_a_bound_falls_back_to_the_prior():
+    """A monotone map drives the estimate to kappa_max; after bound_time there it returns to
+    kappa_init instead of sticking (the paper's ESC stays at the bound: test above)."""
+    hist = _static_map_run(0.5, T=10.0, gain=400.0, robust=True, symmetric_slip=False)
+    at = hist == 0.15
+    assert at.any() and (~at[-200:]).any()
+    runs = np.diff(np.flatnonzero(np.diff(np.concatenate(([0], at.astype(int), [0]))) != 0))[::2]
+    assert runs.max() <= int(round(0.5 / TS))  # never longer than bound_time at the bound
+    assert np.isclose(hist, 0.03).sum() > 0  # it fell back to the prior
+
+
+def test_robust_gate_rejects_a_step_the_dither_cannot_explain():
+    """A friction-like step in a_x and slip freezes the robust estimate (hold for reject_hold)
+    while the paper's integrator jumps."""
+    out = {}
+    for name, cfg in (("paper", PAPER), ("robust", {"symmetric_slip": False})):
+        esc = ExtremumSeeker(ESCConfig(**cfg), TS)
+        for k in range(400):
+            esc.step(0.03 + 0.005 * math.sin(2 * math.pi * k * TS), 3.0, enable=True)
+        before = esc.kappa_hat
+        for _ in range(100):  # slip falls by 2 pp and a_x rises by 1.2 m/s^2: grip came back
+            esc.step(0.01, 4.2, enable=True)
+        out[name] = abs(esc.kappa_hat - before)
+    assert out["robust"] == 0.0
+    assert out["paper"] > 0.002
+
+
+def test_symmetric_estimate_converts_per_direction():
+    """With symmetric_slip the estimate is an ISO slip: reported as k / (1 + k) in traction and
+    as k in braking, one estimate for both."""
+    esc = ExtremumSeeker(ESCConfig(kappa_init=0.05), TS)
+    esc.step(0.04, 3.0, enable=False, braking=False)
+    assert esc.kappa_hat == pytest.approx(0.05 / 1.05, rel=1e-15)
+    esc.step(0.04, 3.0, enable=False, braking=True)
+    assert esc.kappa_hat == 0.05
+
+
 def test_estimate_is_held_while_inactive():
-    esc = ExtremumSeeker(ESCConfig(), TS)
+    esc = ExtremumSeeker(ESCConfig(**PAPER), TS)
     rng = np.random.default_rng(0)
     for _ in range(400):
         out = esc.step(float(rng.normal(0.05, 0.01)), float(rng.normal(3.0, 1.0)), enable=False)

@@ -31,11 +31,11 @@ INPUT_FIELDS = (
     Field("wheel_speed", "real", N_WHEELS, "wheel speeds FL, FR, RL, RR (rad/s)"),
     Field("ax", "real", 0, "longitudinal acceleration, vehicle frame (m/s^2)"),
     Field("ay", "real", 0, "lateral acceleration, vehicle frame (m/s^2)"),
-    Field("yaw_rate", "real", 0, "yaw rate (rad/s), not used by the stack"),
+    Field("yaw_rate", "real", 0, "yaw rate (rad/s), positive left"),
     Field("vx_est", "real", 0, "vehicle speed from the undriven front wheels (m/s)"),
     Field("torque_request", "real", 0, "driver's motor torque request (N m)"),
     Field("brake_pedal", "real", 0, "driver's hydraulic brake demand (0..1)"),
-    Field("steering", "real", 0, "steering angle (rad), not used by the stack"),
+    Field("steering", "real", 0, "road-wheel steering angle (rad), positive left"),
 )
 
 #: The command (:class:`wheelslip.signals.Command`) and the telemetry of the Python diagnostics.
@@ -49,6 +49,10 @@ OUTPUT_FIELDS = (
     Field("esc_enabled", "int", 0, "1 while the ESC integrator runs"),
     Field("kappa_est", "real", 0, "mean rear slip, paper definition, signed (-)"),
     Field("smc_s", "real", 0, "sliding-mode switching variable (m/s^2)"),
+    Field("stability_scale", "real", 0, "torque cap of the stability layer (1: none)"),
+    Field("beta_est", "real", 0, "kinematic sideslip estimate (rad)"),
+    Field("yaw_rate_error", "real", 0, "oversteer yaw rate above the reference (rad/s)"),
+    Field("esc_hold", "int", 0, "samples the ESC still rejects gradient samples"),
 )
 
 #: All memory of the stack: the run-time parameters the setters change, then one group per block
@@ -73,7 +77,11 @@ STATE_FIELDS = (
     Field("pid_integ", "real", 0, "PID: integrator (N m)"),
     Field("pid_deriv", "real", 0, "PID: filtered derivative (N m)"),
     Field("pid_kappa_prev", "real", 0, "PID: slip of the last sample (-)"),
-    Field("esc_kappa_hat", "real", 0, "ESC: estimate (-)"),
+    Field("esc_kappa_hat", "real", 0, "ESC: estimate in use, paper slip of its direction (-)"),
+    Field("esc_hat_drive", "real", 0, "ESC: traction estimate (ISO slip if symmetric) (-)"),
+    Field("esc_hat_brake", "real", 0, "ESC: braking estimate (-)"),
+    Field("esc_hold", "int", 0, "ESC: samples left in which gradient samples are rejected"),
+    Field("esc_n_bound", "int", 0, "ESC: consecutive adapting samples at a bound"),
     Field("esc_phase", "real", 0, "ESC: perturbation phase (rad)"),
     Field("esc_k_z1", "real", 0, "ESC: slip high-pass state 1"),
     Field("esc_k_z2", "real", 0, "ESC: slip high-pass state 2"),
@@ -87,6 +95,11 @@ STATE_FIELDS = (
     Field("smc_n", "int", 0, "SMC: samples since the start of the event (float build)"),
     Field("smc_kappa_hat", "real", 0, "SMC: estimate (-)"),
     Field("smc_s", "real", 0, "SMC: switching variable (m/s^2)"),
+    Field("stab_beta", "real", 0, "stability: kinematic sideslip estimate (rad)"),
+    Field("stab_r_ref", "real", 0, "stability: lagged yaw-rate reference (rad/s)"),
+    Field("stab_scale", "real", 0, "stability: torque scale in [0, 1]"),
+    Field("stab_alpha_r", "real", 0, "stability: rear slip angle estimate (rad)"),
+    Field("stab_yaw_error", "real", 0, "stability: oversteer yaw rate (rad/s)"),
     Field("kappa_est", "real", 0, "mean rear slip of the last sample (-)"),
     Field("kappa_ref", "real", 0, "signed slip reference of the last sample (-)"),
 )

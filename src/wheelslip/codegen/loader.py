@@ -165,6 +165,10 @@ class CController:
             "kappa_est": float(o.kappa_est),
             "kappa_ref": float(o.kappa_ref),
             "smc_s": float(o.smc_s),
+            "stability_scale": float(o.stability_scale),
+            "beta_est": float(o.beta_est),
+            "yaw_rate_error": float(o.yaw_rate_error),
+            "esc_hold": int(o.esc_hold),
         }
 
     def _check(self, rc: int, what: str) -> None:

@@ -136,7 +136,7 @@ class ESCConfig(StrictModel):
         2.5, gt=0.0, description="reject gradient samples while |H(kappa)| > gate_slip amplitude (-)"
     )
     gate_ax: float = Field(
-        1.5, gt=0.0, description="reject gradient samples while |H(a_x)| > gate_ax (m/s^2)"
+        3.0, gt=0.0, description="reject gradient samples while |H(a_x)| > gate_ax (m/s^2)"
     )
     reject_hold: float = Field(
         1.0, ge=0.0, description="gradient samples also rejected for this long after a gate (s)"

@@ -158,21 +158,21 @@ def esc_update(
     if not p.robust:
         k = own + p.Ts * p.gain * xi
         hat = p.kappa_min if k < p.kappa_min else (p.kappa_max if k > p.kappa_max else k)
-    elif state.hold == 0:
-        dk = p.Ts * p.gain * xi
-        dk = -p.dk_max if dk < -p.dk_max else (p.dk_max if dk > p.dk_max else dk)
-        k = own + dk
-        if k <= p.kappa_min or k >= p.kappa_max:
-            hat = p.kappa_min if k <= p.kappa_min else p.kappa_max
+    else:
+        if state.hold == 0:
+            dk = p.Ts * p.gain * xi
+            dk = -p.dk_max if dk < -p.dk_max else (p.dk_max if dk > p.dk_max else dk)
+            k = own + dk
+            hat = p.kappa_min if k < p.kappa_min else (p.kappa_max if k > p.kappa_max else k)
+        else:
+            hat = own
+        if hat <= p.kappa_min or hat >= p.kappa_max:
             state.n_bound += 1
             if state.n_bound >= p.bound_samples:  # stuck at a bound: back to the safe prior
                 hat = p.prior
                 state.n_bound = 0
         else:
-            hat = k
             state.n_bound = 0
-    else:
-        hat = own
     # the other direction's estimate follows a share of this update
     if p.coupling == 1.0:
         other = hat
@@ -187,8 +187,8 @@ def esc_update(
         state.hat_brake = other
     ph = state.phase + p.dphase
     state.phase = ph - 2.0 * math.pi if ph >= 2.0 * math.pi else ph
-    state.kappa_hat = to_paper(hat, braking, p)
-    return to_paper(hat + p.amplitude * math.sin(state.phase), braking, p)
+    state.kappa_hat = to_paper(hat, braking, p)  # the perturbation in the paper's slip, as the
+    return state.kappa_hat + p.amplitude * math.sin(state.phase)  # paper's 0.5 % amplitude
 
 
 def to_paper(kappa: float, braking: bool, p: ESCParams) -> float:

@@ -189,7 +189,8 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
         kmag = p.kappa_fixed
     kmag *= lateral_scale(ay, p.a_kappa, p.a_0)
     # --- activation (bumpless: u(k-1) = driver's request)
-    if not active and wants_activation(kl, kr, kmag, d, vx, sp):
+    started = not active and wants_activation(kl, kr, kmag, d, vx, sp)
+    if started:
         active = True
         dd = d
         sup.direction = d
@@ -214,10 +215,10 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
         v = pid_output(state.pid, kmean, kref, p.pid) if active else 0.0
     if active:
         u = limit_torque(v, sup.u_prev, dd, sp, lo, hi, brake)
-        if dd * req < dd * u:  # the driver asks for less than the controller gives: hand back
-            active = False
-            u = clip(driver_torque(req, sp), lo, hi)
-        elif not p.use_mpc:
+        if dd * req < dd * u:  # the driver asks for less than the controller gives: hand back,
+            u = clip(driver_torque(req, sp), lo, hi)  # but not on the sample control starts
+            active = started  # (u = request there by construction: rounding must not decide)
+        if active and not p.use_mpc:
             pid_integrate(state.pid, kmean, kref, v, u, p.pid)
         sup.t_active += sp.Ts
     else:
