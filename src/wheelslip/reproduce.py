@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from .config import deep_merge, validate
+from .control.config import ControllerConfig
 from .sim.config import Config, load_config
 from .sim.metrics import compute_metrics
 from .sim.result import SimResult
@@ -22,12 +24,29 @@ from .sim.runner import simulate
 
 SCENARIOS = ("paper-braking-mu-drop", "paper-esc-cycles", "paper-tuning-manoeuvre")
 CONTROLLERS = ("mpc-esc", "pid-smc")
+#: The paper's scheme exactly, run beside ours (``mpc-esc``, whose defaults add the robust ESC,
+#: the stability layer and counter torque: docs/controllers.md) as ``mpc-esc-paper``.
+PAPER_SCHEME = {
+    "esc": {"robust": False, "symmetric_slip": False},
+    "stability": {"enabled": False},
+    "supervisor": {"counter_torque": 0.0},
+}
+ESC_RUNS = ("mpc-esc", "mpc-esc-paper", "pid-smc")
 #: Every (scenario, controller) run: both stacks everywhere, plus MPC and PID on a fixed reference
 #: in the braking (the paper's Fig. MPC_results compares the tracking controllers).
 RUNS = tuple((s, c) for s in SCENARIOS for c in CONTROLLERS) + (
     ("paper-braking-mu-drop", "mpc"),
     ("paper-braking-mu-drop", "pid"),
+    ("paper-esc-cycles", "mpc-esc-paper"),
+    ("paper-tuning-manoeuvre", "mpc-esc-paper"),
 )
+
+
+def paper_scheme(cfg: Config) -> Config:
+    """``cfg`` with the paper's ESC and without the additions of ours (PAPER_SCHEME)."""
+    user = cfg.controller.model_dump(exclude_unset=True)
+    ctrl = validate(ControllerConfig, deep_merge(user, PAPER_SCHEME), "paper scheme")
+    return cfg.model_copy(update={"controller": ctrl})
 
 #: What the paper reports (slips in percentage points / percent, as printed there).
 PAPER = {
@@ -49,7 +68,9 @@ def run_all(
     for sc, ctrl in RUNS:
         if progress is not None:
             progress(f"{sc} [{ctrl}]")
-        out[(sc, ctrl)] = simulate(sc, controller=ctrl, config=cfg)
+        paper = ctrl.endswith("-paper")
+        out[(sc, ctrl)] = simulate(sc, controller=ctrl.removesuffix("-paper"),
+                                   config=paper_scheme(cfg) if paper else cfg)  # fmt: skip
     return out
 
 
@@ -74,7 +95,7 @@ def summarise(results: dict[tuple[str, str], SimResult], cfg: Config) -> dict[st
         row(f"braking: torque-rate RMS, {c} (N m/s)", None, _r(m.get("torque_rate_rms_Nmps"), 0))
         row(f"braking: slip energy, {c} (kJ)", None, _r(_k(m.get("slip_energy_J"))))
         row(f"braking: regen energy, {c} (kJ)", None, _r(_k(m.get("regen_energy_J"))))
-    for c in CONTROLLERS:
+    for c in ESC_RUNS:
         m = metrics[f"paper-esc-cycles/{c}"]
         res = results[("paper-esc-cycles", c)]
         row(
@@ -108,8 +129,16 @@ def summarise(results: dict[tuple[str, str], SimResult], cfg: Config) -> dict[st
         )
         row(f"esc-cycles: slip energy, {c} (kJ)", None, _r(_k(m.get("slip_energy_J"))))
         row(f"esc-cycles: regen energy, {c} (kJ)", None, _r(_k(m.get("regen_energy_J"))))
-    for c in CONTROLLERS:
+    for c in ESC_RUNS:
+        m = metrics[f"paper-esc-cycles/{c}"]
+        errs = m.get("esc_event_end_errors") or []
+        row(f"esc-cycles: event-end errors from the 5th event, {c} (pp)", None,
+            f"{_r(_pp(min(errs[4:])))} .. {_r(_pp(max(errs[4:])))}" if len(errs) > 4 else None)
+    for c in ESC_RUNS:
         m = metrics[f"paper-tuning-manoeuvre/{c}"]
+        row(f"tuning manoeuvre: control lost, {c}", None, m.get("lost_control"))
+        row(f"tuning manoeuvre: kappa_hat final (true), {c} (%)", None,
+            f"{_r(_pp(m.get('kappa_hat_final')))} ({_r(_pp(m.get('kappa_opt_true')))})")
         row(f"tuning manoeuvre: slip RMS error, {c} (pp)", None, _r(_pp(m.get("slip_rms_error"))))
         row(
             f"tuning manoeuvre: overshoot after mu change, {c} (pp)",
@@ -234,6 +263,11 @@ def differences(summary: dict[str, Any], cfg: Config) -> list[str]:
         "for about a second before it settles again. The paper shows the friction-drop braking "
         "for the tracking controllers only; fig_braking.png does the same (fixed reference) and "
         "fig_braking_estimators.png shows the full stacks.",
+        "`mpc-esc` is our scheme: the paper's MPC and ESC plus the robust ESC (symmetric ISO "
+        "slip, gradient gate, rate limit, bound fallback), the stability layer and counter "
+        "torque under hydraulic braking (docs/controllers.md); `mpc-esc-paper` is the paper's "
+        "scheme exactly (those additions off), run beside it in the ESC cycles and the tuning "
+        "manoeuvre; the braking rows of `mpc` and `pid` are the paper's tracking controllers.",
     ]
     return notes
 
