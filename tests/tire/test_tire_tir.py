@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from wheelslip.errors import TireFileError
-from wheelslip.tire import MagicFormula52, default_tire_path, load_default
+from wheelslip.tire import MagicFormula52, MagicFormula61, default_tire_path, load_default
 from wheelslip.tire import coefficients as C
 
 
@@ -32,17 +32,13 @@ def test_reads_every_shared_file(shared_tires):
     for f in files:
         text = f.read_bytes().decode("latin-1")
         fittyp = int(re.search(r"FITTYP\s*=\s*(\d+)", text).group(1))
-        if fittyp in (61, 62):
-            with pytest.raises(TireFileError, match=r"FITTYP.*MF 6.1 is not supported yet") as e:
-                MagicFormula52.from_tir(f)
-            assert re.search(r":\d+: FITTYP", str(e.value)), str(e.value)  # line number
-        else:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                t = MagicFormula52.from_tir(f)
-            assert t["FITTYP"] in (6, 21)
-            f0 = t.forces(t["FNOMIN"], 0.1, 0.0)
-            assert 0.3 * t["FNOMIN"] < float(f0.fx) < 1.5 * t["FNOMIN"]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            t = MagicFormula52.from_tir(f)  # any version (MF 6.x: the MagicFormula61 subclass)
+        assert t["FITTYP"] == fittyp and t.fittyp == fittyp
+        assert isinstance(t, MagicFormula61) == (fittyp in (61, 62))
+        f0 = t.forces(t["FNOMIN"], 0.1, 0.0)
+        assert 0.3 * t["FNOMIN"] < float(f0.fx) < 1.5 * t["FNOMIN"]
 
 
 def test_shared_mf52_values_and_crlf(shared_tires):
@@ -189,14 +185,27 @@ def test_unknown_unit_names_key_and_line(tmp_path):
         MagicFormula52.from_tir(_write(tmp_path, text))
 
 
-@pytest.mark.parametrize(("value", "msg"), [("61", "MF 6.1 is not supported yet"),
-                                             ("62", "MF 6.1 is not supported yet"),
-                                             ("5", "unsupported value")])  # fmt: skip
-def test_unsupported_fittyp_names_key_and_line(tmp_path, value, msg):
+@pytest.mark.parametrize("value", ["5", "60", "6.1", "'six'"])
+def test_unsupported_fittyp_names_key_and_line(tmp_path, value):
     text = re.sub(r"FITTYP\s*=\s*6", f"FITTYP = {value}", _default_text())
     line = _line_of(text, "FITTYP")
-    with pytest.raises(TireFileError, match=rf"t\.tir:{line}: FITTYP.*{msg}"):
+    with pytest.raises(TireFileError, match=rf"t\.tir:{line}: FITTYP.*unsupported value"):
         MagicFormula52.from_tir(_write(tmp_path, text))
+
+
+@pytest.mark.parametrize("value", ["61", "62"])
+def test_mf52_file_labelled_mf6_names_the_missing_mf6_key(tmp_path, value):
+    # an MF 5.2 parameter set with FITTYP 61/62 lacks what MF 6.x needs (pressure, carcass)
+    text = re.sub(r"FITTYP\s*=\s*6", f"FITTYP = {value}", _default_text())
+    with pytest.raises(TireFileError, match=r"t\.tir:\d+: missing required coefficient NOMPRES"):
+        MagicFormula52.from_tir(_write(tmp_path, text))
+
+
+def test_mf61_class_refuses_mf52_file_and_points_to_load(tmp_path):
+    text = _default_text()
+    line = _line_of(text, "FITTYP")
+    with pytest.raises(TireFileError, match=rf"t\.tir:{line}: FITTYP = 6: 6 is MF 5.2.*load\(\)"):
+        MagicFormula61.from_tir(_write(tmp_path, text))
 
 
 def test_fittyp_21_accepted(tmp_path):

@@ -1,6 +1,7 @@
-"""MF 5.2 tire model: .tir files, vectorised numpy forces, numba kernel, optimal slip.
+"""Magic Formula tire models (MF 5.2 and MF 6.1/6.2): .tir files, vectorised forces, numba kernel,
+optimal slip.
 
->>> from wheelslip.tire import load_default
+>>> from wheelslip.tire import load, load_default
 >>> tire = load_default().with_scaling(LMUX=0.6, LMUY=0.6)
 >>> f = tire.forces(3000.0, [0.0, 0.05], 0.0)
 """
@@ -8,18 +9,34 @@
 from __future__ import annotations
 
 from importlib import resources
+from pathlib import Path
 
 from .magic_formula import MagicFormula52, TireForces
+from .mf61 import MagicFormula61
 from .optimal import OptimalSlip, optimal_slip
 
 __all__ = [
     "MagicFormula52",
+    "MagicFormula61",
     "OptimalSlip",
     "TireForces",
     "default_tire_path",
+    "load",
     "load_default",
     "optimal_slip",
 ]
+
+
+def load(path: str | Path) -> MagicFormula52:
+    """Read a .tir file of any supported version: a :class:`MagicFormula52` for FITTYP 6/21
+    (MF 5.2), a :class:`MagicFormula61` (a subclass) for FITTYP 61/62 (MF 6.1/6.2). SI units.
+
+    Raises
+    ------
+    wheelslip.errors.TireFileError
+        Missing file, malformed line, missing required coefficient, unknown unit or FITTYP.
+    """
+    return MagicFormula52.from_tir(path)
 
 
 def default_tire_path() -> str:

@@ -1,4 +1,8 @@
-"""MF 5.2 coefficient table: the fixed order of the packed float64 array the numba kernel reads.
+"""Magic Formula coefficient table: the fixed order of the packed float64 array the kernel reads.
+
+One array layout serves MF 5.2 and MF 6.1/6.2: the MF 5.2 keys first (indices unchanged), then
+FITTYP (the version the kernel branches on) and the keys MF 6.x added. A tire fills the keys of
+the other version with neutral defaults (never written to its file), see :func:`names_for`.
 
 ``NAMES[i]`` is the .tir key stored at index ``i`` of :attr:`MagicFormula52.packed`; the module-
 level integer constants (``PCX1 = ...``) are those indices, read by :mod:`wheelslip.tire.kernel` as
@@ -150,6 +154,40 @@ SPEC: tuple[tuple[str, str, float | None, str, str], ...] = (
     ("ROLLING_COEFFICIENTS", "QSY2", 0.0, "none", "Rolling resistance torque depending on Fx"),
     ("ROLLING_COEFFICIENTS", "QSY3", 0.0, "none", "Rolling resistance torque depending on speed"),
     ("ROLLING_COEFFICIENTS", "QSY4", 0.0, "none", "Rolling resistance torque depending on speed^4"),
+    # ---- MF version and MF 6.1/6.2 (Besselink, Schmeitz & Pacejka 2010; Pacejka 3rd ed. ch. 4)
+    ("MODEL", "FITTYP", 6.0, "none", "Magic Formula version: 6/21 = MF 5.2, 61/62 = MF 6.1/6.2"),
+    ("OPERATING_CONDITIONS", "INFLPRES", 0.0, "pressure", "Inflation pressure p (Pa), 0 = NOMPRES"),
+    ("OPERATING_CONDITIONS", "NOMPRES", 0.0, "pressure", "Nominal inflation pressure p0 (Pa)"),
+    ("VERTICAL", "PFZ1", 0.0, "none", "Pressure effect on vertical stiffness"),
+    ("STRUCTURAL", "LONGITUDINAL_STIFFNESS", 0.0, "stiffness", "Overall longitudinal stiffness (N/m)"),
+    ("STRUCTURAL", "LATERAL_STIFFNESS", 0.0, "stiffness", "Overall lateral stiffness (N/m)"),
+    ("STRUCTURAL", "PCFX1", 0.0, "none", "Longitudinal stiffness: linear load dependency"),
+    ("STRUCTURAL", "PCFX2", 0.0, "none", "Longitudinal stiffness: quadratic load dependency"),
+    ("STRUCTURAL", "PCFX3", 0.0, "none", "Longitudinal stiffness: pressure dependency"),
+    ("STRUCTURAL", "PCFY1", 0.0, "none", "Lateral stiffness: linear load dependency"),
+    ("STRUCTURAL", "PCFY2", 0.0, "none", "Lateral stiffness: quadratic load dependency"),
+    ("STRUCTURAL", "PCFY3", 0.0, "none", "Lateral stiffness: pressure dependency"),
+    ("SCALING_COEFFICIENTS", "LKYC", 1.0, "none", "Scale factor of camber force stiffness"),
+    ("LONGITUDINAL_COEFFICIENTS", "PPX1", 0.0, "none", "Pressure on slip stiffness Kx: linear"),
+    ("LONGITUDINAL_COEFFICIENTS", "PPX2", 0.0, "none", "Pressure on slip stiffness Kx: quadratic"),
+    ("LONGITUDINAL_COEFFICIENTS", "PPX3", 0.0, "none", "Pressure on peak friction mux: linear"),
+    ("LONGITUDINAL_COEFFICIENTS", "PPX4", 0.0, "none", "Pressure on peak friction mux: quadratic"),
+    ("LONGITUDINAL_COEFFICIENTS", "RBX3", 0.0, "none", "Camber on stiffness of combined Fx"),
+    ("LATERAL_COEFFICIENTS", "PEY5", 0.0, "none", "Variation of curvature Efy with camber squared"),
+    ("LATERAL_COEFFICIENTS", "PKY4", 2.0, "none", "Curvature of stiffness Kfy"),
+    ("LATERAL_COEFFICIENTS", "PKY5", 0.0, "none", "Peak stiffness variation with camber squared"),
+    ("LATERAL_COEFFICIENTS", "PKY6", 0.0, "none", "Fy camber stiffness factor"),
+    ("LATERAL_COEFFICIENTS", "PKY7", 0.0, "none", "Load dependency of camber stiffness"),
+    ("LATERAL_COEFFICIENTS", "PPY1", 0.0, "none", "Pressure on cornering stiffness"),
+    ("LATERAL_COEFFICIENTS", "PPY2", 0.0, "none", "Pressure on the load of peak cornering stiffness"),
+    ("LATERAL_COEFFICIENTS", "PPY3", 0.0, "none", "Pressure on peak friction muy: linear"),
+    ("LATERAL_COEFFICIENTS", "PPY4", 0.0, "none", "Pressure on peak friction muy: quadratic"),
+    ("LATERAL_COEFFICIENTS", "PPY5", 0.0, "none", "Pressure on camber stiffness"),
+    ("LATERAL_COEFFICIENTS", "RBY4", 0.0, "none", "Camber on stiffness of combined Fy"),
+    ("ROLLING_COEFFICIENTS", "QSY5", 0.0, "none", "Rolling resistance torque: camber squared"),
+    ("ROLLING_COEFFICIENTS", "QSY6", 0.0, "none", "Rolling resistance torque: load x camber squared"),
+    ("ROLLING_COEFFICIENTS", "QSY7", 0.0, "none", "Rolling resistance torque: load exponent"),
+    ("ROLLING_COEFFICIENTS", "QSY8", 0.0, "none", "Rolling resistance torque: pressure exponent"),
 )
 
 NAMES: tuple[str, ...] = tuple(s[1] for s in SPEC)
@@ -159,6 +197,40 @@ REQUIRED: tuple[str, ...] = tuple(s[1] for s in SPEC if s[2] is None)
 SECTION: dict[str, str] = {s[1]: s[0] for s in SPEC}
 DIMENSION: dict[str, str] = {s[1]: s[3] for s in SPEC}
 SCALING_FACTORS: tuple[str, ...] = tuple(s[1] for s in SPEC if s[0] == "SCALING_COEFFICIENTS")
+
+# ---- which keys belong to which Magic Formula version ---------------------------------------
+#: FITTYP values of MF 5.2 (6 = MF-Tyre 5.x, 21 = PAC2002) and of MF 6.1/6.2.
+FITTYP_MF52: tuple[int, ...] = (6, 21)
+FITTYP_MF6: tuple[int, ...] = (61, 62)
+#: Keys of MF 5.2 that MF 6.1/6.2 dropped (camber scalings, PHY3, the PTX/PTY relaxation
+#: lengths: MF 6.x derives them from the carcass stiffnesses instead).
+MF52_ONLY: frozenset[str] = frozenset(
+    ("LGAX", "LGAY", "LGAZ", "LGYR", "LSGKP", "LSGAL", "PHY3", "PTX1", "PTX2", "PTX3", "PTY1",
+     "PTY2")
+)  # fmt: skip
+#: Keys MF 6.1/6.2 added (everything after QSY4 in SPEC except FITTYP).
+MF6_ONLY: frozenset[str] = frozenset(NAMES[NAMES.index("FITTYP") + 1 :])
+#: Required in addition for MF 6.x: the pressure reference and the carcass stiffnesses that give
+#: the relaxation lengths (Besselink et al. 2010, eqs. 17-19).
+REQUIRED_MF6_EXTRA: tuple[str, ...] = ("NOMPRES", "LONGITUDINAL_STIFFNESS", "LATERAL_STIFFNESS")
+
+
+def names_for(fittyp: int) -> tuple[str, ...]:
+    """The .tir keys of the packed array that belong to Magic Formula version ``fittyp``
+    (FITTYP included); the others keep their neutral defaults and are never written."""
+    skip = MF52_ONLY if fittyp in FITTYP_MF6 else MF6_ONLY
+    return tuple(k for k in NAMES if k not in skip)
+
+
+def required_for(fittyp: int) -> tuple[str, ...]:
+    """Required keys of version ``fittyp``."""
+    return REQUIRED + (REQUIRED_MF6_EXTRA if fittyp in FITTYP_MF6 else ())
+
+
+def scaling_factors_for(fittyp: int) -> tuple[str, ...]:
+    """Scaling factors (L*) of version ``fittyp``."""
+    keys = set(names_for(fittyp))
+    return tuple(k for k in SCALING_FACTORS if k in keys)
 
 # Index constants (keep in the order of SPEC).
 LONGVL = 0
@@ -263,3 +335,36 @@ QSY1 = 98
 QSY2 = 99
 QSY3 = 100
 QSY4 = 101
+FITTYP = 102
+INFLPRES = 103
+NOMPRES = 104
+PFZ1 = 105
+LONGITUDINAL_STIFFNESS = 106
+LATERAL_STIFFNESS = 107
+PCFX1 = 108
+PCFX2 = 109
+PCFX3 = 110
+PCFY1 = 111
+PCFY2 = 112
+PCFY3 = 113
+LKYC = 114
+PPX1 = 115
+PPX2 = 116
+PPX3 = 117
+PPX4 = 118
+RBX3 = 119
+PEY5 = 120
+PKY4 = 121
+PKY5 = 122
+PKY6 = 123
+PKY7 = 124
+PPY1 = 125
+PPY2 = 126
+PPY3 = 127
+PPY4 = 128
+PPY5 = 129
+RBY4 = 130
+QSY5 = 131
+QSY6 = 132
+QSY7 = 133
+QSY8 = 134

@@ -65,6 +65,39 @@ from numba.np.unsafe.ndarray import to_fixed_tuple
 from . import fastmath as fm
 from .coefficients import (
     BREFF,
+    FITTYP,
+    INFLPRES,
+    LATERAL_STIFFNESS,
+    LKYC,
+    LONGITUDINAL_STIFFNESS,
+    NOMPRES,
+    PCFX1,
+    PCFX2,
+    PCFX3,
+    PCFY1,
+    PCFY2,
+    PCFY3,
+    PEY5,
+    PFZ1,
+    PKY4,
+    PKY5,
+    PKY6,
+    PKY7,
+    PPX1,
+    PPX2,
+    PPX3,
+    PPX4,
+    PPY1,
+    PPY2,
+    PPY3,
+    PPY4,
+    PPY5,
+    QSY5,
+    QSY6,
+    QSY7,
+    QSY8,
+    RBX3,
+    RBY4,
     DREFF,
     FNOMIN,
     FREFF,
@@ -173,6 +206,8 @@ _JIT_INLINE = {**_JIT, "forceinline": True}
 EPS = 1e-6
 #: Relaxation lengths are evaluated at no less than this fraction of Fz0' (m stays > 0 in the air).
 SIGMA_FZ_FLOOR = 0.05
+#: FITTYP above this is MF 6.x (61, 62); MF 5.2 is 6 or 21.
+MF6_FITTYP_MIN = 60.5
 
 
 @njit(**_JIT_INLINE)
@@ -195,54 +230,124 @@ def low_speed_weight(vx, vxlow):
 
 
 @njit(**_JIT_INLINE)
-def _mf(p, fz, kappa, alpha_s, gamma_s, red, scalar):
+def is_mf6(p):
+    """True for an MF 6.1/6.2 coefficient array (FITTYP 61/62), False for MF 5.2."""
+    return p[FITTYP] > MF6_FITTYP_MIN
+
+
+@njit(**_JIT_INLINE)
+def _pressure_increment(p, v6):
+    """``dpi = (p - p0)/p0`` (MF 6.x, Pacejka 3rd ed. 4.E2b; INFLPRES 0 means NOMPRES); 0 for MF 5.2."""
+    if not v6:
+        return 0.0
+    pi = p[INFLPRES]
+    if pi <= 0.0:
+        return 0.0
+    return (pi - p[NOMPRES]) / p[NOMPRES]
+
+
+@njit(**_JIT_INLINE)
+def _stiffnesses(p, fz, fz0, dfz, gy, dpi, scalar, v6):
+    """Longitudinal slip stiffness Kx (N) and cornering stiffness Ky (N/rad) at load ``fz``.
+
+    MF 5.2: ``Kx = Fz (PKX1 + PKX2 dfz) exp(PKX3 dfz) LKX``,
+    ``Ky = PKY1 Fz0' sin(2 atan(Fz/(PKY2 Fz0'))) (1 - PKY3 |gamma_y|) LKY``.
+    MF 6.x (3rd ed. 4.E15, 4.E25): ``Kx`` times ``(1 + PPX1 dpi + PPX2 dpi^2)``;
+    ``Ky = PKY1 Fz0' (1 + PPY1 dpi)(1 - PKY3 |gamma*|)
+    sin(PKY4 atan(Fz / ((PKY2 + PKY5 gamma*^2)(1 + PPY2 dpi) Fz0'))) LKY``.
+    """
+    kxk = fz * (p[PKX1] + p[PKX2] * dfz) * fm.exp_k(p[PKX3] * dfz, scalar) * p[LKX]
+    if v6:
+        kxk = kxk * (1.0 + p[PPX1] * dpi + p[PPX2] * dpi * dpi)
+        x6 = fz / ((p[PKY2] + p[PKY5] * gy * gy) * (1.0 + p[PPY2] * dpi) * fz0)
+        sk = fm.sin_k(p[PKY4] * fm.atan_k(x6, scalar), scalar)
+        kya = p[PKY1] * fz0 * (1.0 + p[PPY1] * dpi) * (1.0 - p[PKY3] * abs(gy)) * sk * p[LKY]
+    else:
+        xk = fz / (p[PKY2] * fz0)
+        kya = p[PKY1] * fz0 * (2.0 * xk / (1.0 + xk * xk)) * (1.0 - p[PKY3] * abs(gy)) * p[LKY]
+    return kxk, kya
+
+
+@njit(**_JIT_INLINE)
+def _mf(p, fz, kappa, alpha_s, gamma_s, red, scalar, v6):
     """Combined-slip Fx, Fy from kappa, alpha* = tan(alpha) sgn(vx), gamma* = sin(gamma) and the
     low-speed shift factor ``red``. Returns (fx, fy, mux, muy). ``p``: packed array or its tuple.
     ``scalar`` (constant): fast-path branches in the elementary functions (scalar callers) or
-    branch-free code (array loops, vectorised); see :func:`fastmath.atan_k`. Same values."""
+    branch-free code (array loops, vectorised); see :func:`fastmath.atan_k`. Same values.
+    ``v6`` (constant): MF 6.1/6.2 terms (inflation pressure, camber terms of MF 6.x) instead of
+    the MF 5.2 ones; with ``v6`` False the compiled code is the MF 5.2 kernel, operation for
+    operation (the MF 6 branches fold away at compile time)."""
     if fz <= 0.0:
         return 0.0, 0.0, 0.0, 0.0
     fz0 = p[FNOMIN] * p[LFZO]
     dfz = (fz - fz0) / fz0
-    gx = gamma_s * p[LGAX]
-    gy = gamma_s * p[LGAY]
+    if v6:
+        gx = gamma_s  # MF 6.x has no camber scaling factors LGAX/LGAY
+        gy = gamma_s
+    else:
+        gx = gamma_s * p[LGAX]
+        gy = gamma_s * p[LGAY]
+    dpi = _pressure_increment(p, v6)
 
     # The four Magic-Formula chains (Fx0, Fy0, Gxa, Gyk) are independent; they are written
     # level by level (all inner atans, then all outer atans, then sin/cos) so that the CPU
     # overlaps their latencies in the scalar plant. Same operations as the equations above.
+    kxk, kya = _stiffnesses(p, fz, fz0, dfz, gy, dpi, scalar, v6)
 
     # ---- pure longitudinal: coefficients
     shx = (p[PHX1] + p[PHX2] * dfz) * p[LHX] * red
     kx = kappa + shx
     cx = p[PCX1] * p[LCX]
     mux = (p[PDX1] + p[PDX2] * dfz) * (1.0 - p[PDX3] * gx * gx) * p[LMUX]
+    if v6:
+        mux = mux * (1.0 + p[PPX3] * dpi + p[PPX4] * dpi * dpi)  # 4.E13
     dx = mux * fz
     ex = (p[PEX1] + p[PEX2] * dfz + p[PEX3] * dfz * dfz) * (1.0 - p[PEX4] * _sgn(kx)) * p[LEX]
     if ex > 1.0:
         ex = 1.0
-    kxk = fz * (p[PKX1] + p[PKX2] * dfz) * fm.exp_k(p[PKX3] * dfz, scalar) * p[LKX]
     bx = kxk / (cx * dx + EPS * _sgn(dx))
     svx = fz * (p[PVX1] + p[PVX2] * dfz) * p[LVX] * p[LMUX] * red
     bk = bx * kx
 
     # ---- pure lateral: coefficients
-    shy = ((p[PHY1] + p[PHY2] * dfz) * p[LHY] + p[PHY3] * gy) * red
+    if v6:
+        # camber: 4.E28 SVyg, 4.E30 Kyg0, shift 4.E27 (zeta = 1, no turn slip)
+        svyg = fz * (p[PVY3] + p[PVY4] * dfz) * gy * p[LKYC] * p[LMUY]
+        kyg0 = fz * (p[PKY6] + p[PKY7] * dfz) * (1.0 + p[PPY5] * dpi) * p[LKYC]
+        shy = (
+            (p[PHY1] + p[PHY2] * dfz) * p[LHY] + (kyg0 * gy - svyg) / (kya + EPS * _sgn(kya))
+        ) * red
+        svy = (fz * (p[PVY1] + p[PVY2] * dfz) * p[LVY] * p[LMUY] + svyg) * red  # 4.E29
+    else:
+        shy = ((p[PHY1] + p[PHY2] * dfz) * p[LHY] + p[PHY3] * gy) * red
+        svy = (
+            fz * ((p[PVY1] + p[PVY2] * dfz) * p[LVY] + (p[PVY3] + p[PVY4] * dfz) * gy)
+            * p[LMUY] * red
+        )  # fmt: skip
     ay = alpha_s + shy
     cy = p[PCY1] * p[LCY]
     muy = (p[PDY1] + p[PDY2] * dfz) * (1.0 - p[PDY3] * gy * gy) * p[LMUY]
+    if v6:
+        muy = muy * (1.0 + p[PPY3] * dpi + p[PPY4] * dpi * dpi)  # 4.E23
     dy = muy * fz
-    ey = (p[PEY1] + p[PEY2] * dfz) * (1.0 - (p[PEY3] + p[PEY4] * gy) * _sgn(ay)) * p[LEY]
+    if v6:  # 4.E24
+        ey = (
+            (p[PEY1] + p[PEY2] * dfz)
+            * (1.0 + p[PEY5] * gy * gy - (p[PEY3] + p[PEY4] * gy) * _sgn(ay)) * p[LEY]
+        )  # fmt: skip
+    else:
+        ey = (p[PEY1] + p[PEY2] * dfz) * (1.0 - (p[PEY3] + p[PEY4] * gy) * _sgn(ay)) * p[LEY]
     if ey > 1.0:
         ey = 1.0
-    xk = fz / (p[PKY2] * fz0)
-    kya = p[PKY1] * fz0 * (2.0 * xk / (1.0 + xk * xk)) * (1.0 - p[PKY3] * abs(gy)) * p[LKY]
     by = kya / (cy * dy + EPS * _sgn(dy))
-    svy = fz * ((p[PVY1] + p[PVY2] * dfz) * p[LVY] + (p[PVY3] + p[PVY4] * dfz) * gy) * p[LMUY] * red
     ba = by * ay
 
     # ---- combined: weighting-function coefficients
     rbx2k = p[RBX2] * kappa
-    bxa = p[RBX1] / math.sqrt(1.0 + rbx2k * rbx2k) * p[LXAL]
+    rbx1 = p[RBX1]
+    if v6:
+        rbx1 = rbx1 + p[RBX3] * gx * gx  # 4.E54
+    bxa = rbx1 / math.sqrt(1.0 + rbx2k * rbx2k) * p[LXAL]
     cxa = p[RCX1]
     exa = p[REX1] + p[REX2] * dfz
     if exa > 1.0:
@@ -250,7 +355,10 @@ def _mf(p, fz, kappa, alpha_s, gamma_s, red, scalar):
     shxa = p[RHX1]
     u = bxa * (alpha_s + shxa)
     rby2a = p[RBY2] * (alpha_s - p[RBY3])
-    byk = p[RBY1] / math.sqrt(1.0 + rby2a * rby2a) * p[LYKA]
+    rby1 = p[RBY1]
+    if v6:
+        rby1 = rby1 + p[RBY4] * gy * gy  # 4.E62
+    byk = rby1 / math.sqrt(1.0 + rby2a * rby2a) * p[LYKA]
     cyk = p[RCY1]
     eyk = p[REY1] + p[REY2] * dfz
     if eyk > 1.0:
@@ -317,12 +425,31 @@ def combined_forces(p, fz, kappa, alpha, gamma, vx):
 
 
 @njit(**_JIT_INLINE)
-def _combined_forces(p, fz, kappa, alpha, gamma, vx, scalar):
+def _combined_forces_v(p, fz, kappa, alpha, gamma, vx, scalar, v6):
     alpha_s = fm.tan(alpha) * _sgn(vx)
     gamma_s = fm.sin_k(gamma, scalar)
     red = _low_speed_weight(vx, p[VXLOW], scalar)
-    fx, fy, _, _ = _mf(p, fz, kappa, alpha_s, gamma_s, red, scalar)
+    fx, fy, _, _ = _mf(p, fz, kappa, alpha_s, gamma_s, red, scalar, v6)
     return fx, fy
+
+
+@njit(**_JIT_INLINE)
+def _combined_forces(p, fz, kappa, alpha, gamma, vx, scalar):
+    if is_mf6(p):
+        return _combined_forces_v(p, fz, kappa, alpha, gamma, vx, scalar, True)
+    return _combined_forces_v(p, fz, kappa, alpha, gamma, vx, scalar, False)
+
+
+@njit(**_JIT)
+def peak_friction(p, fz, gamma):
+    """Peak friction factors ``(mux, muy) = (Dx/Fz, Dy/Fz)`` (-) at load ``fz`` (N) and camber
+    ``gamma`` (rad), scaling factors (and for MF 6.x the inflation pressure) included."""
+    gs = fm.sin(gamma)
+    if is_mf6(p):
+        _, _, mux, muy = _mf(p, fz, 0.0, 0.0, gs, 1.0, True, True)
+    else:
+        _, _, mux, muy = _mf(p, fz, 0.0, 0.0, gs, 1.0, True, False)
+    return mux, muy
 
 
 @njit(**_JIT)
@@ -333,24 +460,38 @@ def slip_stiffnesses(p, fz, gamma):
         return 0.0, 0.0
     fz0 = p[FNOMIN] * p[LFZO]
     dfz = (fz - fz0) / fz0
+    if is_mf6(p):
+        gy = fm.sin(gamma)
+        return _stiffnesses(p, fz, fz0, dfz, gy, _pressure_increment(p, True), True, True)
     gy = fm.sin(gamma) * p[LGAY]
-    kxk = fz * (p[PKX1] + p[PKX2] * dfz) * fm.exp(p[PKX3] * dfz) * p[LKX]
-    xk = fz / (p[PKY2] * fz0)
-    kya = p[PKY1] * fz0 * (2.0 * xk / (1.0 + xk * xk)) * (1.0 - p[PKY3] * abs(gy)) * p[LKY]
-    return kxk, kya
+    return _stiffnesses(p, fz, fz0, dfz, gy, 0.0, True, False)
 
 
 @njit(**_JIT)
-def rolling_resistance_moment(p, fz, fx, vx):
-    """MF 5.2 rolling-resistance moment My (N m, ISO-W; negative when rolling forward).
+def rolling_resistance_moment(p, fz, fx, vx, gamma=0.0):
+    """Rolling-resistance moment My (N m, ISO-W; negative when rolling forward).
 
-    ``My = -sgn(vx) (1 - W(vx)) R0 Fz (QSY1 + QSY2 Fx/Fz0 + QSY3 |vx/V0| + QSY4 (vx/V0)^4) LMY``
-    with ``Fz0 = FNOMIN``, ``V0 = LONGVL`` and the low-speed factor ``1 - W`` of
+    MF 5.2: ``My = -sgn(vx) (1 - W(vx)) R0 Fz (QSY1 + QSY2 Fx/Fz0 + QSY3 |vx/V0| + QSY4 (vx/V0)^4)
+    LMY`` with ``Fz0 = FNOMIN``, ``V0 = LONGVL`` and the low-speed factor ``1 - W`` of
     :func:`low_speed_weight` making the sign change at standstill smooth (My = 0 at vx = 0).
+
+    MF 6.x (Besselink, Schmeitz & Pacejka 2010, eq. A48; the same sign and low-speed factor):
+    ``My = -sgn(vx) (1 - W) R0 Fz0 LMY (QSY1 + QSY2 Fx/Fz0 + QSY3 |vx/V0| + QSY4 (vx/V0)^4
+    + (QSY5 + QSY6 Fz/Fz0) gamma^2) (Fz/Fz0)^QSY7 (p/p0)^QSY8``, ``gamma`` the camber (rad).
     """
     if fz <= 0.0:
         return 0.0
     v = vx / p[LONGVL]
+    if is_mf6(p):
+        fz0 = p[FNOMIN]
+        pr = 1.0 if p[INFLPRES] <= 0.0 else p[INFLPRES] / p[NOMPRES]
+        my = (
+            p[UNLOADED_RADIUS] * fz0 * p[LMY]
+            * (p[QSY1] + p[QSY2] * fx / fz0 + p[QSY3] * abs(v) + p[QSY4] * v * v * v * v
+               + (p[QSY5] + p[QSY6] * fz / fz0) * gamma * gamma)
+            * (fz / fz0) ** p[QSY7] * pr ** p[QSY8]
+        )  # fmt: skip
+        return -_sgn(vx) * low_speed_weight(vx, p[VXLOW]) * my
     my = (
         p[UNLOADED_RADIUS]
         * fz
@@ -361,17 +502,36 @@ def rolling_resistance_moment(p, fz, fx, vx):
 
 
 @njit(**_JIT)
-def relaxation_lengths(p, fz, gamma):
-    """MF 5.2 relaxation lengths (m).
+def carcass_stiffnesses(p, fz):
+    """MF 6.x overall carcass stiffnesses (N/m), Besselink et al. 2010 eqs. 17-18:
+    ``Cx = LONGITUDINAL_STIFFNESS (1 + PCFX1 dfz + PCFX2 dfz^2)(1 + PCFX3 dpi)`` and
+    ``Cy = LATERAL_STIFFNESS (1 + PCFY1 dfz + PCFY2 dfz^2)(1 + PCFY3 dpi)``."""
+    fz0 = p[FNOMIN] * p[LFZO]
+    dfz = (fz - fz0) / fz0
+    dpi = _pressure_increment(p, True)
+    cx = p[LONGITUDINAL_STIFFNESS] * (1.0 + p[PCFX1] * dfz + p[PCFX2] * dfz * dfz)
+    cy = p[LATERAL_STIFFNESS] * (1.0 + p[PCFY1] * dfz + p[PCFY2] * dfz * dfz)
+    return cx * (1.0 + p[PCFX3] * dpi), cy * (1.0 + p[PCFY3] * dpi)
 
-    ``sigma_kappa = Fz (PTX1 + PTX2 dfz) exp(-PTX3 dfz) (R0 / Fz0) LSGKP`` and
+
+@njit(**_JIT)
+def relaxation_lengths(p, fz, gamma):
+    """Relaxation lengths (m).
+
+    MF 5.2: ``sigma_kappa = Fz (PTX1 + PTX2 dfz) exp(-PTX3 dfz) (R0 / Fz0) LSGKP`` and
     ``sigma_alpha = PTY1 sin(2 atan(Fz / (PTY2 Fz0 LFZO))) (1 - PKY3 |gamma_y|) R0 LFZO LSGAL``,
-    ``Fz0 = FNOMIN``. Fz is floored at ``SIGMA_FZ_FLOOR * Fz0'`` so that the lengths stay positive
-    for a wheel in the air (the transient-slip ODE needs sigma > 0).
+    ``Fz0 = FNOMIN``. MF 6.x (Besselink et al. 2010, eq. 19): ``sigma_kappa = Kx / Cx``,
+    ``sigma_alpha = |Ky| / Cy`` with the carcass stiffnesses of :func:`carcass_stiffnesses`.
+    Fz is floored at ``SIGMA_FZ_FLOOR * Fz0'`` so that the lengths stay positive for a wheel in
+    the air (the transient-slip ODE needs sigma > 0).
     """
     fz0 = p[FNOMIN]
     fz0p = fz0 * p[LFZO]
     fze = max(fz, SIGMA_FZ_FLOOR * fz0p)
+    if is_mf6(p):
+        kxk, kya = slip_stiffnesses(p, fze, gamma)
+        cx, cy = carcass_stiffnesses(p, fze)
+        return abs(kxk) / cx, abs(kya) / cy
     dfz = (fze - fz0p) / fz0p
     r0 = p[UNLOADED_RADIUS]
     sk = fze * (p[PTX1] + p[PTX2] * dfz) * fm.exp(-p[PTX3] * dfz) * (r0 / fz0) * p[LSGKP]
@@ -447,20 +607,27 @@ def low_speed_forces(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy):
         if ky != 0.0:
             a_d = alpha_t - kv * vsy / ky
     red = low_speed_weight(vx, p[VXLOW])
-    fx, fy, _, _ = _mf(p, fz, k_d, a_d * _sgn(vx), fm.sin(gamma), red, True)
+    if is_mf6(p):
+        fx, fy, _, _ = _mf(p, fz, k_d, a_d * _sgn(vx), fm.sin(gamma), red, True, True)
+    else:
+        fx, fy, _, _ = _mf(p, fz, k_d, a_d * _sgn(vx), fm.sin(gamma), red, True, False)
     return fx, fy
 
 
 @njit(**_JIT)
 def vertical_stiffness(p):
     """Vertical stiffness Cz (N/m): VERTICAL_STIFFNESS, else ``Q_FZ1 FNOMIN / R0``, else the
-    stiffness that gives a 3 % R0 deflection at FNOMIN."""
+    stiffness that gives a 3 % R0 deflection at FNOMIN; for MF 6.x times ``1 + PFZ1 dpi``
+    (inflation pressure, Besselink et al. 2010 eq. 5)."""
     cz = p[VERTICAL_STIFFNESS]
-    if cz > 0.0:
-        return cz
-    if p[Q_FZ1] > 0.0:
-        return p[Q_FZ1] * p[FNOMIN] / p[UNLOADED_RADIUS]
-    return p[FNOMIN] / (0.03 * p[UNLOADED_RADIUS])
+    if not cz > 0.0:
+        if p[Q_FZ1] > 0.0:
+            cz = p[Q_FZ1] * p[FNOMIN] / p[UNLOADED_RADIUS]
+        else:
+            cz = p[FNOMIN] / (0.03 * p[UNLOADED_RADIUS])
+    if is_mf6(p):
+        cz = cz * (1.0 + p[PFZ1] * _pressure_increment(p, True))
+    return cz
 
 
 @njit(**_JIT)
@@ -490,10 +657,18 @@ def combined_forces_array(p, fz, kappa, alpha, gamma, vx, out_fx, out_fy):
     The coefficients are read into a tuple (registers) before the loop: loads from ``p`` could
     alias the output arrays, which would keep LLVM from hoisting and vectorising them."""
     c = to_fixed_tuple(p, N_COEF)
-    for i in range(fz.shape[0]):
-        fx, fy = _combined_forces(c, fz[i], kappa[i], alpha[i], gamma[i], vx[i], False)
-        out_fx[i] = fx
-        out_fy[i] = fy
+    if is_mf6(c):  # one loop per version: each is the straight-line code of its version
+        for i in range(fz.shape[0]):
+            fx, fy = _combined_forces_v(c, fz[i], kappa[i], alpha[i], gamma[i], vx[i], False, True)
+            out_fx[i] = fx
+            out_fy[i] = fy
+    else:
+        for i in range(fz.shape[0]):
+            fx, fy = _combined_forces_v(
+                c, fz[i], kappa[i], alpha[i], gamma[i], vx[i], False, False
+            )
+            out_fx[i] = fx
+            out_fy[i] = fy
 
 
 @njit(cache=True, error_model="numpy", parallel=True)

@@ -23,9 +23,10 @@ from . import coefficients as C
 from .tir import SI_UNITS, TirEntry, TirFile, read_tir_file, write_tir_file
 
 #: FITTYP values of MF 5.2 (6 = MF-Tyre 5.x, 21 = PAC2002).
-SUPPORTED_FITTYP = (6, 21)
-#: FITTYP values of MF 6.x, refused until implemented.
-MF6_FITTYP = (61, 62)
+SUPPORTED_FITTYP = C.FITTYP_MF52
+#: FITTYP values of MF 6.1/6.2 (:class:`wheelslip.tire.MagicFormula61`).
+MF6_FITTYP = C.FITTYP_MF6
+_VERSION = {6: "5.2", 21: "5.2", 61: "6.1", 62: "6.2"}
 EPS = 1e-6
 
 
@@ -50,20 +51,45 @@ def _low_speed_weight(vx: np.ndarray, vxlow: float) -> np.ndarray:
     return np.where(avx >= vxlow, 1.0, w)
 
 
+def _fmt_fit(fit: object) -> str:
+    return str(int(fit)) if isinstance(fit, float) and fit.is_integer() else repr(fit)
+
+
+def _class_for(fit: object) -> type[MagicFormula52] | None:
+    """The class that evaluates FITTYP ``fit`` (a float read from a file), or None."""
+    if not isinstance(fit, float):
+        return None
+    if fit in SUPPORTED_FITTYP:
+        return MagicFormula52
+    if fit in MF6_FITTYP:
+        from .mf61 import MagicFormula61
+
+        return MagicFormula61
+    return None
+
+
 class MagicFormula52:
     """Immutable MF 5.2 tire: coefficients in SI, evaluation in numpy, packed array for numba.
+
+    Construction, file I/O and scaling are shared with :class:`wheelslip.tire.MagicFormula61`
+    (a subclass, so every consumer of a tire takes either); :attr:`version` tells them apart.
 
     Parameters
     ----------
     coefficients : mapping
-        ``.tir`` key -> value (SI). Must contain every key of ``coefficients.REQUIRED``; missing
-        secondary coefficients take the MF-Tyre defaults (``coefficients.DEFAULTS``). Keys not used
-        by the model are kept (``extra``) and written back by :meth:`to_tir`.
+        ``.tir`` key -> value (SI). Must contain every required key of the version
+        (``coefficients.required_for``); missing secondary coefficients take the MF-Tyre
+        defaults (``coefficients.DEFAULTS``) with one warning. Keys not used by the model are
+        kept (``extra``) and written back by :meth:`to_tir`.
     name : str
         Label (file name).
     """
 
     __slots__ = ("_coef", "_extra", "_layout", "_packed", "name", "fittyp")
+
+    #: FITTYP values this class evaluates, and the one assumed when a file has none.
+    FITTYPS: tuple[int, ...] = SUPPORTED_FITTYP
+    DEFAULT_FITTYP: int = 6
 
     def __init__(
         self,
@@ -86,22 +112,32 @@ class MagicFormula52:
                     raise TireFileError(f"{name}: {k}: expected a finite number, got {val!r}")
             else:
                 extra[k] = val
-        missing = [k for k in C.REQUIRED if k not in coef]
+        fittyp = coef.setdefault("FITTYP", float(self.DEFAULT_FITTYP))
+        if fittyp not in self.FITTYPS:
+            raise TireFileError(f"{name}: FITTYP: {self._fittyp_hint(fittyp)}")
+        fit = int(fittyp)
+        missing = [k for k in C.required_for(fit) if k not in coef]
         if missing:
             raise TireFileError(f"{name}: missing required coefficient {missing[0]}")
-        defaulted = [k for k in C.NAMES if k not in coef]
+        own = C.names_for(fit)
+        defaulted = [k for k in own if k not in coef]
+        for k in C.NAMES:
+            if k not in coef:
+                coef[k] = C.DEFAULTS[k]
+        if fit in MF6_FITTYP and "INFLPRES" in defaulted:
+            coef["INFLPRES"] = coef["NOMPRES"]  # operating pressure = nominal
         if defaulted and _warn:
             warnings.warn(
-                f"{name}: {len(defaulted)} MF 5.2 coefficients missing, using MF-Tyre defaults: "
-                + ", ".join(f"{k}={C.DEFAULTS[k]:g}" for k in defaulted),
+                f"{name}: {len(defaulted)} MF {_VERSION[fit]} coefficients missing, using "
+                "MF-Tyre defaults: " + ", ".join(f"{k}={coef[k]:g}" for k in defaulted),
                 stacklevel=3,
             )
-        for k in defaulted:
-            coef[k] = C.DEFAULTS[k]
-        for k, lo in (("FNOMIN", 0.0), ("UNLOADED_RADIUS", 0.0)):
-            if not coef[k] > lo:
+        positive = ["FNOMIN", "UNLOADED_RADIUS"]
+        if fit in MF6_FITTYP:
+            positive += ["NOMPRES", "INFLPRES", "LONGITUDINAL_STIFFNESS", "LATERAL_STIFFNESS"]
+        for k in positive:
+            if not coef[k] > 0.0:
                 raise TireFileError(f"{name}: {k}: expected > 0, got {coef[k]!r}")
-        fittyp = extra.get("FITTYP", 6)
         object.__setattr__(self, "_coef", MappingProxyType(coef))
         object.__setattr__(self, "_extra", MappingProxyType(extra))
         object.__setattr__(self, "_layout", _layout)
@@ -109,43 +145,71 @@ class MagicFormula52:
         packed.setflags(write=False)
         object.__setattr__(self, "_packed", packed)
         object.__setattr__(self, "name", name)
-        object.__setattr__(self, "fittyp", int(fittyp) if isinstance(fittyp, float | int) else 6)
+        object.__setattr__(self, "fittyp", fit)
+
+    @classmethod
+    def _fittyp_hint(cls, fittyp: object) -> str:
+        """Why ``fittyp`` is refused by this class, and what to use instead (one line)."""
+        if isinstance(fittyp, float) and fittyp in MF6_FITTYP and cls.FITTYPS != MF6_FITTYP:
+            return (
+                f"{int(fittyp)} is MF {_VERSION[int(fittyp)]}, expected {cls._fittyp_list()} "
+                "for this class: read the file with wheelslip.tire.load() (any version)"
+            )
+        if isinstance(fittyp, float) and fittyp in SUPPORTED_FITTYP and cls.FITTYPS != (
+            SUPPORTED_FITTYP
+        ):
+            return (
+                f"{int(fittyp)} is MF 5.2, expected {cls._fittyp_list()} for this class: read "
+                "the file with wheelslip.tire.load() (any version)"
+            )
+        return (
+            f"unsupported value {fittyp!r}, expected 6 or 21 (MF 5.2), 61 (MF 6.1) or 62 "
+            "(MF 6.2)"
+        )
+
+    @classmethod
+    def _fittyp_list(cls) -> str:
+        return " or ".join(str(f) for f in cls.FITTYPS)
+
+    @property
+    def version(self) -> str:
+        """Magic Formula version: ``"5.2"``, ``"6.1"`` or ``"6.2"``."""
+        return _VERSION[self.fittyp]
 
     def __setattr__(self, key: str, value: Any) -> None:
-        raise AttributeError(f"MagicFormula52 is immutable (tried to set {key!r})")
+        raise AttributeError(f"{type(self).__name__} is immutable (tried to set {key!r})")
 
     def __repr__(self) -> str:
-        return f"MagicFormula52(name={self.name!r}, FNOMIN={self['FNOMIN']:g} N, R0={self.r0:g} m)"
+        return (
+            f"{type(self).__name__}(name={self.name!r}, FNOMIN={self['FNOMIN']:g} N, "
+            f"R0={self.r0:g} m)"
+        )
 
     # ---- construction ---------------------------------------------------------------------
     @classmethod
     def from_tir(cls, path: str | Path) -> MagicFormula52:
-        """Read a .tir file (MF 5.2, FITTYP 6 or 21); values are converted to SI.
+        """Read a .tir file; values are converted to SI.
+
+        ``MagicFormula52.from_tir`` reads every supported version and returns the matching class
+        (a :class:`MagicFormula61` for FITTYP 61/62, a subclass); ``MagicFormula61.from_tir``
+        reads MF 6.1/6.2 only. :func:`wheelslip.tire.load` is the same as the former.
 
         Raises
         ------
         TireFileError
-            Missing file or required coefficient, non-numeric value, unknown unit, or a FITTYP that
-            is not MF 5.2 (MF 6.1 files, FITTYP 61/62, are refused: not supported yet).
+            Missing file or required coefficient, non-numeric value, unknown unit, or a FITTYP
+            that is not 6/21 (MF 5.2), 61 (MF 6.1) or 62 (MF 6.2) or not read by this class.
         """
         tf = read_tir_file(path)
         vals = tf.values()
         lines = tf.lines()
         label = Path(path).name
-        fit = vals.get("FITTYP")
-        if fit is not None:
-            if not isinstance(fit, float) or int(fit) not in SUPPORTED_FITTYP:
-                line = lines["FITTYP"]
-                if isinstance(fit, float) and int(fit) in MF6_FITTYP:
-                    raise TireFileError(
-                        f"{tf.path}:{line}: FITTYP = {int(fit)} is MF 6.1; MF 6.1 is not supported "
-                        f"yet (expected FITTYP 6 or 21, MF 5.2)"
-                    )
-                raise TireFileError(
-                    f"{tf.path}:{line}: FITTYP: unsupported value {fit!r}, expected 6 or 21 "
-                    "(MF 5.2)"
-                )
-        for key in C.REQUIRED:
+        fit = vals.get("FITTYP", float(cls.DEFAULT_FITTYP))
+        target = _class_for(fit)
+        if target is None or not issubclass(target, cls):
+            line = lines.get("FITTYP", tf.n_lines)
+            raise TireFileError(f"{tf.path}:{line}: FITTYP = {_fmt_fit(fit)}: {cls._fittyp_hint(fit)}")
+        for key in C.required_for(int(fit)):
             if key not in vals:
                 sec = C.SECTION[key]
                 if sec in tf.section_line:
@@ -160,7 +224,7 @@ class MagicFormula52:
                 raise TireFileError(
                     f"{tf.path}:{lines[key]}: {key}: expected a number, got {vals[key]!r}"
                 )
-        return cls(vals, name=label, _layout=tf)
+        return target(vals, name=label, _layout=tf)
 
     def with_scaling(self, **factors: float) -> MagicFormula52:
         """A new tire with the given scaling factors (e.g. ``LMUX=0.6``) replacing the current ones.
@@ -171,12 +235,13 @@ class MagicFormula52:
             Unknown scaling-factor name or a value that is not a finite number >= 0.
         """
         new = dict(self._coef)
+        allowed = C.scaling_factors_for(self.fittyp)
         for key, val in factors.items():
             k = key.upper()
-            if k not in C.SCALING_FACTORS:
+            if k not in allowed:
                 raise ConfigError(
-                    f"with_scaling: unknown scaling factor {key!r}, expected one of "
-                    f"{', '.join(C.SCALING_FACTORS)}"
+                    f"with_scaling: unknown MF {self.version} scaling factor {key!r}, expected "
+                    f"one of {', '.join(allowed)}"
                 )
             try:
                 v = float(val)
@@ -186,19 +251,19 @@ class MagicFormula52:
                 raise ConfigError(f"with_scaling: {k}: expected a finite number >= 0, got {val!r}")
             new[k] = v
         new.update(self._extra)
-        return MagicFormula52(new, name=self.name, _layout=self._layout, _warn=False)
+        return type(self)(new, name=self.name, _layout=self._layout, _warn=False)
 
     def with_coefficients(self, **values: float) -> MagicFormula52:
         """A new tire with any coefficients replaced (no warning for defaults)."""
         new = dict(self._coef)
         new.update(self._extra)
         new.update({k.upper(): v for k, v in values.items()})
-        return MagicFormula52(new, name=self.name, _layout=self._layout, _warn=False)
+        return type(self)(new, name=self.name, _layout=self._layout, _warn=False)
 
     def to_tir(self, path: str | Path) -> None:
         """Write a .tir file (SI units, LF endings) that :meth:`from_tir` reads back equal."""
-        vals: dict[str, Any] = {**self._extra, **self._coef}
-        vals.setdefault("FITTYP", float(self.fittyp))
+        own = C.names_for(self.fittyp)
+        vals: dict[str, Any] = {**self._extra, **{k: self._coef[k] for k in own}}
         written: set[str] = set()
         sections: list[tuple[str, list[TirEntry]]] = []
         layout = self._layout
@@ -222,10 +287,10 @@ class MagicFormula52:
             sections.insert(0, ("UNITS", units))
             names.insert(0, "UNITS")
             written.update(SI_UNITS)
-        for key in [*C.NAMES, *vals]:
+        for key in [*own, *vals]:
             if key in written:
                 continue
-            sec = C.SECTION.get(key, "MODEL" if key == "FITTYP" else "WHEELSLIP_EXTRA")
+            sec = C.SECTION.get(key, "WHEELSLIP_EXTRA")
             if sec not in names:
                 sections.append((sec, []))
                 names.append(sec)
