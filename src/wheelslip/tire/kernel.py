@@ -269,9 +269,9 @@ def _stiffnesses(p, fz, fz0, dfz, gy, dpi, scalar, v6):
 
 
 @njit(**_JIT_INLINE)
-def _mf(p, fz, kappa, alpha_s, gamma_s, red, scalar, v6):
-    """Combined-slip Fx, Fy from kappa, alpha* = tan(alpha) sgn(vx), gamma* = sin(gamma) and the
-    low-speed shift factor ``red``. Returns (fx, fy, mux, muy). ``p``: packed array or its tuple.
+def _mf(p, fz, kappa, alpha_s, gamma, gamma_s, red, scalar, v6):
+    """Combined-slip Fx, Fy from kappa, alpha* = tan(alpha) sgn(vx), gamma (rad), gamma* =
+    sin(gamma) and the low-speed shift factor ``red``. Returns (fx, fy, mux, muy). ``p``: packed array or its tuple.
     ``scalar`` (constant): fast-path branches in the elementary functions (scalar callers) or
     branch-free code (array loops, vectorised); see :func:`fastmath.atan_k`. Same values.
     ``v6`` (constant): MF 6.1/6.2 terms (inflation pressure, camber terms of MF 6.x) instead of
@@ -282,10 +282,12 @@ def _mf(p, fz, kappa, alpha_s, gamma_s, red, scalar, v6):
     fz0 = p[FNOMIN] * p[LFZO]
     dfz = (fz - fz0) / fz0
     if v6:
-        gx = gamma_s  # MF 6.x has no camber scaling factors LGAX/LGAY
+        gm = gamma  # 4.E13 has gamma, not gamma* (as MFeval); no LGAX/LGAY in MF 6.x
+        gx = gamma_s
         gy = gamma_s
     else:
         gx = gamma_s * p[LGAX]
+        gm = gx
         gy = gamma_s * p[LGAY]
     dpi = _pressure_increment(p, v6)
 
@@ -298,7 +300,7 @@ def _mf(p, fz, kappa, alpha_s, gamma_s, red, scalar, v6):
     shx = (p[PHX1] + p[PHX2] * dfz) * p[LHX] * red
     kx = kappa + shx
     cx = p[PCX1] * p[LCX]
-    mux = (p[PDX1] + p[PDX2] * dfz) * (1.0 - p[PDX3] * gx * gx) * p[LMUX]
+    mux = (p[PDX1] + p[PDX2] * dfz) * (1.0 - p[PDX3] * gm * gm) * p[LMUX]
     if v6:
         mux = mux * (1.0 + p[PPX3] * dpi + p[PPX4] * dpi * dpi)  # 4.E13
     dx = mux * fz
@@ -429,7 +431,7 @@ def _combined_forces_v(p, fz, kappa, alpha, gamma, vx, scalar, v6):
     alpha_s = fm.tan(alpha) * _sgn(vx)
     gamma_s = fm.sin_k(gamma, scalar)
     red = _low_speed_weight(vx, p[VXLOW], scalar)
-    fx, fy, _, _ = _mf(p, fz, kappa, alpha_s, gamma_s, red, scalar, v6)
+    fx, fy, _, _ = _mf(p, fz, kappa, alpha_s, gamma, gamma_s, red, scalar, v6)
     return fx, fy
 
 
@@ -446,9 +448,9 @@ def peak_friction(p, fz, gamma):
     ``gamma`` (rad), scaling factors (and for MF 6.x the inflation pressure) included."""
     gs = fm.sin(gamma)
     if is_mf6(p):
-        _, _, mux, muy = _mf(p, fz, 0.0, 0.0, gs, 1.0, True, True)
+        _, _, mux, muy = _mf(p, fz, 0.0, 0.0, gamma, gs, 1.0, True, True)
     else:
-        _, _, mux, muy = _mf(p, fz, 0.0, 0.0, gs, 1.0, True, False)
+        _, _, mux, muy = _mf(p, fz, 0.0, 0.0, gamma, gs, 1.0, True, False)
     return mux, muy
 
 
@@ -608,9 +610,9 @@ def low_speed_forces(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy):
             a_d = alpha_t - kv * vsy / ky
     red = low_speed_weight(vx, p[VXLOW])
     if is_mf6(p):
-        fx, fy, _, _ = _mf(p, fz, k_d, a_d * _sgn(vx), fm.sin(gamma), red, True, True)
+        fx, fy, _, _ = _mf(p, fz, k_d, a_d * _sgn(vx), gamma, fm.sin(gamma), red, True, True)
     else:
-        fx, fy, _, _ = _mf(p, fz, k_d, a_d * _sgn(vx), fm.sin(gamma), red, True, False)
+        fx, fy, _, _ = _mf(p, fz, k_d, a_d * _sgn(vx), gamma, fm.sin(gamma), red, True, False)
     return fx, fy
 
 

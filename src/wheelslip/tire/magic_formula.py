@@ -271,7 +271,9 @@ class MagicFormula52:
             for sec, entries in layout.sections:
                 new_entries = []
                 for e in entries:
-                    if e.key is None:
+                    if e.key is None or sec == "UNITS":
+                        # [UNITS] keys (already SI names) share names with data keys: [INERTIA]
+                        # MASS of MF 6.x files; they are written as read
                         new_entries.append(e)
                         continue
                     if e.key in written:
