@@ -22,13 +22,32 @@ def _best_time(fn: Callable[[], object], repeats: int = 3) -> float:
     return best
 
 
-def tire_evals_per_s(n: int = 1_000_000, seed: int = 0) -> float:
-    """Combined-slip Fx+Fy evaluations per second of the numba kernel (one core)."""
+def mf61_bench_tire():
+    """The default slick's coefficients as an MF 6.1 tire, 10 % over its nominal pressure with
+    the pressure and MF 6 camber terms on (magnitudes of MFeval's MF 6.1 sample). The cost of an
+    evaluation does not depend on the values, only on the version."""
+    from .tire import MagicFormula61, load_default
+    from .tire.coefficients import names_for
+
+    base = load_default()
+    coef = {k: base[k] for k in names_for(6) if k != "FITTYP"}
+    coef.update(
+        FITTYP=61, NOMPRES=2.0e5, INFLPRES=2.2e5, LONGITUDINAL_STIFFNESS=4.0e5,
+        LATERAL_STIFFNESS=2.3e5, PPX1=-1.0, PPX2=-0.14, PPX3=-0.06, PPX4=0.5, PPY1=0.4,
+        PPY2=1.1, PPY3=0.07, PPY4=-0.1, PPY5=-1.0, PKY4=2.0, PKY6=-1.1, PKY7=0.27, PEY5=0.0,
+        RBX3=0.0, RBY4=0.0,
+    )  # fmt: skip
+    return MagicFormula61(coef, name="default-as-mf61", _warn=False)
+
+
+def tire_evals_per_s(n: int = 1_000_000, seed: int = 0, tire=None) -> float:
+    """Combined-slip Fx+Fy evaluations per second of the numba kernel (one core); ``tire``
+    defaults to the packaged MF 5.2 slick."""
     from .tire import load_default
     from .tire.kernel import combined_forces_array
 
     rng = np.random.default_rng(seed)
-    p = load_default().packed
+    p = (tire if tire is not None else load_default()).packed
     fz = rng.uniform(1000.0, 6000.0, n)
     kappa = rng.uniform(-0.3, 0.3, n)
     alpha = rng.uniform(-0.2, 0.2, n)
@@ -121,6 +140,7 @@ def run_all() -> dict[str, float]:
     """Every figure, rounded for the report."""
     return {
         "tire_evals_per_s": round(tire_evals_per_s()),
+        "tire_evals_per_s_mf61": round(tire_evals_per_s(tire=mf61_bench_tire())),
         "plant_realtime_factor": round(plant_realtime_factor(), 1),
         "closed_loop_realtime_factor": round(closed_loop_realtime_factor(), 1),
         "mpc_gain_ms_N1450": round(mpc_gain_ms(1450), 3),

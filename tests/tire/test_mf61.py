@@ -411,3 +411,14 @@ def test_config_tire_file_accepts_mf61_and_the_car_runs(shared_tires, tmp_path):
         res = simulate("launch", controller="none", config=cfg, duration=2.0)
     vx = np.asarray(res.to_pandas()["vx"])
     assert np.all(np.isfinite(vx)) and vx[-1] > vx[0] + 5.0  # it accelerates on MF 6.1 tires
+
+
+def test_bench_mf61_tire_runs_the_mf6_branch():
+    from wheelslip import bench
+    from wheelslip.tire import load_default
+
+    t = bench.mf61_bench_tire()
+    assert t.version == "6.1" and t.pressure != t["NOMPRES"] and K.is_mf6(t.packed)
+    d = load_default()
+    assert float(t.forces(3000.0, 0.05, 0.02).fx) != float(d.forces(3000.0, 0.05, 0.02).fx)
+    assert bench.tire_evals_per_s(n=2000, tire=t) > 0.0

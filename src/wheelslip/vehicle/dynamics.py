@@ -6,8 +6,8 @@ plain-numpy formulation of the same right-hand side that the tests compare again
 Conventions: ISO-W axes (x forward, y left, z up), wheels ordered FL, FR, RL, RR, SI units.
 
 ``par`` is one float64 vector: the vehicle block (indices ``P_*``), the tire block (the tire's
-packed MF 5.2 coefficients, at ``OFF_TIRE``), the divergence bounds of the state (at
-``OFF_BOUNDS``) and the packed road (at ``OFF_ROAD``, variable length). Build it with
+packed Magic Formula coefficients, MF 5.2 or 6.x, at ``OFF_TIRE``), the divergence bounds of the
+state (at ``OFF_BOUNDS``) and the packed road (at ``OFF_ROAD``, variable length). Build it with
 :func:`pack_parameters`.
 """
 
@@ -407,7 +407,7 @@ def rhs_into(t, x, u, par, p4, dx, out):
             rx, ry = deflection_ratios(pw, fz, gam, kt, at)
             dk /= wv + (1.0 - wv) * rx
             da /= wv + (1.0 - wv) * ry
-        my = rolling_resistance_moment(pw, fz, fx, vxw)
+        my = rolling_resistance_moment(pw, fz, fx, vxw, gam)
 
         # wheel spin with the brake as a clamped static/kinetic friction torque
         t_other = t_drive - re * fx + my

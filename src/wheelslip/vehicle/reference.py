@@ -124,7 +124,7 @@ def rhs_reference(
             pi, fz[i], kt[i], sgn * at[i], gam[i], abs(vxw[i]), vsx, sgn * vyw[i]
         )
         fx[i], fy[i] = fxi, sgn * fyi
-        my[i] = K.rolling_resistance_moment.py_func(pi, fz[i], fx[i], vxw[i])
+        my[i] = K.rolling_resistance_moment.py_func(pi, fz[i], fx[i], vxw[i], gam[i])
         sk, sa = K.relaxation_lengths.py_func(pi, fz[i], gam[i])
         if abs(vxw[i]) < D.V_NL and fz[i] > 0:
             kx0, ky0 = K.slip_stiffnesses.py_func(pi, fz[i], gam[i])
