@@ -422,3 +422,11 @@ def test_bench_mf61_tire_runs_the_mf6_branch():
     d = load_default()
     assert float(t.forces(3000.0, 0.05, 0.02).fx) != float(d.forces(3000.0, 0.05, 0.02).fx)
     assert bench.tire_evals_per_s(n=2000, tire=t) > 0.0
+
+
+@pytest.mark.parametrize("fittyp", [6, 61])
+def test_speed_dependent_friction_is_refused_not_ignored(mf61, rich_tire, fittyp):
+    t = mf61 if fittyp == 61 else rich_tire
+    assert np.array_equal(t.with_coefficients(LMUV=0.0).packed, t.packed)
+    with pytest.raises(TireFileError, match=r"LMUV: expected 0 .*got 0.1"):
+        t.with_coefficients(LMUV=0.1)

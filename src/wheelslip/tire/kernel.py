@@ -1,4 +1,5 @@
-"""Numba kernel of the MF 5.2 (PAC2002) tire model: scalar functions for the simulator's hot loop.
+"""Numba kernel of the Magic Formula tire models MF 5.2 (PAC2002) and MF 6.1/6.2: scalar functions
+for the simulator's hot loop and array loops.
 
 Every function takes ``p``, the float64 coefficient array of
 :attr:`wheelslip.tire.MagicFormula52.packed` (order: :data:`wheelslip.tire.coefficients.NAMES`,
@@ -47,6 +48,29 @@ Combined slip (weighting functions)::
 
 ``sin(2 atan x)`` is evaluated as ``2x / (1 + x^2)`` and ``cos(atan x)`` as ``1/sqrt(1 + x^2)``
 (exact identities, fewer transcendental calls); the numpy reference does the same.
+
+MF 6.1/6.2 (FITTYP 61/62; Pacejka, *Tire and Vehicle Dynamics* 3rd ed. sect. 4.3.2, eqs.
+4.E1-4.E67 without turn slip, zeta = 1; Besselink, Schmeitz & Pacejka 2010). One kernel: ``_mf``
+takes a compile-time constant ``v6`` and the array loop and the scalar functions dispatch on
+``FITTYP`` once, so the MF 5.2 code is unchanged operation for operation. Where MF 6.x differs::
+
+    dpi = (INFLPRES - NOMPRES) / NOMPRES,  gamma* = sin(gamma), no LGAX/LGAY (gamma_x = gamma_y = gamma*)
+    mux = (PDX1 + PDX2 dfz)(1 + PPX3 dpi + PPX4 dpi^2)(1 - PDX3 gamma^2) LMUX             (4.E13)
+    Kx  = Fz (PKX1 + PKX2 dfz) exp(PKX3 dfz)(1 + PPX1 dpi + PPX2 dpi^2) LKX                (4.E15)
+    muy = (PDY1 + PDY2 dfz)(1 + PPY3 dpi + PPY4 dpi^2)(1 - PDY3 gamma*^2) LMUY            (4.E23)
+    Ey  = (PEY1 + PEY2 dfz)(1 + PEY5 gamma*^2 - (PEY3 + PEY4 gamma*) sgn ay) LEY <= 1      (4.E24)
+    Ky  = PKY1 Fz0' (1 + PPY1 dpi)(1 - PKY3 |gamma*|)
+          sin(PKY4 atan(Fz / ((PKY2 + PKY5 gamma*^2)(1 + PPY2 dpi) Fz0'))) LKY             (4.E25)
+    SVyg = Fz (PVY3 + PVY4 dfz) gamma* LKYC LMUY,  SVy = Fz (PVY1 + PVY2 dfz) LVY LMUY + SVyg
+    Kyg0 = Fz (PKY6 + PKY7 dfz)(1 + PPY5 dpi) LKYC                                         (4.E30)
+    SHy = (PHY1 + PHY2 dfz) LHY + (Kyg0 gamma* - SVyg) / (Ky + eps sgn Ky)                 (4.E27)
+    Bxa = (RBX1 + RBX3 gamma*^2) cos(atan(RBX2 kappa)) LXAL                                (4.E54)
+    Byk = (RBY1 + RBY4 gamma*^2) cos(atan(RBY2 (alpha* - RBY3))) LYKA                      (4.E62)
+
+``lambda'_mu`` (4.E8) is taken with ``A_mu = 1`` (= LMUX, LMUY; as MFeval and TNO MF-Tyre, so a
+road friction factor scales the whole curve); LMUV (friction falling with slip speed) is not
+modelled. Rolling resistance, relaxation lengths and rolling radius of MF 6.x: see
+:func:`rolling_resistance_moment`, :func:`relaxation_lengths`, :func:`effective_rolling_radius`.
 
 Low speed (MF-Tyre / MFeval): for ``|vx| < VXLOW`` the shifts SHx, SVx, SHy, SVy are multiplied by
 ``1 - W``, ``W = (1 + cos(pi |vx| / VXLOW)) / 2``, so that a standing tire with zero slip carries
@@ -634,7 +658,7 @@ def vertical_stiffness(p):
 
 @njit(**_JIT)
 def effective_rolling_radius(p, fz, omega):
-    """MF 5.2 effective rolling radius Re (m).
+    """Effective rolling radius Re (m), MF 5.2 and MF 6.x (Besselink et al. 2010 eqs. 1, 7).
 
     ``R_omega = R0 (Q_RE0 + Q_V1 (omega R0 / V0)^2)`` and
     ``Re = R_omega - (Fz0/Cz) (DREFF atan(BREFF Fz/Fz0) + FREFF Fz/Fz0)``, Fz0 = FNOMIN, Cz from

@@ -112,6 +112,12 @@ class MagicFormula52:
                     raise TireFileError(f"{name}: {k}: expected a finite number, got {val!r}")
             else:
                 extra[k] = val
+        lmuv = extra.get("LMUV", 0.0)
+        if lmuv != 0.0:  # 4.E7: friction falling with slip speed, not modelled
+            raise TireFileError(
+                f"{name}: LMUV: expected 0 (friction decay with slip speed is not modelled), "
+                f"got {lmuv!r}"
+            )
         fittyp = coef.setdefault("FITTYP", float(self.DEFAULT_FITTYP))
         if fittyp not in self.FITTYPS:
             raise TireFileError(f"{name}: FITTYP: {self._fittyp_hint(fittyp)}")
