@@ -482,15 +482,33 @@ def peak_friction(p, fz, gamma):
 def slip_stiffnesses(p, fz, gamma):
     """Longitudinal slip stiffness Kx (N per unit slip, > 0) and cornering stiffness Ky (N/rad,
     negative for the usual PKY1 < 0) at load ``fz`` (N) and camber ``gamma`` (rad)."""
+    if is_mf6(p):
+        return slip_stiffnesses_v(p, fz, gamma, True)
+    return slip_stiffnesses_v(p, fz, gamma, False)
+
+
+# ---- version-constant forms ----------------------------------------------------------------
+# ``f_v(..., v6)`` with a constant ``v6`` is the straight-line code of one version (forceinline,
+# the other branch folds away); ``f(...)`` picks the version from FITTYP. A caller that knows the
+# version for a whole computation (the plant's right-hand side) calls ``f_v`` directly: a
+# run-time version branch inside these small functions costs the plant ~10 % (measured).
+
+
+@njit(**_JIT_INLINE)
+def slip_stiffnesses_v(p, fz, gamma, v6):
+    """:func:`slip_stiffnesses` of the version ``v6`` (constant)."""
     if fz <= 0.0:
         return 0.0, 0.0
     fz0 = p[FNOMIN] * p[LFZO]
     dfz = (fz - fz0) / fz0
-    if is_mf6(p):
-        gy = fm.sin(gamma)
-        return _stiffnesses(p, fz, fz0, dfz, gy, _pressure_increment(p, True), True, True)
+    if v6:
+        dpi = _pressure_increment(p, True)
+        return _stiffnesses(p, fz, fz0, dfz, fm.sin(gamma), dpi, True, True)
     gy = fm.sin(gamma) * p[LGAY]
-    return _stiffnesses(p, fz, fz0, dfz, gy, 0.0, True, False)
+    kxk = fz * (p[PKX1] + p[PKX2] * dfz) * fm.exp(p[PKX3] * dfz) * p[LKX]
+    xk = fz / (p[PKY2] * fz0)
+    kya = p[PKY1] * fz0 * (2.0 * xk / (1.0 + xk * xk)) * (1.0 - p[PKY3] * abs(gy)) * p[LKY]
+    return kxk, kya
 
 
 @njit(**_JIT)
@@ -505,10 +523,18 @@ def rolling_resistance_moment(p, fz, fx, vx, gamma=0.0):
     ``My = -sgn(vx) (1 - W) R0 Fz0 LMY (QSY1 + QSY2 Fx/Fz0 + QSY3 |vx/V0| + QSY4 (vx/V0)^4
     + (QSY5 + QSY6 Fz/Fz0) gamma^2) (Fz/Fz0)^QSY7 (p/p0)^QSY8``, ``gamma`` the camber (rad).
     """
+    if is_mf6(p):
+        return rolling_resistance_moment_v(p, fz, fx, vx, gamma, True)
+    return rolling_resistance_moment_v(p, fz, fx, vx, gamma, False)
+
+
+@njit(**_JIT_INLINE)
+def rolling_resistance_moment_v(p, fz, fx, vx, gamma, v6):
+    """:func:`rolling_resistance_moment` of the version ``v6`` (constant)."""
     if fz <= 0.0:
         return 0.0
     v = vx / p[LONGVL]
-    if is_mf6(p):
+    if v6:
         fz0 = p[FNOMIN]
         pr = 1.0 if p[INFLPRES] <= 0.0 else p[INFLPRES] / p[NOMPRES]
         my = (
@@ -527,7 +553,7 @@ def rolling_resistance_moment(p, fz, fx, vx, gamma=0.0):
     return -_sgn(vx) * low_speed_weight(vx, p[VXLOW]) * my
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def carcass_stiffnesses(p, fz):
     """MF 6.x overall carcass stiffnesses (N/m), Besselink et al. 2010 eqs. 17-18:
     ``Cx = LONGITUDINAL_STIFFNESS (1 + PCFX1 dfz + PCFX2 dfz^2)(1 + PCFX3 dpi)`` and
@@ -551,11 +577,19 @@ def relaxation_lengths(p, fz, gamma):
     Fz is floored at ``SIGMA_FZ_FLOOR * Fz0'`` so that the lengths stay positive for a wheel in
     the air (the transient-slip ODE needs sigma > 0).
     """
+    if is_mf6(p):
+        return relaxation_lengths_v(p, fz, gamma, True)
+    return relaxation_lengths_v(p, fz, gamma, False)
+
+
+@njit(**_JIT_INLINE)
+def relaxation_lengths_v(p, fz, gamma, v6):
+    """:func:`relaxation_lengths` of the version ``v6`` (constant)."""
     fz0 = p[FNOMIN]
     fz0p = fz0 * p[LFZO]
     fze = max(fz, SIGMA_FZ_FLOOR * fz0p)
-    if is_mf6(p):
-        kxk, kya = slip_stiffnesses(p, fze, gamma)
+    if v6:
+        kxk, kya = slip_stiffnesses_v(p, fze, gamma, True)
         cx, cy = carcass_stiffnesses(p, fze)
         return abs(kxk) / cx, abs(kya) / cy
     dfz = (fze - fz0p) / fz0p
@@ -584,7 +618,15 @@ def transient_slip_rates(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx):
     dkappa_t, dalpha_t : float
         d(kappa')/dt and d(alpha')/dt (1/s). ``alpha'`` is a tangent (alpha* of the MF).
     """
-    sk, sa = relaxation_lengths(p, fz, gamma)
+    if is_mf6(p):
+        return transient_slip_rates_v(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx, True)
+    return transient_slip_rates_v(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx, False)
+
+
+@njit(**_JIT_INLINE)
+def transient_slip_rates_v(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx, v6):
+    """:func:`transient_slip_rates` of the version ``v6`` (constant)."""
+    sk, sa = relaxation_lengths_v(p, fz, gamma, v6)
     avx = abs(vx)
     return (-vsx - avx * kappa_t) / sk, (vsy - avx * alpha_t) / sa
 
@@ -614,29 +656,34 @@ def low_speed_forces(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy):
         alpha'_d   = alpha' - k_Vlow vsy / Ky                      (Ky  < 0: cornering stiffness)
 
     so that in the linear range ``Fx ~ Kx kappa' - k_Vlow vsx`` and ``Fy ~ Ky alpha' - k_Vlow vsy``
-    (a viscous damper on the slip speed, parallel to the carcass spring). The forces are the MF
-    5.2 combined-slip forces of :func:`combined_forces` evaluated at ``kappa'_d`` and
+    (a viscous damper on the slip speed, parallel to the carcass spring). The forces are the
+    combined-slip forces of :func:`combined_forces` evaluated at ``kappa'_d`` and
     ``alpha* = alpha'_d`` (the damping therefore saturates with the friction limit), with the
     low-speed shift reduction of MF-Tyre/MFeval (SHx, SVx, SHy, SVy times ``1 - W(vx)``).
     Above VXLOW the result equals ``combined_forces(p, fz, kappa', atan(alpha'), gamma, vx)``.
     KVLOW0 is a wheelslip extension of the .tir [MODEL] section (default 3000 N s/m).
     """
+    if is_mf6(p):
+        return low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy, True)
+    return low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy, False)
+
+
+@njit(**_JIT_INLINE)
+def low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy, v6):
+    """:func:`low_speed_forces` of the version ``v6`` (constant)."""
     if fz <= 0.0:
         return 0.0, 0.0
     kv = low_speed_damping(p, vx)
     k_d = kappa_t
     a_d = alpha_t
     if kv > 0.0:
-        kx, ky = slip_stiffnesses(p, fz, gamma)
+        kx, ky = slip_stiffnesses_v(p, fz, gamma, v6)
         if kx != 0.0:
             k_d = kappa_t - kv * vsx / kx
         if ky != 0.0:
             a_d = alpha_t - kv * vsy / ky
     red = low_speed_weight(vx, p[VXLOW])
-    if is_mf6(p):
-        fx, fy, _, _ = _mf(p, fz, k_d, a_d * _sgn(vx), gamma, fm.sin(gamma), red, True, True)
-    else:
-        fx, fy, _, _ = _mf(p, fz, k_d, a_d * _sgn(vx), gamma, fm.sin(gamma), red, True, False)
+    fx, fy, _, _ = _mf(p, fz, k_d, a_d * _sgn(vx), gamma, fm.sin(gamma), red, True, v6)
     return fx, fy
 
 
@@ -645,13 +692,21 @@ def vertical_stiffness(p):
     """Vertical stiffness Cz (N/m): VERTICAL_STIFFNESS, else ``Q_FZ1 FNOMIN / R0``, else the
     stiffness that gives a 3 % R0 deflection at FNOMIN; for MF 6.x times ``1 + PFZ1 dpi``
     (inflation pressure, Besselink et al. 2010 eq. 5)."""
+    if is_mf6(p):
+        return vertical_stiffness_v(p, True)
+    return vertical_stiffness_v(p, False)
+
+
+@njit(**_JIT_INLINE)
+def vertical_stiffness_v(p, v6):
+    """:func:`vertical_stiffness` of the version ``v6`` (constant)."""
     cz = p[VERTICAL_STIFFNESS]
     if not cz > 0.0:
         if p[Q_FZ1] > 0.0:
             cz = p[Q_FZ1] * p[FNOMIN] / p[UNLOADED_RADIUS]
         else:
             cz = p[FNOMIN] / (0.03 * p[UNLOADED_RADIUS])
-    if is_mf6(p):
+    if v6:
         cz = cz * (1.0 + p[PFZ1] * _pressure_increment(p, True))
     return cz
 
@@ -665,10 +720,18 @@ def effective_rolling_radius(p, fz, omega):
     :func:`vertical_stiffness`. If DREFF and FREFF are both 0 (not in the file), falls back to
     ``Re = R_omega - Fz/(3 Cz)`` (Pacejka 2nd ed. sect. 2.2: Re ~ R0 - rho/3). Fz < 0 counts as 0.
     """
+    if is_mf6(p):
+        return effective_rolling_radius_v(p, fz, omega, True)
+    return effective_rolling_radius_v(p, fz, omega, False)
+
+
+@njit(**_JIT_INLINE)
+def effective_rolling_radius_v(p, fz, omega, v6):
+    """:func:`effective_rolling_radius` of the version ``v6`` (constant)."""
     r0 = p[UNLOADED_RADIUS]
     fz0 = p[FNOMIN]
     fzp = max(fz, 0.0)
-    cz = vertical_stiffness(p)
+    cz = vertical_stiffness_v(p, v6)
     w = omega * r0 / p[LONGVL]
     r_om = r0 * (p[Q_RE0] + p[Q_V1] * w * w)
     if p[DREFF] == 0.0 and p[FREFF] == 0.0:

@@ -21,11 +21,12 @@ from numba import njit
 from ..slip import V_EPS
 from ..tire.coefficients import FNOMIN, LFZO, LMUX, LMUY, N_COEF, PDX1, PDX2, PDY1, PDY2
 from ..tire.kernel import (
-    effective_rolling_radius,
-    low_speed_forces,
-    rolling_resistance_moment,
+    effective_rolling_radius_v,
+    is_mf6,
+    low_speed_forces_v,
+    rolling_resistance_moment_v,
     slip_stiffnesses,
-    transient_slip_rates,
+    transient_slip_rates_v,
 )
 from .params import GRAVITY, VehicleConfig
 from .road import R_GRADE, RoadConfig, road_mu
@@ -311,7 +312,17 @@ def motor_torques(par, wm, tm_state, cmd):
 def rhs_into(t, x, u, par, p4, dx, out):
     """Right-hand side ``dx = f(t, x, u)`` written into ``dx``; ``out`` gets the outputs
     (:data:`CHANNELS`) at this state. ``p4`` is a (4, N_COEF) scratch holding one tire
-    coefficient row per wheel (LMUX, LMUY set here to tire value x road mu)."""
+    coefficient row per wheel (LMUX, LMUY set here to tire value x road mu). The tire's Magic
+    Formula version is read once here: the wheel loop runs the tire kernel's straight-line code
+    of that version (``*_v`` functions with a constant ``v6``)."""
+    if is_mf6(p4[0]):
+        _rhs_into_v(t, x, u, par, p4, dx, out, True)
+    else:
+        _rhs_into_v(t, x, u, par, p4, dx, out, False)
+
+
+@njit(cache=True, forceinline=True)
+def _rhs_into_v(t, x, u, par, p4, dx, out, v6):
     m = par[P_M]
     a = par[P_A]
     bb = par[P_B]
@@ -387,7 +398,7 @@ def rhs_into(t, x, u, par, p4, dx, out):
         vxw = ci * vcx + si * vcy
         vyw = -si * vcx + ci * vcy
         om = x[X_OM + i]
-        re = effective_rolling_radius(pw, fz, om)
+        re = effective_rolling_radius_v(pw, fz, om, v6)
         vsx = vxw - om * re
         kt = x[X_KT + i]
         at = x[X_AT + i]
@@ -395,11 +406,11 @@ def rhs_into(t, x, u, par, p4, dx, out):
         # standstill (the MF's sgn(vx) on alpha* is meant for steady reverse driving)
         avx = abs(vxw)
         if left:
-            fx, fy = low_speed_forces(pw, fz, kt, at, gam, avx, vsx, vyw)
+            fx, fy = low_speed_forces_v(pw, fz, kt, at, gam, avx, vsx, vyw, v6)
         else:  # right wheels carry the mirror image of the (left-side) tire
-            fx, fy = low_speed_forces(pw, fz, kt, -at, gam, avx, vsx, -vyw)
+            fx, fy = low_speed_forces_v(pw, fz, kt, -at, gam, avx, vsx, -vyw, v6)
             fy = -fy
-        dk, da = transient_slip_rates(pw, fz, gam, kt, at, vsx, vyw, vxw)
+        dk, da = transient_slip_rates_v(pw, fz, gam, kt, at, vsx, vyw, vxw, v6)
         if avx < V_NL:
             # low speed: relaxation length x secant/initial slip stiffness in the saturated range
             # (carcass deflection consistent with the force it carries), see docs/vehicle.md
@@ -407,7 +418,7 @@ def rhs_into(t, x, u, par, p4, dx, out):
             rx, ry = deflection_ratios(pw, fz, gam, kt, at)
             dk /= wv + (1.0 - wv) * rx
             da /= wv + (1.0 - wv) * ry
-        my = rolling_resistance_moment(pw, fz, fx, vxw, gam)
+        my = rolling_resistance_moment_v(pw, fz, fx, vxw, gam, v6)
 
         # wheel spin with the brake as a clamped static/kinetic friction torque
         t_other = t_drive - re * fx + my
