@@ -316,5 +316,59 @@ def tune_benchmark(
         typer.echo("\n\n".join(format_benchmark(r) for r in results.values()))
 
 
+# ---------------------------------------------------------------- wheelslip tire ...
+tire_app = typer.Typer(
+    help="Tire files (MF 5.2, MF 6.1/6.2): report, fit to measured data.", no_args_is_help=True
+)
+app.add_typer(tire_app, name="tire")
+
+
+def _loads_option(text: str | None) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        _fail(f"--loads: expected comma-separated loads in N (e.g. 2000,4000,6000), got {text!r}")
+        raise  # unreachable
+
+
+@tire_app.command("report")
+@user_errors
+def tire_report(
+    file: Annotated[Path, typer.Argument(help=".tir file (any supported version)")],
+    out: Annotated[Path, typer.Option("--out", help="output directory")] = Path("tire_report"),
+    loads: Annotated[
+        str | None, typer.Option(help="comma-separated loads (N); default 0.5, 1, 1.5 FNOMIN")
+    ] = None,
+    pressure: Annotated[
+        float | None, typer.Option(help="inflation pressure (Pa), MF 6.x only")
+    ] = None,
+    speed: Annotated[float, typer.Option(help="evaluation speed (m/s)")] = 20.0,
+    plots: Annotated[bool, typer.Option(help="write PNG curves")] = True,
+    as_json: Annotated[bool, typer.Option("--json", help="print the report as JSON")] = False,
+) -> None:
+    """Characteristic numbers and curves of a tire: report.md, report.json, PNGs in OUT."""
+    from .errors import ConfigError
+    from .tire import load
+    from .tire.report import tire_report as make_report
+    from .tire.report import to_markdown, write_report
+
+    tire = load(file)
+    if pressure is not None:
+        if tire.version == "5.2":
+            raise ConfigError(f"--pressure: {file} is MF 5.2, which has no inflation pressure")
+        tire = tire.with_pressure(pressure)
+    with _progress("tire report") as cb:
+        rep = make_report(tire, _loads_option(loads), speed=speed, progress=cb)
+    paths = write_report(tire, rep, out, plots=plots)
+    if as_json:
+        typer.echo(json.dumps(rep.to_dict(), indent=2))
+    else:
+        typer.echo(to_markdown(rep).split("\n\n## Checks")[0])
+        typer.echo(f"{len(rep.warnings)} check(s) failed" if rep.warnings else "checks passed")
+        typer.echo(f"wrote {', '.join(p.name for p in paths)} -> {out}/")
+
+
 def main() -> None:  # pragma: no cover - console entry point
     app()

@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 import re
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -70,9 +69,9 @@ def _hand_mf61(c: dict, fz: float, kappa: float, alpha: float, gamma: float):
              * (1 - c["PEX4"] * sgn(kx)) * c["LEX"])  # fmt: skip
     fx0 = dx * math.sin(cx * math.atan(bx * kx - ex * (bx * kx - math.atan(bx * kx)))) + svx
     # --- Fy0 (4.E19-4.E30)
+    x = fz / fz0 / ((c["PKY2"] + c["PKY5"] * g**2) * (1 + c["PPY2"] * dpi))
     kya = (c["PKY1"] * fz0 * (1 + c["PPY1"] * dpi) * (1 - c["PKY3"] * abs(g))
-           * math.sin(c["PKY4"] * math.atan(fz / fz0 / ((c["PKY2"] + c["PKY5"] * g**2)
-                                                     * (1 + c["PPY2"] * dpi)))) * c["LKY"])  # fmt: skip
+           * math.sin(c["PKY4"] * math.atan(x)) * c["LKY"])  # fmt: skip
     svyg = fz * (c["PVY3"] + c["PVY4"] * dfz) * g * c["LKYC"] * c["LMUY"]
     svy = fz * (c["PVY1"] + c["PVY2"] * dfz) * c["LVY"] * c["LMUY"] + svyg
     kyg0 = fz * (c["PKY6"] + c["PKY7"] * dfz) * (1 + c["PPY5"] * dpi) * c["LKYC"]
@@ -82,8 +81,8 @@ def _hand_mf61(c: dict, fz: float, kappa: float, alpha: float, gamma: float):
     muy = ((c["PDY1"] + c["PDY2"] * dfz) * (1 + c["PPY3"] * dpi + c["PPY4"] * dpi**2)
            * (1 - c["PDY3"] * g**2) * c["LMUY"])  # fmt: skip
     dy = muy * fz
-    ey = min(1.0, (c["PEY1"] + c["PEY2"] * dfz)
-             * (1 + c["PEY5"] * g**2 - (c["PEY3"] + c["PEY4"] * g) * sgn(ay)) * c["LEY"])  # fmt: skip
+    ey = min(1.0, (c["PEY1"] + c["PEY2"] * dfz) * c["LEY"]
+             * (1 + c["PEY5"] * g**2 - (c["PEY3"] + c["PEY4"] * g) * sgn(ay)))  # fmt: skip
     by = kya / (cy * dy + eps * sgn(dy))
     fy0 = dy * math.sin(cy * math.atan(by * ay - ey * (by * ay - math.atan(by * ay)))) + svy
 

@@ -54,7 +54,7 @@ MF 6.1/6.2 (FITTYP 61/62; Pacejka, *Tire and Vehicle Dynamics* 3rd ed. sect. 4.3
 takes a compile-time constant ``v6`` and the array loop and the scalar functions dispatch on
 ``FITTYP`` once, so the MF 5.2 code is unchanged operation for operation. Where MF 6.x differs::
 
-    dpi = (INFLPRES - NOMPRES) / NOMPRES,  gamma* = sin(gamma), no LGAX/LGAY (gamma_x = gamma_y = gamma*)
+    dpi = (INFLPRES - NOMPRES) / NOMPRES,  gamma* = sin(gamma),  no LGAX/LGAY
     mux = (PDX1 + PDX2 dfz)(1 + PPX3 dpi + PPX4 dpi^2)(1 - PDX3 gamma^2) LMUX             (4.E13)
     Kx  = Fz (PKX1 + PKX2 dfz) exp(PKX3 dfz)(1 + PPX1 dpi + PPX2 dpi^2) LKX                (4.E15)
     muy = (PDY1 + PDY2 dfz)(1 + PPY3 dpi + PPY4 dpi^2)(1 - PDY3 gamma*^2) LMUY            (4.E23)
@@ -89,43 +89,13 @@ from numba.np.unsafe.ndarray import to_fixed_tuple
 from . import fastmath as fm
 from .coefficients import (
     BREFF,
-    FITTYP,
-    INFLPRES,
-    LATERAL_STIFFNESS,
-    LKYC,
-    LONGITUDINAL_STIFFNESS,
-    NOMPRES,
-    PCFX1,
-    PCFX2,
-    PCFX3,
-    PCFY1,
-    PCFY2,
-    PCFY3,
-    PEY5,
-    PFZ1,
-    PKY4,
-    PKY5,
-    PKY6,
-    PKY7,
-    PPX1,
-    PPX2,
-    PPX3,
-    PPX4,
-    PPY1,
-    PPY2,
-    PPY3,
-    PPY4,
-    PPY5,
-    QSY5,
-    QSY6,
-    QSY7,
-    QSY8,
-    RBX3,
-    RBY4,
     DREFF,
+    FITTYP,
     FNOMIN,
     FREFF,
+    INFLPRES,
     KVLOW0,
+    LATERAL_STIFFNESS,
     LCX,
     LCY,
     LEX,
@@ -137,9 +107,11 @@ from .coefficients import (
     LHY,
     LKX,
     LKY,
+    LKYC,
     LMUX,
     LMUY,
     LMY,
+    LONGITUDINAL_STIFFNESS,
     LONGVL,
     LSGAL,
     LSGKP,
@@ -149,6 +121,13 @@ from .coefficients import (
     LXAL,
     LYKA,
     N_COEF,
+    NOMPRES,
+    PCFX1,
+    PCFX2,
+    PCFX3,
+    PCFY1,
+    PCFY2,
+    PCFY3,
     PCX1,
     PCY1,
     PDX1,
@@ -165,6 +144,8 @@ from .coefficients import (
     PEY2,
     PEY3,
     PEY4,
+    PEY5,
+    PFZ1,
     PHX1,
     PHX2,
     PHY1,
@@ -176,6 +157,19 @@ from .coefficients import (
     PKY1,
     PKY2,
     PKY3,
+    PKY4,
+    PKY5,
+    PKY6,
+    PKY7,
+    PPX1,
+    PPX2,
+    PPX3,
+    PPX4,
+    PPY1,
+    PPY2,
+    PPY3,
+    PPY4,
+    PPY5,
     PTX1,
     PTX2,
     PTX3,
@@ -194,11 +188,17 @@ from .coefficients import (
     QSY2,
     QSY3,
     QSY4,
+    QSY5,
+    QSY6,
+    QSY7,
+    QSY8,
     RBX1,
     RBX2,
+    RBX3,
     RBY1,
     RBY2,
     RBY3,
+    RBY4,
     RCX1,
     RCY1,
     REX1,
@@ -261,7 +261,7 @@ def is_mf6(p):
 
 @njit(**_JIT_INLINE)
 def _pressure_increment(p, v6):
-    """``dpi = (p - p0)/p0`` (MF 6.x, Pacejka 3rd ed. 4.E2b; INFLPRES 0 means NOMPRES); 0 for MF 5.2."""
+    """``dpi = (p - p0)/p0`` (MF 6.x, 3rd ed. 4.E2b; INFLPRES 0 means NOMPRES); 0 for MF 5.2."""
     if not v6:
         return 0.0
     pi = p[INFLPRES]
@@ -295,7 +295,8 @@ def _stiffnesses(p, fz, fz0, dfz, gy, dpi, scalar, v6):
 @njit(**_JIT_INLINE)
 def _mf(p, fz, kappa, alpha_s, gamma, gamma_s, red, scalar, v6):
     """Combined-slip Fx, Fy from kappa, alpha* = tan(alpha) sgn(vx), gamma (rad), gamma* =
-    sin(gamma) and the low-speed shift factor ``red``. Returns (fx, fy, mux, muy). ``p``: packed array or its tuple.
+    sin(gamma) and the low-speed shift factor ``red``. Returns (fx, fy, mux, muy). ``p``: packed
+    array or its tuple.
     ``scalar`` (constant): fast-path branches in the elementary functions (scalar callers) or
     branch-free code (array loops, vectorised); see :func:`fastmath.atan_k`. Same values.
     ``v6`` (constant): MF 6.1/6.2 terms (inflation pressure, camber terms of MF 6.x) instead of

@@ -214,7 +214,9 @@ class MagicFormula52:
         target = _class_for(fit)
         if target is None or not issubclass(target, cls):
             line = lines.get("FITTYP", tf.n_lines)
-            raise TireFileError(f"{tf.path}:{line}: FITTYP = {_fmt_fit(fit)}: {cls._fittyp_hint(fit)}")
+            raise TireFileError(
+                f"{tf.path}:{line}: FITTYP = {_fmt_fit(fit)}: {cls._fittyp_hint(fit)}"
+            )
         for key in C.required_for(int(fit)):
             if key not in vals:
                 sec = C.SECTION[key]
