@@ -370,5 +370,56 @@ def tire_report(
         typer.echo(f"wrote {', '.join(p.name for p in paths)} -> {out}/")
 
 
+@tire_app.command("fit")
+@user_errors
+def tire_fit(
+    data: Annotated[Path, typer.Argument(help="CSV of measured points: fz,kappa,alpha,fx,fy,...")],
+    out: Annotated[Path, typer.Option("--out", help="fitted .tir file to write")] = Path(
+        "fitted.tir"
+    ),
+    start: Annotated[
+        Path | None, typer.Option(help="start .tir (its version is fitted); default: the slick")
+    ] = None,
+    stages: Annotated[str, typer.Option(help="comma-separated stages")] = "fx0,fy0,fx,fy",
+    rescale: Annotated[
+        bool, typer.Option(help="rescale the start's peak friction and stiffness to the data")
+    ] = True,
+    as_json: Annotated[bool, typer.Option("--json", help="print the fit summary as JSON")] = False,
+) -> None:
+    """Fit Magic Formula coefficients to measured forces (scipy least squares); write OUT."""
+    from .tire import load, load_default
+    from .tire.fit import fit_tire
+    from .tire.measured import read_measurements
+
+    meas = read_measurements(data)
+    tire0 = load(start) if start is not None else load_default()
+    names = [s.strip() for s in stages.split(",") if s.strip()]
+    with _progress("tire fit") as cb:
+        order = {n: i for i, n in enumerate(names)}
+
+        def progress(stage: str, frac: float) -> None:
+            if cb is not None:
+                cb((order[stage] + frac) / len(names))
+
+        res = fit_tire(tire0, meas, stages=names, rescale=rescale, progress=progress)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    res.tire.to_tir(out)
+    if as_json:
+        typer.echo(json.dumps({**res.to_dict(), "out": str(out), "points": len(meas)}, indent=2))
+        return
+    for st in res.stages:
+        typer.echo(
+            f"{st.name}: {st.n_points} points, {len(st.coefficients)} coefficients, RMS "
+            f"{st.rms_before:.1f} -> {st.rms_after:.1f} N ({st.nfev} evaluations)"
+        )
+    for msg in res.skipped:
+        typer.echo(f"skipped {msg}")
+    for f in ("fx", "fy"):
+        before, after = getattr(res, f"rms_{f}_before"), getattr(res, f"rms_{f}_after")
+        if before is not None:
+            typer.echo(f"{f} RMS over all {len(meas)} points: {before:.1f} -> {after:.1f} N")
+    typer.echo(f"MF {res.tire.version} fit in {res.seconds:.1f} s -> {out}")
+
+
 def main() -> None:  # pragma: no cover - console entry point
     app()

@@ -44,3 +44,7 @@ class CodegenError(WheelslipError, RuntimeError):
 
 class SweepError(WheelslipError, RuntimeError):
     """A sweep cannot go on (no executor or scheduler, unknown run key); names the cause."""
+
+
+class MeasurementError(WheelslipError, ValueError):
+    """Unusable measured tire data (CSV): names the file, the line and the column."""

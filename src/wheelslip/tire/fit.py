@@ -1,0 +1,298 @@
+"""Fit a tire's Magic Formula coefficients to measured forces: ``wheelslip tire fit``.
+
+The usual staged procedure (Pacejka, *Tire and Vehicle Dynamics* 3rd ed. sect. 4.3.3): the
+pure-slip coefficients first, each on its own data, then the combined-slip weighting functions
+with the pure-slip curves held:
+
+1. ``fx0``: Fx of the points with alpha = 0 (|alpha| <= ``PURE_TOL``): PCX1, PDX*, PEX*, PKX*,
+   PHX*, PVX* (MF 6.x: PPX1-4);
+2. ``fy0``: Fy of the points with kappa = 0: PCY1, PDY*, PEY*, PKY*, PHY*, PVY* (MF 5.2: PHY3;
+   MF 6.x: PKY4-7, PPY1-5);
+3. ``fx``: Fx of the combined points: RBX1-2, RCX1, REX1-2, RHX1 (MF 6.x: RBX3);
+4. ``fy``: Fy of the combined points: RBY1-3, RCY1, REY1-2, RHY1-2, RVY1-6 (MF 6.x: RBY4).
+
+Only coefficients the data can determine are fitted: load-dependence terms need two load levels
+(PEX3 three), camber terms a camber sweep, pressure terms two pressures (MF 6.x); the others keep
+the start tire's values. Each stage is one :func:`scipy.optimize.least_squares` problem (trust
+region reflective, 2-point Jacobian, residuals ``(F_model - F_measured) / FNOMIN``); the model
+is the numba kernel (:func:`~wheelslip.tire.kernel.combined_forces_array`). Before stage 1 and 2
+the peak friction (PDX1, PDY1) and the slip stiffnesses (PKX1, PKY1) of the start tire are
+rescaled to the data (ratio of measured to modelled value at the loads measured), so that a
+start tire far from the measured one still converges.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..errors import MeasurementError
+from . import coefficients as C
+from .kernel import combined_forces_array
+from .magic_formula import MagicFormula52
+from .measured import Measurements
+
+#: |alpha| (rad) and |kappa| (-) at or below which a point counts as pure slip.
+PURE_TOL = 1e-3
+#: Loads within this fraction of FNOMIN are one load level.
+LOAD_LEVEL_TOL = 0.02
+
+# Coefficient groups: (name, needs) with needs one of "", "load", "load2", "camber", "pressure".
+_FX0 = (
+    ("PCX1", ""), ("PDX1", ""), ("PDX2", "load"), ("PDX3", "camber"), ("PEX1", ""),
+    ("PEX2", "load"), ("PEX3", "load2"), ("PEX4", ""), ("PKX1", ""), ("PKX2", "load"),
+    ("PKX3", "load"), ("PHX1", ""), ("PHX2", "load"), ("PVX1", ""), ("PVX2", "load"),
+    ("PPX1", "pressure"), ("PPX2", "pressure"), ("PPX3", "pressure"), ("PPX4", "pressure"),
+)  # fmt: skip
+_FY0 = (
+    ("PCY1", ""), ("PDY1", ""), ("PDY2", "load"), ("PDY3", "camber"), ("PEY1", ""),
+    ("PEY2", "load"), ("PEY3", ""), ("PEY4", "camber"), ("PEY5", "camber"), ("PKY1", ""),
+    ("PKY2", "load"), ("PKY3", "camber"), ("PKY4", ""), ("PKY5", "camber"), ("PKY6", "camber"),
+    ("PKY7", "camber"), ("PHY1", ""), ("PHY2", "load"), ("PHY3", "camber"), ("PVY1", ""),
+    ("PVY2", "load"), ("PVY3", "camber"), ("PVY4", "camber"), ("PPY1", "pressure"),
+    ("PPY2", "pressure"), ("PPY3", "pressure"), ("PPY4", "pressure"), ("PPY5", "pressure"),
+)  # fmt: skip
+_FX = (
+    ("RBX1", ""), ("RBX2", ""), ("RBX3", "camber"), ("RCX1", ""), ("REX1", ""),
+    ("REX2", "load"), ("RHX1", ""),
+)  # fmt: skip
+_FY = (
+    ("RBY1", ""), ("RBY2", ""), ("RBY3", ""), ("RBY4", "camber"), ("RCY1", ""), ("REY1", ""),
+    ("REY2", "load"), ("RHY1", ""), ("RHY2", "load"), ("RVY1", ""), ("RVY2", "load"),
+    ("RVY3", "camber"), ("RVY4", ""), ("RVY5", ""), ("RVY6", ""),
+)  # fmt: skip
+#: Shape factors C must stay positive (and sensible): bounds (lower, upper).
+_BOUNDS = {"PCX1": (0.1, 3.0), "PCY1": (0.1, 3.0), "RCX1": (0.1, 3.0), "RCY1": (0.1, 3.0)}
+
+
+@dataclass(frozen=True)
+class StageResult:
+    """One fitting stage: which coefficients, on how many points, RMS before/after (N)."""
+
+    name: str
+    force: str  # "fx" or "fy"
+    n_points: int
+    coefficients: list[str]
+    rms_before: float
+    rms_after: float
+    nfev: int
+    seconds: float
+    message: str
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """The fitted tire and what each stage did; RMS over all measured points (N)."""
+
+    tire: MagicFormula52
+    stages: list[StageResult]
+    rms_fx_before: float | None
+    rms_fx_after: float | None
+    rms_fy_before: float | None
+    rms_fy_after: float | None
+    seconds: float
+    skipped: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (without the tire itself)."""
+        return {
+            "version": self.tire.version,
+            "stages": [s.__dict__ for s in self.stages],
+            "skipped": self.skipped,
+            "rms_fx_before": self.rms_fx_before, "rms_fx_after": self.rms_fx_after,
+            "rms_fy_before": self.rms_fy_before, "rms_fy_after": self.rms_fy_after,
+            "seconds": self.seconds,
+        }  # fmt: skip
+
+
+def _levels(x: np.ndarray, tol: float) -> int:
+    """Number of distinct levels of ``x`` (values closer than ``tol`` are one level)."""
+    if x.size == 0:
+        return 0
+    s = np.sort(x)
+    return 1 + int(np.sum(np.diff(s) > tol))
+
+
+def _predict(p: np.ndarray, m: Measurements) -> tuple[np.ndarray, np.ndarray]:
+    """Model Fx, Fy (N) at the measured points; one kernel call per inflation pressure."""
+    fx = np.empty(len(m))
+    fy = np.empty(len(m))
+    pres = m.pressure
+    groups = [np.isnan(pres)] + [pres == v for v in np.unique(pres[~np.isnan(pres)])]
+    for g in groups:
+        if not g.any():
+            continue
+        q = p
+        if not np.isnan(pres[g][0]):
+            q = p.copy()
+            q[C.INFLPRES] = pres[g][0]
+        ox, oy = np.empty(int(g.sum())), np.empty(int(g.sum()))
+        combined_forces_array(q, m.fz[g], m.kappa[g], m.alpha[g], m.gamma[g], m.vx[g], ox, oy)
+        fx[g] = ox
+        fy[g] = oy
+    return fx, fy
+
+
+def _rms(a: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(a * a))) if a.size else math.nan
+
+
+def _select(group, tire: MagicFormula52, m: Measurements) -> list[str]:
+    own = set(C.names_for(tire.fittyp))
+    n_load = _levels(m.fz, LOAD_LEVEL_TOL * tire["FNOMIN"])
+    n_cam = _levels(m.gamma, 1e-3)
+    n_pres = _levels(np.where(np.isnan(m.pressure), tire["INFLPRES"], m.pressure), 100.0)
+    ok = {"": True, "load": n_load >= 2, "load2": n_load >= 3, "camber": n_cam >= 2,
+          "pressure": n_pres >= 2}  # fmt: skip
+    return [k for k, need in group if k in own and ok[need]]
+
+
+def _rescale(p: np.ndarray, m: Measurements, force: str) -> None:
+    """Scale peak friction and slip stiffness of ``p`` (in place) to the measured pure curve."""
+    meas = m.fx if force == "fx" else m.fy
+    slip = m.kappa if force == "fx" else np.tan(m.alpha)
+    d_key, k_key = (C.PDX1, C.PKX1) if force == "fx" else (C.PDY1, C.PKY1)
+    mod = _predict(p, m)[0 if force == "fx" else 1]
+    peak_m, peak_f = np.max(np.abs(meas)), np.max(np.abs(mod))
+    if peak_f > 0.0 and peak_m > 0.0:
+        p[d_key] *= peak_m / peak_f
+        mod = _predict(p, m)[0 if force == "fx" else 1]
+    small = np.abs(slip) <= 0.2 * np.max(np.abs(slip)) if slip.size else slip
+    small &= np.abs(slip) <= (0.02 if force == "fx" else 0.03)
+    if np.count_nonzero(small) >= 4 and np.ptp(slip[small]) > 0.0:
+        s_m = np.polyfit(slip[small], meas[small], 1)[0]
+        s_f = np.polyfit(slip[small], mod[small], 1)[0]
+        if s_f != 0.0 and s_m / s_f > 0.0:
+            p[k_key] *= s_m / s_f
+
+
+def _stage(
+    name: str, force: str, group, p: np.ndarray, tire: MagicFormula52, m: Measurements,
+    progress: Callable[[float], None] | None, max_nfev: int,
+) -> StageResult | None:  # fmt: skip
+    keys = _select(group, tire, m)
+    if not keys or len(m) < len(keys):
+        return None
+    idx = np.array([C.NAMES.index(k) for k in keys])
+    meas = m.fx if force == "fx" else m.fy
+    col = 0 if force == "fx" else 1
+    scale = tire["FNOMIN"]
+    count = [0]
+
+    def residual(x):
+        q = p.copy()
+        q[idx] = x
+        count[0] += 1
+        if progress is not None and count[0] % 25 == 0:
+            progress(min(count[0] / max_nfev, 0.99))
+        return (_predict(q, m)[col] - meas) / scale
+
+    x0 = p[idx].copy()
+    lo = np.array([_BOUNDS.get(k, (-np.inf, np.inf))[0] for k in keys])
+    hi = np.array([_BOUNDS.get(k, (-np.inf, np.inf))[1] for k in keys])
+    x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
+    t0 = time.perf_counter()
+    before = _rms(residual(x0)) * scale
+    res = least_squares(residual, x0, bounds=(lo, hi), x_scale="jac", max_nfev=max_nfev,
+                        method="trf")  # fmt: skip
+    after = _rms(res.fun) * scale
+    if after <= before:  # never return something worse than the start
+        p[idx] = res.x
+    else:
+        after = before
+    return StageResult(
+        name=name, force=force, n_points=len(m), coefficients=keys, rms_before=before,
+        rms_after=after, nfev=int(res.nfev), seconds=time.perf_counter() - t0,
+        message=str(res.message),
+    )  # fmt: skip
+
+
+def fit_tire(
+    start: MagicFormula52,
+    data: Measurements,
+    stages: Sequence[str] = ("fx0", "fy0", "fx", "fy"),
+    rescale: bool = True,
+    max_nfev: int = 2000,
+    progress: Callable[[str, float], None] | None = None,
+) -> FitResult:
+    """Fit ``start``'s coefficients (its version) to ``data``; see the module docstring.
+
+    Parameters
+    ----------
+    start : MagicFormula52 or MagicFormula61
+        Start values and every coefficient that is not fitted (the version of the result).
+    data : Measurements
+        Measured points (:func:`~wheelslip.tire.measured.read_measurements`).
+    stages : sequence of str
+        Stages to run, in order, among ``fx0``, ``fy0``, ``fx``, ``fy``.
+    rescale : bool
+        Rescale peak friction and slip stiffness of the start tire to the data first.
+    max_nfev : int
+        Function evaluations per stage at most.
+    progress : callable
+        Called with (stage name, fraction of that stage done).
+
+    Raises
+    ------
+    MeasurementError
+        Pressures in the data of an MF 5.2 tire, an unknown stage, or no stage with data.
+    """
+    t_start = time.perf_counter()
+    unknown = [s for s in stages if s not in ("fx0", "fy0", "fx", "fy")]
+    if unknown:
+        raise MeasurementError(f"stages: unknown stage {unknown[0]!r}, expected fx0, fy0, fx, fy")
+    if start.version == "5.2" and not np.all(np.isnan(data.pressure)):
+        raise MeasurementError(
+            f"{data.source}: column 'pressure': the start tire {start.name!r} is MF 5.2, which has "
+            "no inflation pressure; start from an MF 6.1/6.2 file"
+        )
+    p = np.array(start.packed, dtype=float)
+    pure_x = np.abs(data.alpha) <= PURE_TOL
+    pure_y = np.abs(data.kappa) <= PURE_TOL
+    comb = ~pure_x & ~pure_y
+    plan = {
+        "fx0": ("fx", _FX0, pure_x), "fy0": ("fy", _FY0, pure_y),
+        "fx": ("fx", _FX, comb), "fy": ("fy", _FY, comb),
+    }  # fmt: skip
+    fx0, fy0 = _predict(p, data)
+    results, skipped = [], []
+    for name in stages:
+        force, group, mask = plan[name]
+        meas = data.fx if force == "fx" else data.fy
+        sub = data.subset(mask)
+        if meas is None or len(sub) == 0:
+            skipped.append(f"{name}: no {'pure' if name.endswith('0') else 'combined'}-slip "
+                           f"points with {force}")  # fmt: skip
+            continue
+        if rescale and name in ("fx0", "fy0"):
+            _rescale(p, sub, force)
+
+        def cb(frac, name=name):
+            if progress is not None:
+                progress(name, frac)
+
+        r = _stage(name, force, group, p, start, sub, cb, max_nfev)
+        if r is None:
+            skipped.append(f"{name}: fewer points than coefficients")
+            continue
+        results.append(r)
+        cb(1.0)
+    if not results:
+        raise MeasurementError(f"{data.source}: nothing to fit: " + "; ".join(skipped))
+    tire = start.with_coefficients(**{k: float(p[i]) for i, k in enumerate(C.NAMES)})
+    fx1, fy1 = _predict(tire.packed, data)
+
+    def rms_of(model, meas):
+        return None if meas is None else _rms(model - meas)
+
+    return FitResult(
+        tire=tire, stages=results, rms_fx_before=rms_of(fx0, data.fx),
+        rms_fx_after=rms_of(fx1, data.fx), rms_fy_before=rms_of(fy0, data.fy),
+        rms_fy_after=rms_of(fy1, data.fy), seconds=time.perf_counter() - t_start,
+        skipped=skipped,
+    )  # fmt: skip
