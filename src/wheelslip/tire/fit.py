@@ -8,17 +8,19 @@ with the pure-slip curves held:
    PHX*, PVX* (MF 6.x: PPX1-4);
 2. ``fy0``: Fy of the points with kappa = 0: PCY1, PDY*, PEY*, PKY*, PHY*, PVY* (MF 5.2: PHY3;
    MF 6.x: PKY4-7, PPY1-5);
-3. ``fx``: Fx of the combined points: RBX1-2, RCX1, REX1-2, RHX1 (MF 6.x: RBX3);
-4. ``fy``: Fy of the combined points: RBY1-3, RCY1, REY1-2, RHY1-2, RVY1-6 (MF 6.x: RBY4).
+3. ``fx``: Fx of the points with a slip angle: RBX1-2, RCX1, REX1-2, RHX1 (MF 6.x: RBX3);
+4. ``fy``: Fy of the points with a longitudinal slip: RBY1-3, RCY1, REY1-2, RHY1-2, RVY1-6
+   (MF 6.x: RBY4).
 
 Only coefficients the data can determine are fitted: load-dependence terms need two load levels
-(PEX3 three), camber terms a camber sweep, pressure terms two pressures (MF 6.x); the others keep
-the start tire's values. Each stage is one :func:`scipy.optimize.least_squares` problem (trust
-region reflective, 2-point Jacobian, residuals ``(F_model - F_measured) / FNOMIN``); the model
-is the numba kernel (:func:`~wheelslip.tire.kernel.combined_forces_array`). Before stage 1 and 2
-the peak friction (PDX1, PDY1) and the slip stiffnesses (PKX1, PKY1) of the start tire are
-rescaled to the data (ratio of measured to modelled value at the loads measured), so that a
-start tire far from the measured one still converges.
+(PEX3 three), camber terms a camber sweep, pressure terms two pressures (the quadratic ones PPX2,
+PPX4, PPY4 three; MF 6.x); the others keep the start tire's values. Each stage is one
+:func:`scipy.optimize.least_squares` problem (trust region reflective, 2-point Jacobian,
+residuals ``(F_model - F_measured) / FNOMIN``); the model is the numba kernel
+(:func:`~wheelslip.tire.kernel.combined_forces_array`). Before stages 1 and 2 the peak friction
+(PDX1, PDY1) and the slip stiffnesses (PKX1, PKY1) of the start tire are rescaled to the data
+(ratio of measured to modelled peak and initial slope), so that a start tire far from the
+measured one still converges. A stage never returns a worse RMS than its start.
 """
 
 from __future__ import annotations
@@ -42,12 +44,13 @@ PURE_TOL = 1e-3
 #: Loads within this fraction of FNOMIN are one load level.
 LOAD_LEVEL_TOL = 0.02
 
-# Coefficient groups: (name, needs) with needs one of "", "load", "load2", "camber", "pressure".
+# Coefficient groups: (name, needs), needs one of "", "load", "load2", "camber", "pressure",
+# "pressure2" (a quadratic term needs three levels: with two, it trades off against the scale).
 _FX0 = (
     ("PCX1", ""), ("PDX1", ""), ("PDX2", "load"), ("PDX3", "camber"), ("PEX1", ""),
     ("PEX2", "load"), ("PEX3", "load2"), ("PEX4", ""), ("PKX1", ""), ("PKX2", "load"),
     ("PKX3", "load"), ("PHX1", ""), ("PHX2", "load"), ("PVX1", ""), ("PVX2", "load"),
-    ("PPX1", "pressure"), ("PPX2", "pressure"), ("PPX3", "pressure"), ("PPX4", "pressure"),
+    ("PPX1", "pressure"), ("PPX2", "pressure2"), ("PPX3", "pressure"), ("PPX4", "pressure2"),
 )  # fmt: skip
 _FY0 = (
     ("PCY1", ""), ("PDY1", ""), ("PDY2", "load"), ("PDY3", "camber"), ("PEY1", ""),
@@ -55,7 +58,7 @@ _FY0 = (
     ("PKY2", "load"), ("PKY3", "camber"), ("PKY4", ""), ("PKY5", "camber"), ("PKY6", "camber"),
     ("PKY7", "camber"), ("PHY1", ""), ("PHY2", "load"), ("PHY3", "camber"), ("PVY1", ""),
     ("PVY2", "load"), ("PVY3", "camber"), ("PVY4", "camber"), ("PPY1", "pressure"),
-    ("PPY2", "pressure"), ("PPY3", "pressure"), ("PPY4", "pressure"), ("PPY5", "pressure"),
+    ("PPY2", "pressure"), ("PPY3", "pressure"), ("PPY4", "pressure2"), ("PPY5", "pressure"),
 )  # fmt: skip
 _FX = (
     ("RBX1", ""), ("RBX2", ""), ("RBX3", "camber"), ("RCX1", ""), ("REX1", ""),
@@ -148,7 +151,7 @@ def _select(group, tire: MagicFormula52, m: Measurements) -> list[str]:
     n_cam = _levels(m.gamma, 1e-3)
     n_pres = _levels(np.where(np.isnan(m.pressure), tire["INFLPRES"], m.pressure), 100.0)
     ok = {"": True, "load": n_load >= 2, "load2": n_load >= 3, "camber": n_cam >= 2,
-          "pressure": n_pres >= 2}  # fmt: skip
+          "pressure": n_pres >= 2, "pressure2": n_pres >= 3}  # fmt: skip
     return [k for k, need in group if k in own and ok[need]]
 
 
@@ -254,10 +257,11 @@ def fit_tire(
     p = np.array(start.packed, dtype=float)
     pure_x = np.abs(data.alpha) <= PURE_TOL
     pure_y = np.abs(data.kappa) <= PURE_TOL
-    comb = ~pure_x & ~pure_y
+    # combined Fx: every point with a slip angle (Fx = Gxa Fx0, also at kappa = 0); combined
+    # Fy: every point with a slip (Fy = Gyk Fy0 + SVyk, also at alpha = 0)
     plan = {
         "fx0": ("fx", _FX0, pure_x), "fy0": ("fy", _FY0, pure_y),
-        "fx": ("fx", _FX, comb), "fy": ("fy", _FY, comb),
+        "fx": ("fx", _FX, ~pure_x), "fy": ("fy", _FY, ~pure_y),
     }  # fmt: skip
     fx0, fy0 = _predict(p, data)
     results, skipped = [], []
