@@ -324,13 +324,17 @@ app.add_typer(tire_app, name="tire")
 
 
 def _loads_option(text: str | None) -> list[float] | None:
+    """``--loads 2000,4000`` as floats (N); ConfigError (one line) if not numbers."""
+    from .errors import ConfigError
+
     if text is None:
         return None
     try:
         return [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        _fail(f"--loads: expected comma-separated loads in N (e.g. 2000,4000,6000), got {text!r}")
-        raise  # unreachable
+        raise ConfigError(
+            f"--loads: expected comma-separated loads in N (e.g. 2000,4000,6000), got {text!r}"
+        ) from None
 
 
 @tire_app.command("report")
