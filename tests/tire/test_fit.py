@@ -89,6 +89,24 @@ def test_noisy_mf61_fits_to_the_noise_level(mf61):
     assert res.tire.version == "6.1" and res.seconds < 60.0
 
 
+def test_far_start_reaches_the_noise_level(mf61):
+    # the packaged MF 5.2 slick (FNOMIN 4000 N, no kappa-induced side force: RVY = 0) as the
+    # start for the MF 6.1 sample's data (FNOMIN 6752 N): at nominal pressure and zero camber
+    # MF 6.1's Fx is an MF 5.2 curve, so the MF 5.2 fit can reach the noise; it needs the two
+    # starts per stage and the seeding of the zero combined-slip coefficients
+    f0 = mf61["FNOMIN"]
+    data = _rig_data(mf61, [0.45 * f0, 0.75 * f0, 1.05 * f0, 1.35 * f0], noise=0.005, seed=1)
+    exact = mf61.forces(data.fz, data.kappa, data.alpha, data.gamma, data.vx)
+    start = load_default()
+    assert start["RVY5"] == 0.0 and start.version == "5.2"
+    res = fit_tire(start, data)
+    for f in ("fx", "fy"):
+        noise_rms = float(np.sqrt(np.mean((getattr(exact, f) - getattr(data, f)) ** 2)))
+        assert getattr(res, f"rms_{f}_after") < 1.02 * noise_rms, f
+        assert getattr(res, f"rms_{f}_before") > 10 * noise_rms
+    assert res.tire.version == "5.2" and res.tire["FNOMIN"] == 4000.0
+
+
 def test_reported_rms_equals_the_written_file(mf61, tmp_path):
     data = _rig_data(mf61, [4000.0, 8000.0], noise=0.003)
     res = fit_tire(_start(mf61, 0.9), data)

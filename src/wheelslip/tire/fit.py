@@ -20,7 +20,9 @@ residuals ``(F_model - F_measured) / FNOMIN``); the model is the numba kernel
 (:func:`~wheelslip.tire.kernel.combined_forces_array`). Before stages 1 and 2 the peak friction
 (PDX1, PDY1) and the slip stiffnesses (PKX1, PKY1) of the start tire are rescaled to the data
 (ratio of measured to modelled peak and initial slope), so that a start tire far from the
-measured one still converges. A stage never returns a worse RMS than its start.
+measured one still converges; combined-slip coefficients that are 0 (a stationary point: no
+interaction) are seeded with typical values (``_SEEDS``). A stage never returns a worse RMS than
+its start.
 """
 
 from __future__ import annotations
@@ -69,6 +71,14 @@ _FY = (
     ("REY2", "load"), ("RHY1", ""), ("RHY2", "load"), ("RVY1", ""), ("RVY2", "load"),
     ("RVY3", "camber"), ("RVY4", ""), ("RVY5", ""), ("RVY6", ""),
 )  # fmt: skip
+#: Seeds for combined-slip coefficients that are 0 in the start tire: at 0 the weighting
+#: functions (and the kappa-induced side force) do not depend on their other coefficients, a
+#: stationary point the fit cannot leave. Typical MF-Tyre values; RVY5/RVY6 leave SVyk = 0 as
+#: long as RVY1-3 are 0, RBX1/RBY1/RCX1/RCY1 start a moderate combined-slip reduction.
+_SEEDS = {
+    "fx": {"RBX1": 10.0, "RCX1": 1.0},
+    "fy": {"RBY1": 10.0, "RCY1": 1.0, "RVY5": 1.9, "RVY6": 10.0},
+}
 #: Shape factors C must stay positive (and sensible): bounds (lower, upper).
 _BOUNDS = {"PCX1": (0.1, 3.0), "PCY1": (0.1, 3.0), "RCX1": (0.1, 3.0), "RCY1": (0.1, 3.0)}
 
@@ -174,43 +184,72 @@ def _rescale(p: np.ndarray, m: Measurements, force: str) -> None:
             p[k_key] *= s_m / s_f
 
 
-def _stage(
-    name: str, force: str, group, p: np.ndarray, tire: MagicFormula52, m: Measurements,
-    progress: Callable[[float], None] | None, max_nfev: int,
-) -> StageResult | None:  # fmt: skip
-    keys = _select(group, tire, m)
-    if not keys or len(m) < len(keys):
-        return None
+def _solve(keys, p, m, col, scale, max_nfev, tick) -> tuple[np.ndarray, float, float, object]:
+    """One least-squares problem over ``keys`` from ``p``: (x, rms before, rms after, result)."""
     idx = np.array([C.NAMES.index(k) for k in keys])
-    meas = m.fx if force == "fx" else m.fy
-    col = 0 if force == "fx" else 1
-    scale = tire["FNOMIN"]
-    count = [0]
+    meas = m.fx if col == 0 else m.fy
 
     def residual(x):
         q = p.copy()
         q[idx] = x
-        count[0] += 1
-        if progress is not None and count[0] % 25 == 0:
-            progress(min(count[0] / max_nfev, 0.99))
+        tick()
         return (_predict(q, m)[col] - meas) / scale
 
-    x0 = p[idx].copy()
     lo = np.array([_BOUNDS.get(k, (-np.inf, np.inf))[0] for k in keys])
     hi = np.array([_BOUNDS.get(k, (-np.inf, np.inf))[1] for k in keys])
-    x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
-    t0 = time.perf_counter()
+    x0 = np.clip(p[idx], lo + 1e-9, hi - 1e-9)
     before = _rms(residual(x0)) * scale
     res = least_squares(residual, x0, bounds=(lo, hi), x_scale="jac", max_nfev=max_nfev,
                         method="trf")  # fmt: skip
-    after = _rms(res.fun) * scale
+    return res.x, before, _rms(res.fun) * scale, res
+
+
+def _stage(
+    name: str, force: str, group, p: np.ndarray, tire: MagicFormula52, m: Measurements,
+    progress: Callable[[float], None] | None, max_nfev: int,
+) -> StageResult | None:  # fmt: skip
+    """Fit the identifiable coefficients of ``group`` (in ``p``, in place) to ``m``.
+
+    Two starts, the better result kept: (a) all coefficients from ``p``; (b) curvature
+    coefficients set to 0, first only the coefficients of the nominal load, then all. From a
+    start far from the data one or the other ends in a local minimum (a load term compensating
+    a wrong curve shape, or E clipped at 1 where its gradient vanishes; seen on the shared
+    sample files); neither is better in every case."""
+    keys = _select(group, tire, m)
+    if not keys or len(m) < len(keys):
+        return None
+    col = 0 if force == "fx" else 1
+    scale = tire["FNOMIN"]
+    needs = dict(group)
+    base = [k for k in keys if needs[k] == ""]
+    count = [0]
+    budget = max_nfev * (3 if 0 < len(base) < len(keys) else 1)
+
+    def tick():
+        count[0] += 1
+        if progress is not None and count[0] % 25 == 0:
+            progress(min(count[0] / budget, 0.99))
+
+    t0 = time.perf_counter()
+    idx = np.array([C.NAMES.index(k) for k in keys])
+    x, before, after, res = _solve(keys, p, m, col, scale, max_nfev, tick)
+    if 0 < len(base) < len(keys):
+        q = p.copy()
+        for k in keys:  # curvature 0: no clipping of E at 1, where the gradient vanishes
+            if k[:3] in ("PEX", "PEY"):
+                q[C.NAMES.index(k)] = 0.0
+        xb, _, _, _ = _solve(base, q, m, col, scale, max_nfev, tick)
+        q[[C.NAMES.index(k) for k in base]] = xb
+        x2, _, after2, res2 = _solve(keys, q, m, col, scale, max_nfev, tick)
+        if after2 < after:
+            x, after, res = x2, after2, res2
     if after <= before:  # never return something worse than the start
-        p[idx] = res.x
+        p[idx] = x
     else:
         after = before
     return StageResult(
         name=name, force=force, n_points=len(m), coefficients=keys, rms_before=before,
-        rms_after=after, nfev=int(res.nfev), seconds=time.perf_counter() - t0,
+        rms_after=after, nfev=count[0], seconds=time.perf_counter() - t0,
         message=str(res.message),
     )  # fmt: skip
 
@@ -275,6 +314,9 @@ def fit_tire(
             continue
         if rescale and name in ("fx0", "fy0"):
             _rescale(p, sub, force)
+        for key, seed in _SEEDS.get(name, {}).items():
+            if p[C.NAMES.index(key)] == 0.0:
+                p[C.NAMES.index(key)] = seed
 
         def cb(frac, name=name):
             if progress is not None:
