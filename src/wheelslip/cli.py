@@ -316,5 +316,114 @@ def tune_benchmark(
         typer.echo("\n\n".join(format_benchmark(r) for r in results.values()))
 
 
+# ---------------------------------------------------------------- wheelslip tire ...
+tire_app = typer.Typer(
+    help="Tire files (MF 5.2, MF 6.1/6.2): report, fit to measured data.", no_args_is_help=True
+)
+app.add_typer(tire_app, name="tire")
+
+
+def _loads_option(text: str | None) -> list[float] | None:
+    """``--loads 2000,4000`` as floats (N); ConfigError (one line) if not numbers."""
+    from .errors import ConfigError
+
+    if text is None:
+        return None
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ConfigError(
+            f"--loads: expected comma-separated loads in N (e.g. 2000,4000,6000), got {text!r}"
+        ) from None
+
+
+@tire_app.command("report")
+@user_errors
+def tire_report(
+    file: Annotated[Path, typer.Argument(help=".tir file (any supported version)")],
+    out: Annotated[Path, typer.Option("--out", help="output directory")] = Path("tire_report"),
+    loads: Annotated[
+        str | None, typer.Option(help="comma-separated loads (N); default 0.5, 1, 1.5 FNOMIN")
+    ] = None,
+    pressure: Annotated[
+        float | None, typer.Option(help="inflation pressure (Pa), MF 6.x only")
+    ] = None,
+    speed: Annotated[float, typer.Option(help="evaluation speed (m/s)")] = 20.0,
+    plots: Annotated[bool, typer.Option(help="write PNG curves")] = True,
+    as_json: Annotated[bool, typer.Option("--json", help="print the report as JSON")] = False,
+) -> None:
+    """Characteristic numbers and curves of a tire: report.md, report.json, PNGs in OUT."""
+    from .errors import ConfigError
+    from .tire import load
+    from .tire.report import tire_report as make_report
+    from .tire.report import to_markdown, write_report
+
+    tire = load(file)
+    if pressure is not None:
+        if tire.version == "5.2":
+            raise ConfigError(f"--pressure: {file} is MF 5.2, which has no inflation pressure")
+        tire = tire.with_pressure(pressure)
+    with _progress("tire report") as cb:
+        rep = make_report(tire, _loads_option(loads), speed=speed, progress=cb)
+    paths = write_report(tire, rep, out, plots=plots)
+    if as_json:
+        typer.echo(json.dumps(rep.to_dict(), indent=2))
+    else:
+        typer.echo(to_markdown(rep).split("\n\n## Checks")[0])
+        typer.echo(f"{len(rep.warnings)} check(s) failed" if rep.warnings else "checks passed")
+        typer.echo(f"wrote {', '.join(p.name for p in paths)} -> {out}/")
+
+
+@tire_app.command("fit")
+@user_errors
+def tire_fit(
+    data: Annotated[Path, typer.Argument(help="CSV of measured points: fz,kappa,alpha,fx,fy,...")],
+    out: Annotated[Path, typer.Option("--out", help="fitted .tir file to write")] = Path(
+        "fitted.tir"
+    ),
+    start: Annotated[
+        Path | None, typer.Option(help="start .tir (its version is fitted); default: the slick")
+    ] = None,
+    stages: Annotated[str, typer.Option(help="comma-separated stages")] = "fx0,fy0,fx,fy",
+    rescale: Annotated[
+        bool, typer.Option(help="rescale the start's peak friction and stiffness to the data")
+    ] = True,
+    as_json: Annotated[bool, typer.Option("--json", help="print the fit summary as JSON")] = False,
+) -> None:
+    """Fit Magic Formula coefficients to measured forces (scipy least squares); write OUT."""
+    from .tire import load, load_default
+    from .tire.fit import fit_tire
+    from .tire.measured import read_measurements
+
+    meas = read_measurements(data)
+    tire0 = load(start) if start is not None else load_default()
+    names = [s.strip() for s in stages.split(",") if s.strip()]
+    with _progress("tire fit") as cb:
+        order = {n: i for i, n in enumerate(names)}
+
+        def progress(stage: str, frac: float) -> None:
+            if cb is not None:
+                cb((order[stage] + frac) / len(names))
+
+        res = fit_tire(tire0, meas, stages=names, rescale=rescale, progress=progress)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    res.tire.to_tir(out)
+    if as_json:
+        typer.echo(json.dumps({**res.to_dict(), "out": str(out), "points": len(meas)}, indent=2))
+        return
+    for st in res.stages:
+        typer.echo(
+            f"{st.name}: {st.n_points} points, {len(st.coefficients)} coefficients, RMS "
+            f"{st.rms_before:.1f} -> {st.rms_after:.1f} N ({st.nfev} evaluations)"
+        )
+    for msg in res.skipped:
+        typer.echo(f"skipped {msg}")
+    for f in ("fx", "fy"):
+        before, after = getattr(res, f"rms_{f}_before"), getattr(res, f"rms_{f}_after")
+        if before is not None:
+            typer.echo(f"{f} RMS over all {len(meas)} points: {before:.1f} -> {after:.1f} N")
+    typer.echo(f"MF {res.tire.version} fit in {res.seconds:.1f} s -> {out}")
+
+
 def main() -> None:  # pragma: no cover - console entry point
     app()

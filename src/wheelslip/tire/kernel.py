@@ -1,4 +1,5 @@
-"""Numba kernel of the MF 5.2 (PAC2002) tire model: scalar functions for the simulator's hot loop.
+"""Numba kernel of the Magic Formula tire models MF 5.2 (PAC2002) and MF 6.1/6.2: scalar functions
+for the simulator's hot loop and array loops.
 
 Every function takes ``p``, the float64 coefficient array of
 :attr:`wheelslip.tire.MagicFormula52.packed` (order: :data:`wheelslip.tire.coefficients.NAMES`,
@@ -48,6 +49,29 @@ Combined slip (weighting functions)::
 ``sin(2 atan x)`` is evaluated as ``2x / (1 + x^2)`` and ``cos(atan x)`` as ``1/sqrt(1 + x^2)``
 (exact identities, fewer transcendental calls); the numpy reference does the same.
 
+MF 6.1/6.2 (FITTYP 61/62; Pacejka, *Tire and Vehicle Dynamics* 3rd ed. sect. 4.3.2, eqs.
+4.E1-4.E67 without turn slip, zeta = 1; Besselink, Schmeitz & Pacejka 2010). One kernel: ``_mf``
+takes a compile-time constant ``v6`` and the array loop and the scalar functions dispatch on
+``FITTYP`` once, so the MF 5.2 code is unchanged operation for operation. Where MF 6.x differs::
+
+    dpi = (INFLPRES - NOMPRES) / NOMPRES,  gamma* = sin(gamma),  no LGAX/LGAY
+    mux = (PDX1 + PDX2 dfz)(1 + PPX3 dpi + PPX4 dpi^2)(1 - PDX3 gamma^2) LMUX             (4.E13)
+    Kx  = Fz (PKX1 + PKX2 dfz) exp(PKX3 dfz)(1 + PPX1 dpi + PPX2 dpi^2) LKX                (4.E15)
+    muy = (PDY1 + PDY2 dfz)(1 + PPY3 dpi + PPY4 dpi^2)(1 - PDY3 gamma*^2) LMUY            (4.E23)
+    Ey  = (PEY1 + PEY2 dfz)(1 + PEY5 gamma*^2 - (PEY3 + PEY4 gamma*) sgn ay) LEY <= 1      (4.E24)
+    Ky  = PKY1 Fz0' (1 + PPY1 dpi)(1 - PKY3 |gamma*|)
+          sin(PKY4 atan(Fz / ((PKY2 + PKY5 gamma*^2)(1 + PPY2 dpi) Fz0'))) LKY             (4.E25)
+    SVyg = Fz (PVY3 + PVY4 dfz) gamma* LKYC LMUY,  SVy = Fz (PVY1 + PVY2 dfz) LVY LMUY + SVyg
+    Kyg0 = Fz (PKY6 + PKY7 dfz)(1 + PPY5 dpi) LKYC                                         (4.E30)
+    SHy = (PHY1 + PHY2 dfz) LHY + (Kyg0 gamma* - SVyg) / (Ky + eps sgn Ky)                 (4.E27)
+    Bxa = (RBX1 + RBX3 gamma*^2) cos(atan(RBX2 kappa)) LXAL                                (4.E54)
+    Byk = (RBY1 + RBY4 gamma*^2) cos(atan(RBY2 (alpha* - RBY3))) LYKA                      (4.E62)
+
+``lambda'_mu`` (4.E8) is taken with ``A_mu = 1`` (= LMUX, LMUY; as MFeval and TNO MF-Tyre, so a
+road friction factor scales the whole curve); LMUV (friction falling with slip speed) is not
+modelled. Rolling resistance, relaxation lengths and rolling radius of MF 6.x: see
+:func:`rolling_resistance_moment`, :func:`relaxation_lengths`, :func:`effective_rolling_radius`.
+
 Low speed (MF-Tyre / MFeval): for ``|vx| < VXLOW`` the shifts SHx, SVx, SHy, SVy are multiplied by
 ``1 - W``, ``W = (1 + cos(pi |vx| / VXLOW)) / 2``, so that a standing tire with zero slip carries
 no force. No reverse-driving sign flips are applied (kappa's ISO definition already gives the
@@ -66,9 +90,12 @@ from . import fastmath as fm
 from .coefficients import (
     BREFF,
     DREFF,
+    FITTYP,
     FNOMIN,
     FREFF,
+    INFLPRES,
     KVLOW0,
+    LATERAL_STIFFNESS,
     LCX,
     LCY,
     LEX,
@@ -80,9 +107,11 @@ from .coefficients import (
     LHY,
     LKX,
     LKY,
+    LKYC,
     LMUX,
     LMUY,
     LMY,
+    LONGITUDINAL_STIFFNESS,
     LONGVL,
     LSGAL,
     LSGKP,
@@ -92,6 +121,13 @@ from .coefficients import (
     LXAL,
     LYKA,
     N_COEF,
+    NOMPRES,
+    PCFX1,
+    PCFX2,
+    PCFX3,
+    PCFY1,
+    PCFY2,
+    PCFY3,
     PCX1,
     PCY1,
     PDX1,
@@ -108,6 +144,8 @@ from .coefficients import (
     PEY2,
     PEY3,
     PEY4,
+    PEY5,
+    PFZ1,
     PHX1,
     PHX2,
     PHY1,
@@ -119,6 +157,19 @@ from .coefficients import (
     PKY1,
     PKY2,
     PKY3,
+    PKY4,
+    PKY5,
+    PKY6,
+    PKY7,
+    PPX1,
+    PPX2,
+    PPX3,
+    PPX4,
+    PPY1,
+    PPY2,
+    PPY3,
+    PPY4,
+    PPY5,
     PTX1,
     PTX2,
     PTX3,
@@ -137,11 +188,17 @@ from .coefficients import (
     QSY2,
     QSY3,
     QSY4,
+    QSY5,
+    QSY6,
+    QSY7,
+    QSY8,
     RBX1,
     RBX2,
+    RBX3,
     RBY1,
     RBY2,
     RBY3,
+    RBY4,
     RCX1,
     RCY1,
     REX1,
@@ -173,6 +230,8 @@ _JIT_INLINE = {**_JIT, "forceinline": True}
 EPS = 1e-6
 #: Relaxation lengths are evaluated at no less than this fraction of Fz0' (m stays > 0 in the air).
 SIGMA_FZ_FLOOR = 0.05
+#: FITTYP above this is MF 6.x (61, 62); MF 5.2 is 6 or 21.
+MF6_FITTYP_MIN = 60.5
 
 
 @njit(**_JIT_INLINE)
@@ -195,54 +254,127 @@ def low_speed_weight(vx, vxlow):
 
 
 @njit(**_JIT_INLINE)
-def _mf(p, fz, kappa, alpha_s, gamma_s, red, scalar):
-    """Combined-slip Fx, Fy from kappa, alpha* = tan(alpha) sgn(vx), gamma* = sin(gamma) and the
-    low-speed shift factor ``red``. Returns (fx, fy, mux, muy). ``p``: packed array or its tuple.
+def is_mf6(p):
+    """True for an MF 6.1/6.2 coefficient array (FITTYP 61/62), False for MF 5.2."""
+    return p[FITTYP] > MF6_FITTYP_MIN
+
+
+@njit(**_JIT_INLINE)
+def _pressure_increment(p, v6):
+    """``dpi = (p - p0)/p0`` (MF 6.x, 3rd ed. 4.E2b; INFLPRES 0 means NOMPRES); 0 for MF 5.2."""
+    if not v6:
+        return 0.0
+    pi = p[INFLPRES]
+    if pi <= 0.0:
+        return 0.0
+    return (pi - p[NOMPRES]) / p[NOMPRES]
+
+
+@njit(**_JIT_INLINE)
+def _stiffnesses(p, fz, fz0, dfz, gy, dpi, scalar, v6):
+    """Longitudinal slip stiffness Kx (N) and cornering stiffness Ky (N/rad) at load ``fz``.
+
+    MF 5.2: ``Kx = Fz (PKX1 + PKX2 dfz) exp(PKX3 dfz) LKX``,
+    ``Ky = PKY1 Fz0' sin(2 atan(Fz/(PKY2 Fz0'))) (1 - PKY3 |gamma_y|) LKY``.
+    MF 6.x (3rd ed. 4.E15, 4.E25): ``Kx`` times ``(1 + PPX1 dpi + PPX2 dpi^2)``;
+    ``Ky = PKY1 Fz0' (1 + PPY1 dpi)(1 - PKY3 |gamma*|)
+    sin(PKY4 atan(Fz / ((PKY2 + PKY5 gamma*^2)(1 + PPY2 dpi) Fz0'))) LKY``.
+    """
+    kxk = fz * (p[PKX1] + p[PKX2] * dfz) * fm.exp_k(p[PKX3] * dfz, scalar) * p[LKX]
+    if v6:
+        kxk = kxk * (1.0 + p[PPX1] * dpi + p[PPX2] * dpi * dpi)
+        x6 = fz / ((p[PKY2] + p[PKY5] * gy * gy) * (1.0 + p[PPY2] * dpi) * fz0)
+        sk = fm.sin_k(p[PKY4] * fm.atan_k(x6, scalar), scalar)
+        kya = p[PKY1] * fz0 * (1.0 + p[PPY1] * dpi) * (1.0 - p[PKY3] * abs(gy)) * sk * p[LKY]
+    else:
+        xk = fz / (p[PKY2] * fz0)
+        kya = p[PKY1] * fz0 * (2.0 * xk / (1.0 + xk * xk)) * (1.0 - p[PKY3] * abs(gy)) * p[LKY]
+    return kxk, kya
+
+
+@njit(**_JIT_INLINE)
+def _mf(p, fz, kappa, alpha_s, gamma, gamma_s, red, scalar, v6):
+    """Combined-slip Fx, Fy from kappa, alpha* = tan(alpha) sgn(vx), gamma (rad), gamma* =
+    sin(gamma) and the low-speed shift factor ``red``. Returns (fx, fy, mux, muy). ``p``: packed
+    array or its tuple.
     ``scalar`` (constant): fast-path branches in the elementary functions (scalar callers) or
-    branch-free code (array loops, vectorised); see :func:`fastmath.atan_k`. Same values."""
+    branch-free code (array loops, vectorised); see :func:`fastmath.atan_k`. Same values.
+    ``v6`` (constant): MF 6.1/6.2 terms (inflation pressure, camber terms of MF 6.x) instead of
+    the MF 5.2 ones; with ``v6`` False the compiled code is the MF 5.2 kernel, operation for
+    operation (the MF 6 branches fold away at compile time)."""
     if fz <= 0.0:
         return 0.0, 0.0, 0.0, 0.0
     fz0 = p[FNOMIN] * p[LFZO]
     dfz = (fz - fz0) / fz0
-    gx = gamma_s * p[LGAX]
-    gy = gamma_s * p[LGAY]
+    if v6:
+        gm = gamma  # 4.E13 has gamma, not gamma* (as MFeval); no LGAX/LGAY in MF 6.x
+        gx = gamma_s
+        gy = gamma_s
+    else:
+        gx = gamma_s * p[LGAX]
+        gm = gx
+        gy = gamma_s * p[LGAY]
+    dpi = _pressure_increment(p, v6)
 
     # The four Magic-Formula chains (Fx0, Fy0, Gxa, Gyk) are independent; they are written
     # level by level (all inner atans, then all outer atans, then sin/cos) so that the CPU
     # overlaps their latencies in the scalar plant. Same operations as the equations above.
+    kxk, kya = _stiffnesses(p, fz, fz0, dfz, gy, dpi, scalar, v6)
 
     # ---- pure longitudinal: coefficients
     shx = (p[PHX1] + p[PHX2] * dfz) * p[LHX] * red
     kx = kappa + shx
     cx = p[PCX1] * p[LCX]
-    mux = (p[PDX1] + p[PDX2] * dfz) * (1.0 - p[PDX3] * gx * gx) * p[LMUX]
+    mux = (p[PDX1] + p[PDX2] * dfz) * (1.0 - p[PDX3] * gm * gm) * p[LMUX]
+    if v6:
+        mux = mux * (1.0 + p[PPX3] * dpi + p[PPX4] * dpi * dpi)  # 4.E13
     dx = mux * fz
     ex = (p[PEX1] + p[PEX2] * dfz + p[PEX3] * dfz * dfz) * (1.0 - p[PEX4] * _sgn(kx)) * p[LEX]
     if ex > 1.0:
         ex = 1.0
-    kxk = fz * (p[PKX1] + p[PKX2] * dfz) * fm.exp_k(p[PKX3] * dfz, scalar) * p[LKX]
     bx = kxk / (cx * dx + EPS * _sgn(dx))
     svx = fz * (p[PVX1] + p[PVX2] * dfz) * p[LVX] * p[LMUX] * red
     bk = bx * kx
 
     # ---- pure lateral: coefficients
-    shy = ((p[PHY1] + p[PHY2] * dfz) * p[LHY] + p[PHY3] * gy) * red
+    if v6:
+        # camber: 4.E28 SVyg, 4.E30 Kyg0, shift 4.E27 (zeta = 1, no turn slip)
+        svyg = fz * (p[PVY3] + p[PVY4] * dfz) * gy * p[LKYC] * p[LMUY]
+        kyg0 = fz * (p[PKY6] + p[PKY7] * dfz) * (1.0 + p[PPY5] * dpi) * p[LKYC]
+        shy = (
+            (p[PHY1] + p[PHY2] * dfz) * p[LHY] + (kyg0 * gy - svyg) / (kya + EPS * _sgn(kya))
+        ) * red
+        svy = (fz * (p[PVY1] + p[PVY2] * dfz) * p[LVY] * p[LMUY] + svyg) * red  # 4.E29
+    else:
+        shy = ((p[PHY1] + p[PHY2] * dfz) * p[LHY] + p[PHY3] * gy) * red
+        svy = (
+            fz * ((p[PVY1] + p[PVY2] * dfz) * p[LVY] + (p[PVY3] + p[PVY4] * dfz) * gy)
+            * p[LMUY] * red
+        )  # fmt: skip
     ay = alpha_s + shy
     cy = p[PCY1] * p[LCY]
     muy = (p[PDY1] + p[PDY2] * dfz) * (1.0 - p[PDY3] * gy * gy) * p[LMUY]
+    if v6:
+        muy = muy * (1.0 + p[PPY3] * dpi + p[PPY4] * dpi * dpi)  # 4.E23
     dy = muy * fz
-    ey = (p[PEY1] + p[PEY2] * dfz) * (1.0 - (p[PEY3] + p[PEY4] * gy) * _sgn(ay)) * p[LEY]
+    if v6:  # 4.E24
+        ey = (
+            (p[PEY1] + p[PEY2] * dfz)
+            * (1.0 + p[PEY5] * gy * gy - (p[PEY3] + p[PEY4] * gy) * _sgn(ay)) * p[LEY]
+        )  # fmt: skip
+    else:
+        ey = (p[PEY1] + p[PEY2] * dfz) * (1.0 - (p[PEY3] + p[PEY4] * gy) * _sgn(ay)) * p[LEY]
     if ey > 1.0:
         ey = 1.0
-    xk = fz / (p[PKY2] * fz0)
-    kya = p[PKY1] * fz0 * (2.0 * xk / (1.0 + xk * xk)) * (1.0 - p[PKY3] * abs(gy)) * p[LKY]
     by = kya / (cy * dy + EPS * _sgn(dy))
-    svy = fz * ((p[PVY1] + p[PVY2] * dfz) * p[LVY] + (p[PVY3] + p[PVY4] * dfz) * gy) * p[LMUY] * red
     ba = by * ay
 
     # ---- combined: weighting-function coefficients
     rbx2k = p[RBX2] * kappa
-    bxa = p[RBX1] / math.sqrt(1.0 + rbx2k * rbx2k) * p[LXAL]
+    rbx1 = p[RBX1]
+    if v6:
+        rbx1 = rbx1 + p[RBX3] * gx * gx  # 4.E54
+    bxa = rbx1 / math.sqrt(1.0 + rbx2k * rbx2k) * p[LXAL]
     cxa = p[RCX1]
     exa = p[REX1] + p[REX2] * dfz
     if exa > 1.0:
@@ -250,7 +382,10 @@ def _mf(p, fz, kappa, alpha_s, gamma_s, red, scalar):
     shxa = p[RHX1]
     u = bxa * (alpha_s + shxa)
     rby2a = p[RBY2] * (alpha_s - p[RBY3])
-    byk = p[RBY1] / math.sqrt(1.0 + rby2a * rby2a) * p[LYKA]
+    rby1 = p[RBY1]
+    if v6:
+        rby1 = rby1 + p[RBY4] * gy * gy  # 4.E62
+    byk = rby1 / math.sqrt(1.0 + rby2a * rby2a) * p[LYKA]
     cyk = p[RCY1]
     eyk = p[REY1] + p[REY2] * dfz
     if eyk > 1.0:
@@ -317,22 +452,59 @@ def combined_forces(p, fz, kappa, alpha, gamma, vx):
 
 
 @njit(**_JIT_INLINE)
-def _combined_forces(p, fz, kappa, alpha, gamma, vx, scalar):
+def _combined_forces_v(p, fz, kappa, alpha, gamma, vx, scalar, v6):
     alpha_s = fm.tan(alpha) * _sgn(vx)
     gamma_s = fm.sin_k(gamma, scalar)
     red = _low_speed_weight(vx, p[VXLOW], scalar)
-    fx, fy, _, _ = _mf(p, fz, kappa, alpha_s, gamma_s, red, scalar)
+    fx, fy, _, _ = _mf(p, fz, kappa, alpha_s, gamma, gamma_s, red, scalar, v6)
     return fx, fy
+
+
+@njit(**_JIT_INLINE)
+def _combined_forces(p, fz, kappa, alpha, gamma, vx, scalar):
+    if is_mf6(p):
+        return _combined_forces_v(p, fz, kappa, alpha, gamma, vx, scalar, True)
+    return _combined_forces_v(p, fz, kappa, alpha, gamma, vx, scalar, False)
+
+
+@njit(**_JIT)
+def peak_friction(p, fz, gamma):
+    """Peak friction factors ``(mux, muy) = (Dx/Fz, Dy/Fz)`` (-) at load ``fz`` (N) and camber
+    ``gamma`` (rad), scaling factors (and for MF 6.x the inflation pressure) included."""
+    gs = fm.sin(gamma)
+    if is_mf6(p):
+        _, _, mux, muy = _mf(p, fz, 0.0, 0.0, gamma, gs, 1.0, True, True)
+    else:
+        _, _, mux, muy = _mf(p, fz, 0.0, 0.0, gamma, gs, 1.0, True, False)
+    return mux, muy
 
 
 @njit(**_JIT)
 def slip_stiffnesses(p, fz, gamma):
     """Longitudinal slip stiffness Kx (N per unit slip, > 0) and cornering stiffness Ky (N/rad,
     negative for the usual PKY1 < 0) at load ``fz`` (N) and camber ``gamma`` (rad)."""
+    if is_mf6(p):
+        return slip_stiffnesses_v(p, fz, gamma, True)
+    return slip_stiffnesses_v(p, fz, gamma, False)
+
+
+# ---- version-constant forms ----------------------------------------------------------------
+# ``f_v(..., v6)`` with a constant ``v6`` is the straight-line code of one version (forceinline,
+# the other branch folds away); ``f(...)`` picks the version from FITTYP. A caller that knows the
+# version for a whole computation (the plant's right-hand side) calls ``f_v`` directly: a
+# run-time version branch inside these small functions costs the plant ~10 % (measured).
+
+
+@njit(**_JIT_INLINE)
+def slip_stiffnesses_v(p, fz, gamma, v6):
+    """:func:`slip_stiffnesses` of the version ``v6`` (constant)."""
     if fz <= 0.0:
         return 0.0, 0.0
     fz0 = p[FNOMIN] * p[LFZO]
     dfz = (fz - fz0) / fz0
+    if v6:
+        dpi = _pressure_increment(p, True)
+        return _stiffnesses(p, fz, fz0, dfz, fm.sin(gamma), dpi, True, True)
     gy = fm.sin(gamma) * p[LGAY]
     kxk = fz * (p[PKX1] + p[PKX2] * dfz) * fm.exp(p[PKX3] * dfz) * p[LKX]
     xk = fz / (p[PKY2] * fz0)
@@ -341,16 +513,38 @@ def slip_stiffnesses(p, fz, gamma):
 
 
 @njit(**_JIT)
-def rolling_resistance_moment(p, fz, fx, vx):
-    """MF 5.2 rolling-resistance moment My (N m, ISO-W; negative when rolling forward).
+def rolling_resistance_moment(p, fz, fx, vx, gamma=0.0):
+    """Rolling-resistance moment My (N m, ISO-W; negative when rolling forward).
 
-    ``My = -sgn(vx) (1 - W(vx)) R0 Fz (QSY1 + QSY2 Fx/Fz0 + QSY3 |vx/V0| + QSY4 (vx/V0)^4) LMY``
-    with ``Fz0 = FNOMIN``, ``V0 = LONGVL`` and the low-speed factor ``1 - W`` of
+    MF 5.2: ``My = -sgn(vx) (1 - W(vx)) R0 Fz (QSY1 + QSY2 Fx/Fz0 + QSY3 |vx/V0| + QSY4 (vx/V0)^4)
+    LMY`` with ``Fz0 = FNOMIN``, ``V0 = LONGVL`` and the low-speed factor ``1 - W`` of
     :func:`low_speed_weight` making the sign change at standstill smooth (My = 0 at vx = 0).
+
+    MF 6.x (Besselink, Schmeitz & Pacejka 2010, eq. A48; the same sign and low-speed factor):
+    ``My = -sgn(vx) (1 - W) R0 Fz0 LMY (QSY1 + QSY2 Fx/Fz0 + QSY3 |vx/V0| + QSY4 (vx/V0)^4
+    + (QSY5 + QSY6 Fz/Fz0) gamma^2) (Fz/Fz0)^QSY7 (p/p0)^QSY8``, ``gamma`` the camber (rad).
     """
+    if is_mf6(p):
+        return rolling_resistance_moment_v(p, fz, fx, vx, gamma, True)
+    return rolling_resistance_moment_v(p, fz, fx, vx, gamma, False)
+
+
+@njit(**_JIT_INLINE)
+def rolling_resistance_moment_v(p, fz, fx, vx, gamma, v6):
+    """:func:`rolling_resistance_moment` of the version ``v6`` (constant)."""
     if fz <= 0.0:
         return 0.0
     v = vx / p[LONGVL]
+    if v6:
+        fz0 = p[FNOMIN]
+        pr = 1.0 if p[INFLPRES] <= 0.0 else p[INFLPRES] / p[NOMPRES]
+        my = (
+            p[UNLOADED_RADIUS] * fz0 * p[LMY]
+            * (p[QSY1] + p[QSY2] * fx / fz0 + p[QSY3] * abs(v) + p[QSY4] * v * v * v * v
+               + (p[QSY5] + p[QSY6] * fz / fz0) * gamma * gamma)
+            * (fz / fz0) ** p[QSY7] * pr ** p[QSY8]
+        )  # fmt: skip
+        return -_sgn(vx) * low_speed_weight(vx, p[VXLOW]) * my
     my = (
         p[UNLOADED_RADIUS]
         * fz
@@ -360,18 +554,45 @@ def rolling_resistance_moment(p, fz, fx, vx):
     return -_sgn(vx) * low_speed_weight(vx, p[VXLOW]) * my
 
 
+@njit(**_JIT_INLINE)
+def carcass_stiffnesses(p, fz):
+    """MF 6.x overall carcass stiffnesses (N/m), Besselink et al. 2010 eqs. 17-18:
+    ``Cx = LONGITUDINAL_STIFFNESS (1 + PCFX1 dfz + PCFX2 dfz^2)(1 + PCFX3 dpi)`` and
+    ``Cy = LATERAL_STIFFNESS (1 + PCFY1 dfz + PCFY2 dfz^2)(1 + PCFY3 dpi)``."""
+    fz0 = p[FNOMIN] * p[LFZO]
+    dfz = (fz - fz0) / fz0
+    dpi = _pressure_increment(p, True)
+    cx = p[LONGITUDINAL_STIFFNESS] * (1.0 + p[PCFX1] * dfz + p[PCFX2] * dfz * dfz)
+    cy = p[LATERAL_STIFFNESS] * (1.0 + p[PCFY1] * dfz + p[PCFY2] * dfz * dfz)
+    return cx * (1.0 + p[PCFX3] * dpi), cy * (1.0 + p[PCFY3] * dpi)
+
+
 @njit(**_JIT)
 def relaxation_lengths(p, fz, gamma):
-    """MF 5.2 relaxation lengths (m).
+    """Relaxation lengths (m).
 
-    ``sigma_kappa = Fz (PTX1 + PTX2 dfz) exp(-PTX3 dfz) (R0 / Fz0) LSGKP`` and
+    MF 5.2: ``sigma_kappa = Fz (PTX1 + PTX2 dfz) exp(-PTX3 dfz) (R0 / Fz0) LSGKP`` and
     ``sigma_alpha = PTY1 sin(2 atan(Fz / (PTY2 Fz0 LFZO))) (1 - PKY3 |gamma_y|) R0 LFZO LSGAL``,
-    ``Fz0 = FNOMIN``. Fz is floored at ``SIGMA_FZ_FLOOR * Fz0'`` so that the lengths stay positive
-    for a wheel in the air (the transient-slip ODE needs sigma > 0).
+    ``Fz0 = FNOMIN``. MF 6.x (Besselink et al. 2010, eq. 19): ``sigma_kappa = Kx / Cx``,
+    ``sigma_alpha = |Ky| / Cy`` with the carcass stiffnesses of :func:`carcass_stiffnesses`.
+    Fz is floored at ``SIGMA_FZ_FLOOR * Fz0'`` so that the lengths stay positive for a wheel in
+    the air (the transient-slip ODE needs sigma > 0).
     """
+    if is_mf6(p):
+        return relaxation_lengths_v(p, fz, gamma, True)
+    return relaxation_lengths_v(p, fz, gamma, False)
+
+
+@njit(**_JIT_INLINE)
+def relaxation_lengths_v(p, fz, gamma, v6):
+    """:func:`relaxation_lengths` of the version ``v6`` (constant)."""
     fz0 = p[FNOMIN]
     fz0p = fz0 * p[LFZO]
     fze = max(fz, SIGMA_FZ_FLOOR * fz0p)
+    if v6:
+        kxk, kya = slip_stiffnesses_v(p, fze, gamma, True)
+        cx, cy = carcass_stiffnesses(p, fze)
+        return abs(kxk) / cx, abs(kya) / cy
     dfz = (fze - fz0p) / fz0p
     r0 = p[UNLOADED_RADIUS]
     sk = fze * (p[PTX1] + p[PTX2] * dfz) * fm.exp(-p[PTX3] * dfz) * (r0 / fz0) * p[LSGKP]
@@ -398,7 +619,15 @@ def transient_slip_rates(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx):
     dkappa_t, dalpha_t : float
         d(kappa')/dt and d(alpha')/dt (1/s). ``alpha'`` is a tangent (alpha* of the MF).
     """
-    sk, sa = relaxation_lengths(p, fz, gamma)
+    if is_mf6(p):
+        return transient_slip_rates_v(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx, True)
+    return transient_slip_rates_v(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx, False)
+
+
+@njit(**_JIT_INLINE)
+def transient_slip_rates_v(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx, v6):
+    """:func:`transient_slip_rates` of the version ``v6`` (constant)."""
+    sk, sa = relaxation_lengths_v(p, fz, gamma, v6)
     avx = abs(vx)
     return (-vsx - avx * kappa_t) / sk, (vsy - avx * alpha_t) / sa
 
@@ -428,54 +657,82 @@ def low_speed_forces(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy):
         alpha'_d   = alpha' - k_Vlow vsy / Ky                      (Ky  < 0: cornering stiffness)
 
     so that in the linear range ``Fx ~ Kx kappa' - k_Vlow vsx`` and ``Fy ~ Ky alpha' - k_Vlow vsy``
-    (a viscous damper on the slip speed, parallel to the carcass spring). The forces are the MF
-    5.2 combined-slip forces of :func:`combined_forces` evaluated at ``kappa'_d`` and
+    (a viscous damper on the slip speed, parallel to the carcass spring). The forces are the
+    combined-slip forces of :func:`combined_forces` evaluated at ``kappa'_d`` and
     ``alpha* = alpha'_d`` (the damping therefore saturates with the friction limit), with the
     low-speed shift reduction of MF-Tyre/MFeval (SHx, SVx, SHy, SVy times ``1 - W(vx)``).
     Above VXLOW the result equals ``combined_forces(p, fz, kappa', atan(alpha'), gamma, vx)``.
     KVLOW0 is a wheelslip extension of the .tir [MODEL] section (default 3000 N s/m).
     """
+    if is_mf6(p):
+        return low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy, True)
+    return low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy, False)
+
+
+@njit(**_JIT_INLINE)
+def low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy, v6):
+    """:func:`low_speed_forces` of the version ``v6`` (constant)."""
     if fz <= 0.0:
         return 0.0, 0.0
     kv = low_speed_damping(p, vx)
     k_d = kappa_t
     a_d = alpha_t
     if kv > 0.0:
-        kx, ky = slip_stiffnesses(p, fz, gamma)
+        kx, ky = slip_stiffnesses_v(p, fz, gamma, v6)
         if kx != 0.0:
             k_d = kappa_t - kv * vsx / kx
         if ky != 0.0:
             a_d = alpha_t - kv * vsy / ky
     red = low_speed_weight(vx, p[VXLOW])
-    fx, fy, _, _ = _mf(p, fz, k_d, a_d * _sgn(vx), fm.sin(gamma), red, True)
+    fx, fy, _, _ = _mf(p, fz, k_d, a_d * _sgn(vx), gamma, fm.sin(gamma), red, True, v6)
     return fx, fy
 
 
 @njit(**_JIT)
 def vertical_stiffness(p):
     """Vertical stiffness Cz (N/m): VERTICAL_STIFFNESS, else ``Q_FZ1 FNOMIN / R0``, else the
-    stiffness that gives a 3 % R0 deflection at FNOMIN."""
+    stiffness that gives a 3 % R0 deflection at FNOMIN; for MF 6.x times ``1 + PFZ1 dpi``
+    (inflation pressure, Besselink et al. 2010 eq. 5)."""
+    if is_mf6(p):
+        return vertical_stiffness_v(p, True)
+    return vertical_stiffness_v(p, False)
+
+
+@njit(**_JIT_INLINE)
+def vertical_stiffness_v(p, v6):
+    """:func:`vertical_stiffness` of the version ``v6`` (constant)."""
     cz = p[VERTICAL_STIFFNESS]
-    if cz > 0.0:
-        return cz
-    if p[Q_FZ1] > 0.0:
-        return p[Q_FZ1] * p[FNOMIN] / p[UNLOADED_RADIUS]
-    return p[FNOMIN] / (0.03 * p[UNLOADED_RADIUS])
+    if not cz > 0.0:
+        if p[Q_FZ1] > 0.0:
+            cz = p[Q_FZ1] * p[FNOMIN] / p[UNLOADED_RADIUS]
+        else:
+            cz = p[FNOMIN] / (0.03 * p[UNLOADED_RADIUS])
+    if v6:
+        cz = cz * (1.0 + p[PFZ1] * _pressure_increment(p, True))
+    return cz
 
 
 @njit(**_JIT)
 def effective_rolling_radius(p, fz, omega):
-    """MF 5.2 effective rolling radius Re (m).
+    """Effective rolling radius Re (m), MF 5.2 and MF 6.x (Besselink et al. 2010 eqs. 1, 7).
 
     ``R_omega = R0 (Q_RE0 + Q_V1 (omega R0 / V0)^2)`` and
     ``Re = R_omega - (Fz0/Cz) (DREFF atan(BREFF Fz/Fz0) + FREFF Fz/Fz0)``, Fz0 = FNOMIN, Cz from
     :func:`vertical_stiffness`. If DREFF and FREFF are both 0 (not in the file), falls back to
     ``Re = R_omega - Fz/(3 Cz)`` (Pacejka 2nd ed. sect. 2.2: Re ~ R0 - rho/3). Fz < 0 counts as 0.
     """
+    if is_mf6(p):
+        return effective_rolling_radius_v(p, fz, omega, True)
+    return effective_rolling_radius_v(p, fz, omega, False)
+
+
+@njit(**_JIT_INLINE)
+def effective_rolling_radius_v(p, fz, omega, v6):
+    """:func:`effective_rolling_radius` of the version ``v6`` (constant)."""
     r0 = p[UNLOADED_RADIUS]
     fz0 = p[FNOMIN]
     fzp = max(fz, 0.0)
-    cz = vertical_stiffness(p)
+    cz = vertical_stiffness_v(p, v6)
     w = omega * r0 / p[LONGVL]
     r_om = r0 * (p[Q_RE0] + p[Q_V1] * w * w)
     if p[DREFF] == 0.0 and p[FREFF] == 0.0:
@@ -490,10 +747,18 @@ def combined_forces_array(p, fz, kappa, alpha, gamma, vx, out_fx, out_fy):
     The coefficients are read into a tuple (registers) before the loop: loads from ``p`` could
     alias the output arrays, which would keep LLVM from hoisting and vectorising them."""
     c = to_fixed_tuple(p, N_COEF)
-    for i in range(fz.shape[0]):
-        fx, fy = _combined_forces(c, fz[i], kappa[i], alpha[i], gamma[i], vx[i], False)
-        out_fx[i] = fx
-        out_fy[i] = fy
+    if is_mf6(c):  # one loop per version: each is the straight-line code of its version
+        for i in range(fz.shape[0]):
+            fx, fy = _combined_forces_v(c, fz[i], kappa[i], alpha[i], gamma[i], vx[i], False, True)
+            out_fx[i] = fx
+            out_fy[i] = fy
+    else:
+        for i in range(fz.shape[0]):
+            fx, fy = _combined_forces_v(
+                c, fz[i], kappa[i], alpha[i], gamma[i], vx[i], False, False
+            )
+            out_fx[i] = fx
+            out_fy[i] = fy
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
