@@ -15,18 +15,100 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from typer._click import exceptions as click_exc  # typer >= 0.29 carries its own click
+from typer._click.globals import get_current_context
+from typer.core import TyperArgument, TyperGroup
 
+from . import paths
 from .errors import WheelslipError
+
+
+def _tidy_help(cmd: Any) -> None:
+    """Upper-case argument placeholders (``SCENARIO``, not ``{scenario}``) in usage and help."""
+    for param in getattr(cmd, "params", []):
+        if isinstance(param, TyperArgument) and param.metavar is None:
+            param.metavar = param.name.upper()
+            usage = param.metavar if param.required else f"[{param.metavar}]"
+            param._usage_display_name = lambda usage=usage: usage
+    for sub in getattr(cmd, "commands", {}).values():
+        _tidy_help(sub)
+
+
+_BOOL_WORDS = {"true", "false", "yes", "no", "on", "off", "1", "0"}
+
+
+def _flag_hint(args: list[str], cmd: Any) -> str | None:
+    """For ``--check true``: say that ``--check`` is a flag without a value."""
+    flags = {o: p for p in getattr(cmd, "params", []) if getattr(p, "is_flag", False)
+             for o in (*p.opts, *p.secondary_opts)}  # fmt: skip
+    for flag, word in zip(args, args[1:], strict=False):
+        if flag in flags and word.lower() in _BOOL_WORDS:
+            p = flags[flag]
+            off = f"or {p.secondary_opts[0]}" if p.secondary_opts else "or leave it out"
+            return f"{flag} is a flag without a value: write {p.opts[0]} {off}, not {flag} {word}"
+    return None
+
+
+class OneLineErrors(TyperGroup):
+    """The ``wheelslip`` group: a usage error (unknown option, bad number, missing argument) is
+    one line ``error: wheelslip CMD: ...`` and exit 2, like every other error."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        _tidy_help(self)
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except click_exc.NoArgsIsHelpError as err:
+            err.show()
+            sys.exit(2)
+        except click_exc.UsageError as err:
+            where = err.ctx.command_path if err.ctx is not None else "wheelslip"
+            argv = list(sys.argv[1:] if args is None else args)
+            msg = _flag_hint(argv, err.ctx.command if err.ctx else None) or (
+                err.format_message().rstrip(".")
+            )
+            typer.echo(f"error: {where}: {msg} (see {where} --help)", err=True)
+            sys.exit(2)
+        except click_exc.ClickException as err:
+            typer.echo(f"error: {err.format_message()}", err=True)
+            sys.exit(err.exit_code)
+        except typer.Abort:
+            typer.echo("interrupted", err=True)
+            sys.exit(130)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
+def _version(value: bool) -> None:
+    if value:
+        from . import __version__
+
+        typer.echo(f"wheelslip {__version__}")
+        raise typer.Exit()
+
 
 app = typer.Typer(
     name="wheelslip",
     help="Wheel-slip control for electric race cars: simulate, control, tune, export.",
+    cls=OneLineErrors,
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,
 )
 
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool, typer.Option("--version", "-V", callback=_version, is_eager=True,
+                           help="print the version and exit")
+    ] = False,
+) -> None:  # fmt: skip
+    """Wheel-slip control for electric race cars: simulate, control, tune, export."""
+
 CONTROLLERS = ("mpc-esc", "mpc", "pid-smc", "pid", "none")
+EXPORTABLE = CONTROLLERS[:-1]  # export-c: every controller but the pass-through
 
 
 def _one_line_warning(message, category, filename, lineno, line=None) -> str:  # noqa: ARG001
@@ -50,6 +132,14 @@ def user_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
             return fn(*args, **kwargs)
         except WheelslipError as err:
             _fail(str(err))
+        except OSError as err:  # a path that went bad while the command ran
+            ctx = get_current_context(silent=True)
+            named = {}
+            if ctx is not None:
+                for p in ctx.command.params:
+                    label = p.name.upper() if isinstance(p, TyperArgument) else p.opts[0]
+                    named[label] = ctx.params.get(p.name)
+            _fail(paths.os_error_line(err, named))
         except KeyboardInterrupt:
             typer.echo("interrupted", err=True)
             raise typer.Exit(130) from None
@@ -57,6 +147,16 @@ def user_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
             warnings.formatwarning = saved
 
     return wrapper
+
+
+def _config_file(config: Path | None, arg: str = "--config") -> Path | None:
+    """``config`` checked to be a readable file (None: the defaults)."""
+    return None if config is None else paths.input_file(config, arg, "a TOML configuration file")
+
+
+def _check_seed(seed: int | None, arg: str = "--seed") -> None:
+    if seed is not None and seed < 0:
+        _fail(f"{arg}: expected an integer >= 0, got {seed}")
 
 
 def _progress(label: str):
@@ -117,11 +217,12 @@ def simulate(
         _fail(f"--controller: expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
     if duration is not None and not duration > 0:
         _fail(f"--duration: expected a positive number of seconds, got {duration}")
-    cfg = load_config(config)
+    _check_seed(seed)
+    cfg = load_config(_config_file(config))
+    paths.output_dir(out)
     with _progress(f"{scenario} ({controller})") as cb:
         res = run(scenario, controller=controller, config=cfg, seed=seed, duration=duration,
                   progress=cb)  # fmt: skip
-    out.mkdir(parents=True, exist_ok=True)
     res.to_csv(out / "result.csv")
     metrics = compute_metrics(res, cfg)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
@@ -148,8 +249,10 @@ def reproduce(
     from .sim.config import load_config
 
     t0 = time.perf_counter()
+    cfg = load_config(_config_file(config))
+    paths.output_dir(out)
     summary = run(
-        out, load_config(config), progress=lambda msg: typer.echo(f"running {msg}", err=True),
+        out, cfg, progress=lambda msg: typer.echo(f"running {msg}", err=True),
         tuning=tuning, config_path=config,
     )  # fmt: skip
     for row in summary["rows"]:
@@ -196,7 +299,8 @@ def sweep(
     from .sweep.execute import rerun as rerun_one
     from .sweep.progress import sweep_progress
 
-    spec = load_sweep(sweep_file)
+    spec = load_sweep(paths.input_file(sweep_file, "SWEEP_FILE", "a sweep TOML file"))
+    paths.output_dir(out)
     if rerun is not None:
         d, line = rerun_one(spec, out, rerun)
         typer.echo(f"{line} -> {d}/")
@@ -225,7 +329,11 @@ def export_c(
     from .codegen import export_c as run
     from .sim.config import load_config
 
-    d = run(load_config(config), out, controller=controller, check=check, config_file=config)
+    if controller not in EXPORTABLE:
+        _fail(f"--controller: expected one of {', '.join(EXPORTABLE)}, got {controller!r}")
+    cfg = load_config(_config_file(config))
+    paths.output_dir(out)
+    d = run(cfg, out, controller=controller, check=check, config_file=config)
     checked = " (smoke tests passed)" if check else ""
     typer.echo(f"wrote {controller} C library to {d}/{checked}")
 
@@ -268,6 +376,9 @@ def tune(
     command resumes it."""
     from .tune.app import tune as run
 
+    _check_seed(seed)
+    paths.output_file(session, "--session")
+    _config_file(config)
     run(
         session, web=web, terminal=terminal, oracle=oracle, iterations=iterations, seed=seed,
         scenario=scenario, duration=duration, n_initial=n_initial, bounds=bounds, config=config,
@@ -284,6 +395,8 @@ def tune_export(
     """Write SESSION's answers.csv, session.json and convergence.png into OUT."""
     from .tune.app import export
 
+    paths.input_file(session, "SESSION", "a tuning session file")
+    paths.output_dir(out)
     export(session, out, say=typer.echo)
 
 
@@ -358,6 +471,8 @@ def tire_report(
     from .tire.report import tire_report as make_report
     from .tire.report import to_markdown, write_report
 
+    paths.input_file(file, "FILE", "a .tir file")
+    paths.output_dir(out)
     tire = load(file)
     if pressure is not None:
         if tire.version == "5.2":
@@ -365,13 +480,13 @@ def tire_report(
         tire = tire.with_pressure(pressure)
     with _progress("tire report") as cb:
         rep = make_report(tire, _loads_option(loads), speed=speed, progress=cb)
-    paths = write_report(tire, rep, out, plots=plots)
+    written = write_report(tire, rep, out, plots=plots)
     if as_json:
         typer.echo(json.dumps(rep.to_dict(), indent=2))
     else:
         typer.echo(to_markdown(rep).split("\n\n## Checks")[0])
         typer.echo(f"{len(rep.warnings)} check(s) failed" if rep.warnings else "checks passed")
-        typer.echo(f"wrote {', '.join(p.name for p in paths)} -> {out}/")
+        typer.echo(f"wrote {', '.join(p.name for p in written)} -> {out}/")
 
 
 @tire_app.command("fit")
@@ -395,6 +510,10 @@ def tire_fit(
     from .tire.fit import fit_tire
     from .tire.measured import read_measurements
 
+    paths.input_file(data, "DATA", "a CSV file of measurements")
+    if start is not None:
+        paths.input_file(start, "--start", "a .tir file")
+    paths.output_file(out, "--out")
     meas = read_measurements(data)
     tire0 = load(start) if start is not None else load_default()
     names = [s.strip() for s in stages.split(",") if s.strip()]
@@ -406,7 +525,6 @@ def tire_fit(
                 cb((order[stage] + frac) / len(names))
 
         res = fit_tire(tire0, meas, stages=names, rescale=rescale, progress=progress)
-    out.parent.mkdir(parents=True, exist_ok=True)
     res.tire.to_tir(out)
     if as_json:
         typer.echo(json.dumps({**res.to_dict(), "out": str(out), "points": len(meas)}, indent=2))

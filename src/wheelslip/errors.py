@@ -48,3 +48,8 @@ class SweepError(WheelslipError, RuntimeError):
 
 class MeasurementError(WheelslipError, ValueError):
     """Unusable measured tire data (CSV): names the file, the line and the column."""
+
+
+class PathArgumentError(WheelslipError, ValueError):
+    """A path a user gave cannot be used (missing, a directory where a file is expected, under a
+    file, not writable): names the argument and what was expected."""
