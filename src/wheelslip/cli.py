@@ -140,9 +140,15 @@ def user_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
                     label = p.name.upper() if isinstance(p, TyperArgument) else p.opts[0]
                     named[label] = ctx.params.get(p.name)
             _fail(paths.os_error_line(err, named))
-        except KeyboardInterrupt:
-            typer.echo("interrupted", err=True)
-            raise typer.Exit(130) from None
+        except KeyboardInterrupt as err:
+            signum = getattr(err, "signum", None)  # sweep.execute.Terminated: SIGTERM, SIGHUP
+            if signum is None:
+                typer.echo("interrupted", err=True)
+                raise typer.Exit(130) from None
+            import signal
+
+            typer.echo(f"terminated by {signal.Signals(signum).name}", err=True)
+            raise typer.Exit(128 + signum) from None
         finally:
             warnings.formatwarning = saved
 
@@ -297,6 +303,7 @@ def sweep(
     """Run SWEEP_FILE (runs stored in OUT/runs.sqlite; a re-run resumes) and write OUT/report.md."""
     from .sweep import load_sweep, run_sweep, write_report
     from .sweep.execute import rerun as rerun_one
+    from .sweep.execute import stop_on_signals
     from .sweep.progress import sweep_progress
 
     spec = load_sweep(paths.input_file(sweep_file, "SWEEP_FILE", "a sweep TOML file"))
@@ -305,7 +312,7 @@ def sweep(
         d, line = rerun_one(spec, out, rerun)
         typer.echo(f"{line} -> {d}/")
         return
-    with sweep_progress(spec.name) as cb:
+    with stop_on_signals(), sweep_progress(spec.name) as cb:
         stats = run_sweep(spec, out, workers=workers, scheduler=scheduler, progress=cb,
                           retry_failed=retry_failed)  # fmt: skip
     report = write_report(spec, out)

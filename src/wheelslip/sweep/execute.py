@@ -44,11 +44,82 @@ class SweepStats:
     store: Path
 
 
-def _warm_worker() -> None:
-    """Process-pool initializer: import the simulator and load its compiled kernels once."""
+#: How often (s) a worker checks that the sweep that started it is still alive.
+ORPHAN_POLL_S = 0.5
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP reached the sweep: it stops like on Ctrl-C (workers ended, stored runs
+    kept). ``signum`` is the signal's number."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+@contextmanager
+def stop_on_signals() -> Iterator[None]:
+    """Within the block SIGTERM and SIGHUP raise :class:`Terminated` in the main thread, so the
+    executor is shut down and its workers ended (``kill PID`` leaves nothing behind)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):  # noqa: ARG001
+        raise Terminated(signum)
+
+    sigs = [signal.SIGTERM] + ([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
+    saved = {s: signal.signal(s, handler) for s in sigs}
+    try:
+        yield
+    finally:
+        for s, h in saved.items():
+            signal.signal(s, h)
+
+
+def exit_with_parent(parent_pid: int) -> None:
+    """In a worker: end this process when ``parent_pid`` (the sweep) dies, by the kernel's
+    parent-death signal on Linux and by a watchdog thread everywhere (a re-parented worker)."""
+    import signal
+    import threading
+
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # pragma: no cover - not Linux
+        pass
+    if os.getppid() != parent_pid:  # died before the signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(ORPHAN_POLL_S)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="wheelslip-orphan-watch", daemon=True).start()
+
+
+def _warm_worker(parent_pid: int | None = None) -> None:
+    """Process-pool initializer: exit with the parent, import the simulator and load its
+    compiled kernels once."""
+    if parent_pid is not None:
+        exit_with_parent(parent_pid)
     from ..sim.runner import simulate
 
     simulate("paper-tuning-manoeuvre", controller="none", duration=0.02)
+
+
+def _end_workers(ex: cf.ProcessPoolExecutor) -> None:
+    """Terminate the pool's worker processes (after an interruption: runs in flight are lost)."""
+    for proc in list((getattr(ex, "_processes", None) or {}).values()):
+        if proc.is_alive():
+            proc.terminate()
 
 
 def local_workers(workers: int | None) -> int:
@@ -73,9 +144,13 @@ def open_executor(workers: int | None = None, scheduler: str | None = None
     """
     if scheduler is None:
         n = local_workers(workers)
-        ex = cf.ProcessPoolExecutor(max_workers=n, initializer=_warm_worker)
+        ex = cf.ProcessPoolExecutor(max_workers=n, initializer=_warm_worker,
+                                    initargs=(os.getpid(),))  # fmt: skip
         try:
             yield ex, n
+        except BaseException:
+            _end_workers(ex)
+            raise
         finally:
             ex.shutdown(wait=True, cancel_futures=True)
         return
