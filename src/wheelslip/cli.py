@@ -235,7 +235,8 @@ def simulate(
     if plots:
         from .plots import save_overview
 
-        save_overview(res, out, lost_control_t=metrics.get("lost_control_t"))
+        save_overview(res, out, lost_control_t=metrics.get("lost_control_t"),
+                      tire=cfg.make_tire())  # fmt: skip
     typer.echo(summary_line(res, metrics) + f" -> {out}/")
 
 

@@ -19,7 +19,10 @@ LABEL = {
     "pid-smc": "PID + sliding mode",
     "mpc": "MPC, fixed reference",
     "pid": "PID, fixed reference",
+    "mpc-esc-paper": "MPC + ESC, the paper's",
 }
+#: Rear wheels: one colour each, the same in every figure.
+REAR = {"RL": "C2", "RR": "C3"}
 
 
 def _ref(res: SimResult) -> np.ndarray:
@@ -47,13 +50,15 @@ def fig_braking(runs: dict[str, SimResult]) -> Figure:
 
 
 def fig_operating_points(runs: dict[str, SimResult], cfg: Config) -> Figure:
-    """Paper Fig. ESC_results: operating points of both rear tires on the mu-kappa curve."""
+    """Paper Fig. ESC_results: operating points of each rear tire (RL left column, RR right) on
+    the mu-kappa curve, one row per run."""
     tire = cfg.make_tire()
-    fig, axes = plt.subplots(len(runs), 1, figsize=(7, 3.2 * len(runs) + 0.5), sharex=True,
-                             squeeze=False)  # fmt: skip
-    for ax, (name, res) in zip(axes[:, 0], runs.items(), strict=True):
+    fig, axes = plt.subplots(len(runs), 2, figsize=(10, 3.0 * len(runs) + 0.7), sharex=True,
+                             sharey=True, squeeze=False)  # fmt: skip
+    mu_road = 0.0
+    for row, (name, res) in zip(axes, runs.items(), strict=True):
         act = res["ctrl_active"] > 0.5
-        fz_all = np.concatenate([res[f"fz_{w}"][act] for w in ("RL", "RR")])
+        fz_all = np.concatenate([res[f"fz_{w}"][act] for w in REAR])
         mu_road = float(np.median(res["mu_RL"]))
         fz_ref = float(np.median(fz_all)) if fz_all.size else 3000.0
         k_iso = np.linspace(-0.2, 0.2, 801)
@@ -61,34 +66,53 @@ def fig_operating_points(runs: dict[str, SimResult], cfg: Config) -> Figure:
             fz_ref, k_iso, 0.0
         )
         k_pap = np.where(k_iso > 0, k_iso / (1 + k_iso), k_iso)
-        ax.plot(100 * k_pap, f.fx / fz_ref, "0.4", lw=1.5, label=f"tire, Fz = {fz_ref:.0f} N")
-        for w, color in (("RL", "C0"), ("RR", "C1")):
+        for ax, (w, color) in zip(row, REAR.items(), strict=True):
+            ax.plot(100 * k_pap, f.fx / fz_ref, "0.4", lw=1.5, label=f"tire, Fz = {fz_ref:.0f} N")
             ax.plot(100 * paper_kappa(res, w)[act], res[f"fx_{w}"][act] / res[f"fz_{w}"][act],
                     ".", color=color, ms=1.5, alpha=0.3, label=f"operating points {w}")  # fmt: skip
-        for brk in (False, True):
-            opt = optimal_slip(tire, fz_ref, mu=mu_road, braking=brk)
-            ax.plot(100 * float(opt.kappa_paper), float(opt.fx_peak) / fz_ref, "k*", ms=10)
-        ax.set_title(f"{LABEL.get(name, name)} (star: optimum kappa*)", fontsize=10)
-        ax.set_ylabel("Fx / Fz (-)")
-        ax.set_xlim(-15, 15)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, loc="upper left", markerscale=6)
-    axes[-1, 0].set_xlabel("longitudinal slip (%)")
+            for brk in (False, True):
+                opt = optimal_slip(tire, fz_ref, mu=mu_road, braking=brk)
+                ax.plot(100 * float(opt.kappa_paper), float(opt.fx_peak) / fz_ref, "k*", ms=10,
+                        label="optimum kappa*" if brk else None)  # fmt: skip
+            ax.set_title(f"{LABEL.get(name, name)}: {w}", fontsize=10)
+            ax.set_xlim(-15, 15)
+            ax.grid(True, alpha=0.3)
+            leg = ax.legend(fontsize=7, loc="upper left")
+            for h, t in zip(leg.legend_handles, leg.get_texts(), strict=True):
+                if t.get_text().startswith("operating"):
+                    h.set_markersize(8)
+                    h.set_alpha(1.0)
+        row[0].set_ylabel("Fx / Fz (-)")
+    for ax in axes[-1]:
+        ax.set_xlabel("longitudinal slip (%)")
     fig.suptitle(f"Operating points, acceleration and braking cycles on mu = {mu_road:g}")
     fig.tight_layout()
     return fig
 
 
-def fig_esc_estimate(runs: dict[str, SimResult]) -> Figure:
-    """The slip estimate of the ESC and of the sliding-mode estimator over the 100 s run."""
-    fig, ax = plt.subplots(figsize=(8, 3.2))
-    for name, res in runs.items():
-        ax.plot(res.t, 100 * res["ctrl_kappa_hat"], lw=1.0, label=f"{LABEL.get(name, name)}")
-    ax.axhspan(4.4 - 0.25, 4.4 + 0.25, color="0.85", label="paper: 4.4 % +- 0.25 %")
+def fig_esc_estimate(runs: dict[str, SimResult], cfg: Config | None = None) -> Figure:
+    """The optimal-slip estimate (%) of the ESC and of the sliding-mode estimator over the 100 s
+    run, the sliding mode thin and behind, with the true optimum when ``cfg`` is given."""
+    from .sim.esc_truth import true_optimal_slip
+
+    fig, ax = plt.subplots(figsize=(10, 3.8))
+    ax.axhspan(4.4 - 0.25, 4.4 + 0.25, color="0.9", label="paper's band: 4.4 % +- 0.25 %")
+    order = sorted(runs, key=lambda n: not n.endswith("smc"))  # sliding mode first (behind)
+    for i, name in enumerate(order):
+        res = runs[name]
+        smc = name.endswith("smc")
+        ax.plot(res.t, 100 * res["ctrl_kappa_hat"], color="C1" if smc else f"C{i % 9 + 4}",
+                lw=0.6 if smc else 1.8, alpha=0.55 if smc else 1.0,
+                label=f"{LABEL.get(name, name)}", zorder=2 if smc else 3)  # fmt: skip
+    if cfg is not None and runs:
+        res = runs[order[-1]]
+        truth = true_optimal_slip(res, cfg.make_tire(), res["torque_request"] < 0)
+        ax.plot(res.t, 100 * truth, "k:", lw=1.2, label="true optimum (rear load)", zorder=4)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("optimal-slip estimate (%)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.005, 1.0), frameon=False)
+    ax.set_title("Optimal-slip estimate: ESC (thick) and sliding mode (thin, behind)", fontsize=10)
     fig.tight_layout()
     return fig
 
@@ -143,7 +167,7 @@ def save_paper_figures(
             {c: braking[c] for c in ("mpc-esc", "pid-smc") if c in braking}
         ),
         "fig_operating_points": fig_operating_points(pick("paper-esc-cycles"), cfg),
-        "fig_esc_estimate": fig_esc_estimate(pick("paper-esc-cycles")),
+        "fig_esc_estimate": fig_esc_estimate(pick("paper-esc-cycles"), cfg),
         "fig_tuning": fig_tuning(pick("paper-tuning-manoeuvre")),
     }
     paths = []

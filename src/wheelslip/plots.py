@@ -17,20 +17,92 @@ from matplotlib.figure import Figure  # noqa: E402
 from .sim.result import SimResult  # noqa: E402
 
 WHEELS = ("FL", "FR", "RL", "RR")
-_STYLE = {"FL": "C0--", "FR": "C1--", "RL": "C0-", "RR": "C1-"}
+#: One colour per wheel; left wheels wide and translucent, right wheels thin and dashed on top,
+#: so a left wheel stays visible where both sides coincide (a straight run).
+_STYLE = {
+    "FL": dict(color="C0", ls="-", lw=2.6, alpha=0.45),
+    "FR": dict(color="C1", ls="--", lw=1.1),
+    "RL": dict(color="C2", ls="-", lw=2.6, alpha=0.45),
+    "RR": dict(color="C3", ls="--", lw=1.1),
+}
+#: Slip axes end here (%); beyond it a marker and a note say how far the wheel went.
+SLIP_CLIP = 100.0
 
 
-def _wheel_lines(ax, res: SimResult, prefix: str, scale: float = 1.0, wheels=WHEELS) -> None:
+def _legend(ax) -> None:
+    """Legend to the right of the axes, never over the data."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8, frameon=False,
+              borderaxespad=0.0)  # fmt: skip
+
+
+def _wheel_lines(ax, res: SimResult, prefix: str, scale: float = 1.0, wheels=WHEELS,
+                 label: str = "") -> None:  # fmt: skip
     for w in wheels:
         name = f"{prefix}_{w}"
         if name in res:
-            ax.plot(res.t, res[name] * scale, _STYLE[w], lw=1.0, label=w)
-    ax.legend(loc="best", fontsize=8, ncol=4)
+            ax.plot(res.t, res[name] * scale, label=f"{label}{w}", **_STYLE[w])
+    _legend(ax)
     ax.grid(True, alpha=0.3)
 
 
+def _clip_slips(ax, res: SimResult, wheels, limit: float = SLIP_CLIP) -> None:
+    """Limit the slip axis to +-``limit`` %; mark every sample beyond it with a triangle at the
+    edge and note each wheel's extreme in the legend."""
+    lo, hi = ax.get_ylim()
+    if lo >= -limit and hi <= limit:
+        return
+    ax.set_ylim(max(lo, -limit * 1.05), min(hi, limit * 1.05))
+    for w in wheels:
+        if f"kappa_{w}" not in res:
+            continue
+        y = 100.0 * res[f"kappa_{w}"]
+        for sign, marker in ((1, "^"), (-1, "v")):
+            out = sign * y > limit
+            if out.any():
+                step = max(1, int(out.sum() // 40))
+                t_out = res.t[out][::step]
+                peak = float(np.max(sign * y[out])) * sign
+                left = w.endswith("L")  # hollow and larger, so the right wheel's shows inside
+                ax.plot(t_out, np.full(t_out.shape, sign * limit), marker, ls="none",
+                        ms=9 if left else 4, mfc="none" if left else _STYLE[w]["color"],
+                        color=_STYLE[w]["color"], clip_on=False,
+                        label=f"{w} off scale (to {peak:+.0f} %)")  # fmt: skip
+    _legend(ax)
+
+
+def friction_steps(res: SimResult, tol: float = 0.02, gap_s: float = 0.1) -> list[tuple]:
+    """Changes of the road friction (mean of the four wheels) larger than ``tol``:
+    ``[(t_start s, mu before, mu after)]``; changes closer than ``gap_s`` are one step."""
+    mus = [res[f"mu_{w}"] for w in WHEELS if f"mu_{w}" in res]
+    if not mus or len(res.t) < 2:
+        return []
+    mu = np.mean(mus, axis=0)
+    idx = np.flatnonzero(np.abs(np.diff(mu)) > 1e-4)
+    steps, gap = [], max(1, int(round(gap_s / res.dt)))
+    start = None
+    for k, i in enumerate(idx):
+        start = i if start is None else start
+        if k + 1 == len(idx) or idx[k + 1] - i > gap:
+            before, after = float(mu[start]), float(mu[i + 1])
+            if abs(after - before) > tol:
+                steps.append((float(res.t[start + 1]), before, after))
+            start = None
+    return steps
+
+
+def mark_friction_steps(fig: Figure, res: SimResult) -> None:
+    """A grey dotted line at each friction step on every panel, labelled on the first."""
+    for t, before, after in friction_steps(res):
+        for i, ax in enumerate(fig.axes):
+            ax.axvline(t, color="0.35", lw=1.0, ls=":")
+            if i == 0:
+                ax.annotate(f"mu {before:.2g} -> {after:.2g}", (t, 0.0),
+                            xycoords=("data", "axes fraction"), xytext=(3, 4),
+                            textcoords="offset points", color="0.25", fontsize=8)  # fmt: skip
+
+
 def _figure(rows: int, title: str, res: SimResult) -> tuple[Figure, np.ndarray]:
-    fig, axes = plt.subplots(rows, 1, figsize=(9, 2.6 * rows + 0.6), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(rows, 1, figsize=(10, 2.6 * rows + 0.6), sharex=True, squeeze=False)
     scen = res.meta.get("scenario", "")
     ctrl = res.meta.get("controller", "")
     fig.suptitle(f"{title}: {scen} ({ctrl})")
@@ -45,7 +117,7 @@ def plot_speeds(res: SimResult) -> Figure:
     if "vx_est" in res:
         a1.plot(res.t, res["vx_est"], "C3:", lw=1.0, label="vx estimated (front wheels)")
     a1.set_ylabel("speed (m/s)")
-    a1.legend(fontsize=8)
+    _legend(a1)
     a1.grid(True, alpha=0.3)
     _wheel_lines(a2, res, "omega")
     a2.set_ylabel("wheel speed (rad/s)")
@@ -53,20 +125,34 @@ def plot_speeds(res: SimResult) -> Figure:
     return fig
 
 
-def plot_slips(res: SimResult) -> Figure:
-    """Longitudinal slip of every wheel (%), with the controller's reference where there is one."""
-    fig, (a1, a2) = _figure(2, "Slip", res)
+def plot_slips(res: SimResult, tire=None) -> Figure:
+    """Longitudinal slip of every wheel (%, clipped at +-100 % with markers), the controller's
+    reference where there is one, and, with ``tire``, the optimal-slip estimate against the true
+    optimum at the recorded rear loads."""
+    estimate = (tire is not None and "ctrl_kappa_hat" in res
+                and str(res.meta.get("controller", "")).endswith("esc"))  # fmt: skip
+    fig, axes = _figure(3 if estimate else 2, "Slip", res)
+    a1, a2 = axes[0], axes[1]
     _wheel_lines(a1, res, "kappa", 100.0, wheels=("RL", "RR"))
     if "kappa_ref" in res and np.any(res["ctrl_active"] > 0.5):
         ref = np.where(res["ctrl_active"] > 0.5, res["kappa_ref"], np.nan) * 100.0
         a1.plot(res.t, ref, "k:", lw=1.2, label="reference")
-        a1.legend(fontsize=8, ncol=3)
+        _legend(a1)
     a1.set_ylabel("rear slip (%)")
     _wheel_lines(a2, res, "kappa", 100.0, wheels=("FL", "FR"))
     a2.set_ylabel("front slip (%)")
-    for ax in (a1, a2):
-        lo, hi = ax.get_ylim()
-        ax.set_ylim(max(lo, -105.0), min(hi, 105.0))
+    _clip_slips(a1, res, ("RL", "RR"))
+    _clip_slips(a2, res, ("FL", "FR"))
+    if estimate:
+        from .sim.esc_truth import true_optimal_slip
+
+        a3 = axes[2]
+        truth = true_optimal_slip(res, tire, res["torque_request"] < 0)
+        a3.plot(res.t, 100 * truth, "k-", lw=1.0, label="true optimum (rear load)")
+        a3.plot(res.t, 100 * res["ctrl_kappa_hat"], "C4-", lw=1.6, label="estimate kappa_hat")
+        a3.set_ylabel("optimal slip (%)")
+        a3.grid(True, alpha=0.3)
+        _legend(a3)
     fig.tight_layout()
     return fig
 
@@ -94,20 +180,20 @@ def plot_loads(res: SimResult) -> Figure:
 def plot_torques(res: SimResult) -> Figure:
     """Motor torque (request, command, actual), LSD clutch torque and brake torques (N m)."""
     fig, (a1, a2) = _figure(2, "Torques", res)
-    for name, style, label in (
-        ("torque_request", "C7-", "driver request"),
-        ("motor_torque_cmd", "C3--", "command"),
-        ("motor_torque", "k-", "motor (actual)"),
+    for name, style, label in (  # the thin dashed command on top of the wide actual torque
+        ("torque_request", dict(color="0.55", lw=1.2), "driver request"),
+        ("motor_torque", dict(color="k", lw=2.6, alpha=0.45), "motor (actual)"),
+        ("motor_torque_cmd", dict(color="C3", ls="--", lw=1.0), "command"),
     ):
         if name in res:
-            a1.plot(res.t, res[name], style, lw=1.0, label=label)
+            a1.plot(res.t, res[name], label=label, **style)
     a1.set_ylabel("motor torque (N m)")
-    a1.legend(fontsize=8)
+    _legend(a1)
     a1.grid(True, alpha=0.3)
     if "lsd_torque" in res:
-        a2.plot(res.t, res["lsd_torque"], "C2-", lw=1.0, label="LSD clutch")
-    _wheel_lines(a2, res, "brake_torque")
-    a2.set_ylabel("torque (N m)")
+        a2.plot(res.t, res["lsd_torque"], "k-", lw=1.0, label="LSD clutch")
+    _wheel_lines(a2, res, "brake_torque", label="brake ")
+    a2.set_ylabel("LSD clutch and\nbrake torques (N m)")
     fig.tight_layout()
     return fig
 
@@ -139,7 +225,7 @@ def plot_stability(res: SimResult) -> Figure:
     a3.set_ylim(-0.05, 1.1)
     a3.set_ylabel("torque cap (-)")
     for ax in (a1, a2, a3):
-        ax.legend(fontsize=8, loc="best")
+        _legend(ax)
         ax.grid(True, alpha=0.3)
     fig.tight_layout()
     return fig
@@ -166,14 +252,17 @@ OVERVIEW = {
 
 
 def save_overview(
-    res: SimResult, out_dir: str | Path, dpi: int = 110, lost_control_t: float | None = None
+    res: SimResult, out_dir: str | Path, dpi: int = 110, lost_control_t: float | None = None,
+    tire=None,
 ) -> list[Path]:
     """Write the overview figures as ``<name>.png`` into ``out_dir``; returns the paths.
-    ``lost_control_t`` (s): mark the moment control was lost on every figure."""
+    Friction steps are marked on every figure; ``lost_control_t`` (s): mark the moment control
+    was lost too; ``tire``: add the optimal-slip estimate against the truth to ``slips.png``."""
     out = Path(out_dir)
     paths = []
     for name, fn in OVERVIEW.items():
-        fig = fn(res)
+        fig = fn(res, tire=tire) if fn is plot_slips else fn(res)
+        mark_friction_steps(fig, res)
         if lost_control_t is not None:
             mark_lost_control(fig, lost_control_t)
         path = out / f"{name}.png"

@@ -94,3 +94,17 @@ def test_parse_bounds():
     assert parse_bounds(["N=20:100", "P=2:3"]) == ((2.0, 1.0, 20.0), (3.0, 1000.0, 100.0))
     with pytest.raises(TunerError):
         parse_bounds(["N=20"])
+
+
+def test_convergence_figure_has_one_axis_per_quantity_each_with_a_legend(tmp_path):
+    from wheelslip.tune.session import open_session
+
+    f = tmp_path / "c.sqlite"
+    r = _run("tune", "--oracle", "engineer", "--session", f, "--iterations", 2, *FAST)
+    assert r.exit_code == 0, r.output
+    with open_session(f) as s:
+        fig = s.plot_convergence()
+    assert len(fig.axes) == 3  # parameters, slip RMS error, score: no twin y axes
+    for ax in fig.axes:
+        assert ax.get_legend() is not None and ax.get_ylabel()
+    assert "(pp)" in fig.axes[1].get_ylabel()

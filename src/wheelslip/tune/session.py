@@ -624,24 +624,27 @@ class TuningSession:
         from matplotlib.figure import Figure
 
         c = self.convergence()
-        fig = Figure(figsize=(8, 5.5), layout="constrained")
-        ax1, ax2 = fig.subplots(2, 1, sharex=True)
+        has_score = any(v is not None for v in c["score"])
+        fig = Figure(figsize=(8, 7.5 if has_score else 5.5), layout="constrained")
+        axes = fig.subplots(3 if has_score else 2, 1, sharex=True)
+        ax1, ax2 = axes[0], axes[1]
         for name, lo, hi in zip(self.spec.names, self.spec.lower, self.spec.upper, strict=True):
             v = np.asarray(c[name], dtype=float)
             ax1.plot(c["k"], (v - lo) / (hi - lo), marker=".", label=f"{name} ({lo:g}..{hi:g})")
-        ax1.set_ylabel("best, scaled to bounds")
+        ax1.set_ylabel("best, scaled to bounds (-)")
         ax1.set_ylim(-0.05, 1.05)
-        ax1.legend(loc="best", fontsize=8)
         ax1.set_title(f"{self.path.name}: {self.n_answered} of {self.spec.iterations} comparisons")
         err = np.array([np.nan if v is None else 100 * v for v in c["slip_rms_error"]])
-        ax2.plot(c["k"], err, marker=".", color="C3", label="slip RMS error of best (pp)")
+        ax2.plot(c["k"], err, marker=".", color="C3", label="slip RMS error of the best")
         ax2.set_ylabel("slip RMS error (pp)")
-        if any(v is not None for v in c["score"]):
-            ax3 = ax2.twinx()
+        if has_score:
             sc = np.array([np.nan if v is None else v for v in c["score"]])
-            ax3.plot(c["k"], sc, color="C4", ls="--", label="oracle score of best")
-            ax3.set_ylabel("oracle score (lower is better)")
-        ax2.set_xlabel("comparison")
+            axes[2].plot(c["k"], sc, marker=".", color="C4", label="oracle score of the best")
+            axes[2].set_ylabel("oracle score (-, lower\nis better)")
+        for ax in axes:
+            ax.grid(True, alpha=0.3)
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+        axes[-1].set_xlabel("comparison")
         if path is not None:
             fig.savefig(path, dpi=100)
         return fig

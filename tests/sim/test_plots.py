@@ -1,0 +1,124 @@
+"""The figures show every wheel and every event: distinct wheels, nothing hidden under a legend,
+off-scale slip marked, friction steps marked, the ESC estimate against the truth."""
+
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+from wheelslip import figures, plots
+from wheelslip.sim.config import load_config
+from wheelslip.sim.result import SimResult
+from wheelslip.sim.runner import simulate
+
+
+@pytest.fixture(scope="module")
+def braking():
+    """MPC + ESC through the friction drop at 4 s."""
+    return simulate("paper-braking-mu-drop", controller="mpc-esc", duration=4.6)
+
+
+@pytest.fixture(scope="module")
+def spin():
+    """A launch without control: the rear wheels spin far beyond 100 % slip."""
+    return simulate("launch", controller="none", duration=1.0)
+
+
+def _wheel_line_styles(ax):
+    return {ln.get_label(): (ln.get_color(), ln.get_linestyle(), ln.get_linewidth())
+            for ln in ax.get_lines() if ln.get_label() in plots.WHEELS}  # fmt: skip
+
+
+def _overlaps_data(fig, ax):
+    """Whether the legend of ``ax`` lies over its plotting area."""
+    fig.canvas.draw()
+    leg = ax.get_legend().get_window_extent()
+    box = ax.get_window_extent()
+    return leg.x0 < box.x1 - 1 and leg.x1 > box.x0 and leg.y0 < box.y1 and leg.y1 > box.y0
+
+
+def test_every_wheel_has_its_own_colour_and_the_left_shows_under_the_right(braking):
+    fig = plots.plot_forces(braking)
+    styles = _wheel_line_styles(fig.axes[0])
+    assert len({c for c, _, _ in styles.values()}) == 4
+    for left, right in (("FL", "FR"), ("RL", "RR")):  # wide left line behind a thin dashed right
+        assert styles[left][2] > 2 * styles[right][2] and styles[right][1] == "--"
+    plt.close(fig)
+
+
+@pytest.mark.parametrize("name", list(plots.OVERVIEW))
+def test_no_legend_covers_data(braking, name):
+    fig = plots.OVERVIEW[name](braking)
+    for ax in fig.axes:
+        if ax.get_legend() is not None:
+            assert not _overlaps_data(fig, ax), f"{name}: legend over the data"
+    plt.close(fig)
+
+
+def test_off_scale_slip_is_marked_with_its_extreme(spin):
+    fig = plots.plot_slips(spin)
+    ax = fig.axes[0]
+    lo, hi = ax.get_ylim()
+    assert hi <= 1.06 * plots.SLIP_CLIP and lo >= -1.06 * plots.SLIP_CLIP
+    marks = [ln for ln in ax.get_lines() if "off scale" in ln.get_label()]
+    assert {ln.get_label().split()[0] for ln in marks} == {"RL", "RR"}
+    peak = 100 * spin["kappa_RR"].max()
+    assert any(f"{peak:+.0f} %" in ln.get_label() for ln in marks)
+    plt.close(fig)
+
+
+def test_friction_steps_are_found_and_marked_on_every_panel(braking):
+    steps = plots.friction_steps(braking)
+    assert len(steps) == 1
+    t, before, after = steps[0]
+    assert t == pytest.approx(4.0, abs=0.05) and before == pytest.approx(0.6, abs=0.01)
+    assert after == pytest.approx(0.4, abs=0.01)
+    fig = plots.plot_torques(braking)
+    plots.mark_friction_steps(fig, braking)
+    for ax in fig.axes:
+        assert any(np.allclose(ln.get_xdata(), t) for ln in ax.get_lines())
+    assert "mu 0.6 -> 0.4" in [a.get_text() for a in fig.axes[0].texts]
+    plt.close(fig)
+
+
+def test_no_friction_step_on_constant_friction():
+    t = np.arange(0, 2, 0.005)
+    chans = {f"mu_{w}": np.full(t.shape, 0.8) for w in plots.WHEELS}
+    assert plots.friction_steps(SimResult(t, chans)) == []
+
+
+def test_slips_show_the_esc_estimate_against_the_true_optimum(braking):
+    fig = plots.plot_slips(braking, tire=load_config().make_tire())
+    assert len(fig.axes) == 3
+    labels = [ln.get_label() for ln in fig.axes[2].get_lines()]
+    assert "estimate kappa_hat" in labels and "true optimum (rear load)" in labels
+    truth = fig.axes[2].get_lines()[0].get_ydata()
+    assert np.nanmedian(truth) == pytest.approx(4.6, abs=0.3)  # braking optimum, mu 0.6
+    plt.close(fig)
+
+
+def test_torque_panels_say_what_they_show(braking):
+    fig = plots.plot_torques(braking)
+    assert "LSD clutch" in fig.axes[1].get_ylabel() and "brake" in fig.axes[1].get_ylabel()
+    labels = [ln.get_label() for ln in fig.axes[0].get_lines()]
+    assert labels.index("command") > labels.index("motor (actual)")  # the command on top
+    plt.close(fig)
+
+
+def test_esc_figure_draws_the_esc_over_the_sliding_mode(braking):
+    smc = simulate("paper-braking-mu-drop", controller="pid-smc", duration=2.0)
+    fig = figures.fig_esc_estimate({"mpc-esc": braking, "pid-smc": smc}, load_config())
+    lines = {ln.get_label(): ln for ln in fig.axes[0].get_lines()}
+    assert lines["MPC + ESC"].get_zorder() > lines["PID + sliding mode"].get_zorder()
+    assert lines["MPC + ESC"].get_linewidth() > lines["PID + sliding mode"].get_linewidth()
+    assert "true optimum (rear load)" in lines
+    assert not any(lbl.startswith("_") for lbl in lines)  # every line in the legend
+    plt.close(fig)
+
+
+def test_operating_points_give_each_rear_wheel_its_own_panel(braking):
+    fig = figures.fig_operating_points({"mpc-esc": braking}, load_config())
+    titles = [ax.get_title() for ax in fig.axes]
+    assert titles == ["MPC + ESC: RL", "MPC + ESC: RR"]
+    plt.close(fig)
