@@ -8,7 +8,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from .plots import OVERVIEW  # noqa: F401  (sets the Agg backend)
+from .plots import _STYLE as WHEEL_STYLE  # (importing plots sets the Agg backend)
 from .sim.config import Config
 from .sim.metrics import paper_kappa
 from .sim.result import SimResult
@@ -34,8 +34,8 @@ def fig_braking(runs: dict[str, SimResult]) -> Figure:
     fig, axes = plt.subplots(len(runs), 1, figsize=(8, 2.8 * len(runs) + 0.5), sharex=True,
                              squeeze=False)  # fmt: skip
     for ax, (name, res) in zip(axes[:, 0], runs.items(), strict=True):
-        for w, style in (("RL", "C0-"), ("RR", "C1-")):
-            ax.plot(res.t, 100 * paper_kappa(res, w), style, lw=1.0, label=f"slip {w}")
+        for w in REAR:  # RL wide behind, RR thin dashed on top: both visible
+            ax.plot(res.t, 100 * paper_kappa(res, w), label=f"slip {w}", **WHEEL_STYLE[w])
         ax.plot(res.t, 100 * _ref(res), "k--", lw=1.2, label="reference")
         ax.axvline(4.0, color="0.5", lw=0.8, ls=":")
         ax.set_ylabel("slip (%)")
@@ -123,8 +123,8 @@ def fig_tuning(runs: dict[str, SimResult]) -> Figure:
     fig, axes = plt.subplots(len(runs) + 2, 1, figsize=(8, 2.4 * (len(runs) + 2) + 0.5),
                              sharex=True)  # fmt: skip
     for ax, (name, res) in zip(axes, runs.items(), strict=False):
-        for w, style in (("RL", "C0-"), ("RR", "C1-")):
-            ax.plot(res.t, 100 * paper_kappa(res, w), style, lw=1.0, label=f"slip {w}")
+        for w in REAR:  # RL wide behind, RR thin dashed on top: both visible
+            ax.plot(res.t, 100 * paper_kappa(res, w), label=f"slip {w}", **WHEEL_STYLE[w])
         ax.plot(res.t, 100 * _ref(res), "k--", lw=1.0, label="reference")
         ax.set_ylim(-15, 15)
         ax.set_ylabel("slip (%)")
