@@ -20,7 +20,7 @@ from typer._click.globals import get_current_context
 from typer.core import TyperArgument, TyperGroup
 
 from . import paths
-from .errors import WheelslipError
+from .errors import SimulationDiverged, WheelslipError
 
 
 def _tidy_help(cmd: Any) -> None:
@@ -130,6 +130,12 @@ def user_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
         warnings.formatwarning = _one_line_warning
         try:
             return fn(*args, **kwargs)
+        except SimulationDiverged as err:
+            ctx = get_current_context(silent=True)
+            config = ctx.params.get("config") if ctx is not None else None
+            where = f"the configuration {config}" if config else "the configuration"
+            _fail(f"simulation diverged: {err}; check {where} for implausible values (mass, "
+                  "inertias, torque limits, tire scaling, controller weights)")
         except WheelslipError as err:
             _fail(str(err))
         except OSError as err:  # a path that went bad while the command ran

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import tomllib
 from pathlib import Path
 from typing import Any, TypeVar
@@ -26,26 +27,70 @@ class StrictModel(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
 
 
-def format_validation_error(err: ValidationError, source: str = "") -> str:
-    """One line: ``source: field.path: message (got value)`` for the first error (+N more)."""
+_PYDANTIC_WORDS = {
+    "Input should be greater than or equal to": "expected a number >=",
+    "Input should be greater than": "expected a number >",
+    "Input should be less than or equal to": "expected a number <=",
+    "Input should be less than": "expected a number <",
+    "Input should be a valid number, unable to parse string as a number": "expected a number",
+    "Input should be a valid integer": "expected an integer",
+    "Input should be a valid boolean": "expected true or false",
+    "Input should be a valid string": "expected a string",
+    "Input should be a valid list": "expected a list",
+    "Input should be": "expected",
+}
+
+
+def _fields_at(model: type[BaseModel] | None, loc: tuple) -> list[str] | None:
+    """The keys valid at ``loc`` (a path of field names below ``model``), if known."""
+    for part in loc:
+        if model is None or not isinstance(part, str) or part not in model.model_fields:
+            return None
+        ann = model.model_fields[part].annotation
+        args = [a for a in getattr(ann, "__args__", ()) if isinstance(a, type)]
+        model = next((a for a in [ann, *args] if isinstance(a, type)
+                      and issubclass(a, BaseModel)), None)  # fmt: skip
+    return None if model is None else [k for k in model.model_fields if k != "base_dir"]
+
+
+def format_validation_error(err: ValidationError, source: str = "", model: type[BaseModel] | None
+                            = None, prefix: str = "") -> str:  # fmt: skip
+    """One line: ``source: field.path: expected ..., got value`` for the first error (+N more);
+    an unknown key lists the valid keys (when ``model`` is given). ``prefix`` goes before the
+    dotted path (``vehicle.``)."""
     first = err.errors()[0]
-    loc = ".".join(str(p) for p in first["loc"]) or "<root>"
-    msg = first["msg"]
-    if first.get("type") == "extra_forbidden":
-        msg = "unknown key"
+    loc_t = tuple(first["loc"])
+    loc = prefix + ".".join(str(p) for p in loc_t) if loc_t else prefix.rstrip(".") or "<root>"
+    msg = str(first["msg"]).removeprefix("Value error, ")
+    last = str(loc_t[-1]) if loc_t else ""
+    msg = msg.removeprefix(f"{last}: ") if last else msg
+    named = re.match(r"([A-Za-z_]\w*): ", msg)  # a model validator naming its key: tire.LMUX
+    if named and first.get("type") == "value_error":
+        loc, msg = f"{loc}.{named[1]}", msg[named.end():]
     got = first.get("input")
-    got_s = "" if isinstance(got, dict) else f" (got {got!r})"
+    if first.get("type") == "extra_forbidden":
+        valid = _fields_at(model, loc_t[:-1])
+        msg = f"unknown key {last!r}" + (f" (valid keys: {', '.join(valid)})" if valid else "")
+        got_s = ""
+    else:
+        for long, short in _PYDANTIC_WORDS.items():
+            if msg.startswith(long):
+                msg = short + msg[len(long):]
+                break
+        said = " got " in f" {msg}" or "received" in msg
+        got_s = "" if isinstance(got, dict) or said else f", got {got!r}"
     more = f" [+{err.error_count() - 1} more]" if err.error_count() > 1 else ""
-    prefix = f"{source}: " if source else ""
-    return f"{prefix}{loc}: {msg}{got_s}{more}"
+    src = f"{source}: " if source else ""
+    return f"{src}{loc}: {msg}{got_s}{more}"
 
 
-def validate(model: type[M], data: dict[str, Any], source: str = "") -> M:
-    """Validate ``data`` against ``model``; raise ConfigError with a one-line message on failure."""
+def validate(model: type[M], data: dict[str, Any], source: str = "", prefix: str = "") -> M:
+    """Validate ``data`` against ``model``; raise ConfigError with a one-line message on failure
+    (``prefix``: the dotted path of ``model`` in the file, e.g. ``vehicle.``)."""
     try:
         return model.model_validate(data)
     except ValidationError as err:
-        raise ConfigError(format_validation_error(err, source)) from None
+        raise ConfigError(format_validation_error(err, source, model, prefix)) from None
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:

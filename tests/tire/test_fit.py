@@ -222,8 +222,8 @@ def test_cli_fit_errors_are_one_line(tmp_path):
     good.write_text("fz,kappa,alpha,fx\n4000,0,0,10\n4000,0.1,0,3000\n")
     for args, needle in (
         ([str(f)], "m.csv:3: column 'fx': expected a finite number"),
-        ([str(tmp_path / "none.csv")], "file not found"),
-        ([str(good), "--start", str(tmp_path / "none.tir")], "none.tir: file not found"),
+        ([str(tmp_path / "none.csv")], "DATA: expected a CSV file of measurements, but "),
+        ([str(good), "--start", str(tmp_path / "none.tir")], "--start: expected a .tir file, but "),
         ([str(good), "--stages", "fx0,mz"], "unknown stage 'mz'"),
         ([default_tire_path()], "unknown column"),
     ):

@@ -133,7 +133,7 @@ def test_cli_report_mf61_with_pressure(tmp_path, shared_tires):
 
 
 def test_cli_report_errors_are_one_line(tmp_path):
-    _one_line_error(_run("tire", "report", tmp_path / "none.tir"), "file not found")
+    _one_line_error(_run("tire", "report", tmp_path / "none.tir"), "FILE: expected a .tir file")
     bad = tmp_path / "bad.tir"
     bad.write_text("[MODEL]\nFITTYP = 6\n[VERTICAL]\nFNOMIN = abc\n")
     _one_line_error(_run("tire", "report", bad, "--out", tmp_path), "FNOMIN")

@@ -24,11 +24,11 @@ def test_default_car_has_every_value_annotated():
 @pytest.mark.parametrize(
     ("overrides", "match"),
     [
-        ({"body": {"mass": -1.0}}, r"body\.mass: .*greater than 0"),
-        ({"body": {"masss": 1.0}}, r"body\.masss: unknown key"),
+        ({"body": {"mass": -1.0}}, r"body\.mass: expected a number > 0, got -1.0$"),
+        ({"body": {"masss": 1.0}}, r"body\.masss: unknown key 'masss' \(valid keys: mass, "),
         ({"body": {"cg_to_front": 3.5}}, r"body: .*cg_to_front must be < wheelbase"),
         ({"wheels": {"inertia_rear": 0.0}}, r"wheels\.inertia_rear"),
-        ({"lsd": {"ramp_drive": 1.0}}, r"lsd\.ramp_drive: .*less than 1"),
+        ({"lsd": {"ramp_drive": 1.0}}, r"lsd\.ramp_drive: expected a number < 1"),
         ({"brakes": {"balance_front": 1.2}}, r"brakes\.balance_front"),
         ({"motor": {"torque_max": "a lot"}}, r"motor\.torque_max"),
         ({"aero": {"drag_area": float("nan")}}, r"aero\.drag_area"),

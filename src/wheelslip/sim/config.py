@@ -7,6 +7,7 @@ errors naming the dotted field.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -37,8 +38,9 @@ class TireConfig(StrictModel):
                     f"unknown key {key!r} (expected 'file' or a scaling factor: "
                     f"{', '.join(SCALING_NAMES)})"
                 )
-            if not isinstance(val, int | float) or isinstance(val, bool) or not val == val:
-                raise ValueError(f"{key} must be a finite number, got {val!r}")
+            if (not isinstance(val, int | float) or isinstance(val, bool)
+                    or not (math.isfinite(val) and val >= 0)):  # fmt: skip
+                raise ValueError(f"{key}: expected a finite number >= 0, got {val!r}")
         return self
 
     @property
@@ -99,7 +101,8 @@ def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None
             f"{source}: unknown section {sorted(unknown)[0]!r} "
             f"(expected one of: {', '.join(k for k in Config.model_fields if k != 'base_dir')})"
         )
-    vehicle = load_vehicle_config(overrides=data.pop("vehicle", None) or {})
+    vehicle = load_vehicle_config(overrides=data.pop("vehicle", None) or {}, source=source,
+                                  prefix="vehicle.")  # fmt: skip
     return validate(Config, {"vehicle": vehicle, **data}, source)
 
 

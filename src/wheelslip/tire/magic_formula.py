@@ -248,15 +248,15 @@ class MagicFormula52:
             k = key.upper()
             if k not in allowed:
                 raise ConfigError(
-                    f"with_scaling: unknown MF {self.version} scaling factor {key!r}, expected "
+                    f"tire scaling: unknown MF {self.version} scaling factor {key!r}, expected "
                     f"one of {', '.join(allowed)}"
                 )
             try:
                 v = float(val)
             except (TypeError, ValueError):
-                raise ConfigError(f"with_scaling: {k}: expected a number, got {val!r}") from None
+                raise ConfigError(f"tire scaling {k}: expected a number, got {val!r}") from None
             if not (math.isfinite(v) and v >= 0.0):
-                raise ConfigError(f"with_scaling: {k}: expected a finite number >= 0, got {val!r}")
+                raise ConfigError(f"tire scaling {k}: expected a finite number >= 0, got {val!r}")
             new[k] = v
         new.update(self._extra)
         return type(self)(new, name=self.name, _layout=self._layout, _warn=False)

@@ -3,7 +3,7 @@
 The package default car is ``wheelslip/data/default_car.toml``; :func:`load_vehicle_config`
 deep-merges a user file and/or a dict of overrides onto it and validates the result once.
 Invalid values raise a one-line :class:`~wheelslip.errors.ConfigError` naming the dotted field,
-e.g. ``vehicle: body.mass: Input should be greater than 0 (got -1.0)``.
+e.g. ``my_car.toml: vehicle.body.mass: expected a number > 0, got -1.0``.
 """
 
 from __future__ import annotations
@@ -188,15 +188,16 @@ def default_car_path() -> Path:
 
 
 def load_vehicle_config(
-    path: str | Path | None = None, overrides: dict[str, Any] | None = None
+    path: str | Path | None = None, overrides: dict[str, Any] | None = None,
+    source: str = "", prefix: str = "",
 ) -> VehicleConfig:
     """The default car deep-merged with a TOML file (``path``) and then with ``overrides``.
 
     A file may hold the sections at top level or under ``[vehicle]``. Raises ConfigError (one
-    line, dotted field name) on unknown keys or invalid values.
+    line, dotted field name after ``prefix``, e.g. ``vehicle.``; ``source`` names the file) on
+    unknown keys or invalid values.
     """
     data = read_toml(default_car_path())
-    source = "vehicle"
     if path is not None:
         user = read_toml(path)
         if "vehicle" in user and isinstance(user["vehicle"], dict):
@@ -209,4 +210,4 @@ def load_vehicle_config(
         if not isinstance(overrides, dict):
             raise ConfigError(f"vehicle overrides: expected a dict, got {type(overrides).__name__}")
         data = deep_merge(data, overrides)
-    return validate(VehicleConfig, data, source)
+    return validate(VehicleConfig, data, source, prefix=prefix)
