@@ -108,14 +108,14 @@ def summarise(results: dict[tuple[str, str], SimResult], cfg: Config) -> dict[st
             f"{PAPER['esc_start_pct']} -> ~{PAPER['esc_kappa_opt_pct']}",
             f"{_r(_pp(m.get('kappa_hat_start')))} -> {_r(_pp(m.get('kappa_hat_final')))}",
         )
-        row(f"esc-cycles: time to within 0.25 %, {c} (s)", None, _r(m.get("esc_time_within_0p25")))
+        row(f"esc-cycles: time to within 0.25 pp, {c} (s)", None, _r(m.get("esc_time_within_0p25")))
         row(
-            f"esc-cycles: events (accelerations + brakings) to within 0.25 %, {c}",
+            f"esc-cycles: events (accelerations + brakings) to within 0.25 pp, {c}",
             PAPER["esc_phases_to_0p25"],
             m.get("esc_events_to_0p25"),
         )
         row(
-            f"esc-cycles: share of adapting time within 0.25 %, {c} (%)",
+            f"esc-cycles: share of adapting time within 0.25 pp, {c} (%)",
             None,
             _r(_pp(m.get("esc_fraction_within_0p25")), 1),
         )
@@ -244,8 +244,8 @@ def differences(summary: dict[str, Any], cfg: Config) -> list[str]:
             else "does not overshoot less than the MPC, unlike the paper"
         )
         + ". The PID gains are ours (hand-set, not tuned).",
-        f"ESC: from 3 % it is within 0.25 % of the true optimum after "
-        f"{esc.get('esc_events_to_0p25')} event(s) ({esc.get('esc_time_within_0p25')} s), the "
+        f"ESC: from 3 % it is within 0.25 pp of the true optimum after "
+        f"{esc.get('esc_events_to_0p25')} event(s) ({_r(esc.get('esc_time_within_0p25'))} s), the "
         "paper after two braking and two acceleration cycles: the ESC integrator gain "
         f"(controller.esc.gain = {cfg.controller.esc.gain:g}) is ours. One estimate serves "
         "traction and braking while the true optima differ by the slip definitions (driving "
@@ -284,12 +284,14 @@ def tuning_rows(result: dict[str, Any]) -> list[dict[str, Any]]:
             "note": "",
         }
     ]
-    score = result["score"]
-    label = "tuning manoeuvre simulated with the found P, Q, N (ours) and the paper's (paper)"
-    table = [(f"{label}: {r['metric']}", r["paper"], r["found"]) for r in result["rows"]]
-    table.append((f"oracle score (lower is better), prefers {result['preference']!r}",
-                  score["paper"], score["found"]))  # fmt: skip
-    rows += [{"metric": m, "paper": _r(p, 4), "ours": _r(f, 4), "note": ""} for m, p, f in table]
+    from .tune.oracle import display_rows
+
+    label = ("tuning manoeuvre, our simulation with the paper's P, Q, N (paper column) and the "
+             "found ones (ours column)")  # fmt: skip
+    rows += [{"metric": f"{label}: {m}", "paper": _r(p, 4), "ours": _r(f, 4), "note": ""}
+             for m, f, p in display_rows(result)]  # fmt: skip
+    rows.append({"metric": "tuning manoeuvre: the oracle prefers", "paper": None,
+                 "ours": f"the {result['preference']} P, Q, N", "note": ""})  # fmt: skip
     return rows
 
 

@@ -25,3 +25,27 @@ def test_reproduce_writes_summary_and_figures(tmp_path):
     pid_onset = "braking: overshoot at onset, pid"
     row = next(r for r in summary["rows"] if r["metric"].startswith(pid_onset))
     assert row["paper"] == 2.2 and row["ours"] is not None
+
+
+def test_tuning_rows_label_both_runs_as_ours_and_slip_in_pp():
+    from wheelslip.reproduce import tuning_rows
+
+    result = {
+        "oracle": "engineer", "iterations": 50, "found": {"P": 536.0, "Q": 169.0, "N": 122.0},
+        "rows": [{"metric": "slip_rms_error", "found": 0.007458, "paper": 0.0081}],
+        "score": {"found": -0.1, "paper": -0.2}, "preference": "found",
+    }  # fmt: skip
+    rows = tuning_rows(result)
+    slip = next(r for r in rows if "slip RMS error (pp)" in r["metric"])
+    assert slip["ours"] == 0.7458 and slip["paper"] == 0.81
+    assert "our simulation with the paper's P, Q, N" in slip["metric"]
+    assert rows[-1]["ours"] == "the found P, Q, N"
+
+
+def test_summary_speaks_pp_for_slip_bands(tmp_path):
+    out = tmp_path / "r"
+    res = CliRunner().invoke(app, ["reproduce", "--out", str(out), "--no-tuning"])
+    assert res.exit_code == 0, res.output
+    md = (out / "summary.md").read_text()
+    assert "within 0.25 %" not in md and "within 0.25 pp" in md
+    assert "0000000" not in md  # rounded numbers

@@ -110,3 +110,34 @@ def test_paper_vs_oracle_reports_both(tmp_path):
     # the found parameters are the session's best, and a resume only reads the finished session
     again = paper_vs_oracle(tmp_path / "o.sqlite", iterations=3, n_initial=2, seed=0)
     assert again["found"] == r["found"] and again["metrics"] == r["metrics"]
+
+
+def test_the_comparison_a_person_reads_is_in_pp_and_names_both_columns():
+    from wheelslip.tune.oracle import display_rows, format_comparison
+
+    result = {
+        "oracle": "engineer", "iterations": 3, "seed": 0, "scenario": "s",
+        "found": {"P": 1.0, "Q": 2.0, "N": 3.0}, "paper": {"P": 250.0, "Q": 250.0, "N": 1450.0},
+        "rows": [{"metric": "slip_rms_error", "found": 0.007458, "paper": 0.0081},
+                 {"metric": "oscillation_index", "found": 0.005, "paper": None}],
+        "score": {"found": -0.1, "paper": -0.2}, "preference": "found",
+    }  # fmt: skip
+    rows = display_rows(result)
+    assert rows[0] == ("slip RMS error (pp)", pytest.approx(0.7458), pytest.approx(0.81))
+    assert rows[1][0] == "oscillation index (% of T_max)" and rows[1][2] is None
+    text = format_comparison(result)
+    assert "0.007458" not in text and "0.7458" in text
+    assert "found P, Q, N" in text and "paper's P, Q, N" in text and "simulated here" in text
+    assert all("(" in line for line in text.splitlines()[3:-1])  # every metric with its unit
+
+
+def test_answers_csv_columns_say_their_unit(tmp_path):
+    import csv
+
+    f = tmp_path / "o.sqlite"
+    paper_vs_oracle(f, iterations=2, n_initial=2, seed=0)
+    from wheelslip.tune.session import export_session
+
+    header = next(csv.reader((export_session(f, tmp_path / "x")["csv"]).open()))
+    assert "slip_rms_error_frac" in header and "slip_rms_error" not in header
+    assert "oscillation_index_frac" in header and "overshoot_onset_pp" in header

@@ -259,21 +259,40 @@ def paper_vs_oracle(session_path: str | Path | None = None, *, oracle: str = "en
     return out
 
 
+#: Column headings for people: both columns are our simulation, with two sets of P, Q, N.
+FOUND_COLUMN = "found P, Q, N"
+PAPER_COLUMN = "paper's P, Q, N"
+
+
+def display_rows(result: Mapping[str, Any]) -> list[tuple[str, Any, Any]]:
+    """``(label with unit, found, paper)`` of :func:`compare_with_paper`'s metric rows in the
+    units a person reads (slip in pp, not fractions), then the oracle score."""
+    from wheelslip.tune.evaluate import KEY_METRICS
+
+    units = {k: (label, scale, unit) for k, label, scale, unit in KEY_METRICS}
+    out = []
+    for r in result["rows"]:
+        label, scale, unit = units.get(r["metric"], (r["metric"], 1.0, "-"))
+        f, p = (None if v is None else v * scale for v in (r["found"], r["paper"]))
+        out.append((f"{label} ({unit})", f, p))
+    s = result["score"]
+    out.append(("oracle score (-, lower is better)", s["found"], s["paper"]))
+    return out
+
+
 def format_comparison(result: Mapping[str, Any]) -> str:
-    """Plain-text table of :func:`paper_vs_oracle`'s result."""
+    """Plain-text table of :func:`paper_vs_oracle`'s result; both columns are our simulation of
+    the tuning manoeuvre, with the found and with the paper's P, Q, N."""
     f, p = result["found"], result["paper"]
     lines = [
         f"oracle {result['oracle']!r}, {result['iterations']} comparisons, seed {result['seed']}, "
-        f"scenario {result['scenario']}",
-        f"{'':28s} {'found':>14s} {'paper':>14s}",
-        f"{'P, Q, N':28s} {_pqn(f):>14s} {_pqn(p):>14s}",
+        f"scenario {result['scenario']} (both columns simulated here)",
+        f"{'':34s} {FOUND_COLUMN:>15s} {PAPER_COLUMN:>15s}",
+        f"{'P, Q, N':34s} {_pqn(f):>15s} {_pqn(p):>15s}",
     ]
-    for r in result["rows"]:
-        lines.append(f"{r['metric']:28s} {_fmt(r['found']):>14s} {_fmt(r['paper']):>14s}")
-    s = result["score"]
-    lines.append(f"{'oracle score (lower better)':28s} {_fmt(s['found']):>14s} "
-                 f"{_fmt(s['paper']):>14s}")  # fmt: skip
-    lines.append(f"oracle prefers: {result['preference']}")
+    for label, fv, pv in display_rows(result):
+        lines.append(f"{label:34s} {_fmt(fv):>15s} {_fmt(pv):>15s}")
+    lines.append(f"oracle prefers: {result['preference']} P, Q, N")
     return "\n".join(lines)
 
 

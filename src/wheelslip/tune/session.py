@@ -212,6 +212,10 @@ class Comparison:
     a_labels: tuple[bool, bool] | None
 
 
+#: CSV column names that say their unit where the metric's key does not (fractions in files).
+CSV_COLUMNS = {"slip_rms_error": "slip_rms_error_frac", "oscillation_index": "oscillation_index_frac"}
+
+
 def _now() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")
 
@@ -543,7 +547,8 @@ class TuningSession:
         return out
 
     def table(self) -> list[dict[str, Any]]:
-        """One flat dict per sample (for CSV): parameters, answer, labels, best, key metrics."""
+        """One flat dict per sample (for CSV): parameters, answer, labels, best, key metrics (SI
+        units and fractions; the column name says which, e.g. ``slip_rms_error_frac``)."""
         from wheelslip.tune.evaluate import KEY_METRICS
 
         out = []
@@ -562,7 +567,7 @@ class TuningSession:
                 "best_after": best, "source": r["source"], "created_utc": r["created_utc"],
             })  # fmt: skip
             for key, *_ in KEY_METRICS:
-                row[key] = m.get(key)
+                row[CSV_COLUMNS.get(key, key)] = m.get(key)
             row["score"] = m.get("score")
             out.append(row)
         return out
