@@ -70,8 +70,10 @@ def test_unknown_controller_is_refused(tmp_path):
 @pytest.mark.parametrize(
     "toml, needles",
     [
-        ("[vehicle.body]\nmass = -5.0\n", ("c.toml: vehicle.body.mass", "expected a number > 0", "got -5.0")),
-        ("[vehicle.body]\nmas = 1000.0\n", ("vehicle.body.mas", "unknown key 'mas' (valid keys: mass, ")),
+        ("[vehicle.body]\nmass = -5.0\n",
+         ("c.toml: vehicle.body.mass", "expected a number > 0", "got -5.0")),
+        ("[vehicle.body]\nmas = 1000.0\n",
+         ("vehicle.body.mas", "unknown key 'mas' (valid keys: mass, ")),
         ("[controller.mpc]\nN = 0\n", ("mpc.N",)),
         ("[tire]\nLMUZ = 1.0\n", ("LMUZ",)),
         ("[wheels]\nfoo = 1\n", ("unknown section 'wheels'",)),

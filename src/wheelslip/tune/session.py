@@ -213,7 +213,8 @@ class Comparison:
 
 
 #: CSV column names that say their unit where the metric's key does not (fractions in files).
-CSV_COLUMNS = {"slip_rms_error": "slip_rms_error_frac", "oscillation_index": "oscillation_index_frac"}
+CSV_COLUMNS = {"slip_rms_error": "slip_rms_error_frac",
+               "oscillation_index": "oscillation_index_frac"}
 
 
 def _now() -> str:
