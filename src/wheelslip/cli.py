@@ -338,16 +338,35 @@ def export_c(
     check: Annotated[
         bool, typer.Option("--check", help="also compile and run the smoke tests (double, float)")
     ] = False,
+    session: Annotated[
+        Path | None,
+        typer.Option("--session", help="tuning session: its best P, Q, N on its configuration"),
+    ] = None,
 ) -> None:
-    """Write the C99 library of the configured controller (sources, Makefile, manifest) to OUT."""
+    """Write the C99 library of the configured controller (sources, Makefile, manifest) to OUT;
+    the configuration is --config (e.g. tune-export's best.toml) or a tuning --session."""
     from .codegen import export_c as run
     from .sim.config import load_config
 
     if controller not in EXPORTABLE:
         _fail(f"--controller: expected one of {', '.join(EXPORTABLE)}, got {controller!r}")
-    cfg = load_config(_config_file(config))
+    if session is not None and config is not None:
+        _fail("--session: expected either --session or --config, not both (a session brings "
+              "its configuration)")  # fmt: skip
+    if session is not None:
+        from .tune.session import open_session
+
+        paths.input_file(session, "--session", "a tuning session file")
+        with open_session(session) as s:
+            data = s.best_config_data()
+        if data is None:
+            _fail(f"--session: expected a session with at least one answered comparison, "
+                  f"{session} has none")  # fmt: skip
+        cfg = load_config(None, overrides=data)
+    else:
+        cfg = load_config(_config_file(config))
     paths.output_dir(out)
-    d = run(cfg, out, controller=controller, check=check, config_file=config)
+    d = run(cfg, out, controller=controller, check=check, config_file=config or session)
     checked = " (smoke tests passed)" if check else ""
     typer.echo(f"wrote {controller} C library to {d}/{checked}")
 
@@ -406,7 +425,8 @@ def tune_export(
     session: Annotated[Path, typer.Argument(help="session file")],
     out: Annotated[Path, typer.Option("--out", help="output directory")] = Path("tune-export"),
 ) -> None:
-    """Write SESSION's answers.csv, session.json and convergence.png into OUT."""
+    """Write SESSION's answers.csv, session.json, convergence.png and best.toml (the best P, Q,
+    N on the session's configuration, for export-c --config) into OUT."""
     from .tune.app import export
 
     paths.input_file(session, "SESSION", "a tuning session file")

@@ -25,7 +25,7 @@ COMMANDS = {
                  {"--out": "dir", "--config": "in"}),
     "reproduce": (["reproduce", "--no-tuning"], {"--out": "dir", "--config": "in"}),
     "sweep": (["sweep", "SWEEP_FILE"], {"SWEEP_FILE": "in", "--out": "dir"}),
-    "export-c": (["export-c"], {"--out": "dir", "--config": "in"}),
+    "export-c": (["export-c"], {"--out": "dir", "--config": "in", "--session": "in"}),
     "tune": (["tune", "--oracle", "engineer", "--iterations", "1"],
              {"--session": "file", "--config": "in"}),
     "tune-export": (["tune-export", "SESSION"], {"SESSION": "in", "--out": "dir"}),

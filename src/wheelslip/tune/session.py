@@ -655,8 +655,43 @@ class TuningSession:
             fig.savefig(path, dpi=100)
         return fig
 
+    def best_config_data(self) -> dict[str, Any] | None:
+        """The configuration the best sample ran with, as TOML data: the session's ``--config``
+        (a relative tire file made absolute) with the best P, Q, N; None before comparison 1."""
+        from wheelslip.config import deep_merge, read_toml
+        from wheelslip.tune.evaluate import candidate_overrides
+
+        best = self.best
+        if best is None:
+            return None
+        data: dict[str, Any] = {}
+        if self.spec.config_path:
+            data = read_toml(self.spec.config_path)
+            tire = data.get("tire")
+            if isinstance(tire, dict) and tire.get("file") and not Path(tire["file"]).is_absolute():
+                tire["file"] = str(Path(self.spec.config_path).resolve().parent / tire["file"])
+        return deep_merge(data, candidate_overrides(tuple(best)))
+
+    def export_best_toml(self, path: str | Path) -> Path | None:
+        """Write :meth:`best_config_data` as a configuration file (for ``simulate --config``,
+        ``export-c --config``); returns the path, or None before comparison 1."""
+        import tomli_w
+
+        data = self.best_config_data()
+        if data is None:
+            return None
+        path = Path(path)
+        head = (f"# wheelslip: the best P, Q, N of tuning session {self.path.name} after "
+                f"{self.n_answered} of {self.spec.iterations} comparisons\n"
+                f"# (scenario {self.spec.scenario}, configuration "
+                f"{self.spec.config_path or 'the package defaults'}).\n"
+                "# Use: wheelslip export-c --config best.toml --out ecu/\n\n")  # fmt: skip
+        path.write_text(head + tomli_w.dumps(data))
+        return path
+
     def export(self, out_dir: str | Path) -> dict[str, Path]:
-        """Write ``answers.csv``, ``session.json`` and ``convergence.png`` into ``out_dir``."""
+        """Write ``answers.csv``, ``session.json``, ``convergence.png`` and (once a comparison
+        is answered) ``best.toml`` into ``out_dir``."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         paths = {
@@ -665,6 +700,9 @@ class TuningSession:
             "png": out / "convergence.png",
         }
         self.plot_convergence(paths["png"])
+        toml = self.export_best_toml(out / "best.toml")
+        if toml is not None:
+            paths["toml"] = toml
         return paths
 
 

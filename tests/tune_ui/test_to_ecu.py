@@ -1,0 +1,56 @@
+"""From tuning to the ECU: tune-export writes best.toml, export-c takes it (or the session), and
+the exported controller carries the best P, Q, N on the session's car."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+
+from typer.testing import CliRunner
+
+from wheelslip.cli import app
+from wheelslip.tune.session import open_session
+
+runner = CliRunner()
+
+
+def _run(*args):
+    res = runner.invoke(app, [str(a) for a in args])
+    assert res.exit_code == 0, res.output
+    return res
+
+
+def _sources(d):
+    return {p.name: p.read_text() for p in d.iterdir() if p.suffix in (".c", ".h")}
+
+
+def test_tune_export_best_toml_then_export_c(tmp_path):
+    car = tmp_path / "car.toml"
+    car.write_text("[vehicle.motor]\ntorque_max = 300.0\n")
+    f = tmp_path / "s.sqlite"
+    _run("tune", "--oracle", "engineer", "--session", f, "--iterations", 2, "--duration", 1,
+         "--n-initial", 2, "--config", car)  # fmt: skip
+    _run("tune-export", f, "--out", tmp_path / "t")
+    best_toml = tmp_path / "t" / "best.toml"
+    data = tomllib.loads(best_toml.read_text())
+    with open_session(f) as s:
+        p, q, n = (float(v) for v in s.best)
+    assert data["controller"]["mpc"] == {"P": p, "Q": q, "N": int(n)}
+    assert data["vehicle"]["motor"]["torque_max"] == 300.0  # the session's car came along
+    _run("export-c", "--config", best_toml, "--out", tmp_path / "a")
+    _run("export-c", "--session", f, "--out", tmp_path / "b")
+    man = json.loads((tmp_path / "a" / "manifest.json").read_text())
+    assert man["config"]["mpc"] == {"P": p, "Q": q, "R": 1.0, "N": int(n)}
+    assert man["parameters"]["WSC_TORQUE_MAX"] == 300.0
+    assert _sources(tmp_path / "a") == _sources(tmp_path / "b")  # the same controller either way
+    _run("simulate", "launch", "--duration", "0.2", "--no-plots", "--config", best_toml,
+         "--out", tmp_path / "sim")  # fmt: skip
+
+
+def test_export_c_session_refusals(tmp_path):
+    f = tmp_path / "s.sqlite"
+    _run("tune", "--oracle", "engineer", "--session", f, "--iterations", 2, "--duration", 1,
+         "--n-initial", 2)  # fmt: skip
+    res = runner.invoke(app, ["export-c", "--session", str(f), "--config", str(f), "--out",
+                              str(tmp_path / "x")])  # fmt: skip
+    assert res.exit_code == 2 and res.output.startswith("error: --session: expected either")
