@@ -198,19 +198,23 @@ def _progress(label: str):
 @app.command()
 @user_errors
 def scenarios() -> None:
-    """List the registered scenarios."""
+    """List the manoeuvres: the built-in ones and the TOML files in WHEELSLIP_SCENARIOS
+    (directories or files, ':'-separated); `simulate FILE.toml` runs a file directly."""
     from .scenarios import list_scenarios
 
     items = list_scenarios()
     width = max(len(s.name) for s in items)
     for s in items:
-        typer.echo(f"{s.name:<{width}}  {s.duration:6.1f} s  {s.description}")
+        where = f"  [{s.paper}]" if s.paper.startswith("file ") else ""
+        typer.echo(f"{s.name:<{width}}  {s.duration:6.1f} s  {s.description}{where}")
 
 
 @app.command()
 @user_errors
 def simulate(
-    scenario: Annotated[str, typer.Argument(help="scenario name (see `wheelslip scenarios`)")],
+    scenario: Annotated[
+        str, typer.Argument(help="scenario name (see `wheelslip scenarios`) or a manoeuvre .toml")
+    ],
     out: Annotated[Path, typer.Option("--out", help="output directory")] = Path("out"),
     config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
     controller: Annotated[
@@ -230,6 +234,8 @@ def simulate(
     if duration is not None and not duration > 0:
         _fail(f"--duration: expected a positive number of seconds, got {duration}")
     _check_seed(seed)
+    if scenario.endswith(".toml"):
+        paths.input_file(Path(scenario), "SCENARIO", "a manoeuvre TOML file")
     cfg = load_config(_config_file(config))
     paths.output_dir(out)
     with _progress(f"{scenario} ({controller})") as cb:

@@ -41,22 +41,40 @@ def register(scenario: Scenario) -> Scenario:
     return scenario
 
 
-def get_scenario(name: str) -> Scenario:
-    """Look a scenario up by name; unknown names raise ScenarioError listing close matches."""
+def _all() -> dict[str, Scenario]:
+    """Built-in and user manoeuvres (``WHEELSLIP_SCENARIOS``) by name; a user file may not reuse
+    a built-in name."""
     from . import library  # noqa: F401  (registers the built-in scenarios)
+    from .user import user_scenarios
 
+    users = user_scenarios()
+    for name, s in users.items():
+        if name in _REGISTRY:
+            raise ScenarioError(f"{s.paper.removeprefix('file ')}: scenario name {name!r} is a "
+                                "built-in manoeuvre; choose another name")  # fmt: skip
+    return {**_REGISTRY, **users}
+
+
+def get_scenario(name: str) -> Scenario:
+    """Look a scenario up by name, or load a ``.toml`` file (see :mod:`.user`); unknown names
+    raise ScenarioError listing close matches."""
+    if name.endswith(".toml"):
+        from .user import load_scenario_file
+
+        return load_scenario_file(name)
+    known = _all()
     try:
-        return _REGISTRY[name]
+        return known[name]
     except KeyError:
-        close = difflib.get_close_matches(name, _REGISTRY, n=3)
+        close = difflib.get_close_matches(name, known, n=3)
         hint = f"; did you mean {', '.join(close)}?" if close else ""
         raise ScenarioError(
-            f"unknown scenario {name!r}{hint} (expected one of: {', '.join(sorted(_REGISTRY))})"
+            f"unknown scenario {name!r}{hint} (expected one of: {', '.join(sorted(known))}, "
+            "or a manoeuvre file NAME.toml)"
         ) from None
 
 
 def list_scenarios() -> list[Scenario]:
-    """All registered scenarios, sorted by name."""
-    from . import library  # noqa: F401
-
-    return [_REGISTRY[k] for k in sorted(_REGISTRY)]
+    """All built-in and user scenarios, sorted by name."""
+    known = _all()
+    return [known[k] for k in sorted(known)]
