@@ -3,11 +3,14 @@ rows, kill -9 of the server, restart, and the page resumes at the same compariso
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import shutil
 import signal
 import socket
 import sqlite3
+import struct
 import subprocess
 import sys
 import time
@@ -54,15 +57,19 @@ def _start(session: Path, port: int) -> subprocess.Popen:
     raise AssertionError("server did not start within 60 s")
 
 
-def _kill(proc: subprocess.Popen) -> None:
-    """kill -9 the server and its simulation workers (its process group): a hard crash."""
+def _kill(proc: subprocess.Popen) -> str:
+    """kill -9 the server and its simulation workers (its process group): a hard crash.
+    Returns what the server printed."""
     try:
         os.killpg(proc.pid, signal.SIGKILL)
     except ProcessLookupError:
         pass
     proc.wait(timeout=10)
-    if proc.stdout:
+    out = ""
+    if proc.stdout and not proc.stdout.closed:
+        out = proc.stdout.read().decode(errors="replace")
         proc.stdout.close()
+    return out
 
 
 def _live_group_members(pgid: int) -> list[int]:
@@ -101,6 +108,82 @@ def _rows(path: Path) -> list[tuple]:
         con.close()
 
 
+def _plot(page, cid: str) -> dict:
+    d = page.eval_on_selector(f"#{cid}", "c => Object.assign({}, c.dataset)")
+    return {k: (json.loads(v) if k in ("yticks", "xticks", "series") else v) for k, v in d.items()}
+
+
+def _round(ticks: list[float]) -> bool:
+    """Equally spaced by 1, 2, 2.5 or 5 times a power of ten, each a multiple of the step."""
+    step = ticks[1] - ticks[0]
+    mant = step / 10 ** math.floor(math.log10(step))
+    return (any(abs(mant - m) < 1e-6 for m in (1, 2, 2.5, 5))
+            and all(abs(t / step - round(t / step)) < 1e-6 for t in ticks))  # fmt: skip
+
+
+def _check_comparison_page(page, tmp_path: Path) -> None:
+    """Comparison 1: what a person needs to see small differences between A and B."""
+    page.screenshot(path=str(tmp_path / "comparison-1280.png"))
+    # A is the first sample, not a "current best", while there is none
+    assert page.inner_text("#role-a") == "first sample (no best yet)"
+    assert page.inner_text("#best") == "none yet"
+    # one scale for A and B, round ticks, time with its unit, RR drawn over (not hiding) RL
+    for panel in ("slip", "torque", "mu"):
+        a, b = _plot(page, f"{panel}-a"), _plot(page, f"{panel}-b")
+        assert (a["ylo"], a["yhi"], a["yticks"]) == (b["ylo"], b["yhi"], b["yticks"]), panel
+        assert _round(a["yticks"]) and _round(a["xticks"]), (a["yticks"], a["xticks"])
+        assert a["xlabel"] == "time (s)"
+    assert _plot(page, "slip-a")["series"] == ["slip RL", "slip RR", "reference"]
+    assert _plot(page, "torque-a")["series"][:2] == ["motor", "command"]  # command on top
+    style = page.evaluate("() => PANELS.map(p => p.series.map(s => [s.width, (s.dash || []).length]))")
+    for wide, thin in ((style[0][0], style[0][1]), (style[1][0], style[1][1])):
+        assert wide[0] > 2 * thin[0] and thin[1] > 0  # wide solid behind, thin dashed on top
+    # the metrics: the better value green, the worse red, B - A beside B
+    rows = page.locator("#metrics-b tr.better, #metrics-b tr.worse").count()
+    rows_a = page.locator("#metrics-a tr.better, #metrics-a tr.worse").count()
+    assert rows >= 1 and rows == rows_a
+    assert page.locator('#metrics-b td[data-delta="slip_rms_error"]').inner_text()[:1] in "+-"
+    # overlay of A on B, and the difference B - A
+    page.keyboard.press("o")
+    assert _plot(page, "slip-b")["series"][:2] == ["A slip RR", "A slip RL"]
+    page.keyboard.press("d")
+    diff = _plot(page, "slip-b")
+    assert diff["series"][0] == "slip RL: B - A" and "B - A" in diff["ylabel"]
+    page.screenshot(path=str(tmp_path / "difference.png"))
+    # zoom by dragging over B's slip plot: both A and B follow; hover shows values at the cursor
+    box = page.locator("#slip-b").bounding_box()
+    y = box["y"] + box["height"] / 2
+    page.mouse.move(box["x"] + 0.3 * box["width"], y)
+    page.mouse.down()
+    page.mouse.move(box["x"] + 0.6 * box["width"], y, steps=4)
+    page.mouse.up()
+    za, zb = _plot(page, "slip-a"), _plot(page, "slip-b")
+    assert float(za["x0"]) > 0.2 and float(za["x1"]) < 2.5 and (za["x0"], za["x1"]) == (
+        zb["x0"], zb["x1"])
+    page.mouse.move(box["x"] + 0.45 * box["width"], y)
+    tip = page.inner_text("#hover")
+    assert page.is_visible("#hover") and tip.startswith("t = ") and "slip RL: B - A" in tip
+    page.keyboard.press("Escape")
+    assert float(_plot(page, "slip-a")["x0"]) == 0.0
+    page.keyboard.press("n")
+    # 900 px wide: A and B side by side, both fully in view
+    page.set_viewport_size({"width": 900, "height": 1000})
+    ra, rb = (page.locator(s).bounding_box() for s in ("#cand-a", "#cand-b"))
+    assert abs(ra["y"] - rb["y"]) < 1 and ra["x"] + ra["width"] <= rb["x"] and (
+        rb["x"] + rb["width"] <= 900)
+    page.screenshot(path=str(tmp_path / "comparison-900.png"))
+    page.set_viewport_size({"width": 1280, "height": 1000})
+
+
+def _reset_connection(port: int) -> None:
+    """A browser that goes away mid-request: half a request, then a TCP reset (the server is
+    reading the headers when the connection dies)."""
+    with socket.create_connection(("127.0.0.1", port)) as s:
+        s.sendall(f"GET /api/state HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n".encode())
+        time.sleep(0.2)
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+
+
 def test_browser_end_to_end(tmp_path):
     session = tmp_path / "browser.sqlite"
     port = _free_port()
@@ -116,6 +199,7 @@ def test_browser_end_to_end(tmp_path):
             page.wait_for_selector('body[data-ready="1"]', timeout=60_000)
             assert page.inner_text("#progress") == "comparison 1 of 4"
             assert page.inner_text("#params-a").startswith("P=")
+            _check_comparison_page(page, tmp_path)
             # comparison 1: A marked unstable with the mouse, then the "B better" button
             page.click("#unstable-a")
             page.click("#btn-b")
@@ -143,7 +227,13 @@ def test_browser_end_to_end(tmp_path):
             page.keyboard.press("a")  # the reloaded page has the new server's token
             page.wait_for_selector('body[data-ready="4"]', timeout=60_000)
             assert _rows(session)[3][:3] == (3, 1, 1)
+            assert page.inner_text("#role-a") == "current best"
             assert errors == []
             browser.close()
+        for _ in range(5):
+            _reset_connection(port)
+        time.sleep(1.0)
+        assert proc.poll() is None
     finally:
-        _kill(proc)
+        output = _kill(proc)
+    assert "Traceback" not in output and "ConnectionResetError" not in output, output

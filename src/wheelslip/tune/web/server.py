@@ -229,6 +229,17 @@ class TuneServer(ThreadingHTTPServer):
             h = f"[{h}]"
         return f"http://{h}:{self.port}/"
 
+    def handle_error(self, request: Any, client_address: Any) -> None:
+        """A browser that went away (closed tab, reload mid-request) is normal: say nothing.
+        Anything else is one line on stderr, not the standard library's traceback."""
+        import sys
+
+        err = sys.exc_info()[1]
+        if isinstance(err, ConnectionError | TimeoutError):
+            return
+        print(f"warning: tuning page request from {client_address[0]} failed: "
+              f"{type(err).__name__}: {err}", file=sys.stderr)  # fmt: skip
+
     def start(self) -> TuneServer:
         """Serve in a background thread; returns self."""
         self._thread = threading.Thread(target=self.serve_forever, args=(0.1,), name="tune-web",
