@@ -135,7 +135,8 @@ def _check_comparison_page(page, tmp_path: Path) -> None:
         assert a["xlabel"] == "time (s)"
     assert _plot(page, "slip-a")["series"] == ["slip RL", "slip RR", "reference"]
     assert _plot(page, "torque-a")["series"][:2] == ["motor", "command"]  # command on top
-    style = page.evaluate("() => PANELS.map(p => p.series.map(s => [s.width, (s.dash || []).length]))")
+    style = page.evaluate(
+        "() => PANELS.map(p => p.series.map(s => [s.width, (s.dash || []).length]))")
     for wide, thin in ((style[0][0], style[0][1]), (style[1][0], style[1][1])):
         assert wide[0] > 2 * thin[0] and thin[1] > 0  # wide solid behind, thin dashed on top
     # the metrics: the better value green, the worse red, B - A beside B
