@@ -32,7 +32,7 @@ save_overview(res, OUT / "launch-none", lost_control_t=m.get("lost_control_t"))
 
 # 2. Compare controllers on the paper's braking with a friction drop at 4 s.
 #    wheelslip simulate paper-braking-mu-drop --controller mpc-esc --out ...
-print("2. paper-braking-mu-drop, 5 s: controller, slip RMS error (pp), overshoot after the drop (pp)")
+print("2. paper-braking-mu-drop, 5 s: controller, slip RMS error (pp), overshoot after drop (pp)")
 for ctrl in ("mpc-esc", "pid-smc", "none"):
     r = simulate("paper-braking-mu-drop", controller=ctrl, config=cfg, duration=5.0)
     mm = compute_metrics(r, cfg)
