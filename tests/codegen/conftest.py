@@ -62,11 +62,14 @@ def measurements_of(res) -> list[Measurement]:
     """The ECU inputs recorded in a SimResult, one Measurement per controller sample."""
     ch = res.channels
     w = np.stack([ch[f"meas_omega_{p}"] for p in ("FL", "FR", "RL", "RR")], axis=1)
+    # the sensors' front-wheel speed (the recorded vx_est is the controller's own estimate)
+    radius = load_config().vehicle.sensors.wheel_radius
+    vx_front = [radius * 0.5 * (float(a) + float(b)) for a, b in zip(w[:, 0], w[:, 1], strict=True)]
     return [
         Measurement(
             t=float(res.t[k]), wheel_speed=w[k].copy(), ax=float(ch["meas_ax"][k]),
             ay=float(ch["meas_ay"][k]), yaw_rate=float(ch["meas_yaw_rate"][k]),
-            vx_est=float(ch["vx_est"][k]), torque_request=float(ch["torque_request"][k]),
+            vx_est=vx_front[k], torque_request=float(ch["torque_request"][k]),
             brake_pedal=float(ch["brake_pedal"][k]), steering=float(ch["steering"][k]),
         )  # fmt: skip
         for k in range(len(res.t))
@@ -77,13 +80,14 @@ def sync_state(c: CController, py) -> None:
     """Copy the Python stack's memory into the C state (same field names, block prefix)."""
     s = py.state
     cs = c.state
-    for block in ("sup", "mpc", "pid", "esc", "smc"):
+    for block in ("sup", "mpc", "pid", "esc", "smc", "stab", "speed"):
         obj = getattr(s, block)
         for f in obj.__slots__:
             name = f"{block}_{f}"
             if not hasattr(type(cs), name):  # ctypes would silently add a Python attribute
                 raise AttributeError(f"C state has no field {name}")
             setattr(cs, name, getattr(obj, f))
+    cs.vx = s.vx
     cs.kappa_est = s.kappa_est
     cs.kappa_ref = s.kappa_ref
     cs.sup_n_active = round(s.sup.t_active / py.params.sup.Ts)  # t_active is a sum of Ts

@@ -102,8 +102,8 @@ def test_layout_covers_the_python_state_and_signals():
     """A new slot in the Python controller state or in Measurement must reach the C structs."""
     c_state = {f.name for f in STATE_FIELDS}
     st = StackState()
-    py_state = {"kappa_est", "kappa_ref"}
-    for block in ("sup", "mpc", "pid", "esc", "smc", "stab"):
+    py_state = {"vx", "kappa_est", "kappa_ref"}
+    for block in ("sup", "mpc", "pid", "esc", "smc", "stab", "speed"):
         py_state |= {f"{block}_{s}" for s in type(getattr(st, block)).__slots__}
     runtime = {"a_kappa", "a_0", "kappa_min", "kappa_max", "esc_on"}
     float_build = {"sup_n_active", "smc_rho0", "smc_n"}  # exact counters (see the C source)

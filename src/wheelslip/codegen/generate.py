@@ -109,6 +109,17 @@ def _constants(p: StackParams, cfg: ControllerConfig) -> list[dict[str, Any]]:
             ("DU_MAX", sp.du_max, "rate limit per sample (N m)"),
             ("COUNTER", sp.counter, "drive torque allowed against the hydraulic brakes (N m)"),
         ]),
+        ("speed estimator (Kalman filter of a_x and the plausible wheel speeds)", [
+            ("SPEED_ON", int(p.speed.on), "1: estimate vx; 0: the front-wheel speed"),
+            ("SPEED_TS", p.speed.Ts, "sample time (s)"),
+            ("SPEED_RADIUS", p.speed.radius, "fixed wheel radius (m)"),
+            ("SPEED_Q", p.speed.q, "process variance per sample (m^2/s^2)"),
+            ("SPEED_R", p.speed.r, "wheel-speed variance (m^2/s^2)"),
+            ("SPEED_FREE_TORQUE", p.speed.free_torque, "rear wheels trusted below (N m)"),
+            ("SPEED_GATE2", p.speed.gate2, "innovation gate squared (-)"),
+            ("SPEED_TOL2", p.speed.tol2, "relative gate tolerance squared (-)"),
+            ("SPEED_RECOVER_SAMPLES", p.speed.recover_samples, "gated samples before restart"),
+        ]),
         ("stability layer", [
             ("STAB_ON", int(p.stab.on), "1: the layer caps the torque"),
             ("STAB_TS", p.stab.Ts, "sample time (s)"),

@@ -53,6 +53,8 @@ OUTPUT_FIELDS = (
     Field("beta_est", "real", 0, "kinematic sideslip estimate (rad)"),
     Field("yaw_rate_error", "real", 0, "oversteer yaw rate above the reference (rad/s)"),
     Field("esc_hold", "int", 0, "samples the ESC still rejects gradient samples"),
+    Field("vx_est", "real", 0, "vehicle speed the controller used (m/s)"),
+    Field("vx_var", "real", 0, "variance of the speed estimate (m^2/s^2)"),
 )
 
 #: All memory of the stack: the run-time parameters the setters change, then one group per block
@@ -100,6 +102,11 @@ STATE_FIELDS = (
     Field("stab_scale", "real", 0, "stability: torque scale in [0, 1]"),
     Field("stab_alpha_r", "real", 0, "stability: rear slip angle estimate (rad)"),
     Field("stab_yaw_error", "real", 0, "stability: oversteer yaw rate (rad/s)"),
+    Field("speed_vx", "real", 0, "speed estimator: estimate (m/s)"),
+    Field("speed_var", "real", 0, "speed estimator: variance (m^2/s^2)"),
+    Field("speed_n_reject", "int", 0, "speed estimator: samples with every usable wheel gated"),
+    Field("speed_primed", "int", 0, "speed estimator: initialised"),
+    Field("vx", "real", 0, "vehicle speed used in the last sample (m/s)"),
     Field("kappa_est", "real", 0, "mean rear slip of the last sample (-)"),
     Field("kappa_ref", "real", 0, "signed slip reference of the last sample (-)"),
 )

@@ -169,6 +169,8 @@ class CController:
             "beta_est": float(o.beta_est),
             "yaw_rate_error": float(o.yaw_rate_error),
             "esc_hold": int(o.esc_hold),
+            "vx_est": float(o.vx_est),
+            "vx_var": float(o.vx_var),
         }
 
     def _check(self, rc: int, what: str) -> None:

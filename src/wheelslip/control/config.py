@@ -245,6 +245,28 @@ class StabilityConfig(StrictModel):
     )
 
 
+class EstimatorConfig(StrictModel):
+    """Vehicle-speed estimator: Kalman filter of a_x and the plausible wheel speeds."""
+
+    enabled: bool = Field(
+        True, description="estimate vx (false: the front-wheel speed, as the paper)"
+    )
+    accel_noise: float = Field(
+        0.3, gt=0.0, description="process noise: a_x error incl. model terms (m/s^2)"
+    )
+    wheel_noise: float = Field(0.02, gt=0.0, description="wheel road-speed noise (m/s)")
+    free_torque: float = Field(
+        20.0, ge=0.0, description="rear wheels trusted below this |motor torque| (N m)"
+    )
+    gate: float = Field(4.0, gt=0.0, description="innovation gate (standard deviations)")
+    gate_tolerance: float = Field(
+        0.02, ge=0.0, description="innovation gate, relative part (fraction of vx)"
+    )
+    recover_time: float = Field(
+        0.2, gt=0.0, description="every usable wheel rejected this long: restart from them (s)"
+    )
+
+
 class ControllerConfig(StrictModel):
     """All controller parameters, one section per block of the stack."""
 
@@ -257,6 +279,7 @@ class ControllerConfig(StrictModel):
     smc: SMCConfig = SMCConfig()
     supervisor: SupervisorConfig = SupervisorConfig()
     stability: StabilityConfig = StabilityConfig()
+    estimator: EstimatorConfig = EstimatorConfig()
 
 
 def controller_config(data: dict[str, Any] | None = None, source: str = "") -> ControllerConfig:

@@ -27,6 +27,7 @@ from .lateral import check_lateral, lateral_scale
 from .mpc import MPCParams, MPCState, mpc_params, mpc_update
 from .pid import PIDParams, PIDState, pid_integrate, pid_output, pid_params, pid_start
 from .sliding_mode import SMCParams, SMCState, smc_params, smc_reset, smc_update
+from .speed import SpeedParams, SpeedState, speed_params, speed_reset, speed_update
 from .stability import (
     StabilityParams,
     StabilityState,
@@ -72,6 +73,7 @@ class StackParams:
     esc: ESCParams
     smc: SMCParams
     stab: StabilityParams
+    speed: SpeedParams
     a_kappa: float
     a_0: float
     kappa_fixed: float
@@ -90,6 +92,8 @@ class StackState:
     esc: ESCState = field(default_factory=ESCState)
     smc: SMCState = field(default_factory=SMCState)
     stab: StabilityState = field(default_factory=StabilityState)
+    speed: SpeedState = field(default_factory=SpeedState)
+    vx: float = 0.0  #: vehicle speed used in the last sample (m/s)
     kappa_est: float = 0.0  #: mean rear slip, paper definition, signed (-)
     kappa_ref: float = 0.0  #: signed slip reference of the last step (-)
 
@@ -107,6 +111,7 @@ def compile_params(cfg: ControllerConfig, name: str) -> StackParams:
         esc=esc_params(cfg.esc, Ts),
         smc=smc_params(cfg.smc, Ts),
         stab=stability_params(cfg.stability, cfg.model.wheelbase, cfg.model.cg_to_rear, Ts),
+        speed=speed_params(cfg.estimator, cfg.model.wheel_radius, Ts),
         a_kappa=cfg.lateral.a_kappa,
         a_0=cfg.lateral.a_0,
         kappa_fixed=cfg.supervisor.kappa_fixed,
@@ -124,6 +129,8 @@ def reset_state(state: StackState, cfg: ControllerConfig) -> None:
     state.smc.rho = state.smc.s = 0.0
     state.smc.kappa_hat = cfg.smc.kappa_init
     stability_reset(state.stab)
+    speed_reset(state.speed)
+    state.vx = 0.0
     state.kappa_est = 0.0
     state.kappa_ref = 0.0
 
@@ -136,6 +143,8 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
     sup = state.sup
     sp = p.sup
     w = m.wheel_speed
+    wf0 = float(w[0])
+    wf1 = float(w[1])
     wl = float(w[2])
     wr = float(w[3])
     vx = m.vx_est
@@ -146,13 +155,16 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
     yaw = m.yaw_rate
     steer = m.steering
     if not (
-        _isfinite(wl) and _isfinite(wr) and _isfinite(vx) and _isfinite(ax)
+        _isfinite(wl) and _isfinite(wr) and _isfinite(wf0) and _isfinite(wf1)
+        and _isfinite(vx) and _isfinite(ax)
         and _isfinite(ay) and _isfinite(req) and _isfinite(brake) and _isfinite(yaw)
         and _isfinite(steer)
     ):
         u, active = bad_input(sup, req, sp)
         return state, Command(u, active, state.kappa_ref)
     sup.fault_count = 0
+    vx = speed_update(state.speed, (wf0, wf1, wl, wr), ax, sup.u_prev, brake, vx, p.speed)
+    state.vx = vx
     if not sup.have_prev:
         st = state.mpc
         st.wl_prev = wl
@@ -309,6 +321,8 @@ class SlipControlStack:
             "beta_est": s.stab.beta,
             "yaw_rate_error": s.stab.yaw_error,
             "esc_hold": s.esc.hold,
+            "vx_est": s.vx,
+            "vx_var": s.speed.var,
         }
 
 

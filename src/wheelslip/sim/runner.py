@@ -141,6 +141,8 @@ def simulate(
     n_plant = len(plant.channels)
     n_ecu = len(ECU_CHANNELS)
 
+    has_vx = "vx_est" in diag_names
+    i_vx = n_plant + ECU_CHANNELS.index("vx_est")
     meas = plant.reset(vx0=sc.vx0, seed=seed)
     ctrl.reset()
     u = PlantInput()
@@ -162,6 +164,8 @@ def simulate(
         if diag_names:
             diag = ctrl.diagnostics
             row[n_plant + n_ecu :] = [diag[name] for name in diag_names]
+            if has_vx:  # the controller's own speed estimate is the ECU's vx_est
+                row[i_vx] = diag["vx_est"]
         if k == n:
             break
         u.motor_torque = cmd.motor_torque
