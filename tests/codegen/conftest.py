@@ -86,7 +86,11 @@ def sync_state(c: CController, py) -> None:
             name = f"{block}_{f}"
             if not hasattr(type(cs), name):  # ctypes would silently add a Python attribute
                 raise AttributeError(f"C state has no field {name}")
-            setattr(cs, name, getattr(obj, f))
+            value = getattr(obj, f)
+            if isinstance(value, list):  # a fixed-length C array
+                getattr(cs, name)[:] = value
+            else:
+                setattr(cs, name, value)
     cs.vx = s.vx
     cs.kappa_est = s.kappa_est
     cs.kappa_ref = s.kappa_ref

@@ -111,7 +111,7 @@ def test_parameters_change_between_steps_and_the_gain_is_recomputed():
 
 
 def test_activation_is_bumpless_and_hand_back_is_continuous():
-    cfg = make_config(supervisor={"kappa_fixed": 0.05})
+    cfg = make_config(supervisor={"kappa_fixed": 0.05, "activation": "paper"})
     c = make_controller("mpc", cfg)
     out = c.step(meas(slip=0.02, req=300.0))
     assert (out.active, out.motor_torque) == (False, 300.0)  # below the reference: driver
@@ -124,6 +124,25 @@ def test_activation_is_bumpless_and_hand_back_is_continuous():
     out = c.step(meas(slip=0.09, req=u_ctrl - 50.0))  # driver now asks for less
     assert not out.active
     assert out.motor_torque == u_ctrl - 50.0
+
+
+def test_predictive_activation_starts_before_the_slip_crosses_and_holds_the_hand_over():
+    """Predictive rule: a slip rising fast enough to cross the reference within the anticipation
+    horizon starts control; for handover_time the output is held to a lower request instead of
+    handing back, then control is handed back."""
+    sup = {"kappa_fixed": 0.05, "anticipation": 0.02, "handover_time": 0.05}
+    paper = make_controller("mpc", make_config(supervisor={**sup, "activation": "paper"}))
+    pred = make_controller("mpc", make_config(supervisor=sup))
+    for c in (paper, pred):
+        c.step(meas(slip=0.02, req=300.0))
+    # 0.02 -> 0.04: below 0.05, but 0.04 + 4 samples x 0.02 = 0.12 predicted
+    assert not paper.step(meas(slip=0.04, req=300.0)).active
+    assert pred.step(meas(slip=0.04, req=300.0)).active
+    outs = [pred.step(meas(slip=0.03, req=100.0)) for _ in range(12)]  # MPC wants more
+    n_hold = sum(o.active for o in outs)
+    assert all(o.motor_torque <= 100.0 for o in outs)  # never more than the lower request
+    assert 0 < n_hold < 12 and not outs[-1].active  # held, then handed back
+    assert n_hold == pytest.approx(0.05 / TS, abs=1.0)
 
 
 def test_regenerative_braking_reverses_the_reference_sign():

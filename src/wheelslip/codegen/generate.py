@@ -25,7 +25,15 @@ from ..control.stack import CONTROLLER_NAMES, EST_ESC, EST_SMC, StackParams, com
 from ..control.supervisor import MODE_NAMES
 from ..errors import CodegenError
 from ..slip import V_EPS
-from .layout import INPUT_FIELDS, N_GAIN, N_WHEELS, OUTPUT_FIELDS, STATE_FIELDS, struct_sizes
+from .layout import (
+    INPUT_FIELDS,
+    MPC_MAX_DELAY,
+    N_GAIN,
+    N_WHEELS,
+    OUTPUT_FIELDS,
+    STATE_FIELDS,
+    struct_sizes,
+)
 
 #: Controllers that can be exported (``none`` has no logic to export).
 TARGETS = tuple(n for n in CONTROLLER_NAMES if n != "none")
@@ -108,6 +116,9 @@ def _constants(p: StackParams, cfg: ControllerConfig) -> list[dict[str, Any]]:
             ("TORQUE_MAX", sp.torque_max, "largest torque (N m)"),
             ("DU_MAX", sp.du_max, "rate limit per sample (N m)"),
             ("COUNTER", sp.counter, "drive torque allowed against the hydraulic brakes (N m)"),
+            ("LEAD", sp.lead, "predictive activation: slip extrapolated this many samples"),
+            ("HANDOVER_SAMPLES", delay_samples(sp.handover, sp.Ts),
+             "output held to the request for this many samples after a start"),
         ]),
         ("speed estimator (Kalman filter of a_x and the plausible wheel speeds)", [
             ("SPEED_ON", int(p.speed.on), "1: estimate vx; 0: the front-wheel speed"),
@@ -194,6 +205,11 @@ def _constants(p: StackParams, cfg: ControllerConfig) -> list[dict[str, Any]]:
             ("MPC_K3", m.k3, "on the left slip-velocity error (N m s/m)"),
             ("MPC_K4", m.k4, "on the right slip-velocity error (N m s/m)"),
             ("MPC_RADIUS", m.radius, "wheel radius of the model (m)"),
+            ("MPC_KT", m.kt, "on the torque increment at the wheels (-)"),
+            *((f"MPC_KZ{j}", m.kz[j], f"on du(k-{j + 1}) in the delay line (-)")
+              for j in range(m.d)),
+            ("MPC_D", m.d, "actuator + measurement delay of the model (samples)"),
+            ("MPC_A", m.a, "pole of the actuator lag of the model (-)"),
         ]))
     else:
         q = p.pid
@@ -238,6 +254,8 @@ def _context(cfg: ControllerConfig, name: str) -> dict[str, Any]:
         "version": __version__,
         "config_hash": config_hash(cfg),
         "use_mpc": p.use_mpc,
+        "mpc_d": p.mpc.d if p.use_mpc and p.mpc is not None else 0,
+        "mpc_max_delay": MPC_MAX_DELAY,
         "estimator": est,
         "blocks": blocks,
         "constants": _constants(p, cfg),

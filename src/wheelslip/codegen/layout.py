@@ -14,6 +14,8 @@ from __future__ import annotations
 import ctypes
 from typing import NamedTuple
 
+from ..control.mpc import MAX_DELAY
+
 
 class Field(NamedTuple):
     name: str
@@ -23,7 +25,8 @@ class Field(NamedTuple):
 
 
 N_WHEELS = 4  #: wheel arrays FL, FR, RL, RR
-N_GAIN = 5  #: MPC gain K = (k0..k4)
+N_GAIN = 5  #: MPC gain K = (k0..k4) on the plant states (kt, kz on the actuator path)
+MPC_MAX_DELAY = MAX_DELAY  #: the delay line of the MPC's actuator model
 
 #: One controller sample of input, the fields of :class:`wheelslip.signals.Measurement` the ECU has
 #: (``t`` is left out: the controller runs at a fixed period and never reads the time).
@@ -73,9 +76,13 @@ STATE_FIELDS = (
     Field("sup_fault_count", "int", 0, "supervisor: consecutive bad samples"),
     Field("sup_mode", "int", 0, "supervisor: WHEELSLIP_MODE_*"),
     Field("sup_have_prev", "int", 0, "supervisor: x_p(k-1) is valid"),
+    Field("sup_kl_prev", "real", 0, "supervisor: rear-left slip of the last sample (-)"),
+    Field("sup_kr_prev", "real", 0, "supervisor: rear-right slip of the last sample (-)"),
     Field("mpc_wl_prev", "real", 0, "MPC: rear-left wheel speed of the last sample (rad/s)"),
     Field("mpc_wr_prev", "real", 0, "MPC: rear-right wheel speed of the last sample (rad/s)"),
     Field("mpc_vx_prev", "real", 0, "MPC: vehicle speed of the last sample (m/s)"),
+    Field("mpc_dtm", "real", 0, "MPC: torque increment at the wheels, actuator model (N m)"),
+    Field("mpc_z", "real", MPC_MAX_DELAY, "MPC: commanded increments in the delay line (N m)"),
     Field("pid_integ", "real", 0, "PID: integrator (N m)"),
     Field("pid_deriv", "real", 0, "PID: filtered derivative (N m)"),
     Field("pid_kappa_prev", "real", 0, "PID: slip of the last sample (-)"),

@@ -11,7 +11,7 @@ naming the field), change fields with :func:`update_config` (validated again).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
@@ -57,6 +57,13 @@ class ModelConfig(StrictModel):
     cg_to_rear: float = Field(
         1.35, gt=0.0, description="CoG to rear axle b (m), stability layer"
     )
+    actuator_delay: float = Field(
+        0.0025, ge=0.0, description="transport delay command -> motor torque (s)"
+    )
+    actuator_time_constant: float = Field(
+        0.005, ge=0.0, description="first-order lag of the motor torque (s)"
+    )
+    measurement_delay: float = Field(0.0, ge=0.0, description="wheel-speed sensor delay (s)")
 
 
 class LimitsConfig(StrictModel):
@@ -83,6 +90,11 @@ class MPCConfig(StrictModel):
     Q: Weight = Field(250.0, description="stage weight on slip velocity (scalar or 2x2)")
     R: float = Field(1.0, description="weight on the input rate (> 0)")
     N: int = Field(1450, ge=1, description="prediction horizon (samples)")
+    actuator_model: Literal["delay-lag", "none"] = Field(
+        "delay-lag",
+        description="prediction model of the actuator path: delay as shift states and the "
+        "motor lag ('none': the paper's model, torque acts at once)",
+    )
 
     @field_validator("P", "Q", mode="after")
     @classmethod
@@ -209,6 +221,17 @@ class SupervisorConfig(StrictModel):
         description="drive torque the slip controller may apply against the hydraulic brakes "
         "to keep the rear wheels from locking (N m; 0: the paper's rule)",
     )
+    activation: Literal["predictive", "paper"] = Field(
+        "predictive", description="'paper': on when a slip has crossed the reference; "
+        "'predictive': also when the slip predicted over the loop delay does",
+    )
+    anticipation: float = Field(
+        0.015, ge=0.0, description="horizon of the predicted slip (s): delay + lag + Ts"
+    )
+    handover_time: float = Field(
+        0.1, ge=0.0, description="after a start, the output is held to the driver's request "
+        "for this long instead of handing back (s)",
+    )
     kappa_fixed: float = Field(
         0.044, ge=0.0, lt=0.99, description="slip reference magnitude without an estimator (-)"
     )
@@ -219,7 +242,9 @@ class StabilityConfig(StrictModel):
 
     enabled: bool = Field(True, description="layer on (false: the paper's scheme alone)")
     understeer_gradient: float = Field(
-        0.0015, ge=0.0, description="K_us of the yaw-rate reference (rad per m/s^2)"
+        0.0001, ge=0.0,
+        description="K_us of the yaw-rate reference (rad per m/s^2); the default car measures "
+        "0.00012 in the step-steer scenario",
     )
     v_min: float = Field(5.0, gt=0.0, description="layer inactive below this vx_est (m/s)")
     sideslip_time_constant: float = Field(

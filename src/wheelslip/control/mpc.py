@@ -28,7 +28,7 @@ O(N); the controller uses it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
@@ -39,6 +39,7 @@ from ..slip import slip_velocity_scalar
 from .config import check_weight
 
 NX, NY = 5, 2
+MAX_DELAY = 8  #: largest actuator + measurement delay the prediction model holds (samples)
 
 
 def _positive(name: str, value: float) -> float:
@@ -83,6 +84,52 @@ def augmented_model(
     B = np.vstack([Bp, Cp @ Bp])
     C = np.hstack([np.zeros((2, 3)), np.eye(2)])
     return A, B, C
+
+
+def actuator_samples(delay: float, time_constant: float, Ts: float) -> tuple[int, float]:
+    """``(d, a)``: the delay (s) as ``d`` whole samples, the lag (s) plus the fraction of a
+    sample left over as the pole ``a = exp(-Ts / tau)`` of a first-order lag (0 without lag)."""
+    if not (np.isfinite(delay) and delay >= 0.0 and np.isfinite(time_constant)
+            and time_constant >= 0.0):  # fmt: skip
+        raise ControllerError(
+            f"actuator delay/lag: expected finite values >= 0 s, got {delay}, {time_constant}"
+        )
+    d = int(np.floor(delay / Ts + 1e-9))
+    if d > MAX_DELAY:
+        raise ControllerError(
+            f"actuator + measurement delay: expected at most {MAX_DELAY} samples "
+            f"({MAX_DELAY * Ts} s), got {delay} s"
+        )
+    tau = time_constant + max(0.0, delay - d * Ts)
+    return d, (float(np.exp(-Ts / tau)) if tau > 0.0 else 0.0)
+
+
+def actuator_augmented_model(A, B, C, d: int, a: float) -> tuple[np.ndarray, ...]:
+    """The delta model with the actuator path: the torque reaching the wheels lags the command by
+    ``d`` samples and then a first-order lag with pole ``a``.
+
+    State ``[dx_p; y; dT; z_1..z_d]`` (n = 6 + d): ``dT`` the increment of the torque at the
+    wheels, ``z_j = du(k - j)`` the commanded increments still in the delay line::
+
+        dx_p+ = A_p dx_p + B_p dT,    y+ = y + C_p (A_p dx_p + B_p dT)
+        dT+   = a dT + (1 - a) (z_d if d > 0 else du),   z_1+ = du,  z_j+ = z_(j-1)
+    """
+    n0 = A.shape[0]  # 5: [dx_p; y]
+    n = n0 + 1 + d
+    Aa = np.zeros((n, n))
+    Ba = np.zeros((n, 1))
+    Aa[:n0, :n0] = A
+    Aa[:n0, n0] = B[:, 0]  # the torque increment drives dx_p and y as du did
+    Aa[n0, n0] = a
+    if d > 0:
+        Aa[n0, n0 + d] = 1.0 - a
+        Ba[n0 + 1, 0] = 1.0
+        for j in range(1, d):
+            Aa[n0 + 1 + j, n0 + j] = 1.0
+    else:
+        Ba[n0, 0] = 1.0 - a
+    Ca = np.hstack([C, np.zeros((C.shape[0], 1 + d))])
+    return Aa, Ba, Ca
 
 
 def _weight(name: str, w: object, ny: int, *, strict: bool = False) -> np.ndarray:
@@ -179,17 +226,28 @@ def gain_riccati(A, B, C, P, Q, R, N: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=64)
-def _cached_gain(Ts, gear, inertia, radius, mass, P, Q, R, N) -> tuple[float, ...]:
+def _cached_gain(Ts, gear, inertia, radius, mass, P, Q, R, N, d=0, a=None) -> tuple[float, ...]:
     A, B, C = augmented_model(Ts, gear, inertia, radius, mass)
+    if a is not None:
+        A, B, C = actuator_augmented_model(A, B, C, d, a)
     K = gain_riccati(A, B, C, np.asarray(P), np.asarray(Q), R, N)
     if not np.all(np.isfinite(K)):
         raise ControllerError(f"MPC gain is not finite for P={P}, Q={Q}, R={R}, N={N}")
     return tuple(float(k) for k in K[0])
 
 
+def actuator_of(cfg_model, cfg_mpc) -> tuple[int, float] | None:
+    """``(d, a)`` of the prediction model's actuator path, None for the paper's model."""
+    if cfg_mpc.actuator_model == "none":
+        return None
+    return actuator_samples(cfg_model.actuator_delay + cfg_model.measurement_delay,
+                            cfg_model.actuator_time_constant, cfg_model.Ts)  # fmt: skip
+
+
 def mpc_gain(cfg_model, cfg_mpc) -> tuple[float, ...]:
-    """Gain (5 floats) for a ModelConfig and MPCConfig; cached, so a tuner changing P, Q, N only
-    pays for the new combinations."""
+    """Gain (5 floats, or 6 + d with the actuator path) for a ModelConfig and MPCConfig; cached,
+    so a tuner changing P, Q, N only pays for the new combinations."""
+    act = actuator_of(cfg_model, cfg_mpc)
     return _cached_gain(
         cfg_model.Ts,
         cfg_model.gear_ratio,
@@ -200,12 +258,14 @@ def mpc_gain(cfg_model, cfg_mpc) -> tuple[float, ...]:
         cfg_mpc.Q,
         float(cfg_mpc.R),
         int(cfg_mpc.N),
+        *(act if act is not None else ()),
     )
 
 
 @dataclass(slots=True)
 class MPCParams:
-    """Run-time MPC parameters: the gain ``K = (k0..k4)`` and the wheel radius (m)."""
+    """Run-time MPC parameters: the gain ``K = (k0..k4, kt, kz_1..kz_d)``, the wheel radius (m)
+    and the actuator path (``d`` samples, pole ``a``; kt = kz = 0 for the paper's model)."""
 
     k0: float
     k1: float
@@ -213,21 +273,52 @@ class MPCParams:
     k3: float
     k4: float
     radius: float
+    kt: float = 0.0
+    kz: tuple[float, ...] = ()
+    d: int = 0
+    a: float = 0.0
 
 
 @dataclass(slots=True)
 class MPCState:
-    """Previous plant state ``x_p(k-1)`` used to form ``dx_p`` (rad/s, rad/s, m/s)."""
+    """Previous plant state ``x_p(k-1)`` used to form ``dx_p`` (rad/s, rad/s, m/s), and the
+    actuator path's increments: ``dtm`` at the wheels (N m), ``z[j] = du(k-1-j)`` (N m)."""
 
     wl_prev: float = 0.0
     wr_prev: float = 0.0
     vx_prev: float = 0.0
+    dtm: float = 0.0
+    z: list[float] = field(default_factory=lambda: [0.0] * MAX_DELAY)
 
 
 def mpc_params(cfg_model, cfg_mpc) -> MPCParams:
     """Compile run-time parameters from the configuration (computes the gain if new)."""
     k = mpc_gain(cfg_model, cfg_mpc)
-    return MPCParams(k[0], k[1], k[2], k[3], k[4], float(cfg_model.wheel_radius))
+    act = actuator_of(cfg_model, cfg_mpc)
+    d, a = act if act is not None else (0, 0.0)
+    return MPCParams(k[0], k[1], k[2], k[3], k[4], float(cfg_model.wheel_radius),
+                     k[5] if len(k) > 5 else 0.0, tuple(k[6:]), d, a)  # fmt: skip
+
+
+def mpc_reset(state: MPCState) -> None:
+    state.wl_prev = state.wr_prev = state.vx_prev = 0.0
+    state.dtm = 0.0
+    for j in range(MAX_DELAY):
+        state.z[j] = 0.0
+
+
+def mpc_actuator(state: MPCState, du: float, p: MPCParams) -> None:
+    """Advance the actuator path by the increment ``du`` (N m) of the torque actually commanded
+    this sample (after the limits; also while the driver commands), as the model does."""
+    d = p.d
+    z = state.z
+    if d > 0:
+        state.dtm = p.a * state.dtm + (1.0 - p.a) * z[d - 1]
+        for j in range(d - 1, 0, -1):
+            z[j] = z[j - 1]
+        z[0] = du
+    else:
+        state.dtm = p.a * state.dtm + (1.0 - p.a) * du
 
 
 def mpc_update(
@@ -247,6 +338,12 @@ def mpc_update(
         + p.k3 * (yl - r_l)
         + p.k4 * (yr - r_r)
     )
+    if p.d or p.kt:  # the actuator path's states (the paper's model has none)
+        acc = p.kt * state.dtm
+        z = state.z
+        for j in range(p.d):
+            acc += p.kz[j] * z[j]
+        du -= acc
     state.wl_prev = wl
     state.wr_prev = wr
     state.vx_prev = vx

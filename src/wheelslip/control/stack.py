@@ -24,7 +24,7 @@ from ..slip import paper_slip_scalar, slip_velocity_reference_scalar
 from .config import ControllerConfig, controller_config, update_config
 from .esc import ESCParams, ESCState, esc_params, esc_reset, esc_update
 from .lateral import check_lateral, lateral_scale
-from .mpc import MPCParams, MPCState, mpc_params, mpc_update
+from .mpc import MPCParams, MPCState, mpc_actuator, mpc_params, mpc_reset, mpc_update
 from .pid import PIDParams, PIDState, pid_integrate, pid_output, pid_params, pid_start
 from .sliding_mode import SMCParams, SMCState, smc_params, smc_reset, smc_update
 from .speed import SpeedParams, SpeedState, speed_params, speed_reset, speed_update
@@ -123,7 +123,7 @@ def compile_params(cfg: ControllerConfig, name: str) -> StackParams:
 
 def reset_state(state: StackState, cfg: ControllerConfig) -> None:
     supervisor_reset(state.sup)
-    state.mpc.wl_prev = state.mpc.wr_prev = state.mpc.vx_prev = 0.0
+    mpc_reset(state.mpc)
     state.pid.integ = state.pid.deriv = state.pid.kappa_prev = 0.0
     esc_reset(state.esc, cfg.esc.kappa_init)
     state.smc.rho = state.smc.s = 0.0
@@ -163,6 +163,7 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
         u, active = bad_input(sup, req, sp)
         return state, Command(u, active, state.kappa_ref)
     sup.fault_count = 0
+    u_last = sup.u_prev  # the torque commanded last sample (the bumpless start rewrites u_prev)
     vx = speed_update(state.speed, (wf0, wf1, wl, wr), ax, sup.u_prev, brake, vx, p.speed)
     state.vx = vx
     if not sup.have_prev:
@@ -201,7 +202,9 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
         kmag = p.kappa_fixed
     kmag *= lateral_scale(ay, p.a_kappa, p.a_0)
     # --- activation (bumpless: u(k-1) = driver's request)
-    started = not active and wants_activation(kl, kr, kmag, d, vx, sp)
+    started = not active and wants_activation(kl, kr, kmag, d, vx, sp, sup.kl_prev, sup.kr_prev)
+    sup.kl_prev = kl
+    sup.kr_prev = kr
     if started:
         active = True
         dd = d
@@ -229,12 +232,16 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
         u = limit_torque(v, sup.u_prev, dd, sp, lo, hi, brake)
         if dd * req < dd * u:  # the driver asks for less than the controller gives: hand back,
             u = clip(driver_torque(req, sp), lo, hi)  # but not on the sample control starts
-            active = started  # (u = request there by construction: rounding must not decide)
+            # (u = request there by construction: rounding must not decide), nor within the
+            # hand-over after a predictive start
+            active = started or sup.t_active < sp.handover
         if active and not p.use_mpc:
             pid_integrate(state.pid, kmean, kref, v, u, p.pid)
         sup.t_active += sp.Ts
     else:
         u = clip(driver_torque(req, sp), lo, hi)
+    if p.use_mpc:
+        mpc_actuator(state.mpc, u - u_last, p.mpc)
     sup.active = active
     sup.mode = MODE_ACTIVE if active else MODE_DRIVER
     sup.u_prev = u

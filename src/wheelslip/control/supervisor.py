@@ -4,7 +4,9 @@
   (regenerative braking) when ``< -deadband``, 0 otherwise.
 * On: a rear wheel's estimated slip (paper definition, wheel speeds and ``vx_est`` with a fixed
   radius) exceeds the reference in the direction of the request, ``d kappa_i > |kappa_ref|``, and
-  ``vx_est >= v_min``. Bumpless: the controller's ``u(k-1)`` is set to the driver's (limited)
+  ``vx_est >= v_min``; with ``activation = "predictive"`` also when the slip extrapolated over
+  the loop's delay (``anticipation``) does, and for ``handover_time`` after such a start the
+  output is held to the driver's request instead of handing back. Bumpless: the controller's ``u(k-1)`` is set to the driver's (limited)
   request.
 * Off: the driver asks for less torque than the controller gives (``d T_req < d u``; the driver's
   request is then output, so the hand-back is continuous), the request changes direction or goes
@@ -43,6 +45,8 @@ class SupervisorParams:
     torque_max: float
     du_max: float  #: rate_max * Ts (N m per sample)
     counter: float  #: drive torque allowed against the hydraulic brakes (N m)
+    lead: float  #: anticipation horizon over Ts (-); 0: the paper's activation rule
+    handover: float  #: time after activation in which the output is held to the request (s)
 
 
 @dataclass(slots=True)
@@ -54,6 +58,8 @@ class SupervisorState:
     fault_count: int = 0
     mode: int = MODE_DRIVER
     have_prev: bool = False
+    kl_prev: float = 0.0  #: rear-left slip of the last sample (-)
+    kr_prev: float = 0.0  #: rear-right slip of the last sample (-)
 
 
 def supervisor_params(cfg_model, cfg_limits, cfg_sup) -> SupervisorParams:
@@ -61,6 +67,8 @@ def supervisor_params(cfg_model, cfg_limits, cfg_sup) -> SupervisorParams:
         cfg_model.Ts, cfg_model.wheel_radius, cfg_sup.v_min, cfg_sup.torque_deadband,
         cfg_sup.hold_samples, cfg_limits.torque_min, cfg_limits.torque_max,
         cfg_limits.rate_max * cfg_model.Ts, min(cfg_sup.counter_torque, cfg_limits.torque_max),
+        cfg_sup.anticipation / cfg_model.Ts if cfg_sup.activation == "predictive" else 0.0,
+        cfg_sup.handover_time if cfg_sup.activation == "predictive" else 0.0,
     )
 
 
@@ -72,6 +80,8 @@ def supervisor_reset(state: SupervisorState) -> None:
     state.fault_count = 0
     state.mode = MODE_DRIVER
     state.have_prev = False
+    state.kl_prev = 0.0
+    state.kr_prev = 0.0
 
 
 def request_direction(req: float, brake: float, p: SupervisorParams) -> float:
@@ -92,10 +102,18 @@ def driver_torque(req: float, p: SupervisorParams) -> float:
 
 
 def wants_activation(
-    kl: float, kr: float, kappa_mag: float, d: float, vx: float, p: SupervisorParams
+    kl: float, kr: float, kappa_mag: float, d: float, vx: float, p: SupervisorParams,
+    kl_prev: float, kr_prev: float,
 ) -> bool:
-    """A rear slip exceeds the reference in the direction of the request (and vx >= v_min)."""
-    return d != 0.0 and vx >= p.v_min and (d * kl > kappa_mag or d * kr > kappa_mag)
+    """A rear slip exceeds the reference in the direction of the request (and vx >= v_min); with
+    predictive activation the slip predicted ``lead`` samples ahead from its last change."""
+    if d == 0.0 or vx < p.v_min:
+        return False
+    pl = kl + p.lead * (kl - kl_prev)
+    pr = kr + p.lead * (kr - kr_prev)
+    if p.lead > 0.0 and (d * pl > kappa_mag or d * pr > kappa_mag):
+        return True
+    return d * kl > kappa_mag or d * kr > kappa_mag
 
 
 def clip(u: float, lo: float, hi: float) -> float:

@@ -63,6 +63,9 @@ def controller_config_for(cfg: Config) -> ControllerConfig:
             "mass": v.body.mass,
             "wheelbase": v.body.wheelbase,
             "cg_to_rear": v.body.cg_to_rear,
+            "actuator_delay": v.motor.delay,
+            "actuator_time_constant": v.motor.time_constant,
+            "measurement_delay": v.sensors.wheel_speed_delay,
         },
         "limits": {"torque_max": v.motor.torque_max, "torque_min": -v.motor.regen_torque_max},
     }
