@@ -28,6 +28,9 @@ from .conftest import measurements_of, scenario_controller_config, sync_state
 DOUBLE_TORQUE_TOL = 1e-9  #: N m, the issue's bound for the double build
 FLOAT_TORQUE_TOL = 5e-3  #: N m, one float step from the Python state; measured <= 1e-3
 FLOAT_CLOSED_LOOP_TOL = 0.05  #: N m, float closed loop (5e-5 of +-500 N m); measured <= 0.015
+#: N m, float closed loop where the stability layer cuts torque: its cap (cut_gain / tolerance x
+#: torque_max = 16.7 kN m per rad/s of yaw rate) amplifies rounding along the loop; measured 0.13
+FLOAT_CLOSED_LOOP_TOL_CAPPED = 0.25
 RUNS = [("paper-tuning-manoeuvre", 14.0), ("paper-esc-cycles", 30.0)]
 CLOSED_LOOP = ["mpc-esc", "pid-smc"]
 
@@ -108,7 +111,9 @@ def test_float_closed_loop_matches_python(c_controller, python_runs, name, scena
     u = res["motor_torque_cmd"]
     assert np.all(np.isfinite(u))
     assert u.min() >= cfg.limits.torque_min and u.max() <= cfg.limits.torque_max
-    assert np.abs(u - py["motor_torque_cmd"]).max() <= FLOAT_CLOSED_LOOP_TOL
+    capped = py["ctrl_stability_scale"].min() < 1.0
+    tol = FLOAT_CLOSED_LOOP_TOL_CAPPED if capped else FLOAT_CLOSED_LOOP_TOL
+    assert np.abs(u - py["motor_torque_cmd"]).max() <= tol
     # the PID's bumpless start makes u = request + rounding on an activation sample, so the
     # hand-back test there is decided by rounding (same torque either way, checked above)
     assert np.mean(res["ctrl_active"] != py["ctrl_active"]) <= 0.005

@@ -242,9 +242,9 @@ class StabilityConfig(StrictModel):
 
     enabled: bool = Field(True, description="layer on (false: the paper's scheme alone)")
     understeer_gradient: float = Field(
-        0.0001, ge=0.0,
-        description="K_us of the yaw-rate reference (rad per m/s^2); the default car measures "
-        "0.00012 in the step-steer scenario",
+        0.0015, ge=0.0,
+        description="K_us of the yaw-rate reference (rad per m/s^2): more understeer than the "
+        "car's own (0.00012 in step-steer), so the layer acts before the car rotates off its path",
     )
     v_min: float = Field(5.0, gt=0.0, description="layer inactive below this vx_est (m/s)")
     sideslip_time_constant: float = Field(
