@@ -226,7 +226,7 @@ class SupervisorConfig(StrictModel):
         "'predictive': also when the slip predicted over the loop delay does",
     )
     anticipation: float = Field(
-        0.015, ge=0.0, description="horizon of the predicted slip (s): delay + lag + Ts"
+        0.02, ge=0.0, description="horizon of the predicted slip (s): about delay + lag + 2 Ts"
     )
     handover_time: float = Field(
         0.1, ge=0.0, description="after a start, the output is held to the driver's request "
