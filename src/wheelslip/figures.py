@@ -17,7 +17,8 @@ from .tire import optimal_slip
 LABEL = {
     "mpc-esc": "MPC + ESC",
     "pid-smc": "PID + sliding mode",
-    "mpc": "MPC, fixed reference",
+    "mpc": "MPC with the actuator model (ours), fixed reference",
+    "mpc-paper": "the paper's MPC, fixed reference",
     "pid": "PID, fixed reference",
 }
 
@@ -130,7 +131,7 @@ def fig_tuning(runs: dict[str, SimResult]) -> Figure:
 def save_paper_figures(
     results: dict[tuple[str, str], SimResult], cfg: Config, out: Path, dpi: int = 120
 ) -> list[Path]:
-    """Write ``fig_braking.png`` (MPC vs PID on a fixed reference), ``fig_braking_estimators.png``
+    """Write ``fig_braking.png`` (the paper's MPC, ours and the PID on a fixed reference), ``fig_braking_estimators.png``
     (the stacks), ``fig_operating_points.png``, ``fig_esc_estimate.png`` and ``fig_tuning.png``."""
 
     def pick(scenario: str) -> dict[str, SimResult]:
@@ -138,7 +139,9 @@ def save_paper_figures(
 
     braking = pick("paper-braking-mu-drop")
     figs = {
-        "fig_braking": fig_braking({c: braking[c] for c in ("mpc", "pid") if c in braking}),
+        "fig_braking": fig_braking(
+            {c: braking[c] for c in ("mpc-paper", "mpc", "pid") if c in braking}
+        ),
         "fig_braking_estimators": fig_braking(
             {c: braking[c] for c in ("mpc-esc", "pid-smc") if c in braking}
         ),

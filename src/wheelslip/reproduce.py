@@ -29,7 +29,9 @@ CONTROLLERS = ("mpc-esc", "pid-smc")
 PAPER_SCHEME = {
     "esc": {"robust": False, "symmetric_slip": False},
     "stability": {"enabled": False},
-    "supervisor": {"counter_torque": 0.0},
+    "supervisor": {"counter_torque": 0.0, "activation": "paper"},
+    "mpc": {"actuator_model": "none"},
+    "estimator": {"enabled": False},
 }
 ESC_RUNS = ("mpc-esc", "mpc-esc-paper", "pid-smc")
 #: Every (scenario, controller) run: both stacks everywhere, plus MPC and PID on a fixed reference
@@ -37,6 +39,7 @@ ESC_RUNS = ("mpc-esc", "mpc-esc-paper", "pid-smc")
 RUNS = tuple((s, c) for s in SCENARIOS for c in CONTROLLERS) + (
     ("paper-braking-mu-drop", "mpc"),
     ("paper-braking-mu-drop", "pid"),
+    ("paper-braking-mu-drop", "mpc-paper"),
     ("paper-esc-cycles", "mpc-esc-paper"),
     ("paper-tuning-manoeuvre", "mpc-esc-paper"),
 )
@@ -82,13 +85,14 @@ def summarise(results: dict[tuple[str, str], SimResult], cfg: Config) -> dict[st
     def row(metric: str, paper: Any, ours: Any, note: str = "") -> None:
         rows.append({"metric": metric, "paper": paper, "ours": ours, "note": note})
 
-    for c in ("mpc", "pid", *CONTROLLERS):
+    for c in ("mpc-paper", "mpc", "pid", *CONTROLLERS):
         m = metrics[f"paper-braking-mu-drop/{c}"]
-        row(f"braking: overshoot at onset, {c} (pp)", PAPER["braking_overshoot_onset_pp"].get(c),
+        row(f"braking: overshoot at onset, {c} (pp)",
+            PAPER["braking_overshoot_onset_pp"].get(c.removesuffix("-paper")),
             _r(m.get("overshoot_onset_pp")))  # fmt: skip
         row(
             f"braking: overshoot after mu 0.6->0.4, {c} (pp)",
-            PAPER["braking_overshoot_mu_change_pp"].get(c),
+            PAPER["braking_overshoot_mu_change_pp"].get(c.removesuffix("-paper")),
             _r(m.get("overshoot_mu_change_pp")),
         )
         row(f"braking: slip RMS error, {c} (pp)", None, _r(_pp(m.get("slip_rms_error"))))
@@ -209,10 +213,11 @@ def delay_free(cfg: Config) -> Config:
 def differences(summary: dict[str, Any], cfg: Config) -> list[str]:
     """Sentences on where our numbers differ from the paper's, from what was measured."""
     m = summary["metrics"]
-    mpc = m["paper-braking-mu-drop/mpc"]
+    mpc = m["paper-braking-mu-drop/mpc-paper"]
+    ours = m["paper-braking-mu-drop/mpc"]
     pid = m["paper-braking-mu-drop/pid"]
     ideal = compute_metrics(simulate("paper-braking-mu-drop", controller="mpc",
-                                     config=delay_free(cfg)), cfg)  # fmt: skip
+                                     config=paper_scheme(delay_free(cfg))), cfg)  # fmt: skip
     esc = m["paper-esc-cycles/mpc-esc"]
     smc_spread = summary["spread"]["pid-smc"]
     esc_spread = summary["spread"]["mpc-esc"]
@@ -228,7 +233,10 @@ def differences(summary: dict[str, Any], cfg: Config) -> list[str]:
         " ms motor lag and the one-period computation delay. With the delays removed and the lag "
         f"cut to 1 ms the same MPC overshoots {_r(ideal.get('overshoot_onset_pp'))} pp: the rest "
         "comes from the activation rule itself (the controller takes over from the driver's "
-        "full torque only after the slip has passed the reference).",
+        "full torque only after the slip has passed the reference). Our MPC, whose prediction "
+        "model holds the delay and the lag and which starts when the slip predicted over the "
+        f"loop's delay crosses the reference, overshoots {_r(ours.get('overshoot_onset_pp'))} pp "
+        f"at onset and {_r(ours.get('overshoot_mu_change_pp'))} pp after the drop.",
         f"PID overshoot at onset: ours {_r(pid.get('overshoot_onset_pp'))} pp, the paper's 2.2 pp;"
         f" after the friction drop MPC {_r(mpc.get('overshoot_mu_change_pp'))} pp and PID "
         f"{_r(pid.get('overshoot_mu_change_pp'))} pp (paper 2.2 and 1.5). At onset the PID "
@@ -267,7 +275,9 @@ def differences(summary: dict[str, Any], cfg: Config) -> list[str]:
         "slip, gradient gate, rate limit, bound fallback), the stability layer and counter "
         "torque under hydraulic braking (docs/controllers.md); `mpc-esc-paper` is the paper's "
         "scheme exactly (those additions off), run beside it in the ESC cycles and the tuning "
-        "manoeuvre; the braking rows of `mpc` and `pid` are the paper's tracking controllers.",
+        "manoeuvre. `mpc` is our MPC (prediction model with the actuator delay and lag, "
+        "predictive activation, speed estimator, stability layer) on the fixed reference and "
+        "`mpc-paper` the paper's MPC on it; `pid` is the paper's PID baseline.",
     ]
     return notes
 
