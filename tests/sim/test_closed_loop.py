@@ -51,14 +51,19 @@ def test_esc_operates_closer_to_the_optimum_than_sliding_mode(cfg):
     assert abs(m["kappa_hat_final"] - m["kappa_opt_true"]) <= 0.0025
 
 
-def test_launch_control_from_walking_pace(cfg):
+@pytest.mark.parametrize("model,settled", [("none", 2.0), ("delay-lag", 2.5)])
+def test_launch_control_from_walking_pace(cfg, model, settled):
     """From 0.5 m/s at full pedal: without control the rears spin up to the rev limiter; the
-    MPC (slip-velocity outputs, so its loop gain does not grow as the speed falls) holds them."""
-    res = simulate("launch", controller="mpc", config=cfg)
+    MPC (slip-velocity outputs, so its loop gain does not grow as the speed falls) holds them.
+    The paper's prediction model settles from 2 s (the original bound); ours with the actuator
+    path cuts deeper after the start and settles from 2.5 s (measured 3.25 % at 2.0 s, 4.23 %
+    at 2.5 s), in exchange for no onset overshoot at speed and stability with long delays."""
+    mcfg = load_config(overrides={"controller": {"mpc": {"actuator_model": model}}})
+    res = simulate("launch", controller="mpc", config=mcfg)
     free = simulate("launch", controller="none", config=cfg)
     m, mf = compute_metrics(res, cfg), compute_metrics(free, cfg)
     assert mf["time_rear_spinning_s"] > 2.0 and m["time_rear_spinning_s"] == 0.0
     assert m["v_end_mps"] > mf["v_end_mps"] + 2.0  # more traction than spinning wheels
     rear = np.column_stack([res["kappa_RL"], res["kappa_RR"]])
     assert np.all(rear[res.t > 0.5] < 0.1)
-    assert np.all(np.abs(rear[res.t > 2.0] - 0.046) < 0.01)  # 4.4 % driving = 4.6 % ISO
+    assert np.all(np.abs(rear[res.t > settled] - 0.046) < 0.01)  # 4.4 % driving = 4.6 % ISO

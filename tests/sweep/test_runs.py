@@ -132,9 +132,10 @@ def test_dropouts_reach_controller() -> None:
     cmd, cmd0 = res["motor_torque_cmd"], clean["motor_torque_cmd"]
     np.testing.assert_array_equal(cmd[:first], cmd0[:first])  # identical until the first loss
     assert np.any(cmd[first:] != cmd0[first:])
-    assert np.isnan(res["vx_est"]).sum() == (
-        np.isnan(res["meas_omega_FL"]) | np.isnan(res["meas_omega_FR"])
-    ).sum()
+    # the controller's speed estimate (recorded as vx_est) rides through the dropouts
+    assert np.isnan(res["meas_omega_FL"]).any() or np.isnan(res["meas_omega_FR"]).any()
+    assert np.all(np.isfinite(res["vx_est"]))
+    assert np.max(np.abs(res["vx_est"] / res["vx"] - 1.0)) < 0.01
 
 
 def test_dropout_driver_seeded_and_selective() -> None:

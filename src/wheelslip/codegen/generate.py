@@ -117,6 +117,7 @@ def _constants(p: StackParams, cfg: ControllerConfig) -> list[dict[str, Any]]:
             ("DU_MAX", sp.du_max, "rate limit per sample (N m)"),
             ("COUNTER", sp.counter, "drive torque allowed against the hydraulic brakes (N m)"),
             ("LEAD", sp.lead, "predictive activation: slip extrapolated this many samples"),
+            ("LEAD_V_MIN", sp.lead_v_min, "no predicted activation below this speed (m/s)"),
             ("HANDOVER_SAMPLES", delay_samples(sp.handover, sp.Ts),
              "output held to the request for this many samples after a start"),
         ]),

@@ -228,6 +228,9 @@ class SupervisorConfig(StrictModel):
     anticipation: float = Field(
         0.02, ge=0.0, description="horizon of the predicted slip (s): about delay + lag + 2 Ts"
     )
+    anticipation_v_min: float = Field(
+        5.0, ge=0.0, description="no predicted activation below this speed (m/s)"
+    )
     handover_time: float = Field(
         0.1, ge=0.0, description="after a start, the output is held to the driver's request "
         "for this long instead of handing back (s)",

@@ -46,6 +46,7 @@ class SupervisorParams:
     du_max: float  #: rate_max * Ts (N m per sample)
     counter: float  #: drive torque allowed against the hydraulic brakes (N m)
     lead: float  #: anticipation horizon over Ts (-); 0: the paper's activation rule
+    lead_v_min: float  #: no prediction below this speed, where slip estimates are noisy (m/s)
     handover: float  #: time after activation in which the output is held to the request (s)
 
 
@@ -68,6 +69,7 @@ def supervisor_params(cfg_model, cfg_limits, cfg_sup) -> SupervisorParams:
         cfg_sup.hold_samples, cfg_limits.torque_min, cfg_limits.torque_max,
         cfg_limits.rate_max * cfg_model.Ts, min(cfg_sup.counter_torque, cfg_limits.torque_max),
         cfg_sup.anticipation / cfg_model.Ts if cfg_sup.activation == "predictive" else 0.0,
+        cfg_sup.anticipation_v_min,
         cfg_sup.handover_time if cfg_sup.activation == "predictive" else 0.0,
     )
 
@@ -111,7 +113,10 @@ def wants_activation(
         return False
     pl = kl + p.lead * (kl - kl_prev)
     pr = kr + p.lead * (kr - kr_prev)
-    if p.lead > 0.0 and (d * pl > kappa_mag or d * pr > kappa_mag):
+    if p.lead > 0.0 and vx >= p.lead_v_min and (
+        (d * pl > kappa_mag and d * kl > 0.5 * kappa_mag)
+        or (d * pr > kappa_mag and d * kr > 0.5 * kappa_mag)
+    ):  # predicted to cross, and at least half-way there (not a noise spike)
         return True
     return d * kl > kappa_mag or d * kr > kappa_mag
 
