@@ -14,6 +14,8 @@ from __future__ import annotations
 import ctypes
 from typing import NamedTuple
 
+from ..control.mpc import MAX_DELAY
+
 
 class Field(NamedTuple):
     name: str
@@ -23,7 +25,8 @@ class Field(NamedTuple):
 
 
 N_WHEELS = 4  #: wheel arrays FL, FR, RL, RR
-N_GAIN = 5  #: MPC gain K = (k0..k4)
+N_GAIN = 5  #: MPC gain K = (k0..k4) on the plant states (kt, kz on the actuator path)
+MPC_MAX_DELAY = MAX_DELAY  #: the delay line of the MPC's actuator model
 
 #: One controller sample of input, the fields of :class:`wheelslip.signals.Measurement` the ECU has
 #: (``t`` is left out: the controller runs at a fixed period and never reads the time).
@@ -53,6 +56,8 @@ OUTPUT_FIELDS = (
     Field("beta_est", "real", 0, "kinematic sideslip estimate (rad)"),
     Field("yaw_rate_error", "real", 0, "oversteer yaw rate above the reference (rad/s)"),
     Field("esc_hold", "int", 0, "samples the ESC still rejects gradient samples"),
+    Field("vx_est", "real", 0, "vehicle speed the controller used (m/s)"),
+    Field("vx_var", "real", 0, "variance of the speed estimate (m^2/s^2)"),
 )
 
 #: All memory of the stack: the run-time parameters the setters change, then one group per block
@@ -71,9 +76,13 @@ STATE_FIELDS = (
     Field("sup_fault_count", "int", 0, "supervisor: consecutive bad samples"),
     Field("sup_mode", "int", 0, "supervisor: WHEELSLIP_MODE_*"),
     Field("sup_have_prev", "int", 0, "supervisor: x_p(k-1) is valid"),
+    Field("sup_kl_prev", "real", 0, "supervisor: rear-left slip of the last sample (-)"),
+    Field("sup_kr_prev", "real", 0, "supervisor: rear-right slip of the last sample (-)"),
     Field("mpc_wl_prev", "real", 0, "MPC: rear-left wheel speed of the last sample (rad/s)"),
     Field("mpc_wr_prev", "real", 0, "MPC: rear-right wheel speed of the last sample (rad/s)"),
     Field("mpc_vx_prev", "real", 0, "MPC: vehicle speed of the last sample (m/s)"),
+    Field("mpc_dtm", "real", 0, "MPC: torque increment at the wheels, actuator model (N m)"),
+    Field("mpc_z", "real", MPC_MAX_DELAY, "MPC: commanded increments in the delay line (N m)"),
     Field("pid_integ", "real", 0, "PID: integrator (N m)"),
     Field("pid_deriv", "real", 0, "PID: filtered derivative (N m)"),
     Field("pid_kappa_prev", "real", 0, "PID: slip of the last sample (-)"),
@@ -100,6 +109,11 @@ STATE_FIELDS = (
     Field("stab_scale", "real", 0, "stability: torque scale in [0, 1]"),
     Field("stab_alpha_r", "real", 0, "stability: rear slip angle estimate (rad)"),
     Field("stab_yaw_error", "real", 0, "stability: oversteer yaw rate (rad/s)"),
+    Field("speed_vx", "real", 0, "speed estimator: estimate (m/s)"),
+    Field("speed_var", "real", 0, "speed estimator: variance (m^2/s^2)"),
+    Field("speed_n_reject", "int", 0, "speed estimator: samples with every usable wheel gated"),
+    Field("speed_primed", "int", 0, "speed estimator: initialised"),
+    Field("vx", "real", 0, "vehicle speed used in the last sample (m/s)"),
     Field("kappa_est", "real", 0, "mean rear slip of the last sample (-)"),
     Field("kappa_ref", "real", 0, "signed slip reference of the last sample (-)"),
 )

@@ -24,9 +24,10 @@ from ..slip import paper_slip_scalar, slip_velocity_reference_scalar
 from .config import ControllerConfig, controller_config, update_config
 from .esc import ESCParams, ESCState, esc_params, esc_reset, esc_update
 from .lateral import check_lateral, lateral_scale
-from .mpc import MPCParams, MPCState, mpc_params, mpc_update
+from .mpc import MPCParams, MPCState, mpc_actuator, mpc_params, mpc_reset, mpc_update
 from .pid import PIDParams, PIDState, pid_integrate, pid_output, pid_params, pid_start
 from .sliding_mode import SMCParams, SMCState, smc_params, smc_reset, smc_update
+from .speed import SpeedParams, SpeedState, speed_params, speed_reset, speed_update
 from .stability import (
     StabilityParams,
     StabilityState,
@@ -72,6 +73,7 @@ class StackParams:
     esc: ESCParams
     smc: SMCParams
     stab: StabilityParams
+    speed: SpeedParams
     a_kappa: float
     a_0: float
     kappa_fixed: float
@@ -90,6 +92,8 @@ class StackState:
     esc: ESCState = field(default_factory=ESCState)
     smc: SMCState = field(default_factory=SMCState)
     stab: StabilityState = field(default_factory=StabilityState)
+    speed: SpeedState = field(default_factory=SpeedState)
+    vx: float = 0.0  #: vehicle speed used in the last sample (m/s)
     kappa_est: float = 0.0  #: mean rear slip, paper definition, signed (-)
     kappa_ref: float = 0.0  #: signed slip reference of the last step (-)
 
@@ -107,6 +111,7 @@ def compile_params(cfg: ControllerConfig, name: str) -> StackParams:
         esc=esc_params(cfg.esc, Ts),
         smc=smc_params(cfg.smc, Ts),
         stab=stability_params(cfg.stability, cfg.model.wheelbase, cfg.model.cg_to_rear, Ts),
+        speed=speed_params(cfg.estimator, cfg.model.wheel_radius, Ts),
         a_kappa=cfg.lateral.a_kappa,
         a_0=cfg.lateral.a_0,
         kappa_fixed=cfg.supervisor.kappa_fixed,
@@ -118,12 +123,14 @@ def compile_params(cfg: ControllerConfig, name: str) -> StackParams:
 
 def reset_state(state: StackState, cfg: ControllerConfig) -> None:
     supervisor_reset(state.sup)
-    state.mpc.wl_prev = state.mpc.wr_prev = state.mpc.vx_prev = 0.0
+    mpc_reset(state.mpc)
     state.pid.integ = state.pid.deriv = state.pid.kappa_prev = 0.0
     esc_reset(state.esc, cfg.esc.kappa_init)
     state.smc.rho = state.smc.s = 0.0
     state.smc.kappa_hat = cfg.smc.kappa_init
     stability_reset(state.stab)
+    speed_reset(state.speed)
+    state.vx = 0.0
     state.kappa_est = 0.0
     state.kappa_ref = 0.0
 
@@ -136,6 +143,8 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
     sup = state.sup
     sp = p.sup
     w = m.wheel_speed
+    wf0 = float(w[0])
+    wf1 = float(w[1])
     wl = float(w[2])
     wr = float(w[3])
     vx = m.vx_est
@@ -146,13 +155,17 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
     yaw = m.yaw_rate
     steer = m.steering
     if not (
-        _isfinite(wl) and _isfinite(wr) and _isfinite(vx) and _isfinite(ax)
+        _isfinite(wl) and _isfinite(wr) and _isfinite(wf0) and _isfinite(wf1)
+        and _isfinite(vx) and _isfinite(ax)
         and _isfinite(ay) and _isfinite(req) and _isfinite(brake) and _isfinite(yaw)
         and _isfinite(steer)
     ):
         u, active = bad_input(sup, req, sp)
         return state, Command(u, active, state.kappa_ref)
     sup.fault_count = 0
+    u_last = sup.u_prev  # the torque commanded last sample (the bumpless start rewrites u_prev)
+    vx = speed_update(state.speed, (wf0, wf1, wl, wr), ax, sup.u_prev, brake, vx, p.speed)
+    state.vx = vx
     if not sup.have_prev:
         st = state.mpc
         st.wl_prev = wl
@@ -189,7 +202,9 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
         kmag = p.kappa_fixed
     kmag *= lateral_scale(ay, p.a_kappa, p.a_0)
     # --- activation (bumpless: u(k-1) = driver's request)
-    started = not active and wants_activation(kl, kr, kmag, d, vx, sp)
+    started = not active and wants_activation(kl, kr, kmag, d, vx, sp, sup.kl_prev, sup.kr_prev)
+    sup.kl_prev = kl
+    sup.kr_prev = kr
     if started:
         active = True
         dd = d
@@ -217,12 +232,16 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
         u = limit_torque(v, sup.u_prev, dd, sp, lo, hi, brake)
         if dd * req < dd * u:  # the driver asks for less than the controller gives: hand back,
             u = clip(driver_torque(req, sp), lo, hi)  # but not on the sample control starts
-            active = started  # (u = request there by construction: rounding must not decide)
+            # (u = request there by construction: rounding must not decide), nor within the
+            # hand-over after a predictive start
+            active = started or sup.t_active < sp.handover
         if active and not p.use_mpc:
             pid_integrate(state.pid, kmean, kref, v, u, p.pid)
         sup.t_active += sp.Ts
     else:
         u = clip(driver_torque(req, sp), lo, hi)
+    if p.use_mpc:
+        mpc_actuator(state.mpc, u - u_last, p.mpc)
     sup.active = active
     sup.mode = MODE_ACTIVE if active else MODE_DRIVER
     sup.u_prev = u
@@ -309,6 +328,8 @@ class SlipControlStack:
             "beta_est": s.stab.beta,
             "yaw_rate_error": s.stab.yaw_error,
             "esc_hold": s.esc.hold,
+            "vx_est": s.vx,
+            "vx_var": s.speed.var,
         }
 
 

@@ -63,6 +63,9 @@ def controller_config_for(cfg: Config) -> ControllerConfig:
             "mass": v.body.mass,
             "wheelbase": v.body.wheelbase,
             "cg_to_rear": v.body.cg_to_rear,
+            "actuator_delay": v.motor.delay,
+            "actuator_time_constant": v.motor.time_constant,
+            "measurement_delay": v.sensors.wheel_speed_delay,
         },
         "limits": {"torque_max": v.motor.torque_max, "torque_min": -v.motor.regen_torque_max},
     }
@@ -141,6 +144,8 @@ def simulate(
     n_plant = len(plant.channels)
     n_ecu = len(ECU_CHANNELS)
 
+    has_vx = "vx_est" in diag_names
+    i_vx = n_plant + ECU_CHANNELS.index("vx_est")
     meas = plant.reset(vx0=sc.vx0, seed=seed)
     ctrl.reset()
     u = PlantInput()
@@ -162,6 +167,8 @@ def simulate(
         if diag_names:
             diag = ctrl.diagnostics
             row[n_plant + n_ecu :] = [diag[name] for name in diag_names]
+            if has_vx:  # the controller's own speed estimate is the ECU's vx_est
+                row[i_vx] = diag["vx_est"]
         if k == n:
             break
         u.motor_torque = cmd.motor_torque
