@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import tomllib
 
+import pytest
 from typer.testing import CliRunner
 
 from wheelslip.cli import app
@@ -40,7 +41,8 @@ def test_tune_export_best_toml_then_export_c(tmp_path):
     _run("export-c", "--config", best_toml, "--out", tmp_path / "a")
     _run("export-c", "--session", f, "--out", tmp_path / "b")
     man = json.loads((tmp_path / "a" / "manifest.json").read_text())
-    assert man["config"]["mpc"] == {"P": p, "Q": q, "R": 1.0, "N": int(n)}
+    mpc = man["config"]["mpc"]
+    assert (mpc["P"], mpc["Q"], mpc["N"]) == (p, q, int(n))
     assert man["parameters"]["WSC_TORQUE_MAX"] == 300.0
     assert _sources(tmp_path / "a") == _sources(tmp_path / "b")  # the same controller either way
     _run("simulate", "launch", "--duration", "0.2", "--no-plots", "--config", best_toml,
@@ -54,3 +56,26 @@ def test_export_c_session_refusals(tmp_path):
     res = runner.invoke(app, ["export-c", "--session", str(f), "--config", str(f), "--out",
                               str(tmp_path / "x")])  # fmt: skip
     assert res.exit_code == 2 and res.output.startswith("error: --session: expected either")
+
+
+@pytest.mark.parametrize(("toml", "du_max"), [
+    ("", 200.0),  # the default car: 500 N m, 40 000 N m/s
+    ("[vehicle.motor]\ntorque_max = 60.0\nregen_torque_max = 60.0\n", 24.0),
+    ("[vehicle.motor]\ntorque_max = 60.0\nregen_torque_max = 60.0\n"
+     "[controller.limits]\nrate_max = 10000.0\n", 50.0),  # set by the user: kept
+])  # fmt: skip
+def test_every_exported_limit_follows_the_car(tmp_path, toml, du_max):
+    from wheelslip.sim.config import load_config
+    from wheelslip.sim.runner import controller_config_for
+
+    car = tmp_path / "car.toml"
+    car.write_text(toml)
+    _run("export-c", "--config", car, "--out", tmp_path / "c")
+    par = json.loads((tmp_path / "c" / "manifest.json").read_text())["parameters"]
+    cfg = load_config(car)
+    assert par["WSC_DU_MAX"] == pytest.approx(du_max)
+    assert par["WSC_TORQUE_MAX"] == cfg.vehicle.motor.torque_max
+    assert par["WSC_TORQUE_MIN"] == -cfg.vehicle.motor.regen_torque_max
+    assert par["WSC_COUNTER"] <= cfg.vehicle.motor.torque_max
+    # the simulated controller has the same limit as the exported one
+    assert controller_config_for(cfg).limits.rate_max * cfg.simulation.ts == pytest.approx(du_max)

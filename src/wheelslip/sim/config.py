@@ -85,8 +85,26 @@ class Config(StrictModel):
         return tire.with_scaling(**self.tire.scaling) if self.tire.scaling else tire
 
 
+#: Controller torque rate limit per N m of the car's peak motor torque (1/s): full torque in
+#: 12.5 ms, the default car's 40 000 N m/s at 500 N m. The limit follows the car.
+RATE_PER_TORQUE = 80.0
+
+
+def _rate_limit_from_car(data: dict[str, Any], vehicle) -> dict[str, Any]:
+    """``data`` with ``controller.limits.rate_max`` scaled to the car's peak motor torque,
+    unless the user set it."""
+    limits = (data.get("controller") or {}).get("limits") or {}
+    if not isinstance(limits, dict) or "rate_max" in limits:
+        return data
+    peak = max(vehicle.motor.torque_max, vehicle.motor.regen_torque_max)
+    if not peak > 0:
+        return data
+    return deep_merge(data, {"controller": {"limits": {"rate_max": RATE_PER_TORQUE * peak}}})
+
+
 def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Config:
-    """Package defaults, deep-merged with a TOML file and then with ``overrides``."""
+    """Package defaults, deep-merged with a TOML file and then with ``overrides``. The
+    controller's torque rate limit follows the car (:data:`RATE_PER_TORQUE`) unless set."""
     data: dict[str, Any] = {}
     source = "defaults"
     if path is not None:
@@ -103,6 +121,8 @@ def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None
         )
     vehicle = load_vehicle_config(overrides=data.pop("vehicle", None) or {}, source=source,
                                   prefix="vehicle.")  # fmt: skip
+    if isinstance(data.get("controller", {}), dict):
+        data = _rate_limit_from_car(data, vehicle)
     return validate(Config, {"vehicle": vehicle, **data}, source)
 
 
