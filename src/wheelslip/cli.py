@@ -348,6 +348,11 @@ def export_c(
         Path | None,
         typer.Option("--session", help="tuning session: its best P, Q, N on its configuration"),
     ] = None,
+    gain_set: Annotated[
+        list[Path] | None,
+        typer.Option("--gain-set", help="TOML (e.g. another best.toml) whose MPC gains are "
+                     "compiled in as run-time selectable set 1, 2, ... (repeatable)"),
+    ] = None,
 ) -> None:
     """Write the C99 library of the configured controller (sources, Makefile, manifest) to OUT;
     the configuration is --config (e.g. tune-export's best.toml) or a tuning --session."""
@@ -371,8 +376,13 @@ def export_c(
         cfg = load_config(None, overrides=data)
     else:
         cfg = load_config(_config_file(config))
+    extra = []
+    for f in gain_set or []:
+        paths.input_file(f, "--gain-set", "a TOML configuration file")
+        extra.append((load_config(f), str(f)))
     paths.output_dir(out)
-    d = run(cfg, out, controller=controller, check=check, config_file=config or session)
+    d = run(cfg, out, controller=controller, check=check, config_file=config or session,
+            gain_sets=extra)  # fmt: skip
     checked = " (smoke tests passed)" if check else ""
     typer.echo(f"wrote {controller} C library to {d}/{checked}")
 

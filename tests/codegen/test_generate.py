@@ -105,7 +105,8 @@ def test_layout_covers_the_python_state_and_signals():
     py_state = {"vx", "kappa_est", "kappa_ref"}
     for block in ("sup", "mpc", "pid", "esc", "smc", "stab", "speed"):
         py_state |= {f"{block}_{s}" for s in type(getattr(st, block)).__slots__}
-    runtime = {"a_kappa", "a_0", "kappa_min", "kappa_max", "esc_on"}
+    runtime = {"a_kappa", "a_0", "kappa_min", "kappa_max", "esc_on", "torque_min", "torque_max",
+               "enabled", "gain_set"}  # the setters (C only: torque derating, on/off, gains)
     float_build = {"sup_n_active", "smc_rho0", "smc_n"}  # exact counters (see the C source)
     assert c_state == py_state | runtime | float_build
     meas = {f.name for f in dataclasses.fields(Measurement)} - {"t"}
@@ -125,8 +126,9 @@ def test_c_sources_respect_the_embedded_rules(cfg, tmp_path, name):
     # file-scope declarations: only functions, typedefs and preprocessor lines
     depth = 0
     for line in code.splitlines():
+        immutable = line.startswith("static const ") and line.endswith("= {")  # gain tables
         if depth == 0 and line.strip() and not line.startswith(("#", "typedef", "}", "{", " ")):
-            assert "(" in line, f"file-scope variable? {line!r}"
+            assert "(" in line or immutable, f"file-scope variable? {line!r}"
         depth += line.count("{") - line.count("}")
     # no function calls itself
     bodies = re.findall(r"^(?:static )?\w[\w ]*?\*?(\w+)\(([^)]*)\)\n\{(.*?)^\}", code, re.M | re.S)

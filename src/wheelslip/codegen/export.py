@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -25,6 +26,7 @@ def export_c(
     controller: str = "mpc-esc",
     check: bool = False,
     config_file: str | Path | None = None,
+    gain_sets: Sequence[tuple[Config, str]] = (),
 ) -> Path:
     """Generate the C library of ``controller`` for a configuration (a loaded Config, or a TOML
     path; None: the package defaults).
@@ -33,7 +35,8 @@ def export_c(
     the prediction model and torque limits taken from the car
     (:func:`wheelslip.sim.runner.controller_config_for`). ``check`` also compiles and runs the
     double and float smoke tests. ``config_file`` names the TOML file in the manifest when
-    ``config`` is already loaded. Returns the output directory.
+    ``config`` is already loaded. ``gain_sets``: further ``(configuration, label)`` whose MPC
+    gains are compiled in as run-time selectable sets 1, 2, ... Returns the output directory.
     """
     from ..sim.config import Config, load_config
     from ..sim.runner import controller_config_for
@@ -45,7 +48,9 @@ def export_c(
         "config_file": None if config_file is None else str(Path(config_file).resolve()),
         "full_config_hash": config_hash(config),
     }
-    out = generate(controller_config_for(config), out_dir, controller=controller, source=source)
+    extra = [(controller_config_for(c), label) for c, label in gain_sets]
+    out = generate(controller_config_for(config), out_dir, controller=controller, source=source,
+                   gain_sets=extra)  # fmt: skip
     if check:
         for real in ("double", "float"):
             run_smoke(build_smoke(out, real=real))

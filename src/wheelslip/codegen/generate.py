@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import platform
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -240,7 +241,35 @@ def _constants(p: StackParams, cfg: ControllerConfig) -> list[dict[str, Any]]:
     return out
 
 
-def _context(cfg: ControllerConfig, name: str) -> dict[str, Any]:
+def _gain_sets(p: StackParams, cfg: ControllerConfig, name: str,
+               extra: Sequence[tuple[ControllerConfig, str]]) -> list[dict[str, Any]]:
+    """Rows ``k0..k4, kt, kz0..`` of the MPC gain sets: the exported configuration, then each
+    extra ``(config, label)``, whose actuator model must match (only P, Q, R, N may differ)."""
+    if not p.use_mpc or p.mpc is None:
+        if extra:
+            raise CodegenError(f"--gain-set: controller {name} has no MPC gains to select")
+        return [{"label": "PID: no MPC gains", "literals": ["WS_C(0.0)"] * 6, "mpc": None}]
+    rows = []
+    for c, label in ((cfg, "the exported configuration"), *extra):
+        m = compile_params(c, name).mpc
+        assert m is not None
+        if (m.d, m.a, m.radius) != (p.mpc.d, p.mpc.a, p.mpc.radius):
+            raise CodegenError(
+                f"--gain-set {label}: expected the same prediction model as the exported "
+                f"configuration (delay {p.mpc.d} samples, lag pole {p.mpc.a:.6g}, radius "
+                f"{p.mpc.radius:g} m), got {m.d}, {m.a:.6g}, {m.radius:g}; a gain set may "
+                "change [controller.mpc] only"
+            )  # fmt: skip
+        vals = [m.k0, m.k1, m.k2, m.k3, m.k4, m.kt, *m.kz[: m.d]]
+        mp = c.mpc
+        rows.append({"label": f"P={mp.P} Q={mp.Q} R={mp.R} N={mp.N}, {label}",
+                     "literals": [c_real(v) for v in vals],
+                     "mpc": {"P": mp.P, "Q": mp.Q, "R": mp.R, "N": mp.N, "source": label}})
+    return rows
+
+
+def _context(cfg: ControllerConfig, name: str,
+             gain_sets: Sequence[tuple[ControllerConfig, str]] = ()) -> dict[str, Any]:  # fmt: skip
     if name not in TARGETS:
         raise CodegenError(f"controller: expected one of {', '.join(TARGETS)}, got {name!r}")
     if not isinstance(cfg, ControllerConfig):
@@ -260,6 +289,7 @@ def _context(cfg: ControllerConfig, name: str) -> dict[str, Any]:
         "estimator": est,
         "blocks": blocks,
         "constants": _constants(p, cfg),
+        "gain_sets": _gain_sets(p, cfg, name, gain_sets),
         "modes": MODE_NAMES,
         "structs": [
             {"ctype": "wheelslip_ctrl_inputs", "fields": INPUT_FIELDS,
@@ -289,6 +319,7 @@ def generate(
     *,
     controller: str = "mpc-esc",
     source: dict[str, Any] | None = None,
+    gain_sets: Sequence[tuple[ControllerConfig, str]] = (),
 ) -> Path:
     """Write the C sources, Makefile and ``manifest.json`` of ``controller`` into ``out_dir``.
 
@@ -299,10 +330,13 @@ def generate(
     out_dir : created if missing; existing files of the same names are replaced.
     controller : ``mpc-esc`` (default), ``mpc``, ``pid-smc`` or ``pid``.
     source : provenance added to the manifest (e.g. the TOML path and the full config hash).
+    gain_sets : further ``(config, label)`` whose MPC gains are compiled in as sets 1, 2, ...
+        (selectable with ``wheelslip_ctrl_select_gain_set``); only ``[controller.mpc]`` may
+        differ from ``config``.
 
     Returns the output directory.
     """
-    ctx = _context(config, controller)
+    ctx = _context(config, controller, gain_sets)
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -333,7 +367,12 @@ def _manifest(ctx: dict[str, Any], cfg: ControllerConfig, source: dict[str, Any]
             "esc_enabled": ctx["estimator"] == "esc",
             "kappa_min": params["WSC_KAPPA_MIN"],
             "kappa_max": params["WSC_KAPPA_MAX"],
+            "torque_min": params["WSC_TORQUE_MIN"],
+            "torque_max": params["WSC_TORQUE_MAX"],
+            "enabled": True,
+            "gain_set": 0,
         },
+        "gain_sets": [g["mpc"] for g in ctx["gain_sets"] if g["mpc"] is not None],
         "sizes": {
             "wheels": N_WHEELS,
             "mpc_gain": N_GAIN if ctx["use_mpc"] else 0,

@@ -6,7 +6,7 @@ The header template renders these field lists into ``wheelslip_ctrl_inputs``,
 ``sizeof`` so the two can never drift apart.
 
 A field is ``(name, kind, length, comment)``: ``kind`` is ``"real"`` (``ws_real``: ``double``, or
-``float`` in the float build) or ``"int"``; ``length`` 0 means a scalar.
+``float`` in the float build) or ``"int"`` (``int32_t``); ``length`` 0 means a scalar.
 """
 
 from __future__ import annotations
@@ -68,6 +68,10 @@ STATE_FIELDS = (
     Field("kappa_min", "real", 0, "lower end of the slip search range (-)"),
     Field("kappa_max", "real", 0, "upper end of the slip search range (-)"),
     Field("esc_on", "int", 0, "1: extremum seeking may run; 0: kappa_hat is held"),
+    Field("torque_min", "real", 0, "derated most negative torque (N m), >= TORQUE_MIN"),
+    Field("torque_max", "real", 0, "derated largest torque (N m), <= TORQUE_MAX"),
+    Field("enabled", "int", 0, "master switch: 1 slip control, 0 the driver's request alone"),
+    Field("gain_set", "int", 0, "MPC gain set in use (0 .. WHEELSLIP_CTRL_GAIN_SETS - 1)"),
     Field("sup_active", "int", 0, "supervisor: control active"),
     Field("sup_direction", "real", 0, "supervisor: +1 traction, -1 braking, 0 neutral"),
     Field("sup_t_active", "real", 0, "supervisor: time since activation (s)"),
@@ -129,7 +133,7 @@ def ctypes_struct(name: str, fields: tuple[Field, ...], real: str) -> type[ctype
     rt = REALS[real]
     spec = []
     for f in fields:
-        base = rt if f.kind == "real" else ctypes.c_int
+        base = rt if f.kind == "real" else ctypes.c_int32
         spec.append((f.name, base * f.length if f.length else base))
     return type(name, (ctypes.Structure,), {"_fields_": spec})
 

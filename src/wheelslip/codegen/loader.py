@@ -106,9 +106,12 @@ class CController:
             ("wheelslip_ctrl_init", [ps], None),
             ("wheelslip_ctrl_reset", [ps], None),
             ("wheelslip_ctrl_step", [ps, pi, po], None),
-            ("wheelslip_ctrl_set_lateral_map", [ps, rt, rt], ctypes.c_int),
-            ("wheelslip_ctrl_set_esc_enabled", [ps, ctypes.c_int], ctypes.c_int),
-            ("wheelslip_ctrl_set_slip_limits", [ps, rt, rt], ctypes.c_int),
+            ("wheelslip_ctrl_set_lateral_map", [ps, rt, rt], ctypes.c_int32),
+            ("wheelslip_ctrl_set_esc_enabled", [ps, ctypes.c_int32], ctypes.c_int32),
+            ("wheelslip_ctrl_set_slip_limits", [ps, rt, rt], ctypes.c_int32),
+            ("wheelslip_ctrl_set_torque_limits", [ps, rt, rt], ctypes.c_int32),
+            ("wheelslip_ctrl_set_enabled", [ps, ctypes.c_int32], ctypes.c_int32),
+            ("wheelslip_ctrl_select_gain_set", [ps, ctypes.c_int32], ctypes.c_int32),
             ("wheelslip_ctrl_bench", [ps, pi, po, ctypes.c_long], None),
         ):
             f = getattr(lib, fn)
@@ -188,6 +191,23 @@ class CController:
     def set_esc_enabled(self, on: bool) -> None:
         """Extremum seeking on or off (off: the estimate is held)."""
         self._check(self._lib.wheelslip_ctrl_set_esc_enabled(self._ps, int(bool(on))), "esc on/off")
+
+    def set_torque_limits(self, torque_min: float, torque_max: float) -> None:
+        """Derate the torque limits (N m) within the configured ones; ControllerError if not
+        ``TORQUE_MIN <= torque_min <= 0 <= torque_max <= TORQUE_MAX``."""
+        rc = self._lib.wheelslip_ctrl_set_torque_limits(self._ps, torque_min, torque_max)
+        self._check(rc, f"torque limits: expected TORQUE_MIN <= torque_min <= 0 <= torque_max <= "
+                        f"TORQUE_MAX, got ({torque_min}, {torque_max})")  # fmt: skip
+
+    def set_enabled(self, on: bool) -> None:
+        """Master switch: slip control on, or off (the driver's request within the limits)."""
+        self._check(self._lib.wheelslip_ctrl_set_enabled(self._ps, int(bool(on))), "on/off")
+
+    def select_gain_set(self, index: int) -> None:
+        """Use MPC gain set ``index`` (0: the exported configuration) from the next step."""
+        rc = self._lib.wheelslip_ctrl_select_gain_set(self._ps, int(index))
+        n = len(self.manifest.get("gain_sets") or [0])
+        self._check(rc, f"gain set: expected 0 <= index < {n}, got {index}")
 
     def set_slip_limits(self, kappa_min: float, kappa_max: float) -> None:
         """Slip search range of the estimator (-); it must contain the estimator's kappa_init."""
