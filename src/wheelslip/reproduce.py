@@ -300,8 +300,9 @@ def tuning_rows(result: dict[str, Any]) -> list[dict[str, Any]]:
              "found ones (ours column)")  # fmt: skip
     rows += [{"metric": f"{label}: {m}", "paper": _r(p, 4), "ours": _r(f, 4), "note": ""}
              for m, f, p in display_rows(result)]  # fmt: skip
-    rows.append({"metric": "tuning manoeuvre: the oracle prefers", "paper": None,
-                 "ours": f"the {result['preference']} P, Q, N", "note": ""})  # fmt: skip
+    rows.append({"metric": "tuning manoeuvre: P, Q, N the oracle prefers (found, paper or "
+                           "same)", "paper": None, "ours": result["preference"],
+                 "note": ""})  # fmt: skip
     return rows
 
 

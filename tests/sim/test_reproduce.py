@@ -39,7 +39,7 @@ def test_tuning_rows_label_both_runs_as_ours_and_slip_in_pp():
     slip = next(r for r in rows if "slip RMS error (pp)" in r["metric"])
     assert slip["ours"] == 0.7458 and slip["paper"] == 0.81
     assert "our simulation with the paper's P, Q, N" in slip["metric"]
-    assert rows[-1]["ours"] == "the found P, Q, N"
+    assert rows[-1]["ours"] == "found" and "oracle prefers" in rows[-1]["metric"]
 
 
 def test_summary_speaks_pp_for_slip_bands(tmp_path):
