@@ -118,10 +118,15 @@ def fig_esc_estimate(runs: dict[str, SimResult], cfg: Config | None = None) -> F
     return fig
 
 
+def _outside_legend(ax) -> None:
+    """Legend to the right of the axes, never over the data."""
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), frameon=False)
+
+
 def fig_tuning(runs: dict[str, SimResult]) -> Figure:
     """Paper Fig. cGLISpTuning: the tuning manoeuvre (slips, torque, friction, driver inputs)."""
     first = next(iter(runs.values()))
-    fig, axes = plt.subplots(len(runs) + 2, 1, figsize=(8, 2.4 * (len(runs) + 2) + 0.5),
+    fig, axes = plt.subplots(len(runs) + 2, 1, figsize=(10, 2.4 * (len(runs) + 2) + 0.5),
                              sharex=True)  # fmt: skip
     for ax, (name, res) in zip(axes, runs.items(), strict=False):
         for w in REAR:  # RL wide behind, RR thin dashed on top: both visible
@@ -131,14 +136,14 @@ def fig_tuning(runs: dict[str, SimResult]) -> Figure:
         ax.set_ylabel("slip (%)")
         ax.set_title(LABEL.get(name, name), fontsize=10)
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, ncol=3, loc="lower left")
+        _outside_legend(ax)
     ax = axes[len(runs)]
     for name, res in runs.items():
         ax.plot(res.t, res["motor_torque"], lw=1.0, label=f"motor torque, {LABEL.get(name, name)}")
     ax.plot(first.t, first["torque_request"], "0.6", lw=1.0, label="driver request")
-    ax.set_ylabel("torque (N m)")
+    ax.set_ylabel("motor torque (N m)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
+    _outside_legend(ax)
     ax = axes[-1]
     ax.plot(first.t, first["mu_RL"], "k-", label="mu")
     ax.plot(first.t, first["brake_pedal"], "C3-", label="brake pedal")
@@ -146,7 +151,7 @@ def fig_tuning(runs: dict[str, SimResult]) -> Figure:
     ax.set_ylabel("(-)")
     ax.set_xlabel("time (s)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
+    _outside_legend(ax)
     fig.suptitle("Tuning manoeuvre")
     fig.tight_layout()
     return fig
@@ -155,8 +160,9 @@ def fig_tuning(runs: dict[str, SimResult]) -> Figure:
 def save_paper_figures(
     results: dict[tuple[str, str], SimResult], cfg: Config, out: Path, dpi: int = 120
 ) -> list[Path]:
-    """Write ``fig_braking.png`` (the paper's MPC, ours and the PID on a fixed reference), ``fig_braking_estimators.png``
-    (the stacks), ``fig_operating_points.png``, ``fig_esc_estimate.png`` and ``fig_tuning.png``."""
+    """Write ``fig_braking.png`` (the paper's MPC, ours and the PID on a fixed reference),
+    ``fig_braking_estimators.png`` (the stacks), ``fig_operating_points.png``,
+    ``fig_esc_estimate.png`` and ``fig_tuning.png``."""
 
     def pick(scenario: str) -> dict[str, SimResult]:
         return {c: r for (s, c), r in results.items() if s == scenario}

@@ -122,3 +122,12 @@ def test_operating_points_give_each_rear_wheel_its_own_panel(braking):
     titles = [ax.get_title() for ax in fig.axes]
     assert titles == ["MPC + ESC: RL", "MPC + ESC: RR"]
     plt.close(fig)
+
+
+def test_tuning_figure_legends_are_outside_the_data(braking):
+    smc = simulate("paper-braking-mu-drop", controller="pid-smc", duration=2.0)
+    fig = figures.fig_tuning({"mpc-esc": braking, "pid-smc": smc})
+    for ax in fig.axes:
+        assert not _overlaps_data(fig, ax)
+    assert fig.axes[2].get_ylabel() == "motor torque (N m)"
+    plt.close(fig)
