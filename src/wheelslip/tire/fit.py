@@ -14,7 +14,9 @@ with the pure-slip curves held:
 
 Only coefficients the data can determine are fitted: load-dependence terms need two load levels
 (PEX3 three), camber terms a camber sweep, pressure terms two pressures (the quadratic ones PPX2,
-PPX4, PPY4 three; MF 6.x); the others keep the start tire's values. Each stage is one
+PPX4, PPY4 three; MF 6.x); the others keep the start tire's values and are listed, with the
+reason, in :attr:`FitResult.undetermined`. The version fitted is the start tire's, or the one
+asked for: :func:`as_version` carries a tire over to MF 5.2 or MF 6.1. Each stage is one
 :func:`scipy.optimize.least_squares` problem (trust region reflective, 2-point Jacobian,
 residuals ``(F_model - F_measured) / FNOMIN``); the model is the numba kernel
 (:func:`~wheelslip.tire.kernel.combined_forces_array`). Before stages 1 and 2 the peak friction
@@ -22,7 +24,9 @@ residuals ``(F_model - F_measured) / FNOMIN``); the model is the numba kernel
 (ratio of measured to modelled peak and initial slope), so that a start tire far from the
 measured one still converges; combined-slip coefficients that are 0 (a stationary point: no
 interaction) are seeded with typical values (``_SEEDS``). A stage never returns a worse RMS than
-its start.
+its start. Each stage ends with a robust pass (``loss="soft_l1"``, ``f_scale`` three robust
+standard deviations of the residuals, 1.4826 x their median absolute deviation) from the
+least-squares solution, so that a few outliers do not pull the curves.
 """
 
 from __future__ import annotations
@@ -79,6 +83,13 @@ _SEEDS = {
     "fx": {"RBX1": 10.0, "RCX1": 1.0},
     "fy": {"RBY1": 10.0, "RCY1": 1.0, "RVY5": 1.9, "RVY6": 10.0},
 }
+#: Distinct slip values (kappa at alpha = 0, alpha at kappa = 0) that make a slip sweep.
+MIN_SWEEP = 5
+#: Why a coefficient group cannot be determined, by its need.
+_WHY = {
+    "load": "one load only", "load2": "fewer than 3 loads", "camber": "no camber sweep",
+    "pressure": "one pressure only", "pressure2": "fewer than 3 pressures",
+}  # fmt: skip
 #: Shape factors C must stay positive (and sensible): bounds (lower, upper).
 _BOUNDS = {"PCX1": (0.1, 3.0), "PCY1": (0.1, 3.0), "RCX1": (0.1, 3.0), "RCY1": (0.1, 3.0)}
 
@@ -110,6 +121,8 @@ class FitResult:
     rms_fy_after: float | None
     seconds: float
     skipped: list[str] = field(default_factory=list)
+    #: reason ("no camber sweep", "one load only", ...) -> coefficients kept at the start values
+    undetermined: dict[str, list[str]] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """JSON-ready summary (without the tire itself)."""
@@ -117,6 +130,7 @@ class FitResult:
             "version": self.tire.version,
             "stages": [s.__dict__ for s in self.stages],
             "skipped": self.skipped,
+            "undetermined": self.undetermined,
             "rms_fx_before": self.rms_fx_before, "rms_fx_after": self.rms_fx_after,
             "rms_fy_before": self.rms_fy_before, "rms_fy_after": self.rms_fy_after,
             "seconds": self.seconds,
@@ -155,14 +169,20 @@ def _rms(a: np.ndarray) -> float:
     return float(np.sqrt(np.mean(a * a))) if a.size else math.nan
 
 
-def _select(group, tire: MagicFormula52, m: Measurements) -> list[str]:
+def _select(group, tire: MagicFormula52, m: Measurements) -> tuple[list[str], dict[str, list[str]]]:
+    """Coefficients of ``group`` the data ``m`` determine, and the others by reason."""
     own = set(C.names_for(tire.fittyp))
     n_load = _levels(m.fz, LOAD_LEVEL_TOL * tire["FNOMIN"])
     n_cam = _levels(m.gamma, 1e-3)
     n_pres = _levels(np.where(np.isnan(m.pressure), tire["INFLPRES"], m.pressure), 100.0)
     ok = {"": True, "load": n_load >= 2, "load2": n_load >= 3, "camber": n_cam >= 2,
           "pressure": n_pres >= 2, "pressure2": n_pres >= 3}  # fmt: skip
-    return [k for k, need in group if k in own and ok[need]]
+    keys = [k for k, need in group if k in own and ok[need]]
+    why: dict[str, list[str]] = {}
+    for k, need in group:
+        if k in own and not ok[need]:
+            why.setdefault(_WHY[need], []).append(k)
+    return keys, why
 
 
 def _rescale(p: np.ndarray, m: Measurements, force: str) -> None:
@@ -184,8 +204,11 @@ def _rescale(p: np.ndarray, m: Measurements, force: str) -> None:
             p[k_key] *= s_m / s_f
 
 
-def _solve(keys, p, m, col, scale, max_nfev, tick) -> tuple[np.ndarray, float, float, object]:
-    """One least-squares problem over ``keys`` from ``p``: (x, rms before, rms after, result)."""
+def _solve(
+    keys, p, m, col, scale, max_nfev, tick, f_scale: float | None = None
+) -> tuple[np.ndarray, float, float, object]:
+    """One least-squares problem over ``keys`` from ``p``: (x, rms before, rms after, result);
+    with ``f_scale`` (residual units, i.e. N / FNOMIN) the robust ``soft_l1`` loss."""
     idx = np.array([C.NAMES.index(k) for k in keys])
     meas = m.fx if col == 0 else m.fy
 
@@ -199,8 +222,9 @@ def _solve(keys, p, m, col, scale, max_nfev, tick) -> tuple[np.ndarray, float, f
     hi = np.array([_BOUNDS.get(k, (-np.inf, np.inf))[1] for k in keys])
     x0 = np.clip(p[idx], lo + 1e-9, hi - 1e-9)
     before = _rms(residual(x0)) * scale
+    robust = {} if f_scale is None else {"loss": "soft_l1", "f_scale": f_scale}
     res = least_squares(residual, x0, bounds=(lo, hi), x_scale="jac", max_nfev=max_nfev,
-                        method="trf")  # fmt: skip
+                        method="trf", **robust)  # fmt: skip
     return res.x, before, _rms(res.fun) * scale, res
 
 
@@ -215,7 +239,7 @@ def _stage(
     start far from the data one or the other ends in a local minimum (a load term compensating
     a wrong curve shape, or E clipped at 1 where its gradient vanishes; seen on the shared
     sample files); neither is better in every case."""
-    keys = _select(group, tire, m)
+    keys, _ = _select(group, tire, m)
     if not keys or len(m) < len(keys):
         return None
     col = 0 if force == "fx" else 1
@@ -243,6 +267,14 @@ def _stage(
         x2, _, after2, res2 = _solve(keys, q, m, col, scale, max_nfev, tick)
         if after2 < after:
             x, after, res = x2, after2, res2
+    # robust pass from the least-squares solution: soft_l1 with f_scale = 3 robust sigma
+    q = p.copy()
+    q[idx] = x
+    r = res.fun
+    sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+    if sigma > 0.0:
+        xr, _, after_r, res_r = _solve(keys, q, m, col, scale, max_nfev, tick, 3.0 * sigma)
+        x, after, res = xr, after_r, res_r
     if after <= before:  # never return something worse than the start
         p[idx] = x
     else:
@@ -302,15 +334,28 @@ def fit_tire(
         "fx0": ("fx", _FX0, pure_x), "fy0": ("fy", _FY0, pure_y),
         "fx": ("fx", _FX, ~pure_x), "fy": ("fy", _FY, ~pure_y),
     }  # fmt: skip
+    _check_sweeps(data, pure_x, pure_y)
     fx0, fy0 = _predict(p, data)
     results, skipped = [], []
+    undetermined: dict[str, list[str]] = {}
+
+    def note(reason: str, keys) -> None:
+        own = set(C.names_for(start.fittyp))
+        undetermined.setdefault(reason, []).extend(k for k in keys if k in own)
+
     for name in stages:
         force, group, mask = plan[name]
         meas = data.fx if force == "fx" else data.fy
         sub = data.subset(mask)
+        slip = sub.kappa if force == "fx" else sub.alpha
+        if name in ("fx0", "fy0") and meas is not None and _levels(slip, 1e-4) < MIN_SWEEP:
+            sub = data.subset(np.zeros(len(data), dtype=bool))  # no sweep: nothing to fit
         if meas is None or len(sub) == 0:
-            skipped.append(f"{name}: no {'pure' if name.endswith('0') else 'combined'}-slip "
-                           f"points with {force}")  # fmt: skip
+            what = ("no " + ("kappa sweep at alpha = 0" if force == "fx" else "alpha sweep at "
+                    "kappa = 0") if name.endswith("0") else "no combined-slip points")
+            reason = f"{what} with {force}" if meas is not None else f"no {force} column"
+            skipped.append(f"{name}: {reason}")
+            note(reason, [k for k, _ in group])
             continue
         if rescale and name in ("fx0", "fy0"):
             _rescale(p, sub, force)
@@ -325,7 +370,10 @@ def fit_tire(
         r = _stage(name, force, group, p, start, sub, cb, max_nfev)
         if r is None:
             skipped.append(f"{name}: fewer points than coefficients")
+            note(f"{name}: fewer points than coefficients", [k for k, _ in group])
             continue
+        for reason, keys in _select(group, start, sub)[1].items():
+            note(reason, keys)
         results.append(r)
         cb(1.0)
     if not results:
@@ -340,5 +388,47 @@ def fit_tire(
         tire=tire, stages=results, rms_fx_before=rms_of(fx0, data.fx),
         rms_fx_after=rms_of(fx1, data.fx), rms_fy_before=rms_of(fy0, data.fy),
         rms_fy_after=rms_of(fy1, data.fy), seconds=time.perf_counter() - t_start,
-        skipped=skipped,
+        skipped=skipped, undetermined=undetermined,
     )  # fmt: skip
+
+
+def _check_sweeps(data: Measurements, pure_x: np.ndarray, pure_y: np.ndarray) -> None:
+    """Refuse data without any slip sweep (one line naming the columns)."""
+    n_k = _levels(data.kappa[pure_x], 1e-4) if data.fx is not None else 0
+    n_a = _levels(data.alpha[pure_y], 1e-4) if data.fy is not None else 0
+    if n_k < MIN_SWEEP and n_a < MIN_SWEEP:
+        raise MeasurementError(
+            f"{data.source}: no slip sweep: expected at least {MIN_SWEEP} distinct 'kappa' values "
+            f"at alpha = 0 (with fx) or 'alpha' values at kappa = 0 (with fy), got {n_k} and {n_a}"
+        )
+
+
+def as_version(tire: MagicFormula52, fittyp: int) -> MagicFormula52:
+    """``tire`` as Magic Formula FITTYP ``fittyp`` (52 or 6/21: MF 5.2; 61/62: MF 6.1/6.2).
+
+    The coefficients both versions share are kept, the other version's take their neutral
+    defaults (MF 6.x: no pressure, camber-stiffness or PKY5 terms, PKY4 = 2 as in MF 5.2;
+    MF 5.2: PHY3 = 0, LGAX = LGAY = 1). MF 5.2 to 6.x also needs NOMPRES (2.2e5 Pa, operating
+    pressure the same: pressure terms inactive) and the carcass stiffnesses, set so that the
+    relaxation lengths at FNOMIN stay those of the MF 5.2 tire (Cx = Kx / sigma_kappa,
+    Cy = |Ky| / sigma_alpha). The .tir layout (comments, extra sections) is not carried over.
+    """
+    from .magic_formula import MF6_FITTYP, SUPPORTED_FITTYP
+    from .mf61 import MagicFormula61
+
+    target = 6 if fittyp == 52 else int(fittyp)
+    if target not in (*SUPPORTED_FITTYP, *MF6_FITTYP):
+        raise MeasurementError(f"--fittyp: expected 52 or 61 (or 6, 21, 62), got {fittyp!r}")
+    if (target in MF6_FITTYP) == (tire.fittyp in MF6_FITTYP):
+        return tire if target == tire.fittyp else tire.with_coefficients(FITTYP=float(target))
+    shared = set(C.names_for(target)) & set(C.names_for(tire.fittyp))
+    coef = {k: tire[k] for k in C.NAMES if k in shared}
+    coef["FITTYP"] = float(target)
+    if target in MF6_FITTYP:
+        fz0 = tire["FNOMIN"]
+        sk, sa = tire.relaxation_lengths(fz0)
+        coef["NOMPRES"] = coef["INFLPRES"] = 2.2e5
+        coef["LONGITUDINAL_STIFFNESS"] = float(tire.slip_stiffness(fz0)) / float(sk)
+        coef["LATERAL_STIFFNESS"] = abs(float(tire.cornering_stiffness(fz0))) / float(sa)
+        return MagicFormula61(coef, name=tire.name, _warn=False)
+    return MagicFormula52(coef, name=tire.name, _warn=False)
