@@ -351,8 +351,12 @@ def fit_tire(
         if name in ("fx0", "fy0") and meas is not None and _levels(slip, 1e-4) < MIN_SWEEP:
             sub = data.subset(np.zeros(len(data), dtype=bool))  # no sweep: nothing to fit
         if meas is None or len(sub) == 0:
-            what = ("no " + ("kappa sweep at alpha = 0" if force == "fx" else "alpha sweep at "
-                    "kappa = 0") if name.endswith("0") else "no combined-slip points")
+            what = (
+                "no "
+                + ("kappa sweep at alpha = 0" if force == "fx" else "alpha sweep at kappa = 0")
+                if name.endswith("0")
+                else "no combined-slip points"
+            )
             reason = f"{what} with {force}" if meas is not None else f"no {force} column"
             skipped.append(f"{name}: {reason}")
             note(reason, [k for k, _ in group])

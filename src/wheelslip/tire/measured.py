@@ -5,11 +5,13 @@ One row per measured point, a header line with the column names (case-insensitiv
 * ``fz`` (N, > 0), ``kappa`` (ISO slip, -), ``alpha`` (rad): required;
 * ``fx``, ``fy`` (N, ISO-W): at least one of them;
 * ``gamma`` (rad, default 0), ``vx`` (m/s, default 20), ``pressure`` (Pa, MF 6.x only; default
-  the tire's INFLPRES): optional.
+  the tire's INFLPRES), ``mz`` (N m, read, not fitted): optional.
 
-Units other than SI are not converted: convert before (degrees to rad, kN to N, bar to Pa).
-Every problem is one :class:`~wheelslip.errors.MeasurementError` naming the file, the line and
-the column (a missing column, an empty or non-numeric cell, NaN or inf, a load <= 0).
+Other channel names, units and sign conventions (SAE): a column map
+(:mod:`wheelslip.tire.columns`, ``--columns``). Every problem is one
+:class:`~wheelslip.errors.MeasurementError` naming the file, the line and the column (a missing
+or unmapped column, an empty or non-numeric cell, NaN or inf, a load <= 0, values whose size
+says the unit is wrong: degrees given as radians, km/h as m/s, kN as N).
 """
 
 from __future__ import annotations
@@ -22,11 +24,12 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import MeasurementError
+from .columns import ColumnMap, unit_factor
 
 REQUIRED = ("fz", "kappa", "alpha")
 FORCES = ("fx", "fy")
 OPTIONAL = {"gamma": 0.0, "vx": 20.0, "pressure": math.nan}
-KNOWN = (*REQUIRED, *FORCES, *OPTIONAL)
+KNOWN = (*REQUIRED, *FORCES, *OPTIONAL, "mz")
 
 
 @dataclass(frozen=True)
@@ -42,6 +45,7 @@ class Measurements:
     fx: np.ndarray | None
     fy: np.ndarray | None
     source: str = ""
+    mz: np.ndarray | None = None  # N m, read and plotted, not fitted (Mz is not modelled)
 
     def __len__(self) -> int:
         return int(self.fz.shape[0])
@@ -54,18 +58,22 @@ class Measurements:
 
         return Measurements(
             self.fz[mask], self.kappa[mask], self.alpha[mask], self.gamma[mask], self.vx[mask],
-            self.pressure[mask], cut(self.fx), cut(self.fy), self.source,
+            self.pressure[mask], cut(self.fx), cut(self.fy), self.source, cut(self.mz),
         )  # fmt: skip
 
 
-def read_measurements(path: str | Path) -> Measurements:
-    """Read and validate a CSV of measured points (see the module docstring).
+def read_measurements(path: str | Path, columns: ColumnMap | None = None) -> Measurements:
+    """Read and validate a CSV of measured points (see the module docstring); with
+    ``columns`` (:func:`~wheelslip.tire.columns.load_column_map`) a file in another layout.
 
     Raises
     ------
     MeasurementError
-        Missing file, no header, a missing required column or no force column, an unknown
-        column, a cell that is empty, not a number, NaN or inf, or a load that is not > 0.
+        Missing file, no header, a missing required column or no force column, a column that is
+        neither known nor mapped nor ignored, a unit that contradicts the map, a cell that is
+        empty, not a number, NaN or inf, a load that is not > 0, or values in implausible units
+        (slip angles beyond 1 rad, camber beyond 0.5 rad, |kappa| > 2, vx > 150 m/s, pressure
+        outside 20 kPa-20 MPa, every load below 100 N).
     """
     p = Path(path)
     try:
@@ -74,58 +82,171 @@ def read_measurements(path: str | Path) -> Measurements:
         raise MeasurementError(f"{p}: file not found") from None
     except UnicodeDecodeError as err:
         raise MeasurementError(f"{p}: not a text (UTF-8) CSV file: {err.reason}") from None
-    rows = list(csv.reader(line for line in text.splitlines() if line.strip()))
-    if not rows:
-        raise MeasurementError(f"{p}: empty file, expected a header line {','.join(KNOWN)}")
-    header = [h.strip().lower() for h in rows[0]]
-    for name in header:
-        if name not in KNOWN:
-            raise MeasurementError(
-                f"{p}:1: unknown column {name!r}, expected columns among {', '.join(KNOWN)} "
-                "(SI units)"
-            )
+    lines = text.splitlines()
+    hline = columns.header_line if columns is not None else 1
+    uline = columns.units_line if columns is not None else 0
+    if len(lines) < hline or not lines[hline - 1].strip():
+        if columns is None and not text.strip():
+            raise MeasurementError(f"{p}: empty file, expected a header line {','.join(KNOWN)}")
+        if columns is None:  # leading blank lines before the header
+            hline = next(i + 1 for i, line in enumerate(lines) if line.strip())
+        else:
+            raise MeasurementError(f"{p}:{hline}: expected the header line (channel names)")
+    delim = "," if columns is None else columns.delimiter
+    if delim is None:
+        head = lines[hline - 1]
+        delim = "\t" if "\t" in head else "," if "," in head else " "
+
+    def split(line: str) -> list[str]:
+        if delim == ",":
+            return next(csv.reader([line]))
+        return line.strip().split() if delim == " " else line.strip().split(delim)
+
+    header_raw = [h.strip() for h in split(lines[hline - 1])]
+    header = [h.lower() for h in header_raw]
     if len(set(header)) != len(header):
-        dup = next(h for h in header if header.count(h) > 1)
-        raise MeasurementError(f"{p}:1: column {dup!r} appears twice")
-    for name in REQUIRED:
-        if name not in header:
-            raise MeasurementError(f"{p}:1: missing column {name!r} (required: fz, kappa, alpha)")
-    if not any(f in header for f in FORCES):
-        raise MeasurementError(f"{p}:1: no force column, expected 'fx' and/or 'fy' (N)")
-    if len(rows) < 2:
+        dup = next(h for h in header_raw if header.count(h.lower()) > 1)
+        raise MeasurementError(f"{p}:{hline}: column {dup!r} appears twice")
+    file_units: list[str] | None = None
+    if uline:
+        if len(lines) < uline:
+            raise MeasurementError(f"{p}:{uline}: expected the units line, got the end of file")
+        file_units = [u.strip() for u in split(lines[uline - 1])]
+        if len(file_units) != len(header):
+            raise MeasurementError(
+                f"{p}:{uline}: expected {len(header)} units (one per channel), got "
+                f"{len(file_units)}"
+            )
+    chans = _channels(p, hline, header_raw, file_units, columns)
+    body = [(i + 1, line) for i, line in enumerate(lines) if i + 1 > max(hline, uline)]
+    body = [(n, line) for n, line in body if line.strip()]
+    if not body:
         raise MeasurementError(f"{p}: no data rows after the header")
-    data = np.empty((len(rows) - 1, len(header)))
-    for i, row in enumerate(rows[1:]):
-        line = i + 2
+    col: dict[str, np.ndarray] = {}
+    rows = [(n, split(line)) for n, line in body]
+    for n, row in rows:
         if len(row) != len(header):
             raise MeasurementError(
-                f"{p}:{line}: expected {len(header)} values ({','.join(header)}), got {len(row)}"
+                f"{p}:{n}: expected {len(header)} values ({','.join(header_raw)}), got {len(row)}"
             )
-        for j, cell in enumerate(row):
+    for q, (j, factor, sign, label) in chans.items():
+        vals = np.empty(len(rows))
+        for i, (n, row) in enumerate(rows):
+            cell = row[j]
             try:
                 v = float(cell)
             except ValueError:
                 raise MeasurementError(
-                    f"{p}:{line}: column {header[j]!r}: expected a number, got {cell.strip()!r}"
+                    f"{p}:{n}: column {label}: expected a number, got {cell.strip()!r}"
                 ) from None
             if not math.isfinite(v):
                 raise MeasurementError(
-                    f"{p}:{line}: column {header[j]!r}: expected a finite number, "
-                    f"got {cell.strip()}"
+                    f"{p}:{n}: column {label}: expected a finite number, got {cell.strip()}"
                 )
-            data[i, j] = v
-    col = {name: data[:, header.index(name)] for name in header}
-    bad = np.flatnonzero(col["fz"] <= 0.0)
-    if bad.size:
-        raise MeasurementError(
-            f"{p}:{bad[0] + 2}: column 'fz': expected a load > 0 N, got {col['fz'][bad[0]]!r}"
-        )
-    n = data.shape[0]
+            vals[i] = v
+        col[q] = sign * factor * vals
+    _plausible(p, col, {q: c[3] for q, c in chans.items()}, [n for n, _ in rows], columns)
+    n = len(rows)
     opt = {k: col.get(k, np.full(n, d)) for k, d in OPTIONAL.items()}
     return Measurements(
         fz=col["fz"], kappa=col["kappa"], alpha=col["alpha"], gamma=opt["gamma"], vx=opt["vx"],
         pressure=opt["pressure"], fx=col.get("fx"), fy=col.get("fy"), source=str(p),
+        mz=col.get("mz"),
     )  # fmt: skip
+
+
+def _channels(p, hline, header_raw, file_units, columns):
+    """Quantity -> (column index, factor to SI, sign, label for messages) of a file."""
+    header = [h.lower() for h in header_raw]
+    out = {}
+    if columns is None:
+        for name in header:
+            if name not in KNOWN:
+                raise MeasurementError(
+                    f"{p}:{hline}: unknown column {name!r}, expected columns among "
+                    f"{', '.join(KNOWN)} (SI units; other names and units: --columns MAP)"
+                )
+        for name in header:
+            out[name] = (header.index(name), 1.0, 1.0, repr(name))
+    else:
+        for h in header_raw:
+            if columns.quantity_of(h) is None and h.lower() not in columns.ignore:
+                raise MeasurementError(
+                    f"{p}:{hline}: column {h!r} is not in the map {columns.source} (expected "
+                    f"one of {', '.join(ch.name for ch in columns.channels.values())}, or "
+                    "list it in ignore)"
+                )
+        for q, ch in columns.channels.items():
+            if ch.name.lower() not in header:
+                if q in REQUIRED or q in FORCES:
+                    raise MeasurementError(
+                        f"{p}:{hline}: missing column {ch.name!r} (mapped to {q} in "
+                        f"{columns.source})"
+                    )
+                continue  # an optional quantity the file does not have
+            j = header.index(ch.name.lower())
+            label = f"{header_raw[j]!r} ({q})"
+            unit = ch.unit
+            if file_units is not None:
+                fu = file_units[j]
+                where = f"{p}:{columns.units_line}: column {label}"
+                if unit is not None and unit_factor(fu, q, where) != unit_factor(unit, q, where):
+                    raise MeasurementError(
+                        f"{where}: the units line says {fu!r}, the map {columns.source} {unit!r}"
+                    )
+                unit = fu if unit is None else unit
+            factor = 1.0 if unit is None else unit_factor(unit, q, f"{p}: column {label}")
+            out[q] = (j, factor, ch.sign, label)
+    for name in REQUIRED:
+        if name not in out:
+            raise MeasurementError(
+                f"{p}:{hline}: missing column {name!r} (required: fz, kappa, alpha)"
+            )
+    if not any(f in out for f in FORCES):
+        raise MeasurementError(f"{p}:{hline}: no force column, expected 'fx' and/or 'fy' (N)")
+    return out
+
+
+#: Largest plausible |value| (SI) and the likely mistake beyond it.
+_LIMITS = {
+    "alpha": (1.0, "rad", 'degrees? (map it with unit = "deg")'),
+    "gamma": (0.5, "rad", 'degrees? (map it with unit = "deg")'),
+    "kappa": (2.0, "", 'per cent? (map it with unit = "%")'),
+    "vx": (150.0, "m/s", 'km/h? (map it with unit = "km/h")'),
+}  # fmt: skip
+
+
+def _plausible(p, col, label, line_of, columns) -> None:
+    """Refuse loads <= 0 and values in an implausible unit (one line naming the column)."""
+    bad = np.flatnonzero(col["fz"] <= 0.0)
+    if bad.size:
+        hint = ""
+        if np.all(col["fz"] < 0.0):
+            hint = " (all negative: SAE axes? --columns with convention = 'SAE')"
+        raise MeasurementError(
+            f"{p}:{line_of[bad[0]]}: column {label['fz']}: expected a load > 0 N, got "
+            f"{col['fz'][bad[0]]!r}{hint}"
+        )
+    if np.max(col["fz"]) < 100.0:
+        raise MeasurementError(
+            f"{p}: column {label['fz']}: every load below 100 N (max {np.max(col['fz']):g}): "
+            'kN? (map it with unit = "kN")'
+        )
+    for q, (lim, unit, hint) in _LIMITS.items():
+        if q in col:
+            i = int(np.argmax(np.abs(col[q])))
+            if abs(col[q][i]) > lim:
+                raise MeasurementError(
+                    f"{p}:{line_of[i]}: column {label[q]}: |{q}| = {abs(col[q][i]):g} {unit}, "
+                    f"expected <= {lim:g} {unit}: {hint}".replace("  ", " ")
+                )
+    if "pressure" in col:
+        i = int(np.argmax(np.abs(np.log(col["pressure"].clip(1e-30) / 2e5))))
+        if not 2e4 <= col["pressure"][i] <= 2e7:
+            raise MeasurementError(
+                f"{p}:{line_of[i]}: column {label['pressure']}: {col['pressure'][i]:g} Pa, "
+                'expected 2e4-2e7 Pa: kPa, bar or psi? (map it with unit = "kPa")'
+            )
 
 
 def write_measurements(m: Measurements, path: str | Path) -> None:
@@ -137,6 +258,8 @@ def write_measurements(m: Measurements, path: str | Path) -> None:
         cols["fx"] = m.fx
     if m.fy is not None:
         cols["fy"] = m.fy
+    if m.mz is not None:
+        cols["mz"] = m.mz
     lines = [",".join(cols)]
     lines += [",".join(repr(float(v)) for v in vals) for vals in zip(*cols.values(), strict=True)]
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
