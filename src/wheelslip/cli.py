@@ -377,26 +377,49 @@ def tire_report(
 @tire_app.command("fit")
 @user_errors
 def tire_fit(
-    data: Annotated[Path, typer.Argument(help="CSV of measured points: fz,kappa,alpha,fx,fy,...")],
+    data: Annotated[
+        Path, typer.Argument(help="CSV of measured points: fz,kappa,alpha,gamma,vx,fx,fy (SI)")
+    ],
     out: Annotated[Path, typer.Option("--out", help="fitted .tir file to write")] = Path(
         "fitted.tir"
     ),
+    fittyp: Annotated[
+        int | None,
+        typer.Option(help="version to fit: 52 (MF 5.2) or 61 (MF 6.1); default: the start's"),
+    ] = None,
     start: Annotated[
-        Path | None, typer.Option(help="start .tir (its version is fitted); default: the slick")
+        Path | None, typer.Option(help="start .tir (start values); default: the packaged slick")
+    ] = None,
+    columns: Annotated[
+        str | None,
+        typer.Option(help="TOML map of channel names, units, signs; or a preset: ttc"),
+    ] = None,
+    report: Annotated[
+        Path | None, typer.Option(help="report directory; default: OUT's stem + _report")
     ] = None,
     stages: Annotated[str, typer.Option(help="comma-separated stages")] = "fx0,fy0,fx,fy",
     rescale: Annotated[
         bool, typer.Option(help="rescale the start's peak friction and stiffness to the data")
     ] = True,
+    plots: Annotated[bool, typer.Option(help="write the report's PNG figures")] = True,
     as_json: Annotated[bool, typer.Option("--json", help="print the fit summary as JSON")] = False,
 ) -> None:
-    """Fit Magic Formula coefficients to measured forces (scipy least squares); write OUT."""
+    """Fit Magic Formula coefficients to measured forces (staged scipy least squares, robust
+    loss); write OUT, a report (RMS per load, data beside the fitted curves) and one line."""
+    from .errors import ConfigError
     from .tire import load, load_default
-    from .tire.fit import fit_tire
+    from .tire.columns import load_column_map
+    from .tire.fit import as_version, fit_tire
+    from .tire.fitreport import summary_line, write_fit_report
     from .tire.measured import read_measurements
 
-    meas = read_measurements(data)
+    if fittyp is not None and fittyp not in (52, 61):
+        raise ConfigError(f"--fittyp: expected 52 (MF 5.2) or 61 (MF 6.1), got {fittyp}")
+    cmap = load_column_map(columns) if columns is not None else None
+    meas = read_measurements(data, cmap)
     tire0 = load(start) if start is not None else load_default()
+    if fittyp is not None:
+        tire0 = as_version(tire0, fittyp)
     names = [s.strip() for s in stages.split(",") if s.strip()]
     with _progress("tire fit") as cb:
         order = {n: i for i, n in enumerate(names)}
@@ -408,21 +431,19 @@ def tire_fit(
         res = fit_tire(tire0, meas, stages=names, rescale=rescale, progress=progress)
     out.parent.mkdir(parents=True, exist_ok=True)
     res.tire.to_tir(out)
+    rep_dir = report if report is not None else out.with_name(out.stem + "_report")
+    rep, paths = write_fit_report(res, meas, rep_dir, out, plots=plots)
     if as_json:
-        typer.echo(json.dumps({**res.to_dict(), "out": str(out), "points": len(meas)}, indent=2))
+        payload = json.loads(paths[1].read_text(encoding="utf-8"))
+        typer.echo(json.dumps({**payload, "points": len(meas), "report": str(rep_dir)}, indent=2))
         return
-    for st in res.stages:
-        typer.echo(
-            f"{st.name}: {st.n_points} points, {len(st.coefficients)} coefficients, RMS "
-            f"{st.rms_before:.1f} -> {st.rms_after:.1f} N ({st.nfev} evaluations)"
-        )
+    for why, keys in res.undetermined.items():
+        typer.echo(f"note: not determined ({why}), start values kept: {', '.join(keys)}", err=True)
     for msg in res.skipped:
-        typer.echo(f"skipped {msg}")
-    for f in ("fx", "fy"):
-        before, after = getattr(res, f"rms_{f}_before"), getattr(res, f"rms_{f}_after")
-        if before is not None:
-            typer.echo(f"{f} RMS over all {len(meas)} points: {before:.1f} -> {after:.1f} N")
-    typer.echo(f"MF {res.tire.version} fit in {res.seconds:.1f} s -> {out}")
+        typer.echo(f"note: skipped {msg}", err=True)
+    if meas.mz is not None:
+        typer.echo("note: column mz read but not fitted (Mz is not modelled)", err=True)
+    typer.echo(summary_line(res, rep, out) + f"; report {rep_dir}/")
 
 
 def main() -> None:  # pragma: no cover - console entry point

@@ -137,15 +137,26 @@ class FitResult:
         }  # fmt: skip
 
 
+def level_index(x: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Levels of ``x`` (sorted values closer than ``tol`` are one level): the level of each
+    point (int array) and the mean of each level, ascending."""
+    if x.size == 0:
+        return np.zeros(0, dtype=int), np.zeros(0)
+    order = np.argsort(x, kind="stable")
+    s = x[order]
+    lev_sorted = np.concatenate(([0], np.cumsum(np.diff(s) > tol)))
+    lev = np.empty(x.size, dtype=int)
+    lev[order] = lev_sorted
+    centres = np.bincount(lev, weights=x) / np.bincount(lev)
+    return lev, centres
+
+
 def _levels(x: np.ndarray, tol: float) -> int:
     """Number of distinct levels of ``x`` (values closer than ``tol`` are one level)."""
-    if x.size == 0:
-        return 0
-    s = np.sort(x)
-    return 1 + int(np.sum(np.diff(s) > tol))
+    return int(level_index(x, tol)[1].size)
 
 
-def _predict(p: np.ndarray, m: Measurements) -> tuple[np.ndarray, np.ndarray]:
+def predict(p: np.ndarray, m: Measurements) -> tuple[np.ndarray, np.ndarray]:
     """Model Fx, Fy (N) at the measured points; one kernel call per inflation pressure."""
     fx = np.empty(len(m))
     fy = np.empty(len(m))
@@ -190,11 +201,11 @@ def _rescale(p: np.ndarray, m: Measurements, force: str) -> None:
     meas = m.fx if force == "fx" else m.fy
     slip = m.kappa if force == "fx" else np.tan(m.alpha)
     d_key, k_key = (C.PDX1, C.PKX1) if force == "fx" else (C.PDY1, C.PKY1)
-    mod = _predict(p, m)[0 if force == "fx" else 1]
+    mod = predict(p, m)[0 if force == "fx" else 1]
     peak_m, peak_f = np.max(np.abs(meas)), np.max(np.abs(mod))
     if peak_f > 0.0 and peak_m > 0.0:
         p[d_key] *= peak_m / peak_f
-        mod = _predict(p, m)[0 if force == "fx" else 1]
+        mod = predict(p, m)[0 if force == "fx" else 1]
     small = np.abs(slip) <= 0.2 * np.max(np.abs(slip)) if slip.size else slip
     small &= np.abs(slip) <= (0.02 if force == "fx" else 0.03)
     if np.count_nonzero(small) >= 4 and np.ptp(slip[small]) > 0.0:
@@ -216,7 +227,7 @@ def _solve(
         q = p.copy()
         q[idx] = x
         tick()
-        return (_predict(q, m)[col] - meas) / scale
+        return (predict(q, m)[col] - meas) / scale
 
     lo = np.array([_BOUNDS.get(k, (-np.inf, np.inf))[0] for k in keys])
     hi = np.array([_BOUNDS.get(k, (-np.inf, np.inf))[1] for k in keys])
@@ -335,7 +346,7 @@ def fit_tire(
         "fx": ("fx", _FX, ~pure_x), "fy": ("fy", _FY, ~pure_y),
     }  # fmt: skip
     _check_sweeps(data, pure_x, pure_y)
-    fx0, fy0 = _predict(p, data)
+    fx0, fy0 = predict(p, data)
     results, skipped = [], []
     undetermined: dict[str, list[str]] = {}
 
@@ -383,7 +394,7 @@ def fit_tire(
     if not results:
         raise MeasurementError(f"{data.source}: nothing to fit: " + "; ".join(skipped))
     tire = start.with_coefficients(**{k: float(p[i]) for i, k in enumerate(C.NAMES)})
-    fx1, fy1 = _predict(tire.packed, data)
+    fx1, fy1 = predict(tire.packed, data)
 
     def rms_of(model, meas):
         return None if meas is None else _rms(model - meas)
