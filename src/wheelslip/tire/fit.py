@@ -26,7 +26,8 @@ measured one still converges; combined-slip coefficients that are 0 (a stationar
 interaction) are seeded with typical values (``_SEEDS``). A stage never returns a worse RMS than
 its start. Each stage ends with a robust pass (``loss="soft_l1"``, ``f_scale`` three robust
 standard deviations of the residuals, 1.4826 x their median absolute deviation) from the
-least-squares solution, so that a few outliers do not pull the curves.
+least-squares solution (twice, sigma re-estimated), so that a few outliers do not pull the
+curves.
 """
 
 from __future__ import annotations
@@ -241,7 +242,7 @@ def _solve(
 
 def _stage(
     name: str, force: str, group, p: np.ndarray, tire: MagicFormula52, m: Measurements,
-    progress: Callable[[float], None] | None, max_nfev: int,
+    progress: Callable[[float], None] | None, max_nfev: int, robust: bool = True,
 ) -> StageResult | None:  # fmt: skip
     """Fit the identifiable coefficients of ``group`` (in ``p``, in place) to ``m``.
 
@@ -278,14 +279,17 @@ def _stage(
         x2, _, after2, res2 = _solve(keys, q, m, col, scale, max_nfev, tick)
         if after2 < after:
             x, after, res = x2, after2, res2
-    # robust pass from the least-squares solution: soft_l1 with f_scale = 3 robust sigma
-    q = p.copy()
-    q[idx] = x
-    r = res.fun
-    sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
-    if sigma > 0.0:
-        xr, _, after_r, res_r = _solve(keys, q, m, col, scale, max_nfev, tick, 3.0 * sigma)
-        x, after, res = xr, after_r, res_r
+    # robust passes from the least-squares solution: soft_l1 with f_scale = 3 robust sigma of
+    # the residuals, sigma re-estimated once (the first pass starts from a fit the outliers
+    # pulled, whose residuals overstate sigma)
+    for _ in range(2 if robust else 0):
+        q = p.copy()
+        q[idx] = x
+        r = res.fun
+        sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+        if not sigma > 0.0:
+            break
+        x, _, after, res = _solve(keys, q, m, col, scale, max_nfev, tick, 3.0 * sigma)
     if after <= before:  # never return something worse than the start
         p[idx] = x
     else:
@@ -304,6 +308,7 @@ def fit_tire(
     rescale: bool = True,
     max_nfev: int = 2000,
     progress: Callable[[str, float], None] | None = None,
+    robust: bool = True,
 ) -> FitResult:
     """Fit ``start``'s coefficients (its version) to ``data``; see the module docstring.
 
@@ -321,6 +326,8 @@ def fit_tire(
         Function evaluations per stage at most.
     progress : callable
         Called with (stage name, fraction of that stage done).
+    robust : bool
+        End each stage with the robust (soft_l1) pass; False: plain least squares.
 
     Raises
     ------
@@ -382,7 +389,7 @@ def fit_tire(
             if progress is not None:
                 progress(name, frac)
 
-        r = _stage(name, force, group, p, start, sub, cb, max_nfev)
+        r = _stage(name, force, group, p, start, sub, cb, max_nfev, robust)
         if r is None:
             skipped.append(f"{name}: fewer points than coefficients")
             note(f"{name}: fewer points than coefficients", [k for k, _ in group])

@@ -225,7 +225,7 @@ def _plausible(p, col, label, line_of, columns) -> None:
             hint = " (all negative: SAE axes? --columns with convention = 'SAE')"
         raise MeasurementError(
             f"{p}:{line_of[bad[0]]}: column {label['fz']}: expected a load > 0 N, got "
-            f"{col['fz'][bad[0]]!r}{hint}"
+            f"{float(col['fz'][bad[0]])!r}{hint}"
         )
     if np.max(col["fz"]) < 100.0:
         raise MeasurementError(
@@ -236,9 +236,10 @@ def _plausible(p, col, label, line_of, columns) -> None:
         if q in col:
             i = int(np.argmax(np.abs(col[q])))
             if abs(col[q][i]) > lim:
+                u = f" {unit}" if unit else ""
                 raise MeasurementError(
-                    f"{p}:{line_of[i]}: column {label[q]}: |{q}| = {abs(col[q][i]):g} {unit}, "
-                    f"expected <= {lim:g} {unit}: {hint}".replace("  ", " ")
+                    f"{p}:{line_of[i]}: column {label[q]}: |{q}| = {abs(col[q][i]):g}{u}, "
+                    f"expected <= {lim:g}{u}: {hint}"
                 )
     if "pressure" in col:
         i = int(np.argmax(np.abs(np.log(col["pressure"].clip(1e-30) / 2e5))))
