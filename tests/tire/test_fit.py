@@ -212,7 +212,9 @@ def test_cli_fit_writes_a_better_tire(tmp_path):
     assert fitted["PKX1"] == pytest.approx(truth["PKX1"], rel=0.01)
     text = runner.invoke(app, ["tire", "fit", str(tmp_path / "m.csv"), "--start", str(start),
                                "--out", str(out)])  # fmt: skip
-    assert text.exit_code == 0 and "fx RMS over all 248 points" in text.output
+    assert text.exit_code == 0, text.output
+    assert "MF 5.2 fit of 248 points (2 loads, 1 cambers)" in text.output
+    assert (tmp_path / "fit" / "fitted_report" / "fit_report.md").is_file()
 
 
 def test_cli_fit_errors_are_one_line(tmp_path):

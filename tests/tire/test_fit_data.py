@@ -99,7 +99,8 @@ def test_plain_map_with_units_and_signs(tmp_path):
     ("units", "names", "mapping", "needle"),
     [
         (TTC_UNITS + " N", [*TTC_NAMES, "XTRA"], None, "column 'XTRA' is not in the map"),
-        (TTC_UNITS.replace("kph", "m/s"), TTC_NAMES, '[columns]\nvx = { name = "V", unit = "km/h" }',
+        (TTC_UNITS.replace("kph", "m/s"), TTC_NAMES,
+         '[columns]\nvx = { name = "V", unit = "km/h" }',
          "column 'V' (vx): the units line says 'm/s', the map"),
         (TTC_UNITS.replace("kPa", "furlong"), TTC_NAMES, None,
          "column 'P' (pressure): unknown unit 'furlong'"),
