@@ -226,3 +226,23 @@ def test_report_panels_per_load_and_camber(mf61, tmp_path):
 
     img = mpimg.imread(tmp_path / "rep" / "fit_fx_kappa.png")
     assert img.shape[0] > 500 and img.shape[1] > 700  # 2 x 2 panels
+
+
+def test_blas_runs_single_threaded_during_the_fit_and_is_restored():
+    import ctypes
+
+    from wheelslip.tire.fit import _one_blas_thread
+
+    libs = {
+        ln.split()[-1] for ln in open("/proc/self/maps") if "numpy.libs" in ln and "openblas" in ln
+    }
+    if not libs:
+        pytest.skip("numpy without a bundled OpenBLAS")
+    lib = ctypes.CDLL(sorted(libs)[0])
+    get = getattr(lib, "scipy_openblas_get_num_threads64_", None)
+    if get is None:
+        pytest.skip("unknown OpenBLAS symbol names")
+    before = get()
+    with _one_blas_thread():
+        assert get() == 1
+    assert get() == before
