@@ -184,3 +184,40 @@ def test_ttc_preset_is_complete():
     p = PRESETS["ttc"]
     mapped = {v.lower() for v in p["columns"].values()}
     assert {n.lower() for n in TTC_NAMES} <= mapped | {i.lower() for i in p["ignore"]}
+
+
+def test_cli_fit_of_a_ttc_run_file(tmp_path, mf61, shared_tires):
+    from typer.testing import CliRunner
+
+    from wheelslip.cli import app
+
+    _write_ttc(tmp_path / "run.dat", mf61)
+    out = tmp_path / "f.tir"
+    args = [
+        "tire",
+        "fit",
+        str(tmp_path / "run.dat"),
+        "--columns",
+        "ttc",
+        "--fittyp",
+        "61",
+        "--start",
+        str(shared_tires / "MagicFormula61_Paramerters.tir"),
+        "--out",
+        str(out),
+    ]
+    r = CliRunner().invoke(app, args)  # fmt: skip
+    assert r.exit_code == 0, r.output
+    assert "MF 6.1 fit of 46 points (2 loads, 1 cambers)" in r.stdout
+    assert "note: column mz read but not fitted" in r.stderr
+    assert "note: not determined (no kappa sweep at alpha = 0 with fx)" in r.stderr
+    back = load(out)
+    m = read_measurements(tmp_path / "run.dat", load_column_map("ttc"))
+    # the data are the MF 6.1 sample's own forces at 83 kPa; the fitted tire (at the file's
+    # INFLPRES, the data's pressure fitted per point) reproduces them to a few N
+    assert np.sqrt(np.mean((back.with_pressure(83e3).forces(
+        m.fz, m.kappa, m.alpha, m.gamma, m.vx).fy - m.fy) ** 2)) < 5.0  # fmt: skip
+    (tmp_path / "bad.toml").write_text("[columns]\nfz = { name = 'FZ', unit = 'stone' }\n")
+    r = CliRunner().invoke(app, [*args[:3], "--columns", str(tmp_path / "bad.toml")])
+    assert r.exit_code == 2 and r.stderr.startswith("error: ") and "unknown unit" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
