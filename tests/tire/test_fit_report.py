@@ -132,7 +132,7 @@ def test_smaller_benchmark_fits_mf61_with_fittyp_61(mf61):
     assert "PPX1" in res.undetermined["one pressure only"]
 
 
-def test_as_version_keeps_the_shared_physics(mf61):
+def test_as_version_keeps_the_shared_physics(mf61, tmp_path):
     slick = load_default()
     six = as_version(slick, 61)
     fz, k, a = np.array([2000.0, 4000.0, 6000.0]), 0.05, 0.04
@@ -143,6 +143,9 @@ def test_as_version_keeps_the_shared_physics(mf61):
     back = as_version(mf61, 52)
     assert back.version == "5.2" and back["PDX1"] == mf61["PDX1"] and back["PKY1"] == mf61["PKY1"]
     assert as_version(slick, 52) is slick
+    for t, name in ((six, "six.tir"), (back, "five.tir")):  # both write valid, equal files
+        t.to_tir(tmp_path / name)
+        assert load(tmp_path / name) == t
     with pytest.raises(MeasurementError, match="--fittyp: expected 52 or 61"):
         as_version(slick, 7)
 
