@@ -248,15 +248,11 @@ def test_relaxation_lengths_are_slip_over_carcass_stiffness(mf61):
     fz = 4500.0
     dfz = (fz - c["FNOMIN"]) / c["FNOMIN"]
     dpi = (c["INFLPRES"] - c["NOMPRES"]) / c["NOMPRES"]
-    cx = (
-        c["LONGITUDINAL_STIFFNESS"]
-        * (1 + c["PCFX1"] * dfz + c["PCFX2"] * dfz**2)
-        * (1 + c["PCFX3"] * dpi)
+    cx = c["LONGITUDINAL_STIFFNESS"] * (1 + c["PCFX1"] * dfz + c["PCFX2"] * dfz**2) * (
+        1 + c["PCFX3"] * dpi
     )
-    cy = (
-        c["LATERAL_STIFFNESS"]
-        * (1 + c["PCFY1"] * dfz + c["PCFY2"] * dfz**2)
-        * (1 + c["PCFY3"] * dpi)
+    cy = c["LATERAL_STIFFNESS"] * (1 + c["PCFY1"] * dfz + c["PCFY2"] * dfz**2) * (
+        1 + c["PCFY3"] * dpi
     )
     sk, sa = t.relaxation_lengths(fz)
     assert float(sk) == pytest.approx(float(t.slip_stiffness(fz)) / cx, rel=1e-13)

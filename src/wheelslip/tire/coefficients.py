@@ -232,7 +232,6 @@ def scaling_factors_for(fittyp: int) -> tuple[str, ...]:
     keys = set(names_for(fittyp))
     return tuple(k for k in SCALING_FACTORS if k in keys)
 
-
 # Index constants (keep in the order of SPEC).
 LONGVL = 0
 VXLOW = 1

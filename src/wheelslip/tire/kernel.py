@@ -754,7 +754,9 @@ def combined_forces_array(p, fz, kappa, alpha, gamma, vx, out_fx, out_fy):
             out_fy[i] = fy
     else:
         for i in range(fz.shape[0]):
-            fx, fy = _combined_forces_v(c, fz[i], kappa[i], alpha[i], gamma[i], vx[i], False, False)
+            fx, fy = _combined_forces_v(
+                c, fz[i], kappa[i], alpha[i], gamma[i], vx[i], False, False
+            )
             out_fx[i] = fx
             out_fy[i] = fy
 

@@ -161,17 +161,16 @@ class MagicFormula52:
                 f"{int(fittyp)} is MF {_VERSION[int(fittyp)]}, expected {cls._fittyp_list()} "
                 "for this class: read the file with wheelslip.tire.load() (any version)"
             )
-        if (
-            isinstance(fittyp, float)
-            and fittyp in SUPPORTED_FITTYP
-            and cls.FITTYPS != (SUPPORTED_FITTYP)
+        if isinstance(fittyp, float) and fittyp in SUPPORTED_FITTYP and cls.FITTYPS != (
+            SUPPORTED_FITTYP
         ):
             return (
                 f"{int(fittyp)} is MF 5.2, expected {cls._fittyp_list()} for this class: read "
                 "the file with wheelslip.tire.load() (any version)"
             )
         return (
-            f"unsupported value {fittyp!r}, expected 6 or 21 (MF 5.2), 61 (MF 6.1) or 62 (MF 6.2)"
+            f"unsupported value {fittyp!r}, expected 6 or 21 (MF 5.2), 61 (MF 6.1) or 62 "
+            "(MF 6.2)"
         )
 
     @classmethod
