@@ -40,6 +40,7 @@ from .config import check_weight
 
 NX, NY = 5, 2
 MAX_DELAY = 8  #: largest actuator + measurement delay the prediction model holds (samples)
+TINY = 1e-12  #: decayed filter states below this are flushed to 0 (N m, rad)
 
 
 def _positive(name: str, value: float) -> float:
@@ -319,6 +320,8 @@ def mpc_actuator(state: MPCState, du: float, p: MPCParams) -> None:
         z[0] = du
     else:
         state.dtm = p.a * state.dtm + (1.0 - p.a) * du
+    if -TINY < state.dtm < TINY:  # a decayed lag would stick at a subnormal (100x slower maths)
+        state.dtm = 0.0
 
 
 def mpc_update(

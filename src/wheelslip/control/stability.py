@@ -105,6 +105,8 @@ def stability_update(
              + _excess(ka if ka > kb else kb, p.kappa_max))
     else:
         state.beta -= p.leak * state.beta
+        if -1e-12 < state.beta < 1e-12:  # the leak would stick at a subnormal (slow maths)
+            state.beta = 0.0
         e = 0.0
         alpha = 0.0
         x = 0.0
