@@ -78,22 +78,26 @@ def speed_update(
     var = state.var + p.q
     front = brake <= 0.0
     rear = front and -p.free_torque <= u_prev <= p.free_torque
-    n_usable = 0
+    if not front:  # no wheel is plausible: the integrated acceleration alone
+        state.vx = v
+        state.var = var
+        state.n_reject = 0
+        return v
+    n_usable = 4 if rear else 2
     n_used = 0
     zsum = 0.0
-    for k in range(4):
-        if not (front if k < 2 else rear):
-            continue
+    gate2 = p.gate2
+    tol2 = p.tol2 * v * v
+    for k in range(n_usable):  # FL, FR, then RL, RR when free
         z = r * w[k]
-        n_usable += 1
         zsum += z
         e = z - v
-        if e * e <= p.gate2 * (var + p.r) + p.tol2 * v * v:
+        if e * e <= gate2 * (var + p.r) + tol2:
             g = var / (var + p.r)
             v += g * e
             var -= g * var
             n_used += 1
-    if n_usable > 0 and n_used == 0:
+    if n_used == 0:
         state.n_reject += 1
         if state.n_reject >= p.recover_samples:  # the estimate has drifted: restart from the wheels
             v = zsum / n_usable

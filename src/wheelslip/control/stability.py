@@ -79,11 +79,6 @@ def yaw_rate_reference(vx: float, steering: float, wheelbase: float, understeer:
     return vx * steering / (wheelbase + understeer * vx * vx)
 
 
-def _excess(value: float, limit: float) -> float:
-    x = value / limit - 1.0
-    return x if x > 0.0 else 0.0
-
-
 def stability_update(
     state: StabilityState, vx: float, ay: float, r: float, steering: float, kl: float,
     kr: float, p: StabilityParams,
@@ -101,8 +96,10 @@ def stability_update(
         alpha = state.beta - p.cg_to_rear * r / vx
         ka = kl if kl >= 0.0 else -kl
         kb = kr if kr >= 0.0 else -kr
-        x = (_excess(e, p.yaw_tol) + _excess(alpha if alpha >= 0.0 else -alpha, p.alpha_max)
-             + _excess(ka if ka > kb else kb, p.kappa_max))
+        xe = e / p.yaw_tol - 1.0  # normalised excesses (inlined: this runs every sample)
+        xa = (alpha if alpha >= 0.0 else -alpha) / p.alpha_max - 1.0
+        xk = (ka if ka > kb else kb) / p.kappa_max - 1.0
+        x = ((xe if xe > 0.0 else 0.0) + (xa if xa > 0.0 else 0.0)) + (xk if xk > 0.0 else 0.0)
     else:
         state.beta -= p.leak * state.beta
         if -1e-12 < state.beta < 1e-12:  # the leak would stick at a subnormal (slow maths)

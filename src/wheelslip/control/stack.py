@@ -143,10 +143,7 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
     sup = state.sup
     sp = p.sup
     w = m.wheel_speed
-    wf0 = float(w[0])
-    wf1 = float(w[1])
-    wl = float(w[2])
-    wr = float(w[3])
+    wf0, wf1, wl, wr = w.tolist() if hasattr(w, "tolist") else map(float, w)
     vx = m.vx_est
     ax = m.ax
     ay = m.ay
@@ -154,12 +151,9 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
     brake = m.brake_pedal
     yaw = m.yaw_rate
     steer = m.steering
-    if not (
-        _isfinite(wl) and _isfinite(wr) and _isfinite(wf0) and _isfinite(wf1)
-        and _isfinite(vx) and _isfinite(ax)
-        and _isfinite(ay) and _isfinite(req) and _isfinite(brake) and _isfinite(yaw)
-        and _isfinite(steer)
-    ):
+    # one test for every field read: a sum is not finite if any term is not (or if finite
+    # terms overflow, which no plausible measurement does); the C code tests the same sum
+    if not _isfinite(wf0 + wf1 + wl + wr + vx + ax + ay + req + brake + yaw + steer):
         u, active = bad_input(sup, req, sp)
         return state, Command(u, active, state.kappa_ref)
     sup.fault_count = 0
