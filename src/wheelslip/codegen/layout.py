@@ -91,6 +91,7 @@ STATE_FIELDS = (
     Field("esc_hat_brake", "real", 0, "ESC: braking estimate (-)"),
     Field("esc_hold", "int", 0, "ESC: samples left in which gradient samples are rejected"),
     Field("esc_n_bound", "int", 0, "ESC: consecutive adapting samples at a bound"),
+    Field("esc_ha_ms", "real", 0, "ESC: running mean square of H(a_x) (m^2/s^4)"),
     Field("esc_phase", "real", 0, "ESC: perturbation phase (rad)"),
     Field("esc_k_z1", "real", 0, "ESC: slip high-pass state 1"),
     Field("esc_k_z2", "real", 0, "ESC: slip high-pass state 2"),

@@ -148,7 +148,14 @@ class ESCConfig(StrictModel):
         2.5, gt=0.0, description="reject gradient samples while |H(kappa)| > gate_slip amplitude (-)"
     )
     gate_ax: float = Field(
-        3.0, gt=0.0, description="reject gradient samples while |H(a_x)| > gate_ax (m/s^2)"
+        4.0, gt=0.0,
+        description="reject gradient samples while |H(a_x)| > gate_ax x its running RMS (-)",
+    )
+    gate_ax_floor: float = Field(
+        0.3, gt=0.0, description="smallest RMS of H(a_x) the gate assumes (m/s^2)"
+    )
+    gate_ax_time_constant: float = Field(
+        2.0, gt=0.0, description="time constant of the running RMS of H(a_x) (s)"
     )
     reject_hold: float = Field(
         1.0, ge=0.0, description="gradient samples also rejected for this long after a gate (s)"

@@ -41,7 +41,9 @@ class ESCParams:
     coupling: float  #: share of one direction's update applied to the other's estimate (-)
     robust: bool  #: gate, rate limit, bound fallback and trusted resume (False: the paper's ESC)
     gate_k: float  #: |H(kappa)| above this rejects the gradient sample (-)
-    gate_a: float  #: |H(a_x)| above this rejects the gradient sample (m/s^2)
+    gate_a2: float  #: H(a_x)^2 above gate_a^2 times the running mean square rejects (-)
+    floor2: float  #: smallest mean square of H(a_x) used by the gate (m^2/s^4)
+    ms_rate: float  #: Ts / tau of the running mean square of H(a_x) (-)
     hold_samples: int  #: samples rejected after the last gate violation
     dk_max: float  #: largest change of kappa_hat per sample (-)
     bound_samples: int  #: samples at a bound before the estimate falls back to the prior
@@ -63,6 +65,7 @@ class ESCState:
     a_z2: float = 0.0
     xi: float = 0.0
     hold: int = 0  #: samples left in which gradient samples are rejected
+    ha_ms: float = 0.0  #: running mean square of H(a_x) over accepted samples (m^2/s^4)
     n_bound: int = 0  #: consecutive adapting samples at a bound
     enabled: bool = False
     primed: bool = False  #: filters initialised at steady state for the first input
@@ -86,7 +89,8 @@ def esc_params(cfg, Ts: float) -> ESCParams:
     return ESCParams(
         Ts, 2.0 * math.pi * cfg.frequency * Ts, cfg.amplitude, cfg.gain,
         cfg.kappa_min, cfg.kappa_max, b0, b1, b2, a1, a2,
-        cfg.symmetric_slip, cfg.direction_coupling, cfg.robust, cfg.gate_slip * cfg.amplitude, cfg.gate_ax,
+        cfg.symmetric_slip, cfg.direction_coupling, cfg.robust, cfg.gate_slip * cfg.amplitude,
+        cfg.gate_ax**2, cfg.gate_ax_floor**2, Ts / cfg.gate_ax_time_constant,
         int(round(cfg.reject_hold / Ts)), cfg.rate_max * Ts, int(round(cfg.bound_time / Ts)),
         cfg.kappa_init,
     )
@@ -100,6 +104,7 @@ def esc_reset(state: ESCState, kappa_init: float) -> None:
     state.k_z1 = state.k_z2 = state.a_z1 = state.a_z2 = 0.0
     state.xi = 0.0
     state.hold = 0
+    state.ha_ms = 0.0
     state.n_bound = 0
     state.enabled = False
     state.primed = False
@@ -141,10 +146,13 @@ def esc_update(
     xi = hk * ha
     state.xi = xi
     own = state.hat_brake if braking else state.hat_drive
-    if p.robust:
-        if -p.gate_k <= hk <= p.gate_k and -p.gate_a <= ha <= p.gate_a:
+    if p.robust:  # the perturbation explains slip within gate_k, a_x within gate_a x its RMS
+        ms = state.ha_ms if state.ha_ms > p.floor2 else p.floor2
+        if -p.gate_k <= hk <= p.gate_k and ha * ha <= p.gate_a2 * ms:
             if state.hold > 0:
                 state.hold -= 1
+            else:
+                state.ha_ms += p.ms_rate * (ha * ha - state.ha_ms)
         else:
             state.hold = p.hold_samples + 1
     if not enable:

@@ -1,0 +1,129 @@
+"""Issue 9 on the full plant: each mechanism of "never lose the car" against the paper's scheme.
+
+The paper's scheme is `mpc-esc` with the additions off (wheelslip.reproduce.PAPER_SCHEME); each
+case is one the paper's scheme (or no controller) loses and ours keeps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wheelslip.control import make_controller
+from wheelslip.reproduce import PAPER_SCHEME
+from wheelslip.sim.config import load_config
+from wheelslip.sim.metrics import compute_metrics
+from wheelslip.sim.runner import controller_config_for, simulate
+
+TUNING = "paper-tuning-manoeuvre"
+
+
+def _run(name: str, paper: bool = False, **overrides):
+    data = dict(overrides)
+    if paper:
+        data["controller"] = PAPER_SCHEME
+    cfg = load_config(overrides=data)
+    res = simulate(TUNING, controller=name, config=cfg)
+    return res, compute_metrics(res, cfg)
+
+
+def test_friction_rise_after_a_drop():
+    """Grip 1.0 -> 0.2 at 5 s -> 0.6 at 7 s: the paper's ESC runs to its 15 % bound and the car
+    spins in the corner; ours holds the estimate through the transient."""
+    road = {"time_steps": [[5.0, 0.2, 0.2], [7.0, 0.6, 0.6]]}
+    _, paper = _run("mpc-esc", paper=True, road=road)
+    res, ours = _run("mpc-esc", road=road)
+    assert paper["lost_control"] and paper["spin"]
+    assert not ours["lost_control"]
+    assert ours["v_end_mps"] > 30.0
+    assert ours["kappa_hat_at_bound_s"] == 0.0
+    assert np.max(res["ctrl_kappa_hat"]) < 0.08
+
+
+def test_twenty_ms_of_wheel_speed_delay():
+    veh = {"sensors": {"wheel_speed_delay": 0.02}}
+    _, paper = _run("mpc-esc", paper=True, vehicle=veh)
+    _, ours = _run("mpc-esc", vehicle=veh)
+    assert paper["lost_control"]
+    assert not ours["lost_control"] and ours["v_end_mps"] > 30.0
+    assert abs(ours["kappa_hat_final"] - ours["kappa_opt_true"]) < 0.01
+
+
+class _AxBump:
+    """The stack with a +3 m/s^2 bump (a kerb, a sensor spike) added to the measured a_x for
+    0.2 s while the ESC adapts."""
+
+    def __init__(self, ctrl, t0: float = 2.0, width: float = 0.2, size: float = 3.0) -> None:
+        self.ctrl, self.t0, self.width, self.size = ctrl, t0, width, size
+        self.name = ctrl.name
+
+    def reset(self) -> None:
+        self.ctrl.reset()
+
+    def step(self, m):
+        if self.t0 <= m.t < self.t0 + self.width:
+            m.ax += self.size
+        return self.ctrl.step(m)
+
+    @property
+    def diagnostics(self):
+        return self.ctrl.diagnostics
+
+
+@pytest.mark.parametrize("paper", [True, False])
+def test_a_bump_in_ax_is_rejected(paper):
+    """The paper's integrator jumps with the bump; ours rejects the samples (a_x far beyond its
+    running RMS) and holds the estimate through the bump and the hold after it."""
+    cfg = load_config(overrides={"controller": PAPER_SCHEME} if paper else None)
+    ccfg = controller_config_for(cfg)
+    base = simulate(TUNING, controller="mpc-esc", config=cfg, duration=3.0)
+    bump = simulate(TUNING, controller_obj=_AxBump(make_controller("mpc-esc", ccfg)),
+                    config=cfg, duration=3.0)  # fmt: skip
+    if paper:  # the bump drives the estimate away from the run without it
+        assert np.max(np.abs(bump["ctrl_kappa_hat"] - base["ctrl_kappa_hat"])) > 0.005
+    else:  # held from the bump through the hold that follows it (the clean run moves on)
+        w = (bump.t >= 2.0) & (bump.t < 2.9)
+        hat = bump["ctrl_kappa_hat"][w]
+        assert np.all(bump["ctrl_esc_hold"][w] > 0)
+        assert np.max(np.abs(hat - hat[0])) < 1e-3
+
+
+def test_a_saturated_estimate_falls_back():
+    """An estimator pushed to its bound (search range capped at 4 %, below the 4.4 % optimum)
+    does not stick there: after bound_time it returns to kappa_init and searches again."""
+    ctrl = {"esc": {"kappa_max": 0.04}}
+    res, ours = _run("mpc-esc", controller=ctrl)
+    _, paper = _run("mpc-esc", controller={**PAPER_SCHEME, "esc": {**PAPER_SCHEME["esc"], **ctrl["esc"]}})
+    assert paper["kappa_hat_at_bound_s"] > 3.0  # the paper's estimate sits at the bound
+    assert ours["kappa_hat_at_bound_s"] < 0.5 * paper["kappa_hat_at_bound_s"]
+    hat = res["ctrl_kappa_hat"]
+    assert np.any(np.isclose(hat, 0.03 / 1.03)) or np.any(np.isclose(hat, 0.03))  # the prior
+
+
+def test_stability_layer_keeps_the_car_when_grip_falls_mid_corner():
+    """Friction 0.9 -> 0.3 at 8.5 s, in the corner: without control, and without the layer, the
+    car spins; with it (torque cut on yaw rate and rear slip angle) every stack keeps it."""
+    road = {"mu": 0.9, "time_steps": [[8.5, 0.3, 0.3], [10.5, 0.6, 0.6]]}
+    _, none = _run("none", road=road)
+    assert none["lost_control"]
+    for name in ("mpc-esc", "mpc", "pid-smc", "pid"):
+        res, m = _run(name, road=road)
+        assert not m["lost_control"], name
+        assert np.min(res["ctrl_stability_scale"]) == 0.0, name  # the layer cut the torque
+    for name in ("mpc-esc", "pid-smc"):
+        _, off = _run(name, road=road, controller={"stability": {"enabled": False}})
+        assert off["lost_control"], name
+
+
+def test_speed_estimator_keeps_the_car_when_the_front_wheels_lock():
+    """Friction 0.35 from 7 s and hydraulic braking at 10 s: the front wheels lock, so the
+    front-wheel speed collapses and the rear slip is misread; with the controller's speed
+    estimator (a_x and the plausible wheels) every stack keeps the car."""
+    road = {"mu": 0.6, "time_steps": [[5.0, 0.4, 0.4], [7.0, 0.35, 0.35]]}
+    for name in ("mpc-esc", "mpc", "pid-smc", "pid"):
+        res, m = _run(name, road=road)
+        assert not m["lost_control"], name
+        w = (res.t > 10.5) & (res.t < 12.0)
+        assert np.max(np.abs(res["vx_est"][w] / res["vx"][w] - 1.0)) < 0.01, name
+    _, off = _run("mpc", road=road, controller={"estimator": {"enabled": False}})
+    assert off["lost_control"]
