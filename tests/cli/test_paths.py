@@ -31,7 +31,8 @@ COMMANDS = {
              {"--session": "file", "--config": "in"}),
     "tune-export": (["tune-export", "SESSION"], {"SESSION": "in", "--out": "dir"}),
     "tire report": (["tire", "report", "FILE"], {"FILE": "in", "--out": "dir"}),
-    "tire fit": (["tire", "fit", "DATA"], {"DATA": "in", "--start": "in", "--out": "file"}),
+    "tire fit": (["tire", "fit", "DATA"], {"DATA": "in", "--start": "in", "--out": "file",
+                                           "--report": "dir"}),
 }  # fmt: skip
 
 GOOD = {"SWEEP_FILE": SWEEP, "SESSION": TIR, "FILE": TIR, "DATA": TIR, "--start": TIR}
