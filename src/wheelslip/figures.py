@@ -15,7 +15,8 @@ from .sim.result import SimResult
 from .tire import optimal_slip
 
 LABEL = {
-    "mpc-esc": "MPC + ESC",
+    "mpc-esc": "MPC + ESC (ours)",
+    "mpc-esc-paper": "the paper's MPC + ESC",
     "pid-smc": "PID + sliding mode",
     "mpc": "MPC with the actuator model (ours), fixed reference",
     "mpc-paper": "the paper's MPC, fixed reference",
