@@ -340,7 +340,9 @@ def _loads_option(text: str | None) -> list[float] | None:
 @tire_app.command("report")
 @user_errors
 def tire_report(
-    file: Annotated[Path, typer.Argument(help=".tir file (any supported version)")],
+    file: Annotated[
+        Path, typer.Argument(help=".tir file (any supported version), or 'default' for the slick")
+    ],
     out: Annotated[Path, typer.Option("--out", help="output directory")] = Path("tire_report"),
     loads: Annotated[
         str | None, typer.Option(help="comma-separated loads (N); default 0.5, 1, 1.5 FNOMIN")
@@ -354,10 +356,12 @@ def tire_report(
 ) -> None:
     """Characteristic numbers and curves of a tire: report.md, report.json, PNGs in OUT."""
     from .errors import ConfigError
-    from .tire import load
+    from .tire import default_tire_path, load
     from .tire.report import tire_report as make_report
     from .tire.report import to_markdown, write_report
 
+    if str(file) == "default" and not file.exists():
+        file = Path(default_tire_path())
     tire = load(file)
     if pressure is not None:
         if tire.version == "5.2":

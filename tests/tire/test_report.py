@@ -142,3 +142,15 @@ def test_cli_report_errors_are_one_line(tmp_path):
     _one_line_error(_run("tire", "report", default_tire_path(), "--loads", "-5"), "loads")
     _one_line_error(_run("tire", "report", default_tire_path(), "--pressure", "2e5"),
                     "MF 5.2", "no inflation pressure")  # fmt: skip
+
+
+def test_cli_report_of_the_default_tire(tmp_path):
+    """`wheelslip tire report default` (the README's command) reports the packaged slick: its
+    driving optimum at the nominal load is the 4.40 % (mu 0.6) scaled to the file's mu 1."""
+    r = _run("tire", "report", "default", "--out", tmp_path / "rep", "--json", "--no-plots")
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    nominal = min(data["loads"], key=lambda p: abs(p["fz"] - data["fnomin"]))
+    # the optimum slip scales with mu here: 4.40 % driving (4.60 % ISO) at mu 0.6 (docs/tire.md)
+    assert nominal["kappa_drive"] == pytest.approx(0.044 / (1 - 0.044) / 0.6, abs=5e-4)
+    assert (tmp_path / "rep" / "report.md").is_file()
