@@ -93,7 +93,8 @@ def test_a_saturated_estimate_falls_back():
     does not stick there: after bound_time it returns to kappa_init and searches again."""
     ctrl = {"esc": {"kappa_max": 0.04}}
     res, ours = _run("mpc-esc", controller=ctrl)
-    _, paper = _run("mpc-esc", controller={**PAPER_SCHEME, "esc": {**PAPER_SCHEME["esc"], **ctrl["esc"]}})
+    paper_ctrl = {**PAPER_SCHEME, "esc": {**PAPER_SCHEME["esc"], **ctrl["esc"]}}
+    _, paper = _run("mpc-esc", controller=paper_ctrl)
     assert paper["kappa_hat_at_bound_s"] > 3.0  # the paper's estimate sits at the bound
     assert ours["kappa_hat_at_bound_s"] < 0.5 * paper["kappa_hat_at_bound_s"]
     hat = res["ctrl_kappa_hat"]

@@ -145,7 +145,8 @@ class ESCConfig(StrictModel):
         True, description="gate, rate limit, bound fallback, trusted resume (paper: false)"
     )
     gate_slip: float = Field(
-        2.5, gt=0.0, description="reject gradient samples while |H(kappa)| > gate_slip amplitude (-)"
+        2.5, gt=0.0,
+        description="reject gradient samples while |H(kappa)| > gate_slip amplitude (-)",
     )
     gate_ax: float = Field(
         4.0, gt=0.0,

@@ -6,16 +6,16 @@
   radius) exceeds the reference in the direction of the request, ``d kappa_i > |kappa_ref|``, and
   ``vx_est >= v_min``; with ``activation = "predictive"`` also when the slip extrapolated over
   the loop's delay (``anticipation``) does, and for ``handover_time`` after such a start the
-  output is held to the driver's request instead of handing back. Bumpless: the controller's ``u(k-1)`` is set to the driver's (limited)
-  request.
+  output is held to the driver's request instead of handing back. Bumpless: the controller's
+  ``u(k-1)`` is set to the driver's (limited) request.
 * Off: the driver asks for less torque than the controller gives (``d T_req < d u``; the driver's
   request is then output, so the hand-back is continuous), the request changes direction or goes
   neutral, or ``vx_est < v_min``.
 * Controller output: rate limit ``|u - u(k-1)| <= rate_max Ts``, torque limits, and kept on the
   driver's side of zero (``d u >= 0``), except under hydraulic braking, where up to
   ``counter_torque`` of drive torque may keep the rear wheels from locking (the direction is then
-  braking even with a neutral motor request; 0 restores the paper's rule). The limited torque is stored as ``u(k-1)`` (anti-windup of
-  the delta-form MPC).
+  braking even with a neutral motor request; 0 restores the paper's rule). The limited torque
+  is stored as ``u(k-1)`` (anti-windup of the delta-form MPC).
 * Bad input (any non-finite field that the stack reads): hold the last torque for
   ``hold_samples`` samples if control was active, then hand control to the driver
   (``active = False``, torque = limited driver request, 0 if that request is itself non-finite).

@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from ..control.stability import yaw_rate_reference
-from .series import REAR, paper_kappa, segments
 from .result import SimResult
+from .series import REAR, paper_kappa, segments
 
 SPIN_SIDESLIP = math.radians(15.0)  #: body sideslip beyond which the car has spun (rad)
 SLIP_LIMIT = 0.5  #: rear slip magnitude of a spun-up or locked wheel (-)

@@ -237,7 +237,7 @@ def write_report(spec: SweepSpec, out: str | Path) -> Path:
     lines += ["## Loss of control", ""]
     lines.append("A run is lost when the car spins (body sideslip beyond 15 degrees, or it "
                  "travels backwards) or a rear wheel stays spun up or locked (slip beyond "
-                 "+-50 % for 0.2 s) above 5 m/s (`lost_control` in each run's metrics).")  # fmt: skip
+                 "+-50 % for 0.2 s) above 5 m/s (`lost_control` in each run's metrics).")
     lines += ["", "| controller | runs | lost | share | spins |", "| --- | --- | --- | --- | --- |"]
     for c in controllers:
         rc = [r for r in ok if r["controller"] == c]
@@ -262,7 +262,7 @@ def write_report(spec: SweepSpec, out: str | Path) -> Path:
         n_bad = sum(r["controller"] == c for r in bad)
         lines += ["", f"### `{c}`: {len(rc)} ok, {n_bad} failed or diverged", ""]
         lines += ["| metric | unit | runs | median | p5 | p95 | lowest | lowest run | highest "
-                  "| highest run |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+                  "| highest run |", "|" + " --- |" * 10]
         for m, label, scale, unit in KEY_METRICS:
             v = _values(rc, m) * scale
             if not v.size:
