@@ -133,7 +133,8 @@ def save_paper_figures(
     results: dict[tuple[str, str], SimResult], cfg: Config, out: Path, dpi: int = 120
 ) -> list[Path]:
     """Write ``fig_braking.png`` (the paper's MPC, ours and the PID on a fixed reference),
-    ``fig_braking_estimators.png`` (the stacks), ``fig_operating_points.png``, ``fig_esc_estimate.png`` and ``fig_tuning.png``."""
+    ``fig_braking_estimators.png`` (the stacks), ``fig_operating_points.png``,
+    ``fig_esc_estimate.png`` and ``fig_tuning.png``."""
 
     def pick(scenario: str) -> dict[str, SimResult]:
         return {c: r for (s, c), r in results.items() if s == scenario}
