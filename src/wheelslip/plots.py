@@ -43,7 +43,7 @@ def plot_speeds(res: SimResult) -> Figure:
     fig, (a1, a2) = _figure(2, "Speeds", res)
     a1.plot(res.t, res["vx"], "k-", lw=1.2, label="vx (true)")
     if "vx_est" in res:
-        a1.plot(res.t, res["vx_est"], "C3:", lw=1.0, label="vx estimated (front wheels)")
+        a1.plot(res.t, res["vx_est"], "C3:", lw=1.0, label="vx estimated (ECU)")
     a1.set_ylabel("speed (m/s)")
     a1.legend(fontsize=8)
     a1.grid(True, alpha=0.3)
