@@ -15,12 +15,12 @@ from .sim.result import SimResult
 from .tire import optimal_slip
 
 LABEL = {
-    "mpc-esc": "MPC + ESC",
+    "mpc-esc": "MPC + ESC (ours)",
+    "mpc-esc-paper": "the paper's MPC + ESC",
     "pid-smc": "PID + sliding mode",
     "mpc": "MPC with the actuator model (ours), fixed reference",
     "mpc-paper": "the paper's MPC, fixed reference",
     "pid": "PID, fixed reference",
-    "mpc-esc-paper": "MPC + ESC, the paper's",
 }
 #: Rear wheels: one colour each, the same in every figure.
 REAR = {"RL": "C2", "RR": "C3"}

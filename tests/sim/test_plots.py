@@ -110,8 +110,8 @@ def test_esc_figure_draws_the_esc_over_the_sliding_mode(braking):
     smc = simulate("paper-braking-mu-drop", controller="pid-smc", duration=2.0)
     fig = figures.fig_esc_estimate({"mpc-esc": braking, "pid-smc": smc}, load_config())
     lines = {ln.get_label(): ln for ln in fig.axes[0].get_lines()}
-    assert lines["MPC + ESC"].get_zorder() > lines["PID + sliding mode"].get_zorder()
-    assert lines["MPC + ESC"].get_linewidth() > lines["PID + sliding mode"].get_linewidth()
+    esc, smc = lines[figures.LABEL["mpc-esc"]], lines[figures.LABEL["pid-smc"]]
+    assert esc.get_zorder() > smc.get_zorder() and esc.get_linewidth() > smc.get_linewidth()
     assert "true optimum (rear load)" in lines
     assert not any(lbl.startswith("_") for lbl in lines)  # every line in the legend
     plt.close(fig)
@@ -120,7 +120,7 @@ def test_esc_figure_draws_the_esc_over_the_sliding_mode(braking):
 def test_operating_points_give_each_rear_wheel_its_own_panel(braking):
     fig = figures.fig_operating_points({"mpc-esc": braking}, load_config())
     titles = [ax.get_title() for ax in fig.axes]
-    assert titles == ["MPC + ESC: RL", "MPC + ESC: RR"]
+    assert titles == [f"{figures.LABEL['mpc-esc']}: {w}" for w in ("RL", "RR")]
     plt.close(fig)
 
 
