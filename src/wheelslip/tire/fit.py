@@ -303,6 +303,37 @@ def _stage(
     )  # fmt: skip
 
 
+@contextlib.contextmanager
+def _one_blas_thread() -> Iterator[None]:
+    """Run OpenBLAS single-threaded for the block (then restore). The fit's matrices are small
+    (points x ~15), and on a loaded 2-core machine OpenBLAS threads made the trust-region steps
+    8x slower (fy stage 56 s instead of 7 s, measured). Linux and OpenBLAS only; else a no-op."""
+    saved = []
+    try:
+        with open("/proc/self/maps", encoding="ascii", errors="replace") as fh:
+            libs = {line.split()[-1] for line in fh if "openblas" in line.lower()}
+    except OSError:
+        libs = set()
+    for path in sorted(libs):
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for pre, suf in (("", ""), ("scipy_", "64_"), ("scipy_", "")):
+            get = getattr(lib, f"{pre}openblas_get_num_threads{suf}", None)
+            put = getattr(lib, f"{pre}openblas_set_num_threads{suf}", None)
+            if get is not None and put is not None:
+                saved.append((put, int(get())))
+                put(1)
+                break
+    try:
+        yield
+    finally:
+        for put, n in saved:
+            put(n)
+
+
+@_one_blas_thread()  # a ContextDecorator: a fresh context per call
 def fit_tire(
     start: MagicFormula52,
     data: Measurements,
@@ -338,20 +369,6 @@ def fit_tire(
         ``MIN_SWEEP`` kappa values at alpha = 0 and alpha values at kappa = 0), or no stage
         with data.
     """
-    with _one_blas_thread():
-        return _fit_tire(start, data, stages, rescale, max_nfev, progress, robust)
-
-
-def _fit_tire(
-    start: MagicFormula52,
-    data: Measurements,
-    stages: Sequence[str] = ("fx0", "fy0", "fx", "fy"),
-    rescale: bool = True,
-    max_nfev: int = 2000,
-    progress: Callable[[str, float], None] | None = None,
-    robust: bool = True,
-) -> FitResult:
-    """The body of :func:`fit_tire`."""
     t_start = time.perf_counter()
     unknown = [s for s in stages if s not in ("fx0", "fy0", "fx", "fy")]
     if unknown:
@@ -430,36 +447,6 @@ def _fit_tire(
         rms_fy_after=rms_of(fy1, data.fy), seconds=time.perf_counter() - t_start,
         skipped=skipped, undetermined=undetermined,
     )  # fmt: skip
-
-
-@contextlib.contextmanager
-def _one_blas_thread() -> Iterator[None]:
-    """Run OpenBLAS single-threaded for the block (then restore). The fit's matrices are small
-    (points x ~15), and on a loaded 2-core machine OpenBLAS threads made the trust-region steps
-    8x slower (fy stage 56 s instead of 7 s, measured). Linux and OpenBLAS only; else a no-op."""
-    saved = []
-    try:
-        with open("/proc/self/maps", encoding="ascii", errors="replace") as fh:
-            libs = {line.split()[-1] for line in fh if "openblas" in line.lower()}
-    except OSError:
-        libs = set()
-    for path in sorted(libs):
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for pre, suf in (("", ""), ("scipy_", "64_"), ("scipy_", "")):
-            get = getattr(lib, f"{pre}openblas_get_num_threads{suf}", None)
-            put = getattr(lib, f"{pre}openblas_set_num_threads{suf}", None)
-            if get is not None and put is not None:
-                saved.append((put, int(get())))
-                put(1)
-                break
-    try:
-        yield
-    finally:
-        for put, n in saved:
-            put(n)
 
 
 def _check_sweeps(data: Measurements, pure_x: np.ndarray, pure_y: np.ndarray) -> None:
