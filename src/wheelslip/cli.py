@@ -389,6 +389,52 @@ def export_c(
 
 @app.command()
 @user_errors
+def replay(
+    log: Annotated[Path, typer.Argument(help="log: .csv, .mf4, or a CAN log (.log, .asc, .blf)")],
+    controller: Annotated[
+        str, typer.Option("--controller", help=f"one of: {', '.join(CONTROLLERS)}")
+    ],
+    out: Annotated[Path, typer.Option("--out", help="output directory")],
+    config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
+    channel_map: Annotated[
+        Path | None, typer.Option("--map", help="MAP.toml: a foreign log's channels and units")
+    ] = None,
+    dbc: Annotated[Path | None, typer.Option("--dbc", help="DBC decoding a CAN log")] = None,
+    scenario: Annotated[
+        str | None, typer.Option("--scenario", help="apply this scenario's controller settings")
+    ] = None,
+) -> None:
+    """Replay LOG through the controller: OUT/replay.csv (what it would have commanded, its
+    estimates) and OUT/replay.png; see docs/replay.md."""
+    import numpy as np
+
+    from .replay import load_map, write_outputs
+    from .replay import replay as run
+    from .sim.config import load_config
+
+    if controller not in CONTROLLERS:
+        _fail(f"--controller: expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    paths.input_file(log, "LOG", "a log file (.csv, .mf4, .log, .asc, .blf)")
+    cmap = None if channel_map is None else load_map(
+        paths.input_file(channel_map, "--map", "a MAP.toml file"))  # fmt: skip
+    if dbc is not None:
+        paths.input_file(dbc, "--dbc", "a DBC file")
+    if scenario is not None and not scenario.endswith(".toml"):
+        from .scenarios import get_scenario
+
+        get_scenario(scenario)
+    cfg = load_config(_config_file(config))
+    paths.output_dir(out)
+    rep = run(log, controller, cfg, cmap=cmap, dbc=dbc, scenario=scenario)
+    csv, png = write_outputs(rep, out, f"{log.name} replayed through {controller}")
+    c = rep.columns
+    active = float(np.mean(c["ctrl_active"] > 0.5)) if c["t"].size else 0.0
+    typer.echo(f"replayed {c['t'].size} periods ({c['t'][-1] - c['t'][0]:.3f} s) through "
+               f"{controller}, active {100 * active:.1f} % of the time -> {csv}, {png}")
+
+
+@app.command()
+@user_errors
 def tune(
     session: Annotated[
         Path, typer.Option("--session", help="session file (SQLite; resumed if it exists)")

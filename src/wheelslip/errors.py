@@ -53,3 +53,8 @@ class MeasurementError(WheelslipError, ValueError):
 class PathArgumentError(WheelslipError, ValueError):
     """A path a user gave cannot be used (missing, a directory where a file is expected, under a
     file, not writable): names the argument and what was expected."""
+
+
+class ReplayError(WheelslipError, ValueError):
+    """A log that cannot be replayed (missing or out-of-range channel, bad map, unreadable file):
+    names the file, the channel and what was expected."""

@@ -6,12 +6,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from wheelslip.codegen import CController, build, find_compiler, generate, load
 from wheelslip.config import config_hash
 from wheelslip.control.config import ControllerConfig
+from wheelslip.replay.inputs import measurements_from
 from wheelslip.scenarios import get_scenario
 from wheelslip.signals import Measurement
 from wheelslip.sim.config import load_config, scenario_config
@@ -60,20 +60,7 @@ def c_controller(c_library) -> Callable[..., CController]:
 
 def measurements_of(res) -> list[Measurement]:
     """The ECU inputs recorded in a SimResult, one Measurement per controller sample."""
-    ch = res.channels
-    w = np.stack([ch[f"meas_omega_{p}"] for p in ("FL", "FR", "RL", "RR")], axis=1)
-    # the sensors' front-wheel speed (the recorded vx_est is the controller's own estimate)
-    radius = load_config().vehicle.sensors.wheel_radius
-    vx_front = [radius * 0.5 * (float(a) + float(b)) for a, b in zip(w[:, 0], w[:, 1], strict=True)]
-    return [
-        Measurement(
-            t=float(res.t[k]), wheel_speed=w[k].copy(), ax=float(ch["meas_ax"][k]),
-            ay=float(ch["meas_ay"][k]), yaw_rate=float(ch["meas_yaw_rate"][k]),
-            vx_est=vx_front[k], torque_request=float(ch["torque_request"][k]),
-            brake_pedal=float(ch["brake_pedal"][k]), steering=float(ch["steering"][k]),
-        )  # fmt: skip
-        for k in range(len(res.t))
-    ]
+    return measurements_from(res.t, res.channels, load_config().vehicle.sensors.wheel_radius)
 
 
 def sync_state(c: CController, py) -> None:

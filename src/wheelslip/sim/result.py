@@ -59,7 +59,7 @@ class SimResult:
     def to_csv(self, path: str | Path) -> Path:
         """Write all channels to CSV (what race engineers open); returns the path."""
         path = Path(path)
-        self.to_pandas().to_csv(path, index=False, float_format="%.9g")
+        self.to_pandas().to_csv(path, index=False)  # shortest round-trip floats: replayable
         return path
 
     def to_parquet(self, path: str | Path) -> Path:

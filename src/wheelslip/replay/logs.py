@@ -1,0 +1,242 @@
+"""Reading logs for replay: CSV, MDF4 (asammdf) and CAN logs (python-can + a DBC, cantools),
+and MAP.toml, which names a foreign log's channels, their units and offsets (docs/replay.md)."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ReplayError
+from .inputs import ECU_INPUTS
+
+#: Unit name -> (dimension, factor to SI).
+UNITS: dict[str, tuple[str, float]] = {
+    "rad/s": ("angular speed", 1.0), "rpm": ("angular speed", 2.0 * math.pi / 60.0),
+    "deg/s": ("angular speed", math.pi / 180.0),
+    "m/s^2": ("acceleration", 1.0), "m/s2": ("acceleration", 1.0), "g": ("acceleration", 9.80665),
+    "rad": ("angle", 1.0), "deg": ("angle", math.pi / 180.0),
+    "N m": ("torque", 1.0), "Nm": ("torque", 1.0),
+    "-": ("fraction", 1.0), "%": ("fraction", 0.01),
+    "s": ("time", 1.0), "ms": ("time", 1e-3), "us": ("time", 1e-6),
+}  # fmt: skip
+
+#: Channel -> (dimension, SI unit, plausible range in SI). Outside it, the map's unit is wrong.
+CHANNELS: dict[str, tuple[str, str, tuple[float, float]]] = {
+    **{f"meas_omega_{p}": ("angular speed", "rad/s", (-500.0, 1000.0))
+       for p in ("FL", "FR", "RL", "RR")},
+    "meas_ax": ("acceleration", "m/s^2", (-60.0, 60.0)),
+    "meas_ay": ("acceleration", "m/s^2", (-60.0, 60.0)),
+    "meas_yaw_rate": ("angular speed", "rad/s", (-10.0, 10.0)),
+    "torque_request": ("torque", "N m", (-5000.0, 5000.0)),
+    "brake_pedal": ("fraction", "-", (0.0, 1.0)),
+    "steering": ("angle", "rad", (-1.6, 1.6)),
+}  # fmt: skip
+assert set(CHANNELS) == set(ECU_INPUTS)
+
+#: Logged channels plotted against the replay when the log has them (same names or mapped).
+LOGGED_EXTRA = ("motor_torque_cmd",)
+
+
+@dataclass(frozen=True)
+class Source:
+    """Where one ECU input comes from: the log's channel ``name``, value in SI =
+    ``value * unit factor * scale + offset`` (offset in SI)."""
+
+    name: str
+    unit: str
+    scale: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class ChannelMap:
+    """The whole map: ECU input -> :class:`Source`, the time channel (CSV) and its unit, a time
+    offset (s) and the staleness limit ``stale_after`` (s) of sample and hold."""
+
+    sources: dict[str, Source]
+    time: Source
+    stale_after: float = 0.05
+    extra: dict[str, Source] | None = None
+
+
+def identity_map() -> ChannelMap:
+    """Our own channel names in SI units (simulate's result.csv and the ECU DBC)."""
+    return ChannelMap(
+        sources={c: Source(c, CHANNELS[c][1]) for c in ECU_INPUTS},
+        time=Source("t", "s"), extra={c: Source(c, "N m") for c in LOGGED_EXTRA},
+    )  # fmt: skip
+
+
+def _source(where: str, entry: object, dimension: str, default_unit: str) -> Source:
+    if isinstance(entry, str):
+        entry = {"name": entry}
+    if not isinstance(entry, dict) or not isinstance(entry.get("name"), str):
+        raise ReplayError(f"{where}: expected a log channel name or a table with name = "
+                          f"\"...\" (and unit, scale, offset), got {entry!r}")  # fmt: skip
+    unknown = set(entry) - {"name", "unit", "scale", "offset"}
+    if unknown:
+        raise ReplayError(f"{where}: unknown key {sorted(unknown)[0]!r}; expected name, unit, "
+                          "scale, offset")  # fmt: skip
+    unit = entry.get("unit", default_unit)
+    if unit not in UNITS or UNITS[unit][0] != dimension:
+        ok = ", ".join(u for u, (d, _) in UNITS.items() if d == dimension)
+        raise ReplayError(f"{where}.unit: expected a unit of {dimension} ({ok}), got {unit!r}")
+    for key in ("scale", "offset"):
+        v = entry.get(key, 0.0 if key == "offset" else 1.0)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise ReplayError(f"{where}.{key}: expected a finite number, got {v!r}")
+    return Source(entry["name"], unit, float(entry.get("scale", 1.0)),
+                  float(entry.get("offset", 0.0)))  # fmt: skip
+
+
+def load_map(path: Path) -> ChannelMap:
+    """Read MAP.toml (see docs/replay.md); channels it leaves out keep our names and SI units."""
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise ReplayError(f"--map {path}: not valid TOML ({err})") from None
+    unknown = set(data) - {"time", "channels", "log"}
+    if unknown:
+        raise ReplayError(f"--map {path}: unknown section [{sorted(unknown)[0]}]; expected "
+                          "[time], [channels], [log]")  # fmt: skip
+    base = identity_map()
+    chans = data.get("channels", {})
+    bad = set(chans) - set(CHANNELS) - set(LOGGED_EXTRA)
+    if bad:
+        raise ReplayError(f"--map {path}: [channels] {sorted(bad)[0]!r} is not an ECU input; "
+                          f"expected one of {', '.join(ECU_INPUTS + LOGGED_EXTRA)}")  # fmt: skip
+    sources = dict(base.sources)
+    extra = dict(base.extra or {})
+    for c, entry in chans.items():
+        dim, si, _ = CHANNELS.get(c, ("torque", "N m", None))
+        (sources if c in CHANNELS else extra)[c] = _source(f"--map [channels] {c}", entry, dim, si)
+    time = _source("--map [time]", data["time"], "time", "s") if "time" in data else base.time
+    stale = data.get("log", {}).get("stale_after", base.stale_after)
+    if isinstance(stale, bool) or not isinstance(stale, int | float) or not stale > 0:
+        raise ReplayError(f"--map [log] stale_after: expected a positive number of seconds, "
+                          f"got {stale!r}")  # fmt: skip
+    return ChannelMap(sources, time, float(stale), extra)
+
+
+#: One logged channel: timestamps (s, ascending) and values in the log's own units.
+Series = tuple[np.ndarray, np.ndarray]
+
+
+def read_csv(path: Path, cmap: ChannelMap) -> dict[str, Series]:
+    """The columns of a CSV log, all stamped with its time column (``cmap.time``)."""
+    import pandas as pd
+
+    try:
+        df = pd.read_csv(path)
+    except (ValueError, pd.errors.ParserError, UnicodeDecodeError) as err:
+        raise ReplayError(f"LOG {path}: not a readable CSV ({str(err).splitlines()[0]})") from None
+    if cmap.time.name not in df.columns:
+        raise ReplayError(f"LOG {path}: no time column {cmap.time.name!r} (set [time] name in "
+                          f"--map); columns: {', '.join(map(str, df.columns[:12]))}")  # fmt: skip
+    t = pd.to_numeric(df[cmap.time.name], errors="coerce").to_numpy(float)
+    t = t * UNITS[cmap.time.unit][1] * cmap.time.scale + cmap.time.offset
+    out = {}
+    for col in df.columns:
+        v = pd.to_numeric(df[col], errors="coerce").to_numpy(float)
+        out[str(col)] = (t, v)
+    return out
+
+
+def read_mdf(path: Path) -> dict[str, Series]:
+    """The channels of an MDF4 file (asammdf), each with its own master timestamps (s)."""
+    from asammdf import MDF
+
+    try:
+        mdf = MDF(str(path))
+    except Exception as err:  # asammdf raises many types for a bad file
+        raise ReplayError(f"LOG {path}: not a readable MDF4 file ({err})") from None
+    out: dict[str, Series] = {}
+    with mdf:
+        for name in mdf.channels_db:
+            try:
+                sig = mdf.get(name)
+            except Exception:  # noqa: S112 - an ambiguous or non-numeric channel: not ours
+                continue
+            if sig.samples.dtype.kind in "fiub":
+                out[name] = (np.asarray(sig.timestamps, float), np.asarray(sig.samples, float))
+    return out
+
+
+def read_can(path: Path, dbc: Path) -> dict[str, Series]:
+    """The signals of a CAN log (candump .log, .asc, .blf: python-can) decoded with ``dbc``
+    (cantools), each stamped with its frames' times (s). Frames the DBC does not know are
+    skipped."""
+    import can
+    import cantools
+
+    try:
+        db = cantools.database.load_file(str(dbc))
+    except Exception as err:  # cantools raises parser-specific errors
+        raise ReplayError(f"--dbc {dbc}: not a readable DBC file ({err})") from None
+    known = {m.frame_id: m for m in db.messages}
+    stamps: dict[str, list[float]] = {}
+    values: dict[str, list[float]] = {}
+    try:
+        for msg in can.LogReader(str(path)):
+            m = known.get(msg.arbitration_id)
+            if m is None or msg.is_error_frame or msg.is_remote_frame:
+                continue
+            try:
+                dec = m.decode(bytes(msg.data), decode_choices=False)
+            except Exception:  # noqa: S112 - a short or corrupt frame: lost, as on the bus
+                continue
+            for k, v in dec.items():
+                stamps.setdefault(k, []).append(msg.timestamp)
+                values.setdefault(k, []).append(float(v))
+    except (ValueError, OSError) as err:
+        raise ReplayError(f"LOG {path}: not a readable CAN log ({err})") from None
+    return {k: (np.asarray(stamps[k]), np.asarray(values[k])) for k in stamps}
+
+
+def read_log(path: Path, cmap: ChannelMap, dbc: Path | None = None) -> dict[str, Series]:
+    """Any supported log by its suffix: .csv, .mf4/.mdf, or a CAN log (.log, .asc, .blf) with
+    ``dbc``."""
+    suffix = path.suffix.lower()
+    if suffix == ".csv":
+        return read_csv(path, cmap)
+    if suffix in (".mf4", ".mdf"):
+        return read_mdf(path)
+    if suffix in (".log", ".asc", ".blf"):
+        if dbc is None:
+            raise ReplayError(f"--dbc: expected a DBC file to decode the CAN log {path}")
+        return read_can(path, dbc)
+    raise ReplayError(f"LOG {path}: expected a .csv, .mf4 or CAN log (.log, .asc, .blf), "
+                      f"got {suffix or 'no suffix'}")  # fmt: skip
+
+
+def to_si(path: Path, logged: dict[str, Series], cmap: ChannelMap) -> dict[str, Series]:
+    """The ECU inputs (and extras the log has) in SI units, checked present and in range."""
+    out = {}
+    for c, src in cmap.sources.items():
+        if src.name not in logged:
+            raise ReplayError(f"LOG {path}: channel {c} missing: no log channel {src.name!r} "
+                              "(name it in --map [channels])")  # fmt: skip
+        t, v = logged[src.name]
+        si = (
+            v * (UNITS[src.unit][1] * src.scale) + src.offset
+            if (src.unit != CHANNELS[c][1] or src.scale != 1.0 or src.offset != 0.0)
+            else v
+        )
+        lo, hi = CHANNELS[c][2]
+        bad = np.flatnonzero((si < lo) | (si > hi))
+        if bad.size:
+            k = int(bad[0])
+            raise ReplayError(f"LOG {path}: channel {c} (log {src.name!r}, unit {src.unit}) out "
+                              f"of range: {si[k]:.6g} {CHANNELS[c][1]} at t = {t[k]:.6g} s, "
+                              f"expected {lo:g}..{hi:g} {CHANNELS[c][1]} (check its unit and "
+                              "offset in --map)")  # fmt: skip
+        out[c] = (t, si)
+    for c, src in (cmap.extra or {}).items():
+        if src.name in logged:
+            t, v = logged[src.name]
+            out[c] = (t, v * (UNITS[src.unit][1] * src.scale) + src.offset)
+    return out
