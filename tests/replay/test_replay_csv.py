@@ -87,8 +87,8 @@ def test_wrong_unit_is_one_line_naming_the_channel(sim_run, tmp_path):
     log = _foreign(res, tmp_path / "car.csv")
     (tmp_path / "map.toml").write_text(MAP.replace('"WhlSpdRL", unit = "rpm"',
                                                    '"WhlSpdRL", unit = "rad/s"'))  # fmt: skip
-    out = runner.invoke(app, ["replay", str(log), "--controller", "mpc-esc", "--map",
-                              str(tmp_path / "map.toml"), "--out", str(tmp_path / "o")])  # fmt: skip
+    args = ["replay", str(log), "--controller", "mpc-esc", "--map", str(tmp_path / "map.toml")]
+    out = runner.invoke(app, [*args, "--out", str(tmp_path / "o")])
     assert out.exit_code == 2
     assert out.output.count("\n") == 1 and "Traceback" not in out.output
     assert "meas_omega_RL" in out.output and "out of range" in out.output
