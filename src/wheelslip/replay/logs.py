@@ -166,6 +166,21 @@ def read_mdf(path: Path) -> dict[str, Series]:
     return out
 
 
+def write_mdf(t: np.ndarray, channels: dict[str, np.ndarray], path: Path) -> Path:
+    """Write ``channels`` (SI, one array per name) stamped ``t`` (s) as an MDF4 file (one group,
+    float64 samples, units from :data:`CHANNELS`), e.g. the ECU channels of a result.csv."""
+    from asammdf import MDF, Signal
+
+    units = {c: u for c, (_, u, _) in CHANNELS.items()}
+    sigs = [Signal(np.asarray(v, float), np.asarray(t, float), name=c, unit=units.get(c, ""))
+            for c, v in channels.items()]  # fmt: skip
+    mdf = MDF(version="4.10")
+    mdf.append(sigs, comment="wheelslip")
+    mdf.save(str(path), overwrite=True)
+    mdf.close()
+    return path
+
+
 def read_can(path: Path, dbc: Path) -> dict[str, Series]:
     """The signals of a CAN log (candump .log, .asc, .blf: python-can) decoded with ``dbc``
     (cantools), each stamped with its frames' times (s). Frames the DBC does not know are
