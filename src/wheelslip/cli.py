@@ -353,6 +353,10 @@ def export_c(
         typer.Option("--gain-set", help="TOML (e.g. another best.toml) whose MPC gains are "
                      "compiled in as run-time selectable set 1, 2, ... (repeatable)"),
     ] = None,
+    dbc: Annotated[
+        bool, typer.Option("--dbc", help="also write the ECU's CAN database (wheelslip_ecu.dbc) "
+                           "and its C pack/unpack sources (cantools)")
+    ] = False,
 ) -> None:
     """Write the C99 library of the configured controller (sources, Makefile, manifest) to OUT;
     the configuration is --config (e.g. tune-export's best.toml) or a tuning --session."""
@@ -384,6 +388,12 @@ def export_c(
     d = run(cfg, out, controller=controller, check=check, config_file=config or session,
             gain_sets=extra)  # fmt: skip
     checked = " (smoke tests passed)" if check else ""
+    if dbc:
+        from .codegen.dbc import write_c_packers, write_dbc
+
+        write_dbc(d)
+        write_c_packers(d)
+        checked += ", wheelslip_ecu.dbc and its C packers"
     typer.echo(f"wrote {controller} C library to {d}/{checked}")
 
 
