@@ -445,6 +445,75 @@ def replay(
 
 @app.command()
 @user_errors
+def sil(
+    scenario: Annotated[str, typer.Argument(help="scenario name (see `wheelslip scenarios`)")],
+    out: Annotated[Path, typer.Option("--out", help="output directory")],
+    controller: Annotated[
+        str, typer.Option("--controller", help=f"one of: {', '.join(EXPORTABLE)}")
+    ] = "mpc-esc",
+    config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
+    bus: Annotated[
+        str, typer.Option("--bus", help="virtual (loopback TCP bridge) or socketcan:CHANNEL")
+    ] = "virtual",
+    frame_loss: Annotated[
+        float, typer.Option("--frame-loss", help="probability that a data frame is lost (0..1)")
+    ] = 0.0,
+    bus_delay: Annotated[
+        float, typer.Option("--bus-delay", help="bus latency (s), both directions")
+    ] = 0.0,
+    duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
+    seed: Annotated[int | None, typer.Option(help="sensor-noise and frame-loss seed")] = None,
+    compare: Annotated[
+        bool, typer.Option(help="also run `simulate` and print the differences")
+    ] = True,
+) -> None:
+    """Software in the loop: the exported C controller in its own process against the simulator,
+    over a CAN bus; OUT gets result.csv, metrics.json, the .dbc (docs/sil.md)."""
+    from .codegen import find_compiler
+    from .sil.run import run_sil, write_sil_outputs
+    from .sim.config import load_config
+
+    if controller not in EXPORTABLE:
+        _fail(f"--controller: expected one of {', '.join(EXPORTABLE)}, got {controller!r}")
+    if bus != "virtual" and not (bus.startswith("socketcan:") and len(bus) > 10):
+        _fail(f"--bus: expected virtual or socketcan:CHANNEL, got {bus!r}")
+    if not 0.0 <= frame_loss < 1.0:
+        _fail(f"--frame-loss: expected a probability in [0, 1), got {frame_loss}")
+    if not 0.0 <= bus_delay <= 1.0:
+        _fail(f"--bus-delay: expected a latency in seconds in [0, 1], got {bus_delay}")
+    if duration is not None and not duration > 0:
+        _fail(f"--duration: expected a positive number of seconds, got {duration}")
+    _check_seed(seed)
+    if find_compiler() is None:
+        _fail("sil: expected a C compiler (cc, gcc or clang on PATH, or $CC) to build the ECU")
+    from .scenarios import get_scenario
+
+    get_scenario(scenario)
+    cfg = load_config(_config_file(config))
+    paths.output_dir(out)
+    res, stats, wall = run_sil(scenario, controller, cfg, out, bus=bus, frame_loss=frame_loss,
+                               bus_delay=bus_delay, seed=seed, duration=duration)  # fmt: skip
+    m = write_sil_outputs(res, cfg, stats, wall, out)
+    line = (f"sil {scenario} [{controller}, C over {bus}]: {res.t.size} periods in {wall:.2f} s "
+            f"({stats['frames_sent'] / wall:.0f} frames/s), {stats['frames_lost']} frames lost, "
+            f"inverter fallback {stats['inverter_fallback_periods']} periods")  # fmt: skip
+    if m.get("lost_control"):
+        line = f"LOST CONTROL: {line}"
+    if compare and "slip_rms_error" in m:
+        from .sim.metrics import compute_metrics
+        from .sim.runner import simulate as run
+
+        ref = compute_metrics(run(scenario, controller=controller, config=cfg, seed=seed,
+                                  duration=duration), cfg)  # fmt: skip
+        d_rms = 100 * (m["slip_rms_error"] - ref.get("slip_rms_error", float("nan")))
+        d_os = m.get("overshoot_onset_pp", float("nan")) - ref.get("overshoot_onset_pp",
+                                                                   float("nan"))  # fmt: skip
+        line += f"; vs simulate: slip RMS error {d_rms:+.4f} pp, onset overshoot {d_os:+.4f} pp"
+    typer.echo(f"{line} -> {out}/")
+
+
+@app.command()
+@user_errors
 def tune(
     session: Annotated[
         Path, typer.Option("--session", help="session file (SQLite; resumed if it exists)")

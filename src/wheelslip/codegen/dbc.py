@@ -79,7 +79,8 @@ ECU_MESSAGES: tuple[Msg, ...] = (
         Sig("kappa_ref", 0, 16, True, 0.00001, -0.32768, 0.32767, "-", "slip reference"),
         Sig("kappa_hat", 16, 16, True, 0.00001, -0.32768, 0.32767, "-",
             "optimal-slip estimate (ESC)"),
-    ), "slip reference and optimal-slip estimate"),
+        Sig("esc_enabled", 32, 1, False, 1, 0, 1, "", "the ESC is adapting kappa_hat"),
+    ), "slip reference, optimal-slip estimate, ESC state"),
 )  # fmt: skip
 
 

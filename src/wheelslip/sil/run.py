@@ -1,0 +1,247 @@
+"""``wheelslip sil``: the simulator in this process, the exported C controller in another
+(:mod:`wheelslip.sil.ecu`), talking only through a CAN bus (docs/sil.md)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import time
+from collections import deque
+from pathlib import Path
+
+import can
+import numpy as np
+
+from ..codegen import build, generate
+from ..codegen.dbc import ECU_MESSAGES, VEHICLE, checksum, load_db, write_dbc
+from ..errors import WheelslipError
+from ..scenarios import get_scenario
+from ..signals import Command, Measurement
+from ..sim.config import Config, scenario_config
+from ..sim.runner import controller_config_for, simulate
+from .protocol import STOP, TICK, TOCK, clock, clock_time, open_bus
+
+
+class SilError(WheelslipError, RuntimeError):
+    """The SIL run cannot go on (ECU silent or gone, bus closed): names the cause."""
+
+
+class BusController:
+    """The controller as the simulator sees it over the bus: ``step`` sends the period's input
+    frames (DBC scaling; lost with probability ``frame_loss``, delivered ``bus_delay`` s late,
+    rounded up to the next period) and a TICK, waits up to ``timeout`` s for the ECU's TOCK and
+    returns what the inverter applies: the latest valid command frame (checksum right, alive
+    counter moved), or the driver's request once none was valid for ``cmd_timeout`` s."""
+
+    def __init__(self, bus: can.BusABC, *, name: str, ts: float, torque_limits: tuple[float, float],
+                 frame_loss: float = 0.0, bus_delay: float = 0.0, seed: int = 0,
+                 cmd_timeout: float = 0.02, timeout: float = 5.0,
+                 ecu: subprocess.Popen | None = None) -> None:  # fmt: skip
+        self.name = name
+        self.bus, self.ts, self.lim = bus, ts, torque_limits
+        self.loss, self.delay, self.timeout, self.cmd_timeout = (
+            frame_loss,
+            bus_delay,
+            timeout,
+            cmd_timeout,
+        )
+        self.rng = np.random.default_rng(seed)
+        self.ecu = ecu
+        db = load_db()
+        self.inputs = [db.get_message_by_frame_id(m.frame_id) for m in ECU_MESSAGES
+                       if m.sender == VEHICLE]  # fmt: skip
+        self.cmd_msg = db.get_message_by_name("TorqueCommand")
+        self.slip_msg = db.get_message_by_name("SlipStatus")
+        self.k = 0
+        self.out_q: deque = deque()
+        self.in_q: deque = deque()
+        self.stats = {"frames_sent": 0, "frames_lost": 0, "commands_rejected": 0,
+                      "inverter_fallback_periods": 0}  # fmt: skip
+        self._cmd = (0.0, False, 0)
+        self._slip = (0.0, 0.0, 0)
+        self._alive: int | None = None
+        self._t_valid = -math.inf
+        self._fallback = False
+
+    def reset(self) -> None:
+        """The ECU resets itself when it starts; nothing to do on this side."""
+
+    def _lost(self) -> bool:
+        return self.loss > 0 and self.rng.random() < self.loss
+
+    def _due(self, t: float) -> float:
+        # delivered at the first period at or after send + delay (the ECU's task reads once a period)
+        return t + math.ceil(self.delay / self.ts - 1e-9) * self.ts if self.delay > 0 else t
+
+    def _inverter(self, t: float, data: bytes) -> None:
+        dec = self.cmd_msg.decode(data, decode_choices=False)
+        if (
+            dec["checksum"] != checksum(data, self.cmd_msg.frame_id)
+            or dec["alive_counter"] == self._alive
+        ):
+            self.stats["commands_rejected"] += 1
+            return
+        self._alive = dec["alive_counter"]
+        self._cmd = (float(dec["motor_torque_cmd"]), bool(dec["ctrl_active"]), int(dec["mode"]))
+        self._t_valid = t
+
+    def step(self, m: Measurement) -> Command:
+        t = self.k * self.ts
+        self.k += 1
+        vals = {"torque_request": m.torque_request, "brake_pedal": m.brake_pedal,
+                "steering": m.steering, "meas_ax": m.ax, "meas_ay": m.ay,
+                "meas_yaw_rate": m.yaw_rate,
+                **{f"meas_omega_{p}": float(m.wheel_speed[i]) for i, p in enumerate("FL FR RL RR".split())}}  # fmt: skip
+        for msg in self.inputs:
+            self.stats["frames_sent"] += 1
+            if self._lost():
+                self.stats["frames_lost"] += 1
+                continue
+            data = msg.encode({s.name: min(max(vals[s.name], s.minimum), s.maximum) if math.isfinite(vals[s.name]) else 0.0
+                               for s in msg.signals})  # fmt: skip
+            self.out_q.append((self._due(t), msg.frame_id, data))
+        while self.out_q and self.out_q[0][0] <= t + 1e-12:
+            _, fid, data = self.out_q.popleft()
+            self.bus.send(
+                can.Message(arbitration_id=fid, is_extended_id=False, timestamp=t, data=data)
+            )
+        self.bus.send(clock(TICK, t))
+        deadline = time.monotonic() + self.timeout
+        while True:
+            msg = self.bus.recv(timeout=max(0.0, deadline - time.monotonic()))
+            if msg is None:
+                alive = self.ecu is None or self.ecu.poll() is None
+                raise SilError(
+                    f"the ECU process did not answer within {self.timeout} s at "
+                    f"t = {t:.3f} s" + ("" if alive else f" (it exited with {self.ecu.returncode})")
+                )
+            if msg.arbitration_id == TOCK and clock_time(msg) == t:
+                break
+            if msg.arbitration_id in (self.cmd_msg.frame_id, self.slip_msg.frame_id):
+                self.stats["frames_sent"] += 1
+                if self._lost():
+                    self.stats["frames_lost"] += 1
+                    continue
+                self.in_q.append((self._due(t), msg.arbitration_id, bytes(msg.data)))
+        while self.in_q and self.in_q[0][0] <= t + 1e-12:
+            _, fid, data = self.in_q.popleft()
+            if fid == self.cmd_msg.frame_id:
+                self._inverter(t, data)
+            else:
+                d = self.slip_msg.decode(data)
+                self._slip = (float(d["kappa_ref"]), float(d["kappa_hat"]), int(d["esc_enabled"]))
+        self._fallback = t - self._t_valid > self.cmd_timeout + 1e-12
+        if self._fallback:  # no valid command: the inverter hands the torque back to the driver
+            self.stats["inverter_fallback_periods"] += 1
+            req = m.torque_request if math.isfinite(m.torque_request) else 0.0
+            return Command(min(max(req, self.lim[0]), self.lim[1]), False, 0.0)
+        torque, active, _ = self._cmd
+        return Command(torque, active, self._slip[0])
+
+    @property
+    def diagnostics(self) -> dict:
+        """What the bus carries back (kappa_hat, mode) and the inverter's state."""
+        return {"kappa_hat": self._slip[1], "kappa_ref": self._slip[0], "mode_id": self._cmd[2],
+            "esc_enabled": self._slip[2],
+                "inverter_fallback": float(self._fallback),
+                "frames_lost": float(self.stats["frames_lost"])}  # fmt: skip
+
+
+def run_sil(scenario: str, controller: str, cfg: Config, out: Path, *, bus: str = "virtual",
+            frame_loss: float = 0.0, bus_delay: float = 0.0, seed: int | None = None,
+            duration: float | None = None, freeze_alive_at: float | None = None,
+            timeout: float = 5.0):  # fmt: skip
+    """Generate and build the C controller into ``out/c``, write ``out/wheelslip_ecu.dbc``, start
+    the ECU process and simulate ``scenario`` against it; returns (SimResult, bus stats, wall
+    time s). The ECU process is stopped (and killed if it must be) whatever happens."""
+    sc = get_scenario(scenario)
+    ccfg = controller_config_for(scenario_config(cfg, sc))
+    lib = build(generate(ccfg, out / "c", controller=controller))
+    write_dbc(out)
+    srv = None
+    if bus == "virtual":
+        from .tcpbus import listen
+
+        srv, port = listen()
+        srv.settimeout(timeout)
+    cmd = [
+        sys.executable,
+        "-m",
+        "wheelslip.sil.ecu",
+        "--lib",
+        str(lib),
+        "--bus",
+        bus,
+        "--wheel-radius",
+        repr(cfg.vehicle.sensors.wheel_radius),
+        "--timeout",
+        str(timeout),
+    ]
+    if srv is not None:
+        cmd += ["--port", str(port)]
+    if freeze_alive_at is not None:
+        cmd += ["--freeze-alive-at", repr(freeze_alive_at)]
+    ecu = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+    b = None
+    try:
+        if srv is not None:
+            try:
+                sock, _ = srv.accept()
+            except TimeoutError:
+                raise SilError(f"the ECU process did not connect within {timeout} s") from None
+            b = open_bus(bus, sock=sock)
+        else:
+            b = open_bus(bus)
+        ready = b.recv(timeout=timeout)
+        if ready is None or ready.arbitration_id != TOCK:
+            raise SilError(f"the ECU process did not report ready within {timeout} s")
+        v = cfg.vehicle.motor
+        ctrl = BusController(b, name=controller, ts=cfg.simulation.ts, torque_limits=(-v.regen_torque_max, v.torque_max),
+                             frame_loss=frame_loss, bus_delay=bus_delay,
+                             seed=cfg.simulation.seed if seed is None else seed, timeout=timeout, ecu=ecu)  # fmt: skip
+        t0 = time.perf_counter()
+        try:
+            res = simulate(sc, config=cfg, seed=seed, duration=duration, controller_obj=ctrl)
+        except can.CanOperationError as err:
+            raise SilError(f"the bus to the ECU process failed: {err}") from None
+        wall = time.perf_counter() - t0
+        res.meta["sil"] = {
+            "bus": bus,
+            "frame_loss": frame_loss,
+            "bus_delay": bus_delay,
+            "controller": "exported C, separate process",
+        }
+        return res, ctrl.stats, wall
+    finally:
+        if b is not None:
+            try:
+                b.send(clock(STOP, 0.0))
+            except (OSError, can.CanOperationError):
+                pass
+        try:
+            ecu.wait(timeout=2.0)
+        except subprocess.TimeoutExpired:
+            ecu.kill()
+            ecu.wait()
+        if b is not None:
+            b.shutdown()
+        if srv is not None:
+            srv.close()
+        if ecu.stderr is not None:
+            ecu.stderr.close()
+
+
+def write_sil_outputs(res, cfg, stats: dict, wall: float, out: Path) -> dict:
+    """OUT/result.csv, OUT/metrics.json (simulate's keys, plus ``bus``: frame counts, wall time)."""
+    from ..sim.metrics import compute_metrics
+
+    res.to_csv(out / "result.csv")
+    metrics = compute_metrics(res, cfg)
+    metrics["bus"] = {**stats, "wall_time_s": wall, "periods": int(res.t.size),
+                      "frames_per_s_wall": stats["frames_sent"] / wall if wall > 0 else None}  # fmt: skip
+    (out / "metrics.json").write_text(
+        json.dumps(metrics, indent=2, sort_keys=True, default=float) + "\n"
+    )
+    return metrics

@@ -1,0 +1,166 @@
+"""Software in the loop: the exported C controller in its own process against the simulator over
+the loopback CAN bridge; lossless it matches simulate within the issue's bounds, lost and stale
+frames take the bad-input and inverter fallbacks, and no process outlives the other."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from wheelslip.cli import app
+from wheelslip.codegen import find_compiler
+from wheelslip.sil.run import run_sil, write_sil_outputs
+from wheelslip.sil.tcpbus import TcpBus, listen
+from wheelslip.sim.config import load_config
+from wheelslip.sim.metrics import compute_metrics
+from wheelslip.sim.runner import simulate
+
+pytestmark = pytest.mark.skipif(find_compiler() is None, reason="no C compiler for the ECU")
+
+SC, T = "paper-braking-mu-drop", 5.0  # the friction drop at 4 s is inside
+
+
+@pytest.fixture(scope="module")
+def reference():
+    cfg = load_config()
+    res = simulate(SC, controller="mpc-esc", config=cfg, duration=T)
+    return cfg, res, compute_metrics(res, cfg)
+
+
+def test_tcp_bus_carries_frames_both_ways():
+    srv, port = listen()
+    a = TcpBus(port=port)
+    b = TcpBus(sock=srv.accept()[0])
+    a.send(can.Message(arbitration_id=0x123, data=[1, 2, 3], is_extended_id=False, timestamp=1.5))
+    m = b.recv(timeout=1.0)
+    assert (m.arbitration_id, bytes(m.data), m.timestamp) == (0x123, b"\1\2\3", 1.5)
+    assert b.recv(timeout=0.01) is None
+    a.shutdown()
+    with pytest.raises(can.CanOperationError):
+        b.recv(timeout=1.0)
+    b.shutdown()
+    srv.close()
+
+
+def test_lossless_sil_matches_simulate(reference, tmp_path):
+    cfg, ref, mref = reference
+    res, stats, wall = run_sil(SC, "mpc-esc", cfg, tmp_path, duration=T)
+    m = write_sil_outputs(res, cfg, stats, wall, tmp_path)
+    assert stats["frames_lost"] == 0 and stats["inverter_fallback_periods"] == 0
+    assert abs(m["slip_rms_error"] - mref["slip_rms_error"]) * 100 < 0.1
+    assert abs(m["overshoot_onset_pp"] - mref["overshoot_onset_pp"]) < 0.5
+    # not bit-identical: the DBC's scaling quantises every signal (0.1 N m on the command)
+    diff = np.abs(res["motor_torque_cmd"] - ref["motor_torque_cmd"])
+    assert 0 < np.median(diff) < 20
+    assert set(mref) <= set(json.loads((tmp_path / "metrics.json").read_text()))
+    assert (tmp_path / "wheelslip_ecu.dbc").exists() and (tmp_path / "result.csv").exists()
+
+
+def test_lost_frames_hold_then_hand_back_and_the_car_is_kept(reference, tmp_path):
+    cfg, _, _ = reference
+    res, stats, _ = run_sil(SC, "mpc-esc", cfg, tmp_path, duration=T, frame_loss=0.05,
+                            bus_delay=0.005)  # fmt: skip
+    m = compute_metrics(res, cfg)
+    assert 0.03 < stats["frames_lost"] / stats["frames_sent"] < 0.07
+    modes = res["ctrl_mode_id"]
+    assert 2 in modes and 3 in modes  # hold on a lost input, then the driver, as the rules say
+    assert not m["lost_control"]
+
+
+def test_stale_command_frame_hands_the_torque_back_to_the_driver(reference, tmp_path):
+    cfg, _, _ = reference
+    res, stats, _ = run_sil(SC, "mpc-esc", cfg, tmp_path, duration=2.0, freeze_alive_at=1.0)
+    after = res.t > 0.995 + 0.02 + 1e-9  # last fresh frame at 0.995 s, 20 ms inverter timeout
+    assert stats["inverter_fallback_periods"] == int(after.sum())
+    np.testing.assert_allclose(res["motor_torque_cmd"][after], res["torque_request"][after])
+    before = (res.t > 0.5) & (res.t < 1.0)  # the ECU was limiting the regenerative torque
+    assert np.all(res["motor_torque_cmd"][before] > res["torque_request"][before] + 50.0)
+
+
+def test_cli_sil_writes_outputs_and_compares(tmp_path):
+    out = CliRunner().invoke(app, ["sil", SC, "--out", str(tmp_path), "--duration", "1.0"])
+    assert out.exit_code == 0, out.output
+    assert "vs simulate: slip RMS error" in out.output and out.output.count("\n") == 1
+
+
+@pytest.mark.parametrize("args, word", [
+    (["--frame-loss", "1.5"], "--frame-loss"), (["--bus", "udp:x"], "--bus"),
+    (["--controller", "none"], "--controller"), (["--bus-delay", "-1"], "--bus-delay"),
+])  # fmt: skip
+def test_cli_sil_bad_arguments_are_one_line(tmp_path, args, word):
+    out = CliRunner().invoke(app, ["sil", SC, "--out", str(tmp_path), *args])
+    assert out.exit_code == 2 and out.output.count("\n") == 1 and word in out.output
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+def _start_long_sil(tmp_path):
+    exe = [sys.executable, "-c", "from wheelslip.cli import app; app()"]
+    p = subprocess.Popen([*exe, "sil", "paper-esc-cycles", "--out", str(tmp_path), "--no-compare"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        kids = [c for c in _children(p.pid) if "wheelslip.sil.ecu" in
+                Path(f"/proc/{c}/cmdline").read_bytes().decode(errors="replace")]  # fmt: skip
+        if kids and (tmp_path / "wheelslip_ecu.dbc").exists():
+            time.sleep(1.0)  # running
+            return p, kids[0]
+        time.sleep(0.1)
+    p.kill()
+    pytest.fail("the ECU process did not start")
+
+
+def test_kill_9_of_the_ecu_stops_the_simulator_with_one_line(tmp_path):
+    p, ecu = _start_long_sil(tmp_path)
+    os.kill(ecu, signal.SIGKILL)
+    _, err = p.communicate(timeout=30)
+    assert p.returncode == 2
+    assert err.count("\n") == 1 and "ECU" in err and "Traceback" not in err
+
+
+def test_kill_9_of_the_simulator_stops_the_ecu(tmp_path):
+    p, ecu = _start_long_sil(tmp_path)
+    p.send_signal(signal.SIGKILL)
+    p.wait(timeout=10)
+    deadline = time.monotonic() + 10
+    while _alive(ecu) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _alive(ecu)
+
+
+def _vcan() -> str | None:
+    try:
+        can.Bus(interface="socketcan", channel="vcan0").shutdown()
+        return "vcan0"
+    except Exception:  # no SocketCAN here (this machine's kernel refuses vcan)
+        return None
+
+
+@pytest.mark.skipif(_vcan() is None, reason="no SocketCAN vcan0 on this machine")
+def test_sil_over_socketcan(reference, tmp_path):
+    cfg, _, mref = reference
+    res, stats, _ = run_sil(SC, "mpc-esc", cfg, tmp_path, duration=T, bus="socketcan:vcan0")
+    m = compute_metrics(res, cfg)
+    assert abs(m["slip_rms_error"] - mref["slip_rms_error"]) * 100 < 0.1
