@@ -35,10 +35,20 @@ class BusController:
     returns what the inverter applies: the latest valid command frame (checksum right, alive
     counter moved), or the driver's request once none was valid for ``cmd_timeout`` s."""
 
-    def __init__(self, bus: can.BusABC, *, name: str, ts: float, torque_limits: tuple[float, float],
-                 frame_loss: float = 0.0, bus_delay: float = 0.0, seed: int = 0,
-                 cmd_timeout: float = 0.02, timeout: float = 5.0,
-                 ecu: subprocess.Popen | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        bus: can.BusABC,
+        *,
+        name: str,
+        ts: float,
+        torque_limits: tuple[float, float],
+        frame_loss: float = 0.0,
+        bus_delay: float = 0.0,
+        seed: int = 0,
+        cmd_timeout: float = 0.02,
+        timeout: float = 5.0,
+        ecu: subprocess.Popen | None = None,
+    ) -> None:
         self.name = name
         self.bus, self.ts, self.lim = bus, ts, torque_limits
         self.loss, self.delay, self.timeout, self.cmd_timeout = (
@@ -50,15 +60,20 @@ class BusController:
         self.rng = np.random.default_rng(seed)
         self.ecu = ecu
         db = load_db()
-        self.inputs = [db.get_message_by_frame_id(m.frame_id) for m in ECU_MESSAGES
-                       if m.sender == VEHICLE]  # fmt: skip
+        self.inputs = [
+            db.get_message_by_frame_id(m.frame_id) for m in ECU_MESSAGES if m.sender == VEHICLE
+        ]
         self.cmd_msg = db.get_message_by_name("TorqueCommand")
         self.slip_msg = db.get_message_by_name("SlipStatus")
         self.k = 0
         self.out_q: deque = deque()
         self.in_q: deque = deque()
-        self.stats = {"frames_sent": 0, "frames_lost": 0, "commands_rejected": 0,
-                      "inverter_fallback_periods": 0}  # fmt: skip
+        self.stats = {
+            "frames_sent": 0,
+            "frames_lost": 0,
+            "commands_rejected": 0,
+            "inverter_fallback_periods": 0,
+        }
         self._cmd = (0.0, False, 0)
         self._slip = (0.0, 0.0, 0)
         self._alive: int | None = None
@@ -72,7 +87,7 @@ class BusController:
         return self.loss > 0 and self.rng.random() < self.loss
 
     def _due(self, t: float) -> float:
-        # delivered at the first period at or after send + delay (the ECU's task reads once a period)
+        # at the first period at or after send + delay (the ECU's task reads once a period)
         return t + math.ceil(self.delay / self.ts - 1e-9) * self.ts if self.delay > 0 else t
 
     def _inverter(self, t: float, data: bytes) -> None:
@@ -90,17 +105,31 @@ class BusController:
     def step(self, m: Measurement) -> Command:
         t = self.k * self.ts
         self.k += 1
-        vals = {"torque_request": m.torque_request, "brake_pedal": m.brake_pedal,
-                "steering": m.steering, "meas_ax": m.ax, "meas_ay": m.ay,
-                "meas_yaw_rate": m.yaw_rate,
-                **{f"meas_omega_{p}": float(m.wheel_speed[i]) for i, p in enumerate("FL FR RL RR".split())}}  # fmt: skip
+        vals = {
+            "torque_request": m.torque_request,
+            "brake_pedal": m.brake_pedal,
+            "steering": m.steering,
+            "meas_ax": m.ax,
+            "meas_ay": m.ay,
+            "meas_yaw_rate": m.yaw_rate,
+            **{
+                f"meas_omega_{p}": float(m.wheel_speed[i])
+                for i, p in enumerate("FL FR RL RR".split())
+            },
+        }
         for msg in self.inputs:
             self.stats["frames_sent"] += 1
             if self._lost():
                 self.stats["frames_lost"] += 1
                 continue
-            data = msg.encode({s.name: min(max(vals[s.name], s.minimum), s.maximum) if math.isfinite(vals[s.name]) else 0.0
-                               for s in msg.signals})  # fmt: skip
+            data = msg.encode(
+                {
+                    s.name: min(max(vals[s.name], s.minimum), s.maximum)
+                    if math.isfinite(vals[s.name])
+                    else 0.0
+                    for s in msg.signals
+                }
+            )
             self.out_q.append((self._due(t), msg.frame_id, data))
         while self.out_q and self.out_q[0][0] <= t + 1e-12:
             _, fid, data = self.out_q.popleft()
@@ -143,16 +172,30 @@ class BusController:
     @property
     def diagnostics(self) -> dict:
         """What the bus carries back (kappa_hat, mode) and the inverter's state."""
-        return {"kappa_hat": self._slip[1], "kappa_ref": self._slip[0], "mode_id": self._cmd[2],
+        return {
+            "kappa_hat": self._slip[1],
+            "kappa_ref": self._slip[0],
+            "mode_id": self._cmd[2],
             "esc_enabled": self._slip[2],
-                "inverter_fallback": float(self._fallback),
-                "frames_lost": float(self.stats["frames_lost"])}  # fmt: skip
+            "inverter_fallback": float(self._fallback),
+            "frames_lost": float(self.stats["frames_lost"]),
+        }
 
 
-def run_sil(scenario: str, controller: str, cfg: Config, out: Path, *, bus: str = "virtual",
-            frame_loss: float = 0.0, bus_delay: float = 0.0, seed: int | None = None,
-            duration: float | None = None, freeze_alive_at: float | None = None,
-            timeout: float = 5.0):  # fmt: skip
+def run_sil(
+    scenario: str,
+    controller: str,
+    cfg: Config,
+    out: Path,
+    *,
+    bus: str = "virtual",
+    frame_loss: float = 0.0,
+    bus_delay: float = 0.0,
+    seed: int | None = None,
+    duration: float | None = None,
+    freeze_alive_at: float | None = None,
+    timeout: float = 5.0,
+):
     """Generate and build the C controller into ``out/c``, write ``out/wheelslip_ecu.dbc``, start
     the ECU process and simulate ``scenario`` against it; returns (SimResult, bus stats, wall
     time s). The ECU process is stopped (and killed if it must be) whatever happens."""
@@ -198,9 +241,17 @@ def run_sil(scenario: str, controller: str, cfg: Config, out: Path, *, bus: str 
         if ready is None or ready.arbitration_id != TOCK:
             raise SilError(f"the ECU process did not report ready within {timeout} s")
         v = cfg.vehicle.motor
-        ctrl = BusController(b, name=controller, ts=cfg.simulation.ts, torque_limits=(-v.regen_torque_max, v.torque_max),
-                             frame_loss=frame_loss, bus_delay=bus_delay,
-                             seed=cfg.simulation.seed if seed is None else seed, timeout=timeout, ecu=ecu)  # fmt: skip
+        ctrl = BusController(
+            b,
+            name=controller,
+            ts=cfg.simulation.ts,
+            torque_limits=(-v.regen_torque_max, v.torque_max),
+            frame_loss=frame_loss,
+            bus_delay=bus_delay,
+            seed=cfg.simulation.seed if seed is None else seed,
+            timeout=timeout,
+            ecu=ecu,
+        )
         t0 = time.perf_counter()
         try:
             res = simulate(sc, config=cfg, seed=seed, duration=duration, controller_obj=ctrl)
@@ -239,8 +290,12 @@ def write_sil_outputs(res, cfg, stats: dict, wall: float, out: Path) -> dict:
 
     res.to_csv(out / "result.csv")
     metrics = compute_metrics(res, cfg)
-    metrics["bus"] = {**stats, "wall_time_s": wall, "periods": int(res.t.size),
-                      "frames_per_s_wall": stats["frames_sent"] / wall if wall > 0 else None}  # fmt: skip
+    metrics["bus"] = {
+        **stats,
+        "wall_time_s": wall,
+        "periods": int(res.t.size),
+        "frames_per_s_wall": stats["frames_sent"] / wall if wall > 0 else None,
+    }
     (out / "metrics.json").write_text(
         json.dumps(metrics, indent=2, sort_keys=True, default=float) + "\n"
     )
