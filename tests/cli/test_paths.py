@@ -33,9 +33,12 @@ COMMANDS = {
     "tire report": (["tire", "report", "FILE"], {"FILE": "in", "--out": "dir"}),
     "tire fit": (["tire", "fit", "DATA"], {"DATA": "in", "--start": "in", "--out": "file",
                                            "--report": "dir"}),
+    "replay": (["replay", "LOG", "--controller", "mpc"],
+               {"LOG": "in", "--out": "dir", "--config": "in", "--map": "in", "--dbc": "in"}),
+    "sil": (["sil", "launch", "--duration", "0.05"], {"--out": "dir", "--config": "in"}),
 }  # fmt: skip
 
-GOOD = {"SWEEP_FILE": SWEEP, "SESSION": TIR, "FILE": TIR, "DATA": TIR, "--start": TIR}
+GOOD = {"LOG": TIR, "SWEEP_FILE": SWEEP, "SESSION": TIR, "FILE": TIR, "DATA": TIR, "--start": TIR}
 
 
 def _path_params(cmd, prefix=""):

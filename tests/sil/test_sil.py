@@ -61,7 +61,7 @@ def test_lossless_sil_matches_simulate(reference, tmp_path):
     assert abs(m["overshoot_onset_pp"] - mref["overshoot_onset_pp"]) < 0.5
     # not bit-identical: the DBC's scaling quantises every signal (0.1 N m on the command)
     diff = np.abs(res["motor_torque_cmd"] - ref["motor_torque_cmd"])
-    assert 0 < np.median(diff) < 20
+    assert 0 < np.median(diff) < 2.0  # measured 0.18 N m median over the 8 s braking
     assert set(mref) <= set(json.loads((tmp_path / "metrics.json").read_text()))
     assert (tmp_path / "wheelslip_ecu.dbc").exists() and (tmp_path / "result.csv").exists()
 
