@@ -164,3 +164,19 @@ def test_sil_over_socketcan(reference, tmp_path):
     res, stats, _ = run_sil(SC, "mpc-esc", cfg, tmp_path, duration=T, bus="socketcan:vcan0")
     m = compute_metrics(res, cfg)
     assert abs(m["slip_rms_error"] - mref["slip_rms_error"]) * 100 < 0.1
+
+
+def test_the_bus_log_replays_through_python_to_the_c_command(reference, tmp_path):
+    """The whole chain: the C controller over the bus equals the Python controller replaying the
+    logged bus traffic, to the command frame's 0.1 N m scaling."""
+    from wheelslip.replay import replay
+
+    cfg, _, _ = reference
+    res, _, _ = run_sil(SC, "mpc-esc", cfg, tmp_path, duration=2.0)
+    rep = replay(tmp_path / "bus.log", "mpc-esc", cfg, dbc=tmp_path / "wheelslip_ecu.dbc",
+                 scenario=SC)  # fmt: skip
+    n = res.t.size
+    assert rep.columns["t"].size == n
+    np.testing.assert_allclose(rep.logged["motor_torque_cmd"], res["motor_torque_cmd"])
+    diff = np.abs(rep.columns["motor_torque_cmd"] - res["motor_torque_cmd"])
+    assert diff.max() <= 0.05 + 1e-9

@@ -48,6 +48,7 @@ class BusController:
         cmd_timeout: float = 0.02,
         timeout: float = 5.0,
         ecu: subprocess.Popen | None = None,
+        log: can.Listener | None = None,
     ) -> None:
         self.name = name
         self.bus, self.ts, self.lim = bus, ts, torque_limits
@@ -59,6 +60,7 @@ class BusController:
         )
         self.rng = np.random.default_rng(seed)
         self.ecu = ecu
+        self.log = log  # the frames as the car's side of the bus sees them (after loss, delay)
         db = load_db()
         self.inputs = [
             db.get_message_by_frame_id(m.frame_id) for m in ECU_MESSAGES if m.sender == VEHICLE
@@ -133,9 +135,10 @@ class BusController:
             self.out_q.append((self._due(t), msg.frame_id, data))
         while self.out_q and self.out_q[0][0] <= t + 1e-12:
             _, fid, data = self.out_q.popleft()
-            self.bus.send(
-                can.Message(arbitration_id=fid, is_extended_id=False, timestamp=t, data=data)
-            )
+            frame = can.Message(arbitration_id=fid, is_extended_id=False, timestamp=t, data=data)
+            self.bus.send(frame)
+            if self.log is not None:
+                self.log.on_message_received(frame)
         self.bus.send(clock(TICK, t))
         deadline = time.monotonic() + self.timeout
         while True:
@@ -156,6 +159,10 @@ class BusController:
                 self.in_q.append((self._due(t), msg.arbitration_id, bytes(msg.data)))
         while self.in_q and self.in_q[0][0] <= t + 1e-12:
             _, fid, data = self.in_q.popleft()
+            if self.log is not None:
+                self.log.on_message_received(
+                    can.Message(arbitration_id=fid, is_extended_id=False, timestamp=t, data=data)
+                )
             if fid == self.cmd_msg.frame_id:
                 self._inverter(t, data)
             else:
@@ -197,8 +204,9 @@ def run_sil(
     timeout: float = 5.0,
 ):
     """Generate and build the C controller into ``out/c``, write ``out/wheelslip_ecu.dbc``, start
-    the ECU process and simulate ``scenario`` against it; returns (SimResult, bus stats, wall
-    time s). The ECU process is stopped (and killed if it must be) whatever happens."""
+    the ECU process, log the bus to ``out/bus.log`` (candump, replayable with the DBC) and
+    simulate ``scenario`` against it; returns (SimResult, bus stats, wall time s). The ECU
+    process is stopped (and killed if it must be) whatever happens."""
     sc = get_scenario(scenario)
     ccfg = controller_config_for(scenario_config(cfg, sc))
     lib = build(generate(ccfg, out / "c", controller=controller))
@@ -228,6 +236,7 @@ def run_sil(
         cmd += ["--freeze-alive-at", repr(freeze_alive_at)]
     ecu = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
     b = None
+    log = can.Logger(str(out / "bus.log"))
     try:
         if srv is not None:
             try:
@@ -251,6 +260,7 @@ def run_sil(
             seed=cfg.simulation.seed if seed is None else seed,
             timeout=timeout,
             ecu=ecu,
+            log=log,
         )
         t0 = time.perf_counter()
         try:
@@ -276,6 +286,7 @@ def run_sil(
         except subprocess.TimeoutExpired:
             ecu.kill()
             ecu.wait()
+        log.stop()
         if b is not None:
             b.shutdown()
         if srv is not None:
