@@ -353,6 +353,10 @@ def export_c(
         typer.Option("--gain-set", help="TOML (e.g. another best.toml) whose MPC gains are "
                      "compiled in as run-time selectable set 1, 2, ... (repeatable)"),
     ] = None,
+    dbc: Annotated[
+        bool, typer.Option("--dbc", help="also write the ECU's CAN database (wheelslip_ecu.dbc) "
+                           "and its C pack/unpack sources (cantools)")
+    ] = False,
 ) -> None:
     """Write the C99 library of the configured controller (sources, Makefile, manifest) to OUT;
     the configuration is --config (e.g. tune-export's best.toml) or a tuning --session."""
@@ -384,7 +388,128 @@ def export_c(
     d = run(cfg, out, controller=controller, check=check, config_file=config or session,
             gain_sets=extra)  # fmt: skip
     checked = " (smoke tests passed)" if check else ""
+    if dbc:
+        from .codegen.dbc import write_c_packers, write_dbc
+
+        write_dbc(d)
+        write_c_packers(d)
+        checked += ", wheelslip_ecu.dbc and its C packers"
     typer.echo(f"wrote {controller} C library to {d}/{checked}")
+
+
+@app.command()
+@user_errors
+def replay(
+    log: Annotated[Path, typer.Argument(help="log: .csv, .mf4, or a CAN log (.log, .asc, .blf)")],
+    controller: Annotated[
+        str, typer.Option("--controller", help=f"one of: {', '.join(CONTROLLERS)}")
+    ],
+    out: Annotated[Path, typer.Option("--out", help="output directory")],
+    config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
+    channel_map: Annotated[
+        Path | None, typer.Option("--map", help="MAP.toml: a foreign log's channels and units")
+    ] = None,
+    dbc: Annotated[Path | None, typer.Option("--dbc", help="DBC decoding a CAN log")] = None,
+    scenario: Annotated[
+        str | None, typer.Option("--scenario", help="apply this scenario's controller settings")
+    ] = None,
+) -> None:
+    """Replay LOG through the controller: OUT/replay.csv (what it would have commanded, its
+    estimates) and OUT/replay.png; see docs/replay.md."""
+    import numpy as np
+
+    from .replay import load_map, write_outputs
+    from .replay import replay as run
+    from .sim.config import load_config
+
+    if controller not in CONTROLLERS:
+        _fail(f"--controller: expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    paths.input_file(log, "LOG", "a log file (.csv, .mf4, .log, .asc, .blf)")
+    cmap = None if channel_map is None else load_map(
+        paths.input_file(channel_map, "--map", "a MAP.toml file"))  # fmt: skip
+    if dbc is not None:
+        paths.input_file(dbc, "--dbc", "a DBC file")
+    if scenario is not None and not scenario.endswith(".toml"):
+        from .scenarios import get_scenario
+
+        get_scenario(scenario)
+    cfg = load_config(_config_file(config))
+    paths.output_dir(out)
+    rep = run(log, controller, cfg, cmap=cmap, dbc=dbc, scenario=scenario)
+    csv, png = write_outputs(rep, out, f"{log.name} replayed through {controller}")
+    c = rep.columns
+    active = float(np.mean(c["ctrl_active"] > 0.5)) if c["t"].size else 0.0
+    typer.echo(f"replayed {c['t'].size} periods ({c['t'][-1] - c['t'][0]:.3f} s) through "
+               f"{controller}, active {100 * active:.1f} % of the time -> {csv}, {png}")
+
+
+@app.command()
+@user_errors
+def sil(
+    scenario: Annotated[str, typer.Argument(help="scenario name (see `wheelslip scenarios`)")],
+    out: Annotated[Path, typer.Option("--out", help="output directory")],
+    controller: Annotated[
+        str, typer.Option("--controller", help=f"one of: {', '.join(EXPORTABLE)}")
+    ] = "mpc-esc",
+    config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
+    bus: Annotated[
+        str, typer.Option("--bus", help="virtual (loopback TCP bridge) or socketcan:CHANNEL")
+    ] = "virtual",
+    frame_loss: Annotated[
+        float, typer.Option("--frame-loss", help="probability that a data frame is lost (0..1)")
+    ] = 0.0,
+    bus_delay: Annotated[
+        float, typer.Option("--bus-delay", help="bus latency (s), both directions")
+    ] = 0.0,
+    duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
+    seed: Annotated[int | None, typer.Option(help="sensor-noise and frame-loss seed")] = None,
+    compare: Annotated[
+        bool, typer.Option(help="also run `simulate` and print the differences")
+    ] = True,
+) -> None:
+    """Software in the loop: the exported C controller in its own process against the simulator,
+    over a CAN bus; OUT gets result.csv, metrics.json, the .dbc (docs/sil.md)."""
+    from .codegen import find_compiler
+    from .sil.run import run_sil, write_sil_outputs
+    from .sim.config import load_config
+
+    if controller not in EXPORTABLE:
+        _fail(f"--controller: expected one of {', '.join(EXPORTABLE)}, got {controller!r}")
+    if bus != "virtual" and not (bus.startswith("socketcan:") and len(bus) > 10):
+        _fail(f"--bus: expected virtual or socketcan:CHANNEL, got {bus!r}")
+    if not 0.0 <= frame_loss < 1.0:
+        _fail(f"--frame-loss: expected a probability in [0, 1), got {frame_loss}")
+    if not 0.0 <= bus_delay <= 1.0:
+        _fail(f"--bus-delay: expected a latency in seconds in [0, 1], got {bus_delay}")
+    if duration is not None and not duration > 0:
+        _fail(f"--duration: expected a positive number of seconds, got {duration}")
+    _check_seed(seed)
+    if find_compiler() is None:
+        _fail("sil: expected a C compiler (cc, gcc or clang on PATH, or $CC) to build the ECU")
+    from .scenarios import get_scenario
+
+    get_scenario(scenario)
+    cfg = load_config(_config_file(config))
+    paths.output_dir(out)
+    res, stats, wall = run_sil(scenario, controller, cfg, out, bus=bus, frame_loss=frame_loss,
+                               bus_delay=bus_delay, seed=seed, duration=duration)  # fmt: skip
+    m = write_sil_outputs(res, cfg, stats, wall, out)
+    line = (f"sil {scenario} [{controller}, C over {bus}]: {res.t.size} periods in {wall:.2f} s "
+            f"({stats['frames_sent'] / wall:.0f} frames/s), {stats['frames_lost']} frames lost, "
+            f"inverter fallback {stats['inverter_fallback_periods']} periods")  # fmt: skip
+    if m.get("lost_control"):
+        line = f"LOST CONTROL: {line}"
+    if compare and "slip_rms_error" in m:
+        from .sim.metrics import compute_metrics
+        from .sim.runner import simulate as run
+
+        ref = compute_metrics(run(scenario, controller=controller, config=cfg, seed=seed,
+                                  duration=duration), cfg)  # fmt: skip
+        d_rms = 100 * (m["slip_rms_error"] - ref.get("slip_rms_error", float("nan")))
+        d_os = m.get("overshoot_onset_pp", float("nan")) - ref.get("overshoot_onset_pp",
+                                                                   float("nan"))  # fmt: skip
+        line += f"; vs simulate: slip RMS error {d_rms:+.4f} pp, onset overshoot {d_os:+.4f} pp"
+    typer.echo(f"{line} -> {out}/")
 
 
 @app.command()
