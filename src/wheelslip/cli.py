@@ -410,6 +410,11 @@ def tune(
     bounds: Annotated[
         list[str] | None, typer.Option("--bounds", help="NAME=LOWER:UPPER, repeatable (P, Q, N)")
     ] = None,
+    param: Annotated[
+        list[str] | None,
+        typer.Option("--param", help="PATH=LOWER:UPPER[:int][:log], repeatable: the tuned "
+                     "configuration fields (default controller.mpc.P, Q, N)"),
+    ] = None,
     config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
     host: Annotated[
         str, typer.Option(help="address for --web (not loopback: reachable by others)")
@@ -420,8 +425,8 @@ def tune(
         bool, typer.Option("--open/--no-open", help="open the browser / image viewer")
     ] = True,
 ) -> None:
-    """Tune the MPC's P, Q, N with C-GLISp: a person compares runs (--web, --terminal) or a
-    virtual engineer does (--oracle NAME). Every answer is saved in SESSION at once; the same
+    """Tune configuration fields (default the MPC's P, Q, N) with C-GLISp: a person compares
+    runs (--web, --terminal) or a virtual engineer does (--oracle NAME). Every answer is saved in SESSION at once; the same
     command resumes it."""
     from .tune.app import tune as run
 
@@ -430,8 +435,8 @@ def tune(
     _config_file(config)
     run(
         session, web=web, terminal=terminal, oracle=oracle, iterations=iterations, seed=seed,
-        scenario=scenario, duration=duration, n_initial=n_initial, bounds=bounds, config=config,
-        host=host, port=port, workers=workers, open_browser=open_viewer, say=typer.echo,
+        scenario=scenario, duration=duration, n_initial=n_initial, bounds=bounds, params=param,
+        config=config, host=host, port=port, workers=workers, open_browser=open_viewer, say=typer.echo,
     )  # fmt: skip
 
 

@@ -55,6 +55,7 @@ def tune(
     duration: float | None = None,
     n_initial: int | None = None,
     bounds: Sequence[str] | None = None,
+    params: Sequence[str] | None = None,
     config: Path | None = None,
     host: str = "127.0.0.1",
     port: int = 8765,
@@ -65,6 +66,7 @@ def tune(
 ) -> dict[str, Any]:
     """Run or resume the tuning session in ``session`` with one interface.
 
+    ``params`` are ``--param PATH=LOWER:UPPER[:int][:log]`` items (default: the MPC's P, Q, N).
     Options left at None take the stored values when resuming (and the defaults for a new
     session); given ones must match the stored ones. Without ``web``/``terminal``/``oracle`` the
     interface the session was last used with is taken (``web`` for a new session).
@@ -81,9 +83,19 @@ def tune(
 
         get_oracle(oracle)  # refuse an unknown name before touching the file
     given: dict[str, Any] = {}
+    if params and bounds:
+        raise TunerError("--bounds: expected either --param or --bounds (--bounds sets P, Q, N; "
+                         "give their ranges with --param instead)")  # fmt: skip
     b = parse_bounds(bounds)
     if b is not None:
         given["lower"], given["upper"] = b
+    if params:
+        from wheelslip.tune.params import check_with_config, parse_params
+
+        ps = parse_params(params)
+        check_with_config(ps, None if config is None else str(Path(config).resolve()))
+        given.update(names=ps.names, lower=ps.lower, upper=ps.upper, integer=ps.integer,
+                     log=ps.log)  # fmt: skip
     for key, value in (("iterations", iterations), ("seed", seed), ("scenario", scenario),
                        ("duration", duration), ("n_initial", n_initial)):  # fmt: skip
         if value is not None:

@@ -127,6 +127,8 @@ class CGLISp:
         Bounds of the tuned parameters in user units (``lower < upper``).
     integer : iterable of int
         Indices of integer parameters (e.g. a prediction horizon); their bounds must be integral.
+    log : iterable of int
+        Indices of parameters searched on a logarithmic scale (positive bounds).
     n_initial : int
         Size of the Latin-hypercube initial design (>= 2).
     max_evals : int
@@ -157,6 +159,7 @@ class CGLISp:
         upper,
         *,
         integer: Iterable[int] = (),
+        log: Iterable[int] = (),
         n_initial: int = 13,
         max_evals: int = 50,
         seed: int = 0,
@@ -168,14 +171,14 @@ class CGLISp:
         thetas: Sequence[float] | None = None,
         scale_delta: bool | None = None,
     ) -> None:
-        integer = tuple(integer)
+        integer, log = tuple(integer), tuple(log)
         self._config = dict(
-            lower=lower, upper=upper, integer=integer, n_initial=n_initial,
+            lower=lower, upper=upper, integer=integer, log=log, n_initial=n_initial,
             max_evals=max_evals, seed=seed, delta=delta, sepvalue=sepvalue,
             eps_delta_f=eps_delta_f, rbf_epsilon=rbf_epsilon, calibrate=calibrate,
             thetas=thetas, scale_delta=scale_delta,
         )
-        self.box = Box(lower, upper, integer)
+        self.box = Box(lower, upper, integer, log)
         for name, v, lo in (("n_initial", n_initial, 2), ("seed", seed, 0)):
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < lo:
                 raise TunerError(f"{name}: expected an integer >= {lo}, received {v!r}")

@@ -3,7 +3,8 @@
 C-GLISp works in scaled variables ``s = (x - d0) / dd`` with ``d0 = (ub + lb) / 2`` and
 ``dd = (ub - lb) / 2``, so every variable lives in [-1, 1]. Integer variables are rounded in user
 units (``x`` becomes an exact integer) and mapped back, so a scaled point is always the image of
-a point the user can actually run.
+a point the user can actually run. Log-scaled variables are scaled in ``log(x)`` (positive
+bounds) and rounded to 12 significant digits, so the round trip through user units is exact.
 """
 
 from __future__ import annotations
@@ -26,9 +27,11 @@ class Box:
         integral bounds.
     integer : iterable of int
         Indices of the variables restricted to integer values.
+    log : iterable of int
+        Indices of the variables scaled logarithmically (positive bounds).
     """
 
-    def __init__(self, lower, upper, integer: Iterable[int] = ()) -> None:
+    def __init__(self, lower, upper, integer: Iterable[int] = (), log: Iterable[int] = ()) -> None:
         lb = np.atleast_1d(np.asarray(lower, dtype=float))
         ub = np.atleast_1d(np.asarray(upper, dtype=float))
         if lb.ndim != 1 or ub.ndim != 1 or lb.shape != ub.shape or lb.size == 0:
@@ -58,11 +61,23 @@ class Box:
                     f"received lower={lb[k]:g} upper={ub[k]:g}"
                 )
             mask[int(k)] = True
+        logmask = np.zeros(lb.size, dtype=bool)
+        for k in log:
+            if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 0 <= k < lb.size:
+                raise TunerError(f"log: expected variable indices in [0, {lb.size - 1}], "
+                                 f"received {k!r}")  # fmt: skip
+            if lb[k] <= 0.0:
+                raise TunerError(f"bounds[{int(k)}]: a log-scaled variable needs lower > 0, "
+                                 f"received lower={lb[k]:g}")  # fmt: skip
+            logmask[int(k)] = True
         self.lower = lb
         self.upper = ub
         self.integer = mask
-        self.center = (ub + lb) / 2.0
-        self.half = (ub - lb) / 2.0
+        self.log = logmask
+        tl, tu = np.where(logmask, np.log(np.where(logmask, lb, 1.0)), lb), np.where(
+            logmask, np.log(np.where(logmask, ub, 1.0)), ub)  # fmt: skip
+        self.center = (tu + tl) / 2.0
+        self.half = (tu - tl) / 2.0
 
     @property
     def dim(self) -> int:
@@ -71,11 +86,20 @@ class Box:
 
     def to_unit(self, x: np.ndarray) -> np.ndarray:
         """User units -> scaled [-1, 1] (works row-wise on arrays of points)."""
-        return (np.asarray(x, dtype=float) - self.center) / self.half
+        x = np.asarray(x, dtype=float)
+        if self.log.any():
+            x = x.copy()
+            x[..., self.log] = np.log(x[..., self.log])
+            s = (x - self.center) / self.half
+            s[..., self.log] = np.clip(s[..., self.log], -1.0, 1.0)  # log(exp(.)) rounding
+            return s
+        return (x - self.center) / self.half
 
     def from_unit(self, s: np.ndarray) -> np.ndarray:
         """Scaled -> user units, clipped to the box and with integer variables rounded."""
         x = np.asarray(s, dtype=float) * self.half + self.center
+        if self.log.any():
+            x[..., self.log] = _significant(np.exp(x[..., self.log]))
         x = np.clip(x, self.lower, self.upper)
         if self.integer.any():
             x[..., self.integer] = np.round(x[..., self.integer])
@@ -84,6 +108,11 @@ class Box:
     def project(self, s: np.ndarray) -> np.ndarray:
         """Nearest scaled point the user can run: round trip through user units."""
         return self.to_unit(self.from_unit(s))
+
+
+def _significant(v: np.ndarray) -> np.ndarray:
+    """``v`` rounded to 12 significant digits (idempotent: the same decimal, the same float)."""
+    return np.vectorize(lambda a: float(f"{a:.12g}"), otypes=[float])(v)
 
 
 def latin_hypercube(box: Box, n: int, rng: np.random.Generator) -> np.ndarray:

@@ -1,7 +1,8 @@
 """Candidate -> closed-loop run -> metrics and small plot-ready arrays, with prefetching.
 
-The tuned parameters are the MPC's ``P``, ``Q`` (weights on the slip velocity) and ``N``
-(prediction horizon, samples). A candidate is simulated on the tuning manoeuvre with the
+The tuned parameters are by default the MPC's ``P``, ``Q`` (weights on the slip velocity) and
+``N`` (prediction horizon, samples); any numeric configuration field can be tuned
+(:mod:`wheelslip.tune.params`). A candidate is simulated on the tuning manoeuvre with the
 ``mpc-esc`` stack; a run that diverges is an unstable (infeasible) candidate, not an error.
 
 :class:`Evaluator` runs simulations in a pool of worker processes (the closed loop is a Python
@@ -79,6 +80,10 @@ class EvalSpec:
         Controller stack the candidate parameters go into.
     config_path : str or None
         TOML configuration the candidate overrides are merged into (package defaults if None).
+    names : tuple of str
+        Tuned parameters (see :mod:`wheelslip.tune.params`), in the candidate's order.
+    integer : tuple of int
+        Indices of the integer parameters.
     """
 
     scenario: str = DEFAULT_SCENARIO
@@ -86,17 +91,17 @@ class EvalSpec:
     duration: float | None = None
     controller: str = DEFAULT_CONTROLLER
     config_path: str | None = None
+    names: tuple[str, ...] = PARAMETERS
+    integer: tuple[int, ...] = DEFAULT_INTEGER
 
 
-def candidate_overrides(x: Sequence[float]) -> dict[str, Any]:
-    """Configuration overrides that put candidate ``x = (P, Q, N)`` into the MPC."""
-    if len(x) != len(PARAMETERS):
-        raise TunerError(f"candidate: expected {len(PARAMETERS)} values (P, Q, N), received "
-                         f"{len(x)}")  # fmt: skip
-    p, q, n = (float(v) for v in x)
-    if n != round(n):
-        raise TunerError(f"candidate N: expected an integer number of samples, received {n}")
-    return {"controller": {"mpc": {"P": p, "Q": q, "N": int(round(n))}}}
+def candidate_overrides(x: Sequence[float], names: Sequence[str] = PARAMETERS,
+                        integer: Sequence[int] = DEFAULT_INTEGER) -> dict[str, Any]:  # fmt: skip
+    """Configuration overrides that put candidate ``x`` (values of ``names``) into the
+    configuration (default: the MPC's P, Q, N)."""
+    from wheelslip.tune.params import overrides
+
+    return overrides(names, x, integer)
 
 
 @dataclass
@@ -106,7 +111,7 @@ class Evaluation:
     Attributes
     ----------
     x : tuple of float
-        Candidate (P, Q, N).
+        Candidate (values of the tuned parameters).
     metrics : dict
         Closed-loop metrics (``wheelslip.sim.metrics.compute_metrics`` plus
         ``oscillation_index``); empty when the run diverged.
@@ -158,14 +163,15 @@ def oscillation_index(torque_cmd: np.ndarray, active: np.ndarray, ts: float,
 
 
 @lru_cache(maxsize=8)
-def _base_config(config_path: str | None, x: tuple[float, ...]):
+def _base_config(config_path: str | None, x: tuple[float, ...], names: tuple[str, ...],
+                 integer: tuple[int, ...]):  # fmt: skip
     from wheelslip.sim.config import load_config
 
-    return load_config(config_path, overrides=candidate_overrides(x))
+    return load_config(config_path, overrides=candidate_overrides(x, names, integer))
 
 
 def evaluate(x: Sequence[float], spec: EvalSpec = EvalSpec()) -> Evaluation:
-    """Simulate candidate ``x = (P, Q, N)`` and compute its metrics and traces.
+    """Simulate candidate ``x`` (values of ``spec.names``) and compute its metrics and traces.
 
     A :class:`~wheelslip.errors.SimulationDiverged` run is returned as an Evaluation with
     ``diverged`` set (an unstable candidate), not raised.
@@ -174,7 +180,7 @@ def evaluate(x: Sequence[float], spec: EvalSpec = EvalSpec()) -> Evaluation:
     from wheelslip.sim.runner import simulate
 
     x = tuple(float(v) for v in x)
-    cfg = _base_config(spec.config_path, x)
+    cfg = _base_config(spec.config_path, x, tuple(spec.names), tuple(spec.integer))
     t0 = time.perf_counter()
     try:
         res = simulate(spec.scenario, controller=spec.controller, config=cfg, seed=spec.seed,

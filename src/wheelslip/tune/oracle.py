@@ -191,11 +191,25 @@ REPORT_METRICS = ("slip_rms_error", "overshoot_onset_pp", "overshoot_mu_change_p
                   "settling_time_s", "torque_rate_rms_Nmps", "oscillation_index")  # fmt: skip
 
 
+def reference_point(spec) -> tuple[float, ...]:
+    """What the session's best is compared with: the paper's value of P, Q, N and the
+    configuration's (hand-set) value of any other tuned parameter."""
+    from wheelslip.sim.config import load_config
+    from wheelslip.tune.evaluate import PARAMETERS
+    from wheelslip.tune.params import config_value
+
+    cfg = load_config(spec.config_path)
+    paper = dict(zip(PARAMETERS, PAPER_VALUES, strict=True))
+    return tuple(paper[n] if n in paper else config_value(cfg, n) for n in spec.names)
+
+
 def compare_with_paper(session, oracle: Oracle | str, evaluator: Evaluator) -> dict[str, Any]:
-    """The session's current best next to the paper's (250, 250, 1450), on the session's
-    scenario: parameters, metrics, oracle scores, feasibility and the oracle's preference."""
+    """The session's current best next to the reference (:func:`reference_point`: the paper's
+    250, 250, 1450 for P, Q, N), on the session's scenario: parameters, metrics, oracle scores,
+    feasibility and the oracle's preference."""
     o = get_oracle(oracle) if isinstance(oracle, str) else oracle
-    paper = evaluator.result(PAPER_VALUES)
+    ref = reference_point(session.spec)
+    paper = evaluator.result(ref)
     found = evaluator.result(session.best)
     names = tuple(session.spec.names)
     pref = o.prefer(paper, found)
@@ -208,7 +222,7 @@ def compare_with_paper(session, oracle: Oracle | str, evaluator: Evaluator) -> d
         "seed": session.spec.seed,
         "scenario": session.spec.scenario,
         "found": dict(zip(names, found.x, strict=True)),
-        "paper": dict(zip(names, PAPER_VALUES, strict=True)),
+        "paper": dict(zip(names, ref, strict=True)),
         "metrics": {"found": found.metrics, "paper": paper.metrics},
         "score": {"found": _finite(o.score(found)), "paper": _finite(o.score(paper))},
         "feasible": {"found": o.feasible(found), "paper": o.feasible(paper)},
@@ -284,20 +298,27 @@ def format_comparison(result: Mapping[str, Any]) -> str:
     """Plain-text table of :func:`paper_vs_oracle`'s result; both columns are our simulation of
     the tuning manoeuvre, with the found and with the paper's P, Q, N."""
     f, p = result["found"], result["paper"]
+    pqn = list(f) == ["P", "Q", "N"]
+    heads = (FOUND_COLUMN, PAPER_COLUMN) if pqn else ("found", "paper / config")
     lines = [
         f"oracle {result['oracle']!r}, {result['iterations']} comparisons, seed {result['seed']}, "
         f"scenario {result['scenario']} (both columns simulated here)",
-        f"{'':34s} {FOUND_COLUMN:>15s} {PAPER_COLUMN:>15s}",
-        f"{'P, Q, N':34s} {_pqn(f):>15s} {_pqn(p):>15s}",
+        f"{'':34s} {heads[0]:>15s} {heads[1]:>15s}",
+        f"{', '.join(short(n) for n in f):34s} {_values(f):>15s} {_values(p):>15s}",
     ]
     for label, fv, pv in display_rows(result):
         lines.append(f"{label:34s} {_fmt(fv):>15s} {_fmt(pv):>15s}")
-    lines.append(f"oracle prefers: {result['preference']} P, Q, N")
+    lines.append(f"oracle prefers: {result['preference']} {', '.join(short(n) for n in f)}")
     return "\n".join(lines)
 
 
-def _pqn(d: Mapping[str, float]) -> str:
-    return f"{d['P']:.0f}, {d['Q']:.0f}, {d['N']:.0f}"
+def _values(d: Mapping[str, float]) -> str:
+    return ", ".join(f"{v:.4g}" for v in d.values())
+
+
+def short(name: str) -> str:
+    """Last component of a parameter path (``controller.esc.gain`` -> ``gain``)."""
+    return name.rsplit(".", 1)[-1]
 
 
 def _fmt(v: Any) -> str:

@@ -105,7 +105,9 @@ class SessionSpec:
     n_initial : int
         Size of the optimiser's initial design.
     names : tuple of str
-        Names of the variables.
+        Names of the variables (configuration paths; ``P``, ``Q``, ``N`` for the MPC's).
+    log : tuple of int
+        Indices of the log-scaled variables.
     """
 
     lower: tuple[float, ...] = DEFAULT_LOWER
@@ -119,6 +121,7 @@ class SessionSpec:
     controller: str = DEFAULT_CONTROLLER
     config_path: str | None = None
     names: tuple[str, ...] = PARAMETERS
+    log: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         lo = tuple(float(v) for v in self.lower)
@@ -127,6 +130,7 @@ class SessionSpec:
         object.__setattr__(self, "upper", hi)
         object.__setattr__(self, "integer", tuple(sorted(int(i) for i in self.integer)))
         object.__setattr__(self, "names", tuple(self.names))
+        object.__setattr__(self, "log", tuple(sorted(int(i) for i in self.log)))
         if not (len(lo) == len(hi) == len(self.names)):
             raise TunerError(f"bounds: expected {len(self.names)} lower and upper values "
                              f"({', '.join(self.names)}), received {len(lo)} and {len(hi)}")
@@ -159,11 +163,13 @@ class SessionSpec:
     @property
     def eval_spec(self) -> EvalSpec:
         """The runs' specification."""
-        return EvalSpec(self.scenario, self.seed, self.duration, self.controller, self.config_path)
+        return EvalSpec(self.scenario, self.seed, self.duration, self.controller, self.config_path,
+                        self.names, self.integer)  # fmt: skip
 
     def optimizer(self) -> CGLISp:
         """A fresh optimiser for this session."""
-        return CGLISp(self.lower, self.upper, integer=self.integer, n_initial=self.n_initial,
+        return CGLISp(self.lower, self.upper, integer=self.integer, log=self.log,
+                      n_initial=self.n_initial,
                       max_evals=self.max_evals, seed=self.seed)  # fmt: skip
 
     def to_meta(self) -> dict[str, Any]:
@@ -175,7 +181,7 @@ class SessionSpec:
     def from_meta(cls, meta: dict[str, Any]) -> SessionSpec:
         """The spec stored in a session's meta table."""
         kw = {k: meta[k] for k in cls.__dataclass_fields__ if k in meta}
-        for k in ("lower", "upper", "integer", "names"):
+        for k in ("lower", "upper", "integer", "names", "log"):
             if k in kw:
                 kw[k] = tuple(kw[k])
         return cls(**kw)
@@ -183,7 +189,8 @@ class SessionSpec:
 
 #: Fields of SessionSpec a resume must match (when given), with the option that sets them.
 CHECKED_FIELDS = {
-    "names": "parameters", "lower": "bounds", "upper": "bounds", "integer": "integer variables",
+    "names": "--param", "lower": "--param/--bounds", "upper": "--param/--bounds",
+    "integer": "--param :int", "log": "--param :log",
     "scenario": "--scenario", "seed": "--seed", "iterations": "--iterations",
     "n_initial": "--n-initial", "duration": "--duration", "controller": "controller",
     "config_path": "--config",
@@ -290,10 +297,17 @@ class TuningSession:
         want = dict(given)
         if spec is not None:
             want = {**asdict(spec), **given}
+        if "names" in want and tuple(want["names"]) != stored.names:
+            con.close()
+            raise SessionError(
+                f"session {path}: created with parameters {', '.join(stored.names)}, requested "
+                f"{', '.join(want['names'])} (--param); resume without --param or start a new "
+                f"session file"
+            )
         for key, value in want.items():
             if value is None and key in ("duration", "config_path") and key not in given:
                 continue
-            if key in ("lower", "upper", "integer", "names"):
+            if key in ("lower", "upper", "integer", "names", "log"):
                 try:
                     value = getattr(SessionSpec(**{**asdict(stored), key: value}), key)
                 except TunerError:
@@ -657,7 +671,7 @@ class TuningSession:
 
     def best_config_data(self) -> dict[str, Any] | None:
         """The configuration the best sample ran with, as TOML data: the session's ``--config``
-        (a relative tire file made absolute) with the best P, Q, N; None before comparison 1."""
+        (a relative tire file made absolute) with the best tuned values; None before comparison 1."""
         from wheelslip.config import deep_merge, read_toml
         from wheelslip.tune.evaluate import candidate_overrides
 
@@ -670,7 +684,8 @@ class TuningSession:
             tire = data.get("tire")
             if isinstance(tire, dict) and tire.get("file") and not Path(tire["file"]).is_absolute():
                 tire["file"] = str(Path(self.spec.config_path).resolve().parent / tire["file"])
-        return deep_merge(data, candidate_overrides(tuple(best)))
+        return deep_merge(data, candidate_overrides(tuple(best), self.spec.names,
+                                                    self.spec.integer))  # fmt: skip
 
     def export_best_toml(self, path: str | Path) -> Path | None:
         """Write :meth:`best_config_data` as a configuration file (for ``simulate --config``,
@@ -681,11 +696,11 @@ class TuningSession:
         if data is None:
             return None
         path = Path(path)
-        head = (f"# wheelslip: the best P, Q, N of tuning session {self.path.name} after "
+        head = (f"# wheelslip: the best {', '.join(self.spec.names)} of tuning session {self.path.name} after "
                 f"{self.n_answered} of {self.spec.iterations} comparisons\n"
                 f"# (scenario {self.spec.scenario}, configuration "
                 f"{self.spec.config_path or 'the package defaults'}).\n"
-                "# Use: wheelslip export-c --config best.toml --out ecu/\n\n")  # fmt: skip
+                "# Use: wheelslip simulate / sweep / export-c --config best.toml\n\n")  # fmt: skip
         path.write_text(head + tomli_w.dumps(data))
         return path
 

@@ -17,7 +17,7 @@ function fmt(v, digits) {
 }
 
 function paramText(p) {
-  return Object.entries(p).map(([k, v]) => `${k}=${Number.isInteger(v) ? v : v.toFixed(1)}`).join("  ");
+  return Object.entries(p).map(([k, v]) => `${k}=${Number.isInteger(v) ? v : Number(v.toPrecision(4))}`).join("  ");
 }
 
 // ---------------------------------------------------------------- plots
@@ -264,8 +264,8 @@ function drawCandidate(which, c, keyMetrics) {
 
 function drawConvergence(s) {
   const c = s.convergence, canvas = $("convergence"), ctx = canvas.getContext("2d");
-  const colors = ["#1f77b4", "#d62728", "#2ca02c"];
-  const series = s.names.map((n, j) => ({ label: `${n} (0..1 of bounds)`, color: colors[j % 3], width: 1.5,
+  const colors = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2"];
+  const series = s.names.map((n, j) => ({ label: `${n} (0..1 of bounds)`, color: colors[j % colors.length], width: 1.5,
     y: c[n].map((v) => (v - s.lower[j]) / (s.upper[j] - s.lower[j])) }));
   if (c.k.length < 2) { ctx.clearRect(0, 0, canvas.width, canvas.height); ctx.fillText("after two answers", 200, 100); return; }
   const saved = view.zoom, hover = view.hoverT;

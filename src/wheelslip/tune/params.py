@@ -1,0 +1,150 @@
+"""The tuned parameters: dotted configuration paths (as in sweep files) with bounds and scales.
+
+``wheelslip tune --param controller.esc.gain=10:300 --param controller.mpc.N=10:2000:int
+--param controller.esc.amplitude=0.002:0.01:log`` tunes any numeric configuration field. Paths are
+checked by the sweep's :func:`~wheelslip.sweep.spec.check_parameter_path` (one validator for both);
+the MPC's ``P``, ``Q``, ``N`` keep their short names (the default set, and old session files).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from wheelslip.errors import ConfigError, TunerError
+
+#: Short names of the default set -> their configuration paths.
+ALIASES = {"P": "controller.mpc.P", "Q": "controller.mpc.Q", "N": "controller.mpc.N"}
+#: Scale suffixes of ``--param``.
+SCALES = ("int", "log")
+
+
+def config_path(name: str) -> str:
+    """The dotted configuration path of a tuned parameter (``P`` -> ``controller.mpc.P``)."""
+    return ALIASES.get(name, name)
+
+
+def short_name(path: str) -> str:
+    """The name a session stores: the alias for the MPC's P, Q, N, the path otherwise."""
+    for k, v in ALIASES.items():
+        if v == path:
+            return k
+    return path
+
+
+@dataclass(frozen=True)
+class ParamSet:
+    """Names, bounds (user units), integer and log-scaled indices of the tuned parameters."""
+
+    names: tuple[str, ...]
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    integer: tuple[int, ...]
+    log: tuple[int, ...]
+
+
+def parse_param(item: str) -> tuple[str, float, float, set[str]]:
+    """``PATH=LOWER:UPPER[:int][:log]`` -> (name, lower, upper, scales); TunerError otherwise."""
+    from wheelslip.sweep.spec import check_parameter_path
+
+    form = "expected PATH=LOWER:UPPER[:int][:log], e.g. controller.esc.gain=10:300"
+    path, sep, rng = item.partition("=")
+    path = path.strip()
+    parts = rng.split(":")
+    if not sep or not path or len(parts) < 2:
+        raise TunerError(f"--param: {form}, received {item!r}")
+    path = config_path(path)
+    if path.split(".")[0] == "faults":
+        raise TunerError(f"--param {path}: expected a configuration field (faults are sweep-only)")
+    try:
+        check_parameter_path(path)
+    except ValueError as err:
+        raise TunerError(f"--param {path}: {err}") from None
+    scales = {p.strip() for p in parts[2:]}
+    if not scales <= set(SCALES):
+        raise TunerError(f"--param {path}: expected scales from {', '.join(SCALES)}, received "
+                         f"{':'.join(parts[2:])!r}")  # fmt: skip
+    try:
+        lo, hi = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise TunerError(f"--param {path}: {form}, received bounds {rng!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise TunerError(f"--param {path}: expected finite LOWER < UPPER, received {lo:g}:{hi:g}")
+    if "int" in scales and (lo != round(lo) or hi != round(hi)):
+        raise TunerError(f"--param {path}: an :int parameter needs integral bounds, received "
+                         f"{lo:g}:{hi:g}")  # fmt: skip
+    if "log" in scales and lo <= 0.0:
+        raise TunerError(f"--param {path}: a :log parameter needs LOWER > 0, received {lo:g}")
+    return short_name(path), lo, hi, scales
+
+
+def parse_params(items: Sequence[str]) -> ParamSet:
+    """The parameter set of repeated ``--param`` options (each path at most once)."""
+    names: list[str] = []
+    lower: list[float] = []
+    upper: list[float] = []
+    integer: list[int] = []
+    log: list[int] = []
+    for item in items:
+        name, lo, hi, scales = parse_param(item)
+        if name in names:
+            raise TunerError(f"--param {config_path(name)}: expected each parameter once, "
+                             f"received it twice")  # fmt: skip
+        if "int" in scales:
+            integer.append(len(names))
+        if "log" in scales:
+            log.append(len(names))
+        names.append(name)
+        lower.append(lo)
+        upper.append(hi)
+    return ParamSet(tuple(names), tuple(lower), tuple(upper), tuple(integer), tuple(log))
+
+
+def overrides(names: Sequence[str], x: Sequence[float],
+              integer: Sequence[int] = ()) -> dict[str, Any]:  # fmt: skip
+    """Nested configuration overrides that put the values ``x`` at the paths of ``names``
+    (integer parameters as ``int``)."""
+    if len(x) != len(names):
+        raise TunerError(f"candidate: expected {len(names)} values ({', '.join(names)}), "
+                         f"received {len(x)}")  # fmt: skip
+    out: dict[str, Any] = {}
+    for i, (name, v) in enumerate(zip(names, x, strict=True)):
+        v = float(v)
+        if i in integer:
+            if v != round(v):
+                raise TunerError(f"candidate {name}: expected an integer, received {v:g}")
+            v = int(round(v))
+        *head, leaf = config_path(name).split(".")
+        node = out
+        for part in head:
+            node = node.setdefault(part, {})
+        node[leaf] = v
+    return out
+
+
+def config_value(cfg: Any, name: str) -> float:
+    """The value of parameter ``name`` in a loaded configuration."""
+    node = cfg
+    for part in config_path(name).split("."):
+        node = node[part] if isinstance(node, dict) else getattr(node, part)
+    return float(node)
+
+
+def check_with_config(ps: ParamSet, config_file: str | None) -> None:
+    """Load the configuration with the bounds and an interior point of every parameter, so a
+    value the field refuses (type, range) is a one-line error before a session is created."""
+    from wheelslip.sim.config import load_config
+
+    for frac in (0.0, 0.37, 1.0):
+        x = []
+        for i, (lo, hi) in enumerate(zip(ps.lower, ps.upper, strict=True)):
+            v = lo + frac * (hi - lo)
+            x.append(float(round(v)) if i in ps.integer else v)
+        try:
+            load_config(config_file, overrides=overrides(ps.names, x, ps.integer))
+        except ConfigError as err:
+            hint = "; an integer field needs :int" if "integer" in str(err) else ""
+            raise TunerError(f"--param: the configuration refuses {dict(zip(ps.names, x))} "
+                             f"({err}{hint})") from None

@@ -1,0 +1,111 @@
+"""Any configuration field tunable: ``--param PATH=LO:HI[:int][:log]``, stored, refused on a
+resume with another set, exported as a configuration the other commands take."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from wheelslip.cli import app
+from wheelslip.config import read_toml
+from wheelslip.errors import TunerError
+from wheelslip.sim.config import load_config
+from wheelslip.tune.cglisp import CGLISp
+from wheelslip.tune.design import Box
+from wheelslip.tune.params import overrides, parse_params
+
+runner = CliRunner()
+FAST = ["--duration", "1", "--n-initial", "2", "--iterations", "3"]
+PARAMS = ["--param", "controller.esc.gain=10:300:log", "--param", "controller.mpc.Q=1:1000",
+          "--param", "controller.mpc.N=10:200:int"]  # fmt: skip
+
+
+def _run(*args):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+def test_parse_params_scales_and_aliases():
+    ps = parse_params(["controller.esc.gain=10:300:log", "controller.mpc.N=10:2000:int",
+                       "P=1:5"])  # fmt: skip
+    assert ps.names == ("controller.esc.gain", "N", "P")  # the MPC's keep their short names
+    assert ps.integer == (1,) and ps.log == (0,)
+    assert overrides(ps.names, (20.0, 30.0, 2.5), ps.integer) == {
+        "controller": {"esc": {"gain": 20.0}, "mpc": {"N": 30, "P": 2.5}}}
+
+
+@pytest.mark.parametrize(("item", "message"), [
+    ("controller.esc.bogus=1:2", "controller.esc has no field 'bogus'"),
+    ("controller.esc=1:2", "is a whole section"),
+    ("faults.wheel_dropout_prob=0:1", "faults are sweep-only"),
+    ("controller.esc.gain=5:1", "expected finite LOWER < UPPER"),
+    ("controller.esc.gain=1:5:lin", "expected scales from int, log"),
+    ("controller.esc.gain=0:5:log", "needs LOWER > 0"),
+    ("controller.mpc.N=1.5:20:int", "needs integral bounds"),
+    ("controller.esc.gain", "expected PATH=LOWER:UPPER"),
+])  # fmt: skip
+def test_bad_param_is_one_line_exit_2(tmp_path, item, message):
+    f = tmp_path / "p.sqlite"
+    r = _run("tune", "--oracle", "engineer", "--session", f, "--param", item, *FAST)
+    assert r.exit_code == 2 and r.output.startswith("error: --param"), r.output
+    assert r.output.count("\n") == 1 and message in r.output
+    assert not f.exists()
+
+
+def test_config_refusing_the_range_is_caught_before_a_session(tmp_path):
+    f = tmp_path / "p.sqlite"
+    r = _run("tune", "--oracle", "engineer", "--session", f, "--param", "controller.mpc.N=10:99",
+             *FAST)  # fmt: skip
+    assert r.exit_code == 2 and "needs :int" in r.output and r.output.count("\n") == 1
+    r = _run("tune", "--oracle", "engineer", "--session", f, "--param",
+             "controller.esc.gain=-10:20", *FAST)  # fmt: skip
+    assert r.exit_code == 2 and "controller.esc.gain" in r.output and not f.exists()
+    with pytest.raises(TunerError, match="either --param or --bounds"):
+        from wheelslip.tune.app import tune
+        tune(f, oracle="engineer", bounds=["P=1:2"], params=["controller.mpc.Q=1:2"])
+
+
+def test_log_box_round_trip_is_exact_and_inside():
+    box = Box([1e-3, 10.0], [1e-1, 300.0], integer=[], log=[0])
+    rng = np.random.default_rng(0)
+    s = box.project(2 * rng.random((200, 2)) - 1)
+    assert np.all(np.abs(s) <= 1.0)
+    x = box.from_unit(s)
+    assert np.array_equal(box.from_unit(box.to_unit(x)), x)
+    # log scaling: the middle of the scaled box is the geometric mean
+    assert box.from_unit(np.zeros(2))[0] == pytest.approx(1e-2)
+    opt = CGLISp([1e-3, 10.0], [1e-1, 300.0], log=[0], n_initial=3, max_evals=6, seed=1)
+    for _ in range(6):
+        x, best = opt.ask()
+        opt.tell(None if best is None else (-1 if x[0] < best[0] else 1))
+    again = CGLISp([1e-3, 10.0], [1e-1, 300.0], log=[0], n_initial=3, max_evals=6, seed=1)
+    again.replay(opt.history, verify=True)
+    assert np.array_equal(again.best, opt.best)
+
+
+def test_tune_any_fields_resume_refusal_and_best_toml_for_other_commands(tmp_path):
+    f = tmp_path / "g.sqlite"
+    r = _run("tune", "--oracle", "engineer", "--session", f, *PARAMS, *FAST)
+    assert r.exit_code == 0, r.output
+    assert "gain, Q, N" in r.output and "60, 250, 1450" in r.output  # hand-set ESC gain 60
+    before = f.read_bytes()
+    for other in (PARAMS[:2], PARAMS[:2] + ["--param", "controller.mpc.Q=1:500"]
+                  + PARAMS[4:6], [p.replace(":log", "") for p in PARAMS]):  # fmt: skip
+        r = _run("tune", "--oracle", "engineer", "--session", f, *other)
+        assert r.exit_code == 2 and r.output.count("\n") == 1, r.output
+        assert "--param" in r.output and "start a new session file" in r.output, r.output
+    assert f.read_bytes() == before
+    assert _run("tune", "--session", f, *PARAMS).exit_code == 0  # the same set resumes
+    out = tmp_path / "ex"
+    assert _run("tune-export", f, "--out", out).exit_code == 0
+    data = read_toml(out / "best.toml")
+    gain, q, n = data["controller"]["esc"]["gain"], data["controller"]["mpc"]["Q"], \
+        data["controller"]["mpc"]["N"]  # fmt: skip
+    assert 10 <= gain <= 300 and 1 <= q <= 1000 and isinstance(n, int) and 10 <= n <= 200
+    cfg = load_config(out / "best.toml")
+    assert (cfg.controller.esc.gain, cfg.controller.mpc.N) == (gain, n)
+    r = _run("simulate", "paper-tuning-manoeuvre", "--config", out / "best.toml", "--controller",
+             "mpc-esc", "--duration", "0.3", "--no-plots", "--out", tmp_path / "sim")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    r = _run("export-c", "--config", out / "best.toml", "--out", tmp_path / "ecu")
+    assert r.exit_code == 0, r.output
