@@ -403,7 +403,9 @@ def tune(
     iterations: Annotated[int | None, typer.Option(help="comparisons (default 50)")] = None,
     seed: Annotated[int | None, typer.Option(help="optimiser and noise seed (default 0)")] = None,
     scenario: Annotated[
-        str | None, typer.Option(help="manoeuvre (default paper-tuning-manoeuvre)")
+        list[str] | None,
+        typer.Option(help="manoeuvre, repeatable: each comparison shows all (default "
+                     "paper-tuning-manoeuvre)"),
     ] = None,
     duration: Annotated[float | None, typer.Option(help="shorten the manoeuvre (s)")] = None,
     n_initial: Annotated[int | None, typer.Option(help="initial design size (default 13)")] = None,

@@ -37,10 +37,10 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _start(session: Path, port: int) -> subprocess.Popen:
+def _start(session: Path, port: int, *extra: str) -> subprocess.Popen:
     cmd = [sys.executable, "-c", "from wheelslip.cli import app; app()", "tune", "--web",
            "--session", str(session), "--port", str(port), "--iterations", "4", "--n-initial",
-           "3", "--duration", "3", "--workers", "1", "--no-open"]  # fmt: skip
+           "3", "--duration", "3", "--workers", "1", "--no-open", *extra]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             start_new_session=True)  # fmt: skip
     deadline = time.monotonic() + 60
@@ -238,3 +238,39 @@ def test_browser_end_to_end(tmp_path):
     finally:
         output = _kill(proc)
     assert "Traceback" not in output and "ConnectionResetError" not in output, output
+
+
+def test_browser_several_manoeuvres_and_any_parameters(tmp_path):
+    """--scenario twice and --param: the second manoeuvre's slips under A and under B on one
+    scale, the tuned fields named in the page, the answer stored with both runs' metrics."""
+    session = tmp_path / "multi.sqlite"
+    port = _free_port()
+    proc = _start(session, port, "--scenario", "paper-tuning-manoeuvre", "--scenario",
+                  "paper-braking-mu-drop", "--param", "controller.esc.gain=10:300:log",
+                  "--param", "controller.mpc.Q=1:1000")  # fmt: skip
+    try:
+        with sync_api.sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            page = browser.new_page(viewport={"width": 1280, "height": 1400})
+            errors: list[str] = []
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(f"http://127.0.0.1:{port}/")
+            page.wait_for_selector('body[data-ready="1"]', timeout=60_000)
+            assert page.inner_text("#params-a").startswith("controller.esc.gain=")
+            a, b = _plot(page, "slip-m1-a"), _plot(page, "slip-m1-b")
+            assert a["ylabel"].startswith("paper-braking-mu-drop")
+            assert (a["ylo"], a["yhi"]) == (b["ylo"], b["yhi"]) and float(a["ylo"]) < -1.0
+            assert a["series"] == ["slip RL", "slip RR", "reference"]
+            assert page.locator("#extra-a h3").inner_text() == "paper-braking-mu-drop"
+            page.screenshot(path=str(tmp_path / "two-manoeuvres.png"), full_page=True)
+            page.keyboard.press("d")
+            assert "B - A" in _plot(page, "slip-m1-b")["series"][0]
+            page.keyboard.press("b")
+            page.wait_for_selector('body[data-ready="2"]', timeout=60_000)
+            assert errors == []
+            browser.close()
+        row = sqlite3.connect(session).execute("SELECT metrics FROM answers WHERE sample = 1"
+                                               ).fetchone()  # fmt: skip
+        assert "paper-braking-mu-drop" in json.loads(row[0])["manoeuvres"]
+    finally:
+        _kill(proc)

@@ -45,6 +45,9 @@ def test_oracle_tuning_then_resume_and_export(tmp_path):
         (["--bounds", "P=1:500"], "created with upper=(1000, 1000, 2000), requested upper="),
         (["--iterations", "9"], "created with iterations=3"),
         (["--scenario", "paper-braking-mu-drop"], "created with scenario="),
+        (["--scenario", "paper-tuning-manoeuvre", "--scenario", "paper-braking-mu-drop"],
+         "created with extra_scenarios=(), requested extra_scenarios=(paper-braking-mu-drop)"),
+        (["--param", "controller.esc.gain=10:300"], "created with parameters P, Q, N"),
     ],
 )
 def test_mismatched_resume_is_one_line_and_exit_2(tmp_path, extra, message):

@@ -141,3 +141,22 @@ def test_answers_csv_columns_say_their_unit(tmp_path):
     header = next(csv.reader((export_session(f, tmp_path / "x")["csv"]).open()))
     assert "slip_rms_error_frac" in header and "slip_rms_error" not in header
     assert "oscillation_index_frac" in header and "overshoot_onset_pp" in header
+
+
+def test_several_manoeuvres_are_all_judged():
+    """The score sums the manoeuvres; a run that diverges or oscillates on any one of them makes
+    the candidate infeasible; a better second manoeuvre alone decides a preference."""
+    two = ev()
+    two.others = [ev()]
+    assert ENGINEER.score(two) == pytest.approx(2 * ENGINEER.score(ev()))
+    better = ev()
+    better.others = [ev(slip_rms_error=BASE["slip_rms_error"] / 2)]
+    assert ENGINEER.prefer(two, better) == -1
+    broken = ev()
+    broken.others = [DIVERGED]
+    assert not broken.finished and not ENGINEER.feasible(broken)
+    assert ENGINEER.prefer(broken, two) == -1 and math.isinf(ENGINEER.score(broken))
+    ringing = ev()
+    ringing.others = [ev(oscillation_index=0.5)]
+    assert ENGINEER.labels(ringing) == (False, False)
+    assert "manoeuvres" in better.stored_metrics()

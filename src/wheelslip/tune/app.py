@@ -51,7 +51,7 @@ def tune(
     oracle: str | None = None,
     iterations: int | None = None,
     seed: int | None = None,
-    scenario: str | None = None,
+    scenario: str | Sequence[str] | None = None,
     duration: float | None = None,
     n_initial: int | None = None,
     bounds: Sequence[str] | None = None,
@@ -66,6 +66,7 @@ def tune(
 ) -> dict[str, Any]:
     """Run or resume the tuning session in ``session`` with one interface.
 
+    ``scenario`` may name several manoeuvres (each comparison shows and judges all of them).
     ``params`` are ``--param PATH=LOWER:UPPER[:int][:log]`` items (default: the MPC's P, Q, N).
     Options left at None take the stored values when resuming (and the defaults for a new
     session); given ones must match the stored ones. Without ``web``/``terminal``/``oracle`` the
@@ -96,16 +97,21 @@ def tune(
         check_with_config(ps, None if config is None else str(Path(config).resolve()))
         given.update(names=ps.names, lower=ps.lower, upper=ps.upper, integer=ps.integer,
                      log=ps.log)  # fmt: skip
-    for key, value in (("iterations", iterations), ("seed", seed), ("scenario", scenario),
-                       ("duration", duration), ("n_initial", n_initial)):  # fmt: skip
+    scenarios = [scenario] if isinstance(scenario, str) else list(scenario or [])
+    if len(set(scenarios)) != len(scenarios):
+        raise TunerError(f"--scenario: expected distinct manoeuvres, received {scenarios}")
+    if scenarios:
+        from wheelslip.scenarios import get_scenario
+
+        for name in scenarios:
+            get_scenario(name)  # unknown name -> ScenarioError, before a file is created
+        given["scenario"], given["extra_scenarios"] = scenarios[0], tuple(scenarios[1:])
+    for key, value in (("iterations", iterations), ("seed", seed), ("duration", duration),
+                       ("n_initial", n_initial)):  # fmt: skip
         if value is not None:
             given[key] = value
     if config is not None:
         given["config_path"] = str(Path(config).resolve())
-    if scenario is not None:
-        from wheelslip.scenarios import get_scenario
-
-        get_scenario(scenario)  # unknown name -> ScenarioError, before a file is created
     _stop_on_sigterm()
     new = not (Path(session).exists() and Path(session).stat().st_size > 0)
     if new and "n_initial" not in given and given.get("iterations", 50) + 1 < 13:

@@ -84,6 +84,8 @@ class EvalSpec:
         Tuned parameters (see :mod:`wheelslip.tune.params`), in the candidate's order.
     integer : tuple of int
         Indices of the integer parameters.
+    extra_scenarios : tuple of str
+        Further manoeuvres run with every candidate and shown next to ``scenario``.
     """
 
     scenario: str = DEFAULT_SCENARIO
@@ -93,6 +95,7 @@ class EvalSpec:
     config_path: str | None = None
     names: tuple[str, ...] = PARAMETERS
     integer: tuple[int, ...] = DEFAULT_INTEGER
+    extra_scenarios: tuple[str, ...] = ()
 
 
 def candidate_overrides(x: Sequence[float], names: Sequence[str] = PARAMETERS,
@@ -122,6 +125,10 @@ class Evaluation:
         torques in N m, friction, speed in m/s); :meth:`to_dict` gives plain lists.
     seconds : float
         Wall time of the simulation (s).
+    scenario : str
+        The manoeuvre of this run.
+    others : list of Evaluation
+        Runs of the same candidate on the further manoeuvres (``EvalSpec.extra_scenarios``).
     """
 
     x: tuple[float, ...]
@@ -129,18 +136,33 @@ class Evaluation:
     diverged: str | None
     traces: dict[str, np.ndarray] = field(default_factory=dict)
     seconds: float = 0.0
+    scenario: str = ""
+    others: list[Evaluation] = field(default_factory=list)
+
+    @property
+    def parts(self) -> list[Evaluation]:
+        """This run and the runs on the further manoeuvres."""
+        return [self, *self.others]
 
     @property
     def finished(self) -> bool:
-        """True when the run did not diverge."""
-        return self.diverged is None
+        """True when no run (of any manoeuvre) diverged."""
+        return all(p.diverged is None for p in self.parts)
+
+    def stored_metrics(self) -> dict[str, Any]:
+        """Metrics to store with the answer: this run's, and the further manoeuvres' by name."""
+        if not self.others:
+            return dict(self.metrics)
+        return {**self.metrics, "manoeuvres": {o.scenario: o.metrics for o in self.others}}
 
     def to_dict(self, traces: bool = True) -> dict[str, Any]:
         """Plain dict for JSON (optionally without the traces)."""
         d = {"x": list(self.x), "metrics": self.metrics, "diverged": self.diverged,
-             "seconds": self.seconds}  # fmt: skip
+             "seconds": self.seconds, "scenario": self.scenario}  # fmt: skip
         if traces:
             d["traces"] = {k: np.asarray(v).tolist() for k, v in self.traces.items()}
+        if self.others:
+            d["others"] = [o.to_dict(traces) for o in self.others]
         return d
 
 
@@ -180,13 +202,20 @@ def evaluate(x: Sequence[float], spec: EvalSpec = EvalSpec()) -> Evaluation:
     from wheelslip.sim.runner import simulate
 
     x = tuple(float(v) for v in x)
+    if spec.extra_scenarios:
+        from dataclasses import replace
+
+        first = evaluate(x, replace(spec, extra_scenarios=()))
+        first.others = [evaluate(x, replace(spec, scenario=sc, extra_scenarios=()))
+                        for sc in spec.extra_scenarios]  # fmt: skip
+        return first
     cfg = _base_config(spec.config_path, x, tuple(spec.names), tuple(spec.integer))
     t0 = time.perf_counter()
     try:
         res = simulate(spec.scenario, controller=spec.controller, config=cfg, seed=spec.seed,
                        duration=spec.duration)  # fmt: skip
     except SimulationDiverged as err:
-        return Evaluation(x, {}, str(err), {}, time.perf_counter() - t0)
+        return Evaluation(x, {}, str(err), {}, time.perf_counter() - t0, spec.scenario)
     metrics = compute_metrics(res, cfg)
     active = res["ctrl_active"] > 0.5
     metrics["oscillation_index"] = oscillation_index(
@@ -200,7 +229,7 @@ def evaluate(x: Sequence[float], spec: EvalSpec = EvalSpec()) -> Evaluation:
         elif name in res.channels:
             chans[name] = res[name]
     traces = {k: np.ascontiguousarray(v[::step]) for k, v in chans.items()}
-    return Evaluation(x, metrics, None, traces, time.perf_counter() - t0)
+    return Evaluation(x, metrics, None, traces, time.perf_counter() - t0, spec.scenario)
 
 
 def _warm_up(spec: EvalSpec) -> None:
@@ -436,7 +465,8 @@ class TuningLoop:
                 except Exception:  # noqa: BLE001 - fall back to computing it here
                     adopted = None
             self.session.answer(pref, b_labels, a_labels, source=source,
-                                metrics=(ev_a.metrics, ev_b.metrics), advanced=adopted)  # fmt: skip
+                                metrics=(ev_a.stored_metrics(), ev_b.stored_metrics()),
+                                advanced=adopted)  # fmt: skip
             self._prepare(t0)
 
     @staticmethod

@@ -72,13 +72,15 @@ class Oracle:
     floors: Mapping[str, float] = field(default_factory=lambda: dict(FLOORS))
 
     def feasible(self, ev: Evaluation) -> bool:
-        """Stable: the run finished and its torque command does not oscillate wildly."""
-        return ev.finished and ev.metrics.get("oscillation_index", 0.0) <= self.oscillation_limit
+        """Stable: every manoeuvre's run finished and its torque command does not oscillate
+        wildly."""
+        return all(p.diverged is None and p.metrics.get("oscillation_index", 0.0)
+                   <= self.oscillation_limit for p in ev.parts)  # fmt: skip
 
     def satisfactory(self, ev: Evaluation) -> bool:
-        """Acceptable: feasible and only mildly oscillating."""
-        return self.feasible(ev) and ev.metrics.get("oscillation_index", 0.0) <= (
-            self.satisfactory_limit
+        """Acceptable: feasible and only mildly oscillating on every manoeuvre."""
+        return self.feasible(ev) and all(
+            p.metrics.get("oscillation_index", 0.0) <= self.satisfactory_limit for p in ev.parts
         )
 
     def labels(self, ev: Evaluation) -> tuple[bool, bool]:
@@ -86,22 +88,24 @@ class Oracle:
         return self.feasible(ev), self.satisfactory(ev)
 
     def terms(self, ev: Evaluation) -> dict[str, float]:
-        """Weighted log terms of the score (empty for a diverged run)."""
+        """Weighted log terms of the score, summed over the manoeuvres (empty when a run
+        diverged)."""
         if not ev.finished:
             return {}
-        m = ev.metrics
-        out = {}
-        for key, w in self.weights.items():
-            v = m.get(key)
-            if v is None and key == "settling_time_s":
-                v = m.get("active_time_s") or 0.0  # never settled: the whole active period
-            if v is None:
-                v = 0.0  # e.g. no friction change in a shortened run: nothing to penalise
-            out[key] = w * math.log(max(float(v), 0.0) + self.floors[key])
+        out = dict.fromkeys(self.weights, 0.0)
+        for part in ev.parts:
+            m = part.metrics
+            for key, w in self.weights.items():
+                v = m.get(key)
+                if v is None and key == "settling_time_s":
+                    v = m.get("active_time_s") or 0.0  # never settled: the whole active period
+                if v is None:
+                    v = 0.0  # e.g. no friction change in a shortened run: nothing to penalise
+                out[key] += w * math.log(max(float(v), 0.0) + self.floors[key])
         return out
 
     def score(self, ev: Evaluation) -> float:
-        """Score (lower is better); +inf for a diverged run."""
+        """Score (lower is better), summed over the manoeuvres; +inf when a run diverged."""
         if not ev.finished:
             return math.inf
         return float(sum(self.terms(ev).values()))
@@ -159,8 +163,8 @@ def run_oracle(session, oracle: Oracle | str, evaluator: Evaluator | None = None
         while (comp := session.current()) is not None:
             a, b = ev.result(comp.a), ev.result(comp.b)
             pref = oracle.prefer(a, b)
-            ma = {**a.metrics, "score": _finite(oracle.score(a))}
-            mb = {**b.metrics, "score": _finite(oracle.score(b))}
+            ma = {**a.stored_metrics(), "score": _finite(oracle.score(a))}
+            mb = {**b.stored_metrics(), "score": _finite(oracle.score(b))}
             session.answer(pref, oracle.labels(b), oracle.labels(a) if comp.a_labels is None
                            else None, source=f"oracle:{oracle.name}", metrics=(ma, mb))  # fmt: skip
             if progress is not None:

@@ -108,6 +108,8 @@ class SessionSpec:
         Names of the variables (configuration paths; ``P``, ``Q``, ``N`` for the MPC's).
     log : tuple of int
         Indices of the log-scaled variables.
+    extra_scenarios : tuple of str
+        Further manoeuvres shown (and judged) with ``scenario`` in every comparison.
     """
 
     lower: tuple[float, ...] = DEFAULT_LOWER
@@ -122,6 +124,7 @@ class SessionSpec:
     config_path: str | None = None
     names: tuple[str, ...] = PARAMETERS
     log: tuple[int, ...] = ()
+    extra_scenarios: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         lo = tuple(float(v) for v in self.lower)
@@ -131,6 +134,7 @@ class SessionSpec:
         object.__setattr__(self, "integer", tuple(sorted(int(i) for i in self.integer)))
         object.__setattr__(self, "names", tuple(self.names))
         object.__setattr__(self, "log", tuple(sorted(int(i) for i in self.log)))
+        object.__setattr__(self, "extra_scenarios", tuple(self.extra_scenarios))
         if not (len(lo) == len(hi) == len(self.names)):
             raise TunerError(f"bounds: expected {len(self.names)} lower and upper values "
                              f"({', '.join(self.names)}), received {len(lo)} and {len(hi)}")
@@ -164,7 +168,7 @@ class SessionSpec:
     def eval_spec(self) -> EvalSpec:
         """The runs' specification."""
         return EvalSpec(self.scenario, self.seed, self.duration, self.controller, self.config_path,
-                        self.names, self.integer)  # fmt: skip
+                        self.names, self.integer, self.extra_scenarios)  # fmt: skip
 
     def optimizer(self) -> CGLISp:
         """A fresh optimiser for this session."""
@@ -181,7 +185,7 @@ class SessionSpec:
     def from_meta(cls, meta: dict[str, Any]) -> SessionSpec:
         """The spec stored in a session's meta table."""
         kw = {k: meta[k] for k in cls.__dataclass_fields__ if k in meta}
-        for k in ("lower", "upper", "integer", "names", "log"):
+        for k in ("lower", "upper", "integer", "names", "log", "extra_scenarios"):
             if k in kw:
                 kw[k] = tuple(kw[k])
         return cls(**kw)
@@ -191,7 +195,8 @@ class SessionSpec:
 CHECKED_FIELDS = {
     "names": "--param", "lower": "--param/--bounds", "upper": "--param/--bounds",
     "integer": "--param :int", "log": "--param :log",
-    "scenario": "--scenario", "seed": "--seed", "iterations": "--iterations",
+    "scenario": "--scenario", "extra_scenarios": "--scenario (repeated)", "seed": "--seed",
+    "iterations": "--iterations",
     "n_initial": "--n-initial", "duration": "--duration", "controller": "controller",
     "config_path": "--config",
 }  # fmt: skip

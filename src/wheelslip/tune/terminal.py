@@ -28,39 +28,60 @@ LABEL_WORDS = {
 PREF_PROMPT = "Which is better?  [a] A   [b] B   [s] about the same   [q] quit: "
 
 
+def _shade_active(ax, t: np.ndarray, tr: dict) -> None:
+    act = tr.get("ctrl_active", np.zeros_like(t)) > 0.5
+    ax.fill_between(t, 0, 1, where=act, color="gold", alpha=0.15, lw=0,
+                    transform=ax.get_xaxis_transform())  # fmt: skip
+
+
+def _plot_slips(ax, ev: Evaluation, legend: bool = True) -> dict | None:
+    """Rear slips and reference (%) of one run on ``ax``; the traces, or None if it diverged."""
+    if ev.diverged is not None:
+        ax.text(0.5, 0.5, f"diverged:\n{ev.diverged}", ha="center", va="center",
+                transform=ax.transAxes, color="C3", wrap=True)  # fmt: skip
+        return None
+    tr = {k: np.asarray(v, dtype=float) for k, v in ev.traces.items()}
+    t = tr["t"]
+    _shade_active(ax, t, tr)
+    ax.plot(t, 100 * tr["kappa_RL"], lw=0.8, label="slip RL")
+    ax.plot(t, 100 * tr["kappa_RR"], lw=0.8, label="slip RR")
+    ax.plot(t, 100 * tr["kappa_ref"], "k--", lw=1.0, label="reference")
+    slips = 100 * np.concatenate([tr["kappa_RL"], tr["kappa_RR"], tr["kappa_ref"]])
+    slips = slips[np.isfinite(slips)]
+    if slips.size:
+        lo, hi = max(slips.min(), -40.0), min(slips.max(), 40.0)
+        pad = 0.05 * max(hi - lo, 1.0)
+        ax.set_ylim(lo - pad, hi + pad)
+    ax.set_ylabel("slip (%)")
+    if legend:
+        ax.legend(loc="upper right", fontsize=8)
+    return tr
+
+
 def plot_pair(ev_a: Evaluation, ev_b: Evaluation, title: str = "", names=("P", "Q", "N")):
     """Side-by-side figure of two evaluations: rear slips vs reference, motor torque, friction
-    and the key metrics. Returns the matplotlib Figure (not attached to a GUI)."""
+    and the key metrics, then the slips on every further manoeuvre. Returns the matplotlib
+    Figure (not attached to a GUI)."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(14, 10), layout="constrained")
-    axes = fig.subplots(4, 2, height_ratios=(3, 2, 1, 1.1))
+    n_more = max(len(ev_a.others), len(ev_b.others))
+    fig = Figure(figsize=(14, 10 + 2.2 * n_more), layout="constrained")
+    axes = fig.subplots(4 + n_more, 2, height_ratios=(3, 2, 1, 1.1) + (2,) * n_more)
     for j, (tag, ev) in enumerate((("A (best)", ev_a), ("B (candidate)", ev_b))):
         params = "  ".join(f"{n}={v:.6g}" for n, v in zip(names, ev.x, strict=True))
-        ax_s, ax_t, ax_m, ax_x = axes[:, j]
+        ax_s, ax_t, ax_m, ax_x = axes[:4, j]
         ax_x.axis("off")
-        ax_s.set_title(f"{tag}: {params}", fontsize=10)
-        if not ev.finished:
-            ax_s.text(0.5, 0.5, f"diverged:\n{ev.diverged}", ha="center", va="center",
-                      transform=ax_s.transAxes, color="C3", wrap=True)  # fmt: skip
+        ax_s.set_title(f"{tag}: {params}" + (f"\n{ev.scenario}" if n_more else ""),
+                       fontsize=10)  # fmt: skip
+        for ax, other in zip(axes[4:, j], ev.others, strict=False):
+            ax.set_title(other.scenario, fontsize=9)
+            _plot_slips(ax, other, legend=False)
+            ax.set_xlabel("time (s)")
+        tr = _plot_slips(ax_s, ev)
+        if tr is None:
             continue
-        tr = {k: np.asarray(v, dtype=float) for k, v in ev.traces.items()}
         t = tr["t"]
-        act = tr.get("ctrl_active", np.zeros_like(t)) > 0.5
-        for ax in (ax_s, ax_t):
-            ax.fill_between(t, 0, 1, where=act, color="gold", alpha=0.15, lw=0,
-                            transform=ax.get_xaxis_transform())  # fmt: skip
-        ax_s.plot(t, 100 * tr["kappa_RL"], lw=0.8, label="slip RL")
-        ax_s.plot(t, 100 * tr["kappa_RR"], lw=0.8, label="slip RR")
-        ax_s.plot(t, 100 * tr["kappa_ref"], "k--", lw=1.0, label="reference")
-        slips = 100 * np.concatenate([tr["kappa_RL"], tr["kappa_RR"], tr["kappa_ref"]])
-        slips = slips[np.isfinite(slips)]
-        if slips.size:
-            lo, hi = max(slips.min(), -40.0), min(slips.max(), 40.0)
-            pad = 0.05 * max(hi - lo, 1.0)
-            ax_s.set_ylim(lo - pad, hi + pad)
-        ax_s.set_ylabel("slip (%)")
-        ax_s.legend(loc="upper right", fontsize=8)
+        _shade_active(ax_t, t, tr)
         ax_t.plot(t, tr["motor_torque"], lw=0.8, label="motor")
         ax_t.plot(t, tr["motor_torque_cmd"], lw=0.8, label="command")
         ax_t.plot(t, tr["torque_request"], ":", color="grey", lw=1.0, label="driver")

@@ -113,6 +113,12 @@ def _static(name: str) -> bytes:
     return resources.files("wheelslip.tune.web").joinpath("static", name).read_bytes()
 
 
+def _run(ev) -> dict[str, Any]:
+    """Metrics, divergence and rounded traces of one manoeuvre's run."""
+    traces = {k: np.round(np.asarray(v, dtype=float), 6) for k, v in ev.traces.items()}
+    return {"metrics": ev.metrics, "diverged": ev.diverged, "traces": traces}
+
+
 def _candidate(session, comp, which: str, loop: TuningLoop, with_runs: bool) -> dict[str, Any]:
     x = comp.a if which == "a" else comp.b
     d: dict[str, Any] = {
@@ -125,8 +131,8 @@ def _candidate(session, comp, which: str, loop: TuningLoop, with_runs: bool) -> 
                        "fixed": True}  # fmt: skip
     if with_runs:
         ev = loop.evaluator.result(x)
-        traces = {k: np.round(np.asarray(v, dtype=float), 6) for k, v in ev.traces.items()}
-        d.update(metrics=ev.metrics, diverged=ev.diverged, traces=traces)
+        d.update(_run(ev))
+        d["others"] = [{"scenario": o.scenario, **_run(o)} for o in ev.others]
         if d["labels"] is None:
             f, s = default_labels(ev)
             d["labels"] = {"feasible": f, "satisfactory": s, "fixed": False}
@@ -147,6 +153,7 @@ def state(loop: TuningLoop) -> dict[str, Any]:
         "lower": list(s.spec.lower),
         "upper": list(s.spec.upper),
         "scenario": s.spec.scenario,
+        "scenarios": [s.spec.scenario, *s.spec.extra_scenarios],
         "best": None if best is None else {
             "sample": s.optimizer.best_index,
             "params": dict(zip(s.spec.names, best.tolist(), strict=True)),

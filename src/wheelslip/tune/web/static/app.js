@@ -67,8 +67,8 @@ function values(tr, s) {
 }
 
 // The series a panel of candidate `which` shows in the current view mode.
-function panelSeries(panel, which) {
-  const A = (current.a.traces || {}), B = (current.b.traces || {});
+function panelSeries(panel, which, m = 0) {
+  const A = runOf(current.a, m).traces || {}, B = runOf(current.b, m).traces || {};
   const own = which === "a" ? A : B;
   if (which === "b" && view.mode === "diff") {
     return panel.series.map((s) => {
@@ -176,6 +176,21 @@ function drawPlot(canvas, t, series, yr, ylabel, shade) {
   });
 }
 
+// The run of candidate c on manoeuvre m (0: the first; then the further --scenario ones).
+function runOf(c, m) { return m === 0 ? c : ((c.others || [])[m - 1] || {}); }
+
+// One slip canvas per further manoeuvre under each candidate, made once per set of manoeuvres.
+function ensureExtraPanels(names) {
+  for (const w of ["a", "b"]) {
+    const box = $(`extra-${w}`);
+    if (box.dataset.names === names.join("|")) continue;
+    box.dataset.names = names.join("|");
+    box.innerHTML = names.map((n, j) => `<h3 class="manoeuvre">${n}</h3>` +
+      `<canvas id="slip-m${j + 1}-${w}" data-manoeuvre="${n}" width="560" height="170"></canvas>`).join("");
+    names.forEach((n, j) => attachPlotEvents($(`slip-m${j + 1}-${w}`)));
+  }
+}
+
 // Every panel of A and B; A and B of one panel share one y scale (except B in the difference
 // view, which has its own, centred on zero).
 function drawPlots() {
@@ -189,6 +204,17 @@ function drawPlots() {
     drawPlot($(`${panel.id}-b`), tb, sb, diff, view.mode === "diff" ? `${panel.ylabel}, B - A` : panel.ylabel,
              (current.b.traces || {}).ctrl_active);
   }
+  const more = (current.scenarios || []).slice(1);
+  ensureExtraPanels(more);
+  more.forEach((name, j) => {
+    const m = j + 1, ra = runOf(current.a, m), rb = runOf(current.b, m), panel = PANELS[0];
+    const ta = (ra.traces || {}).t || [], tb = (rb.traces || {}).t || [];
+    const sa = panelSeries(panel, "a", m), sb = panelSeries(panel, "b", m);
+    const shared = yRange(ta.length ? ta : tb, view.mode === "diff" ? [sa] : [sa, sb], panel.clip);
+    const diff = view.mode === "diff" ? yRange(tb, [sb], null) : shared;
+    drawPlot($(`slip-m${m}-a`), ta, sa, shared, `${name}: ${panel.ylabel}`, (ra.traces || {}).ctrl_active);
+    drawPlot($(`slip-m${m}-b`), tb, sb, diff, `${name}: ${panel.ylabel}`, (rb.traces || {}).ctrl_active);
+  });
   $("zoom-reset").disabled = !view.zoom;
   $("zoom-info").textContent = view.zoom ? `zoom ${view.zoom[0].toFixed(2)}-${view.zoom[1].toFixed(2)} s` : "drag over a plot to zoom";
 }
@@ -275,7 +301,7 @@ function drawConvergence(s) {
 }
 
 function drawSummary(s) {
-  $("session").textContent = `${s.session} · ${s.scenario}`;
+  $("session").textContent = `${s.session} · ${(s.scenarios || [s.scenario]).join(" + ")}`;
   $("best").textContent = s.best ? `${paramText(s.best.params)} (sample ${s.best.sample})` : "none yet";
   const rows = s.history.slice().reverse().map((h) =>
     `<tr><td>${h.k}</td><td>${paramText(h.a)}</td><td>${paramText(h.b)}</td><td>${h.answer}</td>` +
