@@ -306,6 +306,44 @@ def tuning_rows(result: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
+#: The fair baseline: the PID gains of the PID + sliding-mode stack tuned like the MPC's P, Q, N
+#: (feedback gains only on both sides; the reference seekers, SMC and ESC, stay hand-set).
+BASELINE_PARAMS = (
+    "controller.pid.kp=300:30000:log", "controller.pid.ki=6000:600000:log",
+    "controller.pid.kd=0.5:100:log",
+)  # fmt: skip
+BASELINE_CONTROLLER = "pid-smc"
+
+
+def baseline_rows(mpc: dict[str, Any], base: dict[str, Any]) -> list[dict[str, Any]]:
+    """Rows of the tuned MPC against the hand-set and the tuned PID + SMC (same oracle, same
+    number of comparisons, the tuning manoeuvre)."""
+    from .tune.oracle import short
+
+    found, hand = base["found"], base["paper"]
+    names = ", ".join(short(n) for n in found)
+    rows = [{
+        "metric": f"fair baseline: {BASELINE_CONTROLLER} {names} tuned by C-GLISp (oracle "
+                  f"{base['oracle']!r}, {base['iterations']} comparisons, as the MPC)",
+        "paper": "hand-set " + ", ".join(f"{v:.4g}" for v in hand.values()),
+        "ours": ", ".join(f"{v:.4g}" for v in found.values()), "note": "",
+    }]  # fmt: skip
+    for label, key, scale in (("oracle score (-, lower is better)", "score", 1.0),
+                              ("slip RMS error (pp)", "slip_rms_error", 100.0)):  # fmt: skip
+        def get(m, which, key=key, scale=scale):
+            v = m["score"][which] if key == "score" else m["metrics"][which].get(key)
+            return None if v is None else _r(v * scale, 4)
+
+        rows.append({
+            "metric": f"tuning manoeuvre, {label}: tuned MPC / hand-set {BASELINE_CONTROLLER} / "
+                      f"tuned {BASELINE_CONTROLLER}",
+            "paper": None,
+            "ours": f"{get(mpc, 'found')} / {get(base, 'paper')} / {get(base, 'found')}",
+            "note": "",
+        })  # fmt: skip
+    return rows
+
+
 def reproduce(
     out_dir: str | Path,
     config: Config | None = None,
@@ -318,7 +356,8 @@ def reproduce(
 
     ``tuning`` adds the paper's 50-comparison C-GLISp tuning answered by the virtual engineer
     (about 20 s; session stored as ``out_dir/tuning.sqlite``), compared with P, Q, N = 250,
-    250, 1450; ``config_path`` is the TOML the configuration came from, for that tuning.
+    250, 1450, and the fair baseline: the PID + SMC gains tuned the same way (about 15 s,
+    ``out_dir/tuning-baseline.sqlite``); ``config_path`` is the TOML the configuration came from, for that tuning.
     """
     from . import figures
 
@@ -340,6 +379,24 @@ def reproduce(
         )  # fmt: skip
         summary["tuning"] = result
         summary["rows"] += tuning_rows(result)
+        if progress is not None:
+            progress(f"fair baseline: {BASELINE_CONTROLLER} gains, 50 comparisons by the same "
+                     f"virtual engineer")  # fmt: skip
+        base_session = out / "tuning-baseline.sqlite"
+        base_session.unlink(missing_ok=True)
+        base = paper_vs_oracle(
+            base_session, oracle="engineer", iterations=50, seed=0,
+            config_path=None if config_path is None else str(config_path),
+            params=BASELINE_PARAMS, controller=BASELINE_CONTROLLER,
+        )  # fmt: skip
+        summary["baseline_tuning"] = base
+        summary["rows"] += baseline_rows(result, base)
+        from .tune.session import TuningSession
+
+        for f, name in ((session, "fig_tuning_landscape.png"),
+                        (base_session, "fig_baseline_landscape.png")):  # fmt: skip
+            with TuningSession.open(f) as s:
+                s.plot_landscape(out / name)
     figures.save_paper_figures(results, cfg, out)
     (out / "summary.json").write_text(
         json.dumps(summary, indent=2, sort_keys=True, default=str) + "\n"

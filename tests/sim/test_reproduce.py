@@ -49,3 +49,19 @@ def test_summary_speaks_pp_for_slip_bands(tmp_path):
     md = (out / "summary.md").read_text()
     assert "within 0.25 %" not in md and "within 0.25 pp" in md
     assert "0000000" not in md  # rounded numbers
+
+
+def test_baseline_rows_put_the_tuned_mpc_beside_both_baselines():
+    from wheelslip.reproduce import baseline_rows
+
+    mpc = {"score": {"found": 0.15}, "metrics": {"found": {"slip_rms_error": 0.0027}}}
+    base = {"oracle": "engineer", "iterations": 50,
+            "found": {"controller.pid.kp": 4164.0, "controller.pid.ki": 30050.0},
+            "paper": {"controller.pid.kp": 3000.0, "controller.pid.ki": 60000.0},
+            "score": {"found": 0.32, "paper": 0.77},
+            "metrics": {"found": {"slip_rms_error": 0.0044}, "paper": {"slip_rms_error": 0.005}}}
+    rows = baseline_rows(mpc, base)
+    assert "kp, ki tuned by C-GLISp" in rows[0]["metric"] and rows[0]["ours"] == "4164, 3.005e+04"
+    assert rows[0]["paper"] == "hand-set 3000, 6e+04"
+    assert rows[1]["ours"] == "0.15 / 0.77 / 0.32" and "tuned MPC / hand-set" in rows[1]["metric"]
+    assert rows[2]["ours"] == "0.27 / 0.5 / 0.44"

@@ -98,6 +98,18 @@ def test_tune_any_fields_resume_refusal_and_best_toml_for_other_commands(tmp_pat
     assert _run("tune", "--session", f, *PARAMS).exit_code == 0  # the same set resumes
     out = tmp_path / "ex"
     assert _run("tune-export", f, "--out", out).exit_code == 0
+    assert (out / "landscape.png").stat().st_size > 10_000
+    from wheelslip.tune.session import TuningSession
+
+    with TuningSession.open(f) as s:
+        fig = s.plot_landscape()
+        axes = fig.axes[:3]
+        assert [ax.get_xlabel() for ax in axes] == ["controller.esc.gain", "Q", "N"]
+        assert [ax.get_xscale() for ax in axes] == ["log", "linear", "linear"]
+        # every sample is a point in each panel, at its parameter value and its stored score
+        pts = axes[1].collections[0].get_offsets()
+        scores = [r["metrics"]["score"] for r in s.rows if r["feasible"]]
+        assert len(pts) == len(scores) and np.allclose(sorted(pts[:, 1]), sorted(scores))
     data = read_toml(out / "best.toml")
     gain, q, n = data["controller"]["esc"]["gain"], data["controller"]["mpc"]["Q"], \
         data["controller"]["mpc"]["N"]  # fmt: skip

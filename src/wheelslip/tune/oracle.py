@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -239,7 +239,9 @@ def compare_with_paper(session, oracle: Oracle | str, evaluator: Evaluator) -> d
 def paper_vs_oracle(session_path: str | Path | None = None, *, oracle: str = "engineer",
                     iterations: int = 50, seed: int = 0, n_initial: int = 13,
                     scenario: str | None = None, config_path: str | None = None,
-                    progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+                    progress: Callable[[int, int], None] | None = None,
+                    params: Sequence[str] | None = None,
+                    controller: str | None = None) -> dict[str, Any]:
     """Run (or resume) the oracle's tuning and compare its result with the paper's P, Q, N.
 
     Parameters
@@ -249,6 +251,10 @@ def paper_vs_oracle(session_path: str | Path | None = None, *, oracle: str = "en
         must match the arguments).
     oracle, iterations, seed, n_initial, scenario, config_path
         As for ``wheelslip tune --oracle``.
+    params : sequence of str, optional
+        ``--param`` items (default the MPC's P, Q, N).
+    controller : str, optional
+        Controller stack tuned (default ``mpc-esc``).
 
     Returns
     -------
@@ -268,6 +274,15 @@ def paper_vs_oracle(session_path: str | Path | None = None, *, oracle: str = "en
                  scenario=scenario or DEFAULT_SCENARIO, interface=f"oracle:{o.name}")  # fmt: skip
     if config_path is not None:
         given["config_path"] = str(config_path)
+    if params:
+        from wheelslip.tune.params import check_with_config, parse_params
+
+        ps = parse_params(params)
+        check_with_config(ps, given.get("config_path"))
+        given.update(names=ps.names, lower=ps.lower, upper=ps.upper, integer=ps.integer,
+                     log=ps.log)  # fmt: skip
+    if controller is not None:
+        given["controller"] = controller
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(session_path) if session_path is not None else Path(tmp) / "oracle.sqlite"
         with TuningSession.open(path, **given) as s, Evaluator(s.spec.eval_spec) as ev:
@@ -308,7 +323,8 @@ def format_comparison(result: Mapping[str, Any]) -> str:
         f"oracle {result['oracle']!r}, {result['iterations']} comparisons, seed {result['seed']}, "
         f"scenario {result['scenario']} (both columns simulated here)",
         f"{'':34s} {heads[0]:>15s} {heads[1]:>15s}",
-        f"{', '.join(short(n) for n in f):34s} {_values(f):>15s} {_values(p):>15s}",
+        f"{', '.join(short(n) for n in f):34s} {_values(f):>15s} {_values(p):>15s}"
+        if len(f) <= 3 else "\n".join(f"{short(n):34s} {f[n]:>15.4g} {p[n]:>15.4g}" for n in f),
     ]
     for label, fv, pv in display_rows(result):
         lines.append(f"{label:34s} {_fmt(fv):>15s} {_fmt(pv):>15s}")

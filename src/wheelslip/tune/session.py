@@ -674,6 +674,62 @@ class TuningSession:
             fig.savefig(path, dpi=100)
         return fig
 
+    def plot_landscape(self, path: str | Path | None = None):
+        """Sensitivity figure: the oracle score (the slip RMS error when no score is stored, e.g.
+        a person's session) of every evaluated sample against each tuned parameter, infeasible
+        samples marked, the best ringed; saved as PNG when ``path`` is given. Returns the
+        matplotlib Figure."""
+        import matplotlib
+
+        matplotlib.use("Agg", force=False)
+        from matplotlib.figure import Figure
+
+        ms = [r["metrics"] or {} for r in self._rows]
+        has_score = any(m.get("score") is not None for m in ms)
+        key, label = ("score", "oracle score (-, lower is better)") if has_score else (
+            "slip_rms_error", "slip RMS error (pp)")  # fmt: skip
+        scale = 1.0 if has_score else 100.0
+        y = np.array([np.nan if m.get(key) is None else scale * m[key] for m in ms])
+        X = np.array([r["x"] for r in self._rows], dtype=float).reshape(len(self._rows), -1)
+        feas = np.array([bool(r["feasible"]) for r in self._rows])
+        n = len(self.spec.names)
+        cols = min(n, 3)
+        rows = -(-n // cols)
+        fig = Figure(figsize=(4.2 * cols, 3.4 * rows + 0.6), layout="constrained")
+        axes = np.atleast_1d(fig.subplots(rows, cols, sharey=True, squeeze=False)).ravel()
+        ib = self.optimizer.best_index
+        for j, (name, ax) in enumerate(zip(self.spec.names, axes, strict=False)):
+            if X.size:
+                order = np.arange(len(y))
+                sc = ax.scatter(X[feas, j], y[feas], c=order[feas], cmap="viridis", s=18,
+                                vmin=0, vmax=max(len(y) - 1, 1), label="feasible")  # fmt: skip
+                ax.scatter(X[~feas, j], np.where(np.isfinite(y[~feas]), y[~feas], np.nanmax(
+                    y, initial=0.0)), marker="x", color="C3", s=22, label="infeasible")
+                if ib is not None:
+                    ax.scatter([X[ib, j]], [y[ib]], s=90, facecolors="none", edgecolors="k",
+                               label="best")  # fmt: skip
+            if j in self.spec.log:
+                ax.set_xscale("log")
+            lo, hi = self.spec.lower[j], self.spec.upper[j]
+            if j in self.spec.log:
+                ax.set_xlim(lo / 1.1, hi * 1.1)  # samples on a bound stay visible
+            else:
+                ax.set_xlim(lo - 0.03 * (hi - lo), hi + 0.03 * (hi - lo))
+            ax.set_xlabel(name)
+            ax.grid(True, alpha=0.3)
+            if j % cols == 0:
+                ax.set_ylabel(label)
+        for ax in axes[n:]:
+            ax.axis("off")
+        if X.size:
+            axes[0].legend(fontsize=7, loc="best")
+            fig.colorbar(sc, ax=list(axes[:n]), label="sample (order shown)", shrink=0.8)
+        fig.suptitle(f"{self.path.name}: {label} of the {len(y)} samples against each tuned "
+                     f"parameter", fontsize=10)  # fmt: skip
+        if path is not None:
+            fig.savefig(path, dpi=100)
+        return fig
+
     def best_config_data(self) -> dict[str, Any] | None:
         """The configuration the best sample ran with, as TOML data: the session's ``--config``
         (a relative tire file made absolute) with the best tuned values; None before comparison 1."""
@@ -710,16 +766,18 @@ class TuningSession:
         return path
 
     def export(self, out_dir: str | Path) -> dict[str, Path]:
-        """Write ``answers.csv``, ``session.json``, ``convergence.png`` and (once a comparison
-        is answered) ``best.toml`` into ``out_dir``."""
+        """Write ``answers.csv``, ``session.json``, ``convergence.png``, ``landscape.png`` and
+        (once a comparison is answered) ``best.toml`` into ``out_dir``."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         paths = {
             "csv": self.export_csv(out / "answers.csv"),
             "json": self.export_json(out / "session.json"),
             "png": out / "convergence.png",
+            "landscape": out / "landscape.png",
         }
         self.plot_convergence(paths["png"])
+        self.plot_landscape(paths["landscape"])
         toml = self.export_best_toml(out / "best.toml")
         if toml is not None:
             paths["toml"] = toml
