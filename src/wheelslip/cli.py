@@ -258,7 +258,9 @@ def reproduce(
     out: Annotated[Path, typer.Option("--out", help="output directory")] = Path("results"),
     config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
     tuning: Annotated[
-        bool, typer.Option(help="also run the 50-comparison C-GLISp tunings of the MPC and of the PID baseline (~30 s)")
+        bool,
+        typer.Option(help="also run the 50-comparison C-GLISp tunings of the MPC and of the "
+                     "PID baseline (~30 s)"),
     ] = True,
 ) -> None:
     """The paper's results for MPC+ESC and PID+SMC: figures, summary.json and summary.md in OUT."""
