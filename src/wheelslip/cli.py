@@ -430,8 +430,8 @@ def tune(
     ] = True,
 ) -> None:
     """Tune configuration fields (default the MPC's P, Q, N) with C-GLISp: a person compares
-    runs (--web, --terminal) or a virtual engineer does (--oracle NAME). Every answer is saved in SESSION at once; the same
-    command resumes it."""
+    runs (--web, --terminal) or a virtual engineer does (--oracle NAME). Every answer is saved
+    in SESSION at once; the same command resumes it."""
     from .tune.app import tune as run
 
     _check_seed(seed)
@@ -440,7 +440,8 @@ def tune(
     run(
         session, web=web, terminal=terminal, oracle=oracle, iterations=iterations, seed=seed,
         scenario=scenario, duration=duration, n_initial=n_initial, bounds=bounds, params=param,
-        config=config, host=host, port=port, workers=workers, open_browser=open_viewer, say=typer.echo,
+        config=config, host=host, port=port, workers=workers, open_browser=open_viewer,
+        say=typer.echo,
     )  # fmt: skip
 
 

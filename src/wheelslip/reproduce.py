@@ -357,7 +357,8 @@ def reproduce(
     ``tuning`` adds the paper's 50-comparison C-GLISp tuning answered by the virtual engineer
     (about 20 s; session stored as ``out_dir/tuning.sqlite``), compared with P, Q, N = 250,
     250, 1450, and the fair baseline: the PID + SMC gains tuned the same way (about 15 s,
-    ``out_dir/tuning-baseline.sqlite``); ``config_path`` is the TOML the configuration came from, for that tuning.
+    ``out_dir/tuning-baseline.sqlite``); ``config_path`` is the TOML the configuration came
+    from, for both tunings.
     """
     from . import figures
 

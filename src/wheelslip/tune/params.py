@@ -146,5 +146,5 @@ def check_with_config(ps: ParamSet, config_file: str | None) -> None:
             load_config(config_file, overrides=overrides(ps.names, x, ps.integer))
         except ConfigError as err:
             hint = "; an integer field needs :int" if "integer" in str(err) else ""
-            raise TunerError(f"--param: the configuration refuses {dict(zip(ps.names, x))} "
-                             f"({err}{hint})") from None
+            point = dict(zip(ps.names, x, strict=True))
+            raise TunerError(f"--param: the configuration refuses {point} ({err}{hint})") from None

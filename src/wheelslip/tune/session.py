@@ -732,7 +732,8 @@ class TuningSession:
 
     def best_config_data(self) -> dict[str, Any] | None:
         """The configuration the best sample ran with, as TOML data: the session's ``--config``
-        (a relative tire file made absolute) with the best tuned values; None before comparison 1."""
+        (a relative tire file made absolute) with the best tuned values; None before
+        comparison 1."""
         from wheelslip.config import deep_merge, read_toml
         from wheelslip.tune.evaluate import candidate_overrides
 
@@ -757,7 +758,8 @@ class TuningSession:
         if data is None:
             return None
         path = Path(path)
-        head = (f"# wheelslip: the best {', '.join(self.spec.names)} of tuning session {self.path.name} after "
+        head = (f"# wheelslip: the best {', '.join(self.spec.names)} of tuning session "
+                f"{self.path.name} after "
                 f"{self.n_answered} of {self.spec.iterations} comparisons\n"
                 f"# (scenario {self.spec.scenario}, configuration "
                 f"{self.spec.config_path or 'the package defaults'}).\n"
