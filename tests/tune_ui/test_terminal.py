@@ -75,3 +75,17 @@ def test_complete_session(tmp_path):
         assert s.done and said[-1].startswith("session complete: best P=")
         assert [(r["pref"], r["feasible"], r["satisfactory"]) for r in s.rows] == [
             (None, 1, 1), (1, 1, 1), (-1, 1, 0)]
+
+
+def test_figure_adds_a_slip_row_per_further_manoeuvre():
+    from wheelslip.tune.evaluate import EvalSpec, evaluate
+    from wheelslip.tune.terminal import plot_pair
+
+    spec = EvalSpec(duration=0.4, extra_scenarios=("paper-braking-mu-drop",))
+    a, b = evaluate((250.0, 250.0, 1450.0), spec), evaluate((60.0, 500.0, 200.0), spec)
+    assert [p.scenario for p in a.parts] == ["paper-tuning-manoeuvre", "paper-braking-mu-drop"]
+    fig = plot_pair(a, b, "t")
+    titles = [ax.get_title() for ax in fig.axes]
+    assert titles.count("paper-braking-mu-drop") == 2 and len(fig.axes) == 10
+    lines = [ax for ax in fig.axes if ax.get_title() == "paper-braking-mu-drop"][0].get_lines()
+    assert len(lines) == 3 and lines[0].get_ydata().min() < -1.0  # braking: negative slip (%)
