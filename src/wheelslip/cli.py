@@ -258,7 +258,9 @@ def reproduce(
     out: Annotated[Path, typer.Option("--out", help="output directory")] = Path("results"),
     config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
     tuning: Annotated[
-        bool, typer.Option(help="also run the 50-comparison C-GLISp tuning (~20 s)")
+        bool,
+        typer.Option(help="also run the 50-comparison C-GLISp tunings of the MPC and of the "
+                     "PID baseline (~30 s)"),
     ] = True,
 ) -> None:
     """The paper's results for MPC+ESC and PID+SMC: figures, summary.json and summary.md in OUT."""
@@ -528,12 +530,19 @@ def tune(
     iterations: Annotated[int | None, typer.Option(help="comparisons (default 50)")] = None,
     seed: Annotated[int | None, typer.Option(help="optimiser and noise seed (default 0)")] = None,
     scenario: Annotated[
-        str | None, typer.Option(help="manoeuvre (default paper-tuning-manoeuvre)")
+        list[str] | None,
+        typer.Option(help="manoeuvre, repeatable: each comparison shows all (default "
+                     "paper-tuning-manoeuvre)"),
     ] = None,
     duration: Annotated[float | None, typer.Option(help="shorten the manoeuvre (s)")] = None,
     n_initial: Annotated[int | None, typer.Option(help="initial design size (default 13)")] = None,
     bounds: Annotated[
         list[str] | None, typer.Option("--bounds", help="NAME=LOWER:UPPER, repeatable (P, Q, N)")
+    ] = None,
+    param: Annotated[
+        list[str] | None,
+        typer.Option("--param", help="PATH=LOWER:UPPER[:int][:log], repeatable: the tuned "
+                     "configuration fields (default controller.mpc.P, Q, N)"),
     ] = None,
     config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
     host: Annotated[
@@ -545,9 +554,9 @@ def tune(
         bool, typer.Option("--open/--no-open", help="open the browser / image viewer")
     ] = True,
 ) -> None:
-    """Tune the MPC's P, Q, N with C-GLISp: a person compares runs (--web, --terminal) or a
-    virtual engineer does (--oracle NAME). Every answer is saved in SESSION at once; the same
-    command resumes it."""
+    """Tune configuration fields (default the MPC's P, Q, N) with C-GLISp: a person compares
+    runs (--web, --terminal) or a virtual engineer does (--oracle NAME). Every answer is saved
+    in SESSION at once; the same command resumes it."""
     from .tune.app import tune as run
 
     _check_seed(seed)
@@ -555,8 +564,9 @@ def tune(
     _config_file(config)
     run(
         session, web=web, terminal=terminal, oracle=oracle, iterations=iterations, seed=seed,
-        scenario=scenario, duration=duration, n_initial=n_initial, bounds=bounds, config=config,
-        host=host, port=port, workers=workers, open_browser=open_viewer, say=typer.echo,
+        scenario=scenario, duration=duration, n_initial=n_initial, bounds=bounds, params=param,
+        config=config, host=host, port=port, workers=workers, open_browser=open_viewer,
+        say=typer.echo,
     )  # fmt: skip
 
 

@@ -1,7 +1,8 @@
 """Candidate -> closed-loop run -> metrics and small plot-ready arrays, with prefetching.
 
-The tuned parameters are the MPC's ``P``, ``Q`` (weights on the slip velocity) and ``N``
-(prediction horizon, samples). A candidate is simulated on the tuning manoeuvre with the
+The tuned parameters are by default the MPC's ``P``, ``Q`` (weights on the slip velocity) and
+``N`` (prediction horizon, samples); any numeric configuration field can be tuned
+(:mod:`wheelslip.tune.params`). A candidate is simulated on the tuning manoeuvre with the
 ``mpc-esc`` stack; a run that diverges is an unstable (infeasible) candidate, not an error.
 
 :class:`Evaluator` runs simulations in a pool of worker processes (the closed loop is a Python
@@ -79,6 +80,12 @@ class EvalSpec:
         Controller stack the candidate parameters go into.
     config_path : str or None
         TOML configuration the candidate overrides are merged into (package defaults if None).
+    names : tuple of str
+        Tuned parameters (see :mod:`wheelslip.tune.params`), in the candidate's order.
+    integer : tuple of int
+        Indices of the integer parameters.
+    extra_scenarios : tuple of str
+        Further manoeuvres run with every candidate and shown next to ``scenario``.
     """
 
     scenario: str = DEFAULT_SCENARIO
@@ -86,17 +93,18 @@ class EvalSpec:
     duration: float | None = None
     controller: str = DEFAULT_CONTROLLER
     config_path: str | None = None
+    names: tuple[str, ...] = PARAMETERS
+    integer: tuple[int, ...] = DEFAULT_INTEGER
+    extra_scenarios: tuple[str, ...] = ()
 
 
-def candidate_overrides(x: Sequence[float]) -> dict[str, Any]:
-    """Configuration overrides that put candidate ``x = (P, Q, N)`` into the MPC."""
-    if len(x) != len(PARAMETERS):
-        raise TunerError(f"candidate: expected {len(PARAMETERS)} values (P, Q, N), received "
-                         f"{len(x)}")  # fmt: skip
-    p, q, n = (float(v) for v in x)
-    if n != round(n):
-        raise TunerError(f"candidate N: expected an integer number of samples, received {n}")
-    return {"controller": {"mpc": {"P": p, "Q": q, "N": int(round(n))}}}
+def candidate_overrides(x: Sequence[float], names: Sequence[str] = PARAMETERS,
+                        integer: Sequence[int] = DEFAULT_INTEGER) -> dict[str, Any]:  # fmt: skip
+    """Configuration overrides that put candidate ``x`` (values of ``names``) into the
+    configuration (default: the MPC's P, Q, N)."""
+    from wheelslip.tune.params import overrides
+
+    return overrides(names, x, integer)
 
 
 @dataclass
@@ -106,7 +114,7 @@ class Evaluation:
     Attributes
     ----------
     x : tuple of float
-        Candidate (P, Q, N).
+        Candidate (values of the tuned parameters).
     metrics : dict
         Closed-loop metrics (``wheelslip.sim.metrics.compute_metrics`` plus
         ``oscillation_index``); empty when the run diverged.
@@ -117,6 +125,10 @@ class Evaluation:
         torques in N m, friction, speed in m/s); :meth:`to_dict` gives plain lists.
     seconds : float
         Wall time of the simulation (s).
+    scenario : str
+        The manoeuvre of this run.
+    others : list of Evaluation
+        Runs of the same candidate on the further manoeuvres (``EvalSpec.extra_scenarios``).
     """
 
     x: tuple[float, ...]
@@ -124,18 +136,33 @@ class Evaluation:
     diverged: str | None
     traces: dict[str, np.ndarray] = field(default_factory=dict)
     seconds: float = 0.0
+    scenario: str = ""
+    others: list[Evaluation] = field(default_factory=list)
+
+    @property
+    def parts(self) -> list[Evaluation]:
+        """This run and the runs on the further manoeuvres."""
+        return [self, *self.others]
 
     @property
     def finished(self) -> bool:
-        """True when the run did not diverge."""
-        return self.diverged is None
+        """True when no run (of any manoeuvre) diverged."""
+        return all(p.diverged is None for p in self.parts)
+
+    def stored_metrics(self) -> dict[str, Any]:
+        """Metrics to store with the answer: this run's, and the further manoeuvres' by name."""
+        if not self.others:
+            return dict(self.metrics)
+        return {**self.metrics, "manoeuvres": {o.scenario: o.metrics for o in self.others}}
 
     def to_dict(self, traces: bool = True) -> dict[str, Any]:
         """Plain dict for JSON (optionally without the traces)."""
         d = {"x": list(self.x), "metrics": self.metrics, "diverged": self.diverged,
-             "seconds": self.seconds}  # fmt: skip
+             "seconds": self.seconds, "scenario": self.scenario}  # fmt: skip
         if traces:
             d["traces"] = {k: np.asarray(v).tolist() for k, v in self.traces.items()}
+        if self.others:
+            d["others"] = [o.to_dict(traces) for o in self.others]
         return d
 
 
@@ -158,14 +185,15 @@ def oscillation_index(torque_cmd: np.ndarray, active: np.ndarray, ts: float,
 
 
 @lru_cache(maxsize=8)
-def _base_config(config_path: str | None, x: tuple[float, ...]):
+def _base_config(config_path: str | None, x: tuple[float, ...], names: tuple[str, ...],
+                 integer: tuple[int, ...]):  # fmt: skip
     from wheelslip.sim.config import load_config
 
-    return load_config(config_path, overrides=candidate_overrides(x))
+    return load_config(config_path, overrides=candidate_overrides(x, names, integer))
 
 
 def evaluate(x: Sequence[float], spec: EvalSpec = EvalSpec()) -> Evaluation:
-    """Simulate candidate ``x = (P, Q, N)`` and compute its metrics and traces.
+    """Simulate candidate ``x`` (values of ``spec.names``) and compute its metrics and traces.
 
     A :class:`~wheelslip.errors.SimulationDiverged` run is returned as an Evaluation with
     ``diverged`` set (an unstable candidate), not raised.
@@ -174,13 +202,20 @@ def evaluate(x: Sequence[float], spec: EvalSpec = EvalSpec()) -> Evaluation:
     from wheelslip.sim.runner import simulate
 
     x = tuple(float(v) for v in x)
-    cfg = _base_config(spec.config_path, x)
+    if spec.extra_scenarios:
+        from dataclasses import replace
+
+        first = evaluate(x, replace(spec, extra_scenarios=()))
+        first.others = [evaluate(x, replace(spec, scenario=sc, extra_scenarios=()))
+                        for sc in spec.extra_scenarios]  # fmt: skip
+        return first
+    cfg = _base_config(spec.config_path, x, tuple(spec.names), tuple(spec.integer))
     t0 = time.perf_counter()
     try:
         res = simulate(spec.scenario, controller=spec.controller, config=cfg, seed=spec.seed,
                        duration=spec.duration)  # fmt: skip
     except SimulationDiverged as err:
-        return Evaluation(x, {}, str(err), {}, time.perf_counter() - t0)
+        return Evaluation(x, {}, str(err), {}, time.perf_counter() - t0, spec.scenario)
     metrics = compute_metrics(res, cfg)
     active = res["ctrl_active"] > 0.5
     metrics["oscillation_index"] = oscillation_index(
@@ -194,7 +229,7 @@ def evaluate(x: Sequence[float], spec: EvalSpec = EvalSpec()) -> Evaluation:
         elif name in res.channels:
             chans[name] = res[name]
     traces = {k: np.ascontiguousarray(v[::step]) for k, v in chans.items()}
-    return Evaluation(x, metrics, None, traces, time.perf_counter() - t0)
+    return Evaluation(x, metrics, None, traces, time.perf_counter() - t0, spec.scenario)
 
 
 def _warm_up(spec: EvalSpec) -> None:
@@ -430,7 +465,8 @@ class TuningLoop:
                 except Exception:  # noqa: BLE001 - fall back to computing it here
                     adopted = None
             self.session.answer(pref, b_labels, a_labels, source=source,
-                                metrics=(ev_a.metrics, ev_b.metrics), advanced=adopted)  # fmt: skip
+                                metrics=(ev_a.stored_metrics(), ev_b.stored_metrics()),
+                                advanced=adopted)  # fmt: skip
             self._prepare(t0)
 
     @staticmethod

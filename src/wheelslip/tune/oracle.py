@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -72,13 +72,15 @@ class Oracle:
     floors: Mapping[str, float] = field(default_factory=lambda: dict(FLOORS))
 
     def feasible(self, ev: Evaluation) -> bool:
-        """Stable: the run finished and its torque command does not oscillate wildly."""
-        return ev.finished and ev.metrics.get("oscillation_index", 0.0) <= self.oscillation_limit
+        """Stable: every manoeuvre's run finished and its torque command does not oscillate
+        wildly."""
+        return all(p.diverged is None and p.metrics.get("oscillation_index", 0.0)
+                   <= self.oscillation_limit for p in ev.parts)  # fmt: skip
 
     def satisfactory(self, ev: Evaluation) -> bool:
-        """Acceptable: feasible and only mildly oscillating."""
-        return self.feasible(ev) and ev.metrics.get("oscillation_index", 0.0) <= (
-            self.satisfactory_limit
+        """Acceptable: feasible and only mildly oscillating on every manoeuvre."""
+        return self.feasible(ev) and all(
+            p.metrics.get("oscillation_index", 0.0) <= self.satisfactory_limit for p in ev.parts
         )
 
     def labels(self, ev: Evaluation) -> tuple[bool, bool]:
@@ -86,22 +88,24 @@ class Oracle:
         return self.feasible(ev), self.satisfactory(ev)
 
     def terms(self, ev: Evaluation) -> dict[str, float]:
-        """Weighted log terms of the score (empty for a diverged run)."""
+        """Weighted log terms of the score, summed over the manoeuvres (empty when a run
+        diverged)."""
         if not ev.finished:
             return {}
-        m = ev.metrics
-        out = {}
-        for key, w in self.weights.items():
-            v = m.get(key)
-            if v is None and key == "settling_time_s":
-                v = m.get("active_time_s") or 0.0  # never settled: the whole active period
-            if v is None:
-                v = 0.0  # e.g. no friction change in a shortened run: nothing to penalise
-            out[key] = w * math.log(max(float(v), 0.0) + self.floors[key])
+        out = dict.fromkeys(self.weights, 0.0)
+        for part in ev.parts:
+            m = part.metrics
+            for key, w in self.weights.items():
+                v = m.get(key)
+                if v is None and key == "settling_time_s":
+                    v = m.get("active_time_s") or 0.0  # never settled: the whole active period
+                if v is None:
+                    v = 0.0  # e.g. no friction change in a shortened run: nothing to penalise
+                out[key] += w * math.log(max(float(v), 0.0) + self.floors[key])
         return out
 
     def score(self, ev: Evaluation) -> float:
-        """Score (lower is better); +inf for a diverged run."""
+        """Score (lower is better), summed over the manoeuvres; +inf when a run diverged."""
         if not ev.finished:
             return math.inf
         return float(sum(self.terms(ev).values()))
@@ -159,8 +163,8 @@ def run_oracle(session, oracle: Oracle | str, evaluator: Evaluator | None = None
         while (comp := session.current()) is not None:
             a, b = ev.result(comp.a), ev.result(comp.b)
             pref = oracle.prefer(a, b)
-            ma = {**a.metrics, "score": _finite(oracle.score(a))}
-            mb = {**b.metrics, "score": _finite(oracle.score(b))}
+            ma = {**a.stored_metrics(), "score": _finite(oracle.score(a))}
+            mb = {**b.stored_metrics(), "score": _finite(oracle.score(b))}
             session.answer(pref, oracle.labels(b), oracle.labels(a) if comp.a_labels is None
                            else None, source=f"oracle:{oracle.name}", metrics=(ma, mb))  # fmt: skip
             if progress is not None:
@@ -191,11 +195,25 @@ REPORT_METRICS = ("slip_rms_error", "overshoot_onset_pp", "overshoot_mu_change_p
                   "settling_time_s", "torque_rate_rms_Nmps", "oscillation_index")  # fmt: skip
 
 
+def reference_point(spec) -> tuple[float, ...]:
+    """What the session's best is compared with: the paper's value of P, Q, N and the
+    configuration's (hand-set) value of any other tuned parameter."""
+    from wheelslip.sim.config import load_config
+    from wheelslip.tune.evaluate import PARAMETERS
+    from wheelslip.tune.params import config_value
+
+    cfg = load_config(spec.config_path)
+    paper = dict(zip(PARAMETERS, PAPER_VALUES, strict=True))
+    return tuple(paper[n] if n in paper else config_value(cfg, n) for n in spec.names)
+
+
 def compare_with_paper(session, oracle: Oracle | str, evaluator: Evaluator) -> dict[str, Any]:
-    """The session's current best next to the paper's (250, 250, 1450), on the session's
-    scenario: parameters, metrics, oracle scores, feasibility and the oracle's preference."""
+    """The session's current best next to the reference (:func:`reference_point`: the paper's
+    250, 250, 1450 for P, Q, N), on the session's scenario: parameters, metrics, oracle scores,
+    feasibility and the oracle's preference."""
     o = get_oracle(oracle) if isinstance(oracle, str) else oracle
-    paper = evaluator.result(PAPER_VALUES)
+    ref = reference_point(session.spec)
+    paper = evaluator.result(ref)
     found = evaluator.result(session.best)
     names = tuple(session.spec.names)
     pref = o.prefer(paper, found)
@@ -208,7 +226,7 @@ def compare_with_paper(session, oracle: Oracle | str, evaluator: Evaluator) -> d
         "seed": session.spec.seed,
         "scenario": session.spec.scenario,
         "found": dict(zip(names, found.x, strict=True)),
-        "paper": dict(zip(names, PAPER_VALUES, strict=True)),
+        "paper": dict(zip(names, ref, strict=True)),
         "metrics": {"found": found.metrics, "paper": paper.metrics},
         "score": {"found": _finite(o.score(found)), "paper": _finite(o.score(paper))},
         "feasible": {"found": o.feasible(found), "paper": o.feasible(paper)},
@@ -221,7 +239,9 @@ def compare_with_paper(session, oracle: Oracle | str, evaluator: Evaluator) -> d
 def paper_vs_oracle(session_path: str | Path | None = None, *, oracle: str = "engineer",
                     iterations: int = 50, seed: int = 0, n_initial: int = 13,
                     scenario: str | None = None, config_path: str | None = None,
-                    progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+                    progress: Callable[[int, int], None] | None = None,
+                    params: Sequence[str] | None = None,
+                    controller: str | None = None) -> dict[str, Any]:
     """Run (or resume) the oracle's tuning and compare its result with the paper's P, Q, N.
 
     Parameters
@@ -231,6 +251,10 @@ def paper_vs_oracle(session_path: str | Path | None = None, *, oracle: str = "en
         must match the arguments).
     oracle, iterations, seed, n_initial, scenario, config_path
         As for ``wheelslip tune --oracle``.
+    params : sequence of str, optional
+        ``--param`` items (default the MPC's P, Q, N).
+    controller : str, optional
+        Controller stack tuned (default ``mpc-esc``).
 
     Returns
     -------
@@ -250,6 +274,15 @@ def paper_vs_oracle(session_path: str | Path | None = None, *, oracle: str = "en
                  scenario=scenario or DEFAULT_SCENARIO, interface=f"oracle:{o.name}")  # fmt: skip
     if config_path is not None:
         given["config_path"] = str(config_path)
+    if params:
+        from wheelslip.tune.params import check_with_config, parse_params
+
+        ps = parse_params(params)
+        check_with_config(ps, given.get("config_path"))
+        given.update(names=ps.names, lower=ps.lower, upper=ps.upper, integer=ps.integer,
+                     log=ps.log)  # fmt: skip
+    if controller is not None:
+        given["controller"] = controller
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(session_path) if session_path is not None else Path(tmp) / "oracle.sqlite"
         with TuningSession.open(path, **given) as s, Evaluator(s.spec.eval_spec) as ev:
@@ -284,20 +317,28 @@ def format_comparison(result: Mapping[str, Any]) -> str:
     """Plain-text table of :func:`paper_vs_oracle`'s result; both columns are our simulation of
     the tuning manoeuvre, with the found and with the paper's P, Q, N."""
     f, p = result["found"], result["paper"]
+    pqn = list(f) == ["P", "Q", "N"]
+    heads = (FOUND_COLUMN, PAPER_COLUMN) if pqn else ("found", "paper / config")
     lines = [
         f"oracle {result['oracle']!r}, {result['iterations']} comparisons, seed {result['seed']}, "
         f"scenario {result['scenario']} (both columns simulated here)",
-        f"{'':34s} {FOUND_COLUMN:>15s} {PAPER_COLUMN:>15s}",
-        f"{'P, Q, N':34s} {_pqn(f):>15s} {_pqn(p):>15s}",
+        f"{'':34s} {heads[0]:>15s} {heads[1]:>15s}",
+        f"{', '.join(short(n) for n in f):34s} {_values(f):>15s} {_values(p):>15s}"
+        if len(f) <= 3 else "\n".join(f"{short(n):34s} {f[n]:>15.4g} {p[n]:>15.4g}" for n in f),
     ]
     for label, fv, pv in display_rows(result):
         lines.append(f"{label:34s} {_fmt(fv):>15s} {_fmt(pv):>15s}")
-    lines.append(f"oracle prefers: {result['preference']} P, Q, N")
+    lines.append(f"oracle prefers: {result['preference']} {', '.join(short(n) for n in f)}")
     return "\n".join(lines)
 
 
-def _pqn(d: Mapping[str, float]) -> str:
-    return f"{d['P']:.0f}, {d['Q']:.0f}, {d['N']:.0f}"
+def _values(d: Mapping[str, float]) -> str:
+    return ", ".join(f"{v:.4g}" for v in d.values())
+
+
+def short(name: str) -> str:
+    """Last component of a parameter path (``controller.esc.gain`` -> ``gain``)."""
+    return name.rsplit(".", 1)[-1]
 
 
 def _fmt(v: Any) -> str:

@@ -105,7 +105,11 @@ class SessionSpec:
     n_initial : int
         Size of the optimiser's initial design.
     names : tuple of str
-        Names of the variables.
+        Names of the variables (configuration paths; ``P``, ``Q``, ``N`` for the MPC's).
+    log : tuple of int
+        Indices of the log-scaled variables.
+    extra_scenarios : tuple of str
+        Further manoeuvres shown (and judged) with ``scenario`` in every comparison.
     """
 
     lower: tuple[float, ...] = DEFAULT_LOWER
@@ -119,6 +123,8 @@ class SessionSpec:
     controller: str = DEFAULT_CONTROLLER
     config_path: str | None = None
     names: tuple[str, ...] = PARAMETERS
+    log: tuple[int, ...] = ()
+    extra_scenarios: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         lo = tuple(float(v) for v in self.lower)
@@ -127,6 +133,8 @@ class SessionSpec:
         object.__setattr__(self, "upper", hi)
         object.__setattr__(self, "integer", tuple(sorted(int(i) for i in self.integer)))
         object.__setattr__(self, "names", tuple(self.names))
+        object.__setattr__(self, "log", tuple(sorted(int(i) for i in self.log)))
+        object.__setattr__(self, "extra_scenarios", tuple(self.extra_scenarios))
         if not (len(lo) == len(hi) == len(self.names)):
             raise TunerError(f"bounds: expected {len(self.names)} lower and upper values "
                              f"({', '.join(self.names)}), received {len(lo)} and {len(hi)}")
@@ -159,11 +167,13 @@ class SessionSpec:
     @property
     def eval_spec(self) -> EvalSpec:
         """The runs' specification."""
-        return EvalSpec(self.scenario, self.seed, self.duration, self.controller, self.config_path)
+        return EvalSpec(self.scenario, self.seed, self.duration, self.controller, self.config_path,
+                        self.names, self.integer, self.extra_scenarios)  # fmt: skip
 
     def optimizer(self) -> CGLISp:
         """A fresh optimiser for this session."""
-        return CGLISp(self.lower, self.upper, integer=self.integer, n_initial=self.n_initial,
+        return CGLISp(self.lower, self.upper, integer=self.integer, log=self.log,
+                      n_initial=self.n_initial,
                       max_evals=self.max_evals, seed=self.seed)  # fmt: skip
 
     def to_meta(self) -> dict[str, Any]:
@@ -175,7 +185,7 @@ class SessionSpec:
     def from_meta(cls, meta: dict[str, Any]) -> SessionSpec:
         """The spec stored in a session's meta table."""
         kw = {k: meta[k] for k in cls.__dataclass_fields__ if k in meta}
-        for k in ("lower", "upper", "integer", "names"):
+        for k in ("lower", "upper", "integer", "names", "log", "extra_scenarios"):
             if k in kw:
                 kw[k] = tuple(kw[k])
         return cls(**kw)
@@ -183,8 +193,10 @@ class SessionSpec:
 
 #: Fields of SessionSpec a resume must match (when given), with the option that sets them.
 CHECKED_FIELDS = {
-    "names": "parameters", "lower": "bounds", "upper": "bounds", "integer": "integer variables",
-    "scenario": "--scenario", "seed": "--seed", "iterations": "--iterations",
+    "names": "--param", "lower": "--param/--bounds", "upper": "--param/--bounds",
+    "integer": "--param :int", "log": "--param :log",
+    "scenario": "--scenario", "extra_scenarios": "--scenario (repeated)", "seed": "--seed",
+    "iterations": "--iterations",
     "n_initial": "--n-initial", "duration": "--duration", "controller": "controller",
     "config_path": "--config",
 }  # fmt: skip
@@ -290,10 +302,17 @@ class TuningSession:
         want = dict(given)
         if spec is not None:
             want = {**asdict(spec), **given}
+        if "names" in want and tuple(want["names"]) != stored.names:
+            con.close()
+            raise SessionError(
+                f"session {path}: created with parameters {', '.join(stored.names)}, requested "
+                f"{', '.join(want['names'])} (--param); resume without --param or start a new "
+                f"session file"
+            )
         for key, value in want.items():
             if value is None and key in ("duration", "config_path") and key not in given:
                 continue
-            if key in ("lower", "upper", "integer", "names"):
+            if key in ("lower", "upper", "integer", "names", "log"):
                 try:
                     value = getattr(SessionSpec(**{**asdict(stored), key: value}), key)
                 except TunerError:
@@ -655,9 +674,66 @@ class TuningSession:
             fig.savefig(path, dpi=100)
         return fig
 
+    def plot_landscape(self, path: str | Path | None = None):
+        """Sensitivity figure: the oracle score (the slip RMS error when no score is stored, e.g.
+        a person's session) of every evaluated sample against each tuned parameter, infeasible
+        samples marked, the best ringed; saved as PNG when ``path`` is given. Returns the
+        matplotlib Figure."""
+        import matplotlib
+
+        matplotlib.use("Agg", force=False)
+        from matplotlib.figure import Figure
+
+        ms = [r["metrics"] or {} for r in self._rows]
+        has_score = any(m.get("score") is not None for m in ms)
+        key, label = ("score", "oracle score (-, lower is better)") if has_score else (
+            "slip_rms_error", "slip RMS error (pp)")  # fmt: skip
+        scale = 1.0 if has_score else 100.0
+        y = np.array([np.nan if m.get(key) is None else scale * m[key] for m in ms])
+        X = np.array([r["x"] for r in self._rows], dtype=float).reshape(len(self._rows), -1)
+        feas = np.array([bool(r["feasible"]) for r in self._rows])
+        n = len(self.spec.names)
+        cols = min(n, 3)
+        rows = -(-n // cols)
+        fig = Figure(figsize=(4.2 * cols, 3.4 * rows + 0.6), layout="constrained")
+        axes = np.atleast_1d(fig.subplots(rows, cols, sharey=True, squeeze=False)).ravel()
+        ib = self.optimizer.best_index
+        for j, (name, ax) in enumerate(zip(self.spec.names, axes, strict=False)):
+            if X.size:
+                order = np.arange(len(y))
+                sc = ax.scatter(X[feas, j], y[feas], c=order[feas], cmap="viridis", s=18,
+                                vmin=0, vmax=max(len(y) - 1, 1), label="feasible")  # fmt: skip
+                ax.scatter(X[~feas, j], np.where(np.isfinite(y[~feas]), y[~feas], np.nanmax(
+                    y, initial=0.0)), marker="x", color="C3", s=22, label="infeasible")
+                if ib is not None:
+                    ax.scatter([X[ib, j]], [y[ib]], s=90, facecolors="none", edgecolors="k",
+                               label="best")  # fmt: skip
+            if j in self.spec.log:
+                ax.set_xscale("log")
+            lo, hi = self.spec.lower[j], self.spec.upper[j]
+            if j in self.spec.log:
+                ax.set_xlim(lo / 1.1, hi * 1.1)  # samples on a bound stay visible
+            else:
+                ax.set_xlim(lo - 0.03 * (hi - lo), hi + 0.03 * (hi - lo))
+            ax.set_xlabel(name)
+            ax.grid(True, alpha=0.3)
+            if j % cols == 0:
+                ax.set_ylabel(label)
+        for ax in axes[n:]:
+            ax.axis("off")
+        if X.size:
+            axes[0].legend(fontsize=7, loc="best")
+            fig.colorbar(sc, ax=list(axes[:n]), label="sample (order shown)", shrink=0.8)
+        fig.suptitle(f"{self.path.name}: {label} of the {len(y)} samples against each tuned "
+                     f"parameter", fontsize=10)  # fmt: skip
+        if path is not None:
+            fig.savefig(path, dpi=100)
+        return fig
+
     def best_config_data(self) -> dict[str, Any] | None:
         """The configuration the best sample ran with, as TOML data: the session's ``--config``
-        (a relative tire file made absolute) with the best P, Q, N; None before comparison 1."""
+        (a relative tire file made absolute) with the best tuned values; None before
+        comparison 1."""
         from wheelslip.config import deep_merge, read_toml
         from wheelslip.tune.evaluate import candidate_overrides
 
@@ -670,7 +746,8 @@ class TuningSession:
             tire = data.get("tire")
             if isinstance(tire, dict) and tire.get("file") and not Path(tire["file"]).is_absolute():
                 tire["file"] = str(Path(self.spec.config_path).resolve().parent / tire["file"])
-        return deep_merge(data, candidate_overrides(tuple(best)))
+        return deep_merge(data, candidate_overrides(tuple(best), self.spec.names,
+                                                    self.spec.integer))  # fmt: skip
 
     def export_best_toml(self, path: str | Path) -> Path | None:
         """Write :meth:`best_config_data` as a configuration file (for ``simulate --config``,
@@ -681,25 +758,28 @@ class TuningSession:
         if data is None:
             return None
         path = Path(path)
-        head = (f"# wheelslip: the best P, Q, N of tuning session {self.path.name} after "
+        head = (f"# wheelslip: the best {', '.join(self.spec.names)} of tuning session "
+                f"{self.path.name} after "
                 f"{self.n_answered} of {self.spec.iterations} comparisons\n"
                 f"# (scenario {self.spec.scenario}, configuration "
                 f"{self.spec.config_path or 'the package defaults'}).\n"
-                "# Use: wheelslip export-c --config best.toml --out ecu/\n\n")  # fmt: skip
+                "# Use: wheelslip simulate / sweep / export-c --config best.toml\n\n")  # fmt: skip
         path.write_text(head + tomli_w.dumps(data))
         return path
 
     def export(self, out_dir: str | Path) -> dict[str, Path]:
-        """Write ``answers.csv``, ``session.json``, ``convergence.png`` and (once a comparison
-        is answered) ``best.toml`` into ``out_dir``."""
+        """Write ``answers.csv``, ``session.json``, ``convergence.png``, ``landscape.png`` and
+        (once a comparison is answered) ``best.toml`` into ``out_dir``."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         paths = {
             "csv": self.export_csv(out / "answers.csv"),
             "json": self.export_json(out / "session.json"),
             "png": out / "convergence.png",
+            "landscape": out / "landscape.png",
         }
         self.plot_convergence(paths["png"])
+        self.plot_landscape(paths["landscape"])
         toml = self.export_best_toml(out / "best.toml")
         if toml is not None:
             paths["toml"] = toml
