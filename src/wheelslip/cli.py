@@ -341,8 +341,9 @@ def export_c(
     out: Annotated[Path, typer.Option("--out", help="output directory (created)")],
     config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
     controller: Annotated[
-        str, typer.Option("--controller", help="one of: mpc-esc, mpc, pid-smc, pid")
-    ] = "mpc-esc",
+        str | None, typer.Option("--controller", help="one of: mpc-esc, mpc, pid-smc, pid "
+                                 "(default: the --session's controller, else mpc-esc)")
+    ] = None,
     check: Annotated[
         bool, typer.Option("--check", help="also compile and run the smoke tests (double, float)")
     ] = False,
@@ -365,7 +366,7 @@ def export_c(
     from .codegen import export_c as run
     from .sim.config import load_config
 
-    if controller not in EXPORTABLE:
+    if controller is not None and controller not in EXPORTABLE:
         _fail(f"--controller: expected one of {', '.join(EXPORTABLE)}, got {controller!r}")
     if session is not None and config is not None:
         _fail("--session: expected either --session or --config, not both (a session brings "
@@ -376,12 +377,16 @@ def export_c(
         paths.input_file(session, "--session", "a tuning session file")
         with open_session(session) as s:
             data = s.best_config_data()
+            tuned = s.meta.get("controller")
+        if controller is None and tuned in EXPORTABLE:
+            controller = tuned  # the controller the session tuned (e.g. a pid-smc baseline)
         if data is None:
             _fail(f"--session: expected a session with at least one answered comparison, "
                   f"{session} has none")  # fmt: skip
         cfg = load_config(None, overrides=data)
     else:
         cfg = load_config(_config_file(config))
+    controller = controller or "mpc-esc"
     extra = []
     for f in gain_set or []:
         paths.input_file(f, "--gain-set", "a TOML configuration file")

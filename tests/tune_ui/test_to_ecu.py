@@ -79,3 +79,22 @@ def test_every_exported_limit_follows_the_car(tmp_path, toml, du_max):
     assert par["WSC_COUNTER"] <= cfg.vehicle.motor.torque_max
     # the simulated controller has the same limit as the exported one
     assert controller_config_for(cfg).limits.rate_max * cfg.simulation.ts == pytest.approx(du_max)
+
+
+def test_export_c_session_exports_the_controller_the_session_tuned(tmp_path):
+    """A session that tuned the PID + SMC baseline exports pid-smc with its tuned gains (not the
+    default mpc-esc); --controller still overrides."""
+    from wheelslip.reproduce import BASELINE_CONTROLLER, BASELINE_PARAMS
+    from wheelslip.tune.oracle import paper_vs_oracle
+
+    f = tmp_path / "base.sqlite"
+    paper_vs_oracle(f, iterations=2, n_initial=2, params=BASELINE_PARAMS,
+                    controller=BASELINE_CONTROLLER)  # fmt: skip
+    _run("export-c", "--session", f, "--out", tmp_path / "b")
+    man = json.loads((tmp_path / "b" / "manifest.json").read_text())
+    assert man["controller"] == BASELINE_CONTROLLER
+    with open_session(f) as s:
+        kp = float(s.best[0])
+    assert man["config"]["pid"]["kp"] == pytest.approx(kp, rel=1e-12)
+    _run("export-c", "--session", f, "--controller", "mpc-esc", "--out", tmp_path / "m")
+    assert json.loads((tmp_path / "m" / "manifest.json").read_text())["controller"] == "mpc-esc"
