@@ -79,6 +79,16 @@ def paper_slip_scalar(omega: float, vx: float, radius: float) -> float:
     return vs / (den if den > V_EPS else V_EPS)
 
 
+def iso_to_driving_scalar(kappa_iso: float) -> float:
+    """Scalar :func:`iso_to_driving` (-)."""
+    return kappa_iso / (1.0 + kappa_iso)
+
+
+def driving_to_iso_scalar(kappa_driving: float) -> float:
+    """Scalar :func:`driving_to_iso` (-), for a driving slip below 0.99 (99 above: a spun wheel)."""
+    return kappa_driving / (1.0 - kappa_driving) if kappa_driving < 0.99 else 99.0
+
+
 def slip_velocity_reference_scalar(kappa_ref: float, vx: float) -> float:
     """Scalar :func:`slip_velocity_reference` (m/s) from a signed slip reference (paper defs)."""
     if kappa_ref > 0.0:

@@ -112,7 +112,6 @@ STATE_FIELDS = (
     Field("stab_beta", "real", 0, "stability: kinematic sideslip estimate (rad)"),
     Field("stab_r_ref", "real", 0, "stability: lagged yaw-rate reference (rad/s)"),
     Field("stab_scale", "real", 0, "stability: torque scale in [0, 1]"),
-    Field("stab_alpha_r", "real", 0, "stability: rear slip angle estimate (rad)"),
     Field("stab_yaw_error", "real", 0, "stability: oversteer yaw rate (rad/s)"),
     Field("speed_vx", "real", 0, "speed estimator: estimate (m/s)"),
     Field("speed_var", "real", 0, "speed estimator: variance (m^2/s^2)"),

@@ -12,6 +12,11 @@ delays as ``a_x``, the product is ``P(t) dg/dkappa`` with ``P(t) >= 0`` whatever
 ``H`` is a Butterworth high-pass (scipy.signal.butter, bilinear transform) run as a biquad in
 plain floats. The filters run every sample; the integrator and the perturbation only while enabled,
 so ``kappa_hat`` is held while inactive.
+
+Beyond the paper (``robust``, ``symmetric_slip``; both off reproduce it exactly): the estimate is
+an ISO slip shared by traction and braking, gradient samples the perturbation cannot explain are
+rejected, the estimate's rate is limited and an estimate stuck at a bound returns to the prior
+(:func:`esc_update`; docs/controllers.md has the measured effect).
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import math
 from dataclasses import dataclass
 
 from ..errors import ControllerError
+from ..slip import driving_to_iso_scalar, iso_to_driving_scalar
 
 
 @dataclass(slots=True)
@@ -202,14 +208,12 @@ def esc_update(
 def to_paper(kappa: float, braking: bool, p: ESCParams) -> float:
     """The estimator's slip magnitude in the paper's definition of the direction: ISO slip
     ``kappa`` is the driving slip ``kappa / (1 + kappa)`` in traction and itself in braking."""
-    return kappa / (1.0 + kappa) if p.symmetric and not braking else kappa
+    return iso_to_driving_scalar(kappa) if p.symmetric and not braking else kappa
 
 
 def from_paper(kappa: float, braking: bool, p: ESCParams) -> float:
     """Inverse of :func:`to_paper` (driving slip below 1)."""
-    if p.symmetric and not braking:
-        return kappa / (1.0 - kappa) if kappa < 0.99 else 99.0
-    return kappa
+    return driving_to_iso_scalar(kappa) if p.symmetric and not braking else kappa
 
 
 class ExtremumSeeker:

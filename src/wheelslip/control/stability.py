@@ -52,7 +52,6 @@ class StabilityState:
     beta: float = 0.0  #: kinematic sideslip estimate (rad)
     r_ref: float = 0.0  #: yaw-rate reference r_f (rad/s)
     scale: float = 1.0  #: torque scale in [0, 1]
-    alpha_r: float = 0.0  #: rear slip angle estimate of the last sample (rad)
     yaw_error: float = 0.0  #: oversteer yaw rate e_r of the last sample (rad/s)
 
 
@@ -70,7 +69,6 @@ def stability_reset(state: StabilityState) -> None:
     state.beta = 0.0
     state.r_ref = 0.0
     state.scale = 1.0
-    state.alpha_r = 0.0
     state.yaw_error = 0.0
 
 
@@ -105,10 +103,8 @@ def stability_update(
         if -1e-12 < state.beta < 1e-12:  # the leak would stick at a subnormal (slow maths)
             state.beta = 0.0
         e = 0.0
-        alpha = 0.0
         x = 0.0
     state.yaw_error = e
-    state.alpha_r = alpha
     target = 1.0 - p.cut_gain * x
     target = 0.0 if target < 0.0 else target
     if target < state.scale:

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..control.stability import yaw_rate_reference
+from ..slip import iso_to_driving
 from .result import SimResult
 from .series import REAR, paper_kappa, segments
 
@@ -80,8 +81,8 @@ def loss_of_control_metrics(res: SimResult, cfg: Any = None) -> dict[str, Any]:
             lo, hi = est.kappa_min, est.kappa_max
             if getattr(est, "symmetric_slip", False):  # ISO range, shown as the driving slip
                 drive = res["kappa_ref"] >= 0.0
-                lo = np.where(drive, lo / (1.0 + lo), lo)
-                hi = np.where(drive, hi / (1.0 + hi), hi)
+                lo = np.where(drive, iso_to_driving(lo), lo)
+                hi = np.where(drive, iso_to_driving(hi), hi)
             at = (hat <= lo + 1e-9) | (hat >= hi - 1e-9)
             out["kappa_hat_at_bound_s"] = float(at.sum() * res.dt)
     return out
