@@ -124,7 +124,10 @@ def _check_slip_range(cfg: Any) -> Any:
 class ESCConfig(StrictModel):
     """Extremum seeking of the optimal slip magnitude (paper section 'Extremum Seeking Control')."""
 
-    frequency: float = Field(1.0, gt=0.0, description="perturbation frequency (Hz)")
+    frequency: float = Field(
+        1.5, gt=0.0,
+        description="perturbation frequency, also the high-pass bandwidth (Hz; paper: 1.0)",
+    )
     amplitude: float = Field(0.005, ge=0.0, description="perturbation amplitude (slip fraction)")
     gain: float = Field(60.0, ge=0.0, description="integrator gain on xi (1/(s m/s^2))")
     kappa_min: float = Field(0.01, ge=0.0, description="lower end of the slip search range (-)")

@@ -107,7 +107,14 @@ def exit_with_parent(parent_pid: int) -> None:
 
 def _warm_worker(parent_pid: int | None = None) -> None:
     """Process-pool initializer: exit with the parent, import the simulator and load its
-    compiled kernels once."""
+    compiled kernels once. A forked worker inherits the sweep's SIGTERM/SIGHUP handler
+    (:func:`stop_on_signals`), which would raise :class:`Terminated` inside the worker and print
+    its traceback when the sweep ends it: the worker takes the default action again."""
+    import signal
+
+    for s in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
+        if s is not None:
+            signal.signal(s, signal.SIG_DFL)
     if parent_pid is not None:
         exit_with_parent(parent_pid)
     from ..sim.runner import simulate
