@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 from ..errors import ControllerError
 from ..slip import driving_to_iso_scalar, iso_to_driving_scalar
+from .state import kept, reset_from, reset_slots
+from .supervisor import INT32_MAX
 
 
 @dataclass(slots=True)
@@ -59,20 +61,21 @@ class ESCParams:
 @dataclass(slots=True)
 class ESCState:
     """ESC memory: estimates (per direction), perturbation phase, biquad states (direct form II
-    transposed) and the gate."""
+    transposed) and the gate. Field defaults are the reset values (:mod:`.state`)."""
 
-    kappa_hat: float = 0.03  #: estimate in use, paper definition of its direction (-)
-    hat_drive: float = 0.03  #: traction estimate (ISO slip if ``symmetric``) (-)
-    hat_brake: float = 0.03  #: braking estimate (-)
+    on: bool = kept(True)  #: run-time switch: False holds kappa_hat (the C setter's; not reset)
+    kappa_hat: float = reset_from("prior", 0.03)  #: estimate in use, paper slip of its direction
+    hat_drive: float = reset_from("prior", 0.03)  #: traction estimate (ISO slip if ``symmetric``)
+    hat_brake: float = reset_from("prior", 0.03)  #: braking estimate (-)
+    hold: int = 0  #: samples left in which gradient samples are rejected
+    n_bound: int = 0  #: consecutive adapting samples at a bound
+    ha_ms: float = 0.0  #: running mean square of H(a_x) over accepted samples (m^2/s^4)
     phase: float = 0.0
     k_z1: float = 0.0
     k_z2: float = 0.0
     a_z1: float = 0.0
     a_z2: float = 0.0
     xi: float = 0.0
-    hold: int = 0  #: samples left in which gradient samples are rejected
-    ha_ms: float = 0.0  #: running mean square of H(a_x) over accepted samples (m^2/s^4)
-    n_bound: int = 0  #: consecutive adapting samples at a bound
     enabled: bool = False
     primed: bool = False  #: filters initialised at steady state for the first input
 
@@ -102,20 +105,6 @@ def esc_params(cfg, Ts: float) -> ESCParams:
     )
 
 
-def esc_reset(state: ESCState, kappa_init: float) -> None:
-    """Initial estimates, filters at rest."""
-    state.kappa_hat = kappa_init
-    state.hat_drive = state.hat_brake = kappa_init
-    state.phase = 0.0
-    state.k_z1 = state.k_z2 = state.a_z1 = state.a_z2 = 0.0
-    state.xi = 0.0
-    state.hold = 0
-    state.ha_ms = 0.0
-    state.n_bound = 0
-    state.enabled = False
-    state.primed = False
-
-
 def esc_update(
     state: ESCState, kappa_est: float, perf: float, enable: bool, braking: bool, p: ESCParams
 ) -> float:
@@ -138,8 +127,10 @@ def esc_update(
     """
     kappa_est = from_paper(kappa_est, braking, p)
     if not state.primed:  # steady state of the high-pass (zero output) for a constant input
-        state.k_z1, state.k_z2 = -p.b0 * kappa_est, p.b2 * kappa_est
-        state.a_z1, state.a_z2 = -p.b0 * perf, p.b2 * perf
+        state.k_z1 = -p.b0 * kappa_est
+        state.k_z2 = p.b2 * kappa_est
+        state.a_z1 = -p.b0 * perf
+        state.a_z2 = p.b2 * perf
         state.primed = True
     # high-pass of the estimated slip (biquad, DF2T)
     hk = p.b0 * kappa_est + state.k_z1
@@ -181,7 +172,8 @@ def esc_update(
         else:
             hat = own
         if hat <= p.kappa_min or hat >= p.kappa_max:
-            state.n_bound += 1
+            if state.n_bound < INT32_MAX:
+                state.n_bound += 1
             if state.n_bound >= p.bound_samples:  # stuck at a bound: back to the safe prior
                 hat = p.prior
                 state.n_bound = 0
@@ -226,7 +218,7 @@ class ExtremumSeeker:
         self.reset()
 
     def reset(self) -> None:
-        esc_reset(self.state, self.cfg.kappa_init)
+        reset_slots(self.state, self.params)
 
     def step(
         self, kappa_est: float, perf: float, enable: bool = True, braking: bool = False

@@ -301,23 +301,15 @@ def mpc_params(cfg_model, cfg_mpc) -> MPCParams:
                      k[5] if len(k) > 5 else 0.0, tuple(k[6:]), d, a)  # fmt: skip
 
 
-def mpc_reset(state: MPCState) -> None:
-    state.wl_prev = state.wr_prev = state.vx_prev = 0.0
-    state.dtm = 0.0
-    for j in range(MAX_DELAY):
-        state.z[j] = 0.0
-
-
 def mpc_actuator(state: MPCState, du: float, p: MPCParams) -> None:
     """Advance the actuator path by the increment ``du`` (N m) of the torque actually commanded
     this sample (after the limits; also while the driver commands), as the model does."""
     d = p.d
-    z = state.z
     if d > 0:
-        state.dtm = p.a * state.dtm + (1.0 - p.a) * z[d - 1]
+        state.dtm = p.a * state.dtm + (1.0 - p.a) * state.z[d - 1]
         for j in range(d - 1, 0, -1):
-            z[j] = z[j - 1]
-        z[0] = du
+            state.z[j] = state.z[j - 1]
+        state.z[0] = du
     else:
         state.dtm = p.a * state.dtm + (1.0 - p.a) * du
     if -TINY < state.dtm < TINY:  # a decayed lag would stick at a subnormal (100x slower maths)
@@ -343,9 +335,8 @@ def mpc_update(
     )
     if p.d or p.kt:  # the actuator path's states (the paper's model has none)
         acc = p.kt * state.dtm
-        z = state.z
         for j in range(p.d):
-            acc += p.kz[j] * z[j]
+            acc += p.kz[j] * state.z[j]
         du -= acc
     state.wl_prev = wl
     state.wr_prev = wr

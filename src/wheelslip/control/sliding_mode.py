@@ -23,6 +23,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .state import reset_from
+from .supervisor import INT32_MAX
+
+#: True only in the float build of the exported C (:mod:`wheelslip.codegen.translate` maps it to
+#: ``WS_FLOAT_BUILD``): code under ``if FLOAT_BUILD:`` is the float build's exact rounding rule.
+FLOAT_BUILD = False
+
 
 @dataclass(slots=True)
 class SMCParams:
@@ -39,9 +46,11 @@ class SMCParams:
 
 @dataclass(slots=True)
 class SMCState:
-    rho: float = 0.0
-    kappa_hat: float = 0.03
-    s: float = 0.0
+    rho: float = 0.0  #: ramp rho (m/s^2)
+    rho0: float = 0.0  #: rho at the start of the event (m/s^2)
+    n: int = 0  #: samples since the start of the event
+    kappa_hat: float = reset_from("kappa_init", 0.03)  #: estimate (-)
+    s: float = 0.0  #: switching variable (m/s^2)
 
 
 def smc_params(cfg, Ts: float) -> SMCParams:
@@ -53,6 +62,8 @@ def smc_params(cfg, Ts: float) -> SMCParams:
 def smc_reset(state: SMCState, y: float, p: SMCParams) -> None:
     """Start of a traction or braking event: ``rho = y``, ``kappa = kappa_init``."""
     state.rho = y
+    state.rho0 = y
+    state.n = 0
     state.kappa_hat = p.kappa_init
     state.s = 0.0
 
@@ -64,5 +75,11 @@ def smc_update(state: SMCState, y: float, p: SMCParams) -> float:
     sw = math.sin(p.pi_over_alpha * s)
     k = state.kappa_hat + (p.Ts * p.U0 if sw > 0.0 else (-p.Ts * p.U0 if sw < 0.0 else 0.0))
     state.kappa_hat = p.kappa_min if k < p.kappa_min else (p.kappa_max if k > p.kappa_max else k)
-    state.rho += p.Ts * p.rho_rate
+    if state.n < INT32_MAX:
+        state.n += 1
+    if FLOAT_BUILD:  # rho0 + n Ts rho_rate: a float sum of Ts rho_rate would drift by ~n ulp(rho)
+        # and shift the switching surfaces (0.15 m/s^2 after 100 s); this is within one rounding
+        state.rho = state.rho0 + state.n * (p.Ts * p.rho_rate)
+    else:
+        state.rho += p.Ts * p.rho_rate
     return state.kappa_hat

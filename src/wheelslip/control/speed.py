@@ -53,13 +53,6 @@ def speed_params(cfg, radius: float, Ts: float) -> SpeedParams:
     )
 
 
-def speed_reset(state: SpeedState) -> None:
-    state.vx = 0.0
-    state.var = 0.0
-    state.n_reject = 0
-    state.primed = False
-
-
 def speed_update(
     state: SpeedState, w: tuple[float, float, float, float], ax: float, u_prev: float,
     brake: float, vx_front: float, p: SpeedParams,

@@ -65,13 +65,6 @@ def stability_params(cfg, wheelbase: float, cg_to_rear: float, Ts: float) -> Sta
     )
 
 
-def stability_reset(state: StabilityState) -> None:
-    state.beta = 0.0
-    state.r_ref = 0.0
-    state.scale = 1.0
-    state.yaw_error = 0.0
-
-
 def yaw_rate_reference(vx: float, steering: float, wheelbase: float, understeer: float) -> float:
     """Steady-state yaw rate (rad/s) the steering angle (rad) asks for at speed ``vx`` (m/s)."""
     return vx * steering / (wheelbase + understeer * vx * vx)

@@ -15,27 +15,23 @@ parameters before the next step, recomputing the MPC gain only when P, Q, R, N o
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, is_dataclass
 from typing import Any
 
 from ..errors import ConfigError, ControllerError
 from ..signals import Command, Measurement
 from ..slip import paper_slip_scalar, slip_velocity_reference_scalar
 from .config import ControllerConfig, controller_config, update_config
-from .esc import ESCParams, ESCState, esc_params, esc_reset, esc_update
+from .esc import ESCParams, ESCState, esc_params, esc_update
 from .lateral import check_lateral, lateral_scale
-from .mpc import MPCParams, MPCState, mpc_actuator, mpc_params, mpc_reset, mpc_update
+from .mpc import MPCParams, MPCState, mpc_actuator, mpc_params, mpc_update
 from .pid import PIDParams, PIDState, pid_integrate, pid_output, pid_params, pid_start
 from .sliding_mode import SMCParams, SMCState, smc_params, smc_reset, smc_update
-from .speed import SpeedParams, SpeedState, speed_params, speed_reset, speed_update
-from .stability import (
-    StabilityParams,
-    StabilityState,
-    stability_params,
-    stability_reset,
-    stability_update,
-)
+from .speed import SpeedParams, SpeedState, speed_params, speed_update
+from .stability import StabilityParams, StabilityState, stability_params, stability_update
+from .state import reset_slots
 from .supervisor import (
+    INT32_MAX,
     MODE_ACTIVE,
     MODE_DRIVER,
     MODE_NAMES,
@@ -43,11 +39,11 @@ from .supervisor import (
     SupervisorState,
     bad_input,
     clip,
+    delay_samples,
     driver_torque,
     limit_torque,
     request_direction,
     supervisor_params,
-    supervisor_reset,
     wants_activation,
 )
 
@@ -78,13 +74,15 @@ class StackParams:
     a_0: float
     kappa_fixed: float
     esc_delay: float
+    esc_delay_samples: int  #: the ESC delay as a sample count (:func:`.supervisor.delay_samples`)
     esc_ay: float
     esc_brake: float
 
 
 @dataclass(slots=True)
 class StackState:
-    """All memory of the stack."""
+    """All memory of the stack: one sub-state per block (the C struct's field prefixes), field
+    defaults being the reset values (:mod:`.state`)."""
 
     sup: SupervisorState = field(default_factory=SupervisorState)
     mpc: MPCState = field(default_factory=MPCState)
@@ -116,55 +114,54 @@ def compile_params(cfg: ControllerConfig, name: str) -> StackParams:
         a_0=cfg.lateral.a_0,
         kappa_fixed=cfg.supervisor.kappa_fixed,
         esc_delay=cfg.esc.activation_delay,
+        esc_delay_samples=delay_samples(cfg.esc.activation_delay, Ts),
         esc_ay=cfg.esc.ay_threshold,
         esc_brake=cfg.esc.brake_threshold,
     )
 
 
-def reset_state(state: StackState, cfg: ControllerConfig) -> None:
-    supervisor_reset(state.sup)
-    mpc_reset(state.mpc)
-    state.pid.integ = state.pid.deriv = state.pid.kappa_prev = 0.0
-    esc_reset(state.esc, cfg.esc.kappa_init)
-    state.smc.rho = state.smc.s = 0.0
-    state.smc.kappa_hat = cfg.smc.kappa_init
-    stability_reset(state.stab)
-    speed_reset(state.speed)
-    state.vx = 0.0
-    state.kappa_est = 0.0
-    state.kappa_ref = 0.0
-
-
-_isfinite = math.isfinite
+def reset_state(state: StackState, p: StackParams) -> None:
+    """Every field of every block to its reset value (the C ``wheelslip_ctrl_reset`` is
+    generated from the same fields)."""
+    reset_slots(state)
+    for f in fields(state):
+        sub = getattr(state, f.name)
+        if is_dataclass(sub):
+            reset_slots(sub, getattr(p, f.name))
 
 
 def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[StackState, Command]:
     """One controller sample (Ts): see the module and :mod:`.supervisor` docstrings."""
+    w = m.wheel_speed
+    wheels = w.tolist() if hasattr(w, "tolist") else [float(x) for x in w]
+    u = stack_step(state, wheels, m.vx_est, m.ax, m.ay, m.torque_request, m.brake_pedal,
+                   m.yaw_rate, m.steering, p)  # fmt: skip
+    return state, Command(u, state.sup.active, state.kappa_ref)
+
+
+def stack_step(
+    state: StackState, w: list[float], vx: float, ax: float, ay: float, req: float,
+    brake: float, yaw: float, steer: float, p: StackParams,
+) -> float:
+    """One controller sample: returns the motor torque (N m); ``state.sup.active`` and
+    ``state.kappa_ref`` hold the rest of the command. ``w``: wheel speeds FL, FR, RL, RR
+    (rad/s). Scalar float code: the exported C is translated from it (:mod:`wheelslip.codegen`)."""
     sup = state.sup
     sp = p.sup
-    w = m.wheel_speed
-    wf0, wf1, wl, wr = w.tolist() if hasattr(w, "tolist") else map(float, w)
-    vx = m.vx_est
-    ax = m.ax
-    ay = m.ay
-    req = m.torque_request
-    brake = m.brake_pedal
-    yaw = m.yaw_rate
-    steer = m.steering
+    wl = w[2]
+    wr = w[3]
     # one test for every field read: a sum is not finite if any term is not (or if finite
-    # terms overflow, which no plausible measurement does); the C code tests the same sum
-    if not _isfinite(wf0 + wf1 + wl + wr + vx + ax + ay + req + brake + yaw + steer):
-        u, active = bad_input(sup, req, sp)
-        return state, Command(u, active, state.kappa_ref)
+    # terms overflow, which no plausible measurement does)
+    if not math.isfinite(w[0] + w[1] + wl + wr + vx + ax + ay + req + brake + yaw + steer):
+        return bad_input(sup, req, sp)
     sup.fault_count = 0
     u_last = sup.u_prev  # the torque commanded last sample (the bumpless start rewrites u_prev)
-    vx = speed_update(state.speed, (wf0, wf1, wl, wr), ax, sup.u_prev, brake, vx, p.speed)
+    vx = speed_update(state.speed, w, ax, sup.u_prev, brake, vx, p.speed)
     state.vx = vx
     if not sup.have_prev:
-        st = state.mpc
-        st.wl_prev = wl
-        st.wr_prev = wr
-        st.vx_prev = vx
+        state.mpc.wl_prev = wl
+        state.mpc.wr_prev = wr
+        state.mpc.vx_prev = vx
         sup.have_prev = True
     r = sp.radius
     kl = paper_slip_scalar(wl, vx, r)
@@ -183,14 +180,14 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
     if dd == 0.0:
         dd = 1.0
     # --- slip reference magnitude from the estimator, then the lateral map
-    est = p.estimator
-    if est == EST_ESC:
+    if p.estimator == EST_ESC:
+        # the delay counted in samples: decides as t_active >= esc_delay (see delay_samples)
         enable = (
-            active and sup.t_active >= p.esc_delay and -p.esc_ay <= ay <= p.esc_ay
-            and brake <= p.esc_brake
+            state.esc.on and active and sup.n_active >= p.esc_delay_samples
+            and -p.esc_ay <= ay <= p.esc_ay and brake <= p.esc_brake
         )
         kmag = esc_update(state.esc, dd * kmean, dd * ax, enable, dd < 0.0, p.esc)
-    elif est == EST_SMC:
+    elif p.estimator == EST_SMC:
         kmag = smc_update(state.smc, dd * ax, p.smc) if active else state.smc.kappa_hat
     else:
         kmag = p.kappa_fixed
@@ -204,8 +201,9 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
         dd = d
         sup.direction = d
         sup.t_active = 0.0
+        sup.n_active = 0
         sup.u_prev = clip(driver_torque(req, sp), lo, hi)
-        if est == EST_SMC:
+        if p.estimator == EST_SMC:
             smc_reset(state.smc, d * ax, p.smc)
             kmag = state.smc.kappa_hat * lateral_scale(ay, p.a_kappa, p.a_0)
         if not p.use_mpc:
@@ -227,11 +225,13 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
         if dd * req < dd * u:  # the driver asks for less than the controller gives: hand back,
             u = clip(driver_torque(req, sp), lo, hi)  # but not on the sample control starts
             # (u = request there by construction: rounding must not decide), nor within the
-            # hand-over after a predictive start
-            active = started or sup.t_active < sp.handover
+            # hand-over after a predictive start (counted in samples, as the ESC delay)
+            active = started or sup.n_active < sp.handover_samples
         if active and not p.use_mpc:
             pid_integrate(state.pid, kmean, kref, v, u, p.pid)
         sup.t_active += sp.Ts
+        if sup.n_active < INT32_MAX:
+            sup.n_active += 1
     else:
         u = clip(driver_torque(req, sp), lo, hi)
     if p.use_mpc:
@@ -239,7 +239,7 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
     sup.active = active
     sup.mode = MODE_ACTIVE if active else MODE_DRIVER
     sup.u_prev = u
-    return state, Command(u, active, kref)
+    return u
 
 
 class SlipControlStack:
@@ -299,7 +299,7 @@ class SlipControlStack:
         self.set_lateral_map(*pos[index])
 
     def reset(self) -> None:
-        reset_state(self.state, self._config)
+        reset_state(self.state, self.params)
 
     def step(self, measurement: Measurement) -> Command:
         return stack_update(self.state, measurement, self.params)[1]

@@ -32,6 +32,24 @@ MODE_ACTIVE = 1  #: slip control overrides the driver
 MODE_HOLD = 2  #: bad input while active: last torque held
 MODE_FAULT = 3  #: bad input: control handed to the driver
 MODE_NAMES = ("driver", "active", "hold", "fault")
+INT32_MAX = 2**31 - 1  #: sample counters saturate here (they are int32_t in the exported C)
+MAX_DELAY_SAMPLES = 10_000_000  #: longer delays than this many samples count as "never"
+
+
+def delay_samples(delay: float, ts: float) -> int:
+    """The number of active samples after which ``t_active >= delay`` holds, ``t_active`` being
+    the double sum ``fl(fl(0 + Ts) + Ts) ...`` of one ``Ts`` per active sample: the first ``n``
+    whose sum reaches ``delay``, found by the same summation. The stack counts samples (an int)
+    and compares with it, which decides as the time sum does, also in float arithmetic, where
+    the sum of Ts drifts by whole samples. INT32_MAX (never, in practice) for a non-finite
+    delay or one above MAX_DELAY_SAMPLES samples."""
+    if not math.isfinite(delay) or delay / ts > MAX_DELAY_SAMPLES:
+        return INT32_MAX
+    t, n = 0.0, 0
+    while not t >= delay:
+        t += ts
+        n += 1
+    return n
 
 
 @dataclass(slots=True)
@@ -48,13 +66,15 @@ class SupervisorParams:
     lead: float  #: anticipation horizon over Ts (-); 0: the paper's activation rule
     lead_v_min: float  #: no prediction below this speed, where slip estimates are noisy (m/s)
     handover: float  #: time after activation in which the output is held to the request (s)
+    handover_samples: int  #: the same as a sample count (:func:`delay_samples`)
 
 
 @dataclass(slots=True)
 class SupervisorState:
     active: bool = False
     direction: float = 0.0
-    t_active: float = 0.0
+    t_active: float = 0.0  #: time since activation (s)
+    n_active: int = 0  #: samples since activation (the delay rules count these)
     u_prev: float = 0.0
     fault_count: int = 0
     mode: int = MODE_DRIVER
@@ -64,26 +84,15 @@ class SupervisorState:
 
 
 def supervisor_params(cfg_model, cfg_limits, cfg_sup) -> SupervisorParams:
+    handover = cfg_sup.handover_time if cfg_sup.activation == "predictive" else 0.0
     return SupervisorParams(
         cfg_model.Ts, cfg_model.wheel_radius, cfg_sup.v_min, cfg_sup.torque_deadband,
         cfg_sup.hold_samples, cfg_limits.torque_min, cfg_limits.torque_max,
         cfg_limits.rate_max * cfg_model.Ts, min(cfg_sup.counter_torque, cfg_limits.torque_max),
         cfg_sup.anticipation / cfg_model.Ts if cfg_sup.activation == "predictive" else 0.0,
         cfg_sup.anticipation_v_min,
-        cfg_sup.handover_time if cfg_sup.activation == "predictive" else 0.0,
+        handover, delay_samples(handover, cfg_model.Ts),
     )
-
-
-def supervisor_reset(state: SupervisorState) -> None:
-    state.active = False
-    state.direction = 0.0
-    state.t_active = 0.0
-    state.u_prev = 0.0
-    state.fault_count = 0
-    state.mode = MODE_DRIVER
-    state.have_prev = False
-    state.kl_prev = 0.0
-    state.kr_prev = 0.0
 
 
 def request_direction(req: float, brake: float, p: SupervisorParams) -> float:
@@ -146,15 +155,17 @@ def limit_torque(
     return lo if u < lo else (hi if u > hi else u)
 
 
-def bad_input(state: SupervisorState, req: float, p: SupervisorParams) -> tuple[float, bool]:
-    """Defined behaviour on a non-finite measurement: ``(torque, active)``; updates the state."""
-    state.fault_count += 1
+def bad_input(state: SupervisorState, req: float, p: SupervisorParams) -> float:
+    """Defined behaviour on a non-finite measurement: returns the torque (N m); ``state.active``
+    tells whether control still holds it."""
+    if state.fault_count < INT32_MAX:  # saturate: no overflow after 2^31 bad samples
+        state.fault_count += 1
     state.have_prev = False
     if state.active and state.fault_count <= p.hold_samples:
         state.mode = MODE_HOLD
-        return state.u_prev, True
+        return state.u_prev
     state.active = False
     state.mode = MODE_FAULT
     u = driver_torque(req, p)
     state.u_prev = u
-    return u, False
+    return u
