@@ -81,6 +81,3 @@ def sync_state(c: CController, py) -> None:
     cs.vx = s.vx
     cs.kappa_est = s.kappa_est
     cs.kappa_ref = s.kappa_ref
-    cs.sup_n_active = round(s.sup.t_active / py.params.sup.Ts)  # t_active is a sum of Ts
-    cs.smc_rho0 = s.smc.rho  # the float build's rho = rho0 + n Ts rho_rate
-    cs.smc_n = 0

@@ -226,7 +226,7 @@ class Switched:
 
 
 def _esc_off_python(ctrl):
-    ctrl.params.esc_delay = math.inf  # Python has no switch: the ESC rule then never enables
+    ctrl.set_esc_enabled(False)  # the same flag (ESCState.on) as the C setter's
 
 
 @pytest.mark.parametrize("change_c,change_py", [

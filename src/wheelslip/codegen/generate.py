@@ -1,5 +1,11 @@
 """Generation: render the C99 sources of one controller of the stack from Jinja2 templates.
 
+The controller's maths is not in the templates: :func:`step_source` translates the Python step
+function :func:`wheelslip.control.stack.stack_step` (and every block function it calls) into C
+with :mod:`.translate`, and writes ``wheelslip_ctrl_reset`` from the state dataclasses' reset
+values. The templates hold the glue: headers, the structs of :mod:`.layout`, the constants, the
+public entry points and the run-time setters.
+
 :func:`generate` writes ``wheelslip_ctrl.h``, ``wheelslip_ctrl.c``, ``main.c`` (smoke test),
 ``wheelslip_bench.c`` (timing helper), a ``Makefile`` and ``manifest.json`` into a directory. The
 parameters come from :func:`wheelslip.control.stack.compile_params`, the same function the Python
@@ -22,8 +28,21 @@ import jinja2
 from .. import __version__
 from ..config import config_hash
 from ..control.config import ControllerConfig
-from ..control.stack import CONTROLLER_NAMES, EST_ESC, EST_SMC, StackParams, compile_params
-from ..control.supervisor import MODE_NAMES
+from ..control import supervisor as _sup
+from ..control.esc import ESCParams
+from ..control.mpc import MPCParams
+from ..control.sliding_mode import SMCParams
+from ..control.stack import (
+    CONTROLLER_NAMES,
+    EST_ESC,
+    EST_SMC,
+    StackParams,
+    StackState,
+    compile_params,
+    stack_step,
+)
+from ..control.state import is_kept, reset_param
+from ..control.supervisor import MODE_NAMES, SupervisorParams
 from ..errors import CodegenError
 from ..slip import V_EPS
 from .layout import (
@@ -32,9 +51,11 @@ from .layout import (
     N_GAIN,
     N_WHEELS,
     OUTPUT_FIELDS,
+    SETTER_FIELDS,
     STATE_FIELDS,
     struct_sizes,
 )
+from .translate import Target, Translator, _hints, _strip_optional, c_real, state_fields
 
 #: Controllers that can be exported (``none`` has no logic to export).
 TARGETS = tuple(n for n in CONTROLLER_NAMES if n != "none")
@@ -55,15 +76,6 @@ LIB_NAMES = {"double": "libwheelslip_ctrl.so", "float": "libwheelslip_ctrl_float
 SOURCES = ("wheelslip_ctrl.h", "wheelslip_ctrl.c", "main.c", "wheelslip_bench.c", "Makefile")
 
 
-def c_real(value: float) -> str:
-    """A ``ws_real`` literal with the exact double value: ``WS_C(0.33)``, ``(-WS_C(400.0))``."""
-    v = float(value)
-    if not math.isfinite(v):
-        raise CodegenError(f"C literal: expected a finite value, got {v!r}")
-    text = repr(abs(v))
-    return f"(-WS_C({text}))" if math.copysign(1.0, v) < 0 else f"WS_C({text})"
-
-
 def _environment() -> jinja2.Environment:
     env = jinja2.Environment(
         loader=jinja2.PackageLoader("wheelslip.codegen", "templates"),
@@ -76,159 +88,153 @@ def _environment() -> jinja2.Environment:
     return env
 
 
-#: Longest activation delay turned into a sample count (the count is found by summation).
-MAX_DELAY_SAMPLES = 10_000_000
-
-
 def delay_samples(delay: float, ts: float) -> int:
-    """The number of active samples after which Python's ``t_active >= delay`` holds.
-
-    Python adds ``Ts`` to ``t_active`` once per active sample (from 0), so the rule holds from
-    the first ``n`` whose double sum ``fl(fl(0 + Ts) + Ts) ...`` reaches ``delay``. Found here by
-    the same summation, it lets the C code count samples (an int) and decide exactly as Python
-    does, in the double and in the float build alike.
-    """
-    if not math.isfinite(delay) or delay / ts > MAX_DELAY_SAMPLES:
+    """:func:`wheelslip.control.supervisor.delay_samples`, refusing delays the C cannot count."""
+    if not math.isfinite(delay) or delay / ts > _sup.MAX_DELAY_SAMPLES:
         raise CodegenError(
-            f"esc.activation_delay: expected a finite delay of at most {MAX_DELAY_SAMPLES} "
+            f"esc.activation_delay: expected a finite delay of at most {_sup.MAX_DELAY_SAMPLES} "
             f"samples for the C export, got {delay} s"
         )
-    t, n = 0.0, 0
-    while not t >= delay:
-        t += ts
-        n += 1
-    return n
+    return _sup.delay_samples(delay, ts)
 
 
-def _constants(p: StackParams, cfg: ControllerConfig) -> list[dict[str, Any]]:
-    """Groups of ``{cname, value, literal, comment}``: every number the C code uses."""
-    sp = p.sup
+def _constants(
+    p: StackParams, cfg: ControllerConfig
+) -> tuple[list[dict[str, Any]], dict[tuple[type, str], str]]:
+    """Groups of ``{cname, value, literal, comment}``: every number the C code uses, and the
+    binding ``(parameter class, field) -> WSC_ name`` of the rows given as a path into
+    :class:`~wheelslip.control.stack.StackParams` (``"esc.b0"``), which the translator uses."""
     est = p.estimator
     search = cfg.esc if est != EST_SMC else cfg.smc
     groups: list[tuple[str, list[tuple[str, float | int, str]]]] = [
         ("supervisor and slip estimation", [
-            ("TS", sp.Ts, "sample time (s)"),
-            ("RADIUS", sp.radius, "fixed rear wheel radius (m)"),
+            ("TS", "sup.Ts", "sample time (s)"),
+            ("RADIUS", "sup.radius", "fixed rear wheel radius (m)"),
             ("V_EPS", V_EPS, "smallest speed in slip denominators (m/s)"),
-            ("V_MIN", sp.v_min, "no slip control below this vx_est (m/s)"),
-            ("DEADBAND", sp.deadband, "|request| below this is neutral (N m)"),
-            ("HOLD_SAMPLES", sp.hold_samples, "samples the torque is held on bad input"),
-            ("TORQUE_MIN", sp.torque_min, "most negative torque (N m)"),
-            ("TORQUE_MAX", sp.torque_max, "largest torque (N m)"),
-            ("DU_MAX", sp.du_max, "rate limit per sample (N m)"),
-            ("COUNTER", sp.counter, "drive torque allowed against the hydraulic brakes (N m)"),
-            ("LEAD", sp.lead, "predictive activation: slip extrapolated this many samples"),
-            ("LEAD_V_MIN", sp.lead_v_min, "no predicted activation below this speed (m/s)"),
-            ("HANDOVER_SAMPLES", delay_samples(sp.handover, sp.Ts),
+            ("V_MIN", "sup.v_min", "no slip control below this vx_est (m/s)"),
+            ("DEADBAND", "sup.deadband", "|request| below this is neutral (N m)"),
+            ("HOLD_SAMPLES", "sup.hold_samples", "samples the torque is held on bad input"),
+            ("TORQUE_MIN", "sup.torque_min", "most negative torque (N m)"),
+            ("TORQUE_MAX", "sup.torque_max", "largest torque (N m)"),
+            ("DU_MAX", "sup.du_max", "rate limit per sample (N m)"),
+            ("COUNTER", "sup.counter", "drive torque allowed against the hydraulic brakes (N m)"),
+            ("LEAD", "sup.lead", "predictive activation: slip extrapolated this many samples"),
+            ("LEAD_V_MIN", "sup.lead_v_min", "no predicted activation below this speed (m/s)"),
+            ("HANDOVER_SAMPLES", "sup.handover_samples",
              "output held to the request for this many samples after a start"),
         ]),
         ("speed estimator (Kalman filter of a_x and the plausible wheel speeds)", [
-            ("SPEED_ON", int(p.speed.on), "1: estimate vx; 0: the front-wheel speed"),
-            ("SPEED_TS", p.speed.Ts, "sample time (s)"),
-            ("SPEED_RADIUS", p.speed.radius, "fixed wheel radius (m)"),
-            ("SPEED_Q", p.speed.q, "process variance per sample (m^2/s^2)"),
-            ("SPEED_R", p.speed.r, "wheel-speed variance (m^2/s^2)"),
-            ("SPEED_FREE_TORQUE", p.speed.free_torque, "rear wheels trusted below (N m)"),
-            ("SPEED_GATE2", p.speed.gate2, "innovation gate squared (-)"),
-            ("SPEED_TOL2", p.speed.tol2, "relative gate tolerance squared (-)"),
-            ("SPEED_RECOVER_SAMPLES", p.speed.recover_samples, "gated samples before restart"),
+            ("SPEED_ON", "speed.on", "1: estimate vx; 0: the front-wheel speed"),
+            ("SPEED_TS", "speed.Ts", "sample time (s)"),
+            ("SPEED_RADIUS", "speed.radius", "fixed wheel radius (m)"),
+            ("SPEED_Q", "speed.q", "process variance per sample (m^2/s^2)"),
+            ("SPEED_R", "speed.r", "wheel-speed variance (m^2/s^2)"),
+            ("SPEED_FREE_TORQUE", "speed.free_torque", "rear wheels trusted below (N m)"),
+            ("SPEED_GATE2", "speed.gate2", "innovation gate squared (-)"),
+            ("SPEED_TOL2", "speed.tol2", "relative gate tolerance squared (-)"),
+            ("SPEED_RECOVER_SAMPLES", "speed.recover_samples", "gated samples before restart"),
         ]),
         ("stability layer", [
-            ("STAB_ON", int(p.stab.on), "1: the layer caps the torque"),
-            ("STAB_TS", p.stab.Ts, "sample time (s)"),
-            ("STAB_WHEELBASE", p.stab.wheelbase, "wheelbase L (m)"),
-            ("STAB_CG_TO_REAR", p.stab.cg_to_rear, "CoG to rear axle b (m)"),
-            ("STAB_UNDERSTEER", p.stab.understeer, "understeer gradient K_us (rad s^2/m)"),
-            ("STAB_V_MIN", p.stab.v_min, "layer inactive below this speed (m/s)"),
-            ("STAB_LEAK", p.stab.leak, "Ts / tau of the sideslip integrator (-)"),
-            ("STAB_LAG", p.stab.lag, "Ts / tau of the yaw-rate reference (-)"),
-            ("STAB_YAW_TOL", p.stab.yaw_tol, "tolerated oversteer yaw rate (rad/s)"),
-            ("STAB_ALPHA_MAX", p.stab.alpha_max, "tolerated rear slip angle (rad)"),
-            ("STAB_KAPPA_MAX", p.stab.kappa_max, "tolerated rear slip magnitude (-)"),
-            ("STAB_CUT_GAIN", p.stab.cut_gain, "torque fraction cut per unit excess (-)"),
-            ("STAB_RECOVER", p.stab.recover, "torque scale given back per sample (-)"),
+            ("STAB_ON", "stab.on", "1: the layer caps the torque"),
+            ("STAB_TS", "stab.Ts", "sample time (s)"),
+            ("STAB_WHEELBASE", "stab.wheelbase", "wheelbase L (m)"),
+            ("STAB_CG_TO_REAR", "stab.cg_to_rear", "CoG to rear axle b (m)"),
+            ("STAB_UNDERSTEER", "stab.understeer", "understeer gradient K_us (rad s^2/m)"),
+            ("STAB_V_MIN", "stab.v_min", "layer inactive below this speed (m/s)"),
+            ("STAB_LEAK", "stab.leak", "Ts / tau of the sideslip integrator (-)"),
+            ("STAB_LAG", "stab.lag", "Ts / tau of the yaw-rate reference (-)"),
+            ("STAB_YAW_TOL", "stab.yaw_tol", "tolerated oversteer yaw rate (rad/s)"),
+            ("STAB_ALPHA_MAX", "stab.alpha_max", "tolerated rear slip angle (rad)"),
+            ("STAB_KAPPA_MAX", "stab.kappa_max", "tolerated rear slip magnitude (-)"),
+            ("STAB_CUT_GAIN", "stab.cut_gain", "torque fraction cut per unit excess (-)"),
+            ("STAB_RECOVER", "stab.recover", "torque scale given back per sample (-)"),
         ]),
         ("defaults of the run-time parameters (setters)", [
-            ("A_KAPPA", p.a_kappa, "lateral map: reduction starts (m/s^2)"),
-            ("A_0", p.a_0, "lateral map: reference reaches 0 (m/s^2)"),
+            ("A_KAPPA", "a_kappa", "lateral map: reduction starts (m/s^2)"),
+            ("A_0", "a_0", "lateral map: reference reaches 0 (m/s^2)"),
             ("KAPPA_MIN", search.kappa_min, "lower end of the slip search range (-)"),
             ("KAPPA_MAX", search.kappa_max, "upper end of the slip search range (-)"),
             ("KAPPA_INIT", search.kappa_init, "initial estimate of the slip search (-)"),
-            ("ESC_KAPPA_INIT", cfg.esc.kappa_init, "ESC estimate after reset (-)"),
-            ("SMC_KAPPA_INIT", p.smc.kappa_init, "SMC estimate after reset (-)"),
+            ("ESC_KAPPA_INIT", "esc.prior", "ESC estimate after reset (-)"),
+            ("SMC_KAPPA_INIT", "smc.kappa_init", "SMC estimate after reset (-)"),
         ]),
     ]
     if est == EST_ESC:
-        e = p.esc
         groups.append(("extremum seeking: 2nd-order Butterworth high-pass biquads, integrator", [
-            ("ESC_TS", e.Ts, "sample time (s)"),
-            ("ESC_DPHASE", e.dphase, "perturbation phase step omega_p Ts (rad)"),
-            ("ESC_AMPLITUDE", e.amplitude, "perturbation amplitude (-)"),
-            ("ESC_GAIN", e.gain, "integrator gain"),
-            ("ESC_B0", e.b0, "high-pass numerator b0"),
-            ("ESC_B1", e.b1, "high-pass numerator b1"),
-            ("ESC_B2", e.b2, "high-pass numerator b2"),
-            ("ESC_A1", e.a1, "high-pass denominator a1 (a0 = 1)"),
-            ("ESC_A2", e.a2, "high-pass denominator a2"),
-            ("ESC_DELAY", p.esc_delay, "ESC runs after control is active for (s)"),
-            ("ESC_DELAY_SAMPLES", delay_samples(p.esc_delay, sp.Ts),
+            ("ESC_TS", "esc.Ts", "sample time (s)"),
+            ("ESC_DPHASE", "esc.dphase", "perturbation phase step omega_p Ts (rad)"),
+            ("ESC_AMPLITUDE", "esc.amplitude", "perturbation amplitude (-)"),
+            ("ESC_GAIN", "esc.gain", "integrator gain"),
+            ("ESC_B0", "esc.b0", "high-pass numerator b0"),
+            ("ESC_B1", "esc.b1", "high-pass numerator b1"),
+            ("ESC_B2", "esc.b2", "high-pass numerator b2"),
+            ("ESC_A1", "esc.a1", "high-pass denominator a1 (a0 = 1)"),
+            ("ESC_A2", "esc.a2", "high-pass denominator a2"),
+            ("ESC_DELAY", "esc_delay", "ESC runs after control is active for (s)"),
+            ("ESC_DELAY_SAMPLES", "esc_delay_samples",
              "first n with (((0 + Ts) + Ts) ... n times) >= ESC_DELAY in double"),
-            ("ESC_AY", p.esc_ay, "ESC off above this |a_y| (m/s^2)"),
-            ("ESC_BRAKE", p.esc_brake, "ESC off above this brake pedal (-)"),
-            ("ESC_SYMMETRIC", int(e.symmetric), "1: estimates in ISO slip"),
-            ("ESC_COUPLING", e.coupling, "share of an update given to the other direction (-)"),
-            ("ESC_ROBUST", int(e.robust), "1: gate, rate limit, bound fallback"),
-            ("ESC_GATE_K", e.gate_k, "|H(kappa)| above this rejects the sample (-)"),
-            ("ESC_GATE_A2", e.gate_a2, "H(a_x)^2 above this x its mean square rejects (-)"),
-            ("ESC_FLOOR2", e.floor2, "smallest mean square of H(a_x) in the gate (m^2/s^4)"),
-            ("ESC_MS_RATE", e.ms_rate, "Ts / tau of the mean square of H(a_x) (-)"),
-            ("ESC_HOLD_SAMPLES", e.hold_samples, "samples rejected after a gate violation"),
-            ("ESC_DK_MAX", e.dk_max, "largest change of the estimate per sample (-)"),
-            ("ESC_BOUND_SAMPLES", e.bound_samples, "samples at a bound before the fallback"),
-            ("TWO_PI", 2.0 * math.pi, "2 pi"),
+            ("ESC_AY", "esc_ay", "ESC off above this |a_y| (m/s^2)"),
+            ("ESC_BRAKE", "esc_brake", "ESC off above this brake pedal (-)"),
+            ("ESC_SYMMETRIC", "esc.symmetric", "1: estimates in ISO slip"),
+            ("ESC_COUPLING", "esc.coupling", "share of an update given to the other direction (-)"),
+            ("ESC_ROBUST", "esc.robust", "1: gate, rate limit, bound fallback"),
+            ("ESC_GATE_K", "esc.gate_k", "|H(kappa)| above this rejects the sample (-)"),
+            ("ESC_GATE_A2", "esc.gate_a2", "H(a_x)^2 above this x its mean square rejects (-)"),
+            ("ESC_FLOOR2", "esc.floor2", "smallest mean square of H(a_x) in the gate (m^2/s^4)"),
+            ("ESC_MS_RATE", "esc.ms_rate", "Ts / tau of the mean square of H(a_x) (-)"),
+            ("ESC_HOLD_SAMPLES", "esc.hold_samples", "samples rejected after a gate violation"),
+            ("ESC_DK_MAX", "esc.dk_max", "largest change of the estimate per sample (-)"),
+            ("ESC_BOUND_SAMPLES", "esc.bound_samples", "samples at a bound before the fallback"),
         ]))
     elif est == EST_SMC:
-        s = p.smc
         groups.append(("sliding-mode optimal-slip search", [
-            ("SMC_TS", s.Ts, "sample time (s)"),
-            ("SMC_U0", s.U0, "reference slip rate (1/s)"),
-            ("SMC_PI_OVER_ALPHA", s.pi_over_alpha, "pi / surface spacing (s^2/m)"),
-            ("SMC_RHO_RATE", s.rho_rate, "ramp rate of rho (m/s^3)"),
+            ("SMC_TS", "smc.Ts", "sample time (s)"),
+            ("SMC_U0", "smc.U0", "reference slip rate (1/s)"),
+            ("SMC_PI_OVER_ALPHA", "smc.pi_over_alpha", "pi / surface spacing (s^2/m)"),
+            ("SMC_RHO_RATE", "smc.rho_rate", "ramp rate of rho (m/s^3)"),
         ]))
     else:
         groups.append(("fixed slip reference", [
-            ("KAPPA_FIXED", p.kappa_fixed, "slip reference magnitude (-)"),
+            ("KAPPA_FIXED", "kappa_fixed", "slip reference magnitude (-)"),
         ]))
     if p.use_mpc:
         m = p.mpc
         assert m is not None  # compile_params builds it whenever use_mpc
         groups.append((f"MPC gain K (Riccati, N = {cfg.mpc.N}), du = -K (x - x_r)", [
-            ("MPC_K0", m.k0, "on d omega_L (N m s/rad)"),
-            ("MPC_K1", m.k1, "on d omega_R (N m s/rad)"),
-            ("MPC_K2", m.k2, "on d v_x (N m s/m)"),
-            ("MPC_K3", m.k3, "on the left slip-velocity error (N m s/m)"),
-            ("MPC_K4", m.k4, "on the right slip-velocity error (N m s/m)"),
-            ("MPC_RADIUS", m.radius, "wheel radius of the model (m)"),
-            ("MPC_KT", m.kt, "on the torque increment at the wheels (-)"),
+            ("MPC_K0", "mpc.k0", "on d omega_L (N m s/rad)"),
+            ("MPC_K1", "mpc.k1", "on d omega_R (N m s/rad)"),
+            ("MPC_K2", "mpc.k2", "on d v_x (N m s/m)"),
+            ("MPC_K3", "mpc.k3", "on the left slip-velocity error (N m s/m)"),
+            ("MPC_K4", "mpc.k4", "on the right slip-velocity error (N m s/m)"),
+            ("MPC_RADIUS", "mpc.radius", "wheel radius of the model (m)"),
+            ("MPC_KT", "mpc.kt", "on the torque increment at the wheels (-)"),
             *((f"MPC_KZ{j}", m.kz[j], f"on du(k-{j + 1}) in the delay line (-)")
               for j in range(m.d)),
-            ("MPC_D", m.d, "actuator + measurement delay of the model (samples)"),
-            ("MPC_A", m.a, "pole of the actuator lag of the model (-)"),
+            ("MPC_D", "mpc.d", "actuator + measurement delay of the model (samples)"),
+            ("MPC_A", "mpc.a", "pole of the actuator lag of the model (-)"),
         ]))
     else:
-        q = p.pid
         groups.append(("PID on the mean rear slip, back-calculation anti-windup", [
-            ("PID_TS", q.Ts, "sample time (s)"),
-            ("PID_KP", q.kp, "proportional gain (N m)"),
-            ("PID_KI", q.ki, "integral gain (N m/s)"),
-            ("PID_KD", q.kd, "derivative gain (N m s)"),
-            ("PID_TAU_D", q.tau_d, "derivative filter time constant (s)"),
-            ("PID_T_TRACK", q.t_track, "anti-windup tracking time (s)"),
+            ("PID_TS", "pid.Ts", "sample time (s)"),
+            ("PID_KP", "pid.kp", "proportional gain (N m)"),
+            ("PID_KI", "pid.ki", "integral gain (N m/s)"),
+            ("PID_KD", "pid.kd", "derivative gain (N m s)"),
+            ("PID_TAU_D", "pid.tau_d", "derivative filter time constant (s)"),
+            ("PID_T_TRACK", "pid.t_track", "anti-windup tracking time (s)"),
         ]))
     out = []
+    binding: dict[tuple[type, str], str] = {}
     for title, items in groups:
         rows = []
         for name, value, comment in items:
+            if isinstance(value, str):  # a path: bind the parameter to this constant
+                owner: Any = p
+                *parents, attr = value.split(".")
+                for part in parents:
+                    owner = getattr(owner, part)
+                binding[(type(owner), attr)] = f"WSC_{name}"
+                value = getattr(owner, attr)
+                value = int(value) if isinstance(value, bool) else value
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise CodegenError(f"parameter WSC_{name}: expected a number, got {value!r}")
             if isinstance(value, float) and not math.isfinite(value):
@@ -240,7 +246,116 @@ def _constants(p: StackParams, cfg: ControllerConfig) -> list[dict[str, Any]]:
             rows.append({"cname": f"WSC_{name}", "value": value, "literal": literal,
                          "comment": comment})  # fmt: skip
         out.append({"title": title, "rows": rows})
+    return out, binding
+
+
+#: Parameters the C setters change at run time: the translated code reads the struct's copy.
+_GAIN_ROW = "WSC_MPC_GAINS[s->gain_set]"
+RUNTIME_BINDING: dict[tuple[type, str], str] = {
+    (StackParams, "a_kappa"): "s->a_kappa",
+    (StackParams, "a_0"): "s->a_0",
+    (ESCParams, "kappa_min"): "s->kappa_min",
+    (ESCParams, "kappa_max"): "s->kappa_max",
+    (SMCParams, "kappa_min"): "s->kappa_min",
+    (SMCParams, "kappa_max"): "s->kappa_max",
+    (SupervisorParams, "torque_min"): "s->torque_min",
+    (SupervisorParams, "torque_max"): "s->torque_max",
+    **{(MPCParams, f"k{i}"): f"{_GAIN_ROW}[{i}]" for i in range(N_GAIN)},
+    (MPCParams, "kt"): f"{_GAIN_ROW}[{N_GAIN}]",
+    (MPCParams, "kz"): f"({_GAIN_ROW} + {N_GAIN + 1})",
+}
+#: Module constants the C names (the others are written as literals).
+C_NAMES = {
+    **{f"MODE_{m.upper()}": f"WHEELSLIP_MODE_{m.upper()}" for m in MODE_NAMES},
+    "INT32_MAX": "INT32_MAX",
+    "V_EPS": "WSC_V_EPS",
+}
+
+
+def _state_target() -> dict[type, str]:
+    """Each state dataclass of the stack -> the prefix of its fields in the C struct."""
+    hints = _hints(StackState, "StackState")
+    out: dict[type, str] = {StackState: ""}
+    for name, t in hints.items():
+        t = _strip_optional(t)
+        if isinstance(t, type) and t.__name__.endswith("State"):
+            out[t] = name + "_"
     return out
+
+
+def target_for(p: StackParams, binding: dict[tuple[type, str], str]) -> Target:
+    """The translator's target for one export: constants, run-time fields, static layout."""
+    return Target(
+        states=_state_target(),
+        params={**binding, **RUNTIME_BINDING},
+        static={(StackParams, "use_mpc"): p.use_mpc, (StackParams, "estimator"): p.estimator},
+        names=C_NAMES,
+        preprocessor={"FLOAT_BUILD": "WHEELSLIP_FLOAT"},
+    )
+
+
+def _c_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "1" if value else "0"
+    if isinstance(value, int):
+        return str(value)
+    return c_real(value)
+
+
+def check_state_layout(target: Target) -> None:
+    """The C struct (:data:`.layout.STATE_FIELDS`) holds exactly the Python state's fields (same
+    names, kinds and array lengths) plus the setters' copies of parameters; CodegenError else."""
+    py = {}
+    for cname, f, _owner in state_fields(StackState, target):
+        value = f.default_factory() if callable(f.default_factory) else f.default
+        kind = "real" if isinstance(value, float | list) else "int"
+        py[cname] = (kind, len(value) if isinstance(value, list) else 0)
+    c = {f.name: (f.kind, f.length) for f in STATE_FIELDS if f.name not in SETTER_FIELDS}
+    if py != c:
+        diff = sorted(set(py.items()) ^ set(c.items()))
+        raise CodegenError(
+            "C state layout: codegen/layout.py STATE_FIELDS and the Python state dataclasses "
+            f"differ in {diff} (add the field to both)"
+        )
+
+
+def reset_lines(target: Target, kept: bool = False) -> list[str]:
+    """C statements of ``wheelslip_ctrl_reset`` (``kept``: of the init-only fields), from the
+    state dataclasses' reset values."""
+    params_of: dict[type, type] = {}
+    for name, t in _hints(StackParams, "StackParams").items():
+        state = next((c for c, pre in target.states.items() if pre == name + "_"), None)
+        if state is not None:
+            params_of[state] = _strip_optional(t)
+    out = []
+    for cname, f, owner in state_fields(StackState, target):
+        if is_kept(f) != kept:
+            continue
+        src = reset_param(f)
+        if src is not None:
+            key = (params_of[owner], src)
+            if key not in target.params:
+                raise CodegenError(f"reset of {cname}: no C constant is bound to "
+                                   f"{key[0].__name__}.{src}")  # fmt: skip
+            out.append(f"s->{cname} = {target.params[key]};")
+            continue
+        value = f.default_factory() if callable(f.default_factory) else f.default
+        if isinstance(value, list):
+            if any(v != value[0] for v in value):
+                raise CodegenError(f"reset of {cname}: expected one value for the whole array")
+            out.append(f"for (j = 0; j < {len(value)}; ++j) {{ s->{cname}[j] = "
+                       f"{_c_value(value[0])}; }}")  # fmt: skip
+        else:
+            out.append(f"s->{cname} = {_c_value(value)};")
+    return out
+
+
+def step_source(p: StackParams, binding: dict[tuple[type, str], str]) -> str:
+    """The C of :func:`~wheelslip.control.stack.stack_step` and the functions it calls, for the
+    controller layout of ``p`` (only its blocks), translated from the Python source."""
+    tr = Translator(target_for(p, binding))
+    tr.function(stack_step)
+    return tr.source()
 
 
 def _gain_sets(p: StackParams, cfg: ControllerConfig, name: str,
@@ -277,6 +392,11 @@ def _context(cfg: ControllerConfig, name: str,
     if not isinstance(cfg, ControllerConfig):
         raise CodegenError(f"config: expected a ControllerConfig, got {type(cfg).__name__}")
     p = compile_params(cfg, name)
+    if p.estimator == EST_ESC:
+        delay_samples(cfg.esc.activation_delay, cfg.model.Ts)  # refuses what C cannot count
+    constants, binding = _constants(p, cfg)
+    target = target_for(p, binding)
+    check_state_layout(target)
     est = {EST_ESC: "esc", EST_SMC: "smc"}.get(p.estimator, "fixed")
     search = cfg.esc if p.estimator != EST_SMC else cfg.smc
     blocks = ["MPC" if p.use_mpc else "PID", {"esc": "ESC", "smc": "SMC"}.get(est, "fixed ref")]
@@ -290,7 +410,10 @@ def _context(cfg: ControllerConfig, name: str,
         "mpc_max_delay": MPC_MAX_DELAY,
         "estimator": est,
         "blocks": blocks,
-        "constants": _constants(p, cfg),
+        "constants": constants,
+        "step_functions": step_source(p, binding),
+        "reset_lines": reset_lines(target),
+        "init_lines": reset_lines(target, kept=True),
         "gain_sets": _gain_sets(p, cfg, name, gain_sets),
         "modes": MODE_NAMES,
         "structs": [

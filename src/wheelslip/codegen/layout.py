@@ -60,8 +60,17 @@ OUTPUT_FIELDS = (
     Field("vx_var", "real", 0, "variance of the speed estimate (m^2/s^2)"),
 )
 
+#: The setters' copies of parameters (C only: in Python they are parameters, recompiled when the
+#: configuration changes); the generated code reads these where Python reads the parameter.
+SETTER_FIELDS = frozenset(
+    ("a_kappa", "a_0", "kappa_min", "kappa_max", "torque_min", "torque_max", "enabled", "gain_set")
+)
+
 #: All memory of the stack: the run-time parameters the setters change, then one group per block
-#: (the slots of :class:`wheelslip.control.stack.StackState`, flattened with a block prefix).
+#: (the slots of :class:`wheelslip.control.stack.StackState`, flattened with a block prefix). The
+#: fields are the Python state's (generation fails if they differ, see
+#: :func:`wheelslip.codegen.generate.check_state_layout`); the order and the comments are the C
+#: ABI, fixed here for the ctypes users of the library.
 STATE_FIELDS = (
     Field("a_kappa", "real", 0, "lateral map: |a_y| where the reduction starts (m/s^2)"),
     Field("a_0", "real", 0, "lateral map: |a_y| where the reference reaches 0 (m/s^2)"),

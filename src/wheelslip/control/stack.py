@@ -298,6 +298,10 @@ class SlipControlStack:
             )
         self.set_lateral_map(*pos[index])
 
+    def set_esc_enabled(self, on: bool) -> None:
+        """Let the extremum seeking run (True) or hold its estimate (False); kept over reset()."""
+        self.state.esc.on = bool(on)
+
     def reset(self) -> None:
         reset_state(self.state, self.params)
 
