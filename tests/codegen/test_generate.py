@@ -11,8 +11,14 @@ import pytest
 
 from wheelslip import __version__
 from wheelslip.codegen import TARGETS, generate
-from wheelslip.codegen.generate import c_real
-from wheelslip.codegen.layout import INPUT_FIELDS, OUTPUT_FIELDS, STATE_FIELDS, struct_sizes
+from wheelslip.codegen.generate import c_real, check_state_layout, target_for
+from wheelslip.codegen.layout import (
+    INPUT_FIELDS,
+    OUTPUT_FIELDS,
+    SETTER_FIELDS,
+    STATE_FIELDS,
+    struct_sizes,
+)
 from wheelslip.config import config_hash
 from wheelslip.control.config import controller_config, update_config
 from wheelslip.control.stack import StackState, compile_params
@@ -105,10 +111,14 @@ def test_layout_covers_the_python_state_and_signals():
     py_state = {"vx", "kappa_est", "kappa_ref"}
     for block in ("sup", "mpc", "pid", "esc", "smc", "stab", "speed"):
         py_state |= {f"{block}_{s}" for s in type(getattr(st, block)).__slots__}
-    runtime = {"a_kappa", "a_0", "kappa_min", "kappa_max", "esc_on", "torque_min", "torque_max",
-               "enabled", "gain_set"}  # the setters (C only: torque derating, on/off, gains)
-    float_build = {"sup_n_active", "smc_rho0", "smc_n"}  # exact counters (see the C source)
-    assert c_state == py_state | runtime | float_build
+    # the setters' copies of parameters (C only: torque derating, on/off, gains); the ESC switch,
+    # the sample counters and the SMC ramp memory are in the Python state (esc_on, sup_n_active,
+    # smc_rho0, smc_n)
+    assert SETTER_FIELDS == {"a_kappa", "a_0", "kappa_min", "kappa_max", "torque_min",
+                             "torque_max", "enabled", "gain_set"}  # fmt: skip
+    assert {"esc_on", "sup_n_active", "smc_rho0", "smc_n"} <= py_state
+    assert c_state == py_state | SETTER_FIELDS
+    check_state_layout(target_for(compile_params(controller_config(), "mpc-esc"), {}))
     meas = {f.name for f in dataclasses.fields(Measurement)} - {"t"}
     assert {f.name for f in INPUT_FIELDS} == meas
     assert {"motor_torque", "active", "kappa_ref"} <= {f.name for f in OUTPUT_FIELDS}
@@ -161,3 +171,28 @@ def test_errors(cfg, tmp_path):
         generate(cfg, tmp_path / "file" / "sub")
     with pytest.raises(CodegenError, match="expected a finite value"):
         c_real(float("nan"))
+
+
+def test_a_state_field_missing_from_the_c_layout_is_refused(monkeypatch):
+    import importlib
+
+    gen = importlib.import_module("wheelslip.codegen.generate")
+    monkeypatch.setattr(gen, "STATE_FIELDS", gen.STATE_FIELDS[:-1])
+    with pytest.raises(CodegenError, match=r"C state layout: .*kappa_ref"):
+        check_state_layout(target_for(compile_params(controller_config(), "mpc-esc"), {}))
+
+
+@pytest.mark.parametrize("name", TARGETS)
+def test_reset_is_generated_from_the_state_defaults(cfg, tmp_path, name):
+    """The C reset sets every Python state field to its reset value: the estimates from the
+    parameters, the rest from the dataclass defaults; the ESC switch only at init."""
+    src = (generate(cfg, tmp_path, controller=name) / "wheelslip_ctrl.c").read_text()
+    reset = src[src.index("void wheelslip_ctrl_reset("):src.index("void wheelslip_ctrl_init(")]
+    init = src[src.index("void wheelslip_ctrl_init("):src.index("void wheelslip_ctrl_step(")]
+    assert "s->esc_kappa_hat = WSC_ESC_KAPPA_INIT;" in reset
+    assert "s->smc_kappa_hat = WSC_SMC_KAPPA_INIT;" in reset
+    assert "s->stab_scale = WS_C(1.0);" in reset and "s->mpc_z[j] = WS_C(0.0);" in reset
+    assert "esc_on" not in reset and "s->esc_on = 1;" in init
+    for f in STATE_FIELDS:
+        if f.name not in SETTER_FIELDS | {"esc_on"}:
+            assert f"s->{f.name}" in reset, f.name

@@ -36,6 +36,7 @@ The subset
 from __future__ import annotations
 
 import ast
+import builtins
 import inspect
 import io
 import math
@@ -103,7 +104,8 @@ class Target:
     params: ``(parameter class, field)`` -> C expression (a ``#define`` or ``s->`` run-time field);
     static: ``(parameter class, field)`` -> value folded at generation time;
     names: module constant -> C identifier (else its value is written as a literal);
-    preprocessor: module bool constant -> macro, ``if NAME:`` becomes ``#ifdef MACRO``.
+    preprocessor: module bool constant -> macro, ``if NAME:`` becomes ``#ifdef MACRO``;
+    modules: prefixes of the modules whose functions may be called (and are translated too).
     """
 
     states: dict[type, str]
@@ -111,6 +113,7 @@ class Target:
     static: dict[tuple[type, str], Any] = field(default_factory=dict)
     names: dict[str, str] = field(default_factory=dict)
     preprocessor: dict[str, str] = field(default_factory=dict)
+    modules: tuple[str, ...] = ("wheelslip.",)
 
 
 @dataclass
@@ -263,7 +266,8 @@ class _Function:
         body = fd.body
         if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) \
                 and isinstance(body[0].value.value, str):  # fmt: skip
-            doc = body[0].value.value.strip().splitlines()[0]
+            para = " ".join(body[0].value.value.strip().split("\n\n")[0].split())
+            doc = para.split(". ")[0].rstrip(".").replace("*/", "* /")
             self.cursor = body[0].end_lineno or 0
             body = body[1:]
         else:
@@ -610,6 +614,9 @@ class _Function:
             if isinstance(value, int | float):
                 return self.literal(value, node)
             return value
+        if hasattr(builtins, n):
+            raise self.error(node, f"builtin {n} is not in the C subset (of the builtins, only "
+                                   "abs and range are)")  # fmt: skip
         raise self.error(node, f"name {n!r} is not defined")
 
     def attribute(self, node: ast.Attribute) -> Any:
@@ -731,9 +738,11 @@ class _Function:
                 raise self.error(node, f"{f.__name__}() of a {v.type}")
             cname = {math.sin: "WS_SIN", math.isfinite: "isfinite", abs: "WS_FABS"}[f]
             return _Ex(f"{cname}({v.code})", _POSTFIX, BOOL if f is math.isfinite else REAL)
-        if not (isinstance(f, types.FunctionType) and f.__module__.startswith("wheelslip.")):
+        if not (isinstance(f, types.FunctionType)
+                and f.__module__.startswith(self.tr.target.modules)):  # fmt: skip
             raise self.error(node, f"call of {ast.unparse(node.func)}: only math.sin, "
-                                   "math.isfinite, abs and wheelslip functions are supported")
+                                   "math.isfinite, abs and functions of "
+                                   f"{', '.join(self.tr.target.modules)} are supported")
         callee = self.tr.function(f)
         if len(args) != len(callee.params):
             raise self.error(node, f"{callee.name}() takes {len(callee.params)} arguments")
