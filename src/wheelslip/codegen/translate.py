@@ -290,15 +290,17 @@ class _Function:
             if names:
                 decls.append(f"    {C_TYPES[t]} {', '.join(names)};")
         cname = self.tree.name
-        head = f"/* {doc} ({self.func.__module__}.{self.name}) */\n" if doc else ""
-        sig = f"static {C_TYPES[self.ret]} {cname}({', '.join(cparams) or 'void'})"
-        text = head + sig + "\n{\n" + "\n".join(decls + self.lines) + "\n}\n"
+        head = wrap(f"/* {doc} ({self.func.__module__}.{self.name}) */", "   ") if doc else []
+        sig = wrap(f"static {C_TYPES[self.ret]} {cname}({', '.join(cparams) or 'void'})",
+                   " " * (len(C_TYPES[self.ret]) + len(cname) + 8))  # fmt: skip
+        body_lines = [w for line in decls + self.lines for w in wrap(line)]
+        text = "\n".join([*head, *sig, "{", *body_lines, "}"]) + "\n"
         return CFunction(cname, self.needs_s, params, self.ret, text)
 
     def drop_unread(self) -> None:
         """Assignments to locals that are never read (in this controller's layout) go: a call on
         the right stays as a statement; the declaration goes with them."""
-        out = []
+        out: list[str] = []
         for line in self.lines:
             if "\0" in line:
                 indent, name, has_call, rhs, assign = line.split("\0")
@@ -307,6 +309,8 @@ class _Function:
                 elif has_call == "1":
                     line = f"{indent}{rhs};"
                 else:
+                    if out and out[-1].startswith(indent + "/*"):  # its comment goes with it
+                        out.pop()
                     continue
             out.append(line)
         self.lines = out
@@ -460,11 +464,12 @@ class _Function:
         c = self.cond(test)
         if c.static is not _NO_STATIC:  # decided at generation time: only the branch taken
             taken = st.body if c.static else st.orelse
-            if chained:
-                if not taken:
-                    return
+            if not c.static:  # the comments of the branch not taken go with it
+                self.cursor = max(self.cursor, st.body[-1].end_lineno or 0)
+            if chained and taken:
                 self.emit(depth - 1, "} else {")
             self.block(taken, depth)
+            self.cursor = max(self.cursor, st.end_lineno or 0)
             return
         self.emit(depth - 1 if chained else depth, ("} else if (" if chained else "if (")
                   + c.code + ") {")  # fmt: skip
@@ -766,6 +771,38 @@ class _Function:
                                         f"{v.type}")  # fmt: skip
                 cargs.append(v.code)
         return _Ex(f"{callee.name}({', '.join(cargs)})", _POSTFIX, callee.ret)
+
+
+#: Generated lines are wrapped to this width (the project's C style).
+LINE_WIDTH = 99
+
+
+def wrap(line: str, indent: str | None = None) -> list[str]:
+    """``line`` broken at spaces before a binary operator (or after a comma) into lines of at
+    most :data:`LINE_WIDTH` where possible; continuation lines get ``indent`` (default: the
+    line's own indent + 4). Comments break at any space."""
+    if len(line) <= LINE_WIDTH or line.startswith("#"):
+        return [line]
+    lead = line[: len(line) - len(line.lstrip())]
+    is_comment = line.lstrip().startswith("/*")
+    cont = indent if indent is not None else lead + ("   " if is_comment else "    ")
+    out = []
+    while len(line) > LINE_WIDTH:
+        cut = -1
+        for i in range(min(LINE_WIDTH, len(line) - 1), len(lead) + 1, -1):
+            if line[i] != " ":
+                continue
+            nxt = line[i + 1 : i + 3]
+            if is_comment or line[i - 1] == "," or nxt[:1] in "+-*/?:" and nxt[1:2] == " " \
+                    or nxt in ("&&", "||"):  # fmt: skip
+                cut = i
+                break
+        if cut < 0:
+            break
+        out.append(line[:cut].rstrip())
+        line = cont + line[cut + 1 :].lstrip()
+    out.append(line)
+    return out
 
 
 def _join(a: Any, b: Any) -> Any:
