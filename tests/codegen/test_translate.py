@@ -84,7 +84,7 @@ def step(state: TTop, u: float, w: list[float], p: TParams) -> float:
         state.y = t.x
     else:
         state.y = t.x + 0.0
-    unused = t.x * 2.0  # read nowhere: dropped from the C
+    unused = t.x * 2.0  # noqa: F841 - read nowhere: dropped from the C
     return helper(t.x, abs(u)) + q + math.sin(u) * (-1.5)
 
 

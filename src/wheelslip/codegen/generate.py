@@ -27,8 +27,8 @@ import jinja2
 
 from .. import __version__
 from ..config import config_hash
-from ..control.config import ControllerConfig
 from ..control import supervisor as _sup
+from ..control.config import ControllerConfig
 from ..control.esc import ESCParams
 from ..control.mpc import MPCParams
 from ..control.sliding_mode import SMCParams

@@ -15,8 +15,8 @@ The subset
 * Functions with annotated parameters: ``float``/``int``/``bool`` scalars, ``list[float]`` /
   ``tuple[float, ...]`` arrays (``const ws_real *``), state dataclasses (all views into the one
   ``wheelslip_ctrl_state *s``: ``state.esc.phase`` is ``s->esc_phase``) and parameter dataclasses
-  (never passed: ``p.b0`` is the constant bound to ``ESCParams.b0``, e.g. ``WSC_ESC_B0``). The return
-  type is a scalar or None.
+  (never passed: ``p.b0`` is the constant bound to ``ESCParams.b0``, e.g. ``WSC_ESC_B0``). The
+  return type is a scalar or None.
 * Statements: one-target assignment and augmented assignment (``+= -= *= /=``) to locals, state
   fields and array elements; ``if``/``elif``/``else``; ``for i in range(...)`` with a constant step;
   ``return``; ``pass``; a call as a statement; local aliases of a state or parameter block
@@ -52,7 +52,8 @@ from ..errors import CodegenError
 REAL, INT, BOOL, VOID = "real", "int", "bool", "void"
 C_TYPES = {REAL: "ws_real", INT: "int", BOOL: "int", VOID: "void"}
 #: C precedence levels (higher binds tighter)
-_TERN, _OR, _AND, _EQ, _REL, _ADD, _MUL, _UNARY, _POSTFIX, _PRIM = 3, 4, 5, 9, 10, 12, 13, 14, 15, 16
+_TERN, _OR, _AND, _EQ, _REL, _ADD, _MUL = 3, 4, 5, 9, 10, 12, 13
+_UNARY, _POSTFIX, _PRIM = 14, 15, 16
 _C_RESERVED = frozenset(
     "auto break case char const continue default do double else enum extern float for goto if "
     "inline int long register restrict return short signed sizeof static struct switch typedef "
@@ -219,7 +220,7 @@ class _Function:
             for tok in tokenize.generate_tokens(io.StringIO(src).readline):
                 if tok.type == tokenize.COMMENT:
                     text = tok.string.lstrip("#").strip().replace("*/", "* /")
-                    if text and not text.startswith("fmt:"):
+                    if text and not text.startswith(("fmt:", "noqa", "type:")):  # linter notes
                         self.comments[tok.start[0]] = text
         except tokenize.TokenError:  # pragma: no cover - the source parsed above
             pass
@@ -689,7 +690,7 @@ class _Function:
                ast.GtE: (">=", _REL), ast.Eq: ("==", _EQ), ast.NotEq: ("!=", _EQ)}  # fmt: skip
         items = [node.left, *node.comparators]
         vals = [self.value(x) for x in items]
-        for x, v in zip(items[1:-1], vals[1:-1], strict=True):
+        for x in items[1:-1]:
             if not isinstance(x, ast.Name | ast.Attribute | ast.Constant | ast.UnaryOp):
                 raise self.error(x, "the middle of a chained comparison must be a plain name "
                                     "(it is evaluated twice in C)")  # fmt: skip

@@ -7,7 +7,9 @@ within the torque limits).
 
 :func:`stack_update` is the pure step ``(state, measurement, params) -> (state, command)``; the
 state is a tree of slot dataclasses updated in place (as the exported C does with its struct) and
-returned. :class:`SlipControlStack` is the thin class shell with ``reset()`` / ``step()``; setting
+returned. Its scalar core :func:`stack_step` and the block functions it calls are the one source
+of the controller's maths: the exported C is translated from them (:mod:`wheelslip.codegen.
+translate`), so they stay in that subset (scalar float code, no tuples, no loops but ``range``). :class:`SlipControlStack` is the thin class shell with ``reset()`` / ``step()``; setting
 ``controller.config`` (or :meth:`~SlipControlStack.set_lateral_map`) recompiles the run-time
 parameters before the next step, recomputing the MPC gain only when P, Q, R, N or the model change.
 """
