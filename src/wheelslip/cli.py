@@ -29,7 +29,8 @@ def _tidy_help(cmd: Any) -> None:
         if isinstance(param, TyperArgument) and param.metavar is None:
             param.metavar = param.name.upper()
             usage = param.metavar if param.required else f"[{param.metavar}]"
-            param._usage_display_name = lambda usage=usage: usage
+            # click's per-parameter usage hook, replaced on the instance (not typed for it)
+            param._usage_display_name = lambda usage=usage: usage  # type: ignore[method-assign,misc]
     for sub in getattr(cmd, "commands", {}).values():
         _tidy_help(sub)
 
@@ -659,7 +660,7 @@ def tire_report(
 ) -> None:
     """Characteristic numbers and curves of a tire: report.md, report.json, PNGs in OUT."""
     from .errors import ConfigError
-    from .tire import default_tire_path, load
+    from .tire import MagicFormula61, default_tire_path, load
     from .tire.report import tire_report as make_report
     from .tire.report import to_markdown, write_report
 
@@ -669,7 +670,7 @@ def tire_report(
     paths.output_dir(out)
     tire = load(file)
     if pressure is not None:
-        if tire.version == "5.2":
+        if not isinstance(tire, MagicFormula61):  # MF 5.2
             raise ConfigError(f"--pressure: {file} is MF 5.2, which has no inflation pressure")
         tire = tire.with_pressure(pressure)
     with _progress("tire report") as cb:

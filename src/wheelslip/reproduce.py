@@ -52,7 +52,7 @@ def paper_scheme(cfg: Config) -> Config:
     return cfg.model_copy(update={"controller": ctrl})
 
 #: What the paper reports (slips in percentage points / percent, as printed there).
-PAPER = {
+PAPER: dict[str, Any] = {
     "braking_overshoot_onset_pp": {"mpc": 0.0, "pid": 2.2},
     "braking_overshoot_mu_change_pp": {"mpc": 2.2, "pid": 1.5},
     "esc_kappa_opt_pct": 4.4,
@@ -285,7 +285,7 @@ def differences(summary: dict[str, Any], cfg: Config) -> list[str]:
 def tuning_rows(result: dict[str, Any]) -> list[dict[str, Any]]:
     """Table rows of the virtual engineer's 50-comparison C-GLISp tuning vs the paper's values."""
     f = result["found"]
-    rows = [
+    rows: list[dict[str, Any]] = [
         {
             "metric": f"C-GLISp with oracle {result['oracle']!r}, {result['iterations']} "
             "comparisons: P, Q, N",
@@ -322,7 +322,7 @@ def baseline_rows(mpc: dict[str, Any], base: dict[str, Any]) -> list[dict[str, A
 
     found, hand = base["found"], base["paper"]
     names = ", ".join(short(n) for n in found)
-    rows = [{
+    rows: list[dict[str, Any]] = [{
         "metric": f"fair baseline: {BASELINE_CONTROLLER} {names} tuned by C-GLISp (oracle "
                   f"{base['oracle']!r}, {base['iterations']} comparisons, as the MPC)",
         "paper": "hand-set " + ", ".join(f"{v:.4g}" for v in hand.values()),

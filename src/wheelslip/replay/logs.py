@@ -192,6 +192,8 @@ def read_can(path: Path, dbc: Path) -> dict[str, Series]:
         db = cantools.database.load_file(str(dbc))
     except Exception as err:  # cantools raises parser-specific errors
         raise ReplayError(f"--dbc {dbc}: not a readable DBC file ({err})") from None
+    if not isinstance(db, cantools.database.can.Database):
+        raise ReplayError(f"--dbc {dbc}: a diagnostics database, expected a CAN database (DBC)")
     known = {m.frame_id: m for m in db.messages}
     stamps: dict[str, list[float]] = {}
     values: dict[str, list[float]] = {}
@@ -201,12 +203,13 @@ def read_can(path: Path, dbc: Path) -> dict[str, Series]:
             if m is None or msg.is_error_frame or msg.is_remote_frame:
                 continue
             try:
-                dec = m.decode(bytes(msg.data), decode_choices=False)
+                dec = m.decode_simple(bytes(msg.data), decode_choices=False)
             except Exception:  # noqa: S112 - a short or corrupt frame: lost, as on the bus
                 continue
             for k, v in dec.items():
                 stamps.setdefault(k, []).append(msg.timestamp)
-                values.setdefault(k, []).append(float(v))
+                # numbers only without decode_choices; cantools types values more broadly
+                values.setdefault(k, []).append(float(v))  # type: ignore[arg-type]
     except (ValueError, OSError) as err:
         raise ReplayError(f"LOG {path}: not a readable CAN log ({err})") from None
     return {k: (np.asarray(stamps[k]), np.asarray(values[k])) for k in stamps}

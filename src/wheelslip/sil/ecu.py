@@ -87,13 +87,13 @@ def main(argv: list[str] | None = None) -> int:
                     raw = last_cmd  # a hung task: the same frame again, counter not moving
                 else:
                     alive = (alive + 1) % 16
-                    raw = bytearray(cmd_msg.encode({
+                    buf = bytearray(cmd_msg.encode({
                         "motor_torque_cmd": min(max(cmd.motor_torque, -3276.8), 3276.7)
                         if math.isfinite(cmd.motor_torque) else 0.0,
                         "ctrl_active": int(cmd.active), "mode": d["mode_id"],
                         "alive_counter": alive, "checksum": 0}))  # fmt: skip
-                    raw[7] = checksum(bytes(raw), cmd_msg.frame_id)
-                    raw = bytes(raw)
+                    buf[7] = checksum(bytes(buf), cmd_msg.frame_id)
+                    raw = bytes(buf)
                     last_cmd = raw
                 clip = lambda v: min(max(v, -0.32768), 0.32767) if math.isfinite(v) else 0.0  # noqa: E731
                 for fid_out, data in (

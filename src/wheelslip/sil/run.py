@@ -144,10 +144,10 @@ class BusController:
         while True:
             msg = self.bus.recv(timeout=max(0.0, deadline - time.monotonic()))
             if msg is None:
-                alive = self.ecu is None or self.ecu.poll() is None
+                code = None if self.ecu is None else self.ecu.poll()
                 raise SilError(
                     f"the ECU process did not answer within {self.timeout} s at "
-                    f"t = {t:.3f} s" + ("" if alive else f" (it exited with {self.ecu.returncode})")
+                    f"t = {t:.3f} s" + ("" if code is None else f" (it exited with {code})")
                 )
             if msg.arbitration_id == TOCK and clock_time(msg) == t:
                 break

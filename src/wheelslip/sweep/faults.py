@@ -25,7 +25,8 @@ from ..config import StrictModel
 from ..scenarios import Driver, Scenario, TorqueLimits
 from ..signals import DriverInput, Measurement
 
-WHEELS = ("FL", "FR", "RL", "RR")
+Wheel = Literal["FL", "FR", "RL", "RR"]
+WHEELS: tuple[Wheel, ...] = ("FL", "FR", "RL", "RR")
 #: Spawn key of the fault generator, so it is independent of the sensor-noise stream.
 FAULT_STREAM = 0xFA17
 
@@ -38,7 +39,7 @@ class FaultsConfig(StrictModel):
     )
     wheel_dropout_samples: int = Field(1, ge=1, description="periods each dropout lasts")
     wheel_dropout_mode: Literal["hold", "nan"] = Field("hold", description="hold last or NaN")
-    wheel_dropout_wheels: list[Literal["FL", "FR", "RL", "RR"]] = Field(
+    wheel_dropout_wheels: list[Wheel] = Field(
         default_factory=lambda: list(WHEELS), min_length=1, description="wheels that can drop out"
     )
 

@@ -25,7 +25,8 @@ def _eta(done: int, done0: int, total: int, t0: float) -> str:
 @contextmanager
 def sweep_progress(label: str = "sweep", every: float = 10.0) -> Iterator[Progress]:
     """A ``(done, total, failures)`` callback for :func:`~wheelslip.sweep.run_sweep`."""
-    state = {"t0": time.perf_counter(), "done0": None, "last": 0.0}
+    t0, last = time.perf_counter(), 0.0
+    done0: int | None = None  # runs done when the first report came (resumed sweeps)
     if sys.stderr.isatty():
         from rich.console import Console
         from rich.progress import (
@@ -52,13 +53,14 @@ def sweep_progress(label: str = "sweep", every: float = 10.0) -> Iterator[Progre
         return
 
     def plain(done: int, total: int, failures: int) -> None:
-        if state["done0"] is None:
-            state["done0"] = done
-            state["t0"] = time.perf_counter()
+        nonlocal t0, last, done0
+        if done0 is None:
+            done0 = done
+            t0 = time.perf_counter()
         now = time.perf_counter()
-        if done == total or now - state["last"] >= every:
-            state["last"] = now
-            eta = _eta(done, state["done0"], total, state["t0"])  # type: ignore[arg-type]
+        if done == total or now - last >= every:
+            last = now
+            eta = _eta(done, done0, total, t0)
             print(f"{label}: {done}/{total} runs, {failures} failed, ETA {eta}",
                   file=sys.stderr, flush=True)  # fmt: skip
 

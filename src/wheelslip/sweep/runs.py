@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import tomli_w
+from pydantic import ValidationError
 
 from ..config import config_hash, deep_merge
 from ..errors import ConfigError, SimulationDiverged
@@ -90,20 +91,20 @@ def resolve(spec: SweepSpec, point: dict[str, Any]) -> tuple[Config, FaultsConfi
         else:
             _set_path(cfg_over, path, val)
     over = deep_merge(spec.base, cfg_over)
-    path = spec.config_path()
-    base = load_config(path, overrides={k: v for k, v in spec.base.items() if k != "road"})
+    cfg_path = spec.config_path()
+    base = load_config(cfg_path, overrides={k: v for k, v in spec.base.items() if k != "road"})
     road = base.road.model_dump() if base.road is not None else dict(sc.road)
     over["road"] = deep_merge(road, over.get("road", {}))
     where = f"{spec.source}: run {json.dumps(point)}" if point else spec.source
     try:
-        cfg = load_config(path, overrides=over)
+        cfg = load_config(cfg_path, overrides=over)
         faults = FaultsConfig.model_validate(fault_over)
     except ConfigError as err:
         raise ConfigError(f"{where}: {err}") from None
-    except ValueError as err:  # pydantic ValidationError of the faults
+    except ValidationError as err:
         from ..config import format_validation_error
 
-        raise ConfigError(f"{where}: faults: {format_validation_error(err)}") from None  # type: ignore[arg-type]
+        raise ConfigError(f"{where}: faults: {format_validation_error(err)}") from None
     return normalise(cfg), faults
 
 

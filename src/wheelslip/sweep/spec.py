@@ -132,20 +132,26 @@ class ParameterSpec(StrictModel):
 
     def draw(self, rng: np.random.Generator, n: int) -> list[Any]:
         """``n`` random values (plain Python numbers or the ``choice`` entries)."""
-        kind = self.kind
-        if kind == "uniform":
-            lo, hi = self.uniform  # type: ignore[misc]
+        if self.uniform is not None:  # exactly one kind is given (_one_kind)
+            lo, hi = self.uniform
             return [float(x) for x in rng.uniform(lo, hi, n)]
-        if kind == "loguniform":
-            lo, hi = self.loguniform  # type: ignore[misc]
+        if self.loguniform is not None:
+            lo, hi = self.loguniform
             return [float(x) for x in np.exp(rng.uniform(math.log(lo), math.log(hi), n))]
-        if kind == "randint":
-            lo, hi = self.randint  # type: ignore[misc]
-            return [int(x) for x in rng.integers(lo, hi, n, endpoint=True)]
-        if kind == "choice":
-            idx = rng.integers(0, len(self.choice), n)  # type: ignore[arg-type]
-            return [self.choice[int(i)] for i in idx]  # type: ignore[index]
-        raise ValueError(f"{kind} is not a random draw")
+        if self.randint is not None:
+            ilo, ihi = self.randint
+            return [int(x) for x in rng.integers(ilo, ihi, n, endpoint=True)]
+        if self.choice is not None:
+            idx = rng.integers(0, len(self.choice), n)
+            return [self.choice[int(i)] for i in idx]
+        raise ValueError(f"{self.kind} is not a random draw")
+
+    @property
+    def grid(self) -> list[Any]:
+        """The ``values`` of a grid parameter."""
+        if self.values is None:
+            raise ValueError(f"{self.kind} is a random draw, not a 'values' grid")
+        return self.values
 
 
 class SweepSpec(StrictModel):
@@ -185,7 +191,7 @@ class SweepSpec(StrictModel):
     def points(self) -> list[dict[str, Any]]:
         """Every parameter point (dotted path -> value): grid product x joint random draws."""
         grid = self.grid_parameters
-        combos = list(product(*(self.parameters[k].values for k in grid))) if grid else [()]
+        combos = list(product(*(self.parameters[k].grid for k in grid))) if grid else [()]
         rand = self.random_parameters
         n = self.n_samples
         draws = {
@@ -302,7 +308,7 @@ def parse_sweep(data: dict[str, Any], source: str = "<memory>", base_dir: str = 
     data["parameters"] = flat
     spec = validate(SweepSpec, {**data, "source": source, "base_dir": base_dir}, source)
     rand = spec.random_parameters
-    ns = {spec.parameters[k].n for k in rand} - {None}
+    ns = {n for k in rand if (n := spec.parameters[k].n) is not None}
     if spec.sweep.samples is not None:
         ns.add(spec.sweep.samples)
     if len(ns) > 1:

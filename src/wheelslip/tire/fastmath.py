@@ -58,12 +58,13 @@ this file changes. After editing it, delete those modules' ``__pycache__/*.nbi``
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-_JIT = {"cache": True, "error_model": "numpy", "forceinline": True}
+_JIT: dict[str, Any] = {"cache": True, "error_model": "numpy", "forceinline": True}
 
 # ---- constants (hex literals: exact doubles)
 _T8 = float.fromhex("0x1.a827999fcef32p-2")  # tan(pi/8)

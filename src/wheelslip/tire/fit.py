@@ -40,7 +40,7 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import OptimizeResult, least_squares
 
 from ..errors import MeasurementError
 from . import coefficients as C
@@ -199,9 +199,17 @@ def _select(group, tire: MagicFormula52, m: Measurements) -> tuple[list[str], di
     return keys, why
 
 
+def _measured(m: Measurements, force: str) -> np.ndarray:
+    """The measured ``fx`` or ``fy`` (N); an error if ``m`` has no such column."""
+    meas = m.fx if force == "fx" else m.fy
+    if meas is None:
+        raise MeasurementError(f"{m.source}: no {force} column to fit")
+    return meas
+
+
 def _rescale(p: np.ndarray, m: Measurements, force: str) -> None:
     """Scale peak friction and slip stiffness of ``p`` (in place) to the measured pure curve."""
-    meas = m.fx if force == "fx" else m.fy
+    meas = _measured(m, force)
     slip = m.kappa if force == "fx" else np.tan(m.alpha)
     d_key, k_key = (C.PDX1, C.PKX1) if force == "fx" else (C.PDY1, C.PKY1)
     mod = predict(p, m)[0 if force == "fx" else 1]
@@ -220,11 +228,11 @@ def _rescale(p: np.ndarray, m: Measurements, force: str) -> None:
 
 def _solve(
     keys, p, m, col, scale, max_nfev, tick, f_scale: float | None = None
-) -> tuple[np.ndarray, float, float, object]:
+) -> tuple[np.ndarray, float, float, OptimizeResult]:
     """One least-squares problem over ``keys`` from ``p``: (x, rms before, rms after, result);
     with ``f_scale`` (residual units, i.e. N / FNOMIN) the robust ``soft_l1`` loss."""
     idx = np.array([C.NAMES.index(k) for k in keys])
-    meas = m.fx if col == 0 else m.fy
+    meas = _measured(m, "fx" if col == 0 else "fy")
 
     def residual(x):
         q = p.copy()

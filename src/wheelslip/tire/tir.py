@@ -96,7 +96,7 @@ class TirEntry:
     """One ``KEY = value`` line (value in SI if the key is dimensional) or a verbatim line."""
 
     key: str | None  # None for verbatim lines (tables, text)
-    value: float | str | None
+    value: float | str  # the verbatim text for verbatim lines
     comment: str = ""
     line: int = 0
     quoted: bool = False

@@ -160,16 +160,16 @@ def _integer_neighbours(s, acq, box: Box, ints: np.ndarray, polish, max_rounds: 
     each integer variable and takes the best improving one.
     """
     levels = np.round(box.upper - box.lower).astype(int)
-    moves = []
+    move_list: list[np.ndarray] = []
     for k in ints:
         step = 1
         while step <= levels[k]:
             for sign in (-1.0, 1.0):
                 m = np.zeros(box.dim)
                 m[k] = sign * step / box.half[k]
-                moves.append(m)
+                move_list.append(m)
             step *= 2
-    moves = np.array(moves)
+    moves = np.array(move_list)
     best, fbest = s, float(acq(s[None, :])[0])
     for _ in range(max_rounds):
         trials = best[None, :] + moves

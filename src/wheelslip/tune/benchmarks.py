@@ -192,6 +192,8 @@ def run_benchmark(
             p, seed, max_evals=max_evals, n_initial=n_initial, infeasible=infeasible, **options
         )
         xb = opt.best
+        if xb is None:
+            raise TunerError(f"{p.name}, seed {seed}: the run answered no sample")
         it = opt.iteration_seconds()
         runs.append(
             {

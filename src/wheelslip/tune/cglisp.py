@@ -190,10 +190,10 @@ class CGLISp:
             raise TunerError(
                 f"max_evals: expected an integer >= n_initial={n_initial}, received {max_evals!r}"
             )
-        for name, v in (("delta", delta), ("eps_delta_f", eps_delta_f),
-                        ("rbf_epsilon", rbf_epsilon)):
-            if not (np.isfinite(v) and v > 0):
-                raise TunerError(f"{name}: expected a positive number, received {v!r}")
+        for name, val in (("delta", delta), ("eps_delta_f", eps_delta_f),
+                          ("rbf_epsilon", rbf_epsilon)):
+            if not (np.isfinite(val) and val > 0):
+                raise TunerError(f"{name}: expected a positive number, received {val!r}")
         self.n_initial = int(n_initial)
         self.max_evals = int(max_evals)
         self.seed = int(seed)
@@ -344,12 +344,12 @@ class CGLISp:
         if k == 0:
             self._ibest = 0
         elif pref == -1:  # the person decides; labels do not override the preference
-            self._strict.append((k, best_before))
+            self._strict.append((k, self._best()))
             self._ibest = k
         elif pref == 1:
-            self._strict.append((best_before, k))
+            self._strict.append((self._best(), k))
         else:
-            self._equal.append((k, best_before))
+            self._equal.append((k, self._best()))
         x = np.array(x, dtype=float)
         self._x.append(x)
         self._s.append(self.box.to_unit(x))
@@ -370,8 +370,14 @@ class CGLISp:
         if n >= self.n_initial and n < self.max_evals:
             self.timings.append({"n": n, "calibration": t_cal, "fit": 0.0, "acquisition": 0.0})
 
+    def _best(self) -> int:
+        """Index of the best sample; an error before the first answer."""
+        if self._ibest is None:
+            raise TunerError("no sample answered yet: there is no best sample")
+        return self._ibest
+
     def _comparisons(self) -> Comparisons:
-        return Comparisons.from_lists(self._strict, self._equal, self._ibest)
+        return Comparisons.from_lists(self._strict, self._equal, self._best())
 
     def surrogate(self) -> Acquisition:
         """Acquisition (with its surrogate) built from the answers so far (scaled units)."""
@@ -385,7 +391,7 @@ class CGLISp:
         dF = max(float(fh.max() - fh.min()), self.eps_delta_f)
         feas = np.array(self._feasible, dtype=float)
         sat = np.array(self._satisfactory, dtype=float)
-        ib = self._ibest
+        ib = self._best()
         d_best = np.delete(r2[ib], ib)
         best_density = 0.0 if np.any(d_best < TOL) else float(np.sum(1.0 / d_best))
         return Acquisition(

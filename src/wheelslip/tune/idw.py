@@ -14,7 +14,7 @@ TOL = 1e-12  #: squared distance under which a query point coincides with a samp
 def _hits(d2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Mask of query rows that coincide with a sample, and the index of that sample."""
     hit = d2 < TOL
-    return hit.any(axis=1), hit.argmax(axis=1)
+    return np.asarray(hit.any(axis=1)), hit.argmax(axis=1)
 
 
 def exploration(

@@ -157,7 +157,7 @@ def run_oracle(session, oracle: Oracle | str, evaluator: Evaluator | None = None
     """
     oracle = get_oracle(oracle) if isinstance(oracle, str) else oracle
     own = evaluator is None
-    ev = Evaluator(session.spec.eval_spec, workers=0) if own else evaluator
+    ev = Evaluator(session.spec.eval_spec, workers=0) if evaluator is None else evaluator
     t0 = time.perf_counter()
     try:
         while (comp := session.current()) is not None:
@@ -270,7 +270,7 @@ def paper_vs_oracle(session_path: str | Path | None = None, *, oracle: str = "en
     from wheelslip.tune.session import TuningSession
 
     o = get_oracle(oracle)
-    given = dict(iterations=iterations, seed=seed, n_initial=n_initial,
+    given: dict[str, Any] = dict(iterations=iterations, seed=seed, n_initial=n_initial,
                  scenario=scenario or DEFAULT_SCENARIO, interface=f"oracle:{o.name}")  # fmt: skip
     if config_path is not None:
         given["config_path"] = str(config_path)

@@ -178,13 +178,18 @@ class _LooLP:
         )
         h.changeColsBounds(2, cols, np.zeros(2), np.zeros(2))
         if rows.size:
-            h.changeRowsBounds(rows.size, rows, np.full(rows.size, -inf), np.full(rows.size, inf))
+            # highspy's stub (1.16) omits changeRowsBounds, which the binding has
+            h.changeRowsBounds(  # type: ignore[attr-defined]
+                rows.size, rows, np.full(rows.size, -inf), np.full(rows.size, inf)
+            )
         h.run()
         status = h.getModelStatus()
         x = np.asarray(h.getSolution().col_value)
         h.changeColsBounds(2, cols, np.zeros(2), np.full(2, inf))
         if rows.size:
-            h.changeRowsBounds(rows.size, rows, np.full(rows.size, -inf), self.b[rows])
+            h.changeRowsBounds(  # type: ignore[attr-defined]  # (stub, as above)
+                rows.size, rows, np.full(rows.size, -inf), self.b[rows]
+            )
         if status != highspy.HighsModelStatus.kOptimal:
             # hot start gave up (rare, ill-conditioned RBF matrix at extreme theta): solve the
             # reduced LP from scratch with linprog
