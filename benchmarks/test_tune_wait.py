@@ -16,7 +16,7 @@ from wheelslip.tune.evaluate import measure_comparison_wait
 def test_wait_between_comparisons(benchmark, speculate):
     result = benchmark.pedantic(
         measure_comparison_wait, kwargs=dict(comparisons=8, look_s=3.0, workers=2,
-                                             speculate=speculate),  # fmt: skip
+                                             speculate=speculate),
         rounds=1, iterations=1,
     )
     benchmark.extra_info.update(result)

@@ -25,7 +25,7 @@ from wheelslip.tune.session import TuningSession
 
 PARAMS = ("controller.mpc.Q=1:1000", "controller.esc.gain=10:300:log",
           "controller.esc.amplitude=0.002:0.01:log", "controller.lateral.a_kappa=0:4",
-          "controller.lateral.a_0=5:15")  # fmt: skip
+          "controller.lateral.a_0=5:15")
 SCENARIOS = ("paper-tuning-manoeuvre", "paper-esc-cycles")
 
 
@@ -36,7 +36,7 @@ def best_scores(seed: int, duration: float, **options) -> list[float]:
         with TuningSession.open(Path(tmp) / "s.sqlite", names=ps.names, lower=ps.lower,
                                 upper=ps.upper, integer=ps.integer, log=ps.log, seed=seed,
                                 scenario=SCENARIOS[0], extra_scenarios=SCENARIOS[1:],
-                                duration=duration, iterations=50, **options) as s:  # fmt: skip
+                                duration=duration, iterations=50, **options) as s:
             run_oracle(s, get_oracle("engineer"))
             return [float(v) for v in s.convergence()["score"]]
 
@@ -59,14 +59,14 @@ def main() -> None:
     tie = get_oracle("engineer").tie
     variant = {k: int(v) for k, v in (x.split("=") for x in a.variant)}
     out = {"params": PARAMS, "scenarios": SCENARIOS, "duration": a.duration, "variant": variant,
-           "seeds": []}  # fmt: skip
+           "seeds": []}
     for seed in range(a.seeds):
         t0 = time.perf_counter()
         base = best_scores(seed, a.duration)
         var = best_scores(seed, a.duration, **variant) if variant else base
         row = {"seed": seed, "target": base[-1], "default_reaches": reached(base, base[-1], tie),
                "variant_reaches": reached(var, base[-1], tie), "variant_final": var[-1],
-               "seconds": time.perf_counter() - t0}  # fmt: skip
+               "seconds": time.perf_counter() - t0}
         out["seeds"].append(row)
         print(json.dumps(row), flush=True)
         a.out.write_text(json.dumps(out, indent=1))

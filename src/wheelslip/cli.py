@@ -41,7 +41,7 @@ _BOOL_WORDS = {"true", "false", "yes", "no", "on", "off", "1", "0"}
 def _flag_hint(args: list[str], cmd: Any) -> str | None:
     """For ``--check true``: say that ``--check`` is a flag without a value."""
     flags = {o: p for p in getattr(cmd, "params", []) if getattr(p, "is_flag", False)
-             for o in (*p.opts, *p.secondary_opts)}  # fmt: skip
+             for o in (*p.opts, *p.secondary_opts)}
     for flag, word in zip(args, args[1:], strict=False):
         if flag in flags and word.lower() in _BOOL_WORDS:
             p = flags[flag]
@@ -105,7 +105,7 @@ def _main(
         bool, typer.Option("--version", "-V", callback=_version, is_eager=True,
                            help="print the version and exit")
     ] = False,
-) -> None:  # fmt: skip
+) -> None:
     """Wheel-slip control for electric race cars: simulate, control, tune, export."""
 
 CONTROLLERS = ("mpc-esc", "mpc", "pid-smc", "pid", "none")
@@ -185,7 +185,7 @@ def _progress(label: str):
             self.p = Progress(
                 TextColumn(label), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
                 TimeRemainingColumn(), transient=True,
-            )  # fmt: skip
+            )
             self.p.__enter__()
             self.task = self.p.add_task(label, total=1.0)
             return lambda frac: self.p.update(self.task, completed=frac)
@@ -241,7 +241,7 @@ def simulate(
     paths.output_dir(out)
     with _progress(f"{scenario} ({controller})") as cb:
         res = run(scenario, controller=controller, config=cfg, seed=seed, duration=duration,
-                  progress=cb)  # fmt: skip
+                  progress=cb)
     res.to_csv(out / "result.csv")
     metrics = compute_metrics(res, cfg)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
@@ -249,7 +249,7 @@ def simulate(
         from .plots import save_overview
 
         save_overview(res, out, lost_control_t=metrics.get("lost_control_t"),
-                      tire=cfg.make_tire())  # fmt: skip
+                      tire=cfg.make_tire())
     typer.echo(summary_line(res, metrics) + f" -> {out}/")
 
 
@@ -276,7 +276,7 @@ def reproduce(
     summary = run(
         out, cfg, progress=lambda msg: typer.echo(f"running {msg}", err=True),
         tuning=tuning, config_path=config,
-    )  # fmt: skip
+    )
     for row in summary["rows"]:
         paper = "" if row["paper"] is None else f"paper {row['paper']}, "
         typer.echo(f"{row['metric']}: {paper}ours {row['ours']}")
@@ -330,10 +330,10 @@ def sweep(
         return
     with stop_on_signals(), sweep_progress(spec.name) as cb:
         stats = run_sweep(spec, out, workers=workers, scheduler=scheduler, progress=cb,
-                          retry_failed=retry_failed)  # fmt: skip
+                          retry_failed=retry_failed)
     report = write_report(spec, out)
     typer.echo(f"{stats.total} runs: {stats.skipped} already stored, {stats.executed} run "
-               f"({stats.failed} failed) in {stats.elapsed_s:.1f} s -> {report}")  # fmt: skip
+               f"({stats.failed} failed) in {stats.elapsed_s:.1f} s -> {report}")
 
 
 @app.command("export-c")
@@ -371,7 +371,7 @@ def export_c(
         _fail(f"--controller: expected one of {', '.join(EXPORTABLE)}, got {controller!r}")
     if session is not None and config is not None:
         _fail("--session: expected either --session or --config, not both (a session brings "
-              "its configuration)")  # fmt: skip
+              "its configuration)")
     if session is not None:
         from .tune.session import open_session
 
@@ -383,7 +383,7 @@ def export_c(
             controller = tuned  # the controller the session tuned (e.g. a pid-smc baseline)
         if data is None:
             _fail(f"--session: expected a session with at least one answered comparison, "
-                  f"{session} has none")  # fmt: skip
+                  f"{session} has none")
         cfg = load_config(None, overrides=data)
     else:
         cfg = load_config(_config_file(config))
@@ -394,7 +394,7 @@ def export_c(
         extra.append((load_config(f), str(f)))
     paths.output_dir(out)
     d = run(cfg, out, controller=controller, check=check, config_file=config or session,
-            gain_sets=extra)  # fmt: skip
+            gain_sets=extra)
     checked = " (smoke tests passed)" if check else ""
     if dbc:
         from .codegen.dbc import write_c_packers, write_dbc
@@ -434,7 +434,7 @@ def replay(
         _fail(f"--controller: expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
     paths.input_file(log, "LOG", "a log file (.csv, .mf4, .log, .asc, .blf)")
     cmap = None if channel_map is None else load_map(
-        paths.input_file(channel_map, "--map", "a MAP.toml file"))  # fmt: skip
+        paths.input_file(channel_map, "--map", "a MAP.toml file"))
     if dbc is not None:
         paths.input_file(dbc, "--dbc", "a DBC file")
     if scenario is not None and not scenario.endswith(".toml"):
@@ -500,11 +500,11 @@ def sil(
     cfg = load_config(_config_file(config))
     paths.output_dir(out)
     res, stats, wall = run_sil(scenario, controller, cfg, out, bus=bus, frame_loss=frame_loss,
-                               bus_delay=bus_delay, seed=seed, duration=duration)  # fmt: skip
+                               bus_delay=bus_delay, seed=seed, duration=duration)
     m = write_sil_outputs(res, cfg, stats, wall, out)
     line = (f"sil {scenario} [{controller}, C over {bus}]: {res.t.size} periods in {wall:.2f} s "
             f"({stats['frames_sent'] / wall:.0f} frames/s), {stats['frames_lost']} frames lost, "
-            f"inverter fallback {stats['inverter_fallback_periods']} periods")  # fmt: skip
+            f"inverter fallback {stats['inverter_fallback_periods']} periods")
     if m.get("lost_control"):
         line = f"LOST CONTROL: {line}"
     if compare and "slip_rms_error" in m:
@@ -512,10 +512,10 @@ def sil(
         from .sim.runner import simulate as run
 
         ref = compute_metrics(run(scenario, controller=controller, config=cfg, seed=seed,
-                                  duration=duration), cfg)  # fmt: skip
+                                  duration=duration), cfg)
         d_rms = 100 * (m["slip_rms_error"] - ref.get("slip_rms_error", float("nan")))
         d_os = m.get("overshoot_onset_pp", float("nan")) - ref.get("overshoot_onset_pp",
-                                                                   float("nan"))  # fmt: skip
+                                                                   float("nan"))
         line += f"; vs simulate: slip RMS error {d_rms:+.4f} pp, onset overshoot {d_os:+.4f} pp"
     typer.echo(f"{line} -> {out}/")
 
@@ -573,7 +573,7 @@ def tune(
         scenario=scenario, duration=duration, n_initial=n_initial, bounds=bounds, params=param,
         config=config, host=host, port=port, workers=workers, open_browser=open_viewer,
         say=typer.echo,
-    )  # fmt: skip
+    )
 
 
 @app.command("tune-export")

@@ -49,12 +49,12 @@ def _fields_at(model: type[BaseModel] | None, loc: tuple) -> list[str] | None:
         ann = model.model_fields[part].annotation
         args = [a for a in getattr(ann, "__args__", ()) if isinstance(a, type)]
         model = next((a for a in [ann, *args] if isinstance(a, type)
-                      and issubclass(a, BaseModel)), None)  # fmt: skip
+                      and issubclass(a, BaseModel)), None)
     return None if model is None else [k for k in model.model_fields if k != "base_dir"]
 
 
 def format_validation_error(err: ValidationError, source: str = "", model: type[BaseModel] | None
-                            = None, prefix: str = "") -> str:  # fmt: skip
+                            = None, prefix: str = "") -> str:
     """One line: ``source: field.path: expected ..., got value`` for the first error (+N more);
     an unknown key lists the valid keys (when ``model`` is given). ``prefix`` goes before the
     dotted path (``vehicle.``)."""

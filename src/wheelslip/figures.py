@@ -33,7 +33,7 @@ def _ref(res: SimResult) -> np.ndarray:
 def fig_braking(runs: dict[str, SimResult]) -> Figure:
     """Paper Fig. MPC_results: rear slip vs reference in braking with mu 0.6 -> 0.4 at 4 s."""
     fig, axes = plt.subplots(len(runs), 1, figsize=(8, 2.8 * len(runs) + 0.5), sharex=True,
-                             squeeze=False)  # fmt: skip
+                             squeeze=False)
     for ax, (name, res) in zip(axes[:, 0], runs.items(), strict=True):
         for w in REAR:  # RL wide behind, RR thin dashed on top: both visible
             ax.plot(res.t, 100 * paper_kappa(res, w), label=f"slip {w}", **WHEEL_STYLE[w])
@@ -55,7 +55,7 @@ def fig_operating_points(runs: dict[str, SimResult], cfg: Config) -> Figure:
     the mu-kappa curve, one row per run."""
     tire = cfg.make_tire()
     fig, axes = plt.subplots(len(runs), 2, figsize=(10, 3.0 * len(runs) + 0.7), sharex=True,
-                             sharey=True, squeeze=False)  # fmt: skip
+                             sharey=True, squeeze=False)
     mu_road = 0.0
     for row, (name, res) in zip(axes, runs.items(), strict=True):
         act = res["ctrl_active"] > 0.5
@@ -70,11 +70,11 @@ def fig_operating_points(runs: dict[str, SimResult], cfg: Config) -> Figure:
         for ax, (w, color) in zip(row, REAR.items(), strict=True):
             ax.plot(100 * k_pap, f.fx / fz_ref, "0.4", lw=1.5, label=f"tire, Fz = {fz_ref:.0f} N")
             ax.plot(100 * paper_kappa(res, w)[act], res[f"fx_{w}"][act] / res[f"fz_{w}"][act],
-                    ".", color=color, ms=1.5, alpha=0.3, label=f"operating points {w}")  # fmt: skip
+                    ".", color=color, ms=1.5, alpha=0.3, label=f"operating points {w}")
             for brk in (False, True):
                 opt = optimal_slip(tire, fz_ref, mu=mu_road, braking=brk)
                 ax.plot(100 * float(opt.kappa_paper), float(opt.fx_peak) / fz_ref, "k*", ms=10,
-                        label="optimum kappa*" if brk else None)  # fmt: skip
+                        label="optimum kappa*" if brk else None)
             ax.set_title(f"{LABEL.get(name, name)}: {w}", fontsize=10)
             ax.set_xlim(-15, 15)
             ax.grid(True, alpha=0.3)
@@ -104,7 +104,7 @@ def fig_esc_estimate(runs: dict[str, SimResult], cfg: Config | None = None) -> F
         smc = name.endswith("smc")
         ax.plot(res.t, 100 * res["ctrl_kappa_hat"], color="C1" if smc else f"C{i % 9 + 4}",
                 lw=0.6 if smc else 1.8, alpha=0.55 if smc else 1.0,
-                label=f"{LABEL.get(name, name)}", zorder=2 if smc else 3)  # fmt: skip
+                label=f"{LABEL.get(name, name)}", zorder=2 if smc else 3)
     if cfg is not None and runs:
         res = runs[order[-1]]
         truth = true_optimal_slip(res, cfg.make_tire(), res["torque_request"] < 0)
@@ -127,7 +127,7 @@ def fig_tuning(runs: dict[str, SimResult]) -> Figure:
     """Paper Fig. cGLISpTuning: the tuning manoeuvre (slips, torque, friction, driver inputs)."""
     first = next(iter(runs.values()))
     fig, axes = plt.subplots(len(runs) + 2, 1, figsize=(10, 2.4 * (len(runs) + 2) + 0.5),
-                             sharex=True)  # fmt: skip
+                             sharex=True)
     for ax, (name, res) in zip(axes, runs.items(), strict=False):
         for w in REAR:  # RL wide behind, RR thin dashed on top: both visible
             ax.plot(res.t, 100 * paper_kappa(res, w), label=f"slip {w}", **WHEEL_STYLE[w])

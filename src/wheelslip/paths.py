@@ -49,7 +49,7 @@ def output_dir(path: str | Path, arg: str = "--out") -> Path:
         p.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise PathArgumentError(f"{arg}: expected {what}, cannot create {p} ({_reason(err)})"
-                                ) from None  # fmt: skip
+                                ) from None
     _probe_writable(p, arg, what)
     return p
 
@@ -70,7 +70,7 @@ def output_file(path: str | Path, arg: str, *, may_exist: bool = True) -> Path:
         p.parent.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise PathArgumentError(f"{arg}: expected {what}, cannot create {p.parent} "
-                                f"({_reason(err)})") from None  # fmt: skip
+                                f"({_reason(err)})") from None
     if p.exists():
         if not os.access(p, os.R_OK | os.W_OK):
             raise PathArgumentError(f"{arg}: expected {what}, but {p} is not writable")
@@ -93,7 +93,7 @@ def input_file(path: str | Path, arg: str, what: str = "a readable file") -> Pat
             pass
     except OSError as err:
         raise PathArgumentError(f"{arg}: expected {what}, cannot read {p} ({_reason(err)})"
-                                ) from None  # fmt: skip
+                                ) from None
     return p
 
 

@@ -32,11 +32,11 @@ SLIP_CLIP = 100.0
 def _legend(ax) -> None:
     """Legend to the right of the axes, never over the data."""
     ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8, frameon=False,
-              borderaxespad=0.0)  # fmt: skip
+              borderaxespad=0.0)
 
 
 def _wheel_lines(ax, res: SimResult, prefix: str, scale: float = 1.0, wheels=WHEELS,
-                 label: str = "") -> None:  # fmt: skip
+                 label: str = "") -> None:
     for w in wheels:
         name = f"{prefix}_{w}"
         if name in res:
@@ -66,7 +66,7 @@ def _clip_slips(ax, res: SimResult, wheels, limit: float = SLIP_CLIP) -> None:
                 ax.plot(t_out, np.full(t_out.shape, sign * limit), marker, ls="none",
                         ms=9 if left else 4, mfc="none" if left else _STYLE[w]["color"],
                         color=_STYLE[w]["color"], clip_on=False,
-                        label=f"{w} off scale (to {peak:+.0f} %)")  # fmt: skip
+                        label=f"{w} off scale (to {peak:+.0f} %)")
     _legend(ax)
 
 
@@ -98,7 +98,7 @@ def mark_friction_steps(fig: Figure, res: SimResult) -> None:
             if i == 0:
                 ax.annotate(f"mu {before:.2g} -> {after:.2g}", (t, 0.0),
                             xycoords=("data", "axes fraction"), xytext=(3, 4),
-                            textcoords="offset points", color="0.25", fontsize=8)  # fmt: skip
+                            textcoords="offset points", color="0.25", fontsize=8)
 
 
 def _figure(rows: int, title: str, res: SimResult) -> tuple[Figure, np.ndarray]:
@@ -130,7 +130,7 @@ def plot_slips(res: SimResult, tire=None) -> Figure:
     reference where there is one, and, with ``tire``, the optimal-slip estimate against the true
     optimum at the recorded rear loads."""
     estimate = (tire is not None and "ctrl_kappa_hat" in res
-                and str(res.meta.get("controller", "")).endswith("esc"))  # fmt: skip
+                and str(res.meta.get("controller", "")).endswith("esc"))
     fig, axes = _figure(3 if estimate else 2, "Slip", res)
     a1, a2 = axes[0], axes[1]
     _wheel_lines(a1, res, "kappa", 100.0, wheels=("RL", "RR"))
@@ -216,7 +216,7 @@ def plot_stability(res: SimResult) -> Figure:
         a1.plot(res.t, res["ctrl_yaw_rate_error"], "C3-", lw=1.0, label="oversteer yaw error")
     a1.set_ylabel("yaw rate (rad/s)")
     a2.plot(res.t, np.degrees(np.arctan2(res["vy"], res["vx"])), "k-", lw=1.0,
-            label="body sideslip (true)")  # fmt: skip
+            label="body sideslip (true)")
     if "ctrl_beta_est" in res:
         a2.plot(res.t, np.degrees(res["ctrl_beta_est"]), "C0--", lw=1.0, label="estimate (ECU)")
     a2.set_ylabel("sideslip (deg)")

@@ -73,7 +73,7 @@ def run_all(
             progress(f"{sc} [{ctrl}]")
         paper = ctrl.endswith("-paper")
         out[(sc, ctrl)] = simulate(sc, controller=ctrl.removesuffix("-paper"),
-                                   config=paper_scheme(cfg) if paper else cfg)  # fmt: skip
+                                   config=paper_scheme(cfg) if paper else cfg)
     return out
 
 
@@ -89,7 +89,7 @@ def summarise(results: dict[tuple[str, str], SimResult], cfg: Config) -> dict[st
         m = metrics[f"paper-braking-mu-drop/{c}"]
         row(f"braking: overshoot at onset, {c} (pp)",
             PAPER["braking_overshoot_onset_pp"].get(c.removesuffix("-paper")),
-            _r(m.get("overshoot_onset_pp")))  # fmt: skip
+            _r(m.get("overshoot_onset_pp")))
         row(
             f"braking: overshoot after mu 0.6->0.4, {c} (pp)",
             PAPER["braking_overshoot_mu_change_pp"].get(c.removesuffix("-paper")),
@@ -182,7 +182,7 @@ def _k(v: float | None) -> float | None:
 
 def write_summary_md(summary: dict[str, Any], path: Path, notes: list[str]) -> None:
     lines = ["# wheelslip reproduce: the paper's results, ours beside them", "",
-             "| metric | paper | ours |", "|---|---|---|"]  # fmt: skip
+             "| metric | paper | ours |", "|---|---|---|"]
     for r in summary["rows"]:
         paper = "" if r["paper"] is None else r["paper"]
         ours = "n/a" if r["ours"] is None else r["ours"]
@@ -217,7 +217,7 @@ def differences(summary: dict[str, Any], cfg: Config) -> list[str]:
     ours = m["paper-braking-mu-drop/mpc"]
     pid = m["paper-braking-mu-drop/pid"]
     ideal = compute_metrics(simulate("paper-braking-mu-drop", controller="mpc",
-                                     config=paper_scheme(delay_free(cfg))), cfg)  # fmt: skip
+                                     config=paper_scheme(delay_free(cfg))), cfg)
     esc = m["paper-esc-cycles/mpc-esc"]
     smc_spread = summary["spread"]["pid-smc"]
     esc_spread = summary["spread"]["mpc-esc"]
@@ -297,12 +297,12 @@ def tuning_rows(result: dict[str, Any]) -> list[dict[str, Any]]:
     from .tune.oracle import display_rows
 
     label = ("tuning manoeuvre, our simulation with the paper's P, Q, N (paper column) and the "
-             "found ones (ours column)")  # fmt: skip
+             "found ones (ours column)")
     rows += [{"metric": f"{label}: {m}", "paper": _r(p, 4), "ours": _r(f, 4), "note": ""}
-             for m, f, p in display_rows(result)]  # fmt: skip
+             for m, f, p in display_rows(result)]
     rows.append({"metric": "tuning manoeuvre: P, Q, N the oracle prefers (found, paper or "
                            "same)", "paper": None, "ours": result["preference"],
-                 "note": ""})  # fmt: skip
+                 "note": ""})
     return rows
 
 
@@ -311,7 +311,7 @@ def tuning_rows(result: dict[str, Any]) -> list[dict[str, Any]]:
 BASELINE_PARAMS = (
     "controller.pid.kp=300:30000:log", "controller.pid.ki=6000:600000:log",
     "controller.pid.kd=0.5:100:log",
-)  # fmt: skip
+)
 BASELINE_CONTROLLER = "pid-smc"
 
 
@@ -327,9 +327,9 @@ def baseline_rows(mpc: dict[str, Any], base: dict[str, Any]) -> list[dict[str, A
                   f"{base['oracle']!r}, {base['iterations']} comparisons, as the MPC)",
         "paper": "hand-set " + ", ".join(f"{v:.4g}" for v in hand.values()),
         "ours": ", ".join(f"{v:.4g}" for v in found.values()), "note": "",
-    }]  # fmt: skip
+    }]
     for label, key, scale in (("oracle score (-, lower is better)", "score", 1.0),
-                              ("slip RMS error (pp)", "slip_rms_error", 100.0)):  # fmt: skip
+                              ("slip RMS error (pp)", "slip_rms_error", 100.0)):
         def get(m, which, key=key, scale=scale):
             v = m["score"][which] if key == "score" else m["metrics"][which].get(key)
             return None if v is None else _r(v * scale, 4)
@@ -340,7 +340,7 @@ def baseline_rows(mpc: dict[str, Any], base: dict[str, Any]) -> list[dict[str, A
             "paper": None,
             "ours": f"{get(mpc, 'found')} / {get(base, 'paper')} / {get(base, 'found')}",
             "note": "",
-        })  # fmt: skip
+        })
     return rows
 
 
@@ -377,25 +377,25 @@ def reproduce(
         result = paper_vs_oracle(
             session, oracle="engineer", iterations=50, seed=0,
             config_path=None if config_path is None else str(config_path),
-        )  # fmt: skip
+        )
         summary["tuning"] = result
         summary["rows"] += tuning_rows(result)
         if progress is not None:
             progress(f"fair baseline: {BASELINE_CONTROLLER} gains, 50 comparisons by the same "
-                     f"virtual engineer")  # fmt: skip
+                     f"virtual engineer")
         base_session = out / "tuning-baseline.sqlite"
         base_session.unlink(missing_ok=True)
         base = paper_vs_oracle(
             base_session, oracle="engineer", iterations=50, seed=0,
             config_path=None if config_path is None else str(config_path),
             params=BASELINE_PARAMS, controller=BASELINE_CONTROLLER,
-        )  # fmt: skip
+        )
         summary["baseline_tuning"] = base
         summary["rows"] += baseline_rows(result, base)
         from .tune.session import TuningSession
 
         for f, name in ((session, "fig_tuning_landscape.png"),
-                        (base_session, "fig_baseline_landscape.png")):  # fmt: skip
+                        (base_session, "fig_baseline_landscape.png")):
             with TuningSession.open(f) as s:
                 s.plot_landscape(out / name)
     figures.save_paper_figures(results, cfg, out)

@@ -37,7 +37,7 @@ def _all_commands(cmd, path=()):
 
 
 @pytest.mark.parametrize("path", list(_all_commands(typer.main.get_command(app))),
-                         ids=" ".join)  # fmt: skip
+                         ids=" ".join)
 def test_help_has_no_bool_or_brace_placeholders(path):
     res = runner.invoke(app, [*path, "--help"])
     assert res.exit_code == 0, res.output
@@ -46,7 +46,7 @@ def test_help_has_no_bool_or_brace_placeholders(path):
 
 def test_a_flag_given_a_value_says_it_is_a_flag(tmp_path):
     _err(["export-c", "--out", tmp_path, "--check", "true"],
-         "--check is a flag without a value: write --check or leave it out")  # fmt: skip
+         "--check is a flag without a value: write --check or leave it out")
     _err(["simulate", "launch", "--plots", "false"], "write --plots or --no-plots")
 
 
@@ -64,11 +64,11 @@ def test_usage_errors_are_one_line():
                                     "got -5.0",)),
     ("[tire]\nLMUX = -1\n", ("c.toml: tire.LMUX: expected a finite number >= 0, got -1",)),
     ("[road]\nmuu = 1\n", ("c.toml: road.muu: unknown key 'muu' (valid keys: mu, ",)),
-])  # fmt: skip
+])
 def test_config_errors_name_the_file_the_field_and_say_got_once(tmp_path, toml, needles):
     (tmp_path / "c.toml").write_text(toml)
     err = _err(["simulate", "launch", "--duration", "0.1", "--no-plots", "--config",
-                tmp_path / "c.toml", "--out", tmp_path / "o"], *needles)  # fmt: skip
+                tmp_path / "c.toml", "--out", tmp_path / "o"], *needles)
     assert err.count("got") <= 1 and "Value error" not in err and "with_scaling" not in err
 
 
@@ -76,4 +76,4 @@ def test_a_diverging_car_points_at_the_configuration(tmp_path):
     (tmp_path / "c.toml").write_text("[vehicle.body]\nmass = 1e6\n")
     _err(["simulate", "launch", "--duration", "1", "--no-plots", "--config", tmp_path / "c.toml",
           "--out", tmp_path / "o"], "simulation diverged", "check the configuration",
-         "c.toml")  # fmt: skip
+         "c.toml")

@@ -36,7 +36,7 @@ COMMANDS = {
     "replay": (["replay", "LOG", "--controller", "mpc"],
                {"LOG": "in", "--out": "dir", "--config": "in", "--map": "in", "--dbc": "in"}),
     "sil": (["sil", "launch", "--duration", "0.05"], {"--out": "dir", "--config": "in"}),
-}  # fmt: skip
+}
 
 GOOD = {"LOG": TIR, "SWEEP_FILE": SWEEP, "SESSION": TIR, "FILE": TIR, "DATA": TIR, "--start": TIR}
 
@@ -75,7 +75,7 @@ def places(tmp_path):
         ro.mkdir()
         ro.chmod(0o555)
     yield {"file": f, "under_file": f / "sub", "read_only": ro, "in_read_only": ro / "new",
-           "dir": tmp_path, "missing": tmp_path / "missing.toml"}  # fmt: skip
+           "dir": tmp_path, "missing": tmp_path / "missing.toml"}
     if ro.is_relative_to(tmp_path):
         ro.chmod(0o755)
 
@@ -86,13 +86,13 @@ BAD = {
     "in": ("dir", "missing", "under_file"),
 }
 CASES = [(c, label, kind) for c, (_, roles) in COMMANDS.items() for label, role in roles.items()
-         for kind in BAD[role]]  # fmt: skip
+         for kind in BAD[role]]
 
 
 @pytest.mark.parametrize(("command", "label", "kind"), CASES,
-                         ids=[f"{c}:{a}:{k}" for c, a, k in CASES])  # fmt: skip
+                         ids=[f"{c}:{a}:{k}" for c, a, k in CASES])
 def test_a_bad_path_is_one_line_naming_the_argument(command, label, kind, places, tmp_path,
-                                                   monkeypatch):  # fmt: skip
+                                                   monkeypatch):
     monkeypatch.chdir(tmp_path)
     base, roles = COMMANDS[command]
     args = [str(places[kind]) if a == label else str(GOOD.get(a, a)) for a in base]

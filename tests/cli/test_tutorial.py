@@ -11,7 +11,7 @@ TUTORIAL = Path(__file__).resolve().parents[2] / "examples" / "tutorial.py"
 
 def test_the_tutorial_runs_every_step(tmp_path):
     res = subprocess.run([sys.executable, str(TUTORIAL), str(tmp_path / "out")], cwd=tmp_path,
-                         capture_output=True, text=True, timeout=300)  # fmt: skip
+                         capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     steps = [ln.split(".")[0] for ln in res.stdout.splitlines() if ln[:2] in ("1.", "2.", "3.",
                                                                            "4.", "5.")]

@@ -51,7 +51,7 @@ def test_makefile_builds_and_checks(compiler, cfg, tmp_path):
         pytest.skip("make not on PATH")
     d = generate(cfg, tmp_path, controller="pid-smc")
     proc = subprocess.run(["make", "-s", "check", f"CC={compiler}"], cwd=d, capture_output=True,
-                          text=True, timeout=120)  # fmt: skip
+                          text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.count(": ok,") == 2
 
@@ -62,9 +62,9 @@ def test_header_is_valid_cplusplus_too(compiler, cfg, tmp_path):
         pytest.skip("no C++ compiler")
     d = generate(cfg, tmp_path)
     (d / "use.cpp").write_text('#include "wheelslip_ctrl.h"\nint main() { wheelslip_ctrl_state s; '
-                               "wheelslip_ctrl_init(&s); return 0; }\n")  # fmt: skip
+                               "wheelslip_ctrl_init(&s); return 0; }\n")
     proc = subprocess.run([cxx, "-Wall", "-Werror", "-c", "use.cpp"], cwd=d, capture_output=True,
-                          text=True)  # fmt: skip
+                          text=True)
     assert proc.returncode == 0, proc.stderr
 
 

@@ -52,7 +52,7 @@ def test_export_c_pid_smc_without_check(tmp_path):
     (["--controller", "none"], "error: --controller: expected one of mpc-esc, mpc, pid-smc, pid"),
     (["--config", "missing.toml"],
      "error: --config: expected a TOML configuration file, but missing.toml does not exist"),
-])  # fmt: skip
+])
 def test_export_c_errors_are_one_line(tmp_path, args, msg):
     res = runner.invoke(app, ["export-c", "--out", str(tmp_path / "x"), *args])
     assert res.exit_code == 2

@@ -28,7 +28,7 @@ def _launch(n: int = 300):
         slip = min(0.25, 0.002 * k)
         yield Measurement(wheel_speed=np.array([vx / r, vx / r, vx * (1 + slip) / r,
                                                 vx * (1 + slip) / r]), vx_est=vx, ax=3.0,
-                          torque_request=500.0)  # fmt: skip
+                          torque_request=500.0)
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +36,7 @@ def two_sets(tmp_path_factory, compiler):
     """mpc-esc with gain sets (paper, P=800 Q=100 N=200), and the second alone as set 0."""
     other = _cfg(P=800.0, Q=100.0, N=200)
     d = generate(_cfg(), tmp_path_factory.mktemp("sets"), controller="mpc-esc",
-                 gain_sets=[(other, "other.toml")])  # fmt: skip
+                 gain_sets=[(other, "other.toml")])
     d1 = generate(other, tmp_path_factory.mktemp("one"), controller="mpc-esc")
     return d, build(d, cc=compiler), build(d1, cc=compiler)
 
@@ -106,7 +106,7 @@ def test_export_c_gain_set_option(tmp_path, compiler):
     wet = tmp_path / "wet.toml"
     wet.write_text("[controller.mpc]\nP = 800.0\nQ = 100.0\nN = 200\n")
     res = CliRunner().invoke(app, ["export-c", "--out", str(tmp_path / "e"), "--gain-set",
-                                   str(wet), "--check"])  # fmt: skip
+                                   str(wet), "--check"])
     assert res.exit_code == 0, res.output
     c = load(build(tmp_path / "e", cc=compiler))
     assert c.manifest["gain_sets"][1]["source"] == str(wet)

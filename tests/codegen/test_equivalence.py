@@ -132,7 +132,7 @@ def test_random_and_non_finite_inputs(c_controller, name, real):
     c.reset()
     py.reset()
     meas = random_measurements(1500, np.random.default_rng(7), radius=cfg.model.wheel_radius,
-                               bad_fraction=0.2, torque_max=cfg.limits.torque_max)  # fmt: skip
+                               bad_fraction=0.2, torque_max=cfg.limits.torque_max)
     lim = cfg.limits
 
     def driver(req):
@@ -163,7 +163,7 @@ def test_random_and_non_finite_inputs(c_controller, name, real):
 
 @pytest.mark.parametrize("real", ["double", "float"])
 @pytest.mark.parametrize("field", ["wheel_speed", "vx_est", "ax", "ay", "torque_request",
-                                   "brake_pedal"])  # fmt: skip
+                                   "brake_pedal"])
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
 def test_each_non_finite_field(c_controller, real, field, bad):
     """While active, a bad field holds the torque for hold_samples, then hands back; the request
@@ -175,7 +175,7 @@ def test_each_non_finite_field(c_controller, real, field, bad):
 
     def meas(k: int) -> Measurement:
         m = Measurement(wheel_speed=np.array([20 / r, 20 / r, 25 / r, 25 / r]), vx_est=20.0,
-                        ax=3.0, ay=0.5, torque_request=300.0)  # fmt: skip
+                        ax=3.0, ay=0.5, torque_request=300.0)
         if k >= 10:
             if field == "wheel_speed":
                 m.wheel_speed[3] = bad
@@ -234,7 +234,7 @@ def _esc_off_python(ctrl):
     (lambda c: c.set_esc_enabled(False), _esc_off_python),
     (lambda c: c.set_slip_limits(0.02, 0.035),
      lambda p: p.update_config({"esc": {"kappa_min": 0.02, "kappa_max": 0.035}})),
-])  # fmt: skip
+])
 def test_setters_mid_run_match_python(c_controller, python_runs, change_c, change_py):
     scenario, duration = RUNS[0]
     cfg = scenario_controller_config(scenario)

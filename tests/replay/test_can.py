@@ -34,14 +34,14 @@ def test_dbc_loads_back_with_cantools_as_described(tmp_path):
         for s in m.signals:
             got = db.get_message_by_frame_id(m.frame_id).get_signal_by_name(s.name)
             assert (got.start, got.length, got.is_signed, got.scale) == (
-                s.start, s.length, s.signed, s.scale)  # fmt: skip
+                s.start, s.length, s.signed, s.scale)
 
 
 def test_command_frame_checksum_and_counter_round_trip():
     db = cantools.database.load_string(dbc_text(), database_format="dbc")
     m = db.get_message_by_name("TorqueCommand")
     vals = {"motor_torque_cmd": -123.4, "ctrl_active": 1, "mode": 2, "alive_counter": 9,
-            "checksum": 0}  # fmt: skip
+            "checksum": 0}
     raw = bytearray(m.encode(vals))
     raw[7] = checksum(bytes(raw), m.frame_id)
     dec = m.decode(bytes(raw), decode_choices=False)
@@ -66,7 +66,7 @@ def test_can_log_without_dbc_is_one_line(tmp_path, sim_run):
     res, _ = sim_run
     log = log_frames(res.t[:5], res.channels, tmp_path / "x.log")
     out = CliRunner().invoke(app, ["replay", str(log), "--controller", "mpc", "--out",
-                                   str(tmp_path / "o")])  # fmt: skip
+                                   str(tmp_path / "o")])
     assert out.exit_code == 2 and out.output.count("\n") == 1 and "--dbc" in out.output
 
 
@@ -79,4 +79,4 @@ def test_export_c_dbc_writes_the_dbc_and_compilable_packers(tmp_path):
     cc = find_compiler()
     if cc is not None:
         subprocess.run([cc, "-std=c99", "-Wall", "-Werror", "-c", str(d / "wheelslip_ecu.c"),
-                        "-o", str(tmp_path / "p.o")], check=True, cwd=d)  # fmt: skip
+                        "-o", str(tmp_path / "p.o")], check=True, cwd=d)

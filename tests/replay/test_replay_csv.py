@@ -46,7 +46,7 @@ def _foreign(res, path):
         "AccX": res["meas_ax"] / 9.80665, "AccY": res["meas_ay"] / 9.80665,
         "YawRate": np.degrees(res["meas_yaw_rate"]), "TrqReq": res["torque_request"],
         "BrkPdl": 100.0 * res["brake_pedal"], "SteerAng": np.degrees(res["steering"]) + 1.0,
-    })  # fmt: skip
+    })
     df.to_csv(path, index=False)
     return path
 
@@ -75,7 +75,7 @@ def test_foreign_csv_through_a_map(sim_run, tmp_path):
     log = _foreign(res, tmp_path / "car.csv")
     (tmp_path / "map.toml").write_text(MAP)
     rep = replay(log, "mpc-esc", load_config(), cmap=load_map(tmp_path / "map.toml"),
-                 scenario=SCENARIO)  # fmt: skip
+                 scenario=SCENARIO)
     assert rep.columns["t"].size == res.t.size
     np.testing.assert_allclose(rep.logged["meas_omega_RL"], res["meas_omega_RL"], rtol=1e-12)
     # unit conversions may round in the last bit (measured: the command still equal, 0 N m)
@@ -86,7 +86,7 @@ def test_wrong_unit_is_one_line_naming_the_channel(sim_run, tmp_path):
     res, _ = sim_run
     log = _foreign(res, tmp_path / "car.csv")
     (tmp_path / "map.toml").write_text(MAP.replace('"WhlSpdRL", unit = "rpm"',
-                                                   '"WhlSpdRL", unit = "rad/s"'))  # fmt: skip
+                                                   '"WhlSpdRL", unit = "rad/s"'))
     args = ["replay", str(log), "--controller", "mpc-esc", "--map", str(tmp_path / "map.toml")]
     out = runner.invoke(app, [*args, "--out", str(tmp_path / "o")])
     assert out.exit_code == 2
@@ -99,7 +99,7 @@ def test_missing_channel_is_one_line(sim_run, tmp_path):
     df = pd.read_csv(path).drop(columns=["meas_ay"])
     df.to_csv(tmp_path / "cut.csv", index=False)
     out = runner.invoke(app, ["replay", str(tmp_path / "cut.csv"), "--controller", "mpc-esc",
-                              "--out", str(tmp_path / "o")])  # fmt: skip
+                              "--out", str(tmp_path / "o")])
     assert out.exit_code == 2 and out.output.count("\n") == 1
     assert "meas_ay missing" in out.output
 
@@ -109,7 +109,7 @@ def test_missing_channel_is_one_line(sim_run, tmp_path):
     ("[channels]\nvx = 'Speed'\n", "'vx'"),
     ("[log]\nstale_after = -1\n", "stale_after"),
     ("[chanels]\n", "[chanels]"),
-])  # fmt: skip
+])
 def test_bad_maps_are_refused_naming_the_field(tmp_path, text, word):
     (tmp_path / "m.toml").write_text(text)
     with pytest.raises(ReplayError, match="--map") as err:
@@ -143,10 +143,10 @@ def test_sample_and_hold_takes_the_latest_sample_and_marks_stale():
 def test_cli_writes_csv_and_png(sim_run, tmp_path):
     _, path = sim_run
     out = runner.invoke(app, ["replay", str(path), "--controller", "mpc-esc", "--scenario",
-                              SCENARIO, "--out", str(tmp_path / "o")])  # fmt: skip
+                              SCENARIO, "--out", str(tmp_path / "o")])
     assert out.exit_code == 0, out.output
     df = pd.read_csv(tmp_path / "o" / "replay.csv")
     assert list(df.columns[:6]) == ["t", "motor_torque_cmd", "ctrl_active", "kappa_ref",
-                                    "kappa_hat", "vx_est"]  # fmt: skip
+                                    "kappa_hat", "vx_est"]
     assert "ctrl_vx_var" in df.columns and "logged_motor_torque_cmd" in df.columns
     assert (tmp_path / "o" / "replay.png").stat().st_size > 10_000

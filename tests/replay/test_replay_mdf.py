@@ -37,4 +37,4 @@ def test_mdf4_channels_on_their_own_time_bases_are_held(sim_run, tmp_path):
     rep = replay(log, "mpc-esc", load_config(), scenario=SCENARIO)
     held = rep.logged["steering"]
     np.testing.assert_array_equal(held[: 4 * (held.size // 4)].reshape(-1, 4)[:, 3],
-                                  res["steering"][: 4 * (held.size // 4) : 4])  # fmt: skip
+                                  res["steering"][: 4 * (held.size // 4) : 4])

@@ -69,7 +69,7 @@ def test_lossless_sil_matches_simulate(reference, tmp_path):
 def test_lost_frames_hold_then_hand_back_and_the_car_is_kept(reference, tmp_path):
     cfg, _, _ = reference
     res, stats, _ = run_sil(SC, "mpc-esc", cfg, tmp_path, duration=T, frame_loss=0.05,
-                            bus_delay=0.005)  # fmt: skip
+                            bus_delay=0.005)
     m = compute_metrics(res, cfg)
     assert 0.03 < stats["frames_lost"] / stats["frames_sent"] < 0.07
     modes = res["ctrl_mode_id"]
@@ -96,7 +96,7 @@ def test_cli_sil_writes_outputs_and_compares(tmp_path):
 @pytest.mark.parametrize("args, word", [
     (["--frame-loss", "1.5"], "--frame-loss"), (["--bus", "udp:x"], "--bus"),
     (["--controller", "none"], "--controller"), (["--bus-delay", "-1"], "--bus-delay"),
-])  # fmt: skip
+])
 def test_cli_sil_bad_arguments_are_one_line(tmp_path, args, word):
     out = CliRunner().invoke(app, ["sil", SC, "--out", str(tmp_path), *args])
     assert out.exit_code == 2 and out.output.count("\n") == 1 and word in out.output
@@ -119,11 +119,11 @@ def _alive(pid: int) -> bool:
 def _start_long_sil(tmp_path):
     exe = [sys.executable, "-c", "from wheelslip.cli import app; app()"]
     p = subprocess.Popen([*exe, "sil", "paper-esc-cycles", "--out", str(tmp_path), "--no-compare"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         kids = [c for c in _children(p.pid) if "wheelslip.sil.ecu" in
-                Path(f"/proc/{c}/cmdline").read_bytes().decode(errors="replace")]  # fmt: skip
+                Path(f"/proc/{c}/cmdline").read_bytes().decode(errors="replace")]
         if kids and (tmp_path / "wheelslip_ecu.dbc").exists():
             time.sleep(1.0)  # running
             return p, kids[0]
@@ -174,7 +174,7 @@ def test_the_bus_log_replays_through_python_to_the_c_command(reference, tmp_path
     cfg, _, _ = reference
     res, _, _ = run_sil(SC, "mpc-esc", cfg, tmp_path, duration=2.0)
     rep = replay(tmp_path / "bus.log", "mpc-esc", cfg, dbc=tmp_path / "wheelslip_ecu.dbc",
-                 scenario=SC)  # fmt: skip
+                 scenario=SC)
     n = res.t.size
     assert rep.columns["t"].size == n
     np.testing.assert_allclose(rep.logged["motor_torque_cmd"], res["motor_torque_cmd"])

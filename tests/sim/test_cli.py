@@ -46,7 +46,7 @@ def _simulate_with_config(tmp_path, toml):
     cfg = tmp_path / "c.toml"
     cfg.write_text(toml)
     return _run("simulate", "launch", "--duration", "0.1", "--config", str(cfg), "--out",
-                str(tmp_path / "o"))  # fmt: skip
+                str(tmp_path / "o"))
 
 
 def _one_line_error(res, *needles):
@@ -93,7 +93,7 @@ def test_malformed_tire_file_is_one_line(tmp_path):
 
 def test_tune_benchmark_command_runs_a_short_benchmark():
     res = _run("tune-benchmark", "--problem", "camel_six_humps", "--seeds", "1", "--evals", "14",
-               "--initial", "6", "--json")  # fmt: skip
+               "--initial", "6", "--json")
     assert res.exit_code == 0, res.output
     out = json.loads(res.output)["camel_six_humps"]
     assert out["n_runs"] == 1 and out["max_evals"] == 14

@@ -37,7 +37,7 @@ def test_esc_finds_the_optimum_of_other_tires(lkx):
     """Softer / stiffer tires move the optimum to ~6.6 % / ~3.1 %; the ESC follows from 3 %."""
     cfg = load_config(overrides={"tire": {"LKX": lkx}})
     m = compute_metrics(simulate("paper-esc-cycles", controller="mpc-esc", config=cfg,
-                                 duration=30.0), cfg)  # fmt: skip
+                                 duration=30.0), cfg)
     assert abs(m["kappa_opt_true"] - 0.044) > 0.012
     assert abs(m["esc_error_final"]) <= 0.0025
     assert m["esc_time_within_0p25"] is not None

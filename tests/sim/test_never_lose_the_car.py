@@ -78,7 +78,7 @@ def test_a_bump_in_ax_is_rejected(paper):
     ccfg = controller_config_for(cfg)
     base = simulate(TUNING, controller="mpc-esc", config=cfg, duration=3.0)
     bump = simulate(TUNING, controller_obj=_AxBump(make_controller("mpc-esc", ccfg)),
-                    config=cfg, duration=3.0)  # fmt: skip
+                    config=cfg, duration=3.0)
     if paper:  # the bump drives the estimate away from the run without it
         assert np.max(np.abs(bump["ctrl_kappa_hat"] - base["ctrl_kappa_hat"])) > 0.005
     else:  # held from the bump through the hold that follows it (the clean run moves on)

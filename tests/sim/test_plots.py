@@ -27,7 +27,7 @@ def spin():
 
 def _wheel_line_styles(ax):
     return {ln.get_label(): (ln.get_color(), ln.get_linestyle(), ln.get_linewidth())
-            for ln in ax.get_lines() if ln.get_label() in plots.WHEELS}  # fmt: skip
+            for ln in ax.get_lines() if ln.get_label() in plots.WHEELS}
 
 
 def _overlaps_data(fig, ax):

@@ -12,7 +12,7 @@ def test_reproduce_writes_summary_and_figures(tmp_path):
     res = CliRunner().invoke(app, ["reproduce", "--out", str(out), "--no-tuning"])
     assert res.exit_code == 0, res.output
     for name in ("fig_braking", "fig_braking_estimators", "fig_operating_points",
-                 "fig_esc_estimate", "fig_tuning"):  # fmt: skip
+                 "fig_esc_estimate", "fig_tuning"):
         assert (out / f"{name}.png").stat().st_size > 20_000
     summary = json.loads((out / "summary.json").read_text())
     assert {"paper-esc-cycles/mpc-esc", "paper-braking-mu-drop/pid"} <= set(summary["metrics"])
@@ -34,7 +34,7 @@ def test_tuning_rows_label_both_runs_as_ours_and_slip_in_pp():
         "oracle": "engineer", "iterations": 50, "found": {"P": 536.0, "Q": 169.0, "N": 122.0},
         "rows": [{"metric": "slip_rms_error", "found": 0.007458, "paper": 0.0081}],
         "score": {"found": -0.1, "paper": -0.2}, "preference": "found",
-    }  # fmt: skip
+    }
     rows = tuning_rows(result)
     slip = next(r for r in rows if "slip RMS error (pp)" in r["metric"])
     assert slip["ours"] == 0.7458 and slip["paper"] == 0.81

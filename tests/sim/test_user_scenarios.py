@@ -46,7 +46,7 @@ def test_a_pedal_table_manoeuvre_runs_with_its_friction_steps():
 
 def test_a_speed_trace_is_followed_by_the_driver_model():
     res = simulate(str(EXAMPLES / "manoeuvres" / "speed_trace.toml"), controller="none",
-                   duration=9.0)  # fmt: skip
+                   duration=9.0)
     v = res["vx"]
     assert v[int(5.0 / res.dt)] == pytest.approx(20.0, abs=1.5)  # 5 -> 20 m/s by 5 s
     assert v[-1] < v[int(7.0 / res.dt)] - 2.0  # braking towards 8 m/s after 7 s
@@ -59,7 +59,7 @@ def test_scenarios_lists_user_manoeuvres_and_simulate_runs_them_by_name(tmp_path
     assert "speed-trace-example" in res.output and "launch" in res.output
     assert get_scenario("fs-acceleration").duration == 4.5
     res = runner.invoke(app, ["simulate", "fs-acceleration", "--duration", "0.5", "--no-plots",
-                              "--out", str(tmp_path / "o")])  # fmt: skip
+                              "--out", str(tmp_path / "o")])
     assert res.exit_code == 0, res.output
 
 
@@ -78,7 +78,7 @@ BAD = [
     ("[senario]\nname = 'x'\n", "expected one [scenario] table"),
     ("[scenario]\nname = 'launch'\nduration = 1\n[scenario.driver]\nthrottle = [[0, 1]]\n",
      "is a built-in manoeuvre"),
-]  # fmt: skip
+]
 
 
 @pytest.mark.parametrize(("text", "needle"), BAD, ids=range(len(BAD)))

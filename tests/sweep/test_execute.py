@@ -48,7 +48,7 @@ def test_process_pool_and_dask_give_identical_results(tmp_path: Path) -> None:
     assert (a.total, a.skipped, a.executed, a.failed) == (8, 0, 8, 0)
     assert calls[0] == (0, 8, 0) and calls[-1] == (8, 8, 0)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                                  dashboard_address=None) as cluster:  # fmt: skip
+                                  dashboard_address=None) as cluster:
         b = run_sweep(spec, tmp_path / "dask", scheduler=cluster.scheduler_address)
     assert b.executed == 8
     ra, rb = _results(tmp_path / "pool"), _results(tmp_path / "dask")
@@ -118,7 +118,7 @@ def test_killed_sweep_resumes_with_no_run_lost_or_run_twice(tmp_path: Path) -> N
     f = write_sweep(tmp_path / "kill.toml", d)  # 2 x 20 = 40 runs
     out = tmp_path / "out"
     code = (f"from wheelslip.sweep import load_sweep, run_sweep; "
-            f"run_sweep(load_sweep({str(f)!r}), {str(out)!r}, workers=1)")  # fmt: skip
+            f"run_sweep(load_sweep({str(f)!r}), {str(out)!r}, workers=1)")
     proc = subprocess.Popen([sys.executable, "-c", code], start_new_session=True)
     db = out / "runs.sqlite"
     n_before = 0
@@ -165,7 +165,7 @@ def test_cli_report_and_rerun_commands(tmp_path: Path) -> None:
         assert f"### `{c}`: 8 ok, 0 failed or diverged" in report
     pngs = sorted(p.name for p in out.glob("*.png"))
     assert pngs == ["distributions.png", "vs_faults.wheel_dropout_prob.png", "vs_road.mu.png",
-                    "vs_tire.LKX.png"]  # fmt: skip
+                    "vs_tire.LKX.png"]
     assert all((out / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
     cmds = [ln for ln in report.splitlines() if ln.startswith("wheelslip ")]
     assert len(cmds) >= 6  # a worst case per controller and metric present
@@ -184,7 +184,7 @@ def test_cli_report_and_rerun_commands(tmp_path: Path) -> None:
         r = runner.invoke(app, [*argv, "--no-plots"] if kind.endswith("simulate") else argv)
         assert r.exit_code == 0, r.output
         key = argv[argv.index("--rerun") + 1] if "--rerun" in argv else Path(
-            argv[argv.index("--config") + 1]).stem  # fmt: skip
+            argv[argv.index("--config") + 1]).stem
         metrics = json.loads((out / "rerun" / key / "metrics.json").read_text())
         assert metrics == stored[key]  # the printed command re-simulates the stored run
 
@@ -195,10 +195,10 @@ def test_cli_local_dask_cluster(tmp_path: Path, monkeypatch) -> None:
     d["sweep"]["controllers"] = ["pid"]
     f = write_sweep(tmp_path / "s.toml", d)
     res = CliRunner().invoke(app, ["sweep", str(f), "--out", str(tmp_path / "o"),
-                                   "--scheduler", "local", "--workers", "1"])  # fmt: skip
+                                   "--scheduler", "local", "--workers", "1"])
     assert res.exit_code == 0, res.output
     assert "4 runs: 0 already stored, 4 run (0 failed)" in res.output
     monkeypatch.setattr("wheelslip.sweep.execute.CONNECT_TIMEOUT", "0.5s")
     bad = CliRunner().invoke(app, ["sweep", str(f), "--out", str(tmp_path / "p"),
-                                   "--scheduler", "tcp://127.0.0.1:1"])  # fmt: skip
+                                   "--scheduler", "tcp://127.0.0.1:1"])
     assert bad.exit_code == 2 and "cannot reach a Dask scheduler" in bad.output

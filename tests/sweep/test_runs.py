@@ -74,7 +74,7 @@ def test_run_config_round_trip(tmp_path: Path) -> None:
         p = write_run_config(run, tmp_path / f"{run.key}.toml")
         cfg = normalise(load_config(p))
         assert run_key(cfg, run.scenario, run.controller, cfg.simulation.seed, run.duration,
-                       run.faults) == run.key  # fmt: skip
+                       run.faults) == run.key
         assert cfg.controller.mpc.N == 300 and cfg.vehicle.body.mass == 1111.0
         # the car still fills the controller's model (fields left unset stay unset)
         assert "model" not in cfg.controller.model_dump(exclude_unset=True)
@@ -84,7 +84,7 @@ def test_no_fault_is_the_plain_simulation() -> None:
     run = plan_runs(_spec())[0]
     a = simulate_run(run)
     b = simulate("paper-tuning-manoeuvre", controller=run.controller, config=run.config,
-                 seed=run.seed, duration=run.duration)  # fmt: skip
+                 seed=run.seed, duration=run.duration)
     for k in b.channels:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
 
@@ -93,7 +93,7 @@ def _dropout_run(mode: str, prob: float = 0.05, samples: int = 3):
     d = copy.deepcopy(SMALL)
     d["parameters"] = {}
     d["faults"] = {"wheel_dropout_prob": prob, "wheel_dropout_samples": samples,
-                   "wheel_dropout_mode": mode}  # fmt: skip
+                   "wheel_dropout_mode": mode}
     d["sweep"]["controllers"] = ["mpc-esc"]
     d["sweep"]["duration"] = 4.0
     return plan_runs(parse_sweep(d))[0]
@@ -105,7 +105,7 @@ def test_hold_dropouts_hold_the_last_sample() -> None:
     clean = simulate(
         "paper-tuning-manoeuvre", controller="mpc-esc", config=run.config, seed=run.seed,
         duration=run.duration,
-    )  # fmt: skip
+    )
     n = res.t.size
     total_held = 0
     for w in ("FL", "FR", "RL", "RR"):
@@ -125,7 +125,7 @@ def test_dropouts_reach_controller() -> None:
     run = _dropout_run("nan", prob=0.02, samples=2)
     res = simulate_run(run)
     clean = simulate("paper-tuning-manoeuvre", controller="mpc-esc", config=run.config,
-                     seed=run.seed, duration=run.duration)  # fmt: skip
+                     seed=run.seed, duration=run.duration)
     lost = np.any([np.isnan(res[f"meas_omega_{w}"]) for w in ("FL", "FR", "RL", "RR")], axis=0)
     assert lost.sum() > 10
     first = np.flatnonzero(lost)[0]
@@ -163,7 +163,7 @@ def test_dropout_driver_seeded_and_selective() -> None:
 
 
 @pytest.mark.parametrize("bad", [{"wheel_dropout_prob": 1.5}, {"wheel_dropout_mode": "zero"},
-                                 {"wheel_dropout_wheels": ["XX"]}])  # fmt: skip
+                                 {"wheel_dropout_wheels": ["XX"]}])
 def test_bad_faults_refused(bad) -> None:
     from wheelslip.errors import ConfigError
 

@@ -56,7 +56,7 @@ def _start_sweep(tmp_path: Path) -> tuple[subprocess.Popen, set[int]]:
         [sys.executable, "-c", "from wheelslip.cli import app; app()", "sweep", str(f),
          "--out", str(tmp_path / "out"), "--workers", "2"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+    )
     assert _wait(lambda: len(_children(proc.pid)) >= 2, 60), "no workers started"
     time.sleep(1.0)
     kids = _children(proc.pid)

@@ -50,7 +50,7 @@ def test_unknown_parameter_refused_naming_it(path: str, hint: str) -> None:
      "vehicle.aero.downforce_area", "vehicle.sensors.wheel_speed_noise",
      "vehicle.motor.time_constant", "vehicle.motor.delay", "controller.mpc.N",
      "controller.esc.gain", "simulation.dt", "faults.wheel_dropout_prob"],
-)  # fmt: skip
+)
 def test_known_parameters_accepted(path: str) -> None:
     spec = parse_sweep(_with(**{path: {"values": [1.0, 2.0]}}))
     assert list(spec.parameters) == [path]

@@ -147,7 +147,7 @@ def test_pressure_terms_are_fitted_from_two_or_three_pressures(mf61):
 def test_stages_and_missing_forces(mf61):
     data = _rig_data(mf61, [5000.0])
     only_fx = Measurements(data.fz, data.kappa, data.alpha, data.gamma, data.vx, data.pressure,
-                           data.fx, None, "fx only")  # fmt: skip
+                           data.fx, None, "fx only")
     res = fit_tire(_start(mf61), only_fx)
     assert [s.name for s in res.stages] == ["fx0", "fx"] and res.rms_fy_after is None
     assert any(s.startswith("fy0") for s in res.skipped)
@@ -202,7 +202,7 @@ def test_cli_fit_writes_a_better_tire(tmp_path):
     _start(truth, 0.85).to_tir(start)
     out = tmp_path / "fit" / "fitted.tir"
     res = runner.invoke(app, ["tire", "fit", str(tmp_path / "m.csv"), "--start", str(start),
-                              "--out", str(out), "--json"])  # fmt: skip
+                              "--out", str(out), "--json"])
     assert res.exit_code == 0, res.output
     summary = json.loads(res.output)
     assert summary["rms_fx_after"] < 0.1 * summary["rms_fx_before"]
@@ -211,7 +211,7 @@ def test_cli_fit_writes_a_better_tire(tmp_path):
     fitted = load(out)
     assert fitted["PKX1"] == pytest.approx(truth["PKX1"], rel=0.01)
     text = runner.invoke(app, ["tire", "fit", str(tmp_path / "m.csv"), "--start", str(start),
-                               "--out", str(out)])  # fmt: skip
+                               "--out", str(out)])
     assert text.exit_code == 0, text.output
     assert "MF 5.2 fit of 248 points (2 loads, 1 cambers)" in text.output
     assert (tmp_path / "fit" / "fitted_report" / "fit_report.md").is_file()

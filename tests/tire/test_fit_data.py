@@ -47,7 +47,7 @@ def _write_ttc(path, tire, units=TTC_UNITS, names=TTC_NAMES, sae=True):
         d = dict(ET=0.01 * i, V=40.0, N=400.0, SA=s * math.degrees(alpha[i]),
                  IA=math.degrees(gamma[i]), RL=20.0, RE=20.5, P=83.0, FX=f.fx[i], FY=s * f.fy[i],
                  FZ=s * fz[i], MX=1.0, MZ=s * 5.0, NFX=0.0, NFY=0.0, RST=30.0, TSTI=50.0,
-                 TSTC=50.0, TSTO=50.0, AMBTMP=25.0, SR=kappa[i])  # fmt: skip
+                 TSTC=50.0, TSTO=50.0, AMBTMP=25.0, SR=kappa[i])
         rows.append("\t".join(f"{d.get(n, 1.0):.9g}" for n in names))
     text = "Run Input file(s): synthetic\n" + "\t".join(names) + "\n"
     text += "\t".join(units.split()) + "\n" + "\n".join(rows) + "\n"
@@ -108,7 +108,7 @@ def test_plain_map_with_units_and_signs(tmp_path):
          "column 'FZ' (fz): unit 'deg' is a angle unit, expected a force unit"),
         (TTC_UNITS, [n for n in TTC_NAMES if n != "FZ"] + ["FZZ"], None, "column 'FZZ'"),
     ],
-)  # fmt: skip
+)
 def test_data_the_map_cannot_explain_is_refused(tmp_path, mf61, units, names, mapping, needle):
     _write_ttc(tmp_path / "r.dat", mf61, units=units, names=names)
     cmap = tmp_path / "m.toml"
@@ -121,7 +121,7 @@ def test_data_the_map_cannot_explain_is_refused(tmp_path, mf61, units, names, ma
 def test_a_mapped_channel_missing_from_the_file(tmp_path, mf61):
     names = [n for n in TTC_NAMES if n != "SA"]
     _write_ttc(tmp_path / "r.dat", mf61, names=names, units=" ".join(
-        u for n, u in zip(TTC_NAMES, TTC_UNITS.split(), strict=True) if n != "SA"))  # fmt: skip
+        u for n, u in zip(TTC_NAMES, TTC_UNITS.split(), strict=True) if n != "SA"))
     with pytest.raises(MeasurementError, match="missing column 'SA' \\(mapped to alpha"):
         read_measurements(tmp_path / "r.dat", load_column_map("ttc"))
 
@@ -169,7 +169,7 @@ def test_values_in_a_wrong_unit_are_refused(tmp_path, row, needle):
 def test_the_issues_column_names_with_spaces_and_mz(tmp_path):
     f = tmp_path / "m.csv"
     f.write_text("fz, kappa, alpha, gamma, vx, fx, fy, mz, pressure\n"
-                 "4000, 0.05, 0.01, 0.0, 25, 3000, -500, 20, 2.4e5\n")  # fmt: skip
+                 "4000, 0.05, 0.01, 0.0, 25, 3000, -500, 20, 2.4e5\n")
     m = read_measurements(f)
     assert m.vx[0] == 25.0 and m.mz[0] == 20.0 and m.pressure[0] == 2.4e5 and m.fy[0] == -500.0
     f.write_text("fz,kappa,alpha,vx,fx\n4000,0,0,90,100\n")
@@ -206,7 +206,7 @@ def test_cli_fit_of_a_ttc_run_file(tmp_path, mf61, shared_tires):
         "--out",
         str(out),
     ]
-    r = CliRunner().invoke(app, args)  # fmt: skip
+    r = CliRunner().invoke(app, args)
     assert r.exit_code == 0, r.output
     assert "MF 6.1 fit of 46 points (2 loads, 1 cambers)" in r.stdout
     assert "note: column mz read but not fitted" in r.stderr
@@ -216,7 +216,7 @@ def test_cli_fit_of_a_ttc_run_file(tmp_path, mf61, shared_tires):
     # the data are the MF 6.1 sample's own forces at 83 kPa; the fitted tire (at the file's
     # INFLPRES, the data's pressure fitted per point) reproduces them to a few N
     assert np.sqrt(np.mean((back.with_pressure(83e3).forces(
-        m.fz, m.kappa, m.alpha, m.gamma, m.vx).fy - m.fy) ** 2)) < 5.0  # fmt: skip
+        m.fz, m.kappa, m.alpha, m.gamma, m.vx).fy - m.fy) ** 2)) < 5.0
     (tmp_path / "bad.toml").write_text("[columns]\nfz = { name = 'FZ', unit = 'stone' }\n")
     r = CliRunner().invoke(app, [*args[:3], "--columns", str(tmp_path / "bad.toml")])
     assert r.exit_code == 2 and r.stderr.startswith("error: ") and "unknown unit" in r.stderr

@@ -40,7 +40,7 @@ def benchmark_data(truth, noise=0.01, seed=0, n_slips=41):
     loads = truth["FNOMIN"] * np.array(LOAD_FACTORS)
     kap = np.linspace(-0.3, 0.3, n_slips)
     grids = np.meshgrid(loads, kap, np.radians(SLIP_ANGLES_DEG), np.radians(CAMBERS_DEG),
-                        indexing="ij")  # fmt: skip
+                        indexing="ij")
     fz, kappa, alpha, gamma = (g.ravel() for g in grids)
     exact = truth.forces(fz, kappa, alpha, gamma, 20.0)
     rng = np.random.default_rng(seed)
@@ -52,7 +52,7 @@ def benchmark_data(truth, noise=0.01, seed=0, n_slips=41):
         noisy[f] = clean + sd * rng.standard_normal(fz.size)
     n = fz.size
     data = Measurements(fz, kappa, alpha, gamma, np.full(n, 20.0), np.full(n, np.nan),
-                        noisy["fx"], noisy["fy"], "benchmark")  # fmt: skip
+                        noisy["fx"], noisy["fy"], "benchmark")
     return data, exact
 
 
@@ -64,7 +64,7 @@ def rms_pct_of_peak(tire, data, exact):
         d, e = getattr(fit, f) - getattr(exact, f), getattr(exact, f)
         overall = 100 * math.sqrt(np.mean(d**2)) / np.max(np.abs(e))
         worst = max(100 * math.sqrt(np.mean(d[data.fz == L] ** 2)) / np.max(np.abs(e[data.fz == L]))
-                    for L in np.unique(data.fz))  # fmt: skip
+                    for L in np.unique(data.fz))
         out[f] = (overall, worst)
     return out
 
@@ -99,7 +99,7 @@ def test_issue_benchmark_through_the_command(mf61, shared_tires, tmp_path):
     t0 = time.perf_counter()
     res = runner.invoke(app, ["tire", "fit", str(tmp_path / "rig.csv"), "--out", str(out),
                               "--fittyp", "52", "--start",
-                              str(shared_tires / "MagicFormula61_Paramerters.tir")])  # fmt: skip
+                              str(shared_tires / "MagicFormula61_Paramerters.tir")])
     seconds = time.perf_counter() - t0
     assert res.exit_code == 0, res.output
     assert seconds < 120.0
@@ -179,12 +179,12 @@ def test_bad_data_is_one_clear_message(mf61, tmp_path):
     # through the command: a single load is said, not silently accepted
     write_measurements(_rig_data(mf61, [6000.0]), tmp_path / "one.csv")
     r = runner.invoke(app, ["tire", "fit", str(tmp_path / "one.csv"), "--out",
-                            str(tmp_path / "o.tir"), "--no-plots"])  # fmt: skip
+                            str(tmp_path / "o.tir"), "--no-plots"])
     assert r.exit_code == 0, r.output
     assert "note: not determined (one load only), start values kept: PDX2" in r.stderr
     write_measurements(d.subset(pure), tmp_path / "flat.csv")
     r = runner.invoke(app, ["tire", "fit", str(tmp_path / "flat.csv"), "--out",
-                            str(tmp_path / "o.tir")])  # fmt: skip
+                            str(tmp_path / "o.tir")])
     assert r.exit_code == 2 and r.stderr.startswith("error: ") and "no slip sweep" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
     r = runner.invoke(app, ["tire", "fit", str(tmp_path / "one.csv"), "--fittyp", "53"])

@@ -40,7 +40,7 @@ def _rich61(base: MagicFormula61) -> MagicFormula61:
         QSY6=0.01, LMUX=0.9, LMUY=0.85, LKX=1.1, LKY=0.95, LKYC=1.2, LCX=1.02, LCY=0.98,
         LEX=0.9, LEY=1.1, LHX=1.2, LHY=0.8, LVX=0.7, LVY=1.2, LXAL=1.1, LYKA=0.9, LVYKA=1.2,
         LFZO=1.05, LMY=1.3,
-    )  # fmt: skip
+    )
 
 
 def _hand_mf61(c: dict, fz: float, kappa: float, alpha: float, gamma: float):
@@ -57,21 +57,21 @@ def _hand_mf61(c: dict, fz: float, kappa: float, alpha: float, gamma: float):
     # --- Fx0 (4.E9-4.E18)
     cx = c["PCX1"] * c["LCX"]
     mux = ((c["PDX1"] + c["PDX2"] * dfz) * (1 + c["PPX3"] * dpi + c["PPX4"] * dpi**2)
-           * (1 - c["PDX3"] * gamma**2) * c["LMUX"])  # fmt: skip
+           * (1 - c["PDX3"] * gamma**2) * c["LMUX"])
     dx = mux * fz
     kxk = (fz * (c["PKX1"] + c["PKX2"] * dfz) * math.exp(c["PKX3"] * dfz)
-           * (1 + c["PPX1"] * dpi + c["PPX2"] * dpi**2) * c["LKX"])  # fmt: skip
+           * (1 + c["PPX1"] * dpi + c["PPX2"] * dpi**2) * c["LKX"])
     bx = kxk / (cx * dx + eps * sgn(dx))
     shx = (c["PHX1"] + c["PHX2"] * dfz) * c["LHX"]
     svx = fz * (c["PVX1"] + c["PVX2"] * dfz) * c["LVX"] * c["LMUX"]  # lambda'_mux, A_mu = 1
     kx = kappa + shx
     ex = min(1.0, (c["PEX1"] + c["PEX2"] * dfz + c["PEX3"] * dfz**2)
-             * (1 - c["PEX4"] * sgn(kx)) * c["LEX"])  # fmt: skip
+             * (1 - c["PEX4"] * sgn(kx)) * c["LEX"])
     fx0 = dx * math.sin(cx * math.atan(bx * kx - ex * (bx * kx - math.atan(bx * kx)))) + svx
     # --- Fy0 (4.E19-4.E30)
     x = fz / fz0 / ((c["PKY2"] + c["PKY5"] * g**2) * (1 + c["PPY2"] * dpi))
     kya = (c["PKY1"] * fz0 * (1 + c["PPY1"] * dpi) * (1 - c["PKY3"] * abs(g))
-           * math.sin(c["PKY4"] * math.atan(x)) * c["LKY"])  # fmt: skip
+           * math.sin(c["PKY4"] * math.atan(x)) * c["LKY"])
     svyg = fz * (c["PVY3"] + c["PVY4"] * dfz) * g * c["LKYC"] * c["LMUY"]
     svy = fz * (c["PVY1"] + c["PVY2"] * dfz) * c["LVY"] * c["LMUY"] + svyg
     kyg0 = fz * (c["PKY6"] + c["PKY7"] * dfz) * (1 + c["PPY5"] * dpi) * c["LKYC"]
@@ -79,10 +79,10 @@ def _hand_mf61(c: dict, fz: float, kappa: float, alpha: float, gamma: float):
     ay = a + shy
     cy = c["PCY1"] * c["LCY"]
     muy = ((c["PDY1"] + c["PDY2"] * dfz) * (1 + c["PPY3"] * dpi + c["PPY4"] * dpi**2)
-           * (1 - c["PDY3"] * g**2) * c["LMUY"])  # fmt: skip
+           * (1 - c["PDY3"] * g**2) * c["LMUY"])
     dy = muy * fz
     ey = min(1.0, (c["PEY1"] + c["PEY2"] * dfz) * c["LEY"]
-             * (1 + c["PEY5"] * g**2 - (c["PEY3"] + c["PEY4"] * g) * sgn(ay)))  # fmt: skip
+             * (1 + c["PEY5"] * g**2 - (c["PEY3"] + c["PEY4"] * g) * sgn(ay)))
     by = kya / (cy * dy + eps * sgn(dy))
     fy0 = dy * math.sin(cy * math.atan(by * ay - ey * (by * ay - math.atan(by * ay)))) + svy
 
@@ -95,12 +95,12 @@ def _hand_mf61(c: dict, fz: float, kappa: float, alpha: float, gamma: float):
     fx = w(bxa, cxa, exa, a + shxa) / w(bxa, cxa, exa, shxa) * fx0
     # --- combined Fy (4.E58-4.E67)
     byk = ((c["RBY1"] + c["RBY4"] * g**2) * math.cos(math.atan(c["RBY2"] * (a - c["RBY3"])))
-           * c["LYKA"])  # fmt: skip
+           * c["LYKA"])
     cyk, eyk = c["RCY1"], min(1.0, c["REY1"] + c["REY2"] * dfz)
     shyk = c["RHY1"] + c["RHY2"] * dfz
     gyk = w(byk, cyk, eyk, kappa + shyk) / w(byk, cyk, eyk, shyk)
     dvyk = (muy * fz * (c["RVY1"] + c["RVY2"] * dfz + c["RVY3"] * g)
-            * math.cos(math.atan(c["RVY4"] * a)))  # fmt: skip
+            * math.cos(math.atan(c["RVY4"] * a)))
     svyk = dvyk * math.sin(c["RVY5"] * math.atan(c["RVY6"] * kappa)) * c["LVYKA"]
     return fx0, fy0, fx, gyk * fy0 + svyk
 
@@ -146,7 +146,7 @@ def test_mf6_with_mf52_coefficients_equals_mf52(rich_tire):
     as6 = MagicFormula61(
         {**c, "FITTYP": 61, "NOMPRES": 2e5, "INFLPRES": 2e5, "LONGITUDINAL_STIFFNESS": 4e5,
          "LATERAL_STIFFNESS": 2e5}, _warn=False,
-    )  # fmt: skip
+    )
     rng = np.random.default_rng(5)
     n = 3000
     fz = rng.uniform(200.0, 9000.0, n)
@@ -272,7 +272,7 @@ def test_rolling_resistance_moment_hand_formula(mf61):
     expected = -c["UNLOADED_RADIUS"] * fz0 * c["LMY"] * (
         c["QSY1"] + c["QSY2"] * fx / fz0 + c["QSY3"] * abs(v) + c["QSY4"] * v**4
         + (c["QSY5"] + c["QSY6"] * fz / fz0) * gam**2
-    ) * (fz / fz0) ** c["QSY7"] * (c["INFLPRES"] / c["NOMPRES"]) ** c["QSY8"]  # fmt: skip
+    ) * (fz / fz0) ** c["QSY7"] * (c["INFLPRES"] / c["NOMPRES"]) ** c["QSY8"]
     got = float(t.rolling_resistance_moment(fz, fx, vx, gam))
     assert got == pytest.approx(expected, rel=1e-13)
     assert float(t.rolling_resistance_moment(fz, fx, -vx, gam)) == pytest.approx(-expected)
@@ -287,7 +287,7 @@ def test_effective_rolling_radius_with_pressure(mf61):
     dpi = (c["INFLPRES"] - c["NOMPRES"]) / c["NOMPRES"]
     cz = c["VERTICAL_STIFFNESS"] * (1 + c["PFZ1"] * dpi)  # Besselink et al. eq. (5)
     r_om = c["UNLOADED_RADIUS"] * (c["Q_RE0"] + c["Q_V1"] * (om * c["UNLOADED_RADIUS"]
-                                                             / c["LONGVL"]) ** 2)  # fmt: skip
+                                                             / c["LONGVL"]) ** 2)
     re = r_om - c["FNOMIN"] / cz * (
         c["DREFF"] * math.atan(c["BREFF"] * fz / c["FNOMIN"]) + c["FREFF"] * fz / c["FNOMIN"]
     )  # eq. (7)

@@ -57,7 +57,7 @@ def test_numbers_equal_brute_force_on_the_curves(which, request):
         assert abs(pt.alpha_peak - a[m]) < 2e-4
         h = 1e-6  # slopes of the curves at zero slip
         t0 = tire.with_coefficients(PHX1=0.0, PHX2=0.0, PVX1=0.0, PVX2=0.0, PHY1=0.0, PHY2=0.0,
-                                    PVY1=0.0, PVY2=0.0)  # fmt: skip
+                                    PVY1=0.0, PVY2=0.0)
         kx = (t0.fx_pure(pt.fz, h) - t0.fx_pure(pt.fz, -h)) / (2 * h)
         ky = (t0.fy_pure(pt.fz, h) - t0.fy_pure(pt.fz, -h)) / (2 * h)
         assert pt.kx == pytest.approx(float(kx), rel=1e-6)
@@ -116,7 +116,7 @@ def test_write_report_files(tmp_path, mf61):
 def test_cli_report_json_and_files(tmp_path):
     out = tmp_path / "rep"
     res = _run("tire", "report", default_tire_path(), "--out", out, "--loads", "2000,4000",
-               "--json", "--no-plots")  # fmt: skip
+               "--json", "--no-plots")
     assert res.exit_code == 0, res.output
     data = json.loads(res.output)
     assert data["version"] == "5.2" and [p["fz"] for p in data["loads"]] == [2000.0, 4000.0]
@@ -127,7 +127,7 @@ def test_cli_report_json_and_files(tmp_path):
 
 def test_cli_report_mf61_with_pressure(tmp_path, shared_tires):
     res = _run("tire", "report", shared_tires / "MagicFormula61_Paramerters.tir", "--out",
-               tmp_path, "--pressure", "240000", "--no-plots")  # fmt: skip
+               tmp_path, "--pressure", "240000", "--no-plots")
     assert res.exit_code == 0, res.output
     assert "2.4 bar" in res.output and "checks passed" in res.output
 
@@ -138,10 +138,10 @@ def test_cli_report_errors_are_one_line(tmp_path):
     bad.write_text("[MODEL]\nFITTYP = 6\n[VERTICAL]\nFNOMIN = abc\n")
     _one_line_error(_run("tire", "report", bad, "--out", tmp_path), "FNOMIN")
     _one_line_error(_run("tire", "report", default_tire_path(), "--loads", "2000,heavy"),
-                    "--loads")  # fmt: skip
+                    "--loads")
     _one_line_error(_run("tire", "report", default_tire_path(), "--loads", "-5"), "loads")
     _one_line_error(_run("tire", "report", default_tire_path(), "--pressure", "2e5"),
-                    "MF 5.2", "no inflation pressure")  # fmt: skip
+                    "MF 5.2", "no inflation pressure")
 
 
 def test_cli_report_of_the_default_tire(tmp_path):

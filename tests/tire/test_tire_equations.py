@@ -28,7 +28,7 @@ def _hand_mf52(c: dict, fz: float, kappa: float, alpha: float, gamma: float):
     cx = c["PCX1"] * c["LCX"]
     dx = (c["PDX1"] + c["PDX2"] * dfz) * (1 - c["PDX3"] * gx**2) * c["LMUX"] * fz
     ex = min(1.0, (c["PEX1"] + c["PEX2"] * dfz + c["PEX3"] * dfz**2)
-             * (1 - c["PEX4"] * sgn(kx)) * c["LEX"])  # fmt: skip
+             * (1 - c["PEX4"] * sgn(kx)) * c["LEX"])
     kxk = fz * (c["PKX1"] + c["PKX2"] * dfz) * math.exp(c["PKX3"] * dfz) * c["LKX"]
     bx = kxk / (cx * dx + 1e-6)  # (4.E16), eps_x = 1e-6 (dx > 0 here)
     svx = fz * (c["PVX1"] + c["PVX2"] * dfz) * c["LVX"] * c["LMUX"]
@@ -40,9 +40,9 @@ def _hand_mf52(c: dict, fz: float, kappa: float, alpha: float, gamma: float):
     muy = (c["PDY1"] + c["PDY2"] * dfz) * (1 - c["PDY3"] * gy**2) * c["LMUY"]
     dy = muy * fz
     ey = min(1.0, (c["PEY1"] + c["PEY2"] * dfz) * (1 - (c["PEY3"] + c["PEY4"] * gy) * sgn(ay))
-             * c["LEY"])  # fmt: skip
+             * c["LEY"])
     ky = (c["PKY1"] * c["FNOMIN"] * math.sin(2 * math.atan(fz / (c["PKY2"] * c["FNOMIN"]
-          * c["LFZO"]))) * (1 - c["PKY3"] * abs(gy)) * c["LFZO"] * c["LKY"])  # fmt: skip
+          * c["LFZO"]))) * (1 - c["PKY3"] * abs(gy)) * c["LFZO"] * c["LKY"])
     by = ky / (cy * dy + 1e-6)  # (4.E26), eps_y = 1e-6
     svy = (
         fz
@@ -98,7 +98,7 @@ def test_forces_equal_hand_written_published_equations(rich_tire, fz, kappa, alp
 def test_textbook_point_by_hand():
     # Only B, C, D, E at the nominal load: Fx = D sin(C atan(B k - E (B k - atan(B k)))).
     t = make_tire(PDX2=0, PDX3=0, PEX2=0, PEX3=0, PEX4=0, PKX2=0, PKX3=0, PHX1=0, PHX2=0, PVX1=0,
-                  PVX2=0)  # fmt: skip
+                  PVX2=0)
     d, cc, e = 1.2 * 4000.0, 1.6, 0.2
     b = 20.0 * 4000.0 / (cc * d)  # = 10.4166...
     assert b == pytest.approx(10.416666666666666)
@@ -195,7 +195,7 @@ def test_rolling_resistance_moment_hand_formula(rich_tire):
     fz, fx, vx = 3500.0, 800.0, 25.0
     v = vx / c["LONGVL"]
     expected = -c["UNLOADED_RADIUS"] * fz * (c["QSY1"] + c["QSY2"] * fx / c["FNOMIN"]
-               + c["QSY3"] * abs(v) + c["QSY4"] * v**4) * c["LMY"]  # fmt: skip
+               + c["QSY3"] * abs(v) + c["QSY4"] * v**4) * c["LMY"]
     assert float(rich_tire.rolling_resistance_moment(fz, fx, vx)) == pytest.approx(expected, 1e-13)
     assert float(rich_tire.rolling_resistance_moment(fz, fx, -vx)) == pytest.approx(-expected)
     assert float(rich_tire.rolling_resistance_moment(fz, fx, 0.0)) == 0.0
@@ -216,7 +216,7 @@ def test_relaxation_lengths_hand_formula(rich_tire):
     )
     sa = c["PTY1"] * math.sin(2 * math.atan(fz / (c["PTY2"] * fz0 * c["LFZO"]))) \
         * (1 - c["PKY3"] * abs(math.sin(0.02) * c["LGAY"])) * c["UNLOADED_RADIUS"] * c["LFZO"] \
-        * c["LSGAL"]  # fmt: skip
+        * c["LSGAL"]
     got = rich_tire.relaxation_lengths(fz, 0.02)
     assert float(got[0]) == pytest.approx(sk, rel=1e-13)
     assert float(got[1]) == pytest.approx(sa, rel=1e-13)
@@ -226,7 +226,7 @@ def test_effective_rolling_radius_hand_formula(rich_tire):
     c = rich_tire.coefficients
     fz, om = 3000.0, 80.0
     r_om = c["UNLOADED_RADIUS"] * (c["Q_RE0"] + c["Q_V1"] * (om * c["UNLOADED_RADIUS"]
-                                                             / c["LONGVL"]) ** 2)  # fmt: skip
+                                                             / c["LONGVL"]) ** 2)
     re = r_om - c["FNOMIN"] / c["VERTICAL_STIFFNESS"] * (
         c["DREFF"] * math.atan(c["BREFF"] * fz / c["FNOMIN"]) + c["FREFF"] * fz / c["FNOMIN"]
     )
@@ -263,9 +263,9 @@ def test_index_constants_match_names():
         assert getattr(C, name) == i
     assert len(set(C.NAMES)) == len(C.NAMES)
     assert set(C.REQUIRED) == {"FNOMIN", "UNLOADED_RADIUS", "PCX1", "PDX1", "PKX1", "PCY1",
-                               "PDY1", "PKY1"}  # fmt: skip
+                               "PDY1", "PKY1"}
     for name in ("LFZO", "LCX", "LMUX", "LEX", "LKX", "LHX", "LVX", "LCY", "LMUY", "LEY", "LKY",
-                 "LHY", "LVY", "LGAY", "LXAL", "LYKA", "LVYKA", "LS", "LMY"):  # fmt: skip
+                 "LHY", "LVY", "LGAY", "LXAL", "LYKA", "LVYKA", "LS", "LMY"):
         assert name in C.SCALING_FACTORS
 
 

@@ -86,7 +86,7 @@ def test_kernel_helpers_equal_numpy(rich_tire):
     # the stiffnesses are the slopes of the force curves at the origin (symmetric part)
     h = 1e-7
     t = rich_tire.with_coefficients(PHX1=0.0, PHX2=0.0, PVX1=0.0, PVX2=0.0, PHY1=0, PHY2=0,
-                                    PVY1=0, PVY2=0)  # fmt: skip
+                                    PVY1=0, PVY2=0)
     dfx = (t.fx_pure(3000.0, h) - t.fx_pure(3000.0, -h)) / (2 * h)
     assert float(dfx) == pytest.approx(float(t.slip_stiffness(3000.0)), rel=1e-6)
 

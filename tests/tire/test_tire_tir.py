@@ -97,7 +97,7 @@ def test_round_trip_shared_mf52(tmp_path, shared_tires):
 def test_round_trip_from_dict_without_layout(tmp_path):
     coef = {k: 1.0 for k in C.SCALING_FACTORS}
     coef.update(FNOMIN=3000.0, UNLOADED_RADIUS=0.3, PCX1=1.6, PDX1=1.3, PKX1=25.0, PCY1=1.4,
-                PDY1=1.2, PKY1=-20.0, MY_KEY="hello")  # fmt: skip
+                PDY1=1.2, PKY1=-20.0, MY_KEY="hello")
     with pytest.warns(UserWarning):
         t = MagicFormula52(coef)
     t.to_tir(tmp_path / "d.tir")

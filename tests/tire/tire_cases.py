@@ -21,12 +21,12 @@ RICH = {
     "RHY1": 0.005, "RHY2": 0.002, "RVY1": 0.05, "RVY2": 0.01, "RVY3": -0.2, "RVY4": 10.0,
     "RVY5": 1.9, "RVY6": 10.0, "PTY1": 1.5, "PTY2": 2.5,
     "QSY1": 0.012, "QSY2": 0.02, "QSY3": 0.001, "QSY4": 0.0005,
-}  # fmt: skip
+}
 RICH_SCALING = {
     "LFZO": 1.05, "LCX": 1.02, "LMUX": 0.8, "LEX": 0.9, "LKX": 1.1, "LHX": 1.2, "LVX": 0.7,
     "LGAX": 1.3, "LCY": 0.98, "LMUY": 0.85, "LEY": 1.1, "LKY": 0.9, "LHY": 0.8, "LVY": 1.2,
     "LGAY": 0.9, "LXAL": 1.1, "LYKA": 0.9, "LVYKA": 1.2, "LSGKP": 1.1, "LSGAL": 0.9, "LMY": 1.3,
-}  # fmt: skip
+}
 
 
 def make_tire(**overrides: float) -> MagicFormula52:
@@ -39,5 +39,5 @@ def symmetric_tire(**overrides: float) -> MagicFormula52:
     """RICH with every shift and asymmetry removed."""
     zero = {k: 0.0 for k in ("PHX1", "PHX2", "PVX1", "PVX2", "PEX4", "RHX1", "PHY1", "PHY2",
                              "PHY3", "PVY1", "PVY2", "PVY3", "PVY4", "PEY3", "PEY4", "RBY3",
-                             "RHY1", "RHY2", "RVY1", "RVY2", "RVY3")}  # fmt: skip
+                             "RHY1", "RHY2", "RVY1", "RVY2", "RVY3")}
     return make_tire(**{**zero, **overrides})

@@ -32,7 +32,7 @@ def answer_synthetically(s: TuningSession, n: int | None = None) -> list:
     while (c := s.current()) is not None and (n is None or len(shown) < n):
         shown.append(c)
         s.answer(synthetic_pref(c.a, c.b), synthetic_labels(c.b),
-                 synthetic_labels(c.a) if c.a_labels is None else None)  # fmt: skip
+                 synthetic_labels(c.a) if c.a_labels is None else None)
     return shown
 
 

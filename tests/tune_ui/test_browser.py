@@ -40,9 +40,9 @@ def _free_port() -> int:
 def _start(session: Path, port: int, *extra: str) -> subprocess.Popen:
     cmd = [sys.executable, "-c", "from wheelslip.cli import app; app()", "tune", "--web",
            "--session", str(session), "--port", str(port), "--iterations", "4", "--n-initial",
-           "3", "--duration", "3", "--workers", "1", "--no-open", *extra]  # fmt: skip
+           "3", "--duration", "3", "--workers", "1", "--no-open", *extra]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            start_new_session=True)  # fmt: skip
+                            start_new_session=True)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         if proc.poll() is not None:
@@ -103,7 +103,7 @@ def _rows(path: Path) -> list[tuple]:
     con = sqlite3.connect(path)
     try:
         return con.execute("SELECT sample, best, pref, feasible, satisfactory FROM answers "
-                           "ORDER BY sample").fetchall()  # fmt: skip
+                           "ORDER BY sample").fetchall()
     finally:
         con.close()
 
@@ -118,7 +118,7 @@ def _round(ticks: list[float]) -> bool:
     step = ticks[1] - ticks[0]
     mant = step / 10 ** math.floor(math.log10(step))
     return (any(abs(mant - m) < 1e-6 for m in (1, 2, 2.5, 5))
-            and all(abs(t / step - round(t / step)) < 1e-6 for t in ticks))  # fmt: skip
+            and all(abs(t / step - round(t / step)) < 1e-6 for t in ticks))
 
 
 def _check_comparison_page(page, tmp_path: Path) -> None:
@@ -247,7 +247,7 @@ def test_browser_several_manoeuvres_and_any_parameters(tmp_path):
     port = _free_port()
     proc = _start(session, port, "--scenario", "paper-tuning-manoeuvre", "--scenario",
                   "paper-braking-mu-drop", "--param", "controller.esc.gain=10:300:log",
-                  "--param", "controller.mpc.Q=1:1000")  # fmt: skip
+                  "--param", "controller.mpc.Q=1:1000")
     try:
         with sync_api.sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
@@ -270,7 +270,7 @@ def test_browser_several_manoeuvres_and_any_parameters(tmp_path):
             assert errors == []
             browser.close()
         row = sqlite3.connect(session).execute("SELECT metrics FROM answers WHERE sample = 1"
-                                               ).fetchone()  # fmt: skip
+                                               ).fetchone()
         assert "paper-braking-mu-drop" in json.loads(row[0])["manoeuvres"]
     finally:
         _kill(proc)

@@ -53,7 +53,7 @@ def test_oracle_tuning_then_resume_and_export(tmp_path):
 def test_mismatched_resume_is_one_line_and_exit_2(tmp_path, extra, message):
     f = tmp_path / "m.sqlite"
     assert _run("tune", "--oracle", "engineer", "--session", f, "--iterations", 3, *FAST
-                ).exit_code == 0  # fmt: skip
+                ).exit_code == 0
     before = f.read_bytes()
     r = _run("tune", "--oracle", "engineer", "--session", f, *extra)
     assert r.exit_code == 2

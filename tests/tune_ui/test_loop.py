@@ -23,7 +23,7 @@ def _drive(loop: TuningLoop, pause: float = 0.0) -> list:
         if pause:
             time.sleep(pause)  # the person looks: the speculations finish meanwhile
         loop.answer(synthetic_pref(c.a, c.b), synthetic_labels(c.b),
-                    synthetic_labels(c.a) if c.a_labels is None else None, k=c.k)  # fmt: skip
+                    synthetic_labels(c.a) if c.a_labels is None else None, k=c.k)
     return shown
 
 
@@ -36,7 +36,7 @@ def test_speculation_gives_the_same_session_as_none(tmp_path):
             shown = _drive(loop, pause=0.2 if spec_on else 0.0)
             loop.close()
         results.append((shown, [(r["x"], r["best"], r["pref"], r["feasible"],
-                                 r["satisfactory"]) for r in s.rows]))  # fmt: skip
+                                 r["satisfactory"]) for r in s.rows]))
         s.close()
     assert results[0] == results[1] == results[2]
 
@@ -66,7 +66,7 @@ def test_stale_or_bad_answers_are_refused(tmp_path):
         loop = TuningLoop(s, e, speculate=False)
         loop.answer("a", k=1)
         with pytest.raises(TunerError, match="expected an answer to comparison 2, received one "
-                                             "for comparison 1"):  # fmt: skip
+                                             "for comparison 1"):
             loop.answer("a", k=1)
         with pytest.raises(TunerError, match="preference"):
             loop.answer("better", k=2)

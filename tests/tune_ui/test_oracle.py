@@ -15,7 +15,7 @@ BASE = {
     "slip_rms_error": 0.01, "overshoot_onset_pp": 1.5, "overshoot_mu_change_pp": 3.0,
     "settling_time_s": 0.2, "torque_rate_rms_Nmps": 2000.0, "oscillation_index": 0.02,
     "active_time_s": 10.0,
-}  # fmt: skip
+}
 
 
 def ev(**changes) -> Evaluation:
@@ -27,7 +27,7 @@ ENGINEER = ORACLES["engineer"]
 
 
 @pytest.mark.parametrize("key", ["slip_rms_error", "overshoot_onset_pp", "overshoot_mu_change_pp",
-                                 "settling_time_s", "torque_rate_rms_Nmps"])  # fmt: skip
+                                 "settling_time_s", "torque_rate_rms_Nmps"])
 def test_halving_any_scored_metric_is_preferred(key):
     better = ev(**{key: BASE[key] / 2})
     assert ENGINEER.prefer(ev(), better) == -1  # B (candidate) better
@@ -44,7 +44,7 @@ def test_score_is_the_weighted_log_sum():
 def test_preference_depends_on_ratios_not_absolute_values():
     # scaling a metric (and its floor) for both runs leaves the decision unchanged
     o = Oracle("t", ENGINEER.weights, floors={k: 0.0 for k in ENGINEER.floors} | {
-        "settling_time_s": 1e-9})  # fmt: skip
+        "settling_time_s": 1e-9})
     a, b = ev(), ev(slip_rms_error=0.008, torque_rate_rms_Nmps=2300.0)
     d1 = o.score(b) - o.score(a)
     a10 = ev(slip_rms_error=0.1)
@@ -121,7 +121,7 @@ def test_the_comparison_a_person_reads_is_in_pp_and_names_both_columns():
         "rows": [{"metric": "slip_rms_error", "found": 0.007458, "paper": 0.0081},
                  {"metric": "oscillation_index", "found": 0.005, "paper": None}],
         "score": {"found": -0.1, "paper": -0.2}, "preference": "found",
-    }  # fmt: skip
+    }
     rows = display_rows(result)
     assert rows[0] == ("slip RMS error (pp)", pytest.approx(0.7458), pytest.approx(0.81))
     assert rows[1][0] == "oscillation index (% of T_max)" and rows[1][2] is None

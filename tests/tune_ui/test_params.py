@@ -18,7 +18,7 @@ from wheelslip.tune.params import overrides, parse_params
 runner = CliRunner()
 FAST = ["--duration", "1", "--n-initial", "2", "--iterations", "3"]
 PARAMS = ["--param", "controller.esc.gain=10:300:log", "--param", "controller.mpc.Q=1:1000",
-          "--param", "controller.mpc.N=10:200:int"]  # fmt: skip
+          "--param", "controller.mpc.N=10:200:int"]
 
 
 def _run(*args):
@@ -27,7 +27,7 @@ def _run(*args):
 
 def test_parse_params_scales_and_aliases():
     ps = parse_params(["controller.esc.gain=10:300:log", "controller.mpc.N=10:2000:int",
-                       "P=1:5"])  # fmt: skip
+                       "P=1:5"])
     assert ps.names == ("controller.esc.gain", "N", "P")  # the MPC's keep their short names
     assert ps.integer == (1,) and ps.log == (0,)
     assert overrides(ps.names, (20.0, 30.0, 2.5), ps.integer) == {
@@ -43,7 +43,7 @@ def test_parse_params_scales_and_aliases():
     ("controller.esc.gain=0:5:log", "needs LOWER > 0"),
     ("controller.mpc.N=1.5:20:int", "needs integral bounds"),
     ("controller.esc.gain", "expected PATH=LOWER:UPPER"),
-])  # fmt: skip
+])
 def test_bad_param_is_one_line_exit_2(tmp_path, item, message):
     f = tmp_path / "p.sqlite"
     r = _run("tune", "--oracle", "engineer", "--session", f, "--param", item, *FAST)
@@ -55,10 +55,10 @@ def test_bad_param_is_one_line_exit_2(tmp_path, item, message):
 def test_config_refusing_the_range_is_caught_before_a_session(tmp_path):
     f = tmp_path / "p.sqlite"
     r = _run("tune", "--oracle", "engineer", "--session", f, "--param", "controller.mpc.N=10:99",
-             *FAST)  # fmt: skip
+             *FAST)
     assert r.exit_code == 2 and "needs :int" in r.output and r.output.count("\n") == 1
     r = _run("tune", "--oracle", "engineer", "--session", f, "--param",
-             "controller.esc.gain=-10:20", *FAST)  # fmt: skip
+             "controller.esc.gain=-10:20", *FAST)
     assert r.exit_code == 2 and "controller.esc.gain" in r.output and not f.exists()
     with pytest.raises(TunerError, match="either --param or --bounds"):
         from wheelslip.tune.app import tune
@@ -90,7 +90,7 @@ def test_tune_any_fields_resume_refusal_and_best_toml_for_other_commands(tmp_pat
     assert "gain, Q, N" in r.output and "60, 250, 1450" in r.output  # hand-set ESC gain 60
     before = f.read_bytes()
     for other in (PARAMS[:2], PARAMS[:2] + ["--param", "controller.mpc.Q=1:500"]
-                  + PARAMS[4:6], [p.replace(":log", "") for p in PARAMS]):  # fmt: skip
+                  + PARAMS[4:6], [p.replace(":log", "") for p in PARAMS]):
         r = _run("tune", "--oracle", "engineer", "--session", f, *other)
         assert r.exit_code == 2 and r.output.count("\n") == 1, r.output
         assert "--param" in r.output and "start a new session file" in r.output, r.output
@@ -112,12 +112,12 @@ def test_tune_any_fields_resume_refusal_and_best_toml_for_other_commands(tmp_pat
         assert len(pts) == len(scores) and np.allclose(sorted(pts[:, 1]), sorted(scores))
     data = read_toml(out / "best.toml")
     gain, q, n = data["controller"]["esc"]["gain"], data["controller"]["mpc"]["Q"], \
-        data["controller"]["mpc"]["N"]  # fmt: skip
+        data["controller"]["mpc"]["N"]
     assert 10 <= gain <= 300 and 1 <= q <= 1000 and isinstance(n, int) and 10 <= n <= 200
     cfg = load_config(out / "best.toml")
     assert (cfg.controller.esc.gain, cfg.controller.mpc.N) == (gain, n)
     r = _run("simulate", "paper-tuning-manoeuvre", "--config", out / "best.toml", "--controller",
-             "mpc-esc", "--duration", "0.3", "--no-plots", "--out", tmp_path / "sim")  # fmt: skip
+             "mpc-esc", "--duration", "0.3", "--no-plots", "--out", tmp_path / "sim")
     assert r.exit_code == 0, r.output
     r = _run("export-c", "--config", out / "best.toml", "--out", tmp_path / "ecu")
     assert r.exit_code == 0, r.output

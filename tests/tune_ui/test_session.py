@@ -38,7 +38,7 @@ def _rows(p: Path) -> list[tuple]:
     con = sqlite3.connect(p)
     try:
         return con.execute("SELECT sample, x, best, pref, feasible, satisfactory FROM answers "
-                           "ORDER BY sample").fetchall()  # fmt: skip
+                           "ORDER BY sample").fetchall()
     finally:
         con.close()
 
@@ -249,7 +249,7 @@ def test_bad_labels_are_refused(new_session, bad):
 def test_preference_spellings():
     assert [parse_preference(v) for v in ("a", "A better", " B ", "b better", "s", "same",
                                           "About the same", "=", -1, 0, 1)] == [
-        1, 1, -1, -1, 0, 0, 0, 0, -1, 0, 1]  # fmt: skip
+        1, 1, -1, -1, 0, 0, 0, 0, -1, 0, 1]
 
 
 @pytest.mark.parametrize(

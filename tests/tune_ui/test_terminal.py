@@ -66,7 +66,7 @@ def test_ctrl_c_and_end_of_input_keep_the_session(loop, tmp_path, stop):
 
 def test_complete_session(tmp_path):
     with TuningSession.open(tmp_path / "c.sqlite", **{**SMALL, "iterations": 2, "n_initial": 2}
-                            ) as s, Evaluator(s.spec.eval_spec) as e:  # fmt: skip
+                            ) as s, Evaluator(s.spec.eval_spec) as e:
         lp = TuningLoop(s, e, speculate=False)
         ask, _ = _script(["a", "o", "o", "b", "n"])
         said = []

@@ -30,7 +30,7 @@ def test_tune_export_best_toml_then_export_c(tmp_path):
     car.write_text("[vehicle.motor]\ntorque_max = 300.0\n")
     f = tmp_path / "s.sqlite"
     _run("tune", "--oracle", "engineer", "--session", f, "--iterations", 2, "--duration", 1,
-         "--n-initial", 2, "--config", car)  # fmt: skip
+         "--n-initial", 2, "--config", car)
     _run("tune-export", f, "--out", tmp_path / "t")
     best_toml = tmp_path / "t" / "best.toml"
     data = tomllib.loads(best_toml.read_text())
@@ -46,15 +46,15 @@ def test_tune_export_best_toml_then_export_c(tmp_path):
     assert man["parameters"]["WSC_TORQUE_MAX"] == 300.0
     assert _sources(tmp_path / "a") == _sources(tmp_path / "b")  # the same controller either way
     _run("simulate", "launch", "--duration", "0.2", "--no-plots", "--config", best_toml,
-         "--out", tmp_path / "sim")  # fmt: skip
+         "--out", tmp_path / "sim")
 
 
 def test_export_c_session_refusals(tmp_path):
     f = tmp_path / "s.sqlite"
     _run("tune", "--oracle", "engineer", "--session", f, "--iterations", 2, "--duration", 1,
-         "--n-initial", 2)  # fmt: skip
+         "--n-initial", 2)
     res = runner.invoke(app, ["export-c", "--session", str(f), "--config", str(f), "--out",
-                              str(tmp_path / "x")])  # fmt: skip
+                              str(tmp_path / "x")])
     assert res.exit_code == 2 and res.output.startswith("error: --session: expected either")
 
 
@@ -63,7 +63,7 @@ def test_export_c_session_refusals(tmp_path):
     ("[vehicle.motor]\ntorque_max = 60.0\nregen_torque_max = 60.0\n", 24.0),
     ("[vehicle.motor]\ntorque_max = 60.0\nregen_torque_max = 60.0\n"
      "[controller.limits]\nrate_max = 10000.0\n", 50.0),  # set by the user: kept
-])  # fmt: skip
+])
 def test_every_exported_limit_follows_the_car(tmp_path, toml, du_max):
     from wheelslip.sim.config import load_config
     from wheelslip.sim.runner import controller_config_for
@@ -89,7 +89,7 @@ def test_export_c_session_exports_the_controller_the_session_tuned(tmp_path):
 
     f = tmp_path / "base.sqlite"
     paper_vs_oracle(f, iterations=2, n_initial=2, params=BASELINE_PARAMS,
-                    controller=BASELINE_CONTROLLER)  # fmt: skip
+                    controller=BASELINE_CONTROLLER)
     _run("export-c", "--session", f, "--out", tmp_path / "b")
     man = json.loads((tmp_path / "b" / "manifest.json").read_text())
     assert man["controller"] == BASELINE_CONTROLLER

@@ -35,7 +35,7 @@ from .conftest import SMALL
 )
 def test_check_request(client, host, loopback_only, refused):
     why = check_request(client, host, bound_host="127.0.0.1", port=8765,
-                        loopback_only=loopback_only)  # fmt: skip
+                        loopback_only=loopback_only)
     if refused is None:
         assert why is None
     else:
@@ -73,7 +73,7 @@ def _request(srv, method, path, body=None, headers=None, host=None):
 
 def _post(srv, body, token=None, **kw):
     headers = {"Content-Type": "application/json",
-               "X-Wheelslip-Token": srv.token if token is None else token}  # fmt: skip
+               "X-Wheelslip-Token": srv.token if token is None else token}
     headers.update(kw.pop("headers", {}))
     return _request(srv, "POST", "/api/answer", body, headers, **kw)
 
@@ -103,18 +103,18 @@ def test_page_and_state(server):
     st = _ready_state(server)
     assert st["status"] == "ready" and st["k"] == 1 and st["iterations"] == SMALL["iterations"]
     assert set(st["a"]["traces"]) >= {"t", "kappa_RL", "kappa_RR", "kappa_ref", "motor_torque",
-                                      "mu_RL"}  # fmt: skip
+                                      "mu_RL"}
     assert st["a"]["labels"]["fixed"] is False and st["best"] is None
 
 
 def test_answer_round_trip(server):
     _ready_state(server)
     code, res, _ = _post(server, {"k": 1, "pref": "B", "b": {"unstable": False, "acceptable": True},
-                                  "a": {"unstable": True, "acceptable": False}})  # fmt: skip
+                                  "a": {"unstable": True, "acceptable": False}})
     assert code == 200 and res == {"ok": True, "next": 2}
     st = _ready_state(server)
     assert st["k"] == 2 and st["a"]["labels"] == {"feasible": True, "satisfactory": True,
-                                                 "fixed": True}  # fmt: skip
+                                                 "fixed": True}
     assert st["history"][0]["answer"] == "B better" and st["best"]["sample"] == 1
     rows = sqlite3.connect(server.loop.session.path).execute(
         "SELECT sample, pref, feasible, satisfactory FROM answers").fetchall()

@@ -15,7 +15,7 @@ def test_default_car_has_every_value_annotated():
     lines = [
         ln for ln in default_car_path().read_text().splitlines()
         if "=" in ln and not ln.lstrip().startswith("#")
-    ]  # fmt: skip
+    ]
     assert len(lines) > 40
     missing = [ln for ln in lines if "#" not in ln and not ln.startswith("name")]
     assert missing == []
@@ -82,7 +82,7 @@ def test_road_profile_values():
     r = RoadConfig(
         mu=0.6, mu_right=0.5, time_steps=[(4.0, 0.4, 0.3)], time_ramp=1.0,
         distance_steps=[(100.0, 1.0, 1.0)],
-    )  # fmt: skip
+    )
     assert r.mu_at(0.0, 0.0) == (0.6, 0.5)
     assert r.mu_at(4.5, 0.0) == pytest.approx((0.5, 0.4))
     assert r.mu_at(9.0, 50.0) == pytest.approx((0.4, 0.3))

@@ -137,13 +137,13 @@ def test_halving_the_step_changes_results_by_less_than_0p1_percent(make_plant):
     assert abs(col(plant, b, "vx")[-1]) < 1e-3  # and it ends at standstill
     err = np.max(np.abs(a - b), axis=0) / np.maximum(np.max(np.abs(b), axis=0), 1e-9)
     for name in ("x", "y", "vx", "vy", "yaw_rate", "omega_RL", "omega_FL", "fz_RL", "motor_speed",
-                 "shaft_torque_RL", "motor_torque"):  # fmt: skip
+                 "shaft_torque_RL", "motor_torque"):
         assert err[plant.channels.index(name)] < 1e-3, name
     # slip is undefined at standstill and the tire forces of the stopping transient (locked
     # wheels releasing their carcass deflection) are stiff: compare those while moving
     moving = np.abs(col(plant, b, "vx")) > 1.0
     for name, tol in (("kappa_RL", 1e-3), ("kappa_FL", 1e-3), ("fx_RL", 1e-3), ("fy_FL", 1e-3),
-                      ("fy_RR", 1e-3), ("fx_FL", 2e-3)):  # fmt: skip
+                      ("fy_RR", 1e-3), ("fx_FL", 2e-3)):
         # (fx_FL: 0.11 % at the instant the front wheels lock, measured at dt = 2.5 ms)
         ka, kb = col(plant, a, name)[moving], col(plant, b, name)[moving]
         assert np.max(np.abs(ka - kb)) / np.max(np.abs(kb)) < tol, name

@@ -32,7 +32,7 @@ def test_same_seed_same_numbers(make_plant):
 
 def test_sensor_delay_and_front_wheel_speed_estimate(make_plant):
     quiet = {"sensors": {"wheel_speed_noise": 0.0, "accel_noise": 0.0, "yaw_rate_noise": 0.0,
-                         "wheel_speed_delay": 0.01, "imu_delay": 0.005}}  # fmt: skip
+                         "wheel_speed_delay": 0.01, "imu_delay": 0.005}}
     plant = make_plant({"mu": 1.0}, overrides=quiet)
     plant.reset(vx0=20.0)
     truth, meas = [], []
@@ -76,7 +76,7 @@ def test_channels_and_state_names(make_plant):
     assert len(plant.state_names) == plant.state.shape[0]
     for name in ("omega_RL", "kappa_FL", "fx_RR", "fz_FL", "mu_RR", "alpha_FR", "motor_torque",
                  "motor_speed", "lsd_torque", "shaft_torque_RL", "brake_torque_FL", "power_motor",
-                 "power_slip_RL", "kinetic_energy", "ax", "ay", "x"):  # fmt: skip
+                 "power_slip_RL", "kinetic_energy", "ax", "ay", "x"):
         assert name in plant.channels
     _, out = run(plant, 0.1, lambda t: (0.0, 0.0, 0.0))
     assert plant.t == pytest.approx(0.1)

@@ -33,7 +33,7 @@ def test_numba_rhs_equals_numpy_reference(make_plant, car, tire, vx):
     road = RoadConfig(
         mu=0.8, mu_right=0.6, time_steps=[(1.0, 0.5, 0.7)], time_ramp=2.0,
         distance_steps=[(100.0, 0.9, 0.4)], distance_ramp=30.0, grade=0.03,
-    )  # fmt: skip
+    )
     plant = make_plant(road)
     rng = np.random.default_rng(int(vx * 10))
     for _ in range(6):

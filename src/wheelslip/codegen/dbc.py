@@ -43,13 +43,13 @@ class Msg:
 
 def _ws(p: str, start: int) -> Sig:
     return Sig(f"meas_omega_{p}", start, 16, True, 0.02, -655.36, 655.34, "rad/s",
-               f"wheel speed {p}")  # fmt: skip
+               f"wheel speed {p}")
 
 
 #: Alive counter and checksum of the command frame (bits 52..55: byte 6 high nibble; byte 7).
 ALIVE = Sig("alive_counter", 52, 4, False, 1, 0, 15, "", "+1 mod 16 every frame")
 CHECKSUM = Sig("checksum", 56, 8, False, 1, 0, 255, "",
-               "0xFF ^ (sum of bytes 0..6 + frame id low byte) mod 256")  # fmt: skip
+               "0xFF ^ (sum of bytes 0..6 + frame id low byte) mod 256")
 
 ECU_MESSAGES: tuple[Msg, ...] = (
     Msg(0x100, "WheelSpeeds", VEHICLE, 5,
@@ -81,7 +81,7 @@ ECU_MESSAGES: tuple[Msg, ...] = (
             "optimal-slip estimate (ESC)"),
         Sig("esc_enabled", 32, 1, False, 1, 0, 1, "", "the ESC is adapting kappa_hat"),
     ), "slip reference, optimal-slip estimate, ESC state"),
-)  # fmt: skip
+)
 
 
 def checksum(data: bytes, frame_id: int) -> int:
@@ -146,10 +146,10 @@ def log_frames(t, channels, path: Path) -> Path:
         for k, tk in enumerate(np.asarray(t, float)):
             for m in msgs:
                 vals = {s.name: min(max(float(channels[s.name][k]), s.minimum), s.maximum)
-                        for s in m.signals}  # fmt: skip
+                        for s in m.signals}
                 log.on_message_received(can.Message(
                     timestamp=float(tk), arbitration_id=m.frame_id, is_extended_id=False,
-                    data=m.encode(vals), channel="vcan0"))  # fmt: skip
+                    data=m.encode(vals), channel="vcan0"))
     return path
 
 

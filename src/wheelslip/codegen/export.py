@@ -50,7 +50,7 @@ def export_c(
     }
     extra = [(controller_config_for(c), label) for c, label in gain_sets]
     out = generate(controller_config_for(config), out_dir, controller=controller, source=source,
-                   gain_sets=extra)  # fmt: skip
+                   gain_sets=extra)
     if check:
         for real in ("double", "float"):
             run_smoke(build_smoke(out, real=real))
@@ -68,7 +68,7 @@ def c_step_ns(controller: str = "mpc-esc", *, real: str = "double", n: int = 1_0
     meas = Measurement(
         wheel_speed=np.array([30.0 / r, 30.0 / r, 32.0 / r, 32.2 / r]), vx_est=30.0,
         torque_request=0.8 * cfg.limits.torque_max,
-    )  # fmt: skip
+    )
     with tempfile.TemporaryDirectory(prefix="wheelslip-bench-") as tmp:
         generate(cfg, tmp, controller=controller)
         ctrl = load(build(tmp, real=real))

@@ -14,7 +14,7 @@ from ..signals import Measurement
 ECU_INPUTS = (
     "meas_omega_FL", "meas_omega_FR", "meas_omega_RL", "meas_omega_RR",
     "meas_ax", "meas_ay", "meas_yaw_rate", "torque_request", "brake_pedal", "steering",
-)  # fmt: skip
+)
 
 
 def measurements_from(
@@ -27,12 +27,12 @@ def measurements_from(
     estimate). NaNs are passed on: the controller's bad-input path handles them.
     """
     w = np.stack([np.asarray(ch[f"meas_omega_{p}"], float) for p in ("FL", "FR", "RL", "RR")],
-                 axis=1)  # fmt: skip
+                 axis=1)
     vx_front = [wheel_radius * 0.5 * (float(a) + float(b))
-                for a, b in zip(w[:, 0], w[:, 1], strict=True)]  # fmt: skip
+                for a, b in zip(w[:, 0], w[:, 1], strict=True)]
     ax, ay, r = (np.asarray(ch[n], float) for n in ("meas_ax", "meas_ay", "meas_yaw_rate"))
     req, brake, steer = (np.asarray(ch[n], float) for n in ("torque_request", "brake_pedal",
-                                                             "steering"))  # fmt: skip
+                                                             "steering"))
     return [
         Measurement(
             t=float(t[k]),
@@ -44,7 +44,7 @@ def measurements_from(
             torque_request=float(req[k]),
             brake_pedal=float(brake[k]),
             steering=float(steer[k]),
-        )  # fmt: skip
+        )
         for k in range(len(t))
     ]
 

@@ -22,7 +22,7 @@ UNITS: dict[str, tuple[str, float]] = {
     "N m": ("torque", 1.0), "Nm": ("torque", 1.0),
     "-": ("fraction", 1.0), "%": ("fraction", 0.01),
     "s": ("time", 1.0), "ms": ("time", 1e-3), "us": ("time", 1e-6),
-}  # fmt: skip
+}
 
 #: Channel -> (dimension, SI unit, plausible range in SI). Outside it, the map's unit is wrong.
 CHANNELS: dict[str, tuple[str, str, tuple[float, float]]] = {
@@ -34,7 +34,7 @@ CHANNELS: dict[str, tuple[str, str, tuple[float, float]]] = {
     "torque_request": ("torque", "N m", (-5000.0, 5000.0)),
     "brake_pedal": ("fraction", "-", (0.0, 1.0)),
     "steering": ("angle", "rad", (-1.6, 1.6)),
-}  # fmt: skip
+}
 assert set(CHANNELS) == set(ECU_INPUTS)
 
 #: Logged channels plotted against the replay when the log has them (same names or mapped).
@@ -68,7 +68,7 @@ def identity_map() -> ChannelMap:
     return ChannelMap(
         sources={c: Source(c, CHANNELS[c][1]) for c in ECU_INPUTS},
         time=Source("t", "s"), extra={c: Source(c, "N m") for c in LOGGED_EXTRA},
-    )  # fmt: skip
+    )
 
 
 def _source(where: str, entry: object, dimension: str, default_unit: str) -> Source:
@@ -76,11 +76,11 @@ def _source(where: str, entry: object, dimension: str, default_unit: str) -> Sou
         entry = {"name": entry}
     if not isinstance(entry, dict) or not isinstance(entry.get("name"), str):
         raise ReplayError(f"{where}: expected a log channel name or a table with name = "
-                          f"\"...\" (and unit, scale, offset), got {entry!r}")  # fmt: skip
+                          f"\"...\" (and unit, scale, offset), got {entry!r}")
     unknown = set(entry) - {"name", "unit", "scale", "offset"}
     if unknown:
         raise ReplayError(f"{where}: unknown key {sorted(unknown)[0]!r}; expected name, unit, "
-                          "scale, offset")  # fmt: skip
+                          "scale, offset")
     unit = entry.get("unit", default_unit)
     if unit not in UNITS or UNITS[unit][0] != dimension:
         ok = ", ".join(u for u, (d, _) in UNITS.items() if d == dimension)
@@ -90,7 +90,7 @@ def _source(where: str, entry: object, dimension: str, default_unit: str) -> Sou
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
             raise ReplayError(f"{where}.{key}: expected a finite number, got {v!r}")
     return Source(entry["name"], unit, float(entry.get("scale", 1.0)),
-                  float(entry.get("offset", 0.0)))  # fmt: skip
+                  float(entry.get("offset", 0.0)))
 
 
 def load_map(path: Path) -> ChannelMap:
@@ -102,13 +102,13 @@ def load_map(path: Path) -> ChannelMap:
     unknown = set(data) - {"time", "channels", "log"}
     if unknown:
         raise ReplayError(f"--map {path}: unknown section [{sorted(unknown)[0]}]; expected "
-                          "[time], [channels], [log]")  # fmt: skip
+                          "[time], [channels], [log]")
     base = identity_map()
     chans = data.get("channels", {})
     bad = set(chans) - set(CHANNELS) - set(LOGGED_EXTRA)
     if bad:
         raise ReplayError(f"--map {path}: [channels] {sorted(bad)[0]!r} is not an ECU input; "
-                          f"expected one of {', '.join(ECU_INPUTS + LOGGED_EXTRA)}")  # fmt: skip
+                          f"expected one of {', '.join(ECU_INPUTS + LOGGED_EXTRA)}")
     sources = dict(base.sources)
     extra = dict(base.extra or {})
     for c, entry in chans.items():
@@ -118,7 +118,7 @@ def load_map(path: Path) -> ChannelMap:
     stale = data.get("log", {}).get("stale_after", base.stale_after)
     if isinstance(stale, bool) or not isinstance(stale, int | float) or not stale > 0:
         raise ReplayError(f"--map [log] stale_after: expected a positive number of seconds, "
-                          f"got {stale!r}")  # fmt: skip
+                          f"got {stale!r}")
     return ChannelMap(sources, time, float(stale), extra)
 
 
@@ -136,7 +136,7 @@ def read_csv(path: Path, cmap: ChannelMap) -> dict[str, Series]:
         raise ReplayError(f"LOG {path}: not a readable CSV ({str(err).splitlines()[0]})") from None
     if cmap.time.name not in df.columns:
         raise ReplayError(f"LOG {path}: no time column {cmap.time.name!r} (set [time] name in "
-                          f"--map); columns: {', '.join(map(str, df.columns[:12]))}")  # fmt: skip
+                          f"--map); columns: {', '.join(map(str, df.columns[:12]))}")
     t = pd.to_numeric(df[cmap.time.name], errors="coerce").to_numpy(float)
     t = t * UNITS[cmap.time.unit][1] * cmap.time.scale + cmap.time.offset
     out = {}
@@ -173,7 +173,7 @@ def write_mdf(t: np.ndarray, channels: dict[str, np.ndarray], path: Path) -> Pat
 
     units = {c: u for c, (_, u, _) in CHANNELS.items()}
     sigs = [Signal(np.asarray(v, float), np.asarray(t, float), name=c, unit=units.get(c, ""))
-            for c, v in channels.items()]  # fmt: skip
+            for c, v in channels.items()]
     mdf = MDF(version="4.10")
     mdf.append(sigs, comment="wheelslip")
     mdf.save(str(path), overwrite=True)
@@ -228,7 +228,7 @@ def read_log(path: Path, cmap: ChannelMap, dbc: Path | None = None) -> dict[str,
             raise ReplayError(f"--dbc: expected a DBC file to decode the CAN log {path}")
         return read_can(path, dbc)
     raise ReplayError(f"LOG {path}: expected a .csv, .mf4 or CAN log (.log, .asc, .blf), "
-                      f"got {suffix or 'no suffix'}")  # fmt: skip
+                      f"got {suffix or 'no suffix'}")
 
 
 def to_si(path: Path, logged: dict[str, Series], cmap: ChannelMap) -> dict[str, Series]:
@@ -237,7 +237,7 @@ def to_si(path: Path, logged: dict[str, Series], cmap: ChannelMap) -> dict[str, 
     for c, src in cmap.sources.items():
         if src.name not in logged:
             raise ReplayError(f"LOG {path}: channel {c} missing: no log channel {src.name!r} "
-                              "(name it in --map [channels])")  # fmt: skip
+                              "(name it in --map [channels])")
         t, v = logged[src.name]
         si = (
             v * (UNITS[src.unit][1] * src.scale) + src.offset
@@ -251,7 +251,7 @@ def to_si(path: Path, logged: dict[str, Series], cmap: ChannelMap) -> dict[str, 
             raise ReplayError(f"LOG {path}: channel {c} (log {src.name!r}, unit {src.unit}) out "
                               f"of range: {si[k]:.6g} {CHANNELS[c][1]} at t = {t[k]:.6g} s, "
                               f"expected {lo:g}..{hi:g} {CHANNELS[c][1]} (check its unit and "
-                              "offset in --map)")  # fmt: skip
+                              "offset in --map)")
         out[c] = (t, si)
     for c, src in (cmap.extra or {}).items():
         if src.name in logged:

@@ -36,13 +36,13 @@ def resample(si: dict[str, Series], ts: float, stale_after: float) -> tuple[np.n
     for c, (t, _) in si.items():
         if t.size == 0 or not np.all(np.diff(t) >= 0) or not np.all(np.isfinite(t)):
             raise ReplayError(f"LOG: channel {c}: expected ascending finite timestamps"
-                              + (" (it has no samples)" if t.size == 0 else ""))  # fmt: skip
+                              + (" (it has no samples)" if t.size == 0 else ""))
     t0 = max(float(si[c][0][0]) for c in ECU_INPUTS)
     t1 = min(float(si[c][0][-1]) for c in ECU_INPUTS)
     n = int(np.floor((t1 - t0) / ts + 1e-9)) + 1
     if n < 2:
         raise ReplayError(f"LOG: expected at least two controller periods ({2 * ts:g} s) in which "
-                          f"every ECU input is logged, got {max(t1 - t0, 0.0):g} s")  # fmt: skip
+                          f"every ECU input is logged, got {max(t1 - t0, 0.0):g} s")
     grid = t0 + np.arange(n) * ts
     return grid, {c: sample_and_hold(t, v, grid, stale_after) for c, (t, v) in si.items()}
 
@@ -66,7 +66,7 @@ def replay(
     ctrl = make_controller(controller, controller_config_for(cfg))
     ctrl.reset()
     diag_names = [k for k, v in ctrl.diagnostics.items()
-                  if isinstance(v, int | float) and k not in REPLAY_COLUMNS]  # fmt: skip
+                  if isinstance(v, int | float) and k not in REPLAY_COLUMNS]
     cols = {c: np.full(grid.size, np.nan) for c in REPLAY_COLUMNS}
     cols["t"] = grid
     diag = {f"ctrl_{d}": np.full(grid.size, np.nan) for d in diag_names}
@@ -89,7 +89,7 @@ def write_outputs(rep: Replay, out: Path, title: str) -> tuple[Path, Path]:
 
     csv = out / "replay.csv"
     extra = {f"logged_{c}": v for c, v in rep.logged.items()
-             if c in ("torque_request", "motor_torque_cmd")}  # fmt: skip
+             if c in ("torque_request", "motor_torque_cmd")}
     pd.DataFrame({**rep.columns, **extra}).to_csv(csv, index=False)
     png = out / "replay.png"
     _plot(rep, png, title)
@@ -116,7 +116,7 @@ def _plot(rep: Replay, path: Path, title: str) -> None:
     if "ctrl_kappa_est" in c:
         ax[1].plot(t, 100 * c["ctrl_kappa_est"], lw=0.8, alpha=0.7, label="rear slip (estimate)")
     ax[1].fill_between(t, 0, 1, where=c["ctrl_active"] > 0.5, transform=ax[1].get_xaxis_transform(),
-                       color="C2", alpha=0.12, label="controller active")  # fmt: skip
+                       color="C2", alpha=0.12, label="controller active")
     ax[1].set_ylabel("slip (%)")
     ax[1].legend(loc="best", fontsize=8)
     ax[2].plot(t, c["vx_est"], label="vehicle speed estimate vx_est")

@@ -51,7 +51,7 @@ def _all() -> dict[str, Scenario]:
     for name, s in users.items():
         if name in _REGISTRY:
             raise ScenarioError(f"{s.paper.removeprefix('file ')}: scenario name {name!r} is a "
-                                "built-in manoeuvre; choose another name")  # fmt: skip
+                                "built-in manoeuvre; choose another name")
     return {**_REGISTRY, **users}
 
 

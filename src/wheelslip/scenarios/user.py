@@ -154,7 +154,7 @@ def _profile(table: Table | None) -> Profile:
 def _make_driver(spec: DriverSpec):
     if spec.speed is not None:
         return SpeedTraceDriver(_profile(spec.speed), _profile(spec.steering), _profile(spec.brake),
-                                kp=spec.kp, ki=spec.ki)  # fmt: skip
+                                kp=spec.kp, ki=spec.ki)
     return ProfileDriver(_profile(spec.throttle), _profile(spec.brake), _profile(spec.steering))
 
 
@@ -168,7 +168,7 @@ def load_scenario_file(path: str | Path) -> Scenario:
         data = read_toml(p)
         if set(data) != {"scenario"}:
             raise ConfigError(f"{p}: expected one [scenario] table, got "
-                              f"{', '.join(sorted(data)) or 'none'}")  # fmt: skip
+                              f"{', '.join(sorted(data)) or 'none'}")
         spec = validate(ScenarioSpec, data["scenario"], str(p), prefix="scenario.")
     except ConfigError as err:
         raise ScenarioError(str(err)) from None
@@ -177,7 +177,7 @@ def load_scenario_file(path: str | Path) -> Scenario:
         duration=spec.duration, vx0=spec.vx0, make_driver=partial(_make_driver, spec.driver),
         road=spec.road.model_dump(exclude_defaults=True), controller=spec.controller,
         paper=f"file {p}",
-    )  # fmt: skip
+    )
 
 
 def user_scenario_files() -> list[Path]:
@@ -196,6 +196,6 @@ def user_scenarios() -> dict[str, Scenario]:
         s = load_scenario_file(f)
         if s.name in out:
             raise ScenarioError(f"{f}: scenario name {s.name!r} is already defined in "
-                                f"{out[s.name].paper.removeprefix('file ')}")  # fmt: skip
+                                f"{out[s.name].paper.removeprefix('file ')}")
         out[s.name] = s
     return out

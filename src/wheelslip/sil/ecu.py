@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     ctrl.reset()
     db = load_db()
     inputs = {m.frame_id: db.get_message_by_frame_id(m.frame_id)
-              for m in ECU_MESSAGES if m.sender == VEHICLE}  # fmt: skip
+              for m in ECU_MESSAGES if m.sender == VEHICLE}
     cmd_msg = db.get_message_by_name("TorqueCommand")
     slip_msg = db.get_message_by_name("SlipStatus")
     names = [s.name for m in inputs.values() for s in m.signals]
@@ -60,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
             msg = bus.recv(timeout=a.timeout)
             if msg is None:
                 print(f"ECU: no frame from the simulator for {a.timeout} s; stopping",
-                      file=sys.stderr)  # fmt: skip
+                      file=sys.stderr)
                 return 3
             fid = msg.arbitration_id
             if fid in inputs:
@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
                     yaw_rate=x["meas_yaw_rate"], vx_est=a.wheel_radius * 0.5 * (w[0] + w[1]),
                     torque_request=x["torque_request"], brake_pedal=x["brake_pedal"],
                     steering=x["steering"],
-                )  # fmt: skip
+                )
                 cmd = ctrl.step(m)
                 d = ctrl.diagnostics
                 if t >= a.freeze_alive_at and last_cmd is not None:
@@ -91,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
                         "motor_torque_cmd": min(max(cmd.motor_torque, -3276.8), 3276.7)
                         if math.isfinite(cmd.motor_torque) else 0.0,
                         "ctrl_active": int(cmd.active), "mode": d["mode_id"],
-                        "alive_counter": alive, "checksum": 0}))  # fmt: skip
+                        "alive_counter": alive, "checksum": 0}))
                     buf[7] = checksum(bytes(buf), cmd_msg.frame_id)
                     raw = bytes(buf)
                     last_cmd = raw
@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
                     ),
                 ):
                     bus.send(can.Message(arbitration_id=fid_out, is_extended_id=False,
-                                         timestamp=t, data=data))  # fmt: skip
+                                         timestamp=t, data=data))
                 bus.send(clock(TOCK, t))
             elif fid == STOP:
                 return 0

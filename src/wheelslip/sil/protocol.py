@@ -20,7 +20,7 @@ CLOCK_IDS = (TICK, TOCK, STOP)
 def clock(frame_id: int, t: float) -> can.Message:
     """A clock frame stamped ``t`` (s)."""
     return can.Message(arbitration_id=frame_id, is_extended_id=False, timestamp=t,
-                       data=struct.pack("<d", t))  # fmt: skip
+                       data=struct.pack("<d", t))
 
 
 def clock_time(msg: can.Message) -> float:
@@ -37,5 +37,5 @@ def open_bus(spec: str, *, port: int | None = None, sock=None) -> can.BusABC:
         return TcpBus(sock=sock, port=port)
     if spec.startswith("socketcan:"):
         return can.Bus(interface="socketcan", channel=spec.split(":", 1)[1],
-                       receive_own_messages=False)  # fmt: skip
+                       receive_own_messages=False)
     raise ValueError(spec)

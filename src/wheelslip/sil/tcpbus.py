@@ -32,7 +32,7 @@ class TcpBus(can.BusABC):
     :class:`can.CanOperationError` when the other end has closed."""
 
     def __init__(self, channel=None, *, sock: socket.socket | None = None, port: int | None = None,
-                 connect_timeout: float = 5.0, **kwargs) -> None:  # fmt: skip
+                 connect_timeout: float = 5.0, **kwargs) -> None:
         if sock is None:
             if port is None:
                 raise ValueError("TcpBus: expected sock= or port=")
@@ -47,7 +47,7 @@ class TcpBus(can.BusABC):
         data = bytes(msg.data).ljust(8, b"\0")
         try:
             self._sock.sendall(FRAME.pack(msg.timestamp, msg.arbitration_id, msg.dlc,
-                                      1 if msg.is_extended_id else 0, data))  # fmt: skip
+                                      1 if msg.is_extended_id else 0, data))
         except OSError as err:
             raise can.CanOperationError(f"bus connection lost ({err})") from None
 
@@ -66,7 +66,7 @@ class TcpBus(can.BusABC):
         ts, fid, dlc, flags, data = FRAME.unpack_from(self._buf)
         del self._buf[: FRAME.size]
         msg = can.Message(timestamp=ts, arbitration_id=fid, is_extended_id=bool(flags & 1),
-                          dlc=dlc, data=data[:dlc])  # fmt: skip
+                          dlc=dlc, data=data[:dlc])
         return msg, False
 
     def shutdown(self) -> None:

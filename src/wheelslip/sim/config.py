@@ -39,7 +39,7 @@ class TireConfig(StrictModel):
                     f"{', '.join(SCALING_NAMES)})"
                 )
             if (not isinstance(val, int | float) or isinstance(val, bool)
-                    or not (math.isfinite(val) and val >= 0)):  # fmt: skip
+                    or not (math.isfinite(val) and val >= 0)):
                 raise ValueError(f"{key}: expected a finite number >= 0, got {val!r}")
         return self
 
@@ -120,7 +120,7 @@ def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None
             f"(expected one of: {', '.join(k for k in Config.model_fields if k != 'base_dir')})"
         )
     vehicle = load_vehicle_config(overrides=data.pop("vehicle", None) or {}, source=source,
-                                  prefix="vehicle.")  # fmt: skip
+                                  prefix="vehicle.")
     if isinstance(data.get("controller", {}), dict):
         data = _rate_limit_from_car(data, vehicle)
     return validate(Config, {"vehicle": vehicle, **data}, source)

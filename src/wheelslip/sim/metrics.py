@@ -151,7 +151,7 @@ def summary_line(res: SimResult, m: dict[str, Any]) -> str:
     if m.get("lost_control"):
         spin = ", then spins" if m.get("spin") and m["lost_control_cause"] != "spin" else ""
         parts.append(f"LOST CONTROL ({m['lost_control_cause']} at {m['lost_control_t']:.2f} s"
-                     f"{spin}):")  # fmt: skip
+                     f"{spin}):")
     parts += [
         f"{res.meta.get('scenario')} [{res.meta.get('controller')}] {m['duration_s']:.1f} s:",
         f"v {m['v_start_mps']:.1f} -> {m['v_end_mps']:.1f} m/s,",
@@ -163,5 +163,5 @@ def summary_line(res: SimResult, m: dict[str, Any]) -> str:
         parts.append(f", slip RMS error {100 * m['slip_rms_error']:.2f} pp")
     if m.get("kappa_hat_final") is not None:
         parts.append(f", kappa_hat {100 * m['kappa_hat_final']:.2f} % "
-                     f"(true {100 * m['kappa_opt_true']:.2f} %)")  # fmt: skip
+                     f"(true {100 * m['kappa_opt_true']:.2f} %)")
     return " ".join(parts)

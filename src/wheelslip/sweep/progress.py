@@ -42,7 +42,7 @@ def sweep_progress(label: str = "sweep", every: float = 10.0) -> Iterator[Progre
             TextColumn(label), BarColumn(), MofNCompleteColumn(), TextColumn("runs,"),
             TextColumn("[red]{task.fields[failures]} failed"), TimeElapsedColumn(),
             TextColumn("ETA"), TimeRemainingColumn(), console=Console(stderr=True),
-        )  # fmt: skip
+        )
         with bar:
             task = bar.add_task(label, total=None, failures=0)
 
@@ -62,6 +62,6 @@ def sweep_progress(label: str = "sweep", every: float = 10.0) -> Iterator[Progre
             last = now
             eta = _eta(done, done0, total, t0)
             print(f"{label}: {done}/{total} runs, {failures} failed, ETA {eta}",
-                  file=sys.stderr, flush=True)  # fmt: skip
+                  file=sys.stderr, flush=True)
 
     yield plain

@@ -56,7 +56,7 @@ def rerun_command(spec: SweepSpec, run: Run, out: Path) -> str:
     if run.faults.active:  # `wheelslip simulate` knows no faults: replay through the sweep
         return f"wheelslip sweep {spec.source} --out {out} --rerun {run.key}"
     cmd = (f"wheelslip simulate {run.scenario} --controller {run.controller} "
-           f"--config {out}/runs/{run.key}.toml --seed {run.seed}")  # fmt: skip
+           f"--config {out}/runs/{run.key}.toml --seed {run.seed}")
     if run.duration is not None:
         cmd += f" --duration {run.duration:g}"
     return cmd + f" --out {out}/rerun/{run.key}"
@@ -102,7 +102,7 @@ def _drivers(spec: SweepSpec, rows: list[dict[str, Any]]) -> list[str]:
             vl = [r["params"][name] for r in lost if _is_number(r["params"].get(name))]
             if va and vl:
                 out.append(f"| `{name}` | median {_fmt(float(np.median(vl)))} in the lost runs, "
-                           f"{_fmt(float(np.median(va)))} in all |")  # fmt: skip
+                           f"{_fmt(float(np.median(va)))} in all |")
     return out
 
 
@@ -136,7 +136,7 @@ def _plot_distributions(ok: list[dict[str, Any]], controllers: list[str], path: 
 
 
 def _plot_vs(rows: list[dict[str, Any]], param: str, controllers: list[str], path: Path,
-             order: list[Any] | None = None) -> bool:  # fmt: skip
+             order: list[Any] | None = None) -> bool:
     """Each metric against ``param``; ``order`` gives the categories of a non-numeric one."""
     import matplotlib
 
@@ -167,14 +167,14 @@ def _plot_vs(rows: list[dict[str, Any]], param: str, controllers: list[str], pat
         for i, c in enumerate(controllers):
             dx = shift * (i - 0.5 * (len(controllers) - 1))
             pts = [(xval(r["params"][param]) + dx, r["metrics"].get(m)) for r in ok
-                   if r["controller"] == c and param in r["params"]]  # fmt: skip
+                   if r["controller"] == c and param in r["params"]]
             pts = [(x, y * scale) for x, y in pts if _is_number(y) and math.isfinite(y)]
             if pts:
                 ax.plot(*zip(*pts, strict=True), "o", ms=3, alpha=0.6, label=c)
         bad = [xval(r["params"][param]) for r in rows if r["status"] != "ok"]
         if bad:
             ax.plot(bad, [0.02] * len(bad), "kx", ms=5, transform=ax.get_xaxis_transform(),
-                    label="failed")  # fmt: skip
+                    label="failed")
         if not numeric:
             ax.set_xticks(range(len(cats)), [f"#{i + 1}" for i in range(len(cats))])
         ax.set_xlabel(param if numeric else f"{param} (entry of the grid)", fontsize=8)
@@ -232,7 +232,7 @@ def write_report(spec: SweepSpec, out: str | Path) -> Path:
         lines.append("")
     if spec.faults.active or any(k.startswith("faults.") for k in spec.parameters):
         lines += [f"Faults: `{json.dumps(spec.faults.model_dump())}` (wheel-speed dropouts "
-                  "injected between the sensors and the controller).", ""]  # fmt: skip
+                  "injected between the sensors and the controller).", ""]
 
     lines += ["## Loss of control", ""]
     lines.append("A run is lost when the car spins (body sideslip beyond 15 degrees, or it "
@@ -273,7 +273,7 @@ def write_report(spec: SweepSpec, out: str | Path) -> Path:
             p5, p50, p95 = np.percentile(v, [5, 50, 95])
             lines.append(f"| {label} | {unit} | {v.size} | {_fmt(p50)} | {_fmt(p5)} | "
                          f"{_fmt(p95)} | {_fmt(v.min())} | `{lo['key']}` | {_fmt(v.max())} | "
-                         f"`{hi['key']}` |")  # fmt: skip
+                         f"`{hi['key']}` |")
             worst_keys.append((c, f"highest {label}", float(v.max()), unit, hi["key"]))
             worst_keys.append((c, f"lowest {label}", float(v.min()), unit, lo["key"]))
 
@@ -291,7 +291,7 @@ def write_report(spec: SweepSpec, out: str | Path) -> Path:
 
     lines += ["## Worst cases", ""]
     lines.append("Each command re-simulates the run (the resolved configuration is in "
-                 "`runs/<key>.toml`) and writes its time series and plots.")  # fmt: skip
+                 "`runs/<key>.toml`) and writes its time series and plots.")
     written: set[str] = set()
     for c, label, value, unit, key in worst_keys:
         run = runs[key]
@@ -301,7 +301,7 @@ def write_report(spec: SweepSpec, out: str | Path) -> Path:
         lost = " **(control lost)**" if any(r["key"] == key for r in lost_rows) else ""
         lines += ["", f"**`{c}`, {label}: {_fmt(value)} {unit}**{lost} (run `{key}`, "
                   f"{_values_text(run.params)})", "", "```sh",
-                  rerun_command(spec, run, out), "```"]  # fmt: skip
+                  rerun_command(spec, run, out), "```"]
 
     if lost_rows:
         lines += ["", "## Lost runs", "", "Re-simulate one (up to 10 per controller listed):"]
@@ -314,18 +314,18 @@ def write_report(spec: SweepSpec, out: str | Path) -> Path:
                 why = r["metrics"].get("lost_control_cause")
                 t = r["metrics"].get("lost_control_t")
                 lines += ["", f"`{c}`, {why} at {_fmt(t)} s ({_values_text(run.params)}):", "",
-                          "```sh", rerun_command(spec, run, out), "```"]  # fmt: skip
+                          "```sh", rerun_command(spec, run, out), "```"]
 
     lines += ["", "## Failures", ""]
     if not bad:
         lines.append("None: every stored run finished.")
     else:
         lines += ["| run | controller | status | swept values | error |",
-                  "| --- | --- | --- | --- | --- |"]  # fmt: skip
+                  "| --- | --- | --- | --- | --- |"]
         for r in bad[:MAX_FAILURES]:
             err = (r["error"] or "").replace("|", "\\|").replace("\n", " ")
             lines.append(f"| `{r['key']}` | {r['controller']} | {r['status']} | "
-                         f"{_values_text(r['params'])} | {err} |")  # fmt: skip
+                         f"{_values_text(r['params'])} | {err} |")
         if len(bad) > MAX_FAILURES:
             lines.append(f"\n... and {len(bad) - MAX_FAILURES} more (in `{STORE_NAME}`).")
         lines += ["", "Re-simulate a failure:"]

@@ -66,14 +66,14 @@ class Run:
 
 
 def run_key(cfg: Config, scenario: str, controller: str, seed: int, duration: float | None,
-            faults: FaultsConfig) -> str:  # fmt: skip
+            faults: FaultsConfig) -> str:
     """Short hash (16 hex digits) of everything that determines a run's result."""
     return _digest({
         "config": config_hash(cfg),
         "controller_set": cfg.controller.model_dump(mode="json", exclude_unset=True),
         "scenario": scenario, "controller": controller, "seed": seed, "duration": duration,
         "faults": faults.model_dump(mode="json"),
-    })[:16]  # fmt: skip
+    })[:16]
 
 
 def resolve(spec: SweepSpec, point: dict[str, Any]) -> tuple[Config, FaultsConfig]:
@@ -124,7 +124,7 @@ def plan_runs(spec: SweepSpec) -> list[Run]:
                 "controller_set": cfg0.controller.model_dump(mode="json", exclude_unset=True),
                 "scenario": sw.scenario, "duration": sw.duration,
                 "faults": faults.model_dump(mode="json"), "repeat": rep,
-            })  # fmt: skip
+            })
             seed = int(cond[:8], 16)
             sim = cfg0.simulation.model_copy(update={"seed": seed})
             cfg = cfg0.model_copy(update={"simulation": sim})
@@ -134,7 +134,7 @@ def plan_runs(spec: SweepSpec) -> list[Run]:
                     continue
                 seen.add(key)
                 runs.append(Run(key, sw.scenario, ctrl, seed, sw.duration, cfg, faults,
-                                dict(point), rep))  # fmt: skip
+                                dict(point), rep))
     return runs
 
 
@@ -143,9 +143,9 @@ def simulate_run(run: Run):
     from ..sim.runner import simulate
 
     sc = with_faults(get_scenario(run.scenario), run.faults, run.seed,
-                     run.config.vehicle.sensors.wheel_radius)  # fmt: skip
+                     run.config.vehicle.sensors.wheel_radius)
     return simulate(sc, controller=run.controller, config=run.config, seed=run.seed,
-                    duration=run.duration)  # fmt: skip
+                    duration=run.duration)
 
 
 def execute_run(run: Run) -> dict[str, Any]:
@@ -167,7 +167,7 @@ def execute_run(run: Run) -> dict[str, Any]:
     except Exception as err:  # noqa: BLE001 - a sweep records every failure and goes on
         status, error = "failed", f"{type(err).__name__}: {err}"
     return {"key": run.key, "status": status, "error": error, "metrics": metrics,
-            "elapsed_s": time.perf_counter() - t0}  # fmt: skip
+            "elapsed_s": time.perf_counter() - t0}
 
 
 def config_toml(cfg: Config) -> dict[str, Any]:
@@ -188,7 +188,7 @@ def write_run_config(run: Run, path: str | Path) -> Path:
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     head = (f"# wheelslip sweep run {run.key}: {run.scenario}, controller {run.controller}, "
-            f"seed {run.seed}\n# swept values: {json.dumps(run.params)}\n")  # fmt: skip
+            f"seed {run.seed}\n# swept values: {json.dumps(run.params)}\n")
     if run.faults.active:
         head += f"# faults (not part of this file): {json.dumps(run.faults.model_dump())}\n"
     p.write_text(head + tomli_w.dumps(config_toml(run.config)))

@@ -249,7 +249,7 @@ def check_parameter_path(path: str) -> None:
         if part not in fields or part == "base_dir":
             names = ", ".join(k for k in fields if k != "base_dir")
             raise ValueError(f"{where or 'the configuration'} has no field {part!r} "
-                             f"(expected one of: {names})")  # fmt: skip
+                             f"(expected one of: {names})")
         model = _submodel(fields[part].annotation)
         where = f"{where}.{part}" if where else part
     if model is not None:
@@ -290,7 +290,7 @@ def parse_sweep(data: dict[str, Any], source: str = "<memory>", base_dir: str = 
     unknown = set(data) - {"sweep", "parameters", "base", "faults"}
     if unknown:
         raise ConfigError(f"{source}: unknown section {sorted(unknown)[0]!r} "
-                          f"(expected: sweep, parameters, base, faults)")  # fmt: skip
+                          f"(expected: sweep, parameters, base, faults)")
     params = data.get("parameters", {})
     if not isinstance(params, dict):
         raise ConfigError(f"{source}: parameters: expected a table, got {params!r}")
@@ -313,10 +313,10 @@ def parse_sweep(data: dict[str, Any], source: str = "<memory>", base_dir: str = 
         ns.add(spec.sweep.samples)
     if len(ns) > 1:
         raise ConfigError(f"{source}: random parameters: expected one number of draws "
-                          f"(sweep.samples or n), got {sorted(ns)}")  # fmt: skip
+                          f"(sweep.samples or n), got {sorted(ns)}")
     if rand and not ns:
         raise ConfigError(f"{source}: sweep.samples: expected the number of random draws for "
-                          f"{', '.join(rand)}, got none")  # fmt: skip
+                          f"{', '.join(rand)}, got none")
     if rand and spec.sweep.samples is None:
         sweep = spec.sweep.model_copy(update={"samples": ns.pop()})
         spec = spec.model_copy(update={"sweep": sweep})

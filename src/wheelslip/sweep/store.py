@@ -67,7 +67,7 @@ class RunStore:
                     json.dumps(row.get("metrics") or {}, sort_keys=True), row.get("elapsed_s"),
                     time.time(),
                 ),
-            )  # fmt: skip
+            )
 
     def delete(self, keys: list[str]) -> None:
         """Forget runs (e.g. failed ones before a retry)."""
@@ -88,5 +88,5 @@ class RunStore:
                 "key": k, "scenario": sc, "controller": c, "seed": seed,
                 "params": json.loads(params), "status": status, "error": error,
                 "metrics": json.loads(metrics), "elapsed_s": el, "finished_at": fin,
-            })  # fmt: skip
+            })
         return out

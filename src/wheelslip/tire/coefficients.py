@@ -207,7 +207,7 @@ FITTYP_MF6: tuple[int, ...] = (61, 62)
 MF52_ONLY: frozenset[str] = frozenset(
     ("LGAX", "LGAY", "LGAZ", "LGYR", "LSGKP", "LSGAL", "PHY3", "PTX1", "PTX2", "PTX3", "PTY1",
      "PTY2")
-)  # fmt: skip
+)
 #: Keys MF 6.1/6.2 added (everything after QSY4 in SPEC except FITTYP).
 MF6_ONLY: frozenset[str] = frozenset(NAMES[NAMES.index("FITTYP") + 1 :])
 #: Required in addition for MF 6.x: the pressure reference and the carcass stiffnesses that give

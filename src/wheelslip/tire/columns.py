@@ -36,7 +36,7 @@ from ..errors import MeasurementError
 QUANTITIES = {
     "fz": "force", "kappa": "ratio", "alpha": "angle", "gamma": "angle", "vx": "speed",
     "fx": "force", "fy": "force", "mz": "moment", "pressure": "pressure",
-}  # fmt: skip
+}
 #: Unit -> (dimension, factor to SI). Spellings are compared case-insensitively.
 UNITS = {
     "n": ("force", 1.0), "kn": ("force", 1e3), "lbf": ("force", 4.4482216152605),
@@ -51,14 +51,14 @@ UNITS = {
     "n m": ("moment", 1.0), "n-m": ("moment", 1.0), "nm": ("moment", 1.0),
     "lbf ft": ("moment", 1.3558179483314), "ft lbf": ("moment", 1.3558179483314),
     "ft-lbf": ("moment", 1.3558179483314), "lbf-ft": ("moment", 1.3558179483314),
-}  # fmt: skip
+}
 #: SI unit of each dimension (a channel without a unit is taken to be in it).
 SI = {"force": "N", "ratio": "-", "angle": "rad", "speed": "m/s", "pressure": "Pa",
-      "moment": "N m"}  # fmt: skip
+      "moment": "N m"}
 #: Quantities whose sign SAE and ISO-W axes differ in.
 SAE_FLIPPED = ("fz", "alpha", "fy", "mz")
 DELIMITERS = {"auto": None, ",": ",", "comma": ",", "tab": "\t", "\t": "\t", "space": " ",
-              " ": " "}  # fmt: skip
+              " ": " "}
 
 PRESETS: dict[str, dict] = {
     # Tire Test Consortium (Calspan TIRF) run files, ASCII (.dat): a description line, the
@@ -72,7 +72,7 @@ PRESETS: dict[str, dict] = {
         "columns": {"fz": "FZ", "kappa": "SR", "alpha": "SA", "gamma": "IA", "vx": "V",
                     "fx": "FX", "fy": "FY", "mz": "MZ", "pressure": "P"},
     },
-}  # fmt: skip
+}
 
 
 @dataclass(frozen=True)
@@ -196,7 +196,7 @@ def _parse(raw: dict, source: str) -> ColumnMap:
         channels=channels, ignore=frozenset(i.lower() for i in ignore),
         header_line=lines["header_line"], units_line=lines["units_line"],
         delimiter=DELIMITERS[delim], source=source,
-    )  # fmt: skip
+    )
 
 
 def load_column_map(spec: str | Path) -> ColumnMap:

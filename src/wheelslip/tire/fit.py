@@ -60,7 +60,7 @@ _FX0 = (
     ("PEX2", "load"), ("PEX3", "load2"), ("PEX4", ""), ("PKX1", ""), ("PKX2", "load"),
     ("PKX3", "load"), ("PHX1", ""), ("PHX2", "load"), ("PVX1", ""), ("PVX2", "load"),
     ("PPX1", "pressure"), ("PPX2", "pressure2"), ("PPX3", "pressure"), ("PPX4", "pressure2"),
-)  # fmt: skip
+)
 _FY0 = (
     ("PCY1", ""), ("PDY1", ""), ("PDY2", "load"), ("PDY3", "camber"), ("PEY1", ""),
     ("PEY2", "load"), ("PEY3", ""), ("PEY4", "camber"), ("PEY5", "camber"), ("PKY1", ""),
@@ -68,16 +68,16 @@ _FY0 = (
     ("PKY7", "camber"), ("PHY1", ""), ("PHY2", "load"), ("PHY3", "camber"), ("PVY1", ""),
     ("PVY2", "load"), ("PVY3", "camber"), ("PVY4", "camber"), ("PPY1", "pressure"),
     ("PPY2", "pressure"), ("PPY3", "pressure"), ("PPY4", "pressure2"), ("PPY5", "pressure"),
-)  # fmt: skip
+)
 _FX = (
     ("RBX1", ""), ("RBX2", ""), ("RBX3", "camber"), ("RCX1", ""), ("REX1", ""),
     ("REX2", "load"), ("RHX1", ""),
-)  # fmt: skip
+)
 _FY = (
     ("RBY1", ""), ("RBY2", ""), ("RBY3", ""), ("RBY4", "camber"), ("RCY1", ""), ("REY1", ""),
     ("REY2", "load"), ("RHY1", ""), ("RHY2", "load"), ("RVY1", ""), ("RVY2", "load"),
     ("RVY3", "camber"), ("RVY4", ""), ("RVY5", ""), ("RVY6", ""),
-)  # fmt: skip
+)
 #: Seeds for combined-slip coefficients that are 0 in the start tire: at 0 the weighting
 #: functions (and the kappa-induced side force) do not depend on their other coefficients, a
 #: stationary point the fit cannot leave. Typical MF-Tyre values; RVY5/RVY6 leave SVyk = 0 as
@@ -92,7 +92,7 @@ MIN_SWEEP = 5
 _WHY = {
     "load": "one load only", "load2": "fewer than 3 loads", "camber": "no camber sweep",
     "pressure": "one pressure only", "pressure2": "fewer than 3 pressures",
-}  # fmt: skip
+}
 #: Shape factors C must stay positive (and sensible): bounds (lower, upper).
 _BOUNDS = {"PCX1": (0.1, 3.0), "PCY1": (0.1, 3.0), "RCX1": (0.1, 3.0), "RCY1": (0.1, 3.0)}
 
@@ -137,7 +137,7 @@ class FitResult:
             "rms_fx_before": self.rms_fx_before, "rms_fx_after": self.rms_fx_after,
             "rms_fy_before": self.rms_fy_before, "rms_fy_after": self.rms_fy_after,
             "seconds": self.seconds,
-        }  # fmt: skip
+        }
 
 
 def level_index(x: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
@@ -190,7 +190,7 @@ def _select(group, tire: MagicFormula52, m: Measurements) -> tuple[list[str], di
     n_cam = _levels(m.gamma, 1e-3)
     n_pres = _levels(np.where(np.isnan(m.pressure), tire["INFLPRES"], m.pressure), 100.0)
     ok = {"": True, "load": n_load >= 2, "load2": n_load >= 3, "camber": n_cam >= 2,
-          "pressure": n_pres >= 2, "pressure2": n_pres >= 3}  # fmt: skip
+          "pressure": n_pres >= 2, "pressure2": n_pres >= 3}
     keys = [k for k, need in group if k in own and ok[need]]
     why: dict[str, list[str]] = {}
     for k, need in group:
@@ -246,14 +246,14 @@ def _solve(
     before = _rms(residual(x0)) * scale
     robust = {} if f_scale is None else {"loss": "soft_l1", "f_scale": f_scale}
     res = least_squares(residual, x0, bounds=(lo, hi), x_scale="jac", max_nfev=max_nfev,
-                        method="trf", **robust)  # fmt: skip
+                        method="trf", **robust)
     return res.x, before, _rms(res.fun) * scale, res
 
 
 def _stage(
     name: str, force: str, group, p: np.ndarray, tire: MagicFormula52, m: Measurements,
     progress: Callable[[float], None] | None, max_nfev: int, robust: bool = True,
-) -> StageResult | None:  # fmt: skip
+) -> StageResult | None:
     """Fit the identifiable coefficients of ``group`` (in ``p``, in place) to ``m``.
 
     Two starts, the better result kept: (a) all coefficients from ``p``; (b) curvature
@@ -308,7 +308,7 @@ def _stage(
         name=name, force=force, n_points=len(m), coefficients=keys, rms_before=before,
         rms_after=after, nfev=count[0], seconds=time.perf_counter() - t0,
         message=str(res.message),
-    )  # fmt: skip
+    )
 
 
 @contextlib.contextmanager
@@ -394,7 +394,7 @@ def fit_tire(
     plan = {
         "fx0": ("fx", _FX0, pure_x), "fy0": ("fy", _FY0, pure_y),
         "fx": ("fx", _FX, ~pure_x), "fy": ("fy", _FY, ~pure_y),
-    }  # fmt: skip
+    }
     _check_sweeps(data, pure_x, pure_y)
     fx0, fy0 = predict(p, data)
     results, skipped = [], []
@@ -454,7 +454,7 @@ def fit_tire(
         rms_fx_after=rms_of(fx1, data.fx), rms_fy_before=rms_of(fy0, data.fy),
         rms_fy_after=rms_of(fy1, data.fy), seconds=time.perf_counter() - t_start,
         skipped=skipped, undetermined=undetermined,
-    )  # fmt: skip
+    )
 
 
 def _check_sweeps(data: Measurements, pure_x: np.ndarray, pure_y: np.ndarray) -> None:

@@ -99,7 +99,7 @@ def to_markdown(res: FitResult, rep: FitReport, out: Path | str, figures: list[s
     """The fit report as markdown (figures by file name)."""
     lines = [f"# Tire fit: MF {res.tire.version}", "", summary_line(res, rep, out), ""]
     lines += ["## Stages", "", "| stage | points | coefficients | RMS before (N) | RMS after (N) "
-              "| evaluations | s |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+              "| evaluations | s |", "|---|---|---|---|---|---|---|"]
     for s in res.stages:
         lines.append(
             f"| {s.name} | {s.n_points} | {len(s.coefficients)} | {s.rms_before:.1f} | "
@@ -118,11 +118,11 @@ def to_markdown(res: FitResult, rep: FitReport, out: Path | str, figures: list[s
         return "-" if rms is None else f"{rms:.1f} ({pct:.2f} %)"
 
     lines += ["", "## RMS of fitted minus measured force (N, % of the peak |F| at that load)", "",
-              "| Fz (N) | points | Fx | Fy |", "|---|---|---|---|"]  # fmt: skip
+              "| Fz (N) | points | Fx | Fy |", "|---|---|---|---|"]
     for r in [*rep.loads, rep.overall]:
         name = "all" if r is rep.overall else f"{r.fz:.0f}"
         lines.append(f"| {name} | {r.n_points} | {cell(r.fx_rms, r.fx_pct)} | "
-                     f"{cell(r.fy_rms, r.fy_pct)} |")  # fmt: skip
+                     f"{cell(r.fy_rms, r.fy_pct)} |")
     if figures:
         lines += ["", "## Data (dots) and fitted curves (lines)", ""]
         lines += [f"![{f}]({f})" for f in figures]
@@ -183,7 +183,7 @@ def plot_fit(tire: MagicFormula52, m: Measurements, out: Path) -> list[Path]:
             continue
         nrow = math.ceil(len(panels) / ncol)
         fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.0 * nrow), squeeze=False,
-                                 sharex=True)  # fmt: skip
+                                 sharex=True)
         for ax, (title, _mask, group) in zip(axes.flat, sweeps, strict=False):
             for level, sel in group:
                 x = getattr(m, over)[sel]
@@ -191,7 +191,7 @@ def plot_fit(tire: MagicFormula52, m: Measurements, out: Path) -> list[Path]:
                 grid = np.linspace(x.min(), x.max(), 121)
                 n = grid.size
                 cond = {k: np.full(n, float(np.mean(getattr(m, k)[sel])))
-                        for k in ("fz", "gamma", "vx", "kappa", "alpha")}  # fmt: skip
+                        for k in ("fz", "gamma", "vx", "kappa", "alpha")}
                 cond[over] = grid
                 p = m.pressure[sel]
                 t = tire
@@ -200,7 +200,7 @@ def plot_fit(tire: MagicFormula52, m: Measurements, out: Path) -> list[Path]:
                 f = t.forces(cond["fz"], cond["kappa"], cond["alpha"], cond["gamma"], cond["vx"])
                 other = "alpha" if over == "kappa" else "kappa"
                 lab = (f"{other} {math.degrees(level):.1f} deg" if other == "alpha"
-                       else f"{other} {level:.3f}")  # fmt: skip
+                       else f"{other} {level:.3f}")
                 ax.plot(grid, getattr(f, force), "-", color=dots.get_color(), lw=1, label=lab)
             ax.set_title(title, fontsize=8)
             ax.grid(alpha=0.3)
@@ -214,7 +214,7 @@ def plot_fit(tire: MagicFormula52, m: Measurements, out: Path) -> list[Path]:
         for ax in axes[:, 0]:
             ax.set_ylabel(f"{force.capitalize()} (N)", fontsize=8)
         fig.suptitle(f"{force.capitalize()} over {over}: measured (dots), fitted MF "
-                     f"{tire.version} (lines)", fontsize=9)  # fmt: skip
+                     f"{tire.version} (lines)", fontsize=9)
         fig.tight_layout()
         paths.append(out / f"fit_{force}_{over}.png")
         fig.savefig(paths[-1], dpi=100)
@@ -234,6 +234,6 @@ def write_fit_report(
     md.write_text(to_markdown(res, rep, tir, [p.name for p in pngs]), encoding="utf-8")
     js = out / "fit_report.json"
     payload = {**res.to_dict(), "loads": [asdict(r) for r in rep.loads],
-               "overall": asdict(rep.overall), "out": str(tir)}  # fmt: skip
+               "overall": asdict(rep.overall), "out": str(tir)}
     js.write_text(json.dumps(payload, indent=2), encoding="utf-8")
     return rep, [md, js, *pngs]

@@ -59,7 +59,7 @@ class Measurements:
         return Measurements(
             self.fz[mask], self.kappa[mask], self.alpha[mask], self.gamma[mask], self.vx[mask],
             self.pressure[mask], cut(self.fx), cut(self.fy), self.source, cut(self.mz),
-        )  # fmt: skip
+        )
 
 
 def read_measurements(path: str | Path, columns: ColumnMap | None = None) -> Measurements:
@@ -152,7 +152,7 @@ def read_measurements(path: str | Path, columns: ColumnMap | None = None) -> Mea
         fz=col["fz"], kappa=col["kappa"], alpha=col["alpha"], gamma=opt["gamma"], vx=opt["vx"],
         pressure=opt["pressure"], fx=col.get("fx"), fy=col.get("fy"), source=str(p),
         mz=col.get("mz"),
-    )  # fmt: skip
+    )
 
 
 def _channels(p, hline, header_raw, file_units, columns):
@@ -213,7 +213,7 @@ _LIMITS = {
     "gamma": (0.5, "rad", 'degrees? (map it with unit = "deg")'),
     "kappa": (2.0, "", 'per cent? (map it with unit = "%")'),
     "vx": (150.0, "m/s", 'km/h? (map it with unit = "km/h")'),
-}  # fmt: skip
+}
 
 
 def _plausible(p, col, label, line_of, columns) -> None:

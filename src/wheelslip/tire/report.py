@@ -103,7 +103,7 @@ def _load_point(tire: MagicFormula52, fz: float, speed: float) -> LoadPoint:
         fx_drive=float(drive.fx_peak), kappa_brake=float(brake.kappa_iso),
         fx_brake=float(brake.fx_peak), alpha_peak=a_pk, fy_peak=fy_pk, sigma_kappa=float(sk),
         sigma_alpha=float(sa), re=re, my=float(tire.rolling_resistance_moment(fz, 0.0, speed)),
-    )  # fmt: skip
+    )
 
 
 def _ranges(tire: MagicFormula52) -> dict[str, list[float]]:
@@ -171,7 +171,7 @@ def tire_report(
         name=tire.name, version=tire.version, fittyp=tire.fittyp, fnomin=fnom, r0=tire.r0,
         speed=speed, pressure=None if tire.version == "5.2" else float(tire["INFLPRES"]),
         loads=pts, ranges=ranges, warnings=_physics_warnings(tire, pts, ranges),
-    )  # fmt: skip
+    )
 
 
 # ---- output ------------------------------------------------------------------------------
@@ -220,7 +220,7 @@ def to_markdown(rep: TireReport) -> str:
     if rep.ranges:
         body += "\nValidity ranges in the file: " + "; ".join(
             f"{k} {v[0]:g} to {v[1]:g}" for k, v in rep.ranges.items()
-        ) + ".\n"  # fmt: skip
+        ) + ".\n"
     body += "\n## Checks\n\n"
     body += "\n".join(f"- {w}" for w in rep.warnings) + "\n" if rep.warnings else "All passed.\n"
     body += "\nCurves: `fx_kappa.png`, `fy_alpha.png`, `combined.png`.\n"
@@ -242,7 +242,7 @@ def plot_curves(tire: MagicFormula52, rep: TireReport, out: Path) -> list[Path]:
         ax.plot(100 * k, tire.forces(pt.fz, k, 0.0, 0.0, rep.speed).fx, label=f"Fz = {pt.fz:.0f} N")
         ax.plot(100 * pt.kappa_drive, pt.fx_drive, "k.", 100 * pt.kappa_brake, pt.fx_brake, "k.")
     ax.set(xlabel="ISO longitudinal slip kappa (%)", ylabel="Fx (N)",
-           title=f"{rep.name}: pure longitudinal slip (MF {rep.version})")  # fmt: skip
+           title=f"{rep.name}: pure longitudinal slip (MF {rep.version})")
     ax.grid(True, alpha=0.3)
     ax.legend()
     paths.append(out / "fx_kappa.png")
@@ -252,9 +252,9 @@ def plot_curves(tire: MagicFormula52, rep: TireReport, out: Path) -> list[Path]:
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for pt in rep.loads:
         ax.plot(np.degrees(a), tire.forces(pt.fz, 0.0, a, 0.0, rep.speed).fy,
-                label=f"Fz = {pt.fz:.0f} N")  # fmt: skip
+                label=f"Fz = {pt.fz:.0f} N")
     ax.set(xlabel="slip angle alpha (deg)", ylabel="Fy (N, ISO-W)",
-           title=f"{rep.name}: pure lateral slip (MF {rep.version})")  # fmt: skip
+           title=f"{rep.name}: pure lateral slip (MF {rep.version})")
     ax.grid(True, alpha=0.3)
     ax.legend()
     paths.append(out / "fy_alpha.png")

@@ -27,35 +27,35 @@ _LENGTH = {
     "millimeters": 1e-3, "millimetre": 1e-3, "cm": 1e-2, "centimeter": 1e-2, "centimeters": 1e-2,
     "km": 1e3, "kilometer": 1e3, "inch": 0.0254, "inches": 0.0254, "in": 0.0254, "foot": 0.3048,
     "feet": 0.3048, "ft": 0.3048,
-}  # fmt: skip
+}
 _FORCE = {
     "newton": 1.0, "newtons": 1.0, "n": 1.0, "kn": 1e3, "kilonewton": 1e3, "kilonewtons": 1e3,
     "kgf": 9.80665, "kilogram_force": 9.80665, "lbf": 4.4482216152605,
     "pound_force": 4.4482216152605,
-}  # fmt: skip
+}
 _ANGLE = {
     "radian": 1.0, "radians": 1.0, "rad": 1.0, "degree": math.pi / 180, "degrees": math.pi / 180,
     "deg": math.pi / 180,
-}  # fmt: skip
+}
 _MASS = {
     "kg": 1.0, "kilogram": 1.0, "kilograms": 1.0, "g": 1e-3, "gram": 1e-3, "grams": 1e-3,
     "tonne": 1e3, "lbm": 0.45359237, "pound_mass": 0.45359237,
-}  # fmt: skip
+}
 _TIME = {
     "second": 1.0, "seconds": 1.0, "sec": 1.0, "s": 1.0, "millisecond": 1e-3, "ms": 1e-3,
     "minute": 60.0, "min": 60.0, "hour": 3600.0,
-}  # fmt: skip
+}
 _PRESSURE = {
     "pascal": 1.0, "pa": 1.0, "kpa": 1e3, "kilopascal": 1e3, "mpa": 1e6, "bar": 1e5,
     "psi": 6894.757293168,
-}  # fmt: skip
+}
 UNIT_TABLES = {
     "LENGTH": _LENGTH, "FORCE": _FORCE, "ANGLE": _ANGLE, "MASS": _MASS, "TIME": _TIME,
     "PRESSURE": _PRESSURE,
-}  # fmt: skip
+}
 SI_UNITS = {
     "LENGTH": "meter", "FORCE": "newton", "ANGLE": "radians", "MASS": "kg", "TIME": "second",
-}  # fmt: skip
+}
 
 #: Physical dimension of the dimensional keys of the .tir format (all other keys: none).
 KEY_DIMENSION: dict[str, str] = {
@@ -70,7 +70,7 @@ KEY_DIMENSION: dict[str, str] = {
     **{k: "mass" for k in ("MASS", "BELT_MASS", "MBELT")},
     **{k: "inertia" for k in ("IXX", "IYY", "BELT_IXX", "BELT_IYY")},
     **{k: "pressure" for k in ("INFLPRES", "NOMPRES", "PRESMIN", "PRESMAX")},
-}  # fmt: skip
+}
 
 
 def dimension_factor(dim: str, units: dict[str, float]) -> float:

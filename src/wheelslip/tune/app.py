@@ -25,7 +25,7 @@ def parse_bounds(items: Sequence[str] | None) -> tuple[tuple[float, ...], tuple[
         name = name.strip()
         if not sep or not sep2 or name not in PARAMETERS:
             raise TunerError(f"--bounds: expected NAME=LOWER:UPPER with NAME one of "
-                             f"{', '.join(PARAMETERS)}, received {item!r}")  # fmt: skip
+                             f"{', '.join(PARAMETERS)}, received {item!r}")
         try:
             va, vb = float(a), float(b)
         except ValueError:
@@ -78,7 +78,7 @@ def tune(
     modes = [m for m, on in (("web", web), ("terminal", terminal), ("oracle", oracle)) if on]
     if len(modes) > 1:
         raise TunerError(f"tune: expected one of --web, --terminal, --oracle NAME, received "
-                         f"{' and '.join('--' + m for m in modes)}")  # fmt: skip
+                         f"{' and '.join('--' + m for m in modes)}")
     if oracle is not None:
         from wheelslip.tune.oracle import get_oracle
 
@@ -86,7 +86,7 @@ def tune(
     given: dict[str, Any] = {}
     if params and bounds:
         raise TunerError("--bounds: expected either --param or --bounds (--bounds sets P, Q, N; "
-                         "give their ranges with --param instead)")  # fmt: skip
+                         "give their ranges with --param instead)")
     b = parse_bounds(bounds)
     if b is not None:
         given["lower"], given["upper"] = b
@@ -96,7 +96,7 @@ def tune(
         ps = parse_params(params)
         check_with_config(ps, None if config is None else str(Path(config).resolve()))
         given.update(names=ps.names, lower=ps.lower, upper=ps.upper, integer=ps.integer,
-                     log=ps.log)  # fmt: skip
+                     log=ps.log)
     scenarios = [scenario] if isinstance(scenario, str) else list(scenario or [])
     if len(set(scenarios)) != len(scenarios):
         raise TunerError(f"--scenario: expected distinct manoeuvres, received {scenarios}")
@@ -107,7 +107,7 @@ def tune(
             get_scenario(name)  # unknown name -> ScenarioError, before a file is created
         given["scenario"], given["extra_scenarios"] = scenarios[0], tuple(scenarios[1:])
     for key, value in (("iterations", iterations), ("seed", seed), ("duration", duration),
-                       ("n_initial", n_initial)):  # fmt: skip
+                       ("n_initial", n_initial)):
         if value is not None:
             given[key] = value
     if config is not None:
@@ -124,7 +124,7 @@ def tune(
             interface = s.meta.get("interface") or "web"
         if s.done and not interface.startswith("oracle:"):
             say(f"session {s.path} is complete ({s.spec.iterations} comparisons); best "
-                + _params(s.spec.names, s.best))  # fmt: skip
+                + _params(s.spec.names, s.best))
             return {"interface": interface, "complete": True, "best": _best(s)}
         if s.n_answered:
             say(f"resuming {s.path} at comparison {s.n_answered + 1} of {s.spec.iterations}")
@@ -213,7 +213,7 @@ def _run_web(s, host: str, port: int, workers: int, open_browser: bool, say) -> 
                 if s.done and not announced:
                     announced = True
                     say(f"session complete: best {_params(s.spec.names, s.best)} (the page stays "
-                        f"up until Ctrl-C)")  # fmt: skip
+                        f"up until Ctrl-C)")
         except KeyboardInterrupt:
             say(f"\nstopped; {s.n_answered} answers saved in {s.path}")
         finally:

@@ -65,17 +65,17 @@ class Box:
         for k in log:
             if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 0 <= k < lb.size:
                 raise TunerError(f"log: expected variable indices in [0, {lb.size - 1}], "
-                                 f"received {k!r}")  # fmt: skip
+                                 f"received {k!r}")
             if lb[k] <= 0.0:
                 raise TunerError(f"bounds[{int(k)}]: a log-scaled variable needs lower > 0, "
-                                 f"received lower={lb[k]:g}")  # fmt: skip
+                                 f"received lower={lb[k]:g}")
             logmask[int(k)] = True
         self.lower = lb
         self.upper = ub
         self.integer = mask
         self.log = logmask
         tl, tu = np.where(logmask, np.log(np.where(logmask, lb, 1.0)), lb), np.where(
-            logmask, np.log(np.where(logmask, ub, 1.0)), ub)  # fmt: skip
+            logmask, np.log(np.where(logmask, ub, 1.0)), ub)
         self.center = (tu + tl) / 2.0
         self.half = (tu - tl) / 2.0
 

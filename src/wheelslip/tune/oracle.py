@@ -75,7 +75,7 @@ class Oracle:
         """Stable: every manoeuvre's run finished and its torque command does not oscillate
         wildly."""
         return all(p.diverged is None and p.metrics.get("oscillation_index", 0.0)
-                   <= self.oscillation_limit for p in ev.parts)  # fmt: skip
+                   <= self.oscillation_limit for p in ev.parts)
 
     def satisfactory(self, ev: Evaluation) -> bool:
         """Acceptable: feasible and only mildly oscillating on every manoeuvre."""
@@ -135,7 +135,7 @@ ORACLES: dict[str, Oracle] = {
         "slip_rms_error": 0.60, "overshoot_onset_pp": 0.10, "overshoot_mu_change_pp": 0.10,
         "settling_time_s": 0.10, "torque_rate_rms_Nmps": 0.10,
     }),
-}  # fmt: skip
+}
 
 
 def get_oracle(name: str) -> Oracle:
@@ -166,7 +166,7 @@ def run_oracle(session, oracle: Oracle | str, evaluator: Evaluator | None = None
             ma = {**a.stored_metrics(), "score": _finite(oracle.score(a))}
             mb = {**b.stored_metrics(), "score": _finite(oracle.score(b))}
             session.answer(pref, oracle.labels(b), oracle.labels(a) if comp.a_labels is None
-                           else None, source=f"oracle:{oracle.name}", metrics=(ma, mb))  # fmt: skip
+                           else None, source=f"oracle:{oracle.name}", metrics=(ma, mb))
             if progress is not None:
                 progress(comp.k, session.spec.iterations)
         best = session.best
@@ -192,7 +192,7 @@ def _finite(v: float) -> float | None:
 
 #: Metrics reported for the found and the paper's parameters.
 REPORT_METRICS = ("slip_rms_error", "overshoot_onset_pp", "overshoot_mu_change_pp",
-                  "settling_time_s", "torque_rate_rms_Nmps", "oscillation_index")  # fmt: skip
+                  "settling_time_s", "torque_rate_rms_Nmps", "oscillation_index")
 
 
 def reference_point(spec) -> tuple[float, ...]:
@@ -218,7 +218,7 @@ def compare_with_paper(session, oracle: Oracle | str, evaluator: Evaluator) -> d
     names = tuple(session.spec.names)
     pref = o.prefer(paper, found)
     rows = [{"metric": k, "found": found.metrics.get(k), "paper": paper.metrics.get(k)}
-            for k in REPORT_METRICS]  # fmt: skip
+            for k in REPORT_METRICS]
     return {
         "oracle": o.name,
         "iterations": session.spec.iterations,
@@ -271,7 +271,7 @@ def paper_vs_oracle(session_path: str | Path | None = None, *, oracle: str = "en
 
     o = get_oracle(oracle)
     given: dict[str, Any] = dict(iterations=iterations, seed=seed, n_initial=n_initial,
-                 scenario=scenario or DEFAULT_SCENARIO, interface=f"oracle:{o.name}")  # fmt: skip
+                 scenario=scenario or DEFAULT_SCENARIO, interface=f"oracle:{o.name}")
     if config_path is not None:
         given["config_path"] = str(config_path)
     if params:
@@ -280,7 +280,7 @@ def paper_vs_oracle(session_path: str | Path | None = None, *, oracle: str = "en
         ps = parse_params(params)
         check_with_config(ps, given.get("config_path"))
         given.update(names=ps.names, lower=ps.lower, upper=ps.upper, integer=ps.integer,
-                     log=ps.log)  # fmt: skip
+                     log=ps.log)
     if controller is not None:
         given["controller"] = controller
     with tempfile.TemporaryDirectory() as tmp:

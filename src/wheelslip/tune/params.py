@@ -65,7 +65,7 @@ def parse_param(item: str) -> tuple[str, float, float, set[str]]:
     scales = {p.strip() for p in parts[2:]}
     if not scales <= set(SCALES):
         raise TunerError(f"--param {path}: expected scales from {', '.join(SCALES)}, received "
-                         f"{':'.join(parts[2:])!r}")  # fmt: skip
+                         f"{':'.join(parts[2:])!r}")
     try:
         lo, hi = float(parts[0]), float(parts[1])
     except ValueError:
@@ -74,7 +74,7 @@ def parse_param(item: str) -> tuple[str, float, float, set[str]]:
         raise TunerError(f"--param {path}: expected finite LOWER < UPPER, received {lo:g}:{hi:g}")
     if "int" in scales and (lo != round(lo) or hi != round(hi)):
         raise TunerError(f"--param {path}: an :int parameter needs integral bounds, received "
-                         f"{lo:g}:{hi:g}")  # fmt: skip
+                         f"{lo:g}:{hi:g}")
     if "log" in scales and lo <= 0.0:
         raise TunerError(f"--param {path}: a :log parameter needs LOWER > 0, received {lo:g}")
     return short_name(path), lo, hi, scales
@@ -91,7 +91,7 @@ def parse_params(items: Sequence[str]) -> ParamSet:
         name, lo, hi, scales = parse_param(item)
         if name in names:
             raise TunerError(f"--param {config_path(name)}: expected each parameter once, "
-                             f"received it twice")  # fmt: skip
+                             f"received it twice")
         if "int" in scales:
             integer.append(len(names))
         if "log" in scales:
@@ -103,12 +103,12 @@ def parse_params(items: Sequence[str]) -> ParamSet:
 
 
 def overrides(names: Sequence[str], x: Sequence[float],
-              integer: Sequence[int] = ()) -> dict[str, Any]:  # fmt: skip
+              integer: Sequence[int] = ()) -> dict[str, Any]:
     """Nested configuration overrides that put the values ``x`` at the paths of ``names``
     (integer parameters as ``int``)."""
     if len(x) != len(names):
         raise TunerError(f"candidate: expected {len(names)} values ({', '.join(names)}), "
-                         f"received {len(x)}")  # fmt: skip
+                         f"received {len(x)}")
     out: dict[str, Any] = {}
     for i, (name, v) in enumerate(zip(names, x, strict=True)):
         v = float(v)

@@ -24,21 +24,21 @@ LABEL_WORDS = {
     "o": (True, True), "ok": (True, True),
     "n": (True, False), "not acceptable": (True, False),
     "u": (False, False), "unstable": (False, False),
-}  # fmt: skip
+}
 PREF_PROMPT = "Which is better?  [a] A   [b] B   [s] about the same   [q] quit: "
 
 
 def _shade_active(ax, t: np.ndarray, tr: dict) -> None:
     act = tr.get("ctrl_active", np.zeros_like(t)) > 0.5
     ax.fill_between(t, 0, 1, where=act, color="gold", alpha=0.15, lw=0,
-                    transform=ax.get_xaxis_transform())  # fmt: skip
+                    transform=ax.get_xaxis_transform())
 
 
 def _plot_slips(ax, ev: Evaluation, legend: bool = True) -> dict | None:
     """Rear slips and reference (%) of one run on ``ax``; the traces, or None if it diverged."""
     if ev.diverged is not None:
         ax.text(0.5, 0.5, f"diverged:\n{ev.diverged}", ha="center", va="center",
-                transform=ax.transAxes, color="C3", wrap=True)  # fmt: skip
+                transform=ax.transAxes, color="C3", wrap=True)
         return None
     tr = {k: np.asarray(v, dtype=float) for k, v in ev.traces.items()}
     t = tr["t"]
@@ -72,7 +72,7 @@ def plot_pair(ev_a: Evaluation, ev_b: Evaluation, title: str = "", names=("P", "
         ax_s, ax_t, ax_m, ax_x = axes[:4, j]
         ax_x.axis("off")
         ax_s.set_title(f"{tag}: {params}" + (f"\n{ev.scenario}" if n_more else ""),
-                       fontsize=10)  # fmt: skip
+                       fontsize=10)
         for ax, other in zip(axes[4:, j], ev.others, strict=False):
             ax.set_title(other.scenario, fontsize=9)
             _plot_slips(ax, other, legend=False)
@@ -92,9 +92,9 @@ def plot_pair(ev_a: Evaluation, ev_b: Evaluation, title: str = "", names=("P", "
         ax_m.set_ylabel("friction")
         ax_m.set_xlabel("time (s)")
         text = "\n".join(_metric_line(ev, key, label, scale, unit)
-                         for key, label, scale, unit in KEY_METRICS)  # fmt: skip
+                         for key, label, scale, unit in KEY_METRICS)
         ax_x.text(0.0, 1.0, text, transform=ax_x.transAxes, fontsize=8, family="monospace",
-                  va="top")  # fmt: skip
+                  va="top")
     if title:
         fig.suptitle(title)
     return fig
@@ -114,14 +114,14 @@ def open_viewer(path: Path) -> bool:
         return False
     try:
         subprocess.Popen([opener, str(path)], stdout=subprocess.DEVNULL,
-                         stderr=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+                         stderr=subprocess.DEVNULL, start_new_session=True)
     except OSError:
         return False
     return True
 
 
 def _ask(prompt: str, choices: dict, ask: Callable[[str], str], say: Callable[[str], None],
-         default=None):  # fmt: skip
+         default=None):
     while True:
         raw = ask(prompt).strip().lower()
         if not raw and default is not None:
@@ -159,7 +159,7 @@ def run_terminal(loop: TuningLoop, png: str | Path, *, ask: Callable[[str], str]
         while (comp := loop.comparison()) is not None:
             ev_a, ev_b = loop.evaluations()
             fig = plot_pair(ev_a, ev_b, f"{s.path.name}: comparison {comp.k} of "
-                            f"{s.spec.iterations}", s.spec.names)  # fmt: skip
+                            f"{s.spec.iterations}", s.spec.names)
             fig.savefig(png, dpi=90)
             if not opened:
                 opened = open_viewer(png)
@@ -178,16 +178,16 @@ def run_terminal(loop: TuningLoop, png: str | Path, *, ask: Callable[[str], str]
             if comp.a_labels is None:
                 d = default_labels(ev_a)
                 a_lab = _ask(f"A: [o]k, [n]ot acceptable, [u]nstable? [{_labels_text(d)}] ",
-                             LABEL_WORDS, ask, say, default=d)  # fmt: skip
+                             LABEL_WORDS, ask, say, default=d)
             d = default_labels(ev_b)
             b_lab = _ask(f"B: [o]k, [n]ot acceptable, [u]nstable? [{_labels_text(d)}] ",
-                         LABEL_WORDS, ask, say, default=d)  # fmt: skip
+                         LABEL_WORDS, ask, say, default=d)
             loop.answer(pref, b_lab, a_lab, source="person", k=comp.k)
     except (KeyboardInterrupt, EOFError):
         say(f"\nstopped; {s.n_answered} answers saved in {s.path}; run the same command to "
-            f"resume")  # fmt: skip
+            f"resume")
         return False
     best = s.best
     say("session complete: best " + "  ".join(
-        f"{n}={v:.6g}" for n, v in zip(s.spec.names, best, strict=True)))  # fmt: skip
+        f"{n}={v:.6g}" for n, v in zip(s.spec.names, best, strict=True)))
     return True

@@ -22,7 +22,7 @@ from .road import RoadConfig
 def _mu(road: RoadConfig, t: float, s: np.ndarray, side: np.ndarray) -> np.ndarray:
     out = np.empty(4)
     base = (road.mu if road.mu_left is None else road.mu_left,
-            road.mu if road.mu_right is None else road.mu_right)  # fmt: skip
+            road.mu if road.mu_right is None else road.mu_right)
 
     def ramp(z: float, length: float) -> float:
         if length > 0.0:
@@ -42,12 +42,12 @@ def _mu(road: RoadConfig, t: float, s: np.ndarray, side: np.ndarray) -> np.ndarr
 def rhs_reference(
     t: float, x: np.ndarray, u: np.ndarray, vehicle: VehicleConfig, tire_packed: np.ndarray,
     road: RoadConfig,
-) -> tuple[np.ndarray, dict[str, np.ndarray | float]]:  # fmt: skip
+) -> tuple[np.ndarray, dict[str, np.ndarray | float]]:
     """``(dx/dt, outputs)`` with the same state/input layout as :func:`dynamics.rhs`."""
     bd, ae, mo, dl, ls, br, wh = (
         vehicle.body, vehicle.aero, vehicle.motor, vehicle.driveline, vehicle.lsd,
         vehicle.brakes, vehicle.wheels,
-    )  # fmt: skip
+    )
     m, a, b, h, ell = bd.mass, bd.cg_to_front, bd.cg_to_rear, bd.cg_height, bd.wheelbase
     g = GRAVITY
     th = road.grade
@@ -173,5 +173,5 @@ def rhs_reference(
         "kappa": (om * re - vxw) / np.maximum(np.abs(vxw), V_EPS),
         "shaft_torque": t_sh, "lsd_torque": 0.5 * (t_sh[0] - t_sh[1]), "motor_torque": t_act,
         "ax": (fxb.sum() - drag) / m, "ay": fyb.sum() / m,
-    }  # fmt: skip
+    }
     return dx, outs

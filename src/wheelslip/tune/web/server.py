@@ -105,7 +105,7 @@ def check_request(client_ip: str, host_header: str | None, *, bound_host: str, p
         return f"Host header {host_header!r} does not name port {port}"
     if not (host == "localhost" or _is_ip(host) or host == bound_host.lower()):
         return (f"Host header {host_header!r} refused (use http://127.0.0.1:{port}/; other names "
-                f"are refused against DNS rebinding)")  # fmt: skip
+                f"are refused against DNS rebinding)")
     return None
 
 
@@ -128,7 +128,7 @@ def _candidate(session, comp, which: str, loop: TuningLoop, with_runs: bool) -> 
     }
     if which == "a" and comp.a_labels is not None:
         d["labels"] = {"feasible": comp.a_labels[0], "satisfactory": comp.a_labels[1],
-                       "fixed": True}  # fmt: skip
+                       "fixed": True}
     if with_runs:
         ev = loop.evaluator.result(x)
         d.update(_run(ev))
@@ -161,7 +161,7 @@ def state(loop: TuningLoop) -> dict[str, Any]:
         "history": s.history(),
         "convergence": s.convergence(),
         "key_metrics": [list(m) for m in KEY_METRICS],
-    }  # fmt: skip
+    }
     comp = loop.comparison()
     if comp is None:
         out["status"] = "done"
@@ -179,11 +179,11 @@ def _labels_from(obj: Any, where: str) -> tuple[bool, bool] | None:
         return None
     if not isinstance(obj, dict):
         raise TunerError(f"{where}: expected an object with 'unstable' and 'acceptable', "
-                         f"received {obj!r}")  # fmt: skip
+                         f"received {obj!r}")
     unstable, acceptable = obj.get("unstable", False), obj.get("acceptable", True)
     if not isinstance(unstable, bool) or not isinstance(acceptable, bool):
         raise TunerError(f"{where}: 'unstable' and 'acceptable' must be true or false, received "
-                         f"{obj!r}")  # fmt: skip
+                         f"{obj!r}")
     return (not unstable, acceptable and not unstable)
 
 
@@ -205,7 +205,7 @@ class TuneServer(ThreadingHTTPServer):
     allow_reuse_address = True
 
     def __init__(self, loop: TuningLoop, host: str = "127.0.0.1", port: int = 8765, *,
-                 loopback_only: bool | None = None) -> None:  # fmt: skip
+                 loopback_only: bool | None = None) -> None:
         if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
             raise TunerError(f"port: expected an integer in 0..65535, received {port!r}")
         self.loop = loop
@@ -218,7 +218,7 @@ class TuneServer(ThreadingHTTPServer):
             super().__init__((host.strip("[]"), port), _Handler)
         except OSError as err:
             raise TunerError(f"--host/--port: cannot listen on {host}:{port} ({err.strerror})"
-                             ) from None  # fmt: skip
+                             ) from None
         self._thread: threading.Thread | None = None
 
     @property
@@ -245,12 +245,12 @@ class TuneServer(ThreadingHTTPServer):
         if isinstance(err, ConnectionError | TimeoutError):
             return
         print(f"warning: tuning page request from {client_address[0]} failed: "
-              f"{type(err).__name__}: {err}", file=sys.stderr)  # fmt: skip
+              f"{type(err).__name__}: {err}", file=sys.stderr)
 
     def start(self) -> TuneServer:
         """Serve in a background thread; returns self."""
         self._thread = threading.Thread(target=self.serve_forever, args=(0.1,), name="tune-web",
-                                        daemon=True)  # fmt: skip
+                                        daemon=True)
         self._thread.start()
         return self
 
@@ -288,7 +288,7 @@ class _Handler(BaseHTTPRequestHandler):
     def _refused(self) -> bool:
         why = check_request(self.client_address[0], self.headers.get("Host"),
                             bound_host=self.server.bound_host, port=self.server.port,
-                            loopback_only=self.server.loopback_only)  # fmt: skip
+                            loopback_only=self.server.loopback_only)
         if why is not None:
             self._error(HTTPStatus.FORBIDDEN, why)
             return True
@@ -341,7 +341,7 @@ class _Handler(BaseHTTPRequestHandler):
             self._error(HTTPStatus.NOT_FOUND, f"no such endpoint {path!r}")
             return
         if not secrets.compare_digest(self.headers.get("X-Wheelslip-Token", ""),
-                                      self.server.token):  # fmt: skip
+                                      self.server.token):
             self._error(HTTPStatus.FORBIDDEN, "missing or stale X-Wheelslip-Token: reload the page")
             return
         origin = self.headers.get("Origin")
@@ -372,7 +372,7 @@ class _Handler(BaseHTTPRequestHandler):
             if isinstance(k, bool) or not isinstance(k, int):
                 raise TunerError(f"k: expected the comparison number, received {k!r}")
             loop.answer(body.get("pref"), _labels_from(body.get("b"), "b"),
-                        _labels_from(body.get("a"), "a"), source="person", k=k)  # fmt: skip
+                        _labels_from(body.get("a"), "a"), source="person", k=k)
         except SessionError as err:
             self._error(HTTPStatus.CONFLICT, str(err))
             return
