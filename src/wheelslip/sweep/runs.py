@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import tomli_w
+from pydantic import ValidationError
 
 from ..config import config_hash, deep_merge
 from ..errors import ConfigError, SimulationDiverged
@@ -65,14 +66,14 @@ class Run:
 
 
 def run_key(cfg: Config, scenario: str, controller: str, seed: int, duration: float | None,
-            faults: FaultsConfig) -> str:  # fmt: skip
+            faults: FaultsConfig) -> str:
     """Short hash (16 hex digits) of everything that determines a run's result."""
     return _digest({
         "config": config_hash(cfg),
         "controller_set": cfg.controller.model_dump(mode="json", exclude_unset=True),
         "scenario": scenario, "controller": controller, "seed": seed, "duration": duration,
         "faults": faults.model_dump(mode="json"),
-    })[:16]  # fmt: skip
+    })[:16]
 
 
 def resolve(spec: SweepSpec, point: dict[str, Any]) -> tuple[Config, FaultsConfig]:
@@ -90,20 +91,20 @@ def resolve(spec: SweepSpec, point: dict[str, Any]) -> tuple[Config, FaultsConfi
         else:
             _set_path(cfg_over, path, val)
     over = deep_merge(spec.base, cfg_over)
-    path = spec.config_path()
-    base = load_config(path, overrides={k: v for k, v in spec.base.items() if k != "road"})
+    cfg_path = spec.config_path()
+    base = load_config(cfg_path, overrides={k: v for k, v in spec.base.items() if k != "road"})
     road = base.road.model_dump() if base.road is not None else dict(sc.road)
     over["road"] = deep_merge(road, over.get("road", {}))
     where = f"{spec.source}: run {json.dumps(point)}" if point else spec.source
     try:
-        cfg = load_config(path, overrides=over)
+        cfg = load_config(cfg_path, overrides=over)
         faults = FaultsConfig.model_validate(fault_over)
     except ConfigError as err:
         raise ConfigError(f"{where}: {err}") from None
-    except ValueError as err:  # pydantic ValidationError of the faults
+    except ValidationError as err:
         from ..config import format_validation_error
 
-        raise ConfigError(f"{where}: faults: {format_validation_error(err)}") from None  # type: ignore[arg-type]
+        raise ConfigError(f"{where}: faults: {format_validation_error(err)}") from None
     return normalise(cfg), faults
 
 
@@ -123,7 +124,7 @@ def plan_runs(spec: SweepSpec) -> list[Run]:
                 "controller_set": cfg0.controller.model_dump(mode="json", exclude_unset=True),
                 "scenario": sw.scenario, "duration": sw.duration,
                 "faults": faults.model_dump(mode="json"), "repeat": rep,
-            })  # fmt: skip
+            })
             seed = int(cond[:8], 16)
             sim = cfg0.simulation.model_copy(update={"seed": seed})
             cfg = cfg0.model_copy(update={"simulation": sim})
@@ -133,7 +134,7 @@ def plan_runs(spec: SweepSpec) -> list[Run]:
                     continue
                 seen.add(key)
                 runs.append(Run(key, sw.scenario, ctrl, seed, sw.duration, cfg, faults,
-                                dict(point), rep))  # fmt: skip
+                                dict(point), rep))
     return runs
 
 
@@ -142,9 +143,9 @@ def simulate_run(run: Run):
     from ..sim.runner import simulate
 
     sc = with_faults(get_scenario(run.scenario), run.faults, run.seed,
-                     run.config.vehicle.sensors.wheel_radius)  # fmt: skip
+                     run.config.vehicle.sensors.wheel_radius)
     return simulate(sc, controller=run.controller, config=run.config, seed=run.seed,
-                    duration=run.duration)  # fmt: skip
+                    duration=run.duration)
 
 
 def execute_run(run: Run) -> dict[str, Any]:
@@ -166,7 +167,7 @@ def execute_run(run: Run) -> dict[str, Any]:
     except Exception as err:  # noqa: BLE001 - a sweep records every failure and goes on
         status, error = "failed", f"{type(err).__name__}: {err}"
     return {"key": run.key, "status": status, "error": error, "metrics": metrics,
-            "elapsed_s": time.perf_counter() - t0}  # fmt: skip
+            "elapsed_s": time.perf_counter() - t0}
 
 
 def config_toml(cfg: Config) -> dict[str, Any]:
@@ -187,7 +188,7 @@ def write_run_config(run: Run, path: str | Path) -> Path:
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     head = (f"# wheelslip sweep run {run.key}: {run.scenario}, controller {run.controller}, "
-            f"seed {run.seed}\n# swept values: {json.dumps(run.params)}\n")  # fmt: skip
+            f"seed {run.seed}\n# swept values: {json.dumps(run.params)}\n")
     if run.faults.active:
         head += f"# faults (not part of this file): {json.dumps(run.faults.model_dump())}\n"
     p.write_text(head + tomli_w.dumps(config_toml(run.config)))

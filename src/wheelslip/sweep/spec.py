@@ -132,20 +132,26 @@ class ParameterSpec(StrictModel):
 
     def draw(self, rng: np.random.Generator, n: int) -> list[Any]:
         """``n`` random values (plain Python numbers or the ``choice`` entries)."""
-        kind = self.kind
-        if kind == "uniform":
-            lo, hi = self.uniform  # type: ignore[misc]
+        if self.uniform is not None:  # exactly one kind is given (_one_kind)
+            lo, hi = self.uniform
             return [float(x) for x in rng.uniform(lo, hi, n)]
-        if kind == "loguniform":
-            lo, hi = self.loguniform  # type: ignore[misc]
+        if self.loguniform is not None:
+            lo, hi = self.loguniform
             return [float(x) for x in np.exp(rng.uniform(math.log(lo), math.log(hi), n))]
-        if kind == "randint":
-            lo, hi = self.randint  # type: ignore[misc]
-            return [int(x) for x in rng.integers(lo, hi, n, endpoint=True)]
-        if kind == "choice":
-            idx = rng.integers(0, len(self.choice), n)  # type: ignore[arg-type]
-            return [self.choice[int(i)] for i in idx]  # type: ignore[index]
-        raise ValueError(f"{kind} is not a random draw")
+        if self.randint is not None:
+            ilo, ihi = self.randint
+            return [int(x) for x in rng.integers(ilo, ihi, n, endpoint=True)]
+        if self.choice is not None:
+            idx = rng.integers(0, len(self.choice), n)
+            return [self.choice[int(i)] for i in idx]
+        raise ValueError(f"{self.kind} is not a random draw")
+
+    @property
+    def grid(self) -> list[Any]:
+        """The ``values`` of a grid parameter."""
+        if self.values is None:
+            raise ValueError(f"{self.kind} is a random draw, not a 'values' grid")
+        return self.values
 
 
 class SweepSpec(StrictModel):
@@ -185,7 +191,7 @@ class SweepSpec(StrictModel):
     def points(self) -> list[dict[str, Any]]:
         """Every parameter point (dotted path -> value): grid product x joint random draws."""
         grid = self.grid_parameters
-        combos = list(product(*(self.parameters[k].values for k in grid))) if grid else [()]
+        combos = list(product(*(self.parameters[k].grid for k in grid))) if grid else [()]
         rand = self.random_parameters
         n = self.n_samples
         draws = {
@@ -243,7 +249,7 @@ def check_parameter_path(path: str) -> None:
         if part not in fields or part == "base_dir":
             names = ", ".join(k for k in fields if k != "base_dir")
             raise ValueError(f"{where or 'the configuration'} has no field {part!r} "
-                             f"(expected one of: {names})")  # fmt: skip
+                             f"(expected one of: {names})")
         model = _submodel(fields[part].annotation)
         where = f"{where}.{part}" if where else part
     if model is not None:
@@ -284,7 +290,7 @@ def parse_sweep(data: dict[str, Any], source: str = "<memory>", base_dir: str = 
     unknown = set(data) - {"sweep", "parameters", "base", "faults"}
     if unknown:
         raise ConfigError(f"{source}: unknown section {sorted(unknown)[0]!r} "
-                          f"(expected: sweep, parameters, base, faults)")  # fmt: skip
+                          f"(expected: sweep, parameters, base, faults)")
     params = data.get("parameters", {})
     if not isinstance(params, dict):
         raise ConfigError(f"{source}: parameters: expected a table, got {params!r}")
@@ -302,15 +308,15 @@ def parse_sweep(data: dict[str, Any], source: str = "<memory>", base_dir: str = 
     data["parameters"] = flat
     spec = validate(SweepSpec, {**data, "source": source, "base_dir": base_dir}, source)
     rand = spec.random_parameters
-    ns = {spec.parameters[k].n for k in rand} - {None}
+    ns = {n for k in rand if (n := spec.parameters[k].n) is not None}
     if spec.sweep.samples is not None:
         ns.add(spec.sweep.samples)
     if len(ns) > 1:
         raise ConfigError(f"{source}: random parameters: expected one number of draws "
-                          f"(sweep.samples or n), got {sorted(ns)}")  # fmt: skip
+                          f"(sweep.samples or n), got {sorted(ns)}")
     if rand and not ns:
         raise ConfigError(f"{source}: sweep.samples: expected the number of random draws for "
-                          f"{', '.join(rand)}, got none")  # fmt: skip
+                          f"{', '.join(rand)}, got none")
     if rand and spec.sweep.samples is None:
         sweep = spec.sweep.model_copy(update={"samples": ns.pop()})
         spec = spec.model_copy(update={"sweep": sweep})
