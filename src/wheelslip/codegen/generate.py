@@ -106,7 +106,7 @@ def _constants(
     :class:`~wheelslip.control.stack.StackParams` (``"esc.b0"``), which the translator uses."""
     est = p.estimator
     search = cfg.esc if est != EST_SMC else cfg.smc
-    groups: list[tuple[str, list[tuple[str, float | int, str]]]] = [
+    groups: list[tuple[str, list[tuple[str, float | int | str, str]]]] = [
         ("supervisor and slip estimation", [
             ("TS", "sup.Ts", "sample time (s)"),
             ("RADIUS", "sup.radius", "fixed rear wheel radius (m)"),

@@ -212,9 +212,10 @@ class _Function:
             raise TranslationError(f"{self.name}: no Python source to translate ({err})") from None
         self.offset = first - 1
         src = textwrap.dedent("".join(lines))
-        self.tree = ast.parse(src).body[0]
-        if not isinstance(self.tree, ast.FunctionDef):
+        tree = ast.parse(src).body[0]
+        if not isinstance(tree, ast.FunctionDef):
             raise TranslationError(f"{self.name}: expected a function definition")
+        self.tree: ast.FunctionDef = tree
         self.comments: dict[int, str] = {}
         try:
             for tok in tokenize.generate_tokens(io.StringIO(src).readline):

@@ -9,7 +9,8 @@ within the torque limits).
 state is a tree of slot dataclasses updated in place (as the exported C does with its struct) and
 returned. Its scalar core :func:`stack_step` and the block functions it calls are the one source
 of the controller's maths: the exported C is translated from them (:mod:`wheelslip.codegen.
-translate`), so they stay in that subset (scalar float code, no tuples, no loops but ``range``). :class:`SlipControlStack` is the thin class shell with ``reset()`` / ``step()``; setting
+translate`), so they stay in that subset (scalar float code, no tuples, no loops but
+``range``). :class:`SlipControlStack` is the thin class shell with ``reset()`` / ``step()``; setting
 ``controller.config`` (or :meth:`~SlipControlStack.set_lateral_map`) recompiles the run-time
 parameters before the next step, recomputing the MPC gain only when P, Q, R, N or the model change.
 """
@@ -158,7 +159,8 @@ def stack_step(
         return bad_input(sup, req, sp)
     sup.fault_count = 0
     u_last = sup.u_prev  # the torque commanded last sample (the bumpless start rewrites u_prev)
-    vx = speed_update(state.speed, w, ax, sup.u_prev, brake, vx, p.speed)
+    # w: the four wheel speeds as a list (an array in the C), typed as a 4-tuple in speed_update
+    vx = speed_update(state.speed, w, ax, sup.u_prev, brake, vx, p.speed)  # type: ignore[arg-type]
     state.vx = vx
     if not sup.have_prev:
         state.mpc.wl_prev = wl
@@ -215,7 +217,7 @@ def stack_step(
     # --- tracking controller (its memory is updated every sample, also while inactive)
     if p.use_mpc:
         rv = slip_velocity_reference_scalar(kref, vx)
-        du = mpc_update(state.mpc, wl, wr, vx, rv, rv, p.mpc)
+        du = mpc_update(state.mpc, wl, wr, vx, rv, rv, p.mpc)  # type: ignore[arg-type]  # set when use_mpc
         v = sup.u_prev + du
     else:
         state.mpc.wl_prev = wl
@@ -237,7 +239,7 @@ def stack_step(
     else:
         u = clip(driver_torque(req, sp), lo, hi)
     if p.use_mpc:
-        mpc_actuator(state.mpc, u - u_last, p.mpc)
+        mpc_actuator(state.mpc, u - u_last, p.mpc)  # type: ignore[arg-type]  # set when use_mpc
     sup.active = active
     sup.mode = MODE_ACTIVE if active else MODE_DRIVER
     sup.u_prev = u
