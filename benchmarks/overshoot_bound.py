@@ -4,8 +4,9 @@ The plant is the default car in ``paper-braking-mu-drop`` (regenerative braking,
 ``t_drop``). The fixed-reference MPC runs until the first ECU sample that can see the drop; from
 there, instead of any feedback law, an open-loop torque profile chosen with knowledge of the future
 (the motor torque ``T1`` for ``d1`` seconds, then ``T2``) is commanded for 60 ms. The smallest peak
-over that grid, ``T1`` up to the motor's full drive torque, bounds what feedback can do from the same
-sample through the same actuator path (transport delay, motor lag, half shafts). Usage::
+over that grid (``T1`` up to the motor's full drive torque, the most any law can command) is what
+feedback can at best reach from the same sample through the same actuator path (transport delay,
+motor lag, half shafts). Usage::
 
     python benchmarks/overshoot_bound.py            # default car
     python benchmarks/overshoot_bound.py --config my_car.toml
