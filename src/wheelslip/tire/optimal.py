@@ -6,16 +6,56 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import minimize_scalar
 
 from ..errors import ConfigError
 from ..slip import iso_to_driving
-from .kernel import combined_forces
+from .coefficients import LMUX, LMUY
+from .kernel import combined_forces_array
 from .magic_formula import MagicFormula52
 
-#: Search range of |kappa_iso| (-): the grid that brackets the peak, then a bounded Brent search.
+#: Search range of |kappa_iso| (-): a grid brackets the peak, a golden-section search refines it.
 KAPPA_MAX = 1.0
 _N_GRID = 201
+_XATOL = 1e-9  #: width of the final bracket (-)
+_GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
+
+
+def _fx(p, fz, kappa, alpha, gamma, vx) -> np.ndarray:
+    """Combined-slip Fx (N) of equal-length 1-D arrays, one kernel call."""
+    fx = np.empty(fz.shape)
+    combined_forces_array(p, fz, kappa, alpha, gamma, vx, fx, np.empty(fz.shape))
+    return fx
+
+
+def _peak(p, sign, grid, fz, alpha, gamma, vx) -> tuple[np.ndarray, np.ndarray]:
+    """``(kappa_iso, fx)`` at the peak of ``sign * Fx`` over ``sign * grid``, every point at once.
+
+    The grid's best point and its neighbours bracket the peak; a golden-section search, run on
+    all points together (one kernel call per step instead of one scipy search per point: the
+    sweep's metrics spent 80 % of a run here), shrinks each bracket to ``_XATOL``."""
+    n, m = fz.size, grid.size
+    rep = [np.repeat(x, m) for x in (fz, alpha, gamma, vx)]
+    vals = sign * _fx(p, rep[0], sign * np.tile(grid, n), *rep[1:]).reshape(n, m)
+    i = np.argmax(vals, axis=1)
+    best_k, best_f = grid[i], vals[np.arange(n), i]
+    lo, hi = grid[np.maximum(i - 1, 0)], grid[np.minimum(i + 1, m - 1)]
+    c = hi - _GOLDEN * (hi - lo)
+    d = lo + _GOLDEN * (hi - lo)
+    fc = sign * _fx(p, fz, sign * c, alpha, gamma, vx)
+    fd = sign * _fx(p, fz, sign * d, alpha, gamma, vx)
+    steps = int(np.ceil(np.log(_XATOL / (2.0 * KAPPA_MAX / (m - 1))) / np.log(_GOLDEN)))
+    for _ in range(max(steps, 0)):
+        left = fc > fd  # the peak lies in [lo, d]
+        hi = np.where(left, d, hi)
+        lo = np.where(left, lo, c)
+        new = np.where(left, hi - _GOLDEN * (hi - lo), lo + _GOLDEN * (hi - lo))
+        fnew = sign * _fx(p, fz, sign * new, alpha, gamma, vx)
+        c, d, fc, fd = (np.where(left, new, d), np.where(left, c, new),
+                        np.where(left, fnew, fd), np.where(left, fc, fnew))
+    k = 0.5 * (lo + hi)
+    f = sign * _fx(p, fz, sign * k, alpha, gamma, vx)
+    better = f >= best_f
+    return sign * np.where(better, k, best_k), sign * np.where(better, f, best_f)
 
 
 @dataclass(frozen=True)
@@ -75,29 +115,20 @@ def optimal_slip(
     if np.any(~(mu >= 0)):
         raise ConfigError(f"optimal_slip: mu: expected >= 0, got {mu[~(mu >= 0)].flat[0]!r}")
     base = tire.packed
-    from .coefficients import LMUX, LMUY
 
     sign = -1.0 if braking else 1.0
     grid = np.linspace(0.0, KAPPA_MAX, _N_GRID)
-    k_opt = np.empty(fz.shape)
-    f_opt = np.empty(fz.shape)
-    for idx in np.ndindex(fz.shape):
+    flat = [a.ravel() for a in (fz, mu, alpha, gamma, vx)]
+    k_opt = np.empty(fz.size)
+    f_opt = np.empty(fz.size)
+    for mu_v in np.unique(flat[1]):  # one coefficient set per road friction
+        sel = np.flatnonzero(flat[1] == mu_v)
         p = base.copy()
-        p[LMUX] = base[LMUX] * mu[idx]
-        p[LMUY] = base[LMUY] * mu[idx]
-        args = (fz[idx], alpha[idx], gamma[idx], vx[idx])
-
-        def neg(k, p=p, args=args):
-            return -sign * combined_forces(p, args[0], sign * k, args[1], args[2], args[3])[0]
-
-        vals = np.array([neg(k) for k in grid])
-        i = int(np.argmin(vals))
-        lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, _N_GRID - 1)]
-        res = minimize_scalar(
-            neg, bounds=(lo, hi), method="bounded", options={"xatol": 1e-9, "maxiter": 500}
-        )
-        k, fval = (res.x, res.fun) if res.fun <= vals[i] else (grid[i], vals[i])
-        k_opt[idx] = sign * k
-        f_opt[idx] = -sign * fval
+        p[LMUX] = base[LMUX] * mu_v
+        p[LMUY] = base[LMUY] * mu_v
+        load, a_s, g_s, v_s = (flat[j][sel] for j in (0, 2, 3, 4))
+        k_opt[sel], f_opt[sel] = _peak(p, sign, grid, load, a_s, g_s, v_s)
+    k_opt = k_opt.reshape(fz.shape)
+    f_opt = f_opt.reshape(fz.shape)
     kappa_paper = iso_to_driving(k_opt) if not braking else k_opt.copy()
     return OptimalSlip(kappa_iso=k_opt, kappa_paper=np.asarray(kappa_paper), fx_peak=f_opt)
