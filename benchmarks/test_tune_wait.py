@@ -7,8 +7,7 @@ Run with ``pytest benchmarks/test_tune_wait.py -m slow -s``; the issue asks for 
 from __future__ import annotations
 
 import pytest
-
-from wheelslip.tune.evaluate import measure_comparison_wait
+from tune_wait import measure_comparison_wait
 
 
 @pytest.mark.slow

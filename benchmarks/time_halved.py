@@ -22,6 +22,7 @@ import numpy as np
 from wheelslip.tune.oracle import get_oracle, run_oracle
 from wheelslip.tune.params import parse_params
 from wheelslip.tune.session import TuningSession
+from wheelslip.tune.session_plots import convergence
 
 PARAMS = ("controller.mpc.Q=1:1000", "controller.esc.gain=10:300:log",
           "controller.esc.amplitude=0.002:0.01:log", "controller.lateral.a_kappa=0:4",
@@ -38,7 +39,7 @@ def best_scores(seed: int, duration: float, **options) -> list[float]:
                                 scenario=SCENARIOS[0], extra_scenarios=SCENARIOS[1:],
                                 duration=duration, iterations=50, **options) as s:  # fmt: skip
             run_oracle(s, get_oracle("engineer"))
-            return [float(v) for v in s.convergence()["score"]]
+            return [float(v) for v in convergence(s)["score"]]
 
 
 def reached(scores: list[float], target: float, tie: float) -> int | None:

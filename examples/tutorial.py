@@ -53,7 +53,7 @@ print("3.", summary_line(r, compute_metrics(r, fs)))
 #    wheelslip tune --oracle engineer --iterations 4 --session OUT/tuning.sqlite
 #    wheelslip tune-export OUT/tuning.sqlite --out OUT/tuning/     (best.toml for the ECU)
 from wheelslip.tune.oracle import format_comparison, paper_vs_oracle  # noqa: E402
-from wheelslip.tune.session import export_session  # noqa: E402
+from wheelslip.tune.session_export import export_session  # noqa: E402
 
 session = OUT / "tuning.sqlite"
 result = paper_vs_oracle(session, iterations=4, n_initial=3, seed=0)

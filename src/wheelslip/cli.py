@@ -373,10 +373,11 @@ def export_c(
               "its configuration)")  # fmt: skip
     if session is not None:
         from .tune.session import open_session
+        from .tune.session_export import best_config_data
 
         paths.input_file(session, "--session", "a tuning session file")
         with open_session(session) as s:
-            data = s.best_config_data()
+            data = best_config_data(s)
             tuned = s.meta.get("controller")
         if controller is None and tuned in EXPORTABLE:
             controller = tuned  # the controller the session tuned (e.g. a pid-smc baseline)
@@ -717,6 +718,7 @@ def tire_fit(
     loss); write OUT, a report (RMS per load, data beside the fitted curves) and one line."""
     from .errors import ConfigError
     from .tire import load, load_default
+    from .tire import save as save_tir
     from .tire.columns import load_column_map
     from .tire.fit import as_version, fit_tire
     from .tire.fitreport import summary_line, write_fit_report
@@ -744,7 +746,7 @@ def tire_fit(
                 cb((order[stage] + frac) / len(names))
 
         res = fit_tire(tire0, meas, stages=names, rescale=rescale, progress=progress)
-    res.tire.to_tir(out)
+    save_tir(res.tire, out)
     rep, written = write_fit_report(res, meas, rep_dir, out, plots=plots)
     if as_json:
         payload = json.loads(written[1].read_text(encoding="utf-8"))

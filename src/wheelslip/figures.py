@@ -9,6 +9,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from .plots import _STYLE as WHEEL_STYLE  # (importing plots sets the Agg backend)
+from .rules import ESC_BAND
 from .sim.config import Config
 from .sim.metrics import paper_kappa
 from .sim.result import SimResult
@@ -63,7 +64,7 @@ def fig_operating_points(runs: dict[str, SimResult], cfg: Config) -> Figure:
         mu_road = float(np.median(res["mu_RL"]))
         fz_ref = float(np.median(fz_all)) if fz_all.size else 3000.0
         k_iso = np.linspace(-0.2, 0.2, 801)
-        f = tire.with_scaling(LMUX=tire["LMUX"] * mu_road, LMUY=tire["LMUY"] * mu_road).forces(
+        f = tire.on_road(mu_road).forces(
             fz_ref, k_iso, 0.0
         )
         k_pap = np.where(k_iso > 0, k_iso / (1 + k_iso), k_iso)
@@ -97,7 +98,8 @@ def fig_esc_estimate(runs: dict[str, SimResult], cfg: Config | None = None) -> F
     from .sim.esc_truth import true_optimal_slip
 
     fig, ax = plt.subplots(figsize=(10, 3.8))
-    ax.axhspan(4.4 - 0.25, 4.4 + 0.25, color="0.9", label="paper's band: 4.4 % +- 0.25 %")
+    band = 100.0 * ESC_BAND
+    ax.axhspan(4.4 - band, 4.4 + band, color="0.9", label=f"paper's band: 4.4 % +- {band:g} %")
     order = sorted(runs, key=lambda n: not n.endswith("smc"))  # sliding mode first (behind)
     for i, name in enumerate(order):
         res = runs[name]

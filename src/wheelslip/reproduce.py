@@ -17,6 +17,7 @@ import numpy as np
 
 from .config import deep_merge, validate
 from .control.config import ControllerConfig
+from .rules import PAPER_N, PAPER_P, PAPER_PQN, PAPER_Q
 from .sim.config import Config, load_config
 from .sim.metrics import compute_metrics
 from .sim.result import SimResult
@@ -58,8 +59,10 @@ PAPER = {
     "esc_kappa_opt_pct": 4.4,
     "esc_start_pct": 3.0,
     "esc_phases_to_0p25": 4,  # "after just two braking and two acceleration cycles"
-    "tuned_P_Q_N": (250, 250, 1450),
+    "tuned_P_Q_N": (int(PAPER_P), int(PAPER_Q), PAPER_N),
 }
+#: The paper's tuned P, Q, N as the tables show them ("250, 250, 1450").
+PAPER_PQN_TEXT = ", ".join(f"{v:g}" for v in PAPER_PQN)
 
 
 def run_all(
@@ -150,7 +153,7 @@ def summarise(results: dict[tuple[str, str], SimResult], cfg: Config) -> dict[st
             _r(m.get("overshoot_mu_change_pp")),
         )
     mpc = cfg.controller.mpc
-    row("MPC parameters P, Q, N", "250, 250, 1450", f"{mpc.P:g}, {mpc.Q:g}, {mpc.N}")
+    row("MPC parameters P, Q, N", PAPER_PQN_TEXT, f"{mpc.P:g}, {mpc.Q:g}, {mpc.N}")
     spread = {c: operating_spread(results[("paper-esc-cycles", c)]) for c in CONTROLLERS}
     return {"metrics": metrics, "rows": rows, "spread": spread}
 
@@ -289,7 +292,7 @@ def tuning_rows(result: dict[str, Any]) -> list[dict[str, Any]]:
         {
             "metric": f"C-GLISp with oracle {result['oracle']!r}, {result['iterations']} "
             "comparisons: P, Q, N",
-            "paper": "250, 250, 1450",
+            "paper": PAPER_PQN_TEXT,
             "ours": f"{f['P']:.0f}, {f['Q']:.0f}, {f['N']:.0f}",
             "note": "",
         }
@@ -393,11 +396,12 @@ def reproduce(
         summary["baseline_tuning"] = base
         summary["rows"] += baseline_rows(result, base)
         from .tune.session import TuningSession
+        from .tune.session_plots import plot_landscape
 
         for f, name in ((session, "fig_tuning_landscape.png"),
                         (base_session, "fig_baseline_landscape.png")):  # fmt: skip
             with TuningSession.open(f) as s:
-                s.plot_landscape(out / name)
+                plot_landscape(s, out / name)
     figures.save_paper_figures(results, cfg, out)
     (out / "summary.json").write_text(
         json.dumps(summary, indent=2, sort_keys=True, default=str) + "\n"

@@ -14,6 +14,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .rules import SLIP_CLAMP, SPUN_ISO_SLIP
+
 #: Speeds below this (m/s) are treated as this value in denominators to keep slip finite.
 V_EPS = 0.1
 
@@ -59,7 +61,7 @@ def slip_velocity_reference(kappa_ref: ArrayLike, vx: ArrayLike) -> np.ndarray:
     """
     k = np.asarray(kappa_ref, dtype=float)
     vx = np.asarray(vx, dtype=float)
-    return np.where(k > 0, k * vx / (1.0 - np.clip(k, None, 0.99)), k * vx)
+    return np.where(k > 0, k * vx / (1.0 - np.clip(k, None, SLIP_CLAMP)), k * vx)
 
 
 # --- Scalar versions for controller hot paths (plain floats, no numpy allocation; the exported C
@@ -85,12 +87,14 @@ def iso_to_driving_scalar(kappa_iso: float) -> float:
 
 
 def driving_to_iso_scalar(kappa_driving: float) -> float:
-    """Scalar :func:`driving_to_iso` (-), for a driving slip below 0.99 (99 above: a spun wheel)."""
-    return kappa_driving / (1.0 - kappa_driving) if kappa_driving < 0.99 else 99.0
+    """Scalar :func:`driving_to_iso` (-), for a driving slip below
+    :data:`~wheelslip.rules.SLIP_CLAMP` (:data:`~wheelslip.rules.SPUN_ISO_SLIP` above: a spun
+    wheel)."""
+    return kappa_driving / (1.0 - kappa_driving) if kappa_driving < SLIP_CLAMP else SPUN_ISO_SLIP
 
 
 def slip_velocity_reference_scalar(kappa_ref: float, vx: float) -> float:
     """Scalar :func:`slip_velocity_reference` (m/s) from a signed slip reference (paper defs)."""
     if kappa_ref > 0.0:
-        return kappa_ref * vx / (1.0 - (kappa_ref if kappa_ref < 0.99 else 0.99))
+        return kappa_ref * vx / (1.0 - (kappa_ref if kappa_ref < SLIP_CLAMP else SLIP_CLAMP))
     return kappa_ref * vx

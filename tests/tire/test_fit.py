@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from wheelslip.cli import app
 from wheelslip.errors import MeasurementError
-from wheelslip.tire import default_tire_path, load, load_default
+from wheelslip.tire import default_tire_path, load, load_default, save
 from wheelslip.tire.fit import fit_tire
 from wheelslip.tire.measured import Measurements, read_measurements, write_measurements
 
@@ -110,7 +110,7 @@ def test_far_start_reaches_the_noise_level(mf61):
 def test_reported_rms_equals_the_written_file(mf61, tmp_path):
     data = _rig_data(mf61, [4000.0, 8000.0], noise=0.003)
     res = fit_tire(_start(mf61, 0.9), data)
-    res.tire.to_tir(tmp_path / "f.tir")
+    save(res.tire, tmp_path / "f.tir")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         back = load(tmp_path / "f.tir")
@@ -199,7 +199,7 @@ def test_cli_fit_writes_a_better_tire(tmp_path):
     truth = load_default()
     write_measurements(_rig_data(truth, [2500.0, 5000.0], noise=0.002), tmp_path / "m.csv")
     start = tmp_path / "start.tir"
-    _start(truth, 0.85).to_tir(start)
+    save(_start(truth, 0.85), start)
     out = tmp_path / "fit" / "fitted.tir"
     res = runner.invoke(app, ["tire", "fit", str(tmp_path / "m.csv"), "--start", str(start),
                               "--out", str(out), "--json"])  # fmt: skip

@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 
 from wheelslip.cli import app
 from wheelslip.errors import MeasurementError
-from wheelslip.tire import load, load_default
+from wheelslip.tire import load, load_default, save
 from wheelslip.tire.fit import as_version, fit_tire
 from wheelslip.tire.fitreport import fit_report, write_fit_report
 from wheelslip.tire.measured import Measurements, write_measurements
@@ -144,7 +144,7 @@ def test_as_version_keeps_the_shared_physics(mf61, tmp_path):
     assert back.version == "5.2" and back["PDX1"] == mf61["PDX1"] and back["PKY1"] == mf61["PKY1"]
     assert as_version(slick, 52) is slick
     for t, name in ((six, "six.tir"), (back, "five.tir")):  # both write valid, equal files
-        t.to_tir(tmp_path / name)
+        save(t, tmp_path / name)
         assert load(tmp_path / name) == t
     with pytest.raises(MeasurementError, match="--fittyp: expected 52 or 61"):
         as_version(slick, 7)

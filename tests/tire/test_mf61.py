@@ -12,7 +12,7 @@ import pytest
 from tire_cases import make_tire
 
 from wheelslip.errors import ConfigError, TireFileError
-from wheelslip.tire import MagicFormula52, MagicFormula61, load, optimal_slip
+from wheelslip.tire import MagicFormula52, MagicFormula61, load, optimal_slip, save
 from wheelslip.tire import coefficients as C
 from wheelslip.tire import kernel as K
 
@@ -363,7 +363,7 @@ def test_scaling_factors_are_those_of_the_version(mf61, rich_tire):
 def test_mf61_round_trip_writes_only_its_version(mf61, tmp_path):
     t = _rich61(mf61)
     out = tmp_path / "rt.tir"
-    t.to_tir(out)
+    save(t, out)
     text = out.read_text()
     back = load(out)
     assert type(back) is MagicFormula61 and back == t
@@ -372,7 +372,7 @@ def test_mf61_round_trip_writes_only_its_version(mf61, tmp_path):
         assert not re.search(rf"^{key}\s*=", text, re.M), key
     assert re.search(r"^PPY5\s*=", text, re.M) and re.search(r"^FITTYP\s*=\s*61", text, re.M)
     t52 = make_tire()
-    t52.to_tir(tmp_path / "rt52.tir")
+    save(t52, tmp_path / "rt52.tir")
     text52 = (tmp_path / "rt52.tir").read_text()
     assert not re.search(r"^(PPX1|NOMPRES|LKYC)\s*=", text52, re.M)
     assert load(tmp_path / "rt52.tir") == t52
@@ -381,9 +381,9 @@ def test_mf61_round_trip_writes_only_its_version(mf61, tmp_path):
 def test_mf52_class_reads_any_version_mf61_class_only_mf6(shared_tires, mf61):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        assert isinstance(MagicFormula52.from_tir(shared_tires / MF61_FILE), MagicFormula61)
+        assert isinstance(load(shared_tires / MF61_FILE), MagicFormula61)
     with pytest.raises(TireFileError, match=r"FITTYP = 6: 6 is MF 5.2.*load\(\)"):
-        MagicFormula61.from_tir(shared_tires / "MagicFormula52_Paramerters.tir")
+        load(shared_tires / "MagicFormula52_Paramerters.tir", MagicFormula61)
     with pytest.raises(TireFileError, match=r"FITTYP: 61 is MF 6.1.*load\(\)"):
         MagicFormula52(dict(mf61.coefficients), _warn=False)
 

@@ -9,11 +9,12 @@ from importlib import resources
 
 import numpy as np
 import pytest
+from test_tire_equations import _hand_mf52
 from tire_cases import RICH_SCALING, make_tire
 
 from wheelslip.slip import iso_to_driving
-from wheelslip.tire import MagicFormula52, load_default, optimal_slip
 from wheelslip.tire import kernel as K
+from wheelslip.tire import load, load_default, optimal_slip
 
 
 def _tires():
@@ -38,57 +39,63 @@ def _check_close(a, b, scale):
 
 
 @pytest.mark.parametrize("which", range(3))
-def test_numba_equals_numpy_on_random_grid(which):
+def test_forces_wrapper_equals_scalar_array_and_parallel_kernels(which):
+    # forces() is a thin wrapper over the array loop; the scalar and parallel entry points give
+    # the same bits (the equations' independent check is the hand oracle below and in
+    # test_tire_equations.py)
     tire = _tires()[which]
     fz, k, a, g, vx = _grid(seed=which)
     ref = tire.forces(fz, k, a, g, vx)
     ox, oy = np.empty_like(fz), np.empty_like(fz)
     K.combined_forces_array(tire.packed, fz, k, a, g, vx, ox, oy)
-    _check_close(ox, ref.fx, 1e-3)
-    _check_close(oy, ref.fy, 1e-3)
+    assert np.array_equal(ox, ref.fx) and np.array_equal(oy, ref.fy)
     for i in range(0, len(fz), 97):
         fx, fy = K.combined_forces(tire.packed, fz[i], k[i], a[i], g[i], vx[i])
         assert fx == ox[i] and fy == oy[i]
         my = K.rolling_resistance_moment(tire.packed, fz[i], fx, vx[i])
-        assert my == pytest.approx(float(ref.my[i]), rel=1e-12, abs=1e-12)
+        assert my == float(ref.my[i])
     px = np.empty_like(fz)
     py = np.empty_like(fz)
     K.combined_forces_array_parallel(tire.packed, fz, k, a, g, vx, px, py)
     assert np.array_equal(px, ox) and np.array_equal(py, oy)
 
 
-def test_numba_equals_numpy_shared_file(shared_tires):
+def test_shared_file_forces_equal_hand_written_equations(shared_tires):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        tire = MagicFormula52.from_tir(shared_tires / "MagicFormula52_Paramerters.tir")
-    fz, k, a, g, vx = _grid(seed=7)
-    ref = tire.forces(fz, k, a, g, vx)
-    ox, oy = np.empty_like(fz), np.empty_like(fz)
-    K.combined_forces_array(tire.packed, fz, k, a, g, vx, ox, oy)
-    _check_close(ox, ref.fx, 1e-3)
-    _check_close(oy, ref.fy, 1e-3)
+        tire = load(shared_tires / "MagicFormula52_Paramerters.tir")
+    c = dict(tire.coefficients)
+    rng = np.random.default_rng(7)
+    for _ in range(200):  # above VXLOW (the oracle has no low-speed reduction), vx > 0
+        fz, kap = rng.uniform(500.0, 8000.0), rng.uniform(-0.3, 0.3)
+        alpha, gam = rng.uniform(-0.2, 0.2), rng.uniform(-0.1, 0.1)
+        _, _, fx, fy = _hand_mf52(c, fz, kap, alpha, gam)
+        got = tire.forces(fz, kap, alpha, gam, 20.0)
+        _check_close(np.array([float(got.fx)]), np.array([fx]), 1e-3 * fz)
+        _check_close(np.array([float(got.fy)]), np.array([fy]), 1e-3 * fz)
 
 
-def test_kernel_helpers_equal_numpy(rich_tire):
+def test_stiffnesses_by_hand_and_as_slopes_of_the_force_curves(rich_tire):
     p = rich_tire.packed
+    c = rich_tire.coefficients
     for fz in (-10.0, 50.0, 2500.0, 7000.0):
         for gam in (0.0, 0.05):
             sk, sa = K.relaxation_lengths(p, fz, gam)
-            rk, ra = rich_tire.relaxation_lengths(fz, gam)
-            assert sk == pytest.approx(float(rk), rel=1e-13) and sk > 0
-            assert sa == pytest.approx(float(ra), rel=1e-13) and sa > 0
-        for om in (0.0, 100.0):
-            re = K.effective_rolling_radius(p, fz, om)
-            assert re == pytest.approx(float(rich_tire.effective_rolling_radius(fz, om)), rel=1e-13)
-    kx, ky = K.slip_stiffnesses(p, 3000.0, 0.0)
-    assert kx == pytest.approx(float(rich_tire.slip_stiffness(3000.0)), rel=1e-13)
-    assert ky == pytest.approx(float(rich_tire.cornering_stiffness(3000.0)), rel=1e-13)
+            assert sk > 0 and sa > 0
+    fz = 3000.0
+    dfz = (fz - c["FNOMIN"] * c["LFZO"]) / (c["FNOMIN"] * c["LFZO"])
+    kx_hand = fz * (c["PKX1"] + c["PKX2"] * dfz) * math.exp(c["PKX3"] * dfz) * c["LKX"]
+    kx, _ = K.slip_stiffnesses(p, fz, 0.0)
+    assert kx == pytest.approx(kx_hand, rel=1e-13)
+    assert float(rich_tire.slip_stiffness(fz)) == kx
     # the stiffnesses are the slopes of the force curves at the origin (symmetric part)
     h = 1e-7
     t = rich_tire.with_coefficients(PHX1=0.0, PHX2=0.0, PVX1=0.0, PVX2=0.0, PHY1=0, PHY2=0,
                                     PVY1=0, PVY2=0)  # fmt: skip
-    dfx = (t.fx_pure(3000.0, h) - t.fx_pure(3000.0, -h)) / (2 * h)
-    assert float(dfx) == pytest.approx(float(t.slip_stiffness(3000.0)), rel=1e-6)
+    dfx = (t.fx_pure(fz, h) - t.fx_pure(fz, -h)) / (2 * h)
+    assert float(dfx) == pytest.approx(float(t.slip_stiffness(fz)), rel=1e-6)
+    dfy = (t.fy_pure(fz, h) - t.fy_pure(fz, -h)) / (2 * h)
+    assert float(dfy) == pytest.approx(float(t.cornering_stiffness(fz)), rel=1e-6)
 
 
 def test_transient_slip_converges_with_time_constant():

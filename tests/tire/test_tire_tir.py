@@ -11,7 +11,14 @@ import numpy as np
 import pytest
 
 from wheelslip.errors import TireFileError
-from wheelslip.tire import MagicFormula52, MagicFormula61, default_tire_path, load_default
+from wheelslip.tire import (
+    MagicFormula52,
+    MagicFormula61,
+    default_tire_path,
+    load,
+    load_default,
+    save,
+)
 from wheelslip.tire import coefficients as C
 
 
@@ -34,7 +41,7 @@ def test_reads_every_shared_file(shared_tires):
         fittyp = int(re.search(r"FITTYP\s*=\s*(\d+)", text).group(1))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            t = MagicFormula52.from_tir(f)  # any version (MF 6.x: the MagicFormula61 subclass)
+            t = load(f)  # any version (MF 6.x: the MagicFormula61 subclass)
         assert t["FITTYP"] == fittyp and t.fittyp == fittyp
         assert isinstance(t, MagicFormula61) == (fittyp in (61, 62))
         f0 = t.forces(t["FNOMIN"], 0.1, 0.0)
@@ -45,7 +52,7 @@ def test_shared_mf52_values_and_crlf(shared_tires):
     f = shared_tires / "MagicFormula52_Paramerters.tir"
     assert b"\r\n" in f.read_bytes()
     with pytest.warns(UserWarning, match="Q_RE0") as rec:
-        t = MagicFormula52.from_tir(f)
+        t = load(f)
     assert len(rec) == 1  # one warning listing every defaulted coefficient
     assert t["PCX1"] == 1.3605 and t["PKY1"] == -29.1 and t["FNOMIN"] == 9416.6
     assert t["UNLOADED_RADIUS"] == 0.4 and t["LONGVL"] == 15
@@ -69,27 +76,27 @@ def test_comments_quotes_and_unknown_keys_round_trip(tmp_path):
         )
         + "[SHAPE]\n{radial width}\n 1.0    0.0\n 1.0    0.4\n"
     )
-    t = MagicFormula52.from_tir(_write(tmp_path, text, crlf=True))
+    t = load(_write(tmp_path, text, crlf=True))
     assert t.extra["MY_TOOL_KEY"] == "a $ inside quotes"
     assert t.extra["OTHER_NUMBER"] == 1.5e-3
     out = tmp_path / "out.tir"
-    t.to_tir(out)
-    t2 = MagicFormula52.from_tir(out)
+    save(t, out)
+    t2 = load(out)
     assert t2 == t
     assert dict(t2.extra) == dict(t.extra)
     assert "{radial width}" in out.read_text() and " 1.0    0.4" in out.read_text()
     # scaled tire round-trips with the new value
     s = t.with_scaling(LMUX=0.6)
-    s.to_tir(out)
-    assert MagicFormula52.from_tir(out)["LMUX"] == 0.6
+    save(s, out)
+    assert load(out)["LMUX"] == 0.6
 
 
 def test_round_trip_shared_mf52(tmp_path, shared_tires):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        t = MagicFormula52.from_tir(shared_tires / "MagicFormula52_Paramerters.tir")
-        t.to_tir(tmp_path / "rt.tir")
-        t2 = MagicFormula52.from_tir(tmp_path / "rt.tir")
+        t = load(shared_tires / "MagicFormula52_Paramerters.tir")
+        save(t, tmp_path / "rt.tir")
+        t2 = load(tmp_path / "rt.tir")
     assert t2 == t
     assert np.array_equal(t2.packed, t.packed)
 
@@ -100,10 +107,10 @@ def test_round_trip_from_dict_without_layout(tmp_path):
                 PDY1=1.2, PKY1=-20.0, MY_KEY="hello")  # fmt: skip
     with pytest.warns(UserWarning):
         t = MagicFormula52(coef)
-    t.to_tir(tmp_path / "d.tir")
+    save(t, tmp_path / "d.tir")
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the written file has every coefficient: no defaults
-        back = MagicFormula52.from_tir(tmp_path / "d.tir")
+        back = load(tmp_path / "d.tir")
     assert back == t
     assert back.extra["MY_KEY"] == "hello"
 
@@ -120,7 +127,7 @@ def test_units_are_converted(tmp_path):
     text = re.sub(r"VXLOW\s*=\s*1 ", "VXLOW = 1000 ", text)  # mm/s
     text = re.sub(r"ALPMAX\s*=\s*0.5", "ALPMAX = 30", text)  # degrees
     text = re.sub(r"KVLOW0\s*=\s*3000", "KVLOW0 = 0.003", text)  # kN s/mm
-    t = MagicFormula52.from_tir(_write(tmp_path, text))
+    t = load(_write(tmp_path, text))
     ref = load_default()
     assert t["UNLOADED_RADIUS"] == pytest.approx(0.33)
     assert t["FNOMIN"] == pytest.approx(4000.0)
@@ -136,7 +143,7 @@ def test_mass_and_time_units(tmp_path):
     text = _default_text().replace("MASS                     = 'kg'", "MASS = 'gram'")
     text = text.replace("TIME                     = 'second'", "TIME = 'millisecond'")
     text = text.replace("[DIMENSION]", "[INERTIA]\nMASS = 9000\nIYY = 1e3\n[DIMENSION]")
-    t = MagicFormula52.from_tir(_write(tmp_path, text))
+    t = load(_write(tmp_path, text))
     assert t.extra["MASS"] == pytest.approx(9.0)
     assert t.extra["IYY"] == pytest.approx(1.0)  # g m^2 -> kg m^2 (LENGTH still meter)
     assert t["LONGVL"] == pytest.approx(20000.0)  # m/ms -> m/s
@@ -155,7 +162,7 @@ def test_missing_required_key_names_key_and_line(tmp_path, key):
     text = _default_text()
     lines = [ln for ln in text.splitlines() if not re.match(rf"\s*{key}\s*=", ln)]
     with pytest.raises(TireFileError, match=rf":\d+: missing required coefficient {key}\b"):
-        MagicFormula52.from_tir(_write(tmp_path, "\n".join(lines) + "\n"))
+        load(_write(tmp_path, "\n".join(lines) + "\n"))
 
 
 def test_missing_section_names_key_and_last_line(tmp_path):
@@ -165,24 +172,24 @@ def test_missing_section_names_key_and_last_line(tmp_path):
     short = text[:cut] + text[end:]
     msg = r"t\.tir:\d+: missing required coefficient PCY1 and no"
     with pytest.raises(TireFileError, match=msg):
-        MagicFormula52.from_tir(_write(tmp_path, short))
+        load(_write(tmp_path, short))
 
 
 def test_non_numeric_value_names_key_and_line(tmp_path):
     text = re.sub(r"PDX2\s*=\s*-0.08", "PDX2 = -0.08x", _default_text())
     line = _line_of(text, "PDX2")
     with pytest.raises(TireFileError, match=rf"t\.tir:{line}: PDX2: expected a number"):
-        MagicFormula52.from_tir(_write(tmp_path, text))
+        load(_write(tmp_path, text))
     text = re.sub(r"PDX2\s*=\s*-0.08", "PDX2 = 'steep'", _default_text())
     with pytest.raises(TireFileError, match=rf"t\.tir:{line}: PDX2: expected a number"):
-        MagicFormula52.from_tir(_write(tmp_path, text))
+        load(_write(tmp_path, text))
 
 
 def test_unknown_unit_names_key_and_line(tmp_path):
     text = _default_text().replace("FORCE                    = 'newton'", "FORCE = 'poundal'")
     line = _line_of(text, "FORCE")
     with pytest.raises(TireFileError, match=rf"t\.tir:{line}: FORCE: unknown unit 'poundal'"):
-        MagicFormula52.from_tir(_write(tmp_path, text))
+        load(_write(tmp_path, text))
 
 
 @pytest.mark.parametrize("value", ["5", "60", "6.1", "'six'"])
@@ -190,7 +197,7 @@ def test_unsupported_fittyp_names_key_and_line(tmp_path, value):
     text = re.sub(r"FITTYP\s*=\s*6", f"FITTYP = {value}", _default_text())
     line = _line_of(text, "FITTYP")
     with pytest.raises(TireFileError, match=rf"t\.tir:{line}: FITTYP.*unsupported value"):
-        MagicFormula52.from_tir(_write(tmp_path, text))
+        load(_write(tmp_path, text))
 
 
 @pytest.mark.parametrize("value", ["61", "62"])
@@ -198,24 +205,24 @@ def test_mf52_file_labelled_mf6_names_the_missing_mf6_key(tmp_path, value):
     # an MF 5.2 parameter set with FITTYP 61/62 lacks what MF 6.x needs (pressure, carcass)
     text = re.sub(r"FITTYP\s*=\s*6", f"FITTYP = {value}", _default_text())
     with pytest.raises(TireFileError, match=r"t\.tir:\d+: missing required coefficient NOMPRES"):
-        MagicFormula52.from_tir(_write(tmp_path, text))
+        load(_write(tmp_path, text))
 
 
 def test_mf61_class_refuses_mf52_file_and_points_to_load(tmp_path):
     text = _default_text()
     line = _line_of(text, "FITTYP")
     with pytest.raises(TireFileError, match=rf"t\.tir:{line}: FITTYP = 6: 6 is MF 5.2.*load\(\)"):
-        MagicFormula61.from_tir(_write(tmp_path, text))
+        load(_write(tmp_path, text), MagicFormula61)
 
 
 def test_fittyp_21_accepted(tmp_path):
     text = re.sub(r"FITTYP\s*=\s*6", "FITTYP = 21", _default_text())
-    assert MagicFormula52.from_tir(_write(tmp_path, text)).fittyp == 21
+    assert load(_write(tmp_path, text)).fittyp == 21
 
 
 def test_missing_file():
     with pytest.raises(TireFileError, match="not found"):
-        MagicFormula52.from_tir("/nonexistent/x.tir")
+        load("/nonexistent/x.tir")
 
 
 def test_secondary_defaults_warn_once_listing_them(tmp_path):
@@ -223,7 +230,7 @@ def test_secondary_defaults_warn_once_listing_them(tmp_path):
         ln for ln in _default_text().splitlines() if not re.match(r"\s*(PEX1|RBY2|QSY1)\s*=", ln)
     )
     with pytest.warns(UserWarning) as rec:
-        t = MagicFormula52.from_tir(_write(tmp_path, text))
+        t = load(_write(tmp_path, text))
     assert len(rec) == 1
     msg = str(rec[0].message)
     assert "PEX1=0" in msg and "RBY2=0" in msg and "QSY1=0" in msg

@@ -101,12 +101,13 @@ def test_parse_bounds():
 
 def test_convergence_figure_has_one_axis_per_quantity_each_with_a_legend(tmp_path):
     from wheelslip.tune.session import open_session
+    from wheelslip.tune.session_plots import plot_convergence
 
     f = tmp_path / "c.sqlite"
     r = _run("tune", "--oracle", "engineer", "--session", f, "--iterations", 2, *FAST)
     assert r.exit_code == 0, r.output
     with open_session(f) as s:
-        fig = s.plot_convergence()
+        fig = plot_convergence(s)
     assert len(fig.axes) == 3  # parameters, slip RMS error, score: no twin y axes
     for ax in fig.axes:
         assert ax.get_legend() is not None and ax.get_ylabel()

@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from wheelslip.errors import TunerError
-from wheelslip.tune.evaluate import Evaluator, TuningLoop, candidate_overrides, evaluate
+from wheelslip.tune.evaluate import candidate_overrides, evaluate
+from wheelslip.tune.loop import TuningLoop
+from wheelslip.tune.pool import Evaluator
 from wheelslip.tune.session import TuningSession
 
 from .conftest import SMALL, synthetic_labels, synthetic_pref

@@ -7,8 +7,9 @@ import math
 import pytest
 
 from wheelslip.errors import TunerError
-from wheelslip.tune.evaluate import Evaluation, Evaluator
+from wheelslip.tune.evaluate import Evaluation
 from wheelslip.tune.oracle import ORACLES, Oracle, get_oracle, paper_vs_oracle, run_oracle
+from wheelslip.tune.pool import Evaluator
 from wheelslip.tune.session import TuningSession
 
 BASE = {
@@ -136,7 +137,7 @@ def test_answers_csv_columns_say_their_unit(tmp_path):
 
     f = tmp_path / "o.sqlite"
     paper_vs_oracle(f, iterations=2, n_initial=2, seed=0)
-    from wheelslip.tune.session import export_session
+    from wheelslip.tune.session_export import export_session
 
     header = next(csv.reader((export_session(f, tmp_path / "x")["csv"]).open()))
     assert "slip_rms_error_frac" in header and "slip_rms_error" not in header

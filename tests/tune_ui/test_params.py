@@ -100,9 +100,10 @@ def test_tune_any_fields_resume_refusal_and_best_toml_for_other_commands(tmp_pat
     assert _run("tune-export", f, "--out", out).exit_code == 0
     assert (out / "landscape.png").stat().st_size > 10_000
     from wheelslip.tune.session import TuningSession
+    from wheelslip.tune.session_plots import plot_landscape
 
     with TuningSession.open(f) as s:
-        fig = s.plot_landscape()
+        fig = plot_landscape(s)
         axes = fig.axes[:3]
         assert [ax.get_xlabel() for ax in axes] == ["controller.esc.gain", "Q", "N"]
         assert [ax.get_xscale() for ax in axes] == ["log", "linear", "linear"]

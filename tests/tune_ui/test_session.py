@@ -18,14 +18,11 @@ import numpy as np
 import pytest
 
 from wheelslip.errors import SessionError, TunerError
-from wheelslip.tune.session import (
-    APPLICATION_ID,
-    SCHEMA_VERSION,
-    SessionSpec,
-    TuningSession,
-    export_session,
-    parse_preference,
-)
+from wheelslip.tune.labels import parse_preference
+from wheelslip.tune.session import TuningSession
+from wheelslip.tune.session_export import export_session
+from wheelslip.tune.session_spec import SessionSpec
+from wheelslip.tune.store import APPLICATION_ID, SCHEMA_VERSION
 
 from .conftest import SMALL, answer_synthetically, synthetic_labels, synthetic_pref
 

@@ -6,7 +6,8 @@ import sqlite3
 
 import pytest
 
-from wheelslip.tune.evaluate import Evaluator, TuningLoop
+from wheelslip.tune.loop import TuningLoop
+from wheelslip.tune.pool import Evaluator
 from wheelslip.tune.session import TuningSession
 from wheelslip.tune.terminal import run_terminal
 

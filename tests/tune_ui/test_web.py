@@ -11,7 +11,8 @@ import time
 import pytest
 
 from wheelslip.errors import TunerError
-from wheelslip.tune.evaluate import Evaluator, TuningLoop
+from wheelslip.tune.loop import TuningLoop
+from wheelslip.tune.pool import Evaluator
 from wheelslip.tune.session import TuningSession
 from wheelslip.tune.web.server import TuneServer, check_request
 

@@ -7,7 +7,7 @@ onto the car's motor torque limits; ``brake`` is the hydraulic brake pedal (0..1
 from __future__ import annotations
 
 from .driver import Profile, ProfileDriver, SpeedCycleDriver
-from .registry import Scenario, register
+from .scenario import Scenario, register
 
 steps = Profile.steps
 

@@ -42,7 +42,7 @@ from ..errors import ScenarioError
 from ..signals import DriverInput, Measurement
 from ..vehicle.road import RoadConfig
 from .driver import Profile, ProfileDriver, TorqueLimits, _pedal_to_torque
-from .registry import Scenario
+from .scenario import Scenario
 
 #: Environment variable with directories or files of user manoeuvres (``:``-separated).
 ENV = "WHEELSLIP_SCENARIOS"

@@ -18,6 +18,7 @@ from ..control.config import ControllerConfig
 from ..errors import ConfigError
 from ..scenarios import Scenario
 from ..tire import MagicFormula52, load_default
+from ..tire import load as load_tire
 from ..tire.coefficients import SCALING_FACTORS as SCALING_NAMES
 from ..vehicle.params import VehicleConfig, load_vehicle_config
 from ..vehicle.road import RoadConfig
@@ -79,7 +80,7 @@ class Config(StrictModel):
             path = Path(self.tire.file)
             if not path.is_absolute():
                 path = Path(self.base_dir) / path
-            tire = MagicFormula52.from_tir(path)
+            tire = load_tire(path)
         else:
             tire = load_default()
         return tire.with_scaling(**self.tire.scaling) if self.tire.scaling else tire

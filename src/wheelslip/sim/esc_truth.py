@@ -12,11 +12,11 @@ from typing import Any
 
 import numpy as np
 
+from ..rules import ESC_BAND
 from ..tire import optimal_slip
 from .result import SimResult
 from .series import segments
 
-ESC_BAND = 0.0025  #: the paper's accuracy band (fraction of slip)
 END_WINDOW = 0.5  #: end part of an event over which the estimate is judged (s)
 _GRID = 48  #: load grid points for interpolating the truth
 

@@ -22,8 +22,6 @@ __all__ = ["REAR", "paper_kappa", "segments", "compute_metrics", "summary_line"]
 SETTLE_BAND = 0.005
 #: Window after an event in which an overshoot is looked for (s).
 OVERSHOOT_WINDOW = 1.0
-#: ESC accuracy band of the paper (fraction of slip).
-ESC_BAND = 0.0025
 
 
 def _integral(y: np.ndarray, dt: float) -> float:

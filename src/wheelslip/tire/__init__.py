@@ -9,11 +9,11 @@ optimal slip.
 from __future__ import annotations
 
 from importlib import resources
-from pathlib import Path
 
 from .magic_formula import MagicFormula52, TireForces
 from .mf61 import MagicFormula61
 from .optimal import OptimalSlip, optimal_slip
+from .tir_io import load, save
 
 __all__ = [
     "MagicFormula52",
@@ -24,19 +24,8 @@ __all__ = [
     "load",
     "load_default",
     "optimal_slip",
+    "save",
 ]
-
-
-def load(path: str | Path) -> MagicFormula52:
-    """Read a .tir file of any supported version: a :class:`MagicFormula52` for FITTYP 6/21
-    (MF 5.2), a :class:`MagicFormula61` (a subclass) for FITTYP 61/62 (MF 6.1/6.2). SI units.
-
-    Raises
-    ------
-    wheelslip.errors.TireFileError
-        Missing file, malformed line, missing required coefficient, unknown unit or FITTYP.
-    """
-    return MagicFormula52.from_tir(path)
 
 
 def default_tire_path() -> str:
@@ -46,4 +35,4 @@ def default_tire_path() -> str:
 
 def load_default() -> MagicFormula52:
     """The project's default race slick (see docs/tire.md for its calibration)."""
-    return MagicFormula52.from_tir(default_tire_path())
+    return load(default_tire_path())

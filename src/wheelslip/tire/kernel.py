@@ -467,6 +467,15 @@ def _combined_forces(p, fz, kappa, alpha, gamma, vx, scalar):
     return _combined_forces_v(p, fz, kappa, alpha, gamma, vx, scalar, False)
 
 
+@njit(**_JIT_INLINE)
+def apply_road_friction(out, p, mu):
+    """Road friction ``mu`` (-) multiplies the tire's LMUX and LMUY: ``out[LMUX] = p[LMUX] mu``,
+    ``out[LMUY] = p[LMUY] mu`` (the other entries of ``out`` untouched; ``out`` may be ``p``).
+    The one statement of the rule, for the vehicle, the optimal slip and the figures."""
+    out[LMUX] = p[LMUX] * mu
+    out[LMUY] = p[LMUY] * mu
+
+
 @njit(**_JIT)
 def peak_friction(p, fz, gamma):
     """Peak friction factors ``(mux, muy) = (Dx/Fz, Dy/Fz)`` (-) at load ``fz`` (N) and camber

@@ -10,7 +10,7 @@ from scipy.optimize import minimize_scalar
 
 from ..errors import ConfigError
 from ..slip import iso_to_driving
-from .kernel import combined_forces
+from .kernel import apply_road_friction, combined_forces
 from .magic_formula import MagicFormula52
 
 #: Search range of |kappa_iso| (-): the grid that brackets the peak, then a bounded Brent search.
@@ -75,7 +75,6 @@ def optimal_slip(
     if np.any(~(mu >= 0)):
         raise ConfigError(f"optimal_slip: mu: expected >= 0, got {mu[~(mu >= 0)].flat[0]!r}")
     base = tire.packed
-    from .coefficients import LMUX, LMUY
 
     sign = -1.0 if braking else 1.0
     grid = np.linspace(0.0, KAPPA_MAX, _N_GRID)
@@ -83,8 +82,7 @@ def optimal_slip(
     f_opt = np.empty(fz.shape)
     for idx in np.ndindex(fz.shape):
         p = base.copy()
-        p[LMUX] = base[LMUX] * mu[idx]
-        p[LMUY] = base[LMUY] * mu[idx]
+        apply_road_friction(p, base, mu[idx])
         args = (fz[idx], alpha[idx], gamma[idx], vx[idx])
 
         def neg(k, p=p, args=args):

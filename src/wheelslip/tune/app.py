@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from wheelslip.errors import TunerError
-from wheelslip.tune.evaluate import DEFAULT_LOWER, DEFAULT_UPPER, PARAMETERS
+from wheelslip.tune.defaults import DEFAULT_LOWER, DEFAULT_UPPER, PARAMETERS
 
 
 def parse_bounds(items: Sequence[str] | None) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
@@ -160,8 +160,8 @@ def _best(s) -> dict[str, float] | None:
 
 
 def _run_oracle(s, name: str, say) -> dict[str, Any]:
-    from wheelslip.tune.evaluate import Evaluator
     from wheelslip.tune.oracle import compare_with_paper, format_comparison, get_oracle, run_oracle
+    from wheelslip.tune.pool import Evaluator
 
     o = get_oracle(name)
     t0 = time.perf_counter()
@@ -179,7 +179,8 @@ def _run_oracle(s, name: str, say) -> dict[str, Any]:
 
 
 def _run_terminal(s, workers: int, png: Path, viewer: bool, say) -> dict[str, Any]:
-    from wheelslip.tune.evaluate import Evaluator, TuningLoop
+    from wheelslip.tune.loop import TuningLoop
+    from wheelslip.tune.pool import Evaluator
     from wheelslip.tune.terminal import run_terminal
 
     with Evaluator(s.spec.eval_spec, workers=workers) as ev:
@@ -192,7 +193,8 @@ def _run_terminal(s, workers: int, png: Path, viewer: bool, say) -> dict[str, An
 
 
 def _run_web(s, host: str, port: int, workers: int, open_browser: bool, say) -> dict[str, Any]:
-    from wheelslip.tune.evaluate import Evaluator, TuningLoop
+    from wheelslip.tune.loop import TuningLoop
+    from wheelslip.tune.pool import Evaluator
     from wheelslip.tune.web.server import TuneServer
 
     with Evaluator(s.spec.eval_spec, workers=workers) as ev:
@@ -224,7 +226,7 @@ def _run_web(s, host: str, port: int, workers: int, open_browser: bool, say) -> 
 
 def export(session: Path, out: Path, say: Callable[[str], None] = print) -> dict[str, Path]:
     """Write answers.csv, session.json and convergence.png of ``session`` into ``out``."""
-    from wheelslip.tune.session import export_session
+    from wheelslip.tune.session_export import export_session
 
     paths = export_session(session, out)
     say(f"wrote {', '.join(str(p) for p in paths.values())}")

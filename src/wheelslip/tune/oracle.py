@@ -34,7 +34,9 @@ from pathlib import Path
 from typing import Any
 
 from wheelslip.errors import TunerError
-from wheelslip.tune.evaluate import PAPER_VALUES, Evaluation, Evaluator
+from wheelslip.tune.defaults import PAPER_VALUES
+from wheelslip.tune.evaluate import Evaluation
+from wheelslip.tune.pool import Evaluator
 
 #: Metric -> floor added before the logarithm (same units as the metric).
 FLOORS = {
@@ -199,7 +201,7 @@ def reference_point(spec) -> tuple[float, ...]:
     """What the session's best is compared with: the paper's value of P, Q, N and the
     configuration's (hand-set) value of any other tuned parameter."""
     from wheelslip.sim.config import load_config
-    from wheelslip.tune.evaluate import PARAMETERS
+    from wheelslip.tune.defaults import PARAMETERS
     from wheelslip.tune.params import config_value
 
     cfg = load_config(spec.config_path)
@@ -266,7 +268,7 @@ def paper_vs_oracle(session_path: str | Path | None = None, *, oracle: str = "en
     """
     import tempfile
 
-    from wheelslip.tune.evaluate import DEFAULT_SCENARIO
+    from wheelslip.tune.defaults import DEFAULT_SCENARIO
     from wheelslip.tune.session import TuningSession
 
     o = get_oracle(oracle)
@@ -300,7 +302,7 @@ PAPER_COLUMN = "paper's P, Q, N"
 def display_rows(result: Mapping[str, Any]) -> list[tuple[str, Any, Any]]:
     """``(label with unit, found, paper)`` of :func:`compare_with_paper`'s metric rows in the
     units a person reads (slip in pp, not fractions), then the oracle score."""
-    from wheelslip.tune.evaluate import KEY_METRICS
+    from wheelslip.tune.defaults import KEY_METRICS
 
     units = {k: (label, scale, unit) for k, label, scale, unit in KEY_METRICS}
     out = []

@@ -18,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from wheelslip.tune.evaluate import KEY_METRICS, Evaluation, TuningLoop, default_labels
+from wheelslip.tune.defaults import KEY_METRICS
+from wheelslip.tune.evaluate import Evaluation
+from wheelslip.tune.loop import TuningLoop, default_labels
 
 LABEL_WORDS = {
     "o": (True, True), "ok": (True, True),

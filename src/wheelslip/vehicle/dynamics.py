@@ -21,6 +21,7 @@ from numba import njit
 from ..slip import V_EPS
 from ..tire.coefficients import FNOMIN, LFZO, LMUX, LMUY, N_COEF, PDX1, PDX2, PDY1, PDY2
 from ..tire.kernel import (
+    apply_road_friction,
     effective_rolling_radius_v,
     is_mf6,
     low_speed_forces_v,
@@ -389,8 +390,7 @@ def _rhs_into_v(t, x, u, par, p4, dx, out, v6):
             fz = 0.0
         mu = road_mu(par, OFF_ROAD, t, s_cg + xi, 0 if left else 1)
         pw = p4[i]
-        pw[LMUX] = par[OFF_TIRE + LMUX] * mu
-        pw[LMUY] = par[OFF_TIRE + LMUY] * mu
+        apply_road_friction(pw, par[OFF_TIRE : OFF_TIRE + N_COEF], mu)
 
         # contact-centre velocity in the wheel frame
         vcx = vx - r * yi

@@ -115,8 +115,7 @@ def rhs_reference(
     da = np.empty(4)
     for i in range(4):
         pi = p.copy()
-        pi[LMUX] *= mu[i]
-        pi[LMUY] *= mu[i]
+        K.apply_road_friction.py_func(pi, p, mu[i])
         re[i] = K.effective_rolling_radius.py_func(pi, fz[i], om[i])
         vsx = vxw[i] - om[i] * re[i]
         sgn = 1.0 if side[i] == 0 else -1.0  # right wheels: mirror image of the tire

@@ -11,24 +11,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..rules import delay_samples
 from ..signals import Measurement
 from ..slip import paper_slip
 from .params import SensorsConfig
 
 #: Raw sensor vector layout: 4 wheel speeds (rad/s), ax, ay (m/s^2), yaw rate (rad/s).
 N_RAW = 7
-
-
-def delay_samples(delay: float, ts: float, field: str) -> int:
-    """``delay / ts`` as an integer; ConfigError naming ``field`` if it is not one within 1e-9."""
-    q = delay / ts
-    n = int(round(q))
-    if abs(q - n) > 1e-9:
-        raise ConfigError(
-            f"{field}: expected a multiple of the period {ts} s, got {delay} s ({q:.6g} periods)"
-        )
-    return n
 
 
 class Sensors:

@@ -35,7 +35,11 @@ from urllib.parse import urlsplit
 import numpy as np
 
 from wheelslip.errors import SessionError, TunerError
-from wheelslip.tune.evaluate import KEY_METRICS, TuningLoop, default_labels
+from wheelslip.tune.defaults import KEY_METRICS
+from wheelslip.tune.loop import TuningLoop, default_labels
+from wheelslip.tune.session_export import export_csv, history, to_dict
+from wheelslip.tune.session_plots import convergence
+from wheelslip.tune.store import jsonable as _jsonable
 
 #: Largest request body accepted (bytes).
 MAX_BODY = 16_384
@@ -141,8 +145,6 @@ def _candidate(session, comp, which: str, loop: TuningLoop, with_runs: bool) -> 
 
 def state(loop: TuningLoop) -> dict[str, Any]:
     """The page's view of the session (JSON-ready)."""
-    from wheelslip.tune.session import _jsonable
-
     s = loop.session
     best = s.best
     out: dict[str, Any] = {
@@ -158,8 +160,8 @@ def state(loop: TuningLoop) -> dict[str, Any]:
             "sample": s.optimizer.best_index,
             "params": dict(zip(s.spec.names, best.tolist(), strict=True)),
         },
-        "history": s.history(),
-        "convergence": s.convergence(),
+        "history": history(s),
+        "convergence": convergence(s),
         "key_metrics": [list(m) for m in KEY_METRICS],
     }  # fmt: skip
     comp = loop.comparison()
@@ -310,7 +312,7 @@ class _Handler(BaseHTTPRequestHandler):
             elif path == "/api/state":
                 self._json(HTTPStatus.OK, state(loop))
             elif path == "/api/export.json":
-                body = json.dumps(loop.session.to_dict(), indent=2).encode()
+                body = json.dumps(to_dict(loop.session), indent=2).encode()
                 self._send(HTTPStatus.OK, body, "application/json", {
                     "Content-Disposition": 'attachment; filename="session.json"'})
             elif path == "/api/export.csv":
@@ -318,7 +320,7 @@ class _Handler(BaseHTTPRequestHandler):
 
                 with tempfile.TemporaryDirectory() as tmp:
                     p = Path(tmp) / "answers.csv"
-                    loop.session.export_csv(p)
+                    export_csv(loop.session, p)
                     body = p.read_bytes()
                 self._send(HTTPStatus.OK, body, "text/csv; charset=utf-8", {
                     "Content-Disposition": 'attachment; filename="answers.csv"'})

@@ -1,0 +1,45 @@
+"""An answer's validation: the preference (text or code) and the (feasible, satisfactory) labels."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from wheelslip.errors import TunerError
+
+#: Spellings accepted for a preference, mapped to the optimiser's code (-1: B, the new candidate,
+#: preferred; 0: about the same; +1: A, the current best, preferred).
+PREFERENCE_WORDS = {
+    "a": 1, "a better": 1, "b": -1, "b better": -1,
+    "s": 0, "same": 0, "about the same": 0, "=": 0,
+}  # fmt: skip
+PREFERENCE_TEXT = {1: "A better", -1: "B better", 0: "about the same"}
+
+
+def parse_preference(value: Any) -> int:
+    """The optimiser's code for a preference given as text (``'a'``, ``'B better'``, ``'same'``,
+    ...) or as the code itself (-1, 0, +1); anything else raises TunerError."""
+    if isinstance(value, str):
+        code = PREFERENCE_WORDS.get(value.strip().lower())
+        if code is not None:
+            return code
+    elif isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_):
+        if int(value) in (-1, 0, 1):
+            return int(value)
+    raise TunerError(
+        f"preference: expected 'A better', 'B better' or 'about the same' (a / b / s, or "
+        f"+1 / -1 / 0), received {value!r}"
+    )
+
+
+def check_labels(labels: Any, where: str) -> tuple[bool, bool]:
+    """``(feasible, satisfactory)`` as two bools; TunerError naming ``where`` otherwise."""
+    if (
+        not isinstance(labels, tuple | list)
+        or len(labels) != 2
+        or not all(isinstance(v, bool | np.bool_) for v in labels)
+    ):
+        raise TunerError(f"{where}: expected (feasible, satisfactory) as two booleans, received "
+                         f"{labels!r}")  # fmt: skip
+    return bool(labels[0]), bool(labels[1])
