@@ -226,8 +226,9 @@ def simulate(
 ) -> None:
     """Simulate SCENARIO; write result.csv, metrics.json and PNG plots into OUT."""
     from .sim.config import load_config
-    from .sim.metrics import compute_metrics, summary_line
+    from .sim.metrics import summary_line
     from .sim.runner import simulate as run
+    from .sim.save import save_run
 
     if controller not in CONTROLLERS:
         _fail(f"--controller: expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
@@ -241,14 +242,7 @@ def simulate(
     with _progress(f"{scenario} ({controller})") as cb:
         res = run(scenario, controller=controller, config=cfg, seed=seed, duration=duration,
                   progress=cb)  # fmt: skip
-    res.to_csv(out / "result.csv")
-    metrics = compute_metrics(res, cfg)
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
-    if plots:
-        from .plots import save_overview
-
-        save_overview(res, out, lost_control_t=metrics.get("lost_control_t"),
-                      tire=cfg.make_tire())  # fmt: skip
+    metrics = save_run(res, cfg, out, plots=plots)
     typer.echo(summary_line(res, metrics) + f" -> {out}/")
 
 

@@ -14,8 +14,8 @@ PKG = "wheelslip"
 KNOWN: set[frozenset[str]] = set()
 
 
-def _module_name(path: Path) -> str:
-    rel = path.relative_to(SRC.parent).with_suffix("")
+def _module_name(path: Path, src: Path) -> str:
+    rel = path.relative_to(src.parent).with_suffix("")
     parts = list(rel.parts)
     if parts[-1] == "__init__":
         parts.pop()
@@ -27,7 +27,7 @@ def import_graph(src: Path = SRC) -> dict[str, set[str]]:
 
     ``from a import b`` counts as an import of ``a.b`` when that is a module, else of ``a``;
     ``TYPE_CHECKING`` blocks are skipped (they never run)."""
-    files = {_module_name(p): p for p in src.rglob("*.py")}
+    files = {_module_name(p, src): p for p in src.rglob("*.py")}
     graph: dict[str, set[str]] = {}
     for mod, path in files.items():
         is_pkg = path.name == "__init__.py"
@@ -95,12 +95,6 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
         if v not in index:
             visit(v)
     return sorted(out)
-
-
-def _ignoring_packages(graph: dict[str, set[str]]) -> dict[str, set[str]]:
-    """Edges into a package's ``__init__`` re-exports are kept; a package importing its own
-    submodules (re-export) is not a cycle with a submodule that imports a sibling."""
-    return graph
 
 
 def test_no_import_cycles():

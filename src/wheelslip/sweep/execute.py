@@ -339,9 +339,8 @@ def rerun(spec: SweepSpec, out: str | Path, key: str, plots: bool = True) -> tup
     """Re-simulate the run ``key`` of ``spec`` (faults included) into ``out/rerun/<key>/``:
     ``result.csv``, ``metrics.json``, ``config.toml`` and PNG plots. Returns (directory, summary).
     """
-    import json
-
-    from ..sim.metrics import compute_metrics, summary_line
+    from ..sim.metrics import summary_line
+    from ..sim.save import save_run
     from .runs import simulate_run, write_run_config
 
     run = find_run(spec, key)
@@ -349,11 +348,5 @@ def rerun(spec: SweepSpec, out: str | Path, key: str, plots: bool = True) -> tup
     d.mkdir(parents=True, exist_ok=True)
     write_run_config(run, d / "config.toml")
     res = simulate_run(run)
-    metrics = compute_metrics(res, run.config)
-    res.to_csv(d / "result.csv")
-    (d / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
-    if plots:
-        from ..plots import save_overview
-
-        save_overview(res, d)
+    metrics = save_run(res, run.config, d, plots=plots)
     return d, summary_line(res, metrics)

@@ -33,6 +33,7 @@ from wheelslip.errors import TunerError
 from wheelslip.tune.acquisition import Acquisition, minimize_acquisition
 from wheelslip.tune.design import Box, latin_hypercube
 from wheelslip.tune.idw import TOL, adaptive_weight
+from wheelslip.tune.labels import check_flag, check_preference_code
 from wheelslip.tune.rbf import (
     Comparisons,
     calibrate_theta,
@@ -41,9 +42,6 @@ from wheelslip.tune.rbf import (
     matvec,
     sq_distances,
 )
-
-#: Allowed preference answers: -1 candidate preferred, 0 about the same, +1 best preferred.
-PREFERENCES = (-1, 0, 1)
 
 
 @dataclass(frozen=True)
@@ -91,31 +89,10 @@ class Answer:
         return cls(
             x=tuple(float(v) for v in a["x"]),
             best=None if best is None else int(best),
-            pref=None if a["pref"] is None else _check_pref(a["pref"], f"{where}.pref"),
-            feasible=_check_flag(a["feasible"], f"{where}.feasible"),
-            satisfactory=_check_flag(a["satisfactory"], f"{where}.satisfactory"),
+            pref=None if a["pref"] is None else check_preference_code(a["pref"], f"{where}.pref"),
+            feasible=check_flag(a["feasible"], f"{where}.feasible"),
+            satisfactory=check_flag(a["satisfactory"], f"{where}.satisfactory"),
         )
-
-
-def _check_pref(pref: Any, where: str = "pref") -> int:
-    if (
-        isinstance(pref, bool | np.bool_)
-        or not isinstance(pref, int | np.integer)
-        or int(pref) not in PREFERENCES
-    ):
-        raise TunerError(
-            f"{where}: expected -1 (candidate preferred), 0 (about the same) or +1 (best "
-            f"preferred), received {pref!r}"
-        )
-    return int(pref)
-
-
-def _check_flag(v: Any, where: str) -> bool:
-    if isinstance(v, bool | np.bool_):
-        return bool(v)
-    if isinstance(v, int | np.integer) and int(v) in (0, 1):  # SQLite stores booleans as 0/1
-        return bool(v)
-    raise TunerError(f"{where}: expected True or False, received {v!r}")
 
 
 class CGLISp:
@@ -282,9 +259,9 @@ class CGLISp:
         if self.done:
             raise TunerError(f"tell: budget max_evals={self.max_evals} used up; answer not stored")
         if pref is not None or self._x:
-            pref = _check_pref(pref)
-        feasible = _check_flag(feasible, "feasible")
-        satisfactory = _check_flag(satisfactory, "satisfactory")
+            pref = check_preference_code(pref)
+        feasible = check_flag(feasible, "feasible")
+        satisfactory = check_flag(satisfactory, "satisfactory")
         x = self.box.from_unit(self._candidate())
         self._record(x, pref if self._x else None, feasible, satisfactory)
 

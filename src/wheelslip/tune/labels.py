@@ -8,6 +8,8 @@ import numpy as np
 
 from wheelslip.errors import TunerError
 
+#: Allowed preference codes: -1 candidate (B) preferred, 0 about the same, +1 best (A) preferred.
+PREFERENCES = (-1, 0, 1)
 #: Spellings accepted for a preference, mapped to the optimiser's code (-1: B, the new candidate,
 #: preferred; 0: about the same; +1: A, the current best, preferred).
 PREFERENCE_WORDS = {
@@ -24,13 +26,40 @@ def parse_preference(value: Any) -> int:
         code = PREFERENCE_WORDS.get(value.strip().lower())
         if code is not None:
             return code
-    elif isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_):
-        if int(value) in (-1, 0, 1):
-            return int(value)
+    elif _is_code(value):
+        return int(value)
     raise TunerError(
         f"preference: expected 'A better', 'B better' or 'about the same' (a / b / s, or "
         f"+1 / -1 / 0), received {value!r}"
     )
+
+
+def _is_code(value: Any) -> bool:
+    return (
+        isinstance(value, int | np.integer)
+        and not isinstance(value, bool | np.bool_)
+        and int(value) in PREFERENCES
+    )
+
+
+def check_preference_code(pref: Any, where: str = "pref") -> int:
+    """The optimiser's preference code (-1, 0 or +1, an integer, not a bool); TunerError naming
+    ``where`` otherwise."""
+    if not _is_code(pref):
+        raise TunerError(
+            f"{where}: expected -1 (candidate preferred), 0 (about the same) or +1 (best "
+            f"preferred), received {pref!r}"
+        )
+    return int(pref)
+
+
+def check_flag(v: Any, where: str) -> bool:
+    """One label as a bool: True/False, or 0/1 as SQLite stores booleans; TunerError otherwise."""
+    if isinstance(v, bool | np.bool_):
+        return bool(v)
+    if isinstance(v, int | np.integer) and int(v) in (0, 1):
+        return bool(v)
+    raise TunerError(f"{where}: expected True or False, received {v!r}")
 
 
 def check_labels(labels: Any, where: str) -> tuple[bool, bool]:

@@ -1,0 +1,37 @@
+"""The files of one run: ``result.csv`` (round-trip floats), ``metrics.json`` and the overview
+plots, written the same way by ``wheelslip simulate`` and a sweep's ``--rerun``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from .config import Config
+from .metrics import compute_metrics
+from .result import SimResult
+
+
+def save_run(res: SimResult, cfg: Config, out: str | Path, *, plots: bool = True) -> dict[str, Any]:
+    """Write ``result.csv``, ``metrics.json`` and (``plots``) the overview PNGs of ``res``, run
+    with configuration ``cfg``, into the directory ``out`` (created if missing); returns the
+    metrics.
+
+    >>> import tempfile, wheelslip as ws
+    >>> res = ws.simulate("paper-braking-mu-drop", duration=0.05)
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     m = save_run(res, ws.load_config(), d, plots=False)
+    ...     sorted(p.name for p in Path(d).iterdir())
+    ['metrics.json', 'result.csv']
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    res.to_csv(out / "result.csv")
+    metrics = compute_metrics(res, cfg)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
+    if plots:
+        from ..plots import save_overview
+
+        save_overview(res, out, lost_control_t=metrics.get("lost_control_t"),
+                      tire=cfg.make_tire())  # fmt: skip
+    return metrics

@@ -1,0 +1,51 @@
+"""The front door: ``import wheelslip`` is light, lists the curated API, and
+examples/front_door.py (the README's example) runs start to end."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import wheelslip
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "front_door.py"
+API = ["simulate", "compute_metrics", "save_run", "load_config", "get_scenario",
+       "make_controller", "check_controller", "load_tire", "Plant", "CGLISp", "generate_c",
+       "build_c", "load_c"]  # fmt: skip
+
+
+def test_import_is_light_and_the_api_resolves():
+    code = ("import sys, wheelslip; print(sorted(m for m in sys.modules if "
+            "m.startswith('wheelslip')))")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout  # fmt: skip
+    assert out.strip() == "['wheelslip']"
+    assert sorted(API) == sorted(n for n in wheelslip.__all__ if n != "__version__")
+    for name in API:
+        assert callable(getattr(wheelslip, name)), name
+    assert wheelslip.load_tire is __import__("wheelslip.tire", fromlist=["load"]).load
+
+
+def test_unknown_name_is_an_attribute_error():
+    try:
+        wheelslip.simulat  # noqa: B018
+    except AttributeError as err:
+        assert "simulat" in str(err)
+    else:
+        raise AssertionError("no AttributeError")
+
+
+def test_the_example_runs(tmp_path):
+    res = subprocess.run([sys.executable, str(EXAMPLE), str(tmp_path / "out")], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    assert [ln.split(":")[0] for ln in lines] == ["run", "pieces", "CGLISp", "C"], res.stdout
+    metrics = json.loads((tmp_path / "out" / "run" / "metrics.json").read_text())
+    assert metrics["lost_control"] is False
+    assert (tmp_path / "out" / "run" / "result.csv").stat().st_size > 10_000
+    assert (tmp_path / "out" / "c" / "wheelslip_ctrl.h").is_file()
+    if "not built" not in lines[-1]:
+        assert lines[-1].endswith("equal to Python's: True")
