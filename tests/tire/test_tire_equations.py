@@ -274,3 +274,22 @@ def test_packed_follows_names(rich_tire):
         assert rich_tire.packed[i] == rich_tire.coefficients[name]
     assert isinstance(rich_tire, MagicFormula52)
     assert RICH["PCX1"] == rich_tire["PCX1"]
+
+
+def test_road_friction_rule_is_one_function(rich_tire):
+    # LMUX and LMUY times mu, nothing else: the tire method, the optimal slip and the vehicle
+    # all use kernel.apply_road_friction
+    from wheelslip.tire import kernel as K
+
+    wet = rich_tire.on_road(0.6)
+    diff = np.flatnonzero(wet.packed != rich_tire.packed)
+    assert sorted(diff) == sorted([C.LMUX, C.LMUY])
+    assert wet["LMUX"] == rich_tire["LMUX"] * 0.6 and wet["LMUY"] == rich_tire["LMUY"] * 0.6
+    out = rich_tire.packed.copy()
+    K.apply_road_friction.py_func(out, rich_tire.packed, 0.6)
+    assert np.array_equal(out, wet.packed)
+    a = optimal_slip(rich_tire, 3000.0, mu=0.6)
+    b = optimal_slip(wet, 3000.0, mu=1.0)
+    assert float(a.kappa_iso) == float(b.kappa_iso)
+    with pytest.raises(ConfigError, match="road friction: expected a finite mu >= 0"):
+        rich_tire.on_road(-0.1)

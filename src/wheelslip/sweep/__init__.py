@@ -6,12 +6,13 @@ process pool or a Dask cluster and stores each as it finishes (:mod:`.execute`, 
 and ``write_report(spec, out)`` writes ``report.md`` and plots (:mod:`.report`).
 """
 
-from .execute import SweepStats, find_run, open_executor, run_sweep, sweep_runs_per_s
+from .execute import SweepStats, find_run, open_executor, run_sweep
 from .faults import DropoutDriver, FaultsConfig
 from .report import write_report
 from .runs import Run, execute_run, plan_runs, simulate_run, write_run_config
 from .spec import SweepSpec, load_sweep, parse_sweep
 from .store import RunStore
+from .throughput import sweep_runs_per_s
 
 __all__ = [
     "DropoutDriver",

@@ -21,7 +21,7 @@ from typing import Any
 
 from ..errors import SweepError
 from .runs import Run, execute_run, plan_runs
-from .spec import SweepSpec, parse_sweep
+from .spec import SweepSpec
 from .store import RunStore
 
 #: How long to try to reach a Dask scheduler.
@@ -302,37 +302,6 @@ def find_run(spec: SweepSpec, key: str) -> Run:
         raise SweepError(f"--rerun: expected the key of one run of {spec.source}, "
                          f"got {key!r} ({what} match)")  # fmt: skip
     return hits[0]
-
-
-def sweep_runs_per_s(workers: int | None = None, n_runs: int | None = None,
-                     repeats: int = 2) -> float:  # fmt: skip
-    """Runs of the full paper tuning manoeuvre (MPC+ESC, metrics included) per second on
-    ``workers`` local processes (default: all cores), after every worker has warmed up; the best
-    of ``repeats`` batches of ``n_runs`` (default 6 per worker); no store, no report."""
-    n = local_workers(workers)
-    n_runs = n_runs or 6 * n
-    mus = [round(0.5 + 0.4 * i / (n_runs + n), 6) for i in range(n_runs + n)]
-    spec = parse_sweep({
-        "sweep": {"scenario": "paper-tuning-manoeuvre", "controllers": ["mpc-esc"]},
-        "parameters": {"road.mu": {"values": mus}},
-    }, source="bench")  # fmt: skip
-    runs = plan_runs(spec)
-    with open_executor(n) as (ex, _):
-        list(ex.map(execute_run, runs[:n]))  # warm-up: one run per worker
-        best = float("inf")
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            rows = list(ex.map(execute_run, runs[n:]))
-            best = min(best, time.perf_counter() - t0)
-            bad = [r for r in rows if r["status"] != "ok"]
-            if bad:
-                raise SweepError(f"benchmark run failed: {bad[0]['error']}")
-    return n_runs / best
-
-
-def sweep_speedup(n_runs: int = 12) -> float:
-    """Throughput on 2 worker processes divided by that on 1 (about 2 on an idle 2-core box)."""
-    return sweep_runs_per_s(2, n_runs) / sweep_runs_per_s(1, n_runs)
 
 
 def rerun(spec: SweepSpec, out: str | Path, key: str, plots: bool = True) -> tuple[Path, str]:

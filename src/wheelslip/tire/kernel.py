@@ -47,7 +47,8 @@ Combined slip (weighting functions)::
     Fy = Gyk Fy0 + SVyk
 
 ``sin(2 atan x)`` is evaluated as ``2x / (1 + x^2)`` and ``cos(atan x)`` as ``1/sqrt(1 + x^2)``
-(exact identities, fewer transcendental calls); the numpy reference does the same.
+(exact identities, fewer transcendental calls); the tests' hand-written oracle uses the book's
+forms.
 
 MF 6.1/6.2 (FITTYP 61/62; Pacejka, *Tire and Vehicle Dynamics* 3rd ed. sect. 4.3.2, eqs.
 4.E1-4.E67 without turn slip, zeta = 1; Besselink, Schmeitz & Pacejka 2010). One kernel: ``_mf``

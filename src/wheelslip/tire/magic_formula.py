@@ -267,8 +267,25 @@ class MagicFormula52:
         gamma: ArrayLike = 0.0,
         vx: ArrayLike = 20.0,
     ) -> TireForces:
-        """Combined-slip forces (N) and rolling-resistance moment (N m), inputs broadcast
-        together; arguments and signs as :meth:`MagicFormula52.forces`."""
+        """Combined-slip forces and rolling-resistance moment, inputs broadcast together (the
+        kernel's array loop).
+
+        Parameters
+        ----------
+        fz : array_like
+            Vertical load (N); ``fz <= 0`` gives zero force and moment.
+        kappa : array_like
+            ISO longitudinal slip ``(omega Re - vx)/|vx|`` (-).
+        alpha, gamma : array_like
+            Slip angle and camber (rad).
+        vx : array_like
+            Longitudinal speed (m/s): sign, low-speed shift reduction below VXLOW, My speed terms.
+
+        Returns
+        -------
+        TireForces
+            ``fx``, ``fy`` (N), ``my`` (N m), ISO-W signs, arrays of the broadcast shape.
+        """
         arrs = np.broadcast_arrays(
             *(np.asarray(a, dtype=np.float64) for a in (fz, kappa, alpha, gamma, vx))
         )
@@ -307,7 +324,7 @@ class MagicFormula52:
     def rolling_resistance_moment(
         self, fz: ArrayLike, fx: ArrayLike, vx: ArrayLike, gamma: ArrayLike = 0.0
     ) -> np.ndarray:
-        """MF 6.x rolling-resistance moment My (N m), see ``kernel.rolling_resistance_moment``."""
+        """Rolling-resistance moment My (N m), see ``kernel.rolling_resistance_moment``."""
         return _rr(self._packed, np.asarray(fz, float), fx, vx, gamma)
 
     def relaxation_lengths(

@@ -36,10 +36,13 @@ CREATE TABLE answers (
 
 
 def now() -> str:
+    """The time stamp stored with an answer: UTC, ISO 8601 to the millisecond."""
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")
 
 
 def open_sqlite(path: Path) -> sqlite3.Connection:
+    """A connection to ``path`` (autocommit, synchronous writes); SessionError if it cannot be
+    opened."""
     try:
         con = sqlite3.connect(path, timeout=10.0, isolation_level=None, check_same_thread=False)
         con.execute("PRAGMA synchronous = FULL")
