@@ -106,8 +106,15 @@ def exit_with_parent(parent_pid: int) -> None:
 
 
 def _warm_worker(parent_pid: int | None = None) -> None:
-    """Process-pool initializer: exit with the parent, import the simulator and load its
+    """Process-pool initializer: die quietly on SIGTERM/SIGHUP (a forked worker inherits the
+    sweep's :func:`stop_on_signals` handler, which would print a traceback when the sweep ends
+    its workers during this warm-up), exit with the parent, import the simulator and load its
     compiled kernels once."""
+    import signal
+
+    for s in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
+        if s is not None:
+            signal.signal(s, signal.SIG_DFL)
     if parent_pid is not None:
         exit_with_parent(parent_pid)
     from ..sim.runner import simulate
