@@ -227,8 +227,9 @@ def simulate(
 ) -> None:
     """Simulate SCENARIO; write result.csv, metrics.json and PNG plots into OUT."""
     from .sim.config import load_config
-    from .sim.metrics import compute_metrics, summary_line
+    from .sim.metrics import summary_line
     from .sim.runner import simulate as run
+    from .sim.save import save_run
 
     if controller not in CONTROLLERS:
         _fail(f"--controller: expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
@@ -242,14 +243,7 @@ def simulate(
     with _progress(f"{scenario} ({controller})") as cb:
         res = run(scenario, controller=controller, config=cfg, seed=seed, duration=duration,
                   progress=cb)
-    res.to_csv(out / "result.csv")
-    metrics = compute_metrics(res, cfg)
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
-    if plots:
-        from .plots import save_overview
-
-        save_overview(res, out, lost_control_t=metrics.get("lost_control_t"),
-                      tire=cfg.make_tire())
+    metrics = save_run(res, cfg, out, plots=plots)
     typer.echo(summary_line(res, metrics) + f" -> {out}/")
 
 
@@ -374,10 +368,11 @@ def export_c(
               "its configuration)")
     if session is not None:
         from .tune.session import open_session
+        from .tune.session_export import best_config_data
 
         paths.input_file(session, "--session", "a tuning session file")
         with open_session(session) as s:
-            data = s.best_config_data()
+            data = best_config_data(s)
             tuned = s.meta.get("controller")
         if controller is None and tuned in EXPORTABLE:
             controller = tuned  # the controller the session tuned (e.g. a pid-smc baseline)
@@ -718,6 +713,7 @@ def tire_fit(
     loss); write OUT, a report (RMS per load, data beside the fitted curves) and one line."""
     from .errors import ConfigError
     from .tire import load, load_default
+    from .tire import save as save_tir
     from .tire.columns import load_column_map
     from .tire.fit import as_version, fit_tire
     from .tire.fitreport import summary_line, write_fit_report
@@ -745,7 +741,7 @@ def tire_fit(
                 cb((order[stage] + frac) / len(names))
 
         res = fit_tire(tire0, meas, stages=names, rescale=rescale, progress=progress)
-    res.tire.to_tir(out)
+    save_tir(res.tire, out)
     rep, written = write_fit_report(res, meas, rep_dir, out, plots=plots)
     if as_json:
         payload = json.loads(written[1].read_text(encoding="utf-8"))

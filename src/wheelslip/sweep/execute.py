@@ -21,7 +21,7 @@ from typing import Any
 
 from ..errors import SweepError
 from .runs import Run, execute_run, plan_runs
-from .spec import SweepSpec, parse_sweep
+from .spec import SweepSpec
 from .store import RunStore
 
 #: How long to try to reach a Dask scheduler.
@@ -106,10 +106,10 @@ def exit_with_parent(parent_pid: int) -> None:
 
 
 def _warm_worker(parent_pid: int | None = None) -> None:
-    """Process-pool initializer: exit with the parent, import the simulator and load its
-    compiled kernels once. A forked worker inherits the sweep's SIGTERM/SIGHUP handler
-    (:func:`stop_on_signals`), which would raise :class:`Terminated` inside the worker and print
-    its traceback when the sweep ends it: the worker takes the default action again."""
+    """Process-pool initializer: die quietly on SIGTERM/SIGHUP (a forked worker inherits the
+    sweep's :func:`stop_on_signals` handler, which would print a traceback when the sweep ends
+    its workers during this warm-up), exit with the parent, import the simulator and load its
+    compiled kernels once."""
     import signal
 
     for s in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
@@ -143,7 +143,7 @@ def local_workers(workers: int | None) -> int:
 
 @contextmanager
 def open_executor(workers: int | None = None, scheduler: str | None = None
-                  ) -> Iterator[tuple[cf.Executor, int]]:
+                  ) -> Iterator[tuple[cf.Executor, int]]:  # fmt: skip
     """``(executor, n_workers)``: a process pool, or a Dask ``Client.get_executor()``.
 
     ``scheduler`` is a Dask scheduler address (``tcp://host:8786``) or ``local`` for a
@@ -152,7 +152,7 @@ def open_executor(workers: int | None = None, scheduler: str | None = None
     if scheduler is None:
         n = local_workers(workers)
         ex = cf.ProcessPoolExecutor(max_workers=n, initializer=_warm_worker,
-                                    initargs=(os.getpid(),))
+                                    initargs=(os.getpid(),))  # fmt: skip
         try:
             yield ex, n
         except BaseException:
@@ -173,7 +173,7 @@ def open_executor(workers: int | None = None, scheduler: str | None = None
             cluster = LocalCluster(
                 n_workers=local_workers(workers), threads_per_worker=1,
                 dashboard_address=None, silence_logs=logging.WARNING,
-            )
+            )  # fmt: skip
             client = Client(cluster)
         else:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT)
@@ -181,7 +181,7 @@ def open_executor(workers: int | None = None, scheduler: str | None = None
         if cluster is not None:
             cluster.close()
         raise SweepError(f"--scheduler: cannot reach a Dask scheduler at {scheduler!r}: {err}"
-                         ) from None
+                         ) from None  # fmt: skip
     try:
         n = sum(client.nthreads().values())
         if n < 1:
@@ -195,12 +195,12 @@ def open_executor(workers: int | None = None, scheduler: str | None = None
 
 def _executor_error_row(run: Run, err: BaseException) -> dict[str, Any]:
     return {"key": run.key, "status": "failed", "error": f"executor: {type(err).__name__}: {err}",
-            "metrics": {}, "elapsed_s": None}
+            "metrics": {}, "elapsed_s": None}  # fmt: skip
 
 
 def execute(runs: list[Run], executor: cf.Executor, n_workers: int, store: RunStore,
             progress: Progress | None = None, done0: int = 0, total: int | None = None
-            ) -> tuple[int, int]:
+            ) -> tuple[int, int]:  # fmt: skip
     """Run ``runs`` on ``executor`` with at most ``2 n_workers + 2`` in flight; store each row as
     its future completes. Returns ``(executed, failed)``.
 
@@ -249,7 +249,7 @@ def execute(runs: list[Run], executor: cf.Executor, n_workers: int, store: RunSt
             fut.cancel()
     if broken is not None:
         raise SweepError(f"the worker pool broke ({type(broken).__name__}: {broken}); "
-                         f"{executed} runs stored, run the sweep again to resume")
+                         f"{executed} runs stored, run the sweep again to resume")  # fmt: skip
     return executed, failed
 
 
@@ -291,14 +291,14 @@ def run_sweep(
         if todo:
             if executor is not None:
                 executed, failed = execute(todo, executor, workers or 1, store, progress,
-                                           skipped, len(runs))
+                                           skipped, len(runs))  # fmt: skip
             else:
                 with open_executor(workers, scheduler) as (ex, n):
                     executed, failed = execute(todo, ex, n, store, progress, skipped, len(runs))
         elif progress is not None:
             progress(len(runs), len(runs), 0)
     return SweepStats(len(runs), skipped, executed, failed, time.perf_counter() - t0,
-                      out / STORE_NAME)
+                      out / STORE_NAME)  # fmt: skip
 
 
 def find_run(spec: SweepSpec, key: str) -> Run:
@@ -307,48 +307,16 @@ def find_run(spec: SweepSpec, key: str) -> Run:
     if len(hits) != 1:
         what = "no run" if not hits else f"{len(hits)} runs"
         raise SweepError(f"--rerun: expected the key of one run of {spec.source}, "
-                         f"got {key!r} ({what} match)")
+                         f"got {key!r} ({what} match)")  # fmt: skip
     return hits[0]
-
-
-def sweep_runs_per_s(workers: int | None = None, n_runs: int | None = None,
-                     repeats: int = 2) -> float:
-    """Runs of the full paper tuning manoeuvre (MPC+ESC, metrics included) per second on
-    ``workers`` local processes (default: all cores), after every worker has warmed up; the best
-    of ``repeats`` batches of ``n_runs`` (default 6 per worker); no store, no report."""
-    n = local_workers(workers)
-    n_runs = n_runs or 6 * n
-    mus = [round(0.5 + 0.4 * i / (n_runs + n), 6) for i in range(n_runs + n)]
-    spec = parse_sweep({
-        "sweep": {"scenario": "paper-tuning-manoeuvre", "controllers": ["mpc-esc"]},
-        "parameters": {"road.mu": {"values": mus}},
-    }, source="bench")
-    runs = plan_runs(spec)
-    with open_executor(n) as (ex, _):
-        list(ex.map(execute_run, runs[:n]))  # warm-up: one run per worker
-        best = float("inf")
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            rows = list(ex.map(execute_run, runs[n:]))
-            best = min(best, time.perf_counter() - t0)
-            bad = [r for r in rows if r["status"] != "ok"]
-            if bad:
-                raise SweepError(f"benchmark run failed: {bad[0]['error']}")
-    return n_runs / best
-
-
-def sweep_speedup(n_runs: int = 12) -> float:
-    """Throughput on 2 worker processes divided by that on 1 (about 2 on an idle 2-core box)."""
-    return sweep_runs_per_s(2, n_runs) / sweep_runs_per_s(1, n_runs)
 
 
 def rerun(spec: SweepSpec, out: str | Path, key: str, plots: bool = True) -> tuple[Path, str]:
     """Re-simulate the run ``key`` of ``spec`` (faults included) into ``out/rerun/<key>/``:
     ``result.csv``, ``metrics.json``, ``config.toml`` and PNG plots. Returns (directory, summary).
     """
-    import json
-
-    from ..sim.metrics import compute_metrics, summary_line
+    from ..sim.metrics import summary_line
+    from ..sim.save import save_run
     from .runs import simulate_run, write_run_config
 
     run = find_run(spec, key)
@@ -356,11 +324,5 @@ def rerun(spec: SweepSpec, out: str | Path, key: str, plots: bool = True) -> tup
     d.mkdir(parents=True, exist_ok=True)
     write_run_config(run, d / "config.toml")
     res = simulate_run(run)
-    metrics = compute_metrics(res, run.config)
-    res.to_csv(d / "result.csv")
-    (d / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
-    if plots:
-        from ..plots import save_overview
-
-        save_overview(res, d)
+    metrics = save_run(res, run.config, d, plots=plots)
     return d, summary_line(res, metrics)

@@ -47,7 +47,8 @@ Combined slip (weighting functions)::
     Fy = Gyk Fy0 + SVyk
 
 ``sin(2 atan x)`` is evaluated as ``2x / (1 + x^2)`` and ``cos(atan x)`` as ``1/sqrt(1 + x^2)``
-(exact identities, fewer transcendental calls); the numpy reference does the same.
+(exact identities, fewer transcendental calls); the tests' hand-written oracle uses the book's
+forms.
 
 MF 6.1/6.2 (FITTYP 61/62; Pacejka, *Tire and Vehicle Dynamics* 3rd ed. sect. 4.3.2, eqs.
 4.E1-4.E67 without turn slip, zeta = 1; Besselink, Schmeitz & Pacejka 2010). One kernel: ``_mf``
@@ -465,6 +466,15 @@ def _combined_forces(p, fz, kappa, alpha, gamma, vx, scalar):
     if is_mf6(p):
         return _combined_forces_v(p, fz, kappa, alpha, gamma, vx, scalar, True)
     return _combined_forces_v(p, fz, kappa, alpha, gamma, vx, scalar, False)
+
+
+@njit(**_JIT_INLINE)
+def apply_road_friction(out, p, mu):
+    """Road friction ``mu`` (-) multiplies the tire's LMUX and LMUY: ``out[LMUX] = p[LMUX] mu``,
+    ``out[LMUY] = p[LMUY] mu`` (the other entries of ``out`` untouched; ``out`` may be ``p``).
+    The one statement of the rule, for the vehicle, the optimal slip and the figures."""
+    out[LMUX] = p[LMUX] * mu
+    out[LMUY] = p[LMUY] * mu
 
 
 @njit(**_JIT)

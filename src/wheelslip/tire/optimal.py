@@ -9,8 +9,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import ConfigError
 from ..slip import iso_to_driving
-from .coefficients import LMUX, LMUY
-from .kernel import combined_forces_array
+from .kernel import apply_road_friction, combined_forces_array
 from .magic_formula import MagicFormula52
 
 #: Search range of |kappa_iso| (-): a grid brackets the peak, a golden-section search refines it.
@@ -124,8 +123,7 @@ def optimal_slip(
     for mu_v in np.unique(flat[1]):  # one coefficient set per road friction
         sel = np.flatnonzero(flat[1] == mu_v)
         p = base.copy()
-        p[LMUX] = base[LMUX] * mu_v
-        p[LMUY] = base[LMUY] * mu_v
+        apply_road_friction(p, base, mu_v)
         load, a_s, g_s, v_s = (flat[j][sel] for j in (0, 2, 3, 4))
         k_opt[sel], f_opt[sel] = _peak(p, sign, grid, load, a_s, g_s, v_s)
     k_opt = k_opt.reshape(fz.shape)
