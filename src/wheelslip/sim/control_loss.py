@@ -67,7 +67,8 @@ def loss_of_control_metrics(res: SimResult, cfg: Any = None) -> dict[str, Any]:
         return out
     body = cfg.vehicle.body
     k_us = cfg.controller.stability.understeer_gradient
-    r_ref = yaw_rate_reference(vx, res["steering"], body.wheelbase, k_us)
+    # the stack's scalar formula (the one source, translated to C) broadcasts over arrays
+    r_ref = yaw_rate_reference(vx, res["steering"], body.wheelbase, k_us)  # type: ignore[arg-type]
     mu = 0.25 * sum(res[f"mu_{w}"] for w in ("FL", "FR", "RL", "RR"))
     r_max = mu * _G / np.maximum(np.abs(vx), MIN_SPEED)
     err = np.abs(res["yaw_rate"] - np.clip(r_ref, -r_max, r_max))

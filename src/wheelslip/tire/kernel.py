@@ -82,6 +82,7 @@ physically correct sign of Fx when vx < 0).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit, prange
@@ -222,10 +223,10 @@ from .coefficients import (
 
 # error_model="numpy": IEEE inf/NaN instead of Python ZeroDivisionError checks, which would
 # block vectorisation (no division here has a zero denominator for a valid tire file).
-_JIT = {"cache": True, "error_model": "numpy"}
+_JIT: dict[str, Any] = {"cache": True, "error_model": "numpy"}
 #: LLVM alwaysinline for the per-point functions, so that array loops see one body (and the
 #: constant ``scalar`` flag folds away)
-_JIT_INLINE = {**_JIT, "forceinline": True}
+_JIT_INLINE: dict[str, Any] = {**_JIT, "forceinline": True}
 
 #: Small number protecting the denominators of Bx and By (Pacejka 2nd ed. eq. 4.E6a).
 EPS = 1e-6

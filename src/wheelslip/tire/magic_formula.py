@@ -15,7 +15,7 @@ import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -66,6 +66,12 @@ class MagicFormula52:
     """
 
     __slots__ = ("_coef", "_extra", "_layout", "_packed", "name", "fittyp")
+    _coef: Mapping[str, float]  #: the model's coefficients (SI), read-only
+    _extra: Mapping[str, Any]  #: file entries the model does not use, kept for writing
+    _layout: TirFile | None  #: the file it was read from (sections, order), for writing
+    _packed: np.ndarray  #: the coefficients as the kernel's array
+    name: str
+    fittyp: int
 
     #: FITTYP values this class evaluates, and the one assumed when a file has none.
     FITTYPS: tuple[int, ...] = SUPPORTED_FITTYP
@@ -171,7 +177,7 @@ class MagicFormula52:
             f"R0={self.r0:g} m)"
         )
 
-    def with_scaling(self, **factors: float) -> MagicFormula52:
+    def with_scaling(self, **factors: float) -> Self:
         """A new tire with the given scaling factors (e.g. ``LMUX=0.6``) replacing the current ones.
 
         Raises
@@ -198,14 +204,14 @@ class MagicFormula52:
         new.update(self._extra)
         return type(self)(new, name=self.name, _layout=self._layout, _warn=False)
 
-    def with_coefficients(self, **values: float) -> MagicFormula52:
+    def with_coefficients(self, **values: float) -> Self:
         """A new tire with any coefficients replaced (no warning for defaults)."""
         new = dict(self._coef)
         new.update(self._extra)
         new.update({k.upper(): v for k, v in values.items()})
         return type(self)(new, name=self.name, _layout=self._layout, _warn=False)
 
-    def on_road(self, mu: float) -> MagicFormula52:
+    def on_road(self, mu: float) -> Self:
         """The tire on a road of friction ``mu`` (-, >= 0): LMUX and LMUY multiplied by ``mu``
         (:func:`wheelslip.tire.kernel.apply_road_friction`, the rule the vehicle uses)."""
         if not (math.isfinite(mu) and mu >= 0.0):

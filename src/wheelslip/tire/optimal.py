@@ -118,15 +118,15 @@ def optimal_slip(
     sign = -1.0 if braking else 1.0
     grid = np.linspace(0.0, KAPPA_MAX, _N_GRID)
     flat = [a.ravel() for a in (fz, mu, alpha, gamma, vx)]
-    k_opt = np.empty(fz.size)
-    f_opt = np.empty(fz.size)
+    k_flat = np.empty(fz.size)
+    f_flat = np.empty(fz.size)
     for mu_v in np.unique(flat[1]):  # one coefficient set per road friction
         sel = np.flatnonzero(flat[1] == mu_v)
         p = base.copy()
         apply_road_friction(p, base, mu_v)
         load, a_s, g_s, v_s = (flat[j][sel] for j in (0, 2, 3, 4))
-        k_opt[sel], f_opt[sel] = _peak(p, sign, grid, load, a_s, g_s, v_s)
-    k_opt = k_opt.reshape(fz.shape)
-    f_opt = f_opt.reshape(fz.shape)
+        k_flat[sel], f_flat[sel] = _peak(p, sign, grid, load, a_s, g_s, v_s)
+    k_opt = k_flat.reshape(fz.shape)
+    f_opt = f_flat.reshape(fz.shape)
     kappa_paper = iso_to_driving(k_opt) if not braking else k_opt.copy()
     return OptimalSlip(kappa_iso=k_opt, kappa_paper=np.asarray(kappa_paper), fx_peak=f_opt)

@@ -123,7 +123,7 @@ class Evaluation:
 
     def to_dict(self, traces: bool = True) -> dict[str, Any]:
         """Plain dict for JSON (optionally without the traces)."""
-        d = {"x": list(self.x), "metrics": self.metrics, "diverged": self.diverged,
+        d: dict[str, Any] = {"x": list(self.x), "metrics": self.metrics, "diverged": self.diverged,
              "seconds": self.seconds, "scenario": self.scenario}  # fmt: skip
         if traces:
             d["traces"] = {k: np.asarray(v).tolist() for k, v in self.traces.items()}

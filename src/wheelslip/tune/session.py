@@ -203,8 +203,11 @@ class TuningSession:
                     b, _ = nxt.ask()
                     self._current = Comparison(1, a, b, 0, 1, None)
                 else:
-                    b, a = self.optimizer.ask()
+                    b, best = self.optimizer.ask()
                     ib = self.optimizer.best_index
+                    if best is None or ib is None:
+                        raise SessionError(f"{self.path}: {n} answers stored but no best sample")
+                    a = best
                     r = self._rows[ib]
                     self._current = Comparison(n, a, b, ib, n,
                                                (bool(r["feasible"]), bool(r["satisfactory"])))

@@ -84,9 +84,9 @@ def plot_landscape(s: TuningSession, path: str | Path | None = None):
     feas = np.array([bool(r["feasible"]) for r in rows])
     n = len(s.spec.names)
     cols = min(n, 3)
-    rows = -(-n // cols)
-    fig = Figure(figsize=(4.2 * cols, 3.4 * rows + 0.6), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(rows, cols, sharey=True, squeeze=False)).ravel()
+    nrows = -(-n // cols)
+    fig = Figure(figsize=(4.2 * cols, 3.4 * nrows + 0.6), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(nrows, cols, sharey=True, squeeze=False)).ravel()
     ib = s.optimizer.best_index
     for j, (name, ax) in enumerate(zip(s.spec.names, axes, strict=False)):
         if X.size:
