@@ -38,8 +38,12 @@ def check_weight(name: str, value: Any, *, strict: bool = False, size: int = 2) 
     """A cost weight as a ``size x size`` matrix: a scalar ``w`` (finite, >= 0, > 0 if
     ``strict``) is ``w I``; a matrix must be finite, symmetric and positive semidefinite
     (definite if ``strict``). ValueError naming ``name`` otherwise."""
-    if isinstance(value, int | float | np.floating | np.integer) and not isinstance(value, bool):
-        v = float(value)
+    if not isinstance(value, bool | str) and np.ndim(value) == 0:  # a number or a 0-d array
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name}: expected a number or a {size}x{size} matrix, got "
+                             f"{value!r}") from None
         if not np.isfinite(v) or v < 0.0 or (strict and v == 0.0):
             need = "> 0" if strict else ">= 0"
             raise ValueError(f"{name}: expected a finite weight {need}, got {value!r}")

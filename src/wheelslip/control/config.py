@@ -1,7 +1,8 @@
 """Configuration of the slip-control stack (pydantic, strict, frozen).
 
 Every controller parameter lives here, with the paper's values as defaults where the paper gives
-them (P = Q = 250, R = 1, N = 1450, ESC 1 Hz / 0.5 %, activation delay 1 s, a_y threshold 1 m/s^2).
+them (P = Q = 250, R = 1, N = 1450, ESC 0.5 %, activation delay 1 s, a_y threshold 1 m/s^2; the
+dither is 1.5 Hz, measured, the paper's 1 Hz in `reproduce`'s paper scheme).
 Vehicle-side numbers (gear ratio, inertia, radius, mass, torque limits) are plain fields; the runner
 maps the vehicle configuration onto them.
 
@@ -13,34 +14,12 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from ..config import StrictModel, deep_merge, validate
+from ..rules import PAPER_N, PAPER_P, PAPER_Q, SLIP_CLAMP, check_lateral_order, check_weight
 
 Weight = float | tuple[tuple[float, float], tuple[float, float]]
-
-
-def check_weight(name: str, value: Any, *, strict: bool = False) -> Any:
-    """Check a weight: scalar >= 0 (> 0 if ``strict``) or a symmetric positive semidefinite 2x2.
-
-    Returns the value unchanged; raises ValueError naming ``name`` otherwise.
-    """
-    if isinstance(value, int | float | np.floating | np.integer):
-        v = float(value)
-        if not np.isfinite(v) or v < 0.0 or (strict and v == 0.0):
-            need = "> 0" if strict else ">= 0"
-            raise ValueError(f"{name}: expected a finite weight {need}, got {value!r}")
-        return value
-    m = np.asarray(value, dtype=float)
-    if m.shape != (2, 2):
-        raise ValueError(f"{name}: expected a scalar or a 2x2 matrix, got shape {m.shape}")
-    if not np.all(np.isfinite(m)) or not np.allclose(m, m.T, rtol=1e-12, atol=0.0):
-        raise ValueError(f"{name}: expected a finite symmetric 2x2 matrix, got {m.tolist()}")
-    ev = np.linalg.eigvalsh(m)
-    if ev[0] < -1e-12 * max(1.0, abs(ev[-1])):
-        raise ValueError(f"{name}: expected a positive semidefinite matrix, eigenvalues {ev}")
-    return value
 
 
 class ModelConfig(StrictModel):
@@ -86,10 +65,10 @@ class LimitsConfig(StrictModel):
 class MPCConfig(StrictModel):
     """MPC weights and horizon (paper: P = Q = 250, R = 1, N = 1450)."""
 
-    P: Weight = Field(250.0, description="terminal weight on slip velocity (scalar or 2x2)")
-    Q: Weight = Field(250.0, description="stage weight on slip velocity (scalar or 2x2)")
+    P: Weight = Field(PAPER_P, description="terminal weight on slip velocity (scalar or 2x2)")
+    Q: Weight = Field(PAPER_Q, description="stage weight on slip velocity (scalar or 2x2)")
     R: float = Field(1.0, description="weight on the input rate (> 0)")
-    N: int = Field(1450, ge=1, description="prediction horizon (samples)")
+    N: int = Field(PAPER_N, ge=1, description="prediction horizon (samples)")
     actuator_model: Literal["delay-lag", "none"] = Field(
         "delay-lag",
         description="prediction model of the actuator path: delay as shift states and the "
@@ -99,12 +78,14 @@ class MPCConfig(StrictModel):
     @field_validator("P", "Q", mode="after")
     @classmethod
     def _psd(cls, v: Any, info: Any) -> Any:
-        return check_weight(info.field_name, v)
+        check_weight(info.field_name, v)
+        return v
 
     @field_validator("R", mode="after")
     @classmethod
     def _pos(cls, v: float) -> float:
-        return check_weight("R", v, strict=True)
+        check_weight("R", v, strict=True)
+        return v
 
 
 def _check_slip_range(cfg: Any) -> Any:
@@ -131,7 +112,9 @@ class ESCConfig(StrictModel):
     amplitude: float = Field(0.005, ge=0.0, description="perturbation amplitude (slip fraction)")
     gain: float = Field(60.0, ge=0.0, description="integrator gain on xi (1/(s m/s^2))")
     kappa_min: float = Field(0.01, ge=0.0, description="lower end of the slip search range (-)")
-    kappa_max: float = Field(0.15, lt=0.99, description="upper end of the slip search range (-)")
+    kappa_max: float = Field(
+        0.15, lt=SLIP_CLAMP, description="upper end of the slip search range (-)"
+    )
     kappa_init: float = Field(0.03, description="initial estimate kappa_hat (-)")
     activation_delay: float = Field(1.0, ge=0.0, description="slip control active for (s)")
     ay_threshold: float = Field(1.0, ge=0.0, description="ESC off above this |a_y| (m/s^2)")
@@ -189,8 +172,7 @@ class LateralConfig(StrictModel):
         pairs = [(self.a_kappa, self.a_0), *self.positions]
         for i, (ak, a0) in enumerate(pairs):
             where = "a_kappa/a_0" if i == 0 else f"positions[{i - 1}]"
-            if not (0.0 <= ak < a0):
-                raise ValueError(f"{where}: expected 0 <= a_kappa < a_0, got ({ak}, {a0})")
+            check_lateral_order(ak, a0, where)
         return self
 
 
@@ -211,7 +193,7 @@ class SMCConfig(StrictModel):
     alpha: float = Field(0.3, gt=0.0, description="spacing of the sliding surfaces (m/s^2)")
     rho_rate: float = Field(2.0, gt=0.0, description="ramp rate of rho (m/s^3)")
     kappa_min: float = Field(0.01, ge=0.0, description="lower end of the slip range (-)")
-    kappa_max: float = Field(0.15, lt=0.99, description="upper end of the slip range (-)")
+    kappa_max: float = Field(0.15, lt=SLIP_CLAMP, description="upper end of the slip range (-)")
     kappa_init: float = Field(0.03, description="estimate at the start of each event (-)")
 
     @model_validator(mode="after")
@@ -247,7 +229,8 @@ class SupervisorConfig(StrictModel):
         "for this long instead of handing back (s)",
     )
     kappa_fixed: float = Field(
-        0.044, ge=0.0, lt=0.99, description="slip reference magnitude without an estimator (-)"
+        0.044, ge=0.0, lt=SLIP_CLAMP,
+        description="slip reference magnitude without an estimator (-)",
     )
 
 

@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 from ..errors import ControllerError
+from ..rules import check_lateral_order
 
 
 def lateral_scale(ay: float, a_kappa: float, a_0: float) -> float:
@@ -29,8 +30,9 @@ def lateral_map(kappa_hat: float, ay: float, a_kappa: float, a_0: float) -> floa
 
 
 def check_lateral(a_kappa: float, a_0: float) -> None:
-    """Raise ControllerError unless ``0 <= a_kappa < a_0`` (both finite)."""
-    if not (0.0 <= a_kappa < a_0 < float("inf")):
-        raise ControllerError(
-            f"lateral map: expected 0 <= a_kappa < a_0 (finite), got a_kappa={a_kappa}, a_0={a_0}"
-        )
+    """Raise ControllerError unless ``0 <= a_kappa < a_0`` (both finite,
+    :func:`wheelslip.rules.check_lateral_order`)."""
+    try:
+        check_lateral_order(a_kappa, a_0)
+    except ValueError as err:
+        raise ControllerError(str(err)) from None

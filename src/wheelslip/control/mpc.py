@@ -35,8 +35,8 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import ControllerError
+from ..rules import check_weight
 from ..slip import slip_velocity_scalar
-from .config import check_weight
 
 NX, NY = 5, 2
 MAX_DELAY = 8  #: largest actuator + measurement delay the prediction model holds (samples)
@@ -134,21 +134,11 @@ def actuator_augmented_model(A, B, C, d: int, a: float) -> tuple[np.ndarray, ...
 
 
 def _weight(name: str, w: object, ny: int, *, strict: bool = False) -> np.ndarray:
-    m = np.asarray(w, dtype=float)
-    if m.ndim == 0:
-        try:
-            check_weight(name, float(m), strict=strict)
-        except ValueError as err:
-            raise ControllerError(str(err)) from None
-        return float(m) * np.eye(ny)
-    if m.shape != (ny, ny):
-        raise ControllerError(f"{name}: expected a scalar or a {ny}x{ny} matrix, got {m.shape}")
-    if not np.all(np.isfinite(m)) or not np.allclose(m, m.T, rtol=1e-12, atol=0.0):
-        raise ControllerError(f"{name}: expected a finite symmetric matrix, got {m.tolist()}")
-    ev = np.linalg.eigvalsh(m)
-    if ev[0] < -1e-12 * max(1.0, abs(ev[-1])) or (strict and ev[0] <= 0.0):
-        raise ControllerError(f"{name}: expected a positive (semi)definite matrix, got {ev=}")
-    return m
+    """``w`` as an ``ny x ny`` weight matrix (:func:`wheelslip.rules.check_weight`)."""
+    try:
+        return check_weight(name, w, strict=strict, size=ny)
+    except ValueError as err:
+        raise ControllerError(str(err)) from None
 
 
 def _check(A, B, C, P, Q, R, N):
