@@ -44,6 +44,7 @@ from ..control.stack import (
 from ..control.state import is_kept, reset_param
 from ..control.supervisor import MODE_NAMES, SupervisorParams
 from ..errors import CodegenError
+from ..rules import SLIP_CLAMP
 from ..slip import V_EPS
 from .layout import (
     INPUT_FIELDS,
@@ -430,6 +431,7 @@ def _context(cfg: ControllerConfig, name: str,
         "torque_max": p.sup.torque_max,
         "radius": p.sup.radius,
         "kappa_init": search.kappa_init,
+        "slip_clamp": SLIP_CLAMP,
         "cflags": CFLAGS,
         "float_flags": FLOAT_FLAGS,
         "shared_flags": SHARED_FLAGS,
