@@ -37,7 +37,7 @@ def differences(x: Any, y: Any, path: str = "") -> Iterator[tuple[str, Any, Any]
 
 def main(before: str, after: str) -> int:
     diffs = list(differences(json.loads(Path(before).read_text()),
-                             json.loads(Path(after).read_text())))  # fmt: skip
+                             json.loads(Path(after).read_text())))
     print("IDENTICAL (wall-clock 'seconds' ignored)" if not diffs else f"{len(diffs)} differences")
     for d in diffs[:40]:
         print(*d)

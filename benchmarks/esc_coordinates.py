@@ -53,7 +53,7 @@ def main() -> None:
     base = simulate(sc, controller="mpc", config=cfg, duration=T_END)
     active = base["ctrl_active"] > 0.5
     truth = float(np.nanmedian(true_optimal_slip(base, cfg.make_tire(),
-                                                 base["torque_request"] < 0)[active]))  # fmt: skip
+                                                 base["torque_request"] < 0)[active]))
     refs = truth + args.step * np.arange(-3, 6)
     ax_at = []
     print(f"{SCENARIO}, first traction event, 30-58 m/s; true optimum {100 * truth:.3f} %")
@@ -67,10 +67,10 @@ def main() -> None:
         ax_at.append([np.mean(res["ax"][(v > s - 1) & (v < s + 1) & on]) for s in SPEEDS])
         print(f"  reference {100 * k:.2f} %: ECU slip {100 * ecu_k:.3f} %, true slip "
               f"{100 * true_k:.3f} % (ECU - true {100 * (ecu_k - true_k):+.3f} pp), mean a_x "
-              f"{np.mean(ax_at[-1]):.4f} m/s^2")  # fmt: skip
+              f"{np.mean(ax_at[-1]):.4f} m/s^2")
     peak = refs[np.argmax(np.mean(ax_at, axis=1))]
     print(f"a_x peaks at the reference {100 * peak:.2f} %: {100 * (peak - truth):+.2f} pp from "
-          f"the true optimum (ladder step {100 * args.step:.2f} pp)")  # fmt: skip
+          f"the true optimum (ladder step {100 * args.step:.2f} pp)")
 
 
 if __name__ == "__main__":

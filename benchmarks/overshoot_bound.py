@@ -89,7 +89,7 @@ def main() -> None:
             best = (pk, T1, d1, T2)
     assert best is not None
     print(f"bound: {best[0]:.2f} pp (T1 {best[1]:.1f} N m for {best[2] * 1e3:.1f} ms, "
-          f"then {best[3]:.1f} N m)")  # fmt: skip
+          f"then {best[3]:.1f} N m)")
 
 
 if __name__ == "__main__":

@@ -36,7 +36,7 @@ def measure_comparison_wait(comparisons: int = 8, look_s: float = 3.0, *, worker
     waits = []
     with tempfile.TemporaryDirectory() as tmp:
         s = TuningSession.open(Path(tmp) / "wait.sqlite", iterations=comparisons,
-                               n_initial=n_initial, seed=seed)  # fmt: skip
+                               n_initial=n_initial, seed=seed)
         with Evaluator(s.spec.eval_spec, workers=workers) as ev:
             loop = TuningLoop(s, ev, speculate=speculate)
             try:
@@ -57,7 +57,7 @@ def measure_comparison_wait(comparisons: int = 8, look_s: float = 3.0, *, worker
         "mean_s": float(np.mean(waits)) if waits else None,
         "comparisons": comparisons, "look_s": look_s, "workers": workers,
         "speculate": speculate, "n_initial": n_initial,
-    }  # fmt: skip
+    }
 
 
 if __name__ == "__main__":

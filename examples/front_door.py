@@ -20,7 +20,7 @@ cfg = ws.load_config()  # the package's car, tire and controller defaults
 res = ws.simulate("paper-braking-mu-drop", controller="mpc-esc", config=cfg, duration=1.0)
 m = ws.save_run(res, cfg, OUT / "run", plots=False)  # result.csv, metrics.json
 print(f"run: {res.t.size} samples, slip RMS error {100 * m['slip_rms_error']:.2f} pp, "
-      f"lost control: {m['lost_control']}")  # fmt: skip
+      f"lost control: {m['lost_control']}")
 assert m == ws.compute_metrics(res, cfg)
 
 # The pieces: a scenario, a tire on a wet road, the car, a controller and its checker.

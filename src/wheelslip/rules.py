@@ -52,10 +52,10 @@ def check_weight(name: str, value: Any, *, strict: bool = False, size: int = 2) 
         m = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise ValueError(f"{name}: expected a number or a {size}x{size} matrix, got "
-                         f"{value!r}") from None  # fmt: skip
+                         f"{value!r}") from None
     if m.shape != (size, size):
         raise ValueError(f"{name}: expected a scalar or a {size}x{size} matrix, got shape "
-                         f"{m.shape}")  # fmt: skip
+                         f"{m.shape}")
     if not np.all(np.isfinite(m)) or not np.allclose(m, m.T, rtol=1e-12, atol=0.0):
         raise ValueError(f"{name}: expected a finite symmetric matrix, got {m.tolist()}")
     ev = np.linalg.eigvalsh(m)

@@ -13,14 +13,14 @@ import wheelslip
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "front_door.py"
 API = ["simulate", "compute_metrics", "save_run", "load_config", "get_scenario",
        "make_controller", "check_controller", "load_tire", "Plant", "CGLISp", "generate_c",
-       "build_c", "load_c"]  # fmt: skip
+       "build_c", "load_c"]
 
 
 def test_import_is_light_and_the_api_resolves():
     code = ("import sys, wheelslip; print(sorted(m for m in sys.modules if "
-            "m.startswith('wheelslip')))")  # fmt: skip
+            "m.startswith('wheelslip')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout  # fmt: skip
+                         check=True).stdout
     assert out.strip() == "['wheelslip']"
     assert sorted(API) == sorted(n for n in wheelslip.__all__ if n != "__version__")
     for name in API:
@@ -39,7 +39,7 @@ def test_unknown_name_is_an_attribute_error():
 
 def test_the_example_runs(tmp_path):
     res = subprocess.run([sys.executable, str(EXAMPLE), str(tmp_path / "out")], cwd=tmp_path,
-                         capture_output=True, text=True, timeout=300)  # fmt: skip
+                         capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     lines = res.stdout.splitlines()
     assert [ln.split(":")[0] for ln in lines] == ["run", "pieces", "CGLISp", "C"], res.stdout

@@ -115,7 +115,7 @@ def test_layout_covers_the_python_state_and_signals():
     # the sample counters and the SMC ramp memory are in the Python state (esc_on, sup_n_active,
     # smc_rho0, smc_n)
     assert SETTER_FIELDS == {"a_kappa", "a_0", "kappa_min", "kappa_max", "torque_min",
-                             "torque_max", "enabled", "gain_set"}  # fmt: skip
+                             "torque_max", "enabled", "gain_set"}
     assert {"esc_on", "sup_n_active", "smc_rho0", "smc_n"} <= py_state
     assert c_state == py_state | SETTER_FIELDS
     check_state_layout(target_for(compile_params(controller_config(), "mpc-esc"), {}))

@@ -132,7 +132,7 @@ def test_compiled_translation_is_bit_identical_to_python(compiler, tmp_path):
     lib = tmp_path / "libt.so"
     subprocess.run([compiler, "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2",
                     "-ffp-contract=off", "-shared", "-fPIC", "-o", str(lib), str(tmp_path / "t.c"),
-                    "-lm"], check=True)  # fmt: skip
+                    "-lm"], check=True)
     run = ctypes.CDLL(str(lib)).run
     run.restype = ctypes.c_double
     run.argtypes = [ctypes.POINTER(_CState), ctypes.c_double, ctypes.POINTER(ctypes.c_double)]
@@ -206,7 +206,7 @@ def bad_keyword(x: float) -> float:
     (bad_call, r"bad_call .*builtin max is not in the C subset"),
     (bad_recursion, r"recursion is not supported"),
     (bad_keyword, r"keyword arguments"),
-])  # fmt: skip
+])
 def test_unsupported_python_is_a_clear_error(func, message):
     with pytest.raises(TranslationError, match=message) as err:
         c_of(func)

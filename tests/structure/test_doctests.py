@@ -35,6 +35,6 @@ def test_the_front_door_and_the_rules_have_examples():
 def test_docstring_examples(name):
     mod = importlib.import_module(name)
     res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE,
-                          verbose=False)  # fmt: skip
+                          verbose=False)
     assert res.attempted > 0, f"{name}: no example ran"
     assert res.failed == 0, f"{name}: {res.failed} of {res.attempted} examples failed"

@@ -50,7 +50,7 @@ def import_graph(src: Path = SRC) -> dict[str, set[str]]:
                 else:
                     stem = node.module or ""
                 names = [f"{stem}.{a.name}" if f"{stem}.{a.name}" in files else stem
-                         for a in node.names]  # fmt: skip
+                         for a in node.names]
             else:
                 continue
             for name in names:

@@ -27,7 +27,7 @@ def test_weight_scalar_and_matrix():
     ([[1.0, 1.0], [1.0, 1.0]], True, r"P: expected a positive definite matrix"),
     ([1.0, 2.0, 3.0], False, r"P: expected a scalar or a 2x2 matrix"),
     ("heavy", False, r"P: expected a number or a 2x2 matrix"),
-])  # fmt: skip
+])
 def test_weight_refusals_name_the_weight(value, strict, match):
     with pytest.raises(ValueError, match=match):
         rules.check_weight("P", value, strict=strict)

@@ -58,7 +58,7 @@ def build(src_dir: str | Path, *, real: str = "double", cc: str | None = None) -
     flags = compile_flags(real)  # rejects any other real
     lib = LIB_NAMES[real]
     _compile([*flags, *SHARED_FLAGS, "-o", lib, "wheelslip_ctrl.c", "wheelslip_bench.c", "-lm"],
-             src, f"build ({real})", cc)  # fmt: skip
+             src, f"build ({real})", cc)
     return src / lib
 
 
@@ -67,7 +67,7 @@ def build_smoke(src_dir: str | Path, *, real: str = "double", cc: str | None = N
     src = Path(src_dir)
     exe = "smoke" if real == "double" else "smoke_float"
     _compile([*compile_flags(real), "-o", exe, "main.c", "wheelslip_ctrl.c", "-lm"], src,
-             f"smoke test build ({real})", cc)  # fmt: skip
+             f"smoke test build ({real})", cc)
     return src / exe
 
 

@@ -245,7 +245,7 @@ def _constants(
                 )
             literal = str(value) if isinstance(value, int) else c_real(value)
             rows.append({"cname": f"WSC_{name}", "value": value, "literal": literal,
-                         "comment": comment})  # fmt: skip
+                         "comment": comment})
         out.append({"title": title, "rows": rows})
     return out, binding
 
@@ -337,7 +337,7 @@ def reset_lines(target: Target, kept: bool = False) -> list[str]:
             key = (params_of[owner], src)
             if key not in target.params:
                 raise CodegenError(f"reset of {cname}: no C constant is bound to "
-                                   f"{key[0].__name__}.{src}")  # fmt: skip
+                                   f"{key[0].__name__}.{src}")
             out.append(f"s->{cname} = {target.params[key]};")
             continue
         value = f.default_factory() if callable(f.default_factory) else f.default
@@ -345,7 +345,7 @@ def reset_lines(target: Target, kept: bool = False) -> list[str]:
             if any(v != value[0] for v in value):
                 raise CodegenError(f"reset of {cname}: expected one value for the whole array")
             out.append(f"for (j = 0; j < {len(value)}; ++j) {{ s->{cname}[j] = "
-                       f"{_c_value(value[0])}; }}")  # fmt: skip
+                       f"{_c_value(value[0])}; }}")
         else:
             out.append(f"s->{cname} = {_c_value(value)};")
     return out
@@ -377,7 +377,7 @@ def _gain_sets(p: StackParams, cfg: ControllerConfig, name: str,
                 f"configuration (delay {p.mpc.d} samples, lag pole {p.mpc.a:.6g}, radius "
                 f"{p.mpc.radius:g} m), got {m.d}, {m.a:.6g}, {m.radius:g}; a gain set may "
                 "change [controller.mpc] only"
-            )  # fmt: skip
+            )
         vals = [m.k0, m.k1, m.k2, m.k3, m.k4, m.kt, *m.kz[: m.d]]
         mp = c.mpc
         rows.append({"label": f"P={mp.P} Q={mp.Q} R={mp.R} N={mp.N}, {label}",
@@ -387,7 +387,7 @@ def _gain_sets(p: StackParams, cfg: ControllerConfig, name: str,
 
 
 def _context(cfg: ControllerConfig, name: str,
-             gain_sets: Sequence[tuple[ControllerConfig, str]] = ()) -> dict[str, Any]:  # fmt: skip
+             gain_sets: Sequence[tuple[ControllerConfig, str]] = ()) -> dict[str, Any]:
     if name not in TARGETS:
         raise CodegenError(f"controller: expected one of {', '.join(TARGETS)}, got {name!r}")
     if not isinstance(cfg, ControllerConfig):
@@ -424,7 +424,7 @@ def _context(cfg: ControllerConfig, name: str,
              "comment": "the command and its telemetry"},
             {"ctype": "wheelslip_ctrl_state", "fields": STATE_FIELDS,
              "comment": "all memory of the controller; read-only for the caller, use the setters"},
-        ],  # fmt: skip
+        ],
         "ts": p.sup.Ts,
         "hold_samples": p.sup.hold_samples,
         "torque_min": p.sup.torque_min,

@@ -247,7 +247,7 @@ class _Function:
         a = fd.args
         if a.vararg or a.kwarg or a.kwonlyargs or a.posonlyargs or a.defaults or fd.decorator_list:
             raise self.error(fd, "only plain positional parameters without defaults or "
-                                 "decorators are supported")  # fmt: skip
+                                 "decorators are supported")
         hints = _hints(self.func, self.name)
         params: list[tuple[str, Any]] = []
         for arg in a.args:
@@ -267,7 +267,7 @@ class _Function:
             raise self.error(fd, "expected a scalar return type or None")
         body = fd.body
         if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) \
-                and isinstance(body[0].value.value, str):  # fmt: skip
+                and isinstance(body[0].value.value, str):
             para = " ".join(body[0].value.value.strip().split("\n\n")[0].split())
             doc = para.split(". ")[0].rstrip(".").replace("*/", "* /")
             self.cursor = body[0].end_lineno or 0
@@ -288,13 +288,13 @@ class _Function:
         decls = []
         for t in (REAL, INT):
             names = [self.cnames[n] for n, k in self.locals.items()
-                     if C_TYPES[k] == C_TYPES[t] and n not in self.args]  # fmt: skip
+                     if C_TYPES[k] == C_TYPES[t] and n not in self.args]
             if names:
                 decls.append(f"    {C_TYPES[t]} {', '.join(names)};")
         cname = self.tree.name
         head = wrap(f"/* {doc} ({self.func.__module__}.{self.name}) */", "   ") if doc else []
         sig = wrap(f"static {C_TYPES[self.ret]} {cname}({', '.join(cparams) or 'void'})",
-                   " " * (len(C_TYPES[self.ret]) + len(cname) + 8))  # fmt: skip
+                   " " * (len(C_TYPES[self.ret]) + len(cname) + 8))
         body_lines = [w for line in decls + self.lines for w in wrap(line)]
         text = "\n".join([*head, *sig, "{", *body_lines, "}"]) + "\n"
         return CFunction(cname, self.needs_s, params, self.ret, text)
@@ -327,7 +327,7 @@ class _Function:
 
     def comment(self, node: ast.stmt, depth: int, header_end: int) -> None:
         found = [self.comments[n] for n in range(self.cursor + 1, header_end + 1)
-                 if n in self.comments]  # fmt: skip
+                 if n in self.comments]
         self.cursor = max(self.cursor, header_end)
         if found:
             self.emit(depth, "/* " + " ".join(found) + " */")
@@ -372,7 +372,7 @@ class _Function:
             tgt = st.targets[0]
             if isinstance(tgt, ast.Tuple | ast.List):
                 raise self.error(st, "tuple assignment: write one assignment per line (the C "
-                                     "assigns in order)")  # fmt: skip
+                                     "assigns in order)")
             if isinstance(tgt, ast.Name):
                 self.assign_name(st, tgt.id, st.value, depth)
                 return
@@ -431,7 +431,7 @@ class _Function:
         ok = t == v.type or (t == REAL and v.type == INT)
         if not ok:
             raise self.error(st, f"{what} is a {t}, assigned a {v.type} (Python and C would "
-                                 "differ)")  # fmt: skip
+                                 "differ)")
 
     def place(self, node: ast.expr) -> tuple[str, Any]:
         """C lvalue and type of an attribute or subscript target."""
@@ -439,7 +439,7 @@ class _Function:
             base = self.expr(node.value)
             if isinstance(base, ParamsRef):
                 raise self.error(node, f"parameters are read-only ({base.cls.__name__}."
-                                       f"{node.attr})")  # fmt: skip
+                                       f"{node.attr})")
             v = self.expr(node)
             if not isinstance(v, _Ex):
                 raise self.error(node, "a block cannot be assigned")
@@ -454,7 +454,7 @@ class _Function:
     def if_(self, st: ast.If, depth: int, chained: bool = False) -> None:
         test = st.test
         if isinstance(test, ast.Name) and test.id in self.tr.target.preprocessor \
-                and test.id not in self.locals:  # fmt: skip
+                and test.id not in self.locals:
             macro = self.tr.target.preprocessor[test.id]
             self.emit(depth, f"#ifdef {macro}")
             self.block(st.body, depth)
@@ -474,7 +474,7 @@ class _Function:
             self.cursor = max(self.cursor, st.end_lineno or 0)
             return
         self.emit(depth - 1 if chained else depth, ("} else if (" if chained else "if (")
-                  + c.code + ") {")  # fmt: skip
+                  + c.code + ") {")
         inner = depth if chained else depth + 1
         self.block(st.body, inner)
         orelse = st.orelse
@@ -493,7 +493,7 @@ class _Function:
         it = st.iter
         if not (isinstance(st.target, ast.Name) and isinstance(it, ast.Call)
                 and isinstance(it.func, ast.Name) and it.func.id == "range"
-                and 1 <= len(it.args) <= 3 and not it.keywords):  # fmt: skip
+                and 1 <= len(it.args) <= 3 and not it.keywords):
             raise self.error(st, "only `for name in range(...)` loops are supported")
         args = [self.value(a) for a in it.args]
         if any(a.type != INT for a in args):
@@ -515,7 +515,7 @@ class _Function:
         v = self.cnames[name]
         cmp = "<" if step > 0 else ">"
         inc = (f"++{v}" if step == 1 else f"--{v}" if step == -1
-               else f"{v} += {step}" if step > 0 else f"{v} -= {-step}")  # fmt: skip
+               else f"{v} += {step}" if step > 0 else f"{v} -= {-step}")
         self.emit(depth, f"for ({v} = {start}; {v} {cmp} {stop.code}; {inc}) {{")
         self.block(st.body, depth + 1)
         self.emit(depth, "}")
@@ -617,13 +617,13 @@ class _Function:
                 return _Ex(self.tr.target.names[n], _PRIM, lit.type, value)
             if isinstance(value, bool):
                 raise self.error(node, f"module constant {n!r} (a bool) is only supported as "
-                                       "`if NAME:` of a preprocessor switch")  # fmt: skip
+                                       "`if NAME:` of a preprocessor switch")
             if isinstance(value, int | float):
                 return self.literal(value, node)
             return value
         if hasattr(builtins, n):
             raise self.error(node, f"builtin {n} is not in the C subset (of the builtins, only "
-                                   "abs and range are)")  # fmt: skip
+                                   "abs and range are)")
         raise self.error(node, f"name {n!r} is not defined")
 
     def attribute(self, node: ast.Attribute) -> Any:
@@ -662,12 +662,12 @@ class _Function:
                 if isinstance(k, ParamsRef):
                     return k
             raise self.error(node, f"no C constant is bound to {base.cls.__name__}.{a} (add it "
-                                   "to the constants of wheelslip.codegen.generate)")  # fmt: skip
+                                   "to the constants of wheelslip.codegen.generate)")
         raise self.error(node, f"attribute .{a} of a value that is not a block or math")
 
     def binop(self, node: ast.BinOp) -> _Ex:
         ops = {ast.Add: ("+", _ADD), ast.Sub: ("-", _ADD), ast.Mult: ("*", _MUL),
-               ast.Div: ("/", _MUL)}  # fmt: skip
+               ast.Div: ("/", _MUL)}
         if type(node.op) not in ops:
             raise self.error(node, f"operator {type(node.op).__name__} is not in the C subset")
         op, prec = ops[type(node.op)]
@@ -677,9 +677,9 @@ class _Function:
             raise self.error(node, f"arithmetic on a {a.type} and a {b.type}")
         t = REAL if REAL in (a.type, b.type) or op == "/" else INT
         if a.static is not _NO_STATIC and b.static is not _NO_STATIC \
-                and not a.code.isidentifier() and not b.code.isidentifier():  # fmt: skip
+                and not a.code.isidentifier() and not b.code.isidentifier():
             value = {"+": a.static + b.static, "-": a.static - b.static,
-                     "*": a.static * b.static, "/": a.static / b.static}[op]  # fmt: skip
+                     "*": a.static * b.static, "/": a.static / b.static}[op]
             return self.literal(float(value) if t == REAL else value, node)
         left = self.sub(a, prec)
         if op == "/" and a.type == INT and b.type == INT:
@@ -688,19 +688,19 @@ class _Function:
 
     def compare(self, node: ast.Compare) -> _Ex:
         ops = {ast.Lt: ("<", _REL), ast.LtE: ("<=", _REL), ast.Gt: (">", _REL),
-               ast.GtE: (">=", _REL), ast.Eq: ("==", _EQ), ast.NotEq: ("!=", _EQ)}  # fmt: skip
+               ast.GtE: (">=", _REL), ast.Eq: ("==", _EQ), ast.NotEq: ("!=", _EQ)}
         items = [node.left, *node.comparators]
         vals = [self.value(x) for x in items]
         for x in items[1:-1]:
             if not isinstance(x, ast.Name | ast.Attribute | ast.Constant | ast.UnaryOp):
                 raise self.error(x, "the middle of a chained comparison must be a plain name "
-                                    "(it is evaluated twice in C)")  # fmt: skip
+                                    "(it is evaluated twice in C)")
         parts = []
         statics = []
         for op_node, a, b in zip(node.ops, vals[:-1], vals[1:], strict=True):
             if type(op_node) not in ops:
                 raise self.error(node, f"comparison {type(op_node).__name__} is not in the C "
-                                       "subset")  # fmt: skip
+                                       "subset")
             op, prec = ops[type(op_node)]
             if isinstance(a.type, Array) or isinstance(b.type, Array):
                 raise self.error(node, "comparison of an array")
@@ -746,7 +746,7 @@ class _Function:
             cname = {math.sin: "WS_SIN", math.isfinite: "isfinite", abs: "WS_FABS"}[f]
             return _Ex(f"{cname}({v.code})", _POSTFIX, BOOL if f is math.isfinite else REAL)
         if not (isinstance(f, types.FunctionType)
-                and f.__module__.startswith(self.tr.target.modules)):  # fmt: skip
+                and f.__module__.startswith(self.tr.target.modules)):
             raise self.error(node, f"call of {ast.unparse(node.func)}: only math.sin, "
                                    "math.isfinite, abs and functions of "
                                    f"{', '.join(self.tr.target.modules)} are supported")
@@ -770,7 +770,7 @@ class _Function:
                 if isinstance(k, Array) != isinstance(v.type, Array) or (
                         isinstance(k, str) and not (k == v.type or (k == REAL and v.type == INT))):
                     raise self.error(x, f"{callee.name}({pname}): expected a {k}, got a "
-                                        f"{v.type}")  # fmt: skip
+                                        f"{v.type}")
                 cargs.append(v.code)
         return _Ex(f"{callee.name}({', '.join(cargs)})", _POSTFIX, callee.ret)
 
@@ -796,7 +796,7 @@ def wrap(line: str, indent: str | None = None) -> list[str]:
                 continue
             nxt = line[i + 1 : i + 3]
             if is_comment or line[i - 1] == "," or nxt[:1] in "+-*/?:" and nxt[1:2] == " " \
-                    or nxt in ("&&", "||"):  # fmt: skip
+                    or nxt in ("&&", "||"):
                 cut = i
                 break
         if cut < 0:

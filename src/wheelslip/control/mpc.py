@@ -91,7 +91,7 @@ def actuator_samples(delay: float, time_constant: float, Ts: float) -> tuple[int
     """``(d, a)``: the delay (s) as ``d`` whole samples, the lag (s) plus the fraction of a
     sample left over as the pole ``a = exp(-Ts / tau)`` of a first-order lag (0 without lag)."""
     if not (np.isfinite(delay) and delay >= 0.0 and np.isfinite(time_constant)
-            and time_constant >= 0.0):  # fmt: skip
+            and time_constant >= 0.0):
         raise ControllerError(
             f"actuator delay/lag: expected finite values >= 0 s, got {delay}, {time_constant}"
         )
@@ -232,7 +232,7 @@ def actuator_of(cfg_model, cfg_mpc) -> tuple[int, float] | None:
     if cfg_mpc.actuator_model == "none":
         return None
     return actuator_samples(cfg_model.actuator_delay + cfg_model.measurement_delay,
-                            cfg_model.actuator_time_constant, cfg_model.Ts)  # fmt: skip
+                            cfg_model.actuator_time_constant, cfg_model.Ts)
 
 
 def mpc_gain(cfg_model, cfg_mpc) -> tuple[float, ...]:
@@ -288,7 +288,7 @@ def mpc_params(cfg_model, cfg_mpc) -> MPCParams:
     act = actuator_of(cfg_model, cfg_mpc)
     d, a = act if act is not None else (0, 0.0)
     return MPCParams(k[0], k[1], k[2], k[3], k[4], float(cfg_model.wheel_radius),
-                     k[5] if len(k) > 5 else 0.0, tuple(k[6:]), d, a)  # fmt: skip
+                     k[5] if len(k) > 5 else 0.0, tuple(k[6:]), d, a)
 
 
 def mpc_actuator(state: MPCState, du: float, p: MPCParams) -> None:

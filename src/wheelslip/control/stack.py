@@ -138,7 +138,7 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
     w = m.wheel_speed
     wheels = w.tolist() if hasattr(w, "tolist") else [float(x) for x in w]
     u = stack_step(state, wheels, m.vx_est, m.ax, m.ay, m.torque_request, m.brake_pedal,
-                   m.yaw_rate, m.steering, p)  # fmt: skip
+                   m.yaw_rate, m.steering, p)
     return state, Command(u, state.sup.active, state.kappa_ref)
 
 

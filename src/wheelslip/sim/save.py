@@ -33,5 +33,5 @@ def save_run(res: SimResult, cfg: Config, out: str | Path, *, plots: bool = True
         from ..plots import save_overview
 
         save_overview(res, out, lost_control_t=metrics.get("lost_control_t"),
-                      tire=cfg.make_tire())  # fmt: skip
+                      tire=cfg.make_tire())
     return metrics

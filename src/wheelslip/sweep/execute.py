@@ -143,7 +143,7 @@ def local_workers(workers: int | None) -> int:
 
 @contextmanager
 def open_executor(workers: int | None = None, scheduler: str | None = None
-                  ) -> Iterator[tuple[cf.Executor, int]]:  # fmt: skip
+                  ) -> Iterator[tuple[cf.Executor, int]]:
     """``(executor, n_workers)``: a process pool, or a Dask ``Client.get_executor()``.
 
     ``scheduler`` is a Dask scheduler address (``tcp://host:8786``) or ``local`` for a
@@ -152,7 +152,7 @@ def open_executor(workers: int | None = None, scheduler: str | None = None
     if scheduler is None:
         n = local_workers(workers)
         ex = cf.ProcessPoolExecutor(max_workers=n, initializer=_warm_worker,
-                                    initargs=(os.getpid(),))  # fmt: skip
+                                    initargs=(os.getpid(),))
         try:
             yield ex, n
         except BaseException:
@@ -173,7 +173,7 @@ def open_executor(workers: int | None = None, scheduler: str | None = None
             cluster = LocalCluster(
                 n_workers=local_workers(workers), threads_per_worker=1,
                 dashboard_address=None, silence_logs=logging.WARNING,
-            )  # fmt: skip
+            )
             client = Client(cluster)
         else:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT)
@@ -181,7 +181,7 @@ def open_executor(workers: int | None = None, scheduler: str | None = None
         if cluster is not None:
             cluster.close()
         raise SweepError(f"--scheduler: cannot reach a Dask scheduler at {scheduler!r}: {err}"
-                         ) from None  # fmt: skip
+                         ) from None
     try:
         n = sum(client.nthreads().values())
         if n < 1:
@@ -195,12 +195,12 @@ def open_executor(workers: int | None = None, scheduler: str | None = None
 
 def _executor_error_row(run: Run, err: BaseException) -> dict[str, Any]:
     return {"key": run.key, "status": "failed", "error": f"executor: {type(err).__name__}: {err}",
-            "metrics": {}, "elapsed_s": None}  # fmt: skip
+            "metrics": {}, "elapsed_s": None}
 
 
 def execute(runs: list[Run], executor: cf.Executor, n_workers: int, store: RunStore,
             progress: Progress | None = None, done0: int = 0, total: int | None = None
-            ) -> tuple[int, int]:  # fmt: skip
+            ) -> tuple[int, int]:
     """Run ``runs`` on ``executor`` with at most ``2 n_workers + 2`` in flight; store each row as
     its future completes. Returns ``(executed, failed)``.
 
@@ -249,7 +249,7 @@ def execute(runs: list[Run], executor: cf.Executor, n_workers: int, store: RunSt
             fut.cancel()
     if broken is not None:
         raise SweepError(f"the worker pool broke ({type(broken).__name__}: {broken}); "
-                         f"{executed} runs stored, run the sweep again to resume")  # fmt: skip
+                         f"{executed} runs stored, run the sweep again to resume")
     return executed, failed
 
 
@@ -291,14 +291,14 @@ def run_sweep(
         if todo:
             if executor is not None:
                 executed, failed = execute(todo, executor, workers or 1, store, progress,
-                                           skipped, len(runs))  # fmt: skip
+                                           skipped, len(runs))
             else:
                 with open_executor(workers, scheduler) as (ex, n):
                     executed, failed = execute(todo, ex, n, store, progress, skipped, len(runs))
         elif progress is not None:
             progress(len(runs), len(runs), 0)
     return SweepStats(len(runs), skipped, executed, failed, time.perf_counter() - t0,
-                      out / STORE_NAME)  # fmt: skip
+                      out / STORE_NAME)
 
 
 def find_run(spec: SweepSpec, key: str) -> Run:
@@ -307,7 +307,7 @@ def find_run(spec: SweepSpec, key: str) -> Run:
     if len(hits) != 1:
         what = "no run" if not hits else f"{len(hits)} runs"
         raise SweepError(f"--rerun: expected the key of one run of {spec.source}, "
-                         f"got {key!r} ({what} match)")  # fmt: skip
+                         f"got {key!r} ({what} match)")
     return hits[0]
 
 

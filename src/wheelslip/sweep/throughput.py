@@ -12,7 +12,7 @@ from .spec import parse_sweep
 
 
 def sweep_runs_per_s(workers: int | None = None, n_runs: int | None = None,
-                     repeats: int = 2) -> float:  # fmt: skip
+                     repeats: int = 2) -> float:
     """Runs of the full paper tuning manoeuvre (MPC+ESC, metrics included) per second on
     ``workers`` local processes (default: all cores), after every worker has warmed up; the best
     of ``repeats`` batches of ``n_runs`` (default 6 per worker); no store, no report."""
@@ -22,7 +22,7 @@ def sweep_runs_per_s(workers: int | None = None, n_runs: int | None = None,
     spec = parse_sweep({
         "sweep": {"scenario": "paper-tuning-manoeuvre", "controllers": ["mpc-esc"]},
         "parameters": {"road.mu": {"values": mus}},
-    }, source="bench")  # fmt: skip
+    }, source="bench")
     runs = plan_runs(spec)
     with open_executor(n) as (ex, _):
         list(ex.map(execute_run, runs[:n]))  # warm-up: one run per worker

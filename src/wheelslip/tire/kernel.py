@@ -352,7 +352,7 @@ def _mf(p, fz, kappa, alpha_s, gamma, gamma_s, red, scalar, v6):
         svy = (
             fz * ((p[PVY1] + p[PVY2] * dfz) * p[LVY] + (p[PVY3] + p[PVY4] * dfz) * gy)
             * p[LMUY] * red
-        )  # fmt: skip
+        )
     ay = alpha_s + shy
     cy = p[PCY1] * p[LCY]
     muy = (p[PDY1] + p[PDY2] * dfz) * (1.0 - p[PDY3] * gy * gy) * p[LMUY]
@@ -363,7 +363,7 @@ def _mf(p, fz, kappa, alpha_s, gamma, gamma_s, red, scalar, v6):
         ey = (
             (p[PEY1] + p[PEY2] * dfz)
             * (1.0 + p[PEY5] * gy * gy - (p[PEY3] + p[PEY4] * gy) * _sgn(ay)) * p[LEY]
-        )  # fmt: skip
+        )
     else:
         ey = (p[PEY1] + p[PEY2] * dfz) * (1.0 - (p[PEY3] + p[PEY4] * gy) * _sgn(ay)) * p[LEY]
     if ey > 1.0:
@@ -554,7 +554,7 @@ def rolling_resistance_moment_v(p, fz, fx, vx, gamma, v6):
             * (p[QSY1] + p[QSY2] * fx / fz0 + p[QSY3] * abs(v) + p[QSY4] * v * v * v * v
                + (p[QSY5] + p[QSY6] * fz / fz0) * gamma * gamma)
             * (fz / fz0) ** p[QSY7] * pr ** p[QSY8]
-        )  # fmt: skip
+        )
         return -_sgn(vx) * low_speed_weight(vx, p[VXLOW]) * my
     my = (
         p[UNLOADED_RADIUS]

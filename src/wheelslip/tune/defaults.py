@@ -20,7 +20,7 @@ DEFAULT_CONTROLLER = "mpc-esc"
 TRACE_CHANNELS = (
     "kappa_RL", "kappa_RR", "kappa_ref", "motor_torque", "motor_torque_cmd", "torque_request",
     "mu_RL", "mu_RR", "ctrl_active", "vx",
-)  # fmt: skip
+)
 #: Largest number of points per trace sent to an interface.
 MAX_TRACE_POINTS = 1000
 #: Cut-off of the high-pass filter of the oscillation index (Hz).

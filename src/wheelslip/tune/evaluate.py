@@ -65,7 +65,7 @@ class EvalSpec:
 
 
 def candidate_overrides(x: Sequence[float], names: Sequence[str] = PARAMETERS,
-                        integer: Sequence[int] = DEFAULT_INTEGER) -> dict[str, Any]:  # fmt: skip
+                        integer: Sequence[int] = DEFAULT_INTEGER) -> dict[str, Any]:
     """Configuration overrides that put candidate ``x`` (values of ``names``) into the
     configuration (default: the MPC's P, Q, N)."""
     from wheelslip.tune.params import overrides
@@ -124,7 +124,7 @@ class Evaluation:
     def to_dict(self, traces: bool = True) -> dict[str, Any]:
         """Plain dict for JSON (optionally without the traces)."""
         d: dict[str, Any] = {"x": list(self.x), "metrics": self.metrics, "diverged": self.diverged,
-             "seconds": self.seconds, "scenario": self.scenario}  # fmt: skip
+             "seconds": self.seconds, "scenario": self.scenario}
         if traces:
             d["traces"] = {k: np.asarray(v).tolist() for k, v in self.traces.items()}
         if self.others:
@@ -152,7 +152,7 @@ def oscillation_index(torque_cmd: np.ndarray, active: np.ndarray, ts: float,
 
 @lru_cache(maxsize=8)
 def _base_config(config_path: str | None, x: tuple[float, ...], names: tuple[str, ...],
-                 integer: tuple[int, ...]):  # fmt: skip
+                 integer: tuple[int, ...]):
     from wheelslip.sim.config import load_config
 
     return load_config(config_path, overrides=candidate_overrides(x, names, integer))
@@ -173,13 +173,13 @@ def evaluate(x: Sequence[float], spec: EvalSpec = EvalSpec()) -> Evaluation:
 
         first = evaluate(x, replace(spec, extra_scenarios=()))
         first.others = [evaluate(x, replace(spec, scenario=sc, extra_scenarios=()))
-                        for sc in spec.extra_scenarios]  # fmt: skip
+                        for sc in spec.extra_scenarios]
         return first
     cfg = _base_config(spec.config_path, x, tuple(spec.names), tuple(spec.integer))
     t0 = time.perf_counter()
     try:
         res = simulate(spec.scenario, controller=spec.controller, config=cfg, seed=spec.seed,
-                       duration=spec.duration)  # fmt: skip
+                       duration=spec.duration)
     except SimulationDiverged as err:
         return Evaluation(x, {}, str(err), {}, time.perf_counter() - t0, spec.scenario)
     metrics = compute_metrics(res, cfg)

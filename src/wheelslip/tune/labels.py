@@ -15,7 +15,7 @@ PREFERENCES = (-1, 0, 1)
 PREFERENCE_WORDS = {
     "a": 1, "a better": 1, "b": -1, "b better": -1,
     "s": 0, "same": 0, "about the same": 0, "=": 0,
-}  # fmt: skip
+}
 PREFERENCE_TEXT = {1: "A better", -1: "B better", 0: "about the same"}
 
 
@@ -70,5 +70,5 @@ def check_labels(labels: Any, where: str) -> tuple[bool, bool]:
         or not all(isinstance(v, bool | np.bool_) for v in labels)
     ):
         raise TunerError(f"{where}: expected (feasible, satisfactory) as two booleans, received "
-                         f"{labels!r}")  # fmt: skip
+                         f"{labels!r}")
     return bool(labels[0]), bool(labels[1])

@@ -69,7 +69,7 @@ class TuningLoop:
         self._tasks: queue.SimpleQueue = queue.SimpleQueue()
         self._closed = False
         self._worker = threading.Thread(target=self._run_tasks, name="tuning-prefetch",
-                                        daemon=True)  # fmt: skip
+                                        daemon=True)
         self._worker.start()
         with self._lock:
             self._prepare(None)
@@ -112,7 +112,7 @@ class TuningLoop:
                 raise TunerError("answer: the session is complete, no comparison to answer")
             if k is not None and k != comp.k:
                 raise TunerError(f"answer: expected an answer to comparison {comp.k}, received "
-                                 f"one for comparison {k} (answered already?)")  # fmt: skip
+                                 f"one for comparison {k} (answered already?)")
             pref = parse_preference(pref)
             b_labels = None if b_labels is None else check_labels(b_labels, "b_labels")
             a_labels = None if a_labels is None else check_labels(a_labels, "a_labels")
@@ -133,7 +133,7 @@ class TuningLoop:
                     adopted = None
             self.session.answer(pref, b_labels, a_labels, source=source,
                                 metrics=(ev_a.stored_metrics(), ev_b.stored_metrics()),
-                                advanced=adopted)  # fmt: skip
+                                advanced=adopted)
             self._prepare(t0)
 
     @staticmethod

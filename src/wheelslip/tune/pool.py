@@ -34,7 +34,7 @@ def _warm_up(spec: EvalSpec) -> None:
     threading.Thread(target=_watch, name="parent-watch", daemon=True).start()
     try:
         evaluate(DEFAULT_UPPER, EvalSpec(spec.scenario, spec.seed, 0.1, spec.controller,
-                                         spec.config_path))  # fmt: skip
+                                         spec.config_path))
     except Exception:  # noqa: BLE001 - a warm-up failure shows up again, clearly, in the real run
         pass
 
@@ -80,7 +80,7 @@ class Evaluator:
             self._pool = ProcessPoolExecutor(
                 workers, mp_context=multiprocessing.get_context("spawn"),
                 initializer=_warm_up, initargs=(spec,),
-            )  # fmt: skip
+            )
 
     @staticmethod
     def key(x: Sequence[float]) -> tuple[float, ...]:

@@ -45,7 +45,7 @@ class TuningSession:
     """
 
     def __init__(self, path: Path, con: sqlite3.Connection, spec: SessionSpec,
-                 meta: dict[str, Any], rows: list[dict[str, Any]]) -> None:  # fmt: skip
+                 meta: dict[str, Any], rows: list[dict[str, Any]]) -> None:
         import threading
 
         self.path = path
@@ -120,7 +120,7 @@ class TuningSession:
         if interface is not None and interface != meta.get("interface"):
             with con:
                 con.execute("INSERT OR REPLACE INTO meta VALUES ('interface', ?)",
-                            (json.dumps(interface),))  # fmt: skip
+                            (json.dumps(interface),))
             meta["interface"] = interface
         return cls(path, con, stored, meta, rows)
 
@@ -153,14 +153,14 @@ class TuningSession:
             raise SessionError(f"session {path}: meta table damaged ({err})") from None
         if len(rows) > spec.max_evals:
             raise SessionError(f"session {path}: {len(rows)} answers, more than the budget of "
-                               f"{spec.max_evals} samples")  # fmt: skip
+                               f"{spec.max_evals} samples")
         return spec, meta, rows
 
     # ------------------------------------------------------------------ state
     def _answers(self) -> list[Answer]:
         return [
             Answer(tuple(float(v) for v in r["x"]), r["best"], r["pref"], bool(r["feasible"]),
-                   bool(r["satisfactory"]))  # fmt: skip
+                   bool(r["satisfactory"]))
             for r in self._rows
         ]
 
@@ -246,7 +246,7 @@ class TuningSession:
             comp = self.current()
             if comp is None:
                 raise TunerError(f"answer: all {self.spec.iterations} comparisons of session "
-                                 f"{self.path} are answered")  # fmt: skip
+                                 f"{self.path} are answered")
             pref = parse_preference(pref)
             b_labels = check_labels(b_labels, "b_labels")
             a_labels = check_labels(a_labels if a_labels is not None else (True, True), "a_labels")
@@ -255,10 +255,10 @@ class TuningSession:
             if comp.a_labels is None:
                 new.append(dict(sample=0, x=[float(v) for v in comp.a], best=None, pref=None,
                                 feasible=a_labels[0], satisfactory=a_labels[1], source=source,
-                                created_utc=t, metrics=metrics[0]))  # fmt: skip
+                                created_utc=t, metrics=metrics[0]))
             new.append(dict(sample=comp.b_index, x=[float(v) for v in comp.b], best=comp.a_index,
                             pref=pref, feasible=b_labels[0], satisfactory=b_labels[1],
-                            source=source, created_utc=t, metrics=metrics[1]))  # fmt: skip
+                            source=source, created_utc=t, metrics=metrics[1]))
             store.insert_answers(self._con, self.path, new)
             self._rows.extend(new)
             self._current = None
@@ -268,7 +268,7 @@ class TuningSession:
             else:
                 for r in new:
                     self.optimizer.tell(r["pref"], feasible=r["feasible"],
-                                        satisfactory=r["satisfactory"])  # fmt: skip
+                                        satisfactory=r["satisfactory"])
 
     def close(self) -> None:
         """Close the file (answers are already committed)."""

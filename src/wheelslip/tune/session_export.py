@@ -39,7 +39,7 @@ def history(s: TuningSession) -> list[dict[str, Any]]:
             "b_feasible": bool(r["feasible"]), "b_satisfactory": bool(r["satisfactory"]),
             "best_sample_after": best_after, "source": r["source"],
             "created_utc": r["created_utc"],
-        })  # fmt: skip
+        })
     return out
 
 
@@ -61,7 +61,7 @@ def table(s: TuningSession) -> list[dict[str, Any]]:
             "answer": None if r["pref"] is None else PREFERENCE_TEXT[r["pref"]],
             "feasible": bool(r["feasible"]), "satisfactory": bool(r["satisfactory"]),
             "best_after": best, "source": r["source"], "created_utc": r["created_utc"],
-        })  # fmt: skip
+        })
         for key, *_ in KEY_METRICS:
             row[CSV_COLUMNS.get(key, key)] = m.get(key)
         row["score"] = m.get("score")
@@ -94,7 +94,7 @@ def to_dict(s: TuningSession) -> dict[str, Any]:
         "best_sample": s.optimizer.best_index,
         "comparisons_answered": s.n_answered,
         "iterations": s.spec.iterations,
-    })  # fmt: skip
+    })
 
 
 def export_json(s: TuningSession, path: str | Path) -> Path:
@@ -118,7 +118,7 @@ def best_config_data(s: TuningSession) -> dict[str, Any] | None:
         if isinstance(tire, dict) and tire.get("file") and not Path(tire["file"]).is_absolute():
             tire["file"] = str(Path(s.spec.config_path).resolve().parent / tire["file"])
     return deep_merge(data, candidate_overrides(tuple(best), s.spec.names,
-                                                s.spec.integer))  # fmt: skip
+                                                s.spec.integer))
 
 
 def export_best_toml(s: TuningSession, path: str | Path) -> Path | None:
@@ -135,7 +135,7 @@ def export_best_toml(s: TuningSession, path: str | Path) -> Path | None:
             f"{s.n_answered} of {s.spec.iterations} comparisons\n"
             f"# (scenario {s.spec.scenario}, configuration "
             f"{s.spec.config_path or 'the package defaults'}).\n"
-            "# Use: wheelslip simulate / sweep / export-c --config best.toml\n\n")  # fmt: skip
+            "# Use: wheelslip simulate / sweep / export-c --config best.toml\n\n")
     path.write_text(head + tomli_w.dumps(data))
     return path
 

@@ -13,7 +13,7 @@ def convergence(s: TuningSession) -> dict[str, list]:
     """Per comparison answered: best parameters after it, and the metrics of that best."""
     rows = s.rows
     out: dict[str, list] = {"k": [], **{n: [] for n in s.spec.names},
-                            "slip_rms_error": [], "score": []}  # fmt: skip
+                            "slip_rms_error": [], "score": []}
     best = 0
     for r in rows[1:]:
         if r["pref"] == -1:
@@ -77,7 +77,7 @@ def plot_landscape(s: TuningSession, path: str | Path | None = None):
     ms = [r["metrics"] or {} for r in rows]
     has_score = any(m.get("score") is not None for m in ms)
     key, label = ("score", "oracle score (-, lower is better)") if has_score else (
-        "slip_rms_error", "slip RMS error (pp)")  # fmt: skip
+        "slip_rms_error", "slip RMS error (pp)")
     scale = 1.0 if has_score else 100.0
     y = np.array([np.nan if m.get(key) is None else scale * m[key] for m in ms])
     X = np.array([r["x"] for r in rows], dtype=float).reshape(len(rows), -1)
@@ -92,12 +92,12 @@ def plot_landscape(s: TuningSession, path: str | Path | None = None):
         if X.size:
             order = np.arange(len(y))
             sc = ax.scatter(X[feas, j], y[feas], c=order[feas], cmap="viridis", s=18,
-                            vmin=0, vmax=max(len(y) - 1, 1), label="feasible")  # fmt: skip
+                            vmin=0, vmax=max(len(y) - 1, 1), label="feasible")
             ax.scatter(X[~feas, j], np.where(np.isfinite(y[~feas]), y[~feas], np.nanmax(
                 y, initial=0.0)), marker="x", color="C3", s=22, label="infeasible")
             if ib is not None:
                 ax.scatter([X[ib, j]], [y[ib]], s=90, facecolors="none", edgecolors="k",
-                           label="best")  # fmt: skip
+                           label="best")
         if j in s.spec.log:
             ax.set_xscale("log")
         lo, hi = s.spec.lower[j], s.spec.upper[j]
@@ -115,7 +115,7 @@ def plot_landscape(s: TuningSession, path: str | Path | None = None):
         axes[0].legend(fontsize=7, loc="best")
         fig.colorbar(sc, ax=list(axes[:n]), label="sample (order shown)", shrink=0.8)
     fig.suptitle(f"{s.path.name}: {label} of the {len(y)} samples against each tuned "
-                 f"parameter", fontsize=10)  # fmt: skip
+                 f"parameter", fontsize=10)
     if path is not None:
         fig.savefig(path, dpi=100)
     return fig

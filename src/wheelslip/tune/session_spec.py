@@ -75,23 +75,23 @@ class SessionSpec:
         for name, a, b in zip(self.names, lo, hi, strict=True):
             if not (math.isfinite(a) and math.isfinite(b)) or a >= b:
                 raise TunerError(f"bounds of {name}: expected finite lower < upper, received "
-                                 f"lower={a:g}, upper={b:g}")  # fmt: skip
+                                 f"lower={a:g}, upper={b:g}")
         for i in self.integer:
             if not 0 <= i < len(lo):
                 raise TunerError(f"integer: expected indices in 0..{len(lo) - 1}, received {i}")
             if lo[i] != round(lo[i]) or hi[i] != round(hi[i]):
                 raise TunerError(f"bounds of {self.names[i]}: an integer variable needs integral "
-                                 f"bounds, received {lo[i]:g}..{hi[i]:g}")  # fmt: skip
+                                 f"bounds, received {lo[i]:g}..{hi[i]:g}")
         for name, v, least in (("iterations", self.iterations, 1), ("n_initial", self.n_initial, 2),
-                               ("seed", self.seed, 0)):  # fmt: skip
+                               ("seed", self.seed, 0)):
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < least:
                 raise TunerError(f"{name}: expected an integer >= {least}, received {v!r}")
         if self.n_initial > self.iterations + 1:
             raise TunerError(f"n_initial: expected at most iterations + 1 = {self.iterations + 1}"
-                             f" samples, received {self.n_initial}")  # fmt: skip
+                             f" samples, received {self.n_initial}")
         if self.duration is not None and not (math.isfinite(self.duration) and self.duration > 0):
             raise TunerError(f"duration: expected a positive number of seconds, received "
-                             f"{self.duration!r}")  # fmt: skip
+                             f"{self.duration!r}")
 
     @property
     def max_evals(self) -> int:
@@ -102,13 +102,13 @@ class SessionSpec:
     def eval_spec(self) -> EvalSpec:
         """The runs' specification."""
         return EvalSpec(self.scenario, self.seed, self.duration, self.controller, self.config_path,
-                        self.names, self.integer, self.extra_scenarios)  # fmt: skip
+                        self.names, self.integer, self.extra_scenarios)
 
     def optimizer(self) -> CGLISp:
         """A fresh optimiser for this session."""
         return CGLISp(self.lower, self.upper, integer=self.integer, log=self.log,
                       n_initial=self.n_initial,
-                      max_evals=self.max_evals, seed=self.seed)  # fmt: skip
+                      max_evals=self.max_evals, seed=self.seed)
 
     def to_meta(self) -> dict[str, Any]:
         """JSON-ready dict (lists for tuples)."""
@@ -133,7 +133,7 @@ CHECKED_FIELDS = {
     "iterations": "--iterations",
     "n_initial": "--n-initial", "duration": "--duration", "controller": "controller",
     "config_path": "--config",
-}  # fmt: skip
+}
 
 
 @dataclass(frozen=True)

@@ -59,7 +59,7 @@ def _sql_row(r: dict[str, Any]) -> dict[str, Any]:
     m = r["metrics"]
     return {**r, "x": json.dumps(r["x"]), "feasible": int(r["feasible"]),
             "satisfactory": int(r["satisfactory"]),
-            "metrics": None if m is None else json.dumps(jsonable(m))}  # fmt: skip
+            "metrics": None if m is None else json.dumps(jsonable(m))}
 
 
 def jsonable(v: Any) -> Any:
@@ -86,13 +86,13 @@ def create(path: Path, con: sqlite3.Connection, meta: dict[str, Any]) -> None:
     try:
         if con.execute("SELECT count(*) FROM sqlite_master").fetchone()[0]:
             raise SessionError(f"session {path}: SQLite file of another application (has "
-                               f"tables but no wheelslip application id)")  # fmt: skip
+                               f"tables but no wheelslip application id)")
         con.execute("BEGIN IMMEDIATE")
         for stmt in _SCHEMA.split(";"):
             if stmt.strip():
                 con.execute(stmt)
         con.executemany("INSERT INTO meta VALUES (?, ?)",
-                        [(k, json.dumps(v)) for k, v in meta.items()])  # fmt: skip
+                        [(k, json.dumps(v)) for k, v in meta.items()])
         con.execute(f"PRAGMA application_id = {APPLICATION_ID}")
         con.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
         con.execute("COMMIT")
@@ -114,7 +114,7 @@ def read(path: Path, con: sqlite3.Connection) -> tuple[dict[str, Any], list[dict
                            f"application_id {app_id:#x}, expected {APPLICATION_ID:#x})")
     if version != SCHEMA_VERSION:
         raise SessionError(f"session {path}: schema version {version}, this wheelslip "
-                           f"{__version__} reads version {SCHEMA_VERSION}")  # fmt: skip
+                           f"{__version__} reads version {SCHEMA_VERSION}")
     try:
         if con.execute("PRAGMA quick_check").fetchone()[0] != "ok":
             raise SessionError(f"session {path}: damaged (SQLite quick_check failed)")
@@ -128,7 +128,7 @@ def read(path: Path, con: sqlite3.Connection) -> tuple[dict[str, Any], list[dict
         for i, r in enumerate(rows):
             if r["sample"] != i:
                 raise SessionError(f"session {path}: answers table damaged (sample {i} "
-                                   f"missing, found {r['sample']})")  # fmt: skip
+                                   f"missing, found {r['sample']})")
             r["x"] = json.loads(r["x"])
             r["metrics"] = json.loads(r["metrics"]) if r["metrics"] else None
     except sqlite3.DatabaseError as err:
@@ -147,7 +147,7 @@ def insert_answers(con: sqlite3.Connection, path: Path, rows: list[dict[str, Any
             "INSERT INTO answers VALUES (:sample, :x, :best, :pref, :feasible, "
             ":satisfactory, :source, :created_utc, :metrics)",
             [_sql_row(r) for r in rows],
-        )  # fmt: skip
+        )
         con.execute("COMMIT")
     except sqlite3.IntegrityError as err:
         con.execute("ROLLBACK")
