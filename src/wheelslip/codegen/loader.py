@@ -176,6 +176,20 @@ class CController:
             "vx_var": float(o.vx_var),
         }
 
+    def kernel_handles(self) -> dict[str, Any]:
+        """What compiled code needs to call ``wheelslip_ctrl_step`` itself (see
+        :mod:`wheelslip.sim.compiled`): ``step`` (its address), ``state``, ``inputs``, ``outputs``
+        (addresses of this controller's structs) and ``inputs_type``, ``outputs_type`` (their
+        ctypes classes, for the field offsets). The structs stay owned by this object."""
+        return {
+            "step": ctypes.cast(self._lib.wheelslip_ctrl_step, ctypes.c_void_p).value,
+            "state": ctypes.addressof(self.state),
+            "inputs": ctypes.addressof(self._in),
+            "outputs": ctypes.addressof(self._out),
+            "inputs_type": self._Inputs,
+            "outputs_type": self._Outputs,
+        }
+
     def _check(self, rc: int, what: str) -> None:
         if rc == EUNSUPPORTED:
             raise ControllerError(f"{what}: controller {self.name} has no such parameter")

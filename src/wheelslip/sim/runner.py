@@ -2,6 +2,11 @@
 
 The plant integrates with its own fixed step ``dt`` inside each controller period ``Ts``; the ratio
 is checked by the plant. One controller call per period, as on the ECU.
+
+Two loops give the same numbers: the compiled loop (:mod:`.compiled`: driver, exported C
+controller, plant, sensors and recorder in one numba function) and the Python loop
+(:func:`_python_loop`, the readable reference, and the loop of user-written controllers and
+drivers). ``simulate(loop=...)`` chooses; see :func:`_compiled_setup`.
 """
 
 from __future__ import annotations
@@ -13,13 +18,15 @@ import numpy as np
 
 from .. import __version__
 from ..config import config_hash, deep_merge, validate
+from ..errors import ConfigError
 from ..control.base import Controller
 from ..control.config import ControllerConfig
-from ..control.stack import make_controller
+from ..control.stack import CONTROLLER_NAMES, make_controller
 from ..scenarios import Scenario, TorqueLimits, get_scenario
 from ..signals import PlantInput
 from ..vehicle.plant import Plant
 from ..vehicle.road import RoadConfig
+from .compiled import run_loop
 from .config import Config, load_config, scenario_config
 from .result import SimResult
 
@@ -86,6 +93,14 @@ def build_controller(cfg: Config, name: str):
     return make_controller(name, controller_config_for(cfg))
 
 
+LOOPS = ("auto", "compiled", "python")
+#: Runs at least this long (periods) build a missing C controller at once; shorter ones build it
+#: the second time the same configuration runs in the process (a tuner that tries each
+#: configuration once does not pay ~0.2 s of C compilation per try).
+BUILD_NOW_PERIODS = 6000
+_seen: set[tuple[str, str]] = set()
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """What to run: scenario, controller name, seed, and optional duration override (s)."""
@@ -105,6 +120,7 @@ def simulate(
     duration: float | None = None,
     progress: Callable[[float], None] | None = None,
     controller_obj: Controller | None = None,
+    loop: str = "auto",
 ) -> SimResult:
     """Run one scenario in closed loop and return the recorded :class:`SimResult`.
 
@@ -118,27 +134,69 @@ def simulate(
     progress : called with the completed fraction (0..1) about a hundred times during the run.
     controller_obj : a controller instance (``reset()``, ``step()``, ``diagnostics``) used instead
         of building ``controller``, e.g. the compiled C controller of :mod:`wheelslip.codegen`;
-        its ``name`` attribute, if any, is recorded as the controller.
+        its ``name`` attribute, if any, is recorded as the controller (the Python loop runs it).
+    loop : ``auto`` (the compiled loop where it can run, see :func:`_compiled_setup`), ``compiled``
+        (ConfigError if it cannot) or ``python``. Both loops give the same result; the one used
+        is in ``meta["loop"]``.
     """
+    if loop not in LOOPS:
+        raise ConfigError(f"loop: expected one of {LOOPS}, got {loop!r}")
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     cfg = scenario_config(config if config is not None else load_config(), sc)
     seed = cfg.simulation.seed if seed is None else seed
     plant = build_plant(cfg, sc)
-    if controller_obj is None:
-        ctrl = build_controller(cfg, controller)
-    else:
-        ctrl = controller_obj
-        controller = getattr(ctrl, "name", controller)
     driver = sc.make_driver()
-    driver.reset(
-        TorqueLimits(drive=cfg.vehicle.motor.torque_max, regen=cfg.vehicle.motor.regen_torque_max)
-    )
-
+    limits = TorqueLimits(drive=cfg.vehicle.motor.torque_max,
+                          regen=cfg.vehicle.motor.regen_torque_max)  # fmt: skip
+    driver.reset(limits)
     ts = cfg.simulation.ts
     n = int(round((duration if duration is not None else sc.duration) / ts))
-    diag_names = tuple(
-        k for k, v in ctrl.diagnostics.items() if isinstance(v, int | float)
-    )  # numeric diagnostics only (bool is an int); text such as the mode name is not recorded
+    t = np.arange(n + 1) * ts
+
+    setup = None
+    if controller_obj is None and loop != "python":
+        setup, why = _compiled_setup(cfg, controller, driver, limits, t, n, loop == "compiled")
+        if setup is None and loop == "compiled":
+            raise ConfigError(f"loop 'compiled': not available here ({why})")
+    if setup is not None:
+        drv, ctl = setup
+        names = tuple(plant.channels) + ECU_CHANNELS + tuple(f"ctrl_{d}" for d in ctl.diag_names)
+        rec = np.full((n + 1, len(names)), np.nan)
+        plant.reset(vx0=sc.vx0, seed=seed)
+        if ctl.c_ctrl is not None:
+            ctl.c_ctrl.init()  # configured run-time parameters, cleared memory
+        bad = run_loop(plant, drv, ctl, rec, n, ts, progress)
+        if bad is not None:
+            raise plant.diverged(bad[1])
+        used = "compiled, C controller" if ctl.c_ctrl is not None else "compiled"
+    else:
+        if controller_obj is None:
+            ctrl = build_controller(cfg, controller)
+        else:
+            ctrl = controller_obj
+            controller = getattr(ctrl, "name", controller)
+        names, rec = _python_loop(plant, ctrl, driver, sc.vx0, seed, n, progress)
+        used = "python"
+    if progress is not None:
+        progress(1.0)
+
+    meta = {
+        "scenario": sc.name,
+        "controller": controller,
+        "seed": seed,
+        "ts": ts,
+        "dt": cfg.simulation.dt,
+        "config_hash": config_hash(cfg),
+        "wheelslip_version": __version__,
+        "loop": used,
+    }
+    return SimResult(t=t, channels={nm: rec[:, i].copy() for i, nm in enumerate(names)}, meta=meta)
+
+
+def _python_loop(plant: Plant, ctrl, driver, vx0: float, seed: int, n: int,
+                 progress: Callable[[float], None] | None) -> tuple[tuple[str, ...], np.ndarray]:  # fmt: skip
+    """The reference loop in Python: returns the channel names and the recorded (n+1, m) array."""
+    diag_names = _numeric(ctrl.diagnostics)
     names = tuple(plant.channels) + ECU_CHANNELS + tuple(f"ctrl_{d}" for d in diag_names)
     rec = np.full((n + 1, len(names)), np.nan)
     n_plant = len(plant.channels)
@@ -146,7 +204,7 @@ def simulate(
 
     has_vx = "vx_est" in diag_names
     i_vx = n_plant + ECU_CHANNELS.index("vx_est")
-    meas = plant.reset(vx0=sc.vx0, seed=seed)
+    meas = plant.reset(vx0=vx0, seed=seed)
     ctrl.reset()
     u = PlantInput()
     every = max(1, n // 100)
@@ -177,17 +235,45 @@ def simulate(
         meas = plant.step(u)
         if progress is not None and k % every == 0:
             progress(k / n)
-    if progress is not None:
-        progress(1.0)
+    return names, rec
 
-    t = np.arange(n + 1) * ts
-    meta = {
-        "scenario": sc.name,
-        "controller": controller,
-        "seed": seed,
-        "ts": ts,
-        "dt": cfg.simulation.dt,
-        "config_hash": config_hash(cfg),
-        "wheelslip_version": __version__,
-    }
-    return SimResult(t=t, channels={nm: rec[:, i].copy() for i, nm in enumerate(names)}, meta=meta)
+
+def _compiled_setup(cfg: Config, controller: str, driver, limits: TorqueLimits, t: np.ndarray,
+                    n: int, build: bool):  # fmt: skip
+    """(driver tables, controller setup) of the compiled loop and None, or None and why not.
+
+    The compiled loop runs a driver it knows (:func:`wheelslip.sim.compiled.driver_setup`) with
+    controller ``none``, or with a controller whose C library is cached or gets built: at once
+    when the run has at least :data:`BUILD_NOW_PERIODS` periods or ``build``, else the second
+    time the configuration runs in this process. Without a C compiler the Python loop runs.
+    """
+    from .c_controller import cached_controller
+    from .compiled import ControllerSetup, driver_setup
+
+    if controller not in CONTROLLER_NAMES:
+        return None, f"unknown controller {controller!r}"  # the Python loop raises the error
+    drv = driver_setup(driver, limits, t)
+    if drv is None:
+        return None, f"driver {type(driver).__name__} runs in Python only"
+    ccfg = controller_config_for(cfg)
+    if controller == "none":
+        diag = make_controller("none", ccfg)
+        ctl = ControllerSetup(_numeric(diag.diagnostics), passthrough=diag)
+    else:
+        key = (controller, config_hash(ccfg))
+        now = build or n >= BUILD_NOW_PERIODS or key in _seen
+        _seen.add(key)
+        c_ctrl = cached_controller(controller, ccfg, build_missing=now)
+        if c_ctrl is None:
+            from ..codegen.builder import find_compiler
+
+            why = "no C compiler (cc, gcc or clang)" if find_compiler() is None else (
+                "C controller not built yet for this configuration")
+            return None, why
+        ctl = ControllerSetup(_numeric(c_ctrl.diagnostics), c_ctrl=c_ctrl)
+    return (drv, ctl), None
+
+
+def _numeric(diag: dict) -> tuple[str, ...]:
+    """Names of the numeric diagnostics (bool is an int); text such as the mode is not recorded."""
+    return tuple(k for k, v in diag.items() if isinstance(v, int | float))

@@ -521,21 +521,23 @@ def tire_rows(par):
 
 
 @njit(cache=True)
-def rhs(t, x, u, par):
-    """Pure right-hand side ``dx/dt = f(t, x, u)`` (allocates its scratch; for tests/analysis)."""
+def rhs_outputs(t, x, u, par):
+    """``(dx/dt, outputs)`` at state ``x``: the right-hand side ``f(t, x, u)`` and the recorder
+    outputs (:data:`CHANNELS`) in new arrays (allocates its scratch; for tests and analysis)."""
     dx = np.empty(NX)
     out = np.empty(NOUT)
     rhs_into(t, x, u, par, tire_rows(par), dx, out)
-    return dx
+    return dx, out
 
 
-@njit(cache=True)
+def rhs(t, x, u, par):
+    """Pure right-hand side ``dx/dt = f(t, x, u)``."""
+    return rhs_outputs(t, x, u, par)[0]
+
+
 def outputs(t, x, u, par):
     """The recorder outputs (:data:`CHANNELS`) at state ``x``."""
-    dx = np.empty(NX)
-    out = np.empty(NOUT)
-    rhs_into(t, x, u, par, tire_rows(par), dx, out)
-    return out
+    return rhs_outputs(t, x, u, par)[1]
 
 
 @njit(cache=True)

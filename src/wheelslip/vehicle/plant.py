@@ -23,6 +23,8 @@ from .sensors import N_RAW, Sensors
 
 #: Default plant integration step (s); see docs/vehicle.md for the step-halving study.
 DEFAULT_DT = 0.0025
+#: Indices into the outputs of the raw sensor vector (4 wheel speeds, ax, ay, yaw rate).
+RAW_INDEX = np.array([D.O_OM, D.O_OM + 1, D.O_OM + 2, D.O_OM + 3, D.O_AX, D.O_AY, D.O_VX + 2])
 
 
 def _ratio(ts: float, dt: float) -> int:
@@ -88,13 +90,11 @@ class Plant:
         self.outputs = np.zeros(D.NOUT)
         self.t = 0.0
         self._k = 0
-        self._dbuf = np.zeros(self.n_delay)
-        self._dpos = np.zeros(1, dtype=np.int64)
+        self.delay_buf = np.zeros(self.n_delay)  #: motor-command transport delay (ring, N m)
+        self.delay_pos = np.zeros(1, dtype=np.int64)  #: its position
         self._u = np.zeros(D.NU)
-        self._raw = np.zeros(N_RAW)
-        self._ix_raw = np.array([D.O_OM, D.O_OM + 1, D.O_OM + 2, D.O_OM + 3, D.O_AX, D.O_AY,
-                                 D.O_VX + 2])  # fmt: skip
         self.rng = np.random.default_rng(0)
+        self.sample = np.zeros(N_RAW)  #: the last sensor sample (4 wheel speeds, ax, ay, yaw rate)
 
     # ------------------------------------------------------------------ initial state
     def initial_state(self, vx0: float, *, yaw: float = 0.0, x: float = 0.0, y: float = 0.0
@@ -142,14 +142,14 @@ class Plant:
             self.state = self.initial_state(vx0, yaw=yaw, x=x, y=y)
         self.t = 0.0
         self._k = 0
-        self._dbuf[:] = 0.0
-        self._dpos[0] = 0
+        self.delay_buf[:] = 0.0
+        self.delay_pos[0] = 0
         self._u[:] = 0.0
         self.rng = np.random.default_rng(seed)
         self.outputs = D.outputs(0.0, self.state, self._u, self.par)
-        raw = self.outputs[self._ix_raw]
-        y0 = self.sensors.reset(raw, self.rng)
-        return self.sensors.measurement(0.0, y0)
+        raw = self.outputs[RAW_INDEX]
+        self.sample = self.sensors.reset(raw, self.rng)
+        return self.sensors.measurement(0.0, self.sample)
 
     # ------------------------------------------------------------------ one period
     def step(self, u: PlantInput) -> Measurement:
@@ -159,22 +159,32 @@ class Plant:
         uu[1] = u.brake_pedal
         uu[2] = u.steering
         bad = D.integrate(
-            self.state, self.t, uu, self.par, self._dbuf, self._dpos, self.n_sub, self.dt,
+            self.state, self.t, uu, self.par, self.delay_buf, self.delay_pos, self.n_sub, self.dt,
             self.outputs,
         )  # fmt: skip
         self._k += 1
         self.t = self._k * self.ts
         if bad >= 0:
-            raise SimulationDiverged(
-                f"t = {self.t:.3f} s: state {self.state_names[bad]} = {float(self.state[bad])!r} "
-                f"(expected finite and |value| <= {self.par[D.OFF_BOUNDS + bad]:g})"
-            )
-        ysens = self.sensors.sample(self.outputs[self._ix_raw])
-        meas = self.sensors.measurement(self.t, ysens)
+            raise self.diverged(bad)
+        self.sample = self.sensors.sample(self.outputs[RAW_INDEX])
+        meas = self.sensors.measurement(self.t, self.sample)
         meas.torque_request = u.motor_torque
         meas.brake_pedal = u.brake_pedal
         meas.steering = u.steering
         return meas
+
+    def diverged(self, bad: int) -> SimulationDiverged:
+        """The error for state ``bad`` found out of bounds at the current time."""
+        return SimulationDiverged(
+            f"t = {self.t:.3f} s: state {self.state_names[bad]} = {float(self.state[bad])!r} "
+            f"(expected finite and |value| <= {self.par[D.OFF_BOUNDS + bad]:g})"
+        )
+
+    def set_period(self, k: int) -> None:
+        """Set the clock to period ``k`` (t = k ts), after ``k`` periods were integrated
+        elsewhere (the compiled loop advances ``state`` and the buffers in place)."""
+        self._k = k
+        self.t = k * self.ts
 
     def output(self, name: str) -> float:
         """One ground-truth output by channel name (slow; for tests and scripts)."""

@@ -10,6 +10,7 @@ assumption), see :func:`estimate_slip`.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from ..errors import ConfigError
 from ..signals import Measurement
@@ -31,11 +32,46 @@ def delay_samples(delay: float, ts: float, field: str) -> int:
     return n
 
 
+@njit(cache=True)
+def front_axle_speed(radius, w_fl, w_fr):
+    """Vehicle speed estimate (m/s) from the undriven front wheels' speeds (rad/s), ``radius`` (m)."""
+    return radius * 0.5 * (w_fl + w_fr)
+
+
+@njit(cache=True)
+def sample_into(buf, pos, dw, di, q, noise_row, raw, y):
+    """One sensor sample: push ``raw`` (the truth, length 7) into the ring ``buf`` (position in
+    ``pos[0]``), write the delayed truth + ``noise_row`` into ``y``, quantise the wheel speeds by
+    ``q`` (rad/s, 0: off). ``dw``, ``di``: wheel-speed and IMU delays in samples. Shared by
+    :meth:`Sensors.sample` and the compiled loop (:mod:`wheelslip.sim.compiled`)."""
+    n = buf.shape[0]
+    p = pos[0] + 1
+    if p == n:
+        p = 0
+    pos[0] = p
+    for j in range(N_RAW):
+        buf[p, j] = raw[j]
+    iw = p - dw
+    if iw < 0:
+        iw += n
+    ii = p - di
+    if ii < 0:
+        ii += n
+    for j in range(4):
+        y[j] = noise_row[j] + buf[iw, j]
+    for j in range(4, N_RAW):
+        y[j] = noise_row[j] + buf[ii, j]
+    if q > 0.0:
+        for j in range(4):
+            y[j] = np.rint(y[j] / q) * q
+
+
 class Sensors:
     """Delay line + noise + quantisation of the raw sensor vector (one sample per Ts).
 
     The noise is drawn from the plant's generator in blocks of :attr:`BLOCK` samples (the same
-    seed gives the same numbers; a block draw is much cheaper than one draw per period).
+    seed gives the same numbers; a block draw is much cheaper than one draw per period);
+    :meth:`take_noise` hands the next rows of that same stream to the compiled loop.
     """
 
     BLOCK = 2048
@@ -43,15 +79,14 @@ class Sensors:
     def __init__(self, cfg: SensorsConfig, ts: float) -> None:
         self.cfg = cfg
         self.radius = cfg.wheel_radius
-        self._dw = delay_samples(cfg.wheel_speed_delay, ts, "sensors.wheel_speed_delay")
-        self._di = delay_samples(cfg.imu_delay, ts, "sensors.imu_delay")
-        self._n = max(self._dw, self._di) + 1
-        self._buf = np.zeros((self._n, N_RAW))
-        self._pos = 0
+        self.delay_wheel = delay_samples(cfg.wheel_speed_delay, ts, "sensors.wheel_speed_delay")
+        self.delay_imu = delay_samples(cfg.imu_delay, ts, "sensors.imu_delay")
+        self.buf = np.zeros((max(self.delay_wheel, self.delay_imu) + 1, N_RAW))
+        self.pos = np.zeros(1, dtype=np.int64)  #: ring position (an array: numba updates it)
         self._std = np.array(
             [cfg.wheel_speed_noise] * 4 + [cfg.accel_noise] * 2 + [cfg.yaw_rate_noise]
         )
-        self._q = cfg.wheel_speed_quantisation
+        self.quantisation = cfg.wheel_speed_quantisation
         self._rng = np.random.default_rng(0)
         self._noise = np.zeros((0, N_RAW))
         self._k = 0
@@ -59,30 +94,32 @@ class Sensors:
     def reset(self, raw: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Fill the delay line with ``raw`` (the initial truth) and return the first sample."""
         self._rng = rng
-        self._buf[:] = raw
-        self._pos = 0
+        self.buf[:] = raw
+        self.pos[0] = 0
         self._noise = np.zeros((0, N_RAW))
         self._k = 0
         return self.sample(raw)
 
+    def take_noise(self, n: int) -> np.ndarray:
+        """The noise rows of the next ``n`` samples, shape (n, 7), from the same block stream
+        :meth:`sample` reads (it continues after them)."""
+        rows = []
+        need = n
+        while need > 0:
+            if self._k == self._noise.shape[0]:
+                self._noise = self._rng.standard_normal((self.BLOCK, N_RAW)) * self._std
+                self._k = 0
+            m = min(need, self._noise.shape[0] - self._k)
+            rows.append(self._noise[self._k : self._k + m])
+            self._k += m
+            need -= m
+        return np.concatenate(rows) if rows else np.zeros((0, N_RAW))
+
     def sample(self, raw: np.ndarray) -> np.ndarray:
         """Push the current truth, return the delayed, noisy, quantised sample (length 7)."""
-        n = self._n
-        pos = self._pos + 1
-        if pos == n:
-            pos = 0
-        self._pos = pos
-        buf = self._buf
-        buf[pos] = raw
-        if self._k == self._noise.shape[0]:
-            self._noise = self._rng.standard_normal((self.BLOCK, N_RAW)) * self._std
-            self._k = 0
-        y = self._noise[self._k].copy()
-        self._k += 1
-        y[:4] += buf[pos - self._dw, :4]  # negative indices wrap around the ring
-        y[4:] += buf[pos - self._di, 4:]
-        if self._q > 0.0:
-            y[:4] = np.round(y[:4] / self._q) * self._q
+        y = np.empty(N_RAW)
+        sample_into(self.buf, self.pos, self.delay_wheel, self.delay_imu, self.quantisation,
+                    self.take_noise(1)[0], raw, y)  # fmt: skip
         return y
 
     def measurement(self, t: float, y: np.ndarray) -> Measurement:
@@ -94,7 +131,7 @@ class Sensors:
             ax=v[4],
             ay=v[5],
             yaw_rate=v[6],
-            vx_est=self.radius * 0.5 * (v[0] + v[1]),
+            vx_est=front_axle_speed(self.radius, v[0], v[1]),
         )
 
 

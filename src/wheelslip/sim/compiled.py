@@ -1,0 +1,327 @@
+"""The whole closed loop in compiled code: driver, exported C controller, plant, sensors and
+recorder in one numba function, :func:`run_periods`. Python only sets the loop up (plant reset,
+the sensor noise drawn from the same seeded stream, the drivers' time tables, the C library) and
+wraps the recorded array; :func:`wheelslip.sim.runner.simulate` picks this loop or the Python
+reference loop, and the tests hold the two equal channel by channel.
+
+The controller is the exported C library (:mod:`.c_controller`), called through its
+``wheelslip_ctrl_step`` function pointer (:func:`_call_step`), or the driver's request within the
+torque limits for ``none``. Drivers are time tables (:class:`ProfileDriver`) or small state
+machines fed by the measured speed each period (:class:`SpeedCycleDriver`, the user scenarios'
+:class:`SpeedTraceDriver`); other drivers (e.g. the sweep's fault injector) keep the Python loop.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
+
+from ..scenarios import ProfileDriver, SpeedCycleDriver, TorqueLimits
+from ..scenarios.user import SpeedTraceDriver
+from ..vehicle import dynamics as D
+from ..vehicle.plant import RAW_INDEX, Plant
+from ..vehicle.sensors import N_RAW, front_axle_speed, sample_into
+
+DRV_TABLE, DRV_SPEED_CYCLE, DRV_SPEED_TRACE = 0, 1, 2
+CTL_C, CTL_PASS = 0, 1
+#: The C output field of each numeric diagnostic whose name is not the field's own.
+C_DIAG_FIELD = {"mode_id": "mode"}
+#: Order of the C inputs written each period (the fields of the inputs struct).
+C_INPUTS = ("wheel_speed", "ax", "ay", "yaw_rate", "vx_est", "torque_request", "brake_pedal",
+            "steering")  # fmt: skip
+N_ECU = 14  #: the runner's ECU_CHANNELS
+
+
+@intrinsic
+def _call_step(typingctx, fn, state, inputs, outputs):
+    """Call the C function at address ``fn`` as ``void f(void *, void *, void *)``."""
+    sig = types.void(types.intp, types.intp, types.intp, types.intp)
+
+    def codegen(context, builder, signature, args):
+        vp = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [vp, vp, vp])
+        f = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(f, [builder.inttoptr(a, vp) for a in args[1:]])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def pedal_to_torque(throttle, drive, regen):
+    """Throttle in [-1, 1] to motor torque request (N m): the scenarios' ``_pedal_to_torque``."""
+    throttle = min(1.0, max(-1.0, throttle))
+    return throttle * (drive if throttle >= 0.0 else regen)
+
+
+@njit(cache=True)
+def pedal_to_torque_array(throttle, drive, regen):
+    """:func:`pedal_to_torque` of each element."""
+    out = np.empty(throttle.shape[0])
+    for i in range(throttle.shape[0]):
+        out[i] = pedal_to_torque(throttle[i], drive, regen)
+    return out
+
+
+@njit(cache=True)
+def driver_step(kind, k, t, vx, tab, dpar, dst, d):
+    """Driver inputs of period ``k`` (time ``t``, s; dashboard speed ``vx``, m/s) into ``d`` =
+    (torque request N m, brake pedal, steering rad). ``tab``: per-period tables, ``dpar``:
+    parameters, ``dst``: state (see :func:`driver_setup`)."""
+    if kind == DRV_TABLE:
+        d[0] = tab[0, k]
+        d[1] = tab[1, k]
+        d[2] = tab[2, k]
+    elif kind == DRV_SPEED_CYCLE:  # SpeedCycleDriver.step
+        acc = dst[0] != 0.0
+        if acc and vx >= dpar[1]:
+            acc = False
+        elif not acc and vx <= dpar[0]:
+            acc = True
+        dst[0] = 1.0 if acc else 0.0
+        pedal = dpar[2] if acc else -dpar[3]
+        d[0] = pedal_to_torque(pedal, dpar[4], dpar[5])
+        d[1] = 0.0
+        d[2] = 0.0
+    else:  # SpeedTraceDriver.step
+        err = tab[0, k] - vx
+        dt = max(0.0, t - dst[1])
+        dst[1] = t
+        ki = dpar[1]
+        if ki > 0:
+            dst[0] = min(1.0 / ki, max(-1.0 / ki, dst[0] + err * dt))
+        pedal = dpar[0] * err + ki * dst[0]
+        d[0] = pedal_to_torque(pedal, dpar[2], dpar[3])
+        d[1] = tab[1, k]
+        d[2] = tab[2, k]
+
+
+@njit(cache=True)
+def run_periods(k0, k1, n, ts, x, par, dbuf, dpos, n_sub, dt, out,
+                sbuf, spos, dw, di, q, radius, noise, y,
+                dkind, tab, dpar, dst,
+                ckind, cfn, cps, cpi, cpo, cin, cin_idx, coutf, couti, cout_idx, cpar,
+                rec, diag_src, diag_idx, diag_const, vx_col, vx_diag, status):  # fmt: skip
+    """Periods ``k0 .. k1-1`` of the closed loop (period ``n`` is recorded, not integrated).
+
+    Plant: ``x``, ``par``, motor delay ring ``dbuf``/``dpos``, ``n_sub`` RK4 steps of ``dt``,
+    outputs ``out`` (as :func:`wheelslip.vehicle.dynamics.integrate`). Sensors: ring ``sbuf``/
+    ``spos``, delays ``dw``/``di``, quantisation ``q``, ``noise`` row ``k`` for the sample after
+    period ``k``, current sample ``y``. Driver: :func:`driver_step`. Controller: ``ckind`` C
+    (function ``cfn`` with struct addresses ``cps``/``cpi``/``cpo``; ``cin`` the inputs as
+    doubles at ``cin_idx``; outputs as doubles ``coutf`` / int32 ``couti`` at ``cout_idx`` =
+    torque, active, kappa_ref) or pass-through (torque limits ``cpar``). Recorder: row ``k`` of
+    ``rec``; diagnostic ``j`` from the C doubles (``diag_src`` 0), ints (1) or ``diag_const``
+    (2) at ``diag_idx``; ``vx_col`` >= 0: the ECU's ``vx_est`` column, overwritten by the
+    controller's own speed estimate, diagnostic ``vx_diag``.
+    Returns False on divergence with ``status`` = (period, state index)."""
+    n_out = out.shape[0]
+    nd = diag_src.shape[0]
+    u = np.empty(D.NU)
+    raw = np.empty(N_RAW)
+    d = np.empty(3)
+    for k in range(k0, k1 + 1 if k1 == n else k1):
+        t = k * ts
+        vx_meas = front_axle_speed(radius, y[0], y[1])
+        driver_step(dkind, k, t, vx_meas, tab, dpar, dst, d)
+        if ckind == CTL_C:
+            for j in range(4):
+                cin[cin_idx[0] + j] = y[j]
+            cin[cin_idx[1]] = y[4]
+            cin[cin_idx[2]] = y[5]
+            cin[cin_idx[3]] = y[6]
+            cin[cin_idx[4]] = vx_meas
+            cin[cin_idx[5]] = d[0]
+            cin[cin_idx[6]] = d[1]
+            cin[cin_idx[7]] = d[2]
+            _call_step(cfn, cps, cpi, cpo)
+            torque = coutf[cout_idx[0]]
+            active = 1.0 if couti[cout_idx[1]] != 0 else 0.0
+            kref = coutf[cout_idx[2]]
+        else:  # PassThrough: supervisor.driver_torque
+            req = d[0]
+            if not math.isfinite(req):
+                torque = 0.0
+            else:
+                torque = cpar[0] if req < cpar[0] else (cpar[1] if req > cpar[1] else req)
+            active = 0.0
+            kref = 0.0
+        row = rec[k]
+        for j in range(n_out):
+            row[j] = out[j]
+        e = n_out
+        for j in range(N_RAW):
+            row[e + j] = y[j]
+        row[e + 7] = vx_meas
+        row[e + 8] = d[0]
+        row[e + 9] = d[1]
+        row[e + 10] = d[2]
+        row[e + 11] = torque
+        row[e + 12] = active
+        row[e + 13] = kref
+        e += N_ECU
+        for j in range(nd):
+            s = diag_src[j]
+            if s == 0:
+                row[e + j] = coutf[diag_idx[j]]
+            elif s == 1:
+                row[e + j] = couti[diag_idx[j]]
+            else:
+                row[e + j] = diag_const[j]
+        if vx_col >= 0:
+            row[vx_col] = row[e + vx_diag]
+        if k == n:
+            break
+        u[0] = torque
+        u[1] = d[1]
+        u[2] = d[2]
+        bad = D.integrate(x, t, u, par, dbuf, dpos, n_sub, dt, out)
+        if bad >= 0:
+            status[0] = k
+            status[1] = bad
+            return False
+        for j in range(N_RAW):
+            raw[j] = out[RAW_INDEX[j]]
+        sample_into(sbuf, spos, dw, di, q, noise[k], raw, y)
+    return True
+
+
+@dataclass
+class DriverTables:
+    """A driver as the compiled loop runs it (:func:`driver_step`)."""
+
+    kind: int
+    tab: np.ndarray  #: (3, n + 1) per-period tables
+    par: np.ndarray
+    state: np.ndarray
+
+
+def driver_setup(driver: Any, limits: TorqueLimits, t: np.ndarray) -> DriverTables | None:
+    """Tables, parameters and state of a reset ``driver`` at the period times ``t`` (s), or
+    None for a driver type the compiled loop does not know (exact types only: a subclass may
+    change ``step``)."""
+    kind = type(driver)
+    if kind is ProfileDriver:
+        throttle = np.interp(t, driver.throttle.t, driver.throttle.value)
+        brake = np.interp(t, driver.brake.t, driver.brake.value)
+        tab = np.vstack([pedal_to_torque_array(throttle, limits.drive, limits.regen),
+                         np.minimum(1.0, np.maximum(0.0, brake)),
+                         np.interp(t, driver.steering.t, driver.steering.value)])  # fmt: skip
+        return DriverTables(DRV_TABLE, tab, np.zeros(1), np.zeros(1))
+    if kind is SpeedCycleDriver:
+        par = np.array([driver.v_low, driver.v_high, driver.throttle, driver.regen,
+                        limits.drive, limits.regen], dtype=np.float64)  # fmt: skip
+        state = np.array([1.0 if driver.accelerating else 0.0])
+        return DriverTables(DRV_SPEED_CYCLE, np.zeros((3, 1)), par, state)
+    if kind is SpeedTraceDriver:
+        brake = np.interp(t, driver.brake.t, driver.brake.value)
+        tab = np.vstack([np.interp(t, driver.speed.t, driver.speed.value),
+                         np.minimum(1.0, np.maximum(0.0, brake)),
+                         np.interp(t, driver.steering.t, driver.steering.value)])  # fmt: skip
+        par = np.array([driver.kp, driver.ki, limits.drive, limits.regen], dtype=np.float64)
+        return DriverTables(DRV_SPEED_TRACE, tab, par, np.array([driver._integral,
+                                                                  driver._t_last]))
+    return None
+
+
+def _double_index(struct: type, name: str) -> int:
+    off = getattr(struct, name).offset
+    assert off % 8 == 0, name  # doubles of the double build are 8-byte aligned
+    return off // 8
+
+
+def _view(address: int, struct: type, dtype: Any) -> np.ndarray:
+    import ctypes
+
+    n = ctypes.sizeof(struct) // np.dtype(dtype).itemsize
+    return np.ctypeslib.as_array((np.ctypeslib.as_ctypes_type(dtype) * n).from_address(address))
+
+
+class ControllerSetup:
+    """The controller side of :func:`run_periods`: a C library's handles, or pass-through."""
+
+    def __init__(self, diag_names: tuple[str, ...], *, c_ctrl: Any = None,
+                 passthrough: Any = None) -> None:  # fmt: skip
+        self.diag_names = diag_names
+        self.c_ctrl = c_ctrl
+        nd = len(diag_names)
+        self.diag_src = np.full(nd, 2, dtype=np.int64)
+        self.diag_idx = np.zeros(nd, dtype=np.int64)
+        self.diag_const = np.zeros(nd)
+        self.cpar = np.zeros(2)
+        if c_ctrl is not None:
+            h = c_ctrl.kernel_handles()
+            ti, to = h["inputs_type"], h["outputs_type"]
+            self.kind = CTL_C
+            self.fn, self.ps, self.pi, self.po = h["step"], h["state"], h["inputs"], h["outputs"]
+            self.cin = _view(self.pi, ti, np.float64)
+            self.coutf = _view(self.po, to, np.float64)
+            self.couti = _view(self.po, to, np.int32)
+            self.cin_idx = np.array([_double_index(ti, f) for f in C_INPUTS], dtype=np.int64)
+            kinds = {f: k for f, k in to._fields_}
+            for j, name in enumerate(diag_names):
+                f = C_DIAG_FIELD.get(name, name)
+                if f not in kinds:
+                    raise KeyError(f"diagnostic {name}: no C output field {f}")
+                if kinds[f] is __import__("ctypes").c_int32:
+                    self.diag_src[j], self.diag_idx[j] = 1, getattr(to, f).offset // 4
+                else:
+                    self.diag_src[j], self.diag_idx[j] = 0, _double_index(to, f)
+            self.cout_idx = np.array([_double_index(to, "motor_torque"),
+                                      getattr(to, "active").offset // 4,
+                                      _double_index(to, "kappa_ref")], dtype=np.int64)  # fmt: skip
+        else:
+            self.kind = CTL_PASS
+            self.fn = self.ps = self.pi = self.po = 0
+            self.cin = self.coutf = np.zeros(1)
+            self.couti = np.zeros(1, dtype=np.int32)
+            self.cin_idx = np.zeros(len(C_INPUTS), dtype=np.int64)
+            self.cout_idx = np.zeros(3, dtype=np.int64)
+            self.cpar[:] = passthrough.params.torque_min, passthrough.params.torque_max
+            diag = passthrough.diagnostics
+            self.diag_const[:] = [float(diag[name]) for name in diag_names]
+
+
+def run_loop(plant: Plant, drv: DriverTables, ctl: ControllerSetup, rec: np.ndarray, n: int,
+             ts: float, progress: Any = None) -> tuple[int, int] | None:  # fmt: skip
+    """Run the closed loop from a freshly reset ``plant`` (its first measurement is in its
+    sensors) for ``n`` periods, recording into ``rec`` (rows 0..n); None, or (period, state
+    index) of a divergence. ``progress`` is called about a hundred times."""
+    sens = plant.sensors
+    y = plant.sample.copy()
+    noise = sens.take_noise(n)
+    n_plant = len(plant.channels)
+    has_vx = "vx_est" in ctl.diag_names  # the controller's own speed estimate is the ECU's
+    vx_col = n_plant + 7 if has_vx else -1
+    vx_diag = ctl.diag_names.index("vx_est") if has_vx else -1
+    status = np.zeros(2, dtype=np.int64)
+    every = n + 1 if progress is None else max(1, n // 100)
+    k0 = 0
+    while True:
+        k1 = min(n, k0 + every)
+        ok = run_periods(
+            k0, k1, n, ts, plant.state, plant.par, plant.delay_buf, plant.delay_pos, plant.n_sub,
+            plant.dt, plant.outputs,
+            sens.buf, sens.pos, sens.delay_wheel, sens.delay_imu, sens.quantisation,
+            sens.radius, noise, y,
+            drv.kind, drv.tab, drv.par, drv.state,
+            ctl.kind, ctl.fn, ctl.ps, ctl.pi, ctl.po, ctl.cin, ctl.cin_idx, ctl.coutf, ctl.couti,
+            ctl.cout_idx, ctl.cpar,
+            rec, ctl.diag_src, ctl.diag_idx, ctl.diag_const, vx_col, vx_diag, status,
+        )  # fmt: skip
+        if not ok:
+            plant.set_period(int(status[0]) + 1)
+            return int(status[0]), int(status[1])
+        if progress is not None and k1 < n:
+            progress(k1 / n)
+        if k1 == n:
+            break
+        k0 = k1
+    plant.set_period(n)
+    return None
