@@ -12,3 +12,9 @@ except PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0.0.0+unknown"
 
 __all__ = ["__version__"]
+
+# numba's cache keyed on every package source a compiled function depends on (before any is
+# compiled; see wheelslip.sim.jit_cache)
+from .sim import jit_cache as _jit_cache  # noqa: E402
+
+_jit_cache.install()

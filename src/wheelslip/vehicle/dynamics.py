@@ -309,20 +309,22 @@ def motor_torques(par, wm, tm_state, cmd):
 
 # ---------------------------------------------------------------- right-hand side
 @njit(cache=True)
-def rhs_into(t, x, u, par, p4, dx, out):
-    """Right-hand side ``dx = f(t, x, u)`` written into ``dx``; ``out`` gets the outputs
-    (:data:`CHANNELS`) at this state. ``p4`` is a (4, N_COEF) scratch holding one tire
-    coefficient row per wheel (LMUX, LMUY set here to tire value x road mu). The tire's Magic
-    Formula version is read once here: the wheel loop runs the tire kernel's straight-line code
-    of that version (``*_v`` functions with a constant ``v6``)."""
+def rhs_into(t, x, u, par, p4, dx, out, want_out=True):
+    """Right-hand side ``dx = f(t, x, u)`` written into ``dx``; with ``want_out`` ``out`` gets
+    the outputs (:data:`CHANNELS`) at this state (the RK4 stages skip them; ``dx`` is the same
+    either way). ``p4`` is a (4, N_COEF) scratch holding one tire coefficient row per wheel
+    (LMUX, LMUY set here to tire value x road mu). The tire's Magic Formula version is read once
+    here: the wheel loop runs the tire kernel's straight-line code of that version (``*_v``
+    functions with a constant ``v6``)."""
     if is_mf6(p4[0]):
-        _rhs_into_v(t, x, u, par, p4, dx, out, True)
+        _rhs_into_v(t, x, u, par, p4, dx, out, True, want_out)
     else:
-        _rhs_into_v(t, x, u, par, p4, dx, out, False)
+        _rhs_into_v(t, x, u, par, p4, dx, out, False, want_out)
 
 
 @njit(cache=True, forceinline=True)
-def _rhs_into_v(t, x, u, par, p4, dx, out, v6):
+def _rhs_into_v(t, x, u, par, p4, dx, out, v6, want_out):
+    """The right-hand side of tire version ``v6`` (a constant); ``want_out``: write ``out``."""
     m = par[P_M]
     a = par[P_A]
     bb = par[P_B]
@@ -364,7 +366,9 @@ def _rhs_into_v(t, x, u, par, p4, dx, out, v6):
     p_slip = 0.0
     p_roll = 0.0
     p_brake = 0.0
-    ke = 0.5 * m * (vx * vx + vy * vy) + 0.5 * par[P_IZ] * r * r + 0.5 * par[P_JEQ] * wm * wm
+    ke = 0.0
+    if want_out:
+        ke = 0.5 * m * (vx * vx + vy * vy) + 0.5 * par[P_IZ] * r * r + 0.5 * par[P_JEQ] * wm * wm
     s_cg = x[X_S]
     for i in range(4):
         front = i < 2
@@ -436,25 +440,26 @@ def _rhs_into_v(t, x, u, par, p4, dx, out, v6):
         sfx += fxb
         sfy += fyb
         mz += xi * fyb - yi * fxb
-        ps = fx * vsx
-        pr = -my * om
-        p_slip += ps
-        p_roll += pr
-        p_brake += tb * om
-        ke += 0.5 * iw * om * om
+        if want_out:
+            ps = fx * vsx
+            pr = -my * om
+            p_slip += ps
+            p_roll += pr
+            p_brake += tb * om
+            ke += 0.5 * iw * om * om
 
-        out[O_OM + i] = om
-        out[O_KAP + i] = iso_slip_scalar(om, vxw, re)
-        out[O_KT + i] = kt
-        out[O_ALP + i] = math.atan(at)
-        out[O_FX + i] = fx
-        out[O_FY + i] = fy
-        out[O_FZ + i] = fz
-        out[O_MU + i] = mu
-        out[O_RE + i] = re
-        out[O_VXW + i] = vxw
-        out[O_TB + i] = tb
-        out[O_PSL + i] = ps
+            out[O_OM + i] = om
+            out[O_KAP + i] = iso_slip_scalar(om, vxw, re)
+            out[O_KT + i] = kt
+            out[O_ALP + i] = math.atan(at)
+            out[O_FX + i] = fx
+            out[O_FY + i] = fy
+            out[O_FZ + i] = fz
+            out[O_MU + i] = mu
+            out[O_RE + i] = re
+            out[O_VXW + i] = vxw
+            out[O_TB + i] = tb
+            out[O_PSL + i] = ps
 
     # body
     cpsi = math.cos(x[X_PSI])
@@ -478,6 +483,8 @@ def _rhs_into_v(t, x, u, par, p4, dx, out, v6):
     dx[X_AYF] = (sfy / m - x[X_AYF]) / par[P_TAU_LT]
 
     # outputs
+    if not want_out:
+        return
     out[O_X] = x[X_X]
     out[O_X + 1] = x[X_Y]
     out[O_X + 2] = x[X_PSI]
@@ -516,7 +523,8 @@ def tire_rows(par):
     """(4, N_COEF) copy of the tire block, one row per wheel."""
     p4 = np.empty((4, N_COEF))
     for i in range(4):
-        p4[i, :] = par[OFF_TIRE : OFF_TIRE + N_COEF]
+        for j in range(N_COEF):  # element by element: a slice copy compiles its shape checks
+            p4[i, j] = par[OFF_TIRE + j]
     return p4
 
 
@@ -526,7 +534,7 @@ def rhs_outputs(t, x, u, par):
     outputs (:data:`CHANNELS`) in new arrays (allocates its scratch; for tests and analysis)."""
     dx = np.empty(NX)
     out = np.empty(NOUT)
-    rhs_into(t, x, u, par, tire_rows(par), dx, out)
+    rhs_into(t, x, u, par, tire_rows(par), dx, out, np.bool_(True))
     return dx, out
 
 
@@ -560,6 +568,9 @@ def integrate(x, t0, u, par, dbuf, dpos, n, dt, out):
     uu[2] = u[2]
     nd = dbuf.shape[0]
     h2 = 0.5 * dt
+    # want_out flags as run-time booleans: literal True/False would compile rhs_into twice
+    final = np.bool_(True)
+    stage = np.bool_(False)
     for j in range(n):
         if nd > 0:
             pos = dpos[0]
@@ -569,19 +580,19 @@ def integrate(x, t0, u, par, dbuf, dpos, n, dt, out):
         else:
             uu[0] = u[0]
         t = t0 + j * dt
-        rhs_into(t, x, uu, par, p4, k1, out)
+        rhs_into(t, x, uu, par, p4, k1, out, stage)
         for q in range(NX):
             xs[q] = x[q] + h2 * k1[q]
-        rhs_into(t + h2, xs, uu, par, p4, k2, out)
+        rhs_into(t + h2, xs, uu, par, p4, k2, out, stage)
         for q in range(NX):
             xs[q] = x[q] + h2 * k2[q]
-        rhs_into(t + h2, xs, uu, par, p4, k3, out)
+        rhs_into(t + h2, xs, uu, par, p4, k3, out, stage)
         for q in range(NX):
             xs[q] = x[q] + dt * k3[q]
-        rhs_into(t + dt, xs, uu, par, p4, k4, out)
+        rhs_into(t + dt, xs, uu, par, p4, k4, out, stage)
         for q in range(NX):
             x[q] += dt / 6.0 * (k1[q] + 2.0 * (k2[q] + k3[q]) + k4[q])
-    rhs_into(t0 + n * dt, x, uu, par, p4, k1, out)
+    rhs_into(t0 + n * dt, x, uu, par, p4, k1, out, final)
     for q in range(NX):
         v = x[q]
         if not (abs(v) <= par[OFF_BOUNDS + q]):

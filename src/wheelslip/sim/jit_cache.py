@@ -1,0 +1,120 @@
+"""numba's on-disk cache, invalidated when any wheelslip source a function depends on changes.
+
+numba keys a cached function on the content of its own file only: a change in a function it
+calls from another module (say ``tire/fastmath.py`` under ``vehicle/dynamics.py``) would leave a
+stale machine-code cache. :func:`install` (run by ``wheelslip/__init__.py`` before any function
+is compiled) puts locators in front of numba's own that add, for functions of this package, a
+digest of every package module the function's module imports, directly or not (found by reading
+the ``import`` statements), to the source stamp. Other packages' functions are unaffected.
+"""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+from functools import lru_cache
+from pathlib import Path
+
+PKG_DIR = Path(__file__).resolve().parents[1]
+PKG = PKG_DIR.name
+
+
+def _module_file(parts: list[str]) -> Path | None:
+    """The file of module ``wheelslip.<parts>`` (a package's ``__init__.py``), or None."""
+    base = PKG_DIR.joinpath(*parts)
+    if base.is_dir() and (base / "__init__.py").is_file():
+        return base / "__init__.py"
+    f = base.with_suffix(".py")
+    return f if f.is_file() else None
+
+
+@lru_cache(maxsize=None)
+def _imports(path: Path) -> tuple[Path, ...]:
+    """The package modules ``path`` imports (one level)."""
+    here = list(path.relative_to(PKG_DIR).parts[:-1])  # the package the module is in
+    try:
+        tree = ast.parse(path.read_text())
+    except (OSError, SyntaxError):
+        return ()
+    targets: list[list[str]] = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            names = node.module.split(".") if node.module else []
+            if node.level:
+                mod = here[: len(here) - (node.level - 1)] + names
+            elif names and names[0] == PKG:
+                mod = names[1:]
+            else:
+                continue
+            targets.append(mod)
+            targets += [mod + [a.name] for a in node.names]  # ``from . import dynamics``
+        elif isinstance(node, ast.Import):
+            targets += [a.name.split(".")[1:] for a in node.names if a.name.split(".")[0] == PKG]
+    found = {f for t in targets if (f := _module_file(t)) is not None and f != path}
+    return tuple(sorted(found))
+
+
+@lru_cache(maxsize=None)
+def dependency_digest(py_file: str) -> str:
+    """SHA-256 over the contents of ``py_file`` and every package module it imports, transitively."""
+    start = Path(py_file).resolve()
+    seen = {start}
+    todo = [start]
+    while todo:
+        for dep in _imports(todo.pop()):
+            if dep not in seen:
+                seen.add(dep)
+                todo.append(dep)
+    h = hashlib.sha256()
+    for f in sorted(seen):
+        h.update(_file_digest(f))
+    return h.hexdigest()
+
+
+@lru_cache(maxsize=None)
+def _file_digest(path: Path) -> bytes:
+    return hashlib.sha256(str(path.relative_to(PKG_DIR)).encode() + path.read_bytes()).digest()
+
+
+def _in_package(py_file: str) -> bool:
+    try:
+        Path(py_file).resolve().relative_to(PKG_DIR)
+    except ValueError:
+        return False
+    return py_file.endswith(".py")
+
+
+def _with_dependencies(base: type) -> type:
+    """A subclass of numba locator ``base`` for this package's functions, stamping dependencies."""
+
+    def from_function(cls, py_func, py_file):
+        if not _in_package(py_file):
+            return None
+        return base.from_function.__func__(cls, py_func, py_file)
+
+    def get_source_stamp(self):
+        return (base.get_source_stamp(self), dependency_digest(self._py_file))
+
+    return type(f"Wheelslip{base.__name__}", (base,), {
+        "from_function": classmethod(from_function), "get_source_stamp": get_source_stamp,
+    })  # fmt: skip
+
+
+_installed = False
+
+
+def install() -> None:
+    """Put the dependency-stamping locators first in numba's list (idempotent)."""
+    global _installed
+    if _installed:
+        return
+    from numba.core import caching
+
+    def cls(name: str) -> type:  # public names since numba 0.60, private before
+        return getattr(caching, name, None) or getattr(caching, "_" + name)
+
+    impl = cls("CacheImpl")
+    ours = [_with_dependencies(cls(n)) for n in ("UserProvidedCacheLocator",
+                                                 "InTreeCacheLocator", "UserWideCacheLocator")]
+    impl._locator_classes = ours + list(impl._locator_classes)
+    _installed = True
