@@ -11,6 +11,7 @@ drivers). ``simulate(loop=...)`` chooses; see :func:`_compiled_setup`.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -247,7 +248,7 @@ def _compiled_setup(cfg: Config, controller: str, driver, limits: TorqueLimits, 
     when the run has at least :data:`BUILD_NOW_PERIODS` periods or ``build``, else the second
     time the configuration runs in this process. Without a C compiler the Python loop runs.
     """
-    from .c_controller import cached_controller
+    from . import c_controller
     from .compiled import ControllerSetup, driver_setup
 
     if controller not in CONTROLLER_NAMES:
@@ -263,15 +264,26 @@ def _compiled_setup(cfg: Config, controller: str, driver, limits: TorqueLimits, 
         key = (controller, config_hash(ccfg))
         now = build or n >= BUILD_NOW_PERIODS or key in _seen
         _seen.add(key)
-        c_ctrl = cached_controller(controller, ccfg, build_missing=now)
+        c_ctrl = c_controller.cached_controller(controller, ccfg, build_missing=now)
         if c_ctrl is None:
-            from ..codegen.builder import find_compiler
-
-            why = "no C compiler (cc, gcc or clang)" if find_compiler() is None else (
-                "C controller not built yet for this configuration")
-            return None, why
+            if c_controller.find_compiler() is None:
+                _note_no_compiler()
+                return None, "no C compiler (cc, gcc or clang on PATH, or $CC)"
+            return None, "C controller not built yet for this configuration"
         ctl = ControllerSetup(_numeric(c_ctrl.diagnostics), c_ctrl=c_ctrl)
     return (drv, ctl), None
+
+
+_noted: list[bool] = []
+
+
+def _note_no_compiler() -> None:
+    """Warn once per process that the Python loop runs for want of a C compiler."""
+    if not _noted:
+        _noted.append(True)
+        warnings.warn("no C compiler (cc, gcc or clang on PATH, or $CC): simulations run the "
+                      "Python loop, several times slower; install one for the compiled loop",
+                      RuntimeWarning, stacklevel=3)  # fmt: skip
 
 
 def _numeric(diag: dict) -> tuple[str, ...]:

@@ -1,0 +1,175 @@
+"""The compiled closed loop (driver, exported C controller, plant, sensors, recorder in numba)
+gives the Python reference loop's numbers bit for bit: every recorded channel, every registered
+scenario with every controller, sensor delays/noise/quantisation, the user scenarios' speed-trace
+driver and another car; drivers and controllers it does not know keep the Python loop."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wheelslip.codegen import find_compiler
+from wheelslip.errors import ConfigError, SimulationDiverged
+from wheelslip.scenarios import get_scenario
+from wheelslip.scenarios.registry import list_scenarios
+from wheelslip.sim import c_controller
+from wheelslip.sim.config import load_config
+from wheelslip.sim.runner import simulate
+from wheelslip.sweep.faults import FaultsConfig, with_faults
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+CONTROLLERS = ("mpc-esc", "mpc", "pid-smc", "pid", "none")
+needs_cc = pytest.mark.skipif(find_compiler() is None, reason="no C compiler")
+
+
+@pytest.fixture(autouse=True)
+def _own_cache(tmp_path_factory, monkeypatch):
+    """C libraries built into a cache of this test session."""
+    monkeypatch.setenv("WHEELSLIP_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "cache"))
+
+
+def noisy_config():
+    """The default car with sensor delays, noise and wheel-speed quantisation."""
+    base = load_config()
+    d = base.model_dump()
+    d["vehicle"]["sensors"].update(
+        wheel_speed_delay=0.01, imu_delay=0.005, wheel_speed_noise=0.05, accel_noise=0.2,
+        yaw_rate_noise=0.01, wheel_speed_quantisation=0.01,
+    )  # fmt: skip
+    return type(base).model_validate(d)
+
+
+def assert_same(a, b):
+    """Same channels in the same order, every sample bit for bit (NaN where NaN)."""
+    assert list(a.channels) == list(b.channels)
+    for name in a.channels:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    np.testing.assert_array_equal(a.t, b.t)
+
+
+def both(scenario, controller, **kw):
+    py = simulate(scenario, controller=controller, loop="python", **kw)
+    cl = simulate(scenario, controller=controller, loop="compiled", **kw)
+    assert py.meta["loop"] == "python"
+    assert cl.meta["loop"].startswith("compiled")
+    return py, cl
+
+
+@needs_cc
+@pytest.mark.parametrize("controller", CONTROLLERS)
+@pytest.mark.parametrize("scenario", [s.name for s in list_scenarios()])
+def test_every_scenario_and_controller_bit_for_bit(scenario, controller):
+    duration = min(get_scenario(scenario).duration, 20.0)
+    py, cl = both(scenario, controller, duration=duration)
+    assert_same(py, cl)
+    if controller != "none":
+        assert cl.meta["loop"] == "compiled, C controller"
+
+
+@needs_cc
+@pytest.mark.parametrize("controller", ["mpc-esc", "pid-smc"])
+def test_sensor_delay_noise_and_quantisation(controller):
+    py, cl = both("paper-tuning-manoeuvre", controller, config=noisy_config(), seed=5)
+    assert_same(py, cl)
+    assert py["ctrl_active"].mean() > 0.1  # real slip control in the comparison
+    w = py["meas_omega_RL"]
+    np.testing.assert_array_equal(w, np.rint(w / 0.01) * 0.01)  # quantised, in the comparison
+
+
+@needs_cc
+def test_the_speed_cycle_driver_stays_closed_loop():
+    """paper-esc-cycles switches on the measured speed: several full cycles, same switch times."""
+    py, cl = both("paper-esc-cycles", "mpc-esc", duration=40.0, seed=2)
+    assert_same(py, cl)
+    switches = np.count_nonzero(np.diff(np.sign(cl["torque_request"])))
+    assert switches >= 3  # accelerate, brake, accelerate, brake in 40 s
+
+
+@needs_cc
+def test_speed_trace_driver_and_another_car():
+    cfg = load_config(EXAMPLES / "fs_car.toml")
+    for sc in ("speed_trace.toml", "fs_acceleration.toml"):
+        for ctrl in ("none", "pid-smc"):
+            py, cl = both(str(EXAMPLES / "manoeuvres" / sc), ctrl, config=cfg)
+            assert_same(py, cl)
+
+
+def test_unknown_drivers_and_own_controllers_keep_the_python_loop():
+    sc = with_faults(get_scenario("launch"), FaultsConfig(wheel_dropout_prob=0.05), 0, 0.33)
+    res = simulate(sc, controller="none", duration=0.5)
+    assert res.meta["loop"] == "python"
+    with pytest.raises(ConfigError, match="DropoutDriver runs in Python only"):
+        simulate(sc, controller="none", duration=0.5, loop="compiled")
+    from wheelslip.control import make_controller
+
+    res = simulate("launch", controller_obj=make_controller("pid"), duration=0.5)
+    assert res.meta["loop"] == "python" and res.meta["controller"] == "pid"
+
+
+def test_bad_loop_name():
+    with pytest.raises(ConfigError, match="loop: expected one of"):
+        simulate("launch", duration=0.1, loop="fast")
+
+
+def test_without_a_c_compiler_the_python_loop_runs(monkeypatch):
+    from wheelslip.sim import runner
+
+    monkeypatch.setattr(c_controller, "find_compiler", lambda: None)
+    monkeypatch.setattr(runner, "_noted", [])
+    with pytest.warns(RuntimeWarning, match="no C compiler.*Python loop"):
+        res = simulate("launch", controller="pid-smc", duration=0.5, loop="auto")
+    assert res.meta["loop"] == "python"
+    with pytest.raises(ConfigError, match="no C compiler"):
+        simulate("launch", controller="pid-smc", duration=0.5, loop="compiled")
+    assert simulate("launch", duration=0.5).meta["loop"] == "compiled"  # none needs no C
+
+
+@needs_cc
+def test_short_runs_build_the_c_controller_on_the_second_try():
+    """A configuration seen once runs in Python (no ~0.2 s C build for a tuner's one-off try);
+    the second run of it builds and uses the C library, which later runs find on disk."""
+    d = load_config().model_dump()
+    d["controller"]["pid"]["kp"] = 123.456  # a configuration no other test builds
+    cfg = type(load_config()).model_validate(d)
+    first = simulate("launch", controller="pid", config=cfg, duration=0.5)
+    second = simulate("launch", controller="pid", config=cfg, duration=0.5)
+    assert first.meta["loop"] == "python"
+    assert second.meta["loop"] == "compiled, C controller"
+    assert_same(first, second)
+    c_controller._loaded.clear()  # as in a new process: found on disk, not rebuilt
+    ccfg = __import__("wheelslip.sim.runner", fromlist=["x"]).controller_config_for(cfg)
+    assert c_controller.cached_controller("pid", ccfg, build_missing=False) is not None
+
+
+def test_library_key_follows_config_and_sources(monkeypatch):
+    from wheelslip.control.config import controller_config
+
+    a = controller_config({})
+    b = controller_config({"pid": {"kp": 1.0}})
+    key = c_controller.library_key
+    assert key("pid", a, "cc") != key("pid", b, "cc") != key("mpc", b, "cc")
+    assert key("pid", a, "cc") != key("pid", a, "gcc")
+    before = key("pid", a, "cc")
+    monkeypatch.setattr(c_controller, "sources_digest", lambda: "edited")
+    assert key("pid", a, "cc") != before
+
+
+def test_divergence_is_reported_as_in_the_python_loop():
+    """Half-shafts too stiff for the 2.5 ms RK4 step: the same error at the same period."""
+    d = load_config().model_dump()
+    d["vehicle"]["driveline"]["halfshaft_stiffness"] = 1e6
+    cfg = type(load_config()).model_validate(d)
+    errors = []
+    for loop in ("python", "compiled"):
+        with pytest.raises(SimulationDiverged) as err:
+            simulate("launch", controller="none", config=cfg, duration=3.0, loop=loop)
+        errors.append(str(err.value))
+    assert errors[0] == errors[1] and errors[0].startswith("t = 0.030 s: state motor_speed")
+
+
+def test_progress_is_reported():
+    seen = []
+    simulate("launch", duration=2.0, progress=seen.append, loop="compiled")
+    assert len(seen) >= 50 and seen[-1] == 1.0 and seen == sorted(seen)
