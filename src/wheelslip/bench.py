@@ -82,13 +82,19 @@ def plant_realtime_factor(sim_seconds: float = 20.0) -> float:
     return sim_seconds / _best_time(run)
 
 
-def closed_loop_realtime_factor(controller: str = "mpc-esc") -> float:
-    """Simulated seconds per wall second of a whole recorded run (driver, controller, plant)."""
+def closed_loop_realtime_factor(controller: str = "mpc-esc", loop: str | None = None) -> float:
+    """Simulated seconds per wall second of a whole recorded run of paper-esc-cycles (driver,
+    controller, plant, recorder): the compiled loop with the C controller if there is a C
+    compiler (else the Python loop), or ``loop``; best of 5 after a warm-up run."""
+    from .codegen import find_compiler
     from .sim.runner import simulate
 
+    if loop is None:
+        loop = "compiled" if find_compiler() is not None else "python"
     duration = 20.0
     return duration / _best_time(
-        lambda: simulate("paper-esc-cycles", controller=controller, duration=duration), repeats=1
+        lambda: simulate("paper-esc-cycles", controller=controller, duration=duration, loop=loop),
+        repeats=5,
     )
 
 
@@ -143,6 +149,7 @@ def run_all() -> dict[str, float]:
         "tire_evals_per_s_mf61": round(tire_evals_per_s(tire=mf61_bench_tire())),
         "plant_realtime_factor": round(plant_realtime_factor(), 1),
         "closed_loop_realtime_factor": round(closed_loop_realtime_factor(), 1),
+        "closed_loop_realtime_factor_pid_smc": round(closed_loop_realtime_factor("pid-smc"), 1),
         "mpc_gain_ms_N1450": round(mpc_gain_ms(1450), 3),
         "controller_step_us": round(controller_step_us("mpc-esc"), 2),
         "controller_step_us_pid_smc": round(controller_step_us("pid-smc"), 2),

@@ -124,6 +124,9 @@ def run_periods(k0, k1, n, ts, x, par, dbuf, dpos, n_sub, dt, out,
     n_out = out.shape[0]
     nd = diag_src.shape[0]
     u = np.empty(D.NU)
+    p4 = D.tire_rows(par)
+    work = np.empty((5, D.NX))
+    uu = np.empty(D.NU)
     raw = np.empty(N_RAW)
     d = np.empty(3)
     for k in range(k0, k1 + 1 if k1 == n else k1):
@@ -181,7 +184,7 @@ def run_periods(k0, k1, n, ts, x, par, dbuf, dpos, n_sub, dt, out,
         u[0] = torque
         u[1] = d[1]
         u[2] = d[2]
-        bad = D.integrate(x, t, u, par, dbuf, dpos, n_sub, dt, out)
+        bad = D.integrate_with(x, t, u, par, dbuf, dpos, n_sub, dt, out, p4, work, uu)
         if bad >= 0:
             status[0] = k
             status[1] = bad

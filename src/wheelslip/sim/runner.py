@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable
+from pathlib import Path
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,7 +87,41 @@ def build_plant(cfg: Config, scenario: Scenario) -> Plant:
     """The plant for ``scenario``: the configured car and tire on the scenario's road (a
     ``[road]`` section of the configuration replaces the scenario's)."""
     road = cfg.road if cfg.road is not None else validate(RoadConfig, scenario.road, "road")
-    return Plant(cfg.vehicle, cfg.make_tire(), road, ts=cfg.simulation.ts, dt=cfg.simulation.dt)
+    return Plant(cfg.vehicle, _tire(cfg), road, ts=cfg.simulation.ts, dt=cfg.simulation.dt)
+
+
+_tires: dict[tuple, object] = {}
+
+
+def _tire(cfg: Config):
+    """``cfg.make_tire()``, remembered per tire section, base directory and tire file state
+    (path, size, modification time): reading a .tir file is a third of a short run's set-up."""
+    f = cfg.tire.file
+    stamp = None
+    if f:
+        p = Path(f) if Path(f).is_absolute() else Path(cfg.base_dir) / f
+        try:
+            st = p.stat()
+            stamp = (str(p.resolve()), st.st_size, st.st_mtime_ns)
+        except OSError:
+            return cfg.make_tire()  # its own error message
+    key = (cfg.tire.model_dump_json(), cfg.base_dir if f else None, stamp)
+    tire = _tires.get(key)
+    if tire is None:
+        if len(_tires) > 64:
+            _tires.clear()
+        tire = _tires[key] = cfg.make_tire()
+    return tire
+
+
+_default: list[Config] = []
+
+
+def _default_config() -> Config:
+    """The package defaults (read once per process; used only inside :func:`simulate`)."""
+    if not _default:
+        _default.append(load_config())
+    return _default[0]
 
 
 def build_controller(cfg: Config, name: str):
@@ -143,7 +178,7 @@ def simulate(
     if loop not in LOOPS:
         raise ConfigError(f"loop: expected one of {LOOPS}, got {loop!r}")
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
-    cfg = scenario_config(config if config is not None else load_config(), sc)
+    cfg = scenario_config(config if config is not None else _default_config(), sc)
     seed = cfg.simulation.seed if seed is None else seed
     plant = build_plant(cfg, sc)
     driver = sc.make_driver()

@@ -313,17 +313,23 @@ def rhs_into(t, x, u, par, p4, dx, out, want_out=True):
     """Right-hand side ``dx = f(t, x, u)`` written into ``dx``; with ``want_out`` ``out`` gets
     the outputs (:data:`CHANNELS`) at this state (the RK4 stages skip them; ``dx`` is the same
     either way). ``p4`` is a (4, N_COEF) scratch holding one tire coefficient row per wheel
-    (LMUX, LMUY set here to tire value x road mu). The tire's Magic Formula version is read once
-    here: the wheel loop runs the tire kernel's straight-line code of that version (``*_v``
-    functions with a constant ``v6``)."""
+    (LMUX, LMUY set here to tire value x road mu)."""
+    _rhs(t, x, u, par, p4, dx, out, want_out, math.cos(u[2]), math.sin(u[2]))
+
+
+@njit(cache=True)
+def _rhs(t, x, u, par, p4, dx, out, want_out, cd, sd):
+    """:func:`rhs_into` with the cosine and sine of the steering angle ``u[2]`` given (constant
+    over a period). The tire's Magic Formula version is read once here: the wheel loop runs the
+    tire kernel's straight-line code of that version (``*_v`` functions with a constant ``v6``)."""
     if is_mf6(p4[0]):
-        _rhs_into_v(t, x, u, par, p4, dx, out, True, want_out)
+        _rhs_into_v(t, x, u, par, p4, dx, out, True, want_out, cd, sd)
     else:
-        _rhs_into_v(t, x, u, par, p4, dx, out, False, want_out)
+        _rhs_into_v(t, x, u, par, p4, dx, out, False, want_out, cd, sd)
 
 
 @njit(cache=True, forceinline=True)
-def _rhs_into_v(t, x, u, par, p4, dx, out, v6, want_out):
+def _rhs_into_v(t, x, u, par, p4, dx, out, v6, want_out, cd, sd):
     """The right-hand side of tire version ``v6`` (a constant); ``want_out``: write ``out``."""
     m = par[P_M]
     a = par[P_A]
@@ -335,9 +341,6 @@ def _rhs_into_v(t, x, u, par, p4, dx, out, v6, want_out):
     vx = x[X_VX]
     vy = x[X_VY]
     r = x[X_R]
-    delta = u[2]
-    cd = math.cos(delta)
-    sd = math.sin(delta)
 
     # aero
     drag = par[P_KDRAG] * vx * abs(vx)
@@ -557,18 +560,26 @@ def integrate(x, t0, u, par, dbuf, dpos, n, dt, out):
     ``dpos[0]``). ``out`` receives the outputs at the final state. Returns the index of the first
     state that is non-finite or outside its bound, or -1.
     """
-    p4 = tire_rows(par)
-    k1 = np.empty(NX)
-    k2 = np.empty(NX)
-    k3 = np.empty(NX)
-    k4 = np.empty(NX)
-    xs = np.empty(NX)
-    uu = np.empty(NU)
+    return integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, tire_rows(par),
+                          np.empty((5, NX)), np.empty(NU))  # fmt: skip
+
+
+@njit(cache=True)
+def integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu):
+    """:func:`integrate` with its scratch given (for a loop that calls it every period):
+    ``p4`` = :func:`tire_rows` of ``par``, ``work`` (5, NX) and ``uu`` (NU,) of any content."""
+    k1 = work[0]
+    k2 = work[1]
+    k3 = work[2]
+    k4 = work[3]
+    xs = work[4]
     uu[1] = u[1]
     uu[2] = u[2]
+    cd = math.cos(u[2])
+    sd = math.sin(u[2])
     nd = dbuf.shape[0]
     h2 = 0.5 * dt
-    # want_out flags as run-time booleans: literal True/False would compile rhs_into twice
+    # want_out flags as run-time booleans: literal True/False would compile the rhs twice
     final = np.bool_(True)
     stage = np.bool_(False)
     for j in range(n):
@@ -580,19 +591,19 @@ def integrate(x, t0, u, par, dbuf, dpos, n, dt, out):
         else:
             uu[0] = u[0]
         t = t0 + j * dt
-        rhs_into(t, x, uu, par, p4, k1, out, stage)
+        _rhs(t, x, uu, par, p4, k1, out, stage, cd, sd)
         for q in range(NX):
             xs[q] = x[q] + h2 * k1[q]
-        rhs_into(t + h2, xs, uu, par, p4, k2, out, stage)
+        _rhs(t + h2, xs, uu, par, p4, k2, out, stage, cd, sd)
         for q in range(NX):
             xs[q] = x[q] + h2 * k2[q]
-        rhs_into(t + h2, xs, uu, par, p4, k3, out, stage)
+        _rhs(t + h2, xs, uu, par, p4, k3, out, stage, cd, sd)
         for q in range(NX):
             xs[q] = x[q] + dt * k3[q]
-        rhs_into(t + dt, xs, uu, par, p4, k4, out, stage)
+        _rhs(t + dt, xs, uu, par, p4, k4, out, stage, cd, sd)
         for q in range(NX):
             x[q] += dt / 6.0 * (k1[q] + 2.0 * (k2[q] + k3[q]) + k4[q])
-    rhs_into(t0 + n * dt, x, uu, par, p4, k1, out, final)
+    _rhs(t0 + n * dt, x, uu, par, p4, k1, out, final, cd, sd)
     for q in range(NX):
         v = x[q]
         if not (abs(v) <= par[OFF_BOUNDS + q]):
