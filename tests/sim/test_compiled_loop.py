@@ -127,20 +127,24 @@ def test_without_a_c_compiler_the_python_loop_runs(monkeypatch):
 
 
 @needs_cc
-def test_short_runs_build_the_c_controller_on_the_second_try():
-    """A configuration seen once runs in Python (no ~0.2 s C build for a tuner's one-off try);
-    the second run of it builds and uses the C library, which later runs find on disk."""
+def test_the_c_controller_is_built_once_a_configuration_has_run_100_s():
+    """Short runs of a new configuration stay in Python (a tuner's one-off tries would pay the
+    ~0.2 s build each); once 100 s have run the library is built, and later runs (also of other
+    processes) find it on disk."""
+    from wheelslip.sim.runner import BUILD_PERIODS, controller_config_for
+
     d = load_config().model_dump()
     d["controller"]["pid"]["kp"] = 123.456  # a configuration no other test builds
     cfg = type(load_config()).model_validate(d)
-    first = simulate("launch", controller="pid", config=cfg, duration=0.5)
-    second = simulate("launch", controller="pid", config=cfg, duration=0.5)
-    assert first.meta["loop"] == "python"
-    assert second.meta["loop"] == "compiled, C controller"
-    assert_same(first, second)
+    loops = [simulate("launch", controller="pid", config=cfg, duration=40.0).meta["loop"]
+             for _ in range(3)]  # fmt: skip
+    assert BUILD_PERIODS == 20_000
+    assert loops == ["python", "python", "compiled, C controller"]  # 40, 80, 120 s
     c_controller._loaded.clear()  # as in a new process: found on disk, not rebuilt
-    ccfg = __import__("wheelslip.sim.runner", fromlist=["x"]).controller_config_for(cfg)
+    ccfg = controller_config_for(cfg)
     assert c_controller.cached_controller("pid", ccfg, build_missing=False) is not None
+    assert simulate("launch", controller="pid", config=cfg, duration=0.5).meta["loop"] == (
+        "compiled, C controller")
 
 
 def test_library_key_follows_config_and_sources(monkeypatch):

@@ -130,11 +130,12 @@ def build_controller(cfg: Config, name: str):
 
 
 LOOPS = ("auto", "compiled", "python")
-#: Runs at least this long (periods) build a missing C controller at once; shorter ones build it
-#: the second time the same configuration runs in the process (a tuner that tries each
-#: configuration once does not pay ~0.2 s of C compilation per try).
-BUILD_NOW_PERIODS = 6000
-_seen: set[tuple[str, str]] = set()
+#: A configuration's C controller is built once it has run this many periods (100 s) in the
+#: process: building takes ~0.2 s, and the compiled loop saves ~12 us a period, so the build pays
+#: for itself on the next such stretch. A tuner trying each configuration once or twice in 14 s
+#: runs never builds (it would be slower); a library already on disk is always used.
+BUILD_PERIODS = 20_000
+_periods_run: dict[tuple[str, str], int] = {}
 
 
 @dataclass(frozen=True)
@@ -279,9 +280,10 @@ def _compiled_setup(cfg: Config, controller: str, driver, limits: TorqueLimits, 
     """(driver tables, controller setup) of the compiled loop and None, or None and why not.
 
     The compiled loop runs a driver it knows (:func:`wheelslip.sim.compiled.driver_setup`) with
-    controller ``none``, or with a controller whose C library is cached or gets built: at once
-    when the run has at least :data:`BUILD_NOW_PERIODS` periods or ``build``, else the second
-    time the configuration runs in this process. Without a C compiler the Python loop runs.
+    controller ``none``, or with a controller whose C library is cached (in the process or on
+    disk) or gets built: with ``build``, or once the configuration has run
+    :data:`BUILD_PERIODS` periods in this process, this run included. Without a C compiler the
+    Python loop runs.
     """
     from . import c_controller
     from .compiled import ControllerSetup, driver_setup
@@ -297,8 +299,8 @@ def _compiled_setup(cfg: Config, controller: str, driver, limits: TorqueLimits, 
         ctl = ControllerSetup(_numeric(diag.diagnostics), passthrough=diag)
     else:
         key = (controller, config_hash(ccfg))
-        now = build or n >= BUILD_NOW_PERIODS or key in _seen
-        _seen.add(key)
+        _periods_run[key] = _periods_run.get(key, 0) + n
+        now = build or _periods_run[key] >= BUILD_PERIODS
         c_ctrl = c_controller.cached_controller(controller, ccfg, build_missing=now)
         if c_ctrl is None:
             if c_controller.find_compiler() is None:

@@ -100,6 +100,10 @@ class Sensors:
         self._k = 0
         return self.sample(raw)
 
+    def _next_block(self) -> None:
+        self._noise = self._rng.standard_normal((self.BLOCK, N_RAW)) * self._std
+        self._k = 0
+
     def take_noise(self, n: int) -> np.ndarray:
         """The noise rows of the next ``n`` samples, shape (n, 7), from the same block stream
         :meth:`sample` reads (it continues after them)."""
@@ -107,8 +111,7 @@ class Sensors:
         need = n
         while need > 0:
             if self._k == self._noise.shape[0]:
-                self._noise = self._rng.standard_normal((self.BLOCK, N_RAW)) * self._std
-                self._k = 0
+                self._next_block()
             m = min(need, self._noise.shape[0] - self._k)
             rows.append(self._noise[self._k : self._k + m])
             self._k += m
@@ -117,9 +120,12 @@ class Sensors:
 
     def sample(self, raw: np.ndarray) -> np.ndarray:
         """Push the current truth, return the delayed, noisy, quantised sample (length 7)."""
+        if self._k == self._noise.shape[0]:
+            self._next_block()
         y = np.empty(N_RAW)
         sample_into(self.buf, self.pos, self.delay_wheel, self.delay_imu, self.quantisation,
-                    self.take_noise(1)[0], raw, y)  # fmt: skip
+                    self._noise[self._k], raw, y)  # fmt: skip
+        self._k += 1
         return y
 
     def measurement(self, t: float, y: np.ndarray) -> Measurement:
