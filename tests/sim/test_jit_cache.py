@@ -1,0 +1,57 @@
+"""numba's cache follows every package module a compiled function imports (sim/jit_cache.py)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from wheelslip.sim import jit_cache
+from wheelslip.vehicle import dynamics
+
+PKG = jit_cache.PKG_DIR
+
+
+def closure(rel: str) -> set[str]:
+    seen, todo = set(), [PKG / rel]
+    while todo:
+        for dep in jit_cache._imports(todo.pop()):
+            if dep not in seen:
+                seen.add(dep)
+                todo.append(dep)
+    return {str(p.relative_to(PKG)) for p in seen}
+
+
+def test_the_closure_reaches_modules_imported_indirectly():
+    deps = closure("vehicle/dynamics.py")
+    assert {"tire/kernel.py", "tire/fastmath.py", "tire/coefficients.py", "vehicle/road.py",
+            "slip.py"} <= deps  # fmt: skip
+    assert "cli.py" not in deps and "sim/runner.py" not in deps
+    assert {"vehicle/dynamics.py", "vehicle/sensors.py", "codegen/loader.py"} - closure(
+        "sim/compiled.py") == {"codegen/loader.py"}
+
+
+def test_wheelslip_functions_are_stamped_with_their_dependencies():
+    loc = dynamics.integrate._cache._impl._locator
+    assert type(loc).__name__.startswith("Wheelslip")
+    own, deps = loc.get_source_stamp()
+    assert deps == jit_cache.dependency_digest(dynamics.__file__)
+
+
+def test_editing_a_dependency_changes_the_stamp(monkeypatch):
+    before = jit_cache.dependency_digest(dynamics.__file__)
+    real = jit_cache._file_digest.__wrapped__
+    fastmath = PKG / "tire" / "fastmath.py"
+
+    def edited(path: Path) -> bytes:
+        return real(path) + (b"edit" if path == fastmath else b"")
+
+    monkeypatch.setattr(jit_cache, "_file_digest", edited)
+    jit_cache.dependency_digest.cache_clear()
+    try:
+        assert jit_cache.dependency_digest(dynamics.__file__) != before
+    finally:
+        jit_cache.dependency_digest.cache_clear()
+
+
+def test_other_packages_keep_numbas_locators(tmp_path):
+    assert not jit_cache._in_package(str(tmp_path / "mod.py"))
+    assert jit_cache._in_package(dynamics.__file__)
