@@ -178,14 +178,13 @@ class CController:
 
     def kernel_handles(self) -> dict[str, Any]:
         """What compiled code needs to call ``wheelslip_ctrl_step`` itself (see
-        :mod:`wheelslip.sim.compiled`): ``step`` (its address), ``state``, ``inputs``, ``outputs``
-        (addresses of this controller's structs) and ``inputs_type``, ``outputs_type`` (their
-        ctypes classes, for the field offsets). The structs stay owned by this object."""
+        :mod:`wheelslip.sim.compiled`): ``step`` (the function's address), ``init`` (the ctypes
+        function ``wheelslip_ctrl_init``) and ``state_type``, ``inputs_type``, ``outputs_type``
+        (the ctypes struct classes, for allocating a run's own structs and the field offsets)."""
         return {
             "step": ctypes.cast(self._lib.wheelslip_ctrl_step, ctypes.c_void_p).value,
-            "state": ctypes.addressof(self.state),
-            "inputs": ctypes.addressof(self._in),
-            "outputs": ctypes.addressof(self._out),
+            "init": self._lib.wheelslip_ctrl_init,
+            "state_type": self._State,
             "inputs_type": self._Inputs,
             "outputs_type": self._Outputs,
         }

@@ -67,7 +67,8 @@ def cached_controller(name: str, cfg: ControllerConfig, *, build_missing: bool =
                       ) -> CController | None:  # fmt: skip
     """The compiled controller ``name`` for ``cfg`` from the process or disk cache, built if it
     is missing and ``build_missing``; None if there is no C compiler (or nothing cached and
-    ``build_missing`` is False). The returned object is shared: call ``reset()`` before a run."""
+    ``build_missing`` is False). The object is shared (the compiled loop gives each run its own
+    structs, see :class:`wheelslip.sim.compiled.ControllerSetup`)."""
     compiler = find_compiler()
     if compiler is None:
         return None

@@ -13,6 +13,7 @@ machines fed by the measured speed each period (:class:`SpeedCycleDriver`, the u
 
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -234,20 +235,21 @@ def driver_setup(driver: Any, limits: TorqueLimits, t: np.ndarray) -> DriverTabl
 
 
 def _double_index(struct: type, name: str) -> int:
+    """Index of double field ``name`` of a ctypes ``struct`` in its float64 view."""
     off = getattr(struct, name).offset
     assert off % 8 == 0, name  # doubles of the double build are 8-byte aligned
     return off // 8
 
 
 def _view(address: int, struct: type, dtype: Any) -> np.ndarray:
-    import ctypes
-
+    """The struct of type ``struct`` at ``address`` as an array of ``dtype`` (no copy)."""
     n = ctypes.sizeof(struct) // np.dtype(dtype).itemsize
     return np.ctypeslib.as_array((np.ctypeslib.as_ctypes_type(dtype) * n).from_address(address))
 
 
 class ControllerSetup:
-    """The controller side of :func:`run_periods`: a C library's handles, or pass-through."""
+    """The controller side of :func:`run_periods`: a C library's step function with this run's
+    own (initialised) structs, or pass-through. Raises KeyError if a diagnostic has no C field."""
 
     def __init__(self, diag_names: tuple[str, ...], *, c_ctrl: Any = None,
                  passthrough: Any = None) -> None:  # fmt: skip
@@ -262,7 +264,11 @@ class ControllerSetup:
             h = c_ctrl.kernel_handles()
             ti, to = h["inputs_type"], h["outputs_type"]
             self.kind = CTL_C
-            self.fn, self.ps, self.pi, self.po = h["step"], h["state"], h["inputs"], h["outputs"]
+            # this run's own structs (a shared controller object may serve several runs)
+            self._structs = (h["state_type"](), ti(), to())
+            h["init"](ctypes.byref(self._structs[0]))  # configured parameters, cleared memory
+            self.fn = h["step"]
+            self.ps, self.pi, self.po = (ctypes.addressof(x) for x in self._structs)
             self.cin = _view(self.pi, ti, np.float64)
             self.coutf = _view(self.po, to, np.float64)
             self.couti = _view(self.po, to, np.int32)
@@ -272,7 +278,7 @@ class ControllerSetup:
                 f = C_DIAG_FIELD.get(name, name)
                 if f not in kinds:
                     raise KeyError(f"diagnostic {name}: no C output field {f}")
-                if kinds[f] is __import__("ctypes").c_int32:
+                if kinds[f] is ctypes.c_int32:
                     self.diag_src[j], self.diag_idx[j] = 1, getattr(to, f).offset // 4
                 else:
                     self.diag_src[j], self.diag_idx[j] = 0, _double_index(to, f)

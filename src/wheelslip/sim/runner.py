@@ -200,8 +200,6 @@ def simulate(
         names = tuple(plant.channels) + ECU_CHANNELS + tuple(f"ctrl_{d}" for d in ctl.diag_names)
         rec = np.full((n + 1, len(names)), np.nan)
         plant.reset(vx0=sc.vx0, seed=seed)
-        if ctl.c_ctrl is not None:
-            ctl.c_ctrl.init()  # configured run-time parameters, cleared memory
         bad = run_loop(plant, drv, ctl, rec, n, ts, progress)
         if bad is not None:
             raise plant.diverged(bad[1])
@@ -307,7 +305,10 @@ def _compiled_setup(cfg: Config, controller: str, driver, limits: TorqueLimits, 
                 _note_no_compiler()
                 return None, "no C compiler (cc, gcc or clang on PATH, or $CC)"
             return None, "C controller not built yet for this configuration"
-        ctl = ControllerSetup(_numeric(c_ctrl.diagnostics), c_ctrl=c_ctrl)
+        try:
+            ctl = ControllerSetup(_numeric(c_ctrl.diagnostics), c_ctrl=c_ctrl)
+        except KeyError as err:  # a C library whose outputs lack a diagnostic
+            return None, str(err)
     return (drv, ctl), None
 
 
