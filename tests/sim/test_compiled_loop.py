@@ -177,3 +177,21 @@ def test_progress_is_reported():
     seen = []
     simulate("launch", duration=2.0, progress=seen.append, loop="compiled")
     assert len(seen) >= 50 and seen[-1] == 1.0 and seen == sorted(seen)
+
+
+@needs_cc
+@pytest.mark.slow
+def test_the_compiled_loop_is_several_times_faster():
+    """Benchmark (slow): the same 20 s run, best of 3 each, compiled vs Python loop."""
+    import time
+
+    def best(loop):
+        simulate("paper-esc-cycles", controller="mpc-esc", duration=20.0, loop=loop)
+        times = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            simulate("paper-esc-cycles", controller="mpc-esc", duration=20.0, loop=loop)
+            times.append(time.perf_counter() - t0)
+        return min(times)
+
+    assert best("python") / best("compiled") > 2.0  # measured 3.3-3.7 on the shared machine
