@@ -108,6 +108,18 @@ def test_unknown_drivers_and_own_controllers_keep_the_python_loop():
     assert res.meta["loop"] == "python" and res.meta["controller"] == "pid"
 
 
+def test_a_failed_c_build_keeps_the_python_loop(monkeypatch):
+    from wheelslip.errors import CodegenError
+
+    def refuse(*args, **kwargs):
+        raise CodegenError("build (double): cc failed: an error")
+
+    monkeypatch.setattr(c_controller, "cached_controller", refuse)
+    assert simulate("launch", controller="pid", duration=0.2).meta["loop"] == "python"
+    with pytest.raises(ConfigError, match="C controller: build .double.: cc failed"):
+        simulate("launch", controller="pid", duration=0.2, loop="compiled")
+
+
 def test_bad_loop_name():
     with pytest.raises(ConfigError, match="loop: expected one of"):
         simulate("launch", duration=0.1, loop="fast")

@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import __version__
 from ..config import config_hash, deep_merge, validate
-from ..errors import ConfigError
+from ..errors import CodegenError, ConfigError
 from ..control.base import Controller
 from ..control.config import ControllerConfig
 from ..control.stack import CONTROLLER_NAMES, make_controller
@@ -299,7 +299,10 @@ def _compiled_setup(cfg: Config, controller: str, driver, limits: TorqueLimits, 
         key = (controller, config_hash(ccfg))
         _periods_run[key] = _periods_run.get(key, 0) + n
         now = build or _periods_run[key] >= BUILD_PERIODS
-        c_ctrl = c_controller.cached_controller(controller, ccfg, build_missing=now)
+        try:
+            c_ctrl = c_controller.cached_controller(controller, ccfg, build_missing=now)
+        except CodegenError as err:  # a configuration the C export refuses, a failed build
+            return None, f"C controller: {err}"
         if c_ctrl is None:
             if c_controller.find_compiler() is None:
                 _note_no_compiler()
