@@ -567,17 +567,19 @@ def integrate(x, t0, u, par, dbuf, dpos, n, dt, out):
 @njit(cache=True)
 def integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu):
     """:func:`integrate` with its scratch given (for a loop that calls it every period):
-    ``p4`` = :func:`tire_rows` of ``par``, ``work`` (5, NX) and ``uu`` (NU,) of any content."""
+    ``p4`` = :func:`tire_rows` of ``par``, ``work`` (5, NX) and ``uu`` (NU,) of any content.
+    ``n = 0`` only computes the outputs at ``x`` (the plant's reset does)."""
     k1 = work[0]
     k2 = work[1]
     k3 = work[2]
     k4 = work[3]
     xs = work[4]
+    nd = dbuf.shape[0]
+    uu[0] = dbuf[dpos[0]] if nd > 0 else u[0]  # n = 0: the outputs with the command now acting
     uu[1] = u[1]
     uu[2] = u[2]
     cd = math.cos(u[2])
     sd = math.sin(u[2])
-    nd = dbuf.shape[0]
     h2 = 0.5 * dt
     # want_out flags as run-time booleans: literal True/False would compile the rhs twice
     final = np.bool_(True)

@@ -1,7 +1,7 @@
 """The simulated car as seen by the ECU: ``Plant.reset(...)`` / ``Plant.step(u)`` (SI units).
 
 One :meth:`Plant.step` advances one controller period ``ts`` with ``ts/dt`` fixed RK4 steps in a
-single numba call (:func:`wheelslip.vehicle.dynamics.integrate`), then samples the sensors.
+single numba call (:func:`wheelslip.vehicle.dynamics.integrate_with`), then samples the sensors.
 ``plant.outputs`` (names in ``plant.channels``) holds the ground truth after the last step.
 """
 
@@ -93,6 +93,7 @@ class Plant:
         self.delay_buf = np.zeros(self.n_delay)  #: motor-command transport delay (ring, N m)
         self.delay_pos = np.zeros(1, dtype=np.int64)  #: its position
         self._u = np.zeros(D.NU)
+        self._scratch = (D.tire_rows(self.par), np.empty((5, D.NX)), np.empty(D.NU))
         self.rng = np.random.default_rng(0)
         self.sample = np.zeros(N_RAW)  #: the last sensor sample (4 wheel speeds, ax, ay, yaw rate)
 
@@ -146,7 +147,8 @@ class Plant:
         self.delay_pos[0] = 0
         self._u[:] = 0.0
         self.rng = np.random.default_rng(seed)
-        self.outputs = D.outputs(0.0, self.state, self._u, self.par)
+        D.integrate_with(self.state, 0.0, self._u, self.par, self.delay_buf, self.delay_pos, 0,
+                         self.dt, self.outputs, *self._scratch)  # no step: the outputs at t = 0
         raw = self.outputs[RAW_INDEX]
         self.sample = self.sensors.reset(raw, self.rng)
         return self.sensors.measurement(0.0, self.sample)
@@ -158,9 +160,9 @@ class Plant:
         uu[0] = u.motor_torque
         uu[1] = u.brake_pedal
         uu[2] = u.steering
-        bad = D.integrate(
+        bad = D.integrate_with(
             self.state, self.t, uu, self.par, self.delay_buf, self.delay_pos, self.n_sub, self.dt,
-            self.outputs,
+            self.outputs, *self._scratch,
         )  # fmt: skip
         self._k += 1
         self.t = self._k * self.ts
