@@ -50,7 +50,9 @@ def _wait(pred, timeout: float) -> bool:
 
 def _start_sweep(tmp_path: Path) -> tuple[subprocess.Popen, set[int]]:
     """A sweep of long runs on 2 workers, once both workers exist."""
-    spec = {**SMALL, "sweep": {**SMALL["sweep"], "duration": 30.0}}
+    # runs long enough to be still running a second after the workers start, also with the
+    # compiled loop (~1 s a run at ~700x real time; 30 s runs all finished within that second)
+    spec = {**SMALL, "sweep": {**SMALL["sweep"], "duration": 600.0}}
     f = write_sweep(tmp_path / "long.toml", spec)
     proc = subprocess.Popen(
         [sys.executable, "-c", "from wheelslip.cli import app; app()", "sweep", str(f),
