@@ -120,6 +120,17 @@ def test_a_failed_c_build_keeps_the_python_loop(monkeypatch):
         simulate("launch", controller="pid", duration=0.2, loop="compiled")
 
 
+def test_an_unwritable_cache_keeps_the_python_loop(monkeypatch, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    monkeypatch.setenv("WHEELSLIP_CACHE_DIR", str(blocker))  # a file: no directory under it
+    monkeypatch.setattr(c_controller, "_loaded", {})
+    res = simulate("launch", controller="pid", duration=0.2, loop="auto")
+    assert res.meta["loop"] == "python"
+    with pytest.raises(ConfigError, match="C controller cache"):
+        simulate("launch", controller="pid", duration=0.2, loop="compiled")
+
+
 def test_bad_loop_name():
     with pytest.raises(ConfigError, match="loop: expected one of"):
         simulate("launch", duration=0.1, loop="fast")

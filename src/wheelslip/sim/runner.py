@@ -303,6 +303,8 @@ def _compiled_setup(cfg: Config, controller: str, driver, limits: TorqueLimits, 
             c_ctrl = c_controller.cached_controller(controller, ccfg, build_missing=now)
         except CodegenError as err:  # a configuration the C export refuses, a failed build
             return None, f"C controller: {err}"
+        except OSError as err:  # e.g. a cache directory that cannot be written
+            return None, f"C controller cache: {err}"
         if c_ctrl is None:
             if c_controller.find_compiler() is None:
                 _note_no_compiler()
