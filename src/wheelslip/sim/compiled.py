@@ -283,7 +283,7 @@ class ControllerSetup:
                 else:
                     self.diag_src[j], self.diag_idx[j] = 0, _double_index(to, f)
             self.cout_idx = np.array([_double_index(to, "motor_torque"),
-                                      getattr(to, "active").offset // 4,
+                                      to.active.offset // 4,
                                       _double_index(to, "kappa_ref")], dtype=np.int64)  # fmt: skip
         else:
             self.kind = CTL_PASS

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import ast
 import hashlib
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 PKG_DIR = Path(__file__).resolve().parents[1]
@@ -28,7 +28,7 @@ def _module_file(parts: list[str]) -> Path | None:
     return f if f.is_file() else None
 
 
-@lru_cache(maxsize=None)
+@cache
 def _imports(path: Path) -> tuple[Path, ...]:
     """The package modules ``path`` imports (one level)."""
     here = list(path.relative_to(PKG_DIR).parts[:-1])  # the package the module is in
@@ -54,9 +54,9 @@ def _imports(path: Path) -> tuple[Path, ...]:
     return tuple(sorted(found))
 
 
-@lru_cache(maxsize=None)
+@cache
 def dependency_digest(py_file: str) -> str:
-    """SHA-256 over the contents of ``py_file`` and every package module it imports, transitively."""
+    """SHA-256 of ``py_file`` and every package module it imports, transitively."""
     start = Path(py_file).resolve()
     seen = {start}
     todo = [start]
@@ -71,7 +71,7 @@ def dependency_digest(py_file: str) -> str:
     return h.hexdigest()
 
 
-@lru_cache(maxsize=None)
+@cache
 def _file_digest(path: Path) -> bytes:
     return hashlib.sha256(str(path.relative_to(PKG_DIR)).encode() + path.read_bytes()).digest()
 

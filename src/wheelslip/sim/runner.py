@@ -13,17 +13,17 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable
-from pathlib import Path
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from .. import __version__
 from ..config import config_hash, deep_merge, validate
-from ..errors import CodegenError, ConfigError
 from ..control.base import Controller
 from ..control.config import ControllerConfig
 from ..control.stack import CONTROLLER_NAMES, make_controller
+from ..errors import CodegenError, ConfigError
 from ..scenarios import Scenario, TorqueLimits, get_scenario
 from ..signals import PlantInput
 from ..vehicle.plant import Plant
@@ -228,8 +228,10 @@ def simulate(
     return SimResult(t=t, channels={nm: rec[:, i].copy() for i, nm in enumerate(names)}, meta=meta)
 
 
-def _python_loop(plant: Plant, ctrl, driver, vx0: float, seed: int, n: int,
-                 progress: Callable[[float], None] | None) -> tuple[tuple[str, ...], np.ndarray]:  # fmt: skip
+def _python_loop(
+    plant: Plant, ctrl, driver, vx0: float, seed: int, n: int,
+    progress: Callable[[float], None] | None,
+) -> tuple[tuple[str, ...], np.ndarray]:  # fmt: skip
     """The reference loop in Python: returns the channel names and the recorded (n+1, m) array."""
     diag_names = _numeric(ctrl.diagnostics)
     names = tuple(plant.channels) + ECU_CHANNELS + tuple(f"ctrl_{d}" for d in diag_names)

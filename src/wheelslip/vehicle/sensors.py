@@ -34,7 +34,7 @@ def delay_samples(delay: float, ts: float, field: str) -> int:
 
 @njit(cache=True)
 def front_axle_speed(radius, w_fl, w_fr):
-    """Vehicle speed estimate (m/s) from the undriven front wheels' speeds (rad/s), ``radius`` (m)."""
+    """Vehicle speed (m/s) from the undriven front wheels' speeds (rad/s) and ``radius`` (m)."""
     return radius * 0.5 * (w_fl + w_fr)
 
 
