@@ -176,6 +176,19 @@ class CController:
             "vx_var": float(o.vx_var),
         }
 
+    def kernel_handles(self) -> dict[str, Any]:
+        """What compiled code needs to call ``wheelslip_ctrl_step`` itself (see
+        :mod:`wheelslip.sim.compiled`): ``step`` (the function's address), ``init`` (the ctypes
+        function ``wheelslip_ctrl_init``) and ``state_type``, ``inputs_type``, ``outputs_type``
+        (the ctypes struct classes, for allocating a run's own structs and the field offsets)."""
+        return {
+            "step": ctypes.cast(self._lib.wheelslip_ctrl_step, ctypes.c_void_p).value,
+            "init": self._lib.wheelslip_ctrl_init,
+            "state_type": self._State,
+            "inputs_type": self._Inputs,
+            "outputs_type": self._Outputs,
+        }
+
     def _check(self, rc: int, what: str) -> None:
         if rc == EUNSUPPORTED:
             raise ControllerError(f"{what}: controller {self.name} has no such parameter")

@@ -310,20 +310,28 @@ def motor_torques(par, wm, tm_state, cmd):
 
 # ---------------------------------------------------------------- right-hand side
 @njit(cache=True)
-def rhs_into(t, x, u, par, p4, dx, out):
-    """Right-hand side ``dx = f(t, x, u)`` written into ``dx``; ``out`` gets the outputs
-    (:data:`CHANNELS`) at this state. ``p4`` is a (4, N_COEF) scratch holding one tire
-    coefficient row per wheel (LMUX, LMUY set here to tire value x road mu). The tire's Magic
-    Formula version is read once here: the wheel loop runs the tire kernel's straight-line code
-    of that version (``*_v`` functions with a constant ``v6``)."""
+def rhs_into(t, x, u, par, p4, dx, out, want_out=True):
+    """Right-hand side ``dx = f(t, x, u)`` written into ``dx``; with ``want_out`` ``out`` gets
+    the outputs (:data:`CHANNELS`) at this state (the RK4 stages skip them; ``dx`` is the same
+    either way). ``p4`` is a (4, N_COEF) scratch holding one tire coefficient row per wheel
+    (LMUX, LMUY set here to tire value x road mu)."""
+    _rhs(t, x, u, par, p4, dx, out, want_out, math.cos(u[2]), math.sin(u[2]))
+
+
+@njit(cache=True)
+def _rhs(t, x, u, par, p4, dx, out, want_out, cd, sd):
+    """:func:`rhs_into` with the cosine and sine of the steering angle ``u[2]`` given (constant
+    over a period). The tire's Magic Formula version is read once here: the wheel loop runs the
+    tire kernel's straight-line code of that version (``*_v`` functions with a constant ``v6``)."""
     if is_mf6(p4[0]):
-        _rhs_into_v(t, x, u, par, p4, dx, out, True)
+        _rhs_into_v(t, x, u, par, p4, dx, out, True, want_out, cd, sd)
     else:
-        _rhs_into_v(t, x, u, par, p4, dx, out, False)
+        _rhs_into_v(t, x, u, par, p4, dx, out, False, want_out, cd, sd)
 
 
 @njit(cache=True, forceinline=True)
-def _rhs_into_v(t, x, u, par, p4, dx, out, v6):
+def _rhs_into_v(t, x, u, par, p4, dx, out, v6, want_out, cd, sd):
+    """The right-hand side of tire version ``v6`` (a constant); ``want_out``: write ``out``."""
     m = par[P_M]
     a = par[P_A]
     bb = par[P_B]
@@ -334,9 +342,6 @@ def _rhs_into_v(t, x, u, par, p4, dx, out, v6):
     vx = x[X_VX]
     vy = x[X_VY]
     r = x[X_R]
-    delta = u[2]
-    cd = math.cos(delta)
-    sd = math.sin(delta)
 
     # aero
     drag = par[P_KDRAG] * vx * abs(vx)
@@ -365,7 +370,9 @@ def _rhs_into_v(t, x, u, par, p4, dx, out, v6):
     p_slip = 0.0
     p_roll = 0.0
     p_brake = 0.0
-    ke = 0.5 * m * (vx * vx + vy * vy) + 0.5 * par[P_IZ] * r * r + 0.5 * par[P_JEQ] * wm * wm
+    ke = 0.0
+    if want_out:
+        ke = 0.5 * m * (vx * vx + vy * vy) + 0.5 * par[P_IZ] * r * r + 0.5 * par[P_JEQ] * wm * wm
     s_cg = x[X_S]
     for i in range(4):
         front = i < 2
@@ -436,25 +443,26 @@ def _rhs_into_v(t, x, u, par, p4, dx, out, v6):
         sfx += fxb
         sfy += fyb
         mz += xi * fyb - yi * fxb
-        ps = fx * vsx
-        pr = -my * om
-        p_slip += ps
-        p_roll += pr
-        p_brake += tb * om
-        ke += 0.5 * iw * om * om
+        if want_out:
+            ps = fx * vsx
+            pr = -my * om
+            p_slip += ps
+            p_roll += pr
+            p_brake += tb * om
+            ke += 0.5 * iw * om * om
 
-        out[O_OM + i] = om
-        out[O_KAP + i] = iso_slip_scalar(om, vxw, re)
-        out[O_KT + i] = kt
-        out[O_ALP + i] = math.atan(at)
-        out[O_FX + i] = fx
-        out[O_FY + i] = fy
-        out[O_FZ + i] = fz
-        out[O_MU + i] = mu
-        out[O_RE + i] = re
-        out[O_VXW + i] = vxw
-        out[O_TB + i] = tb
-        out[O_PSL + i] = ps
+            out[O_OM + i] = om
+            out[O_KAP + i] = iso_slip_scalar(om, vxw, re)
+            out[O_KT + i] = kt
+            out[O_ALP + i] = math.atan(at)
+            out[O_FX + i] = fx
+            out[O_FY + i] = fy
+            out[O_FZ + i] = fz
+            out[O_MU + i] = mu
+            out[O_RE + i] = re
+            out[O_VXW + i] = vxw
+            out[O_TB + i] = tb
+            out[O_PSL + i] = ps
 
     # body
     cpsi = math.cos(x[X_PSI])
@@ -478,6 +486,8 @@ def _rhs_into_v(t, x, u, par, p4, dx, out, v6):
     dx[X_AYF] = (sfy / m - x[X_AYF]) / par[P_TAU_LT]
 
     # outputs
+    if not want_out:
+        return
     out[O_X] = x[X_X]
     out[O_X + 1] = x[X_Y]
     out[O_X + 2] = x[X_PSI]
@@ -516,26 +526,29 @@ def tire_rows(par):
     """(4, N_COEF) copy of the tire block, one row per wheel."""
     p4 = np.empty((4, N_COEF))
     for i in range(4):
-        p4[i, :] = par[OFF_TIRE : OFF_TIRE + N_COEF]
+        for j in range(N_COEF):  # element by element: a slice copy compiles its shape checks
+            p4[i, j] = par[OFF_TIRE + j]
     return p4
 
 
 @njit(cache=True)
-def rhs(t, x, u, par):
-    """Pure right-hand side ``dx/dt = f(t, x, u)`` (allocates its scratch; for tests/analysis)."""
+def rhs_outputs(t, x, u, par):
+    """``(dx/dt, outputs)`` at state ``x``: the right-hand side ``f(t, x, u)`` and the recorder
+    outputs (:data:`CHANNELS`) in new arrays (allocates its scratch; for tests and analysis)."""
     dx = np.empty(NX)
     out = np.empty(NOUT)
-    rhs_into(t, x, u, par, tire_rows(par), dx, out)
-    return dx
+    rhs_into(t, x, u, par, tire_rows(par), dx, out, np.bool_(True))
+    return dx, out
 
 
-@njit(cache=True)
+def rhs(t, x, u, par):
+    """Pure right-hand side ``dx/dt = f(t, x, u)``."""
+    return rhs_outputs(t, x, u, par)[0]
+
+
 def outputs(t, x, u, par):
     """The recorder outputs (:data:`CHANNELS`) at state ``x``."""
-    dx = np.empty(NX)
-    out = np.empty(NOUT)
-    rhs_into(t, x, u, par, tire_rows(par), dx, out)
-    return out
+    return rhs_outputs(t, x, u, par)[1]
 
 
 @njit(cache=True)
@@ -547,17 +560,30 @@ def integrate(x, t0, u, par, dbuf, dpos, n, dt, out):
     ``dpos[0]``). ``out`` receives the outputs at the final state. Returns the index of the first
     state that is non-finite or outside its bound, or -1.
     """
-    p4 = tire_rows(par)
-    k1 = np.empty(NX)
-    k2 = np.empty(NX)
-    k3 = np.empty(NX)
-    k4 = np.empty(NX)
-    xs = np.empty(NX)
-    uu = np.empty(NU)
+    return integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, tire_rows(par),
+                          np.empty((5, NX)), np.empty(NU))  # fmt: skip
+
+
+@njit(cache=True)
+def integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu):
+    """:func:`integrate` with its scratch given (for a loop that calls it every period):
+    ``p4`` = :func:`tire_rows` of ``par``, ``work`` (5, NX) and ``uu`` (NU,) of any content.
+    ``n = 0`` only computes the outputs at ``x`` (the plant's reset does)."""
+    k1 = work[0]
+    k2 = work[1]
+    k3 = work[2]
+    k4 = work[3]
+    xs = work[4]
+    nd = dbuf.shape[0]
+    uu[0] = dbuf[dpos[0]] if nd > 0 else u[0]  # n = 0: the outputs with the command now acting
     uu[1] = u[1]
     uu[2] = u[2]
-    nd = dbuf.shape[0]
+    cd = math.cos(u[2])
+    sd = math.sin(u[2])
     h2 = 0.5 * dt
+    # want_out flags as run-time booleans: literal True/False would compile the rhs twice
+    final = np.bool_(True)
+    stage = np.bool_(False)
     for j in range(n):
         if nd > 0:
             pos = dpos[0]
@@ -567,19 +593,19 @@ def integrate(x, t0, u, par, dbuf, dpos, n, dt, out):
         else:
             uu[0] = u[0]
         t = t0 + j * dt
-        rhs_into(t, x, uu, par, p4, k1, out)
+        _rhs(t, x, uu, par, p4, k1, out, stage, cd, sd)
         for q in range(NX):
             xs[q] = x[q] + h2 * k1[q]
-        rhs_into(t + h2, xs, uu, par, p4, k2, out)
+        _rhs(t + h2, xs, uu, par, p4, k2, out, stage, cd, sd)
         for q in range(NX):
             xs[q] = x[q] + h2 * k2[q]
-        rhs_into(t + h2, xs, uu, par, p4, k3, out)
+        _rhs(t + h2, xs, uu, par, p4, k3, out, stage, cd, sd)
         for q in range(NX):
             xs[q] = x[q] + dt * k3[q]
-        rhs_into(t + dt, xs, uu, par, p4, k4, out)
+        _rhs(t + dt, xs, uu, par, p4, k4, out, stage, cd, sd)
         for q in range(NX):
             x[q] += dt / 6.0 * (k1[q] + 2.0 * (k2[q] + k3[q]) + k4[q])
-    rhs_into(t0 + n * dt, x, uu, par, p4, k1, out)
+    _rhs(t0 + n * dt, x, uu, par, p4, k1, out, final, cd, sd)
     for q in range(NX):
         v = x[q]
         if not (abs(v) <= par[OFF_BOUNDS + q]):
