@@ -73,9 +73,3 @@ def __getattr__(name: str) -> Any:
 
 def __dir__() -> list[str]:
     return sorted({*globals(), *_API})
-
-# numba's cache keyed on every package source a compiled function depends on (before any is
-# compiled; see wheelslip.sim.jit_cache)
-from .sim import jit_cache as _jit_cache  # noqa: E402
-
-_jit_cache.install()

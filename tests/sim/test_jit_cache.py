@@ -1,10 +1,10 @@
-"""numba's cache follows every package module a compiled function imports (sim/jit_cache.py)."""
+"""numba's cache follows every package module a compiled function imports (jit_cache.py)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from wheelslip.sim import jit_cache
+from wheelslip import jit_cache
 from wheelslip.vehicle import dynamics
 
 PKG = jit_cache.PKG_DIR

@@ -23,11 +23,14 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from .. import jit_cache
 from ..scenarios import ProfileDriver, SpeedCycleDriver, TorqueLimits
 from ..scenarios.user import SpeedTraceDriver
 from ..vehicle import dynamics as D
 from ..vehicle.plant import RAW_INDEX, Plant
 from ..vehicle.sensors import N_RAW, front_axle_speed, sample_into
+
+jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
 
 DRV_TABLE, DRV_SPEED_CYCLE, DRV_SPEED_TRACE = 0, 1, 2
 CTL_C, CTL_PASS = 0, 1

@@ -64,6 +64,10 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from .. import jit_cache
+
+jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
+
 _JIT: dict[str, Any] = {"cache": True, "error_model": "numpy", "forceinline": True}
 
 # ---- constants (hex literals: exact doubles)

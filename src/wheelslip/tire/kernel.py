@@ -88,6 +88,7 @@ import numpy as np
 from numba import njit, prange
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
+from .. import jit_cache
 from . import fastmath as fm
 from .coefficients import (
     BREFF,
@@ -220,6 +221,8 @@ from .coefficients import (
     VERTICAL_STIFFNESS,
     VXLOW,
 )
+
+jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
 
 # error_model="numpy": IEEE inf/NaN instead of Python ZeroDivisionError checks, which would
 # block vectorisation (no division here has a zero denominator for a valid tire file).

@@ -18,6 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .. import jit_cache
 from ..slip import V_EPS
 from ..tire.coefficients import FNOMIN, LFZO, LMUX, LMUY, N_COEF, PDX1, PDX2, PDY1, PDY2
 from ..tire.kernel import (
@@ -31,6 +32,8 @@ from ..tire.kernel import (
 )
 from .params import GRAVITY, VehicleConfig
 from .road import R_GRADE, RoadConfig, road_mu
+
+jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
 
 WHEELS = ("FL", "FR", "RL", "RR")
 

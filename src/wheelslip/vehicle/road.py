@@ -23,7 +23,10 @@ import numpy as np
 from numba import njit
 from pydantic import Field, field_validator
 
+from .. import jit_cache
 from ..config import StrictModel
+
+jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
 
 Step = tuple[float, float, float]
 

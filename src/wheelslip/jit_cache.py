@@ -2,10 +2,11 @@
 
 numba keys a cached function on the content of its own file only: a change in a function it
 calls from another module (say ``tire/fastmath.py`` under ``vehicle/dynamics.py``) would leave a
-stale machine-code cache. :func:`install` (run by ``wheelslip/__init__.py`` before any function
-is compiled) puts locators in front of numba's own that add, for functions of this package, a
-digest of every package module the function's module imports, directly or not (found by reading
-the ``import`` statements), to the source stamp. Other packages' functions are unaffected.
+stale machine-code cache. :func:`install`, called by every module of the package that defines
+cached numba functions before any is compiled or loaded, puts locators in front of numba's own
+that add, for functions of this package, a digest of every package module the function's module
+imports, directly or not (found by reading the ``import`` statements), to the source stamp.
+Other packages' functions are unaffected.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import hashlib
 from functools import cache
 from pathlib import Path
 
-PKG_DIR = Path(__file__).resolve().parents[1]
+PKG_DIR = Path(__file__).resolve().parent
 PKG = PKG_DIR.name
 
 
