@@ -15,12 +15,6 @@ api = pytest.importorskip("mypy.api", reason="mypy is not installed (pip install
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="pending merge: the errors left are in files other branches restructure (tire/kernel, "
-    "tire/magic_formula, control/stack, control/stability, tune/session, tune/evaluate, bench); "
-    "their fixes are in the types branch's report. Remove this marker with them.",
-)
 def test_mypy_finds_no_error(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(ROOT)  # the config's files and the cache are relative to the project
     stdout, stderr, status = api.run(["--config-file", str(ROOT / "pyproject.toml")])

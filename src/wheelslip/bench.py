@@ -36,7 +36,7 @@ def mf61_bench_tire():
         LATERAL_STIFFNESS=2.3e5, PPX1=-1.0, PPX2=-0.14, PPX3=-0.06, PPX4=0.5, PPY1=0.4,
         PPY2=1.1, PPY3=0.07, PPY4=-0.1, PPY5=-1.0, PKY4=2.0, PKY6=-1.1, PKY7=0.27, PEY5=0.0,
         RBX3=0.0, RBY4=0.0,
-    )  # fmt: skip
+    )
     return MagicFormula61(coef, name="default-as-mf61", _warn=False)
 
 
@@ -116,7 +116,7 @@ def controller_step_us(name: str = "mpc-esc", n: int = 20_000) -> float:
     meas = Measurement(
         wheel_speed=np.array([30.0 / r, 30.0 / r, 32.0 / r, 32.2 / r]), vx_est=30.0,
         torque_request=400.0,
-    )  # fmt: skip
+    )
 
     def run() -> None:
         ctrl.reset()
@@ -142,8 +142,8 @@ def sweep_runs_per_s() -> float:
     return measure()
 
 
-def run_all() -> dict[str, float]:
-    """Every figure, rounded for the report."""
+def run_all() -> dict[str, float | None]:
+    """Every figure, rounded for the report (``c_step_ns`` is None without a C compiler)."""
     return {
         "tire_evals_per_s": round(tire_evals_per_s()),
         "tire_evals_per_s_mf61": round(tire_evals_per_s(tire=mf61_bench_tire())),

@@ -15,6 +15,7 @@ import ast
 import hashlib
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 PKG_DIR = Path(__file__).resolve().parent
 PKG = PKG_DIR.name
@@ -98,7 +99,7 @@ def _with_dependencies(base: type) -> type:
 
     return type(f"Wheelslip{base.__name__}", (base,), {
         "from_function": classmethod(from_function), "get_source_stamp": get_source_stamp,
-    })  # fmt: skip
+    })
 
 
 _installed = False
@@ -111,7 +112,7 @@ def install() -> None:
         return
     from numba.core import caching
 
-    def cls(name: str) -> type:  # public names since numba 0.60, private before
+    def cls(name: str) -> Any:  # public names since numba 0.60, private before
         return getattr(caching, name, None) or getattr(caching, "_" + name)
 
     impl = cls("CacheImpl")

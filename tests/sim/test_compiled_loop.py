@@ -37,7 +37,7 @@ def noisy_config():
     d["vehicle"]["sensors"].update(
         wheel_speed_delay=0.01, imu_delay=0.005, wheel_speed_noise=0.05, accel_noise=0.2,
         yaw_rate_noise=0.01, wheel_speed_quantisation=0.01,
-    )  # fmt: skip
+    )
     return type(base).model_validate(d)
 
 
@@ -160,7 +160,7 @@ def test_the_c_controller_is_built_once_a_configuration_has_run_100_s():
     d["controller"]["pid"]["kp"] = 123.456  # a configuration no other test builds
     cfg = type(load_config()).model_validate(d)
     loops = [simulate("launch", controller="pid", config=cfg, duration=40.0).meta["loop"]
-             for _ in range(3)]  # fmt: skip
+             for _ in range(3)]
     assert BUILD_PERIODS == 20_000
     assert loops == ["python", "python", "compiled, C controller"]  # 40, 80, 120 s
     c_controller._loaded.clear()  # as in a new process: found on disk, not rebuilt

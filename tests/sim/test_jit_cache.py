@@ -23,7 +23,7 @@ def closure(rel: str) -> set[str]:
 def test_the_closure_reaches_modules_imported_indirectly():
     deps = closure("vehicle/dynamics.py")
     assert {"tire/kernel.py", "tire/fastmath.py", "tire/coefficients.py", "vehicle/road.py",
-            "slip.py"} <= deps  # fmt: skip
+            "slip.py"} <= deps
     assert "cli.py" not in deps and "sim/runner.py" not in deps
     assert {"vehicle/dynamics.py", "vehicle/sensors.py", "codegen/loader.py"} - closure(
         "sim/compiled.py") == {"codegen/loader.py"}

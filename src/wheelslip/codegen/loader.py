@@ -19,6 +19,7 @@ from typing import Any
 from ..control.config import ControllerConfig, controller_config
 from ..control.supervisor import MODE_NAMES
 from ..errors import CodegenError, ControllerError
+from ..rules import SLIP_CLAMP
 from ..signals import Command, Measurement
 from .generate import LIB_NAMES
 from .layout import (
@@ -87,7 +88,7 @@ class CController:
         self._Inputs = ctypes_struct("wheelslip_ctrl_inputs", INPUT_FIELDS, real)
         self._Outputs = ctypes_struct("wheelslip_ctrl_outputs", OUTPUT_FIELDS, real)
         for which, cls in ((SIZEOF_STATE, self._State), (SIZEOF_INPUTS, self._Inputs),
-                           (SIZEOF_OUTPUTS, self._Outputs)):  # fmt: skip
+                           (SIZEOF_OUTPUTS, self._Outputs)):
             if lib.wheelslip_ctrl_sizeof(which) != ctypes.sizeof(cls):
                 raise CodegenError(
                     f"{library}: sizeof({cls.__name__}) is {lib.wheelslip_ctrl_sizeof(which)}, "
@@ -199,7 +200,7 @@ class CController:
         """Lateral map (m/s^2); ControllerError unless ``0 <= a_kappa < a_0`` (finite)."""
         rc = self._lib.wheelslip_ctrl_set_lateral_map(self._ps, a_kappa, a_0)
         self._check(rc, f"lateral map: expected 0 <= a_kappa < a_0 (finite), got a_kappa="
-                        f"{a_kappa}, a_0={a_0}")  # fmt: skip
+                        f"{a_kappa}, a_0={a_0}")
 
     def set_esc_enabled(self, on: bool) -> None:
         """Extremum seeking on or off (off: the estimate is held)."""
@@ -210,7 +211,7 @@ class CController:
         ``TORQUE_MIN <= torque_min <= 0 <= torque_max <= TORQUE_MAX``."""
         rc = self._lib.wheelslip_ctrl_set_torque_limits(self._ps, torque_min, torque_max)
         self._check(rc, f"torque limits: expected TORQUE_MIN <= torque_min <= 0 <= torque_max <= "
-                        f"TORQUE_MAX, got ({torque_min}, {torque_max})")  # fmt: skip
+                        f"TORQUE_MAX, got ({torque_min}, {torque_max})")
 
     def set_enabled(self, on: bool) -> None:
         """Master switch: slip control on, or off (the driver's request within the limits)."""
@@ -225,8 +226,8 @@ class CController:
     def set_slip_limits(self, kappa_min: float, kappa_max: float) -> None:
         """Slip search range of the estimator (-); it must contain the estimator's kappa_init."""
         rc = self._lib.wheelslip_ctrl_set_slip_limits(self._ps, kappa_min, kappa_max)
-        self._check(rc, f"slip limits: expected 0 <= kappa_min <= kappa_init <= kappa_max < 0.99, "
-                        f"got ({kappa_min}, {kappa_max})")  # fmt: skip
+        self._check(rc, "slip limits: expected 0 <= kappa_min <= kappa_init <= kappa_max < "
+                        f"{SLIP_CLAMP}, got ({kappa_min}, {kappa_max})")
 
     def bench_ns(self, measurement: Measurement, n: int = 1_000_000, repeats: int = 3) -> float:
         """Mean nanoseconds of one compiled step (``n`` steps in one C loop, best of

@@ -43,7 +43,7 @@ def sources_digest() -> str:
     for name in SOURCES:
         p = _PKG / name
         files = sorted(q for q in p.rglob("*") if q.is_file() and "__pycache__" not in q.parts
-                       ) if p.is_dir() else [p]  # fmt: skip
+                       ) if p.is_dir() else [p]
         for f in files:
             h.update(str(f.relative_to(_PKG)).encode())
             h.update(f.read_bytes())
@@ -54,7 +54,7 @@ def library_key(name: str, cfg: ControllerConfig, compiler: str) -> str:
     """Cache key of the double build of controller ``name`` for ``cfg``."""
     h = hashlib.sha256()
     for part in (name, config_hash(cfg), compiler, " ".join(compile_flags("double")),
-                 sources_digest()):  # fmt: skip
+                 sources_digest()):
         h.update(part.encode())
         h.update(b"\0")
     return h.hexdigest()[:24]
@@ -64,7 +64,7 @@ _loaded: dict[str, CController] = {}
 
 
 def cached_controller(name: str, cfg: ControllerConfig, *, build_missing: bool = True
-                      ) -> CController | None:  # fmt: skip
+                      ) -> CController | None:
     """The compiled controller ``name`` for ``cfg`` from the process or disk cache, built if it
     is missing and ``build_missing``; None if there is no C compiler (or nothing cached and
     ``build_missing`` is False). The object is shared (the compiled loop gives each run its own

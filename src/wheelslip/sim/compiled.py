@@ -38,7 +38,7 @@ CTL_C, CTL_PASS = 0, 1
 C_DIAG_FIELD = {"mode_id": "mode"}
 #: Order of the C inputs written each period (the fields of the inputs struct).
 C_INPUTS = ("wheel_speed", "ax", "ay", "yaw_rate", "vx_est", "torque_request", "brake_pedal",
-            "steering")  # fmt: skip
+            "steering")
 N_ECU = 14  #: the runner's ECU_CHANNELS
 
 
@@ -111,7 +111,7 @@ def run_periods(k0, k1, n, ts, x, par, dbuf, dpos, n_sub, dt, out,
                 sbuf, spos, dw, di, q, radius, noise, y,
                 dkind, tab, dpar, dst,
                 ckind, cfn, cps, cpi, cpo, cin, cin_idx, coutf, couti, cout_idx, cpar,
-                rec, diag_src, diag_idx, diag_const, vx_col, vx_diag, status):  # fmt: skip
+                rec, diag_src, diag_idx, diag_const, vx_col, vx_diag, status):
     """Periods ``k0 .. k1-1`` of the closed loop (period ``n`` is recorded, not integrated).
 
     Plant: ``x``, ``par``, motor delay ring ``dbuf``/``dpos``, ``n_sub`` RK4 steps of ``dt``,
@@ -219,18 +219,18 @@ def driver_setup(driver: Any, limits: TorqueLimits, t: np.ndarray) -> DriverTabl
         brake = np.interp(t, driver.brake.t, driver.brake.value)
         tab = np.vstack([pedal_to_torque_array(throttle, limits.drive, limits.regen),
                          np.minimum(1.0, np.maximum(0.0, brake)),
-                         np.interp(t, driver.steering.t, driver.steering.value)])  # fmt: skip
+                         np.interp(t, driver.steering.t, driver.steering.value)])
         return DriverTables(DRV_TABLE, tab, np.zeros(1), np.zeros(1))
     if kind is SpeedCycleDriver:
         par = np.array([driver.v_low, driver.v_high, driver.throttle, driver.regen,
-                        limits.drive, limits.regen], dtype=np.float64)  # fmt: skip
+                        limits.drive, limits.regen], dtype=np.float64)
         state = np.array([1.0 if driver.accelerating else 0.0])
         return DriverTables(DRV_SPEED_CYCLE, np.zeros((3, 1)), par, state)
     if kind is SpeedTraceDriver:
         brake = np.interp(t, driver.brake.t, driver.brake.value)
         tab = np.vstack([np.interp(t, driver.speed.t, driver.speed.value),
                          np.minimum(1.0, np.maximum(0.0, brake)),
-                         np.interp(t, driver.steering.t, driver.steering.value)])  # fmt: skip
+                         np.interp(t, driver.steering.t, driver.steering.value)])
         par = np.array([driver.kp, driver.ki, limits.drive, limits.regen], dtype=np.float64)
         return DriverTables(DRV_SPEED_TRACE, tab, par, np.array([driver._integral,
                                                                   driver._t_last]))
@@ -255,7 +255,7 @@ class ControllerSetup:
     own (initialised) structs, or pass-through. Raises KeyError if a diagnostic has no C field."""
 
     def __init__(self, diag_names: tuple[str, ...], *, c_ctrl: Any = None,
-                 passthrough: Any = None) -> None:  # fmt: skip
+                 passthrough: Any = None) -> None:
         self.diag_names = diag_names
         self.c_ctrl = c_ctrl
         nd = len(diag_names)
@@ -287,7 +287,7 @@ class ControllerSetup:
                     self.diag_src[j], self.diag_idx[j] = 0, _double_index(to, f)
             self.cout_idx = np.array([_double_index(to, "motor_torque"),
                                       to.active.offset // 4,
-                                      _double_index(to, "kappa_ref")], dtype=np.int64)  # fmt: skip
+                                      _double_index(to, "kappa_ref")], dtype=np.int64)
         else:
             self.kind = CTL_PASS
             self.fn = self.ps = self.pi = self.po = 0
@@ -301,7 +301,7 @@ class ControllerSetup:
 
 
 def run_loop(plant: Plant, drv: DriverTables, ctl: ControllerSetup, rec: np.ndarray, n: int,
-             ts: float, progress: Any = None) -> tuple[int, int] | None:  # fmt: skip
+             ts: float, progress: Any = None) -> tuple[int, int] | None:
     """Run the closed loop from a freshly reset ``plant`` (its first measurement is in its
     sensors) for ``n`` periods, recording into ``rec`` (rows 0..n); None, or (period, state
     index) of a divergence. ``progress`` is called about a hundred times."""
@@ -326,7 +326,7 @@ def run_loop(plant: Plant, drv: DriverTables, ctl: ControllerSetup, rec: np.ndar
             ctl.kind, ctl.fn, ctl.ps, ctl.pi, ctl.po, ctl.cin, ctl.cin_idx, ctl.coutf, ctl.couti,
             ctl.cout_idx, ctl.cpar,
             rec, ctl.diag_src, ctl.diag_idx, ctl.diag_const, vx_col, vx_diag, status,
-        )  # fmt: skip
+        )
         if not ok:
             plant.set_period(int(status[0]) + 1)
             return int(status[0]), int(status[1])

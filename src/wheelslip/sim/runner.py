@@ -184,7 +184,7 @@ def simulate(
     plant = build_plant(cfg, sc)
     driver = sc.make_driver()
     limits = TorqueLimits(drive=cfg.vehicle.motor.torque_max,
-                          regen=cfg.vehicle.motor.regen_torque_max)  # fmt: skip
+                          regen=cfg.vehicle.motor.regen_torque_max)
     driver.reset(limits)
     ts = cfg.simulation.ts
     n = int(round((duration if duration is not None else sc.duration) / ts))
@@ -231,7 +231,7 @@ def simulate(
 def _python_loop(
     plant: Plant, ctrl, driver, vx0: float, seed: int, n: int,
     progress: Callable[[float], None] | None,
-) -> tuple[tuple[str, ...], np.ndarray]:  # fmt: skip
+) -> tuple[tuple[str, ...], np.ndarray]:
     """The reference loop in Python: returns the channel names and the recorded (n+1, m) array."""
     diag_names = _numeric(ctrl.diagnostics)
     names = tuple(plant.channels) + ECU_CHANNELS + tuple(f"ctrl_{d}" for d in diag_names)
@@ -258,7 +258,7 @@ def _python_loop(
             w[0], w[1], w[2], w[3], meas.ax, meas.ay, meas.yaw_rate, meas.vx_est,
             d.torque_request, d.brake_pedal, d.steering,
             cmd.motor_torque, float(cmd.active), cmd.kappa_ref,
-        )  # fmt: skip
+        )
         if diag_names:
             diag = ctrl.diagnostics
             row[n_plant + n_ecu :] = [diag[name] for name in diag_names]
@@ -276,7 +276,7 @@ def _python_loop(
 
 
 def _compiled_setup(cfg: Config, controller: str, driver, limits: TorqueLimits, t: np.ndarray,
-                    n: int, build: bool):  # fmt: skip
+                    n: int, build: bool):
     """(driver tables, controller setup) of the compiled loop and None, or None and why not.
 
     The compiled loop runs a driver it knows (:func:`wheelslip.sim.compiled.driver_setup`) with
@@ -328,7 +328,7 @@ def _note_no_compiler() -> None:
         _noted.append(True)
         warnings.warn("no C compiler (cc, gcc or clang on PATH, or $CC): simulations run the "
                       "Python loop, several times slower; install one for the compiled loop",
-                      RuntimeWarning, stacklevel=3)  # fmt: skip
+                      RuntimeWarning, stacklevel=3)
 
 
 def _numeric(diag: dict) -> tuple[str, ...]:

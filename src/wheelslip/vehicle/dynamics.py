@@ -76,7 +76,7 @@ REV_LIMIT_BAND = 0.03
     P_KSH, P_CSH, P_PRE, P_RAMP_D, P_RAMP_C, P_W0,
     P_TBMAX, P_TBBAL, P_TAU_B, P_TAU_H,
     P_IWF, P_IWR, P_GAMF, P_GAMR, P_GRAV, P_WMAX,
-) = range(38)  # fmt: skip
+) = range(38)
 N_VEH = 38
 OFF_TIRE = N_VEH
 OFF_BOUNDS = OFF_TIRE + N_COEF
@@ -86,7 +86,7 @@ OFF_ROAD = OFF_BOUNDS + NX
 _PER_WHEEL = (
     "omega", "kappa", "kappa_t", "alpha", "fx", "fy", "fz", "mu", "re", "vx_wheel",
     "brake_torque", "power_slip",
-)  # fmt: skip
+)
 CHANNELS: tuple[str, ...] = (
     ("x", "y", "yaw", "vx", "vy", "yaw_rate", "distance", "ax", "ay")
     + tuple(f"{q}_{w}" for q in _PER_WHEEL for w in WHEELS)
@@ -119,7 +119,7 @@ O_REST = O_WHEEL + 4 * len(_PER_WHEEL)
 (
     O_TM, O_TMT, O_WM, O_TC, O_DW, O_TSHL, O_TSHR, O_PM, O_PAERO, O_PROLL, O_PLSD, O_PDL,
     O_PBR, O_KE, O_DRAG, O_DOWN,
-) = range(O_REST, O_REST + 16)  # fmt: skip
+) = range(O_REST, O_REST + 16)
 NOUT = O_REST + 16
 assert NOUT == len(CHANNELS)
 
@@ -149,7 +149,7 @@ def pack_vehicle(vehicle: VehicleConfig) -> np.ndarray:
     bd, ae, mo, dl, ls, br, wh = (
         vehicle.body, vehicle.aero, vehicle.motor, vehicle.driveline, vehicle.lsd,
         vehicle.brakes, vehicle.wheels,
-    )  # fmt: skip
+    )
     v = np.zeros(N_VEH)
     v[P_M] = bd.mass
     v[P_IZ] = bd.yaw_inertia
@@ -564,7 +564,7 @@ def integrate(x, t0, u, par, dbuf, dpos, n, dt, out):
     state that is non-finite or outside its bound, or -1.
     """
     return integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, tire_rows(par),
-                          np.empty((5, NX)), np.empty(NU))  # fmt: skip
+                          np.empty((5, NX)), np.empty(NU))
 
 
 @njit(cache=True)

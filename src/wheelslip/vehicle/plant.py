@@ -99,7 +99,7 @@ class Plant:
 
     # ------------------------------------------------------------------ initial state
     def initial_state(self, vx0: float, *, yaw: float = 0.0, x: float = 0.0, y: float = 0.0
-                      ) -> np.ndarray:  # fmt: skip
+                      ) -> np.ndarray:
         """State with the car at ``vx0`` (m/s), wheels free-rolling, static loads + downforce,
         driveline untwisted with the motor turning with the rear wheels."""
         v = self.vehicle
@@ -163,7 +163,7 @@ class Plant:
         bad = D.integrate_with(
             self.state, self.t, uu, self.par, self.delay_buf, self.delay_pos, self.n_sub, self.dt,
             self.outputs, *self._scratch,
-        )  # fmt: skip
+        )
         self._k += 1
         self.t = self._k * self.ts
         if bad >= 0:

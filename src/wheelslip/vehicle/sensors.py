@@ -116,7 +116,7 @@ class Sensors:
             self._next_block()
         y = np.empty(N_RAW)
         sample_into(self.buf, self.pos, self.delay_wheel, self.delay_imu, self.quantisation,
-                    self._noise[self._k], raw, y)  # fmt: skip
+                    self._noise[self._k], raw, y)
         self._k += 1
         return y
 
