@@ -95,11 +95,9 @@ def test_configuration_errors_name_the_field(data, field):
 def test_defaults_are_the_papers_values():
     cfg = controller_config()
     assert (cfg.mpc.P, cfg.mpc.Q, cfg.mpc.R, cfg.mpc.N) == (250.0, 250.0, 1.0, 1450)
-    assert (cfg.esc.amplitude, cfg.esc.activation_delay) == (0.005, 1.0)
+    assert (cfg.esc.frequency, cfg.esc.amplitude, cfg.esc.activation_delay) == (1.0, 0.005, 1.0)
     assert cfg.esc.ay_threshold == 1.0
-    # the one measured departure (docs/controllers.md): 1.5 Hz, the paper's 1 Hz in its scheme
-    assert cfg.esc.frequency == 1.5
-    assert PAPER_SCHEME["esc"]["frequency"] == 1.0
+    assert PAPER_SCHEME["esc"]["frequency"] == 1.0  # pinned: a changed default keeps the paper's
 
 
 def test_parameters_change_between_steps_and_the_gain_is_recomputed():

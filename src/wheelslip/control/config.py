@@ -1,8 +1,7 @@
 """Configuration of the slip-control stack (pydantic, strict, frozen).
 
 Every controller parameter lives here, with the paper's values as defaults where the paper gives
-them (P = Q = 250, R = 1, N = 1450, ESC 0.5 %, activation delay 1 s, a_y threshold 1 m/s^2; the
-dither is 1.5 Hz, measured, the paper's 1 Hz in `reproduce`'s paper scheme).
+them (P = Q = 250, R = 1, N = 1450, ESC 1 Hz / 0.5 %, activation delay 1 s, a_y threshold 1 m/s^2).
 Vehicle-side numbers (gear ratio, inertia, radius, mass, torque limits) are plain fields; the runner
 maps the vehicle configuration onto them.
 
@@ -106,8 +105,7 @@ class ESCConfig(StrictModel):
     """Extremum seeking of the optimal slip magnitude (paper section 'Extremum Seeking Control')."""
 
     frequency: float = Field(
-        1.5, gt=0.0,
-        description="perturbation frequency, also the high-pass bandwidth (Hz; paper: 1.0)",
+        1.0, gt=0.0, description="perturbation frequency, also the high-pass bandwidth (Hz)"
     )
     amplitude: float = Field(0.005, ge=0.0, description="perturbation amplitude (slip fraction)")
     gain: float = Field(60.0, ge=0.0, description="integrator gain on xi (1/(s m/s^2))")
