@@ -30,7 +30,7 @@ def test_the_closure_reaches_modules_imported_indirectly():
 
 
 def test_wheelslip_functions_are_stamped_with_their_dependencies():
-    loc = dynamics.integrate._cache._impl._locator
+    loc = dynamics.rhs_outputs._cache._impl._locator
     assert type(loc).__name__.startswith("Wheelslip")
     own, deps = loc.get_source_stamp()
     assert deps == jit_cache.dependency_digest(dynamics.__file__)

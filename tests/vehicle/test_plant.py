@@ -8,7 +8,7 @@ import pytest
 from wheelslip.errors import SimulationDiverged
 from wheelslip.signals import PlantInput
 from wheelslip.slip import paper_slip
-from wheelslip.vehicle import dynamics as D
+from wheelslip.vehicle import layout as LY
 from wheelslip.vehicle.sensors import estimate_slip
 
 from .helpers import run
@@ -40,11 +40,11 @@ def test_sensor_delay_and_front_wheel_speed_estimate(make_plant):
         meas.append(plant.step(PlantInput(motor_torque=400.0)))
         truth.append(plant.outputs.copy())
     truth = np.array(truth)
-    om = truth[:, D.O_OM : D.O_OM + 4]
+    om = truth[:, LY.O_OM : LY.O_OM + 4]
     w = np.array([m.wheel_speed for m in meas])
     np.testing.assert_array_equal(w[2:], om[:-2])  # two periods of delay
     ax = np.array([m.ax for m in meas])
-    np.testing.assert_array_equal(ax[1:], truth[:-1, D.O_AX])  # one period
+    np.testing.assert_array_equal(ax[1:], truth[:-1, LY.O_AX])  # one period
     m = meas[-1]
     r = plant.vehicle.sensors.wheel_radius
     assert m.vx_est == pytest.approx(r * 0.5 * (m.wheel_speed[0] + m.wheel_speed[1]))
@@ -58,12 +58,12 @@ def test_divergence_names_time_and_state(make_plant):
     plant = make_plant({"mu": 1.0})
     plant.reset(vx0=10.0)
     x = plant.state.copy()
-    x[D.X_OM + 2] = np.nan
+    x[LY.X_OM + 2] = np.nan
     plant.reset(state=x)
     with pytest.raises(SimulationDiverged, match=r"t = 0\.005 s: state (\w+) = nan"):
         plant.step(PlantInput())
     x = plant.initial_state(10.0)
-    x[D.X_VY] = 100.0  # out of the generous physical range (60 m/s)
+    x[LY.X_VY] = 100.0  # out of the generous physical range (60 m/s)
     plant.reset(state=x)
     with pytest.raises(SimulationDiverged, match=r"t = 0\.005 s: state vy = 9\d\.\d+ \(expected"):
         plant.step(PlantInput())
@@ -86,7 +86,7 @@ def test_road_mu_reaches_each_wheel(make_plant):
     road = {"mu": 1.0, "mu_right": 0.5, "distance_steps": [[10.0, 0.3, 0.3]]}
     plant = make_plant(road)
     plant.reset(vx0=20.0)
-    idx = [plant.channels.index(f"mu_{w}") for w in D.WHEELS]
+    idx = [plant.channels.index(f"mu_{w}") for w in LY.WHEELS]
     _, out = run(plant, 0.2, lambda t: (0.0, 0.0, 0.0))  # ~4 m
     np.testing.assert_allclose(out[-1, idx], [1.0, 0.5, 1.0, 0.5])
     # front axle (a = 1.65 m ahead of the CoG) reaches the 10 m step before the rear axle

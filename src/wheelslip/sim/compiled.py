@@ -27,6 +27,8 @@ from .. import jit_cache
 from ..scenarios import ProfileDriver, SpeedCycleDriver, TorqueLimits
 from ..scenarios.user import SpeedTraceDriver
 from ..vehicle import dynamics as D
+from ..vehicle import integrate as IN
+from ..vehicle import layout as LY
 from ..vehicle.plant import RAW_INDEX, Plant
 from ..vehicle.sensors import N_RAW, front_axle_speed, sample_into
 
@@ -115,7 +117,7 @@ def run_periods(k0, k1, n, ts, x, par, dbuf, dpos, n_sub, dt, out,
     """Periods ``k0 .. k1-1`` of the closed loop (period ``n`` is recorded, not integrated).
 
     Plant: ``x``, ``par``, motor delay ring ``dbuf``/``dpos``, ``n_sub`` RK4 steps of ``dt``,
-    outputs ``out`` (as :func:`wheelslip.vehicle.dynamics.integrate`). Sensors: ring ``sbuf``/
+    outputs ``out`` (as :func:`wheelslip.vehicle.integrate.integrate`). Sensors: ring ``sbuf``/
     ``spos``, delays ``dw``/``di``, quantisation ``q``, ``noise`` row ``k`` for the sample after
     period ``k``, current sample ``y``. Driver: :func:`driver_step`. Controller: ``ckind`` C
     (function ``cfn`` with struct addresses ``cps``/``cpi``/``cpo``; ``cin`` the inputs as
@@ -127,10 +129,10 @@ def run_periods(k0, k1, n, ts, x, par, dbuf, dpos, n_sub, dt, out,
     Returns False on divergence with ``status`` = (period, state index)."""
     n_out = out.shape[0]
     nd = diag_src.shape[0]
-    u = np.empty(D.NU)
+    u = np.empty(LY.NU)
     p4 = D.tire_rows(par)
-    work = np.empty((5, D.NX))
-    uu = np.empty(D.NU)
+    work = np.empty((5, LY.NX))
+    uu = np.empty(LY.NU)
     raw = np.empty(N_RAW)
     d = np.empty(3)
     for k in range(k0, k1 + 1 if k1 == n else k1):
@@ -188,7 +190,7 @@ def run_periods(k0, k1, n, ts, x, par, dbuf, dpos, n_sub, dt, out,
         u[0] = torque
         u[1] = d[1]
         u[2] = d[2]
-        bad = D.integrate_with(x, t, u, par, dbuf, dpos, n_sub, dt, out, p4, work, uu)
+        bad = IN.integrate_with(x, t, u, par, dbuf, dpos, n_sub, dt, out, p4, work, uu)
         if bad >= 0:
             status[0] = k
             status[1] = bad

@@ -1,7 +1,7 @@
 """The simulated car as seen by the ECU: ``Plant.reset(...)`` / ``Plant.step(u)`` (SI units).
 
 One :meth:`Plant.step` advances one controller period ``ts`` with ``ts/dt`` fixed RK4 steps in a
-single numba call (:func:`wheelslip.vehicle.dynamics.integrate_with`), then samples the sensors.
+single numba call (:func:`wheelslip.vehicle.integrate.integrate_with`), then samples the sensors.
 ``plant.outputs`` (names in ``plant.channels``) holds the ground truth after the last step.
 """
 
@@ -17,6 +17,9 @@ from ..signals import Measurement, PlantInput
 from ..tire import MagicFormula52
 from ..tire.kernel import effective_rolling_radius
 from . import dynamics as D
+from . import integrate as IN
+from . import layout as LY
+from . import packing as PK
 from .params import GRAVITY, VehicleConfig
 from .road import RoadConfig
 from .sensors import N_RAW, Sensors
@@ -24,7 +27,8 @@ from .sensors import N_RAW, Sensors
 #: Default plant integration step (s); see docs/vehicle.md for the step-halving study.
 DEFAULT_DT = 0.0025
 #: Indices into the outputs of the raw sensor vector (4 wheel speeds, ax, ay, yaw rate).
-RAW_INDEX = np.array([D.O_OM, D.O_OM + 1, D.O_OM + 2, D.O_OM + 3, D.O_AX, D.O_AY, D.O_VX + 2])
+RAW_INDEX = np.array([LY.O_OM, LY.O_OM + 1, LY.O_OM + 2, LY.O_OM + 3, LY.O_AX, LY.O_AY,
+                      LY.O_VX + 2])
 
 
 def _ratio(ts: float, dt: float) -> int:
@@ -82,18 +86,18 @@ class Plant:
             raise ConfigError(
                 f"motor.delay: expected a multiple of dt = {self.dt} s, got {vehicle.motor.delay} s"
             )
-        self.par = D.pack_parameters(vehicle, tire.packed, road)
+        self.par = PK.pack_parameters(vehicle, tire.packed, road)
         self.sensors = Sensors(vehicle.sensors, self.ts)
-        self.channels: tuple[str, ...] = D.CHANNELS
-        self.state_names: tuple[str, ...] = D.STATE_NAMES
-        self.state = np.zeros(D.NX)
-        self.outputs = np.zeros(D.NOUT)
+        self.channels: tuple[str, ...] = LY.CHANNELS
+        self.state_names: tuple[str, ...] = LY.STATE_NAMES
+        self.state = np.zeros(LY.NX)
+        self.outputs = np.zeros(LY.NOUT)
         self.t = 0.0
         self._k = 0
         self.delay_buf = np.zeros(self.n_delay)  #: motor-command transport delay (ring, N m)
         self.delay_pos = np.zeros(1, dtype=np.int64)  #: its position
-        self._u = np.zeros(D.NU)
-        self._scratch = (D.tire_rows(self.par), np.empty((5, D.NX)), np.empty(D.NU))
+        self._u = np.zeros(LY.NU)
+        self._scratch = (D.tire_rows(self.par), np.empty((5, LY.NX)), np.empty(LY.NU))
         self.rng = np.random.default_rng(0)
         self.sample = np.zeros(N_RAW)  #: the last sensor sample (4 wheel speeds, ax, ay, yaw rate)
 
@@ -103,8 +107,8 @@ class Plant:
         """State with the car at ``vx0`` (m/s), wheels free-rolling, static loads + downforce,
         driveline untwisted with the motor turning with the rear wheels."""
         v = self.vehicle
-        s = np.zeros(D.NX)
-        s[D.X_X], s[D.X_Y], s[D.X_PSI], s[D.X_VX] = x, y, yaw, vx0
+        s = np.zeros(LY.NX)
+        s[LY.X_X], s[LY.X_Y], s[LY.X_PSI], s[LY.X_VX] = x, y, yaw, vx0
         bd = v.body
         grade = self.road.grade
         wgt = bd.mass * GRAVITY * math.cos(grade)
@@ -116,8 +120,8 @@ class Plant:
             om = vx0 / self.tire.r0
             for _ in range(4):  # Re depends (weakly) on omega
                 om = vx0 / effective_rolling_radius(p, fz, om)
-            s[D.X_OM + i] = om
-        s[D.X_WM] = v.driveline.gear_ratio * 0.5 * (s[D.X_OM + 2] + s[D.X_OM + 3])
+            s[LY.X_OM + i] = om
+        s[LY.X_WM] = v.driveline.gear_ratio * 0.5 * (s[LY.X_OM + 2] + s[LY.X_OM + 3])
         return s
 
     def reset(
@@ -136,8 +140,8 @@ class Plant:
             raise ConfigError(f"reset: expected |vx0| < 150 m/s, got {vx0!r}")
         if state is not None:
             st = np.array(state, dtype=np.float64)
-            if st.shape != (D.NX,):
-                raise ConfigError(f"reset: state must have shape ({D.NX},), got {st.shape}")
+            if st.shape != (LY.NX,):
+                raise ConfigError(f"reset: state must have shape ({LY.NX},), got {st.shape}")
             self.state = st
         else:
             self.state = self.initial_state(vx0, yaw=yaw, x=x, y=y)
@@ -147,7 +151,7 @@ class Plant:
         self.delay_pos[0] = 0
         self._u[:] = 0.0
         self.rng = np.random.default_rng(seed)
-        D.integrate_with(self.state, 0.0, self._u, self.par, self.delay_buf, self.delay_pos, 0,
+        IN.integrate_with(self.state, 0.0, self._u, self.par, self.delay_buf, self.delay_pos, 0,
                          self.dt, self.outputs, *self._scratch)  # no step: the outputs at t = 0
         raw = self.outputs[RAW_INDEX]
         self.sample = self.sensors.reset(raw, self.rng)
@@ -160,7 +164,7 @@ class Plant:
         uu[0] = u.motor_torque
         uu[1] = u.brake_pedal
         uu[2] = u.steering
-        bad = D.integrate_with(
+        bad = IN.integrate_with(
             self.state, self.t, uu, self.par, self.delay_buf, self.delay_pos, self.n_sub, self.dt,
             self.outputs, *self._scratch,
         )
@@ -179,7 +183,7 @@ class Plant:
         """The error for state ``bad`` found out of bounds at the current time."""
         return SimulationDiverged(
             f"t = {self.t:.3f} s: state {self.state_names[bad]} = {float(self.state[bad])!r} "
-            f"(expected finite and |value| <= {self.par[D.OFF_BOUNDS + bad]:g})"
+            f"(expected finite and |value| <= {self.par[LY.OFF_BOUNDS + bad]:g})"
         )
 
     def set_period(self, k: int) -> None:

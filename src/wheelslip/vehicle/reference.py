@@ -14,7 +14,9 @@ from scipy.optimize import brentq
 from ..slip import V_EPS
 from ..tire import kernel as K
 from ..tire.coefficients import FNOMIN, LFZO, LMUX, LMUY, PDX1, PDX2, PDY1, PDY2
+from . import driveline as DL
 from . import dynamics as D
+from . import layout as LY
 from .params import GRAVITY, VehicleConfig
 from .road import RoadConfig
 
@@ -51,10 +53,10 @@ def rhs_reference(
     m, a, b, h, ell = bd.mass, bd.cg_to_front, bd.cg_to_rear, bd.cg_height, bd.wheelbase
     g = GRAVITY
     th = road.grade
-    vx, vy, r = x[D.X_VX], x[D.X_VY], x[D.X_R]
-    om = x[D.X_OM : D.X_OM + 4]
-    kt = x[D.X_KT : D.X_KT + 4]
-    at = x[D.X_AT : D.X_AT + 4]
+    vx, vy, r = x[LY.X_VX], x[LY.X_VY], x[LY.X_R]
+    om = x[LY.X_OM : LY.X_OM + 4]
+    kt = x[LY.X_KT : LY.X_KT + 4]
+    at = x[LY.X_AT : LY.X_AT + 4]
     delta = np.array([u[2], u[2], 0.0, 0.0])
     xi = np.array([a, a, -b, -b])
     yi = np.array([bd.track_front, -bd.track_front, bd.track_rear, -bd.track_rear]) / 2
@@ -66,25 +68,25 @@ def rhs_reference(
     down = q * ae.downforce_area * vx**2
     axle_static = m * g * np.cos(th) * np.array([b, b, a, a]) / ell / 2
     axle_aero = down * np.array([ae.balance_front] * 2 + [1 - ae.balance_front] * 2) / 2
-    long_tr = m * h * x[D.X_AXF] / ell / 2 * np.array([-1, -1, 1, 1])
+    long_tr = m * h * x[LY.X_AXF] / ell / 2 * np.array([-1, -1, 1, 1])
     chi = np.array([bd.roll_stiffness_front] * 2 + [1 - bd.roll_stiffness_front] * 2)
     track = np.array([bd.track_front] * 2 + [bd.track_rear] * 2)
-    lat_tr = chi * m * h * x[D.X_AYF] / track * np.array([-1, 1, -1, 1])
+    lat_tr = chi * m * h * x[LY.X_AYF] / track * np.array([-1, 1, -1, 1])
     fz = np.maximum(axle_static + axle_aero + long_tr + lat_tr, 0.0)
 
     # motor
-    wm = x[D.X_WM]
+    wm = x[LY.X_WM]
     fade = np.clip(wm / mo.regen_fade_speed, 0, 1) if mo.regen_fade_speed > 0 else 1.0
-    rev = np.clip((mo.speed_max - wm) / (D.REV_LIMIT_BAND * mo.speed_max), 0, 1)
+    rev = np.clip((mo.speed_max - wm) / (DL.REV_LIMIT_BAND * mo.speed_max), 0, 1)
     tgt = np.clip(u[0], -mo.regen_torque_max * fade, mo.torque_max * rev)
     aw = max(abs(wm), 1.0)
-    t_act = np.clip(x[D.X_TM], -mo.regen_power_max / aw, mo.power_max / aw)
+    t_act = np.clip(x[LY.X_TM], -mo.regen_power_max / aw, mo.power_max / aw)
     t_eff = t_act * dl.efficiency if t_act >= 0 else t_act / dl.efficiency
 
     # driveline: compliant shafts, massless side gears, LSD friction tanh law
     k, c, G = dl.halfshaft_stiffness, dl.halfshaft_damping, dl.gear_ratio
     wc = wm / G
-    tw = x[[D.X_THL, D.X_THR]]
+    tw = x[[LY.X_THL, LY.X_THR]]
     t_in = k * tw.sum() + c * (2 * wc - om[2] - om[3])
     t_lock = ls.preload + (ls.ramp_drive if t_in >= 0 else ls.ramp_coast) * abs(t_in)
     w0 = ls.smoothing_speed
@@ -101,7 +103,7 @@ def rhs_reference(
 
     # tires
     p = np.array(tire_packed, dtype=float)
-    mu = _mu(road, t, x[D.X_S] + xi, side)
+    mu = _mu(road, t, x[LY.X_S] + xi, side)
     vcx = vx - r * yi
     vcy = vy + r * xi
     vxw = np.cos(delta) * vcx + np.sin(delta) * vcy
@@ -141,32 +143,32 @@ def rhs_reference(
 
     iw = np.where(front, wh.inertia_front, wh.inertia_rear)
     share = np.where(front, br.balance_front, 1 - br.balance_front) / 2
-    cap = max(x[D.X_BR], 0.0) * br.torque_max * share
+    cap = max(x[LY.X_BR], 0.0) * br.torque_max * share
     t_other = t_drive - re * fx + my
     tb = np.clip(t_other + iw * om / br.hold_time_constant, -cap, cap)
     fxb = np.cos(delta) * fx - np.sin(delta) * fy
     fyb = np.sin(delta) * fx + np.cos(delta) * fy
 
-    dx = np.empty(D.NX)
-    psi = x[D.X_PSI]
-    dx[D.X_X] = vx * np.cos(psi) - vy * np.sin(psi)
-    dx[D.X_Y] = vx * np.sin(psi) + vy * np.cos(psi)
-    dx[D.X_PSI] = r
-    dx[D.X_VX] = (fxb.sum() - drag) / m - g * np.sin(th) + vy * r
-    dx[D.X_VY] = fyb.sum() / m - vx * r
-    dx[D.X_R] = np.sum(xi * fyb - yi * fxb) / bd.yaw_inertia
-    dx[D.X_S] = np.hypot(vx, vy)
-    dx[D.X_OM : D.X_OM + 4] = (t_other - tb) / iw
-    dx[D.X_KT : D.X_KT + 4] = dk
-    dx[D.X_AT : D.X_AT + 4] = da
+    dx = np.empty(LY.NX)
+    psi = x[LY.X_PSI]
+    dx[LY.X_X] = vx * np.cos(psi) - vy * np.sin(psi)
+    dx[LY.X_Y] = vx * np.sin(psi) + vy * np.cos(psi)
+    dx[LY.X_PSI] = r
+    dx[LY.X_VX] = (fxb.sum() - drag) / m - g * np.sin(th) + vy * r
+    dx[LY.X_VY] = fyb.sum() / m - vx * r
+    dx[LY.X_R] = np.sum(xi * fyb - yi * fxb) / bd.yaw_inertia
+    dx[LY.X_S] = np.hypot(vx, vy)
+    dx[LY.X_OM : LY.X_OM + 4] = (t_other - tb) / iw
+    dx[LY.X_KT : LY.X_KT + 4] = dk
+    dx[LY.X_AT : LY.X_AT + 4] = da
     j_eq = mo.inertia + dl.carrier_inertia / G**2
-    dx[D.X_WM] = (t_eff - t_in / G - dl.viscous_drag * wm) / j_eq
-    dx[D.X_THL] = w_side[0] - om[2]
-    dx[D.X_THR] = w_side[1] - om[3]
-    dx[D.X_TM] = (tgt - x[D.X_TM]) / mo.time_constant
-    dx[D.X_BR] = (np.clip(u[1], 0, 1) - x[D.X_BR]) / br.time_constant
-    dx[D.X_AXF] = (fxb.sum() / m - x[D.X_AXF]) / bd.load_transfer_time_constant
-    dx[D.X_AYF] = (fyb.sum() / m - x[D.X_AYF]) / bd.load_transfer_time_constant
+    dx[LY.X_WM] = (t_eff - t_in / G - dl.viscous_drag * wm) / j_eq
+    dx[LY.X_THL] = w_side[0] - om[2]
+    dx[LY.X_THR] = w_side[1] - om[3]
+    dx[LY.X_TM] = (tgt - x[LY.X_TM]) / mo.time_constant
+    dx[LY.X_BR] = (np.clip(u[1], 0, 1) - x[LY.X_BR]) / br.time_constant
+    dx[LY.X_AXF] = (fxb.sum() / m - x[LY.X_AXF]) / bd.load_transfer_time_constant
+    dx[LY.X_AYF] = (fyb.sum() / m - x[LY.X_AYF]) / bd.load_transfer_time_constant
     outs = {
         "fx": fx, "fy": fy, "fz": fz, "mu": mu, "re": re, "brake_torque": tb,
         "kappa": (om * re - vxw) / np.maximum(np.abs(vxw), V_EPS),
