@@ -1,14 +1,15 @@
-"""Equations of motion of the car: a pure numba right-hand side ``rhs(t, x, u, par)`` and the
-fixed-step RK4 integrator the :class:`~wheelslip.vehicle.plant.Plant` calls once per controller
-period. The equations are written out in ``docs/vehicle.md``; :mod:`.reference` is an independent
-plain-numpy formulation of the same right-hand side that the tests compare against.
+"""Equations of motion of the car: the numba right-hand side ``rhs(t, x, u, par)`` (and the
+recorder outputs it computes on the way) and the tire-road blocks it is made of. The equations
+are written out in ``docs/vehicle.md``; :mod:`.reference` is an independent plain-numpy
+formulation of the same right-hand side that the tests compare against; :mod:`.integrate` steps
+it (RK4) once per controller period.
 
 Conventions: ISO-W axes (x forward, y left, z up), wheels ordered FL, FR, RL, RR, SI units.
 
-``par`` is one float64 vector: the vehicle block (indices ``P_*``), the tire block (the tire's
-packed Magic Formula coefficients, MF 5.2 or 6.x, at ``OFF_TIRE``), the divergence bounds of the
-state (at ``OFF_BOUNDS``) and the packed road (at ``OFF_ROAD``, variable length). Build it with
-:func:`pack_parameters`.
+``x``, ``u`` and ``par`` follow :mod:`.layout`: ``par`` is one float64 vector, the vehicle block
+(indices ``P_*``), the tire block (the tire's packed Magic Formula coefficients, MF 5.2 or 6.x,
+at ``OFF_TIRE``), the divergence bounds of the state (at ``OFF_BOUNDS``) and the packed road (at
+``OFF_ROAD``, variable length), built by :func:`.packing.pack_parameters`.
 """
 
 from __future__ import annotations

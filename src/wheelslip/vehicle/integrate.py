@@ -18,6 +18,7 @@ from .layout import (
 
 jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
 
+
 @njit(cache=True)
 def integrate(x, t0, u, par, dbuf, dpos, n, dt, out):
     """Advance ``x`` in place by ``n`` RK4 steps of ``dt`` from time ``t0``.
