@@ -27,10 +27,17 @@ def test_weight_scalar_and_matrix():
     ([[1.0, 1.0], [1.0, 1.0]], True, r"P: expected a positive definite matrix"),
     ([1.0, 2.0, 3.0], False, r"P: expected a scalar or a 2x2 matrix"),
     ("heavy", False, r"P: expected a number or a 2x2 matrix"),
+    (None, False, r"P: expected a number or a 2x2 matrix, got None"),
+    (np.array(-1.0), False, r"P: expected a finite weight >= 0"),
 ])
 def test_weight_refusals_name_the_weight(value, strict, match):
     with pytest.raises(ValueError, match=match):
         rules.check_weight("P", value, strict=strict)
+
+
+def test_zero_dimensional_arrays_are_scalars():
+    assert np.array_equal(rules.check_weight("Q", np.array(3.0)), 3.0 * np.eye(2))
+    assert np.array_equal(rules.check_weight("R", np.float64(1.0), size=1), np.eye(1))
 
 
 def test_lateral_order():
