@@ -95,7 +95,8 @@ def test_configuration_errors_name_the_field(data, field):
 def test_defaults_are_the_papers_values():
     cfg = controller_config()
     assert (cfg.mpc.P, cfg.mpc.Q, cfg.mpc.R, cfg.mpc.N) == (250.0, 250.0, 1.0, 1450)
-    assert (cfg.esc.frequency, cfg.esc.amplitude, cfg.esc.activation_delay) == (1.0, 0.005, 1.0)
+    assert (cfg.esc.amplitude, cfg.esc.activation_delay) == (0.005, 1.0)
+    assert cfg.esc.frequency == 1.5  # ours (measured, docs/controllers.md); the paper's 1 Hz is
     assert cfg.esc.ay_threshold == 1.0
     assert PAPER_SCHEME["esc"]["frequency"] == 1.0  # pinned: a changed default keeps the paper's
 

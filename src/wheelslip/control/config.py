@@ -105,7 +105,8 @@ class ESCConfig(StrictModel):
     """Extremum seeking of the optimal slip magnitude (paper section 'Extremum Seeking Control')."""
 
     frequency: float = Field(
-        1.0, gt=0.0, description="perturbation frequency, also the high-pass bandwidth (Hz)"
+        1.5, gt=0.0,
+        description="perturbation frequency, also the high-pass bandwidth (Hz; paper: 1)",
     )
     amplitude: float = Field(0.005, ge=0.0, description="perturbation amplitude (slip fraction)")
     gain: float = Field(60.0, ge=0.0, description="integrator gain on xi (1/(s m/s^2))")

@@ -15,7 +15,7 @@ import numpy as np
 from ..rules import ESC_BAND
 from ..tire import optimal_slip
 from .result import SimResult
-from .series import segments
+from .series import paper_kappa, segments
 
 END_WINDOW = 0.5  #: end part of an event over which the estimate is judged (s)
 _GRID = 48  #: load grid points for interpolating the truth
@@ -44,6 +44,19 @@ def true_optimal_slip(res: SimResult, tire, braking: np.ndarray) -> np.ndarray:
     return out
 
 
+def slip_measurement_bias(res: SimResult) -> np.ndarray | None:
+    """Per sample, the slip the controller measured minus the true rear slip (paper's signed
+    definitions, fraction); None when the run did not record the controller's slip.
+
+    The ECU computes slip from wheel speeds with one fixed radius and the free front wheels as the
+    ground speed, so it reads the rear-axle load's rolling radius and the front tires' rolling-
+    resistance slip as slip (+0.16 pp at 59 m/s in traction on the default car)."""
+    if "ctrl_kappa_est" not in res:
+        return None
+    true = 0.5 * (paper_kappa(res, "RL") + paper_kappa(res, "RR"))
+    return res["ctrl_kappa_est"] - true
+
+
 def estimator_enabled(res: SimResult) -> np.ndarray | None:
     """Samples where the run's optimal-slip estimator adapts: the ESC's own enable flag, or the
     slip controller being active for the sliding-mode estimator; None for fixed references."""
@@ -65,6 +78,13 @@ def esc_metrics(res: SimResult, cfg: Any) -> dict[str, Any]:
     later event ends within 0.25 % (None if the last does not); ``esc_events_to_0p25`` counts the
     events up to and including it; ``esc_fraction_within_0p25`` is the share of all adapting
     samples within the band. ``kappa_opt_true`` is the truth over the last event's end window.
+
+    The estimate is a slip *as the ECU measures it*, so each event's error is taken against the
+    true optimum in those coordinates: the tire's optimum plus the event's measured slip bias
+    (:func:`slip_measurement_bias`, mean over the same window; sign-reversed in braking, where the
+    estimate is a magnitude). That judges the estimator, not the wheel-speed sensor: an estimate
+    with zero error puts the tire at its optimum. ``esc_event_end_errors_raw`` keeps the plain
+    difference to the tire's optimum, ``esc_event_slip_bias`` the bias per event.
     """
     on = estimator_enabled(res)
     if on is None:
@@ -75,12 +95,16 @@ def esc_metrics(res: SimResult, cfg: Any) -> dict[str, Any]:
     braking = res["torque_request"] < 0
     truth = true_optimal_slip(res, cfg.make_tire(), braking)
     hat = res["ctrl_kappa_hat"]
+    bias = slip_measurement_bias(res)
+    sign = np.where(braking, -1.0, 1.0)
     win = max(1, int(round(END_WINDOW / res.dt)))
-    ends, errs = [], []
+    ends, errs, raws, biases = [], [], [], []
     for a, b in segments(on):
         w = slice(max(a, b - win), b)
         ends.append(float(res.t[b - 1]))
-        errs.append(float(np.mean(hat[w]) - np.nanmean(truth[w])))
+        raws.append(float(np.mean(hat[w]) - np.nanmean(truth[w])))
+        biases.append(0.0 if bias is None else float(np.mean(sign[w] * bias[w])))
+        errs.append(raws[-1] - biases[-1])
     within = np.abs(np.array(errs)) <= ESC_BAND
     last_w = slice(max(segments(on)[-1][0], segments(on)[-1][1] - win), segments(on)[-1][1])
     idx = np.flatnonzero(on)
@@ -89,6 +113,8 @@ def esc_metrics(res: SimResult, cfg: Any) -> dict[str, Any]:
     out["kappa_hat_start"] = float(hat[0])
     out["esc_error_final"] = errs[-1]
     out["esc_event_end_errors"] = [round(e, 6) for e in errs]
+    out["esc_event_end_errors_raw"] = [round(e, 6) for e in raws]
+    out["esc_event_slip_bias"] = [round(e, 6) for e in biases]
     out["esc_fraction_within_0p25"] = float(np.mean(np.abs(hat[idx] - truth[idx]) <= ESC_BAND))
     if within[-1]:
         first = int(np.flatnonzero(~within)[-1] + 1) if (~within).any() else 0

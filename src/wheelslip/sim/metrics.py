@@ -86,6 +86,25 @@ def acceleration_times(res: SimResult, v_from: float = 20.0, v_to: float = 60.0)
     return times
 
 
+def settling_band(res: SimResult) -> np.ndarray:
+    """Per sample, the tracking error (fraction of slip) within which the loop counts as settled.
+
+    ``SETTLE_BAND`` around the reference; while an extremum-seeking estimator perturbs the
+    reference, widened by the perturbation's amplitude (read from the run: the largest gap
+    between the reference and the estimate with the reference's sign). The perturbation is an
+    excitation the loop is meant to follow, not a transient: a loop that follows a 1.5 Hz dither
+    with some lag has settled all the same.
+    """
+    band = np.full(res.t.shape, SETTLE_BAND)
+    if "ctrl_esc_enabled" in res and "ctrl_kappa_hat" in res:
+        on = res["ctrl_esc_enabled"] > 0.5
+        if on.any():
+            ref = res["kappa_ref"]
+            amp = float(np.max(np.abs(ref[on] - np.sign(ref[on]) * res["ctrl_kappa_hat"][on])))
+            band[on] += amp
+    return band
+
+
 def slip_control_metrics(res: SimResult) -> dict[str, Any]:
     """Tracking error, overshoots, settling, torque-rate RMS while the slip controller is active."""
     active = res["ctrl_active"] > 0.5
@@ -104,7 +123,8 @@ def slip_control_metrics(res: SimResult) -> dict[str, Any]:
     out["overshoot_onset_pp"] = float(max(0.0, excess[a0 : a0 + win].max()) * 100.0)
     settle = None
     seg_end = segments(active)[0][1]
-    inside = np.all(np.abs(err[a0:seg_end]) <= SETTLE_BAND, axis=1)
+    band = settling_band(res)[a0:seg_end]
+    inside = np.all(np.abs(err[a0:seg_end]) <= band[:, None], axis=1)
     outside = np.flatnonzero(~inside)
     if outside.size == 0:
         settle = 0.0

@@ -87,7 +87,31 @@ def build_plant(cfg: Config, scenario: Scenario) -> Plant:
     """The plant for ``scenario``: the configured car and tire on the scenario's road (a
     ``[road]`` section of the configuration replaces the scenario's)."""
     road = cfg.road if cfg.road is not None else validate(RoadConfig, scenario.road, "road")
-    return Plant(cfg.vehicle, _tire(cfg), road, ts=cfg.simulation.ts, dt=cfg.simulation.dt)
+    tire = _tire(cfg)
+    _warn_ecu_radius(cfg, tire)
+    return Plant(cfg.vehicle, tire, road, ts=cfg.simulation.ts, dt=cfg.simulation.dt)
+
+
+#: ECU wheel radius off the tire's rolling radius by more than this share gets a warning (-).
+RADIUS_TOLERANCE = 0.02
+
+
+def _warn_ecu_radius(cfg: Config, tire) -> None:
+    """Warn when ``[vehicle.sensors] wheel_radius`` (the ECU's one radius) is far from the rear
+    tire's effective rolling radius at its static load and 30 m/s: every speed the ECU computes
+    is then off by that share (a new tire file needs a new radius)."""
+    v = cfg.vehicle
+    fz = 0.5 * v.body.mass * 9.81 * v.body.cg_to_front / v.body.wheelbase
+    r_ecu = v.sensors.wheel_radius
+    re = float(tire.effective_rolling_radius(fz, 30.0 / r_ecu))
+    if re > 0.0 and abs(r_ecu / re - 1.0) > RADIUS_TOLERANCE:  # (re <= 0: a broken tire, whose
+        # run fails with its own message)
+        warnings.warn(
+            f"[vehicle.sensors] wheel_radius = {r_ecu:.4g} m is {100 * (r_ecu / re - 1):+.1f} % off "
+            f"the tire's rolling radius {re:.4g} m (rear static load, 30 m/s): expected within "
+            f"{100 * RADIUS_TOLERANCE:.0f} %; the ECU's speeds are off by as much",
+            stacklevel=3,
+        )
 
 
 _tires: dict[tuple, object] = {}
