@@ -59,3 +59,19 @@ def test_acceleration_times_between_speeds():
     res = SimResult(t=t, channels={"vx": v})
     times = acceleration_times(res)
     assert len(times) == 2 and times[0] == pytest.approx(10.0, abs=0.01)
+
+
+def test_settling_ignores_the_lag_on_an_esc_perturbation():
+    """A loop that follows a 1.5 Hz, 0.5 % perturbation with a 0.6 pp lag error has settled once
+    the onset transient is over; without the ESC's channels the same error leaves the band every period."""
+    n = 1000
+    t = np.arange(n) * 0.005
+    esc = (t >= 1.0).astype(float)
+    hat = np.full(n, 0.044)
+    ref = hat + 0.005 * np.sin(2 * np.pi * 1.5 * (t - 1.0)) * esc
+    kap = hat + 0.02 * np.exp(-t / 0.1) + 0.006 * np.sin(2 * np.pi * 1.5 * (t - 1.0) - 1.0) * esc
+    res = _result(kap, ref, np.ones(n), np.full(n, 0.6), np.zeros(n))
+    assert slip_control_metrics(res)["settling_time_s"] > 4.5  # leaves the 0.5 pp band to the end
+    res.channels.update({"ctrl_esc_enabled": esc, "ctrl_kappa_hat": hat})
+    # enters the band when 0.02 exp(-t/0.1) = 0.005 (t = 0.1 ln 4) and stays in it
+    assert slip_control_metrics(res)["settling_time_s"] == pytest.approx(0.1 * np.log(4), abs=0.006)
