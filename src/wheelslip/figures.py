@@ -95,7 +95,7 @@ def fig_operating_points(runs: dict[str, SimResult], cfg: Config) -> Figure:
 def fig_esc_estimate(runs: dict[str, SimResult], cfg: Config | None = None) -> Figure:
     """The optimal-slip estimate (%) of the ESC and of the sliding-mode estimator over the 100 s
     run, the sliding mode thin and behind, with the true optimum when ``cfg`` is given."""
-    from .sim.esc_truth import true_optimal_slip
+    from .sim.esc_truth import optimum_as_measured, true_optimal_slip
 
     fig, ax = plt.subplots(figsize=(10, 3.8))
     band = 100.0 * ESC_BAND
@@ -109,8 +109,11 @@ def fig_esc_estimate(runs: dict[str, SimResult], cfg: Config | None = None) -> F
                 label=f"{LABEL.get(name, name)}", zorder=2 if smc else 3)
     if cfg is not None and runs:
         res = runs[order[-1]]
-        truth = true_optimal_slip(res, cfg.make_tire(), res["torque_request"] < 0)
+        braking = res["torque_request"] < 0
+        truth = true_optimal_slip(res, cfg.make_tire(), braking)
         ax.plot(res.t, 100 * truth, "k:", lw=1.2, label="true optimum (rear load)", zorder=4)
+        ax.plot(res.t, 100 * optimum_as_measured(res, truth, braking), "k-", lw=0.7,
+                alpha=0.6, label="true optimum in the ECU's slip", zorder=4)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("optimal-slip estimate (%)")
     ax.grid(True, alpha=0.3)

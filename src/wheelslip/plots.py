@@ -144,11 +144,14 @@ def plot_slips(res: SimResult, tire=None) -> Figure:
     _clip_slips(a1, res, ("RL", "RR"))
     _clip_slips(a2, res, ("FL", "FR"))
     if estimate:
-        from .sim.esc_truth import true_optimal_slip
+        from .sim.esc_truth import optimum_as_measured, true_optimal_slip
 
         a3 = axes[2]
-        truth = true_optimal_slip(res, tire, res["torque_request"] < 0)
+        braking = res["torque_request"] < 0
+        truth = true_optimal_slip(res, tire, braking)
         a3.plot(res.t, 100 * truth, "k-", lw=1.0, label="true optimum (rear load)")
+        a3.plot(res.t, 100 * optimum_as_measured(res, truth, braking), "k:", lw=1.0,
+                label="true optimum in the ECU's slip")
         a3.plot(res.t, 100 * res["ctrl_kappa_hat"], "C4-", lw=1.6, label="estimate kappa_hat")
         a3.set_ylabel("optimal slip (%)")
         a3.grid(True, alpha=0.3)

@@ -57,6 +57,18 @@ def slip_measurement_bias(res: SimResult) -> np.ndarray | None:
     return res["ctrl_kappa_est"] - true
 
 
+def optimum_as_measured(res: SimResult, truth: np.ndarray, braking: np.ndarray) -> np.ndarray:
+    """``truth`` (optimal slip magnitude per sample) as the ECU would read it: plus the slip
+    bias (:func:`slip_measurement_bias`, moving mean over ``END_WINDOW``), sign-reversed in
+    braking; ``truth`` itself when the run did not record the controller's slip."""
+    bias = slip_measurement_bias(res)
+    if bias is None:
+        return truth
+    win = max(1, int(round(END_WINDOW / res.dt)))
+    smooth = np.convolve(bias, np.full(win, 1.0 / win), mode="same")
+    return truth + np.where(braking, -1.0, 1.0) * smooth
+
+
 def estimator_enabled(res: SimResult) -> np.ndarray | None:
     """Samples where the run's optimal-slip estimator adapts: the ESC's own enable flag, or the
     slip controller being active for the sliding-mode estimator; None for fixed references."""
