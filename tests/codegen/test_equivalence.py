@@ -64,6 +64,23 @@ def test_double_closed_loop_equals_python(c_controller, python_runs, name, scena
         np.testing.assert_allclose(res[ch], y, rtol=1e-9, atol=1e-9, err_msg=ch)
 
 
+def test_double_closed_loop_with_the_gain_boost(c_controller):
+    """The ESC's optional boosted gain (off by default) is translated too: bit-identical."""
+    from wheelslip.sim.config import load_config, scenario_config
+    from wheelslip.sim.runner import controller_config_for
+    from wheelslip.scenarios import get_scenario
+
+    scenario = "paper-tuning-manoeuvre"
+    cfg = load_config(overrides={"controller": {"esc": {"gain": 25.0, "gain_boost": 6.0}}})
+    py = simulate(scenario, controller="mpc-esc", config=cfg)
+    plain = simulate(scenario, controller="mpc-esc")
+    c = c_controller("mpc-esc", controller_config_for(scenario_config(cfg, get_scenario(scenario))))
+    res = simulate(scenario, controller_obj=c, config=cfg)
+    assert np.abs(py["ctrl_kappa_hat"] - plain["ctrl_kappa_hat"]).max() > 1e-3  # it acts
+    for ch, y in py.channels.items():
+        np.testing.assert_allclose(res[ch], y, rtol=1e-9, atol=1e-9, err_msg=ch)
+
+
 @pytest.mark.parametrize("name", ["mpc", "pid"])
 def test_double_closed_loop_fixed_reference(c_controller, python_runs, name):
     scenario, duration = RUNS[0]

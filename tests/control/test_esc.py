@@ -55,6 +55,21 @@ def test_converges_to_the_maximum_of_a_static_map_with_phase_lag(k_peak, robust)
     assert abs(np.mean(hist[-2000:]) - k_peak) < 0.0025
 
 
+def test_gain_boost_climbs_faster_and_settles_on_the_same_maximum():
+    """Far from the peak the gradient is consistent and the boosted gain takes larger steps; at
+    the peak the gradient averages out and the step is the plain gain's again."""
+    robust = {"robust": True, "symmetric_slip": False, "rate_max": 0.05}
+    plain = _static_map_run(0.08, T=120.0, gain=25.0, **robust)
+    boost = _static_map_run(0.08, gain=25.0, gain_boost=6.0, **robust)
+
+    def first_within(h, band=0.005):
+        return int(np.flatnonzero(np.abs(h - 0.08) < band)[0])
+
+    assert first_within(boost) < 0.6 * first_within(plain)
+    assert abs(np.mean(boost[-2000:]) - 0.08) < 0.0025
+    assert abs(np.mean(boost[-2000:]) - np.mean(plain[-2000:])) < 0.001
+
+
 def _classical_run(k_peak, delay_steps, T=40.0, gain=42.0, lag=0.01):
     """Classical ESC for comparison: xi = HPF(a_x) * a sin(omega t + phi), with phi the high-pass's
     own phase at omega_p (compensated), but blind to the plant/measurement lag theta."""

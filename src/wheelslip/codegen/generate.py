@@ -186,6 +186,8 @@ def _constants(
             ("ESC_HOLD_SAMPLES", "esc.hold_samples", "samples rejected after a gate violation"),
             ("ESC_DK_MAX", "esc.dk_max", "largest change of the estimate per sample (-)"),
             ("ESC_BOUND_SAMPLES", "esc.bound_samples", "samples at a bound before the fallback"),
+            ("ESC_BOOST", "esc.boost", "gain factor for a consistent gradient, 1 = off (-)"),
+            ("ESC_SNR_RATE", "esc.snr_rate", "Ts / tau of the gradient's mean and mean square (-)"),
         ]))
     elif est == EST_SMC:
         groups.append(("sliding-mode optimal-slip search", [

@@ -111,6 +111,8 @@ STATE_FIELDS = (
     Field("esc_a_z1", "real", 0, "ESC: acceleration high-pass state 1"),
     Field("esc_a_z2", "real", 0, "ESC: acceleration high-pass state 2"),
     Field("esc_xi", "real", 0, "ESC: gradient estimate"),
+    Field("esc_xi_m", "real", 0, "ESC: running mean of the accepted gradient samples"),
+    Field("esc_xi_ms", "real", 0, "ESC: their running mean square"),
     Field("esc_enabled", "int", 0, "ESC: integrator running"),
     Field("esc_primed", "int", 0, "ESC: filters initialised"),
     Field("smc_rho", "real", 0, "SMC: ramp rho (m/s^2)"),

@@ -147,6 +147,11 @@ class ESCConfig(StrictModel):
         1.0, ge=0.0, description="gradient samples also rejected for this long after a gate (s)"
     )
     rate_max: float = Field(0.02, gt=0.0, description="largest rate of kappa_hat (1/s)")
+    gain_boost: float = Field(
+        1.0, ge=1.0,
+        description="gain factor while the gradient is consistent (its running mean against "
+        "its RMS over one perturbation period); 1 = the plain gain (-)",
+    )
     bound_time: float = Field(
         0.5, gt=0.0, description="at a bound this long, the estimate falls back to kappa_init (s)"
     )

@@ -56,6 +56,8 @@ class ESCParams:
     dk_max: float  #: largest change of kappa_hat per sample (-)
     bound_samples: int  #: samples at a bound before the estimate falls back to the prior
     prior: float  #: the safe prior (kappa_init) (-)
+    boost: float  #: gain factor where the gradient is consistent, 1 = off (-)
+    snr_rate: float  #: Ts / tau of the gradient's running mean and mean square (-)
 
 
 @dataclass(slots=True)
@@ -76,6 +78,8 @@ class ESCState:
     a_z1: float = 0.0
     a_z2: float = 0.0
     xi: float = 0.0
+    xi_m: float = 0.0  #: running mean of the accepted gradient samples (as xi)
+    xi_ms: float = 0.0  #: their running mean square
     enabled: bool = False
     primed: bool = False  #: filters initialised at steady state for the first input
 
@@ -101,7 +105,7 @@ def esc_params(cfg, Ts: float) -> ESCParams:
         cfg.symmetric_slip, cfg.direction_coupling, cfg.robust, cfg.gate_slip * cfg.amplitude,
         cfg.gate_ax**2, cfg.gate_ax_floor**2, Ts / cfg.gate_ax_time_constant,
         int(round(cfg.reject_hold / Ts)), cfg.rate_max * Ts, int(round(cfg.bound_time / Ts)),
-        cfg.kappa_init,
+        cfg.kappa_init, cfg.gain_boost, Ts * cfg.frequency,
     )
 
 
@@ -122,7 +126,9 @@ def esc_update(
     are the next ``hold_samples``, when the slip or the acceleration moves more than the
     perturbation can explain (a friction step, a bump, a tracking oscillation); the estimate moves
     at most ``dk_max`` per sample; an estimate that stays at a bound for ``bound_samples`` falls
-    back to the prior. While the ESC is off, or samples are rejected, the estimate is held: it
+    back to the prior; with ``p.boost`` > 1 the gain grows, up to ``boost`` times, with the
+    gradient's consistency (its running mean squared over its mean square, 2/3 for a clean
+    gradient, ~0 at the optimum). While the ESC is off, or samples are rejected, the estimate is held: it
     resumes from the last value that accepted samples made (the last trusted value).
     """
     kappa_est = from_paper(kappa_est, braking, p)
@@ -165,7 +171,14 @@ def esc_update(
         hat = p.kappa_min if k < p.kappa_min else (p.kappa_max if k > p.kappa_max else k)
     else:
         if state.hold == 0:
-            dk = p.Ts * p.gain * xi
+            gain = p.gain
+            if p.boost > 1.0:  # consistent gradient (far from the optimum): a larger step
+                state.xi_m += p.snr_rate * (xi - state.xi_m)
+                state.xi_ms += p.snr_rate * (xi * xi - state.xi_ms)
+                # m^2 / ms is 2/3 for a noise-free gradient (xi ~ sin^2), ~0 at the optimum
+                c = 1.5 * state.xi_m * state.xi_m / state.xi_ms if state.xi_ms > 0.0 else 0.0
+                gain = p.gain * (1.0 + (p.boost - 1.0) * (1.0 if c > 1.0 else c))
+            dk = p.Ts * gain * xi
             dk = -p.dk_max if dk < -p.dk_max else (p.dk_max if dk > p.dk_max else dk)
             k = own + dk
             hat = p.kappa_min if k < p.kappa_min else (p.kappa_max if k > p.kappa_max else k)
