@@ -1,12 +1,14 @@
-"""Issue 16, item 4: comparisons the virtual engineer needs to reach the score that 50
+"""Issue 16, item 4: questions the virtual engineer needs to reach the score that 50
 comparisons reach with today's defaults, on a problem where the parameters matter.
 
 Problem: MPC Q, ESC gain and amplitude, the lateral map's two thresholds; the oracle judges the
 tuning manoeuvre and the first ``--duration`` seconds of the ESC cycles. For each seed the target
 is the default run's best score after 50 comparisons; a variant "reaches" it at the first
-comparison whose best is within ``tie`` of it. Usage::
+question whose best is within ``tie`` of it. The default runs (the targets) are written once to
+``--baseline`` and read from there afterwards. Usage::
 
-    python benchmarks/time_halved.py --seeds 10 --variant n_initial=6 --out time_halved.json
+    python benchmarks/time_halved.py --seeds 10 --baseline docs/data/time_halved_default.json \
+        --variant candidates=3 --out docs/data/time_halved_candidates_3.json
 """
 
 from __future__ import annotations
@@ -30,46 +32,74 @@ PARAMS = ("controller.mpc.Q=1:1000", "controller.esc.gain=10:300:log",
 SCENARIOS = ("paper-tuning-manoeuvre", "paper-esc-cycles")
 
 
-def best_scores(seed: int, duration: float, **options) -> list[float]:
-    """Best oracle score after each comparison of one 50-comparison oracle session."""
+def best_scores(seed: int, duration: float, **options) -> dict:
+    """Best oracle score after each question of one oracle session, and the samples shown."""
     ps = parse_params(PARAMS)
+    options.setdefault("iterations", 50)
     with tempfile.TemporaryDirectory() as tmp:
         with TuningSession.open(Path(tmp) / "s.sqlite", names=ps.names, lower=ps.lower,
                                 upper=ps.upper, integer=ps.integer, log=ps.log, seed=seed,
                                 scenario=SCENARIOS[0], extra_scenarios=SCENARIOS[1:],
-                                duration=duration, iterations=50, **options) as s:
+                                duration=duration, **options) as s:
             run_oracle(s, get_oracle("engineer"))
-            return [float(v) for v in convergence(s)["score"]]
+            return {"scores": [float(v) for v in convergence(s)["score"]],
+                    "samples": s.n_samples, "questions": s.spec.iterations}
 
 
 def reached(scores: list[float], target: float, tie: float) -> int | None:
-    """First comparison (1-based) whose best is within ``tie`` of ``target``."""
+    """First question (1-based) whose best is within ``tie`` of ``target``."""
     for k, v in enumerate(scores, 1):
         if v <= target + tie:
             return k
     return None
 
 
+def baseline(path: Path, seeds: int, duration: float) -> list[dict]:
+    """Today's default runs per seed (read from ``path``, or run and written there)."""
+    if path.exists():
+        data = json.loads(path.read_text())
+        if data["params"] != list(PARAMS) or data["duration"] != duration:
+            raise SystemExit(f"{path}: made for another problem; remove it or pick another file")
+        if len(data["seeds"]) >= seeds:
+            return data["seeds"][:seeds]
+    data = {"params": list(PARAMS), "scenarios": list(SCENARIOS), "duration": duration,
+            "seeds": []}
+    for seed in range(seeds):
+        t0 = time.perf_counter()
+        run = best_scores(seed, duration)
+        data["seeds"].append({"seed": seed, **run, "seconds": time.perf_counter() - t0})
+        print(json.dumps({"baseline seed": seed, "target": run["scores"][-1]}), flush=True)
+        path.write_text(json.dumps(data, indent=1))
+    return data["seeds"]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--duration", type=float, default=14.0)
+    ap.add_argument("--baseline", type=Path, default=Path("time_halved_default.json"))
     ap.add_argument("--variant", action="append", default=[], help="SessionSpec option=value")
     ap.add_argument("--out", type=Path, default=Path("time_halved.json"))
     a = ap.parse_args()
     tie = get_oracle("engineer").tie
+    base = baseline(a.baseline, a.seeds, a.duration)
+    if not a.variant:
+        return
     variant = {k: int(v) for k, v in (x.split("=") for x in a.variant)}
     out = {"params": PARAMS, "scenarios": SCENARIOS, "duration": a.duration, "variant": variant,
-           "seeds": []}
-    for seed in range(a.seeds):
+           "baseline": str(a.baseline), "tie": tie, "seeds": []}
+    for b in base:
         t0 = time.perf_counter()
-        base = best_scores(seed, a.duration)
-        var = best_scores(seed, a.duration, **variant) if variant else base
-        row = {"seed": seed, "target": base[-1], "default_reaches": reached(base, base[-1], tie),
-               "variant_reaches": reached(var, base[-1], tie), "variant_final": var[-1],
+        var = best_scores(b["seed"], a.duration, **variant)
+        target = b["scores"][-1]
+        row = {"seed": b["seed"], "target": target,
+               "default_reaches": reached(b["scores"], target, tie),
+               "variant_reaches": reached(var["scores"], target, tie),
+               "variant_final": var["scores"][-1], "variant_questions": var["questions"],
+               "variant_samples": var["samples"], "variant_scores": var["scores"],
                "seconds": time.perf_counter() - t0}
         out["seeds"].append(row)
-        print(json.dumps(row), flush=True)
+        print(json.dumps({k: v for k, v in row.items() if k != "variant_scores"}), flush=True)
         a.out.write_text(json.dumps(out, indent=1))
     r = [s["variant_reaches"] or 51 for s in out["seeds"]]
     d = [s["default_reaches"] or 51 for s in out["seeds"]]

@@ -537,6 +537,10 @@ def tune(
     ] = None,
     duration: Annotated[float | None, typer.Option(help="shorten the manoeuvre (s)")] = None,
     n_initial: Annotated[int | None, typer.Option(help="initial design size (default 13)")] = None,
+    candidates: Annotated[
+        int | None, typer.Option(help="runs per question: 2 (best vs candidate, default) or 3 "
+                                 "(best vs two candidates, two answers)")
+    ] = None,
     bounds: Annotated[
         list[str] | None, typer.Option("--bounds", help="NAME=LOWER:UPPER, repeatable (P, Q, N)")
     ] = None,
@@ -566,7 +570,7 @@ def tune(
     run(
         session, web=web, terminal=terminal, oracle=oracle, iterations=iterations, seed=seed,
         scenario=scenario, duration=duration, n_initial=n_initial, bounds=bounds, params=param,
-        config=config, host=host, port=port, workers=workers, open_browser=open_viewer,
+        config=config, candidates=candidates, host=host, port=port, workers=workers, open_browser=open_viewer,
         say=typer.echo,
     )
 

@@ -41,6 +41,15 @@ class Acquisition:
     scale: bool = False
     progress: float = 0.0
     best_density: float = 0.0
+    #: (M, n) samples proposed but not answered: they count in the exploration term only
+    pending: np.ndarray | None = None
+
+    @property
+    def explored(self) -> np.ndarray:
+        """Samples and pending samples: the points the exploration term keeps away from."""
+        if self.pending is None or len(self.pending) == 0:
+            return self.samples
+        return np.vstack([self.samples, self.pending])
 
     def surrogate(self, P: np.ndarray) -> np.ndarray:
         """Preference surrogate ``fhat`` at the rows of ``P``."""
@@ -51,8 +60,10 @@ class Acquisition:
         P = np.atleast_2d(P)
         d2 = sq_distances(P, self.samples)
         fhat = matvec(inverse_quadratic(d2, self.eps), self.beta)
+        d2z = d2 if self.pending is None or len(self.pending) == 0 else np.hstack(
+            [d2, sq_distances(P, self.pending)])
         z = exploration(
-            d2, scale=self.scale, progress=self.progress, best_density=self.best_density
+            d2z, scale=self.scale, progress=self.progress, best_density=self.best_density
         )
         a = fhat / self.dF - self.delta_e * z
         if self.delta_g:
@@ -139,7 +150,7 @@ def minimize_acquisition(
         polished = [_integer_neighbours(s, acq, box, ints, polish) for s in polished]
     allc = np.vstack([starts, np.vstack(polished), P])
     allv = acq(allc)
-    fresh = sq_distances(allc, acq.samples).min(axis=1) >= TOL
+    fresh = sq_distances(allc, acq.explored).min(axis=1) >= TOL
     if fresh.any():
         allc, allv = allc[fresh], allv[fresh]
     return allc[int(np.argmin(allv))]

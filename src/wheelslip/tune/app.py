@@ -54,6 +54,7 @@ def tune(
     scenario: str | Sequence[str] | None = None,
     duration: float | None = None,
     n_initial: int | None = None,
+    candidates: int | None = None,
     bounds: Sequence[str] | None = None,
     params: Sequence[str] | None = None,
     config: Path | None = None,
@@ -68,6 +69,7 @@ def tune(
 
     ``scenario`` may name several manoeuvres (each comparison shows and judges all of them).
     ``params`` are ``--param PATH=LOWER:UPPER[:int][:log]`` items (default: the MPC's P, Q, N).
+    ``candidates`` is 2 (best against one candidate) or 3 (best against two, two answers).
     Options left at None take the stored values when resuming (and the defaults for a new
     session); given ones must match the stored ones. Without ``web``/``terminal``/``oracle`` the
     interface the session was last used with is taken (``web`` for a new session).
@@ -107,15 +109,16 @@ def tune(
             get_scenario(name)  # unknown name -> ScenarioError, before a file is created
         given["scenario"], given["extra_scenarios"] = scenarios[0], tuple(scenarios[1:])
     for key, value in (("iterations", iterations), ("seed", seed), ("duration", duration),
-                       ("n_initial", n_initial)):
+                       ("n_initial", n_initial), ("candidates", candidates)):
         if value is not None:
             given[key] = value
     if config is not None:
         given["config_path"] = str(Path(config).resolve())
     _stop_on_sigterm()
     new = not (Path(session).exists() and Path(session).stat().st_size > 0)
-    if new and "n_initial" not in given and given.get("iterations", 50) + 1 < 13:
-        given["n_initial"] = max(2, min(13, (given.get("iterations", 50) + 1) // 2))
+    samples = 1 + (given.get("candidates", 2) - 1) * given.get("iterations", 50)
+    if new and "n_initial" not in given and samples < 13:
+        given["n_initial"] = max(given.get("candidates", 2), min(13, samples // 2))
     mode = modes[0] if modes else None
     interface = None if mode is None else (f"oracle:{oracle}" if mode == "oracle" else mode)
     s = TuningSession.open(session, interface=interface, **given)

@@ -128,6 +128,12 @@ class CGLISp:
         Calibration grid; default ``logspace(-1, 1, 11, endpoint=False)[:-1]`` (reference).
     scale_delta : bool, optional
         C-GLISp's progress-scaled exploration term; default on when ``max_evals > 30``.
+    candidates : {2, 3}
+        Runs shown per question: the best and ``candidates - 1`` new samples. With 3, the
+        samples after sample 0 come in pairs (1-2, 3-4, ...) proposed together before either is
+        answered: the first by the acquisition, the second by the acquisition with the first
+        added to the exploration term as a pending sample. The first is then told against the
+        best and the second against the better of those two (:meth:`ask_question`).
     """
 
     def __init__(
@@ -147,13 +153,14 @@ class CGLISp:
         calibrate: bool = True,
         thetas: Sequence[float] | None = None,
         scale_delta: bool | None = None,
+        candidates: int = 2,
     ) -> None:
         integer, log = tuple(integer), tuple(log)
         self._config = dict(
             lower=lower, upper=upper, integer=integer, log=log, n_initial=n_initial,
             max_evals=max_evals, seed=seed, delta=delta, sepvalue=sepvalue,
             eps_delta_f=eps_delta_f, rbf_epsilon=rbf_epsilon, calibrate=calibrate,
-            thetas=thetas, scale_delta=scale_delta,
+            thetas=thetas, scale_delta=scale_delta, candidates=candidates,
         )
         self.box = Box(lower, upper, integer, log)
         for name, v, lo in (("n_initial", n_initial, 2), ("seed", seed, 0)):
@@ -171,6 +178,14 @@ class CGLISp:
                           ("rbf_epsilon", rbf_epsilon)):
             if not (np.isfinite(val) and val > 0):
                 raise TunerError(f"{name}: expected a positive number, received {val!r}")
+        if isinstance(candidates, bool) or candidates not in (2, 3):
+            raise TunerError(f"candidates: expected 2 or 3 runs per question, received "
+                             f"{candidates!r}")
+        if n_initial < candidates:
+            raise TunerError(f"n_initial: expected at least candidates={candidates} samples (the "
+                             f"first question shows initial-design points only), received "
+                             f"{n_initial}")
+        self.candidates = int(candidates)
         self.n_initial = int(n_initial)
         self.max_evals = int(max_evals)
         self.seed = int(seed)
@@ -202,7 +217,8 @@ class CGLISp:
         self._equal: list[tuple[int, int]] = []
         self._ibest: int | None = None
         self._itheta = int(np.argmin(np.abs(self.thetas - 1.0)))
-        self._pending: np.ndarray | None = None  # next candidate (scaled), computed lazily
+        # the not yet told samples of the current question (scaled), computed lazily
+        self._pending: list[np.ndarray] = []
         self.history: list[Answer] = []
         #: per active sample: seconds spent in calibration, surrogate fit and acquisition
         self.timings: list[dict[str, float]] = []
@@ -244,6 +260,19 @@ class CGLISp:
                 f"larger max_evals and replay the answers"
             )
         return self.box.from_unit(self._candidate()), self.best
+
+    def ask_question(self) -> tuple[list[np.ndarray], np.ndarray | None]:
+        """The samples of the current question not yet told (user units), and the best.
+
+        With ``candidates=2`` one sample; with 3, two (one after the first is told). Tell them
+        in this order: the first against the best, the next against the best after that.
+        """
+        self.ask()
+        return [self.box.from_unit(s) for s in self._pending], self.best
+
+    def question_of(self, sample: int) -> int:
+        """Question (1-based) in which ``sample`` is shown; sample 0 belongs to question 1."""
+        return max(1, (sample - 1) // (self.candidates - 1) + 1)
 
     def tell(self, pref: int | None, feasible: bool = True, satisfactory: bool = True) -> None:
         """Record the answer about the candidate returned by :meth:`ask`.
@@ -310,10 +339,28 @@ class CGLISp:
     # ------------------------------------------------------------------ internals
     def _candidate(self) -> np.ndarray:
         """Scaled candidate for the next sample (cached until the next answer)."""
-        if self._pending is None:
-            k = len(self._x)
-            self._pending = self._design[k] if k < self.n_initial else self._acquire()
-        return self._pending
+        if not self._pending:
+            self._pending = self._question_samples()
+        return self._pending[0]
+
+    def _question_samples(self) -> list[np.ndarray]:
+        """Scaled samples of the current question from sample ``len(self._x)`` on.
+
+        A question's samples are all proposed from the state before its first answer; when
+        the state already holds part of the question (a replay that stopped inside it), that
+        state is rebuilt from the history.
+        """
+        k = len(self._x)
+        step = self.candidates - 1
+        start = 0 if k == 0 else k - (k - 1) % step
+        if start < k:
+            before = CGLISp(**self._config).replay(self.history[:start])
+            return before._question_samples()[k - start:]
+        end = min(1 if k == 0 else start + step, self.max_evals)
+        out: list[np.ndarray] = []
+        for j in range(start, end):
+            out.append(self._design[j] if j < self.n_initial else self._acquire(out))
+        return out
 
     def _record(self, x: np.ndarray, pref: int | None, feasible: bool, sat: bool) -> None:
         k = len(self._x)
@@ -333,7 +380,10 @@ class CGLISp:
         self._feasible.append(feasible)
         self._satisfactory.append(sat)
         self.history.append(Answer(tuple(float(v) for v in x), best_before, pref, feasible, sat))
-        self._pending = None
+        if self._pending and np.array_equal(self.box.from_unit(self._pending[0]), x):
+            self._pending = self._pending[1:]
+        else:
+            self._pending = []
         n = len(self._x)
         t_cal = 0.0
         if self.calibrate and n in self.calibration_steps and n < self.max_evals:
@@ -356,8 +406,9 @@ class CGLISp:
     def _comparisons(self) -> Comparisons:
         return Comparisons.from_lists(self._strict, self._equal, self._best())
 
-    def surrogate(self) -> Acquisition:
-        """Acquisition (with its surrogate) built from the answers so far (scaled units)."""
+    def surrogate(self, pending: Sequence[np.ndarray] = ()) -> Acquisition:
+        """Acquisition (with its surrogate) built from the answers so far (scaled units);
+        ``pending`` samples (proposed, not answered) count in the exploration term only."""
         S = np.array(self._s)
         n = len(S)
         r2 = sq_distances(S, S)
@@ -377,17 +428,23 @@ class CGLISp:
             delta_s=adaptive_weight(r2, sat, self.delta / 2.0),
             feasible=feas, satisfactory=sat, scale=self.scale_delta,
             progress=(n - 1) / self.max_evals, best_density=best_density,
+            pending=np.array(pending, dtype=float).reshape(len(pending), self.box.dim),
         )
 
-    def _acquire(self) -> np.ndarray:
+    def _acquire(self, pending: Sequence[np.ndarray] = ()) -> np.ndarray:
         t0 = time.perf_counter()
-        acq = self.surrogate()
+        acq = self.surrogate(pending)
         t1 = time.perf_counter()
-        rng = np.random.default_rng([self.seed, len(self._x)])
+        key = [self.seed, len(self._x)] + ([len(pending)] if pending else [])
+        rng = np.random.default_rng(key)
         s = minimize_acquisition(acq, self.box, rng)
         t2 = time.perf_counter()
         if self.timings and self.timings[-1]["n"] == len(self._x):
-            self.timings[-1].update(fit=t1 - t0, acquisition=t2 - t1)
+            t = self.timings[-1]
+            if pending:
+                t.update(fit=t["fit"] + t1 - t0, acquisition=t["acquisition"] + t2 - t1)
+            else:
+                t.update(fit=t1 - t0, acquisition=t2 - t1)
         return s
 
     def iteration_seconds(self) -> np.ndarray:

@@ -26,11 +26,11 @@ def default_labels(ev: Evaluation) -> tuple[bool, bool]:
 
 
 def _speculate(opt: Any, rows: list[tuple[int | None, bool, bool]]):
-    """Worker: tell ``opt`` the hypothetical answers ``rows`` and compute its next candidate."""
+    """Worker: tell ``opt`` the hypothetical answers ``rows`` and compute its next question."""
     for pref, feasible, satisfactory in rows:
         opt.tell(pref, feasible=feasible, satisfactory=satisfactory)
     if not opt.done:
-        opt.ask()
+        opt.ask_question()
     return opt
 
 
@@ -39,7 +39,8 @@ class TuningLoop:
 
     While comparison ``k`` is shown, the loop simulates both its candidates, then for each of the
     three possible preferences (with the proposed labels of the candidates) computes the
-    optimiser's next candidate in a worker and simulates it. When the person's answer matches
+    optimiser's next candidate in a worker and simulates it (a three-run question: for each of
+    the nine pairs of preferences, two candidates). When the person's answer matches
     a speculation, the answer is committed and the already advanced optimiser is adopted (its
     history is checked against the committed answers), so the next pair is shown at once.
     Otherwise the next candidate is computed after the commit.
@@ -80,30 +81,33 @@ class TuningLoop:
         with self._lock:
             return self.session.current()
 
-    def evaluations(self, timeout: float | None = None) -> tuple[Evaluation, Evaluation]:
-        """Evaluations of the current pair (A, B), waiting up to ``timeout`` seconds."""
+    def evaluations(self, timeout: float | None = None) -> tuple[Evaluation, ...]:
+        """Evaluations of the current runs (A, B) or (A, B, C), waiting up to ``timeout``
+        seconds."""
         comp = self.comparison()
         if comp is None:
             raise TunerError("session: all comparisons answered, nothing to evaluate")
-        fa, fb = self.evaluator.submit(comp.a), self.evaluator.submit(comp.b)
-        return fa.result(timeout), fb.result(timeout)
+        futures = [self.evaluator.submit(x) for x in comp.xs]
+        return tuple(f.result(timeout) for f in futures)
 
     def ready(self) -> bool:
-        """True when both evaluations of the current pair are finished."""
+        """True when every evaluation of the current question is finished."""
         comp = self.comparison()
-        return comp is not None and self.evaluator.cached(comp.a) and self.evaluator.cached(comp.b)
+        return comp is not None and all(self.evaluator.cached(x) for x in comp.xs)
 
     # ---------------------------------------------------------------- answers
     def answer(self, pref: Any, b_labels: tuple[bool, bool] | None = None,
                a_labels: tuple[bool, bool] | None = None, source: str = "person",
-               k: int | None = None) -> None:
+               k: int | None = None, c_pref: Any = None,
+               c_labels: tuple[bool, bool] | None = None) -> None:
         """Commit the answer about the current comparison and move to the next.
 
         ``pref`` is parsed by :func:`~wheelslip.tune.labels.parse_preference`; labels are
         ``(feasible, satisfactory)`` and default to :func:`default_labels` of the evaluation;
         ``k``, when given, must be the number of the current comparison (a stale or repeated
-        answer is refused). Invalid input raises :class:`~wheelslip.errors.TunerError` and
-        stores nothing.
+        answer is refused). A three-run question also takes ``c_pref`` (the better of A and B
+        against C, C better is ``"B"``/-1) and ``c_labels``. Invalid input raises
+        :class:`~wheelslip.errors.TunerError` and stores nothing.
         """
         t0 = time.perf_counter()
         with self._lock:
@@ -116,11 +120,23 @@ class TuningLoop:
             pref = parse_preference(pref)
             b_labels = None if b_labels is None else check_labels(b_labels, "b_labels")
             a_labels = None if a_labels is None else check_labels(a_labels, "a_labels")
-            ev_a, ev_b = self.evaluations()
+            if comp.c is None and (c_pref is not None or c_labels is not None):
+                raise TunerError("answer: c_pref and c_labels are for three-run questions "
+                                 "(--candidates 3); this session shows two runs")
+            if comp.c is not None:
+                if c_pref is None:
+                    raise TunerError("answer: a three-run question needs c_pref, the preference "
+                                     "between the better of A and B and C")
+                c_pref = parse_preference(c_pref)
+                c_labels = None if c_labels is None else check_labels(c_labels, "c_labels")
+            runs = self.evaluations()
+            ev_a, ev_b = runs[0], runs[1]
             b_labels = default_labels(ev_b) if b_labels is None else b_labels
             if comp.a_labels is None and a_labels is None:
                 a_labels = default_labels(ev_a)
-            key = self._key(comp, pref, b_labels, a_labels)
+            if comp.c is not None and c_labels is None:
+                c_labels = default_labels(runs[2])
+            key = self._key(comp, pref, b_labels, a_labels, c_pref, c_labels)
             fut = self._spec.pop(key, None)
             for other in self._spec.values():
                 other.cancel()
@@ -132,31 +148,31 @@ class TuningLoop:
                 except Exception:  # noqa: BLE001 - fall back to computing it here
                     adopted = None
             self.session.answer(pref, b_labels, a_labels, source=source,
-                                metrics=(ev_a.stored_metrics(), ev_b.stored_metrics()),
-                                advanced=adopted)
+                                metrics=tuple(r.stored_metrics() for r in runs),
+                                advanced=adopted, c_pref=c_pref, c_labels=c_labels)
             self._prepare(t0)
 
     @staticmethod
-    def _key(comp, pref, b_labels, a_labels) -> tuple:
+    def _key(comp, pref, b_labels, a_labels, c_pref=None, c_labels=None) -> tuple:
         a = tuple(map(bool, a_labels)) if comp.a_labels is None and a_labels is not None else None
-        return (comp.k, int(pref), tuple(map(bool, b_labels)), a)
+        c = None if comp.c is None else (int(c_pref), tuple(map(bool, c_labels)))
+        return (comp.k, int(pref), tuple(map(bool, b_labels)), a, c)
 
     def _prepare(self, t_answer: float | None) -> None:
-        """Submit the current pair; once both are simulated, start the speculations."""
+        """Submit the current runs; once all are simulated, start the speculations."""
         comp = self.session.current()
         if comp is None:
             return
-        fa = self.evaluator.submit(comp.a)
-        fb = self.evaluator.submit(comp.b)
+        futures = [self.evaluator.submit(x) for x in comp.xs]
 
-        def _both_done(_: Future) -> None:
-            if fa.done() and fb.done():
-                self._tasks.put((self._on_pair_ready, (comp, fa, fb, t_answer)))
+        def _all_done(_: Future) -> None:
+            if all(f.done() for f in futures):
+                self._tasks.put((self._on_pair_ready, (comp, futures, t_answer)))
 
-        fa.add_done_callback(_both_done)
-        fb.add_done_callback(_both_done)
+        for f in futures:
+            f.add_done_callback(_all_done)
 
-    def _on_pair_ready(self, comp, fa: Future, fb: Future, t_answer: float | None) -> None:
+    def _on_pair_ready(self, comp, futures: list[Future], t_answer: float | None) -> None:
         if t_answer is not None:
             with self._wait_lock:
                 if comp.k not in self._waited:
@@ -164,18 +180,21 @@ class TuningLoop:
                     self.waits.append(time.perf_counter() - t_answer)
         if not self.speculate or comp.k >= self.session.spec.iterations:
             return
-        if fa.cancelled() or fb.cancelled() or fa.exception() or fb.exception():
+        if any(f.cancelled() or f.exception() for f in futures):
             return
-        ev_a, ev_b = fa.result(), fb.result()
+        runs = [f.result() for f in futures]
         with self._lock:
             now = self.session.current()
             if now is None or now.k != comp.k or self._spec_for == comp.k:
                 return
             self._spec_for = comp.k
-            b_lab = default_labels(ev_b)
-            a_lab = default_labels(ev_a) if comp.a_labels is None else None
-            for pref in (-1, 1, 0):
-                rows = self.session.pending_rows(pref, b_lab, a_lab)
+            b_lab = default_labels(runs[1])
+            a_lab = default_labels(runs[0]) if comp.a_labels is None else None
+            c_lab = default_labels(runs[2]) if comp.c is not None else None
+            answers = [(p, None) for p in (-1, 1, 0)] if comp.c is None else [
+                (p, q) for p in (-1, 1, 0) for q in (-1, 1, 0)]
+            for pref, c_pref in answers:
+                rows = self.session.pending_rows(pref, b_lab, a_lab, c_pref, c_lab)
                 opt = copy.deepcopy(self.session.optimizer)
                 try:
                     f = self.evaluator.call(_speculate, opt, rows)
@@ -184,14 +203,15 @@ class TuningLoop:
                 f.add_done_callback(
                     lambda f: self._tasks.put((self._simulate_speculation, (f,)))
                 )
-                self._spec[self._key(comp, pref, b_lab, a_lab)] = f
+                self._spec[self._key(comp, pref, b_lab, a_lab, c_pref, c_lab)] = f
 
     def _simulate_speculation(self, f: Future) -> None:
         if f.cancelled() or f.exception() is not None:
             return
         opt = f.result()
         if not opt.done:
-            self.evaluator.submit(opt.ask()[0])
+            for x in opt.ask_question()[0]:
+                self.evaluator.submit(x)
 
     def _run_tasks(self) -> None:
         while True:

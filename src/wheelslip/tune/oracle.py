@@ -163,12 +163,18 @@ def run_oracle(session, oracle: Oracle | str, evaluator: Evaluator | None = None
     t0 = time.perf_counter()
     try:
         while (comp := session.current()) is not None:
-            a, b = ev.result(comp.a), ev.result(comp.b)
+            runs = [ev.result(x) for x in comp.xs]
+            a, b = runs[0], runs[1]
             pref = oracle.prefer(a, b)
-            ma = {**a.stored_metrics(), "score": _finite(oracle.score(a))}
-            mb = {**b.stored_metrics(), "score": _finite(oracle.score(b))}
+            three = {}
+            if comp.c is not None:  # C against the better of A and B
+                c = runs[2]
+                three = dict(c_pref=oracle.prefer(b if pref == -1 else a, c),
+                             c_labels=oracle.labels(c))
+            metrics = tuple({**r.stored_metrics(), "score": _finite(oracle.score(r))}
+                            for r in runs)
             session.answer(pref, oracle.labels(b), oracle.labels(a) if comp.a_labels is None
-                           else None, source=f"oracle:{oracle.name}", metrics=(ma, mb))
+                           else None, source=f"oracle:{oracle.name}", metrics=metrics, **three)
             if progress is not None:
                 progress(comp.k, session.spec.iterations)
         best = session.best

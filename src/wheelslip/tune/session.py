@@ -11,9 +11,12 @@ by ``PRAGMA user_version``; another program's SQLite file, a newer schema, a dam
 session created with other bounds, variable types, scenario or seed is refused with a
 :class:`~wheelslip.errors.SessionError` and left untouched.
 
-Comparisons are numbered from 1. Comparison 1 shows samples 0 and 1 (both are labelled);
-comparison ``k > 1`` shows the current best (A) against the new sample ``k`` (B). A session of
-``iterations`` comparisons shows ``iterations + 1`` samples.
+Comparisons (questions) are numbered from 1. Comparison 1 shows samples 0 and 1 (both are
+labelled); comparison ``k > 1`` shows the current best (A) against the new sample ``k`` (B). A
+session of ``iterations`` comparisons shows ``iterations + 1`` samples. With ``candidates=3`` a
+question shows the best (A) and two new samples (B, C; question 1 shows samples 0, 1, 2) and
+takes two answers: A against B, and C against the better of A and B; each is stored as an
+ordinary row (``2 * iterations + 1`` samples).
 """
 
 from __future__ import annotations
@@ -171,8 +174,8 @@ class TuningSession:
 
     @property
     def n_answered(self) -> int:
-        """Comparisons answered."""
-        return max(0, len(self._rows) - 1)
+        """Comparisons (questions) answered."""
+        return max(0, len(self._rows) - 1) // (self.spec.candidates - 1)
 
     @property
     def done(self) -> bool:
@@ -196,36 +199,45 @@ class TuningSession:
                 return None
             if self._current is None:
                 n = len(self._rows)
+                three = self.spec.candidates == 3
                 if n == 0:
                     a, _ = self.optimizer.ask()
                     nxt = copy.deepcopy(self.optimizer)
-                    nxt.tell(None)  # sample 1 is an initial-design point: labels do not matter
-                    b, _ = nxt.ask()
-                    self._current = Comparison(1, a, b, 0, 1, None)
+                    nxt.tell(None)  # samples 1, 2 are initial-design points: labels do not matter
+                    new, _ = nxt.ask_question()
+                    self._current = Comparison(1, a, new[0], 0, 1, None,
+                                               new[1] if three else None, 2 if three else None)
                 else:
-                    b, best = self.optimizer.ask()
+                    new, best = self.optimizer.ask_question()
                     ib = self.optimizer.best_index
                     if best is None or ib is None:
                         raise SessionError(f"{self.path}: {n} answers stored but no best sample")
-                    a = best
                     r = self._rows[ib]
-                    self._current = Comparison(n, a, b, ib, n,
-                                               (bool(r["feasible"]), bool(r["satisfactory"])))
+                    k = self.optimizer.question_of(n)
+                    self._current = Comparison(k, best, new[0], ib, n,
+                                               (bool(r["feasible"]), bool(r["satisfactory"])),
+                                               new[1] if three else None,
+                                               n + 1 if three else None)
             return self._current
 
     def pending_rows(self, pref: int, b_labels: tuple[bool, bool],
-                     a_labels: tuple[bool, bool] | None = None) -> list[tuple]:
+                     a_labels: tuple[bool, bool] | None = None, c_pref: int | None = None,
+                     c_labels: tuple[bool, bool] | None = None) -> list[tuple]:
         """The (pref, feasible, satisfactory) triples the optimiser is told for this answer."""
         comp = self.current()
         if comp is None:
             return []
         rows = [] if comp.a_labels is not None else [(None, *(a_labels or (True, True)))]
-        return rows + [(pref, *b_labels)]
+        rows.append((pref, *b_labels))
+        if comp.c is not None:
+            rows.append((c_pref, *(c_labels or (True, True))))
+        return rows
 
     def answer(self, pref: Any, b_labels: tuple[bool, bool] = (True, True),
                a_labels: tuple[bool, bool] | None = None, *, source: str = "person",
-               metrics: tuple[dict | None, dict | None] = (None, None),
-               advanced: CGLISp | None = None) -> None:
+               metrics: tuple[dict | None, ...] = (None, None),
+               advanced: CGLISp | None = None, c_pref: Any = None,
+               c_labels: tuple[bool, bool] | None = None) -> None:
         """Store the answer to the current comparison (committed), then advance the optimiser.
 
         Parameters
@@ -236,11 +248,14 @@ class TuningSession:
             Labels of B, and of A for comparison 1 (default: feasible and satisfactory).
         source : str
             Who answered (``person``, ``oracle:<name>``).
-        metrics : (dict or None, dict or None)
-            Metrics of A's and B's runs, stored with the samples for export and plots.
+        metrics : (dict or None, ...)
+            Metrics of A's, B's (and C's) runs, stored with the samples for export and plots.
         advanced : CGLISp, optional
             An optimiser already told this answer and asked (a prefetch speculation); adopted
             when its history equals the stored answers, otherwise ignored.
+        c_pref, c_labels
+            Three-run questions only (required there): the preference between the better of A
+            and B (``"A"``/+1 side) and C (``"B"``/-1 side: C better), and C's labels.
         """
         with self._lock:
             comp = self.current()
@@ -250,6 +265,17 @@ class TuningSession:
             pref = parse_preference(pref)
             b_labels = check_labels(b_labels, "b_labels")
             a_labels = check_labels(a_labels if a_labels is not None else (True, True), "a_labels")
+            if comp.c is not None:
+                if c_pref is None:
+                    raise TunerError("answer: a three-run question needs c_pref, the preference "
+                                     "between the better of A and B and C")
+                c_pref = parse_preference(c_pref)
+                c_labels = check_labels(c_labels if c_labels is not None else (True, True),
+                                        "c_labels")
+            elif c_pref is not None or c_labels is not None:
+                raise TunerError("answer: c_pref and c_labels are for three-run questions "
+                                 "(--candidates 3); this session shows two runs")
+            metrics = tuple(metrics) + (None,) * (3 - len(metrics))
             t = store.now()
             new: list[dict[str, Any]] = []
             if comp.a_labels is None:
@@ -259,6 +285,11 @@ class TuningSession:
             new.append(dict(sample=comp.b_index, x=[float(v) for v in comp.b], best=comp.a_index,
                             pref=pref, feasible=b_labels[0], satisfactory=b_labels[1],
                             source=source, created_utc=t, metrics=metrics[1]))
+            if comp.c is not None:
+                new.append(dict(sample=comp.c_index, x=[float(v) for v in comp.c],
+                                best=comp.b_index if pref == -1 else comp.a_index, pref=c_pref,
+                                feasible=c_labels[0], satisfactory=c_labels[1], source=source,
+                                created_utc=t, metrics=metrics[2]))
             store.insert_answers(self._con, self.path, new)
             self._rows.extend(new)
             self._current = None

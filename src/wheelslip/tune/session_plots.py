@@ -10,16 +10,20 @@ from wheelslip.tune.session import TuningSession
 
 
 def convergence(s: TuningSession) -> dict[str, list]:
-    """Per comparison answered: best parameters after it, and the metrics of that best."""
+    """Per comparison (question) answered: best parameters after it, and the metrics of that
+    best."""
     rows = s.rows
     out: dict[str, list] = {"k": [], **{n: [] for n in s.spec.names},
                             "slip_rms_error": [], "score": []}
     best = 0
+    step = s.spec.candidates - 1
     for r in rows[1:]:
         if r["pref"] == -1:
             best = r["sample"]
+        if (r["sample"] - 1) % step != step - 1:
+            continue  # inside a three-run question: its best is known after its last answer
         b = rows[best]
-        out["k"].append(r["sample"])
+        out["k"].append((r["sample"] - 1) // step + 1)
         for name, v in zip(s.spec.names, b["x"], strict=True):
             out[name].append(v)
         m = b["metrics"] or {}

@@ -44,6 +44,9 @@ class SessionSpec:
         Indices of the log-scaled variables.
     extra_scenarios : tuple of str
         Further manoeuvres shown (and judged) with ``scenario`` in every comparison.
+    candidates : {2, 3}
+        Runs per question: the best and one new candidate (2, the paper's), or the best and two
+        (3; each question then adds two samples, ``2 * iterations + 1`` in all).
     """
 
     lower: tuple[float, ...] = DEFAULT_LOWER
@@ -59,6 +62,7 @@ class SessionSpec:
     names: tuple[str, ...] = PARAMETERS
     log: tuple[int, ...] = ()
     extra_scenarios: tuple[str, ...] = ()
+    candidates: int = 2
 
     def __post_init__(self) -> None:
         lo = tuple(float(v) for v in self.lower)
@@ -86,17 +90,24 @@ class SessionSpec:
                                ("seed", self.seed, 0)):
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < least:
                 raise TunerError(f"{name}: expected an integer >= {least}, received {v!r}")
-        if self.n_initial > self.iterations + 1:
-            raise TunerError(f"n_initial: expected at most iterations + 1 = {self.iterations + 1}"
-                             f" samples, received {self.n_initial}")
+        if isinstance(self.candidates, bool) or self.candidates not in (2, 3):
+            raise TunerError(f"candidates: expected 2 or 3 runs per question, received "
+                             f"{self.candidates!r}")
+        if self.n_initial > self.max_evals:
+            raise TunerError(f"n_initial: expected at most {self.max_evals} samples (the "
+                             f"session's budget), received {self.n_initial}")
+        if self.n_initial < self.candidates:
+            raise TunerError(f"n_initial: expected at least candidates={self.candidates} samples "
+                             f"(question 1 shows initial-design points only), received "
+                             f"{self.n_initial}")
         if self.duration is not None and not (math.isfinite(self.duration) and self.duration > 0):
             raise TunerError(f"duration: expected a positive number of seconds, received "
                              f"{self.duration!r}")
 
     @property
     def max_evals(self) -> int:
-        """Samples shown: one more than the comparisons."""
-        return self.iterations + 1
+        """Samples shown: sample 0 and ``candidates - 1`` new ones per question."""
+        return 1 + (self.candidates - 1) * self.iterations
 
     @property
     def eval_spec(self) -> EvalSpec:
@@ -108,7 +119,7 @@ class SessionSpec:
         """A fresh optimiser for this session."""
         return CGLISp(self.lower, self.upper, integer=self.integer, log=self.log,
                       n_initial=self.n_initial,
-                      max_evals=self.max_evals, seed=self.seed)
+                      max_evals=self.max_evals, seed=self.seed, candidates=self.candidates)
 
     def to_meta(self) -> dict[str, Any]:
         """JSON-ready dict (lists for tuples)."""
@@ -132,7 +143,7 @@ CHECKED_FIELDS = {
     "scenario": "--scenario", "extra_scenarios": "--scenario (repeated)", "seed": "--seed",
     "iterations": "--iterations",
     "n_initial": "--n-initial", "duration": "--duration", "controller": "controller",
-    "config_path": "--config",
+    "config_path": "--config", "candidates": "--candidates",
 }
 
 
@@ -148,6 +159,9 @@ class Comparison:
         A: the current best (sample ``a_index``); B: the new candidate (sample ``b_index``).
     a_labels : tuple of bool or None
         Stored (feasible, satisfactory) of A; None for comparison 1, where A is labelled too.
+    c, c_index : ndarray and int, or None
+        The second new candidate of a three-run question (sample ``b_index + 1``); None with
+        two runs per question.
     """
 
     k: int
@@ -156,3 +170,10 @@ class Comparison:
     a_index: int
     b_index: int
     a_labels: tuple[bool, bool] | None
+    c: np.ndarray | None = None
+    c_index: int | None = None
+
+    @property
+    def xs(self) -> tuple[np.ndarray, ...]:
+        """The runs shown: (A, B) or (A, B, C)."""
+        return (self.a, self.b) if self.c is None else (self.a, self.b, self.c)

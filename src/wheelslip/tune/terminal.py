@@ -4,8 +4,9 @@ Each comparison is drawn (matplotlib) into one PNG, overwritten for every compar
 opened once with ``xdg-open`` (or ``open`` on macOS) when such a viewer exists, and most viewers
 reload it when it changes. The answers are asked at the prompt: ``a`` / ``b`` / ``s`` for the
 preference, then for each new candidate ``o`` (ok), ``n`` (stable but not acceptable) or ``u``
-(unstable); an empty answer keeps the proposal shown in brackets. Invalid answers are asked
-again. Ctrl-C or end of input stops with every answer given so far saved.
+(unstable); an empty answer keeps the proposal shown in brackets. A three-run question
+(``--candidates 3``) asks A against B, then C against the better of the two. Invalid answers are
+asked again. Ctrl-C or end of input stops with every answer given so far saved.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ LABEL_WORDS = {
     "u": (False, False), "unstable": (False, False),
 }
 PREF_PROMPT = "Which is better?  [a] A   [b] B   [s] about the same   [q] quit: "
+#: Second question of a three-run question: C against the better of A and B (``w``).
+C_PROMPT = "And C against {w}?  [{wl}] {w}   [c] C   [s] about the same   [q] quit: "
 
 
 def _shade_active(ax, t: np.ndarray, tr: dict) -> None:
@@ -60,16 +63,20 @@ def _plot_slips(ax, ev: Evaluation, legend: bool = True) -> dict | None:
     return tr
 
 
-def plot_pair(ev_a: Evaluation, ev_b: Evaluation, title: str = "", names=("P", "Q", "N")):
-    """Side-by-side figure of two evaluations: rear slips vs reference, motor torque, friction
-    and the key metrics, then the slips on every further manoeuvre. Returns the matplotlib
-    Figure (not attached to a GUI)."""
+def plot_pair(ev_a: Evaluation, ev_b: Evaluation, title: str = "", names=("P", "Q", "N"),
+              ev_c: Evaluation | None = None):
+    """Side-by-side figure of two (or, with ``ev_c``, three) evaluations: rear slips vs
+    reference, motor torque, friction and the key metrics, then the slips on every further
+    manoeuvre. Returns the matplotlib Figure (not attached to a GUI)."""
     from matplotlib.figure import Figure
 
-    n_more = max(len(ev_a.others), len(ev_b.others))
-    fig = Figure(figsize=(14, 10 + 2.2 * n_more), layout="constrained")
-    axes = fig.subplots(4 + n_more, 2, height_ratios=(3, 2, 1, 1.1) + (2,) * n_more)
-    for j, (tag, ev) in enumerate((("A (best)", ev_a), ("B (candidate)", ev_b))):
+    runs = [("A (best)", ev_a), ("B (candidate)", ev_b)]
+    if ev_c is not None:
+        runs.append(("C (candidate)", ev_c))
+    n_more = max(len(ev.others) for _, ev in runs)
+    fig = Figure(figsize=(7 * len(runs), 10 + 2.2 * n_more), layout="constrained")
+    axes = fig.subplots(4 + n_more, len(runs), height_ratios=(3, 2, 1, 1.1) + (2,) * n_more)
+    for j, (tag, ev) in enumerate(runs):
         params = "  ".join(f"{n}={v:.6g}" for n, v in zip(names, ev.x, strict=True))
         ax_s, ax_t, ax_m, ax_x = axes[:4, j]
         ax_x.axis("off")
@@ -159,9 +166,11 @@ def run_terminal(loop: TuningLoop, png: str | Path, *, ask: Callable[[str], str]
     prefs = {"a": "A", "b": "B", "s": "same", "=": "same", "q": None}
     try:
         while (comp := loop.comparison()) is not None:
-            ev_a, ev_b = loop.evaluations()
+            runs = loop.evaluations()
+            ev_a, ev_b = runs[0], runs[1]
+            ev_c = runs[2] if comp.c is not None else None
             fig = plot_pair(ev_a, ev_b, f"{s.path.name}: comparison {comp.k} of "
-                            f"{s.spec.iterations}", s.spec.names)
+                            f"{s.spec.iterations}", s.spec.names, ev_c)
             fig.savefig(png, dpi=90)
             if not opened:
                 opened = open_viewer(png)
@@ -172,10 +181,22 @@ def run_terminal(loop: TuningLoop, png: str | Path, *, ask: Callable[[str], str]
             say(f"\ncomparison {comp.k} of {s.spec.iterations}  (figure: {png})")
             say(f"  A {best}" + ("" if ev_a.finished else "  [diverged]"))
             say(f"  B {cand}" + ("" if ev_b.finished else "  [diverged]"))
+            if ev_c is not None and comp.c is not None:
+                third = "  ".join(f"{n}={v:.6g}" for n, v in zip(s.spec.names, comp.c,
+                                                                 strict=True))
+                say(f"  C {third}" + ("" if ev_c.finished else "  [diverged]"))
             pref = _ask(PREF_PROMPT, prefs, ask, say)
             if pref is None:
                 say(f"stopped; {s.n_answered} answers saved in {s.path}")
                 return False
+            c_pref = None
+            if ev_c is not None:
+                w = "B" if pref == "B" else "A"
+                c_pref = _ask(C_PROMPT.format(w=w, wl=w.lower()),
+                              {w.lower(): 1, "c": -1, "s": 0, "=": 0, "q": None}, ask, say)
+                if c_pref is None:
+                    say(f"stopped; {s.n_answered} answers saved in {s.path}")
+                    return False
             a_lab = None
             if comp.a_labels is None:
                 d = default_labels(ev_a)
@@ -184,7 +205,13 @@ def run_terminal(loop: TuningLoop, png: str | Path, *, ask: Callable[[str], str]
             d = default_labels(ev_b)
             b_lab = _ask(f"B: [o]k, [n]ot acceptable, [u]nstable? [{_labels_text(d)}] ",
                          LABEL_WORDS, ask, say, default=d)
-            loop.answer(pref, b_lab, a_lab, source="person", k=comp.k)
+            c_lab = None
+            if ev_c is not None:
+                d = default_labels(ev_c)
+                c_lab = _ask(f"C: [o]k, [n]ot acceptable, [u]nstable? [{_labels_text(d)}] ",
+                             LABEL_WORDS, ask, say, default=d)
+            loop.answer(pref, b_lab, a_lab, source="person", k=comp.k, c_pref=c_pref,
+                        c_labels=c_lab)
     except (KeyboardInterrupt, EOFError):
         say(f"\nstopped; {s.n_answered} answers saved in {s.path}; run the same command to "
             f"resume")

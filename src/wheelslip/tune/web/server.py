@@ -14,8 +14,10 @@ API
 ``GET /api/state``: the comparison (status ``computing`` until both runs are simulated, then
 ``ready`` with metrics and traces; ``done`` at the end), best parameters, history, convergence.
 ``POST /api/answer``: ``{"k": 3, "pref": "A" | "B" | "same", "b": {"unstable": false,
-"acceptable": true}, "a": {...}}`` (``a`` only in comparison 1). ``GET /api/export.csv`` and
-``/api/export.json``: the session so far.
+"acceptable": true}, "a": {...}}`` (``a`` only in comparison 1); a three-run question
+(``--candidates 3``, state ``"c"`` present) also takes ``"c_pref": "A" | "B" | "same"`` (the
+better of A and B against C: ``"B"`` means C better) and ``"c": {...}``. ``GET /api/export.csv``
+and ``/api/export.json``: the session so far.
 """
 
 from __future__ import annotations
@@ -124,9 +126,9 @@ def _run(ev) -> dict[str, Any]:
 
 
 def _candidate(session, comp, which: str, loop: TuningLoop, with_runs: bool) -> dict[str, Any]:
-    x = comp.a if which == "a" else comp.b
+    x = {"a": comp.a, "b": comp.b, "c": comp.c}[which]
     d: dict[str, Any] = {
-        "sample": comp.a_index if which == "a" else comp.b_index,
+        "sample": {"a": comp.a_index, "b": comp.b_index, "c": comp.c_index}[which],
         "params": dict(zip(session.spec.names, [float(v) for v in x], strict=True)),
         "labels": None,
     }
@@ -173,6 +175,8 @@ def state(loop: TuningLoop) -> dict[str, Any]:
     out["k"] = comp.k
     out["a"] = _candidate(s, comp, "a", loop, ready)
     out["b"] = _candidate(s, comp, "b", loop, ready)
+    if comp.c is not None:
+        out["c"] = _candidate(s, comp, "c", loop, ready)
     return _jsonable(out)
 
 
@@ -374,7 +378,8 @@ class _Handler(BaseHTTPRequestHandler):
             if isinstance(k, bool) or not isinstance(k, int):
                 raise TunerError(f"k: expected the comparison number, received {k!r}")
             loop.answer(body.get("pref"), _labels_from(body.get("b"), "b"),
-                        _labels_from(body.get("a"), "a"), source="person", k=k)
+                        _labels_from(body.get("a"), "a"), source="person", k=k,
+                        c_pref=body.get("c_pref"), c_labels=_labels_from(body.get("c"), "c"))
         except SessionError as err:
             self._error(HTTPStatus.CONFLICT, str(err))
             return

@@ -6,6 +6,7 @@ const COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"
 let current = null;   // last state with status "ready"
 let busy = false;     // an answer is being sent or the next pair computed
 let pollTimer = null;
+let firstPref = null;  // a three-run question: the answer about A and B, until C is answered
 
 function $(id) { return document.getElementById(id); }
 
@@ -66,18 +67,21 @@ function values(tr, s) {
   return a.map((v) => (v === null || v === undefined ? null : v * k));
 }
 
+// The candidates shown: a and b, and c in a three-run question.
+function shown() { return current && current.c ? ["a", "b", "c"] : ["a", "b"]; }
+
 // The series a panel of candidate `which` shows in the current view mode.
 function panelSeries(panel, which, m = 0) {
-  const A = runOf(current.a, m).traces || {}, B = runOf(current.b, m).traces || {};
-  const own = which === "a" ? A : B;
-  if (which === "b" && view.mode === "diff") {
+  const A = runOf(current.a, m).traces || {}, own = runOf(current[which], m).traces || {};
+  const tag = which.toUpperCase();
+  if (which !== "a" && view.mode === "diff") {
     return panel.series.map((s) => {
-      const yb = values(B, s), ya = values(A, s);
-      return { ...s, label: `${s.label}: B - A`, y: yb.map((v, i) => (v === null || ya[i] === null || ya[i] === undefined ? null : v - ya[i])) };
+      const yb = values(own, s), ya = values(A, s);
+      return { ...s, label: `${s.label}: ${tag} - A`, y: yb.map((v, i) => (v === null || ya[i] === null || ya[i] === undefined ? null : v - ya[i])) };
     });
   }
   const out = panel.series.map((s) => ({ ...s, y: values(own, s) }));
-  if (which === "b" && view.mode === "overlay") {
+  if (which !== "a" && view.mode === "overlay") {
     for (const s of panel.series) if (s.key !== "kappa_ref" && s.key !== "torque_request")
       out.unshift({ ...s, label: `A ${s.label}`, color: "#7f7f7f", width: 1, alpha: 1, dash: [1, 2], y: values(A, s) });
   }
@@ -181,7 +185,7 @@ function runOf(c, m) { return m === 0 ? c : ((c.others || [])[m - 1] || {}); }
 
 // One slip canvas per further manoeuvre under each candidate, made once per set of manoeuvres.
 function ensureExtraPanels(names) {
-  for (const w of ["a", "b"]) {
+  for (const w of shown()) {
     const box = $(`extra-${w}`);
     if (box.dataset.names === names.join("|")) continue;
     box.dataset.names = names.join("|");
@@ -193,28 +197,28 @@ function ensureExtraPanels(names) {
 
 // Every panel of A and B; A and B of one panel share one y scale (except B in the difference
 // view, which has its own, centred on zero).
+// Panels of one manoeuvre `m` for every candidate shown; `canvasId(w)` names the canvas.
+function drawPanel(panel, m, canvasId, title) {
+  const ws = shown(), runs = ws.map((w) => runOf(current[w], m));
+  const ts = runs.map((r) => (r.traces || {}).t || []);
+  const ss = ws.map((w) => panelSeries(panel, w, m));
+  const t0 = ts.find((t) => t.length) || [];
+  const shared = yRange(t0, view.mode === "diff" ? [ss[0]] : ss, panel.clip);
+  ws.forEach((w, i) => {
+    const diff = view.mode === "diff" && w !== "a";
+    const yr = diff ? yRange(ts[i], [ss[i]], null) : shared;
+    const label = diff && m === 0 ? `${title}, ${w.toUpperCase()} - A` : title;
+    drawPlot($(canvasId(w)), ts[i], ss[i], yr, label, (runs[i].traces || {}).ctrl_active);
+  });
+}
+
 function drawPlots() {
   if (!current) return;
-  for (const panel of PANELS) {
-    const ta = (current.a.traces || {}).t || [], tb = (current.b.traces || {}).t || [];
-    const sa = panelSeries(panel, "a"), sb = panelSeries(panel, "b");
-    const shared = yRange(ta.length ? ta : tb, view.mode === "diff" ? [sa] : [sa, sb], panel.clip);
-    const diff = view.mode === "diff" ? yRange(tb, [sb], null) : shared;
-    drawPlot($(`${panel.id}-a`), ta, sa, shared, panel.ylabel, (current.a.traces || {}).ctrl_active);
-    drawPlot($(`${panel.id}-b`), tb, sb, diff, view.mode === "diff" ? `${panel.ylabel}, B - A` : panel.ylabel,
-             (current.b.traces || {}).ctrl_active);
-  }
+  for (const panel of PANELS) drawPanel(panel, 0, (w) => `${panel.id}-${w}`, panel.ylabel);
   const more = (current.scenarios || []).slice(1);
   ensureExtraPanels(more);
-  more.forEach((name, j) => {
-    const m = j + 1, ra = runOf(current.a, m), rb = runOf(current.b, m), panel = PANELS[0];
-    const ta = (ra.traces || {}).t || [], tb = (rb.traces || {}).t || [];
-    const sa = panelSeries(panel, "a", m), sb = panelSeries(panel, "b", m);
-    const shared = yRange(ta.length ? ta : tb, view.mode === "diff" ? [sa] : [sa, sb], panel.clip);
-    const diff = view.mode === "diff" ? yRange(tb, [sb], null) : shared;
-    drawPlot($(`slip-m${m}-a`), ta, sa, shared, `${name}: ${panel.ylabel}`, (ra.traces || {}).ctrl_active);
-    drawPlot($(`slip-m${m}-b`), tb, sb, diff, `${name}: ${panel.ylabel}`, (rb.traces || {}).ctrl_active);
-  });
+  more.forEach((name, j) => drawPanel(PANELS[0], j + 1, (w) => `slip-m${j + 1}-${w}`,
+                                      `${name}: ${PANELS[0].ylabel}`));
   $("zoom-reset").disabled = !view.zoom;
   $("zoom-info").textContent = view.zoom ? `zoom ${view.zoom[0].toFixed(2)}-${view.zoom[1].toFixed(2)} s` : "drag over a plot to zoom";
 }
@@ -263,6 +267,7 @@ function attachPlotEvents(canvas) {
 
 function drawMetrics(which, keyMetrics) {
   const mine = (current[which].metrics || {}), other = (current[which === "a" ? "b" : "a"].metrics || {});
+  const mark = which !== "a";
   // every key metric is "lower is better"; a difference above 1 % (relative) is highlighted
   $(`metrics-${which}`).innerHTML = keyMetrics.map(([key, label, scale, unit]) => {
     const v = mine[key], o = other[key];
@@ -270,12 +275,12 @@ function drawMetrics(which, keyMetrics) {
     if (v !== null && v !== undefined && o !== null && o !== undefined) {
       const d = (v - o) * scale, rel = Math.abs(v - o) / Math.max(Math.abs(v), Math.abs(o), 1e-12);
       if (rel > 0.01) cls = v < o ? "better" : "worse";
-      if (which === "b") delta = `${d >= 0 ? "+" : ""}${d.toFixed(Math.abs(d) < 0.1 ? 3 : 2)}`;
+      if (mark) delta = `${d >= 0 ? "+" : ""}${d.toFixed(Math.abs(d) < 0.1 ? 3 : 2)}`;
     }
     return `<tr class="${cls}"><td>${label}</td><td class="v" data-metric="${key}">${v === null || v === undefined ? "-" : fmt(v * scale, 2)}</td>` +
       `<td>${unit}</td><td class="d" data-delta="${key}">${delta}</td></tr>`;
   }).join("");
-  if (which === "b") $(`metrics-b`).insertAdjacentHTML("afterbegin", '<tr class="head"><td></td><td></td><td></td><td class="d">B - A</td></tr>');
+  if (which !== "a") $(`metrics-${which}`).insertAdjacentHTML("afterbegin", `<tr class="head"><td></td><td></td><td></td><td class="d">${which.toUpperCase()} - A</td></tr>`);
 }
 
 function drawCandidate(which, c, keyMetrics) {
@@ -315,6 +320,16 @@ function setBusy(b) {
   for (const id of ["btn-a", "btn-b", "btn-same"]) $(id).disabled = b;
 }
 
+// The answer buttons: A / same / B, or, in the second step of a three-run question, the better
+// of A and B against C (the API's c_pref: "A" that one better, "B" C better).
+function showStep() {
+  const second = firstPref !== null, w = firstPref === "B" ? "B" : "A";
+  $("btn-a").innerHTML = second ? `${w} better <kbd>${w.toLowerCase()}</kbd>` : "A better <kbd>a</kbd>";
+  $("btn-b").innerHTML = second ? "C better <kbd>c</kbd>" : "B better <kbd>b</kbd>";
+  $("question-c").hidden = !second;
+  $("question-c").textContent = second ? `A vs B: ${firstPref === "same" ? "about the same" : firstPref + " better"}; now ${w} vs C (Backspace: back)` : "";
+}
+
 function render(s) {
   drawSummary(s);
   if (s.status === "done") {
@@ -324,23 +339,28 @@ function render(s) {
     setBusy(true);
     return;
   }
-  $("progress").textContent = `comparison ${s.k} of ${s.iterations}`;
+  $("progress").textContent = `comparison ${s.k} of ${s.iterations}` + (s.c ? " (three runs)" : "");
   $("progress").dataset.k = s.k;
+  $("cand-c").hidden = !s.c;
+  $("pair").classList.toggle("three", !!s.c);
   if (s.status !== "ready") {
     $("status").textContent = "simulating...";
     $(`params-a`).textContent = paramText(s.a.params);
     $(`params-b`).textContent = paramText(s.b.params);
+    if (s.c) $(`params-c`).textContent = paramText(s.c.params);
     setBusy(true);
     schedulePoll(150);
     return;
   }
   const fresh = !current || current.k !== s.k;
   current = s;
-  if (fresh) view.zoom = null;
+  if (fresh) { view.zoom = null; firstPref = null; }
+  showStep();
   $("status").textContent = "";
   $("role-a").textContent = s.best ? "current best" : "first sample (no best yet)";
   drawCandidate("a", s.a, s.key_metrics);
   drawCandidate("b", s.b, s.key_metrics);
+  if (s.c) drawCandidate("c", s.c, s.key_metrics);
   drawPlots();
   setBusy(false);
   document.body.dataset.ready = String(s.k);
@@ -371,7 +391,9 @@ function labelsOf(which) {
 
 async function answer(pref) {
   if (busy || !current) return;
-  const body = { k: current.k, pref: pref, b: labelsOf("b") };
+  if (current.c && firstPref === null) { firstPref = pref; showStep(); return; }
+  const body = { k: current.k, pref: current.c ? firstPref : pref, b: labelsOf("b") };
+  if (current.c) { body.c_pref = pref; body.c = labelsOf("c"); }
   if (!current.a.labels || !current.a.labels.fixed) body.a = labelsOf("a");
   setBusy(true);
   document.body.dataset.ready = "";
@@ -392,7 +414,7 @@ async function answer(pref) {
   refresh();
 }
 
-for (const panel of PANELS) for (const w of ["a", "b"]) attachPlotEvents($(`${panel.id}-${w}`));
+for (const panel of PANELS) for (const w of ["a", "b", "c"]) attachPlotEvents($(`${panel.id}-${w}`));
 document.querySelectorAll('input[name="view"]').forEach((r) => r.addEventListener("change", () => {
   view.mode = r.value; drawPlots();
 }));
@@ -408,13 +430,20 @@ document.addEventListener("keydown", (ev) => {
     $(`view-${v}`).checked = true; view.mode = v; drawPlots(); ev.preventDefault(); return;
   }
   if (k === "Escape") { view.zoom = null; drawPlots(); ev.preventDefault(); return; }
-  if (k === "a") answer("A");
+  const second = current && current.c && firstPref !== null, w = firstPref === "B" ? "b" : "a";
+  if (second && k === w) answer("A");
+  else if (second && k === "c") answer("B");
+  else if (second && (k === "a" || k === "b")) return;
+  else if (k === "Backspace" && second) { firstPref = null; showStep(); }
+  else if (k === "a") answer("A");
   else if (k === "b") answer("B");
   else if (k === "s" || k === "=") answer("same");
   else if (k === "u") toggle("unstable-b");
   else if (k === "x") toggle("acceptable-b");
   else if (k === "U") toggle("unstable-a");
   else if (k === "X") toggle("acceptable-a");
+  else if (k === "i") toggle("unstable-c");
+  else if (k === "v") toggle("acceptable-c");
   else return;
   ev.preventDefault();
 });
