@@ -277,8 +277,8 @@ def test_browser_several_manoeuvres_and_any_parameters(tmp_path):
 
 
 def test_browser_three_runs_per_question(tmp_path):
-    """--candidates 3: A, B and C side by side on one scale, two answers per question (A vs B
-    by key, then the better against C), both stored as rows; Backspace undoes the first."""
+    """--candidates 3: A, B and C side by side on one scale; one answer per question, the best
+    of three (key or button), stored as two rows."""
     session = tmp_path / "three.sqlite"
     port = _free_port()
     proc = _start(session, port, "--candidates", "3")
@@ -292,6 +292,7 @@ def test_browser_three_runs_per_question(tmp_path):
             page.wait_for_selector('body[data-ready="1"]', timeout=60_000)
             assert page.inner_text("#progress") == "comparison 1 of 4 (three runs)"
             assert page.is_visible("#cand-c") and page.inner_text("#params-c").startswith("P=")
+            assert page.is_visible("#btn-c") and page.inner_text("#btn-a").startswith("A best")
             a, b, c = (_plot(page, f"slip-{w}") for w in "abc")
             assert (a["ylo"], a["yhi"]) == (b["ylo"], b["yhi"]) == (c["ylo"], c["yhi"])
             ra, rc = page.locator("#cand-a").bounding_box(), page.locator("#cand-c").bounding_box()
@@ -299,26 +300,17 @@ def test_browser_three_runs_per_question(tmp_path):
             page.keyboard.press("d")
             assert "C - A" in _plot(page, "slip-c")["ylabel"]
             page.keyboard.press("n")
-            page.keyboard.press("a")  # first answer: A better; nothing stored yet
-            assert page.is_visible("#question-c")
-            assert page.inner_text("#question-c").startswith("A vs B: A better; now A vs C")
-            page.keyboard.press("Backspace")  # back to A vs B
-            assert not page.is_visible("#question-c")
-            page.keyboard.press("b")  # B better than A
-            assert "now B vs C" in page.inner_text("#question-c")
-            assert _rows(session) == []
             page.keyboard.press("i")  # C unstable
-            page.keyboard.press("c")  # C better than B
+            page.keyboard.press("c")  # C best
             page.wait_for_selector('body[data-ready="2"]', timeout=60_000)
-            assert _rows(session) == [(0, None, None, 1, 1), (1, 0, -1, 1, 1),
-                                      (2, 1, -1, 0, 0)]
+            assert _rows(session) == [(0, None, None, 1, 1), (1, 2, 1, 1, 1),
+                                      (2, 0, -1, 0, 0)]
             assert page.inner_text("#params-b").endswith("(sample 3)")
             assert page.inner_text("#params-c").endswith("(sample 4)")
             page.screenshot(path=str(tmp_path / "three-runs.png"))
-            page.click("#btn-same")  # A vs B about the same, then the button "A better"
-            page.click("#btn-a")
+            page.click("#btn-b")  # B best
             page.wait_for_selector('body[data-ready="3"]', timeout=60_000)
-            assert [r[1:3] for r in _rows(session)[3:]] == [(2, 0), (2, 1)]
+            assert [r[1:3] for r in _rows(session)[3:]] == [(2, -1), (3, 1)]
             assert errors == []
             browser.close()
     finally:

@@ -1,5 +1,6 @@
-"""Three-run questions (``candidates=3``): the best and two new candidates, two answers per
-question, stored as ordinary rows; every interface and the resume give the same session."""
+"""Three-run questions (``candidates=3``): the best and two new candidates, the person picks the
+best of three, stored as two ordinary rows; every interface and the resume give the same
+session."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import pytest
 
 from wheelslip.errors import SessionError, TunerError
 from wheelslip.tune.cglisp import CGLISp
+from wheelslip.tune.labels import pick_rows
 from wheelslip.tune.loop import TuningLoop
 from wheelslip.tune.oracle import get_oracle, run_oracle
 from wheelslip.tune.pool import Evaluator
@@ -23,8 +25,13 @@ from .conftest import SMALL, synthetic_labels, synthetic_pref
 THREE = {**SMALL, "iterations": 4, "candidates": 3}
 
 
-def _better(a, b, pref):
-    return b if pref == -1 else a
+def synthetic_pick(c) -> str:
+    """The synthetic person's best of A, B, C (A kept unless another is strictly better)."""
+    best = "A"
+    for tag, x in (("B", c.b), ("C", c.c)):
+        if synthetic_pref({"A": c.a, "B": c.b}[best], x) == -1:
+            best = tag
+    return best
 
 
 def answer_three(s: TuningSession, n: int | None = None) -> list:
@@ -32,10 +39,8 @@ def answer_three(s: TuningSession, n: int | None = None) -> list:
     shown = []
     while (c := s.current()) is not None and (n is None or len(shown) < n):
         shown.append(c)
-        pref = synthetic_pref(c.a, c.b)
-        s.answer(pref, synthetic_labels(c.b),
+        s.answer(synthetic_pick(c), synthetic_labels(c.b),
                  synthetic_labels(c.a) if c.a_labels is None else None,
-                 c_pref=synthetic_pref(_better(c.a, c.b, pref), c.c),
                  c_labels=synthetic_labels(c.c))
     return shown
 
@@ -44,21 +49,30 @@ def _rows(s):
     return [(r["x"], r["best"], r["pref"], r["feasible"], r["satisfactory"]) for r in s.rows]
 
 
-def _quadratic_pref(x, best):
-    f = lambda v: float(np.sum((np.asarray(v) - [0.3, -0.2]) ** 2))  # noqa: E731
-    return None if best is None else (0 if abs(f(x) - f(best)) < 1e-9 else
-                                      (-1 if f(x) < f(best) else 1))
-
-
 def test_optimizer_proposes_two_per_question_and_replays_them():
     opt = CGLISp([-1, -1], [1, 1], n_initial=5, max_evals=21, seed=3, candidates=3)
+    picked_c = 0
     while not opt.done:
-        xs, _ = opt.ask_question()
+        xs, best = opt.ask_question()
         assert len(xs) == (1 if opt.n_evals == 0 else 2)
-        for x in xs:  # told in order: each against the best after the one before
-            np.testing.assert_array_equal(opt.ask()[0], x)
-            opt.tell(_quadratic_pref(x, opt.best))
+        if len(xs) == 1 or best is None:
+            opt.tell(None)
+            continue
+        # the best of three, told as pick_rows says
+        f = [float(np.sum((np.asarray(v) - [0.3, -0.2]) ** 2)) for v in (best, *xs)]
+        pick = int(np.argmin(f)) if min(f) < f[0] else 0
+        (pb, nb), (pc, _) = pick_rows(pick)
+        np.testing.assert_array_equal(opt.ask()[0], xs[0])
+        opt.tell(pb, against_next=nb)
+        np.testing.assert_array_equal(opt.ask()[0], xs[1])
+        opt.tell(pc)
+        picked_c += pick == 2
+        np.testing.assert_array_equal(opt.best, (best, *xs)[pick])
+    assert picked_c >= 1  # the deferred row (B against C) was exercised
     assert opt.best is not None and np.sum((opt.best - [0.3, -0.2]) ** 2) < 0.05
+    with pytest.raises(TunerError, match="against_next is for the first new sample"):
+        CGLISp([-1, -1], [1, 1], n_initial=5, max_evals=21, candidates=3).tell(
+            None, against_next=True)
     assert [opt.question_of(i) for i in range(7)] == [1, 1, 1, 2, 2, 3, 3]
     again = CGLISp([-1, -1], [1, 1], n_initial=5, max_evals=21, seed=3, candidates=3)
     again.replay(opt.history, verify=True)  # every active sample recomputed bit for bit
@@ -90,11 +104,13 @@ def test_session_stores_two_rows_per_question_and_resumes(new_session, tmp_path)
     shown = answer_three(s, 2)
     assert s.n_samples == 5 and s.n_answered == 2
     rows = s.rows
-    # C's row is against the better of A and B
+    # the rows say the pick: B against A (or against C when C is best), C against the best
     for c in shown:
         b_row, c_row = rows[c.b_index], rows[c.c_index]
-        assert b_row["best"] == c.a_index
-        assert c_row["best"] == (c.b_index if b_row["pref"] == -1 else c.a_index)
+        pick = synthetic_pick(c)
+        assert (b_row["best"], b_row["pref"], c_row["best"], c_row["pref"]) == {
+            "A": (c.a_index, 1, c.a_index, 1), "B": (c.a_index, -1, c.b_index, 1),
+            "C": (c.c_index, 1, c.a_index, -1)}[pick]
     nxt = s.current()
     s.close()
     with TuningSession.open(tmp_path / "three.sqlite") as again:
@@ -116,14 +132,18 @@ def test_session_stores_two_rows_per_question_and_resumes(new_session, tmp_path)
 
 def test_session_refuses_incomplete_or_misplaced_answers(new_session):
     s = new_session("three.sqlite", **THREE)
-    with pytest.raises(TunerError, match="three-run question needs c_pref"):
-        s.answer("A")
+    with pytest.raises(TunerError, match="expected the best of three"):
+        s.answer("D")
+    with pytest.raises(TunerError, match="expected the best of three"):
+        s.answer(-1)  # a pairwise code is not a pick
     with pytest.raises(TunerError, match="c_labels"):
-        s.answer("A", c_pref="B", c_labels=("yes", True))
+        s.answer("C", c_labels=("yes", True))
     assert s.n_samples == 0
     two = new_session("two.sqlite")
-    with pytest.raises(TunerError, match="c_pref and c_labels are for three-run questions"):
-        two.answer("A", c_pref="B")
+    with pytest.raises(TunerError, match="c_labels are for three-run questions"):
+        two.answer("A", c_labels=(True, True))
+    with pytest.raises(TunerError, match="preference"):
+        two.answer("C")
     assert two.n_samples == 0
 
 
@@ -133,11 +153,40 @@ def test_oracle_answers_three_runs_as_it_judges_pairs(new_session):
     with Evaluator(s.spec.eval_spec, workers=0) as ev:
         run_oracle(s, o, ev)
         rows = s.rows
-        for r in rows[1:]:  # every stored preference is the oracle's verdict on that pair
-            a, b = ev.result(rows[r["best"]]["x"]), ev.result(r["x"])
-            assert r["pref"] == o.prefer(a, b)
-            assert (bool(r["feasible"]), bool(r["satisfactory"])) == o.labels(b)
+        for q in range(4):  # each question's rows are the oracle's pick among its three runs
+            b_row, c_row = rows[2 * q + 1], rows[2 * q + 2]
+            a_row = rows[b_row["best"] if b_row["best"] != c_row["sample"] else c_row["best"]]
+            runs = [ev.result(r["x"]) for r in (a_row, b_row, c_row)]
+            pick = o.pick(*runs)
+            (pb, nb), (pc, _) = pick_rows({"A": 0, "B": 1, "C": 2, "same": None}[pick])
+            assert (b_row["pref"], b_row["best"] == c_row["sample"], c_row["pref"]) == (
+                pb, nb, pc)
+            for r, run in zip((b_row, c_row), runs[1:], strict=True):
+                assert (bool(r["feasible"]), bool(r["satisfactory"])) == o.labels(run)
     assert len(rows) == 9 and all(r["metrics"]["score"] is not None for r in rows)
+
+
+def _ev(score_terms, finished=True, osc=0.0):
+    """A stand-in Evaluation whose oracle score is ``score_terms`` (slip RMS error only)."""
+    from types import SimpleNamespace
+
+    part = SimpleNamespace(diverged=None if finished else "diverged",
+                           metrics={"slip_rms_error": score_terms, "oscillation_index": osc})
+    return SimpleNamespace(finished=finished, parts=[part])
+
+
+@pytest.mark.parametrize(("errors", "osc", "expected"), [
+    ((0.010, 0.010, 0.010), (0, 0, 0), "same"),      # all within the tie
+    ((0.010, 0.005, 0.007), (0, 0, 0), "B"),
+    ((0.010, 0.007, 0.005), (0, 0, 0), "C"),
+    ((0.010, 0.0100001, 0.020), (0, 0, 0), "A"),     # A kept: nothing better by more than tie
+    ((0.010, 0.005, 0.004), (0, 0.5, 0), "C"),       # B rings: infeasible loses
+    ((0.010, 0.005, 0.004), (0.5, 0.5, 0), "C"),
+    ((0.003, 0.009, 0.008), (0.5, 0, 0), "C"),       # infeasible A loses to feasible B, C
+])
+def test_oracle_pick(errors, osc, expected):
+    o = get_oracle("engineer")
+    assert o.pick(*(_ev(e, osc=x) for e, x in zip(errors, osc, strict=True))) == expected
 
 
 def test_loop_speculation_gives_the_same_three_run_session(tmp_path):
@@ -151,18 +200,17 @@ def test_loop_speculation_gives_the_same_three_run_session(tmp_path):
                 runs = loop.evaluations(timeout=60)
                 assert len(runs) == 3
                 deadline = time.monotonic() + 60
-                while (spec_on and len(loop._spec) < 9 and c.k < s.spec.iterations
+                while (spec_on and len(loop._spec) < 4 and c.k < s.spec.iterations
                        and time.monotonic() < deadline):
                     time.sleep(0.02)
                 if spec_on and c.k < s.spec.iterations:  # let the speculations finish
                     for f in list(loop._spec.values()):
                         f.result(timeout=60)
                 before = s.optimizer
-                pref = synthetic_pref(c.a, c.b)
-                loop.answer(pref, k=c.k, c_pref=synthetic_pref(_better(c.a, c.b, pref), c.c))
+                loop.answer(synthetic_pick(c), k=c.k)
                 adopted += s.optimizer is not before
             with pytest.raises(TunerError, match="complete"):
-                loop.answer("A", c_pref="A")
+                loop.answer("A")
             loop.close()
         results.append(_rows(s))
         if spec_on:
@@ -171,10 +219,10 @@ def test_loop_speculation_gives_the_same_three_run_session(tmp_path):
     assert results[0] == results[1]
 
 
-def test_terminal_asks_a_second_question_about_c(tmp_path):
+def test_terminal_asks_for_the_best_of_three(tmp_path):
     s = TuningSession.open(tmp_path / "t.sqlite", **{**THREE, "iterations": 2})
-    answers = iter(["a", "zz", "c", "", "", "n",   # A vs B: A; C vs A: C; labels A, B, C
-                    "b", "a", "b", "u", "o"])      # A vs B: B; 'a' is not an answer; B wins
+    answers = iter(["zz", "c", "", "", "n",   # not an answer; C best; labels A, B, C
+                    "b", "u", "o"])           # B best; labels B, C
     prompts = []
 
     def ask(p):
@@ -188,10 +236,10 @@ def test_terminal_asks_a_second_question_about_c(tmp_path):
         loop.close()
     rows = s.rows
     assert [r["pref"] for r in rows] == [None, 1, -1, -1, 1]
-    assert [r["best"] for r in rows] == [None, 0, 0, 2, 3]
+    assert [r["best"] for r in rows] == [None, 2, 0, 2, 3]
     assert (rows[2]["feasible"], rows[2]["satisfactory"]) == (True, False)
     assert (rows[3]["feasible"], rows[4]["feasible"]) == (False, True)
-    assert "And C against A?" in prompts[1] and "And C against B?" in prompts[7]
+    assert prompts[0].startswith("Which is best?  [a] A   [b] B   [c] C") and prompts[1] == prompts[0]
     assert (tmp_path / "t.png").stat().st_size > 0
     s.close()
 
@@ -208,10 +256,9 @@ def test_web_state_and_answer_of_a_three_run_question(tmp_path):
         try:
             st = _ready_state(srv)
             assert st["c"]["sample"] == 2 and "traces" in st["c"]
-            code, res, _ = _post(srv, {"k": 1, "pref": "B", "b": {"unstable": False,
-                                                                "acceptable": True}})
-            assert code == 400 and "c_pref" in res["error"]
-            code, res, _ = _post(srv, {"k": 1, "pref": "B", "c_pref": "A",
+            code, res, _ = _post(srv, {"k": 1, "pref": "D"})
+            assert code == 400 and "best of three" in res["error"]
+            code, res, _ = _post(srv, {"k": 1, "pref": "B",
                                        "c": {"unstable": True, "acceptable": False}})
             assert code == 200 and res["next"] == 2
             st = _ready_state(srv)

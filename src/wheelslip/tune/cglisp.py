@@ -132,8 +132,10 @@ class CGLISp:
         Runs shown per question: the best and ``candidates - 1`` new samples. With 3, the
         samples after sample 0 come in pairs (1-2, 3-4, ...) proposed together before either is
         answered: the first by the acquisition, the second by the acquisition with the first
-        added to the exploration term as a pending sample. The first is then told against the
-        best and the second against the better of those two (:meth:`ask_question`).
+        added to the exploration term as a pending sample (:meth:`ask_question`). The person
+        picks the best of the three; that is told as two pairwise rows (``labels.pick_rows``):
+        the first sample against the best or, when the second is picked, against the second
+        (``tell(..., against_next=True)``), and the second against the best after that.
     """
 
     def __init__(
@@ -216,6 +218,7 @@ class CGLISp:
         self._strict: list[tuple[int, int]] = []  # (preferred, other)
         self._equal: list[tuple[int, int]] = []
         self._ibest: int | None = None
+        self._deferred: tuple[int, int] | None = None  # (sample, pref) against the next one
         self._itheta = int(np.argmin(np.abs(self.thetas - 1.0)))
         # the not yet told samples of the current question (scaled), computed lazily
         self._pending: list[np.ndarray] = []
@@ -274,7 +277,8 @@ class CGLISp:
         """Question (1-based) in which ``sample`` is shown; sample 0 belongs to question 1."""
         return max(1, (sample - 1) // (self.candidates - 1) + 1)
 
-    def tell(self, pref: int | None, feasible: bool = True, satisfactory: bool = True) -> None:
+    def tell(self, pref: int | None, feasible: bool = True, satisfactory: bool = True, *,
+             against_next: bool = False) -> None:
         """Record the answer about the candidate returned by :meth:`ask`.
 
         Parameters
@@ -284,6 +288,9 @@ class CGLISp:
             (may be None) for the first sample.
         feasible, satisfactory : bool
             Labels of the candidate (e.g. stable; acceptable).
+        against_next : bool
+            ``pref`` compares the candidate with the next sample of its three-run question
+            (told next) instead of the best (``candidates=3``, first sample of a question).
         """
         if self.done:
             raise TunerError(f"tell: budget max_evals={self.max_evals} used up; answer not stored")
@@ -291,8 +298,16 @@ class CGLISp:
             pref = check_preference_code(pref)
         feasible = check_flag(feasible, "feasible")
         satisfactory = check_flag(satisfactory, "satisfactory")
+        if against_next and not self._pairs_with_next(len(self._x)):
+            raise TunerError(f"tell: against_next is for the first new sample of a three-run "
+                             f"question; sample {len(self._x)} is not one")
         x = self.box.from_unit(self._candidate())
-        self._record(x, pref if self._x else None, feasible, satisfactory)
+        self._record(x, pref if self._x else None, feasible, satisfactory,
+                     len(self._x) + 1 if against_next else None)
+
+    def _pairs_with_next(self, k: int) -> bool:
+        """True when sample ``k`` and ``k + 1`` are the two new samples of one question."""
+        return self.candidates == 3 and k >= 1 and (k - 1) % 2 == 0 and k + 1 < self.max_evals
 
     def replay(self, answers: Iterable[Answer | Mapping[str, Any]], *, verify: bool = False):
         """Rebuild the state from stored answers (e.g. after a crash); returns ``self``.
@@ -327,12 +342,15 @@ class CGLISp:
                     f"{where}.x: expected a point inside the bounds with integral integer "
                     f"variables, received {x.tolist()}"
                 )
+            against = None
             if k > 0:
-                if a.best != new._ibest:
+                if a.best == k + 1 and new._pairs_with_next(k):
+                    against = k + 1  # compared with the other new sample of its question
+                elif a.best != new._ibest:
                     raise TunerError(f"{where}.best: expected {new._ibest}, received {a.best}")
                 if a.pref is None:
                     raise TunerError(f"{where}.pref: expected -1, 0 or +1, received None")
-            new._record(x, a.pref if k > 0 else None, a.feasible, a.satisfactory)
+            new._record(x, a.pref if k > 0 else None, a.feasible, a.satisfactory, against)
         self.__dict__.update(new.__dict__)
         return self
 
@@ -362,11 +380,14 @@ class CGLISp:
             out.append(self._design[j] if j < self.n_initial else self._acquire(out))
         return out
 
-    def _record(self, x: np.ndarray, pref: int | None, feasible: bool, sat: bool) -> None:
+    def _record(self, x: np.ndarray, pref: int | None, feasible: bool, sat: bool,
+                against: int | None = None) -> None:
         k = len(self._x)
-        best_before = self._ibest
+        best_before = self._ibest if against is None else against
         if k == 0:
             self._ibest = 0
+        elif against is not None:  # about sample k + 1, added once that one is recorded
+            self._deferred = (k, int(pref))
         elif pref == -1:  # the person decides; labels do not override the preference
             self._strict.append((k, self._best()))
             self._ibest = k
@@ -374,6 +395,15 @@ class CGLISp:
             self._strict.append((self._best(), k))
         else:
             self._equal.append((k, self._best()))
+        if self._deferred is not None and self._deferred[0] == k - 1 and against is None:
+            j, p = self._deferred  # sample j against this one: +1 this one preferred
+            if p == 1:
+                self._strict.append((k, j))
+            elif p == -1:
+                self._strict.append((j, k))
+            else:
+                self._equal.append((j, k))
+            self._deferred = None
         x = np.array(x, dtype=float)
         self._x.append(x)
         self._s.append(self.box.to_unit(x))

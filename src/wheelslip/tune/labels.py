@@ -72,3 +72,36 @@ def check_labels(labels: Any, where: str) -> tuple[bool, bool]:
         raise TunerError(f"{where}: expected (feasible, satisfactory) as two booleans, received "
                          f"{labels!r}")
     return bool(labels[0]), bool(labels[1])
+
+
+#: A three-run question's answer (``--candidates 3``): which run is best, 0 A (the best so far),
+#: 1 B, 2 C, or None when none stands out (about the same).
+PICK_WORDS = {
+    "a": 0, "a best": 0, "b": 1, "b best": 1, "c": 2, "c best": 2,
+    "s": None, "same": None, "about the same": None, "=": None,
+}
+PICK_TEXT = {0: "A best", 1: "B best", 2: "C best", None: "about the same"}
+
+
+def parse_pick(value: Any) -> int | None:
+    """The run picked as best of three, given as text (``'a'``, ``'C best'``, ``'same'``) or
+    as 0, 1, 2; None for "about the same"; anything else raises TunerError."""
+    if isinstance(value, str):
+        key = value.strip().lower()
+        if key in PICK_WORDS:
+            return PICK_WORDS[key]
+    elif isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_) and (
+            int(value) in (0, 1, 2)):
+        return int(value)
+    raise TunerError(f"preference: expected the best of three, 'A', 'B', 'C' or 'about the "
+                     f"same' (a / b / c / s), received {value!r}")
+
+
+def pick_rows(pick: int | None) -> tuple[tuple[int, bool], tuple[int, bool]]:
+    """The pairwise rows of a best-of-three answer: ``(pref, against_next)`` of B and of C.
+
+    Each is the optimiser's code about the sample and the one it is compared with: the best
+    when it is told, or, for B with ``against_next``, C (picked: C beats A and B).
+    """
+    return {0: ((1, False), (1, False)), 1: ((-1, False), (1, False)),
+            2: ((1, True), (-1, False)), None: ((0, False), (0, False))}[pick]

@@ -15,7 +15,7 @@ from typing import Any
 
 from wheelslip.errors import TunerError
 from wheelslip.tune.evaluate import Evaluation
-from wheelslip.tune.labels import check_labels, parse_preference
+from wheelslip.tune.labels import PICK_TEXT, check_labels, parse_pick, parse_preference
 from wheelslip.tune.pool import Evaluator
 
 
@@ -27,8 +27,8 @@ def default_labels(ev: Evaluation) -> tuple[bool, bool]:
 
 def _speculate(opt: Any, rows: list[tuple[int | None, bool, bool]]):
     """Worker: tell ``opt`` the hypothetical answers ``rows`` and compute its next question."""
-    for pref, feasible, satisfactory in rows:
-        opt.tell(pref, feasible=feasible, satisfactory=satisfactory)
+    for pref, feasible, satisfactory, against_next in rows:
+        opt.tell(pref, feasible=feasible, satisfactory=satisfactory, against_next=against_next)
     if not opt.done:
         opt.ask_question()
     return opt
@@ -40,7 +40,7 @@ class TuningLoop:
     While comparison ``k`` is shown, the loop simulates both its candidates, then for each of the
     three possible preferences (with the proposed labels of the candidates) computes the
     optimiser's next candidate in a worker and simulates it (a three-run question: for each of
-    the nine pairs of preferences, two candidates). When the person's answer matches
+    the four answers A, B, C best or about the same, two candidates). When the person's answer matches
     a speculation, the answer is committed and the already advanced optimiser is adopted (its
     history is checked against the committed answers), so the next pair is shown at once.
     Otherwise the next candidate is computed after the commit.
@@ -98,16 +98,16 @@ class TuningLoop:
     # ---------------------------------------------------------------- answers
     def answer(self, pref: Any, b_labels: tuple[bool, bool] | None = None,
                a_labels: tuple[bool, bool] | None = None, source: str = "person",
-               k: int | None = None, c_pref: Any = None,
-               c_labels: tuple[bool, bool] | None = None) -> None:
+               k: int | None = None, c_labels: tuple[bool, bool] | None = None) -> None:
         """Commit the answer about the current comparison and move to the next.
 
         ``pref`` is parsed by :func:`~wheelslip.tune.labels.parse_preference`; labels are
         ``(feasible, satisfactory)`` and default to :func:`default_labels` of the evaluation;
         ``k``, when given, must be the number of the current comparison (a stale or repeated
-        answer is refused). A three-run question also takes ``c_pref`` (the better of A and B
-        against C, C better is ``"B"``/-1) and ``c_labels``. Invalid input raises
-        :class:`~wheelslip.errors.TunerError` and stores nothing.
+        answer is refused). In a three-run question ``pref`` is the best of three
+        (:func:`~wheelslip.tune.labels.parse_pick`: ``"A"``, ``"B"``, ``"C"``, ``"same"``) and
+        ``c_labels`` C's labels. Invalid input raises :class:`~wheelslip.errors.TunerError` and
+        stores nothing.
         """
         t0 = time.perf_counter()
         with self._lock:
@@ -117,17 +117,13 @@ class TuningLoop:
             if k is not None and k != comp.k:
                 raise TunerError(f"answer: expected an answer to comparison {comp.k}, received "
                                  f"one for comparison {k} (answered already?)")
-            pref = parse_preference(pref)
+            pref = parse_preference(pref) if comp.c is None else PICK_TEXT[parse_pick(pref)]
             b_labels = None if b_labels is None else check_labels(b_labels, "b_labels")
             a_labels = None if a_labels is None else check_labels(a_labels, "a_labels")
-            if comp.c is None and (c_pref is not None or c_labels is not None):
-                raise TunerError("answer: c_pref and c_labels are for three-run questions "
+            if comp.c is None and c_labels is not None:
+                raise TunerError("answer: c_labels are for three-run questions "
                                  "(--candidates 3); this session shows two runs")
             if comp.c is not None:
-                if c_pref is None:
-                    raise TunerError("answer: a three-run question needs c_pref, the preference "
-                                     "between the better of A and B and C")
-                c_pref = parse_preference(c_pref)
                 c_labels = None if c_labels is None else check_labels(c_labels, "c_labels")
             runs = self.evaluations()
             ev_a, ev_b = runs[0], runs[1]
@@ -136,7 +132,7 @@ class TuningLoop:
                 a_labels = default_labels(ev_a)
             if comp.c is not None and c_labels is None:
                 c_labels = default_labels(runs[2])
-            key = self._key(comp, pref, b_labels, a_labels, c_pref, c_labels)
+            key = self._key(comp, pref, b_labels, a_labels, c_labels)
             fut = self._spec.pop(key, None)
             for other in self._spec.values():
                 other.cancel()
@@ -149,14 +145,14 @@ class TuningLoop:
                     adopted = None
             self.session.answer(pref, b_labels, a_labels, source=source,
                                 metrics=tuple(r.stored_metrics() for r in runs),
-                                advanced=adopted, c_pref=c_pref, c_labels=c_labels)
+                                advanced=adopted, c_labels=c_labels)
             self._prepare(t0)
 
     @staticmethod
-    def _key(comp, pref, b_labels, a_labels, c_pref=None, c_labels=None) -> tuple:
+    def _key(comp, pref, b_labels, a_labels, c_labels=None) -> tuple:
         a = tuple(map(bool, a_labels)) if comp.a_labels is None and a_labels is not None else None
-        c = None if comp.c is None else (int(c_pref), tuple(map(bool, c_labels)))
-        return (comp.k, int(pref), tuple(map(bool, b_labels)), a, c)
+        c = None if comp.c is None else tuple(map(bool, c_labels))
+        return (comp.k, pref, tuple(map(bool, b_labels)), a, c)
 
     def _prepare(self, t_answer: float | None) -> None:
         """Submit the current runs; once all are simulated, start the speculations."""
@@ -191,10 +187,9 @@ class TuningLoop:
             b_lab = default_labels(runs[1])
             a_lab = default_labels(runs[0]) if comp.a_labels is None else None
             c_lab = default_labels(runs[2]) if comp.c is not None else None
-            answers = [(p, None) for p in (-1, 1, 0)] if comp.c is None else [
-                (p, q) for p in (-1, 1, 0) for q in (-1, 1, 0)]
-            for pref, c_pref in answers:
-                rows = self.session.pending_rows(pref, b_lab, a_lab, c_pref, c_lab)
+            answers = (-1, 1, 0) if comp.c is None else tuple(PICK_TEXT.values())
+            for pref in answers:
+                rows = self.session.pending_rows(pref, b_lab, a_lab, c_lab)
                 opt = copy.deepcopy(self.session.optimizer)
                 try:
                     f = self.evaluator.call(_speculate, opt, rows)
@@ -203,7 +198,7 @@ class TuningLoop:
                 f.add_done_callback(
                     lambda f: self._tasks.put((self._simulate_speculation, (f,)))
                 )
-                self._spec[self._key(comp, pref, b_lab, a_lab, c_pref, c_lab)] = f
+                self._spec[self._key(comp, pref, b_lab, a_lab, c_lab)] = f
 
     def _simulate_speculation(self, f: Future) -> None:
         if f.cancelled() or f.exception() is not None:

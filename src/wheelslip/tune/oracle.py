@@ -125,6 +125,27 @@ class Oracle:
             return 0
         return -1 if sb < sa else 1
 
+    def pick(self, a: Evaluation, b: Evaluation, c: Evaluation) -> str:
+        """The best of three runs, as a person picks it: ``"A"`` (the best so far), ``"B"``,
+        ``"C"``, or ``"same"`` when every run is within ``tie`` of the others' scores.
+
+        Feasible runs beat infeasible ones. A (the best so far) is kept when no other run is
+        better by more than ``tie``, as :meth:`prefer` keeps it; between B and C the lower
+        score wins.
+        """
+        runs = {"A": a, "B": b, "C": c}
+        pool = {k: r for k, r in runs.items() if self.feasible(r)} or runs
+        scores = {k: self.score(r) for k, r in pool.items()}
+        finite = {k: v for k, v in scores.items() if math.isfinite(v)}
+        if not finite:
+            return "same"
+        low = min(finite.values())
+        if len(finite) == 3 and max(finite.values()) - low <= self.tie:
+            return "same"
+        if "A" in finite and finite["A"] <= low + self.tie:
+            return "A"
+        return min(finite, key=lambda k: (finite[k], k))
+
 
 #: Named oracles. ``engineer``: the paper's criteria with tracking error and damping weighted
 #: most; ``tracker``: tracking error first (a more aggressive taste).
@@ -165,12 +186,12 @@ def run_oracle(session, oracle: Oracle | str, evaluator: Evaluator | None = None
         while (comp := session.current()) is not None:
             runs = [ev.result(x) for x in comp.xs]
             a, b = runs[0], runs[1]
-            pref = oracle.prefer(a, b)
             three = {}
-            if comp.c is not None:  # C against the better of A and B
-                c = runs[2]
-                three = dict(c_pref=oracle.prefer(b if pref == -1 else a, c),
-                             c_labels=oracle.labels(c))
+            if comp.c is None:
+                pref: int | str = oracle.prefer(a, b)
+            else:  # the best of three
+                pref = oracle.pick(a, b, runs[2])
+                three = dict(c_labels=oracle.labels(runs[2]))
             metrics = tuple({**r.stored_metrics(), "score": _finite(oracle.score(r))}
                             for r in runs)
             session.answer(pref, oracle.labels(b), oracle.labels(a) if comp.a_labels is None

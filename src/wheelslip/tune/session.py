@@ -14,9 +14,10 @@ session created with other bounds, variable types, scenario or seed is refused w
 Comparisons (questions) are numbered from 1. Comparison 1 shows samples 0 and 1 (both are
 labelled); comparison ``k > 1`` shows the current best (A) against the new sample ``k`` (B). A
 session of ``iterations`` comparisons shows ``iterations + 1`` samples. With ``candidates=3`` a
-question shows the best (A) and two new samples (B, C; question 1 shows samples 0, 1, 2) and
-takes two answers: A against B, and C against the better of A and B; each is stored as an
-ordinary row (``2 * iterations + 1`` samples).
+question shows the best (A) and two new samples (B, C; question 1 shows samples 0, 1, 2); the
+person picks the best of the three (or "about the same"), stored as two ordinary rows
+(:func:`~wheelslip.tune.labels.pick_rows`: B against A, or against C when C is picked, and C
+against the best after B; ``2 * iterations + 1`` samples).
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from wheelslip import __version__
 from wheelslip.errors import SessionError, TunerError
 from wheelslip.tune import store
 from wheelslip.tune.cglisp import Answer, CGLISp
-from wheelslip.tune.labels import check_labels, parse_preference
+from wheelslip.tune.labels import check_labels, parse_pick, parse_preference, pick_rows
 from wheelslip.tune.session_spec import CHECKED_FIELDS, Comparison, SessionSpec
 
 __all__ = ["Comparison", "SessionSpec", "TuningSession", "open_session"]
@@ -220,30 +221,32 @@ class TuningSession:
                                                n + 1 if three else None)
             return self._current
 
-    def pending_rows(self, pref: int, b_labels: tuple[bool, bool],
-                     a_labels: tuple[bool, bool] | None = None, c_pref: int | None = None,
+    def pending_rows(self, pref: Any, b_labels: tuple[bool, bool],
+                     a_labels: tuple[bool, bool] | None = None,
                      c_labels: tuple[bool, bool] | None = None) -> list[tuple]:
-        """The (pref, feasible, satisfactory) triples the optimiser is told for this answer."""
+        """The (pref, feasible, satisfactory, against_next) rows the optimiser is told for this
+        answer (``pref`` as :meth:`answer` takes it)."""
         comp = self.current()
         if comp is None:
             return []
-        rows = [] if comp.a_labels is not None else [(None, *(a_labels or (True, True)))]
-        rows.append((pref, *b_labels))
-        if comp.c is not None:
-            rows.append((c_pref, *(c_labels or (True, True))))
-        return rows
+        rows = [] if comp.a_labels is not None else [(None, *(a_labels or (True, True)), False)]
+        if comp.c is None:
+            return rows + [(parse_preference(pref), *b_labels, False)]
+        (pb, nb), (pc, _) = pick_rows(parse_pick(pref))
+        return rows + [(pb, *b_labels, nb), (pc, *(c_labels or (True, True)), False)]
 
     def answer(self, pref: Any, b_labels: tuple[bool, bool] = (True, True),
                a_labels: tuple[bool, bool] | None = None, *, source: str = "person",
                metrics: tuple[dict | None, ...] = (None, None),
-               advanced: CGLISp | None = None, c_pref: Any = None,
+               advanced: CGLISp | None = None,
                c_labels: tuple[bool, bool] | None = None) -> None:
         """Store the answer to the current comparison (committed), then advance the optimiser.
 
         Parameters
         ----------
-        pref : see :func:`parse_preference`
-            About A (the best) and B (the candidate).
+        pref : see :func:`parse_preference`; a three-run question: :func:`parse_pick`
+            About A (the best) and B (the candidate); with three runs, which of A, B, C is
+            best (``"A"``, ``"B"``, ``"C"`` or ``"same"``).
         b_labels, a_labels : (feasible, satisfactory)
             Labels of B, and of A for comparison 1 (default: feasible and satisfactory).
         source : str
@@ -253,28 +256,26 @@ class TuningSession:
         advanced : CGLISp, optional
             An optimiser already told this answer and asked (a prefetch speculation); adopted
             when its history equals the stored answers, otherwise ignored.
-        c_pref, c_labels
-            Three-run questions only (required there): the preference between the better of A
-            and B (``"A"``/+1 side) and C (``"B"``/-1 side: C better), and C's labels.
+        c_labels : (feasible, satisfactory)
+            Labels of C (three-run questions only; default feasible and satisfactory).
         """
         with self._lock:
             comp = self.current()
             if comp is None:
                 raise TunerError(f"answer: all {self.spec.iterations} comparisons of session "
                                  f"{self.path} are answered")
-            pref = parse_preference(pref)
-            b_labels = check_labels(b_labels, "b_labels")
-            a_labels = check_labels(a_labels if a_labels is not None else (True, True), "a_labels")
-            if comp.c is not None:
-                if c_pref is None:
-                    raise TunerError("answer: a three-run question needs c_pref, the preference "
-                                     "between the better of A and B and C")
-                c_pref = parse_preference(c_pref)
+            if comp.c is None:
+                pref, b_against = parse_preference(pref), comp.a_index
+                if c_labels is not None:
+                    raise TunerError("answer: c_labels are for three-run questions "
+                                     "(--candidates 3); this session shows two runs")
+            else:
+                (pref, next_b), (c_pref, _) = pick_rows(parse_pick(pref))
+                b_against = comp.c_index if next_b else comp.a_index
                 c_labels = check_labels(c_labels if c_labels is not None else (True, True),
                                         "c_labels")
-            elif c_pref is not None or c_labels is not None:
-                raise TunerError("answer: c_pref and c_labels are for three-run questions "
-                                 "(--candidates 3); this session shows two runs")
+            b_labels = check_labels(b_labels, "b_labels")
+            a_labels = check_labels(a_labels if a_labels is not None else (True, True), "a_labels")
             metrics = tuple(metrics) + (None,) * (3 - len(metrics))
             t = store.now()
             new: list[dict[str, Any]] = []
@@ -282,12 +283,13 @@ class TuningSession:
                 new.append(dict(sample=0, x=[float(v) for v in comp.a], best=None, pref=None,
                                 feasible=a_labels[0], satisfactory=a_labels[1], source=source,
                                 created_utc=t, metrics=metrics[0]))
-            new.append(dict(sample=comp.b_index, x=[float(v) for v in comp.b], best=comp.a_index,
+            new.append(dict(sample=comp.b_index, x=[float(v) for v in comp.b], best=b_against,
                             pref=pref, feasible=b_labels[0], satisfactory=b_labels[1],
                             source=source, created_utc=t, metrics=metrics[1]))
             if comp.c is not None:
                 new.append(dict(sample=comp.c_index, x=[float(v) for v in comp.c],
-                                best=comp.b_index if pref == -1 else comp.a_index, pref=c_pref,
+                                best=comp.b_index if pref == -1 and b_against == comp.a_index
+                                else comp.a_index, pref=c_pref,
                                 feasible=c_labels[0], satisfactory=c_labels[1], source=source,
                                 created_utc=t, metrics=metrics[2]))
             store.insert_answers(self._con, self.path, new)
@@ -299,7 +301,8 @@ class TuningSession:
             else:
                 for r in new:
                     self.optimizer.tell(r["pref"], feasible=r["feasible"],
-                                        satisfactory=r["satisfactory"])
+                                        satisfactory=r["satisfactory"],
+                                        against_next=r["best"] == r["sample"] + 1)
 
     def close(self) -> None:
         """Close the file (answers are already committed)."""

@@ -5,8 +5,8 @@ opened once with ``xdg-open`` (or ``open`` on macOS) when such a viewer exists, 
 reload it when it changes. The answers are asked at the prompt: ``a`` / ``b`` / ``s`` for the
 preference, then for each new candidate ``o`` (ok), ``n`` (stable but not acceptable) or ``u``
 (unstable); an empty answer keeps the proposal shown in brackets. A three-run question
-(``--candidates 3``) asks A against B, then C against the better of the two. Invalid answers are
-asked again. Ctrl-C or end of input stops with every answer given so far saved.
+(``--candidates 3``) asks for the best of A, B and C (``a`` / ``b`` / ``c`` / ``s``). Invalid
+answers are asked again. Ctrl-C or end of input stops with every answer given so far saved.
 """
 
 from __future__ import annotations
@@ -29,8 +29,9 @@ LABEL_WORDS = {
     "u": (False, False), "unstable": (False, False),
 }
 PREF_PROMPT = "Which is better?  [a] A   [b] B   [s] about the same   [q] quit: "
-#: Second question of a three-run question: C against the better of A and B (``w``).
-C_PROMPT = "And C against {w}?  [{wl}] {w}   [c] C   [s] about the same   [q] quit: "
+#: The question of a three-run question (``--candidates 3``).
+PICK_PROMPT = ("Which is best?  [a] A   [b] B   [c] C   [s] about the same (none stands out)   "
+               "[q] quit: ")
 
 
 def _shade_active(ax, t: np.ndarray, tr: dict) -> None:
@@ -185,18 +186,12 @@ def run_terminal(loop: TuningLoop, png: str | Path, *, ask: Callable[[str], str]
                 third = "  ".join(f"{n}={v:.6g}" for n, v in zip(s.spec.names, comp.c,
                                                                  strict=True))
                 say(f"  C {third}" + ("" if ev_c.finished else "  [diverged]"))
-            pref = _ask(PREF_PROMPT, prefs, ask, say)
+            pref = _ask(PREF_PROMPT if ev_c is None else PICK_PROMPT,
+                        prefs if ev_c is None else {**prefs, "c": "C"}, ask, say)
             if pref is None:
                 say(f"stopped; {s.n_answered} answers saved in {s.path}")
                 return False
-            c_pref = None
-            if ev_c is not None:
-                w = "B" if pref == "B" else "A"
-                c_pref = _ask(C_PROMPT.format(w=w, wl=w.lower()),
-                              {w.lower(): 1, "c": -1, "s": 0, "=": 0, "q": None}, ask, say)
-                if c_pref is None:
-                    say(f"stopped; {s.n_answered} answers saved in {s.path}")
-                    return False
+
             a_lab = None
             if comp.a_labels is None:
                 d = default_labels(ev_a)
@@ -210,8 +205,7 @@ def run_terminal(loop: TuningLoop, png: str | Path, *, ask: Callable[[str], str]
                 d = default_labels(ev_c)
                 c_lab = _ask(f"C: [o]k, [n]ot acceptable, [u]nstable? [{_labels_text(d)}] ",
                              LABEL_WORDS, ask, say, default=d)
-            loop.answer(pref, b_lab, a_lab, source="person", k=comp.k, c_pref=c_pref,
-                        c_labels=c_lab)
+            loop.answer(pref, b_lab, a_lab, source="person", k=comp.k, c_labels=c_lab)
     except (KeyboardInterrupt, EOFError):
         say(f"\nstopped; {s.n_answered} answers saved in {s.path}; run the same command to "
             f"resume")

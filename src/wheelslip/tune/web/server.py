@@ -15,8 +15,8 @@ API
 ``ready`` with metrics and traces; ``done`` at the end), best parameters, history, convergence.
 ``POST /api/answer``: ``{"k": 3, "pref": "A" | "B" | "same", "b": {"unstable": false,
 "acceptable": true}, "a": {...}}`` (``a`` only in comparison 1); a three-run question
-(``--candidates 3``, state ``"c"`` present) also takes ``"c_pref": "A" | "B" | "same"`` (the
-better of A and B against C: ``"B"`` means C better) and ``"c": {...}``. ``GET /api/export.csv``
+(``--candidates 3``, state ``"c"`` present) takes the best of three, ``"pref": "A" | "B" |
+"C" | "same"``, and C's labels ``"c": {...}``. ``GET /api/export.csv``
 and ``/api/export.json``: the session so far.
 """
 
@@ -379,7 +379,7 @@ class _Handler(BaseHTTPRequestHandler):
                 raise TunerError(f"k: expected the comparison number, received {k!r}")
             loop.answer(body.get("pref"), _labels_from(body.get("b"), "b"),
                         _labels_from(body.get("a"), "a"), source="person", k=k,
-                        c_pref=body.get("c_pref"), c_labels=_labels_from(body.get("c"), "c"))
+                        c_labels=_labels_from(body.get("c"), "c"))
         except SessionError as err:
             self._error(HTTPStatus.CONFLICT, str(err))
             return

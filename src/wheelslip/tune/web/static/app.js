@@ -6,7 +6,6 @@ const COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"
 let current = null;   // last state with status "ready"
 let busy = false;     // an answer is being sent or the next pair computed
 let pollTimer = null;
-let firstPref = null;  // a three-run question: the answer about A and B, until C is answered
 
 function $(id) { return document.getElementById(id); }
 
@@ -317,17 +316,18 @@ function drawSummary(s) {
 
 function setBusy(b) {
   busy = b;
-  for (const id of ["btn-a", "btn-b", "btn-same"]) $(id).disabled = b;
+  for (const id of ["btn-a", "btn-b", "btn-c", "btn-same"]) $(id).disabled = b;
 }
 
-// The answer buttons: A / same / B, or, in the second step of a three-run question, the better
-// of A and B against C (the API's c_pref: "A" that one better, "B" C better).
-function showStep() {
-  const second = firstPref !== null, w = firstPref === "B" ? "B" : "A";
-  $("btn-a").innerHTML = second ? `${w} better <kbd>${w.toLowerCase()}</kbd>` : "A better <kbd>a</kbd>";
-  $("btn-b").innerHTML = second ? "C better <kbd>c</kbd>" : "B better <kbd>b</kbd>";
-  $("question-c").hidden = !second;
-  $("question-c").textContent = second ? `A vs B: ${firstPref === "same" ? "about the same" : firstPref + " better"}; now ${w} vs C (Backspace: back)` : "";
+// The answer buttons: A better / about the same / B better, or, with three runs, the best of
+// A, B and C (the API's pref "A", "B", "C" or "same").
+function showButtons(three) {
+  const word = three ? "best" : "better";
+  $("btn-a").innerHTML = `A ${word} <kbd>a</kbd>`;
+  $("btn-b").innerHTML = `B ${word} <kbd>b</kbd>`;
+  $("btn-c").innerHTML = `C ${word} <kbd>c</kbd>`;
+  $("btn-c").hidden = !three;
+  $("btn-same").innerHTML = three ? "none stands out <kbd>s</kbd>" : "about the same <kbd>s</kbd>";
 }
 
 function render(s) {
@@ -354,8 +354,8 @@ function render(s) {
   }
   const fresh = !current || current.k !== s.k;
   current = s;
-  if (fresh) { view.zoom = null; firstPref = null; }
-  showStep();
+  if (fresh) view.zoom = null;
+  showButtons(!!s.c);
   $("status").textContent = "";
   $("role-a").textContent = s.best ? "current best" : "first sample (no best yet)";
   drawCandidate("a", s.a, s.key_metrics);
@@ -391,9 +391,9 @@ function labelsOf(which) {
 
 async function answer(pref) {
   if (busy || !current) return;
-  if (current.c && firstPref === null) { firstPref = pref; showStep(); return; }
-  const body = { k: current.k, pref: current.c ? firstPref : pref, b: labelsOf("b") };
-  if (current.c) { body.c_pref = pref; body.c = labelsOf("c"); }
+  if (pref === "C" && !current.c) return;
+  const body = { k: current.k, pref: pref, b: labelsOf("b") };
+  if (current.c) body.c = labelsOf("c");
   if (!current.a.labels || !current.a.labels.fixed) body.a = labelsOf("a");
   setBusy(true);
   document.body.dataset.ready = "";
@@ -430,12 +430,8 @@ document.addEventListener("keydown", (ev) => {
     $(`view-${v}`).checked = true; view.mode = v; drawPlots(); ev.preventDefault(); return;
   }
   if (k === "Escape") { view.zoom = null; drawPlots(); ev.preventDefault(); return; }
-  const second = current && current.c && firstPref !== null, w = firstPref === "B" ? "b" : "a";
-  if (second && k === w) answer("A");
-  else if (second && k === "c") answer("B");
-  else if (second && (k === "a" || k === "b")) return;
-  else if (k === "Backspace" && second) { firstPref = null; showStep(); }
-  else if (k === "a") answer("A");
+  if (k === "a") answer("A");
+  else if (k === "c" && current && current.c) answer("C");
   else if (k === "b") answer("B");
   else if (k === "s" || k === "=") answer("same");
   else if (k === "u") toggle("unstable-b");
