@@ -570,8 +570,8 @@ def tune(
     run(
         session, web=web, terminal=terminal, oracle=oracle, iterations=iterations, seed=seed,
         scenario=scenario, duration=duration, n_initial=n_initial, bounds=bounds, params=param,
-        config=config, candidates=candidates, host=host, port=port, workers=workers, open_browser=open_viewer,
-        say=typer.echo,
+        config=config, candidates=candidates, host=host, port=port, workers=workers,
+        open_browser=open_viewer, say=typer.echo,
     )
 
 

@@ -239,15 +239,16 @@ def test_terminal_asks_for_the_best_of_three(tmp_path):
     assert [r["best"] for r in rows] == [None, 2, 0, 2, 3]
     assert (rows[2]["feasible"], rows[2]["satisfactory"]) == (True, False)
     assert (rows[3]["feasible"], rows[4]["feasible"]) == (False, True)
-    assert prompts[0].startswith("Which is best?  [a] A   [b] B   [c] C") and prompts[1] == prompts[0]
+    assert prompts[0].startswith("Which is best?  [a] A   [b] B   [c] C")
+    assert prompts[1] == prompts[0]
     assert (tmp_path / "t.png").stat().st_size > 0
     s.close()
 
 
 def test_web_state_and_answer_of_a_three_run_question(tmp_path):
-    from .test_web import _post, _ready_state
-
     from wheelslip.tune.web.server import TuneServer
+
+    from .test_web import _post, _ready_state
 
     s = TuningSession.open(tmp_path / "w.sqlite", **THREE)
     with Evaluator(s.spec.eval_spec) as e:

@@ -387,7 +387,7 @@ class CGLISp:
         if k == 0:
             self._ibest = 0
         elif against is not None:  # about sample k + 1, added once that one is recorded
-            self._deferred = (k, int(pref))
+            self._deferred = (k, check_preference_code(pref))
         elif pref == -1:  # the person decides; labels do not override the preference
             self._strict.append((k, self._best()))
             self._ibest = k

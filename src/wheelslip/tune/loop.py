@@ -25,7 +25,7 @@ def default_labels(ev: Evaluation) -> tuple[bool, bool]:
     return ev.finished, ev.finished
 
 
-def _speculate(opt: Any, rows: list[tuple[int | None, bool, bool]]):
+def _speculate(opt: Any, rows: list[tuple[int | None, bool, bool, bool]]):
     """Worker: tell ``opt`` the hypothetical answers ``rows`` and compute its next question."""
     for pref, feasible, satisfactory, against_next in rows:
         opt.tell(pref, feasible=feasible, satisfactory=satisfactory, against_next=against_next)
@@ -40,9 +40,10 @@ class TuningLoop:
     While comparison ``k`` is shown, the loop simulates both its candidates, then for each of the
     three possible preferences (with the proposed labels of the candidates) computes the
     optimiser's next candidate in a worker and simulates it (a three-run question: for each of
-    the four answers A, B, C best or about the same, two candidates). When the person's answer matches
-    a speculation, the answer is committed and the already advanced optimiser is adopted (its
-    history is checked against the committed answers), so the next pair is shown at once.
+    the four answers A, B, C best or about the same, two candidates). When the person's answer
+    matches a speculation, the answer is committed and the already advanced optimiser is
+    adopted (its history is checked against the committed answers), so the next pair is shown
+    at once.
     Otherwise the next candidate is computed after the commit.
 
     Parameters

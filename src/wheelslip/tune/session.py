@@ -264,16 +264,17 @@ class TuningSession:
             if comp is None:
                 raise TunerError(f"answer: all {self.spec.iterations} comparisons of session "
                                  f"{self.path} are answered")
+            c_pref, c_lab = None, (True, True)
             if comp.c is None:
-                pref, b_against = parse_preference(pref), comp.a_index
+                code, b_against = parse_preference(pref), comp.a_index
                 if c_labels is not None:
                     raise TunerError("answer: c_labels are for three-run questions "
                                      "(--candidates 3); this session shows two runs")
             else:
-                (pref, next_b), (c_pref, _) = pick_rows(parse_pick(pref))
-                b_against = comp.c_index if next_b else comp.a_index
-                c_labels = check_labels(c_labels if c_labels is not None else (True, True),
-                                        "c_labels")
+                (code, next_b), (c_pref, _) = pick_rows(parse_pick(pref))
+                b_against = comp.c_index if next_b and comp.c_index is not None else comp.a_index
+                c_lab = check_labels(c_labels if c_labels is not None else (True, True),
+                                     "c_labels")
             b_labels = check_labels(b_labels, "b_labels")
             a_labels = check_labels(a_labels if a_labels is not None else (True, True), "a_labels")
             metrics = tuple(metrics) + (None,) * (3 - len(metrics))
@@ -284,13 +285,13 @@ class TuningSession:
                                 feasible=a_labels[0], satisfactory=a_labels[1], source=source,
                                 created_utc=t, metrics=metrics[0]))
             new.append(dict(sample=comp.b_index, x=[float(v) for v in comp.b], best=b_against,
-                            pref=pref, feasible=b_labels[0], satisfactory=b_labels[1],
+                            pref=code, feasible=b_labels[0], satisfactory=b_labels[1],
                             source=source, created_utc=t, metrics=metrics[1]))
             if comp.c is not None:
                 new.append(dict(sample=comp.c_index, x=[float(v) for v in comp.c],
-                                best=comp.b_index if pref == -1 and b_against == comp.a_index
+                                best=comp.b_index if code == -1 and b_against == comp.a_index
                                 else comp.a_index, pref=c_pref,
-                                feasible=c_labels[0], satisfactory=c_labels[1], source=source,
+                                feasible=c_lab[0], satisfactory=c_lab[1], source=source,
                                 created_utc=t, metrics=metrics[2]))
             store.insert_answers(self._con, self.path, new)
             self._rows.extend(new)
