@@ -80,14 +80,21 @@ def main() -> None:
     ap.add_argument("--baseline", type=Path, default=Path("time_halved_default.json"))
     ap.add_argument("--variant", action="append", default=[], help="SessionSpec option=value")
     ap.add_argument("--out", type=Path, default=Path("time_halved.json"))
+    ap.add_argument("--second-exploration", type=float, default=None,
+                    help="CGLISp.second_exploration for the variant (three-run questions)")
     a = ap.parse_args()
+    if a.second_exploration is not None:
+        from wheelslip.tune.cglisp import CGLISp
+
+        CGLISp.second_exploration = a.second_exploration
     tie = get_oracle("engineer").tie
     base = baseline(a.baseline, a.seeds, a.duration)
     if not a.variant:
         return
     variant = {k: int(v) for k, v in (x.split("=") for x in a.variant)}
     out = {"params": PARAMS, "scenarios": SCENARIOS, "duration": a.duration, "variant": variant,
-           "baseline": str(a.baseline), "tie": tie, "seeds": []}
+           "baseline": str(a.baseline), "tie": tie, "seeds": [],
+           "second_exploration": a.second_exploration}
     for b in base:
         t0 = time.perf_counter()
         var = best_scores(b["seed"], a.duration, **variant)

@@ -48,6 +48,7 @@ def test_oracle_tuning_then_resume_and_export(tmp_path):
         (["--scenario", "paper-tuning-manoeuvre", "--scenario", "paper-braking-mu-drop"],
          "created with extra_scenarios=(), requested extra_scenarios=(paper-braking-mu-drop)"),
         (["--param", "controller.esc.gain=10:300"], "created with parameters P, Q, N"),
+        (["--candidates", "3"], "created with candidates=2, requested candidates=3"),
     ],
 )
 def test_mismatched_resume_is_one_line_and_exit_2(tmp_path, extra, message):
@@ -112,3 +113,24 @@ def test_convergence_figure_has_one_axis_per_quantity_each_with_a_legend(tmp_pat
     for ax in fig.axes:
         assert ax.get_legend() is not None and ax.get_ylabel()
     assert "(pp)" in fig.axes[1].get_ylabel()
+
+
+def test_three_runs_per_question_from_the_command_line(tmp_path):
+    f = tmp_path / "three.sqlite"
+    r = _run("tune", "--oracle", "engineer", "--session", f, "--iterations", 2, "--candidates",
+             3, "--duration", 1, "--n-initial", 3)
+    assert r.exit_code == 0, r.output
+    assert sqlite3.connect(f).execute("SELECT count(*) FROM answers").fetchone()[0] == 5
+    r2 = _run("tune", "--session", f, "--candidates", 3)  # matching value: resumes (complete)
+    assert r2.exit_code == 0, r2.output
+    out = tmp_path / "export"
+    assert _run("tune-export", f, "--out", out).exit_code == 0
+    data = json.loads((out / "session.json").read_text())
+    assert data["comparisons_answered"] == 2
+    for bad, message in ((["--candidates", 4], "candidates: expected 2 or 3 runs per question"),
+                         (["--candidates", 3, "--n-initial", 2],
+                          "n_initial: expected at least candidates=3")):
+        g = tmp_path / "bad.sqlite"
+        r = _run("tune", "--oracle", "engineer", "--session", g, *bad)
+        assert r.exit_code == 2 and r.output.startswith("error: ") and message in r.output
+        assert not g.exists()

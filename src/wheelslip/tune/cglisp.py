@@ -98,6 +98,9 @@ class Answer:
 class CGLISp:
     """Preference-based optimiser with unknown constraints (C-GLISp), ask/tell interface.
 
+    ``second_exploration`` (class attribute) multiplies the exploration weight of a
+    three-run question's second sample.
+
     Parameters
     ----------
     lower, upper : array_like, shape (n,)
@@ -137,6 +140,8 @@ class CGLISp:
         the first sample against the best or, when the second is picked, against the second
         (``tell(..., against_next=True)``), and the second against the best after that.
     """
+
+    second_exploration: float = 1.0
 
     def __init__(
         self,
@@ -453,7 +458,8 @@ class CGLISp:
         d_best = np.delete(r2[ib], ib)
         best_density = 0.0 if np.any(d_best < TOL) else float(np.sum(1.0 / d_best))
         return Acquisition(
-            samples=S, beta=beta, eps=eps, dF=dF, delta_e=self.delta,
+            samples=S, beta=beta, eps=eps, dF=dF,
+            delta_e=self.delta * (self.second_exploration if len(pending) else 1.0),
             delta_g=adaptive_weight(r2, feas, self.delta),
             delta_s=adaptive_weight(r2, sat, self.delta / 2.0),
             feasible=feas, satisfactory=sat, scale=self.scale_delta,

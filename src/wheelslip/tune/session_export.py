@@ -22,7 +22,8 @@ CSV_COLUMNS = {"slip_rms_error": "slip_rms_error_frac",
 
 
 def history(s: TuningSession) -> list[dict[str, Any]]:
-    """One dict per comparison answered: k, A and B parameters, preference, labels, best."""
+    """One dict per row answered (a comparison; two per three-run question): k (the sample),
+    question, A (the sample it was compared with) and B parameters, preference, labels, best."""
     rows = s.rows
     out = []
     best_after = 0
@@ -32,7 +33,7 @@ def history(s: TuningSession) -> list[dict[str, Any]]:
         if r["pref"] == -1:
             best_after = k
         out.append({
-            "k": k, "a_sample": r["best"], "b_sample": k,
+            "k": k, "question": s.optimizer.question_of(k), "a_sample": r["best"], "b_sample": k,
             "a": dict(zip(s.spec.names, a["x"], strict=True)),
             "b": dict(zip(s.spec.names, r["x"], strict=True)),
             "answer": PREFERENCE_TEXT[r["pref"]],
@@ -54,7 +55,7 @@ def table(s: TuningSession) -> list[dict[str, Any]]:
         if k == 0 or r["pref"] == -1:
             best = k
         m = r["metrics"] or {}
-        row = {"sample": k, "comparison": k if k else None}
+        row = {"sample": k, "comparison": s.optimizer.question_of(k) if k else None}
         row.update(dict(zip(s.spec.names, r["x"], strict=True)))
         row.update({
             "compared_with": r["best"],

@@ -308,7 +308,7 @@ function drawSummary(s) {
   $("session").textContent = `${s.session} · ${(s.scenarios || [s.scenario]).join(" + ")}`;
   $("best").textContent = s.best ? `${paramText(s.best.params)} (sample ${s.best.sample})` : "none yet";
   const rows = s.history.slice().reverse().map((h) =>
-    `<tr><td>${h.k}</td><td>${paramText(h.a)}</td><td>${paramText(h.b)}</td><td>${h.answer}</td>` +
+    `<tr><td>${h.question || h.k}</td><td>${paramText(h.a)}</td><td>${paramText(h.b)}</td><td>${h.answer}</td>` +
     `<td>${h.b_feasible ? (h.b_satisfactory ? "ok" : "not acceptable") : "unstable"}</td></tr>`);
   document.querySelector("#history tbody").innerHTML = rows.join("");
   drawConvergence(s);
