@@ -29,6 +29,7 @@ import numpy as np
 
 from wheelslip.errors import TunerError
 from wheelslip.tune.cglisp import CGLISp
+from wheelslip.tune.labels import pick_rows
 
 COMPARE_TOL = 1e-4  #: objective difference under which the comparator answers 0
 SUCCESS_REL = 0.05  #: a run succeeds when its final best is within 5 % of the optimum
@@ -151,7 +152,10 @@ def run_problem(
     infeasible: str = "violation",
     **options,
 ) -> CGLISp:
-    """One C-GLISp run on a benchmark with the synthetic comparator; returns the optimiser."""
+    """One C-GLISp run on a benchmark with the synthetic comparator; returns the optimiser.
+
+    With ``candidates=3`` (in ``options``) each question's two samples are judged together, the
+    best of three (:func:`pick_of_three`), as a person answers a three-run question."""
     p = get_problem(problem) if isinstance(problem, str) else problem
     if infeasible not in ("violation", "objective"):
         raise TunerError(
@@ -159,10 +163,31 @@ def run_problem(
         )
     opt = CGLISp(p.lower, p.upper, n_initial=n_initial, max_evals=max_evals, seed=seed, **options)
     while not opt.done:
-        x, best = opt.ask()
-        pref = None if best is None else compare(p, x, best, infeasible)
-        opt.tell(pref, feasible=p.feasible(x), satisfactory=p.satisfactory(x))
+        xs, best = opt.ask_question()
+        if best is None or len(xs) == 1:  # sample 0, or a budget ending inside a question
+            pref = None if best is None else compare(p, xs[0], best, infeasible)
+            opt.tell(pref, feasible=p.feasible(xs[0]), satisfactory=p.satisfactory(xs[0]))
+            continue
+        (pb, nb), (pc, _) = pick_rows(pick_of_three(p, best, xs[0], xs[1], infeasible))
+        opt.tell(pb, feasible=p.feasible(xs[0]), satisfactory=p.satisfactory(xs[0]),
+                 against_next=nb)
+        opt.tell(pc, feasible=p.feasible(xs[1]), satisfactory=p.satisfactory(xs[1]))
     return opt
+
+
+def pick_of_three(problem: Problem, a: np.ndarray, b: np.ndarray, c: np.ndarray,
+                  infeasible: str = "violation") -> int | None:
+    """Synthetic best of three (``candidates=3``) by :func:`compare`: 0 ``a`` (the best so
+    far, kept unless another is strictly better), 1 ``b``, 2 ``c``; None when all three
+    compare equal."""
+    pick, cur = 0, a
+    for i, x in ((1, b), (2, c)):
+        if compare(problem, x, cur, infeasible) == -1:
+            pick, cur = i, x
+    if pick == 0 and compare(problem, b, a, infeasible) == 0 and compare(
+            problem, c, a, infeasible) == 0:
+        return None
+    return pick
 
 
 def run_benchmark(
