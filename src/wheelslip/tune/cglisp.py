@@ -98,6 +98,9 @@ class Answer:
 class CGLISp:
     """Preference-based optimiser with unknown constraints (C-GLISp), ask/tell interface.
 
+    ``second_exploration`` (class attribute) multiplies the exploration weight of a
+    three-run question's second sample.
+
     Parameters
     ----------
     lower, upper : array_like, shape (n,)
@@ -128,7 +131,17 @@ class CGLISp:
         Calibration grid; default ``logspace(-1, 1, 11, endpoint=False)[:-1]`` (reference).
     scale_delta : bool, optional
         C-GLISp's progress-scaled exploration term; default on when ``max_evals > 30``.
+    candidates : {2, 3}
+        Runs shown per question: the best and ``candidates - 1`` new samples. With 3, the
+        samples after sample 0 come in pairs (1-2, 3-4, ...) proposed together before either is
+        answered: the first by the acquisition, the second by the acquisition with the first
+        added to the exploration term as a pending sample (:meth:`ask_question`). The person
+        picks the best of the three; that is told as two pairwise rows (``labels.pick_rows``):
+        the first sample against the best or, when the second is picked, against the second
+        (``tell(..., against_next=True)``), and the second against the best after that.
     """
+
+    second_exploration: float = 1.0
 
     def __init__(
         self,
@@ -147,13 +160,14 @@ class CGLISp:
         calibrate: bool = True,
         thetas: Sequence[float] | None = None,
         scale_delta: bool | None = None,
+        candidates: int = 2,
     ) -> None:
         integer, log = tuple(integer), tuple(log)
         self._config = dict(
             lower=lower, upper=upper, integer=integer, log=log, n_initial=n_initial,
             max_evals=max_evals, seed=seed, delta=delta, sepvalue=sepvalue,
             eps_delta_f=eps_delta_f, rbf_epsilon=rbf_epsilon, calibrate=calibrate,
-            thetas=thetas, scale_delta=scale_delta,
+            thetas=thetas, scale_delta=scale_delta, candidates=candidates,
         )
         self.box = Box(lower, upper, integer, log)
         for name, v, lo in (("n_initial", n_initial, 2), ("seed", seed, 0)):
@@ -171,6 +185,14 @@ class CGLISp:
                           ("rbf_epsilon", rbf_epsilon)):
             if not (np.isfinite(val) and val > 0):
                 raise TunerError(f"{name}: expected a positive number, received {val!r}")
+        if isinstance(candidates, bool) or candidates not in (2, 3):
+            raise TunerError(f"candidates: expected 2 or 3 runs per question, received "
+                             f"{candidates!r}")
+        if n_initial < candidates:
+            raise TunerError(f"n_initial: expected at least candidates={candidates} samples (the "
+                             f"first question shows initial-design points only), received "
+                             f"{n_initial}")
+        self.candidates = int(candidates)
         self.n_initial = int(n_initial)
         self.max_evals = int(max_evals)
         self.seed = int(seed)
@@ -201,8 +223,10 @@ class CGLISp:
         self._strict: list[tuple[int, int]] = []  # (preferred, other)
         self._equal: list[tuple[int, int]] = []
         self._ibest: int | None = None
+        self._deferred: tuple[int, int] | None = None  # (sample, pref) against the next one
         self._itheta = int(np.argmin(np.abs(self.thetas - 1.0)))
-        self._pending: np.ndarray | None = None  # next candidate (scaled), computed lazily
+        # the not yet told samples of the current question (scaled), computed lazily
+        self._pending: list[np.ndarray] = []
         self.history: list[Answer] = []
         #: per active sample: seconds spent in calibration, surrogate fit and acquisition
         self.timings: list[dict[str, float]] = []
@@ -245,7 +269,21 @@ class CGLISp:
             )
         return self.box.from_unit(self._candidate()), self.best
 
-    def tell(self, pref: int | None, feasible: bool = True, satisfactory: bool = True) -> None:
+    def ask_question(self) -> tuple[list[np.ndarray], np.ndarray | None]:
+        """The samples of the current question not yet told (user units), and the best.
+
+        With ``candidates=2`` one sample; with 3, two (one after the first is told). Tell them
+        in this order: the first against the best, the next against the best after that.
+        """
+        self.ask()
+        return [self.box.from_unit(s) for s in self._pending], self.best
+
+    def question_of(self, sample: int) -> int:
+        """Question (1-based) in which ``sample`` is shown; sample 0 belongs to question 1."""
+        return max(1, (sample - 1) // (self.candidates - 1) + 1)
+
+    def tell(self, pref: int | None, feasible: bool = True, satisfactory: bool = True, *,
+             against_next: bool = False) -> None:
         """Record the answer about the candidate returned by :meth:`ask`.
 
         Parameters
@@ -255,6 +293,9 @@ class CGLISp:
             (may be None) for the first sample.
         feasible, satisfactory : bool
             Labels of the candidate (e.g. stable; acceptable).
+        against_next : bool
+            ``pref`` compares the candidate with the next sample of its three-run question
+            (told next) instead of the best (``candidates=3``, first sample of a question).
         """
         if self.done:
             raise TunerError(f"tell: budget max_evals={self.max_evals} used up; answer not stored")
@@ -262,8 +303,16 @@ class CGLISp:
             pref = check_preference_code(pref)
         feasible = check_flag(feasible, "feasible")
         satisfactory = check_flag(satisfactory, "satisfactory")
+        if against_next and not self._pairs_with_next(len(self._x)):
+            raise TunerError(f"tell: against_next is for the first new sample of a three-run "
+                             f"question; sample {len(self._x)} is not one")
         x = self.box.from_unit(self._candidate())
-        self._record(x, pref if self._x else None, feasible, satisfactory)
+        self._record(x, pref if self._x else None, feasible, satisfactory,
+                     len(self._x) + 1 if against_next else None)
+
+    def _pairs_with_next(self, k: int) -> bool:
+        """True when sample ``k`` and ``k + 1`` are the two new samples of one question."""
+        return self.candidates == 3 and k >= 1 and (k - 1) % 2 == 0 and k + 1 < self.max_evals
 
     def replay(self, answers: Iterable[Answer | Mapping[str, Any]], *, verify: bool = False):
         """Rebuild the state from stored answers (e.g. after a crash); returns ``self``.
@@ -298,28 +347,52 @@ class CGLISp:
                     f"{where}.x: expected a point inside the bounds with integral integer "
                     f"variables, received {x.tolist()}"
                 )
+            against = None
             if k > 0:
-                if a.best != new._ibest:
+                if a.best == k + 1 and new._pairs_with_next(k):
+                    against = k + 1  # compared with the other new sample of its question
+                elif a.best != new._ibest:
                     raise TunerError(f"{where}.best: expected {new._ibest}, received {a.best}")
                 if a.pref is None:
                     raise TunerError(f"{where}.pref: expected -1, 0 or +1, received None")
-            new._record(x, a.pref if k > 0 else None, a.feasible, a.satisfactory)
+            new._record(x, a.pref if k > 0 else None, a.feasible, a.satisfactory, against)
         self.__dict__.update(new.__dict__)
         return self
 
     # ------------------------------------------------------------------ internals
     def _candidate(self) -> np.ndarray:
         """Scaled candidate for the next sample (cached until the next answer)."""
-        if self._pending is None:
-            k = len(self._x)
-            self._pending = self._design[k] if k < self.n_initial else self._acquire()
-        return self._pending
+        if not self._pending:
+            self._pending = self._question_samples()
+        return self._pending[0]
 
-    def _record(self, x: np.ndarray, pref: int | None, feasible: bool, sat: bool) -> None:
+    def _question_samples(self) -> list[np.ndarray]:
+        """Scaled samples of the current question from sample ``len(self._x)`` on.
+
+        A question's samples are all proposed from the state before its first answer; when
+        the state already holds part of the question (a replay that stopped inside it), that
+        state is rebuilt from the history.
+        """
         k = len(self._x)
-        best_before = self._ibest
+        step = self.candidates - 1
+        start = 0 if k == 0 else k - (k - 1) % step
+        if start < k:
+            before = CGLISp(**self._config).replay(self.history[:start])
+            return before._question_samples()[k - start:]
+        end = min(1 if k == 0 else start + step, self.max_evals)
+        out: list[np.ndarray] = []
+        for j in range(start, end):
+            out.append(self._design[j] if j < self.n_initial else self._acquire(out))
+        return out
+
+    def _record(self, x: np.ndarray, pref: int | None, feasible: bool, sat: bool,
+                against: int | None = None) -> None:
+        k = len(self._x)
+        best_before = self._ibest if against is None else against
         if k == 0:
             self._ibest = 0
+        elif against is not None:  # about sample k + 1, added once that one is recorded
+            self._deferred = (k, check_preference_code(pref))
         elif pref == -1:  # the person decides; labels do not override the preference
             self._strict.append((k, self._best()))
             self._ibest = k
@@ -327,13 +400,25 @@ class CGLISp:
             self._strict.append((self._best(), k))
         else:
             self._equal.append((k, self._best()))
+        if self._deferred is not None and self._deferred[0] == k - 1 and against is None:
+            j, p = self._deferred  # sample j against this one: +1 this one preferred
+            if p == 1:
+                self._strict.append((k, j))
+            elif p == -1:
+                self._strict.append((j, k))
+            else:
+                self._equal.append((j, k))
+            self._deferred = None
         x = np.array(x, dtype=float)
         self._x.append(x)
         self._s.append(self.box.to_unit(x))
         self._feasible.append(feasible)
         self._satisfactory.append(sat)
         self.history.append(Answer(tuple(float(v) for v in x), best_before, pref, feasible, sat))
-        self._pending = None
+        if self._pending and np.array_equal(self.box.from_unit(self._pending[0]), x):
+            self._pending = self._pending[1:]
+        else:
+            self._pending = []
         n = len(self._x)
         t_cal = 0.0
         if self.calibrate and n in self.calibration_steps and n < self.max_evals:
@@ -356,8 +441,9 @@ class CGLISp:
     def _comparisons(self) -> Comparisons:
         return Comparisons.from_lists(self._strict, self._equal, self._best())
 
-    def surrogate(self) -> Acquisition:
-        """Acquisition (with its surrogate) built from the answers so far (scaled units)."""
+    def surrogate(self, pending: Sequence[np.ndarray] = ()) -> Acquisition:
+        """Acquisition (with its surrogate) built from the answers so far (scaled units);
+        ``pending`` samples (proposed, not answered) count in the exploration term only."""
         S = np.array(self._s)
         n = len(S)
         r2 = sq_distances(S, S)
@@ -372,22 +458,29 @@ class CGLISp:
         d_best = np.delete(r2[ib], ib)
         best_density = 0.0 if np.any(d_best < TOL) else float(np.sum(1.0 / d_best))
         return Acquisition(
-            samples=S, beta=beta, eps=eps, dF=dF, delta_e=self.delta,
+            samples=S, beta=beta, eps=eps, dF=dF,
+            delta_e=self.delta * (self.second_exploration if len(pending) else 1.0),
             delta_g=adaptive_weight(r2, feas, self.delta),
             delta_s=adaptive_weight(r2, sat, self.delta / 2.0),
             feasible=feas, satisfactory=sat, scale=self.scale_delta,
             progress=(n - 1) / self.max_evals, best_density=best_density,
+            pending=np.array(pending, dtype=float).reshape(len(pending), self.box.dim),
         )
 
-    def _acquire(self) -> np.ndarray:
+    def _acquire(self, pending: Sequence[np.ndarray] = ()) -> np.ndarray:
         t0 = time.perf_counter()
-        acq = self.surrogate()
+        acq = self.surrogate(pending)
         t1 = time.perf_counter()
-        rng = np.random.default_rng([self.seed, len(self._x)])
+        key = [self.seed, len(self._x)] + ([len(pending)] if pending else [])
+        rng = np.random.default_rng(key)
         s = minimize_acquisition(acq, self.box, rng)
         t2 = time.perf_counter()
         if self.timings and self.timings[-1]["n"] == len(self._x):
-            self.timings[-1].update(fit=t1 - t0, acquisition=t2 - t1)
+            t = self.timings[-1]
+            if pending:
+                t.update(fit=t["fit"] + t1 - t0, acquisition=t["acquisition"] + t2 - t1)
+            else:
+                t.update(fit=t1 - t0, acquisition=t2 - t1)
         return s
 
     def iteration_seconds(self) -> np.ndarray:
