@@ -146,7 +146,7 @@ def test_no_fastmath_flags_in_the_kernel():
     # reassociation would cancel the error-free transformations (two-sum terms) silently;
     # cos next to pi/2 exercises them (value 6.1e-17, needs the reduction's low parts)
     fns = [fm.atan_k, fm.sin_k, fm.cos_k, fm.tan, fm.exp_k, K._mf, K.combined_forces,
-           K.combined_forces_array, K.low_speed_forces, K.relaxation_lengths]
+           *K.ARRAY_LOOPS, K.low_speed_forces, K.relaxation_lengths]
     for f in fns:
         assert not f.targetoptions.get("fastmath"), f
         assert type(f._cache).__name__ != "NullCache", f  # cache=True

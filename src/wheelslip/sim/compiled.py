@@ -1,8 +1,9 @@
 """The whole closed loop in compiled code: driver, exported C controller, plant, sensors and
-recorder in one numba function, :func:`run_periods`. Python only sets the loop up (plant reset,
-the sensor noise drawn from the same seeded stream, the drivers' time tables, the C library) and
-wraps the recorded array; :func:`wheelslip.sim.runner.simulate` picks this loop or the Python
-reference loop, and the tests hold the two equal channel by channel.
+recorder in one numba function, ``run_periods`` (one per tire version, :func:`loop_for`). Python
+only sets the loop up (plant reset, the sensor noise drawn from the same seeded stream, the
+drivers' time tables, the C library) and wraps the recorded array;
+:func:`wheelslip.sim.runner.simulate` picks this loop or the Python reference loop, and the tests
+hold the two equal channel by channel.
 
 The controller is the exported C library (:mod:`.c_controller`), called through its
 ``wheelslip_ctrl_step`` function pointer (:func:`_call_step`), or the driver's request within the
@@ -108,97 +109,113 @@ def driver_step(kind, k, t, vx, tab, dpar, dst, d):
         d[2] = tab[2, k]
 
 
-@njit(cache=True)
-def run_periods(k0, k1, n, ts, x, par, dbuf, dpos, n_sub, dt, out,
-                sbuf, spos, dw, di, q, radius, noise, y,
-                dkind, tab, dpar, dst,
-                ckind, cfn, cps, cpi, cpo, cin, cin_idx, coutf, couti, cout_idx, cpar,
-                rec, diag_src, diag_idx, diag_const, vx_col, vx_diag, status):
-    """Periods ``k0 .. k1-1`` of the closed loop (period ``n`` is recorded, not integrated).
+def _loop_of(v6: bool):
+    """The compiled ``run_periods`` of tire version ``v6`` (a closure over the constant, so
+    that only the version in use compiles; numba caches the two apart)."""
 
-    Plant: ``x``, ``par``, motor delay ring ``dbuf``/``dpos``, ``n_sub`` RK4 steps of ``dt``,
-    outputs ``out`` (as :func:`wheelslip.vehicle.integrate.integrate`). Sensors: ring ``sbuf``/
-    ``spos``, delays ``dw``/``di``, quantisation ``q``, ``noise`` row ``k`` for the sample after
-    period ``k``, current sample ``y``. Driver: :func:`driver_step`. Controller: ``ckind`` C
-    (function ``cfn`` with struct addresses ``cps``/``cpi``/``cpo``; ``cin`` the inputs as
-    doubles at ``cin_idx``; outputs as doubles ``coutf`` / int32 ``couti`` at ``cout_idx`` =
-    torque, active, kappa_ref) or pass-through (torque limits ``cpar``). Recorder: row ``k`` of
-    ``rec``; diagnostic ``j`` from the C doubles (``diag_src`` 0), ints (1) or ``diag_const``
-    (2) at ``diag_idx``; ``vx_col`` >= 0: the ECU's ``vx_est`` column, overwritten by the
-    controller's own speed estimate, diagnostic ``vx_diag``.
-    Returns False on divergence with ``status`` = (period, state index)."""
-    n_out = out.shape[0]
-    nd = diag_src.shape[0]
-    u = np.empty(LY.NU)
-    p4 = D.tire_rows(par)
-    work = np.empty((5, LY.NX))
-    uu = np.empty(LY.NU)
-    raw = np.empty(N_RAW)
-    d = np.empty(3)
-    for k in range(k0, k1 + 1 if k1 == n else k1):
-        t = k * ts
-        vx_meas = front_axle_speed(radius, y[0], y[1])
-        driver_step(dkind, k, t, vx_meas, tab, dpar, dst, d)
-        if ckind == CTL_C:
-            for j in range(4):
-                cin[cin_idx[0] + j] = y[j]
-            cin[cin_idx[1]] = y[4]
-            cin[cin_idx[2]] = y[5]
-            cin[cin_idx[3]] = y[6]
-            cin[cin_idx[4]] = vx_meas
-            cin[cin_idx[5]] = d[0]
-            cin[cin_idx[6]] = d[1]
-            cin[cin_idx[7]] = d[2]
-            _call_step(cfn, cps, cpi, cpo)
-            torque = coutf[cout_idx[0]]
-            active = 1.0 if couti[cout_idx[1]] != 0 else 0.0
-            kref = coutf[cout_idx[2]]
-        else:  # PassThrough: supervisor.driver_torque
-            req = d[0]
-            if not math.isfinite(req):
-                torque = 0.0
-            else:
-                torque = cpar[0] if req < cpar[0] else (cpar[1] if req > cpar[1] else req)
-            active = 0.0
-            kref = 0.0
-        row = rec[k]
-        for j in range(n_out):
-            row[j] = out[j]
-        e = n_out
-        for j in range(N_RAW):
-            row[e + j] = y[j]
-        row[e + 7] = vx_meas
-        row[e + 8] = d[0]
-        row[e + 9] = d[1]
-        row[e + 10] = d[2]
-        row[e + 11] = torque
-        row[e + 12] = active
-        row[e + 13] = kref
-        e += N_ECU
-        for j in range(nd):
-            s = diag_src[j]
-            if s == 0:
-                row[e + j] = coutf[diag_idx[j]]
-            elif s == 1:
-                row[e + j] = couti[diag_idx[j]]
-            else:
-                row[e + j] = diag_const[j]
-        if vx_col >= 0:
-            row[vx_col] = row[e + vx_diag]
-        if k == n:
-            break
-        u[0] = torque
-        u[1] = d[1]
-        u[2] = d[2]
-        bad = IN.integrate_with(x, t, u, par, dbuf, dpos, n_sub, dt, out, p4, work, uu)
-        if bad >= 0:
-            status[0] = k
-            status[1] = bad
-            return False
-        for j in range(N_RAW):
-            raw[j] = out[RAW_INDEX[j]]
-        sample_into(sbuf, spos, dw, di, q, noise[k], raw, y)
-    return True
+    @njit(cache=True)
+    def run_periods(k0, k1, n, ts, x, par, dbuf, dpos, n_sub, dt, out,
+                    sbuf, spos, dw, di, q, radius, noise, y,
+                    dkind, tab, dpar, dst,
+                    ckind, cfn, cps, cpi, cpo, cin, cin_idx, coutf, couti, cout_idx, cpar,
+                    rec, diag_src, diag_idx, diag_const, vx_col, vx_diag, status):
+        """Periods ``k0 .. k1-1`` of the closed loop (period ``n`` is recorded, not integrated).
+
+        Plant: ``x``, ``par``, motor delay ring ``dbuf``/``dpos``, ``n_sub`` RK4 steps of ``dt``,
+        outputs ``out`` (as :func:`wheelslip.vehicle.integrate.integrate`, tire version ``v6``).
+        Sensors: ring ``sbuf``/``spos``, delays ``dw``/``di``, quantisation ``q``, ``noise`` row ``k`` for the sample after
+        period ``k``, current sample ``y``. Driver: :func:`driver_step`. Controller: ``ckind`` C
+        (function ``cfn`` with struct addresses ``cps``/``cpi``/``cpo``; ``cin`` the inputs as
+        doubles at ``cin_idx``; outputs as doubles ``coutf`` / int32 ``couti`` at ``cout_idx`` =
+        torque, active, kappa_ref) or pass-through (torque limits ``cpar``). Recorder: row ``k`` of
+        ``rec``; diagnostic ``j`` from the C doubles (``diag_src`` 0), ints (1) or ``diag_const``
+        (2) at ``diag_idx``; ``vx_col`` >= 0: the ECU's ``vx_est`` column, overwritten by the
+        controller's own speed estimate, diagnostic ``vx_diag``.
+        Returns False on divergence with ``status`` = (period, state index)."""
+        n_out = out.shape[0]
+        nd = diag_src.shape[0]
+        u = np.empty(LY.NU)
+        p4 = D.tire_rows(par)
+        work = np.empty((5, LY.NX))
+        uu = np.empty(LY.NU)
+        raw = np.empty(N_RAW)
+        d = np.empty(3)
+        for k in range(k0, k1 + 1 if k1 == n else k1):
+            t = k * ts
+            vx_meas = front_axle_speed(radius, y[0], y[1])
+            driver_step(dkind, k, t, vx_meas, tab, dpar, dst, d)
+            if ckind == CTL_C:
+                for j in range(4):
+                    cin[cin_idx[0] + j] = y[j]
+                cin[cin_idx[1]] = y[4]
+                cin[cin_idx[2]] = y[5]
+                cin[cin_idx[3]] = y[6]
+                cin[cin_idx[4]] = vx_meas
+                cin[cin_idx[5]] = d[0]
+                cin[cin_idx[6]] = d[1]
+                cin[cin_idx[7]] = d[2]
+                _call_step(cfn, cps, cpi, cpo)
+                torque = coutf[cout_idx[0]]
+                active = 1.0 if couti[cout_idx[1]] != 0 else 0.0
+                kref = coutf[cout_idx[2]]
+            else:  # PassThrough: supervisor.driver_torque
+                req = d[0]
+                if not math.isfinite(req):
+                    torque = 0.0
+                else:
+                    torque = cpar[0] if req < cpar[0] else (cpar[1] if req > cpar[1] else req)
+                active = 0.0
+                kref = 0.0
+            row = rec[k]
+            for j in range(n_out):
+                row[j] = out[j]
+            e = n_out
+            for j in range(N_RAW):
+                row[e + j] = y[j]
+            row[e + 7] = vx_meas
+            row[e + 8] = d[0]
+            row[e + 9] = d[1]
+            row[e + 10] = d[2]
+            row[e + 11] = torque
+            row[e + 12] = active
+            row[e + 13] = kref
+            e += N_ECU
+            for j in range(nd):
+                s = diag_src[j]
+                if s == 0:
+                    row[e + j] = coutf[diag_idx[j]]
+                elif s == 1:
+                    row[e + j] = couti[diag_idx[j]]
+                else:
+                    row[e + j] = diag_const[j]
+            if vx_col >= 0:
+                row[vx_col] = row[e + vx_diag]
+            if k == n:
+                break
+            u[0] = torque
+            u[1] = d[1]
+            u[2] = d[2]
+            bad = IN.integrate_v(x, t, u, par, dbuf, dpos, n_sub, dt, out, p4, work, uu,
+                                 v6)
+            if bad >= 0:
+                status[0] = k
+                status[1] = bad
+                return False
+            for j in range(N_RAW):
+                raw[j] = out[RAW_INDEX[j]]
+            sample_into(sbuf, spos, dw, di, q, noise[k], raw, y)
+        return True
+
+    return run_periods
+
+
+#: The compiled loops, indexed by :func:`wheelslip.vehicle.integrate.tire_version`.
+_LOOPS = (_loop_of(False), _loop_of(True))
+
+
+def loop_for(par: np.ndarray):
+    """The compiled ``run_periods`` for the tire version of the plant parameter vector ``par``."""
+    return _LOOPS[IN.tire_version(par)]
 
 
 @dataclass
@@ -253,7 +270,7 @@ def _view(address: int, struct: type, dtype: Any) -> np.ndarray:
 
 
 class ControllerSetup:
-    """The controller side of :func:`run_periods`: a C library's step function with this run's
+    """The controller side of ``run_periods``: a C library's step function with this run's
     own (initialised) structs, or pass-through. Raises KeyError if a diagnostic has no C field."""
 
     def __init__(self, diag_names: tuple[str, ...], *, c_ctrl: Any = None,
@@ -317,9 +334,10 @@ def run_loop(plant: Plant, drv: DriverTables, ctl: ControllerSetup, rec: np.ndar
     status = np.zeros(2, dtype=np.int64)
     every = n + 1 if progress is None else max(1, n // 100)
     k0 = 0
+    loop = loop_for(plant.par)
     while True:
         k1 = min(n, k0 + every)
-        ok = run_periods(
+        ok = loop(
             k0, k1, n, ts, plant.state, plant.par, plant.delay_buf, plant.delay_pos, plant.n_sub,
             plant.dt, plant.outputs,
             sens.buf, sens.pos, sens.delay_wheel, sens.delay_imu, sens.quantisation,

@@ -754,25 +754,32 @@ def effective_rolling_radius_v(p, fz, omega, v6):
     return r_om - (fz0 / cz) * (p[DREFF] * fm.atan(p[BREFF] * fzp / fz0) + p[FREFF] * fzp / fz0)
 
 
-@njit(**_JIT)
-def combined_forces_array(p, fz, kappa, alpha, gamma, vx, out_fx, out_fy):
-    """Loop of :func:`combined_forces` over equal-length 1-D arrays (single thread).
+def _array_loop_of(v6: bool):
+    """The compiled loop of :func:`combined_forces_array` for tire version ``v6`` (a closure over
+    the constant: only the version in use compiles, and numba caches the two apart)."""
 
-    The coefficients are read into a tuple (registers) before the loop: loads from ``p`` could
-    alias the output arrays, which would keep LLVM from hoisting and vectorising them."""
-    c = to_fixed_tuple(p, N_COEF)
-    if is_mf6(c):  # one loop per version: each is the straight-line code of its version
+    @njit(**_JIT)
+    def combined_forces_loop(p, fz, kappa, alpha, gamma, vx, out_fx, out_fy):
+        # the coefficients in a tuple (registers): loads from ``p`` could alias the outputs,
+        # which would keep LLVM from hoisting and vectorising them
+        c = to_fixed_tuple(p, N_COEF)
         for i in range(fz.shape[0]):
-            fx, fy = _combined_forces_v(c, fz[i], kappa[i], alpha[i], gamma[i], vx[i], False, True)
+            fx, fy = _combined_forces_v(c, fz[i], kappa[i], alpha[i], gamma[i], vx[i], False, v6)
             out_fx[i] = fx
             out_fy[i] = fy
-    else:
-        for i in range(fz.shape[0]):
-            fx, fy = _combined_forces_v(
-                c, fz[i], kappa[i], alpha[i], gamma[i], vx[i], False, False
-            )
-            out_fx[i] = fx
-            out_fy[i] = fy
+
+    return combined_forces_loop
+
+
+#: The compiled array loops, indexed by the version (False: MF 5.2, True: MF 6.x).
+ARRAY_LOOPS = (_array_loop_of(False), _array_loop_of(True))
+
+
+def combined_forces_array(p, fz, kappa, alpha, gamma, vx, out_fx, out_fy):
+    """Loop of :func:`combined_forces` over equal-length 1-D float64 arrays into ``out_fx``,
+    ``out_fy`` (single thread, vectorised): the compiled loop of the version of ``p``
+    (:data:`ARRAY_LOOPS`), the straight-line code of that version."""
+    ARRAY_LOOPS[bool(p[FITTYP] > MF6_FITTYP_MIN)](p, fz, kappa, alpha, gamma, vx, out_fx, out_fy)
 
 
 @njit(cache=True, error_model="numpy", parallel=True)

@@ -28,7 +28,7 @@ from ..tire.kernel import (
     is_mf6,
     low_speed_forces_v,
     rolling_resistance_moment_v,
-    slip_stiffnesses,
+    slip_stiffnesses_v,
     transient_slip_rates_v,
 )
 from .driveline import (
@@ -129,15 +129,15 @@ R_MIN = 1e-3
 
 # ---------------------------------------------------------------- building blocks
 @njit(cache=True)
-def deflection_ratios(p, fz, gamma, kappa_t, alpha_t):
+def deflection_ratios(p, fz, gamma, kappa_t, alpha_t, v6):
     """Relaxation-length factors ``clip((s_lim / |s|)^2, R_MIN, 1)`` per direction, with
     ``s_lim = D / |K|`` the slip at which the linear force ``K s`` reaches the peak ``D = mu Fz``
     (MF peak factor at this load, road-scaled). Squared so that releasing a saturated transient
     slip at standstill moves the contact by about the carcass deflection at the friction limit,
-    ``sigma s_lim``, and not more (see docs/vehicle.md)."""
+    ``sigma s_lim``, and not more (see docs/vehicle.md). ``v6``: the tire version (constant)."""
     if fz <= 0.0:
         return 1.0, 1.0
-    kx0, ky0 = slip_stiffnesses(p, fz, gamma)
+    kx0, ky0 = slip_stiffnesses_v(p, fz, gamma, v6)
     fz0 = p[FNOMIN] * p[LFZO]
     dfz = (fz - fz0) / fz0
     dxp = abs((p[PDX1] + p[PDX2] * dfz) * p[LMUX]) * fz
@@ -166,24 +166,22 @@ def rhs_into(t, x, u, par, p4, dx, out, want_out=True):
     """Right-hand side ``dx = f(t, x, u)`` written into ``dx``; with ``want_out`` ``out`` gets
     the outputs (:data:`CHANNELS`) at this state (the RK4 stages skip them; ``dx`` is the same
     either way). ``p4`` is a (4, N_COEF) scratch holding one tire coefficient row per wheel
-    (LMUX, LMUY set here to tire value x road mu)."""
-    _rhs(t, x, u, par, p4, dx, out, want_out, math.cos(u[2]), math.sin(u[2]))
+    (LMUX, LMUY set here to tire value x road mu). The tire version is read at run time here
+    (both versions compile, for tests and analysis); the integrator calls :func:`rhs_v`."""
+    cd = math.cos(u[2])
+    sd = math.sin(u[2])
+    if is_mf6(p4[0]):
+        rhs_v(t, x, u, par, p4, dx, out, True, want_out, cd, sd)
+    else:
+        rhs_v(t, x, u, par, p4, dx, out, False, want_out, cd, sd)
 
 
 @njit(cache=True)
-def _rhs(t, x, u, par, p4, dx, out, want_out, cd, sd):
-    """:func:`rhs_into` with the cosine and sine of the steering angle ``u[2]`` given (constant
-    over a period). The tire's Magic Formula version is read once here: the wheel loop runs the
-    tire kernel's straight-line code of that version (``*_v`` functions with a constant ``v6``)."""
-    if is_mf6(p4[0]):
-        _rhs_into_v(t, x, u, par, p4, dx, out, True, want_out, cd, sd)
-    else:
-        _rhs_into_v(t, x, u, par, p4, dx, out, False, want_out, cd, sd)
-
-
-@njit(cache=True, forceinline=True)
-def _rhs_into_v(t, x, u, par, p4, dx, out, v6, want_out, cd, sd):
-    """The right-hand side of tire version ``v6`` (a constant); ``want_out``: write ``out``."""
+def rhs_v(t, x, u, par, p4, dx, out, v6, want_out, cd, sd):
+    """:func:`rhs_into` of tire version ``v6``, a compile-time constant: the wheel loop runs the
+    tire kernel's straight-line code of that version (its ``*_v`` functions) and only that
+    version compiles. ``cd``, ``sd``: cosine and sine of the steering angle ``u[2]`` (constant
+    over a period); ``want_out`` (run time): write ``out``."""
     m = par[P_M]
     a = par[P_A]
     bb = par[P_B]
@@ -264,17 +262,17 @@ def _rhs_into_v(t, x, u, par, p4, dx, out, v6, want_out, cd, sd):
         # |vx| keeps the lateral force opposing the lateral slip when vx jitters around 0 at
         # standstill (the MF's sgn(vx) on alpha* is meant for steady reverse driving)
         avx = abs(vxw)
-        if left:
-            fx, fy = low_speed_forces_v(pw, fz, kt, at, gam, avx, vsx, vyw, v6)
-        else:  # right wheels carry the mirror image of the (left-side) tire
-            fx, fy = low_speed_forces_v(pw, fz, kt, -at, gam, avx, vsx, -vyw, v6)
-            fy = -fy
+        # right wheels carry the mirror image of the (left-side) tire: the lateral inputs and
+        # Fy times -1 (exact), so that the tire code has one call site and compiles once
+        mirror = 1.0 if left else -1.0
+        fx, fy = low_speed_forces_v(pw, fz, kt, mirror * at, gam, avx, vsx, mirror * vyw, v6)
+        fy = mirror * fy
         dk, da = transient_slip_rates_v(pw, fz, gam, kt, at, vsx, vyw, vxw, v6)
         if avx < V_NL:
             # low speed: relaxation length x secant/initial slip stiffness in the saturated range
             # (carcass deflection consistent with the force it carries), see docs/vehicle.md
             wv = avx / V_NL
-            rx, ry = deflection_ratios(pw, fz, gam, kt, at)
+            rx, ry = deflection_ratios(pw, fz, gam, kt, at, v6)
             dk /= wv + (1.0 - wv) * rx
             da /= wv + (1.0 - wv) * ry
         my = rolling_resistance_moment_v(pw, fz, fx, vxw, gam, v6)

@@ -1,5 +1,11 @@
 """The plant's fixed-step RK4 over the right-hand side of :mod:`.dynamics`, with the motor
-command's transport delay as a ring buffer; one call per controller period."""
+command's transport delay as a ring buffer; one call per controller period.
+
+The tire's Magic Formula version is a compile-time constant of the right-hand side (only the
+version in use compiles): :func:`integrate_v` takes it as a literal argument, for compiled
+callers that know it (the closed loop of :mod:`wheelslip.sim.compiled`), and
+:func:`integrator` gives Python callers the compiled entry point of a parameter vector's version.
+"""
 
 from __future__ import annotations
 
@@ -9,34 +15,28 @@ import numpy as np
 from numba import njit
 
 from .. import jit_cache
-from .dynamics import _rhs, tire_rows
+from ..tire.coefficients import FITTYP
+from ..tire.kernel import MF6_FITTYP_MIN
+from .dynamics import rhs_v, tire_rows
 from .layout import (
     NU,
     NX,
     OFF_BOUNDS,
+    OFF_TIRE,
 )
 
 jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
 
 
-@njit(cache=True)
-def integrate(x, t0, u, par, dbuf, dpos, n, dt, out):
-    """Advance ``x`` in place by ``n`` RK4 steps of ``dt`` from time ``t0``.
-
-    ``u`` = (motor torque command, brake pedal, steering), held for the ``n`` steps. The motor
-    command passes a transport delay of ``len(dbuf)`` steps (ring buffer ``dbuf``, position
-    ``dpos[0]``). ``out`` receives the outputs at the final state. Returns the index of the first
-    state that is non-finite or outside its bound, or -1.
-    """
-    return integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, tire_rows(par),
-                          np.empty((5, NX)), np.empty(NU))
+def tire_version(par: np.ndarray) -> bool:
+    """True if the plant parameter vector ``par`` carries an MF 6.1/6.2 tire, False for MF 5.2."""
+    return bool(par[OFF_TIRE + FITTYP] > MF6_FITTYP_MIN)
 
 
 @njit(cache=True)
-def integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu):
-    """:func:`integrate` with its scratch given (for a loop that calls it every period):
-    ``p4`` = :func:`tire_rows` of ``par``, ``work`` (5, NX) and ``uu`` (NU,) of any content.
-    ``n = 0`` only computes the outputs at ``x`` (the plant's reset does)."""
+def integrate_v(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu, v6):
+    """:func:`integrate_with` of tire version ``v6`` (a compile-time constant, see
+    :func:`tire_version`)."""
     k1 = work[0]
     k2 = work[1]
     k3 = work[2]
@@ -61,22 +61,61 @@ def integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu):
         else:
             uu[0] = u[0]
         t = t0 + j * dt
-        _rhs(t, x, uu, par, p4, k1, out, stage, cd, sd)
+        rhs_v(t, x, uu, par, p4, k1, out, v6, stage, cd, sd)
         for q in range(NX):
             xs[q] = x[q] + h2 * k1[q]
-        _rhs(t + h2, xs, uu, par, p4, k2, out, stage, cd, sd)
+        rhs_v(t + h2, xs, uu, par, p4, k2, out, v6, stage, cd, sd)
         for q in range(NX):
             xs[q] = x[q] + h2 * k2[q]
-        _rhs(t + h2, xs, uu, par, p4, k3, out, stage, cd, sd)
+        rhs_v(t + h2, xs, uu, par, p4, k3, out, v6, stage, cd, sd)
         for q in range(NX):
             xs[q] = x[q] + dt * k3[q]
-        _rhs(t + dt, xs, uu, par, p4, k4, out, stage, cd, sd)
+        rhs_v(t + dt, xs, uu, par, p4, k4, out, v6, stage, cd, sd)
         for q in range(NX):
             x[q] += dt / 6.0 * (k1[q] + 2.0 * (k2[q] + k3[q]) + k4[q])
-    _rhs(t0 + n * dt, x, uu, par, p4, k1, out, final, cd, sd)
+    rhs_v(t0 + n * dt, x, uu, par, p4, k1, out, v6, final, cd, sd)
     for q in range(NX):
         v = x[q]
         if not (abs(v) <= par[OFF_BOUNDS + q]):
             return q
     return -1
 
+
+def _integrator_of(v6: bool):
+    """The compiled :func:`integrate_with` of tire version ``v6`` (a closure over the constant:
+    numba keys its disk cache on the closure's value, so both versions are cached apart)."""
+
+    @njit(cache=True)
+    def integrate_with_version(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu):
+        return integrate_v(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu, v6)
+
+    return integrate_with_version
+
+
+#: The compiled entry points, indexed by :func:`tire_version` (each compiles on first use).
+_INTEGRATORS = (_integrator_of(False), _integrator_of(True))
+
+
+def integrator(par: np.ndarray):
+    """The compiled :func:`integrate_with` for the tire version of ``par`` (look it up once and
+    call it every period)."""
+    return _INTEGRATORS[tire_version(par)]
+
+
+def integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu):
+    """:func:`integrate` with its scratch given (for a loop that calls it every period):
+    ``p4`` = :func:`tire_rows` of ``par``, ``work`` (5, NX) and ``uu`` (NU,) of any content.
+    ``n = 0`` only computes the outputs at ``x`` (the plant's reset does)."""
+    return integrator(par)(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu)
+
+
+def integrate(x, t0, u, par, dbuf, dpos, n, dt, out):
+    """Advance ``x`` in place by ``n`` RK4 steps of ``dt`` from time ``t0``.
+
+    ``u`` = (motor torque command, brake pedal, steering), held for the ``n`` steps. The motor
+    command passes a transport delay of ``len(dbuf)`` steps (ring buffer ``dbuf``, position
+    ``dpos[0]``). ``out`` receives the outputs at the final state. Returns the index of the first
+    state that is non-finite or outside its bound, or -1.
+    """
+    return integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, tire_rows(par),
+                          np.empty((5, NX)), np.empty(NU))

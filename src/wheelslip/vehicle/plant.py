@@ -98,6 +98,7 @@ class Plant:
         self.delay_pos = np.zeros(1, dtype=np.int64)  #: its position
         self._u = np.zeros(LY.NU)
         self._scratch = (D.tire_rows(self.par), np.empty((5, LY.NX)), np.empty(LY.NU))
+        self._integrate = IN.integrator(self.par)  #: the RK4 of this tire's version (compiled)
         self.rng = np.random.default_rng(0)
         self.sample = np.zeros(N_RAW)  #: the last sensor sample (4 wheel speeds, ax, ay, yaw rate)
 
@@ -151,8 +152,8 @@ class Plant:
         self.delay_pos[0] = 0
         self._u[:] = 0.0
         self.rng = np.random.default_rng(seed)
-        IN.integrate_with(self.state, 0.0, self._u, self.par, self.delay_buf, self.delay_pos, 0,
-                         self.dt, self.outputs, *self._scratch)  # no step: the outputs at t = 0
+        self._integrate(self.state, 0.0, self._u, self.par, self.delay_buf, self.delay_pos, 0,
+                        self.dt, self.outputs, *self._scratch)  # no step: the outputs at t = 0
         raw = self.outputs[RAW_INDEX]
         self.sample = self.sensors.reset(raw, self.rng)
         return self.sensors.measurement(0.0, self.sample)
@@ -164,7 +165,7 @@ class Plant:
         uu[0] = u.motor_torque
         uu[1] = u.brake_pedal
         uu[2] = u.steering
-        bad = IN.integrate_with(
+        bad = self._integrate(
             self.state, self.t, uu, self.par, self.delay_buf, self.delay_pos, self.n_sub, self.dt,
             self.outputs, *self._scratch,
         )
