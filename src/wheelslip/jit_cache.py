@@ -20,6 +20,11 @@ from typing import Any
 PKG_DIR = Path(__file__).resolve().parent
 PKG = PKG_DIR.name
 
+#: numba options of a function that only compiled code calls: no Python or C wrapper (both are
+#: compiled and cached with each function otherwise; the first run compiles fewer, smaller
+#: modules). Such a function cannot be called from Python.
+INNER: dict[str, Any] = {"no_cpython_wrapper": True, "no_cfunc_wrapper": True}
+
 
 def _module_file(parts: list[str]) -> Path | None:
     """The file of module ``wheelslip.<parts>`` (a package's ``__init__.py``), or None."""

@@ -69,6 +69,8 @@ from .. import jit_cache
 jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
 
 _JIT: dict[str, Any] = {"cache": True, "error_model": "numpy", "forceinline": True}
+#: helpers only compiled code calls (no wrappers, :data:`wheelslip.jit_cache.INNER`)
+_JIT_INNER: dict[str, Any] = {**_JIT, **jit_cache.INNER}
 
 # ---- constants (hex literals: exact doubles)
 _T8 = float.fromhex("0x1.a827999fcef32p-2")  # tan(pi/8)
@@ -181,20 +183,20 @@ def _fma(typingctx, a, b, c):
     return types.float64(types.float64, types.float64, types.float64), codegen
 
 
-@njit(**_JIT)
+@njit(**_JIT_INNER)
 def _pow2(n):
     """2.0**n for an integer n in [-1022, 1023] (int64)."""
     return _bits_to_f64((n + 1023) << 52)
 
 
-@njit(**_JIT)
+@njit(**_JIT_INNER)
 def _fast_two_sum(a, b):
     """(s, e) with s = fl(a + b) and s + e = a + b exactly, for |a| >= |b| (Dekker)."""
     s = a + b
     return s, b - (s - a)
 
 
-@njit(**_JIT)
+@njit(**_JIT_INNER)
 def _atan_p(z):
     """P(z) of atan(t) = t + t z P(z), Estrin's scheme (short dependency chain)."""
     z2 = z * z
@@ -245,7 +247,7 @@ def atan_k(x, scalar):
     return math.copysign(y, x)
 
 
-@njit(**_JIT)
+@njit(**_JIT_INNER)
 def _sincos(x):
     """sin and cos of r = x - j pi/2 (|r| <= pi/4) as unevaluated sums ``sh + sl``,
     ``ch + cl`` (extra precision for tan), and the quadrant j (int64). The reduction is carried
@@ -268,7 +270,7 @@ def _sincos(x):
     return hi, sl, w, cl, _f64_to_bits(tr) - _RND_BITS
 
 
-@njit(**_JIT)
+@njit(**_JIT_INNER)
 def _sin_tail(hi, lo):
     """sl with sin(hi + lo) ~ hi + sl, |hi| <= pi/4, |lo| <= ulp(hi)."""
     z = hi * hi
@@ -277,7 +279,7 @@ def _sin_tail(hi, lo):
     return _fma(hi * z, s, lo * (1.0 - 0.5 * z))  # + lo cos(hi)
 
 
-@njit(**_JIT)
+@njit(**_JIT_INNER)
 def _cos_tail(hi, lo):
     """(w, cl) with cos(hi + lo) ~ w + cl, |hi| <= pi/4, |lo| <= ulp(hi)."""
     z = hi * hi
@@ -353,7 +355,7 @@ def tan(x):
     return v if abs(x) <= TRIG_MAX else math.nan
 
 
-@njit(**_JIT)
+@njit(**_JIT_INNER)
 def _exp_poly(r):
     """exp(r) for |r| <= ln2/2 (E by Estrin, 1 + r by two-sum)."""
     r2 = r * r

@@ -230,6 +230,8 @@ _JIT: dict[str, Any] = {"cache": True, "error_model": "numpy"}
 #: LLVM alwaysinline for the per-point functions, so that array loops see one body (and the
 #: constant ``scalar`` flag folds away)
 _JIT_INLINE: dict[str, Any] = {**_JIT, "forceinline": True}
+#: ... for those only compiled code calls (no wrappers, :data:`wheelslip.jit_cache.INNER`)
+_JIT_INNER: dict[str, Any] = {**_JIT_INLINE, **jit_cache.INNER}
 
 #: Small number protecting the denominators of Bx and By (Pacejka 2nd ed. eq. 4.E6a).
 EPS = 1e-6
@@ -239,12 +241,12 @@ SIGMA_FZ_FLOOR = 0.05
 MF6_FITTYP_MIN = 60.5
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def _sgn(x):
     return 1.0 if x >= 0.0 else -1.0
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def _low_speed_weight(vx, vxlow, scalar):
     avx = abs(vx)
     if vxlow <= 0.0 or avx >= vxlow:
@@ -264,7 +266,7 @@ def is_mf6(p):
     return p[FITTYP] > MF6_FITTYP_MIN
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def _pressure_increment(p, v6):
     """``dpi = (p - p0)/p0`` (MF 6.x, 3rd ed. 4.E2b; INFLPRES 0 means NOMPRES); 0 for MF 5.2."""
     if not v6:
@@ -275,7 +277,7 @@ def _pressure_increment(p, v6):
     return (pi - p[NOMPRES]) / p[NOMPRES]
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def _stiffnesses(p, fz, fz0, dfz, gy, dpi, scalar, v6):
     """Longitudinal slip stiffness Kx (N) and cornering stiffness Ky (N/rad) at load ``fz``.
 
@@ -297,7 +299,7 @@ def _stiffnesses(p, fz, fz0, dfz, gy, dpi, scalar, v6):
     return kxk, kya
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def _mf(p, fz, kappa, alpha_s, gamma, gamma_s, red, scalar, v6):
     """Combined-slip Fx, Fy from kappa, alpha* = tan(alpha) sgn(vx), gamma (rad), gamma* =
     sin(gamma) and the low-speed shift factor ``red``. Returns (fx, fy, mux, muy). ``p``: packed
@@ -456,7 +458,7 @@ def combined_forces(p, fz, kappa, alpha, gamma, vx):
     return _combined_forces(p, fz, kappa, alpha, gamma, vx, True)
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def _combined_forces_v(p, fz, kappa, alpha, gamma, vx, scalar, v6):
     alpha_s = fm.tan(alpha) * _sgn(vx)
     gamma_s = fm.sin_k(gamma, scalar)
@@ -465,7 +467,7 @@ def _combined_forces_v(p, fz, kappa, alpha, gamma, vx, scalar, v6):
     return fx, fy
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def _combined_forces(p, fz, kappa, alpha, gamma, vx, scalar):
     if is_mf6(p):
         return _combined_forces_v(p, fz, kappa, alpha, gamma, vx, scalar, True)
@@ -509,7 +511,7 @@ def slip_stiffnesses(p, fz, gamma):
 # run-time version branch inside these small functions costs the plant ~10 % (measured).
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def slip_stiffnesses_v(p, fz, gamma, v6):
     """:func:`slip_stiffnesses` of the version ``v6`` (constant)."""
     if fz <= 0.0:
@@ -543,7 +545,7 @@ def rolling_resistance_moment(p, fz, fx, vx, gamma=0.0):
     return rolling_resistance_moment_v(p, fz, fx, vx, gamma, False)
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def rolling_resistance_moment_v(p, fz, fx, vx, gamma, v6):
     """:func:`rolling_resistance_moment` of the version ``v6`` (constant)."""
     if fz <= 0.0:
@@ -597,7 +599,7 @@ def relaxation_lengths(p, fz, gamma):
     return relaxation_lengths_v(p, fz, gamma, False)
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def relaxation_lengths_v(p, fz, gamma, v6):
     """:func:`relaxation_lengths` of the version ``v6`` (constant)."""
     fz0 = p[FNOMIN]
@@ -638,7 +640,7 @@ def transient_slip_rates(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx):
     return transient_slip_rates_v(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx, False)
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def transient_slip_rates_v(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx, v6):
     """:func:`transient_slip_rates` of the version ``v6`` (constant)."""
     sk, sa = relaxation_lengths_v(p, fz, gamma, v6)
@@ -683,7 +685,7 @@ def low_speed_forces(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy):
     return low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy, False)
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy, v6):
     """:func:`low_speed_forces` of the version ``v6`` (constant)."""
     if fz <= 0.0:
@@ -712,7 +714,7 @@ def vertical_stiffness(p):
     return vertical_stiffness_v(p, False)
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def vertical_stiffness_v(p, v6):
     """:func:`vertical_stiffness` of the version ``v6`` (constant)."""
     cz = p[VERTICAL_STIFFNESS]
@@ -740,7 +742,7 @@ def effective_rolling_radius(p, fz, omega):
     return effective_rolling_radius_v(p, fz, omega, False)
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def effective_rolling_radius_v(p, fz, omega, v6):
     """:func:`effective_rolling_radius` of the version ``v6`` (constant)."""
     r0 = p[UNLOADED_RADIUS]

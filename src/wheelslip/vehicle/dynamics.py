@@ -128,7 +128,7 @@ R_MIN = 1e-3
 
 
 # ---------------------------------------------------------------- building blocks
-@njit(cache=True)
+@njit(cache=True, **jit_cache.INNER)
 def deflection_ratios(p, fz, gamma, kappa_t, alpha_t, v6):
     """Relaxation-length factors ``clip((s_lim / |s|)^2, R_MIN, 1)`` per direction, with
     ``s_lim = D / |K|`` the slip at which the linear force ``K s`` reaches the peak ``D = mu Fz``
@@ -176,7 +176,7 @@ def rhs_into(t, x, u, par, p4, dx, out, want_out=True):
         rhs_v(t, x, u, par, p4, dx, out, False, want_out, cd, sd)
 
 
-@njit(cache=True)
+@njit(cache=True, **jit_cache.INNER)
 def rhs_v(t, x, u, par, p4, dx, out, v6, want_out, cd, sd):
     """:func:`rhs_into` of tire version ``v6``, a compile-time constant: the wheel loop runs the
     tire kernel's straight-line code of that version (its ``*_v`` functions) and only that

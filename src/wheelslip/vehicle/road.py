@@ -109,7 +109,7 @@ R_NT, R_NS, R_TRAMP, R_SRAMP, R_GRADE, R_BASE = 0, 1, 2, 3, 4, 5
 R_STEPS = 7
 
 
-@njit(cache=True)
+@njit(cache=True, **jit_cache.INNER)
 def _ramp(z, length):
     if length > 0.0:
         z = z / length
@@ -121,7 +121,7 @@ def _ramp(z, length):
     return 1.0 if z >= 0.0 else 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, **jit_cache.INNER)
 def road_mu(r, off, t, s, side):
     """Friction factor of ``side`` (0 left, 1 right) at time ``t`` (s) and wheel distance ``s`` (m).
 
