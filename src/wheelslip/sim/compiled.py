@@ -136,7 +136,7 @@ def _loop_of(v6: bool):
         nd = diag_src.shape[0]
         u = np.empty(LY.NU)
         p4 = D.tire_rows(par)
-        work = np.empty((5, LY.NX))
+        work = np.zeros((IN.WORK_ROWS, LY.NX))  # IN.new_work()
         uu = np.empty(LY.NU)
         raw = np.empty(N_RAW)
         d = np.empty(3)

@@ -160,6 +160,17 @@ def iso_slip_scalar(omega, vx, radius):
     return (omega * radius - vx) / max(abs(vx), V_EPS)
 
 
+@njit(cache=True, **jit_cache.INNER)
+def input_rates(x, u, par, dx):
+    """The two rates of the right-hand side that the inputs ``u`` drive directly, written into
+    ``dx``: the motor torque lag toward the limited command ``u[0]`` and the brake pressure lag
+    toward the pedal ``u[1]`` (the rest of ``dx`` depends on ``u`` only through the steering)."""
+    tgt, _, _ = motor_torques(par, x[X_WM], x[X_TM], u[0])
+    dx[X_TM] = (tgt - x[X_TM]) / par[P_TAU_M]
+    pedal = min(max(u[1], 0.0), 1.0)
+    dx[X_BR] = (pedal - x[X_BR]) / par[P_TAU_B]
+
+
 # ---------------------------------------------------------------- right-hand side
 @njit(cache=True)
 def rhs_into(t, x, u, par, p4, dx, out, want_out=True):
@@ -329,9 +340,7 @@ def rhs_v(t, x, u, par, p4, dx, out, v6, want_out, cd, sd):
     dx[X_WM] = (t_eff - t_in / par[P_G] - par[P_BV] * wm) / par[P_JEQ]
     dx[X_THL] = w_sl - x[X_OM + 2]
     dx[X_THR] = w_sr - x[X_OM + 3]
-    dx[X_TM] = (tgt - x[X_TM]) / par[P_TAU_M]
-    pedal = min(max(u[1], 0.0), 1.0)
-    dx[X_BR] = (pedal - x[X_BR]) / par[P_TAU_B]
+    input_rates(x, u, par, dx)
     dx[X_AXF] = (sfx / m - x[X_AXF]) / par[P_TAU_LT]
     dx[X_AYF] = (sfy / m - x[X_AYF]) / par[P_TAU_LT]
 

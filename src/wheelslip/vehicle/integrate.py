@@ -17,15 +17,27 @@ from numba import njit
 from .. import jit_cache
 from ..tire.coefficients import FITTYP
 from ..tire.kernel import MF6_FITTYP_MIN
-from .dynamics import rhs_v, tire_rows
+from .dynamics import input_rates, rhs_v, tire_rows
 from .layout import (
     NU,
     NX,
     OFF_BOUNDS,
+    OFF_ROAD,
     OFF_TIRE,
 )
+from .road import R_NT
 
 jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
+
+
+#: Rows of the integrator's scratch (:func:`new_work`): k1..k4, the stage state, the state of
+#: the last output evaluation, and its time, steering and a valid flag.
+WORK_ROWS = 7
+
+
+def new_work() -> np.ndarray:
+    """The scratch of :func:`integrate_with` (zeros: no output evaluation to reuse yet)."""
+    return np.zeros((WORK_ROWS, NX))
 
 
 def tire_version(par: np.ndarray) -> bool:
@@ -36,12 +48,21 @@ def tire_version(par: np.ndarray) -> bool:
 @njit(cache=True, **jit_cache.INNER)
 def integrate_v(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu, v6):
     """:func:`integrate_with` of tire version ``v6`` (a compile-time constant, see
-    :func:`tire_version`)."""
+    :func:`tire_version`).
+
+    The first stage of a call reuses the derivative of the previous call's output evaluation
+    when that was at the same state and steering and at the same time, or on a road without
+    friction steps in time (the time enters only there): the next period of a loop. The
+    right-hand side depends on the other inputs only through :func:`.dynamics.input_rates`,
+    which is recomputed. Bit for bit the same as evaluating it; one right-hand side of nine
+    saved."""
     k1 = work[0]
     k2 = work[1]
     k3 = work[2]
     k4 = work[3]
     xs = work[4]
+    xl = work[5]  # the state of the last output evaluation, its derivative in k1
+    last = work[6]  # its time, steering, valid flag
     nd = dbuf.shape[0]
     uu[0] = dbuf[dpos[0]] if nd > 0 else u[0]  # n = 0: the outputs with the command now acting
     uu[1] = u[1]
@@ -49,6 +70,13 @@ def integrate_v(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu, v6):
     cd = math.cos(u[2])
     sd = math.sin(u[2])
     h2 = 0.5 * dt
+    same_t = last[0] == t0 or par[OFF_ROAD + R_NT] == 0.0
+    reuse = n > 0 and last[2] == 1.0 and same_t and last[1] == u[2]
+    if reuse:
+        for q in range(NX):
+            if not x[q] == xl[q]:
+                reuse = False
+                break
     # want_out flags as run-time booleans: literal True/False would compile the rhs twice
     final = np.bool_(True)
     stage = np.bool_(False)
@@ -61,7 +89,10 @@ def integrate_v(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu, v6):
         else:
             uu[0] = u[0]
         t = t0 + j * dt
-        rhs_v(t, x, uu, par, p4, k1, out, v6, stage, cd, sd)
+        if j == 0 and reuse:
+            input_rates(x, uu, par, k1)
+        else:
+            rhs_v(t, x, uu, par, p4, k1, out, v6, stage, cd, sd)
         for q in range(NX):
             xs[q] = x[q] + h2 * k1[q]
         rhs_v(t + h2, xs, uu, par, p4, k2, out, v6, stage, cd, sd)
@@ -73,7 +104,13 @@ def integrate_v(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu, v6):
         rhs_v(t + dt, xs, uu, par, p4, k4, out, v6, stage, cd, sd)
         for q in range(NX):
             x[q] += dt / 6.0 * (k1[q] + 2.0 * (k2[q] + k3[q]) + k4[q])
-    rhs_v(t0 + n * dt, x, uu, par, p4, k1, out, v6, final, cd, sd)
+    tf = t0 + n * dt
+    rhs_v(tf, x, uu, par, p4, k1, out, v6, final, cd, sd)
+    for q in range(NX):
+        xl[q] = x[q]
+    last[0] = tf
+    last[1] = u[2]
+    last[2] = 1.0
     for q in range(NX):
         v = x[q]
         if not (abs(v) <= par[OFF_BOUNDS + q]):
@@ -104,7 +141,8 @@ def integrator(par: np.ndarray):
 
 def integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu):
     """:func:`integrate` with its scratch given (for a loop that calls it every period):
-    ``p4`` = :func:`tire_rows` of ``par``, ``work`` (5, NX) and ``uu`` (NU,) of any content.
+    ``p4`` = :func:`tire_rows` of ``par``, ``work`` from :func:`new_work` (kept between the
+    calls of one run) and ``uu`` (NU,) of any content.
     ``n = 0`` only computes the outputs at ``x`` (the plant's reset does)."""
     return integrator(par)(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu)
 
@@ -117,5 +155,5 @@ def integrate(x, t0, u, par, dbuf, dpos, n, dt, out):
     ``dpos[0]``). ``out`` receives the outputs at the final state. Returns the index of the first
     state that is non-finite or outside its bound, or -1.
     """
-    return integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, tire_rows(par),
-                          np.empty((5, NX)), np.empty(NU))
+    return integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, tire_rows(par), new_work(),
+                          np.empty(NU))

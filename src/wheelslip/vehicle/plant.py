@@ -97,7 +97,7 @@ class Plant:
         self.delay_buf = np.zeros(self.n_delay)  #: motor-command transport delay (ring, N m)
         self.delay_pos = np.zeros(1, dtype=np.int64)  #: its position
         self._u = np.zeros(LY.NU)
-        self._scratch = (D.tire_rows(self.par), np.empty((5, LY.NX)), np.empty(LY.NU))
+        self._scratch = (D.tire_rows(self.par), IN.new_work(), np.empty(LY.NU))
         self._integrate = IN.integrator(self.par)  #: the RK4 of this tire's version (compiled)
         self.rng = np.random.default_rng(0)
         self.sample = np.zeros(N_RAW)  #: the last sensor sample (4 wheel speeds, ax, ay, yaw rate)
