@@ -20,9 +20,9 @@ from typing import Any
 PKG_DIR = Path(__file__).resolve().parent
 PKG = PKG_DIR.name
 
-#: numba options of a function that only compiled code calls: no Python or C wrapper (both are
-#: compiled and cached with each function otherwise; the first run compiles fewer, smaller
-#: modules). Such a function cannot be called from Python.
+#: numba options of a private helper that only compiled code calls: no Python or C wrapper (both
+#: are compiled and cached with each function otherwise; the first run compiles fewer, smaller
+#: modules). Calling such a function from Python crashes the interpreter: private names only.
 INNER: dict[str, Any] = {"no_cpython_wrapper": True, "no_cfunc_wrapper": True}
 
 

@@ -76,7 +76,7 @@ def pedal_to_torque_array(throttle, drive, regen):
     return out
 
 
-@njit(cache=True, **jit_cache.INNER)
+@njit(cache=True)
 def driver_step(kind, k, t, vx, tab, dpar, dst, d):
     """Driver inputs of period ``k`` (time ``t``, s; dashboard speed ``vx``, m/s) into ``d`` =
     (torque request N m, brake pedal, steering rad). ``tab``: per-period tables, ``dpar``:

@@ -500,8 +500,8 @@ def slip_stiffnesses(p, fz, gamma):
     """Longitudinal slip stiffness Kx (N per unit slip, > 0) and cornering stiffness Ky (N/rad,
     negative for the usual PKY1 < 0) at load ``fz`` (N) and camber ``gamma`` (rad)."""
     if is_mf6(p):
-        return slip_stiffnesses_v(p, fz, gamma, True)
-    return slip_stiffnesses_v(p, fz, gamma, False)
+        return slip_stiffnesses_v(p, fz, fm.sin(gamma), True)
+    return slip_stiffnesses_v(p, fz, fm.sin(gamma), False)
 
 
 # ---- version-constant forms ----------------------------------------------------------------
@@ -511,17 +511,18 @@ def slip_stiffnesses(p, fz, gamma):
 # run-time version branch inside these small functions costs the plant ~10 % (measured).
 
 
-@njit(**_JIT_INNER)
-def slip_stiffnesses_v(p, fz, gamma, v6):
-    """:func:`slip_stiffnesses` of the version ``v6`` (constant)."""
+@njit(**_JIT_INLINE)
+def slip_stiffnesses_v(p, fz, gamma_s, v6):
+    """:func:`slip_stiffnesses` of the version ``v6`` (constant), from ``gamma_s = sin(gamma)``
+    (:func:`fastmath.sin`; the plant computes it once per camber)."""
     if fz <= 0.0:
         return 0.0, 0.0
     fz0 = p[FNOMIN] * p[LFZO]
     dfz = (fz - fz0) / fz0
     if v6:
         dpi = _pressure_increment(p, True)
-        return _stiffnesses(p, fz, fz0, dfz, fm.sin(gamma), dpi, True, True)
-    gy = fm.sin(gamma) * p[LGAY]
+        return _stiffnesses(p, fz, fz0, dfz, gamma_s, dpi, True, True)
+    gy = gamma_s * p[LGAY]
     kxk = fz * (p[PKX1] + p[PKX2] * dfz) * fm.exp(p[PKX3] * dfz) * p[LKX]
     xk = fz / (p[PKY2] * fz0)
     kya = p[PKY1] * fz0 * (2.0 * xk / (1.0 + xk * xk)) * (1.0 - p[PKY3] * abs(gy)) * p[LKY]
@@ -545,7 +546,7 @@ def rolling_resistance_moment(p, fz, fx, vx, gamma=0.0):
     return rolling_resistance_moment_v(p, fz, fx, vx, gamma, False)
 
 
-@njit(**_JIT_INNER)
+@njit(**_JIT_INLINE)
 def rolling_resistance_moment_v(p, fz, fx, vx, gamma, v6):
     """:func:`rolling_resistance_moment` of the version ``v6`` (constant)."""
     if fz <= 0.0:
@@ -595,25 +596,28 @@ def relaxation_lengths(p, fz, gamma):
     the air (the transient-slip ODE needs sigma > 0).
     """
     if is_mf6(p):
-        return relaxation_lengths_v(p, fz, gamma, True)
-    return relaxation_lengths_v(p, fz, gamma, False)
+        return relaxation_lengths_v(p, fz, fm.sin(gamma), True)
+    return relaxation_lengths_v(p, fz, fm.sin(gamma), False)
 
 
-@njit(**_JIT_INNER)
-def relaxation_lengths_v(p, fz, gamma, v6):
-    """:func:`relaxation_lengths` of the version ``v6`` (constant)."""
+@njit(**_JIT_INLINE)
+def relaxation_lengths_v(p, fz, gamma_s, v6):
+    """:func:`relaxation_lengths` of the version ``v6`` (constant), from ``gamma_s =
+    sin(gamma)``. ``exp(-PTX3 dfz)`` is 1 (exactly) for the usual PTX3 = 0 and is then not
+    evaluated."""
     fz0 = p[FNOMIN]
     fz0p = fz0 * p[LFZO]
     fze = max(fz, SIGMA_FZ_FLOOR * fz0p)
     if v6:
-        kxk, kya = slip_stiffnesses_v(p, fze, gamma, True)
+        kxk, kya = slip_stiffnesses_v(p, fze, gamma_s, True)
         cx, cy = carcass_stiffnesses(p, fze)
         return abs(kxk) / cx, abs(kya) / cy
     dfz = (fze - fz0p) / fz0p
     r0 = p[UNLOADED_RADIUS]
-    sk = fze * (p[PTX1] + p[PTX2] * dfz) * fm.exp(-p[PTX3] * dfz) * (r0 / fz0) * p[LSGKP]
+    ex = 1.0 if p[PTX3] == 0.0 else fm.exp(-p[PTX3] * dfz)
+    sk = fze * (p[PTX1] + p[PTX2] * dfz) * ex * (r0 / fz0) * p[LSGKP]
     x = fze / (p[PTY2] * fz0p)
-    gy = fm.sin(gamma) * p[LGAY]
+    gy = gamma_s * p[LGAY]
     sa = p[PTY1] * (2.0 * x / (1.0 + x * x)) * (1.0 - p[PKY3] * abs(gy)) * r0 * p[LFZO] * p[LSGAL]
     return sk, sa
 
@@ -636,14 +640,15 @@ def transient_slip_rates(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx):
         d(kappa')/dt and d(alpha')/dt (1/s). ``alpha'`` is a tangent (alpha* of the MF).
     """
     if is_mf6(p):
-        return transient_slip_rates_v(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx, True)
-    return transient_slip_rates_v(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx, False)
+        return transient_slip_rates_v(p, fz, fm.sin(gamma), kappa_t, alpha_t, vsx, vsy, vx, True)
+    return transient_slip_rates_v(p, fz, fm.sin(gamma), kappa_t, alpha_t, vsx, vsy, vx, False)
 
 
-@njit(**_JIT_INNER)
-def transient_slip_rates_v(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx, v6):
-    """:func:`transient_slip_rates` of the version ``v6`` (constant)."""
-    sk, sa = relaxation_lengths_v(p, fz, gamma, v6)
+@njit(**_JIT_INLINE)
+def transient_slip_rates_v(p, fz, gamma_s, kappa_t, alpha_t, vsx, vsy, vx, v6):
+    """:func:`transient_slip_rates` of the version ``v6`` (constant), from ``gamma_s =
+    sin(gamma)``."""
+    sk, sa = relaxation_lengths_v(p, fz, gamma_s, v6)
     avx = abs(vx)
     return (-vsx - avx * kappa_t) / sk, (vsy - avx * alpha_t) / sa
 
@@ -681,26 +686,26 @@ def low_speed_forces(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy):
     KVLOW0 is a wheelslip extension of the .tir [MODEL] section (default 3000 N s/m).
     """
     if is_mf6(p):
-        return low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy, True)
-    return low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy, False)
+        return low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, fm.sin(gamma), vx, vsx, vsy, True)
+    return low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, fm.sin(gamma), vx, vsx, vsy, False)
 
 
-@njit(**_JIT_INNER)
-def low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy, v6):
-    """:func:`low_speed_forces` of the version ``v6`` (constant)."""
+@njit(**_JIT_INLINE)
+def low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, gamma_s, vx, vsx, vsy, v6):
+    """:func:`low_speed_forces` of the version ``v6`` (constant), ``gamma_s = sin(gamma)``."""
     if fz <= 0.0:
         return 0.0, 0.0
     kv = low_speed_damping(p, vx)
     k_d = kappa_t
     a_d = alpha_t
     if kv > 0.0:
-        kx, ky = slip_stiffnesses_v(p, fz, gamma, v6)
+        kx, ky = slip_stiffnesses_v(p, fz, gamma_s, v6)
         if kx != 0.0:
             k_d = kappa_t - kv * vsx / kx
         if ky != 0.0:
             a_d = alpha_t - kv * vsy / ky
     red = low_speed_weight(vx, p[VXLOW])
-    fx, fy, _, _ = _mf(p, fz, k_d, a_d * _sgn(vx), gamma, fm.sin(gamma), red, True, v6)
+    fx, fy, _, _ = _mf(p, fz, k_d, a_d * _sgn(vx), gamma, gamma_s, red, True, v6)
     return fx, fy
 
 
@@ -714,7 +719,7 @@ def vertical_stiffness(p):
     return vertical_stiffness_v(p, False)
 
 
-@njit(**_JIT_INNER)
+@njit(**_JIT_INLINE)
 def vertical_stiffness_v(p, v6):
     """:func:`vertical_stiffness` of the version ``v6`` (constant)."""
     cz = p[VERTICAL_STIFFNESS]
@@ -742,7 +747,7 @@ def effective_rolling_radius(p, fz, omega):
     return effective_rolling_radius_v(p, fz, omega, False)
 
 
-@njit(**_JIT_INNER)
+@njit(**_JIT_INLINE)
 def effective_rolling_radius_v(p, fz, omega, v6):
     """:func:`effective_rolling_radius` of the version ``v6`` (constant)."""
     r0 = p[UNLOADED_RADIUS]

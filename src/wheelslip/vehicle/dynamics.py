@@ -21,6 +21,7 @@ from numba import njit
 
 from .. import jit_cache
 from ..slip import V_EPS
+from ..tire import fastmath as fm
 from ..tire.coefficients import FNOMIN, LFZO, LMUX, LMUY, N_COEF, PDX1, PDX2, PDY1, PDY2
 from ..tire.kernel import (
     apply_road_friction,
@@ -128,16 +129,17 @@ R_MIN = 1e-3
 
 
 # ---------------------------------------------------------------- building blocks
-@njit(cache=True, **jit_cache.INNER)
-def deflection_ratios(p, fz, gamma, kappa_t, alpha_t, v6):
+@njit(cache=True)
+def deflection_ratios(p, fz, gamma_s, kappa_t, alpha_t, v6):
     """Relaxation-length factors ``clip((s_lim / |s|)^2, R_MIN, 1)`` per direction, with
     ``s_lim = D / |K|`` the slip at which the linear force ``K s`` reaches the peak ``D = mu Fz``
     (MF peak factor at this load, road-scaled). Squared so that releasing a saturated transient
     slip at standstill moves the contact by about the carcass deflection at the friction limit,
-    ``sigma s_lim``, and not more (see docs/vehicle.md). ``v6``: the tire version (constant)."""
+    ``sigma s_lim``, and not more (see docs/vehicle.md). ``gamma_s``: sin of the camber,
+    ``v6``: the tire version (constant)."""
     if fz <= 0.0:
         return 1.0, 1.0
-    kx0, ky0 = slip_stiffnesses_v(p, fz, gamma, v6)
+    kx0, ky0 = slip_stiffnesses_v(p, fz, gamma_s, v6)
     fz0 = p[FNOMIN] * p[LFZO]
     dfz = (fz - fz0) / fz0
     dxp = abs((p[PDX1] + p[PDX2] * dfz) * p[LMUX]) * fz
@@ -160,7 +162,7 @@ def iso_slip_scalar(omega, vx, radius):
     return (omega * radius - vx) / max(abs(vx), V_EPS)
 
 
-@njit(cache=True, **jit_cache.INNER)
+@njit(cache=True)
 def input_rates(x, u, par, dx):
     """The two rates of the right-hand side that the inputs ``u`` drive directly, written into
     ``dx``: the motor torque lag toward the limited command ``u[0]`` and the brake pressure lag
@@ -187,7 +189,7 @@ def rhs_into(t, x, u, par, p4, dx, out, want_out=True):
         rhs_v(t, x, u, par, p4, dx, out, False, want_out, cd, sd)
 
 
-@njit(cache=True, **jit_cache.INNER)
+@njit(cache=True)
 def rhs_v(t, x, u, par, p4, dx, out, v6, want_out, cd, sd):
     """:func:`rhs_into` of tire version ``v6``, a compile-time constant: the wheel loop runs the
     tire kernel's straight-line code of that version (its ``*_v`` functions) and only that
@@ -235,6 +237,8 @@ def rhs_v(t, x, u, par, p4, dx, out, v6, want_out, cd, sd):
     if want_out:
         ke = 0.5 * m * (vx * vx + vy * vy) + 0.5 * par[P_IZ] * r * r + 0.5 * par[P_JEQ] * wm * wm
     s_cg = x[X_S]
+    gs_f = fm.sin(par[P_GAMF])  # sin of the cambers, as the tire kernel takes them
+    gs_r = fm.sin(par[P_GAMR])
     for i in range(4):
         front = i < 2
         left = i % 2 == 0
@@ -244,6 +248,7 @@ def rhs_v(t, x, u, par, p4, dx, out, v6, want_out, cd, sd):
             fz = fz_f + (-dlat_f if left else dlat_f)
             ci, si = cd, sd
             gam = par[P_GAMF]
+            gs = gs_f
             iw = par[P_IWF]
             t_drive = 0.0
             tb_cap = brk * par[P_TBMAX] * par[P_TBBAL] * 0.5
@@ -251,6 +256,7 @@ def rhs_v(t, x, u, par, p4, dx, out, v6, want_out, cd, sd):
             fz = fz_r + (-dlat_r if left else dlat_r)
             ci, si = 1.0, 0.0
             gam = par[P_GAMR]
+            gs = gs_r
             iw = par[P_IWR]
             t_drive = t_shl if left else t_shr
             tb_cap = brk * par[P_TBMAX] * (1.0 - par[P_TBBAL]) * 0.5
@@ -276,14 +282,15 @@ def rhs_v(t, x, u, par, p4, dx, out, v6, want_out, cd, sd):
         # right wheels carry the mirror image of the (left-side) tire: the lateral inputs and
         # Fy times -1 (exact), so that the tire code has one call site and compiles once
         mirror = 1.0 if left else -1.0
-        fx, fy = low_speed_forces_v(pw, fz, kt, mirror * at, gam, avx, vsx, mirror * vyw, v6)
+        fx, fy = low_speed_forces_v(pw, fz, kt, mirror * at, gam, gs, avx, vsx, mirror * vyw,
+                                    v6)
         fy = mirror * fy
-        dk, da = transient_slip_rates_v(pw, fz, gam, kt, at, vsx, vyw, vxw, v6)
+        dk, da = transient_slip_rates_v(pw, fz, gs, kt, at, vsx, vyw, vxw, v6)
         if avx < V_NL:
             # low speed: relaxation length x secant/initial slip stiffness in the saturated range
             # (carcass deflection consistent with the force it carries), see docs/vehicle.md
             wv = avx / V_NL
-            rx, ry = deflection_ratios(pw, fz, gam, kt, at, v6)
+            rx, ry = deflection_ratios(pw, fz, gs, kt, at, v6)
             dk /= wv + (1.0 - wv) * rx
             da /= wv + (1.0 - wv) * ry
         my = rolling_resistance_moment_v(pw, fz, fx, vxw, gam, v6)

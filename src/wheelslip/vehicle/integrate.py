@@ -45,7 +45,7 @@ def tire_version(par: np.ndarray) -> bool:
     return bool(par[OFF_TIRE + FITTYP] > MF6_FITTYP_MIN)
 
 
-@njit(cache=True, **jit_cache.INNER)
+@njit(cache=True)
 def integrate_v(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu, v6):
     """:func:`integrate_with` of tire version ``v6`` (a compile-time constant, see
     :func:`tire_version`).
