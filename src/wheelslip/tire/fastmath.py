@@ -50,9 +50,9 @@ reassociation would cancel the two-sum terms). ``_fma`` is ``llvm.fma``: one cor
 instruction on CPUs with FMA (exact, but a slow library call, on CPUs without).
 ``error_model="numpy"``: no Python zero-division checks, which would block vectorisation.
 
-Numba's on-disk cache tracks only the source file of the cached function: code inlined from
-here into ``kernel.py`` (and from there into ``vehicle/dynamics.py``) is NOT recompiled when only
-this file changes. After editing it, delete those modules' ``__pycache__/*.nbi``/``*.nbc``.
+Numba's on-disk cache tracks only the source file of the cached function; :mod:`wheelslip.jit_cache`
+adds the package modules it imports, so editing this file recompiles ``kernel.py`` and
+``vehicle/dynamics.py`` (and everything above them) on the next run.
 """
 
 from __future__ import annotations
