@@ -123,14 +123,15 @@ def _loop_of(v6: bool):
 
         Plant: ``x``, ``par``, motor delay ring ``dbuf``/``dpos``, ``n_sub`` RK4 steps of ``dt``,
         outputs ``out`` (as :func:`wheelslip.vehicle.integrate.integrate`, tire version ``v6``).
-        Sensors: ring ``sbuf``/``spos``, delays ``dw``/``di``, quantisation ``q``, ``noise`` row ``k`` for the sample after
-        period ``k``, current sample ``y``. Driver: :func:`driver_step`. Controller: ``ckind`` C
-        (function ``cfn`` with struct addresses ``cps``/``cpi``/``cpo``; ``cin`` the inputs as
-        doubles at ``cin_idx``; outputs as doubles ``coutf`` / int32 ``couti`` at ``cout_idx`` =
-        torque, active, kappa_ref) or pass-through (torque limits ``cpar``). Recorder: row ``k`` of
-        ``rec``; diagnostic ``j`` from the C doubles (``diag_src`` 0), ints (1) or ``diag_const``
-        (2) at ``diag_idx``; ``vx_col`` >= 0: the ECU's ``vx_est`` column, overwritten by the
-        controller's own speed estimate, diagnostic ``vx_diag``.
+        Sensors: ring ``sbuf``/``spos``, delays ``dw``/``di``, quantisation ``q``, ``noise`` row
+        ``k`` for the sample after period ``k``, current sample ``y``. Driver:
+        :func:`driver_step`. Controller: ``ckind`` C (function ``cfn`` with struct addresses
+        ``cps``/``cpi``/``cpo``; ``cin`` the inputs as doubles at ``cin_idx``; outputs as doubles
+        ``coutf`` / int32 ``couti`` at ``cout_idx`` = torque, active, kappa_ref) or pass-through
+        (torque limits ``cpar``). Recorder: row ``k`` of ``rec``; diagnostic ``j`` from the C
+        doubles (``diag_src`` 0), ints (1) or ``diag_const`` (2) at ``diag_idx``; ``vx_col`` >= 0:
+        the ECU's ``vx_est`` column, overwritten by the controller's own speed estimate,
+        diagnostic ``vx_diag``.
         Returns False on divergence with ``status`` = (period, state index)."""
         n_out = out.shape[0]
         nd = diag_src.shape[0]

@@ -520,8 +520,10 @@ def slip_stiffnesses_v(p, fz, gamma_s, v6):
     fz0 = p[FNOMIN] * p[LFZO]
     dfz = (fz - fz0) / fz0
     if v6:
-        dpi = _pressure_increment(p, True)
-        return _stiffnesses(p, fz, fz0, dfz, gamma_s, dpi, True, True)
+        # ``v6`` (True here) rather than the literal True: the branch is typed for MF 5.2 too
+        # (numba does not prune it), and then asks for no extra compilation
+        dpi = _pressure_increment(p, v6)
+        return _stiffnesses(p, fz, fz0, dfz, gamma_s, dpi, True, v6)
     gy = gamma_s * p[LGAY]
     kxk = fz * (p[PKX1] + p[PKX2] * dfz) * fm.exp(p[PKX3] * dfz) * p[LKX]
     xk = fz / (p[PKY2] * fz0)
@@ -609,7 +611,7 @@ def relaxation_lengths_v(p, fz, gamma_s, v6):
     fz0p = fz0 * p[LFZO]
     fze = max(fz, SIGMA_FZ_FLOOR * fz0p)
     if v6:
-        kxk, kya = slip_stiffnesses_v(p, fze, gamma_s, True)
+        kxk, kya = slip_stiffnesses_v(p, fze, gamma_s, v6)  # v6 (True): see slip_stiffnesses_v
         cx, cy = carcass_stiffnesses(p, fze)
         return abs(kxk) / cx, abs(kya) / cy
     dfz = (fze - fz0p) / fz0p
@@ -729,7 +731,7 @@ def vertical_stiffness_v(p, v6):
         else:
             cz = p[FNOMIN] / (0.03 * p[UNLOADED_RADIUS])
     if v6:
-        cz = cz * (1.0 + p[PFZ1] * _pressure_increment(p, True))
+        cz = cz * (1.0 + p[PFZ1] * _pressure_increment(p, v6))  # v6 (True): see slip_stiffnesses_v
     return cz
 
 

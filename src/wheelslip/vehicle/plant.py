@@ -116,7 +116,8 @@ class Plant:
         down = 0.5 * v.aero.air_density * v.aero.downforce_area * vx0 * vx0
         fz_f = 0.5 * (wgt * bd.cg_to_rear / bd.wheelbase + v.aero.balance_front * down)
         fz_r = 0.5 * (wgt * bd.cg_to_front / bd.wheelbase + (1 - v.aero.balance_front) * down)
-        p = self.tire.packed
+        # the tire block of par (= tire.packed, but writable: the signature the plant compiles)
+        p = self.par[LY.OFF_TIRE : LY.OFF_TIRE + self.tire.packed.shape[0]]
         for i, fz in enumerate((fz_f, fz_f, fz_r, fz_r)):
             om = vx0 / self.tire.r0
             for _ in range(4):  # Re depends (weakly) on omega
