@@ -133,6 +133,10 @@ def _loop_of(v6: bool):
         the ECU's ``vx_est`` column, overwritten by the controller's own speed estimate,
         diagnostic ``vx_diag``.
         Returns False on divergence with ``status`` = (period, state index)."""
+        if v6:  # a constant: numba keeps one branch (one plant compiled, its cached entry)
+            integrate = IN.INTEGRATE_MF6
+        else:
+            integrate = IN.INTEGRATE_MF52
         n_out = out.shape[0]
         nd = diag_src.shape[0]
         u = np.empty(LY.NU)
@@ -196,8 +200,7 @@ def _loop_of(v6: bool):
             u[0] = torque
             u[1] = d[1]
             u[2] = d[2]
-            bad = IN.integrate_v(x, t, u, par, dbuf, dpos, n_sub, dt, out, p4, work, uu,
-                                 v6)
+            bad = integrate(x, t, u, par, dbuf, dpos, n_sub, dt, out, p4, work, uu)
             if bad >= 0:
                 status[0] = k
                 status[1] = bad

@@ -2,9 +2,10 @@
 command's transport delay as a ring buffer; one call per controller period.
 
 The tire's Magic Formula version is a compile-time constant of the right-hand side (only the
-version in use compiles): :func:`integrate_v` takes it as a literal argument, for compiled
-callers that know it (the closed loop of :mod:`wheelslip.sim.compiled`), and
-:func:`integrator` gives Python callers the compiled entry point of a parameter vector's version.
+version in use compiles): the entry points :data:`INTEGRATE_MF52` and :data:`INTEGRATE_MF6`
+(closures over the constant around :func:`integrate_v`), for compiled callers that know the
+version (the closed loop of :mod:`wheelslip.sim.compiled`), and :func:`integrator`, which gives
+Python callers the one of a parameter vector's version.
 """
 
 from __future__ import annotations
@@ -45,10 +46,11 @@ def tire_version(par: np.ndarray) -> bool:
     return bool(par[OFF_TIRE + FITTYP] > MF6_FITTYP_MIN)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def integrate_v(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu, v6):
     """:func:`integrate_with` of tire version ``v6`` (a compile-time constant, see
-    :func:`tire_version`).
+    :func:`tire_version`), inlined by numba into its callers (the entry points below), so that
+    it is not compiled (and optimised once more) as a function of its own.
 
     The first stage of a call reuses the derivative of the previous call's output evaluation
     when that was at the same state and steering and at the same time, or on a road without
@@ -129,8 +131,12 @@ def _integrator_of(v6: bool):
     return integrate_with_version
 
 
-#: The compiled entry points, indexed by :func:`tire_version` (each compiles on first use).
-_INTEGRATORS = (_integrator_of(False), _integrator_of(True))
+#: The compiled entry points of MF 5.2 and MF 6.x (each compiles on first use); compiled code
+#: picks one with a constant (e.g. a closure's ``v6``: numba prunes the other branch).
+INTEGRATE_MF52 = _integrator_of(False)
+INTEGRATE_MF6 = _integrator_of(True)
+#: ... indexed by :func:`tire_version`
+_INTEGRATORS = (INTEGRATE_MF52, INTEGRATE_MF6)
 
 
 def integrator(par: np.ndarray):
