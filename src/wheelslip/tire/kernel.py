@@ -230,6 +230,8 @@ _JIT: dict[str, Any] = {"cache": True, "error_model": "numpy"}
 #: LLVM alwaysinline for the per-point functions, so that array loops see one body (and the
 #: constant ``scalar`` flag folds away)
 _JIT_INLINE: dict[str, Any] = {**_JIT, "forceinline": True}
+#: ... for those only compiled code calls (no wrappers, :data:`wheelslip.jit_cache.INNER`)
+_JIT_INNER: dict[str, Any] = {**_JIT_INLINE, **jit_cache.INNER}
 
 #: Small number protecting the denominators of Bx and By (Pacejka 2nd ed. eq. 4.E6a).
 EPS = 1e-6
@@ -239,12 +241,12 @@ SIGMA_FZ_FLOOR = 0.05
 MF6_FITTYP_MIN = 60.5
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def _sgn(x):
     return 1.0 if x >= 0.0 else -1.0
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def _low_speed_weight(vx, vxlow, scalar):
     avx = abs(vx)
     if vxlow <= 0.0 or avx >= vxlow:
@@ -264,7 +266,7 @@ def is_mf6(p):
     return p[FITTYP] > MF6_FITTYP_MIN
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def _pressure_increment(p, v6):
     """``dpi = (p - p0)/p0`` (MF 6.x, 3rd ed. 4.E2b; INFLPRES 0 means NOMPRES); 0 for MF 5.2."""
     if not v6:
@@ -275,7 +277,7 @@ def _pressure_increment(p, v6):
     return (pi - p[NOMPRES]) / p[NOMPRES]
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def _stiffnesses(p, fz, fz0, dfz, gy, dpi, scalar, v6):
     """Longitudinal slip stiffness Kx (N) and cornering stiffness Ky (N/rad) at load ``fz``.
 
@@ -297,7 +299,7 @@ def _stiffnesses(p, fz, fz0, dfz, gy, dpi, scalar, v6):
     return kxk, kya
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def _mf(p, fz, kappa, alpha_s, gamma, gamma_s, red, scalar, v6):
     """Combined-slip Fx, Fy from kappa, alpha* = tan(alpha) sgn(vx), gamma (rad), gamma* =
     sin(gamma) and the low-speed shift factor ``red``. Returns (fx, fy, mux, muy). ``p``: packed
@@ -456,7 +458,7 @@ def combined_forces(p, fz, kappa, alpha, gamma, vx):
     return _combined_forces(p, fz, kappa, alpha, gamma, vx, True)
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def _combined_forces_v(p, fz, kappa, alpha, gamma, vx, scalar, v6):
     alpha_s = fm.tan(alpha) * _sgn(vx)
     gamma_s = fm.sin_k(gamma, scalar)
@@ -465,7 +467,7 @@ def _combined_forces_v(p, fz, kappa, alpha, gamma, vx, scalar, v6):
     return fx, fy
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT_INNER)
 def _combined_forces(p, fz, kappa, alpha, gamma, vx, scalar):
     if is_mf6(p):
         return _combined_forces_v(p, fz, kappa, alpha, gamma, vx, scalar, True)
@@ -498,8 +500,8 @@ def slip_stiffnesses(p, fz, gamma):
     """Longitudinal slip stiffness Kx (N per unit slip, > 0) and cornering stiffness Ky (N/rad,
     negative for the usual PKY1 < 0) at load ``fz`` (N) and camber ``gamma`` (rad)."""
     if is_mf6(p):
-        return slip_stiffnesses_v(p, fz, gamma, True)
-    return slip_stiffnesses_v(p, fz, gamma, False)
+        return slip_stiffnesses_v(p, fz, fm.sin(gamma), True)
+    return slip_stiffnesses_v(p, fz, fm.sin(gamma), False)
 
 
 # ---- version-constant forms ----------------------------------------------------------------
@@ -510,16 +512,19 @@ def slip_stiffnesses(p, fz, gamma):
 
 
 @njit(**_JIT_INLINE)
-def slip_stiffnesses_v(p, fz, gamma, v6):
-    """:func:`slip_stiffnesses` of the version ``v6`` (constant)."""
+def slip_stiffnesses_v(p, fz, gamma_s, v6):
+    """:func:`slip_stiffnesses` of the version ``v6`` (constant), from ``gamma_s = sin(gamma)``
+    (:func:`fastmath.sin`; the plant computes it once per camber)."""
     if fz <= 0.0:
         return 0.0, 0.0
     fz0 = p[FNOMIN] * p[LFZO]
     dfz = (fz - fz0) / fz0
     if v6:
-        dpi = _pressure_increment(p, True)
-        return _stiffnesses(p, fz, fz0, dfz, fm.sin(gamma), dpi, True, True)
-    gy = fm.sin(gamma) * p[LGAY]
+        # ``v6`` (True here) rather than the literal True: the branch is typed for MF 5.2 too
+        # (numba does not prune it), and then asks for no extra compilation
+        dpi = _pressure_increment(p, v6)
+        return _stiffnesses(p, fz, fz0, dfz, gamma_s, dpi, True, v6)
+    gy = gamma_s * p[LGAY]
     kxk = fz * (p[PKX1] + p[PKX2] * dfz) * fm.exp(p[PKX3] * dfz) * p[LKX]
     xk = fz / (p[PKY2] * fz0)
     kya = p[PKY1] * fz0 * (2.0 * xk / (1.0 + xk * xk)) * (1.0 - p[PKY3] * abs(gy)) * p[LKY]
@@ -593,25 +598,28 @@ def relaxation_lengths(p, fz, gamma):
     the air (the transient-slip ODE needs sigma > 0).
     """
     if is_mf6(p):
-        return relaxation_lengths_v(p, fz, gamma, True)
-    return relaxation_lengths_v(p, fz, gamma, False)
+        return relaxation_lengths_v(p, fz, fm.sin(gamma), True)
+    return relaxation_lengths_v(p, fz, fm.sin(gamma), False)
 
 
 @njit(**_JIT_INLINE)
-def relaxation_lengths_v(p, fz, gamma, v6):
-    """:func:`relaxation_lengths` of the version ``v6`` (constant)."""
+def relaxation_lengths_v(p, fz, gamma_s, v6):
+    """:func:`relaxation_lengths` of the version ``v6`` (constant), from ``gamma_s =
+    sin(gamma)``. ``exp(-PTX3 dfz)`` is 1 (exactly) for the usual PTX3 = 0 and is then not
+    evaluated."""
     fz0 = p[FNOMIN]
     fz0p = fz0 * p[LFZO]
     fze = max(fz, SIGMA_FZ_FLOOR * fz0p)
     if v6:
-        kxk, kya = slip_stiffnesses_v(p, fze, gamma, True)
+        kxk, kya = slip_stiffnesses_v(p, fze, gamma_s, v6)  # v6 (True): see slip_stiffnesses_v
         cx, cy = carcass_stiffnesses(p, fze)
         return abs(kxk) / cx, abs(kya) / cy
     dfz = (fze - fz0p) / fz0p
     r0 = p[UNLOADED_RADIUS]
-    sk = fze * (p[PTX1] + p[PTX2] * dfz) * fm.exp(-p[PTX3] * dfz) * (r0 / fz0) * p[LSGKP]
+    ex = 1.0 if p[PTX3] == 0.0 else fm.exp(-p[PTX3] * dfz)
+    sk = fze * (p[PTX1] + p[PTX2] * dfz) * ex * (r0 / fz0) * p[LSGKP]
     x = fze / (p[PTY2] * fz0p)
-    gy = fm.sin(gamma) * p[LGAY]
+    gy = gamma_s * p[LGAY]
     sa = p[PTY1] * (2.0 * x / (1.0 + x * x)) * (1.0 - p[PKY3] * abs(gy)) * r0 * p[LFZO] * p[LSGAL]
     return sk, sa
 
@@ -634,14 +642,15 @@ def transient_slip_rates(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx):
         d(kappa')/dt and d(alpha')/dt (1/s). ``alpha'`` is a tangent (alpha* of the MF).
     """
     if is_mf6(p):
-        return transient_slip_rates_v(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx, True)
-    return transient_slip_rates_v(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx, False)
+        return transient_slip_rates_v(p, fz, fm.sin(gamma), kappa_t, alpha_t, vsx, vsy, vx, True)
+    return transient_slip_rates_v(p, fz, fm.sin(gamma), kappa_t, alpha_t, vsx, vsy, vx, False)
 
 
 @njit(**_JIT_INLINE)
-def transient_slip_rates_v(p, fz, gamma, kappa_t, alpha_t, vsx, vsy, vx, v6):
-    """:func:`transient_slip_rates` of the version ``v6`` (constant)."""
-    sk, sa = relaxation_lengths_v(p, fz, gamma, v6)
+def transient_slip_rates_v(p, fz, gamma_s, kappa_t, alpha_t, vsx, vsy, vx, v6):
+    """:func:`transient_slip_rates` of the version ``v6`` (constant), from ``gamma_s =
+    sin(gamma)``."""
+    sk, sa = relaxation_lengths_v(p, fz, gamma_s, v6)
     avx = abs(vx)
     return (-vsx - avx * kappa_t) / sk, (vsy - avx * alpha_t) / sa
 
@@ -679,26 +688,26 @@ def low_speed_forces(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy):
     KVLOW0 is a wheelslip extension of the .tir [MODEL] section (default 3000 N s/m).
     """
     if is_mf6(p):
-        return low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy, True)
-    return low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy, False)
+        return low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, fm.sin(gamma), vx, vsx, vsy, True)
+    return low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, fm.sin(gamma), vx, vsx, vsy, False)
 
 
 @njit(**_JIT_INLINE)
-def low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, vx, vsx, vsy, v6):
-    """:func:`low_speed_forces` of the version ``v6`` (constant)."""
+def low_speed_forces_v(p, fz, kappa_t, alpha_t, gamma, gamma_s, vx, vsx, vsy, v6):
+    """:func:`low_speed_forces` of the version ``v6`` (constant), ``gamma_s = sin(gamma)``."""
     if fz <= 0.0:
         return 0.0, 0.0
     kv = low_speed_damping(p, vx)
     k_d = kappa_t
     a_d = alpha_t
     if kv > 0.0:
-        kx, ky = slip_stiffnesses_v(p, fz, gamma, v6)
+        kx, ky = slip_stiffnesses_v(p, fz, gamma_s, v6)
         if kx != 0.0:
             k_d = kappa_t - kv * vsx / kx
         if ky != 0.0:
             a_d = alpha_t - kv * vsy / ky
     red = low_speed_weight(vx, p[VXLOW])
-    fx, fy, _, _ = _mf(p, fz, k_d, a_d * _sgn(vx), gamma, fm.sin(gamma), red, True, v6)
+    fx, fy, _, _ = _mf(p, fz, k_d, a_d * _sgn(vx), gamma, gamma_s, red, True, v6)
     return fx, fy
 
 
@@ -722,7 +731,7 @@ def vertical_stiffness_v(p, v6):
         else:
             cz = p[FNOMIN] / (0.03 * p[UNLOADED_RADIUS])
     if v6:
-        cz = cz * (1.0 + p[PFZ1] * _pressure_increment(p, True))
+        cz = cz * (1.0 + p[PFZ1] * _pressure_increment(p, v6))  # v6 (True): see slip_stiffnesses_v
     return cz
 
 
@@ -754,25 +763,32 @@ def effective_rolling_radius_v(p, fz, omega, v6):
     return r_om - (fz0 / cz) * (p[DREFF] * fm.atan(p[BREFF] * fzp / fz0) + p[FREFF] * fzp / fz0)
 
 
-@njit(**_JIT)
-def combined_forces_array(p, fz, kappa, alpha, gamma, vx, out_fx, out_fy):
-    """Loop of :func:`combined_forces` over equal-length 1-D arrays (single thread).
+def _array_loop_of(v6: bool):
+    """The compiled loop of :func:`combined_forces_array` for tire version ``v6`` (a closure over
+    the constant: only the version in use compiles, and numba caches the two apart)."""
 
-    The coefficients are read into a tuple (registers) before the loop: loads from ``p`` could
-    alias the output arrays, which would keep LLVM from hoisting and vectorising them."""
-    c = to_fixed_tuple(p, N_COEF)
-    if is_mf6(c):  # one loop per version: each is the straight-line code of its version
+    @njit(**_JIT)
+    def combined_forces_loop(p, fz, kappa, alpha, gamma, vx, out_fx, out_fy):
+        # the coefficients in a tuple (registers): loads from ``p`` could alias the outputs,
+        # which would keep LLVM from hoisting and vectorising them
+        c = to_fixed_tuple(p, N_COEF)
         for i in range(fz.shape[0]):
-            fx, fy = _combined_forces_v(c, fz[i], kappa[i], alpha[i], gamma[i], vx[i], False, True)
+            fx, fy = _combined_forces_v(c, fz[i], kappa[i], alpha[i], gamma[i], vx[i], False, v6)
             out_fx[i] = fx
             out_fy[i] = fy
-    else:
-        for i in range(fz.shape[0]):
-            fx, fy = _combined_forces_v(
-                c, fz[i], kappa[i], alpha[i], gamma[i], vx[i], False, False
-            )
-            out_fx[i] = fx
-            out_fy[i] = fy
+
+    return combined_forces_loop
+
+
+#: The compiled array loops, indexed by the version (False: MF 5.2, True: MF 6.x).
+ARRAY_LOOPS = (_array_loop_of(False), _array_loop_of(True))
+
+
+def combined_forces_array(p, fz, kappa, alpha, gamma, vx, out_fx, out_fy):
+    """Loop of :func:`combined_forces` over equal-length 1-D float64 arrays into ``out_fx``,
+    ``out_fy`` (single thread, vectorised): the compiled loop of the version of ``p``
+    (:data:`ARRAY_LOOPS`), the straight-line code of that version."""
+    ARRAY_LOOPS[bool(p[FITTYP] > MF6_FITTYP_MIN)](p, fz, kappa, alpha, gamma, vx, out_fx, out_fy)
 
 
 @njit(cache=True, error_model="numpy", parallel=True)

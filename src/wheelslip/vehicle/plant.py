@@ -97,7 +97,8 @@ class Plant:
         self.delay_buf = np.zeros(self.n_delay)  #: motor-command transport delay (ring, N m)
         self.delay_pos = np.zeros(1, dtype=np.int64)  #: its position
         self._u = np.zeros(LY.NU)
-        self._scratch = (D.tire_rows(self.par), np.empty((5, LY.NX)), np.empty(LY.NU))
+        self._scratch = (D.tire_rows(self.par), IN.new_work(), np.empty(LY.NU))
+        self._integrate = IN.integrator(self.par)  #: the RK4 of this tire's version (compiled)
         self.rng = np.random.default_rng(0)
         self.sample = np.zeros(N_RAW)  #: the last sensor sample (4 wheel speeds, ax, ay, yaw rate)
 
@@ -115,7 +116,8 @@ class Plant:
         down = 0.5 * v.aero.air_density * v.aero.downforce_area * vx0 * vx0
         fz_f = 0.5 * (wgt * bd.cg_to_rear / bd.wheelbase + v.aero.balance_front * down)
         fz_r = 0.5 * (wgt * bd.cg_to_front / bd.wheelbase + (1 - v.aero.balance_front) * down)
-        p = self.tire.packed
+        # the tire block of par (= tire.packed, but writable: the signature the plant compiles)
+        p = self.par[LY.OFF_TIRE : LY.OFF_TIRE + self.tire.packed.shape[0]]
         for i, fz in enumerate((fz_f, fz_f, fz_r, fz_r)):
             om = vx0 / self.tire.r0
             for _ in range(4):  # Re depends (weakly) on omega
@@ -151,8 +153,8 @@ class Plant:
         self.delay_pos[0] = 0
         self._u[:] = 0.0
         self.rng = np.random.default_rng(seed)
-        IN.integrate_with(self.state, 0.0, self._u, self.par, self.delay_buf, self.delay_pos, 0,
-                         self.dt, self.outputs, *self._scratch)  # no step: the outputs at t = 0
+        self._integrate(self.state, 0.0, self._u, self.par, self.delay_buf, self.delay_pos, 0,
+                        self.dt, self.outputs, *self._scratch)  # no step: the outputs at t = 0
         raw = self.outputs[RAW_INDEX]
         self.sample = self.sensors.reset(raw, self.rng)
         return self.sensors.measurement(0.0, self.sample)
@@ -164,7 +166,7 @@ class Plant:
         uu[0] = u.motor_torque
         uu[1] = u.brake_pedal
         uu[2] = u.steering
-        bad = IN.integrate_with(
+        bad = self._integrate(
             self.state, self.t, uu, self.par, self.delay_buf, self.delay_pos, self.n_sub, self.dt,
             self.outputs, *self._scratch,
         )

@@ -109,7 +109,7 @@ R_NT, R_NS, R_TRAMP, R_SRAMP, R_GRADE, R_BASE = 0, 1, 2, 3, 4, 5
 R_STEPS = 7
 
 
-@njit(cache=True)
+@njit(cache=True, **jit_cache.INNER)
 def _ramp(z, length):
     if length > 0.0:
         z = z / length
