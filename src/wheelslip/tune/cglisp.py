@@ -95,6 +95,16 @@ class Answer:
         )
 
 
+#: Calibration grid of three-run sessions: shapes within a factor 2 of the default (theta 1).
+#: A pick of three is told as two pairwise rows, one of them between two samples the person
+#: never saw side by side; with those rows the leave-one-out calibration chose wide surrogates
+#: (theta 0.23 on a seed where the pairwise session chose 1.23) whose minimum lies far from
+#: every sample, and the search then explored where nothing was good. Measured on the issue-16
+#: problem (benchmarks/time_halved.py, seeds 0-9): median questions to the target 34 with the
+#: reference grid, 13.5 with this one (docs/tuning.md).
+THREE_RUN_THETAS = np.array([0.5, 0.63, 0.79, 1.0, 1.26, 1.58, 2.0])
+
+
 class CGLISp:
     """Preference-based optimiser with unknown constraints (C-GLISp), ask/tell interface.
 
@@ -128,7 +138,8 @@ class CGLISp:
         Recalibrate ``eps = rbf_epsilon * theta`` by leave-one-out cross-validation at
         ``n_initial`` and at 1/4, 1/2, 3/4 of the remaining budget.
     thetas : sequence of float, optional
-        Calibration grid; default ``logspace(-1, 1, 11, endpoint=False)[:-1]`` (reference).
+        Calibration grid; default ``logspace(-1, 1, 11, endpoint=False)[:-1]`` (reference), and
+        :data:`THREE_RUN_THETAS` with ``candidates = 3``.
     scale_delta : bool, optional
         C-GLISp's progress-scaled exploration term; default on when ``max_evals > 30``.
     candidates : {2, 3}
@@ -203,7 +214,9 @@ class CGLISp:
         self.eps_delta_f = float(eps_delta_f)
         self.rbf_epsilon = float(rbf_epsilon)
         self.calibrate = bool(calibrate)
-        if thetas is None:
+        if thetas is None and self.candidates == 3:
+            self.thetas = THREE_RUN_THETAS
+        elif thetas is None:
             self.thetas = np.logspace(-1.0, 1.0, 11, endpoint=False)[:-1]
         else:
             self.thetas = np.asarray(thetas, dtype=float).ravel()
