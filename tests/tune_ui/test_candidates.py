@@ -86,6 +86,31 @@ def test_optimizer_proposes_two_per_question_and_replays_them():
     assert all(h[i].x != h[i + 1].x for i in range(5, 20, 2))
 
 
+def test_three_run_calibration_keeps_the_shape_near_the_default():
+    """With picks of three told as pairwise rows the leave-one-out calibration chose wide
+    surrogates on the reference grid; a three-run session calibrates within a factor 2."""
+    from wheelslip.tune.cglisp import THREE_RUN_THETAS
+
+    pairwise = CGLISp([-1, -1], [1, 1], n_initial=5, max_evals=21, seed=3)
+    assert pairwise.thetas.min() < 0.2 and pairwise.thetas.max() > 4.0  # the reference grid
+    opt = CGLISp([-1, -1], [1, 1], n_initial=5, max_evals=41, seed=3, candidates=3)
+    np.testing.assert_array_equal(opt.thetas, THREE_RUN_THETAS)
+    seen = set()
+    while not opt.done:
+        xs, best = opt.ask_question()
+        if len(xs) == 1 or best is None:
+            opt.tell(None)
+            continue
+        # a bumpy objective, so that the calibration has something to choose
+        f = [float(np.sum(np.sin(4 * np.asarray(v)) + np.asarray(v) ** 2)) for v in (best, *xs)]
+        pick = int(np.argmin(f)) if min(f) < f[0] else 0
+        (pb, nb), (pc, _) = pick_rows(pick)
+        opt.tell(pb, against_next=nb)
+        opt.tell(pc)
+        seen.add(opt.theta)
+    assert seen and all(0.5 <= t <= 2.0 for t in seen)
+
+
 @pytest.mark.parametrize(("kw", "message"), [
     (dict(candidates=4), "candidates: expected 2 or 3"),
     (dict(candidates=True), "candidates: expected 2 or 3"),
