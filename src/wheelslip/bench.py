@@ -124,7 +124,9 @@ def controller_step_us(name: str = "mpc-esc", n: int = 20_000) -> float:
             meas.t = k * 0.005
             ctrl.step(meas)
 
-    return 1e6 * _best_time(run) / n
+    # best of 9 (0.1 s each): on this shared VM best of 3 read 4.45-6.02 us in four runs of the
+    # same code, best of 9 4.37-4.56 us
+    return 1e6 * _best_time(run, repeats=9) / n
 
 
 def c_step_ns() -> float | None:

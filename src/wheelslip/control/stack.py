@@ -136,7 +136,10 @@ def reset_state(state: StackState, p: StackParams) -> None:
 def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[StackState, Command]:
     """One controller sample (Ts): see the module and :mod:`.supervisor` docstrings."""
     w = m.wheel_speed
-    wheels = w.tolist() if hasattr(w, "tolist") else [float(x) for x in w]
+    try:
+        wheels = w.tolist()  # an ndarray, the usual case (no test on the hot path)
+    except AttributeError:  # any other sequence
+        wheels = [float(x) for x in w]
     u = stack_step(state, wheels, m.vx_est, m.ax, m.ay, m.torque_request, m.brake_pedal,
                    m.yaw_rate, m.steering, p)
     return state, Command(u, state.sup.active, state.kappa_ref)
