@@ -51,6 +51,7 @@ def test_event_errors_are_the_raw_ones_less_the_measured_bias():
     assert traction[0] and not traction[1]  # ... and the bias has the other sign
     assert np.all(raw[traction] > 0.0009)  # off the tire's optimum by the sensor's bias
     assert np.all(np.abs(err[2:]) <= 0.001)  # on the optimum the ECU can see, from event 3
+    assert m["esc_event_end_error_max"] == pytest.approx(np.abs(err[4:]).max(), abs=2e-6)
 
 
 def test_a_radius_far_from_the_tires_is_warned_about():

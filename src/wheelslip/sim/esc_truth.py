@@ -18,6 +18,7 @@ from .result import SimResult
 from .series import paper_kappa, segments
 
 END_WINDOW = 0.5  #: end part of an event over which the estimate is judged (s)
+SETTLED_EVENT = 5  #: events before this one count as convergence in esc_event_end_error_max
 _GRID = 48  #: load grid points for interpolating the truth
 
 
@@ -96,7 +97,9 @@ def esc_metrics(res: SimResult, cfg: Any) -> dict[str, Any]:
     (:func:`slip_measurement_bias`, mean over the same window; sign-reversed in braking, where the
     estimate is a magnitude). That judges the estimator, not the wheel-speed sensor: an estimate
     with zero error puts the tire at its optimum. ``esc_event_end_errors_raw`` keeps the plain
-    difference to the tire's optimum, ``esc_event_slip_bias`` the bias per event.
+    difference to the tire's optimum, ``esc_event_slip_bias`` the bias per event;
+    ``esc_event_end_error_max`` is the largest error magnitude from the ``SETTLED_EVENT``-th event
+    on (None with fewer events).
     """
     on = estimator_enabled(res)
     if on is None:
@@ -127,6 +130,8 @@ def esc_metrics(res: SimResult, cfg: Any) -> dict[str, Any]:
     out["esc_event_end_errors"] = [round(e, 6) for e in errs]
     out["esc_event_end_errors_raw"] = [round(e, 6) for e in raws]
     out["esc_event_slip_bias"] = [round(e, 6) for e in biases]
+    late = np.abs(np.array(errs[SETTLED_EVENT - 1:]))
+    out["esc_event_end_error_max"] = float(late.max()) if late.size else None
     out["esc_fraction_within_0p25"] = float(np.mean(np.abs(hat[idx] - truth[idx]) <= ESC_BAND))
     if within[-1]:
         first = int(np.flatnonzero(~within)[-1] + 1) if (~within).any() else 0

@@ -25,6 +25,7 @@ KEY_METRICS = (
     ("overshoot_mu_change_pp", "overshoot after a mu change", 1.0, "pp"),
     ("braking_distance_m", "distance while braking", 1.0, "m"),
     ("slip_energy_J", "slip energy", 1e-3, "kJ"),
+    ("esc_event_end_error_max", "optimal-slip estimate error, 5th event on", 100.0, "pp"),
 )
 #: Failures listed in full (the rest are counted).
 MAX_FAILURES = 50
