@@ -66,9 +66,9 @@ def test_double_closed_loop_equals_python(c_controller, python_runs, name, scena
 
 def test_double_closed_loop_with_the_gain_boost(c_controller):
     """The ESC's optional boosted gain (off by default) is translated too: bit-identical."""
+    from wheelslip.scenarios import get_scenario
     from wheelslip.sim.config import load_config, scenario_config
     from wheelslip.sim.runner import controller_config_for
-    from wheelslip.scenarios import get_scenario
 
     scenario = "paper-tuning-manoeuvre"
     cfg = load_config(overrides={"controller": {"esc": {"gain": 25.0, "gain_boost": 6.0}}})

@@ -63,7 +63,8 @@ def test_acceleration_times_between_speeds():
 
 def test_settling_ignores_the_lag_on_an_esc_perturbation():
     """A loop that follows a 1.5 Hz, 0.5 % perturbation with a 0.6 pp lag error has settled once
-    the onset transient is over; without the ESC's channels the same error leaves the band every period."""
+    the onset transient is over; without the ESC's channels the same error leaves the band every
+    period."""
     n = 1000
     t = np.arange(n) * 0.005
     esc = (t >= 1.0).astype(float)

@@ -128,8 +128,8 @@ def esc_update(
     at most ``dk_max`` per sample; an estimate that stays at a bound for ``bound_samples`` falls
     back to the prior; with ``p.boost`` > 1 the gain grows, up to ``boost`` times, with the
     gradient's consistency (its running mean squared over its mean square, 2/3 for a clean
-    gradient, ~0 at the optimum). While the ESC is off, or samples are rejected, the estimate is held: it
-    resumes from the last value that accepted samples made (the last trusted value).
+    gradient, ~0 at the optimum). While the ESC is off, or samples are rejected, the estimate is
+    held: it resumes from the last value that accepted samples made (the last trusted value).
     """
     kappa_est = from_paper(kappa_est, braking, p)
     if not state.primed:  # steady state of the high-pass (zero output) for a constant input

@@ -58,6 +58,11 @@ def slip_measurement_bias(res: SimResult) -> np.ndarray | None:
     return res["ctrl_kappa_est"] - true
 
 
+def _magnitude_sign(braking: np.ndarray) -> np.ndarray:
+    """+1 in traction, -1 in braking: a signed slip bias as a change of the estimate's magnitude."""
+    return np.where(braking, -1.0, 1.0)
+
+
 def optimum_as_measured(res: SimResult, truth: np.ndarray, braking: np.ndarray) -> np.ndarray:
     """``truth`` (optimal slip magnitude per sample) as the ECU would read it: plus the slip
     bias (:func:`slip_measurement_bias`, moving mean over ``END_WINDOW``), sign-reversed in
@@ -67,7 +72,7 @@ def optimum_as_measured(res: SimResult, truth: np.ndarray, braking: np.ndarray) 
         return truth
     win = max(1, int(round(END_WINDOW / res.dt)))
     smooth = np.convolve(bias, np.full(win, 1.0 / win), mode="same")
-    return truth + np.where(braking, -1.0, 1.0) * smooth
+    return truth + _magnitude_sign(braking) * smooth
 
 
 def estimator_enabled(res: SimResult) -> np.ndarray | None:
@@ -111,7 +116,7 @@ def esc_metrics(res: SimResult, cfg: Any) -> dict[str, Any]:
     truth = true_optimal_slip(res, cfg.make_tire(), braking)
     hat = res["ctrl_kappa_hat"]
     bias = slip_measurement_bias(res)
-    sign = np.where(braking, -1.0, 1.0)
+    sign = _magnitude_sign(braking)
     win = max(1, int(round(END_WINDOW / res.dt)))
     ends, errs, raws, biases = [], [], [], []
     for a, b in segments(on):

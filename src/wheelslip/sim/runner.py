@@ -26,6 +26,7 @@ from ..control.stack import CONTROLLER_NAMES, make_controller
 from ..errors import CodegenError, ConfigError
 from ..scenarios import Scenario, TorqueLimits, get_scenario
 from ..signals import PlantInput
+from ..vehicle.params import GRAVITY
 from ..vehicle.plant import Plant
 from ..vehicle.road import RoadConfig
 from .compiled import run_loop
@@ -101,15 +102,16 @@ def _warn_ecu_radius(cfg: Config, tire) -> None:
     tire's effective rolling radius at its static load and 30 m/s: every speed the ECU computes
     is then off by that share (a new tire file needs a new radius)."""
     v = cfg.vehicle
-    fz = 0.5 * v.body.mass * 9.81 * v.body.cg_to_front / v.body.wheelbase
+    fz = 0.5 * v.body.mass * GRAVITY * v.body.cg_to_front / v.body.wheelbase
     r_ecu = v.sensors.wheel_radius
     re = float(tire.effective_rolling_radius(fz, 30.0 / r_ecu))
     if re > 0.0 and abs(r_ecu / re - 1.0) > RADIUS_TOLERANCE:  # (re <= 0: a broken tire, whose
         # run fails with its own message)
         warnings.warn(
-            f"[vehicle.sensors] wheel_radius = {r_ecu:.4g} m is {100 * (r_ecu / re - 1):+.1f} % off "
-            f"the tire's rolling radius {re:.4g} m (rear static load, 30 m/s): expected within "
-            f"{100 * RADIUS_TOLERANCE:.0f} %; the ECU's speeds are off by as much",
+            f"[vehicle.sensors] wheel_radius = {r_ecu:.4g} m is "
+            f"{100 * (r_ecu / re - 1):+.1f} % off the tire's rolling radius {re:.4g} m (rear "
+            f"static load, 30 m/s): expected within {100 * RADIUS_TOLERANCE:.0f} %; the ECU's "
+            "speeds are off by as much",
             stacklevel=3,
         )
 
