@@ -28,7 +28,8 @@ CONTROLLERS = ("mpc-esc", "pid-smc")
 #: The paper's scheme exactly, run beside ours (``mpc-esc``, whose defaults add the robust ESC,
 #: the stability layer and counter torque: docs/controllers.md) as ``mpc-esc-paper``.
 PAPER_SCHEME = {
-    "esc": {"robust": False, "symmetric_slip": False, "frequency": 1.0},
+    "esc": {"robust": False, "symmetric_slip": False, "frequency": 1.0, "gain": 60.0,
+            "amplitude_ratio": 0.0, "direction_coupling": 1.0, "coupling_time": 0.0},
     "stability": {"enabled": False},
     "supervisor": {"counter_torque": 0.0, "activation": "paper"},
     "mpc": {"actuator_model": "none"},

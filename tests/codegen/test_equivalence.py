@@ -64,14 +64,19 @@ def test_double_closed_loop_equals_python(c_controller, python_runs, name, scena
         np.testing.assert_allclose(res[ch], y, rtol=1e-9, atol=1e-9, err_msg=ch)
 
 
-def test_double_closed_loop_with_the_gain_boost(c_controller):
-    """The ESC's optional boosted gain (off by default) is translated too: bit-identical."""
+@pytest.mark.parametrize("esc", [
+    {"gain": 25.0, "gain_boost": 6.0},
+    {"amplitude_ratio": 0.2, "direction_coupling": 0.4, "coupling_time": 2.0},
+])
+def test_double_closed_loop_with_esc_options(c_controller, esc):
+    """The ESC's options (boosted gain, a dither relative to the estimate, partial coupling of
+    the directions) are translated too: bit-identical."""
     from wheelslip.scenarios import get_scenario
     from wheelslip.sim.config import load_config, scenario_config
     from wheelslip.sim.runner import controller_config_for
 
     scenario = "paper-tuning-manoeuvre"
-    cfg = load_config(overrides={"controller": {"esc": {"gain": 25.0, "gain_boost": 6.0}}})
+    cfg = load_config(overrides={"controller": {"esc": esc}})
     py = simulate(scenario, controller="mpc-esc", config=cfg)
     plain = simulate(scenario, controller="mpc-esc")
     c = c_controller("mpc-esc", controller_config_for(scenario_config(cfg, get_scenario(scenario))))
@@ -264,13 +269,11 @@ def test_setters_mid_run_match_python(c_controller, python_runs, change_c, chang
     base = python_runs("mpc-esc", scenario, duration)
     assert np.abs(rp["motor_torque_cmd"] - base["motor_torque_cmd"])[at:].max() > 1.0  # it acts
     if change_py is _esc_off_python:
-        # the estimate is held; it is reported in the paper's slip of the direction, so it is
-        # one value in traction and one in braking (ISO slip: the same estimate)
+        # the estimates are held: one value in traction and one in braking (each direction
+        # keeps its own once it has learned, see test_esc_direction_memory)
         kh, drive = rc["ctrl_kappa_hat"][at:], rc["kappa_ref"][at:] >= 0.0
         for part in (kh[drive], kh[~drive]):
             assert part.size and np.all(part == part[0])
-        k_iso = kh[drive][0] / (1.0 - kh[drive][0])
-        assert kh[~drive][0] == pytest.approx(k_iso, rel=1e-12)
 
 
 def test_setters_reject_bad_values_and_keep_state(c_controller):

@@ -24,7 +24,9 @@ def test_highpass_is_second_order_with_bandwidth_omega_p():
     assert abs(h[2]) == pytest.approx((0.01 / 1.0) ** 2, rel=0.02)  # 40 dB/decade
 
 
-PAPER = {"robust": False, "symmetric_slip": False}  #: the paper's ESC exactly
+#: the paper's ESC exactly (but the gain, given per test)
+PAPER = {"robust": False, "symmetric_slip": False, "amplitude_ratio": 0.0,
+         "direction_coupling": 1.0, "coupling_time": 0.0}
 
 
 def _static_map_run(k_peak, T=40.0, lag=0.03, delay_steps=8, kappa0=0.03, gain=60.0, ymax=3.0,
@@ -142,6 +144,37 @@ def test_robust_gate_rejects_a_step_the_dither_cannot_explain():
         out[name] = abs(esc.kappa_hat - before)
     assert out["robust"] == 0.0
     assert out["paper"] > 0.002
+
+
+def test_amplitude_ratio_scales_the_dither_with_the_estimate():
+    """With amplitude_ratio the dither is that share of kappa_hat, never below amplitude."""
+    for kappa0, expected in ((0.08, 0.1 * 0.08), (0.03, 0.005)):
+        cfg = {**PAPER, "amplitude_ratio": 0.1}
+        esc = ExtremumSeeker(ESCConfig(**cfg, kappa_init=kappa0, gain=0.0), TS)
+        out = np.array([esc.step(kappa0, 3.0) for _ in range(int(2.0 / TS))])
+        assert np.max(out) - kappa0 == pytest.approx(expected, rel=1e-3)
+        assert kappa0 - np.min(out) == pytest.approx(expected, rel=1e-3)
+
+
+def test_a_learned_direction_no_longer_follows_the_other():
+    """coupling_time: the braking estimate follows traction updates fully until braking has
+    adapted that long itself; then traction updates leave it alone (direction_coupling 0)."""
+    cfg = ESCConfig(kappa_init=0.03, coupling_time=1.0, symmetric_slip=False, robust=False)
+    esc = ExtremumSeeker(cfg, TS)
+
+    def event(braking: bool, slope: float, seconds: float) -> None:
+        for i in range(int(seconds / TS)):  # a_x rising with slip: a positive gradient
+            k = esc.state.kappa_hat + 0.005 * math.sin(2 * math.pi * 1.5 * i * TS)
+            esc.step(k, slope * k, enable=True, braking=braking)
+
+    event(False, 10.0, 2.0)
+    drive = esc.state.hat_drive
+    assert drive > 0.032 and esc.state.hat_brake == drive  # braking has not learned: it follows
+    event(True, -10.0, 2.0)  # braking learns (gradient negative: its estimate falls)
+    brake = esc.state.hat_brake
+    assert brake < drive and esc.state.hat_drive == drive  # traction had learned: it stays
+    event(False, 10.0, 1.0)
+    assert drive < esc.state.hat_drive < cfg.kappa_max and esc.state.hat_brake == brake
 
 
 def test_symmetric_estimate_converts_per_direction():

@@ -164,7 +164,9 @@ def _constants(
         groups.append(("extremum seeking: 2nd-order Butterworth high-pass biquads, integrator", [
             ("ESC_TS", "esc.Ts", "sample time (s)"),
             ("ESC_DPHASE", "esc.dphase", "perturbation phase step omega_p Ts (rad)"),
-            ("ESC_AMPLITUDE", "esc.amplitude", "perturbation amplitude (-)"),
+            ("ESC_AMPLITUDE", "esc.amplitude", "perturbation amplitude, or its floor (-)"),
+            ("ESC_AMPLITUDE_RATIO", "esc.amplitude_ratio",
+             "perturbation amplitude per unit of the estimate, 0 = fixed (-)"),
             ("ESC_GAIN", "esc.gain", "integrator gain"),
             ("ESC_B0", "esc.b0", "high-pass numerator b0"),
             ("ESC_B1", "esc.b1", "high-pass numerator b1"),
@@ -179,7 +181,8 @@ def _constants(
             ("ESC_SYMMETRIC", "esc.symmetric", "1: estimates in ISO slip"),
             ("ESC_COUPLING", "esc.coupling", "share of an update given to the other direction (-)"),
             ("ESC_ROBUST", "esc.robust", "1: gate, rate limit, bound fallback"),
-            ("ESC_GATE_K", "esc.gate_k", "|H(kappa)| above this rejects the sample (-)"),
+            ("ESC_GATE_SLIP", "esc.gate_slip",
+             "|H(kappa)| above this times the amplitude rejects the sample (-)"),
             ("ESC_GATE_A2", "esc.gate_a2", "H(a_x)^2 above this x its mean square rejects (-)"),
             ("ESC_FLOOR2", "esc.floor2", "smallest mean square of H(a_x) in the gate (m^2/s^4)"),
             ("ESC_MS_RATE", "esc.ms_rate", "Ts / tau of the mean square of H(a_x) (-)"),
@@ -188,6 +191,9 @@ def _constants(
             ("ESC_BOUND_SAMPLES", "esc.bound_samples", "samples at a bound before the fallback"),
             ("ESC_BOOST", "esc.boost", "gain factor for a consistent gradient, 1 = off (-)"),
             ("ESC_SNR_RATE", "esc.snr_rate", "Ts / tau of the gradient's mean and mean square (-)"),
+            ("ESC_LEARN_SAMPLES", "esc.learn_samples",
+             "own adapting samples after which a direction no longer follows the other"),
+            ("ESC_LEARN_STEP", "esc.learn_step", "fall of the followed share per sample (-)"),
         ]))
     elif est == EST_SMC:
         groups.append(("sliding-mode optimal-slip search", [

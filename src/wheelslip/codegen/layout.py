@@ -113,6 +113,8 @@ STATE_FIELDS = (
     Field("esc_xi", "real", 0, "ESC: gradient estimate"),
     Field("esc_xi_m", "real", 0, "ESC: running mean of the accepted gradient samples"),
     Field("esc_xi_ms", "real", 0, "ESC: their running mean square"),
+    Field("esc_n_drive", "int", 0, "ESC: adapting samples of the traction estimate (capped)"),
+    Field("esc_n_brake", "int", 0, "ESC: adapting samples of the braking estimate (capped)"),
     Field("esc_enabled", "int", 0, "ESC: integrator running"),
     Field("esc_primed", "int", 0, "ESC: filters initialised"),
     Field("smc_rho", "real", 0, "SMC: ramp rho (m/s^2)"),

@@ -108,8 +108,20 @@ class ESCConfig(StrictModel):
         1.5, gt=0.0,
         description="perturbation frequency, also the high-pass bandwidth (Hz; paper: 1)",
     )
-    amplitude: float = Field(0.005, ge=0.0, description="perturbation amplitude (slip fraction)")
-    gain: float = Field(60.0, ge=0.0, description="integrator gain on xi (1/(s m/s^2))")
+    amplitude: float = Field(
+        0.005, ge=0.0,
+        description="perturbation amplitude (slip fraction); with amplitude_ratio its floor",
+    )
+    amplitude_ratio: float = Field(
+        0.08, ge=0.0, lt=1.0,
+        description="perturbation amplitude as a share of the estimate, at least amplitude "
+        "(-; 0.08: 0.5 % up to a 6.25 % estimate; 0: the fixed amplitude, as the paper)",
+    )
+    gain: float = Field(
+        30.0, ge=0.0,
+        description="integrator gain on xi (1/(s m/s^2)); robust mode scales it up to gain_boost "
+        "times while the gradient is consistent (paper scheme: 60, no boost)",
+    )
     kappa_min: float = Field(0.01, ge=0.0, description="lower end of the slip search range (-)")
     kappa_max: float = Field(
         0.15, lt=SLIP_CLAMP, description="upper end of the slip search range (-)"
@@ -122,9 +134,16 @@ class ESCConfig(StrictModel):
         True, description="estimate in ISO slip, converted per direction (paper: false)"
     )
     direction_coupling: float = Field(
-        1.0, ge=0.0, le=1.0,
+        0.0, ge=0.0, le=1.0,
         description="share of a traction update applied to the braking estimate and vice versa "
-        "(1: one shared estimate, as the paper; 0: independent estimates)",
+        "once that direction has adapted for coupling_time (1: one shared estimate, as the "
+        "paper; 0: independent estimates)",
+    )
+    coupling_time: float = Field(
+        5.0, ge=0.0,
+        description="a direction follows the other's updates fully until it has adapted this "
+        "long itself, then its share falls to direction_coupling (s; 0: direction_coupling "
+        "throughout)",
     )
     robust: bool = Field(
         True, description="gate, rate limit, bound fallback, trusted resume (paper: false)"
@@ -148,7 +167,7 @@ class ESCConfig(StrictModel):
     )
     rate_max: float = Field(0.02, gt=0.0, description="largest rate of kappa_hat (1/s)")
     gain_boost: float = Field(
-        1.0, ge=1.0,
+        3.0, ge=1.0,
         description="gain factor while the gradient is consistent (its running mean against "
         "its RMS over one perturbation period); 1 = the plain gain (-)",
     )

@@ -36,7 +36,8 @@ class ESCParams:
 
     Ts: float
     dphase: float  #: omega_p Ts (rad)
-    amplitude: float
+    amplitude: float  #: perturbation amplitude, or its floor with ``amplitude_ratio`` (-)
+    amplitude_ratio: float  #: perturbation amplitude per unit of the estimate, 0 = fixed (-)
     gain: float
     kappa_min: float
     kappa_max: float
@@ -48,7 +49,7 @@ class ESCParams:
     symmetric: bool  #: estimate in ISO slip, converted to the paper's slip per direction
     coupling: float  #: share of one direction's update applied to the other's estimate (-)
     robust: bool  #: gate, rate limit, bound fallback and trusted resume (False: the paper's ESC)
-    gate_k: float  #: |H(kappa)| above this rejects the gradient sample (-)
+    gate_slip: float  #: |H(kappa)| above this times the amplitude rejects the sample (-)
     gate_a2: float  #: H(a_x)^2 above gate_a^2 times the running mean square rejects (-)
     floor2: float  #: smallest mean square of H(a_x) used by the gate (m^2/s^4)
     ms_rate: float  #: Ts / tau of the running mean square of H(a_x) (-)
@@ -58,6 +59,8 @@ class ESCParams:
     prior: float  #: the safe prior (kappa_init) (-)
     boost: float  #: gain factor where the gradient is consistent, 1 = off (-)
     snr_rate: float  #: Ts / tau of the gradient's running mean and mean square (-)
+    learn_samples: int  #: own adapting samples after which a direction no longer follows the other
+    learn_step: float  #: fall of the followed share per own adapting sample (-)
 
 
 @dataclass(slots=True)
@@ -80,6 +83,8 @@ class ESCState:
     xi: float = 0.0
     xi_m: float = 0.0  #: running mean of the accepted gradient samples (as xi)
     xi_ms: float = 0.0  #: their running mean square
+    n_drive: int = 0  #: adapting samples of the traction estimate (capped at learn_samples)
+    n_brake: int = 0  #: adapting samples of the braking estimate
     enabled: bool = False
     primed: bool = False  #: filters initialised at steady state for the first input
 
@@ -99,13 +104,15 @@ def highpass_coefficients(frequency: float, Ts: float) -> tuple[float, float, fl
 def esc_params(cfg, Ts: float) -> ESCParams:
     """Compile ESCParams from an :class:`~wheelslip.control.config.ESCConfig`."""
     b0, b1, b2, a1, a2 = highpass_coefficients(cfg.frequency, Ts)
+    learn = int(round(cfg.coupling_time / Ts))
     return ESCParams(
-        Ts, 2.0 * math.pi * cfg.frequency * Ts, cfg.amplitude, cfg.gain,
+        Ts, 2.0 * math.pi * cfg.frequency * Ts, cfg.amplitude, cfg.amplitude_ratio, cfg.gain,
         cfg.kappa_min, cfg.kappa_max, b0, b1, b2, a1, a2,
-        cfg.symmetric_slip, cfg.direction_coupling, cfg.robust, cfg.gate_slip * cfg.amplitude,
+        cfg.symmetric_slip, cfg.direction_coupling, cfg.robust, cfg.gate_slip,
         cfg.gate_ax**2, cfg.gate_ax_floor**2, Ts / cfg.gate_ax_time_constant,
         int(round(cfg.reject_hold / Ts)), cfg.rate_max * Ts, int(round(cfg.bound_time / Ts)),
-        cfg.kappa_init, cfg.gain_boost, Ts * cfg.frequency,
+        cfg.kappa_init, cfg.gain_boost, Ts * cfg.frequency, learn,
+        (1.0 - cfg.direction_coupling) / learn if learn > 0 else 0.0,
     )
 
 
@@ -132,6 +139,11 @@ def esc_update(
     held: it resumes from the last value that accepted samples made (the last trusted value).
     """
     kappa_est = from_paper(kappa_est, braking, p)
+    # the dither's amplitude: fixed, or a share of the estimate, which keeps it the same size
+    # against the force peak's width (that scales with the optimal slip) on every tire
+    amp = p.amplitude_ratio * state.kappa_hat
+    if amp < p.amplitude:
+        amp = p.amplitude
     if not state.primed:  # steady state of the high-pass (zero output) for a constant input
         state.k_z1 = -p.b0 * kappa_est
         state.k_z2 = p.b2 * kappa_est
@@ -151,7 +163,8 @@ def esc_update(
     own = state.hat_brake if braking else state.hat_drive
     if p.robust:  # the perturbation explains slip within gate_k, a_x within gate_a x its RMS
         ms = state.ha_ms if state.ha_ms > p.floor2 else p.floor2
-        if -p.gate_k <= hk <= p.gate_k and ha * ha <= p.gate_a2 * ms:
+        gate_k = p.gate_slip * amp
+        if -gate_k <= hk <= gate_k and ha * ha <= p.gate_a2 * ms:
             if state.hold > 0:
                 state.hold -= 1
             else:
@@ -192,11 +205,23 @@ def esc_update(
                 state.n_bound = 0
         else:
             state.n_bound = 0
-    # the other direction's estimate follows a share of this update
-    if p.coupling == 1.0:
+    # the other direction's estimate follows a share of this update: all of it while that
+    # direction has not adapted on its own, falling to ``coupling`` over ``learn_samples``
+    if braking:
+        if state.n_brake < p.learn_samples:
+            state.n_brake += 1
+        n_other = state.n_drive
+    else:
+        if state.n_drive < p.learn_samples:
+            state.n_drive += 1
+        n_other = state.n_brake
+    c = p.coupling
+    if n_other < p.learn_samples:
+        c += p.learn_step * (p.learn_samples - n_other)
+    if c == 1.0:
         other = hat
     else:
-        o = (state.hat_drive if braking else state.hat_brake) + p.coupling * (hat - own)
+        o = (state.hat_drive if braking else state.hat_brake) + c * (hat - own)
         other = p.kappa_min if o < p.kappa_min else (p.kappa_max if o > p.kappa_max else o)
     if braking:
         state.hat_brake = hat
@@ -207,7 +232,7 @@ def esc_update(
     ph = state.phase + p.dphase
     state.phase = ph - 2.0 * math.pi if ph >= 2.0 * math.pi else ph
     state.kappa_hat = to_paper(hat, braking, p)  # the perturbation in the paper's slip, as the
-    return state.kappa_hat + p.amplitude * math.sin(state.phase)  # paper's 0.5 % amplitude
+    return state.kappa_hat + amp * math.sin(state.phase)
 
 
 def to_paper(kappa: float, braking: bool, p: ESCParams) -> float:

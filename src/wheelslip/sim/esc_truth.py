@@ -104,7 +104,8 @@ def esc_metrics(res: SimResult, cfg: Any) -> dict[str, Any]:
     with zero error puts the tire at its optimum. ``esc_event_end_errors_raw`` keeps the plain
     difference to the tire's optimum, ``esc_event_slip_bias`` the bias per event;
     ``esc_event_end_error_max`` is the largest error magnitude from the ``SETTLED_EVENT``-th event
-    on (None with fewer events).
+    on (None with fewer events). ``esc_event_start_errors`` is the same error over the first
+    ``END_WINDOW`` of every event: what the estimate carried over from the previous events.
     """
     on = estimator_enabled(res)
     if on is None:
@@ -118,13 +119,20 @@ def esc_metrics(res: SimResult, cfg: Any) -> dict[str, Any]:
     bias = slip_measurement_bias(res)
     sign = _magnitude_sign(braking)
     win = max(1, int(round(END_WINDOW / res.dt)))
-    ends, errs, raws, biases = [], [], [], []
+    def raw_and_bias(w: slice) -> tuple[float, float]:
+        """The estimate minus the tire's optimum, and the slip bias, over the samples ``w``."""
+        b = 0.0 if bias is None else float(np.mean(sign[w] * bias[w]))
+        return float(np.mean(hat[w]) - np.nanmean(truth[w])), b
+
+    ends, errs, raws, biases, starts = [], [], [], [], []
     for a, b in segments(on):
-        w = slice(max(a, b - win), b)
         ends.append(float(res.t[b - 1]))
-        raws.append(float(np.mean(hat[w]) - np.nanmean(truth[w])))
-        biases.append(0.0 if bias is None else float(np.mean(sign[w] * bias[w])))
-        errs.append(raws[-1] - biases[-1])
+        raw, b_end = raw_and_bias(slice(max(a, b - win), b))
+        raws.append(raw)
+        biases.append(b_end)
+        errs.append(raw - b_end)
+        raw, b_start = raw_and_bias(slice(a, min(b, a + win)))
+        starts.append(raw - b_start)
     within = np.abs(np.array(errs)) <= ESC_BAND
     last_w = slice(max(segments(on)[-1][0], segments(on)[-1][1] - win), segments(on)[-1][1])
     idx = np.flatnonzero(on)
@@ -135,6 +143,7 @@ def esc_metrics(res: SimResult, cfg: Any) -> dict[str, Any]:
     out["esc_event_end_errors"] = [round(e, 6) for e in errs]
     out["esc_event_end_errors_raw"] = [round(e, 6) for e in raws]
     out["esc_event_slip_bias"] = [round(e, 6) for e in biases]
+    out["esc_event_start_errors"] = [round(e, 6) for e in starts]
     late = np.abs(np.array(errs[SETTLED_EVENT - 1:]))
     out["esc_event_end_error_max"] = float(late.max()) if late.size else None
     out["esc_fraction_within_0p25"] = float(np.mean(np.abs(hat[idx] - truth[idx]) <= ESC_BAND))

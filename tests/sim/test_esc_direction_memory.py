@@ -1,0 +1,42 @@
+"""Traction and braking keep their own optimal-slip estimates once each has learned.
+
+The two directions' optima differ in the slip the ECU measures (the tire's asymmetry and the
+wheel-speed bias, which changes sign with the load transfer). One shared estimate is pulled to
+each direction's optimum in turn and starts every event off by that difference; with
+``coupling_time`` a direction follows the other only until it has adapted that long itself.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wheelslip.scenarios import get_scenario
+from wheelslip.sim.config import load_config, scenario_config
+from wheelslip.sim.metrics import compute_metrics
+from wheelslip.sim.runner import simulate
+
+CYCLES = "paper-esc-cycles"
+SHARED = {"direction_coupling": 1.0, "coupling_time": 0.0}  #: one estimate, as the paper
+
+
+def _start_errors(esc: dict, tire: dict) -> np.ndarray:
+    """|estimate - optimum as measured| over the first 0.5 s of every adapting event (pp)."""
+    cfg = load_config(overrides={"controller": {"esc": esc}, "tire": tire})
+    res = simulate(CYCLES, controller="mpc-esc", config=cfg)
+    m = compute_metrics(res, scenario_config(cfg, get_scenario(CYCLES)))
+    return 100.0 * np.abs(np.array(m["esc_event_start_errors"]))
+
+
+@pytest.mark.parametrize("tire", [{}, {"LKX": 0.6}])
+def test_each_direction_starts_where_it_ended(tire):
+    own = _start_errors({}, tire)
+    shared = _start_errors(SHARED, tire)
+    assert len(own) == len(shared) >= 8
+    # the first traction event learns for both; the first braking event starts from its result
+    assert own[1] < 0.4 and shared[1] < 0.4
+    # from the third event on each direction resumes its own estimate, where the shared one
+    # starts every event off by the directions' difference (measured: 0.02 against 0.23-0.27)
+    assert own[2:].max() < 0.2
+    assert np.median(shared[2:]) > 3.0 * np.median(own[2:])
+    assert np.median(shared[2:]) > 0.15
