@@ -25,6 +25,14 @@ PKG = PKG_DIR.name
 #: modules). Calling such a function from Python crashes the interpreter: private names only.
 INNER: dict[str, Any] = {"no_cpython_wrapper": True, "no_cfunc_wrapper": True}
 
+#: numba option of a function that allocates no array (the plant's and the loop's hot path):
+#: compiled without numba's reference counting (NRT). With it, each array argument and each
+#: view (``p4[i]``, ``par[a:b]``) costs an atomic increment and decrement, calls into
+#: NRT_incref/NRT_decref that LLVM cannot remove: they took a third of the plant's time
+#: (perf; 5.6 -> 3.7 us per 5 ms period without them, bit-identical results). Views still work;
+#: allocating (``np.empty``) does not compile. The arrays must be owned by the caller.
+NO_NRT: dict[str, Any] = {"_nrt": False}
+
 
 def _module_file(parts: list[str]) -> Path | None:
     """The file of module ``wheelslip.<parts>`` (a package's ``__init__.py``), or None."""

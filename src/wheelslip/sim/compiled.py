@@ -60,7 +60,7 @@ def _call_step(typingctx, fn, state, inputs, outputs):
     return sig, codegen
 
 
-@njit(cache=True)
+@njit(cache=True, **jit_cache.NO_NRT)
 def pedal_to_torque(throttle, drive, regen):
     """Throttle in [-1, 1] to motor torque request (N m): the scenarios' ``_pedal_to_torque``."""
     throttle = min(1.0, max(-1.0, throttle))
@@ -76,7 +76,7 @@ def pedal_to_torque_array(throttle, drive, regen):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, **jit_cache.NO_NRT)
 def driver_step(kind, k, t, vx, tab, dpar, dst, d):
     """Driver inputs of period ``k`` (time ``t``, s; dashboard speed ``vx``, m/s) into ``d`` =
     (torque request N m, brake pedal, steering rad). ``tab``: per-period tables, ``dpar``:
@@ -113,12 +113,12 @@ def _loop_of(v6: bool):
     """The compiled ``run_periods`` of tire version ``v6`` (a closure over the constant, so
     that only the version in use compiles; numba caches the two apart)."""
 
-    @njit(cache=True)
+    @njit(cache=True, **jit_cache.NO_NRT)  # allocates nothing: its scratch comes from run_loop
     def run_periods(k0, k1, n, ts, x, par, dbuf, dpos, n_sub, dt, out,
                     sbuf, spos, dw, di, q, radius, noise, y,
                     dkind, tab, dpar, dst,
                     ckind, cfn, cps, cpi, cpo, cin, cin_idx, coutf, couti, cout_idx, cpar,
-                    rec, diag_src, diag_idx, diag_const, vx_col, vx_diag, status):
+                    rec, diag_src, diag_idx, diag_const, vx_col, vx_diag, status, scratch):
         """Periods ``k0 .. k1-1`` of the closed loop (period ``n`` is recorded, not integrated).
 
         Plant: ``x``, ``par``, motor delay ring ``dbuf``/``dpos``, ``n_sub`` RK4 steps of ``dt``,
@@ -131,7 +131,7 @@ def _loop_of(v6: bool):
         (torque limits ``cpar``). Recorder: row ``k`` of ``rec``; diagnostic ``j`` from the C
         doubles (``diag_src`` 0), ints (1) or ``diag_const`` (2) at ``diag_idx``; ``vx_col`` >= 0:
         the ECU's ``vx_est`` column, overwritten by the controller's own speed estimate,
-        diagnostic ``vx_diag``.
+        diagnostic ``vx_diag``. ``scratch``: :func:`loop_scratch`.
         Returns False on divergence with ``status`` = (period, state index)."""
         if v6:  # a constant: numba keeps one branch (one plant compiled, its cached entry)
             integrate = IN.INTEGRATE_MF6
@@ -139,12 +139,7 @@ def _loop_of(v6: bool):
             integrate = IN.INTEGRATE_MF52
         n_out = out.shape[0]
         nd = diag_src.shape[0]
-        u = np.empty(LY.NU)
-        p4 = D.tire_rows(par)
-        work = np.zeros((IN.WORK_ROWS, LY.NX))  # IN.new_work()
-        uu = np.empty(LY.NU)
-        raw = np.empty(N_RAW)
-        d = np.empty(3)
+        u, p4, work, uu, raw, d = scratch
         for k in range(k0, k1 + 1 if k1 == n else k1):
             t = k * ts
             vx_meas = front_axle_speed(radius, y[0], y[1])
@@ -211,6 +206,14 @@ def _loop_of(v6: bool):
         return True
 
     return run_periods
+
+
+def loop_scratch(par: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The scratch arrays of ``run_periods`` for the plant parameters ``par``: plant inputs,
+    the tire rows and the integrator's work (:func:`wheelslip.vehicle.integrate.new_work`:
+    nothing to reuse yet), its inputs, the raw sensor vector and the driver's inputs."""
+    return (np.empty(LY.NU), D.tire_rows(par), IN.new_work(), np.empty(LY.NU), np.empty(N_RAW),
+            np.empty(3))
 
 
 #: The compiled loops, indexed by :func:`wheelslip.vehicle.integrate.tire_version`.
@@ -339,6 +342,7 @@ def run_loop(plant: Plant, drv: DriverTables, ctl: ControllerSetup, rec: np.ndar
     every = n + 1 if progress is None else max(1, n // 100)
     k0 = 0
     loop = loop_for(plant.par)
+    scratch = loop_scratch(plant.par)
     while True:
         k1 = min(n, k0 + every)
         ok = loop(
@@ -349,7 +353,7 @@ def run_loop(plant: Plant, drv: DriverTables, ctl: ControllerSetup, rec: np.ndar
             drv.kind, drv.tab, drv.par, drv.state,
             ctl.kind, ctl.fn, ctl.ps, ctl.pi, ctl.po, ctl.cin, ctl.cin_idx, ctl.coutf, ctl.couti,
             ctl.cout_idx, ctl.cpar,
-            rec, ctl.diag_src, ctl.diag_idx, ctl.diag_const, vx_col, vx_diag, status,
+            rec, ctl.diag_src, ctl.diag_idx, ctl.diag_const, vx_col, vx_diag, status, scratch,
         )
         if not ok:
             plant.set_period(int(status[0]) + 1)

@@ -225,8 +225,9 @@ from .coefficients import (
 jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
 
 # error_model="numpy": IEEE inf/NaN instead of Python ZeroDivisionError checks, which would
-# block vectorisation (no division here has a zero denominator for a valid tire file).
-_JIT: dict[str, Any] = {"cache": True, "error_model": "numpy"}
+# block vectorisation (no division here has a zero denominator for a valid tire file). No
+# reference counting (nothing here allocates): see :data:`wheelslip.jit_cache.NO_NRT`.
+_JIT: dict[str, Any] = {"cache": True, "error_model": "numpy", **jit_cache.NO_NRT}
 #: LLVM alwaysinline for the per-point functions, so that array loops see one body (and the
 #: constant ``scalar`` flag folds away)
 _JIT_INLINE: dict[str, Any] = {**_JIT, "forceinline": True}

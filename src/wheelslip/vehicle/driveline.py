@@ -53,7 +53,7 @@ def lsd_speed_difference(b, c, t_lock, w0):
     return z if b > 0.0 else -z
 
 
-@njit(cache=True)
+@njit(cache=True, **jit_cache.NO_NRT)
 def lsd_torques(par, wm, th_l, th_r, om_l, om_r):
     """Half-shaft torques of the compliant driveline with the massless-side-gear LSD.
 
@@ -75,7 +75,7 @@ def lsd_torques(par, wm, th_l, th_r, om_l, om_r):
     return t_l, t_r, t_in, d_t, z
 
 
-@njit(cache=True)
+@njit(cache=True, **jit_cache.NO_NRT)
 def motor_torques(par, wm, tm_state, cmd):
     """Motor: ``(target, actual, at_driveline)`` torques (N m).
 

@@ -129,7 +129,7 @@ R_MIN = 1e-3
 
 
 # ---------------------------------------------------------------- building blocks
-@njit(cache=True)
+@njit(cache=True, **jit_cache.NO_NRT)
 def deflection_ratios(p, fz, gamma_s, kappa_t, alpha_t, v6):
     """Relaxation-length factors ``clip((s_lim / |s|)^2, R_MIN, 1)`` per direction, with
     ``s_lim = D / |K|`` the slip at which the linear force ``K s`` reaches the peak ``D = mu Fz``
@@ -155,14 +155,14 @@ def deflection_ratios(p, fz, gamma_s, kappa_t, alpha_t, v6):
     return rx, ry
 
 
-@njit(cache=True)
+@njit(cache=True, **jit_cache.NO_NRT)
 def iso_slip_scalar(omega, vx, radius):
     """ISO-W slip ``(omega r - vx)/max(|vx|, V_EPS)``: the scalar twin of
     :func:`wheelslip.slip.iso_slip` (a test checks they agree)."""
     return (omega * radius - vx) / max(abs(vx), V_EPS)
 
 
-@njit(cache=True)
+@njit(cache=True, **jit_cache.NO_NRT)
 def input_rates(x, u, par, dx):
     """The two rates of the right-hand side that the inputs ``u`` drive directly, written into
     ``dx``: the motor torque lag toward the limited command ``u[0]`` and the brake pressure lag
@@ -174,7 +174,7 @@ def input_rates(x, u, par, dx):
 
 
 # ---------------------------------------------------------------- right-hand side
-@njit(cache=True)
+@njit(cache=True, **jit_cache.NO_NRT)
 def rhs_into(t, x, u, par, p4, dx, out, want_out=True):
     """Right-hand side ``dx = f(t, x, u)`` written into ``dx``; with ``want_out`` ``out`` gets
     the outputs (:data:`CHANNELS`) at this state (the RK4 stages skip them; ``dx`` is the same
@@ -189,7 +189,7 @@ def rhs_into(t, x, u, par, p4, dx, out, want_out=True):
         rhs_v(t, x, u, par, p4, dx, out, False, want_out, cd, sd)
 
 
-@njit(cache=True)
+@njit(cache=True, **jit_cache.NO_NRT)
 def rhs_v(t, x, u, par, p4, dx, out, v6, want_out, cd, sd):
     """:func:`rhs_into` of tire version ``v6``, a compile-time constant: the wheel loop runs the
     tire kernel's straight-line code of that version (its ``*_v`` functions) and only that

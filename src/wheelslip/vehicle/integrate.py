@@ -124,7 +124,7 @@ def _integrator_of(v6: bool):
     """The compiled :func:`integrate_with` of tire version ``v6`` (a closure over the constant:
     numba keys its disk cache on the closure's value, so both versions are cached apart)."""
 
-    @njit(cache=True)
+    @njit(cache=True, **jit_cache.NO_NRT)
     def integrate_with_version(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu):
         return integrate_v(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu, v6)
 

@@ -121,7 +121,7 @@ def _ramp(z, length):
     return 1.0 if z >= 0.0 else 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, **jit_cache.NO_NRT)
 def road_mu(r, off, t, s, side):
     """Friction factor of ``side`` (0 left, 1 right) at time ``t`` (s) and wheel distance ``s`` (m).
 

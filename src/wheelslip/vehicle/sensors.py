@@ -24,13 +24,13 @@ jit_cache.install()  # numba's cache follows this module's imports (before anyth
 N_RAW = 7
 
 
-@njit(cache=True)
+@njit(cache=True, **jit_cache.NO_NRT)
 def front_axle_speed(radius, w_fl, w_fr):
     """Vehicle speed (m/s) from the undriven front wheels' speeds (rad/s) and ``radius`` (m)."""
     return radius * 0.5 * (w_fl + w_fr)
 
 
-@njit(cache=True)
+@njit(cache=True, **jit_cache.NO_NRT)
 def sample_into(buf, pos, dw, di, q, noise_row, raw, y):
     """One sensor sample: push ``raw`` (the truth, length 7) into the ring ``buf`` (position in
     ``pos[0]``), write the delayed truth + ``noise_row`` into ``y``, quantise the wheel speeds by
