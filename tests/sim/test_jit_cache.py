@@ -55,3 +55,23 @@ def test_editing_a_dependency_changes_the_stamp(monkeypatch):
 def test_other_packages_keep_numbas_locators(tmp_path):
     assert not jit_cache._in_package(str(tmp_path / "mod.py"))
     assert jit_cache._in_package(dynamics.__file__)
+
+
+def test_the_hot_path_is_compiled_without_reference_counting():
+    """Every compiled function of a closed-loop period runs without numba's reference counting
+    (jit_cache.NO_NRT: its atomic increments took a third of the plant's time); the functions
+    that allocate (the loop's set-up) stay outside it."""
+    from wheelslip.sim import compiled
+    from wheelslip.tire import kernel
+    from wheelslip.vehicle import driveline, integrate, road, sensors
+
+    hot = [*compiled._LOOPS, compiled.driver_step, compiled.pedal_to_torque,
+           integrate.INTEGRATE_MF52, integrate.INTEGRATE_MF6, dynamics.rhs_v,
+           dynamics.input_rates, dynamics.deflection_ratios, dynamics.iso_slip_scalar,
+           driveline.lsd_torques, driveline.motor_torques, road.road_mu, sensors.sample_into,
+           sensors.front_axle_speed, kernel._mf, kernel.low_speed_forces_v,
+           kernel.effective_rolling_radius_v, kernel.transient_slip_rates_v,
+           kernel.rolling_resistance_moment_v]
+    for f in hot:
+        assert f.targetoptions.get("_nrt") is False, f.py_func.__qualname__
+    assert dynamics.tire_rows.targetoptions.get("_nrt", True) is not False  # allocates
