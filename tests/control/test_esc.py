@@ -61,7 +61,7 @@ def test_gain_boost_climbs_faster_and_settles_on_the_same_maximum():
     """Far from the peak the gradient is consistent and the boosted gain takes larger steps; at
     the peak the gradient averages out and the step is the plain gain's again."""
     robust = {"robust": True, "symmetric_slip": False, "rate_max": 0.05}
-    plain = _static_map_run(0.08, T=120.0, gain=25.0, **robust)
+    plain = _static_map_run(0.08, T=120.0, gain=25.0, gain_boost=1.0, **robust)
     boost = _static_map_run(0.08, gain=25.0, gain_boost=6.0, **robust)
 
     def first_within(h, band=0.005):

@@ -87,7 +87,7 @@ def test_tune_any_fields_resume_refusal_and_best_toml_for_other_commands(tmp_pat
     f = tmp_path / "g.sqlite"
     r = _run("tune", "--oracle", "engineer", "--session", f, *PARAMS, *FAST)
     assert r.exit_code == 0, r.output
-    assert "gain, Q, N" in r.output and "30, 250, 1450" in r.output  # hand-set ESC gain 30
+    assert "gain, Q, N" in r.output and "25, 250, 1450" in r.output  # hand-set ESC gain 25
     before = f.read_bytes()
     for other in (PARAMS[:2], PARAMS[:2] + ["--param", "controller.mpc.Q=1:500"]
                   + PARAMS[4:6], [p.replace(":log", "") for p in PARAMS]):

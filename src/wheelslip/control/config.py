@@ -118,7 +118,7 @@ class ESCConfig(StrictModel):
         "(-; 0.08: 0.5 % up to a 6.25 % estimate; 0: the fixed amplitude, as the paper)",
     )
     gain: float = Field(
-        30.0, ge=0.0,
+        25.0, ge=0.0,
         description="integrator gain on xi (1/(s m/s^2)); robust mode scales it up to gain_boost "
         "times while the gradient is consistent (paper scheme: 60, no boost)",
     )
@@ -167,7 +167,7 @@ class ESCConfig(StrictModel):
     )
     rate_max: float = Field(0.02, gt=0.0, description="largest rate of kappa_hat (1/s)")
     gain_boost: float = Field(
-        3.0, ge=1.0,
+        8.0, ge=1.0,
         description="gain factor while the gradient is consistent (its running mean against "
         "its RMS over one perturbation period); 1 = the plain gain (-)",
     )

@@ -126,8 +126,9 @@ def esc_update(
     ``braking``: the event is a braking one (selects the braking estimate).
 
     With ``p.symmetric`` the estimates and the filtered slip are ISO slips, in which the tire's
-    force curve is (nearly) symmetric, so one optimum serves both directions; ``to_paper``
-    converts at the edges. ``p.coupling`` = 1 keeps one shared estimate, 0 two independent ones.
+    force curve is (nearly) symmetric, so one optimum serves both directions; the conversion
+    converts at the edges (ISO slip ``k`` is the driving slip ``k / (1 + k)`` in traction and
+    itself in braking). ``p.coupling`` = 1 keeps one shared estimate, 0 two independent ones.
 
     Robust mode (``p.robust``), each rule one line below: a gradient sample is rejected, and so
     are the next ``hold_samples``, when the slip or the acceleration moves more than the
@@ -138,7 +139,10 @@ def esc_update(
     gradient, ~0 at the optimum). While the ESC is off, or samples are rejected, the estimate is
     held: it resumes from the last value that accepted samples made (the last trusted value).
     """
-    kappa_est = from_paper(kappa_est, braking, p)
+    # ISO slip in, the paper's slip of the direction out (calls inlined: the hot path)
+    to_iso = p.symmetric and not braking
+    if to_iso:
+        kappa_est = driving_to_iso_scalar(kappa_est)
     # the dither's amplitude: fixed, or a share of the estimate, which keeps it the same size
     # against the force peak's width (that scales with the optimal slip) on every tire
     amp = p.amplitude_ratio * state.kappa_hat
@@ -173,7 +177,7 @@ def esc_update(
             state.hold = p.hold_samples + 1
     if not enable:
         state.enabled = False
-        state.kappa_hat = to_paper(own, braking, p)
+        state.kappa_hat = iso_to_driving_scalar(own) if to_iso else own
         return state.kappa_hat
     if not state.enabled:  # perturbation restarts at phase 0: no step in the reference
         state.enabled = True
@@ -186,10 +190,12 @@ def esc_update(
         if state.hold == 0:
             gain = p.gain
             if p.boost > 1.0:  # consistent gradient (far from the optimum): a larger step
-                state.xi_m += p.snr_rate * (xi - state.xi_m)
-                state.xi_ms += p.snr_rate * (xi * xi - state.xi_ms)
+                xm = state.xi_m + p.snr_rate * (xi - state.xi_m)
+                xms = state.xi_ms + p.snr_rate * (xi * xi - state.xi_ms)
+                state.xi_m = xm
+                state.xi_ms = xms
                 # m^2 / ms is 2/3 for a noise-free gradient (xi ~ sin^2), ~0 at the optimum
-                c = 1.5 * state.xi_m * state.xi_m / state.xi_ms if state.xi_ms > 0.0 else 0.0
+                c = 1.5 * xm * xm / xms if xms > 0.0 else 0.0
                 gain = p.gain * (1.0 + (p.boost - 1.0) * (1.0 if c > 1.0 else c))
             dk = p.Ts * gain * xi
             dk = -p.dk_max if dk < -p.dk_max else (p.dk_max if dk > p.dk_max else dk)
@@ -211,18 +217,21 @@ def esc_update(
         if state.n_brake < p.learn_samples:
             state.n_brake += 1
         n_other = state.n_drive
+        other = state.hat_drive
     else:
         if state.n_drive < p.learn_samples:
             state.n_drive += 1
         n_other = state.n_brake
+        other = state.hat_brake
     c = p.coupling
     if n_other < p.learn_samples:
         c += p.learn_step * (p.learn_samples - n_other)
     if c == 1.0:
         other = hat
     else:
-        o = (state.hat_drive if braking else state.hat_brake) + c * (hat - own)
-        other = p.kappa_min if o < p.kappa_min else (p.kappa_max if o > p.kappa_max else o)
+        other += c * (hat - own)
+        other = p.kappa_min if other < p.kappa_min else (
+            p.kappa_max if other > p.kappa_max else other)
     if braking:
         state.hat_brake = hat
         state.hat_drive = other
@@ -231,19 +240,9 @@ def esc_update(
         state.hat_brake = other
     ph = state.phase + p.dphase
     state.phase = ph - 2.0 * math.pi if ph >= 2.0 * math.pi else ph
-    state.kappa_hat = to_paper(hat, braking, p)  # the perturbation in the paper's slip, as the
+    # the perturbation in the paper's slip, as the paper's 0.5 % amplitude
+    state.kappa_hat = iso_to_driving_scalar(hat) if to_iso else hat
     return state.kappa_hat + amp * math.sin(state.phase)
-
-
-def to_paper(kappa: float, braking: bool, p: ESCParams) -> float:
-    """The estimator's slip magnitude in the paper's definition of the direction: ISO slip
-    ``kappa`` is the driving slip ``kappa / (1 + kappa)`` in traction and itself in braking."""
-    return iso_to_driving_scalar(kappa) if p.symmetric and not braking else kappa
-
-
-def from_paper(kappa: float, braking: bool, p: ESCParams) -> float:
-    """Inverse of :func:`to_paper` (driving slip below 1)."""
-    return driving_to_iso_scalar(kappa) if p.symmetric and not braking else kappa
 
 
 class ExtremumSeeker:
