@@ -126,9 +126,9 @@ def esc_update(
     ``braking``: the event is a braking one (selects the braking estimate).
 
     With ``p.symmetric`` the estimates and the filtered slip are ISO slips, in which the tire's
-    force curve is (nearly) symmetric, so one optimum serves both directions; the conversion
-    converts at the edges (ISO slip ``k`` is the driving slip ``k / (1 + k)`` in traction and
-    itself in braking). ``p.coupling`` = 1 keeps one shared estimate, 0 two independent ones.
+    force curve is (nearly) symmetric, so one optimum serves both directions; they are converted
+    at the edges (ISO slip ``k`` is the driving slip ``k / (1 + k)`` in traction and itself in
+    braking). ``p.coupling`` = 1 keeps one shared estimate, 0 two independent ones.
 
     Robust mode (``p.robust``), each rule one line below: a gradient sample is rejected, and so
     are the next ``hold_samples``, when the slip or the acceleration moves more than the
