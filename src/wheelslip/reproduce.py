@@ -29,7 +29,8 @@ CONTROLLERS = ("mpc-esc", "pid-smc")
 #: the stability layer and counter torque: docs/controllers.md) as ``mpc-esc-paper``.
 PAPER_SCHEME = {
     "esc": {"robust": False, "symmetric_slip": False, "frequency": 1.0, "gain": 60.0,
-            "amplitude_ratio": 0.0, "direction_coupling": 1.0, "coupling_time": 0.0},
+            "amplitude_ratio": 0.0, "direction_coupling": 1.0, "coupling_time": 0.0,
+            "speed_slope_rate": 0.0},
     "stability": {"enabled": False},
     "supervisor": {"counter_torque": 0.0, "activation": "paper"},
     "mpc": {"actuator_model": "none"},

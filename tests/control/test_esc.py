@@ -26,7 +26,7 @@ def test_highpass_is_second_order_with_bandwidth_omega_p():
 
 #: the paper's ESC exactly (but the gain, given per test)
 PAPER = {"robust": False, "symmetric_slip": False, "amplitude_ratio": 0.0,
-         "direction_coupling": 1.0, "coupling_time": 0.0}
+         "direction_coupling": 1.0, "coupling_time": 0.0, "speed_slope_rate": 0.0}
 
 
 def _static_map_run(k_peak, T=40.0, lag=0.03, delay_steps=8, kappa0=0.03, gain=60.0, ymax=3.0,
@@ -175,6 +175,27 @@ def test_a_learned_direction_no_longer_follows_the_other():
     assert brake < drive and esc.state.hat_drive == drive  # traction had learned: it stays
     event(False, 10.0, 1.0)
     assert drive < esc.state.hat_drive < cfg.kappa_max and esc.state.hat_brake == brake
+
+
+def test_a_slope_over_speed_tracks_an_optimum_that_moves_with_speed():
+    """Ramps 20 -> 60 m/s on a static map whose peak moves 4.0 -> 4.8 % with speed: one value
+    for all speeds lags the peak at the ends of each ramp; the learned slope follows it."""
+    def late_error(rate: float) -> float:
+        esc = ExtremumSeeker(ESCConfig(kappa_init=0.044, speed_slope_rate=rate,
+                                       symmetric_slip=False), TS)
+        slip, errs = 0.044, []
+        for i in range(int(240.0 / TS)):
+            v = 20.0 + 40.0 * ((i * TS) % 12.0) / 12.0  # 12 s ramps
+            k_peak = 0.044 + 0.004 * (v - 40.0) / 20.0
+            kref = esc.step(slip, 3.0 * magic_formula(slip, mf_B_for_peak(k_peak)), vx=v)
+            slip += TS / 0.02 * (kref - slip)
+            if i * TS > 120.0 and (i * TS) % 12.0 > 11.0:  # the last second of late ramps
+                errs.append(esc.kappa_hat - k_peak)
+        return float(np.max(np.abs(errs)))
+
+    flat, sloped = late_error(0.0), late_error(0.1)
+    assert sloped < 0.7 * flat  # measured 0.062 against 0.109 pp
+    assert sloped < 0.0008
 
 
 def test_symmetric_estimate_converts_per_direction():

@@ -18,6 +18,9 @@ from wheelslip.sim.runner import simulate
 
 CYCLES = "paper-esc-cycles"
 SHARED = {"direction_coupling": 1.0, "coupling_time": 0.0}  #: one estimate, as the paper
+#: one value for all speeds: the slope over speed extrapolates each event's start from its end
+#: speed, which would mix a second mechanism into the start errors measured here
+FLAT = {"speed_slope_rate": 0.0}
 
 
 def _start_errors(esc: dict, tire: dict) -> np.ndarray:
@@ -30,8 +33,8 @@ def _start_errors(esc: dict, tire: dict) -> np.ndarray:
 
 @pytest.mark.parametrize("tire", [{}, {"LKX": 0.6}])
 def test_each_direction_starts_where_it_ended(tire):
-    own = _start_errors({}, tire)
-    shared = _start_errors(SHARED, tire)
+    own = _start_errors(FLAT, tire)
+    shared = _start_errors({**SHARED, **FLAT}, tire)
     assert len(own) == len(shared) >= 8
     # the first traction event learns for both; the first braking event starts from its result
     assert own[1] < 0.4 and shared[1] < 0.4

@@ -194,6 +194,10 @@ def _constants(
             ("ESC_LEARN_SAMPLES", "esc.learn_samples",
              "own adapting samples after which a direction no longer follows the other"),
             ("ESC_LEARN_STEP", "esc.learn_step", "fall of the followed share per sample (-)"),
+            ("ESC_SLOPE_RATE", "esc.slope_rate",
+             "share of a step given to the slope over speed (-)"),
+            ("ESC_V_REF", "esc.v_ref", "speed of the estimates at zero slope term (m/s)"),
+            ("ESC_INV_V_SCALE", "esc.inv_v_scale", "1 / speed of one unit of slope (s/m)"),
         ]))
     elif est == EST_SMC:
         groups.append(("sliding-mode optimal-slip search", [

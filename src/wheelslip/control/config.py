@@ -145,6 +145,18 @@ class ESCConfig(StrictModel):
         "long itself, then its share falls to direction_coupling (s; 0: direction_coupling "
         "throughout)",
     )
+    speed_slope_rate: float = Field(
+        0.1, ge=0.0,
+        description="share of each step near the optimum given to the estimate's slope over "
+        "vehicle speed, which follows an optimum that moves with speed (load, downforce) (-; 0: "
+        "one value for all speeds, as the paper)",
+    )
+    speed_reference: float = Field(
+        40.0, gt=0.0, description="speed at which kappa_hat is the estimate's value (m/s)"
+    )
+    speed_scale: float = Field(
+        20.0, gt=0.0, description="speed change of one unit of the slope (m/s)"
+    )
     robust: bool = Field(
         True, description="gate, rate limit, bound fallback, trusted resume (paper: false)"
     )

@@ -61,6 +61,9 @@ class ESCParams:
     snr_rate: float  #: Ts / tau of the gradient's running mean and mean square (-)
     learn_samples: int  #: own adapting samples after which a direction no longer follows the other
     learn_step: float  #: fall of the followed share per own adapting sample (-)
+    slope_rate: float  #: share of a step given to the estimate's slope over speed, 0 = none (-)
+    v_ref: float  #: speed of the estimates ``hat_*`` (m/s)
+    inv_v_scale: float  #: 1 / the speed of one unit of slope (s/m)
 
 
 @dataclass(slots=True)
@@ -83,6 +86,9 @@ class ESCState:
     xi: float = 0.0
     xi_m: float = 0.0  #: running mean of the accepted gradient samples (as xi)
     xi_ms: float = 0.0  #: their running mean square
+    slope_drive: float = 0.0  #: traction estimate's change per speed_scale of speed (-)
+    slope_brake: float = 0.0  #: braking estimate's change per speed_scale of speed (-)
+    x_last: float = 0.0  #: speed coordinate of the last adapting sample (-)
     n_drive: int = 0  #: adapting samples of the traction estimate (capped at learn_samples)
     n_brake: int = 0  #: adapting samples of the braking estimate
     enabled: bool = False
@@ -101,6 +107,9 @@ def highpass_coefficients(frequency: float, Ts: float) -> tuple[float, float, fl
     return float(b[0]), float(b[1]), float(b[2]), float(a[1]), float(a[2])
 
 
+X_MAX = 2.0  #: the slope extrapolates at most this many speed_scale from v_ref (-)
+
+
 def esc_params(cfg, Ts: float) -> ESCParams:
     """Compile ESCParams from an :class:`~wheelslip.control.config.ESCConfig`."""
     b0, b1, b2, a1, a2 = highpass_coefficients(cfg.frequency, Ts)
@@ -113,17 +122,20 @@ def esc_params(cfg, Ts: float) -> ESCParams:
         int(round(cfg.reject_hold / Ts)), cfg.rate_max * Ts, int(round(cfg.bound_time / Ts)),
         cfg.kappa_init, cfg.gain_boost, Ts * cfg.frequency, learn,
         (1.0 - cfg.direction_coupling) / learn if learn > 0 else 0.0,
+        cfg.speed_slope_rate, cfg.speed_reference, 1.0 / cfg.speed_scale,
     )
 
 
 def esc_update(
-    state: ESCState, kappa_est: float, perf: float, enable: bool, braking: bool, p: ESCParams
+    state: ESCState, kappa_est: float, perf: float, enable: bool, braking: bool, vx: float,
+    p: ESCParams,
 ) -> float:
     """One ESC sample; returns the slip reference magnitude (-).
 
     ``kappa_est``: estimated slip magnitude of the controlled wheels (-); ``perf``: the performance
     signal, ``a_x`` in traction and ``-a_x`` in braking (m/s^2); ``enable``: the activation rule;
-    ``braking``: the event is a braking one (selects the braking estimate).
+    ``braking``: the event is a braking one (selects the braking estimate); ``vx``: the vehicle
+    speed (m/s), where the estimate in use is ``hat + slope (vx - v_ref) / speed_scale``.
 
     With ``p.symmetric`` the estimates and the filtered slip are ISO slips, in which the tire's
     force curve is (nearly) symmetric, so one optimum serves both directions; they are converted
@@ -164,7 +176,20 @@ def esc_update(
     state.a_z2 = p.b2 * perf - p.a2 * ha
     xi = hk * ha
     state.xi = xi
-    own = state.hat_brake if braking else state.hat_drive
+    # the estimate at this speed: the direction's value at v_ref plus its slope over speed;
+    # while the ESC is off, at the speed where it last adapted (the last trusted value, held)
+    if enable:
+        x = (vx - p.v_ref) * p.inv_v_scale
+        x = -X_MAX if x < -X_MAX else (X_MAX if x > X_MAX else x)
+        state.x_last = x
+    else:
+        x = state.x_last
+    base = state.hat_brake if braking else state.hat_drive
+    slope = state.slope_brake if braking else state.slope_drive
+    own = base + slope * x
+    lo = p.kappa_min  # the search range, read once (the hot path)
+    hi = p.kappa_max
+    own = lo if own < lo else (hi if own > hi else own)
     if p.robust:  # the perturbation explains slip within gate_k, a_x within gate_a x its RMS
         ms = state.ha_ms if state.ha_ms > p.floor2 else p.floor2
         gate_k = p.gate_slip * amp
@@ -183,9 +208,11 @@ def esc_update(
         state.enabled = True
         state.phase = 0.0
         state.n_bound = 0
+    fallback = False
+    cons = 0.0  # the gradient's consistency in [0, 1]: ~1 far from the optimum, ~0 at it
     if not p.robust:
         k = own + p.Ts * p.gain * xi
-        hat = p.kappa_min if k < p.kappa_min else (p.kappa_max if k > p.kappa_max else k)
+        hat = lo if k < lo else (hi if k > hi else k)
     else:
         if state.hold == 0:
             gain = p.gain
@@ -196,21 +223,36 @@ def esc_update(
                 state.xi_ms = xms
                 # m^2 / ms is 2/3 for a noise-free gradient (xi ~ sin^2), ~0 at the optimum
                 c = 1.5 * xm * xm / xms if xms > 0.0 else 0.0
-                gain = p.gain * (1.0 + (p.boost - 1.0) * (1.0 if c > 1.0 else c))
+                cons = 1.0 if c > 1.0 else c
+                gain = p.gain * (1.0 + (p.boost - 1.0) * cons)
             dk = p.Ts * gain * xi
             dk = -p.dk_max if dk < -p.dk_max else (p.dk_max if dk > p.dk_max else dk)
             k = own + dk
-            hat = p.kappa_min if k < p.kappa_min else (p.kappa_max if k > p.kappa_max else k)
+            hat = lo if k < lo else (hi if k > hi else k)
         else:
             hat = own
-        if hat <= p.kappa_min or hat >= p.kappa_max:
+        if hat <= lo or hat >= hi:
             if state.n_bound < INT32_MAX:
                 state.n_bound += 1
             if state.n_bound >= p.bound_samples:  # stuck at a bound: back to the safe prior
                 hat = p.prior
+                fallback = True
                 state.n_bound = 0
         else:
             state.n_bound = 0
+    # this sample's step at this speed, shared between the value and the slope so that the
+    # estimate here moves by exactly the step (normalised LMS on [1, x])
+    if fallback:
+        base_new = p.prior
+        slope_new = 0.0
+    elif p.slope_rate == 0.0:
+        base_new = hat
+        slope_new = slope
+    else:  # the slope learns from the steps near the optimum, where they follow its drift
+        rate = p.slope_rate * (1.0 - cons)
+        w = (hat - own) / (1.0 + rate * x * x)
+        base_new = base + w
+        slope_new = slope + rate * x * w
     # the other direction's estimate follows a share of this update: all of it while that
     # direction has not adapted on its own, falling to ``coupling`` over ``learn_samples``
     if braking:
@@ -218,26 +260,33 @@ def esc_update(
             state.n_brake += 1
         n_other = state.n_drive
         other = state.hat_drive
+        other_slope = state.slope_drive
     else:
         if state.n_drive < p.learn_samples:
             state.n_drive += 1
         n_other = state.n_brake
         other = state.hat_brake
+        other_slope = state.slope_brake
     c = p.coupling
     if n_other < p.learn_samples:
         c += p.learn_step * (p.learn_samples - n_other)
     if c == 1.0:
-        other = hat
+        other = base_new
+        other_slope = slope_new
     else:
-        other += c * (hat - own)
-        other = p.kappa_min if other < p.kappa_min else (
-            p.kappa_max if other > p.kappa_max else other)
+        other += c * (base_new - base)
+        other = lo if other < lo else (hi if other > hi else other)
+        other_slope += c * (slope_new - slope)
     if braking:
-        state.hat_brake = hat
+        state.hat_brake = base_new
+        state.slope_brake = slope_new
         state.hat_drive = other
+        state.slope_drive = other_slope
     else:
-        state.hat_drive = hat
+        state.hat_drive = base_new
+        state.slope_drive = slope_new
         state.hat_brake = other
+        state.slope_brake = other_slope
     ph = state.phase + p.dphase
     state.phase = ph - 2.0 * math.pi if ph >= 2.0 * math.pi else ph
     # the perturbation in the paper's slip, as the paper's 0.5 % amplitude
@@ -258,10 +307,11 @@ class ExtremumSeeker:
         reset_slots(self.state, self.params)
 
     def step(
-        self, kappa_est: float, perf: float, enable: bool = True, braking: bool = False
+        self, kappa_est: float, perf: float, enable: bool = True, braking: bool = False,
+        vx: float = 40.0,
     ) -> float:
         """Slip reference magnitude for the next sample."""
-        return esc_update(self.state, kappa_est, perf, enable, braking, self.params)
+        return esc_update(self.state, kappa_est, perf, enable, braking, vx, self.params)
 
     @property
     def kappa_hat(self) -> float:

@@ -81,12 +81,14 @@ def speed_update(
     zsum = 0.0
     gate2 = p.gate2
     tol2 = p.tol2 * v * v
+    rn = p.r  # the wheels' noise variance, read once (the hot path)
     for k in range(n_usable):  # FL, FR, then RL, RR when free
         z = r * w[k]
         zsum += z
         e = z - v
-        if e * e <= gate2 * (var + p.r) + tol2:
-            g = var / (var + p.r)
+        s = var + rn
+        if e * e <= gate2 * s + tol2:
+            g = var / s
             v += g * e
             var -= g * var
             n_used += 1

@@ -1,0 +1,37 @@
+"""The estimate follows an optimum that moves with speed (``speed_slope_rate``).
+
+Over an acceleration from 20 to 60 m/s the downforce and the load transfer move the optimal slip,
+and the rear tires' rolling radius moves the slip the ECU measures; an estimate with one value
+for all speeds lags that drift by the ESC's time constant. With a slope over speed, learned from
+the steps taken near the optimum, each event ends where its own optimum is. Without sensor noise
+the lag is what is left, so the comparison is deterministic.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wheelslip.scenarios import get_scenario
+from wheelslip.sim.config import load_config, scenario_config
+from wheelslip.sim.metrics import compute_metrics
+from wheelslip.sim.runner import simulate
+
+CYCLES = "paper-esc-cycles"
+QUIET = {"accel_noise": 0.0, "wheel_speed_noise": 0.0}
+
+
+def _late_end_errors(rate: float) -> np.ndarray:
+    """|event-end error| from the 5th event to the last complete one (the run ends 3 s into the
+    last braking event), in the ECU's slip (pp), grip 0.9, no sensor noise."""
+    cfg = load_config(overrides={"controller": {"esc": {"speed_slope_rate": rate}},
+                                 "road": {"mu": 0.9}, "vehicle": {"sensors": QUIET}})
+    res = simulate(CYCLES, controller="mpc-esc", config=cfg)
+    m = compute_metrics(res, scenario_config(cfg, get_scenario(CYCLES)))
+    return 100.0 * np.abs(np.array(m["esc_event_end_errors"][4:-1]))
+
+
+def test_a_slope_over_speed_removes_the_lag_behind_the_moving_optimum():
+    flat = _late_end_errors(0.0)
+    sloped = _late_end_errors(0.1)
+    assert flat.max() > 0.05  # measured 0.063: traction ends +0.06, braking -0.06
+    assert sloped.max() < 0.04  # measured 0.028 (the cut-short last event: 0.051)
