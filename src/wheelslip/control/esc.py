@@ -13,10 +13,12 @@ delays as ``a_x``, the product is ``P(t) dg/dkappa`` with ``P(t) >= 0`` whatever
 plain floats. The filters run every sample; the integrator and the perturbation only while enabled,
 so ``kappa_hat`` is held while inactive.
 
-Beyond the paper (``robust``, ``symmetric_slip``; both off reproduce it exactly): the estimate is
-an ISO slip shared by traction and braking, gradient samples the perturbation cannot explain are
-rejected, the estimate's rate is limited and an estimate stuck at a bound returns to the prior
-(:func:`esc_update`; docs/controllers.md has the measured effect).
+Beyond the paper (``PAPER_SCHEME`` in :mod:`wheelslip.reproduce` turns it all off): the estimates
+are ISO slips, one per direction once each has learned (``coupling_time``), each with a slope
+over vehicle speed (``speed_slope_rate``); gradient samples the perturbation cannot explain are
+rejected, the gain grows while the gradient is consistent (``gain_boost``), the estimate's rate
+is limited, an estimate stuck at a bound returns to the prior, and the dither grows with the
+estimate (``amplitude_ratio``) (:func:`esc_update`; docs/controllers.md has the measured effect).
 """
 
 from __future__ import annotations
