@@ -185,19 +185,25 @@ def _reset_connection(port: int) -> None:
         s.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
 
 
+def _open(pw, port: int, width: int, height: int):
+    """(browser, page, page errors) with the tuning page of ``port`` loaded to its first
+    comparison."""
+    browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+    page = browser.new_page(viewport={"width": width, "height": height})
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(f"http://127.0.0.1:{port}/")
+    page.wait_for_selector('body[data-ready="1"]', timeout=60_000)
+    return browser, page, errors
+
+
 def test_browser_end_to_end(tmp_path):
     session = tmp_path / "browser.sqlite"
     port = _free_port()
-    url = f"http://127.0.0.1:{port}/"
     proc = _start(session, port)
     try:
         with sync_api.sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-            page = browser.new_page(viewport={"width": 1280, "height": 1000})
-            errors: list[str] = []
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            page.goto(url)
-            page.wait_for_selector('body[data-ready="1"]', timeout=60_000)
+            browser, page, errors = _open(pw, port, 1280, 1000)
             assert page.inner_text("#progress") == "comparison 1 of 4"
             assert page.inner_text("#params-a").startswith("P=")
             _check_comparison_page(page, tmp_path)
@@ -250,12 +256,7 @@ def test_browser_several_manoeuvres_and_any_parameters(tmp_path):
                   "--param", "controller.mpc.Q=1:1000")
     try:
         with sync_api.sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-            page = browser.new_page(viewport={"width": 1280, "height": 1400})
-            errors: list[str] = []
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            page.goto(f"http://127.0.0.1:{port}/")
-            page.wait_for_selector('body[data-ready="1"]', timeout=60_000)
+            browser, page, errors = _open(pw, port, 1280, 1400)
             assert page.inner_text("#params-a").startswith("controller.esc.gain=")
             a, b = _plot(page, "slip-m1-a"), _plot(page, "slip-m1-b")
             assert a["ylabel"].startswith("paper-braking-mu-drop")
@@ -284,12 +285,7 @@ def test_browser_three_runs_per_question(tmp_path):
     proc = _start(session, port, "--candidates", "3")
     try:
         with sync_api.sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-            page = browser.new_page(viewport={"width": 1500, "height": 1000})
-            errors: list[str] = []
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            page.goto(f"http://127.0.0.1:{port}/")
-            page.wait_for_selector('body[data-ready="1"]', timeout=60_000)
+            browser, page, errors = _open(pw, port, 1500, 1000)
             assert page.inner_text("#progress") == "comparison 1 of 4 (three runs)"
             assert page.is_visible("#cand-c") and page.inner_text("#params-c").startswith("P=")
             assert page.is_visible("#btn-c") and page.inner_text("#btn-a").startswith("A best")

@@ -291,7 +291,7 @@ def esc_update(
         state.slope_brake = other_slope
     ph = state.phase + p.dphase
     state.phase = ph - 2.0 * math.pi if ph >= 2.0 * math.pi else ph
-    # the perturbation in the paper's slip, as the paper's 0.5 % amplitude
+    # the perturbation in the paper's slip (its amplitude: see amp above)
     state.kappa_hat = iso_to_driving_scalar(hat) if to_iso else hat
     return state.kappa_hat + amp * math.sin(state.phase)
 
