@@ -30,7 +30,7 @@ CONTROLLERS = ("mpc-esc", "pid-smc")
 PAPER_SCHEME = {
     "esc": {"robust": False, "symmetric_slip": False, "frequency": 1.0, "gain": 60.0,
             "amplitude_ratio": 0.0, "direction_coupling": 1.0, "coupling_time": 0.0,
-            "speed_slope_rate": 0.0},
+            "speed_slope_rate": 0.0, "normalised_gain": 0.0, "dither_bias": 0.0},
     "stability": {"enabled": False},
     "supervisor": {"counter_torque": 0.0, "activation": "paper"},
     "mpc": {"actuator_model": "none"},

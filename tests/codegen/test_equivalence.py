@@ -65,13 +65,16 @@ def test_double_closed_loop_equals_python(c_controller, python_runs, name, scena
 
 
 @pytest.mark.parametrize("esc", [
-    {"gain": 60.0, "gain_boost": 1.0, "speed_slope_rate": 0.0},
-    {"amplitude_ratio": 0.2, "direction_coupling": 0.4, "coupling_time": 2.0},
+    {"gain": 60.0, "gain_boost": 1.0, "speed_slope_rate": 0.0, "normalised_gain": 0.0,
+     "dither_bias": 0.0},
+    {"amplitude_ratio": 0.06, "direction_coupling": 0.4, "coupling_time": 2.0,
+     "normalised_gain": 0.6, "dither_bias": 0.9},
 ])
 def test_double_closed_loop_with_esc_options(c_controller, esc):
-    """The ESC's options (the plain gain without the default boost and one value for all speeds,
-    a larger dither relative to the estimate, partial coupling of the directions) are
-    translated too: bit-identical."""
+    """The ESC's options (the plain gain without the default boost, no dither-offset correction
+    and one value for all speeds; a smaller dither relative to the estimate, a larger normalised
+    gain and correction, partial coupling of the directions) are translated too:
+    bit-identical."""
     from wheelslip.scenarios import get_scenario
     from wheelslip.sim.config import load_config, scenario_config
     from wheelslip.sim.runner import controller_config_for

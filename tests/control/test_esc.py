@@ -26,7 +26,8 @@ def test_highpass_is_second_order_with_bandwidth_omega_p():
 
 #: the paper's ESC exactly (but the gain, given per test)
 PAPER = {"robust": False, "symmetric_slip": False, "amplitude_ratio": 0.0,
-         "direction_coupling": 1.0, "coupling_time": 0.0, "speed_slope_rate": 0.0}
+         "direction_coupling": 1.0, "coupling_time": 0.0, "speed_slope_rate": 0.0,
+         "dither_bias": 0.0, "normalised_gain": 0.0}
 
 
 def _static_map_run(k_peak, T=40.0, lag=0.03, delay_steps=8, kappa0=0.03, gain=60.0, ymax=3.0,
@@ -217,6 +218,66 @@ def test_estimate_is_held_while_inactive():
     assert esc.kappa_hat == 0.03
     out = [esc.step(0.03, 1.0, enable=True) for _ in range(100)]
     assert max(out) > 0.03 + 0.004  # dither on when enabled (amplitude 0.5 %)
+
+
+ROBUST = {"robust": True, "symmetric_slip": False, "speed_slope_rate": 0.0}
+
+
+def _time_within(hist: np.ndarray, k_peak: float, share: float = 0.1) -> float:
+    """Seconds until the estimate first comes within ``share`` of ``k_peak``."""
+    return float(np.flatnonzero(np.abs(hist - k_peak) < share * k_peak)[0] * TS)
+
+
+def test_normalised_gain_converges_alike_on_any_grip():
+    """The normalised gradient (kappa dF/dkappa / F) does not scale with the force level, the
+    plain one does: on a map of half or twice the force the plain ESC takes 3.3 times as long
+    from its slowest to its fastest, the normalised one the same time."""
+    grips = (1.5, 3.0, 6.0)
+    norm = [_time_within(_static_map_run(0.044, ymax=y, **ROBUST), 0.044) for y in grips]
+    plain = [_time_within(_static_map_run(0.044, ymax=y, gain=25.0, normalised_gain=0.0,
+                                          **ROBUST), 0.044) for y in grips]
+    assert max(norm) < 1.2 * min(norm)  # measured 0.73-0.79 s
+    assert max(plain) > 2.5 * min(plain)  # measured 1.14-3.78 s
+    assert max(norm) < 1.0
+
+
+def test_normalised_gain_climbs_to_a_far_optimum_quickly():
+    """From 3 % to a peak at 8.8 %: within 10 % of it in 1.7 s (the plain gain 25: 3.7 s)."""
+    norm = _time_within(_static_map_run(0.088, **ROBUST), 0.088)
+    plain = _time_within(_static_map_run(0.088, gain=25.0, normalised_gain=0.0, **ROBUST), 0.088)
+    assert norm < 2.0 and norm < 0.6 * plain
+
+
+@pytest.mark.parametrize("k_peak", [0.044, 0.08])
+def test_dither_bias_centres_the_estimate_on_the_peak(k_peak):
+    """A dither of amplitude a puts the zero of the demodulated gradient about a^2 / (2 kappa)
+    beyond the peak (a = 16 % of the estimate: +0.06 pp at 4.4 %, +0.11 pp at 8 %); centred that
+    far above the estimate, the estimate settles on the peak (measured within 0.016 pp),
+    with 40 ms of delay and 30 ms of lag as without."""
+    for delay in (0, 8):
+        plain = _static_map_run(k_peak, T=60.0, delay_steps=delay, dither_bias=0.0, **ROBUST)
+        centred = _static_map_run(k_peak, T=60.0, delay_steps=delay, **ROBUST)
+        offset = np.mean(plain[-4000:]) - k_peak
+        assert offset > 0.5 * (0.16 * k_peak) ** 2 / (2.0 * k_peak)
+        assert abs(np.mean(centred[-4000:]) - k_peak) < 0.0002
+
+
+def test_a_saturated_torque_rejects_the_samples():
+    """``free=False`` (the torque at a limit cannot follow the perturbation): the estimate holds,
+    then for reject_hold more, then adapts again."""
+    cfg = ESCConfig(**ROBUST, kappa_init=0.03, reject_hold=0.5)
+    esc = ExtremumSeeker(cfg, TS)
+
+    def run(seconds: float, free: bool) -> float:
+        for i in range(int(seconds / TS)):  # a_x rising with slip: a positive gradient
+            k = esc.state.kappa_hat + 0.005 * math.sin(2 * math.pi * 1.5 * i * TS)
+            esc.step(k, 60.0 * k, free=free)
+        return esc.kappa_hat
+
+    start = run(1.0, True)
+    assert run(1.0, False) == start
+    assert run(0.45, True) == start  # the hold after the last saturated sample
+    assert run(1.0, True) > start + 0.002
 
 
 def test_bad_frequency_is_refused():

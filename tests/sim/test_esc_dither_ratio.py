@@ -1,8 +1,9 @@
 """The dither grows with the estimate on tires with a high optimal slip (``amplitude_ratio``).
 
-The force peak's width scales with the optimal slip, so a fixed 0.5 % dither gives such a tire a
-weak gradient: its estimate climbs from the 3 % start for several events. With the ratio the
-dither is 8 % of the estimate (never below 0.5 %) and the first event ends near the optimum.
+The accelerometer's noise, not the tire, sets how closely the estimate can settle: the gradient's
+signal grows with the dither's amplitude while the noise does not, and the force peak's width
+scales with the optimal slip. With the ratio the dither is 16 % of the estimate (never below
+0.5 %), 1.3 % on a tire whose optimum is 8.4 %, and the late event ends scatter less.
 """
 
 from __future__ import annotations
@@ -16,24 +17,25 @@ from wheelslip.sim.runner import simulate
 
 CYCLES = "paper-esc-cycles"
 SOFT = {"LKX": 0.5}  #: optimal slip about 8.4 %
+SEEDS = (None, 1, 2, 3)
 
 
-def _end_errors(ratio: float) -> np.ndarray:
-    """Event-end errors in the ECU's slip (pp) with ``amplitude_ratio`` on the soft tire."""
+def _late_end_errors(ratio: float, seed: int | None) -> np.ndarray:
+    """Event-end errors from the 5th event in the ECU's slip (pp) on the soft tire."""
     cfg = load_config(overrides={"controller": {"esc": {"amplitude_ratio": ratio}},
                                  "tire": SOFT})
-    res = simulate(CYCLES, controller="mpc-esc", config=cfg)
+    res = simulate(CYCLES, controller="mpc-esc", config=cfg, seed=seed)
     m = compute_metrics(res, scenario_config(cfg, get_scenario(CYCLES)))
     dither = res["kappa_ref"] - np.where(res["kappa_ref"] >= 0, 1.0, -1.0) * res["ctrl_kappa_hat"]
     on = res["ctrl_esc_enabled"] > 0.5
-    if ratio > 0.0:  # the dither is the ratio's share of an estimate above 6.25 %
-        assert np.abs(dither[on]).max() > 1.2 * 0.005
-    return 100.0 * np.array(m["esc_event_end_errors"])
+    if ratio > 0.0:  # the dither is the ratio's share of an estimate above 3.1 %
+        assert np.abs(dither[on]).max() > 2.0 * 0.005
+    return 100.0 * np.array(m["esc_event_end_errors"][4:])
 
 
-def test_a_dither_that_grows_with_the_estimate_converges_in_the_first_event():
-    fixed = _end_errors(0.0)
-    ratio = _end_errors(0.08)
-    assert abs(ratio[0]) < 0.1  # measured -0.02 pp
-    assert abs(fixed[0]) > 0.15  # measured -0.19 pp: still climbing
-    assert np.abs(ratio[4:]).max() < 0.15  # and it settles as well (measured 0.11)
+def test_a_dither_that_grows_with_the_estimate_settles_closer_under_sensor_noise():
+    fixed = np.concatenate([_late_end_errors(0.0, s) for s in SEEDS])
+    ratio = np.concatenate([_late_end_errors(0.16, s) for s in SEEDS])
+    rms = lambda e: float(np.sqrt(np.mean(e**2)))  # noqa: E731
+    assert rms(ratio) < 0.7 * rms(fixed)  # measured 0.040 against 0.074 pp
+    assert np.abs(ratio).max() < 0.1  # measured 0.077 (fixed dither: 0.17)

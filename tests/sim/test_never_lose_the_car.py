@@ -14,6 +14,7 @@ from wheelslip.reproduce import PAPER_SCHEME
 from wheelslip.sim.config import load_config
 from wheelslip.sim.metrics import compute_metrics
 from wheelslip.sim.runner import controller_config_for, simulate
+from wheelslip.tire.optimal import optimal_slip
 
 TUNING = "paper-tuning-manoeuvre"
 
@@ -37,7 +38,11 @@ def test_friction_rise_after_a_drop():
     assert not ours["lost_control"]
     assert ours["v_end_mps"] > 30.0
     assert ours["kappa_hat_at_bound_s"] == 0.0
-    assert np.max(res["ctrl_kappa_hat"]) < 0.08
+    # it learns the optimum of grip 1.0 (7.3 % driving, 7.7 % braking) and never climbs beyond
+    tire = load_config().make_tire()
+    peak = max(abs(float(optimal_slip(tire, 2500.0, mu=1.0, braking=b).kappa_paper))
+               for b in (False, True))
+    assert np.max(res["ctrl_kappa_hat"]) < peak + 0.005
 
 
 def test_twenty_ms_of_wheel_speed_delay():

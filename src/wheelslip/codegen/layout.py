@@ -113,6 +113,8 @@ STATE_FIELDS = (
     Field("esc_xi", "real", 0, "ESC: gradient estimate"),
     Field("esc_xi_m", "real", 0, "ESC: running mean of the accepted gradient samples"),
     Field("esc_xi_ms", "real", 0, "ESC: their running mean square"),
+    Field("esc_perf_m", "real", 0, "ESC: running mean of the performance signal (m/s^2)"),
+    Field("esc_hk2_m", "real", 0, "ESC: running mean square of H(kappa)"),
     Field("esc_slope_drive", "real", 0, "ESC: traction estimate's change per speed scale (-)"),
     Field("esc_slope_brake", "real", 0, "ESC: braking estimate's change per speed scale (-)"),
     Field("esc_x_last", "real", 0, "ESC: speed coordinate of the last adapting sample (-)"),

@@ -113,14 +113,28 @@ class ESCConfig(StrictModel):
         description="perturbation amplitude (slip fraction); with amplitude_ratio its floor",
     )
     amplitude_ratio: float = Field(
-        0.08, ge=0.0, lt=1.0,
+        0.16, ge=0.0, lt=1.0,
         description="perturbation amplitude as a share of the estimate, at least amplitude "
-        "(-; 0.08: 0.5 % up to a 6.25 % estimate; 0: the fixed amplitude, as the paper)",
+        "(-; 0.16: 0.5 % up to a 3.1 % estimate, 0.7 % at 4.4 %; 0: the fixed amplitude, as the "
+        "paper)",
     )
     gain: float = Field(
         25.0, ge=0.0,
-        description="integrator gain on xi (1/(s m/s^2)); robust mode scales it up to gain_boost "
-        "times while the gradient is consistent (paper scheme: 60, no boost)",
+        description="integrator gain on xi (1/(s m/s^2)) where normalised_gain is 0; robust mode "
+        "scales it up to gain_boost times while the gradient is consistent (paper scheme: 60, "
+        "no boost)",
+    )
+    normalised_gain: float = Field(
+        0.6, ge=0.0,
+        description="robust mode: gain on the normalised gradient kappa dF/dkappa / F, the "
+        "estimate's rate as a share of itself (1/s), so that it converges as fast on a soft or a "
+        "stiff tire, on high or low grip; 0: the plain gain",
+    )
+    dither_bias: float = Field(
+        0.45, ge=0.0, le=1.0,
+        description="the perturbation is centred this share of amplitude^2 / estimate above the "
+        "estimate: a sinusoidal perturbation moves the point where the demodulated gradient "
+        "vanishes about a^2 / (2 kappa_opt) beyond the peak (-; 0: centred on it, as the paper)",
     )
     kappa_min: float = Field(0.01, ge=0.0, description="lower end of the slip search range (-)")
     kappa_max: float = Field(
@@ -177,9 +191,9 @@ class ESCConfig(StrictModel):
     reject_hold: float = Field(
         1.0, ge=0.0, description="gradient samples also rejected for this long after a gate (s)"
     )
-    rate_max: float = Field(0.02, gt=0.0, description="largest rate of kappa_hat (1/s)")
+    rate_max: float = Field(0.05, gt=0.0, description="largest rate of kappa_hat (1/s)")
     gain_boost: float = Field(
-        8.0, ge=1.0,
+        3.0, ge=1.0,
         description="gain factor while the gradient is consistent (its running mean against "
         "its RMS over one perturbation period); 1 = the plain gain (-)",
     )

@@ -16,9 +16,11 @@ so ``kappa_hat`` is held while inactive.
 Beyond the paper (``PAPER_SCHEME`` in :mod:`wheelslip.reproduce` turns it all off): the estimates
 are ISO slips, one per direction once each has learned (``coupling_time``), each with a slope
 over vehicle speed (``speed_slope_rate``); gradient samples the perturbation cannot explain are
-rejected, the gain grows while the gradient is consistent (``gain_boost``), the estimate's rate
-is limited, an estimate stuck at a bound returns to the prior, and the dither grows with the
-estimate (``amplitude_ratio``) (:func:`esc_update`; docs/controllers.md has the measured effect).
+rejected, the gradient is normalised (``normalised_gain``) and the gain grows while it is
+consistent (``gain_boost``), the estimate's rate is limited, an estimate stuck at a bound returns to
+the prior, the dither grows with the estimate (``amplitude_ratio``) and is centred so that its own
+offset does not enter the estimate (``dither_bias``) (:func:`esc_update`; docs/controllers.md has
+the measured effect).
 """
 
 from __future__ import annotations
@@ -41,6 +43,8 @@ class ESCParams:
     amplitude: float  #: perturbation amplitude, or its floor with ``amplitude_ratio`` (-)
     amplitude_ratio: float  #: perturbation amplitude per unit of the estimate, 0 = fixed (-)
     gain: float
+    norm_gain: float  #: gain on the normalised gradient, 0 = the plain ``gain`` (1/s)
+    dither_bias: float  #: the dither is centred this share of amp^2 / estimate above it (-)
     kappa_min: float
     kappa_max: float
     b0: float  #: high-pass biquad numerator
@@ -88,6 +92,8 @@ class ESCState:
     xi: float = 0.0
     xi_m: float = 0.0  #: running mean of the accepted gradient samples (as xi)
     xi_ms: float = 0.0  #: their running mean square
+    perf_m: float = 0.0  #: running mean of the performance signal over accepted samples (m/s^2)
+    hk2_m: float = 0.0  #: running mean square of H(kappa) over accepted samples (-)
     slope_drive: float = 0.0  #: traction estimate's change per speed_scale of speed (-)
     slope_brake: float = 0.0  #: braking estimate's change per speed_scale of speed (-)
     x_last: float = 0.0  #: speed coordinate of the last adapting sample (-)
@@ -110,6 +116,12 @@ def highpass_coefficients(frequency: float, Ts: float) -> tuple[float, float, fl
 
 
 X_MAX = 2.0  #: the slope extrapolates at most this many speed_scale from v_ref (-)
+#: The normalised gain divides by the mean performance signal, at least this (m/s^2): at launch or
+#: at top speed, where drag eats the drive force, a_x alone would make the gain unbounded.
+PERF_FLOOR = 1.0
+#: ... and by the mean square of H(kappa), at least this share of the amplitude squared (-): a
+#: sinusoid of amplitude a through the high-pass at its cutoff has a mean square of a^2 / 4.
+H2_FLOOR = 0.125
 
 
 def esc_params(cfg, Ts: float) -> ESCParams:
@@ -118,7 +130,7 @@ def esc_params(cfg, Ts: float) -> ESCParams:
     learn = int(round(cfg.coupling_time / Ts))
     return ESCParams(
         Ts, 2.0 * math.pi * cfg.frequency * Ts, cfg.amplitude, cfg.amplitude_ratio, cfg.gain,
-        cfg.kappa_min, cfg.kappa_max, b0, b1, b2, a1, a2,
+        cfg.normalised_gain, cfg.dither_bias, cfg.kappa_min, cfg.kappa_max, b0, b1, b2, a1, a2,
         cfg.symmetric_slip, cfg.direction_coupling, cfg.robust, cfg.gate_slip,
         cfg.gate_ax**2, cfg.gate_ax_floor**2, Ts / cfg.gate_ax_time_constant,
         int(round(cfg.reject_hold / Ts)), cfg.rate_max * Ts, int(round(cfg.bound_time / Ts)),
@@ -130,14 +142,16 @@ def esc_params(cfg, Ts: float) -> ESCParams:
 
 def esc_update(
     state: ESCState, kappa_est: float, perf: float, enable: bool, braking: bool, vx: float,
-    p: ESCParams,
+    free: bool, p: ESCParams,
 ) -> float:
     """One ESC sample; returns the slip reference magnitude (-).
 
     ``kappa_est``: estimated slip magnitude of the controlled wheels (-); ``perf``: the performance
     signal, ``a_x`` in traction and ``-a_x`` in braking (m/s^2); ``enable``: the activation rule;
     ``braking``: the event is a braking one (selects the braking estimate); ``vx``: the vehicle
-    speed (m/s), where the estimate in use is ``hat + slope (vx - v_ref) / speed_scale``.
+    speed (m/s), where the estimate in use is ``hat + slope (vx - v_ref) / speed_scale``;
+    ``free``: the torque was inside its limits last sample (robust mode rejects the samples of a
+    saturated torque, which cannot follow the perturbation, as the gate does).
 
     With ``p.symmetric`` the estimates and the filtered slip are ISO slips, in which the tire's
     force curve is (nearly) symmetric, so one optimum serves both directions; they are converted
@@ -152,6 +166,16 @@ def esc_update(
     gradient's consistency (its running mean squared over its mean square, 2/3 for a clean
     gradient, ~0 at the optimum). While the ESC is off, or samples are rejected, the estimate is
     held: it resumes from the last value that accepted samples made (the last trusted value).
+
+    With ``p.norm_gain`` > 0 (robust mode) the step is ``norm_gain kappa (kappa dF/dkappa / F)``:
+    ``xi / E[H(kappa)^2]`` is a regression slope ``dF/dkappa`` (m/s^2 per unit slip) and
+    ``kappa / F`` (``F`` the mean performance signal) makes it dimensionless, so the estimate
+    moves by the same share of itself on a stiff or a soft tire, on high or low grip. With
+    ``p.dither_bias`` the perturbation is centred ``dither_bias a^2 / kappa`` above the estimate:
+    the demodulated gradient of ``F(kappa + a sin)`` vanishes ``a^2 F3 / (8 F2)`` from the peak
+    (``F2``, ``F3`` the 2nd and 3rd derivatives), about ``a^2 / (2 kappa_opt)`` beyond it on
+    Magic-Formula curves, so the centre settles there and the estimate (the reference while the
+    ESC is off) on the peak.
     """
     # ISO slip in, the paper's slip of the direction out (calls inlined: the hot path)
     to_iso = p.symmetric and not braking
@@ -195,7 +219,7 @@ def esc_update(
     if p.robust:  # the perturbation explains slip within gate_k, a_x within gate_a x its RMS
         ms = state.ha_ms if state.ha_ms > p.floor2 else p.floor2
         gate_k = p.gate_slip * amp
-        if -gate_k <= hk <= gate_k and ha * ha <= p.gate_a2 * ms:
+        if free and -gate_k <= hk <= gate_k and ha * ha <= p.gate_a2 * ms:
             if state.hold > 0:
                 state.hold -= 1
             else:
@@ -217,7 +241,16 @@ def esc_update(
         hat = lo if k < lo else (hi if k > hi else k)
     else:
         if state.hold == 0:
-            gain = p.gain
+            if p.norm_gain > 0.0:  # the normalised gradient (docstring): kappa^2 / (E[H^2] F)
+                state.perf_m += p.snr_rate * (perf - state.perf_m)
+                state.hk2_m += p.snr_rate * (hk * hk - state.hk2_m)
+                h2 = H2_FLOOR * amp * amp
+                if state.hk2_m > h2:
+                    h2 = state.hk2_m
+                f = state.perf_m if state.perf_m > PERF_FLOOR else PERF_FLOOR
+                gain = p.norm_gain * own * own / (h2 * f)
+            else:
+                gain = p.gain
             if p.boost > 1.0:  # consistent gradient (far from the optimum): a larger step
                 xm = state.xi_m + p.snr_rate * (xi - state.xi_m)
                 xms = state.xi_ms + p.snr_rate * (xi * xi - state.xi_ms)
@@ -226,7 +259,7 @@ def esc_update(
                 # m^2 / ms is 2/3 for a noise-free gradient (xi ~ sin^2), ~0 at the optimum
                 c = 1.5 * xm * xm / xms if xms > 0.0 else 0.0
                 cons = 1.0 if c > 1.0 else c
-                gain = p.gain * (1.0 + (p.boost - 1.0) * cons)
+                gain *= 1.0 + (p.boost - 1.0) * cons
             dk = p.Ts * gain * xi
             dk = -p.dk_max if dk < -p.dk_max else (p.dk_max if dk > p.dk_max else dk)
             k = own + dk
@@ -291,9 +324,15 @@ def esc_update(
         state.slope_brake = other_slope
     ph = state.phase + p.dphase
     state.phase = ph - 2.0 * math.pi if ph >= 2.0 * math.pi else ph
-    # the perturbation in the paper's slip (its amplitude: see amp above)
-    state.kappa_hat = iso_to_driving_scalar(hat) if to_iso else hat
-    return state.kappa_hat + amp * math.sin(state.phase)
+    # the perturbation in the paper's slip (its amplitude: see amp above), centred the dither's
+    # own offset (docstring) above the estimate, so that the estimate settles on the peak
+    centre = hat + p.dither_bias * amp * amp / hat if hat > 0.0 else hat
+    dith = amp * math.sin(state.phase)
+    if to_iso:
+        state.kappa_hat = iso_to_driving_scalar(hat)
+        return iso_to_driving_scalar(centre) + dith
+    state.kappa_hat = hat
+    return centre + dith
 
 
 class ExtremumSeeker:
@@ -310,10 +349,10 @@ class ExtremumSeeker:
 
     def step(
         self, kappa_est: float, perf: float, enable: bool = True, braking: bool = False,
-        vx: float = 40.0,
+        vx: float = 40.0, free: bool = True,
     ) -> float:
         """Slip reference magnitude for the next sample."""
-        return esc_update(self.state, kappa_est, perf, enable, braking, vx, self.params)
+        return esc_update(self.state, kappa_est, perf, enable, braking, vx, free, self.params)
 
     @property
     def kappa_hat(self) -> float:

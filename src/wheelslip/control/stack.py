@@ -193,7 +193,8 @@ def stack_step(
             state.esc.on and active and sup.n_active >= p.esc_delay_samples
             and -p.esc_ay <= ay <= p.esc_ay and brake <= p.esc_brake
         )
-        kmag = esc_update(state.esc, dd * kmean, dd * ax, enable, dd < 0.0, vx, p.esc)
+        free = lo < u_last < hi  # a torque at its limit cannot follow the perturbation
+        kmag = esc_update(state.esc, dd * kmean, dd * ax, enable, dd < 0.0, vx, free, p.esc)
     elif p.estimator == EST_SMC:
         kmag = smc_update(state.smc, dd * ax, p.smc) if active else state.smc.kappa_hat
     else:
