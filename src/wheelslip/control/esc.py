@@ -29,7 +29,7 @@ import math
 from dataclasses import dataclass
 
 from ..errors import ControllerError
-from ..slip import driving_to_iso_scalar, iso_to_driving_scalar
+from ..rules import SLIP_CLAMP, SPUN_ISO_SLIP
 from .state import kept, reset_from, reset_slots
 from .supervisor import INT32_MAX
 
@@ -179,27 +179,33 @@ def esc_update(
     """
     # ISO slip in, the paper's slip of the direction out (calls inlined: the hot path)
     to_iso = p.symmetric and not braking
-    if to_iso:
-        kappa_est = driving_to_iso_scalar(kappa_est)
+    if to_iso:  # driving_to_iso_scalar, inlined
+        kappa_est = (kappa_est / (1.0 - kappa_est) if kappa_est < SLIP_CLAMP
+                     else SPUN_ISO_SLIP)
     # the dither's amplitude: fixed, or a share of the estimate, which keeps it the same size
     # against the force peak's width (that scales with the optimal slip) on every tire
     amp = p.amplitude_ratio * state.kappa_hat
     if amp < p.amplitude:
         amp = p.amplitude
+    b0 = p.b0  # the biquad's coefficients, read once (the hot path)
+    b1 = p.b1
+    b2 = p.b2
+    a1 = p.a1
+    a2 = p.a2
     if not state.primed:  # steady state of the high-pass (zero output) for a constant input
-        state.k_z1 = -p.b0 * kappa_est
-        state.k_z2 = p.b2 * kappa_est
-        state.a_z1 = -p.b0 * perf
-        state.a_z2 = p.b2 * perf
+        state.k_z1 = -b0 * kappa_est
+        state.k_z2 = b2 * kappa_est
+        state.a_z1 = -b0 * perf
+        state.a_z2 = b2 * perf
         state.primed = True
     # high-pass of the estimated slip (biquad, DF2T)
-    hk = p.b0 * kappa_est + state.k_z1
-    state.k_z1 = p.b1 * kappa_est - p.a1 * hk + state.k_z2
-    state.k_z2 = p.b2 * kappa_est - p.a2 * hk
+    hk = b0 * kappa_est + state.k_z1
+    state.k_z1 = b1 * kappa_est - a1 * hk + state.k_z2
+    state.k_z2 = b2 * kappa_est - a2 * hk
     # high-pass of the acceleration
-    ha = p.b0 * perf + state.a_z1
-    state.a_z1 = p.b1 * perf - p.a1 * ha + state.a_z2
-    state.a_z2 = p.b2 * perf - p.a2 * ha
+    ha = b0 * perf + state.a_z1
+    state.a_z1 = b1 * perf - a1 * ha + state.a_z2
+    state.a_z2 = b2 * perf - a2 * ha
     xi = hk * ha
     state.xi = xi
     # the estimate at this speed: the direction's value at v_ref plus its slope over speed;
@@ -228,7 +234,7 @@ def esc_update(
             state.hold = p.hold_samples + 1
     if not enable:
         state.enabled = False
-        state.kappa_hat = iso_to_driving_scalar(own) if to_iso else own
+        state.kappa_hat = own / (1.0 + own) if to_iso else own  # iso_to_driving, inlined
         return state.kappa_hat
     if not state.enabled:  # perturbation restarts at phase 0: no step in the reference
         state.enabled = True
@@ -241,19 +247,21 @@ def esc_update(
         hat = lo if k < lo else (hi if k > hi else k)
     else:
         if state.hold == 0:
+            rate = p.snr_rate
             if p.norm_gain > 0.0:  # the normalised gradient (docstring): kappa^2 / (E[H^2] F)
-                state.perf_m += p.snr_rate * (perf - state.perf_m)
-                state.hk2_m += p.snr_rate * (hk * hk - state.hk2_m)
+                fm = state.perf_m + rate * (perf - state.perf_m)
+                h2m = state.hk2_m + rate * (hk * hk - state.hk2_m)
+                state.perf_m = fm
+                state.hk2_m = h2m
                 h2 = H2_FLOOR * amp * amp
-                if state.hk2_m > h2:
-                    h2 = state.hk2_m
-                f = state.perf_m if state.perf_m > PERF_FLOOR else PERF_FLOOR
-                gain = p.norm_gain * own * own / (h2 * f)
+                if h2m > h2:
+                    h2 = h2m
+                gain = p.norm_gain * own * own / (h2 * (fm if fm > PERF_FLOOR else PERF_FLOOR))
             else:
                 gain = p.gain
             if p.boost > 1.0:  # consistent gradient (far from the optimum): a larger step
-                xm = state.xi_m + p.snr_rate * (xi - state.xi_m)
-                xms = state.xi_ms + p.snr_rate * (xi * xi - state.xi_ms)
+                xm = state.xi_m + rate * (xi - state.xi_m)
+                xms = state.xi_ms + rate * (xi * xi - state.xi_ms)
                 state.xi_m = xm
                 state.xi_ms = xms
                 # m^2 / ms is 2/3 for a noise-free gradient (xi ~ sin^2), ~0 at the optimum
@@ -261,7 +269,8 @@ def esc_update(
                 cons = 1.0 if c > 1.0 else c
                 gain *= 1.0 + (p.boost - 1.0) * cons
             dk = p.Ts * gain * xi
-            dk = -p.dk_max if dk < -p.dk_max else (p.dk_max if dk > p.dk_max else dk)
+            dmax = p.dk_max
+            dk = -dmax if dk < -dmax else (dmax if dk > dmax else dk)
             k = own + dk
             hat = lo if k < lo else (hi if k > hi else k)
         else:
@@ -290,25 +299,24 @@ def esc_update(
         slope_new = slope + rate * x * w
     # the other direction's estimate follows a share of this update: all of it while that
     # direction has not adapted on its own, falling to ``coupling`` over ``learn_samples``
+    n_learn = p.learn_samples
     if braking:
-        if state.n_brake < p.learn_samples:
+        if state.n_brake < n_learn:
             state.n_brake += 1
         n_other = state.n_drive
-        other = state.hat_drive
-        other_slope = state.slope_drive
     else:
-        if state.n_drive < p.learn_samples:
+        if state.n_drive < n_learn:
             state.n_drive += 1
         n_other = state.n_brake
-        other = state.hat_brake
-        other_slope = state.slope_brake
     c = p.coupling
-    if n_other < p.learn_samples:
-        c += p.learn_step * (p.learn_samples - n_other)
+    if n_other < n_learn:
+        c += p.learn_step * (n_learn - n_other)
     if c == 1.0:
         other = base_new
         other_slope = slope_new
     else:
+        other = state.hat_drive if braking else state.hat_brake
+        other_slope = state.slope_drive if braking else state.slope_brake
         other += c * (base_new - base)
         other = lo if other < lo else (hi if other > hi else other)
         other_slope += c * (slope_new - slope)
@@ -323,14 +331,16 @@ def esc_update(
         state.hat_brake = other
         state.slope_brake = other_slope
     ph = state.phase + p.dphase
-    state.phase = ph - 2.0 * math.pi if ph >= 2.0 * math.pi else ph
+    if ph >= 2.0 * math.pi:
+        ph -= 2.0 * math.pi
+    state.phase = ph
     # the perturbation in the paper's slip (its amplitude: see amp above), centred the dither's
     # own offset (docstring) above the estimate, so that the estimate settles on the peak
     centre = hat + p.dither_bias * amp * amp / hat if hat > 0.0 else hat
-    dith = amp * math.sin(state.phase)
-    if to_iso:
-        state.kappa_hat = iso_to_driving_scalar(hat)
-        return iso_to_driving_scalar(centre) + dith
+    dith = amp * math.sin(ph)
+    if to_iso:  # iso_to_driving, inlined
+        state.kappa_hat = hat / (1.0 + hat)
+        return centre / (1.0 + centre) + dith
     state.kappa_hat = hat
     return centre + dith
 

@@ -314,8 +314,9 @@ def mpc_update(
     ``wl, wr`` rear wheel speeds (rad/s), ``vx`` vehicle speed (m/s), ``r_l, r_r`` slip-velocity
     references (m/s). Plain float arithmetic (maps onto the exported C).
     """
-    yl = slip_velocity_scalar(wl, vx, p.radius)
-    yr = slip_velocity_scalar(wr, vx, p.radius)
+    r = p.radius  # slip_velocity_scalar, inlined (the hot path)
+    yl = wl * r - vx
+    yr = wr * r - vx
     du = -(
         p.k0 * (wl - state.wl_prev)
         + p.k1 * (wr - state.wr_prev)
@@ -325,8 +326,9 @@ def mpc_update(
     )
     if p.d or p.kt:  # the actuator path's states (the paper's model has none)
         acc = p.kt * state.dtm
-        for j in range(p.d):
-            acc += p.kz[j] * state.z[j]
+        if p.d > 0:  # (an empty range still costs a loop set-up on the hot path)
+            for j in range(p.d):
+                acc += p.kz[j] * state.z[j]
         du -= acc
     state.wl_prev = wl
     state.wr_prev = wr

@@ -79,7 +79,8 @@ def stability_update(
         return 1.0
     if vx > p.v_min:
         state.beta += p.Ts * (ay / vx - r) - p.leak * state.beta
-        state.r_ref += p.lag * (yaw_rate_reference(vx, steering, p.wheelbase, p.understeer)
+        # yaw_rate_reference, inlined (the hot path)
+        state.r_ref += p.lag * (vx * steering / (p.wheelbase + p.understeer * vx * vx)
                                 - state.r_ref)
         rr = state.r_ref
         ar = r if r >= 0.0 else -r

@@ -135,6 +135,12 @@ def reset_state(state: StackState, p: StackParams) -> None:
 
 def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[StackState, Command]:
     """One controller sample (Ts): see the module and :mod:`.supervisor` docstrings."""
+    return state, stack_command(state, m, p)
+
+
+def stack_command(state: StackState, m: Measurement, p: StackParams) -> Command:
+    """:func:`stack_update`'s command alone (what :meth:`SlipControlStack.step` returns: one call
+    and one tuple fewer per sample)."""
     w = m.wheel_speed
     try:
         wheels = w.tolist()  # an ndarray, the usual case (no test on the hot path)
@@ -142,7 +148,7 @@ def stack_update(state: StackState, m: Measurement, p: StackParams) -> tuple[Sta
         wheels = [float(x) for x in w]
     u = stack_step(state, wheels, m.vx_est, m.ax, m.ay, m.torque_request, m.brake_pedal,
                    m.yaw_rate, m.steering, p)
-    return state, Command(u, state.sup.active, state.kappa_ref)
+    return Command(u, state.sup.active, state.kappa_ref)
 
 
 def stack_step(
@@ -314,7 +320,7 @@ class SlipControlStack:
         reset_state(self.state, self.params)
 
     def step(self, measurement: Measurement) -> Command:
-        return stack_update(self.state, measurement, self.params)[1]
+        return stack_command(self.state, measurement, self.params)
 
     @property
     def diagnostics(self) -> dict[str, Any]:
