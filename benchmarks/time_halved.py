@@ -26,7 +26,7 @@ from wheelslip.tune.params import parse_params
 from wheelslip.tune.session import TuningSession
 from wheelslip.tune.session_plots import convergence
 
-PARAMS = ("controller.mpc.Q=1:1000", "controller.esc.gain=10:300:log",
+PARAMS = ("controller.mpc.Q=1:1000", "controller.esc.normalised_gain=0.1:3:log",
           "controller.esc.amplitude=0.002:0.01:log", "controller.lateral.a_kappa=0:4",
           "controller.lateral.a_0=5:15")
 SCENARIOS = ("paper-tuning-manoeuvre", "paper-esc-cycles")

@@ -181,6 +181,23 @@ def _pp(v: float | None) -> float | None:
     return None if v is None else 100.0 * v
 
 
+def _esc_gain(cfg: Config) -> str:
+    """The ESC gain in use, named as the configuration names it."""
+    e = cfg.controller.esc
+    if e.robust and e.normalised_gain > 0.0:
+        return f"controller.esc.normalised_gain = {e.normalised_gain:g} on the normalised gradient"
+    return f"controller.esc.gain = {e.gain:g}"
+
+
+def _esc_directions(cfg: Config) -> str:
+    """Whether traction and braking share one estimate."""
+    e = cfg.controller.esc
+    if e.direction_coupling >= 1.0:
+        return "One estimate serves traction and braking"
+    return (f"Traction and braking keep their own estimates once each has adapted "
+            f"{e.coupling_time:g} s")
+
+
 def _k(v: float | None) -> float | None:
     return None if v is None else v / 1e3
 
@@ -259,11 +276,10 @@ def differences(summary: dict[str, Any], cfg: Config) -> list[str]:
         + ". The PID gains are ours (hand-set, not tuned).",
         f"ESC: from 3 % it is within 0.25 pp of the true optimum after "
         f"{esc.get('esc_events_to_0p25')} event(s) ({_r(esc.get('esc_time_within_0p25'))} s), the "
-        "paper after two braking and two acceleration cycles: the ESC integrator gain "
-        f"(controller.esc.gain = {cfg.controller.esc.gain:g}) is ours. One estimate serves "
-        "traction and braking while the true optima differ by the slip definitions (driving "
-        f"{_r(_pp(esc.get('kappa_opt_true')))} % at the end of the run); the estimate is judged "
-        "at the end of each event.",
+        f"paper after two braking and two acceleration cycles: the ESC's gain ({_esc_gain(cfg)}) "
+        f"is ours. {_esc_directions(cfg)} while the true optima differ by the slip definitions "
+        f"(driving {_r(_pp(esc.get('kappa_opt_true')))} % at the end of the run); the estimate "
+        "is judged at the end of each event.",
         f"Operating-slip spread while active: ESC {_r(_pp(esc_spread))} pp, sliding mode "
         f"{_r(_pp(smc_spread))} pp: "
         + (

@@ -252,12 +252,12 @@ def test_browser_several_manoeuvres_and_any_parameters(tmp_path):
     session = tmp_path / "multi.sqlite"
     port = _free_port()
     proc = _start(session, port, "--scenario", "paper-tuning-manoeuvre", "--scenario",
-                  "paper-braking-mu-drop", "--param", "controller.esc.gain=10:300:log",
+                  "paper-braking-mu-drop", "--param", "controller.esc.normalised_gain=0.1:3:log",
                   "--param", "controller.mpc.Q=1:1000")
     try:
         with sync_api.sync_playwright() as pw:
             browser, page, errors = _open(pw, port, 1280, 1400)
-            assert page.inner_text("#params-a").startswith("controller.esc.gain=")
+            assert page.inner_text("#params-a").startswith("controller.esc.normalised_gain=")
             a, b = _plot(page, "slip-m1-a"), _plot(page, "slip-m1-b")
             assert a["ylabel"].startswith("paper-braking-mu-drop")
             assert (a["ylo"], a["yhi"]) == (b["ylo"], b["yhi"]) and float(a["ylo"]) < -1.0

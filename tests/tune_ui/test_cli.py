@@ -47,7 +47,7 @@ def test_oracle_tuning_then_resume_and_export(tmp_path):
         (["--scenario", "paper-braking-mu-drop"], "created with scenario="),
         (["--scenario", "paper-tuning-manoeuvre", "--scenario", "paper-braking-mu-drop"],
          "created with extra_scenarios=(), requested extra_scenarios=(paper-braking-mu-drop)"),
-        (["--param", "controller.esc.gain=10:300"], "created with parameters P, Q, N"),
+        (["--param", "controller.esc.normalised_gain=0.1:3"], "created with parameters P, Q, N"),
         (["--candidates", "3"], "created with candidates=2, requested candidates=3"),
     ],
 )

@@ -17,8 +17,8 @@ from wheelslip.tune.params import overrides, parse_params
 
 runner = CliRunner()
 FAST = ["--duration", "1", "--n-initial", "2", "--iterations", "3"]
-PARAMS = ["--param", "controller.esc.gain=10:300:log", "--param", "controller.mpc.Q=1:1000",
-          "--param", "controller.mpc.N=10:200:int"]
+PARAMS = ["--param", "controller.esc.normalised_gain=0.1:3:log",
+          "--param", "controller.mpc.Q=1:1000", "--param", "controller.mpc.N=10:200:int"]
 
 
 def _run(*args):
@@ -26,12 +26,12 @@ def _run(*args):
 
 
 def test_parse_params_scales_and_aliases():
-    ps = parse_params(["controller.esc.gain=10:300:log", "controller.mpc.N=10:2000:int",
+    ps = parse_params(["controller.esc.normalised_gain=0.1:3:log", "controller.mpc.N=10:2000:int",
                        "P=1:5"])
-    assert ps.names == ("controller.esc.gain", "N", "P")  # the MPC's keep their short names
+    assert ps.names == ("controller.esc.normalised_gain", "N", "P")  # MPC's: short names
     assert ps.integer == (1,) and ps.log == (0,)
-    assert overrides(ps.names, (20.0, 30.0, 2.5), ps.integer) == {
-        "controller": {"esc": {"gain": 20.0}, "mpc": {"N": 30, "P": 2.5}}}
+    assert overrides(ps.names, (0.5, 30.0, 2.5), ps.integer) == {
+        "controller": {"esc": {"normalised_gain": 0.5}, "mpc": {"N": 30, "P": 2.5}}}
 
 
 @pytest.mark.parametrize(("item", "message"), [
@@ -60,6 +60,11 @@ def test_config_refusing_the_range_is_caught_before_a_session(tmp_path):
     r = _run("tune", "--oracle", "engineer", "--session", f, "--param",
              "controller.esc.gain=-10:20", *FAST)
     assert r.exit_code == 2 and "controller.esc.gain" in r.output and not f.exists()
+    # a field the configuration switches off (the normalised gain replaces the plain one)
+    r = _run("tune", "--oracle", "engineer", "--session", f, "--param",
+             "controller.esc.gain=10:300", *FAST)
+    assert r.exit_code == 2 and r.output.count("\n") == 1 and not f.exists()
+    assert "controller.esc.gain: has no effect on mpc-esc" in r.output
     with pytest.raises(TunerError, match="either --param or --bounds"):
         from wheelslip.tune.app import tune
         tune(f, oracle="engineer", bounds=["P=1:2"], params=["controller.mpc.Q=1:2"])
@@ -87,7 +92,7 @@ def test_tune_any_fields_resume_refusal_and_best_toml_for_other_commands(tmp_pat
     f = tmp_path / "g.sqlite"
     r = _run("tune", "--oracle", "engineer", "--session", f, *PARAMS, *FAST)
     assert r.exit_code == 0, r.output
-    assert "gain, Q, N" in r.output and "25, 250, 1450" in r.output  # hand-set ESC gain 25
+    assert "normalised_gain, Q, N" in r.output and "0.6, 250, 1450" in r.output  # hand-set 0.6
     before = f.read_bytes()
     for other in (PARAMS[:2], PARAMS[:2] + ["--param", "controller.mpc.Q=1:500"]
                   + PARAMS[4:6], [p.replace(":log", "") for p in PARAMS]):
@@ -105,18 +110,18 @@ def test_tune_any_fields_resume_refusal_and_best_toml_for_other_commands(tmp_pat
     with TuningSession.open(f) as s:
         fig = plot_landscape(s)
         axes = fig.axes[:3]
-        assert [ax.get_xlabel() for ax in axes] == ["controller.esc.gain", "Q", "N"]
+        assert [ax.get_xlabel() for ax in axes] == ["controller.esc.normalised_gain", "Q", "N"]
         assert [ax.get_xscale() for ax in axes] == ["log", "linear", "linear"]
         # every sample is a point in each panel, at its parameter value and its stored score
         pts = axes[1].collections[0].get_offsets()
         scores = [r["metrics"]["score"] for r in s.rows if r["feasible"]]
         assert len(pts) == len(scores) and np.allclose(sorted(pts[:, 1]), sorted(scores))
     data = read_toml(out / "best.toml")
-    gain, q, n = data["controller"]["esc"]["gain"], data["controller"]["mpc"]["Q"], \
+    gain, q, n = data["controller"]["esc"]["normalised_gain"], data["controller"]["mpc"]["Q"], \
         data["controller"]["mpc"]["N"]
-    assert 10 <= gain <= 300 and 1 <= q <= 1000 and isinstance(n, int) and 10 <= n <= 200
+    assert 0.1 <= gain <= 3 and 1 <= q <= 1000 and isinstance(n, int) and 10 <= n <= 200
     cfg = load_config(out / "best.toml")
-    assert (cfg.controller.esc.gain, cfg.controller.mpc.N) == (gain, n)
+    assert (cfg.controller.esc.normalised_gain, cfg.controller.mpc.N) == (gain, n)
     r = _run("simulate", "paper-tuning-manoeuvre", "--config", out / "best.toml", "--controller",
              "mpc-esc", "--duration", "0.3", "--no-plots", "--out", tmp_path / "sim")
     assert r.exit_code == 0, r.output

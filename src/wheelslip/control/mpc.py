@@ -36,7 +36,6 @@ import scipy.linalg
 
 from ..errors import ControllerError
 from ..rules import check_weight
-from ..slip import slip_velocity_scalar
 
 NX, NY = 5, 2
 MAX_DELAY = 8  #: largest actuator + measurement delay the prediction model holds (samples)

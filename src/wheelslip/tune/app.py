@@ -92,13 +92,6 @@ def tune(
     b = parse_bounds(bounds)
     if b is not None:
         given["lower"], given["upper"] = b
-    if params:
-        from wheelslip.tune.params import check_with_config, parse_params
-
-        ps = parse_params(params)
-        check_with_config(ps, None if config is None else str(Path(config).resolve()))
-        given.update(names=ps.names, lower=ps.lower, upper=ps.upper, integer=ps.integer,
-                     log=ps.log)
     scenarios = [scenario] if isinstance(scenario, str) else list(scenario or [])
     if len(set(scenarios)) != len(scenarios):
         raise TunerError(f"--scenario: expected distinct manoeuvres, received {scenarios}")
@@ -108,6 +101,14 @@ def tune(
         for name in scenarios:
             get_scenario(name)  # unknown name -> ScenarioError, before a file is created
         given["scenario"], given["extra_scenarios"] = scenarios[0], tuple(scenarios[1:])
+    if params:
+        from wheelslip.tune.params import check_with_config, parse_params
+
+        ps = parse_params(params)
+        check_with_config(ps, None if config is None else str(Path(config).resolve()),
+                          scenarios=scenarios)
+        given.update(names=ps.names, lower=ps.lower, upper=ps.upper, integer=ps.integer,
+                     log=ps.log)
     for key, value in (("iterations", iterations), ("seed", seed), ("duration", duration),
                        ("n_initial", n_initial), ("candidates", candidates)):
         if value is not None:

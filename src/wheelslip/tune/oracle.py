@@ -307,7 +307,7 @@ def paper_vs_oracle(session_path: str | Path | None = None, *, oracle: str = "en
         from wheelslip.tune.params import check_with_config, parse_params
 
         ps = parse_params(params)
-        check_with_config(ps, given.get("config_path"))
+        check_with_config(ps, given.get("config_path"), controller, [given["scenario"]])
         given.update(names=ps.names, lower=ps.lower, upper=ps.upper, integer=ps.integer,
                      log=ps.log)
     if controller is not None:

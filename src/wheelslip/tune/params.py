@@ -1,6 +1,6 @@
 """The tuned parameters: dotted configuration paths (as in sweep files) with bounds and scales.
 
-``wheelslip tune --param controller.esc.gain=10:300 --param controller.mpc.N=10:2000:int
+``wheelslip tune --param controller.esc.normalised_gain=0.1:3 --param controller.mpc.N=10:2000:int
 --param controller.esc.amplitude=0.002:0.01:log`` tunes any numeric configuration field. Paths are
 checked by the sweep's :func:`~wheelslip.sweep.spec.check_parameter_path` (one validator for both);
 the MPC's ``P``, ``Q``, ``N`` keep their short names (the default set, and old session files).
@@ -12,6 +12,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from wheelslip.errors import ConfigError, TunerError
 
@@ -49,7 +51,7 @@ def parse_param(item: str) -> tuple[str, float, float, set[str]]:
     """``PATH=LOWER:UPPER[:int][:log]`` -> (name, lower, upper, scales); TunerError otherwise."""
     from wheelslip.sweep.spec import check_parameter_path
 
-    form = "expected PATH=LOWER:UPPER[:int][:log], e.g. controller.esc.gain=10:300"
+    form = "expected PATH=LOWER:UPPER[:int][:log], e.g. controller.mpc.Q=1:1000"
     path, sep, rng = item.partition("=")
     path = path.strip()
     parts = rng.split(":")
@@ -132,9 +134,11 @@ def config_value(cfg: Any, name: str) -> float:
     return float(node)
 
 
-def check_with_config(ps: ParamSet, config_file: str | None) -> None:
+def check_with_config(ps: ParamSet, config_file: str | None, controller: str | None = None,
+                      scenarios: Sequence[str] = ()) -> None:
     """Load the configuration with the bounds and an interior point of every parameter, so a
-    value the field refuses (type, range) is a one-line error before a session is created."""
+    value the field refuses (type, range), or a controller field that does not act on
+    ``controller`` (:func:`check_acting`), is a one-line error before a session is created."""
     from wheelslip.sim.config import load_config
 
     for frac in (0.0, 0.37, 1.0):
@@ -148,3 +152,34 @@ def check_with_config(ps: ParamSet, config_file: str | None) -> None:
             hint = "; an integer field needs :int" if "integer" in str(err) else ""
             point = dict(zip(ps.names, x, strict=True))
             raise TunerError(f"--param: the configuration refuses {point} ({err}{hint})") from None
+    check_acting(ps, config_file, controller, scenarios)
+
+
+def check_acting(ps: ParamSet, config_file: str | None, controller: str | None = None,
+                 scenarios: Sequence[str] = ()) -> None:
+    """Refuse a controller parameter that does not change the run: with the others at an
+    interior point, its two bounds give the same motor torque, sample for sample, on every
+    tuned scenario (same noise seed). Tuning it would compare runs that differ by nothing, e.g.
+    ``controller.esc.gain`` while ``controller.esc.normalised_gain`` > 0 replaces it."""
+    from wheelslip.sim.config import load_config
+    from wheelslip.sim.runner import simulate
+    from wheelslip.tune.defaults import DEFAULT_CONTROLLER, DEFAULT_SCENARIO
+
+    name = controller or DEFAULT_CONTROLLER
+    scen = tuple(scenarios) or (DEFAULT_SCENARIO,)
+    mid = [lo + 0.37 * (hi - lo) for lo, hi in zip(ps.lower, ps.upper, strict=True)]
+    mid = [float(round(v)) if i in ps.integer else v for i, v in enumerate(mid)]
+    for i, p in enumerate(ps.names):
+        if not config_path(p).startswith("controller."):
+            continue
+        runs = []
+        for bound in (ps.lower[i], ps.upper[i]):
+            x = [*mid[:i], bound, *mid[i + 1:]]
+            cfg = load_config(config_file, overrides=overrides(ps.names, x, ps.integer))
+            runs.append([simulate(s, controller=name, config=cfg, seed=0)["motor_torque_cmd"]
+                         for s in scen])
+        if all(np.array_equal(a, b) for a, b in zip(*runs, strict=True)):
+            raise TunerError(f"--param {config_path(p)}: has no effect on {name} in "
+                             f"{', '.join(scen)} (its bounds {ps.lower[i]:g} and "
+                             f"{ps.upper[i]:g} give the same run); tune a field that acts, or "
+                             f"set the one that switches it on")

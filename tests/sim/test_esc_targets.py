@@ -1,0 +1,45 @@
+"""Issue 9's accuracy targets on the full plant (default noise seed, the ECU's slip).
+
+``paper-esc-cycles``: from the 5th event on every event ends within 0.1 pp of its own optimum,
+on the default tire and on tires whose optimum is far from 4.4 %. The tuning manoeuvre
+(grip 0.6 -> 0.4 -> 0.6 in 14 s, about 4 s of adaptation at grip 0.6): ``kappa_hat_final``
+within 0.25 pp of the true optimum. The normalised gradient is what lets a soft tire (optimum
+7-8 % from a 3 % start) get there in that time: with the plain gain LKX 0.6 ended 1.1 pp low.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wheelslip.scenarios import get_scenario
+from wheelslip.sim.config import load_config, scenario_config
+from wheelslip.sim.metrics import compute_metrics
+from wheelslip.sim.runner import simulate
+
+TIRES = {
+    "default": {},
+    "LKX 0.5": {"tire": {"LKX": 0.5}},  # optimum 8.4 %
+    "LKX 0.6": {"tire": {"LKX": 0.6}},  # 7.1 %
+    "LKX 1.6": {"tire": {"LKX": 1.6}},  # 2.8 %
+}
+
+
+def _metrics(scenario: str, overrides: dict) -> dict:
+    cfg = load_config(overrides=overrides)
+    res = simulate(scenario, controller="mpc-esc", config=cfg)
+    return compute_metrics(res, scenario_config(cfg, get_scenario(scenario)))
+
+
+@pytest.mark.parametrize("tire", TIRES)
+def test_cycles_end_every_event_from_the_fifth_within_a_tenth(tire):
+    m = _metrics("paper-esc-cycles", TIRES[tire])
+    late = 100.0 * np.abs(np.array(m["esc_event_end_errors"][4:]))
+    assert late.size >= 4
+    assert late.max() < 0.1  # measured 0.028, 0.085, 0.057, 0.047 pp
+
+
+@pytest.mark.parametrize("tire", TIRES)
+def test_tuning_manoeuvre_ends_within_a_quarter(tire):
+    m = _metrics("paper-tuning-manoeuvre", TIRES[tire])
+    assert abs(m["kappa_hat_final"] - m["kappa_opt_true"]) < 0.0025  # measured +0.05..+0.15 pp
