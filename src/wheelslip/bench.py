@@ -6,6 +6,7 @@ on-disk cache), so it measures the steady state a long study sees.
 
 from __future__ import annotations
 
+import gc
 import time
 from collections.abc import Callable
 
@@ -13,12 +14,22 @@ import numpy as np
 
 
 def _best_time(fn: Callable[[], object], repeats: int = 3) -> float:
+    """Best wall time of ``repeats`` calls after a warm-up, with the garbage collector off while
+    timing, as :mod:`timeit` does: a collection scans the whole heap, so with it on a figure
+    depends on what ran before in the process (the Python step read 5.2-5.5 us after the other
+    benchmarks, 4.7-4.8 us alone)."""
     fn()  # warm-up: JIT compile or cache load, caches, page faults
     best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
+    was_on = gc.isenabled()
+    gc.disable()
+    try:
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fn()
+            best = min(best, time.perf_counter() - t0)
+    finally:
+        if was_on:
+            gc.enable()
     return best
 
 
