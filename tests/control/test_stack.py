@@ -41,6 +41,22 @@ def test_scalar_slip_functions_equal_the_array_ones(omega, vx, k):
         float(slip_velocity_reference(k, vx)))
 
 
+_NO_ESTIMATOR = make_controller("mpc-esc", controller_config({"estimator": {"enabled": False}}))
+
+
+@given(wl=st.floats(-400, 400), wr=st.floats(-400, 400), vx=st.floats(-60, 60))
+def test_the_stack_inlines_the_scalar_slip_exactly(wl, wr, vx):
+    """The stack computes both rear slips inline (the hot path): bit for bit paper_slip_scalar,
+    over traction, braking, reversing and speeds below its floor."""
+    c = _NO_ESTIMATOR
+    c.reset()
+    w = np.array([abs(vx) / RADIUS, abs(vx) / RADIUS, wl, wr])
+    c.step(Measurement(wheel_speed=w, vx_est=vx, torque_request=0.0))
+    r = c.params.sup.radius
+    assert c.diagnostics["kappa_est"] == 0.5 * (paper_slip_scalar(wl, vx, r)
+                                                + paper_slip_scalar(wr, vx, r))
+
+
 @pytest.mark.parametrize("name", CONTROLLER_NAMES)
 def test_check_controller_passes(name):
     check_controller(make_controller(name, make_config()))

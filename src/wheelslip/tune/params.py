@@ -134,6 +134,17 @@ def config_value(cfg: Any, name: str) -> float:
     return float(node)
 
 
+#: Share of each range at which the parameters are held while one is checked (an interior point
+#: off the centre, so that a symmetric rule does not hide a refusal).
+INTERIOR = 0.37
+
+
+def _point(ps: ParamSet, frac: float) -> list[float]:
+    """Every parameter at ``frac`` of its range (integer ones rounded)."""
+    x = [lo + frac * (hi - lo) for lo, hi in zip(ps.lower, ps.upper, strict=True)]
+    return [float(round(v)) if i in ps.integer else v for i, v in enumerate(x)]
+
+
 def check_with_config(ps: ParamSet, config_file: str | None, controller: str | None = None,
                       scenarios: Sequence[str] = ()) -> None:
     """Load the configuration with the bounds and an interior point of every parameter, so a
@@ -141,11 +152,8 @@ def check_with_config(ps: ParamSet, config_file: str | None, controller: str | N
     ``controller`` (:func:`check_acting`), is a one-line error before a session is created."""
     from wheelslip.sim.config import load_config
 
-    for frac in (0.0, 0.37, 1.0):
-        x = []
-        for i, (lo, hi) in enumerate(zip(ps.lower, ps.upper, strict=True)):
-            v = lo + frac * (hi - lo)
-            x.append(float(round(v)) if i in ps.integer else v)
+    for frac in (0.0, INTERIOR, 1.0):
+        x = _point(ps, frac)
         try:
             load_config(config_file, overrides=overrides(ps.names, x, ps.integer))
         except ConfigError as err:
@@ -167,8 +175,7 @@ def check_acting(ps: ParamSet, config_file: str | None, controller: str | None =
 
     name = controller or DEFAULT_CONTROLLER
     scen = tuple(scenarios) or (DEFAULT_SCENARIO,)
-    mid = [lo + 0.37 * (hi - lo) for lo, hi in zip(ps.lower, ps.upper, strict=True)]
-    mid = [float(round(v)) if i in ps.integer else v for i, v in enumerate(mid)]
+    mid = _point(ps, INTERIOR)
     for i, p in enumerate(ps.names):
         if not config_path(p).startswith("controller."):
             continue
