@@ -22,6 +22,9 @@ TIRES = {
     "LKX 0.5": {"tire": {"LKX": 0.5}},  # optimum 8.4 %
     "LKX 0.6": {"tire": {"LKX": 0.6}},  # 7.1 %
     "LKX 1.6": {"tire": {"LKX": 1.6}},  # 2.8 %
+    # more grip (5.4 %): the gate fires when grip returns at 7 s, and with a 1 s reject_hold the
+    # estimate froze until the steering (tuning -0.21 pp, -0.25 on other seeds); 0.5 s: +0.05
+    "LMUX 1.2": {"tire": {"LMUX": 1.2}},
 }
 
 

@@ -86,8 +86,8 @@ def test_a_bump_in_ax_is_rejected(paper):
                     config=cfg, duration=3.0)
     if paper:  # the bump drives the estimate away from the run without it
         assert np.max(np.abs(bump["ctrl_kappa_hat"] - base["ctrl_kappa_hat"])) > 0.005
-    else:  # held from the bump through the hold that follows it (the clean run moves on)
-        w = (bump.t >= 2.0) & (bump.t < 2.9)
+    else:  # held from the bump (2.0-2.2 s) through the hold that follows it
+        w = (bump.t >= 2.0) & (bump.t < 2.2 + 0.9 * ccfg.esc.reject_hold)
         hat = bump["ctrl_kappa_hat"][w]
         assert np.all(bump["ctrl_esc_hold"][w] > 0)
         assert np.max(np.abs(hat - hat[0])) < 1e-3

@@ -189,7 +189,7 @@ class ESCConfig(StrictModel):
         2.0, gt=0.0, description="time constant of the running RMS of H(a_x) (s)"
     )
     reject_hold: float = Field(
-        1.0, ge=0.0, description="gradient samples also rejected for this long after a gate (s)"
+        0.5, ge=0.0, description="gradient samples also rejected for this long after a gate (s)"
     )
     rate_max: float = Field(0.05, gt=0.0, description="largest rate of kappa_hat (1/s)")
     gain_boost: float = Field(
