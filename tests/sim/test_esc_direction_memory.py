@@ -11,12 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wheelslip.scenarios import get_scenario
-from wheelslip.sim.config import load_config, scenario_config
-from wheelslip.sim.metrics import compute_metrics
-from wheelslip.sim.runner import simulate
+from .esc_runs import CYCLES, run_mpc_esc
 
-CYCLES = "paper-esc-cycles"
 SHARED = {"direction_coupling": 1.0, "coupling_time": 0.0}  #: one estimate, as the paper
 #: one value for all speeds: the slope over speed extrapolates each event's start from its end
 #: speed, which would mix a second mechanism into the start errors measured here
@@ -25,9 +21,7 @@ FLAT = {"speed_slope_rate": 0.0}
 
 def _start_errors(esc: dict, tire: dict) -> np.ndarray:
     """|estimate - optimum as measured| over the first 0.5 s of every adapting event (pp)."""
-    cfg = load_config(overrides={"controller": {"esc": esc}, "tire": tire})
-    res = simulate(CYCLES, controller="mpc-esc", config=cfg)
-    m = compute_metrics(res, scenario_config(cfg, get_scenario(CYCLES)))
+    _, m = run_mpc_esc(CYCLES, {"controller": {"esc": esc}, "tire": tire})
     return 100.0 * np.abs(np.array(m["esc_event_start_errors"]))
 
 

@@ -11,22 +11,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wheelslip.scenarios import get_scenario
-from wheelslip.sim.config import load_config, scenario_config
-from wheelslip.sim.metrics import compute_metrics
-from wheelslip.sim.runner import simulate
+from .esc_runs import CYCLES, run_mpc_esc
 
-CYCLES = "paper-esc-cycles"
 SOFT = {"LKX": 0.5}  #: optimal slip about 8.4 %
 SEEDS = (None, 1, 2, 3)
 
 
 def _late_end_errors(ratio: float, seed: int | None) -> np.ndarray:
     """Event-end errors from the 5th event in the ECU's slip (pp) on the soft tire."""
-    cfg = load_config(overrides={"controller": {"esc": {"amplitude_ratio": ratio}},
-                                 "tire": SOFT})
-    res = simulate(CYCLES, controller="mpc-esc", config=cfg, seed=seed)
-    m = compute_metrics(res, scenario_config(cfg, get_scenario(CYCLES)))
+    res, m = run_mpc_esc(CYCLES, {"controller": {"esc": {"amplitude_ratio": ratio}},
+                                  "tire": SOFT}, seed)
     dither = res["kappa_ref"] - np.where(res["kappa_ref"] >= 0, 1.0, -1.0) * res["ctrl_kappa_hat"]
     on = res["ctrl_esc_enabled"] > 0.5
     if ratio > 0.0:  # the dither is the ratio's share of an estimate above 3.1 %

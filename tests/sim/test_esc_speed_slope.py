@@ -11,22 +11,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from wheelslip.scenarios import get_scenario
-from wheelslip.sim.config import load_config, scenario_config
-from wheelslip.sim.metrics import compute_metrics
-from wheelslip.sim.runner import simulate
+from .esc_runs import CYCLES, run_mpc_esc
 
-CYCLES = "paper-esc-cycles"
 QUIET = {"accel_noise": 0.0, "wheel_speed_noise": 0.0}
 
 
 def _late_end_errors(rate: float) -> np.ndarray:
     """|event-end error| from the 5th event to the last complete one (the run ends 3 s into the
     last braking event), in the ECU's slip (pp), grip 0.9, no sensor noise."""
-    cfg = load_config(overrides={"controller": {"esc": {"speed_slope_rate": rate}},
-                                 "road": {"mu": 0.9}, "vehicle": {"sensors": QUIET}})
-    res = simulate(CYCLES, controller="mpc-esc", config=cfg)
-    m = compute_metrics(res, scenario_config(cfg, get_scenario(CYCLES)))
+    _, m = run_mpc_esc(CYCLES, {"controller": {"esc": {"speed_slope_rate": rate}},
+                                "road": {"mu": 0.9}, "vehicle": {"sensors": QUIET}})
     return 100.0 * np.abs(np.array(m["esc_event_end_errors"][4:-1]))
 
 

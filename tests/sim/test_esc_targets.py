@@ -12,10 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wheelslip.scenarios import get_scenario
-from wheelslip.sim.config import load_config, scenario_config
-from wheelslip.sim.metrics import compute_metrics
-from wheelslip.sim.runner import simulate
+from .esc_runs import CYCLES, TUNING, run_mpc_esc
 
 TIRES = {
     "default": {},
@@ -28,15 +25,9 @@ TIRES = {
 }
 
 
-def _metrics(scenario: str, overrides: dict) -> dict:
-    cfg = load_config(overrides=overrides)
-    res = simulate(scenario, controller="mpc-esc", config=cfg)
-    return compute_metrics(res, scenario_config(cfg, get_scenario(scenario)))
-
-
 @pytest.mark.parametrize("tire", TIRES)
 def test_cycles_end_every_event_from_the_fifth_within_a_tenth(tire):
-    m = _metrics("paper-esc-cycles", TIRES[tire])
+    _, m = run_mpc_esc(CYCLES, TIRES[tire])
     late = 100.0 * np.abs(np.array(m["esc_event_end_errors"][4:]))
     assert late.size >= 4
     assert late.max() < 0.1  # measured 0.028, 0.085, 0.057, 0.047 pp
@@ -44,5 +35,5 @@ def test_cycles_end_every_event_from_the_fifth_within_a_tenth(tire):
 
 @pytest.mark.parametrize("tire", TIRES)
 def test_tuning_manoeuvre_ends_within_a_quarter(tire):
-    m = _metrics("paper-tuning-manoeuvre", TIRES[tire])
+    _, m = run_mpc_esc(TUNING, TIRES[tire])
     assert abs(m["kappa_hat_final"] - m["kappa_opt_true"]) < 0.0025  # measured +0.05..+0.15 pp
