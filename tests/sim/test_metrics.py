@@ -53,6 +53,23 @@ def test_braking_overshoot_counts_more_negative_slip():
     assert m["overshoot_onset_pp"] == pytest.approx(2.4, rel=1e-6)
 
 
+def test_overshoot_covers_every_activation_and_the_peak_any_excess():
+    n = 1200
+    t = np.arange(n) * 0.005
+    ref = np.where(t < 3.0, 0.05, -0.05)  # traction, then braking (a direction flip at 3 s)
+    active = np.where((t < 2.0) | (t >= 3.0), 1.0, 0.0)
+    kap = ref.copy()
+    kap[10:20] += 0.01  # +1 pp at the first onset
+    kap[620:630] -= 0.04  # 4 pp more braking slip just after the second onset (3.1 s)
+    kap[900:905] -= 0.06  # 6 pp more, 1.5 s after that onset: outside every onset's window
+    kap[450:460] += 0.09  # while control is off (the driver's): not counted
+    m = slip_control_metrics(_result(kap, ref, active, np.full(n, 0.6), np.zeros(n)))
+    assert m["overshoot_onsets_pp"] == pytest.approx([1.0, 4.0], rel=1e-6)
+    assert m["overshoot_onset_pp"] == pytest.approx(4.0, rel=1e-6)
+    assert m["overshoot_first_onset_pp"] == pytest.approx(1.0, rel=1e-6)
+    assert m["slip_peak_pp"] == pytest.approx(6.0, rel=1e-6)
+
+
 def test_acceleration_times_between_speeds():
     t = np.arange(0, 30, 0.005)
     v = 20 + 4.0 * np.mod(t, 15.0)  # 20 -> 80 every 15 s: 20 -> 60 takes 10 s

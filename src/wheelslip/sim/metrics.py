@@ -105,6 +105,12 @@ def settling_band(res: SimResult) -> np.ndarray:
     return band
 
 
+def _active_max(excess: np.ndarray, active: np.ndarray, a: int, b: int) -> float:
+    """Largest element of ``excess`` (samples x wheels) over the active samples of ``[a, b)``."""
+    sel = excess[a:b][active[a:b]]
+    return float(sel.max()) if sel.size else 0.0
+
+
 def slip_control_metrics(res: SimResult) -> dict[str, Any]:
     """Tracking error, overshoots, settling, torque-rate RMS while the slip controller is active."""
     active = res["ctrl_active"] > 0.5
@@ -120,7 +126,14 @@ def slip_control_metrics(res: SimResult) -> dict[str, Any]:
     win = int(round(OVERSHOOT_WINDOW / res.dt))
     onsets = [a for a, _ in segments(active)]
     a0 = onsets[0]
-    out["overshoot_onset_pp"] = float(max(0.0, excess[a0 : a0 + win].max()) * 100.0)
+    # every activation (launch, a direction flip, the return after a hand-back or a hold): the
+    # largest excess over the reference within OVERSHOOT_WINDOW of it, while control is on
+    per_onset = [float(max(0.0, _active_max(excess, active, a, a + win)) * 100.0) for a in onsets]
+    out["overshoot_onsets_pp"] = [round(x, 4) for x in per_onset]
+    out["overshoot_onset_pp"] = max(per_onset)
+    # the paper's figure: the first activation, over the whole window whoever has the torque
+    out["overshoot_first_onset_pp"] = float(max(0.0, excess[a0 : a0 + win].max()) * 100.0)
+    out["slip_peak_pp"] = float(max(0.0, excess[active].max()) * 100.0)
     settle = None
     seg_end = segments(active)[0][1]
     band = settling_band(res)[a0:seg_end]
