@@ -32,8 +32,8 @@ PAPER_SCHEME = {
             "amplitude_ratio": 0.0, "direction_coupling": 1.0, "coupling_time": 0.0,
             "speed_slope_rate": 0.0, "normalised_gain": 0.0, "dither_bias": 0.0},
     "stability": {"enabled": False},
-    "supervisor": {"counter_torque": 0.0, "activation": "paper"},
-    "mpc": {"actuator_model": "none"},
+    "supervisor": {"counter_torque": 0.0, "activation": "paper", "handover": "paper"},
+    "mpc": {"actuator_model": "none", "weight_scaling": "none", "low_speed_gain": 0.0},
     "estimator": {"enabled": False},
 }
 ESC_RUNS = ("mpc-esc", "mpc-esc-paper", "pid-smc")

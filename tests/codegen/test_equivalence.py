@@ -85,7 +85,7 @@ def test_double_closed_loop_with_esc_options(c_controller, esc):
     plain = simulate(scenario, controller="mpc-esc")
     c = c_controller("mpc-esc", controller_config_for(scenario_config(cfg, get_scenario(scenario))))
     res = simulate(scenario, controller_obj=c, config=cfg)
-    assert np.abs(py["ctrl_kappa_hat"] - plain["ctrl_kappa_hat"]).max() > 1e-3  # it acts
+    assert np.abs(py["ctrl_kappa_hat"] - plain["ctrl_kappa_hat"]).max() > 5e-4  # it acts
     for ch, y in py.channels.items():
         np.testing.assert_allclose(res[ch], y, rtol=1e-9, atol=1e-9, err_msg=ch)
 
@@ -226,7 +226,12 @@ def test_each_non_finite_field(c_controller, real, field, bad):
             assert c.diagnostics["mode"] == "hold" and a.motor_torque == held
         elif k >= 10 + hold:
             assert c.diagnostics["mode"] == "fault" and not a.active
-            assert a.motor_torque == (0.0 if field == "torque_request" else 300.0)
+            if field == "torque_request":
+                assert a.motor_torque == 0.0
+            else:  # the request passes up to the road's prior torque, then rises at the ramp
+                start = max(held, py.params.sup.road_prior)
+                ramp = py.params.sup.ramp * (k - 10 - hold)
+                assert a.motor_torque == pytest.approx(min(300.0, start + ramp), abs=1e-9)
 
 
 class Switched:

@@ -138,7 +138,7 @@ def test_parameters_change_between_steps_and_the_gain_is_recomputed():
 
 
 def test_activation_is_bumpless_and_hand_back_is_continuous():
-    cfg = make_config(supervisor={"kappa_fixed": 0.05, "activation": "paper"})
+    cfg = make_config(supervisor={"kappa_fixed": 0.05, "activation": "paper", "handover": "paper"})
     c = make_controller("mpc", cfg)
     out = c.step(meas(slip=0.02, req=300.0))
     assert (out.active, out.motor_torque) == (False, 300.0)  # below the reference: driver
@@ -157,7 +157,7 @@ def test_predictive_activation_starts_before_the_slip_crosses_and_holds_the_hand
     """Predictive rule: a slip rising fast enough to cross the reference within the anticipation
     horizon starts control; for handover_time the output is held to a lower request instead of
     handing back, then control is handed back."""
-    sup = {"kappa_fixed": 0.05, "anticipation": 0.02, "handover_time": 0.05}
+    sup = {"kappa_fixed": 0.05, "anticipation": 0.02, "handover_time": 0.05, "handover": "paper"}
     paper = make_controller("mpc", make_config(supervisor={**sup, "activation": "paper"}))
     pred = make_controller("mpc", make_config(supervisor=sup))
     for c in (paper, pred):
@@ -225,35 +225,51 @@ def test_esc_activation_rules():
                                    "brake_pedal"])
 @pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
 def test_bad_measurement_holds_then_hands_back(field, bad):
-    cfg = make_config(supervisor={"hold_samples": 5, "kappa_fixed": 0.05})
-    for name in ("mpc-esc", "pid-smc"):
-        c = make_controller(name, cfg)
-        for _ in range(20):
-            last = c.step(meas(slip=0.09, req=300.0))
-        assert last.active
-        outs = []
-        for _ in range(10):
-            m = meas(slip=0.09, req=300.0)
-            if field == "wheel_speed":
-                m.wheel_speed[3] = bad
-            else:
-                setattr(m, field, bad)
-            outs.append(c.step(m))
-        assert all(math.isfinite(o.motor_torque) for o in outs)
-        assert all(o.motor_torque == last.motor_torque and o.active for o in outs[:5])  # hold
-        expected = 0.0 if field == "torque_request" else 300.0
-        assert all(o.motor_torque == expected and not o.active for o in outs[5:])  # hand back
+    for handover in ("paper", "controlled"):
+        cfg = make_config(supervisor={"hold_samples": 5, "kappa_fixed": 0.05,
+                                      "handover": handover})
+        for name in ("mpc-esc", "pid-smc"):
+            c = make_controller(name, cfg)
+            for _ in range(20):
+                last = c.step(meas(slip=0.09, req=300.0))
+            assert last.active
+            outs = []
+            for _ in range(100):
+                m = meas(slip=0.09, req=300.0)
+                if field == "wheel_speed":
+                    m.wheel_speed[3] = bad
+                else:
+                    setattr(m, field, bad)
+                outs.append(c.step(m))
+            assert all(math.isfinite(o.motor_torque) for o in outs)
+            assert all(o.motor_torque == last.motor_torque and o.active for o in outs[:5])  # hold
+            assert not any(o.active for o in outs[5:])  # handed back
+            u = [o.motor_torque for o in outs[4:]]
+            if field == "torque_request":
+                assert all(x == 0.0 for x in u[1:])
+            elif handover == "paper":
+                assert all(x == 300.0 for x in u[1:])  # the request at once
+            else:  # from the held torque up to the request, no faster than the start ramp
+                sp = c.params.sup
+                start = max(sp.road_prior, c.state.sup.road_drive)
+                assert all(b >= a and b <= max(start, a + sp.ramp) + 1e-9
+                           for a, b in zip(u, u[1:], strict=False))
+                assert u[-1] == 300.0
         assert c.diagnostics["mode"] == "fault"
         out = c.step(meas(slip=0.09, req=300.0))  # finite again: normal rules resume
         assert math.isfinite(out.motor_torque) and c.diagnostics["mode"] in ("active", "driver")
 
 
 def test_bad_input_while_inactive_passes_the_limited_driver_request():
-    c = make_controller("mpc-esc", make_config())
+    c = make_controller("mpc-esc", make_config(supervisor={"handover": "paper"}))
     m = meas(slip=0.0, req=900.0)
     m.ay = float("nan")
     out = c.step(m)
     assert (out.motor_torque, out.active) == (400.0, False)
+    c = make_controller("mpc-esc", make_config())  # controlled: at most the road's prior at once
+    out = c.step(m)
+    assert (out.motor_torque, out.active) == (c.params.sup.road_prior, False)
+    assert 0.0 < c.params.sup.road_prior < 400.0
     assert make_controller("none").step(meas(req=float("nan"))).motor_torque == 0.0
 
 

@@ -123,6 +123,13 @@ def _constants(
             ("LEAD_V_MIN", "sup.lead_v_min", "no predicted activation below this speed (m/s)"),
             ("HANDOVER_SAMPLES", "sup.handover_samples",
              "output held to the request for this many samples after a start"),
+            ("KEEP_FLIP", "sup.keep_flip", "1: a direction flip under control keeps control"),
+            ("ROAD_START", "sup.road_start", "1: a request passes at once up to the road's torque"),
+            ("ROAD_RATE", "sup.road_rate", "Ts / tau of the road-torque memory (-)"),
+            ("ROAD_SETTLE", "sup.road_settle", "samples after a start before it follows"),
+            ("ROAD_PRIOR", "sup.road_prior", "torque passed at once before the road is known (N m)"),
+            ("RAMP", "sup.ramp", "rise per sample beyond the road's torque (N m)"),
+            ("RAMP_SAMPLES", "sup.ramp_samples", "samples of the reference ramp after a start"),
         ]),
         ("speed estimator (Kalman filter of a_x and the plausible wheel speeds)", [
             ("SPEED_ON", "speed.on", "1: estimate vx; 0: the front-wheel speed"),
@@ -229,6 +236,8 @@ def _constants(
               for j in range(m.d)),
             ("MPC_D", "mpc.d", "actuator + measurement delay of the model (samples)"),
             ("MPC_A", "mpc.a", "pole of the actuator lag of the model (-)"),
+            ("MPC_V_GAIN", "mpc.v_gain", "below this speed the error is scaled up (m/s)"),
+            ("MPC_V_FLOOR", "mpc.v_floor", "speed at which that scaling is held (m/s)"),
         ]))
     else:
         groups.append(("PID on the mean rear slip, back-calculation anti-windup", [
@@ -387,7 +396,8 @@ def _gain_sets(p: StackParams, cfg: ControllerConfig, name: str,
     for c, label in ((cfg, "the exported configuration"), *extra):
         m = compile_params(c, name).mpc
         assert m is not None
-        if (m.d, m.a, m.radius) != (p.mpc.d, p.mpc.a, p.mpc.radius):
+        if (m.d, m.a, m.radius, m.v_gain, m.v_floor) != (
+                p.mpc.d, p.mpc.a, p.mpc.radius, p.mpc.v_gain, p.mpc.v_floor):
             raise CodegenError(
                 f"--gain-set {label}: expected the same prediction model as the exported "
                 f"configuration (delay {p.mpc.d} samples, lag pole {p.mpc.a:.6g}, radius "

@@ -68,6 +68,21 @@ class MPCConfig(StrictModel):
     Q: Weight = Field(PAPER_Q, description="stage weight on slip velocity (scalar or 2x2)")
     R: float = Field(1.0, description="weight on the input rate (> 0)")
     N: int = Field(PAPER_N, ge=1, description="prediction horizon (samples)")
+    weight_scaling: Literal["car", "none"] = Field(
+        "car", description="'car': P and Q are stated for the default car's axle and scaled by "
+        "(its wheel gain over this car's)^2, so the same weights give the same closed loop on "
+        "any car (wheel gain: gear ratio x radius / 2 inertia); 'none': as given (the paper)",
+    )
+    low_speed_gain: float = Field(
+        20.0, ge=0.0,
+        description="below this speed the increment is scaled by it over the speed, at most "
+        "low_speed_gain_max times: the tire pins the slip velocity at low speed (a torque "
+        "step moves it in proportion to the speed), so the loop's slip-ratio gain stays the "
+        "same down to a launch (m/s; 0: the paper's fixed gain)",
+    )
+    low_speed_gain_max: float = Field(
+        3.0, ge=1.0, description="largest low-speed scaling of the tracking error (-)"
+    )
     actuator_model: Literal["delay-lag", "none"] = Field(
         "delay-lag",
         description="prediction model of the actuator path: delay as shift states and the "
@@ -280,6 +295,32 @@ class SupervisorConfig(StrictModel):
     kappa_fixed: float = Field(
         0.044, ge=0.0, lt=SLIP_CLAMP,
         description="slip reference magnitude without an estimator (-)",
+    )
+    handover: Literal["controlled", "paper"] = Field(
+        "controlled", description="'controlled': control is kept through a direction flip, and a "
+        "request passes at once only up to the torque the road last carried in its direction, "
+        "rising beyond at start_ramp; 'paper': a flip hands the torque back to the driver and "
+        "the request passes at once",
+    )
+    road_memory_time: float = Field(
+        0.3, gt=0.0, description="time constant of the torque the road carried under control, "
+        "per direction, which caps the next start (s)",
+    )
+    road_memory_settle: float = Field(
+        0.1, ge=0.0, description="after a start, the memory follows the torque after this (s)",
+    )
+    reference_ramp_time: float = Field(
+        0.1, ge=0.0, description="after a start below the reference (a flip, a launch), the "
+        "reference moves from the slip at the start to the estimate over this time (s)",
+    )
+    road_prior: float = Field(
+        0.5, gt=0.0, description="before control has held the road in a direction, a request "
+        "passes at once up to the torque that drives the rear axle at this share of its static "
+        "load (-)",
+    )
+    start_ramp: float = Field(
+        2.0, gt=0.0, description="beyond what the road carried, a request rises at this many "
+        "times torque_max per second (1/s)",
     )
 
 

@@ -234,18 +234,51 @@ def actuator_of(cfg_model, cfg_mpc) -> tuple[int, float] | None:
                             cfg_model.actuator_time_constant, cfg_model.Ts)
 
 
+#: The car the weights P, Q are stated for when ``weight_scaling = "car"``: the default car's
+#: gear ratio (-), rear wheel + reflected driveline inertia (kg m^2) and wheel radius (m).
+REFERENCE_AXLE = (6.5, 1.1 + 0.5 * (0.045 * 6.5 * 6.5 + 0.15), 0.325)  # (as the runner sums it)
+
+
+def wheel_gain(gear_ratio: float, wheel_inertia: float, wheel_radius: float) -> float:
+    """Slip-velocity acceleration per N m of motor torque on one rear wheel (m/s^2 per N m):
+    the prediction model's input gain ``r g / (2 I)`` over Ts."""
+    return gear_ratio * wheel_radius / (2.0 * wheel_inertia)
+
+
+def weight_scale(cfg_model, cfg_mpc) -> float:
+    """Factor on P and Q: ``(b_ref / b)^2`` with ``b`` the car's :func:`wheel_gain` and
+    ``b_ref`` the reference axle's, so the weights mean the same closed loop in slip velocity
+    on every car (the cost ``Q y^2 + R du^2`` with ``v = b du`` is ``Q y^2 + R/b^2 v^2``); 1 with
+    ``weight_scaling = "none"`` (the paper's weights in its own units)."""
+    if cfg_mpc.weight_scaling == "none":
+        return 1.0
+    ref = wheel_gain(*REFERENCE_AXLE)
+    b = wheel_gain(cfg_model.gear_ratio, cfg_model.wheel_inertia, cfg_model.wheel_radius)
+    return (ref / b) ** 2
+
+
+def _scaled(w, k: float):
+    """Weight ``w`` (scalar or 2x2 nested tuple) times ``k``; ``w`` itself when k is 1."""
+    if k == 1.0:
+        return w
+    if isinstance(w, tuple):
+        return tuple(tuple(k * x for x in row) for row in w)
+    return k * w
+
+
 def mpc_gain(cfg_model, cfg_mpc) -> tuple[float, ...]:
     """Gain (5 floats, or 6 + d with the actuator path) for a ModelConfig and MPCConfig; cached,
     so a tuner changing P, Q, N only pays for the new combinations."""
     act = actuator_of(cfg_model, cfg_mpc)
+    k = weight_scale(cfg_model, cfg_mpc)
     return _cached_gain(
         cfg_model.Ts,
         cfg_model.gear_ratio,
         cfg_model.wheel_inertia,
         cfg_model.wheel_radius,
         cfg_model.mass,
-        cfg_mpc.P,
-        cfg_mpc.Q,
+        _scaled(cfg_mpc.P, k),
+        _scaled(cfg_mpc.Q, k),
         float(cfg_mpc.R),
         int(cfg_mpc.N),
         *(act if act is not None else ()),
@@ -267,6 +300,8 @@ class MPCParams:
     kz: tuple[float, ...] = ()
     d: int = 0
     a: float = 0.0
+    v_gain: float = 0.0  #: below this speed the increment is scaled by v_gain / vx (m/s; 0 off)
+    v_floor: float = 1.0  #: the speed below which the scaling is held (m/s)
 
 
 @dataclass(slots=True)
@@ -286,8 +321,10 @@ def mpc_params(cfg_model, cfg_mpc) -> MPCParams:
     k = mpc_gain(cfg_model, cfg_mpc)
     act = actuator_of(cfg_model, cfg_mpc)
     d, a = act if act is not None else (0, 0.0)
+    v_gain = float(cfg_mpc.low_speed_gain)
     return MPCParams(k[0], k[1], k[2], k[3], k[4], float(cfg_model.wheel_radius),
-                     k[5] if len(k) > 5 else 0.0, tuple(k[6:]), d, a)
+                     k[5] if len(k) > 5 else 0.0, tuple(k[6:]), d, a,
+                     v_gain, v_gain / float(cfg_mpc.low_speed_gain_max))
 
 
 def mpc_actuator(state: MPCState, du: float, p: MPCParams) -> None:
@@ -316,12 +353,15 @@ def mpc_update(
     r = p.radius  # slip_velocity_scalar, inlined (the hot path)
     yl = wl * r - vx
     yr = wr * r - vx
+    g = 1.0  # low speed: the tracking error's weight held (MPCConfig.low_speed_gain)
+    vg = p.v_gain
+    if vx < vg and vg > 0.0:  # (v_gain 0: off)
+        g = vg / (vx if vx > p.v_floor else p.v_floor)
     du = -(
         p.k0 * (wl - state.wl_prev)
         + p.k1 * (wr - state.wr_prev)
         + p.k2 * (vx - state.vx_prev)
-        + p.k3 * (yl - r_l)
-        + p.k4 * (yr - r_r)
+        + g * (p.k3 * (yl - r_l) + p.k4 * (yr - r_r))
     )
     if p.d or p.kt:  # the actuator path's states (the paper's model has none)
         acc = p.kt * state.dtm

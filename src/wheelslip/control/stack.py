@@ -43,8 +43,10 @@ from .supervisor import (
     bad_input,
     clip,
     delay_samples,
+    driver_command,
     driver_torque,
     limit_torque,
+    remember_road,
     request_direction,
     supervisor_params,
     wants_activation,
@@ -194,8 +196,12 @@ def stack_step(
     lo = scale * sp.torque_min
     hi = scale * sp.torque_max
     d = request_direction(req, brake, sp)
+    u_drv = driver_command(sup, req, d, u_last, sp)  # the request as slip control lets it pass
     active = sup.active
+    flipped = False
     if active and (d != sup.direction or vx < sp.v_min):
+        # a flip to the other direction keeps control (no torque step through the hand-back)
+        flipped = sp.keep_flip and d != 0.0 and vx >= sp.v_min
         active = False
     dd = sup.direction if active else d
     if dd == 0.0:
@@ -215,7 +221,8 @@ def stack_step(
         kmag = p.kappa_fixed
     kmag *= lateral_scale(ay, p.a_kappa, p.a_0)
     # --- activation (bumpless: u(k-1) = driver's request)
-    started = not active and wants_activation(kl, kr, kmag, d, vx, sp, sup.kl_prev, sup.kr_prev)
+    started = flipped or (
+        not active and wants_activation(kl, kr, kmag, d, vx, sp, sup.kl_prev, sup.kr_prev))
     sup.kl_prev = kl
     sup.kr_prev = kr
     if started:
@@ -224,12 +231,18 @@ def stack_step(
         sup.direction = d
         sup.t_active = 0.0
         sup.n_active = 0
-        sup.u_prev = clip(driver_torque(req, sp), lo, hi)
+        sup.u_prev = clip(u_drv, lo, hi)  # bumpless: the request as it was let through
         if p.estimator == EST_SMC:
             smc_reset(state.smc, d * ax, p.smc)
             kmag = state.smc.kappa_hat * lateral_scale(ay, p.a_kappa, p.a_0)
-        if not p.use_mpc:
-            pid_start(state.pid, kmean, d * kmag, sup.u_prev, p.pid)
+        sup.k_start = d * kmean  # the slip at the start, as a magnitude of the new direction
+    if active and sup.n_active < sp.ramp_samples and sup.k_start < kmag:
+        # after a start from below the reference (a flip, a launch) the reference moves from
+        # the slip at the start to the estimate over ramp_time: a step no wheel can follow
+        # would only wind the tracking controller up
+        kmag = sup.k_start + (kmag - sup.k_start) * (sup.n_active + 1) / sp.ramp_samples
+    if started and not p.use_mpc:
+        pid_start(state.pid, kmean, d * kmag, sup.u_prev, p.pid)
     kref = dd * kmag
     state.kappa_ref = kref
     # --- tracking controller (its memory is updated every sample, also while inactive)
@@ -245,7 +258,7 @@ def stack_step(
     if active:
         u = limit_torque(v, sup.u_prev, dd, sp, lo, hi, brake)
         if dd * req < dd * u:  # the driver asks for less than the controller gives: hand back,
-            u = clip(driver_torque(req, sp), lo, hi)  # but not on the sample control starts
+            u = clip(u_drv, lo, hi)  # but not on the sample control starts
             # (u = request there by construction: rounding must not decide), nor within the
             # hand-over after a predictive start (counted in samples, as the ESC delay)
             active = started or sup.n_active < sp.handover_samples
@@ -255,7 +268,9 @@ def stack_step(
         if sup.n_active < INT32_MAX:
             sup.n_active += 1
     else:
-        u = clip(driver_torque(req, sp), lo, hi)
+        u = clip(u_drv, lo, hi)
+    if sp.road_start:
+        remember_road(sup, u, dd if active else d, active, sp)
     if p.use_mpc:
         mpc_actuator(state.mpc, u - u_last, p.mpc)  # type: ignore[arg-type]  # set when use_mpc
     sup.active = active

@@ -33,6 +33,7 @@ MODE_HOLD = 2  #: bad input while active: last torque held
 MODE_FAULT = 3  #: bad input: control handed to the driver
 MODE_NAMES = ("driver", "active", "hold", "fault")
 INT32_MAX = 2**31 - 1  #: sample counters saturate here (they are int32_t in the exported C)
+GRAVITY = 9.81  #: m/s^2
 MAX_DELAY_SAMPLES = 10_000_000  #: longer delays than this many samples count as "never"
 
 
@@ -67,6 +68,13 @@ class SupervisorParams:
     lead_v_min: float  #: no prediction below this speed, where slip estimates are noisy (m/s)
     handover: float  #: time after activation in which the output is held to the request (s)
     handover_samples: int  #: the same as a sample count (:func:`delay_samples`)
+    keep_flip: bool  #: a direction flip under control keeps control in the new direction
+    road_start: bool  #: a start from the driver is capped at the torque the road carried last
+    road_rate: float  #: Ts / tau of that per-direction torque memory (-)
+    road_settle: int  #: samples after a start before the memory follows the torque
+    road_prior: float  #: torque let through at once before the road is known (N m)
+    ramp: float  #: rise per sample of a request beyond what the road carried (N m)
+    ramp_samples: int  #: samples over which the reference moves from the slip at a start (-)
 
 
 @dataclass(slots=True)
@@ -81,6 +89,9 @@ class SupervisorState:
     have_prev: bool = False
     kl_prev: float = 0.0  #: rear-left slip of the last sample (-)
     kr_prev: float = 0.0  #: rear-right slip of the last sample (-)
+    k_start: float = 0.0  #: slip at the last start, a magnitude of its direction (-)
+    road_drive: float = 0.0  #: torque the road carried under control in traction (N m; 0 unknown)
+    road_brake: float = 0.0  #: its magnitude in braking (N m; 0 unknown)
 
 
 def supervisor_params(cfg_model, cfg_limits, cfg_sup) -> SupervisorParams:
@@ -92,7 +103,23 @@ def supervisor_params(cfg_model, cfg_limits, cfg_sup) -> SupervisorParams:
         cfg_sup.anticipation / cfg_model.Ts if cfg_sup.activation == "predictive" else 0.0,
         cfg_sup.anticipation_v_min,
         handover, delay_samples(handover, cfg_model.Ts),
+        cfg_sup.handover == "controlled",
+        cfg_sup.handover == "controlled", cfg_model.Ts / cfg_sup.road_memory_time,
+        delay_samples(cfg_sup.road_memory_settle, cfg_model.Ts),
+        road_prior_torque(cfg_model, cfg_limits, cfg_sup),
+        cfg_sup.start_ramp * cfg_limits.torque_max * cfg_model.Ts,
+        delay_samples(cfg_sup.reference_ramp_time, cfg_model.Ts)
+        if cfg_sup.handover == "controlled" else 0,
     )
+
+
+def road_prior_torque(cfg_model, cfg_limits, cfg_sup) -> float:
+    """The motor torque that drives the rear axle at ``road_prior`` times its static load (N m),
+    within the torque limit: what a start lets through at once before control has held the road."""
+    b, length = cfg_model.cg_to_rear, cfg_model.wheelbase
+    fz_rear = cfg_model.mass * GRAVITY * (length - b) / length
+    t = cfg_sup.road_prior * fz_rear * cfg_model.wheel_radius / cfg_model.gear_ratio
+    return min(t, cfg_limits.torque_max)
 
 
 def request_direction(req: float, brake: float, p: SupervisorParams) -> float:
@@ -128,6 +155,48 @@ def wants_activation(
     ):  # predicted to cross, and at least half-way there (not a noise spike)
         return True
     return d * kl > kappa_mag or d * kr > kappa_mag
+
+
+def driver_command(
+    state: SupervisorState, req: float, d: float, u_last: float, p: SupervisorParams
+) -> float:
+    """The driver's torque as slip control lets it through (N m, not yet within the stability
+    layer's range). With ``road_start`` (``handover = "controlled"``) a request passes at once up
+    to the torque the road carried when control last held direction ``d`` (the prior
+    ``road_prior`` until it has), and beyond that it rises at ``start_ramp``: a full-torque step
+    cannot reach the motor before control can see the slip it causes. Without, the request within
+    the torque limits (the paper's rule)."""
+    u = driver_torque(req, p)
+    if not p.road_start or d == 0.0:
+        return u
+    mag = d * u
+    if mag <= 0.0:
+        return u
+    road = state.road_drive if d > 0.0 else state.road_brake
+    if road <= 0.0:
+        road = p.road_prior
+    last = d * u_last + p.ramp
+    allowed = road if road > last else last
+    return d * allowed if mag > allowed else u
+
+
+def remember_road(state: SupervisorState, u: float, d: float, active: bool,
+                  p: SupervisorParams) -> None:
+    """The torque the road carries in direction ``d``: under control (once settled after its
+    start) a first-order memory of the torque held; in the driver's hands it only rises, towards a
+    larger torque carried without slip control (time constant ``road_memory_time``)."""
+    if d == 0.0 or (active and state.n_active < p.road_settle):
+        return
+    mag = d * u if d * u > 0.0 else 0.0
+    road = state.road_drive if d > 0.0 else state.road_brake
+    if road <= 0.0:
+        road = mag if active else 0.0
+    elif active or mag > road:
+        road += p.road_rate * (mag - road)
+    if d > 0.0:
+        state.road_drive = road
+    else:
+        state.road_brake = road
 
 
 def clip(u: float, lo: float, hi: float) -> float:
@@ -166,6 +235,7 @@ def bad_input(state: SupervisorState, req: float, p: SupervisorParams) -> float:
         return state.u_prev
     state.active = False
     state.mode = MODE_FAULT
-    u = driver_torque(req, p)
+    d = 1.0 if req > p.deadband else (-1.0 if req < -p.deadband else 0.0)
+    u = driver_command(state, req, d, state.u_prev, p)
     state.u_prev = u
     return u

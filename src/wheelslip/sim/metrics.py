@@ -105,12 +105,6 @@ def settling_band(res: SimResult) -> np.ndarray:
     return band
 
 
-def _active_max(excess: np.ndarray, active: np.ndarray, a: int, b: int) -> float:
-    """Largest element of ``excess`` (samples x wheels) over the active samples of ``[a, b)``."""
-    sel = excess[a:b][active[a:b]]
-    return float(sel.max()) if sel.size else 0.0
-
-
 def slip_control_metrics(res: SimResult) -> dict[str, Any]:
     """Tracking error, overshoots, settling, torque-rate RMS while the slip controller is active."""
     active = res["ctrl_active"] > 0.5
@@ -124,11 +118,19 @@ def slip_control_metrics(res: SimResult) -> dict[str, Any]:
     sign = np.sign(ref)  # overshoot means more slip than asked for, in the direction of the ref
     excess = err * sign[:, None]
     win = int(round(OVERSHOOT_WINDOW / res.dt))
-    onsets = [a for a, _ in segments(active)]
+    segs = segments(active)
+    onsets = [a for a, _ in segs]
     a0 = onsets[0]
-    # every activation (launch, a direction flip, the return after a hand-back or a hold): the
-    # largest excess over the reference within OVERSHOOT_WINDOW of it, while control is on
-    per_onset = [float(max(0.0, _active_max(excess, active, a, a + win)) * 100.0) for a in onsets]
+    mu = res["mu_RL"]
+    changes = np.flatnonzero(np.abs(np.diff(mu)) > 1e-6) + 1
+    # every activation (a launch, a direction flip, the return after a hand-back or a hold):
+    # the largest excess over the reference within OVERSHOOT_WINDOW of it, over its own active
+    # stretch and before the next friction change (whose response is overshoot_mu_change_pp)
+    per_onset = []
+    for a, b in segs:
+        later = changes[changes > a]
+        end = min(a + win, b, int(later[0]) if later.size else b)
+        per_onset.append(float(max(0.0, excess[a:end].max()) * 100.0))
     out["overshoot_onsets_pp"] = [round(x, 4) for x in per_onset]
     out["overshoot_onset_pp"] = max(per_onset)
     # the paper's figure: the first activation, over the whole window whoever has the torque
@@ -144,9 +146,7 @@ def slip_control_metrics(res: SimResult) -> dict[str, Any]:
     elif outside[-1] + 1 < inside.size:
         settle = float((outside[-1] + 1) * res.dt)
     out["settling_time_s"] = settle
-    mu = res["mu_RL"]
-    changes = np.flatnonzero(np.abs(np.diff(mu)) > 1e-6)
-    events = [c + 1 for c in changes if active[c + 1]]
+    events = [int(c) for c in changes if active[c]]
     # group ramps into single events
     firsts = [e for i, e in enumerate(events) if i == 0 or e - events[i - 1] > 1]
     if firsts:
