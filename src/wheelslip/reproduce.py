@@ -30,10 +30,13 @@ CONTROLLERS = ("mpc-esc", "pid-smc")
 PAPER_SCHEME = {
     "esc": {"robust": False, "symmetric_slip": False, "frequency": 1.0, "gain": 60.0,
             "amplitude_ratio": 0.0, "direction_coupling": 1.0, "coupling_time": 0.0,
-            "speed_slope_rate": 0.0, "normalised_gain": 0.0, "dither_bias": 0.0},
+            "speed_slope_rate": 0.0, "normalised_gain": 0.0, "dither_bias": 0.0,
+            "kappa_init": 0.03},
     "stability": {"enabled": False},
-    "supervisor": {"counter_torque": 0.0, "activation": "paper", "handover": "paper"},
+    "supervisor": {"counter_torque": 0.0, "activation": "paper", "handover": "paper",
+                   "kappa_fixed": 0.044},
     "mpc": {"actuator_model": "none", "weight_scaling": "none", "low_speed_gain": 0.0},
+    "limits": {"power_max": 0.0, "regen_power_max": 0.0},
     "estimator": {"enabled": False},
 }
 ESC_RUNS = ("mpc-esc", "mpc-esc-paper", "pid-smc")

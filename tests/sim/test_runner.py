@@ -31,7 +31,7 @@ def test_controller_model_comes_from_the_car_unless_the_user_sets_it():
     cfg = load_config(overrides={"vehicle": {"driveline": {"gear_ratio": 8.0}}})
     cc = controller_config_for(cfg)
     assert cc.model.gear_ratio == 8.0
-    assert cc.model.wheel_inertia == pytest.approx(effective_wheel_inertia(cfg))
+    assert cc.model.wheel_inertia == pytest.approx(effective_wheel_inertia(cfg.vehicle))
     assert cc.limits.torque_max == cfg.vehicle.motor.torque_max
     user = load_config(overrides={"controller": {"model": {"gear_ratio": 7.0}}})
     assert controller_config_for(user).model.gear_ratio == 7.0

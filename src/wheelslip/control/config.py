@@ -50,6 +50,13 @@ class LimitsConfig(StrictModel):
     torque_min: float = Field(-400.0, le=0.0, description="most negative (regen) torque (N m)")
     torque_max: float = Field(400.0, ge=0.0, description="largest drive torque (N m)")
     rate_max: float = Field(40000.0, gt=0.0, description="controller torque rate limit (N m/s)")
+    power_max: float = Field(
+        0.0, ge=0.0, description="motor drive power limit (W): the torque is kept within "
+        "power_max / motor speed, as the inverter delivers (0: none)",
+    )
+    regen_power_max: float = Field(
+        0.0, ge=0.0, description="motor regenerative power limit (W), as power_max (0: none)"
+    )
 
     @model_validator(mode="after")
     def _range(self) -> LimitsConfig:

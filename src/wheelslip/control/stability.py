@@ -7,9 +7,10 @@ Per sample, from signals every ECU has (yaw rate ``r``, lateral acceleration ``a
 
     r_ref    = v_x delta / (L + K_us v_x^2)              steady-state bicycle model (rad/s)
     r_f     <- r_f + Ts/tau_r (r_ref - r_f)              the car's yaw response lag
+    r_c      = r_ref if |r_ref| > |r_f| (same sign), else r_f   the reference compared with
     beta    <- beta + Ts (a_y / v_x - r) - Ts/tau beta   kinematic sideslip, leaky integral (rad)
     alpha_r  = beta - b r / v_x                          rear-axle slip angle estimate (rad)
-    e_r      = |r| - |r_f|   (|r| if r and r_f differ in sign)    oversteer yaw rate (rad/s)
+    e_r      = |r| - |r_c|   (|r| if r and r_c differ in sign)    oversteer yaw rate (rad/s)
     x        = max(0, e_r/r_tol - 1) + max(0, |alpha_r|/alpha_max - 1)
                + max(0, max|kappa_rear|/kappa_max - 1)   normalised excess (-)
     target   = clip(1 - cut_gain x, 0, 1)
@@ -80,9 +81,13 @@ def stability_update(
     if vx > p.v_min:
         state.beta += p.Ts * (ay / vx - r) - p.leak * state.beta
         # yaw_rate_reference, inlined (the hot path)
-        state.r_ref += p.lag * (vx * steering / (p.wheelbase + p.understeer * vx * vx)
-                                - state.r_ref)
+        r_ss = vx * steering / (p.wheelbase + p.understeer * vx * vx)
+        state.r_ref += p.lag * (r_ss - state.r_ref)
         rr = state.r_ref
+        # the car's yaw rate lies between the steady-state and the lagged reference while it
+        # follows the steering (a quicker car leads the lag at turn-in): the larger one counts
+        if r_ss * rr >= 0.0 and (r_ss if r_ss >= 0.0 else -r_ss) > (rr if rr >= 0.0 else -rr):
+            rr = r_ss
         ar = r if r >= 0.0 else -r
         e = ar - (rr if rr >= 0.0 else -rr) if r * rr >= 0.0 else ar
         alpha = state.beta - p.cg_to_rear * r / vx

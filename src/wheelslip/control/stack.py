@@ -46,6 +46,8 @@ from .supervisor import (
     driver_command,
     driver_torque,
     limit_torque,
+    motor_envelope_max,
+    motor_envelope_min,
     remember_road,
     request_direction,
     supervisor_params,
@@ -193,8 +195,8 @@ def stack_step(
     state.kappa_est = kmean
     # --- stability layer: the torque range this sample, whoever commands the torque
     scale = stability_update(state.stab, vx, ay, yaw, steer, kl, kr, p.stab)
-    lo = scale * sp.torque_min
-    hi = scale * sp.torque_max
+    lo = scale * motor_envelope_min(wl, wr, sp)  # what the motor delivers at this speed
+    hi = scale * motor_envelope_max(wl, wr, sp)
     d = request_direction(req, brake, sp)
     u_drv = driver_command(sup, req, d, u_last, sp)  # the request as slip control lets it pass
     active = sup.active

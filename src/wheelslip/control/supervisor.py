@@ -62,6 +62,9 @@ class SupervisorParams:
     hold_samples: int
     torque_min: float
     torque_max: float
+    gear: float  #: motor-to-wheel gear ratio (-)
+    power_max: float  #: drive power limit (W), 0: none
+    regen_power_max: float  #: regenerative power limit (W), 0: none
     du_max: float  #: rate_max * Ts (N m per sample)
     counter: float  #: drive torque allowed against the hydraulic brakes (N m)
     lead: float  #: anticipation horizon over Ts (-); 0: the paper's activation rule
@@ -99,6 +102,7 @@ def supervisor_params(cfg_model, cfg_limits, cfg_sup) -> SupervisorParams:
     return SupervisorParams(
         cfg_model.Ts, cfg_model.wheel_radius, cfg_sup.v_min, cfg_sup.torque_deadband,
         cfg_sup.hold_samples, cfg_limits.torque_min, cfg_limits.torque_max,
+        cfg_model.gear_ratio, cfg_limits.power_max, cfg_limits.regen_power_max,
         cfg_limits.rate_max * cfg_model.Ts, min(cfg_sup.counter_torque, cfg_limits.torque_max),
         cfg_sup.anticipation / cfg_model.Ts if cfg_sup.activation == "predictive" else 0.0,
         cfg_sup.anticipation_v_min,
@@ -155,6 +159,25 @@ def wants_activation(
     ):  # predicted to cross, and at least half-way there (not a noise spike)
         return True
     return d * kl > kappa_mag or d * kr > kappa_mag
+
+
+def motor_envelope_max(wl: float, wr: float, p: SupervisorParams) -> float:
+    """The largest drive torque the motor delivers at the driven wheels' speeds (rad/s): the
+    torque limit, or the power limit over the motor speed below it (N m)."""
+    wm = p.gear * 0.5 * (wl + wr)
+    awm = wm if wm >= 1.0 else (-wm if wm <= -1.0 else 1.0)
+    if p.power_max > 0.0 and p.power_max < p.torque_max * awm:
+        return p.power_max / awm
+    return p.torque_max
+
+
+def motor_envelope_min(wl: float, wr: float, p: SupervisorParams) -> float:
+    """The most negative (regenerative) torque the motor delivers there (N m)."""
+    wm = p.gear * 0.5 * (wl + wr)
+    awm = wm if wm >= 1.0 else (-wm if wm <= -1.0 else 1.0)
+    if p.regen_power_max > 0.0 and p.regen_power_max < -p.torque_min * awm:
+        return -p.regen_power_max / awm
+    return p.torque_min
 
 
 def driver_command(

@@ -6,6 +6,8 @@ onto the car's motor torque limits; ``brake`` is the hydraulic brake pedal (0..1
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from .driver import Profile, ProfileDriver, SpeedCycleDriver
 from .scenario import Scenario, register
 
@@ -55,6 +57,8 @@ register(
         make_driver=lambda: ProfileDriver(throttle=steps((0.0, 0.0), (0.2, -1.0))),
         road={"mu": 0.6, "time_steps": [[4.0, 0.4, 0.4]]},
         paper="Fig. MPC_results (MPC vs PID, friction drop at 4 s)",
+        v_max=50.0,
+        scaled=lambda sc, s: replace(sc, vx0=sc.vx0 * s),
     )
 )
 
@@ -69,6 +73,10 @@ register(
         road={"mu": 0.6},
         controller={"esc": {"kappa_init": 0.03}},
         paper="Fig. ESC_results (operating points on the mu-kappa curve)",
+        v_max=60.0,
+        scaled=lambda sc, s: replace(
+            sc, vx0=sc.vx0 * s, make_driver=lambda: SpeedCycleDriver(v_low=20.0 * s,
+                                                                    v_high=60.0 * s)),
     )
 )
 

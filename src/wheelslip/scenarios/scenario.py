@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from ..errors import ScenarioError
@@ -27,6 +27,27 @@ class Scenario:
     road: dict[str, Any] = field(default_factory=dict)
     controller: dict[str, Any] = field(default_factory=dict)
     paper: str = ""  #: which figure/section of the paper it reproduces, if any
+    #: the fastest speed the manoeuvre asks for (m/s), and how its speeds scale for a car that
+    #: cannot reach it: ``scaled(s)`` is the manoeuvre with every speed times ``s`` < 1
+    v_max: float = 0.0
+    scaled: Callable[[Scenario, float], Scenario] | None = None
+
+    def within(self, top_speed: float) -> Scenario:
+        """The manoeuvre for a car of ``top_speed`` (m/s): unchanged when its fastest speed is
+        at most :data:`TOP_SPEED_SHARE` of it, else every speed scaled down to that (a manoeuvre
+        beyond the car's envelope would judge the motor's speed limit, not slip control)."""
+        reach = TOP_SPEED_SHARE * top_speed
+        if self.scaled is None or not self.v_max > reach:
+            return self
+        s = reach / self.v_max
+        out = self.scaled(self, s)
+        return replace(out, v_max=self.v_max * s, scaled=None,
+                       description=f"{out.description} (speeds x {s:.3g}: this car's top "
+                       f"speed is {top_speed:.1f} m/s)")
+
+
+#: Share of a car's top speed (motor speed limit) the fastest point of a manoeuvre may ask for.
+TOP_SPEED_SHARE = 0.85
 
 
 _REGISTRY: dict[str, Scenario] = {}

@@ -21,6 +21,7 @@ from ..scenarios import get_scenario
 from ..signals import Command, Measurement
 from ..sim.config import Config, scenario_config
 from ..sim.runner import controller_config_for, simulate
+from ..vehicle.params import top_speed
 from .protocol import STOP, TICK, TOCK, clock, clock_time, open_bus
 
 
@@ -207,7 +208,7 @@ def run_sil(
     the ECU process, log the bus to ``out/bus.log`` (candump, replayable with the DBC) and
     simulate ``scenario`` against it; returns (SimResult, bus stats, wall time s). The ECU
     process is stopped (and killed if it must be) whatever happens."""
-    sc = get_scenario(scenario)
+    sc = get_scenario(scenario).within(top_speed(cfg.vehicle))
     ccfg = controller_config_for(scenario_config(cfg, sc))
     lib = build(generate(ccfg, out / "c", controller=controller))
     write_dbc(out)

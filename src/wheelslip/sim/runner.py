@@ -26,11 +26,12 @@ from ..control.stack import CONTROLLER_NAMES, make_controller
 from ..errors import CodegenError, ConfigError
 from ..scenarios import Scenario, TorqueLimits, get_scenario
 from ..signals import PlantInput
-from ..vehicle.params import GRAVITY
+from ..vehicle.params import GRAVITY, top_speed
 from ..vehicle.plant import Plant
 from ..vehicle.road import RoadConfig
 from .compiled import run_loop
 from .config import Config, load_config, scenario_config
+from .derive import derived_overrides, effective_wheel_inertia
 from .result import SimResult
 
 #: Channels recorded from the ECU side each period (measurement, driver, controller).
@@ -52,23 +53,16 @@ ECU_CHANNELS = (
 )
 
 
-def effective_wheel_inertia(cfg: Config) -> float:
-    """The paper's I_xx: one rear wheel plus half the motor and carrier inertia reflected to it
-    (both wheels turning together share the driveline), kg m^2."""
-    v = cfg.vehicle
-    g = v.driveline.gear_ratio
-    return v.wheels.inertia_rear + 0.5 * (v.motor.inertia * g * g + v.driveline.carrier_inertia)
-
-
 def controller_config_for(cfg: Config) -> ControllerConfig:
-    """The controller configuration with the prediction model and torque limits taken from the
-    car, except where the user's ``[controller.model]`` / ``[controller.limits]`` set them."""
+    """The controller configuration for the car: the prediction model and torque limits taken
+    from it and the fields that follow the car and tire derived from them
+    (:mod:`.derive`), except where the user (or the manoeuvre) set a field."""
     v = cfg.vehicle
     from_car = {
         "model": {
             "Ts": cfg.simulation.ts,
             "gear_ratio": v.driveline.gear_ratio,
-            "wheel_inertia": effective_wheel_inertia(cfg),
+            "wheel_inertia": effective_wheel_inertia(v),
             "wheel_radius": v.sensors.wheel_radius,
             "mass": v.body.mass,
             "wheelbase": v.body.wheelbase,
@@ -77,8 +71,10 @@ def controller_config_for(cfg: Config) -> ControllerConfig:
             "actuator_time_constant": v.motor.time_constant,
             "measurement_delay": v.sensors.wheel_speed_delay,
         },
-        "limits": {"torque_max": v.motor.torque_max, "torque_min": -v.motor.regen_torque_max},
+        "limits": {"torque_max": v.motor.torque_max, "torque_min": -v.motor.regen_torque_max,
+                   "power_max": v.motor.power_max, "regen_power_max": v.motor.regen_power_max},
     }
+    from_car = deep_merge(from_car, derived_overrides(cfg, _tire(cfg)))
     user = cfg.controller.model_dump(exclude_unset=True)
     merged = deep_merge(cfg.controller.model_dump(), deep_merge(from_car, user))
     return validate(ControllerConfig, merged, "controller")
@@ -205,7 +201,9 @@ def simulate(
     if loop not in LOOPS:
         raise ConfigError(f"loop: expected one of {LOOPS}, got {loop!r}")
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
-    cfg = scenario_config(config if config is not None else _default_config(), sc)
+    cfg = config if config is not None else _default_config()
+    sc = sc.within(top_speed(cfg.vehicle))
+    cfg = scenario_config(cfg, sc)
     seed = cfg.simulation.seed if seed is None else seed
     plant = build_plant(cfg, sc)
     driver = sc.make_driver()

@@ -211,3 +211,8 @@ def load_vehicle_config(
             raise ConfigError(f"vehicle overrides: expected a dict, got {type(overrides).__name__}")
         data = deep_merge(data, overrides)
     return validate(VehicleConfig, data, source, prefix=prefix)
+
+
+def top_speed(vehicle: VehicleConfig) -> float:
+    """Speed at the motor's speed limit (m/s), wheels rolling at the ECU's radius."""
+    return vehicle.motor.speed_max * vehicle.sensors.wheel_radius / vehicle.driveline.gear_ratio

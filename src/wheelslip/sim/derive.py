@@ -1,0 +1,169 @@
+"""Controller defaults that follow the car: what depends on the vehicle and the tire is derived
+from the configuration, not fixed for the default car.
+
+:func:`derived_controller_values` lists each derived controller field with its value and the
+reason; :func:`controller_config_for <wheelslip.sim.runner.controller_config_for>` puts them
+between the package defaults and what the user (or the manoeuvre) set, so an explicit value
+always wins. ``wheelslip check-config CAR.toml`` prints the list.
+
+The tire's optimal slip scales with the road's friction (Magic Formula: the peak's position moves
+with ``1/mu`` at a fixed slip stiffness), so the estimators start from the optimum on a reference
+road of :data:`REFERENCE_MU`, the paper's test road: a start on the low side of the optimum on any
+drier road, and the extremum seeking finds the rest.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..control.config import ControllerConfig
+from ..control.mpc import REFERENCE_AXLE, wheel_gain
+from ..tire.optimal import optimal_slip
+from ..vehicle.params import GRAVITY
+
+#: Road friction factor at which the estimators' start values are the tire's optimum (-).
+REFERENCE_MU = 0.6
+#: Drive torque the slip controller may set against the hydraulic brakes, per N m of motor peak.
+COUNTER_TORQUE_SHARE = 0.3
+#: Motor torque below which the rear wheels count as free rolling for the speed estimator, per
+#: N m of motor peak.
+FREE_TORQUE_SHARE = 0.04
+#: The steady corner in which the car's own understeer gradient is measured: speed (m/s),
+#: lateral acceleration (m/s^2) and length (s), on a road of friction factor 1.
+UNDERSTEER_SPEED, UNDERSTEER_AY, UNDERSTEER_TIME = 30.0, 2.0, 3.0
+#: The measured gradient is kept within this range (rad s^2/m): a neutral car up to a strongly
+#: understeering one.
+UNDERSTEER_RANGE = (0.0, 0.01)
+
+
+@dataclass(frozen=True)
+class Derived:
+    """One controller field derived from the car: dotted path in ``[controller]``, value, why."""
+
+    path: str
+    value: float
+    why: str
+
+
+def static_rear_wheel_load(vehicle) -> float:
+    """Static load of one rear wheel (N)."""
+    b = vehicle.body
+    return 0.5 * b.mass * GRAVITY * b.cg_to_front / b.wheelbase
+
+
+def effective_wheel_inertia(vehicle) -> float:
+    """The paper's I_xx: one rear wheel plus half the motor and carrier inertia reflected to it
+    (both wheels turning together share the driveline), kg m^2."""
+    g = vehicle.driveline.gear_ratio
+    return vehicle.wheels.inertia_rear + 0.5 * (
+        vehicle.motor.inertia * g * g + vehicle.driveline.carrier_inertia)
+
+
+def derived_controller_values(cfg, tire=None) -> list[Derived]:
+    """The controller fields that follow the car and the tire of ``cfg`` (a
+    :class:`~wheelslip.sim.config.Config`); ``tire``: its tire if already made."""
+    v = cfg.vehicle
+    tire = tire if tire is not None else cfg.make_tire()
+    fz = static_rear_wheel_load(v)
+    opt = optimal_slip(tire, fz, mu=REFERENCE_MU)
+    k_iso, k_paper = float(opt.kappa_iso), float(opt.kappa_paper)
+    esc = ControllerConfig.model_fields["esc"].default
+    k_iso = min(max(k_iso, esc.kappa_min), esc.kappa_max)
+    k_paper = min(max(k_paper, esc.kappa_min), esc.kappa_max)
+    where = (f"the tire's optimal slip at the rear static load ({fz:.0f} N) on a mu "
+             f"{REFERENCE_MU} road")
+    peak = max(v.motor.torque_max, v.motor.regen_torque_max)
+    b_ref = wheel_gain(*REFERENCE_AXLE)
+    b = wheel_gain(v.driveline.gear_ratio, effective_wheel_inertia(v), v.sensors.wheel_radius)
+    pid = ControllerConfig.model_fields["pid"].default
+    k_us, why_us = understeer_gradient(cfg, tire)
+    return [
+        Derived("esc.kappa_init", k_iso, f"ISO slip: {where}"),
+        Derived("smc.kappa_init", k_paper, f"paper slip: {where}"),
+        Derived("supervisor.kappa_fixed", k_paper, f"paper slip: {where}"),
+        Derived("stability.understeer_gradient", k_us, why_us),
+        Derived("supervisor.counter_torque", COUNTER_TORQUE_SHARE * v.motor.torque_max,
+                f"{COUNTER_TORQUE_SHARE:g} x the motor's peak torque"),
+        Derived("estimator.free_torque", FREE_TORQUE_SHARE * peak,
+                f"{FREE_TORQUE_SHARE:g} x the motor's peak torque"),
+        *(Derived(f"pid.{k}", getattr(pid, k) * b_ref / b,
+                  f"the default gain x the reference axle's wheel gain over this car's "
+                  f"({b_ref:.4g} / {b:.4g} m/s^2 per N m)") for k in ("kp", "ki", "kd")),
+    ]
+
+
+def derived_overrides(cfg, tire=None) -> dict[str, Any]:
+    """:func:`derived_controller_values` as a nested ``[controller]`` dict."""
+    out: dict[str, Any] = {}
+    for d in derived_controller_values(cfg, tire):
+        section, key = d.path.split(".")
+        out.setdefault(section, {})[key] = d.value
+    return out
+
+
+def understeer_gradient(cfg, tire) -> tuple[float, str]:
+    """The car's own understeer gradient (rad s^2/m) and how it was found: measured in a steady
+    corner of the simulated car (:data:`UNDERSTEER_SPEED`, :data:`UNDERSTEER_AY`, road friction
+    1, a PI driver holding the speed), ``K = (v delta / r - L) / v^2``. A bicycle model from the
+    tires' cornering stiffness misses what decides it here (the LSD's locking moment, the
+    downforce balance, load transfer), so the car's own model is asked."""
+    key = (cfg.vehicle.model_dump_json(), tire.packed.tobytes())
+    default = ControllerConfig.model_fields["stability"].default.understeer_gradient
+    if key in _measuring:  # the measuring run's own (uncontrolled) configuration
+        return default, "the package default (while measuring the car's own)"
+    k = _measured_understeer(key, cfg, tire)
+    lo, hi = UNDERSTEER_RANGE
+    if not math.isfinite(k):
+        warnings.warn(f"could not measure the car's understeer gradient; using {default}",
+                      RuntimeWarning, stacklevel=3)
+        return default, "the package default: the steady corner could not be simulated"
+    kept = min(max(k, lo), hi)
+    why = (f"the car's own, measured in a steady {UNDERSTEER_AY:g} m/s^2 corner at "
+           f"{UNDERSTEER_SPEED:g} m/s on mu 1 ({k:.3g}")
+    return kept, why + (f", kept within {lo:g}..{hi:g})" if kept != k else ")")
+
+
+_cache: dict[Any, float] = {}
+_measuring: set[Any] = set()
+
+
+def _measured_understeer(key, cfg, tire) -> float:
+    """The measurement of :func:`understeer_gradient`, once per car and tire in a process."""
+    if key in _cache:
+        return _cache[key]
+    from ..scenarios import Scenario
+    from ..scenarios.driver import Profile
+    from ..scenarios.user import SpeedTraceDriver
+    from .runner import simulate
+
+    v0, L = UNDERSTEER_SPEED, cfg.vehicle.body.wheelbase
+    delta = UNDERSTEER_AY * (L + 0.0005 * v0 * v0) / (v0 * v0)
+    sc = Scenario(
+        name="understeer-gradient", description="steady corner", duration=UNDERSTEER_TIME,
+        vx0=v0, make_driver=lambda: SpeedTraceDriver(
+            speed=Profile.constant(v0), steering=Profile((0.0, 0.5, 1.0), (0.0, 0.0, delta)),
+            kp=0.5, ki=0.5),
+        road={"mu": 1.0},
+    )
+    free = cfg.model_copy(update={"road": None})
+    _measuring.add(key)
+    try:
+        res = simulate(sc, controller="none", config=free)
+    except Exception:  # noqa: BLE001 - a car that cannot corner: the caller falls back
+        k = math.nan
+    else:
+        last = res.t >= UNDERSTEER_TIME - 1.0
+        r = float(np.mean(res["yaw_rate"][last]))
+        vx = float(np.mean(res["vx"][last]))
+        k = (vx * delta / r - L) / (vx * vx) if r > 0 else math.nan
+    finally:
+        _measuring.discard(key)
+    if len(_cache) > 256:
+        _cache.clear()
+    _cache[key] = k
+    return k
