@@ -34,7 +34,7 @@ PAPER_SCHEME = {
             "kappa_init": 0.03},
     "stability": {"enabled": False},
     "supervisor": {"counter_torque": 0.0, "activation": "paper", "handover": "paper",
-                   "kappa_fixed": 0.044},
+                   "kappa_fixed": 0.044, "launch_slip_speed": 0.0},
     "mpc": {"actuator_model": "none", "weight_scaling": "none", "low_speed_gain": 0.0},
     "limits": {"power_max": 0.0, "regen_power_max": 0.0},
     "estimator": {"enabled": False},

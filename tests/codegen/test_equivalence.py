@@ -260,11 +260,19 @@ def _esc_off_python(ctrl):
     ctrl.set_esc_enabled(False)  # the same flag (ESCState.on) as the C setter's
 
 
+def _narrow_range() -> tuple[float, float]:
+    """A slip search range just around the run's kappa_init (derived from the tire), whose
+    upper end lies below the optimum the ESC has reached by then."""
+    k0 = scenario_controller_config(RUNS[0][0]).esc.kappa_init
+    return k0 - 0.01, k0 + 0.001
+
+
 @pytest.mark.parametrize("change_c,change_py", [
     (lambda c: c.set_lateral_map(1.0, 4.0), lambda p: p.set_lateral_map(1.0, 4.0)),
     (lambda c: c.set_esc_enabled(False), _esc_off_python),
-    (lambda c: c.set_slip_limits(0.02, 0.035),
-     lambda p: p.update_config({"esc": {"kappa_min": 0.02, "kappa_max": 0.035}})),
+    (lambda c: c.set_slip_limits(*_narrow_range()),
+     lambda p: p.update_config({"esc": dict(zip(("kappa_min", "kappa_max"), _narrow_range(),
+                                                strict=True))})),
 ])
 def test_setters_mid_run_match_python(c_controller, python_runs, change_c, change_py):
     scenario, duration = RUNS[0]

@@ -51,19 +51,35 @@ def test_esc_operates_closer_to_the_optimum_than_sliding_mode(cfg):
     assert abs(m["kappa_hat_final"] - m["kappa_opt_true"]) <= 0.0025
 
 
-@pytest.mark.parametrize("model,settled", [("none", 2.0), ("delay-lag", 2.5)])
-def test_launch_control_from_walking_pace(cfg, model, settled):
-    """From 0.5 m/s at full pedal: without control the rears spin up to the rev limiter; the
-    MPC (slip-velocity outputs, so its loop gain does not grow as the speed falls) holds them.
-    The paper's prediction model settles from 2 s (the original bound); ours with the actuator
-    path cuts deeper after the start and settles from 2.5 s (measured 3.25 % at 2.0 s, 4.23 %
-    at 2.5 s), in exchange for no onset overshoot at speed and stability with long delays."""
-    mcfg = load_config(overrides={"controller": {"mpc": {"actuator_model": model}}})
-    res = simulate("launch", controller="mpc", config=mcfg)
+def launch_figures(res):
+    """(s from the driver's request until the mean rear slip, over 20 ms, first reaches 90 % of
+    the reference; share of the samples after 0.5 s, while the torque is below the request,
+    with the slip within 30 % of the reference)."""
+    from wheelslip.sim.series import paper_kappa
+
+    k = 0.5 * (paper_kappa(res, "RL") + paper_kappa(res, "RR"))
+    k = np.convolve(k, np.ones(4) / 4, mode="same")
+    ref, act = res["kappa_ref"], res["ctrl_active"] > 0.5
+    t0 = res.t[np.flatnonzero(res["torque_request"] > 1.0)[0]]
+    reached = np.flatnonzero((res.t >= t0) & act & (k >= 0.9 * ref))
+    limited = act & (res.t > t0 + 0.5) & (res["motor_torque_cmd"] < res["torque_request"] - 1)
+    held = np.mean(np.abs(k[limited] - ref[limited]) <= 0.3 * np.abs(ref[limited]))
+    return res.t[reached[0]] - t0, held
+
+
+@pytest.mark.parametrize("name", ["mpc", "mpc-esc"])
+def test_launch_control_from_walking_pace(cfg, name):
+    """From 0.5 m/s at full pedal: without control the rears spin up to the rev limiter (lost
+    control); with it the slip reaches the reference within 0.3 s and holds it while the road
+    limits the torque (at walking pace the reference is a slip speed, launch_slip_speed)."""
+    res = simulate("launch", controller=name, config=cfg)
     free = simulate("launch", controller="none", config=cfg)
     m, mf = compute_metrics(res, cfg), compute_metrics(free, cfg)
-    assert mf["time_rear_spinning_s"] > 2.0 and m["time_rear_spinning_s"] == 0.0
-    assert m["v_end_mps"] > mf["v_end_mps"] + 2.0  # more traction than spinning wheels
-    rear = np.column_stack([res["kappa_RL"], res["kappa_RR"]])
-    assert np.all(rear[res.t > 0.5] < 0.1)
-    assert np.all(np.abs(rear[res.t > settled] - 0.046) < 0.01)  # 4.4 % driving = 4.6 % ISO
+    assert mf["lost_control"] and mf["time_rear_spinning_s"] > 2.0
+    assert not m["lost_control"] and m["time_rear_spinning_s"] < 0.5
+    assert m["v_end_mps"] > mf["v_end_mps"] + 4.0  # more traction than spinning wheels
+    t_reach, held = launch_figures(res)
+    assert t_reach <= 0.3 and held >= 0.9
+    slow = simulate("launch", controller=name, config=load_config(overrides={
+        "controller": {"supervisor": {"launch_slip_speed": 0.0}}}))
+    assert m["v_end_mps"] > compute_metrics(slow, cfg)["v_end_mps"] + 0.5  # the floor's gain

@@ -130,9 +130,11 @@ def _constants(
             ("ROAD_START", "sup.road_start", "1: a request passes at once up to the road's torque"),
             ("ROAD_RATE", "sup.road_rate", "Ts / tau of the road-torque memory (-)"),
             ("ROAD_SETTLE", "sup.road_settle", "samples after a start before it follows"),
-            ("ROAD_PRIOR", "sup.road_prior", "torque passed at once before the road is known (N m)"),
+            ("ROAD_PRIOR", "sup.road_prior", "torque passed at once, road unknown (N m)"),
             ("RAMP", "sup.ramp", "rise per sample beyond the road's torque (N m)"),
             ("RAMP_SAMPLES", "sup.ramp_samples", "samples of the reference ramp after a start"),
+            ("LAUNCH_SLIP", "sup.launch_slip", "least slip speed of the traction reference (m/s)"),
+            ("LAUNCH_KAPPA_MAX", "sup.launch_kappa_max", "largest slip of that floor (-)"),
         ]),
         ("speed estimator (Kalman filter of a_x and the plausible wheel speeds)", [
             ("SPEED_ON", "speed.on", "1: estimate vx; 0: the front-wheel speed"),
@@ -248,6 +250,7 @@ def _constants(
             ("PID_KP", "pid.kp", "proportional gain (N m)"),
             ("PID_KI", "pid.ki", "integral gain (N m/s)"),
             ("PID_KD", "pid.kd", "derivative gain (N m s)"),
+            ("PID_V_LOW", "pid.v_low", "below this speed the slips are scaled down (m/s)"),
             ("PID_TAU_D", "pid.tau_d", "derivative filter time constant (s)"),
             ("PID_T_TRACK", "pid.t_track", "anti-windup tracking time (s)"),
         ]))

@@ -255,6 +255,11 @@ class PIDConfig(StrictModel):
     kd: float = Field(10.0, ge=0.0, description="derivative gain (N m s per unit slip)")
     tau_d: float = Field(0.01, gt=0.0, description="derivative low-pass time constant (s)")
     t_track: float = Field(0.02, gt=0.0, description="anti-windup back-calculation time (s)")
+    low_speed: float = Field(
+        10.0, ge=0.0, description="below this speed the slips are scaled by v_x over it: the "
+        "slip ratio's response to torque grows as 1 / v_x, so the loop gain stays that of this "
+        "speed down to a launch (m/s; 0: the paper's fixed gains)",
+    )
 
 
 class SMCConfig(StrictModel):
@@ -319,6 +324,14 @@ class SupervisorConfig(StrictModel):
     reference_ramp_time: float = Field(
         0.1, ge=0.0, description="after a start below the reference (a flip, a launch), the "
         "reference moves from the slip at the start to the estimate over this time (s)",
+    )
+    launch_slip_speed: float = Field(
+        0.1, ge=0.0, description="in traction the reference asks for at least this slip speed "
+        "(m/s): at walking pace a slip ratio is a few mm/s, and the tire's force builds with "
+        "the slip travelled over its relaxation length (0: the slip ratio alone)",
+    )
+    launch_slip_max: float = Field(
+        0.3, gt=0.0, lt=SLIP_CLAMP, description="largest slip that floor asks for (-)"
     )
     road_prior: float = Field(
         0.5, gt=0.0, description="before control has held the road in a direction, a request "

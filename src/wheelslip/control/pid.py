@@ -24,6 +24,7 @@ class PIDParams:
     kd: float
     tau_d: float
     t_track: float
+    v_low: float  #: below this speed the slips are scaled by v_x / v_low (m/s); 0: never
 
 
 @dataclass(slots=True)
@@ -34,7 +35,7 @@ class PIDState:
 
 
 def pid_params(cfg, Ts: float) -> PIDParams:
-    return PIDParams(Ts, cfg.kp, cfg.ki, cfg.kd, cfg.tau_d, cfg.t_track)
+    return PIDParams(Ts, cfg.kp, cfg.ki, cfg.kd, cfg.tau_d, cfg.t_track, cfg.low_speed)
 
 
 def pid_start(state: PIDState, kappa: float, kappa_ref: float, u0: float, p: PIDParams) -> None:

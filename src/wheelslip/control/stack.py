@@ -222,6 +222,10 @@ def stack_step(
     else:
         kmag = p.kappa_fixed
     kmag *= lateral_scale(ay, p.a_kappa, p.a_0)
+    if dd > 0.0 and sp.launch_slip > 0.0:  # at walking pace a slip speed, not a slip ratio
+        k_launch = sp.launch_slip / (vx if vx > V_EPS else V_EPS)
+        if kmag < k_launch:
+            kmag = k_launch if k_launch < sp.launch_kappa_max else sp.launch_kappa_max
     # --- activation (bumpless: u(k-1) = driver's request)
     started = flipped or (
         not active and wants_activation(kl, kr, kmag, d, vx, sp, sup.kl_prev, sup.kr_prev))
@@ -243,9 +247,12 @@ def stack_step(
         # the slip at the start to the estimate over ramp_time: a step no wheel can follow
         # would only wind the tracking controller up
         kmag = sup.k_start + (kmag - sup.k_start) * (sup.n_active + 1) / sp.ramp_samples
-    if started and not p.use_mpc:
-        pid_start(state.pid, kmean, d * kmag, sup.u_prev, p.pid)
     kref = dd * kmag
+    # the PID's slips scaled by the speed below its low_speed: the slip ratio's response to a
+    # torque grows as 1 / v_x, so its loop gain would too (MPCConfig.low_speed_gain's twin)
+    ps = vx / p.pid.v_low if vx < p.pid.v_low else 1.0
+    if started and not p.use_mpc:
+        pid_start(state.pid, ps * kmean, ps * kref, sup.u_prev, p.pid)
     state.kappa_ref = kref
     # --- tracking controller (its memory is updated every sample, also while inactive)
     if p.use_mpc:
@@ -256,7 +263,7 @@ def stack_step(
         state.mpc.wl_prev = wl
         state.mpc.wr_prev = wr
         state.mpc.vx_prev = vx
-        v = pid_output(state.pid, kmean, kref, p.pid) if active else 0.0
+        v = pid_output(state.pid, ps * kmean, ps * kref, p.pid) if active else 0.0
     if active:
         u = limit_torque(v, sup.u_prev, dd, sp, lo, hi, brake)
         if dd * req < dd * u:  # the driver asks for less than the controller gives: hand back,
@@ -265,7 +272,7 @@ def stack_step(
             # hand-over after a predictive start (counted in samples, as the ESC delay)
             active = started or sup.n_active < sp.handover_samples
         if active and not p.use_mpc:
-            pid_integrate(state.pid, kmean, kref, v, u, p.pid)
+            pid_integrate(state.pid, ps * kmean, ps * kref, v, u, p.pid)
         sup.t_active += sp.Ts
         if sup.n_active < INT32_MAX:
             sup.n_active += 1

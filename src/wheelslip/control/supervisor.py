@@ -78,6 +78,8 @@ class SupervisorParams:
     road_prior: float  #: torque let through at once before the road is known (N m)
     ramp: float  #: rise per sample of a request beyond what the road carried (N m)
     ramp_samples: int  #: samples over which the reference moves from the slip at a start (-)
+    launch_slip: float  #: slip speed the traction reference asks for at least (m/s), 0: off
+    launch_kappa_max: float  #: largest slip that floor asks for (-)
 
 
 @dataclass(slots=True)
@@ -114,6 +116,7 @@ def supervisor_params(cfg_model, cfg_limits, cfg_sup) -> SupervisorParams:
         cfg_sup.start_ramp * cfg_limits.torque_max * cfg_model.Ts,
         delay_samples(cfg_sup.reference_ramp_time, cfg_model.Ts)
         if cfg_sup.handover == "controlled" else 0,
+        cfg_sup.launch_slip_speed, cfg_sup.launch_slip_max,
     )
 
 

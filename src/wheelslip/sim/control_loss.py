@@ -3,7 +3,9 @@
 * ``spin``: the body's sideslip ``|atan2(v_y, v_x)|`` exceeded ``SPIN_SIDESLIP`` (the car heads
   away from its path) at a speed above ``MIN_SPEED``, or the car ended up travelling backwards.
 * ``lost_control``: ``spin``, or a rear wheel beyond ``+-SLIP_LIMIT`` of slip (spun up or locked)
-  for longer than ``SLIP_TIME`` above ``MIN_SPEED``.
+  for longer than ``SLIP_TIME`` above ``MIN_SPEED``; below it (a launch) when it also slips
+  faster than ``SPIN_SLIP_SPEED`` (a spinning axle at walking pace, not the few cm/s of slip a
+  launch needs).
 * ``yaw_rate_error_max``: the largest ``|r - r_ref|`` above ``MIN_SPEED``, where ``r_ref`` is the
   steady-state yaw rate the steering and speed ask for
   (:func:`wheelslip.control.stability.yaw_rate_reference`, the car's wheelbase and the stability
@@ -28,7 +30,9 @@ from .series import REAR, paper_kappa, segments
 SPIN_SIDESLIP = math.radians(15.0)  #: body sideslip beyond which the car has spun (rad)
 SLIP_LIMIT = 0.5  #: rear slip magnitude of a spun-up or locked wheel (-)
 SLIP_TIME = 0.2  #: how long it must last to count (s)
-MIN_SPEED = 5.0  #: below this speed none of these are judged (m/s)
+MIN_SPEED = 5.0  #: below this speed none of these are judged (m/s), but a spun wheel:
+SPIN_SLIP_SPEED = 1.0  #: below MIN_SPEED a wheel is spun up when it also slips this fast (m/s)
+LAUNCH_SPEED = 0.2  #: and the car moves at least this fast (m/s)
 _G = 9.81
 
 
@@ -50,7 +54,11 @@ def loss_of_control_metrics(res: SimResult, cfg: Any = None) -> dict[str, Any]:
     backwards = vx < -1.0
     n_slip = max(1, int(round(SLIP_TIME / res.dt)))
     rear = np.column_stack([paper_kappa(res, w) for w in REAR])
-    slipping = moving & np.any(np.abs(rear) > SLIP_LIMIT, axis=1)
+    # below MIN_SPEED (a launch) a spun wheel is one that also slips faster than SPIN_SLIP_SPEED
+    slip_speed = np.column_stack([res[f"omega_{w}"] * res[f"re_{w}"] - vx for w in REAR])
+    spun_slow = (np.abs(rear) > SLIP_LIMIT) & (np.abs(slip_speed) > SPIN_SLIP_SPEED)
+    slipping = np.any(np.abs(rear) > SLIP_LIMIT, axis=1) & moving
+    slipping |= np.any(spun_slow, axis=1) & (np.abs(vx) > LAUNCH_SPEED)
     firsts = [(float(res.t[i]), cause) for i, cause in (
         (_first_run(spun, 1), "spin"), (_first_run(backwards, 1), "travelling backwards"),
         (_first_run(slipping, n_slip), "rear wheel spun up or locked"),

@@ -15,11 +15,8 @@ drier road, and the extremum seeking finds the rest.
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 from typing import Any
-
-import numpy as np
 
 from ..control.config import ControllerConfig
 from ..control.mpc import REFERENCE_AXLE, wheel_gain
@@ -72,9 +69,9 @@ def derived_controller_values(cfg, tire=None) -> list[Derived]:
     fz = static_rear_wheel_load(v)
     opt = optimal_slip(tire, fz, mu=REFERENCE_MU)
     k_iso, k_paper = float(opt.kappa_iso), float(opt.kappa_paper)
-    esc = ControllerConfig.model_fields["esc"].default
-    k_iso = min(max(k_iso, esc.kappa_min), esc.kappa_max)
-    k_paper = min(max(k_paper, esc.kappa_min), esc.kappa_max)
+    esc, smc = cfg.controller.esc, cfg.controller.smc  # the search ranges in use
+    k_iso = _inside(k_iso, esc.kappa_min, esc.kappa_max)
+    k_smc = _inside(k_paper, smc.kappa_min, smc.kappa_max)
     where = (f"the tire's optimal slip at the rear static load ({fz:.0f} N) on a mu "
              f"{REFERENCE_MU} road")
     peak = max(v.motor.torque_max, v.motor.regen_torque_max)
@@ -84,7 +81,7 @@ def derived_controller_values(cfg, tire=None) -> list[Derived]:
     k_us, why_us = understeer_gradient(cfg, tire)
     return [
         Derived("esc.kappa_init", k_iso, f"ISO slip: {where}"),
-        Derived("smc.kappa_init", k_paper, f"paper slip: {where}"),
+        Derived("smc.kappa_init", k_smc, f"paper slip: {where}"),
         Derived("supervisor.kappa_fixed", k_paper, f"paper slip: {where}"),
         Derived("stability.understeer_gradient", k_us, why_us),
         Derived("supervisor.counter_torque", COUNTER_TORQUE_SHARE * v.motor.torque_max,
@@ -95,6 +92,17 @@ def derived_controller_values(cfg, tire=None) -> list[Derived]:
                   f"the default gain x the reference axle's wheel gain over this car's "
                   f"({b_ref:.4g} / {b:.4g} m/s^2 per N m)") for k in ("kp", "ki", "kd")),
     ]
+
+
+#: A derived start value keeps this share of the search range from either end (a prior at a
+#: bound would be where the fallback of an estimate stuck at the bound returns it).
+RANGE_MARGIN = 0.1
+
+
+def _inside(k: float, lo: float, hi: float) -> float:
+    """``k`` within ``[lo, hi]`` less :data:`RANGE_MARGIN` of its width at each end."""
+    m = RANGE_MARGIN * (hi - lo)
+    return min(max(k, lo + m), hi - m)
 
 
 def derived_overrides(cfg, tire=None) -> dict[str, Any]:
@@ -114,13 +122,9 @@ def understeer_gradient(cfg, tire) -> tuple[float, str]:
     downforce balance, load transfer), so the car's own model is asked."""
     key = (cfg.vehicle.model_dump_json(), tire.packed.tobytes())
     default = ControllerConfig.model_fields["stability"].default.understeer_gradient
-    if key in _measuring:  # the measuring run's own (uncontrolled) configuration
-        return default, "the package default (while measuring the car's own)"
     k = _measured_understeer(key, cfg, tire)
     lo, hi = UNDERSTEER_RANGE
-    if not math.isfinite(k):
-        warnings.warn(f"could not measure the car's understeer gradient; using {default}",
-                      RuntimeWarning, stacklevel=3)
+    if not math.isfinite(k):  # (the car's own runs will say why, e.g. a diverging plant)
         return default, "the package default: the steady corner could not be simulated"
     kept = min(max(k, lo), hi)
     why = (f"the car's own, measured in a steady {UNDERSTEER_AY:g} m/s^2 corner at "
@@ -129,41 +133,48 @@ def understeer_gradient(cfg, tire) -> tuple[float, str]:
 
 
 _cache: dict[Any, float] = {}
-_measuring: set[Any] = set()
 
 
 def _measured_understeer(key, cfg, tire) -> float:
-    """The measurement of :func:`understeer_gradient`, once per car and tire in a process."""
+    """The measurement of :func:`understeer_gradient`, once per car and tire in a process: the
+    plant alone, stepped at the ECU period with a PI on the true speed for the torque (a few ms
+    of compiled plant steps)."""
     if key in _cache:
         return _cache[key]
-    from ..scenarios import Scenario
-    from ..scenarios.driver import Profile
-    from ..scenarios.user import SpeedTraceDriver
-    from .runner import simulate
+    from ..signals import PlantInput
+    from ..vehicle.plant import Plant
+    from ..vehicle.road import RoadConfig
 
     v0, L = UNDERSTEER_SPEED, cfg.vehicle.body.wheelbase
     delta = UNDERSTEER_AY * (L + 0.0005 * v0 * v0) / (v0 * v0)
-    sc = Scenario(
-        name="understeer-gradient", description="steady corner", duration=UNDERSTEER_TIME,
-        vx0=v0, make_driver=lambda: SpeedTraceDriver(
-            speed=Profile.constant(v0), steering=Profile((0.0, 0.5, 1.0), (0.0, 0.0, delta)),
-            kp=0.5, ki=0.5),
-        road={"mu": 1.0},
-    )
-    free = cfg.model_copy(update={"road": None})
-    _measuring.add(key)
+    ts = cfg.simulation.ts
+    n = int(round(UNDERSTEER_TIME / ts))
+    torque_max = cfg.vehicle.motor.torque_max
+    r_sum = v_sum = 0.0
+    n_avg = 0
     try:
-        res = simulate(sc, controller="none", config=free)
+        plant = Plant(cfg.vehicle, tire, RoadConfig(mu=1.0), ts=ts, dt=cfg.simulation.dt)
+        plant.reset(vx0=v0, seed=0)
+        u = PlantInput()
+        integral = 0.0
+        for k in range(n):
+            t = k * ts
+            vx = plant.output("vx")
+            err = v0 - vx
+            integral += err * ts
+            u.motor_torque = min(torque_max, max(0.0, torque_max * (0.5 * err + 0.5 * integral)))
+            u.steering = delta * min(1.0, max(0.0, (t - 0.5) / 0.5))
+            plant.step(u)
+            if t >= UNDERSTEER_TIME - 1.0:
+                r_sum += plant.output("yaw_rate")
+                v_sum += plant.output("vx")
+                n_avg += 1
     except Exception:  # noqa: BLE001 - a car that cannot corner: the caller falls back
-        k = math.nan
+        k_us = math.nan
     else:
-        last = res.t >= UNDERSTEER_TIME - 1.0
-        r = float(np.mean(res["yaw_rate"][last]))
-        vx = float(np.mean(res["vx"][last]))
-        k = (vx * delta / r - L) / (vx * vx) if r > 0 else math.nan
-    finally:
-        _measuring.discard(key)
+        r, vx = r_sum / max(n_avg, 1), v_sum / max(n_avg, 1)
+        k_us = (vx * delta / r - L) / (vx * vx) if r > 0 else math.nan
     if len(_cache) > 256:
         _cache.clear()
-    _cache[key] = k
-    return k
+    _cache[key] = k_us
+    return k_us
