@@ -210,6 +210,57 @@ def scenarios() -> None:
         typer.echo(f"{s.name:<{width}}  {s.duration:6.1f} s  {s.description}{where}")
 
 
+@app.command("check-config")
+@user_errors
+def check_config(
+    config: Annotated[Path | None, typer.Argument(help="TOML configuration (default: the "
+                                                    "package's car)")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
+) -> None:
+    """Validate CONFIG and print what the controller takes from the car: the prediction model
+    and limits, and every default derived from the car and its tire, with the reason (a value
+    the file sets is kept, and marked so)."""
+    from .control.mpc import weight_scale
+    from .control.supervisor import road_prior_torque
+    from .sim.config import load_config
+    from .sim.derive import derived_controller_values
+    from .sim.runner import controller_config_for
+    from .vehicle.params import top_speed
+
+    cfg = load_config(_config_file(config, "CONFIG"))
+    ccfg = controller_config_for(cfg)
+    user = cfg.controller.model_dump(exclude_unset=True)
+    rows = []
+    for d in derived_controller_values(cfg):
+        section, key = d.path.split(".")
+        own = key in (user.get(section) or {})
+        used = getattr(getattr(ccfg, section), key)
+        rows.append({"field": f"controller.{d.path}", "value": used, "derived": d.value,
+                     "why": "set in the configuration" if own else d.why})
+    m = ccfg.model
+    car = {"controller.model.gear_ratio": m.gear_ratio,
+           "controller.model.wheel_inertia": m.wheel_inertia,
+           "controller.model.wheel_radius": m.wheel_radius, "controller.model.mass": m.mass,
+           "controller.limits.torque_max": ccfg.limits.torque_max,
+           "controller.limits.torque_min": ccfg.limits.torque_min,
+           "controller.limits.rate_max": ccfg.limits.rate_max,
+           "controller.limits.power_max": ccfg.limits.power_max,
+           "mpc weight scale (P, Q times)": weight_scale(m, ccfg.mpc),
+           "start torque before the road is known": road_prior_torque(
+               m, ccfg.limits, ccfg.supervisor),
+           "top speed (m/s)": top_speed(cfg.vehicle)}
+    if as_json:
+        typer.echo(json.dumps({"car": car, "derived": rows}, indent=1))
+        return
+    typer.echo(f"{config or 'package defaults'}: valid ({cfg.vehicle.name})")
+    typer.echo("from the car:")
+    for k, v in car.items():
+        typer.echo(f"  {k:40s} {v:.6g}")
+    typer.echo("derived from the car and its tire:")
+    for r in rows:
+        typer.echo(f"  {r['field']:40s} {r['value']:.6g}  ({r['why']})")
+
+
 @app.command()
 @user_errors
 def simulate(

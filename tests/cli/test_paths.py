@@ -36,6 +36,7 @@ COMMANDS = {
     "replay": (["replay", "LOG", "--controller", "mpc"],
                {"LOG": "in", "--out": "dir", "--config": "in", "--map": "in", "--dbc": "in"}),
     "sil": (["sil", "launch", "--duration", "0.05"], {"--out": "dir", "--config": "in"}),
+    "check-config": (["check-config", "CONFIG"], {"CONFIG": "in"}),
 }
 
 GOOD = {"LOG": TIR, "SWEEP_FILE": SWEEP, "SESSION": TIR, "FILE": TIR, "DATA": TIR, "--start": TIR}

@@ -135,6 +135,7 @@ def _constants(
             ("RAMP_SAMPLES", "sup.ramp_samples", "samples of the reference ramp after a start"),
             ("LAUNCH_SLIP", "sup.launch_slip", "least slip speed of the traction reference (m/s)"),
             ("LAUNCH_KAPPA_MAX", "sup.launch_kappa_max", "largest slip of that floor (-)"),
+            ("PID_V_LOW", "pid.v_low", "PID: below this speed its slips are scaled (m/s)"),
         ]),
         ("speed estimator (Kalman filter of a_x and the plausible wheel speeds)", [
             ("SPEED_ON", "speed.on", "1: estimate vx; 0: the front-wheel speed"),
@@ -250,7 +251,6 @@ def _constants(
             ("PID_KP", "pid.kp", "proportional gain (N m)"),
             ("PID_KI", "pid.ki", "integral gain (N m/s)"),
             ("PID_KD", "pid.kd", "derivative gain (N m s)"),
-            ("PID_V_LOW", "pid.v_low", "below this speed the slips are scaled down (m/s)"),
             ("PID_TAU_D", "pid.tau_d", "derivative filter time constant (s)"),
             ("PID_T_TRACK", "pid.t_track", "anti-windup tracking time (s)"),
         ]))
