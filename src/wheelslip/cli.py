@@ -601,6 +601,12 @@ def tune(
                      "configuration fields (default controller.mpc.P, Q, N)"),
     ] = None,
     config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
+    robustness: Annotated[
+        str | None,
+        typer.Option("--robustness", help="perturbed runs every candidate must survive (one "
+                     "that loses the car is infeasible): standard (default for a new session), "
+                     "none, or a TOML file of [run.NAME] tables"),
+    ] = None,
     host: Annotated[
         str, typer.Option(help="address for --web (not loopback: reachable by others)")
     ] = "127.0.0.1",
@@ -621,8 +627,8 @@ def tune(
     run(
         session, web=web, terminal=terminal, oracle=oracle, iterations=iterations, seed=seed,
         scenario=scenario, duration=duration, n_initial=n_initial, bounds=bounds, params=param,
-        config=config, candidates=candidates, host=host, port=port, workers=workers,
-        open_browser=open_viewer, say=typer.echo,
+        config=config, candidates=candidates, robustness=robustness, host=host, port=port,
+        workers=workers, open_browser=open_viewer, say=typer.echo,
     )
 
 
@@ -631,14 +637,40 @@ def tune(
 def tune_export(
     session: Annotated[Path, typer.Argument(help="session file")],
     out: Annotated[Path, typer.Option("--out", help="output directory")] = Path("tune-export"),
+    verify: Annotated[
+        bool, typer.Option("--verify/--no-verify", help="run the verification sweep of the best "
+                           "configuration against the defaults first (verdict in best.toml's "
+                           "header)")
+    ] = True,
+    force: Annotated[
+        bool, typer.Option("--force", help="write best.toml even when the verification refuses "
+                           "it (it loses a car or is worse than the defaults)")
+    ] = False,
+    verify_sweep: Annotated[
+        list[Path] | None,
+        typer.Option("--verify-sweep", help="sweep file to verify with instead of the built-in "
+                     "sweep (its config and controllers replaced), repeatable"),
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option(help="verification worker processes (default: all cores)")
+    ] = None,
 ) -> None:
-    """Write SESSION's answers.csv, session.json, convergence.png and best.toml (the best P, Q,
-    N on the session's configuration, for export-c --config) into OUT."""
+    """Write SESSION's answers.csv, session.json, convergence.png, landscape.png and best.toml
+    (the best tuned values on the session's configuration, for export-c --config) into OUT.
+    The best configuration first runs a verification sweep against the defaults; one that loses
+    a car or is worse than the defaults is refused (exit 2) unless --force."""
     from .tune.app import export
 
     paths.input_file(session, "SESSION", "a tuning session file")
     paths.output_dir(out)
-    export(session, out, say=typer.echo)
+    for f in verify_sweep or []:
+        paths.input_file(f, "--verify-sweep", "a sweep TOML file")
+    if verify_sweep and not verify:
+        _fail("--verify-sweep: expected --verify (the default), received --no-verify")
+    if workers is not None and workers < 1:
+        _fail(f"--workers: expected a positive number of processes, received {workers}")
+    export(session, out, say=typer.echo, verify=verify, force=force, sweeps=verify_sweep,
+           workers=workers)
 
 
 @app.command("tune-benchmark")

@@ -38,6 +38,15 @@ class SessionError(TunerError):
     other bounds, variable types, scenario or seed than requested)."""
 
 
+class ExportRefused(TunerError):
+    """``tune-export`` refuses to write best.toml (the best lost a car or is worse than the
+    defaults in the verification sweep); ``paths`` are the files it did write."""
+
+    def __init__(self, message: str, paths: dict | None = None) -> None:
+        super().__init__(message)
+        self.paths = paths or {}
+
+
 class CodegenError(WheelslipError, RuntimeError):
     """C export failed: no C compiler, a compile error, or a loaded library that does not match."""
 

@@ -10,7 +10,13 @@ from pathlib import Path
 from typing import Any
 
 from wheelslip.errors import TunerError
-from wheelslip.tune.defaults import DEFAULT_LOWER, DEFAULT_UPPER, PARAMETERS
+from wheelslip.tune.defaults import (
+    DEFAULT_INTEGER,
+    DEFAULT_LOWER,
+    DEFAULT_SCENARIO,
+    DEFAULT_UPPER,
+    PARAMETERS,
+)
 
 
 def parse_bounds(items: Sequence[str] | None) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
@@ -58,6 +64,7 @@ def tune(
     bounds: Sequence[str] | None = None,
     params: Sequence[str] | None = None,
     config: Path | None = None,
+    robustness: str | Path | None = None,
     host: str = "127.0.0.1",
     port: int = 8765,
     workers: int = 2,
@@ -70,6 +77,8 @@ def tune(
     ``scenario`` may name several manoeuvres (each comparison shows and judges all of them).
     ``params`` are ``--param PATH=LOWER:UPPER[:int][:log]`` items (default: the MPC's P, Q, N).
     ``candidates`` is 2 (best against one candidate) or 3 (best against two, two answers).
+    ``robustness`` is ``standard`` (the default for a new session), ``none`` or a TOML file of
+    perturbed runs (:mod:`wheelslip.tune.robustness`).
     Options left at None take the stored values when resuming (and the defaults for a new
     session); given ones must match the stored ones. Without ``web``/``terminal``/``oracle`` the
     interface the session was last used with is taken (``web`` for a new session).
@@ -115,8 +124,19 @@ def tune(
             given[key] = value
     if config is not None:
         given["config_path"] = str(Path(config).resolve())
+    from wheelslip.tune.robustness import STANDARD, check_runs, parse_robustness
+
+    runs = parse_robustness(robustness)
+    if runs is not None:
+        given["robustness"] = runs
     _stop_on_sigterm()
     new = not (Path(session).exists() and Path(session).stat().st_size > 0)
+    if new:
+        given.setdefault("robustness", STANDARD)
+        check_runs(given["robustness"], given.get("config_path"),
+                   scenarios or [DEFAULT_SCENARIO], given.get("names", PARAMETERS),
+                   given.get("lower", DEFAULT_LOWER), given.get("upper", DEFAULT_UPPER),
+                   given.get("integer", DEFAULT_INTEGER))
     samples = 1 + (given.get("candidates", 2) - 1) * given.get("iterations", 50)
     if new and "n_initial" not in given and samples < 13:
         given["n_initial"] = max(given.get("candidates", 2), min(13, samples // 2))
@@ -228,10 +248,36 @@ def _run_web(s, host: str, port: int, workers: int, open_browser: bool, say) -> 
     return {"interface": "web", "complete": s.done, "best": _best(s)}
 
 
-def export(session: Path, out: Path, say: Callable[[str], None] = print) -> dict[str, Path]:
-    """Write answers.csv, session.json and convergence.png of ``session`` into ``out``."""
-    from wheelslip.tune.session_export import export_session
+def export(session: Path, out: Path, say: Callable[[str], None] = print, *,
+           verify: bool = True, force: bool = False, sweeps: Sequence[Path] | None = None,
+           workers: int | None = None) -> dict[str, Path]:
+    """Write answers.csv, session.json, the plots and best.toml of ``session`` into ``out``.
 
-    paths = export_session(session, out)
+    With ``verify`` (the default) the best configuration first runs the verification sweep
+    against the defaults (``sweeps``: sweep files instead of the built-in one), with a progress
+    bar on a terminal; a refused configuration raises ExportRefused (best.toml not written)
+    unless ``force``.
+    """
+    from wheelslip.errors import ExportRefused
+    from wheelslip.sweep.progress import sweep_progress
+    from wheelslip.tune.session_export import export_session
+    from wheelslip.tune.verify import sweep_file_data
+
+    data = [sweep_file_data(p) for p in sweeps] if sweeps else None
+    try:
+        paths = export_session(session, out, verify=verify, force=force, sweeps=data,
+                               workers=workers, progress=sweep_progress)
+    except ExportRefused as err:
+        say(f"wrote {', '.join(str(p) for p in err.paths.values())}")
+        raise
+    if "toml" in paths:
+        for line in _verdict_lines(paths["toml"]):
+            say(line)
     say(f"wrote {', '.join(str(p) for p in paths.values())}")
     return paths
+
+
+def _verdict_lines(toml: Path) -> list[str]:
+    """The verdict comment lines of a written best.toml (between its title and its use)."""
+    lines = toml.read_text().splitlines()
+    return [ln[2:] for ln in lines[2:] if ln.startswith("# ") and not ln.startswith("# Use:")]

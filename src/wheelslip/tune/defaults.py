@@ -34,4 +34,5 @@ KEY_METRICS = (
     ("settling_time_s", "settling time", 1.0, "s"),
     ("torque_rate_rms_Nmps", "torque-rate RMS", 1.0, "N m/s"),
     ("oscillation_index", "oscillation index", 100.0, "% of T_max"),
+    ("esc_event_end_error_rms", "optimal-slip error (event ends, RMS)", 100.0, "pp"),
 )

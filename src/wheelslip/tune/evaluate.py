@@ -4,6 +4,8 @@ The tuned parameters are by default the MPC's ``P``, ``Q`` (weights on the slip 
 ``N`` (prediction horizon, samples); any numeric configuration field can be tuned
 (:mod:`wheelslip.tune.params`). A candidate is simulated on the tuning manoeuvre with the
 ``mpc-esc`` stack; a run that diverges is an unstable (infeasible) candidate, not an error.
+With a robustness set (:mod:`wheelslip.tune.robustness`) every candidate also runs on perturbed
+cars and roads; a candidate that loses the car in any run is unsafe (:attr:`Evaluation.safe`).
 The pool that runs candidates in parallel is :mod:`wheelslip.tune.pool`, the interactive loop
 with prefetching :mod:`wheelslip.tune.loop`, the defaults :mod:`wheelslip.tune.defaults`.
 """
@@ -18,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from wheelslip.errors import SimulationDiverged
+from wheelslip.errors import ConfigError, SimulationDiverged
 from wheelslip.tune.defaults import (
     DEFAULT_CONTROLLER,
     DEFAULT_INTEGER,
@@ -28,6 +30,7 @@ from wheelslip.tune.defaults import (
     PARAMETERS,
     TRACE_CHANNELS,
 )
+from wheelslip.tune.robustness import Perturbation
 
 
 @dataclass(frozen=True)
@@ -52,6 +55,9 @@ class EvalSpec:
         Indices of the integer parameters.
     extra_scenarios : tuple of str
         Further manoeuvres run with every candidate and shown next to ``scenario``.
+    robustness : tuple of Perturbation
+        Perturbed runs of every candidate (:mod:`wheelslip.tune.robustness`), on the manoeuvres
+        each applies to.
     """
 
     scenario: str = DEFAULT_SCENARIO
@@ -62,6 +68,12 @@ class EvalSpec:
     names: tuple[str, ...] = PARAMETERS
     integer: tuple[int, ...] = DEFAULT_INTEGER
     extra_scenarios: tuple[str, ...] = ()
+    robustness: tuple[Perturbation, ...] = ()
+
+    @property
+    def scenarios(self) -> tuple[str, ...]:
+        """Every manoeuvre of a candidate's nominal runs, the shown one first."""
+        return (self.scenario, *self.extra_scenarios)
 
 
 def candidate_overrides(x: Sequence[float], names: Sequence[str] = PARAMETERS,
@@ -95,6 +107,10 @@ class Evaluation:
         The manoeuvre of this run.
     others : list of Evaluation
         Runs of the same candidate on the further manoeuvres (``EvalSpec.extra_scenarios``).
+    robust : list of Evaluation
+        Runs of the same candidate in the robustness set (metrics only, no traces).
+    perturbation : str
+        Name of the robustness run ("" for a nominal run).
     """
 
     x: tuple[float, ...]
@@ -104,6 +120,8 @@ class Evaluation:
     seconds: float = 0.0
     scenario: str = ""
     others: list[Evaluation] = field(default_factory=list)
+    robust: list[Evaluation] = field(default_factory=list)
+    perturbation: str = ""
 
     @property
     def parts(self) -> list[Evaluation]:
@@ -115,11 +133,30 @@ class Evaluation:
         """True when no run (of any manoeuvre) diverged."""
         return all(p.diverged is None for p in self.parts)
 
+    @property
+    def lost_runs(self) -> list[str]:
+        """The runs that lost the car (``lost_control``) or diverged, nominal or perturbed, as
+        ``"<run> on <scenario>"`` (``nominal`` for the session's own runs)."""
+        out = [f"nominal on {p.scenario}" for p in self.parts
+               if p.diverged is not None or p.metrics.get("lost_control")]
+        return out + [f"{r.perturbation} on {r.scenario}" for r in self.robust
+                      if r.diverged is not None or r.metrics.get("lost_control")]
+
+    @property
+    def safe(self) -> bool:
+        """True when no run of the candidate, nominal or in the robustness set, diverged or lost
+        the car."""
+        return not self.lost_runs
+
     def stored_metrics(self) -> dict[str, Any]:
-        """Metrics to store with the answer: this run's, and the further manoeuvres' by name."""
-        if not self.others:
-            return dict(self.metrics)
-        return {**self.metrics, "manoeuvres": {o.scenario: o.metrics for o in self.others}}
+        """Metrics to store with the answer: this run's, the further manoeuvres' by name and a
+        summary of each robustness run."""
+        out = dict(self.metrics)
+        if self.others:
+            out["manoeuvres"] = {o.scenario: o.metrics for o in self.others}
+        if self.robust:
+            out["robustness"] = [robust_summary(r) for r in self.robust]
+        return out
 
     def to_dict(self, traces: bool = True) -> dict[str, Any]:
         """Plain dict for JSON (optionally without the traces)."""
@@ -129,7 +166,30 @@ class Evaluation:
             d["traces"] = {k: np.asarray(v).tolist() for k, v in self.traces.items()}
         if self.others:
             d["others"] = [o.to_dict(traces) for o in self.others]
+        if self.robust:
+            d["robustness"] = [robust_summary(r) for r in self.robust]
         return d
+
+
+#: Metrics of a robustness run kept with the answers.
+ROBUST_METRICS = ("lost_control", "lost_control_cause", "lost_control_t", "slip_rms_error",
+                  "esc_event_end_error_rms")
+
+
+def robust_summary(r: Evaluation) -> dict[str, Any]:
+    """Run name, manoeuvre, divergence and :data:`ROBUST_METRICS` of one robustness run."""
+    return {"run": r.perturbation, "scenario": r.scenario, "diverged": r.diverged,
+            **{k: r.metrics.get(k) for k in ROBUST_METRICS}}
+
+
+def estimator_error(metrics: dict[str, Any]) -> float | None:
+    """RMS over the events of the optimal-slip estimate's error at each event's end
+    (``esc_event_end_errors``, fraction; it counts both how fast the estimate converges and
+    where it ends), or None when no estimator ran."""
+    errs = metrics.get("esc_event_end_errors")
+    if not errs:
+        return None
+    return float(np.sqrt(np.mean(np.square(np.asarray(errs, dtype=float)))))
 
 
 def oscillation_index(torque_cmd: np.ndarray, active: np.ndarray, ts: float,
@@ -159,40 +219,73 @@ def _base_config(config_path: str | None, x: tuple[float, ...], names: tuple[str
 
 
 def evaluate(x: Sequence[float], spec: EvalSpec = EvalSpec()) -> Evaluation:
-    """Simulate candidate ``x`` (values of ``spec.names``) and compute its metrics and traces.
+    """Simulate candidate ``x`` (values of ``spec.names``) on every manoeuvre and every run of
+    the robustness set, and compute the metrics and traces.
 
     A :class:`~wheelslip.errors.SimulationDiverged` run is returned as an Evaluation with
-    ``diverged`` set (an unstable candidate), not raised.
+    ``diverged`` set (an unstable candidate), not raised. With a robustness set the candidate's
+    C controller is built first, so all its runs take the compiled loop.
     """
-    from wheelslip.sim.metrics import compute_metrics, paper_kappa
+    x = tuple(float(v) for v in x)
+    build = bool(spec.robustness)
+    first, *others = [_run(x, spec, sc, None, build) for sc in spec.scenarios]
+    first.others = others
+    first.robust = [_run(x, spec, sc, p, build) for p in spec.robustness for sc in spec.scenarios
+                    if p.applies_to(sc)]
+    return first
+
+
+def _simulate(scenario: str, spec: EvalSpec, cfg, build: bool):
     from wheelslip.sim.runner import simulate
 
-    x = tuple(float(v) for v in x)
-    if spec.extra_scenarios:
-        from dataclasses import replace
+    if build:
+        try:
+            return simulate(scenario, controller=spec.controller, config=cfg, seed=spec.seed,
+                            duration=spec.duration, loop="compiled")
+        except ConfigError as err:
+            if "loop 'compiled'" not in str(err):
+                raise  # anything but "no compiled loop here" (no C compiler): the Python loop
+    return simulate(scenario, controller=spec.controller, config=cfg, seed=spec.seed,
+                    duration=spec.duration)
 
-        first = evaluate(x, replace(spec, extra_scenarios=()))
-        first.others = [evaluate(x, replace(spec, scenario=sc, extra_scenarios=()))
-                        for sc in spec.extra_scenarios]
-        return first
-    cfg = _base_config(spec.config_path, x, tuple(spec.names), tuple(spec.integer))
+
+def _run(x: tuple[float, ...], spec: EvalSpec, scenario: str, p: Perturbation | None,
+         build: bool) -> Evaluation:
+    """One run of candidate ``x`` on ``scenario``, nominal (``p`` None, with traces) or
+    perturbed by ``p`` (metrics only)."""
+    from wheelslip.sim.metrics import compute_metrics, paper_kappa
+
+    if p is None:
+        cfg = _base_config(spec.config_path, x, tuple(spec.names), tuple(spec.integer))
+    else:
+        from wheelslip.tune.robustness import perturbed_config
+
+        cfg = perturbed_config(p, spec.config_path, scenario,
+                               candidate_overrides(x, spec.names, spec.integer))
+    name = "" if p is None else p.name
     t0 = time.perf_counter()
     try:
-        res = simulate(spec.scenario, controller=spec.controller, config=cfg, seed=spec.seed,
-                       duration=spec.duration)
+        res = _simulate(scenario, spec, cfg, build)
     except SimulationDiverged as err:
-        return Evaluation(x, {}, str(err), {}, time.perf_counter() - t0, spec.scenario)
+        return Evaluation(x, {}, str(err), {}, time.perf_counter() - t0, scenario,
+                          perturbation=name)
     metrics = compute_metrics(res, cfg)
     active = res["ctrl_active"] > 0.5
     metrics["oscillation_index"] = oscillation_index(
         res["motor_torque_cmd"], active, res.meta["ts"], cfg.vehicle.motor.torque_max
     )
-    step = max(1, int(np.ceil(res.t.size / MAX_TRACE_POINTS)))
-    chans = {"t": res.t}
-    for name in TRACE_CHANNELS:
-        if name in ("kappa_RL", "kappa_RR"):
-            chans[name] = paper_kappa(res, name[-2:])
-        elif name in res.channels:
-            chans[name] = res[name]
-    traces = {k: np.ascontiguousarray(v[::step]) for k, v in chans.items()}
-    return Evaluation(x, metrics, None, traces, time.perf_counter() - t0, spec.scenario)
+    err = estimator_error(metrics)
+    if err is not None:
+        metrics["esc_event_end_error_rms"] = err
+    traces: dict[str, np.ndarray] = {}
+    if p is None:
+        step = max(1, int(np.ceil(res.t.size / MAX_TRACE_POINTS)))
+        chans = {"t": res.t}
+        for ch in TRACE_CHANNELS:
+            if ch in ("kappa_RL", "kappa_RR"):
+                chans[ch] = paper_kappa(res, ch[-2:])
+            elif ch in res.channels:
+                chans[ch] = res[ch]
+        traces = {k: np.ascontiguousarray(v[::step]) for k, v in chans.items()}
+    return Evaluation(x, metrics, None, traces, time.perf_counter() - t0, scenario,
+                      perturbation=name)

@@ -21,8 +21,9 @@ from wheelslip.tune.pool import Evaluator
 
 def default_labels(ev: Evaluation) -> tuple[bool, bool]:
     """Labels an interface proposes before the person changes them: (feasible, satisfactory) =
-    (run finished, run finished)."""
-    return ev.finished, ev.finished
+    (safe, safe): every run finished and none, nominal or in the robustness set, lost the car."""
+    ok = ev.finished and ev.safe
+    return ok, ok
 
 
 def _speculate(opt: Any, rows: list[tuple[int | None, bool, bool, bool]]):

@@ -9,9 +9,13 @@ those metrics (each floored so that a perfect value does not dominate)::
 and compares two runs by their score difference, which is a weighted log-ratio of their metrics:
 it depends on the relative change of each metric, not on its absolute value, so the oracle keeps
 working while the plant and its nominal performance change. ``|score_A - score_B| <= tie`` is
-"about the same". A run that diverged, or whose torque command oscillates wildly (oscillation
-index above ``oscillation_limit``), is labelled infeasible and loses to any feasible run; two
-infeasible runs are compared by score, or are "about the same" when neither has one.
+"about the same". With a robustness set each manoeuvre's perturbed runs add their mean score,
+so a candidate is judged on the perturbed cars as much as on the nominal one. A candidate whose
+run diverged or lost the car, on any manoeuvre or in any run
+of the session's robustness set (:mod:`wheelslip.tune.robustness`), or whose torque command
+oscillates wildly (oscillation index above ``oscillation_limit``), is labelled infeasible and
+loses to any feasible run; two infeasible runs are compared by score, or are "about the same"
+when neither has one.
 
 The metrics (``wheelslip.sim.metrics`` plus ``oscillation_index``) are:
 
@@ -21,7 +25,11 @@ The metrics (``wheelslip.sim.metrics`` plus ``oscillation_index``) are:
 - ``settling_time_s``: settling after the onset (a run that never settles counts as the length
   of the active period);
 - ``torque_rate_rms_Nmps``: RMS torque-command rate (damping: a ringing or chattering loop has a
-  large one).
+  large one);
+- ``esc_event_end_error_rms``: the optimal-slip estimator's accuracy, the RMS over the events of
+  its error at each event's end (:func:`wheelslip.tune.evaluate.estimator_error`; a slow
+  estimate is still far off at the first events' ends). Runs without an estimator have none
+  and the term is the same for every candidate.
 """
 
 from __future__ import annotations
@@ -45,6 +53,7 @@ FLOORS = {
     "overshoot_mu_change_pp": 0.25,
     "settling_time_s": 0.05,
     "torque_rate_rms_Nmps": 200.0,
+    "esc_event_end_error_rms": 0.001,  # 0.1 pp
 }
 
 
@@ -74,10 +83,10 @@ class Oracle:
     floors: Mapping[str, float] = field(default_factory=lambda: dict(FLOORS))
 
     def feasible(self, ev: Evaluation) -> bool:
-        """Stable: every manoeuvre's run finished and its torque command does not oscillate
-        wildly."""
-        return all(p.diverged is None and p.metrics.get("oscillation_index", 0.0)
-                   <= self.oscillation_limit for p in ev.parts)
+        """Stable and safe: every manoeuvre's run finished with a torque command that does not
+        oscillate wildly, and no run (nominal or in the robustness set) lost the car."""
+        return ev.safe and all(p.diverged is None and p.metrics.get("oscillation_index", 0.0)
+                               <= self.oscillation_limit for p in ev.parts)
 
     def satisfactory(self, ev: Evaluation) -> bool:
         """Acceptable: feasible and only mildly oscillating on every manoeuvre."""
@@ -91,20 +100,27 @@ class Oracle:
 
     def terms(self, ev: Evaluation) -> dict[str, float]:
         """Weighted log terms of the score, summed over the manoeuvres (empty when a run
-        diverged)."""
+        diverged). With a robustness set, each manoeuvre's perturbed runs add their mean terms:
+        the perturbed cars count as much as the nominal one."""
         if not ev.finished:
             return {}
         out = dict.fromkeys(self.weights, 0.0)
         for part in ev.parts:
-            m = part.metrics
-            for key, w in self.weights.items():
-                v = m.get(key)
-                if v is None and key == "settling_time_s":
-                    v = m.get("active_time_s") or 0.0  # never settled: the whole active period
-                if v is None:
-                    v = 0.0  # e.g. no friction change in a shortened run: nothing to penalise
-                out[key] += w * math.log(max(float(v), 0.0) + self.floors[key])
+            self._add(out, part.metrics, 1.0)
+        for sc in dict.fromkeys(r.scenario for r in ev.robust):
+            runs = [r for r in ev.robust if r.scenario == sc and r.diverged is None]
+            for r in runs:
+                self._add(out, r.metrics, 1.0 / len(runs))
         return out
+
+    def _add(self, out: dict[str, float], m: Mapping[str, Any], share: float) -> None:
+        for key, w in self.weights.items():
+            v = m.get(key)
+            if v is None and key == "settling_time_s":
+                v = m.get("active_time_s") or 0.0  # never settled: the whole active period
+            if v is None:
+                v = 0.0  # e.g. no friction change in a shortened run: nothing to penalise
+            out[key] += share * w * math.log(max(float(v), 0.0) + self.floors[key])
 
     def score(self, ev: Evaluation) -> float:
         """Score (lower is better), summed over the manoeuvres; +inf when a run diverged."""
@@ -147,16 +163,19 @@ class Oracle:
         return min(finite, key=lambda k: (finite[k], k))
 
 
-#: Named oracles. ``engineer``: the paper's criteria with tracking error and damping weighted
-#: most; ``tracker``: tracking error first (a more aggressive taste).
+#: Named oracles. ``engineer``: the paper's criteria with tracking error, damping and the
+#: estimator's accuracy weighted most; ``tracker``: tracking error first (a more aggressive
+#: taste).
 ORACLES: dict[str, Oracle] = {
     "engineer": Oracle("engineer", {
         "slip_rms_error": 0.30, "overshoot_onset_pp": 0.15, "overshoot_mu_change_pp": 0.15,
         "settling_time_s": 0.10, "torque_rate_rms_Nmps": 0.30,
+        "esc_event_end_error_rms": 0.30,
     }),
     "tracker": Oracle("tracker", {
         "slip_rms_error": 0.60, "overshoot_onset_pp": 0.10, "overshoot_mu_change_pp": 0.10,
         "settling_time_s": 0.10, "torque_rate_rms_Nmps": 0.10,
+        "esc_event_end_error_rms": 0.10,
     }),
 }
 
@@ -221,7 +240,8 @@ def _finite(v: float) -> float | None:
 
 #: Metrics reported for the found and the paper's parameters.
 REPORT_METRICS = ("slip_rms_error", "overshoot_onset_pp", "overshoot_mu_change_pp",
-                  "settling_time_s", "torque_rate_rms_Nmps", "oscillation_index")
+                  "settling_time_s", "torque_rate_rms_Nmps", "oscillation_index",
+                  "esc_event_end_error_rms")
 
 
 def reference_point(spec) -> tuple[float, ...]:

@@ -36,6 +36,7 @@ from wheelslip.errors import SessionError, TunerError
 from wheelslip.tune import store
 from wheelslip.tune.cglisp import Answer, CGLISp
 from wheelslip.tune.labels import check_labels, parse_pick, parse_preference, pick_rows
+from wheelslip.tune.robustness import Perturbation, describe
 from wheelslip.tune.session_spec import CHECKED_FIELDS, Comparison, SessionSpec
 
 __all__ = ["Comparison", "SessionSpec", "TuningSession", "open_session"]
@@ -108,7 +109,7 @@ class TuningSession:
         for key, value in want.items():
             if value is None and key in ("duration", "config_path") and key not in given:
                 continue
-            if key in ("lower", "upper", "integer", "names", "log"):
+            if key in ("lower", "upper", "integer", "names", "log", "robustness"):
                 try:
                     value = getattr(SessionSpec(**{**asdict(stored), key: value}), key)
                 except TunerError:
@@ -317,6 +318,8 @@ class TuningSession:
 
 
 def _show(v: Any) -> str:
+    if isinstance(v, tuple | list) and v and all(isinstance(x, Perturbation) for x in v):
+        return "[" + describe(v) + "]"
     if isinstance(v, tuple | list):
         return "(" + ", ".join(f"{x:g}" if isinstance(x, float) else str(x) for x in v) + ")"
     return repr(v)

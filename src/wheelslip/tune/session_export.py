@@ -18,7 +18,8 @@ from wheelslip.tune.store import jsonable
 
 #: CSV column names that say their unit where the metric's key does not (fractions in files).
 CSV_COLUMNS = {"slip_rms_error": "slip_rms_error_frac",
-               "oscillation_index": "oscillation_index_frac"}
+               "oscillation_index": "oscillation_index_frac",
+               "esc_event_end_error_rms": "esc_event_end_error_rms_frac"}
 
 
 def history(s: TuningSession) -> list[dict[str, Any]]:
@@ -122,9 +123,32 @@ def best_config_data(s: TuningSession) -> dict[str, Any] | None:
                                                 s.spec.integer))
 
 
-def export_best_toml(s: TuningSession, path: str | Path) -> Path | None:
+def preferred_over(s: TuningSession, sample: int) -> list[int]:
+    """The samples the stored answers rank above ``sample``: preferred to it, directly or
+    through a chain of strict preferences (a person's or the oracle's)."""
+    above: dict[int, set[int]] = {}
+    for r in s.rows[1:]:
+        k, other, pref = r["sample"], r["best"], r["pref"]
+        if pref == -1:  # the sample preferred to the one it was compared with
+            above.setdefault(other, set()).add(k)
+        elif pref == 1:
+            above.setdefault(k, set()).add(other)
+    out: set[int] = set()
+    todo = [sample]
+    while todo:
+        for j in above.get(todo.pop(), ()):
+            if j not in out:
+                out.add(j)
+                todo.append(j)
+    out.discard(sample)
+    return sorted(out)
+
+
+def export_best_toml(s: TuningSession, path: str | Path,
+                     notes: list[str] | None = None) -> Path | None:
     """Write :func:`best_config_data` as a configuration file (for ``simulate --config``,
-    ``export-c --config``); returns the path, or None before comparison 1."""
+    ``export-c --config``), with ``notes`` as comment lines in its header (the verification's
+    verdict); returns the path, or None before comparison 1."""
     import tomli_w
 
     data = best_config_data(s)
@@ -136,14 +160,50 @@ def export_best_toml(s: TuningSession, path: str | Path) -> Path | None:
             f"{s.n_answered} of {s.spec.iterations} comparisons\n"
             f"# (scenario {s.spec.scenario}, configuration "
             f"{s.spec.config_path or 'the package defaults'}).\n"
-            "# Use: wheelslip simulate / sweep / export-c --config best.toml\n\n")
+            + "".join(f"# {line}\n" for line in notes or ())
+            + "# Use: wheelslip simulate / sweep / export-c --config best.toml\n\n")
     path.write_text(head + tomli_w.dumps(data))
     return path
 
 
-def export_files(s: TuningSession, out_dir: str | Path) -> dict[str, Path]:
+def best_refusals(s: TuningSession) -> list[str]:
+    """Why the session's best cannot be exported as it is: labelled infeasible (unstable, or it
+    lost the car in a run of the robustness set), or ranked below another sample by an answer
+    (which would mean the best was not chosen from the answers)."""
+    i = s.optimizer.best_index
+    if i is None:
+        return []
+    out = []
+    row = s.rows[i]
+    if not row["feasible"]:
+        lost = [f"{r['run']} on {r['scenario']}" for r in
+                (row["metrics"] or {}).get("robustness", [])
+                if r.get("lost_control") or r.get("diverged")]
+        out.append(f"the best sample {i} is labelled infeasible"
+                   + (f" (it loses the car: {', '.join(lost)})" if lost else ""))
+    above = preferred_over(s, i)
+    if above:
+        out.append(f"the best sample {i} is ranked below sample(s) "
+                   f"{', '.join(map(str, above))} by the answers")
+    return out
+
+
+def export_files(s: TuningSession, out_dir: str | Path, *, verify: bool = False,
+                 force: bool = False, sweeps: list[dict[str, Any]] | None = None,
+                 workers: int | None = None, progress: Any = None) -> dict[str, Path]:
     """Write ``answers.csv``, ``session.json``, ``convergence.png``, ``landscape.png`` and
-    (once a comparison is answered) ``best.toml`` into ``out_dir``."""
+    (once a comparison is answered) ``best.toml`` into ``out_dir``.
+
+    With ``verify`` the best configuration first runs the verification sweep against the
+    defaults (:func:`wheelslip.tune.verify.verify`; ``sweeps``, ``workers``, ``progress`` go to
+    it); its verdict goes into ``verification.json`` and best.toml's header. A best that is
+    refused (:func:`best_refusals`, or the verdict) raises
+    :class:`~wheelslip.errors.ExportRefused` and best.toml is not written, unless ``force``.
+    The exported point is always the session's best: never one that an answer ranks below
+    another sample.
+    """
+    from wheelslip.errors import ExportRefused
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {
@@ -154,16 +214,51 @@ def export_files(s: TuningSession, out_dir: str | Path) -> dict[str, Path]:
     }
     plot_convergence(s, paths["png"])
     plot_landscape(s, paths["landscape"])
-    toml = export_best_toml(s, out / "best.toml")
+    data = best_config_data(s)
+    if data is None:
+        return paths
+    refused = best_refusals(s)
+    notes: list[str] = []
+    if verify:
+        import tomli_w
+
+        from wheelslip.tune.verify import VERIFY_DIR
+        from wheelslip.tune.verify import verify as run_verification
+
+        vdir = out / VERIFY_DIR
+        vdir.mkdir(parents=True, exist_ok=True)
+        tuned = vdir / "tuned.toml"
+        tuned.write_text(tomli_w.dumps(data))
+        verdict = run_verification(tuned, s.spec.config_path, out, controller=s.spec.controller,
+                                   sweeps=sweeps, workers=workers, progress=progress)
+        refused += verdict.refused
+        verdict.refused = refused
+        paths["verification"] = out / "verification.json"
+        paths["verification"].write_text(json.dumps(jsonable(verdict.to_dict()), indent=2)
+                                         + "\n")
+        notes = verdict.lines()
+    elif refused:
+        notes = ["not verified (tune-export --no-verify); REFUSED: " + "; ".join(refused)]
+    else:
+        notes = ["not verified (tune-export --no-verify)"]
+    if refused and not force:
+        raise ExportRefused(
+            f"tune-export: best.toml not written: {'; '.join(refused)}"
+            + (f" (verification.json in {out})" if verify else "")
+            + "; --force writes it anyway", paths)
+    if refused:
+        notes.append("exported with --force despite the refusal above")
+    toml = export_best_toml(s, out / "best.toml", notes)
     if toml is not None:
         paths["toml"] = toml
     return paths
 
 
-def export_session(path: str | Path, out_dir: str | Path) -> dict[str, Path]:
-    """Export an existing session file (CSV, JSON, convergence PNG) without changing it."""
+def export_session(path: str | Path, out_dir: str | Path, **options: Any) -> dict[str, Path]:
+    """Export an existing session file (CSV, JSON, convergence PNG, best.toml) without changing
+    it; ``options`` as for :func:`export_files` (``verify``, ``force``, ...)."""
     path = Path(path)
     if not path.is_file() or path.stat().st_size == 0:
         raise SessionError(f"session {path}: no such session file")
     with TuningSession.open(path) as s:
-        return export_files(s, out_dir)
+        return export_files(s, out_dir, **options)

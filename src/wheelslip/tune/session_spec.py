@@ -20,6 +20,8 @@ from wheelslip.tune.defaults import (
     PARAMETERS,
 )
 from wheelslip.tune.evaluate import EvalSpec
+from wheelslip.tune.robustness import Perturbation
+from wheelslip.tune.robustness import from_meta as robustness_from_meta
 
 
 @dataclass(frozen=True)
@@ -47,6 +49,9 @@ class SessionSpec:
     candidates : {2, 3}
         Runs per question: the best and one new candidate (2, the paper's), or the best and two
         (3; each question then adds two samples, ``2 * iterations + 1`` in all).
+    robustness : tuple of Perturbation
+        The robustness set: perturbed runs of every candidate; one that loses the car is
+        infeasible (:mod:`wheelslip.tune.robustness`; none in files of earlier versions).
     """
 
     lower: tuple[float, ...] = DEFAULT_LOWER
@@ -63,6 +68,7 @@ class SessionSpec:
     log: tuple[int, ...] = ()
     extra_scenarios: tuple[str, ...] = ()
     candidates: int = 2
+    robustness: tuple[Perturbation, ...] = ()
 
     def __post_init__(self) -> None:
         lo = tuple(float(v) for v in self.lower)
@@ -73,6 +79,18 @@ class SessionSpec:
         object.__setattr__(self, "names", tuple(self.names))
         object.__setattr__(self, "log", tuple(sorted(int(i) for i in self.log)))
         object.__setattr__(self, "extra_scenarios", tuple(self.extra_scenarios))
+        runs = tuple(p if isinstance(p, Perturbation) else Perturbation.from_dict(p)
+                     for p in self.robustness)
+        object.__setattr__(self, "robustness", runs)
+        for p in runs:
+            off = [sc for sc in p.scenarios if sc not in self.eval_spec.scenarios]
+            if off:
+                raise TunerError(f"robustness run {p.name!r}: expected scenarios among the "
+                                 f"session's manoeuvres ({', '.join(self.eval_spec.scenarios)}), "
+                                 f"received {', '.join(off)}")
+        if len({p.name for p in runs}) != len(runs):
+            raise TunerError(f"robustness: expected distinct run names, received "
+                             f"{', '.join(p.name for p in runs)}")
         if not (len(lo) == len(hi) == len(self.names)):
             raise TunerError(f"bounds: expected {len(self.names)} lower and upper values "
                              f"({', '.join(self.names)}), received {len(lo)} and {len(hi)}")
@@ -113,7 +131,7 @@ class SessionSpec:
     def eval_spec(self) -> EvalSpec:
         """The runs' specification."""
         return EvalSpec(self.scenario, self.seed, self.duration, self.controller, self.config_path,
-                        self.names, self.integer, self.extra_scenarios)
+                        self.names, self.integer, self.extra_scenarios, self.robustness)
 
     def optimizer(self) -> CGLISp:
         """A fresh optimiser for this session."""
@@ -124,6 +142,7 @@ class SessionSpec:
     def to_meta(self) -> dict[str, Any]:
         """JSON-ready dict (lists for tuples)."""
         d = asdict(self)
+        d["robustness"] = [p.to_dict() for p in self.robustness]
         return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
     @classmethod
@@ -133,6 +152,7 @@ class SessionSpec:
         for k in ("lower", "upper", "integer", "names", "log", "extra_scenarios"):
             if k in kw:
                 kw[k] = tuple(kw[k])
+        kw["robustness"] = robustness_from_meta(kw.get("robustness"))
         return cls(**kw)
 
 
@@ -143,7 +163,7 @@ CHECKED_FIELDS = {
     "scenario": "--scenario", "extra_scenarios": "--scenario (repeated)", "seed": "--seed",
     "iterations": "--iterations",
     "n_initial": "--n-initial", "duration": "--duration", "controller": "controller",
-    "config_path": "--config", "candidates": "--candidates",
+    "config_path": "--config", "candidates": "--candidates", "robustness": "--robustness",
 }
 
 
