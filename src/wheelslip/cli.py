@@ -431,6 +431,9 @@ def export_c(
             _fail(f"--session: expected a session with at least one answered comparison, "
                   f"{session} has none")
         cfg = load_config(None, overrides=data)
+        typer.echo("warning: --session takes the session's best as it is, without tune-export's "
+                   "verification sweep against the defaults (tune-export writes a verified "
+                   "best.toml for --config)", err=True)
     else:
         cfg = load_config(_config_file(config))
     controller = controller or "mpc-esc"

@@ -40,7 +40,8 @@ def _free_port() -> int:
 def _start(session: Path, port: int, *extra: str) -> subprocess.Popen:
     cmd = [sys.executable, "-c", "from wheelslip.cli import app; app()", "tune", "--web",
            "--session", str(session), "--port", str(port), "--iterations", "4", "--n-initial",
-           "3", "--duration", "3", "--workers", "1", "--no-open", *extra]
+           "3", "--duration", "3", "--workers", "1", "--no-open", "--robustness", "none",
+           *extra]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             start_new_session=True)
     deadline = time.monotonic() + 60

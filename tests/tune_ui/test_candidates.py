@@ -192,12 +192,11 @@ def test_oracle_answers_three_runs_as_it_judges_pairs(new_session):
 
 
 def _ev(score_terms, finished=True, osc=0.0):
-    """A stand-in Evaluation whose oracle score is ``score_terms`` (slip RMS error only)."""
-    from types import SimpleNamespace
+    """An Evaluation whose oracle score is ``score_terms`` (slip RMS error only)."""
+    from wheelslip.tune.evaluate import Evaluation
 
-    part = SimpleNamespace(diverged=None if finished else "diverged",
-                           metrics={"slip_rms_error": score_terms, "oscillation_index": osc})
-    return SimpleNamespace(finished=finished, parts=[part])
+    return Evaluation((0.0,), {"slip_rms_error": score_terms, "oscillation_index": osc},
+                      None if finished else "diverged")
 
 
 @pytest.mark.parametrize(("errors", "osc", "expected"), [

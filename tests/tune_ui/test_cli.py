@@ -13,7 +13,7 @@ from wheelslip.errors import TunerError
 from wheelslip.tune.app import parse_bounds
 
 runner = CliRunner()
-FAST = ["--duration", "1", "--n-initial", "2"]
+FAST = ["--duration", "1", "--n-initial", "2", "--robustness", "none"]
 
 
 def _run(*args):
@@ -32,7 +32,7 @@ def test_oracle_tuning_then_resume_and_export(tmp_path):
     assert r2.exit_code == 0 and "P, Q, N" in r2.output
     assert sqlite3.connect(f).execute("SELECT count(*) FROM answers").fetchone()[0] == 4
     out = tmp_path / "export"
-    r3 = _run("tune-export", f, "--out", out)
+    r3 = _run("tune-export", f, "--out", out, "--no-verify")
     assert r3.exit_code == 0, r3.output
     assert json.loads((out / "session.json").read_text())["comparisons_answered"] == 3
     assert (out / "answers.csv").exists() and (out / "convergence.png").exists()
@@ -118,13 +118,13 @@ def test_convergence_figure_has_one_axis_per_quantity_each_with_a_legend(tmp_pat
 def test_three_runs_per_question_from_the_command_line(tmp_path):
     f = tmp_path / "three.sqlite"
     r = _run("tune", "--oracle", "engineer", "--session", f, "--iterations", 2, "--candidates",
-             3, "--duration", 1, "--n-initial", 3)
+             3, "--duration", 1, "--n-initial", 3, "--robustness", "none")
     assert r.exit_code == 0, r.output
     assert sqlite3.connect(f).execute("SELECT count(*) FROM answers").fetchone()[0] == 5
     r2 = _run("tune", "--session", f, "--candidates", 3)  # matching value: resumes (complete)
     assert r2.exit_code == 0, r2.output
     out = tmp_path / "export"
-    assert _run("tune-export", f, "--out", out).exit_code == 0
+    assert _run("tune-export", f, "--out", out, "--no-verify").exit_code == 0
     data = json.loads((out / "session.json").read_text())
     assert data["comparisons_answered"] == 2
     for bad, message in ((["--candidates", 4], "candidates: expected 2 or 3 runs per question"),

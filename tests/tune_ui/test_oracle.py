@@ -15,7 +15,7 @@ from wheelslip.tune.session import TuningSession
 BASE = {
     "slip_rms_error": 0.01, "overshoot_onset_pp": 1.5, "overshoot_mu_change_pp": 3.0,
     "settling_time_s": 0.2, "torque_rate_rms_Nmps": 2000.0, "oscillation_index": 0.02,
-    "active_time_s": 10.0,
+    "active_time_s": 10.0, "esc_event_end_error_rms": 0.004,
 }
 
 
@@ -28,7 +28,8 @@ ENGINEER = ORACLES["engineer"]
 
 
 @pytest.mark.parametrize("key", ["slip_rms_error", "overshoot_onset_pp", "overshoot_mu_change_pp",
-                                 "settling_time_s", "torque_rate_rms_Nmps"])
+                                 "settling_time_s", "torque_rate_rms_Nmps",
+                                 "esc_event_end_error_rms"])
 def test_halving_any_scored_metric_is_preferred(key):
     better = ev(**{key: BASE[key] / 2})
     assert ENGINEER.prefer(ev(), better) == -1  # B (candidate) better
@@ -161,3 +162,59 @@ def test_several_manoeuvres_are_all_judged():
     ringing.others = [ev(oscillation_index=0.5)]
     assert ENGINEER.labels(ringing) == (False, False)
     assert "manoeuvres" in better.stored_metrics()
+
+
+def _robust(name, scenario="paper-tuning-manoeuvre", lost=False, diverged=None, **changes):
+    r = Evaluation((250.0, 250.0, 1450.0), {} if diverged else {**BASE, "lost_control": lost,
+                                                               **changes}, diverged,
+                   scenario=scenario, perturbation=name)
+    return r
+
+
+def _with_robust(*runs, **changes):
+    e = ev(**changes)
+    e.scenario = "paper-tuning-manoeuvre"
+    e.robust = list(runs)
+    return e
+
+
+def test_a_slow_estimator_loses_although_it_tracks_better():
+    """The estimator's accuracy is scored beside tracking: a candidate that tracks 10 % better
+    but whose optimal-slip estimate ends its events three times as far off loses (the ESC gain
+    at its lower bound in the tuning that lost cars)."""
+    slow = ev(slip_rms_error=0.009, esc_event_end_error_rms=0.012)
+    assert ENGINEER.prefer(ev(), slow) == 1 and ENGINEER.prefer(slow, ev()) == -1
+    assert ORACLES["tracker"].weights["esc_event_end_error_rms"] > 0
+    # without an estimator (no such metric) the term is the same for every candidate
+    a, b = ev(esc_event_end_error_rms=None), ev(esc_event_end_error_rms=None)
+    assert ENGINEER.score(a) == ENGINEER.score(b)
+
+
+def test_losing_the_car_in_any_run_of_the_robustness_set_is_infeasible():
+    safe = _with_robust(_robust("grip"), _robust("delay"))
+    assert ENGINEER.labels(safe) == (True, True) and safe.safe
+    for bad in (_robust("delay", lost=True), _robust("delay", diverged="vx became nan")):
+        unsafe = _with_robust(_robust("grip"), bad, slip_rms_error=0.001)  # tracks far better
+        assert not unsafe.safe and unsafe.lost_runs == ["delay on paper-tuning-manoeuvre"]
+        assert ENGINEER.labels(unsafe) == (False, False)
+        assert ENGINEER.prefer(safe, unsafe) == 1 and ENGINEER.prefer(unsafe, safe) == -1
+        assert ENGINEER.pick(unsafe, safe, safe) == "B"
+    # the nominal run losing the car is infeasible too
+    assert not ENGINEER.feasible(ev(lost_control=True))
+    stored = _with_robust(_robust("grip"), _robust("delay", lost=True)).stored_metrics()
+    assert [(r["run"], r["lost_control"]) for r in stored["robustness"]] == [
+        ("grip", False), ("delay", True)]
+
+
+def test_the_perturbed_runs_count_as_much_as_the_nominal_one():
+    """Each manoeuvre's perturbed runs add their mean score: two perturbed runs equal to the
+    nominal one double the score, and a candidate that is better on the perturbed cars only is
+    preferred."""
+    plain = _with_robust()
+    two = _with_robust(_robust("grip"), _robust("delay"))
+    assert ENGINEER.score(two) == pytest.approx(2 * ENGINEER.score(plain), rel=1e-12)
+    better = _with_robust(_robust("grip"), _robust("delay", slip_rms_error=0.005))
+    assert ENGINEER.prefer(two, better) == -1
+    expected = ENGINEER.score(plain) + 0.5 * (ENGINEER.score(ev()) + ENGINEER.score(
+        ev(slip_rms_error=0.005)))
+    assert ENGINEER.score(better) == pytest.approx(expected, rel=1e-12)

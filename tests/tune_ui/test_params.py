@@ -16,7 +16,7 @@ from wheelslip.tune.design import Box
 from wheelslip.tune.params import overrides, parse_params
 
 runner = CliRunner()
-FAST = ["--duration", "1", "--n-initial", "2", "--iterations", "3"]
+FAST = ["--duration", "1", "--n-initial", "2", "--iterations", "3", "--robustness", "none"]
 PARAMS = ["--param", "controller.esc.normalised_gain=0.1:3:log",
           "--param", "controller.mpc.Q=1:1000", "--param", "controller.mpc.N=10:200:int"]
 
@@ -102,7 +102,7 @@ def test_tune_any_fields_resume_refusal_and_best_toml_for_other_commands(tmp_pat
     assert f.read_bytes() == before
     assert _run("tune", "--session", f, *PARAMS).exit_code == 0  # the same set resumes
     out = tmp_path / "ex"
-    assert _run("tune-export", f, "--out", out).exit_code == 0
+    assert _run("tune-export", f, "--out", out, "--no-verify").exit_code == 0
     assert (out / "landscape.png").stat().st_size > 10_000
     from wheelslip.tune.session import TuningSession
     from wheelslip.tune.session_plots import plot_landscape

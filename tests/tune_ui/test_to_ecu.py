@@ -30,8 +30,8 @@ def test_tune_export_best_toml_then_export_c(tmp_path):
     car.write_text("[vehicle.motor]\ntorque_max = 300.0\n")
     f = tmp_path / "s.sqlite"
     _run("tune", "--oracle", "engineer", "--session", f, "--iterations", 2, "--duration", 1,
-         "--n-initial", 2, "--config", car)
-    _run("tune-export", f, "--out", tmp_path / "t")
+         "--n-initial", 2, "--config", car, "--robustness", "none")
+    _run("tune-export", f, "--out", tmp_path / "t", "--no-verify")
     best_toml = tmp_path / "t" / "best.toml"
     data = tomllib.loads(best_toml.read_text())
     with open_session(f) as s:
@@ -52,7 +52,7 @@ def test_tune_export_best_toml_then_export_c(tmp_path):
 def test_export_c_session_refusals(tmp_path):
     f = tmp_path / "s.sqlite"
     _run("tune", "--oracle", "engineer", "--session", f, "--iterations", 2, "--duration", 1,
-         "--n-initial", 2)
+         "--n-initial", 2, "--robustness", "none")
     res = runner.invoke(app, ["export-c", "--session", str(f), "--config", str(f), "--out",
                               str(tmp_path / "x")])
     assert res.exit_code == 2 and res.output.startswith("error: --session: expected either")

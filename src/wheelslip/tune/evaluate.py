@@ -274,9 +274,9 @@ def _run(x: tuple[float, ...], spec: EvalSpec, scenario: str, p: Perturbation | 
     metrics["oscillation_index"] = oscillation_index(
         res["motor_torque_cmd"], active, res.meta["ts"], cfg.vehicle.motor.torque_max
     )
-    err = estimator_error(metrics)
-    if err is not None:
-        metrics["esc_event_end_error_rms"] = err
+    est = estimator_error(metrics)
+    if est is not None:
+        metrics["esc_event_end_error_rms"] = est
     traces: dict[str, np.ndarray] = {}
     if p is None:
         step = max(1, int(np.ceil(res.t.size / MAX_TRACE_POINTS)))

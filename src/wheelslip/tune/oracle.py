@@ -290,7 +290,8 @@ def paper_vs_oracle(session_path: str | Path | None = None, *, oracle: str = "en
                     scenario: str | None = None, config_path: str | None = None,
                     progress: Callable[[int, int], None] | None = None,
                     params: Sequence[str] | None = None,
-                    controller: str | None = None) -> dict[str, Any]:
+                    controller: str | None = None,
+                    robustness: Sequence[Any] | None = None) -> dict[str, Any]:
     """Run (or resume) the oracle's tuning and compare its result with the paper's P, Q, N.
 
     Parameters
@@ -304,6 +305,8 @@ def paper_vs_oracle(session_path: str | Path | None = None, *, oracle: str = "en
         ``--param`` items (default the MPC's P, Q, N).
     controller : str, optional
         Controller stack tuned (default ``mpc-esc``).
+    robustness : sequence of Perturbation, optional
+        The session's robustness set (:mod:`wheelslip.tune.robustness`; default none).
 
     Returns
     -------
@@ -332,6 +335,8 @@ def paper_vs_oracle(session_path: str | Path | None = None, *, oracle: str = "en
                      log=ps.log)
     if controller is not None:
         given["controller"] = controller
+    if robustness is not None:
+        given["robustness"] = tuple(robustness)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(session_path) if session_path is not None else Path(tmp) / "oracle.sqlite"
         with TuningSession.open(path, **given) as s, Evaluator(s.spec.eval_spec) as ev:

@@ -236,6 +236,7 @@ def perturbed_overrides(p: Perturbation, nominal: Any, scenario: Any,
     ``candidate`` (the tuned values), the perturbation (scales of the ``nominal``
     configuration's values) and the manoeuvre's road edited by its ``road.*`` fields."""
     over: dict[str, Any] = deep_merge({}, dict(candidate))
+    base = nominal.road.model_dump() if nominal.road is not None else dict(scenario.road)
     road: dict[str, Any] = {}
     for path, value in p.set:
         if path.startswith("road."):
@@ -243,13 +244,12 @@ def perturbed_overrides(p: Perturbation, nominal: Any, scenario: Any,
         else:
             _set_path(over, path, _plain(value))
     for path, factor in p.scale:
-        v = nominal_value(nominal, path) * factor
         if path.startswith("road."):
-            _set_path(road, path.split(".", 1)[1], v)
+            key = path.split(".", 1)[1]
+            _set_path(road, key, float(base[key]) * factor)
         else:
-            _set_path(over, path, v)
+            _set_path(over, path, nominal_value(nominal, path) * factor)
     if road:
-        base = nominal.road.model_dump() if nominal.road is not None else dict(scenario.road)
         over["road"] = deep_merge(base, road)
     return over
 
@@ -262,7 +262,11 @@ def perturbed_config(p: Perturbation, config_path: str | None, scenario: str,
     from wheelslip.sim.config import load_config
 
     nominal = load_config(config_path, overrides=dict(candidate))
-    over = perturbed_overrides(p, nominal, get_scenario(scenario), candidate)
+    try:
+        over = perturbed_overrides(p, nominal, get_scenario(scenario), candidate)
+    except (TypeError, ValueError, KeyError, AttributeError) as err:
+        raise TunerError(f"robustness run {p.name!r}: scale: expected numeric fields of the "
+                         f"configuration or the road ({type(err).__name__}: {err})") from None
     try:
         return load_config(config_path, overrides=over)
     except ConfigError as err:
@@ -272,19 +276,27 @@ def perturbed_config(p: Perturbation, config_path: str | None, scenario: str,
 
 def check_runs(runs: Sequence[Perturbation], config_path: str | None, scenarios: Sequence[str],
                names: Sequence[str], lower: Sequence[float], upper: Sequence[float],
-               integer: Sequence[int] = ()) -> None:
+               integer: Sequence[int] = (), controller: str | None = None) -> None:
     """Load the configuration of every run of ``runs`` on each manoeuvre it applies to, with
-    the tuned parameters at their bounds, so a value the configuration refuses is a one-line
-    TunerError before a session file is created."""
+    the tuned parameters at their bounds, and build its controller, so a value the
+    configuration or the controller refuses is a one-line TunerError before a session file is
+    created."""
+    from wheelslip.errors import ControllerError
+    from wheelslip.sim.runner import build_controller
+    from wheelslip.tune.defaults import DEFAULT_CONTROLLER
     from wheelslip.tune.params import overrides
 
     for x in (lower, upper):
-        xs = [float(round(v)) if i in integer else float(v) for i, v in enumerate(x)]
-        cand = overrides(names, xs, integer)
+        cand = overrides(names, [float(v) for v in x], integer)
         for p in runs:
             for sc in scenarios:
                 if p.applies_to(sc):
-                    perturbed_config(p, config_path, sc, cand)
+                    cfg = perturbed_config(p, config_path, sc, cand)
+                    try:
+                        build_controller(cfg, controller or DEFAULT_CONTROLLER)
+                    except ControllerError as err:
+                        raise TunerError(f"robustness run {p.name!r}: the controller refuses "
+                                         f"it ({err})") from None
 
 
 def describe(runs: Sequence[Perturbation]) -> str:

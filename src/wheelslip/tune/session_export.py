@@ -167,23 +167,27 @@ def export_best_toml(s: TuningSession, path: str | Path,
 
 
 def best_refusals(s: TuningSession) -> list[str]:
-    """Why the session's best cannot be exported as it is: labelled infeasible (unstable, or it
-    lost the car in a run of the robustness set), or ranked below another sample by an answer
-    (which would mean the best was not chosen from the answers)."""
+    """Why the session's best cannot be exported as it is (:func:`refusals`)."""
     i = s.optimizer.best_index
-    if i is None:
-        return []
+    return [] if i is None else refusals(s, i)
+
+
+def refusals(s: TuningSession, i: int) -> list[str]:
+    """Why sample ``i`` cannot be exported: labelled infeasible (unstable, or it lost the car
+    in a run of the robustness set), or ranked below another sample by an answer (a point
+    worse than one the person or oracle preferred to it)."""
     out = []
+    what = f"sample {i}" + (" (the session's best)" if i == s.optimizer.best_index else "")
     row = s.rows[i]
     if not row["feasible"]:
         lost = [f"{r['run']} on {r['scenario']}" for r in
                 (row["metrics"] or {}).get("robustness", [])
                 if r.get("lost_control") or r.get("diverged")]
-        out.append(f"the best sample {i} is labelled infeasible"
+        out.append(f"{what} is labelled infeasible"
                    + (f" (it loses the car: {', '.join(lost)})" if lost else ""))
     above = preferred_over(s, i)
     if above:
-        out.append(f"the best sample {i} is ranked below sample(s) "
+        out.append(f"{what} is ranked below sample(s) "
                    f"{', '.join(map(str, above))} by the answers")
     return out
 

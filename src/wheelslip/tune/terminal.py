@@ -141,6 +141,14 @@ def _ask(prompt: str, choices: dict, ask: Callable[[str], str], say: Callable[[s
         say(f"  not an answer: {raw!r}; expected one of {', '.join(sorted(choices))}")
 
 
+def _flags(ev: Evaluation) -> str:
+    """What a person must know beside the figure: a diverged run, a run that lost the car
+    (nominal or in the robustness set)."""
+    out = "" if ev.finished else "  [diverged]"
+    lost = [r for r in ev.lost_runs if ev.finished or not r.startswith("nominal")]
+    return out + (f"  [loses the car: {', '.join(lost)}]" if lost else "")
+
+
 def _labels_text(lab: tuple[bool, bool]) -> str:
     return "ok" if lab == (True, True) else ("n" if lab[0] else "u")
 
@@ -180,12 +188,12 @@ def run_terminal(loop: TuningLoop, png: str | Path, *, ask: Callable[[str], str]
             best = "  ".join(f"{n}={v:.6g}" for n, v in zip(s.spec.names, comp.a, strict=True))
             cand = "  ".join(f"{n}={v:.6g}" for n, v in zip(s.spec.names, comp.b, strict=True))
             say(f"\ncomparison {comp.k} of {s.spec.iterations}  (figure: {png})")
-            say(f"  A {best}" + ("" if ev_a.finished else "  [diverged]"))
-            say(f"  B {cand}" + ("" if ev_b.finished else "  [diverged]"))
+            say(f"  A {best}" + _flags(ev_a))
+            say(f"  B {cand}" + _flags(ev_b))
             if ev_c is not None and comp.c is not None:
                 third = "  ".join(f"{n}={v:.6g}" for n, v in zip(s.spec.names, comp.c,
                                                                  strict=True))
-                say(f"  C {third}" + ("" if ev_c.finished else "  [diverged]"))
+                say(f"  C {third}" + _flags(ev_c))
             pref = _ask(PREF_PROMPT if ev_c is None else PICK_PROMPT,
                         prefs if ev_c is None else {**prefs, "c": "C"}, ask, say)
             if pref is None:

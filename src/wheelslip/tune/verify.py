@@ -270,7 +270,7 @@ def verify(tuned_config: str | Path, defaults_config: str | None, out_dir: str |
     total = sum(len(b) + len(t) for _, _, b, t in pairs)
     stores = {side: RunStore(store_dir / f"{side}.sqlite") for side in ("defaults", "tuned")}
     try:
-        todo = {side: [] for side in stores}
+        todo: dict[str, list[Any]] = {side: [] for side in stores}
         for _, _, base, tuned in pairs:
             todo["defaults"] += base
             todo["tuned"] += tuned
@@ -300,5 +300,6 @@ def verify(tuned_config: str | Path, defaults_config: str | None, out_dir: str |
         per[name] = {k: _side(v) for k, v in sel.items()}
         for k in all_rows:
             all_rows[k] += sel[k]
-    t, d = _side(all_rows["tuned"]), _side(all_rows["defaults"])
-    return Verdict(names, t, d, judge(t, d, tolerance), per)
+    tuned_side, defaults_side = _side(all_rows["tuned"]), _side(all_rows["defaults"])
+    return Verdict(names, tuned_side, defaults_side, judge(tuned_side, defaults_side, tolerance),
+                   per)

@@ -139,6 +139,7 @@ def _candidate(session, comp, which: str, loop: TuningLoop, with_runs: bool) -> 
         ev = loop.evaluator.result(x)
         d.update(_run(ev))
         d["others"] = [{"scenario": o.scenario, **_run(o)} for o in ev.others]
+        d["lost"] = [r for r in ev.lost_runs if ev.finished or not r.startswith("nominal")]
         if d["labels"] is None:
             f, s = default_labels(ev)
             d["labels"] = {"feasible": f, "satisfactory": s, "fixed": False}

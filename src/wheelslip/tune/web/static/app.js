@@ -284,7 +284,9 @@ function drawMetrics(which, keyMetrics) {
 
 function drawCandidate(which, c, keyMetrics) {
   $(`params-${which}`).textContent = paramText(c.params) + `  (sample ${c.sample})`;
-  $(`diverged-${which}`).textContent = c.diverged ? `diverged: ${c.diverged}` : "";
+  const lost = c.lost && c.lost.length ? `loses the car: ${c.lost.join(", ")}` : "";
+  $(`diverged-${which}`).textContent = [c.diverged ? `diverged: ${c.diverged}` : "", lost]
+    .filter((t) => t).join("; ");
   drawMetrics(which, keyMetrics);
   const acc = $(`acceptable-${which}`), uns = $(`unstable-${which}`);
   const lab = c.labels || { feasible: true, satisfactory: true, fixed: false };

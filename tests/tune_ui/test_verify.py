@@ -1,0 +1,194 @@
+"""tune-export's verification: the best configuration against the defaults on the same perturbed
+runs, the verdict in best.toml's header, refusals (exit 2) unless --force, and never a point the
+answers rank below another."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from wheelslip.cli import app
+from wheelslip.errors import ExportRefused
+from wheelslip.tune.session_export import export_session, preferred_over, refusals
+from wheelslip.tune.verify import (
+    TOLERANCE,
+    Side,
+    builtin_sweeps,
+    judge,
+    optimal_slip_error,
+    paired_runs,
+)
+
+from .conftest import answer_synthetically, synthetic_labels
+
+TARGET, SCALE = np.array([300.0, 700.0, 500.0]), np.array([1000.0, 1000.0, 2000.0])
+
+runner = CliRunner()
+#: Two full tuning manoeuvres a side (grip 0.6 and 0.9): seconds, not the built-in 96 runs.
+SMALL_SWEEP = """[sweep]
+scenario = "paper-tuning-manoeuvre"
+controllers = ["pid"]
+seed = 3
+
+[parameters]
+"road.mu" = { values = [0.6, 0.9] }
+"""
+
+
+def _run(*args):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+def test_judge_refuses_a_lost_car_a_failed_run_or_a_worse_median():
+    base = Side(runs=10, lost=0, optimal_slip_error=0.001, slip_rms_error=0.01)
+    assert judge(Side(runs=10, optimal_slip_error=0.001, slip_rms_error=0.01), base) == []
+    near = Side(runs=10, optimal_slip_error=0.001 * (1 + TOLERANCE * 0.9),
+                slip_rms_error=0.01 * (1 + TOLERANCE * 0.9))
+    assert judge(near, base) == []  # within the tolerance: no worse
+    worse = Side(runs=10, optimal_slip_error=0.0011 * (1 + TOLERANCE), slip_rms_error=0.01)
+    assert judge(worse, base) == [
+        f"median optimal-slip error {100 * worse.optimal_slip_error:.3f} pp against the "
+        f"defaults' 0.100 pp"]
+    assert "median slip RMS error" in judge(Side(runs=10, slip_rms_error=0.0103), base)[0]
+    lost = Side(runs=10, lost=1, optimal_slip_error=0.0005, slip_rms_error=0.005)
+    assert judge(lost, Side(runs=10, lost=3)) == ["loses 1 of 10 cars (defaults 3)"]
+    failed = Side(runs=10, failed=1, errors=["x: boom"])
+    assert judge(failed, base)[0] == "1 runs failed (x: boom)"
+    assert judge(Side(runs=10), Side(runs=10)) == []  # no estimator, no figures: nothing worse
+
+
+def test_a_run_s_optimal_slip_error():
+    assert optimal_slip_error({"esc_event_end_error_max": 0.002, "esc_error_final": -0.01}) == 0.002
+    assert optimal_slip_error({"esc_event_end_error_max": None, "esc_error_final": -0.01}) == 0.01
+    assert optimal_slip_error({"slip_rms_error": 0.01}) is None
+
+
+def test_both_sides_run_the_same_cars_roads_and_noise(request, tmp_path):
+    from wheelslip.tune.verify import _specs
+
+    gt = str(request.config.rootpath / "examples/gt_car.toml")
+    tuned = tmp_path / "tuned.toml"  # the GT car with another ESC gain
+    tuned.write_text(open(gt).read() + "\n[controller.esc]\nnormalised_gain = 1.5\n")
+    sweeps = builtin_sweeps(gt)
+    assert sweeps[0]["parameters"]["vehicle.body.mass"] == {"uniform": [1518.0, 1782.0]}
+    assert sweeps[1]["parameters"]["tire.LKX"] == {"uniform": [0.48, 1.28]}  # around GT's 0.8
+    base, tun = paired_runs(_specs(sweeps[0], gt, "mpc-esc"), _specs(sweeps[0], str(tuned),
+                                                                      "mpc-esc"))
+    assert len(base) == len(tun) == 24
+    for b, t in zip(base, tun, strict=True):
+        assert b.params == t.params and b.seed == t.seed and b.key != t.key
+        assert (b.config.vehicle, b.config.tire, b.config.road) == (
+            t.config.vehicle, t.config.tire, t.config.road)  # the same swept car and road
+        assert t.config.controller.esc.normalised_gain == 1.5
+        assert b.config.controller.esc.normalised_gain != 1.5
+
+
+def test_export_refuses_a_configuration_worse_than_the_defaults_unless_forced(tmp_path):
+    """A PID whose gain is a tenth of the hand-set one tracks worse on every run of the
+    verification sweep: exit 2 with one line, no best.toml, the verdict in verification.json;
+    --force writes best.toml with the refusal in its header."""
+    sweep = tmp_path / "v.toml"
+    sweep.write_text(SMALL_SWEEP)
+    f = tmp_path / "weak.sqlite"
+    from wheelslip.tune.oracle import paper_vs_oracle  # the CLI tunes mpc-esc; this the PID
+
+    paper_vs_oracle(f, iterations=1, n_initial=2, seed=0, params=["controller.pid.kp=300:330:log"],
+                    controller="pid")
+    out = tmp_path / "out"
+    r = _run("tune-export", f, "--out", out, "--verify-sweep", sweep, "--workers", 1)
+    assert r.exit_code == 2, r.output
+    err = [ln for ln in r.output.splitlines() if ln.startswith("error: ")]
+    assert len(err) == 1 and "best.toml not written" in err[0] and "--force" in err[0]
+    assert "median slip RMS error" in err[0]
+    assert not (out / "best.toml").exists() and (out / "answers.csv").exists()
+    verdict = json.loads((out / "verification.json").read_text())
+    assert not verdict["passed"] and verdict["tuned"]["runs"] == 2
+    assert verdict["tuned"]["slip_rms_error"] > verdict["defaults"]["slip_rms_error"]
+    r = _run("tune-export", f, "--out", out, "--verify-sweep", sweep, "--workers", 1, "--force")
+    assert r.exit_code == 0, r.output
+    head = (out / "best.toml").read_text().split("\n\n")[0]
+    assert "verdict: REFUSED: median slip RMS error" in head and "--force" in head
+    assert tomllib.loads((out / "best.toml").read_text())["controller"]["pid"]["kp"] < 331
+
+
+def test_export_writes_the_verdict_of_a_configuration_that_passes(tmp_path):
+    sweep = tmp_path / "v.toml"
+    sweep.write_text(SMALL_SWEEP)
+    f = tmp_path / "same.sqlite"
+    from wheelslip.tune.oracle import paper_vs_oracle
+
+    # a gain within 1e-6 of the hand-set 3000: the same controller as the defaults
+    paper_vs_oracle(f, iterations=1, n_initial=2, seed=0,
+                    params=["controller.pid.kp=3000:3000.003"], controller="pid")
+    out = tmp_path / "out"
+    r = _run("tune-export", f, "--out", out, "--verify-sweep", sweep, "--workers", 1)
+    assert r.exit_code == 0, r.output
+    assert "verdict: passed" in r.output and "cars lost: tuned 0 of 2, defaults 0 of 2" in r.output
+    verdict = json.loads((out / "verification.json").read_text())
+    head = (out / "best.toml").read_text().split("\n\n")[0]
+    t, d = verdict["tuned"], verdict["defaults"]
+    assert f"median slip RMS error: tuned {100 * t['slip_rms_error']:.3f} pp, defaults " \
+           f"{100 * d['slip_rms_error']:.3f} pp" in head
+    assert "# verification: 2 runs a side" in head and "#   verdict: passed" in head
+    # a second export reuses the stored runs
+    stored = (out / "verification" / "tuned.sqlite").stat().st_mtime_ns
+    assert _run("tune-export", f, "--out", out, "--verify-sweep", sweep).exit_code == 0
+    assert (out / "verification" / "tuned.sqlite").stat().st_mtime_ns == stored
+
+
+def test_bad_verification_options_are_one_line(tmp_path):
+    f = tmp_path / "s.sqlite"
+    from wheelslip.tune.oracle import paper_vs_oracle
+
+    paper_vs_oracle(f, iterations=1, n_initial=2, seed=0, params=["controller.pid.kp=3000:3001"],
+                    controller="pid")
+    for args, message in ((["--verify-sweep", tmp_path / "none.toml"], "--verify-sweep"),
+                          (["--verify-sweep", f, "--no-verify"], "expected --verify"),
+                          (["--workers", 0], "--workers: expected a positive")):
+        r = _run("tune-export", f, "--out", tmp_path / "o", *args)
+        assert r.exit_code == 2 and r.output.count("\n") == 1 and message in r.output, r.output
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[sweep]\nscenario = 'nowhere'\ncontrollers = ['pid']\n")
+    r = _run("tune-export", f, "--out", tmp_path / "o", "--verify-sweep", bad)
+    assert r.exit_code == 2 and r.output.splitlines()[-1].startswith("error: ")
+
+
+@pytest.mark.parametrize("candidates", [2, 3])
+def test_the_export_is_never_a_point_the_answers_rank_below_another(new_session, candidates):
+    s = new_session(iterations=6, n_initial=3, candidates=candidates)
+    if candidates == 2:
+        answer_synthetically(s)
+    while (c := s.current()) is not None:  # three runs: the synthetic person picks the nearest
+        far = [float(np.sum(((np.asarray(x) - TARGET) / SCALE) ** 2)) for x in c.xs]
+        s.answer("ABC"[int(np.argmin(far))], synthetic_labels(c.b),
+                 synthetic_labels(c.a) if c.a_labels is None else None,
+                 c_labels=synthetic_labels(c.c))
+    best = s.optimizer.best_index
+    assert preferred_over(s, best) == []
+    # every sample an answer ranked below the best-at-the-time is below the exported one too,
+    # so no fallback to it is possible without exporting a point worse than one preferred to it
+    ranked_below = [r["sample"] for r in s.rows[1:] if r["pref"] == 1]
+    assert ranked_below
+    for k in ranked_below:
+        assert best in preferred_over(s, k) and "ranked below" in " ".join(refusals(s, k))
+    assert refusals(s, best) == [] or refusals(s, best)[0].endswith("is labelled infeasible")
+
+
+def test_a_best_labelled_infeasible_is_refused_unless_forced(new_session, tmp_path):
+    s = new_session(iterations=2, n_initial=2)
+    c = s.current()
+    s.answer("b", (False, False), (True, True))  # B preferred although labelled unstable
+    assert s.optimizer.best_index == c.b_index
+    path = s.path
+    s.close()
+    with pytest.raises(ExportRefused, match=r"sample 1 \(the session's best\) is labelled "
+                                            r"infeasible"):
+        export_session(path, tmp_path / "x")
+    assert not (tmp_path / "x" / "best.toml").exists()
+    paths = export_session(path, tmp_path / "x", force=True)
+    head = paths["toml"].read_text().split("\n\n")[0]
+    assert "REFUSED: sample 1 (the session's best) is labelled infeasible" in head
