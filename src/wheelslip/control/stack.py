@@ -221,11 +221,11 @@ def stack_step(
         kmag = smc_update(state.smc, dd * ax, p.smc) if active else state.smc.kappa_hat
     else:
         kmag = p.kappa_fixed
-    kmag *= lateral_scale(ay, p.a_kappa, p.a_0)
     if dd > 0.0 and sp.launch_slip > 0.0:  # at walking pace a slip speed, not a slip ratio
         k_launch = sp.launch_slip / (vx if vx > V_EPS else V_EPS)
         if kmag < k_launch:
             kmag = k_launch if k_launch < sp.launch_kappa_max else sp.launch_kappa_max
+    kmag *= lateral_scale(ay, p.a_kappa, p.a_0)  # the driver's map has the last word
     # --- activation (bumpless: u(k-1) = driver's request)
     started = flipped or (
         not active and wants_activation(kl, kr, kmag, d, vx, sp, sup.kl_prev, sup.kr_prev))
@@ -266,8 +266,14 @@ def stack_step(
         v = pid_output(state.pid, ps * kmean, ps * kref, p.pid) if active else 0.0
     if active:
         u = limit_torque(v, sup.u_prev, dd, sp, lo, hi, brake)
-        if dd * req < dd * u:  # the driver asks for less than the controller gives: hand back,
-            u = clip(u_drv, lo, hi)  # but not on the sample control starts
+        cap = hi if dd > 0.0 else lo
+        # hand back when the driver asks for less than the controller gives, or when the
+        # controller gives all the motor has at this speed (its power envelope, not the road,
+        # limits the torque) with the slip below the reference (the controlled hand-over; the
+        # paper's waits for the request); but not on the sample control
+        spent = sp.road_start and u == cap and dd * req > dd * cap and dd * kmean < kmag
+        if dd * req < dd * u or spent:
+            u = clip(u_drv, lo, hi)  # starts
             # (u = request there by construction: rounding must not decide), nor within the
             # hand-over after a predictive start (counted in samples, as the ESC delay)
             active = started or sup.n_active < sp.handover_samples

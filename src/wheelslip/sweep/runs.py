@@ -76,6 +76,29 @@ def run_key(cfg: Config, scenario: str, controller: str, seed: int, duration: fl
     })[:16]
 
 
+def pinned_derived(base: Config, scenario) -> dict[str, Any]:
+    """:func:`~wheelslip.sim.derive.derived_overrides` of the nominal configuration ``base``,
+    less the fields it or the manoeuvre sets itself (e.g. the ESC cycles' 3 % start); cached
+    per configuration, so a sweep measures the nominal car once."""
+    key = (config_hash(base), json.dumps(scenario.controller, sort_keys=True))
+    if key not in _pinned:
+        from ..sim.derive import derived_overrides
+
+        d = derived_overrides(base)
+        own = base.controller.model_dump(exclude_unset=True)
+        for sets in (scenario.controller, own):  # what is set stays set
+            for section, fields in sets.items():
+                for name in fields:
+                    d.get(section, {}).pop(name, None)
+        if len(_pinned) > 64:
+            _pinned.clear()
+        _pinned[key] = d
+    return _pinned[key]
+
+
+_pinned: dict[tuple[str, str], dict[str, Any]] = {}
+
+
 def resolve(spec: SweepSpec, point: dict[str, Any]) -> tuple[Config, FaultsConfig]:
     """The validated configuration and faults of one parameter point.
 
@@ -95,6 +118,9 @@ def resolve(spec: SweepSpec, point: dict[str, Any]) -> tuple[Config, FaultsConfi
     base = load_config(cfg_path, overrides={k: v for k, v in spec.base.items() if k != "road"})
     road = base.road.model_dump() if base.road is not None else dict(sc.road)
     over["road"] = deep_merge(road, over.get("road", {}))
+    # the controller's car-derived defaults come from the nominal car, not from the perturbed
+    # one of this run (a controller does not know the draw); the manoeuvre's settings stay
+    over = deep_merge({"controller": pinned_derived(base, sc)}, over)
     where = f"{spec.source}: run {json.dumps(point)}" if point else spec.source
     try:
         cfg = load_config(cfg_path, overrides=over)

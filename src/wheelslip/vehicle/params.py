@@ -12,6 +12,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from pydantic import Field, model_validator
 
 from ..config import StrictModel, deep_merge, read_toml, validate
@@ -213,6 +214,24 @@ def load_vehicle_config(
     return validate(VehicleConfig, data, source, prefix=prefix)
 
 
+#: Rolling-resistance coefficient the top-speed estimate assumes (-): a race slick's 0.010-0.015
+#: plus bearing and brake drag, on the high side so the estimate is one the car reaches.
+TOP_SPEED_ROLLING = 0.015
+
+
 def top_speed(vehicle: VehicleConfig) -> float:
-    """Speed at the motor's speed limit (m/s), wheels rolling at the ECU's radius."""
-    return vehicle.motor.speed_max * vehicle.sensors.wheel_radius / vehicle.driveline.gear_ratio
+    """The car's top speed on a level road (m/s): the motor's speed limit at the ECU's wheel
+    radius, or, if lower, the speed at which the drive power at the wheels equals the drag
+    and rolling resistance (a manoeuvre asking for more would never reach its speed)."""
+    m = vehicle.motor
+    v_limit = m.speed_max * vehicle.sensors.wheel_radius / vehicle.driveline.gear_ratio
+    if m.power_max <= 0.0:
+        return v_limit
+    ae = vehicle.aero
+    k_drag = 0.5 * ae.air_density * ae.drag_area  # N / (m/s)^2
+    roll = TOP_SPEED_ROLLING * vehicle.body.mass * GRAVITY  # N
+    power = m.power_max * vehicle.driveline.efficiency  # W at the wheels
+    # the balance power = v (roll + k v^2) is a cubic with one positive root
+    roots = np.roots([k_drag, 0.0, roll, -power])
+    v_power = min(float(r.real) for r in roots if abs(r.imag) < 1e-9 and r.real > 0.0)
+    return min(v_limit, v_power)
