@@ -171,3 +171,22 @@ def test_bad_faults_refused(bad) -> None:
     d["faults"] = bad
     with pytest.raises(ConfigError, match="faults"):
         parse_sweep(d)
+
+
+def test_every_run_takes_the_derived_defaults_of_the_nominal_car() -> None:
+    """A controller does not know the draw: a run on a stiffer tire keeps the ESC start and the
+    understeer gradient derived for the nominal car; what the manoeuvre or the base sets stays."""
+    from wheelslip.sim.derive import derived_overrides
+    from wheelslip.sweep.runs import resolve
+
+    spec = _spec(parameters={"tire.LKX": {"values": [1.6]}, "road.mu": {"values": [0.6]}})
+    cfg, _ = resolve(spec, {"tire.LKX": 1.6, "road.mu": 0.6})
+    nominal = derived_overrides(load_config(None))
+    stiff = derived_overrides(load_config(None, overrides={"tire": {"LKX": 1.6}}))
+    assert stiff["esc"]["kappa_init"] != pytest.approx(nominal["esc"]["kappa_init"])
+    assert cfg.controller.esc.kappa_init == nominal["esc"]["kappa_init"]
+    assert (cfg.controller.stability.understeer_gradient
+            == nominal["stability"]["understeer_gradient"])
+    cycles = _spec(sweep={"scenario": "paper-esc-cycles"})
+    cfg, _ = resolve(cycles, {"tire.LKX": 1.0, "road.mu": 0.6})
+    assert cfg.controller.esc.kappa_init == 0.03  # the cycles' own start, as in the paper

@@ -134,6 +134,7 @@ STATE_FIELDS = (
     Field("stab_r_ref", "real", 0, "stability: lagged yaw-rate reference (rad/s)"),
     Field("stab_scale", "real", 0, "stability: torque scale in [0, 1]"),
     Field("stab_yaw_error", "real", 0, "stability: oversteer yaw rate (rad/s)"),
+    Field("stab_path_error", "real", 0, "stability: lagged yaw rate beyond the path's (rad/s)"),
     Field("speed_vx", "real", 0, "speed estimator: estimate (m/s)"),
     Field("speed_var", "real", 0, "speed estimator: variance (m^2/s^2)"),
     Field("speed_n_reject", "int", 0, "speed estimator: samples with every usable wheel gated"),

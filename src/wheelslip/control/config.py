@@ -375,6 +375,10 @@ class StabilityConfig(StrictModel):
     recover_rate: float = Field(
         2.0, gt=0.0, description="rate at which the torque cap is given back (1/s)"
     )
+    path_yaw_check: bool = Field(
+        True, description="also count the yaw rate beyond the path's, |r| - |a_y|/v_x, as "
+        "oversteer (on low grip the steering's reference lies above what the grip allows)",
+    )
 
 
 class EstimatorConfig(StrictModel):

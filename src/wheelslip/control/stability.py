@@ -11,6 +11,8 @@ Per sample, from signals every ECU has (yaw rate ``r``, lateral acceleration ``a
     beta    <- beta + Ts (a_y / v_x - r) - Ts/tau beta   kinematic sideslip, leaky integral (rad)
     alpha_r  = beta - b r / v_x                          rear-axle slip angle estimate (rad)
     e_r      = |r| - |r_c|   (|r| if r and r_c differ in sign)    oversteer yaw rate (rad/s)
+    e_p     <- e_p + Ts/tau_r (|r| - |a_y| / v_x - e_p)   with path_yaw_check: rotating faster
+    e_r      = max(e_r, e_p)                             than the path turns (sideslip rate)
     x        = max(0, e_r/r_tol - 1) + max(0, |alpha_r|/alpha_max - 1)
                + max(0, max|kappa_rear|/kappa_max - 1)   normalised excess (-)
     target   = clip(1 - cut_gain x, 0, 1)
@@ -44,6 +46,7 @@ class StabilityParams:
     kappa_max: float  #: (-)
     cut_gain: float  #: (-)
     recover: float  #: recover_rate Ts (-)
+    path_check: bool  #: also compare |r| with |a_y| / v_x
 
 
 @dataclass(slots=True)
@@ -54,6 +57,7 @@ class StabilityState:
     r_ref: float = 0.0  #: yaw-rate reference r_f (rad/s)
     scale: float = 1.0  #: torque scale in [0, 1]
     yaw_error: float = 0.0  #: oversteer yaw rate e_r of the last sample (rad/s)
+    path_error: float = 0.0  #: lagged |r| - |a_y| / v_x (rad/s)
 
 
 def stability_params(cfg, wheelbase: float, cg_to_rear: float, Ts: float) -> StabilityParams:
@@ -62,7 +66,7 @@ def stability_params(cfg, wheelbase: float, cg_to_rear: float, Ts: float) -> Sta
         cfg.enabled, Ts, wheelbase, cg_to_rear, cfg.understeer_gradient, cfg.v_min,
         Ts / cfg.sideslip_time_constant, Ts / cfg.yaw_response_time_constant,
         cfg.yaw_rate_tolerance, cfg.rear_slip_angle_max,
-        cfg.rear_slip_max, cfg.cut_gain, cfg.recover_rate * Ts,
+        cfg.rear_slip_max, cfg.cut_gain, cfg.recover_rate * Ts, cfg.path_yaw_check,
     )
 
 
@@ -90,6 +94,15 @@ def stability_update(
             rr = r_ss
         ar = r if r >= 0.0 else -r
         e = ar - (rr if rr >= 0.0 else -rr) if r * rr >= 0.0 else ar
+        if p.path_check:
+            # the car rotating faster than its path turns, |r| - |a_y| / v_x (the sideslip
+            # rate): its rear sliding out, whatever the steering asks for (on low grip the
+            # steering's reference is far above the yaw rate the grip allows and hides it)
+            # lagged as the yaw reference: the sideslip rate of a turn-in stays below tolerance
+            ep = ar - (ay if ay >= 0.0 else -ay) / vx
+            state.path_error += p.lag * (ep - state.path_error)
+            if state.path_error > e:
+                e = state.path_error
         alpha = state.beta - p.cg_to_rear * r / vx
         ka = kl if kl >= 0.0 else -kl
         kb = kr if kr >= 0.0 else -kr
