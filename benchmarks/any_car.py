@@ -23,8 +23,8 @@ MANOEUVRES = ("paper-esc-cycles", "paper-tuning-manoeuvre", "paper-braking-mu-dr
 
 
 def launch_figures(cfg, controller: str) -> dict:
-    """Time from the first activation until the mean rear slip first reaches 90 % of the
-    reference, the torque then, and loss of control."""
+    """Time from the driver's first request until the mean rear slip first reaches 90 % of the
+    reference under control, the torque then, and loss of control."""
     sc = ws.get_scenario("launch")
     res = ws.simulate(sc, controller=controller, config=cfg)
     m = compute_metrics(res, scenario_config(cfg, sc))
@@ -34,9 +34,9 @@ def launch_figures(cfg, controller: str) -> dict:
     active = res["ctrl_active"] > 0.5
     k = 0.5 * (res["kappa_RL"] + res["kappa_RR"])
     ref = res["kappa_ref"]
-    on = np.flatnonzero(active)
-    if on.size:
-        a = on[0]
+    asked = np.flatnonzero(res["torque_request"] > 0.0)
+    if asked.size:
+        a = asked[0]
         reached = np.flatnonzero((k[a:] >= 0.9 * ref[a:]) & active[a:])
         out["t_reach_s"] = float(reached[0] * res.dt) if reached.size else None
         out["torque_at_1s"] = float(res["motor_torque_cmd"][int(1.0 / res.dt)])

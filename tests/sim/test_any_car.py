@@ -59,8 +59,8 @@ def test_steady_cornering_inside_the_grip_is_left_alone(car):
 def test_the_heavy_car_launches_onto_the_reference(controller):
     res, m = _run("heavy_car.toml", "launch", controller)
     assert not m["lost_control"]
-    active = np.flatnonzero(res["ctrl_active"] > 0.5)
-    a = active[0]
+    a = np.flatnonzero(res["torque_request"] > 0.0)[0]  # from the driver's first request
     k = 0.5 * (res["kappa_RL"] + res["kappa_RR"])
-    reached = np.flatnonzero(k[a:] >= 0.9 * res["kappa_ref"][a:])
+    on = res["ctrl_active"][a:] > 0.5
+    reached = np.flatnonzero(on & (k[a:] >= 0.9 * res["kappa_ref"][a:]))
     assert reached.size and reached[0] * res.dt <= 0.3

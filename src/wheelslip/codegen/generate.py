@@ -162,6 +162,7 @@ def _constants(
             ("STAB_KAPPA_MAX", "stab.kappa_max", "tolerated rear slip magnitude (-)"),
             ("STAB_CUT_GAIN", "stab.cut_gain", "torque fraction cut per unit excess (-)"),
             ("STAB_RECOVER", "stab.recover", "torque scale given back per sample (-)"),
+            ("STAB_PATH_CHECK", "stab.path_check", "1: also the yaw rate beyond the path's"),
         ]),
         ("defaults of the run-time parameters (setters)", [
             ("A_KAPPA", "a_kappa", "lateral map: reduction starts (m/s^2)"),

@@ -256,7 +256,7 @@ class PIDConfig(StrictModel):
     tau_d: float = Field(0.01, gt=0.0, description="derivative low-pass time constant (s)")
     t_track: float = Field(0.02, gt=0.0, description="anti-windup back-calculation time (s)")
     low_speed: float = Field(
-        10.0, ge=0.0, description="below this speed the slips are scaled by v_x over it: the "
+        20.0, ge=0.0, description="below this speed the slips are scaled by v_x over it: the "
         "slip ratio's response to torque grows as 1 / v_x, so the loop gain stays that of this "
         "speed down to a launch (m/s; 0: the paper's fixed gains)",
     )
