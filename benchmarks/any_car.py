@@ -28,7 +28,8 @@ def launch_figures(cfg, controller: str) -> dict:
     sc = ws.get_scenario("launch")
     res = ws.simulate(sc, controller=controller, config=cfg)
     m = compute_metrics(res, scenario_config(cfg, sc))
-    out = {"lost": m["lost_control"], "slip_max_pct": 100 * max(m["kappa_max_RL"], m["kappa_max_RR"])}
+    out = {"lost": m["lost_control"],
+           "slip_max_pct": 100 * max(m["kappa_max_RL"], m["kappa_max_RR"])}
     if controller == "none":
         return out
     active = res["ctrl_active"] > 0.5
@@ -61,7 +62,8 @@ def car_figures(path: str | None, controller: str) -> dict:
             "kappa_hat_final": m.get("kappa_hat_final"),
             "kappa_opt_true": m.get("kappa_opt_true"),
             "lost": m["lost_control"],
-            "stability_min": float(np.min(res["ctrl_stability_scale"])) if "ctrl_stability_scale" in res else None,
+            "stability_min": (float(np.min(res["ctrl_stability_scale"]))
+                              if "ctrl_stability_scale" in res else None),
         }
     out["launch"] = launch_figures(cfg, controller)
     res = ws.simulate("step-steer", controller=controller, config=cfg)
@@ -83,7 +85,8 @@ def main() -> None:
             if k == "car":
                 continue
             print(f"  {k:24s} " + ", ".join(
-                f"{kk}={vv:.3g}" if isinstance(vv, float) else f"{kk}={vv}" for kk, vv in v.items()))
+                f"{kk}={vv:.3g}" if isinstance(vv, float) else f"{kk}={vv}"
+                for kk, vv in v.items()))
     if a.json:
         with open(a.json, "w") as f:
             json.dump(rows, f, indent=1)

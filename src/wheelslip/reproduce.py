@@ -163,12 +163,23 @@ def summarise(results: dict[tuple[str, str], SimResult], cfg: Config) -> dict[st
     return {"metrics": metrics, "rows": rows, "spread": spread}
 
 
+#: After a direction flip that keeps control, the slip crosses zero under control for this long
+#: (s): hand-over points, not the estimator's operating points, so the spread leaves them out.
+FLIP_EXCLUDED = 0.25
+
+
 def operating_spread(res: SimResult) -> float | None:
     """Standard deviation of the rear slip magnitude while the slip controller is active, after
-    the first 20 % of the run (the estimator's start-up excluded), fraction."""
+    the first 20 % of the run (the estimator's start-up excluded) and outside
+    :data:`FLIP_EXCLUDED` after each flip under control, fraction."""
     from .sim.metrics import paper_kappa
 
     act = res["ctrl_active"] > 0.5
+    ref_sign = np.sign(res["kappa_ref"])
+    flips = np.flatnonzero((ref_sign[1:] != ref_sign[:-1]) & act[1:] & act[:-1]) + 1
+    n = int(round(FLIP_EXCLUDED / res.dt))
+    for f in flips:
+        act[f : f + n] = False
     act &= res.t > 0.2 * res.t[-1]
     if not act.any():
         return None

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from wheelslip.control import make_controller
-from wheelslip.control.stability import StabilityState, stability_params, stability_update
 from wheelslip.control.config import StabilityConfig
+from wheelslip.control.stability import StabilityState, stability_params, stability_update
 
 from .models import RADIUS, TS, make_config
 from .test_stack import meas

@@ -35,7 +35,7 @@ def test_the_estimators_start_at_the_tires_optimum_at_the_rear_static_load(car):
     b = cfg.vehicle.body
     fz = b.mass * GRAVITY * b.cg_to_front / b.wheelbase / 2.0
     assert static_rear_wheel_load(cfg.vehicle) == pytest.approx(fz)
-    k = np.linspace(0.0, 0.3, 30001)  # an independent dense grid (optimal_slip refines a coarse one)
+    k = np.linspace(0.0, 0.3, 30001)  # a dense grid (optimal_slip refines a coarse one)
     fx = tire.on_road(REFERENCE_MU).fx_pure(np.full_like(k, fz), k)
     k_opt = k[np.argmax(fx)]
     esc = controller_config_for(cfg).esc
