@@ -45,15 +45,21 @@ def lost_per_controller(out_dir: str) -> dict[str, tuple[int, int]]:
     return {c: (lost[c], runs[c]) for c in runs}
 
 
+#: What the table's short column names mean (printed under it; lines within the README's 120).
+LEGEND = (
+    "cycles: `paper-esc-cycles`, the largest overshoot over all activations / slip RMS /\n"
+    "the ESC's event-end error from the 5th event; tuning, braking: the tuning manoeuvre and\n"
+    "the braking with a friction drop, overshoot / slip RMS; launch: time to the reference;\n"
+    "cap: the stability layer's smallest torque cap in `step-steer` and the tuning corner.")
+
+
 def _f(v, fmt="{:.2f}") -> str:
     return "-" if v is None else fmt.format(v)
 
 
 def car_table(cars: list[dict], sweeps: dict[str, str]) -> str:
-    head = ("| car | cycles: overshoot (all activations) / slip RMS / ESC event-end error from "
-            "the 5th event (pp) | tuning manoeuvre: overshoot / slip RMS (pp) | braking: "
-            "overshoot / slip RMS (pp) | launch: to the reference (s) | stability cap in "
-            "step-steer and the tuning corner | robustness sweep: cars lost |\n"
+    head = ("| car | cycles (pp) | tuning (pp) | braking (pp) | launch (s) | cap "
+            "| robustness sweep: cars lost |\n"
             "|---|---|---|---|---|---|---|")
     rows = [head]
     for c in cars:
@@ -63,8 +69,11 @@ def car_table(cars: list[dict], sweeps: dict[str, str]) -> str:
         sw = sweeps.get(name)
         lost = "-"
         if sw:
-            lost = ", ".join(f"`{k}` {n} of {r}" for k, (n, r) in sorted(
-                lost_per_controller(sw).items()))
+            per = sorted(lost_per_controller(sw).items())
+            if len({r for _, (_, r) in per}) == 1:  # one run count: "mpc 2, pid 4 of 144"
+                lost = ", ".join(f"{k} {n}" for k, (n, _) in per) + f" of {per[0][1][1]}"
+            else:
+                lost = ", ".join(f"{k} {n} of {r}" for k, (n, r) in per)
         stab = min(x for x in (tu["stability_min"], c["step-steer"]["stability_min"])
                    if x is not None)
         rows.append(
@@ -84,6 +93,7 @@ def main() -> None:
     sweeps = dict(s.split("=", 1) for s in a.sweep)
     print(f"Measured on {machine()}, default settings, `mpc-esc`:\n")
     print(car_table(cars, sweeps))
+    print("\n" + LEGEND)
 
 
 if __name__ == "__main__":

@@ -99,9 +99,9 @@ class Answer:
 #: A pick of three is told as two pairwise rows, one of them between two samples the person
 #: never saw side by side; with those rows the leave-one-out calibration chose wide surrogates
 #: (theta 0.23 on a seed where the pairwise session chose 1.23) whose minimum lies far from
-#: every sample, and the search then explored where nothing was good. Measured on the issue-16
-#: problem (benchmarks/time_halved.py, seeds 0-9): median questions to the target 34 with the
-#: reference grid, 13.5 with this one (docs/tuning.md).
+#: every sample, and the search then explored where nothing was good. This grid reaches the
+#: target of benchmarks/time_halved.py in fewer questions than the reference grid (the figures:
+#: docs/tuning.md, "A person's time halved").
 THREE_RUN_THETAS = np.array([0.5, 0.63, 0.79, 1.0, 1.26, 1.58, 2.0])
 
 
