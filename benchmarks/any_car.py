@@ -16,7 +16,7 @@ import sys
 import numpy as np
 
 import wheelslip as ws
-from wheelslip.sim.config import scenario_config
+from wheelslip.setup.config import scenario_config
 from wheelslip.sim.metrics import compute_metrics
 
 MANOEUVRES = ("paper-esc-cycles", "paper-tuning-manoeuvre", "paper-braking-mu-drop")

@@ -29,14 +29,15 @@ t = {}
 t0 = time.perf_counter()
 from wheelslip.scenarios import get_scenario
 from wheelslip.sim import c_controller
-from wheelslip.sim.config import load_config
+from wheelslip.setup.config import load_config
 from wheelslip.sim.metrics import compute_metrics, summary_line
-from wheelslip.sim.runner import build_plant, controller_config_for, simulate
-from wheelslip.sim.save import save_run
+from wheelslip.setup import controller_config_for, resolve
+from wheelslip.sim.runner import build_plant, simulate
+from wheelslip.save import save_run
 t1 = time.perf_counter(); t["import"] = t1 - t0
 cfg = load_config()
 sc = get_scenario("paper-esc-cycles")
-plant = build_plant(cfg, sc)
+plant = build_plant(resolve(cfg, sc))
 plant.reset(vx0=sc.vx0, seed=0)
 t2 = time.perf_counter(); t["plant"] = t2 - t1
 c_controller.cached_controller("mpc-esc", controller_config_for(cfg))

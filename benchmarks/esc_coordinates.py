@@ -21,7 +21,7 @@ import tomllib
 import numpy as np
 
 from wheelslip.scenarios import get_scenario
-from wheelslip.sim.config import load_config
+from wheelslip.setup.config import load_config
 from wheelslip.sim.esc_truth import true_optimal_slip
 from wheelslip.sim.metrics import paper_kappa
 from wheelslip.sim.runner import simulate

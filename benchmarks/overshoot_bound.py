@@ -23,9 +23,10 @@ import itertools
 import numpy as np
 
 from wheelslip.scenarios import get_scenario
+from wheelslip.setup import make_controller
+from wheelslip.setup.config import load_config, scenario_config
 from wheelslip.signals import Command
-from wheelslip.sim.config import load_config, scenario_config
-from wheelslip.sim.runner import build_controller, simulate
+from wheelslip.sim.runner import simulate
 
 SCENARIO = "paper-braking-mu-drop"
 WINDOW = 0.05  #: peak slip judged over this long after the drop (s)
@@ -82,7 +83,7 @@ def main() -> None:
     for T1, d1, T2 in itertools.product(
         [settled, 0.0, 0.5 * t_max, t_max], [ts, 2 * ts, 3 * ts], [settled, 0.7 * settled]
     ):
-        ctrl = _Override(build_controller(scfg, "mpc"), t1, (T1, d1, T2))
+        ctrl = _Override(make_controller("mpc", scfg), t1, (T1, d1, T2))
         pk = peak_overshoot(simulate(sc, config=cfg, controller_obj=ctrl, duration=dur), t_drop)
         print(f"  T1 {T1:7.1f} N m for {d1 * 1e3:4.1f} ms, then {T2:7.1f} N m: {pk:.2f} pp")
         if best is None or pk < best[0]:

@@ -28,7 +28,7 @@ sc = ws.get_scenario("paper-braking-mu-drop")
 tire = ws.load_tire(Path(ws.__file__).parent / "data" / "default_tire.tir")
 peak = float(tire.on_road(0.6).peak_friction(3000.0)[0])
 plant = ws.Plant(cfg.vehicle, tire, sc.road, ts=cfg.simulation.ts)
-ctrl = ws.make_controller("mpc-esc")
+ctrl = ws.make_controller("mpc-esc", cfg)  # made for this car, the one simulate runs
 ws.check_controller(ctrl)
 print(f"pieces: {sc.name} ({sc.duration:g} s), peak mu_x on mu = 0.6: {peak:.2f}, "
       f"plant {type(plant).__name__}, controller {ctrl.name} passes the checker")
@@ -43,14 +43,13 @@ print(f"CGLISp: best x = {opt.best[0]:.3f} after {opt.n_evals} samples (target 0
 
 # The same controller as C: generate, build, load; it is a controller like the Python one.
 from wheelslip.codegen.builder import find_compiler  # noqa: E402
-from wheelslip.sim.runner import controller_config_for  # noqa: E402
 
-src = ws.generate_c(controller_config_for(cfg), OUT / "c", controller="mpc-esc")
+src = ws.generate_c(ctrl.config, OUT / "c", controller="mpc-esc")
 if find_compiler() is None:
     print("C: sources in", src, "(no C compiler: not built)")
 else:
     c_ctrl = ws.load_c(ws.build_c(src))
     ws.check_controller(c_ctrl)
-    c_res = ws.simulate("paper-braking-mu-drop", config=cfg, duration=1.0, controller_obj=c_ctrl)
+    c_res = ws.simulate("paper-braking-mu-drop", config=cfg, duration=1.0, controller=c_ctrl)
     same = bool((c_res["motor_torque_cmd"] == res["motor_torque_cmd"]).all())
     print(f"C: {c_ctrl.name} built and loaded, closed-loop torque equal to Python's: {same}")

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from wheelslip.plots import save_overview
-from wheelslip.sim.config import load_config
+from wheelslip.setup.config import load_config
 from wheelslip.sim.metrics import compute_metrics, summary_line
 from wheelslip.sim.runner import simulate
 

@@ -16,9 +16,9 @@ False
 ``simulate``              one closed-loop run -> ``SimResult`` (:mod:`wheelslip.sim.runner`)
 ``compute_metrics``       the metrics of a run (:mod:`wheelslip.sim.metrics`)
 ``save_run``              ``result.csv``, ``metrics.json`` and plots of a run
-``load_config``           TOML configuration -> ``Config`` (:mod:`wheelslip.sim.config`)
+``load_config``           TOML configuration -> ``Config`` (:mod:`wheelslip.setup.config`)
 ``get_scenario``          a manoeuvre by name or ``.toml`` file
-``make_controller``       a controller stack by name (:mod:`wheelslip.control`)
+``make_controller``       a controller stack by name, for a car (:mod:`wheelslip.setup`)
 ``check_controller``      the checker every controller passes
 ``load_tire``             a ``.tir`` file -> tire (:func:`wheelslip.tire.load`)
 ``Plant``                 the car: ``reset()``, ``step()`` (:mod:`wheelslip.vehicle.plant`)
@@ -32,22 +32,18 @@ False
 from __future__ import annotations
 
 import importlib
-from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
-try:
-    __version__ = version("wheelslip")
-except PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.0.0+unknown"
+from .version import __version__
 
 #: Public name -> (module, attribute), imported on first access.
 _API: dict[str, tuple[str, str]] = {
     "simulate": ("wheelslip.sim.runner", "simulate"),
     "compute_metrics": ("wheelslip.sim.metrics", "compute_metrics"),
-    "save_run": ("wheelslip.sim.save", "save_run"),
-    "load_config": ("wheelslip.sim.config", "load_config"),
+    "save_run": ("wheelslip.save", "save_run"),
+    "load_config": ("wheelslip.setup.config", "load_config"),
     "get_scenario": ("wheelslip.scenarios", "get_scenario"),
-    "make_controller": ("wheelslip.control", "make_controller"),
+    "make_controller": ("wheelslip.setup", "make_controller"),
     "check_controller": ("wheelslip.control", "check_controller"),
     "load_tire": ("wheelslip.tire", "load"),
     "Plant": ("wheelslip.vehicle.plant", "Plant"),

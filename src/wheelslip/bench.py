@@ -75,13 +75,12 @@ def plant_realtime_factor(sim_seconds: float = 20.0) -> float:
     The car accelerates with a steady, moderate torque and a small steering angle, so tires,
     drivetrain, LSD, load transfer and sensors all do real work; no controller, no recording.
     """
-    from .scenarios import get_scenario
+    from .setup import load_config, resolve
     from .signals import PlantInput
-    from .sim.config import load_config
     from .sim.runner import build_plant
 
     cfg = load_config()
-    plant = build_plant(cfg, get_scenario("paper-esc-cycles"))
+    plant = build_plant(resolve(cfg, "paper-esc-cycles"))
     u = PlantInput(motor_torque=0.3 * cfg.vehicle.motor.torque_max, steering=0.005)
     n = int(round(sim_seconds / cfg.simulation.ts))
 

@@ -82,7 +82,7 @@ class OneLineErrors(TyperGroup):
 
 def _version(value: bool) -> None:
     if value:
-        from . import __version__
+        from .version import __version__
 
         typer.echo(f"wheelslip {__version__}")
         raise typer.Exit()
@@ -109,6 +109,8 @@ def _main(
     """Wheel-slip control for electric race cars: simulate, control, tune, export."""
 
 CONTROLLERS = ("mpc-esc", "mpc", "pid-smc", "pid", "none")
+#: The paper's scheme as reproduce runs it beside ours (its figures' ``mpc-esc-paper``, ...).
+PAPER_STACKS = ("mpc-esc-paper", "mpc-paper")
 EXPORTABLE = CONTROLLERS[:-1]  # export-c: every controller but the pass-through
 
 
@@ -222,9 +224,9 @@ def check_config(
     the file sets is kept, and marked so)."""
     from .control.mpc import weight_scale
     from .control.supervisor import road_prior_torque
-    from .sim.config import load_config
-    from .sim.derive import derived_controller_values
-    from .sim.runner import controller_config_for
+    from .setup import controller_config_for
+    from .setup.config import load_config
+    from .setup.derive import derived_controller_values
     from .vehicle.params import top_speed
 
     cfg = load_config(_config_file(config, "CONFIG"))
@@ -270,30 +272,38 @@ def simulate(
     out: Annotated[Path, typer.Option("--out", help="output directory")] = Path("out"),
     config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
     controller: Annotated[
-        str, typer.Option("--controller", help=f"one of: {', '.join(CONTROLLERS)}")
+        str, typer.Option("--controller",
+                          help=f"one of: {', '.join(CONTROLLERS + PAPER_STACKS)}")
     ] = "none",
     seed: Annotated[int | None, typer.Option(help="sensor-noise seed")] = None,
     duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
     plots: Annotated[bool, typer.Option(help="write PNG plots")] = True,
 ) -> None:
     """Simulate SCENARIO; write result.csv, metrics.json and PNG plots into OUT."""
-    from .sim.config import load_config
+    from .save import save_run
+    from .setup.config import load_config
     from .sim.metrics import summary_line
     from .sim.runner import simulate as run
-    from .sim.save import save_run
 
-    if controller not in CONTROLLERS:
-        _fail(f"--controller: expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    if controller not in CONTROLLERS + PAPER_STACKS:
+        _fail(f"--controller: expected one of {', '.join(CONTROLLERS + PAPER_STACKS)}, got "
+              f"{controller!r}")
     if duration is not None and not duration > 0:
         _fail(f"--duration: expected a positive number of seconds, got {duration}")
     _check_seed(seed)
     if scenario.endswith(".toml"):
         paths.input_file(Path(scenario), "SCENARIO", "a manoeuvre TOML file")
     cfg = load_config(_config_file(config))
+    stack = controller
+    if controller in PAPER_STACKS:  # the paper's scheme, exactly as reproduce runs it
+        from .reproduce import paper_scheme
+
+        cfg, stack = paper_scheme(cfg), controller.removesuffix("-paper")
     paths.output_dir(out)
     with _progress(f"{scenario} ({controller})") as cb:
-        res = run(scenario, controller=controller, config=cfg, seed=seed, duration=duration,
+        res = run(scenario, controller=stack, config=cfg, seed=seed, duration=duration,
                   progress=cb)
+    res.meta["controller"] = controller
     metrics = save_run(res, cfg, out, plots=plots)
     typer.echo(summary_line(res, metrics) + f" -> {out}/")
 
@@ -313,7 +323,7 @@ def reproduce(
     import time
 
     from .reproduce import reproduce as run
-    from .sim.config import load_config
+    from .setup.config import load_config
 
     t0 = time.perf_counter()
     cfg = load_config(_config_file(config))
@@ -410,7 +420,7 @@ def export_c(
     """Write the C99 library of the configured controller (sources, Makefile, manifest) to OUT;
     the configuration is --config (e.g. tune-export's best.toml) or a tuning --session."""
     from .codegen import export_c as run
-    from .sim.config import load_config
+    from .setup.config import load_config
 
     if controller is not None and controller not in EXPORTABLE:
         _fail(f"--controller: expected one of {', '.join(EXPORTABLE)}, got {controller!r}")
@@ -477,7 +487,7 @@ def replay(
 
     from .replay import load_map, write_outputs
     from .replay import replay as run
-    from .sim.config import load_config
+    from .setup.config import load_config
 
     if controller not in CONTROLLERS:
         _fail(f"--controller: expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
@@ -527,8 +537,8 @@ def sil(
     """Software in the loop: the exported C controller in its own process against the simulator,
     over a CAN bus; OUT gets result.csv, metrics.json, the .dbc (docs/sil.md)."""
     from .codegen import find_compiler
+    from .setup.config import load_config
     from .sil.run import run_sil, write_sil_outputs
-    from .sim.config import load_config
 
     if controller not in EXPORTABLE:
         _fail(f"--controller: expected one of {', '.join(EXPORTABLE)}, got {controller!r}")

@@ -10,7 +10,7 @@ from matplotlib.figure import Figure
 
 from .plots import _STYLE as WHEEL_STYLE  # (importing plots sets the Agg backend)
 from .rules import ESC_BAND
-from .sim.config import Config
+from .setup.config import Config
 from .sim.metrics import paper_kappa
 from .sim.result import SimResult
 from .tire import optimal_slip

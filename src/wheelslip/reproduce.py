@@ -18,7 +18,7 @@ import numpy as np
 from .config import deep_merge, validate
 from .control.config import ControllerConfig
 from .rules import PAPER_N, PAPER_P, PAPER_PQN, PAPER_Q
-from .sim.config import Config, load_config
+from .setup.config import Config, load_config
 from .sim.metrics import compute_metrics
 from .sim.result import SimResult
 from .sim.runner import simulate

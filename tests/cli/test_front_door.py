@@ -21,11 +21,26 @@ def test_import_is_light_and_the_api_resolves():
             "m.startswith('wheelslip')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
-    assert out.strip() == "['wheelslip']"
+    assert out.strip() == "['wheelslip', 'wheelslip.version']"  # no numpy, no subpackage
     assert sorted(API) == sorted(n for n in wheelslip.__all__ if n != "__version__")
     for name in API:
         assert callable(getattr(wheelslip, name)), name
     assert wheelslip.load_tire is __import__("wheelslip.tire", fromlist=["load"]).load
+
+
+def test_the_front_doors_controller_is_the_one_simulate_runs():
+    """ws.make_controller(name, cfg) is made for the car of cfg, as simulate makes it: the same
+    configuration, and a run with the object equals the run with the name, bit for bit."""
+    cfg = wheelslip.load_config(EXAMPLE.parent / "gt_car.toml")
+    ctrl = wheelslip.make_controller("mpc-esc", cfg)
+    assert ctrl.config.model.gear_ratio == cfg.vehicle.driveline.gear_ratio
+    assert ctrl.config.limits.torque_max == cfg.vehicle.motor.torque_max
+    by_name = wheelslip.simulate("launch", controller="mpc-esc", config=cfg, duration=0.5,
+                                 loop="python")
+    by_obj = wheelslip.simulate("launch", controller=ctrl, config=cfg, duration=0.5)
+    assert (by_obj["motor_torque_cmd"] == by_name["motor_torque_cmd"]).all()
+    default = wheelslip.make_controller("mpc-esc")  # the package's car, not a bare default
+    assert default.config.model.gear_ratio == wheelslip.load_config().vehicle.driveline.gear_ratio
 
 
 def test_unknown_name_is_an_attribute_error():

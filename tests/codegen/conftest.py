@@ -13,9 +13,9 @@ from wheelslip.config import config_hash
 from wheelslip.control.config import ControllerConfig
 from wheelslip.replay.inputs import measurements_from
 from wheelslip.scenarios import get_scenario
+from wheelslip.setup import controller_config_for
+from wheelslip.setup.config import load_config, scenario_config
 from wheelslip.signals import Measurement
-from wheelslip.sim.config import load_config, scenario_config
-from wheelslip.sim.runner import controller_config_for
 
 
 def scenario_controller_config(scenario: str) -> ControllerConfig:

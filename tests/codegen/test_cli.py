@@ -14,8 +14,8 @@ from wheelslip.codegen import c_step_ns
 from wheelslip.codegen.generate import delay_samples
 from wheelslip.config import config_hash
 from wheelslip.errors import CodegenError
-from wheelslip.sim.config import load_config
-from wheelslip.sim.runner import controller_config_for
+from wheelslip.setup import controller_config_for
+from wheelslip.setup.config import load_config
 
 runner = CliRunner()
 

@@ -10,9 +10,9 @@ import pytest
 
 from wheelslip.codegen import build, generate, load
 from wheelslip.errors import CodegenError, ControllerError
+from wheelslip.setup import controller_config_for
+from wheelslip.setup.config import load_config
 from wheelslip.signals import Measurement
-from wheelslip.sim.config import load_config
-from wheelslip.sim.runner import controller_config_for
 
 
 def _cfg(**mpc):

@@ -76,8 +76,8 @@ def test_double_closed_loop_with_esc_options(c_controller, esc):
     gain and correction, partial coupling of the directions) are translated too:
     bit-identical."""
     from wheelslip.scenarios import get_scenario
-    from wheelslip.sim.config import load_config, scenario_config
-    from wheelslip.sim.runner import controller_config_for
+    from wheelslip.setup import controller_config_for
+    from wheelslip.setup.config import load_config, scenario_config
 
     scenario = "paper-tuning-manoeuvre"
     cfg = load_config(overrides={"controller": {"esc": esc}})

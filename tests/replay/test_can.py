@@ -14,7 +14,7 @@ from wheelslip.cli import app
 from wheelslip.codegen import find_compiler
 from wheelslip.codegen.dbc import ECU_MESSAGES, checksum, dbc_text, log_frames, write_dbc
 from wheelslip.replay import ECU_INPUTS, replay
-from wheelslip.sim.config import load_config
+from wheelslip.setup.config import load_config
 
 from .conftest import SCENARIO
 

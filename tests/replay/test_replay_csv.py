@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 from wheelslip.cli import app
 from wheelslip.errors import ReplayError
 from wheelslip.replay import load_map, replay, sample_and_hold
-from wheelslip.sim.config import load_config
+from wheelslip.setup.config import load_config
 
 from .conftest import SCENARIO
 

@@ -7,7 +7,7 @@ import numpy as np
 
 from wheelslip.replay import ECU_INPUTS, replay
 from wheelslip.replay.logs import write_mdf
-from wheelslip.sim.config import load_config
+from wheelslip.setup.config import load_config
 
 from .conftest import SCENARIO
 

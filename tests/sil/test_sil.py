@@ -19,9 +19,9 @@ from typer.testing import CliRunner
 
 from wheelslip.cli import app
 from wheelslip.codegen import find_compiler
+from wheelslip.setup.config import load_config
 from wheelslip.sil.run import run_sil, write_sil_outputs
 from wheelslip.sil.tcpbus import TcpBus, listen
-from wheelslip.sim.config import load_config
 from wheelslip.sim.metrics import compute_metrics
 from wheelslip.sim.runner import simulate
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from wheelslip.scenarios import get_scenario
-from wheelslip.sim.config import load_config, scenario_config
+from wheelslip.setup.config import load_config, scenario_config
 from wheelslip.sim.metrics import compute_metrics
 from wheelslip.sim.result import SimResult
 from wheelslip.sim.runner import simulate

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import wheelslip as ws
-from wheelslip.sim.config import scenario_config
+from wheelslip.setup.config import scenario_config
 from wheelslip.sim.metrics import compute_metrics
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"

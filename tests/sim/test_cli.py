@@ -101,3 +101,18 @@ def test_tune_benchmark_command_runs_a_short_benchmark():
     assert run["seed"] == 0 and run["f_best"] == pytest.approx(run["f_best"])  # finite, not NaN
     assert out["successes"] == int(run["success"])
     _one_line_error(_run("tune-benchmark", "--problem", "rosenbrock"), "camel_six_humps")
+
+
+def test_the_papers_scheme_runs_from_the_cli_as_reproduce_runs_it(tmp_path):
+    """Every stack in a figure runs from the CLI: ``mpc-esc-paper`` is reproduce's run."""
+    import wheelslip as ws
+    from wheelslip.reproduce import paper_scheme
+
+    out = runner.invoke(app, ["simulate", "paper-braking-mu-drop", "--controller", "mpc-paper",
+                              "--duration", "1", "--no-plots", "--out", str(tmp_path)])
+    assert out.exit_code == 0, out.output
+    assert "[mpc-paper]" in out.output
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    res = ws.simulate("paper-braking-mu-drop", controller="mpc", duration=1.0,
+                      config=paper_scheme(ws.load_config()))
+    assert m == ws.compute_metrics(res, ws.load_config())

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from wheelslip.reproduce import operating_spread
-from wheelslip.sim.config import load_config
+from wheelslip.setup.config import load_config
 from wheelslip.sim.metrics import compute_metrics
 from wheelslip.sim.runner import simulate
 

@@ -14,8 +14,8 @@ from wheelslip.codegen import find_compiler
 from wheelslip.errors import ConfigError, SimulationDiverged
 from wheelslip.scenarios import get_scenario
 from wheelslip.scenarios.registry import list_scenarios
+from wheelslip.setup.config import load_config
 from wheelslip.sim import c_controller
-from wheelslip.sim.config import load_config
 from wheelslip.sim.runner import simulate
 from wheelslip.sweep.faults import FaultsConfig, with_faults
 
@@ -154,7 +154,8 @@ def test_the_c_controller_is_built_once_a_configuration_has_run_100_s():
     """Short runs of a new configuration stay in Python (a tuner's one-off tries would pay the
     ~0.2 s build each); once 100 s have run the library is built, and later runs (also of other
     processes) find it on disk."""
-    from wheelslip.sim.runner import BUILD_PERIODS, controller_config_for
+    from wheelslip.setup import controller_config_for
+    from wheelslip.sim.runner import BUILD_PERIODS
 
     d = load_config().model_dump()
     d["controller"]["pid"]["kp"] = 123.456  # a configuration no other test builds

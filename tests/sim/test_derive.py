@@ -11,13 +11,13 @@ import wheelslip as ws
 from wheelslip.cli import app
 from wheelslip.control.mpc import REFERENCE_AXLE, wheel_gain
 from wheelslip.scenarios.scenario import TOP_SPEED_SHARE
-from wheelslip.sim.derive import (
+from wheelslip.setup import controller_config_for
+from wheelslip.setup.derive import (
     REFERENCE_MU,
     derived_overrides,
     effective_wheel_inertia,
     static_rear_wheel_load,
 )
-from wheelslip.sim.runner import controller_config_for
 from wheelslip.vehicle.params import GRAVITY, top_speed
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"

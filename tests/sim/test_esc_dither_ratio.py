@@ -32,15 +32,15 @@ def test_a_dither_that_grows_with_the_estimate_settles_closer_under_sensor_noise
     fixed = np.concatenate([_late_end_errors(0.0, s) for s in SEEDS])
     ratio = np.concatenate([_late_end_errors(0.16, s) for s in SEEDS])
     rms = lambda e: float(np.sqrt(np.mean(e**2)))  # noqa: E731
-    # measured 0.054 against 0.118 pp (session 6, with a 1 s reject_hold: 0.040 against 0.074)
+    # measured 0.054 against 0.118 pp (with a 1 s reject_hold: 0.040 against 0.074)
     assert rms(ratio) < 0.7 * rms(fixed)
     assert np.abs(ratio).max() < 0.12  # measured 0.107 (fixed dither: 0.30)
 
 
-@pytest.mark.xfail(strict=True, reason="since reject_hold 0.5 s (session 7) two of the 20 late "
-                   "events over these seeds end 0.102 and 0.107 pp off: the ESC now also takes "
-                   "the first 0.1 s after it enables, which the 1 s hold after the activation "
-                   "transient used to reject (session 6: 0.077); the old bound, kept")
+@pytest.mark.xfail(strict=True, reason="with reject_hold 0.5 s two of the 20 late events over "
+                   "these seeds end 0.102 and 0.107 pp off: the ESC also takes the first 0.1 s "
+                   "after it enables, which a 1 s hold after the activation transient "
+                   "rejected (then 0.077); the bound is kept")
 def test_every_late_event_within_a_tenth_over_seeds_on_the_soft_tire():
     ratio = np.concatenate([_late_end_errors(0.16, s) for s in SEEDS])
     assert np.abs(ratio).max() < 0.1

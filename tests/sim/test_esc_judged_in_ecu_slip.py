@@ -13,7 +13,7 @@ import warnings
 import numpy as np
 import pytest
 
-from wheelslip.sim.config import load_config
+from wheelslip.setup.config import load_config
 from wheelslip.sim.esc_truth import slip_measurement_bias
 from wheelslip.sim.metrics import compute_metrics
 from wheelslip.sim.runner import simulate

@@ -1,4 +1,5 @@
-"""Issue 9's accuracy targets on the full plant (default noise seed, the ECU's slip).
+"""The optimal-slip estimator's accuracy targets on the full plant (default noise seed, the
+ECU's slip).
 
 ``paper-esc-cycles``: from the 5th event on every event ends within 0.1 pp of its own optimum,
 on the default tire and on tires whose optimum is far from 4.4 %. The tuning manoeuvre

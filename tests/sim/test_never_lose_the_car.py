@@ -1,4 +1,4 @@
-"""Issue 9 on the full plant: each mechanism of "never lose the car" against the paper's scheme.
+"""Never lose the car, on the full plant: each of its mechanisms against the paper's scheme.
 
 The paper's scheme is `mpc-esc` with the additions off (wheelslip.reproduce.PAPER_SCHEME); each
 case is one the paper's scheme (or no controller) loses and ours keeps.
@@ -11,9 +11,10 @@ import pytest
 
 from wheelslip.control import make_controller
 from wheelslip.reproduce import PAPER_SCHEME
-from wheelslip.sim.config import load_config
+from wheelslip.setup import controller_config_for
+from wheelslip.setup.config import load_config
 from wheelslip.sim.metrics import compute_metrics
-from wheelslip.sim.runner import controller_config_for, simulate
+from wheelslip.sim.runner import simulate
 from wheelslip.tire.optimal import optimal_slip
 
 TUNING = "paper-tuning-manoeuvre"

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from wheelslip import figures, plots
-from wheelslip.sim.config import load_config
+from wheelslip.setup.config import load_config
 from wheelslip.sim.result import SimResult
 from wheelslip.sim.runner import simulate
 

@@ -5,8 +5,10 @@ import pytest
 
 from wheelslip.errors import ConfigError
 from wheelslip.scenarios import get_scenario
-from wheelslip.sim.config import load_config, scenario_config
-from wheelslip.sim.runner import controller_config_for, effective_wheel_inertia, simulate
+from wheelslip.setup import controller_config_for
+from wheelslip.setup.config import load_config, scenario_config
+from wheelslip.setup.derive import effective_wheel_inertia
+from wheelslip.sim.runner import simulate
 
 
 def test_same_seed_same_numbers_other_seed_other_noise():

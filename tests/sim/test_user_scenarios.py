@@ -12,7 +12,7 @@ from wheelslip.cli import app
 from wheelslip.errors import ScenarioError
 from wheelslip.scenarios import get_scenario
 from wheelslip.scenarios.user import ENV, load_scenario_file
-from wheelslip.sim.config import load_config
+from wheelslip.setup.config import load_config
 from wheelslip.sim.runner import simulate
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -33,7 +33,7 @@ def test_the_fs_car_is_a_formula_student_car_with_every_value_sourced():
 def test_my_car_from_the_readme_exists_and_loads():
     cfg = load_config(EXAMPLES / "my_car.toml")
     assert cfg.vehicle.body.mass == 1180.0 and cfg.controller.mpc.N == 1450
-    assert "examples/my_car.toml" in (EXAMPLES.parent / "README.md").read_text()
+    assert "examples/my_car.toml" in (EXAMPLES.parent / "docs" / "usage.md").read_text()
 
 
 def test_a_pedal_table_manoeuvre_runs_with_its_friction_steps():

@@ -28,7 +28,7 @@ MODULES = _modules_with_examples()
 
 
 def test_the_front_door_and_the_rules_have_examples():
-    assert {"wheelslip", "wheelslip.rules", "wheelslip.sim.save"} <= set(MODULES)
+    assert {"wheelslip", "wheelslip.rules", "wheelslip.save"} <= set(MODULES)
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from wheelslip.scenarios import get_scenario
-from wheelslip.sim.config import load_config
+from wheelslip.setup.config import load_config
 from wheelslip.sim.runner import simulate
 from wheelslip.sweep import FaultsConfig, parse_sweep, plan_runs, simulate_run, write_run_config
 from wheelslip.sweep.faults import DropoutDriver, with_faults
@@ -176,7 +176,7 @@ def test_bad_faults_refused(bad) -> None:
 def test_every_run_takes_the_derived_defaults_of_the_nominal_car() -> None:
     """A controller does not know the draw: a run on a stiffer tire keeps the ESC start and the
     understeer gradient derived for the nominal car; what the manoeuvre or the base sets stays."""
-    from wheelslip.sim.derive import derived_overrides
+    from wheelslip.setup.derive import derived_overrides
     from wheelslip.sweep.runs import resolve
 
     spec = _spec(parameters={"tire.LKX": {"values": [1.6]}, "road.mu": {"values": [0.6]}})

@@ -397,7 +397,7 @@ def test_packed_layout_keeps_mf52_indices():
 
 
 def test_config_tire_file_accepts_mf61_and_the_car_runs(shared_tires, tmp_path):
-    from wheelslip.sim.config import load_config
+    from wheelslip.setup.config import load_config
     from wheelslip.sim.runner import simulate
 
     cfg_file = tmp_path / "car.toml"

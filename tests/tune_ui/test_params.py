@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 from wheelslip.cli import app
 from wheelslip.config import read_toml
 from wheelslip.errors import TunerError
-from wheelslip.sim.config import load_config
+from wheelslip.setup.config import load_config
 from wheelslip.tune.cglisp import CGLISp
 from wheelslip.tune.design import Box
 from wheelslip.tune.params import overrides, parse_params

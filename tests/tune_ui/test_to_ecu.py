@@ -65,8 +65,8 @@ def test_export_c_session_refusals(tmp_path):
      "[controller.limits]\nrate_max = 10000.0\n", 50.0),  # set by the user: kept
 ])
 def test_every_exported_limit_follows_the_car(tmp_path, toml, du_max):
-    from wheelslip.sim.config import load_config
-    from wheelslip.sim.runner import controller_config_for
+    from wheelslip.setup import controller_config_for
+    from wheelslip.setup.config import load_config
 
     car = tmp_path / "car.toml"
     car.write_text(toml)

@@ -16,7 +16,7 @@ from .generate import generate
 from .loader import load
 
 if TYPE_CHECKING:
-    from ..sim.config import Config
+    from ..setup.config import Config
 
 
 def export_c(
@@ -33,13 +33,13 @@ def export_c(
 
     The controller configuration is the one the simulator runs: the ``[controller]`` section with
     the prediction model and torque limits taken from the car
-    (:func:`wheelslip.sim.runner.controller_config_for`). ``check`` also compiles and runs the
+    (:func:`wheelslip.setup.controller_config_for`). ``check`` also compiles and runs the
     double and float smoke tests. ``config_file`` names the TOML file in the manifest when
     ``config`` is already loaded. ``gain_sets``: further ``(configuration, label)`` whose MPC
     gains are compiled in as run-time selectable sets 1, 2, ... Returns the output directory.
     """
-    from ..sim.config import Config, load_config
-    from ..sim.runner import controller_config_for
+    from ..setup import controller_config_for
+    from ..setup.config import Config, load_config
 
     if not isinstance(config, Config):
         config_file = config if config_file is None else config_file
@@ -60,8 +60,8 @@ def export_c(
 def c_step_ns(controller: str = "mpc-esc", *, real: str = "double", n: int = 1_000_000) -> float:
     """Mean nanoseconds of one step of the compiled controller (default car and configuration),
     active (slip control and ESC running), measured by one C loop of ``n`` steps."""
-    from ..sim.config import load_config
-    from ..sim.runner import controller_config_for
+    from ..setup import controller_config_for
+    from ..setup.config import load_config
 
     cfg = controller_config_for(load_config())
     r = cfg.model.wheel_radius

@@ -25,7 +25,6 @@ from typing import Any
 
 import jinja2
 
-from .. import __version__
 from ..config import config_hash
 from ..control import supervisor as _sup
 from ..control.config import ControllerConfig
@@ -46,6 +45,7 @@ from ..control.supervisor import MODE_NAMES, SupervisorParams
 from ..errors import CodegenError
 from ..rules import SLIP_CLAMP
 from ..slip import V_EPS
+from ..version import __version__
 from .layout import (
     INPUT_FIELDS,
     MPC_MAX_DELAY,
@@ -67,7 +67,7 @@ DESCRIPTIONS = {
     "pid": "PID with a fixed slip reference + lateral map + supervisor",
 }
 
-#: Compiler flags of every build: the issue's strict C99 set, optimisation, and no FMA contraction
+#: Compiler flags of every build: strict C99, optimisation, and no FMA contraction
 #: (an FMA rounds once where Python rounds twice, which breaks the 1e-9 N m equality).
 CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2", "-ffp-contract=off")
 #: Added for the float build; -Wdouble-promotion proves that no double arithmetic is left in it.
@@ -486,7 +486,7 @@ def generate(
     Parameters
     ----------
     config : the validated controller configuration (model and limits of the car filled in, e.g.
-        by :func:`wheelslip.sim.runner.controller_config_for`).
+        by :func:`wheelslip.setup.controller_config_for`).
     out_dir : created if missing; existing files of the same names are replaced.
     controller : ``mpc-esc`` (default), ``mpc``, ``pid-smc`` or ``pid``.
     source : provenance added to the manifest (e.g. the TOML path and the full config hash).

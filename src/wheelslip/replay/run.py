@@ -11,8 +11,8 @@ import numpy as np
 from ..control.stack import make_controller
 from ..errors import ReplayError
 from ..scenarios import get_scenario
-from ..sim.config import Config, scenario_config
-from ..sim.runner import controller_config_for
+from ..setup import controller_config_for
+from ..setup.config import Config, scenario_config
 from .inputs import ECU_INPUTS, measurements_from, sample_and_hold
 from .logs import ChannelMap, Series, identity_map, read_log, to_si
 

@@ -18,9 +18,10 @@ from ..codegen import build, generate
 from ..codegen.dbc import ECU_MESSAGES, VEHICLE, checksum, load_db, write_dbc
 from ..errors import WheelslipError
 from ..scenarios import get_scenario
+from ..setup import controller_config_for
+from ..setup.config import Config, scenario_config
 from ..signals import Command, Measurement
-from ..sim.config import Config, scenario_config
-from ..sim.runner import controller_config_for, simulate
+from ..sim.runner import simulate
 from ..vehicle.params import top_speed
 from .protocol import STOP, TICK, TOCK, clock, clock_time, open_bus
 

@@ -14,24 +14,21 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
-from ..config import config_hash, deep_merge, validate
+from ..config import config_hash
 from ..control.base import Controller
 from ..control.config import ControllerConfig
 from ..control.stack import CONTROLLER_NAMES, make_controller
 from ..errors import CodegenError, ConfigError
-from ..scenarios import Scenario, TorqueLimits, get_scenario
+from ..scenarios import Scenario, TorqueLimits
+from ..setup import Config, RunSetup, resolve
 from ..signals import PlantInput
-from ..vehicle.params import GRAVITY, top_speed
+from ..vehicle.params import GRAVITY
 from ..vehicle.plant import Plant
-from ..vehicle.road import RoadConfig
+from ..version import __version__
 from .compiled import run_loop
-from .config import Config, load_config, scenario_config
-from .derive import derived_overrides, effective_wheel_inertia
 from .result import SimResult
 
 #: Channels recorded from the ECU side each period (measurement, driver, controller).
@@ -53,40 +50,11 @@ ECU_CHANNELS = (
 )
 
 
-def controller_config_for(cfg: Config) -> ControllerConfig:
-    """The controller configuration for the car: the prediction model and torque limits taken
-    from it and the fields that follow the car and tire derived from them
-    (:mod:`.derive`), except where the user (or the manoeuvre) set a field."""
-    v = cfg.vehicle
-    from_car = {
-        "model": {
-            "Ts": cfg.simulation.ts,
-            "gear_ratio": v.driveline.gear_ratio,
-            "wheel_inertia": effective_wheel_inertia(v),
-            "wheel_radius": v.sensors.wheel_radius,
-            "mass": v.body.mass,
-            "wheelbase": v.body.wheelbase,
-            "cg_to_rear": v.body.cg_to_rear,
-            "actuator_delay": v.motor.delay,
-            "actuator_time_constant": v.motor.time_constant,
-            "measurement_delay": v.sensors.wheel_speed_delay,
-        },
-        "limits": {"torque_max": v.motor.torque_max, "torque_min": -v.motor.regen_torque_max,
-                   "power_max": v.motor.power_max, "regen_power_max": v.motor.regen_power_max},
-    }
-    from_car = deep_merge(from_car, derived_overrides(cfg, _tire(cfg)))
-    user = cfg.controller.model_dump(exclude_unset=True)
-    merged = deep_merge(cfg.controller.model_dump(), deep_merge(from_car, user))
-    return validate(ControllerConfig, merged, "controller")
-
-
-def build_plant(cfg: Config, scenario: Scenario) -> Plant:
-    """The plant for ``scenario``: the configured car and tire on the scenario's road (a
-    ``[road]`` section of the configuration replaces the scenario's)."""
-    road = cfg.road if cfg.road is not None else validate(RoadConfig, scenario.road, "road")
-    tire = _tire(cfg)
-    _warn_ecu_radius(cfg, tire)
-    return Plant(cfg.vehicle, tire, road, ts=cfg.simulation.ts, dt=cfg.simulation.dt)
+def build_plant(setup: RunSetup) -> Plant:
+    """The plant of a resolved run: the configured car and tire on the run's road."""
+    cfg = setup.config
+    _warn_ecu_radius(cfg, setup.tire)
+    return Plant(cfg.vehicle, setup.tire, setup.road, ts=cfg.simulation.ts, dt=cfg.simulation.dt)
 
 
 #: ECU wheel radius off the tire's rolling radius by more than this share gets a warning (-).
@@ -112,45 +80,6 @@ def _warn_ecu_radius(cfg: Config, tire) -> None:
         )
 
 
-_tires: dict[tuple, object] = {}
-
-
-def _tire(cfg: Config):
-    """``cfg.make_tire()``, remembered per tire section, base directory and tire file state
-    (path, size, modification time): reading a .tir file is a third of a short run's set-up."""
-    f = cfg.tire.file
-    stamp = None
-    if f:
-        p = Path(f) if Path(f).is_absolute() else Path(cfg.base_dir) / f
-        try:
-            st = p.stat()
-            stamp = (str(p.resolve()), st.st_size, st.st_mtime_ns)
-        except OSError:
-            return cfg.make_tire()  # its own error message
-    key = (cfg.tire.model_dump_json(), cfg.base_dir if f else None, stamp)
-    tire = _tires.get(key)
-    if tire is None:
-        if len(_tires) > 64:
-            _tires.clear()
-        tire = _tires[key] = cfg.make_tire()
-    return tire
-
-
-_default: list[Config] = []
-
-
-def _default_config() -> Config:
-    """The package defaults (read once per process; used only inside :func:`simulate`)."""
-    if not _default:
-        _default.append(load_config())
-    return _default[0]
-
-
-def build_controller(cfg: Config, name: str):
-    """Controller ``name`` configured for the car."""
-    return make_controller(name, controller_config_for(cfg))
-
-
 LOOPS = ("auto", "compiled", "python")
 #: A configuration's C controller is built once it has run this many periods (100 s) in the
 #: process: building takes ~0.2 s, and the compiled loop saves ~12 us a period, so the build pays
@@ -173,7 +102,7 @@ class RunSpec:
 def simulate(
     scenario: str | Scenario,
     *,
-    controller: str = "none",
+    controller: str | Controller = "none",
     config: Config | None = None,
     seed: int | None = None,
     duration: float | None = None,
@@ -186,7 +115,9 @@ def simulate(
     Parameters
     ----------
     scenario : name in the registry or a Scenario.
-    controller : ``mpc-esc``, ``mpc``, ``pid-smc``, ``pid`` or ``none`` (driver's request).
+    controller : ``mpc-esc``, ``mpc``, ``pid-smc``, ``pid`` or ``none`` (driver's request),
+        made for the car as :func:`wheelslip.make_controller` makes it, or a controller object
+        (as ``controller_obj``).
     config : full configuration; default: the package's car, tire and controller defaults.
     seed : sensor-noise seed; default ``config.simulation.seed``.
     duration : override of the scenario's duration (s).
@@ -200,12 +131,12 @@ def simulate(
     """
     if loop not in LOOPS:
         raise ConfigError(f"loop: expected one of {LOOPS}, got {loop!r}")
-    sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
-    cfg = config if config is not None else _default_config()
-    sc = sc.within(top_speed(cfg.vehicle))
-    cfg = scenario_config(cfg, sc)
+    if not isinstance(controller, str):
+        controller_obj, controller = controller, "none"
+    setup = resolve(config, scenario)
+    sc, cfg = setup.scenario, setup.config
     seed = cfg.simulation.seed if seed is None else seed
-    plant = build_plant(cfg, sc)
+    plant = build_plant(setup)
     driver = sc.make_driver()
     limits = TorqueLimits(drive=cfg.vehicle.motor.torque_max,
                           regen=cfg.vehicle.motor.regen_torque_max)
@@ -214,13 +145,14 @@ def simulate(
     n = int(round((duration if duration is not None else sc.duration) / ts))
     t = np.arange(n + 1) * ts
 
-    setup = None
+    compiled = None
     if controller_obj is None and loop != "python":
-        setup, why = _compiled_setup(cfg, controller, driver, limits, t, n, loop == "compiled")
-        if setup is None and loop == "compiled":
+        compiled, why = _compiled_setup(setup.controller, controller, driver, limits, t, n,
+                                        loop == "compiled")
+        if compiled is None and loop == "compiled":
             raise ConfigError(f"loop 'compiled': not available here ({why})")
-    if setup is not None:
-        drv, ctl = setup
+    if compiled is not None:
+        drv, ctl = compiled
         names = tuple(plant.channels) + ECU_CHANNELS + tuple(f"ctrl_{d}" for d in ctl.diag_names)
         rec = np.full((n + 1, len(names)), np.nan)
         plant.reset(vx0=sc.vx0, seed=seed)
@@ -229,8 +161,9 @@ def simulate(
             raise plant.diverged(bad[1])
         used = "compiled, C controller" if ctl.c_ctrl is not None else "compiled"
     else:
+        ctrl: Controller
         if controller_obj is None:
-            ctrl = build_controller(cfg, controller)
+            ctrl = make_controller(controller, setup.controller)
         else:
             ctrl = controller_obj
             controller = getattr(ctrl, "name", controller)
@@ -299,8 +232,8 @@ def _python_loop(
     return names, rec
 
 
-def _compiled_setup(cfg: Config, controller: str, driver, limits: TorqueLimits, t: np.ndarray,
-                    n: int, build: bool):
+def _compiled_setup(ccfg: ControllerConfig, controller: str, driver, limits: TorqueLimits,
+                    t: np.ndarray, n: int, build: bool):
     """(driver tables, controller setup) of the compiled loop and None, or None and why not.
 
     The compiled loop runs a driver it knows (:func:`wheelslip.sim.compiled.driver_setup`) with
@@ -317,7 +250,6 @@ def _compiled_setup(cfg: Config, controller: str, driver, limits: TorqueLimits, 
     drv = driver_setup(driver, limits, t)
     if drv is None:
         return None, f"driver {type(driver).__name__} runs in Python only"
-    ccfg = controller_config_for(cfg)
     if controller == "none":
         diag = make_controller("none", ccfg)
         ctl = ControllerSetup(_numeric(diag.diagnostics), passthrough=diag)

@@ -315,8 +315,8 @@ def rerun(spec: SweepSpec, out: str | Path, key: str, plots: bool = True) -> tup
     """Re-simulate the run ``key`` of ``spec`` (faults included) into ``out/rerun/<key>/``:
     ``result.csv``, ``metrics.json``, ``config.toml`` and PNG plots. Returns (directory, summary).
     """
+    from ..save import save_run
     from ..sim.metrics import summary_line
-    from ..sim.save import save_run
     from .runs import simulate_run, write_run_config
 
     run = find_run(spec, key)

@@ -23,7 +23,7 @@ from pydantic import ValidationError
 from ..config import config_hash, deep_merge
 from ..errors import ConfigError, SimulationDiverged
 from ..scenarios import get_scenario
-from ..sim.config import Config, load_config
+from ..setup.config import Config, load_config
 from .faults import FaultsConfig, with_faults
 from .spec import SweepSpec
 
@@ -77,12 +77,12 @@ def run_key(cfg: Config, scenario: str, controller: str, seed: int, duration: fl
 
 
 def pinned_derived(base: Config, scenario) -> dict[str, Any]:
-    """:func:`~wheelslip.sim.derive.derived_overrides` of the nominal configuration ``base``,
+    """:func:`~wheelslip.setup.derive.derived_overrides` of the nominal configuration ``base``,
     less the fields it or the manoeuvre sets itself (e.g. the ESC cycles' 3 % start); cached
     per configuration, so a sweep measures the nominal car once."""
     key = (config_hash(base), json.dumps(scenario.controller, sort_keys=True))
     if key not in _pinned:
-        from ..sim.derive import derived_overrides
+        from ..setup.derive import derived_overrides
 
         d = derived_overrides(base)
         own = base.controller.model_dump(exclude_unset=True)
@@ -197,7 +197,7 @@ def execute_run(run: Run) -> dict[str, Any]:
 
 
 def config_toml(cfg: Config) -> dict[str, Any]:
-    """``cfg`` as a config-file dict that :func:`~wheelslip.sim.config.load_config` reads back
+    """``cfg`` as a config-file dict that :func:`~wheelslip.setup.config.load_config` reads back
     into the same configuration (controller fields only where set, so the car still fills the
     controller's model and limits)."""
     data = cfg.model_dump(mode="json", exclude_none=True, exclude={"base_dir", "controller"})

@@ -48,7 +48,7 @@ from pydantic import BaseModel, Field, field_validator, model_validator
 from ..config import StrictModel, read_toml, validate
 from ..control.stack import CONTROLLER_NAMES
 from ..errors import ConfigError
-from ..sim.config import Config, TireConfig
+from ..setup.config import Config, TireConfig
 from ..tire.coefficients import SCALING_FACTORS
 from .faults import FaultsConfig
 

@@ -213,7 +213,7 @@ def oscillation_index(torque_cmd: np.ndarray, active: np.ndarray, ts: float,
 @lru_cache(maxsize=8)
 def _base_config(config_path: str | None, x: tuple[float, ...], names: tuple[str, ...],
                  integer: tuple[int, ...]):
-    from wheelslip.sim.config import load_config
+    from wheelslip.setup.config import load_config
 
     return load_config(config_path, overrides=candidate_overrides(x, names, integer))
 

@@ -247,7 +247,7 @@ REPORT_METRICS = ("slip_rms_error", "overshoot_onset_pp", "overshoot_mu_change_p
 def reference_point(spec) -> tuple[float, ...]:
     """What the session's best is compared with: the paper's value of P, Q, N and the
     configuration's (hand-set) value of any other tuned parameter."""
-    from wheelslip.sim.config import load_config
+    from wheelslip.setup.config import load_config
     from wheelslip.tune.defaults import PARAMETERS
     from wheelslip.tune.params import config_value
 

@@ -150,7 +150,7 @@ def check_with_config(ps: ParamSet, config_file: str | None, controller: str | N
     """Load the configuration with the bounds and an interior point of every parameter, so a
     value the field refuses (type, range), or a controller field that does not act on
     ``controller`` (:func:`check_acting`), is a one-line error before a session is created."""
-    from wheelslip.sim.config import load_config
+    from wheelslip.setup.config import load_config
 
     for frac in (0.0, INTERIOR, 1.0):
         x = _point(ps, frac)
@@ -169,7 +169,7 @@ def check_acting(ps: ParamSet, config_file: str | None, controller: str | None =
     interior point, its two bounds give the same motor torque, sample for sample, on every
     tuned scenario (same noise seed). Tuning it would compare runs that differ by nothing, e.g.
     ``controller.esc.gain`` while ``controller.esc.normalised_gain`` > 0 replaces it."""
-    from wheelslip.sim.config import load_config
+    from wheelslip.setup.config import load_config
     from wheelslip.sim.runner import simulate
     from wheelslip.tune.defaults import DEFAULT_CONTROLLER, DEFAULT_SCENARIO
 

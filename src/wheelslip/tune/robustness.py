@@ -259,7 +259,7 @@ def perturbed_config(p: Perturbation, config_path: str | None, scenario: str,
     """The configuration of the run of ``p`` on ``scenario`` for the candidate overrides
     ``candidate``; a one-line TunerError when the configuration refuses a value."""
     from wheelslip.scenarios import get_scenario
-    from wheelslip.sim.config import load_config
+    from wheelslip.setup.config import load_config
 
     nominal = load_config(config_path, overrides=dict(candidate))
     try:
@@ -282,7 +282,7 @@ def check_runs(runs: Sequence[Perturbation], config_path: str | None, scenarios:
     configuration or the controller refuses is a one-line TunerError before a session file is
     created."""
     from wheelslip.errors import ControllerError
-    from wheelslip.sim.runner import build_controller
+    from wheelslip.setup import make_controller
     from wheelslip.tune.defaults import DEFAULT_CONTROLLER
     from wheelslip.tune.params import overrides
 
@@ -293,7 +293,7 @@ def check_runs(runs: Sequence[Perturbation], config_path: str | None, scenarios:
                 if p.applies_to(sc):
                     cfg = perturbed_config(p, config_path, sc, cand)
                     try:
-                        build_controller(cfg, controller or DEFAULT_CONTROLLER)
+                        make_controller(controller or DEFAULT_CONTROLLER, cfg)
                     except ControllerError as err:
                         raise TunerError(f"robustness run {p.name!r}: the controller refuses "
                                          f"it ({err})") from None

@@ -31,13 +31,13 @@ from typing import Any
 
 import numpy as np
 
-from wheelslip import __version__
 from wheelslip.errors import SessionError, TunerError
 from wheelslip.tune import store
 from wheelslip.tune.cglisp import Answer, CGLISp
 from wheelslip.tune.labels import check_labels, parse_pick, parse_preference, pick_rows
 from wheelslip.tune.robustness import Perturbation, describe
 from wheelslip.tune.session_spec import CHECKED_FIELDS, Comparison, SessionSpec
+from wheelslip.version import __version__
 
 __all__ = ["Comparison", "SessionSpec", "TuningSession", "open_session"]
 

@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from wheelslip import __version__
 from wheelslip.errors import SessionError
+from wheelslip.version import __version__
 
 #: ``PRAGMA application_id`` of a wheelslip tuning session ("WSTU").
 APPLICATION_ID = 0x57535455

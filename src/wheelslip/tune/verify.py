@@ -55,7 +55,7 @@ def optimal_slip_error(metrics: dict[str, Any]) -> float | None:
 def builtin_sweeps(config_path: str | None) -> list[dict[str, Any]]:
     """The built-in verification sweep around the car of ``config_path`` (the package's
     default car when None), as sweep-file data without ``config`` and ``controllers``."""
-    from wheelslip.sim.config import load_config
+    from wheelslip.setup.config import load_config
     from wheelslip.tune.robustness import nominal_value
 
     cfg = load_config(config_path)

@@ -7,9 +7,9 @@ import json
 from pathlib import Path
 from typing import Any
 
-from .config import Config
-from .metrics import compute_metrics
-from .result import SimResult
+from .setup.config import Config
+from .sim.metrics import compute_metrics
+from .sim.result import SimResult
 
 
 def save_run(res: SimResult, cfg: Config, out: str | Path, *, plots: bool = True) -> dict[str, Any]:
@@ -30,7 +30,7 @@ def save_run(res: SimResult, cfg: Config, out: str | Path, *, plots: bool = True
     metrics = compute_metrics(res, cfg)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
     if plots:
-        from ..plots import save_overview
+        from .plots import save_overview
 
         save_overview(res, out, lost_control_t=metrics.get("lost_control_t"),
                       tire=cfg.make_tire())

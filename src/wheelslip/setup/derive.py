@@ -2,7 +2,7 @@
 from the configuration, not fixed for the default car.
 
 :func:`derived_controller_values` lists each derived controller field with its value and the
-reason; :func:`controller_config_for <wheelslip.sim.runner.controller_config_for>` puts them
+reason; :func:`~wheelslip.setup.resolve.controller_config_for` puts them
 between the package defaults and what the user (or the manoeuvre) set, so an explicit value
 always wins. ``wheelslip check-config CAR.toml`` prints the list.
 
@@ -63,7 +63,7 @@ def effective_wheel_inertia(vehicle) -> float:
 
 def derived_controller_values(cfg, tire=None) -> list[Derived]:
     """The controller fields that follow the car and the tire of ``cfg`` (a
-    :class:`~wheelslip.sim.config.Config`); ``tire``: its tire if already made."""
+    :class:`~wheelslip.setup.config.Config`); ``tire``: its tire if already made."""
     v = cfg.vehicle
     tire = tire if tire is not None else cfg.make_tire()
     fz = static_rear_wheel_load(v)

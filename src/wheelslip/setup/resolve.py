@@ -1,0 +1,140 @@
+"""Describe a run once: a configuration and a manoeuvre resolved into what the simulation and
+the C export take, so that nothing downstream derives from the car again.
+
+:func:`resolve` scales the manoeuvre to the car's top speed, applies the manoeuvre's settings
+to the configuration, reads the tire and builds the controller configuration for the car
+(:func:`controller_config_for`); :func:`make_controller` is the front door's controller, the
+one :func:`wheelslip.simulate` runs for the same configuration.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..config import deep_merge, validate
+from ..control.config import ControllerConfig
+from ..control.stack import make_controller as make_stack
+from ..errors import ConfigError
+from ..scenarios import Scenario, get_scenario
+from ..vehicle.params import top_speed
+from ..vehicle.road import RoadConfig
+from .config import Config, load_config, scenario_config
+from .derive import derived_overrides, effective_wheel_inertia
+
+
+@dataclass(frozen=True)
+class RunSetup:
+    """A run described once.
+
+    Attributes
+    ----------
+    config : Config
+        The configuration with the manoeuvre's settings applied.
+    scenario : Scenario
+        The manoeuvre, its speeds scaled to the car's top speed where it asks for more.
+    road : RoadConfig
+        The road the plant drives on (the configuration's ``[road]`` or the manoeuvre's).
+    tire : the tire model of ``config``.
+    controller : ControllerConfig
+        Every controller the run builds takes this (Python stack and C export alike).
+    """
+
+    config: Config
+    scenario: Scenario
+    road: RoadConfig
+    tire: Any
+    controller: ControllerConfig
+
+
+def resolve(config: Config | None, scenario: str | Scenario) -> RunSetup:
+    """``config`` (default: the package's car) and ``scenario`` (a name or a Scenario) resolved
+    for one run."""
+    sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    cfg = config if config is not None else default_config()
+    sc = sc.within(top_speed(cfg.vehicle))
+    cfg = scenario_config(cfg, sc)
+    road = cfg.road if cfg.road is not None else validate(RoadConfig, sc.road, "road")
+    tire = tire_for(cfg)
+    return RunSetup(cfg, sc, road, tire, controller_config_for(cfg, tire))
+
+
+def controller_config_for(cfg: Config, tire=None) -> ControllerConfig:
+    """The controller configuration for the car: the prediction model and torque limits taken
+    from it and the fields that follow the car and tire derived from them
+    (:mod:`.derive`), except where the user (or the manoeuvre) set a field."""
+    v = cfg.vehicle
+    from_car = {
+        "model": {
+            "Ts": cfg.simulation.ts,
+            "gear_ratio": v.driveline.gear_ratio,
+            "wheel_inertia": effective_wheel_inertia(v),
+            "wheel_radius": v.sensors.wheel_radius,
+            "mass": v.body.mass,
+            "wheelbase": v.body.wheelbase,
+            "cg_to_rear": v.body.cg_to_rear,
+            "actuator_delay": v.motor.delay,
+            "actuator_time_constant": v.motor.time_constant,
+            "measurement_delay": v.sensors.wheel_speed_delay,
+        },
+        "limits": {"torque_max": v.motor.torque_max, "torque_min": -v.motor.regen_torque_max,
+                   "power_max": v.motor.power_max, "regen_power_max": v.motor.regen_power_max},
+    }
+    tire = tire if tire is not None else tire_for(cfg)
+    from_car = deep_merge(from_car, derived_overrides(cfg, tire))
+    user = cfg.controller.model_dump(exclude_unset=True)
+    merged = deep_merge(cfg.controller.model_dump(), deep_merge(from_car, user))
+    return validate(ControllerConfig, merged, "controller")
+
+
+def make_controller(name: str, config: Config | ControllerConfig | dict | None = None):
+    """Controller ``name`` (``mpc-esc``, ``mpc``, ``pid-smc``, ``pid``, ``none``) for a car.
+
+    ``config``: a :class:`Config` (the controller is made for its car, as
+    :func:`wheelslip.simulate` makes it), ``None`` (the package's car), or a
+    :class:`~wheelslip.control.config.ControllerConfig` or a (partial) dict of one, taken as
+    it is (no car: the model and limits are its own).
+    """
+    if config is None:
+        config = default_config()
+    if isinstance(config, Config):
+        return make_stack(name, controller_config_for(config))
+    if isinstance(config, ControllerConfig | dict):
+        return make_stack(name, config)
+    raise ConfigError(f"config: expected a Config, a ControllerConfig or a dict, got "
+                      f"{type(config).__name__}")
+
+
+_default: list[Config] = []
+
+
+def default_config() -> Config:
+    """The package's car, tire and controller defaults (read once per process)."""
+    if not _default:
+        _default.append(load_config())
+    return _default[0]
+
+
+_tires: dict[tuple, object] = {}
+
+
+def tire_for(cfg: Config):
+    """``cfg.make_tire()``, remembered per tire section, base directory and tire file state
+    (path, size, modification time): reading a .tir file is a third of a short run's set-up."""
+    f = cfg.tire.file
+    stamp = None
+    if f:
+        p = Path(f) if Path(f).is_absolute() else Path(cfg.base_dir) / f
+        try:
+            st = p.stat()
+            stamp = (str(p.resolve()), st.st_size, st.st_mtime_ns)
+        except OSError:
+            return cfg.make_tire()  # its own error message
+    key = (cfg.tire.model_dump_json(), cfg.base_dir if f else None, stamp)
+    tire = _tires.get(key)
+    if tire is None:
+        if len(_tires) > 64:
+            _tires.clear()
+        tire = _tires[key] = cfg.make_tire()
+    return tire
