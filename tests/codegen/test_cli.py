@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from wheelslip.cli import app
 from wheelslip.codegen import c_step_ns
-from wheelslip.codegen.generate import delay_samples
+from wheelslip.codegen.generate import c_samples_until
 from wheelslip.config import config_hash
 from wheelslip.errors import CodegenError
 from wheelslip.setup import controller_config_for
@@ -60,14 +60,14 @@ def test_export_c_errors_are_one_line(tmp_path, args, msg):
     assert res.output.count("\n") == 1
 
 
-def test_delay_samples_reproduces_the_python_sum():
+def test_the_c_sample_count_reproduces_the_python_sum():
     """The count at which Python's running sum of Ts first reaches the delay."""
-    assert delay_samples(0.0, 0.005) == 0
-    assert delay_samples(1.0, 0.005) == 200  # 200 * 0.005 sums to 1.0000000000000007 >= 1
-    assert delay_samples(0.3, 0.1) == 3  # 0.1 + 0.1 + 0.1 = 0.30000000000000004
-    assert delay_samples(1.0, 0.1) == 11  # ten times 0.1 sums to 0.9999999999999999 < 1
+    assert c_samples_until(0.0, 0.005) == 0
+    assert c_samples_until(1.0, 0.005) == 200  # 200 * 0.005 sums to 1.0000000000000007 >= 1
+    assert c_samples_until(0.3, 0.1) == 3  # 0.1 + 0.1 + 0.1 = 0.30000000000000004
+    assert c_samples_until(1.0, 0.1) == 11  # ten times 0.1 sums to 0.9999999999999999 < 1
     for delay, ts in [(1.0, 0.005), (0.37, 0.005), (2.0, 0.001), (0.6, 0.2)]:
-        n = delay_samples(delay, ts)
+        n = c_samples_until(delay, ts)
         t = 0.0
         for _ in range(n - 1):
             t += ts
@@ -75,7 +75,7 @@ def test_delay_samples_reproduces_the_python_sum():
     # in float32 the same sum is 0.99999923 after 200 samples: a float t_active would be late
     assert np.float32(np.cumsum(np.full(200, 0.005, dtype=np.float32))[-1]) < 1.0
     with pytest.raises(CodegenError, match="esc.activation_delay: expected a finite delay"):
-        delay_samples(math.inf, 0.005)
+        c_samples_until(math.inf, 0.005)
 
 
 def test_c_step_ns_is_a_positive_figure(compiler):

@@ -89,14 +89,14 @@ def _environment() -> jinja2.Environment:
     return env
 
 
-def delay_samples(delay: float, ts: float) -> int:
-    """:func:`wheelslip.control.supervisor.delay_samples`, refusing delays the C cannot count."""
+def c_samples_until(delay: float, ts: float) -> int:
+    """:func:`wheelslip.control.supervisor.samples_until`, refusing delays the C cannot count."""
     if not math.isfinite(delay) or delay / ts > _sup.MAX_DELAY_SAMPLES:
         raise CodegenError(
             f"esc.activation_delay: expected a finite delay of at most {_sup.MAX_DELAY_SAMPLES} "
             f"samples for the C export, got {delay} s"
         )
-    return _sup.delay_samples(delay, ts)
+    return _sup.samples_until(delay, ts)
 
 
 def _constants(
@@ -427,7 +427,7 @@ def _context(cfg: ControllerConfig, name: str,
         raise CodegenError(f"config: expected a ControllerConfig, got {type(cfg).__name__}")
     p = compile_params(cfg, name)
     if p.estimator == EST_ESC:
-        delay_samples(cfg.esc.activation_delay, cfg.model.Ts)  # refuses what C cannot count
+        c_samples_until(cfg.esc.activation_delay, cfg.model.Ts)  # refuses what C cannot count
     constants, binding = _constants(p, cfg)
     target = target_for(p, binding)
     check_state_layout(target)

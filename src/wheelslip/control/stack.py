@@ -42,7 +42,6 @@ from .supervisor import (
     SupervisorState,
     bad_input,
     clip,
-    delay_samples,
     driver_command,
     driver_torque,
     limit_torque,
@@ -50,6 +49,7 @@ from .supervisor import (
     motor_envelope_min,
     remember_road,
     request_direction,
+    samples_until,
     supervisor_params,
     wants_activation,
 )
@@ -81,7 +81,7 @@ class StackParams:
     a_0: float
     kappa_fixed: float
     esc_delay: float
-    esc_delay_samples: int  #: the ESC delay as a sample count (:func:`.supervisor.delay_samples`)
+    esc_delay_samples: int  #: the ESC delay as a sample count (:func:`.supervisor.samples_until`)
     esc_ay: float
     esc_brake: float
 
@@ -121,7 +121,7 @@ def compile_params(cfg: ControllerConfig, name: str) -> StackParams:
         a_0=cfg.lateral.a_0,
         kappa_fixed=cfg.supervisor.kappa_fixed,
         esc_delay=cfg.esc.activation_delay,
-        esc_delay_samples=delay_samples(cfg.esc.activation_delay, Ts),
+        esc_delay_samples=samples_until(cfg.esc.activation_delay, Ts),
         esc_ay=cfg.esc.ay_threshold,
         esc_brake=cfg.esc.brake_threshold,
     )
@@ -210,7 +210,7 @@ def stack_step(
         dd = 1.0
     # --- slip reference magnitude from the estimator, then the lateral map
     if p.estimator == EST_ESC:
-        # the delay counted in samples: decides as t_active >= esc_delay (see delay_samples)
+        # the delay counted in samples: decides as t_active >= esc_delay (see samples_until)
         enable = (
             state.esc.on and active and sup.n_active >= p.esc_delay_samples
             and -p.esc_ay <= ay <= p.esc_ay and brake <= p.esc_brake

@@ -37,7 +37,7 @@ GRAVITY = 9.81  #: m/s^2
 MAX_DELAY_SAMPLES = 10_000_000  #: longer delays than this many samples count as "never"
 
 
-def delay_samples(delay: float, ts: float) -> int:
+def samples_until(delay: float, ts: float) -> int:
     """The number of active samples after which ``t_active >= delay`` holds, ``t_active`` being
     the double sum ``fl(fl(0 + Ts) + Ts) ...`` of one ``Ts`` per active sample: the first ``n``
     whose sum reaches ``delay``, found by the same summation. The stack counts samples (an int)
@@ -70,7 +70,7 @@ class SupervisorParams:
     lead: float  #: anticipation horizon over Ts (-); 0: the paper's activation rule
     lead_v_min: float  #: no prediction below this speed, where slip estimates are noisy (m/s)
     handover: float  #: time after activation in which the output is held to the request (s)
-    handover_samples: int  #: the same as a sample count (:func:`delay_samples`)
+    handover_samples: int  #: the same as a sample count (:func:`samples_until`)
     keep_flip: bool  #: a direction flip under control keeps control in the new direction
     road_start: bool  #: a start from the driver is capped at the torque the road carried last
     road_rate: float  #: Ts / tau of that per-direction torque memory (-)
@@ -108,13 +108,13 @@ def supervisor_params(cfg_model, cfg_limits, cfg_sup) -> SupervisorParams:
         cfg_limits.rate_max * cfg_model.Ts, min(cfg_sup.counter_torque, cfg_limits.torque_max),
         cfg_sup.anticipation / cfg_model.Ts if cfg_sup.activation == "predictive" else 0.0,
         cfg_sup.anticipation_v_min,
-        handover, delay_samples(handover, cfg_model.Ts),
+        handover, samples_until(handover, cfg_model.Ts),
         cfg_sup.handover == "controlled",
         cfg_sup.handover == "controlled", cfg_model.Ts / cfg_sup.road_memory_time,
-        delay_samples(cfg_sup.road_memory_settle, cfg_model.Ts),
+        samples_until(cfg_sup.road_memory_settle, cfg_model.Ts),
         road_prior_torque(cfg_model, cfg_limits, cfg_sup),
         cfg_sup.start_ramp * cfg_limits.torque_max * cfg_model.Ts,
-        delay_samples(cfg_sup.reference_ramp_time, cfg_model.Ts)
+        samples_until(cfg_sup.reference_ramp_time, cfg_model.Ts)
         if cfg_sup.handover == "controlled" else 0,
         cfg_sup.launch_slip_speed, cfg_sup.launch_slip_max,
     )

@@ -42,7 +42,24 @@ C_DIAG_FIELD = {"mode_id": "mode"}
 #: Order of the C inputs written each period (the fields of the inputs struct).
 C_INPUTS = ("wheel_speed", "ax", "ay", "yaw_rate", "vx_est", "torque_request", "brake_pedal",
             "steering")
-N_ECU = 14  #: the runner's ECU_CHANNELS
+#: Channels recorded from the ECU side each period (measurement, driver, controller).
+ECU_CHANNELS = (
+    "meas_omega_FL",
+    "meas_omega_FR",
+    "meas_omega_RL",
+    "meas_omega_RR",
+    "meas_ax",
+    "meas_ay",
+    "meas_yaw_rate",
+    "vx_est",
+    "torque_request",
+    "brake_pedal",
+    "steering",
+    "motor_torque_cmd",
+    "ctrl_active",
+    "kappa_ref",
+)
+N_ECU = len(ECU_CHANNELS)
 
 
 @intrinsic

@@ -28,26 +28,8 @@ from ..signals import PlantInput
 from ..vehicle.params import GRAVITY
 from ..vehicle.plant import Plant
 from ..version import __version__
-from .compiled import run_loop
+from .compiled import ECU_CHANNELS, run_loop
 from .result import SimResult
-
-#: Channels recorded from the ECU side each period (measurement, driver, controller).
-ECU_CHANNELS = (
-    "meas_omega_FL",
-    "meas_omega_FR",
-    "meas_omega_RL",
-    "meas_omega_RR",
-    "meas_ax",
-    "meas_ay",
-    "meas_yaw_rate",
-    "vx_est",
-    "torque_request",
-    "brake_pedal",
-    "steering",
-    "motor_torque_cmd",
-    "ctrl_active",
-    "kappa_ref",
-)
 
 
 def build_plant(setup: RunSetup) -> Plant:
