@@ -25,7 +25,8 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or (
     "/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None
 )
 pytestmark = pytest.mark.skipif(
-    CHROMIUM is None, reason="no chromium found (CI installs Debian's chromium in .ci/run)"
+    CHROMIUM is None, reason="the real-browser test needs Chromium: `apt-get install chromium` "
+    "(Debian/Ubuntu; .ci/run does it) or put `chromium` on PATH"
 )
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
