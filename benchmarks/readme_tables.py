@@ -103,7 +103,8 @@ def results_table(summary: dict, sweeps: dict[str, str]) -> str:
         f"event {m[f'{cyc}/mpc-esc']['esc_events_to_0p25']} "
         f"({m[f'{cyc}/mpc-esc']['esc_time_within_0p25']:.0f} s) |",
         f"| operating-slip spread, ESC vs sliding mode (2) | ESC narrower | "
-        f"{100 * summary['spread']['mpc-esc']:.2f} vs {100 * summary['spread']['pid-smc']:.2f} pp |",
+        f"{100 * summary['spread']['mpc-esc']:.2f} vs "
+        f"{100 * summary['spread']['pid-smc']:.2f} pp |",
         f"| 100 s ESC cycles, largest overshoot of any activation: MPC + ESC / PID + SMC | - | "
         f"{get(f'{cyc}/mpc-esc', 'overshoot_onset_pp'):.2f} / "
         f"{get(f'{cyc}/pid-smc', 'overshoot_onset_pp'):.2f} pp (3) |",
