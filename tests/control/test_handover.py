@@ -111,3 +111,24 @@ def test_the_path_check_cuts_a_car_rotating_faster_than_its_path():
     r_ss = vx * steer / (2.7 + 1e-4 * vx * vx)
     scales = [stability_update(s, vx, vx * r_ss, r_ss, steer, 0.05, 0.05, p) for _ in range(2000)]
     assert min(scales) == 1.0
+
+
+def test_a_flip_lifts_the_torque_to_a_share_of_what_the_road_carried():
+    """Drive under control (the road carried ~the held torque), regen under control, flip back:
+    while the slip is below the reference the torque is at least start_feed_forward times the
+    remembered drive torque, within the rate limit and the request; with 0 the tracking
+    controller alone builds it up."""
+    outs = {}
+    for share in (0.8, 0.0):
+        cfg = make_config(supervisor={"kappa_fixed": 0.05, "start_feed_forward": share})
+        c = make_controller("mpc", cfg)
+        _steps(c, 300, slip=0.05, req=400.0)  # drive under control: the road is remembered
+        road = c.state.sup.road_drive
+        _steps(c, 60, slip=-0.08, req=-300.0, ax=-5.0)  # regen under control
+        outs[share] = [o.motor_torque for o in _steps(c, 8, slip=0.0, req=400.0, ax=2.0)]
+        du = cfg.limits.rate_max * TS
+        assert all(abs(b - a) <= du + 1e-9 for a, b in zip(outs[share], outs[share][1:],
+                                                            strict=False))
+    assert road > 0.0
+    assert max(outs[0.8]) >= 0.8 * road - 1e-9 > max(outs[0.0])
+    assert max(outs[0.8]) <= 400.0

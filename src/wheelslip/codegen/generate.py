@@ -135,6 +135,7 @@ def _constants(
             ("RAMP_SAMPLES", "sup.ramp_samples", "samples of the reference ramp after a start"),
             ("LAUNCH_SLIP", "sup.launch_slip", "least slip speed of the traction reference (m/s)"),
             ("LAUNCH_KAPPA_MAX", "sup.launch_kappa_max", "largest slip of that floor (-)"),
+            ("FEED_FORWARD", "sup.feed_forward", "share of the road's torque after a start (-)"),
             ("PID_V_LOW", "pid.v_low", "PID: below this speed its slips are scaled (m/s)"),
         ]),
         ("speed estimator (Kalman filter of a_x and the plausible wheel speeds)", [

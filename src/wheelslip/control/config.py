@@ -342,6 +342,13 @@ class SupervisorConfig(StrictModel):
         2.0, gt=0.0, description="beyond what the road carried, a request rises at this many "
         "times torque_max per second (1/s)",
     )
+    start_feed_forward: float = Field(
+        0.0, ge=0.0, le=1.0, description="after a start below the reference (a flip, a return), "
+        "while the slip is below it and the reference ramps, the torque is at least this share "
+        "of what the road carried in that direction (within the request; 0: off, the default: "
+        "0.8 lowers the cycles' slip RMS by 0.06-0.14 pp but moves a late braking event's "
+        "optimal-slip error on a soft tire to 0.25 pp over seeds)",
+    )
 
 
 class StabilityConfig(StrictModel):

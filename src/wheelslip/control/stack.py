@@ -266,6 +266,14 @@ def stack_step(
         v = pid_output(state.pid, ps * kmean, ps * kref, p.pid) if active else 0.0
     if active:
         u = limit_torque(v, sup.u_prev, dd, sp, lo, hi, brake)
+        if sp.feed_forward > 0.0 and sup.n_active < sp.ramp_samples and dd * kmean < kmag:
+            # after a start from below the reference (a flip, a return) a share of the torque
+            # the road carried in this direction is a feed-forward floor while the slip is
+            # below the reference (the tracking controller alone builds it up in ~0.2 s)
+            road = sup.road_drive if dd > 0.0 else sup.road_brake
+            ff = dd * sp.feed_forward * road
+            if dd * u < dd * ff and dd * ff <= dd * req:
+                u = limit_torque(ff, sup.u_prev, dd, sp, lo, hi, brake)
         cap = hi if dd > 0.0 else lo
         # hand back when the driver asks for less than the controller gives, or when the
         # controller gives all the motor has at this speed (its power envelope, not the road,

@@ -80,6 +80,7 @@ class SupervisorParams:
     ramp_samples: int  #: samples over which the reference moves from the slip at a start (-)
     launch_slip: float  #: slip speed the traction reference asks for at least (m/s), 0: off
     launch_kappa_max: float  #: largest slip that floor asks for (-)
+    feed_forward: float  #: share of the road's torque a start from below is lifted to (-)
 
 
 @dataclass(slots=True)
@@ -117,6 +118,7 @@ def supervisor_params(cfg_model, cfg_limits, cfg_sup) -> SupervisorParams:
         samples_until(cfg_sup.reference_ramp_time, cfg_model.Ts)
         if cfg_sup.handover == "controlled" else 0,
         cfg_sup.launch_slip_speed, cfg_sup.launch_slip_max,
+        cfg_sup.start_feed_forward if cfg_sup.handover == "controlled" else 0.0,
     )
 
 

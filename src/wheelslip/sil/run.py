@@ -191,6 +191,30 @@ class BusController:
         }
 
 
+#: The longest wait for the started ECU process to connect (s): starting Python and importing
+#: the bus and the loader take 1-2 s on an idle 2-core machine, several times that under load.
+START_TIMEOUT = 30.0
+#: How often that wait looks whether the ECU process is still alive (s).
+ACCEPT_POLL = 0.1
+
+
+def _accept(srv, ecu: subprocess.Popen, start_timeout: float):
+    """The ECU process's connection on ``srv``; SilError at once if the process exits first, or
+    after ``start_timeout`` s."""
+    deadline = time.monotonic() + start_timeout
+    while True:
+        try:
+            sock, _ = srv.accept()
+            return sock
+        except TimeoutError:
+            if ecu.poll() is not None:
+                raise SilError(f"the ECU process exited (code {ecu.returncode}) before it "
+                               "connected") from None
+            if time.monotonic() > deadline:
+                raise SilError(f"the ECU process did not connect within {start_timeout} s"
+                               ) from None
+
+
 def run_sil(
     scenario: str,
     controller: str,
@@ -204,11 +228,14 @@ def run_sil(
     duration: float | None = None,
     freeze_alive_at: float | None = None,
     timeout: float = 5.0,
+    start_timeout: float = START_TIMEOUT,
 ):
     """Generate and build the C controller into ``out/c``, write ``out/wheelslip_ecu.dbc``, start
     the ECU process, log the bus to ``out/bus.log`` (candump, replayable with the DBC) and
     simulate ``scenario`` against it; returns (SimResult, bus stats, wall time s). The ECU
-    process is stopped (and killed if it must be) whatever happens."""
+    process is stopped (and killed if it must be) whatever happens. ``timeout``: the longest
+    wait for one answer of the running ECU (s); ``start_timeout``: for the started process to
+    connect (s; a new Python process and its imports, longer on a loaded machine)."""
     sc = get_scenario(scenario).within(top_speed(cfg.vehicle))
     ccfg = controller_config_for(scenario_config(cfg, sc))
     lib = build(generate(ccfg, out / "c", controller=controller))
@@ -218,7 +245,7 @@ def run_sil(
         from .tcpbus import listen
 
         srv, port = listen()
-        srv.settimeout(timeout)
+        srv.settimeout(ACCEPT_POLL)
     cmd = [
         sys.executable,
         "-m",
@@ -241,11 +268,7 @@ def run_sil(
     log = can.Logger(str(out / "bus.log"))
     try:
         if srv is not None:
-            try:
-                sock, _ = srv.accept()
-            except TimeoutError:
-                raise SilError(f"the ECU process did not connect within {timeout} s") from None
-            b = open_bus(bus, sock=sock)
+            b = open_bus(bus, sock=_accept(srv, ecu, start_timeout))
         else:
             b = open_bus(bus)
         ready = b.recv(timeout=timeout)
