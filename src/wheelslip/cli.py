@@ -807,10 +807,25 @@ def tire_fit(
         bool, typer.Option(help="rescale the start's peak friction and stiffness to the data")
     ] = True,
     plots: Annotated[bool, typer.Option(help="write the report's PNG figures")] = True,
+    fnomin: Annotated[
+        float | None, typer.Option(help="nominal load FNOMIN (N); default: the data's")
+    ] = None,
+    radius: Annotated[
+        float | None,
+        typer.Option(help="unloaded radius (m); default: a loaded-radius channel's"),
+    ] = None,
+    width: Annotated[float | None, typer.Option(help="section width (m)")] = None,
+    rim_radius: Annotated[float | None, typer.Option(help="rim radius (m)")] = None,
+    pressure: Annotated[
+        float | None,
+        typer.Option(help="MF 6.x: nominal pressure (Pa); MF 5.2: the data's pressure to fit"),
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print the fit summary as JSON")] = False,
 ) -> None:
     """Fit Magic Formula coefficients to measured forces (staged scipy least squares, robust
-    loss); write OUT, a report (RMS per load, data beside the fitted curves) and one line."""
+    loss); write OUT, a report (RMS and optimal slip per load, data beside the fitted curves)
+    and one line. FNOMIN, the ranges, the speed and (MF 6.x) the nominal pressure come from the
+    data, the dimensions from the options; the file's header says where each came from."""
     from .errors import ConfigError
     from .tire import load, load_default
     from .tire import save as save_tir
@@ -818,9 +833,14 @@ def tire_fit(
     from .tire.fit import as_version, fit_tire
     from .tire.fitreport import summary_line, write_fit_report
     from .tire.measured import read_measurements
+    from .tire.tested import tested_tire
 
     if fittyp is not None and fittyp not in (52, 61):
         raise ConfigError(f"--fittyp: expected 52 (MF 5.2) or 61 (MF 6.1), got {fittyp}")
+    names = [s.strip() for s in stages.split(",") if s.strip()]
+    unknown = [s for s in names if s not in ("fx0", "fy0", "fx", "fy")]
+    if unknown:
+        raise ConfigError(f"--stages: unknown stage {unknown[0]!r}, expected fx0, fy0, fx, fy")
     paths.input_file(data, "DATA", "a CSV file of measurements")
     if start is not None:
         paths.input_file(start, "--start", "a .tir file")
@@ -830,9 +850,12 @@ def tire_fit(
     cmap = load_column_map(columns) if columns is not None else None
     meas = read_measurements(data, cmap)
     tire0 = load(start) if start is not None else load_default()
+    start_version = tire0.version
     if fittyp is not None:
         tire0 = as_version(tire0, fittyp)
-    names = [s.strip() for s in stages.split(",") if s.strip()]
+    tested = tested_tire(tire0, meas, fnomin=fnomin, radius=radius, width=width,
+                         rim_radius=rim_radius, pressure=pressure)
+    tire0, meas = tested.tire, tested.data
     with _progress("tire fit") as cb:
         order = {n: i for i, n in enumerate(names)}
 
@@ -841,12 +864,21 @@ def tire_fit(
                 cb((order[stage] + frac) / len(names))
 
         res = fit_tire(tire0, meas, stages=names, rescale=rescale, progress=progress)
-    save_tir(res.tire, out)
+    head = tested.header()
+    if tire0.version != start_version:
+        head += (f"\nStart: {tire0.name} (MF {start_version}) carried over to "
+                 f"MF {tire0.version}")
+    save_tir(res.tire, out, header=head, comments=tested.sources)
     rep, written = write_fit_report(res, meas, rep_dir, out, plots=plots)
+
     if as_json:
         payload = json.loads(written[1].read_text(encoding="utf-8"))
-        typer.echo(json.dumps({**payload, "points": len(meas), "report": str(rep_dir)}, indent=2))
+        typer.echo(json.dumps({**payload, "points": len(meas), "report": str(rep_dir),
+                               "sources": tested.sources, "warnings": tested.warnings},
+                              indent=2))
         return
+    for msg in tested.warnings:
+        typer.echo(f"warning: {msg}", err=True)
     for why, keys in res.undetermined.items():
         typer.echo(f"note: not determined ({why}), start values kept: {', '.join(keys)}", err=True)
     for msg in res.skipped:

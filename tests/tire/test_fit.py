@@ -209,7 +209,11 @@ def test_cli_fit_writes_a_better_tire(tmp_path):
     assert summary["rms_fy_after"] < 0.1 * summary["rms_fy_before"]
     assert summary["points"] == 2 * (41 + 41 + 42)
     fitted = load(out)
-    assert fitted["PKX1"] == pytest.approx(truth["PKX1"], rel=0.01)
+    # FNOMIN is the data's (the lower of the two loads), so PKX1 means another thing than the
+    # truth's; the slip stiffness it gives is the truth's
+    assert fitted["FNOMIN"] == 2500.0 and truth["FNOMIN"] == 4000.0
+    fz = np.array([2500.0, 5000.0])
+    assert np.allclose(fitted.slip_stiffness(fz), truth.slip_stiffness(fz), rtol=0.01)
     text = runner.invoke(app, ["tire", "fit", str(tmp_path / "m.csv"), "--start", str(start),
                                "--out", str(out)])
     assert text.exit_code == 0, text.output

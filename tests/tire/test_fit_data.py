@@ -25,20 +25,21 @@ def mf61(shared_tires):
         return load(shared_tires / "MagicFormula61_Paramerters.tir")
 
 
-def _iso_points():
-    """ISO-W SI points: a lateral sweep and a longitudinal one at two loads and a camber."""
+def _iso_points(alpha_long=-3.0):
+    """ISO-W SI points: a lateral sweep and a longitudinal one (at ``alpha_long`` deg) at two
+    loads and a camber."""
     a = np.radians(np.linspace(-12.0, 12.0, 25))
     k = np.linspace(-0.2, 0.2, 21)
     fz = np.r_[np.full(a.size, 1100.0), np.full(k.size, 1540.0)]
-    alpha = np.r_[a, np.full(k.size, math.radians(-3.0))]
+    alpha = np.r_[a, np.full(k.size, math.radians(alpha_long))]
     kappa = np.r_[np.zeros(a.size), k]
     gamma = np.full(fz.size, math.radians(2.0))
     return fz, kappa, alpha, gamma
 
 
-def _write_ttc(path, tire, units=TTC_UNITS, names=TTC_NAMES, sae=True):
+def _write_ttc(path, tire, units=TTC_UNITS, names=TTC_NAMES, sae=True, alpha_long=-3.0):
     """A TTC-style run file (description, names, units, tab-separated rows; SAE axes)."""
-    fz, kappa, alpha, gamma = _iso_points()
+    fz, kappa, alpha, gamma = _iso_points(alpha_long)
     vx = 40.0 / 3.6
     f = tire.forces(fz, kappa, alpha, gamma, vx)
     s = -1.0 if sae else 1.0
@@ -191,7 +192,7 @@ def test_cli_fit_of_a_ttc_run_file(tmp_path, mf61, shared_tires):
 
     from wheelslip.cli import app
 
-    _write_ttc(tmp_path / "run.dat", mf61)
+    _write_ttc(tmp_path / "run.dat", mf61, alpha_long=0.0)
     out = tmp_path / "f.tir"
     args = [
         "tire",
@@ -210,13 +211,25 @@ def test_cli_fit_of_a_ttc_run_file(tmp_path, mf61, shared_tires):
     assert r.exit_code == 0, r.output
     assert "MF 6.1 fit of 46 points (2 loads, 1 cambers)" in r.stdout
     assert "note: column mz read but not fitted" in r.stderr
-    assert "note: not determined (no kappa sweep at alpha = 0 with fx)" in r.stderr
     back = load(out)
+    # the file describes the tested tire: the run's 83 kPa, 40 km/h, loads, and the loaded
+    # radius RL (20 cm at every load) as the unloaded radius
+    assert back["NOMPRES"] == pytest.approx(83e3) and back["INFLPRES"] == pytest.approx(83e3)
+    assert back["LONGVL"] == pytest.approx(40 / 3.6)
+    assert back["UNLOADED_RADIUS"] == pytest.approx(0.2)
+    assert (back.extra["FZMIN"], back.extra["FZMAX"]) == pytest.approx((1100.0, 1540.0))
+    assert "UNLOADED_RADIUS = 0.2: data: loaded radius rl" in out.read_text()
     m = read_measurements(tmp_path / "run.dat", load_column_map("ttc"))
     # the data are the MF 6.1 sample's own forces at 83 kPa; the fitted tire (at the file's
     # INFLPRES, the data's pressure fitted per point) reproduces them to a few N
     assert np.sqrt(np.mean((back.with_pressure(83e3).forces(
         m.fz, m.kappa, m.alpha, m.gamma, m.vx).fy - m.fy) ** 2)) < 5.0
+    # a run without a longitudinal sweep at alpha = 0 gives no optimal slip: refused
+    _write_ttc(tmp_path / "lat.dat", mf61)
+    r = CliRunner().invoke(app, [*args[:2], str(tmp_path / "lat.dat"), *args[3:-2], "--out",
+                                 str(tmp_path / "lat.tir")])
+    assert r.exit_code == 2 and "no longitudinal sweep" in r.stderr, r.output
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "lat.tir").exists()
     (tmp_path / "bad.toml").write_text("[columns]\nfz = { name = 'FZ', unit = 'stone' }\n")
     r = CliRunner().invoke(app, [*args[:3], "--columns", str(tmp_path / "bad.toml")])
     assert r.exit_code == 2 and r.stderr.startswith("error: ") and "unknown unit" in r.stderr

@@ -180,12 +180,13 @@ def test_bad_data_is_one_clear_message(mf61, tmp_path):
     write_measurements(_rig_data(mf61, [6000.0]), tmp_path / "one.csv")
     r = runner.invoke(app, ["tire", "fit", str(tmp_path / "one.csv"), "--out",
                             str(tmp_path / "o.tir"), "--no-plots"])
-    assert r.exit_code == 0, r.output
-    assert "note: not determined (one load only), start values kept: PDX2" in r.stderr
+    assert r.exit_code == 2 and r.stderr.startswith("error: ") and "one load level only" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "o.tir").exists()
     write_measurements(d.subset(pure), tmp_path / "flat.csv")
     r = runner.invoke(app, ["tire", "fit", str(tmp_path / "flat.csv"), "--out",
                             str(tmp_path / "o.tir")])
-    assert r.exit_code == 2 and r.stderr.startswith("error: ") and "no slip sweep" in r.stderr
+    assert r.exit_code == 2 and r.stderr.startswith("error: ")
+    assert "no longitudinal sweep" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
     r = runner.invoke(app, ["tire", "fit", str(tmp_path / "one.csv"), "--fittyp", "53"])
     assert r.exit_code == 2 and "--fittyp: expected 52 (MF 5.2) or 61" in r.stderr

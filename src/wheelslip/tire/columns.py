@@ -1,7 +1,7 @@
 """Column maps for measured tire data in other layouts: ``wheelslip tire fit --columns MAP``.
 
 A map is a TOML file that says, for each quantity of :mod:`wheelslip.tire.measured` (``fz,
-kappa, alpha, gamma, vx, fx, fy``, optional ``mz, pressure``), which channel of the file holds
+kappa, alpha, gamma, vx, fx, fy``, optional ``mz, pressure, rl``), which channel of the file holds
 it, in which unit and with which sign; every other channel of the file must be listed in
 ``ignore``. Example (the built-in ``ttc`` preset, spelled out)::
 
@@ -9,18 +9,19 @@ it, in which unit and with which sign; every other channel of the file must be l
     units_line = 3           # line with the units (default 0: none)
     delimiter = "auto"       # ",", "tab", "space" or "auto" (the header line decides)
     convention = "SAE"       # "ISO-W" (default) or "SAE": Fz, alpha, Fy, Mz change sign
-    ignore = ["ET", "N", "RL", "RE", "MX", "NFX", "NFY", "RST", "TSTI", "TSTC", "TSTO",
+    ignore = ["ET", "N", "RE", "MX", "NFX", "NFY", "RST", "TSTI", "TSTC", "TSTO",
               "AMBTMP", "SL"]
 
     [columns]
     fz = "FZ"                              # unit from the units line (or SI without one)
     alpha = { name = "SA", unit = "deg" }  # a unit in the map must agree with the units line
     kappa = { name = "SR", sign = 1 }      # an explicit sign overrides the convention
+    rl = { name = "RL", unit = "cm" }      # loaded radius: the fitted file's unloaded radius
 
 A map file may start from a preset (``preset = "ttc"``) and change any of it. Units: N, kN,
-lbf; rad, deg; -, %, (none); m/s, km/h (kph), mph; Pa, kPa, bar, psi; N m, lbf ft. SAE (y
-right, z down) to ISO-W (y left, z up): Fz, Fy, alpha and Mz change sign, kappa, Fx and the
-inclination angle do not (with the usual negative cornering stiffness in both).
+lbf; rad, deg; -, %, (none); m/s, km/h (kph), mph; Pa, kPa, bar, psi; N m, lbf ft; m, cm, mm,
+in. SAE (y right, z down) to ISO-W (y left, z up): Fz, Fy, alpha and Mz change sign, kappa,
+Fx and the inclination angle do not (with the usual negative cornering stiffness in both).
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from ..errors import MeasurementError
 #: Quantities of a measured point and their dimension.
 QUANTITIES = {
     "fz": "force", "kappa": "ratio", "alpha": "angle", "gamma": "angle", "vx": "speed",
-    "fx": "force", "fy": "force", "mz": "moment", "pressure": "pressure",
+    "fx": "force", "fy": "force", "mz": "moment", "pressure": "pressure", "rl": "length",
 }
 #: Unit -> (dimension, factor to SI). Spellings are compared case-insensitively.
 UNITS = {
@@ -48,13 +49,15 @@ UNITS = {
     "mph": ("speed", 0.44704),
     "pa": ("pressure", 1.0), "kpa": ("pressure", 1e3), "bar": ("pressure", 1e5),
     "psi": ("pressure", 6894.757293168),
+    "m": ("length", 1.0), "cm": ("length", 0.01), "mm": ("length", 1e-3),
+    "in": ("length", 0.0254),
     "n m": ("moment", 1.0), "n-m": ("moment", 1.0), "nm": ("moment", 1.0),
     "lbf ft": ("moment", 1.3558179483314), "ft lbf": ("moment", 1.3558179483314),
     "ft-lbf": ("moment", 1.3558179483314), "lbf-ft": ("moment", 1.3558179483314),
 }
 #: SI unit of each dimension (a channel without a unit is taken to be in it).
 SI = {"force": "N", "ratio": "-", "angle": "rad", "speed": "m/s", "pressure": "Pa",
-      "moment": "N m"}
+      "moment": "N m", "length": "m"}
 #: Quantities whose sign SAE and ISO-W axes differ in.
 SAE_FLIPPED = ("fz", "alpha", "fy", "mz")
 DELIMITERS = {"auto": None, ",": ",", "comma": ",", "tab": "\t", "\t": "\t", "space": " ",
@@ -64,13 +67,13 @@ PRESETS: dict[str, dict] = {
     # Tire Test Consortium (Calspan TIRF) run files, ASCII (.dat): a description line, the
     # channel names, their units, then tab-separated rows; SAE axes. kappa from SR, the slip
     # ratio from the effective rolling radius RE (the ISO definition); SL (from the loaded
-    # radius) is ignored.
+    # radius) is ignored; RL (loaded radius) gives the fitted file's unloaded radius.
     "ttc": {
         "header_line": 2, "units_line": 3, "delimiter": "auto", "convention": "SAE",
-        "ignore": ["ET", "N", "RL", "RE", "MX", "NFX", "NFY", "RST", "TSTI", "TSTC", "TSTO",
+        "ignore": ["ET", "N", "RE", "MX", "NFX", "NFY", "RST", "TSTI", "TSTC", "TSTO",
                    "AMBTMP", "SL"],
         "columns": {"fz": "FZ", "kappa": "SR", "alpha": "SA", "gamma": "IA", "vx": "V",
-                    "fx": "FX", "fy": "FY", "mz": "MZ", "pressure": "P"},
+                    "fx": "FX", "fy": "FY", "mz": "MZ", "pressure": "P", "rl": "RL"},
     },
 }
 

@@ -383,8 +383,9 @@ def fit_tire(
         raise MeasurementError(f"stages: unknown stage {unknown[0]!r}, expected fx0, fy0, fx, fy")
     if start.version == "5.2" and not np.all(np.isnan(data.pressure)):
         raise MeasurementError(
-            f"{data.source}: column 'pressure': the start tire {start.name!r} is MF 5.2, which has "
-            "no inflation pressure; start from an MF 6.1/6.2 file"
+            f"{data.source}: column 'pressure': the fit is MF 5.2 (start tire {start.name!r} as "
+            "MF 5.2), which has no inflation pressure; fit MF 6.1 (fittyp 61) or the points of "
+            "one pressure without the column (wheelslip tire fit --fittyp 52 does that)"
         )
     p = np.array(start.packed, dtype=float)
     pure_x = np.abs(data.alpha) <= PURE_TOL

@@ -4,8 +4,9 @@ One row per measured point, a header line with the column names (case-insensitiv
 
 * ``fz`` (N, > 0), ``kappa`` (ISO slip, -), ``alpha`` (rad): required;
 * ``fx``, ``fy`` (N, ISO-W): at least one of them;
-* ``gamma`` (rad, default 0), ``vx`` (m/s, default 20), ``pressure`` (Pa, MF 6.x only; default
-  the tire's INFLPRES), ``mz`` (N m, read, not fitted): optional.
+* ``gamma`` (rad, default 0), ``vx`` (m/s, default 20), ``pressure`` (Pa; default the tire's
+  INFLPRES), ``mz`` (N m, read, not fitted), ``rl`` (loaded radius, m: gives the unloaded
+  radius of the fitted file): optional.
 
 Other channel names, units and sign conventions (SAE): a column map
 (:mod:`wheelslip.tire.columns`, ``--columns``). Every problem is one
@@ -29,7 +30,7 @@ from .columns import ColumnMap, unit_factor
 REQUIRED = ("fz", "kappa", "alpha")
 FORCES = ("fx", "fy")
 OPTIONAL = {"gamma": 0.0, "vx": 20.0, "pressure": math.nan}
-KNOWN = (*REQUIRED, *FORCES, *OPTIONAL, "mz")
+KNOWN = (*REQUIRED, *FORCES, *OPTIONAL, "mz", "rl")
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,17 @@ class Measurements:
     fy: np.ndarray | None
     source: str = ""
     mz: np.ndarray | None = None  # N m, read and plotted, not fitted (Mz is not modelled)
+    rl: np.ndarray | None = None  # loaded radius (m), if measured
+    #: the quantities the file had (None: every one, e.g. data made in code)
+    given: frozenset[str] | None = None
+
+    def has(self, quantity: str) -> bool:
+        """Whether ``quantity`` (``gamma``, ``vx``, ``pressure``, ...) was measured."""
+        if quantity == "pressure" and np.all(np.isnan(self.pressure)):
+            return False
+        if quantity in ("fx", "fy", "mz", "rl"):
+            return getattr(self, quantity) is not None
+        return self.given is None or quantity in self.given
 
     def __len__(self) -> int:
         return int(self.fz.shape[0])
@@ -59,6 +71,7 @@ class Measurements:
         return Measurements(
             self.fz[mask], self.kappa[mask], self.alpha[mask], self.gamma[mask], self.vx[mask],
             self.pressure[mask], cut(self.fx), cut(self.fy), self.source, cut(self.mz),
+            cut(self.rl), self.given,
         )
 
 
@@ -151,7 +164,7 @@ def read_measurements(path: str | Path, columns: ColumnMap | None = None) -> Mea
     return Measurements(
         fz=col["fz"], kappa=col["kappa"], alpha=col["alpha"], gamma=opt["gamma"], vx=opt["vx"],
         pressure=opt["pressure"], fx=col.get("fx"), fy=col.get("fy"), source=str(p),
-        mz=col.get("mz"),
+        mz=col.get("mz"), rl=col.get("rl"), given=frozenset(col),
     )
 
 
@@ -241,6 +254,12 @@ def _plausible(p, col, label, line_of, columns) -> None:
                     f"{p}:{line_of[i]}: column {label[q]}: |{q}| = {abs(col[q][i]):g}{u}, "
                     f"expected <= {lim:g}{u}: {hint}"
                 )
+    if "rl" in col and not np.all((col["rl"] > 0.05) & (col["rl"] < 2.0)):
+        i = int(np.argmax((col["rl"] <= 0.05) | (col["rl"] >= 2.0)))
+        raise MeasurementError(
+            f"{p}:{line_of[i]}: column {label['rl']}: loaded radius {col['rl'][i]:g} m, expected "
+            '0.05-2 m: cm or mm? (map it with unit = "cm")'
+        )
     if "pressure" in col:
         i = int(np.argmax(np.abs(np.log(col["pressure"].clip(1e-30) / 2e5))))
         if not 2e4 <= col["pressure"][i] <= 2e7:
@@ -261,6 +280,8 @@ def write_measurements(m: Measurements, path: str | Path) -> None:
         cols["fy"] = m.fy
     if m.mz is not None:
         cols["mz"] = m.mz
+    if m.rl is not None:
+        cols["rl"] = m.rl
     lines = [",".join(cols)]
     lines += [",".join(repr(float(v)) for v in vals) for vals in zip(*cols.values(), strict=True)]
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -70,8 +70,25 @@ def load(path: str | Path, cls: type[MagicFormula52] = MagicFormula52) -> MagicF
     return target(vals, name=label, _layout=tf)
 
 
-def save(tire: MagicFormula52, path: str | Path) -> None:
-    """Write ``tire`` as a .tir file (SI units, LF endings) that :func:`load` reads back equal."""
+#: Sections of the .tir keys the model does not use but a fitted file sets (ranges, dimensions).
+EXTRA_SECTION = {
+    "FZMIN": "VERTICAL_FORCE_RANGE", "FZMAX": "VERTICAL_FORCE_RANGE",
+    "KPUMIN": "LONG_SLIP_RANGE", "KPUMAX": "LONG_SLIP_RANGE",
+    "ALPMIN": "SLIP_ANGLE_RANGE", "ALPMAX": "SLIP_ANGLE_RANGE",
+    "CAMMIN": "INCLINATION_ANGLE_RANGE", "CAMMAX": "INCLINATION_ANGLE_RANGE",
+    "PRESMIN": "INFLATION_PRESSURE_RANGE", "PRESMAX": "INFLATION_PRESSURE_RANGE",
+    "WIDTH": "DIMENSION", "RIM_RADIUS": "DIMENSION",
+}
+
+
+def save(
+    tire: MagicFormula52, path: str | Path, header: str = "",
+    comments: dict[str, str] | None = None,
+) -> None:
+    """Write ``tire`` as a .tir file (SI units, LF endings) that :func:`load` reads back equal;
+    ``header`` as ``$`` comment lines on top, ``comments`` (key -> text) replace the comments
+    of those keys."""
+    comments = comments or {}
     own = C.names_for(tire.fittyp)
     vals: dict[str, Any] = {**tire._extra, **{k: tire._coef[k] for k in own}}
     written: set[str] = set()
@@ -88,9 +105,10 @@ def save(tire: MagicFormula52, path: str | Path) -> None:
                     continue
                 if e.key in written:
                     continue
-                new_entries.append(
-                    TirEntry(e.key, vals.get(e.key, e.value), e.comment, e.line, e.quoted)
-                )
+                new_entries.append(TirEntry(
+                    e.key, vals.get(e.key, e.value), comments.get(e.key, e.comment), e.line,
+                    e.quoted,
+                ))
                 written.add(e.key)
             sections.append((sec, new_entries))
     names = [s for s, _ in sections]
@@ -102,14 +120,14 @@ def save(tire: MagicFormula52, path: str | Path) -> None:
     for key in [*own, *vals]:
         if key in written:
             continue
-        sec = C.SECTION.get(key, "WHEELSLIP_EXTRA")
+        sec = C.SECTION.get(key, EXTRA_SECTION.get(key, "WHEELSLIP_EXTRA"))
         if sec not in names:
             sections.append((sec, []))
             names.append(sec)
-        desc = next((s[4] for s in C.SPEC if s[1] == key), "")
+        desc = comments.get(key, next((s[4] for s in C.SPEC if s[1] == key), ""))
         val = vals[key]
         sections[names.index(sec)][1].append(
             TirEntry(key, val, desc, quoted=isinstance(val, str))
         )
         written.add(key)
-    write_tir_file(TirFile(path=str(path), sections=sections), path)
+    write_tir_file(TirFile(path=str(path), sections=sections), path, header=header)
