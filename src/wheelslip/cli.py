@@ -802,7 +802,7 @@ def tire_fit(
     report: Annotated[
         Path | None, typer.Option(help="report directory; default: OUT's stem + _report")
     ] = None,
-    stages: Annotated[str, typer.Option(help="comma-separated stages")] = "fx0,fy0,fx,fy",
+    stages: Annotated[str, typer.Option(help="comma-separated stages")] = "fx0,fy0,fx,fy,fxall",
     rescale: Annotated[
         bool, typer.Option(help="rescale the start's peak friction and stiffness to the data")
     ] = True,
@@ -830,7 +830,7 @@ def tire_fit(
     from .tire import load, load_default
     from .tire import save as save_tir
     from .tire.columns import load_column_map
-    from .tire.fit import as_version, fit_tire
+    from .tire.fit import STAGES, as_version, fit_tire
     from .tire.fitreport import summary_line, write_fit_report
     from .tire.measured import read_measurements
     from .tire.tested import tested_tire
@@ -838,9 +838,9 @@ def tire_fit(
     if fittyp is not None and fittyp not in (52, 61):
         raise ConfigError(f"--fittyp: expected 52 (MF 5.2) or 61 (MF 6.1), got {fittyp}")
     names = [s.strip() for s in stages.split(",") if s.strip()]
-    unknown = [s for s in names if s not in ("fx0", "fy0", "fx", "fy")]
+    unknown = [s for s in names if s not in STAGES]
     if unknown:
-        raise ConfigError(f"--stages: unknown stage {unknown[0]!r}, expected fx0, fy0, fx, fy")
+        raise ConfigError(f"--stages: unknown stage {unknown[0]!r}, expected {', '.join(STAGES)}")
     paths.input_file(data, "DATA", "a CSV file of measurements")
     if start is not None:
         paths.input_file(start, "--start", "a .tir file")

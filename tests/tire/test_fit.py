@@ -65,7 +65,8 @@ def test_noise_free_mf52_recovers_the_tire():
     assert res.rms_fx_after < 0.05 and res.rms_fy_after < 0.05  # N, from hundreds
     for k in ("PCX1", "PDX1", "PKX1", "PCY1", "PDY1", "PKY1"):
         assert res.tire[k] == pytest.approx(truth[k], rel=1e-4), k
-    assert res.tire.version == "5.2" and [s.name for s in res.stages] == ["fx0", "fy0", "fx", "fy"]
+    assert res.tire.version == "5.2"
+    assert [s.name for s in res.stages] == ["fx0", "fy0", "fx", "fy", "fxall"]
 
 
 def test_noisy_mf61_fits_to_the_noise_level(mf61):
@@ -149,7 +150,7 @@ def test_stages_and_missing_forces(mf61):
     only_fx = Measurements(data.fz, data.kappa, data.alpha, data.gamma, data.vx, data.pressure,
                            data.fx, None, "fx only")
     res = fit_tire(_start(mf61), only_fx)
-    assert [s.name for s in res.stages] == ["fx0", "fx"] and res.rms_fy_after is None
+    assert [s.name for s in res.stages] == ["fx0", "fx", "fxall"] and res.rms_fy_after is None
     assert any(s.startswith("fy0") for s in res.skipped)
     with pytest.raises(MeasurementError, match="unknown stage 'mz'"):
         fit_tire(mf61, data, stages=("mz",))

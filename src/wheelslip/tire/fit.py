@@ -10,7 +10,14 @@ with the pure-slip curves held:
    MF 6.x: PKY4-7, PPY1-5);
 3. ``fx``: Fx of the points with a slip angle: RBX1-2, RCX1, REX1-2, RHX1 (MF 6.x: RBX3);
 4. ``fy``: Fy of the points with a longitudinal slip: RBY1-3, RCY1, REY1-2, RHY1-2, RVY1-6
-   (MF 6.x: RBY4).
+   (MF 6.x: RBY4);
+5. ``fxall``: Fx of every point, the coefficients of stages 1 and 3 together. The optimal slip
+   (the peak's position, what a slip controller lives on) is decided by a few points near a
+   flat peak; stage 1 sees only the sweeps at alpha = 0, while the sweeps at small slip angles
+   carry the same curve (Fx = Gxa Fx0). On the MF 6.1 sample's rig data with 2 % noise
+   (four loads 0.5-2 FNOMIN, 51 slips at 7 slip angles) this stage brought the spread of the
+   fitted optimum over noise seeds from up to 0.5 pp to below 0.1 pp (measured from the true
+   tire as the start, 4 seeds).
 
 Only coefficients the data can determine are fitted: load-dependence terms need two load levels
 (PEX3 three), camber terms a camber sweep, pressure terms two pressures (the quadratic ones PPX2,
@@ -86,6 +93,8 @@ _SEEDS = {
     "fx": {"RBX1": 10.0, "RCX1": 1.0},
     "fy": {"RBY1": 10.0, "RCY1": 1.0, "RVY5": 1.9, "RVY6": 10.0},
 }
+#: The stages, in their usual order (module docstring).
+STAGES = ("fx0", "fy0", "fx", "fy", "fxall")
 #: Distinct slip values (kappa at alpha = 0, alpha at kappa = 0) that make a slip sweep.
 MIN_SWEEP = 5
 #: Why a coefficient group cannot be determined, by its need.
@@ -345,7 +354,7 @@ def _one_blas_thread() -> Iterator[None]:
 def fit_tire(
     start: MagicFormula52,
     data: Measurements,
-    stages: Sequence[str] = ("fx0", "fy0", "fx", "fy"),
+    stages: Sequence[str] = ("fx0", "fy0", "fx", "fy", "fxall"),
     rescale: bool = True,
     max_nfev: int = 2000,
     progress: Callable[[str, float], None] | None = None,
@@ -360,7 +369,7 @@ def fit_tire(
     data : Measurements
         Measured points (:func:`~wheelslip.tire.measured.read_measurements`).
     stages : sequence of str
-        Stages to run, in order, among ``fx0``, ``fy0``, ``fx``, ``fy``.
+        Stages to run, in order, among ``fx0``, ``fy0``, ``fx``, ``fy``, ``fxall``.
     rescale : bool
         Rescale peak friction and slip stiffness of the start tire to the data first.
     max_nfev : int
@@ -378,9 +387,11 @@ def fit_tire(
         with data.
     """
     t_start = time.perf_counter()
-    unknown = [s for s in stages if s not in ("fx0", "fy0", "fx", "fy")]
+    unknown = [s for s in stages if s not in STAGES]
     if unknown:
-        raise MeasurementError(f"stages: unknown stage {unknown[0]!r}, expected fx0, fy0, fx, fy")
+        raise MeasurementError(
+            f"stages: unknown stage {unknown[0]!r}, expected {', '.join(STAGES)}"
+        )
     if start.version == "5.2" and not np.all(np.isnan(data.pressure)):
         raise MeasurementError(
             f"{data.source}: column 'pressure': the fit is MF 5.2 (start tire {start.name!r} as "
@@ -395,6 +406,7 @@ def fit_tire(
     plan = {
         "fx0": ("fx", _FX0, pure_x), "fy0": ("fy", _FY0, pure_y),
         "fx": ("fx", _FX, ~pure_x), "fy": ("fy", _FY, ~pure_y),
+        "fxall": ("fx", _FX0 + _FX, np.ones(len(data), dtype=bool)),
     }
     _check_sweeps(data, pure_x, pure_y)
     fx0, fy0 = predict(p, data)
@@ -403,7 +415,8 @@ def fit_tire(
 
     def note(reason: str, keys) -> None:
         own = set(C.names_for(start.fittyp))
-        undetermined.setdefault(reason, []).extend(k for k in keys if k in own)
+        have = undetermined.setdefault(reason, [])
+        have.extend(k for k in keys if k in own and k not in have)
 
     for name in stages:
         force, group, mask = plan[name]
@@ -477,7 +490,8 @@ def as_version(tire: MagicFormula52, fittyp: int) -> MagicFormula52:
     MF 5.2: PHY3 = 0, LGAX = LGAY = 1). MF 5.2 to 6.x also needs NOMPRES (2.2e5 Pa, operating
     pressure the same: pressure terms inactive) and the carcass stiffnesses, set so that the
     relaxation lengths at FNOMIN stay those of the MF 5.2 tire (Cx = Kx / sigma_kappa,
-    Cy = |Ky| / sigma_alpha). The .tir layout (comments, extra sections) is not carried over.
+    Cy = |Ky| / sigma_alpha). The dimensions and ranges (WIDTH, RIM_RADIUS, FZMIN, ...) are
+    carried over, the .tir layout (comments, other sections) is not.
     """
     from .magic_formula import MF6_FITTYP, SUPPORTED_FITTYP
     from .mf61 import MagicFormula61
@@ -487,8 +501,13 @@ def as_version(tire: MagicFormula52, fittyp: int) -> MagicFormula52:
         raise MeasurementError(f"--fittyp: expected 52 or 61 (or 6, 21, 62), got {fittyp!r}")
     if (target in MF6_FITTYP) == (tire.fittyp in MF6_FITTYP):
         return tire if target == tire.fittyp else tire.with_coefficients(FITTYP=float(target))
+    from .tir_io import EXTRA_SECTION
+
     shared = set(C.names_for(target)) & set(C.names_for(tire.fittyp))
-    coef = {k: tire[k] for k in C.NAMES if k in shared}
+    coef: dict = {k: tire[k] for k in C.NAMES if k in shared}
+    # dimensions and ranges (not pressures: MF 5.2 has none) are the same tire's
+    coef.update({k: v for k, v in tire.extra.items()
+                 if (k in EXTRA_SECTION or k == "RIM_WIDTH") and not k.startswith("PRES")})
     coef["FITTYP"] = float(target)
     if target in MF6_FITTYP:
         fz0 = tire["FNOMIN"]

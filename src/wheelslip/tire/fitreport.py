@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .fit import LOAD_LEVEL_TOL, MIN_SWEEP, FitResult, level_index
+from . import coefficients as C
+from .fit import LOAD_LEVEL_TOL, MIN_SWEEP, PURE_TOL, FitResult, level_index, predict
 from .magic_formula import MagicFormula52
 from .measured import Measurements
 
@@ -40,6 +41,18 @@ class LoadRMS:
 
 
 @dataclass(frozen=True)
+class LoadOptimum:
+    """The fitted tire's optimal slip at one load (alpha = 0, camber 0, road friction 1):
+    driving ``kappa_opt`` (-, ISO) and its 95 % band ``+- band`` (-) from the pure
+    longitudinal fit's Jacobian, NaN if that cannot be computed."""
+
+    fz: float
+    kappa_opt: float
+    band: float
+    fx_peak: float
+
+
+@dataclass(frozen=True)
 class FitReport:
     """Per-load and overall RMS of a fit; the peaks are the largest measured |F| (N)."""
 
@@ -47,6 +60,7 @@ class FitReport:
     overall: LoadRMS
     n_loads: int
     n_cambers: int
+    optimum: list[LoadOptimum] = field(default_factory=list)
 
 
 def _rms_pct(model, meas) -> tuple[float | None, float | None]:
@@ -64,8 +78,53 @@ def _model(tire: MagicFormula52, m: Measurements) -> tuple[np.ndarray, np.ndarra
     return predict(tire.packed, m)
 
 
-def fit_report(tire: MagicFormula52, data: Measurements) -> FitReport:
-    """RMS of ``tire`` against ``data`` per load level and overall."""
+def optimum_band(
+    tire: MagicFormula52, data: Measurements, keys: list[str], fz: np.ndarray,
+    vx: float = 20.0, pure_only: bool = True,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Driving optimal slip of ``tire`` at loads ``fz`` (alpha 0, camber 0, mu 1), its 95 %
+    band and the peak Fx: the band is 1.96 standard deviations from the linearised covariance
+    ``s^2 (J^T J)^-1`` of the longitudinal coefficients ``keys`` on the points at alpha = 0
+    (``pure_only``) or on every point, ``J`` their central-difference Jacobian, ``s^2`` the
+    residual variance, and the gradient of the optimum over the coefficients (central
+    differences)."""
+    from .optimal import optimal_slip
+
+    opt = optimal_slip(tire, fz, vx=vx)
+    k0, f0 = np.asarray(opt.kappa_iso, dtype=float), np.asarray(opt.fx_peak, dtype=float)
+    band = np.full(k0.shape, np.nan)
+    sub = data.subset(np.abs(data.alpha) <= PURE_TOL) if pure_only else data
+    if data.fx is None or not keys or len(sub) <= len(keys):
+        return k0, band, f0
+    assert sub.fx is not None
+    idx = [C.NAMES.index(k) for k in keys]
+    p0 = np.array(tire.packed, dtype=float)
+    r0 = predict(p0, sub)[0] - sub.fx
+    jac = np.empty((len(sub), len(keys)))
+    grad = np.empty((k0.size, len(keys)))
+    for j, i in enumerate(idx):
+        h = 1e-4 * max(abs(p0[i]), 1e-2)
+        plus, minus = p0.copy(), p0.copy()
+        plus[i] += h
+        minus[i] -= h
+        jac[:, j] = (predict(plus, sub)[0] - predict(minus, sub)[0]) / (2 * h)
+        kp = optimal_slip(tire.with_coefficients(**{keys[j]: plus[i]}), fz, vx=vx).kappa_iso
+        km = optimal_slip(tire.with_coefficients(**{keys[j]: minus[i]}), fz, vx=vx).kappa_iso
+        grad[:, j] = (np.asarray(kp) - np.asarray(km)) / (2 * h)
+    s2 = float(r0 @ r0) / (len(sub) - len(keys))
+    cov = s2 * np.linalg.pinv(jac.T @ jac)
+    var = np.einsum("ij,jk,ik->i", grad, cov, grad)
+    band = 1.96 * np.sqrt(np.clip(var, 0.0, None))
+    return k0, band, f0
+
+
+def fit_report(
+    tire: MagicFormula52, data: Measurements, fx_keys: list[str] | None = None,
+    pure_only: bool = True,
+) -> FitReport:
+    """RMS of ``tire`` against ``data`` per load level and overall; with ``fx_keys`` (the
+    longitudinal coefficients fitted last: stage fxall's on every point, else fx0's on the
+    points at alpha = 0, ``pure_only``) the optimal slip per load level and its band."""
     fx, fy = _model(tire, data)
     lev, centres = level_index(data.fz, LOAD_LEVEL_TOL * tire["FNOMIN"])
     rows = []
@@ -77,7 +136,14 @@ def fit_report(tire: MagicFormula52, data: Measurements) -> FitReport:
     ox = _rms_pct(fx, data.fx)
     oy = _rms_pct(fy, data.fy)
     n_cam = len(level_index(data.gamma, 1e-3)[1])
-    return FitReport(rows, LoadRMS(float(np.mean(data.fz)), len(data), *ox, *oy), len(rows), n_cam)
+    optimum = []
+    if fx_keys is not None and data.fx is not None:
+        k, b, f = optimum_band(tire, data, fx_keys, centres, float(np.median(data.vx)),
+                               pure_only)
+        optimum = [LoadOptimum(float(c), float(k[i]), float(b[i]), float(f[i]))
+                   for i, c in enumerate(centres)]
+    return FitReport(rows, LoadRMS(float(np.mean(data.fz)), len(data), *ox, *oy), len(rows), n_cam,
+                     optimum)
 
 
 def summary_line(res: FitResult, rep: FitReport, out: Path | str) -> str:
@@ -123,6 +189,12 @@ def to_markdown(res: FitResult, rep: FitReport, out: Path | str, figures: list[s
         name = "all" if r is rep.overall else f"{r.fz:.0f}"
         lines.append(f"| {name} | {r.n_points} | {cell(r.fx_rms, r.fx_pct)} | "
                      f"{cell(r.fy_rms, r.fy_pct)} |")
+    if rep.optimum:
+        lines += ["", "## Optimal slip (driving, alpha 0, road friction 1; 95 % band from the "
+                  "longitudinal fit's Jacobian)", "",
+                  "| Fz (N) | optimal slip (%) | band (+- pp) | peak Fx (N) |", "|---|---|---|---|"]
+        lines += [f"| {o.fz:.0f} | {100 * o.kappa_opt:.2f} | {100 * o.band:.2f} | "
+                  f"{o.fx_peak:.0f} |" for o in rep.optimum]
     if figures:
         lines += ["", "## Data (dots) and fitted curves (lines)", ""]
         lines += [f"![{f}]({f})" for f in figures]
@@ -228,12 +300,17 @@ def write_fit_report(
     """Write fit_report.md, fit_report.json and (``plots``) the PNGs into ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    rep = fit_report(res.tire, data)
+    done = {st.name: st.coefficients for st in res.stages}
+    if "fxall" in done:
+        rep = fit_report(res.tire, data, done["fxall"], pure_only=False)
+    else:
+        rep = fit_report(res.tire, data, done.get("fx0"))
     pngs = plot_fit(res.tire, data, out) if plots else []
     md = out / "fit_report.md"
     md.write_text(to_markdown(res, rep, tir, [p.name for p in pngs]), encoding="utf-8")
     js = out / "fit_report.json"
     payload = {**res.to_dict(), "loads": [asdict(r) for r in rep.loads],
-               "overall": asdict(rep.overall), "out": str(tir)}
+               "overall": asdict(rep.overall), "optimum": [asdict(o) for o in rep.optimum],
+               "out": str(tir)}
     js.write_text(json.dumps(payload, indent=2), encoding="utf-8")
     return rep, [md, js, *pngs]

@@ -212,9 +212,11 @@ def tested_tire(
                                                           rim_radius)):
         if value is not None:
             vals[key], sources[key] = value, opt
-        elif key in start._extra:
-            kept.append(f"{key} {start._extra[key]:g} m ({opt})")
+        elif key in start.extra:
+            kept.append(f"{key} {start.extra[key]:g} m ({opt})")
             sources[key] = f"start file (no {opt})"
+        else:
+            kept.append(f"{key} not set ({opt})")
     r0 = vals.get("UNLOADED_RADIUS", start.r0)
     if rim_radius is not None and rim_radius >= r0:
         raise ConfigError(f"--rim-radius: expected below the unloaded radius {r0:g} m, got "
