@@ -885,6 +885,10 @@ def tire_fit(
         typer.echo(f"note: skipped {msg}", err=True)
     if meas.mz is not None:
         typer.echo("note: column mz read but not fitted (Mz is not modelled)", err=True)
+    if rep.optimum:
+        typer.echo("note: optimal slip (driving, alpha 0, mu 1; 95 % band): " + ", ".join(
+            f"{100 * o.kappa_opt:.2f} +- {100 * o.band:.2f} % at {o.fz:.0f} N"
+            for o in rep.optimum), err=True)
     typer.echo(summary_line(res, rep, out) + f"; report {rep_dir}/")
 
 
