@@ -783,7 +783,9 @@ def tire_report(
 @user_errors
 def tire_fit(
     data: Annotated[
-        Path, typer.Argument(help="CSV of measured points: fz,kappa,alpha,gamma,vx,fx,fy (SI)")
+        list[Path],
+        typer.Argument(help="CSV (or TTC .dat/.mat with --columns ttc) of measured points; "
+                            "several run files are fitted together"),
     ],
     out: Annotated[Path, typer.Option("--out", help="fitted .tir file to write")] = Path(
         "fitted.tir"
@@ -832,7 +834,7 @@ def tire_fit(
     from .tire.columns import load_column_map
     from .tire.fit import STAGES, as_version, fit_tire
     from .tire.fitreport import summary_line, write_fit_report
-    from .tire.measured import read_measurements
+    from .tire.measured import concat, read_measurements
     from .tire.tested import tested_tire
 
     if fittyp is not None and fittyp not in (52, 61):
@@ -841,14 +843,15 @@ def tire_fit(
     unknown = [s for s in names if s not in STAGES]
     if unknown:
         raise ConfigError(f"--stages: unknown stage {unknown[0]!r}, expected {', '.join(STAGES)}")
-    paths.input_file(data, "DATA", "a CSV file of measurements")
+    for d in data:
+        paths.input_file(d, "DATA", "a CSV file of measurements")
     if start is not None:
         paths.input_file(start, "--start", "a .tir file")
     paths.output_file(out, "--out")
     rep_dir = report if report is not None else out.with_name(out.stem + "_report")
     paths.output_dir(rep_dir, "--report")
     cmap = load_column_map(columns) if columns is not None else None
-    meas = read_measurements(data, cmap)
+    meas = concat([read_measurements(d, cmap) for d in data])
     tire0 = load(start) if start is not None else load_default()
     start_version = tire0.version
     if fittyp is not None:

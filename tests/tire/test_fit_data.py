@@ -234,3 +234,69 @@ def test_cli_fit_of_a_ttc_run_file(tmp_path, mf61, shared_tires):
     r = CliRunner().invoke(app, [*args[:3], "--columns", str(tmp_path / "bad.toml")])
     assert r.exit_code == 2 and r.stderr.startswith("error: ") and "unknown unit" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def _dat_to_mat(dat, mat, with_units=True):
+    """The TTC MATLAB variant of a run file: a column vector per channel, ``channel`` structs."""
+    from scipy.io import savemat
+
+    lines = dat.read_text().splitlines()
+    names, units = lines[1].split("\t"), lines[2].split("\t")
+    rows = np.array([[float(v) for v in ln.split("\t")] for ln in lines[3:]])
+    content: dict = {n: rows[:, j].reshape(-1, 1) for j, n in enumerate(names)}
+    if with_units:
+        content["channel"] = np.array([{"name": n, "units": u} for n, u in zip(names, units,
+                                                                           strict=True)])
+    savemat(mat, content)
+
+
+def test_ttc_dat_mat_and_split_runs_fit_alike(tmp_path, mf61, shared_tires):
+    from typer.testing import CliRunner
+
+    from wheelslip.cli import app
+
+    _write_ttc(tmp_path / "run.dat", mf61, alpha_long=0.0)
+    _dat_to_mat(tmp_path / "run.dat", tmp_path / "run.mat")
+    m_dat = read_measurements(tmp_path / "run.dat", load_column_map("ttc"))
+    m_mat = read_measurements(tmp_path / "run.mat", load_column_map("ttc"))
+    for k in ("fz", "kappa", "alpha", "gamma", "vx", "pressure", "fx", "fy", "mz", "rl"):
+        assert np.array_equal(getattr(m_dat, k), getattr(m_mat, k)), k
+    # the cornering and the drive/brake run as two files
+    lines = (tmp_path / "run.dat").read_text().splitlines()
+    (tmp_path / "cor.dat").write_text("\n".join(lines[:3] + lines[3:28]) + "\n")
+    (tmp_path / "drv.dat").write_text("\n".join(lines[:3] + lines[28:]) + "\n")
+    start = str(shared_tires / "MagicFormula61_Paramerters.tir")
+    fitted = {}
+    for name, files in (("dat", ["run.dat"]), ("mat", ["run.mat"]),
+                        ("split", ["cor.dat", "drv.dat"])):
+        out = tmp_path / f"{name}.tir"
+        r = CliRunner().invoke(app, ["tire", "fit", *[str(tmp_path / f) for f in files],
+                                     "--columns", "ttc", "--start", start, "--out", str(out),
+                                     "--no-plots"])
+        assert r.exit_code == 0, r.output
+        assert "fit of 46 points (2 loads, 1 cambers)" in r.stdout
+        fitted[name] = load(out)
+    for k in ("PDX1", "PKX1", "PDY1", "PKY1", "FNOMIN", "NOMPRES"):
+        assert fitted["mat"][k] == fitted["dat"][k] == fitted["split"][k], k
+    # a .mat without the channel units the map's units line needs: one line, nothing written
+    _dat_to_mat(tmp_path / "run.dat", tmp_path / "nounits.mat", with_units=False)
+    r = CliRunner().invoke(app, ["tire", "fit", str(tmp_path / "nounits.mat"), "--columns",
+                                 "ttc", "--out", str(tmp_path / "n.tir")])
+    assert r.exit_code == 2 and "no units for channel 'ET'" in r.stderr, r.output
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "n.tir").exists()
+
+
+def test_mat_with_one_channel_struct_of_lists(tmp_path, mf61):
+    from scipy.io import savemat
+
+    _write_ttc(tmp_path / "run.dat", mf61, alpha_long=0.0)
+    lines = (tmp_path / "run.dat").read_text().splitlines()
+    names, units = lines[1].split("\t"), lines[2].split("\t")
+    rows = np.array([[float(v) for v in ln.split("\t")] for ln in lines[3:]])
+    content: dict = {n: rows[:, j].reshape(-1, 1) for j, n in enumerate(names)}
+    content["channel"] = {"name": np.array(names, dtype=object),
+                          "units": np.array(units, dtype=object)}
+    savemat(tmp_path / "run.mat", content)
+    m = read_measurements(tmp_path / "run.mat", load_column_map("ttc"))
+    ref = read_measurements(tmp_path / "run.dat", load_column_map("ttc"))
+    assert np.array_equal(m.fy, ref.fy) and np.array_equal(m.alpha, ref.alpha)

@@ -89,12 +89,15 @@ def read_measurements(path: str | Path, columns: ColumnMap | None = None) -> Mea
         outside 20 kPa-20 MPa, every load below 100 N).
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise MeasurementError(f"{p}: file not found") from None
-    except UnicodeDecodeError as err:
-        raise MeasurementError(f"{p}: not a text (UTF-8) CSV file: {err.reason}") from None
+    if p.suffix.lower() == ".mat":
+        text = _mat_text(p, columns)
+    else:
+        try:
+            text = p.read_text(encoding="utf-8-sig")
+        except FileNotFoundError:
+            raise MeasurementError(f"{p}: file not found") from None
+        except UnicodeDecodeError as err:
+            raise MeasurementError(f"{p}: not a text (UTF-8) CSV file: {err.reason}") from None
     lines = text.splitlines()
     hline = columns.header_line if columns is not None else 1
     uline = columns.units_line if columns is not None else 0
@@ -105,7 +108,7 @@ def read_measurements(path: str | Path, columns: ColumnMap | None = None) -> Mea
             hline = next(i + 1 for i, line in enumerate(lines) if line.strip())
         else:
             raise MeasurementError(f"{p}:{hline}: expected the header line (channel names)")
-    delim = "," if columns is None else columns.delimiter
+    delim = "," if columns is None or p.suffix.lower() == ".mat" else columns.delimiter
     if delim is None:
         head = lines[hline - 1]
         delim = "\t" if "\t" in head else "," if "," in head else " "
@@ -165,6 +168,73 @@ def read_measurements(path: str | Path, columns: ColumnMap | None = None) -> Mea
         fz=col["fz"], kappa=col["kappa"], alpha=col["alpha"], gamma=opt["gamma"], vx=opt["vx"],
         pressure=opt["pressure"], fx=col.get("fx"), fy=col.get("fy"), source=str(p),
         mz=col.get("mz"), rl=col.get("rl"), given=frozenset(col),
+    )
+
+
+def _mat_text(p: Path, columns: ColumnMap | None) -> str:
+    """A MATLAB run file (the TTC ``.mat`` variant: one column vector per channel, a struct
+    array ``channel`` with ``name`` and ``units``) as the text layout its map expects: the
+    channel names on the map's header line, their units on its units line, comma-separated
+    rows (line numbers in messages are those of this layout: row i on line i + header)."""
+    from scipy.io import loadmat
+
+    if not p.is_file():
+        raise MeasurementError(f"{p}: file not found")
+    try:
+        raw = loadmat(str(p), squeeze_me=True, struct_as_record=False)
+    except Exception as err:  # scipy raises ValueError, TypeError, ... for a foreign file
+        raise MeasurementError(f"{p}: not a MATLAB .mat file ({err})") from None
+    vecs = {k: np.asarray(v, dtype=float).ravel() for k, v in raw.items()
+            if not k.startswith("__") and isinstance(v, np.ndarray) and v.dtype.kind in "fiu"
+            and v.size > 1}
+    if not vecs:
+        raise MeasurementError(f"{p}: no channel (numeric column vector) in the .mat file")
+    n = max(v.size for v in vecs.values())
+    names = [k for k, v in vecs.items() if v.size == n]
+    units: dict[str, str] = {}
+    chan = raw.get("channel")
+    for c in np.atleast_1d(chan) if chan is not None else []:
+        name, unit = getattr(c, "name", None), getattr(c, "units", None)
+        if isinstance(name, str):  # a struct array: one struct per channel
+            units[name] = unit if isinstance(unit, str) else ""
+        elif name is not None and unit is not None:  # one struct of name and unit lists
+            for nm, un in zip(np.atleast_1d(name), np.atleast_1d(unit), strict=False):
+                units[str(nm)] = str(un)
+    hline = columns.header_line if columns is not None else 1
+    uline = columns.units_line if columns is not None else 0
+    out = [f"MATLAB run file {p.name}"] * max(hline, uline)
+    out[hline - 1] = ",".join(names)
+    if uline:
+        missing = [k for k in names if k not in units]
+        if missing:
+            raise MeasurementError(
+                f"{p}: no units for channel {missing[0]!r}: expected a struct array 'channel' "
+                "with the name and units of every channel (the map has a units line)"
+            )
+        out[uline - 1] = ",".join(units[k] for k in names)
+    rows = [",".join(repr(float(vecs[k][i])) for k in names) for i in range(n)]
+    return "\n".join([*out, *rows]) + "\n"
+
+
+def concat(parts: list[Measurements]) -> Measurements:
+    """Several run files as one set of points (cornering and drive/brake runs together); an
+    optional channel one file lacks takes the default there (``mz``, ``rl``: dropped)."""
+    if len(parts) == 1:
+        return parts[0]
+
+    def cat(name):
+        vals = [getattr(m, name) for m in parts]
+        return None if any(v is None for v in vals) else np.concatenate(vals)
+
+    given = None
+    if all(m.given is not None for m in parts):
+        given = frozenset().union(*(m.given for m in parts if m.given is not None))
+    def req(name: str) -> np.ndarray:
+        return np.concatenate([getattr(m, name) for m in parts])
+
+    return Measurements(
+        req("fz"), req("kappa"), req("alpha"), req("gamma"), req("vx"), req("pressure"),
+        cat("fx"), cat("fy"), " + ".join(m.source for m in parts), cat("mz"), cat("rl"), given,
     )
 
 
