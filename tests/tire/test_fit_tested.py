@@ -205,3 +205,18 @@ def test_bad_options_are_one_line(mf61, tmp_path, args, needle):
     assert r.exit_code == 2, r.output
     assert r.stderr.startswith("error: ") and needle in r.stderr, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and not out.exists()
+
+
+@pytest.mark.parametrize("which", ["slick", "mf61"])
+def test_renormalised_keeps_what_the_fit_does_not_set(mf61, which):
+    tire = load_default() if which == "slick" else mf61
+    new = T.renormalised(tire, 1.7 * tire["FNOMIN"], 1.4 * tire["LONGVL"])
+    assert new["FNOMIN"] == 1.7 * tire["FNOMIN"]
+    fz = tire["FNOMIN"] * np.array([0.3, 0.8, 1.0, 1.6, 2.2])
+    checks = [lambda t: t.effective_rolling_radius(fz, 60.0),
+              lambda t: t.rolling_resistance_moment(fz, 500.0, 25.0)]
+    if which == "slick":  # MF 6.x: Kx / Cx, and Kx is the fit's
+        checks.append(lambda t: t.relaxation_lengths(fz))
+    for f in checks:
+        assert np.allclose(np.asarray(f(new), dtype=float), np.asarray(f(tire), dtype=float),
+                           rtol=1e-12, atol=0.0)

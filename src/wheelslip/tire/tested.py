@@ -15,9 +15,12 @@
 
 FNOMIN and NOMPRES normalise the Magic Formula (``dfz = (Fz - Fz0) / Fz0``, ``dpi = (p - p0) /
 p0``): they are set before the fit, so the fitted coefficients mean what the file says. The
-unloaded radius does not enter the steady-state Fx, Fy. What the data cannot give and no option
-sets keeps the start file's value and is named in :attr:`TestedTire.warnings` (one line); the
-source of every value is in :attr:`TestedTire.sources` and in the written file's header.
+unloaded radius does not enter the steady-state Fx, Fy. The coefficients the fit does not set
+(rolling radius, relaxation lengths, rolling resistance) are carried over to the new FNOMIN and
+LONGVL so that they describe what they did in the start file (:func:`renormalised`). What the
+data cannot give and no option sets keeps the start file's value and is named in
+:attr:`TestedTire.warnings` (one line); the source of every value is in
+:attr:`TestedTire.sources` and in the written file's header.
 
 An MF 5.2 fit of data with a pressure column is made at the data's pressure (``pressure``, or
 the nominal one): the points at other pressures are left out, with a warning.
@@ -73,6 +76,40 @@ def nominal_load(fz: np.ndarray) -> float:
     load (loads 0.5, 1, 1.5, 2 x Fz0 give Fz0)."""
     _, centres = level_index(np.asarray(fz, dtype=float), LOAD_LEVEL_TOL * float(np.max(fz)))
     return _lower_median(centres)
+
+
+def renormalised(tire: MagicFormula52, fnomin: float, longvl: float) -> MagicFormula52:
+    """``tire`` at nominal load ``fnomin`` and nominal speed ``longvl`` with the coefficients
+    the fit does not touch changed so that what they describe stays the same: the effective
+    rolling radius (BREFF, DREFF, Q_V1, the vertical stiffness), the relaxation lengths (MF 5.2:
+    PTX1-3, PTY2; MF 6.x: the carcass stiffnesses' load terms) and the rolling resistance (QSY).
+    The Magic Formula's force coefficients are left as they are (the fit sets them)."""
+    c = dict(tire.coefficients)
+    a = fnomin / c["FNOMIN"]
+    g = longvl / c["LONGVL"]
+    b = a - 1.0
+    mf6 = tire.fittyp in MF6_FITTYP
+    out: dict[str, float] = {"FNOMIN": fnomin, "LONGVL": longvl}
+    if not c["VERTICAL_STIFFNESS"] > 0.0:  # keep Cz (its fallbacks scale with FNOMIN)
+        q = c["Q_FZ1"] if c["Q_FZ1"] > 0.0 else 1.0 / 0.03
+        out["VERTICAL_STIFFNESS"] = q * c["FNOMIN"] / c["UNLOADED_RADIUS"]
+    out["BREFF"], out["DREFF"], out["Q_V1"] = c["BREFF"] * a, c["DREFF"] / a, c["Q_V1"] * g * g
+    if mf6:
+        for base, p1, p2 in (("LONGITUDINAL_STIFFNESS", "PCFX1", "PCFX2"),
+                             ("LATERAL_STIFFNESS", "PCFY1", "PCFY2")):
+            k = 1.0 + c[p1] * b + c[p2] * b * b
+            out[base] = c[base] * k
+            out[p1] = (c[p1] * a + 2.0 * c[p2] * a * b) / k
+            out[p2] = c[p2] * a * a / k
+        f = a ** (c["QSY7"] - 1.0)
+        out.update(QSY1=f * c["QSY1"], QSY2=f * c["QSY2"] * a, QSY3=f * c["QSY3"] * g,
+                   QSY4=f * c["QSY4"] * g**4, QSY5=f * c["QSY5"], QSY6=f * c["QSY6"] * a)
+    else:
+        e = math.exp(-c["PTX3"] * b)
+        out.update(PTX1=a * e * (c["PTX1"] + c["PTX2"] * b), PTX2=a * a * e * c["PTX2"],
+                   PTX3=a * c["PTX3"], PTY2=c["PTY2"] / a, QSY2=c["QSY2"] * a,
+                   QSY3=c["QSY3"] * g, QSY4=c["QSY4"] * g**4)
+    return tire.with_coefficients(**out)
 
 
 def _positive(name: str, value: float | None, lo: float, hi: float, unit: str) -> None:
@@ -224,4 +261,5 @@ def tested_tire(
     if kept:
         warn.insert(0, f"not in the data and no option given, kept from the start file "
                        f"{start.name}: {'; '.join(kept)}")
-    return TestedTire(start.with_coefficients(**vals), data, sources, warn)
+    base = renormalised(start, vals["FNOMIN"], vals.get("LONGVL", start["LONGVL"]))
+    return TestedTire(base.with_coefficients(**vals), data, sources, warn)
