@@ -65,7 +65,8 @@ def test_noise_free_mf52_recovers_the_tire():
     assert res.rms_fx_after < 0.05 and res.rms_fy_after < 0.05  # N, from hundreds
     for k in ("PCX1", "PDX1", "PKX1", "PCY1", "PDY1", "PKY1"):
         assert res.tire[k] == pytest.approx(truth[k], rel=1e-4), k
-    assert res.tire.version == "5.2" and [s.name for s in res.stages] == ["fx0", "fy0", "fx", "fy"]
+    assert res.tire.version == "5.2"
+    assert [s.name for s in res.stages] == ["fx0", "fy0", "fx", "fy", "fxall"]
 
 
 def test_noisy_mf61_fits_to_the_noise_level(mf61):
@@ -149,7 +150,7 @@ def test_stages_and_missing_forces(mf61):
     only_fx = Measurements(data.fz, data.kappa, data.alpha, data.gamma, data.vx, data.pressure,
                            data.fx, None, "fx only")
     res = fit_tire(_start(mf61), only_fx)
-    assert [s.name for s in res.stages] == ["fx0", "fx"] and res.rms_fy_after is None
+    assert [s.name for s in res.stages] == ["fx0", "fx", "fxall"] and res.rms_fy_after is None
     assert any(s.startswith("fy0") for s in res.skipped)
     with pytest.raises(MeasurementError, match="unknown stage 'mz'"):
         fit_tire(mf61, data, stages=("mz",))
@@ -209,7 +210,11 @@ def test_cli_fit_writes_a_better_tire(tmp_path):
     assert summary["rms_fy_after"] < 0.1 * summary["rms_fy_before"]
     assert summary["points"] == 2 * (41 + 41 + 42)
     fitted = load(out)
-    assert fitted["PKX1"] == pytest.approx(truth["PKX1"], rel=0.01)
+    # FNOMIN is the data's (the lower of the two loads), so PKX1 means another thing than the
+    # truth's; the slip stiffness it gives is the truth's
+    assert fitted["FNOMIN"] == 2500.0 and truth["FNOMIN"] == 4000.0
+    fz = np.array([2500.0, 5000.0])
+    assert np.allclose(fitted.slip_stiffness(fz), truth.slip_stiffness(fz), rtol=0.01)
     text = runner.invoke(app, ["tire", "fit", str(tmp_path / "m.csv"), "--start", str(start),
                                "--out", str(out)])
     assert text.exit_code == 0, text.output
