@@ -5,8 +5,8 @@ the example-car table from ``benchmarks/any_car.py --json`` and each car's robus
 (``wheelslip sweep ... --out DIR``, read from DIR/runs.sqlite)::
 
     wheelslip reproduce --out results
-    wheelslip sweep examples/sweep_friction.toml --out sw-friction   # and hard, harder,
-    #   cycles_hard; the paper's scheme on sweep_friction with [base.controller] = PAPER_SCHEME
+    wheelslip sweep examples/sweep_friction.toml --out sw-friction   # and friction_paper, hard,
+    #   harder, cycles_hard
     python benchmarks/any_car.py "" examples/gt_car.toml ... --json cars.json
     wheelslip sweep examples/sweep_gt.toml --out sweep-gt/            # one per car
     python benchmarks/readme_tables.py --summary results/summary.json \
