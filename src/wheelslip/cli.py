@@ -111,6 +111,7 @@ def _main(
 CONTROLLERS = ("mpc-esc", "mpc", "pid-smc", "pid", "none")
 #: The paper's scheme as reproduce runs it beside ours (its figures' ``mpc-esc-paper``, ...).
 PAPER_STACKS = ("mpc-esc-paper", "mpc-paper")
+SIM_CONTROLLERS = CONTROLLERS + PAPER_STACKS  #: what simulate runs
 EXPORTABLE = CONTROLLERS[:-1]  # export-c: every controller but the pass-through
 
 
@@ -273,7 +274,7 @@ def simulate(
     config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
     controller: Annotated[
         str, typer.Option("--controller",
-                          help=f"one of: {', '.join(CONTROLLERS + PAPER_STACKS)}")
+                          help=f"one of: {', '.join(SIM_CONTROLLERS)}")
     ] = "none",
     seed: Annotated[int | None, typer.Option(help="sensor-noise seed")] = None,
     duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
@@ -285,9 +286,8 @@ def simulate(
     from .sim.metrics import summary_line
     from .sim.runner import simulate as run
 
-    if controller not in CONTROLLERS + PAPER_STACKS:
-        _fail(f"--controller: expected one of {', '.join(CONTROLLERS + PAPER_STACKS)}, got "
-              f"{controller!r}")
+    if controller not in SIM_CONTROLLERS:
+        _fail(f"--controller: expected one of {', '.join(SIM_CONTROLLERS)}, got {controller!r}")
     if duration is not None and not duration > 0:
         _fail(f"--duration: expected a positive number of seconds, got {duration}")
     _check_seed(seed)

@@ -105,3 +105,23 @@ def test_check_config_prints_what_was_derived_and_why():
     assert "mpc weight scale" in out.output
     bad = CliRunner().invoke(app, ["check-config", str(EXAMPLES / "sweep_gt.toml")])
     assert bad.exit_code == 2 and len(bad.output.strip().splitlines()) == 1
+
+
+def test_fields_the_configuration_sets_are_not_derived_and_cost_nothing(monkeypatch):
+    """controller_config_for derives only what the configuration leaves open: a sweep run whose
+    nominal values are pinned neither searches the tire's optimum nor steps a steady corner."""
+    import wheelslip.setup.derive as derive
+
+    cfg = _cfg("gt_car.toml")
+    full = {d.path: d.value for d in derive.derived_controller_values(cfg)}
+    skip = frozenset(derive.OPTIMUM_FIELDS + (derive.UNDERSTEER_FIELD,))
+
+    def refuse(*_a, **_k):
+        raise AssertionError("derived although set")
+
+    monkeypatch.setattr(derive, "optimal_slip", refuse)
+    monkeypatch.setattr(derive, "understeer_gradient", refuse)
+    rest = {d.path: d.value for d in derive.derived_controller_values(cfg, skip=skip)}
+    assert rest == {k: v for k, v in full.items() if k not in skip}
+    assert derive.set_paths({"esc": {"kappa_init": 0.04}}, {"pid": {"kp": 1.0}}) == {
+        "esc.kappa_init", "pid.kp"}

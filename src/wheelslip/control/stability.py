@@ -97,8 +97,8 @@ def stability_update(
         if p.path_check:
             # the car rotating faster than its path turns, |r| - |a_y| / v_x (the sideslip
             # rate): its rear sliding out, whatever the steering asks for (on low grip the
-            # steering's reference is far above the yaw rate the grip allows and hides it)
-            # lagged as the yaw reference: the sideslip rate of a turn-in stays below tolerance
+            # steering's reference is far above the yaw rate the grip allows and hides it);
+            # lagged as the yaw reference, so a turn-in's sideslip rate stays below tolerance
             ep = ar - (ay if ay >= 0.0 else -ay) / vx
             state.path_error += p.lag * (ep - state.path_error)
             if state.path_error > e:

@@ -274,16 +274,17 @@ def stack_step(
             ff = dd * sp.feed_forward * road
             if dd * u < dd * ff and dd * ff <= dd * req:
                 u = limit_torque(ff, sup.u_prev, dd, sp, lo, hi, brake)
+        # hand back when the driver asks for less than the controller gives, or (controlled
+        # hand-over; the paper's waits for the request) when the controller gives all the
+        # motor has at this speed with the slip below the reference: the power envelope, not
+        # the road, limits the torque
         cap = hi if dd > 0.0 else lo
-        # hand back when the driver asks for less than the controller gives, or when the
-        # controller gives all the motor has at this speed (its power envelope, not the road,
-        # limits the torque) with the slip below the reference (the controlled hand-over; the
-        # paper's waits for the request); but not on the sample control
         spent = sp.road_start and u == cap and dd * req > dd * cap and dd * kmean < kmag
         if dd * req < dd * u or spent:
-            u = clip(u_drv, lo, hi)  # starts
-            # (u = request there by construction: rounding must not decide), nor within the
-            # hand-over after a predictive start (counted in samples, as the ESC delay)
+            u = clip(u_drv, lo, hi)
+            # but not on the sample control starts (u = request there by construction:
+            # rounding must not decide), nor within the hand-over after a predictive start
+            # (counted in samples, as the ESC delay)
             active = started or sup.n_active < sp.handover_samples
         if active and not p.use_mpc:
             pid_integrate(state.pid, ps * kmean, ps * kref, v, u, p.pid)

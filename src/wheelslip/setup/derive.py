@@ -61,29 +61,41 @@ def effective_wheel_inertia(vehicle) -> float:
         vehicle.motor.inertia * g * g + vehicle.driveline.carrier_inertia)
 
 
-def derived_controller_values(cfg, tire=None) -> list[Derived]:
+#: The fields taken from the tire's optimal slip, and the one measured in a steady corner.
+OPTIMUM_FIELDS = ("esc.kappa_init", "smc.kappa_init", "supervisor.kappa_fixed")
+UNDERSTEER_FIELD = "stability.understeer_gradient"
+
+
+def derived_controller_values(cfg, tire=None, skip=frozenset()) -> list[Derived]:
     """The controller fields that follow the car and the tire of ``cfg`` (a
-    :class:`~wheelslip.setup.config.Config`); ``tire``: its tire if already made."""
+    :class:`~wheelslip.setup.config.Config`); ``tire``: its tire if already made. The dotted
+    paths in ``skip`` (fields set in the configuration, which win anyway) are left out, and the
+    optimal slip and the steady corner are computed only for a field that needs them."""
     v = cfg.vehicle
-    tire = tire if tire is not None else cfg.make_tire()
-    fz = static_rear_wheel_load(v)
-    opt = optimal_slip(tire, fz, mu=REFERENCE_MU)
-    k_iso, k_paper = float(opt.kappa_iso), float(opt.kappa_paper)
-    esc, smc = cfg.controller.esc, cfg.controller.smc  # the search ranges in use
-    k_iso = _inside(k_iso, esc.kappa_min, esc.kappa_max)
-    k_smc = _inside(k_paper, smc.kappa_min, smc.kappa_max)
-    where = (f"the tire's optimal slip at the rear static load ({fz:.0f} N) on a mu "
-             f"{REFERENCE_MU} road")
+    out = []
+    if not set(OPTIMUM_FIELDS) <= set(skip):
+        tire = tire if tire is not None else cfg.make_tire()
+        fz = static_rear_wheel_load(v)
+        opt = optimal_slip(tire, fz, mu=REFERENCE_MU)
+        k_paper = float(opt.kappa_paper)
+        esc, smc = cfg.controller.esc, cfg.controller.smc  # the search ranges in use
+        where = (f"the tire's optimal slip at the rear static load ({fz:.0f} N) on a mu "
+                 f"{REFERENCE_MU} road")
+        out += [
+            Derived("esc.kappa_init", _inside(float(opt.kappa_iso), esc.kappa_min, esc.kappa_max),
+                    f"ISO slip: {where}"),
+            Derived("smc.kappa_init", _inside(k_paper, smc.kappa_min, smc.kappa_max),
+                    f"paper slip: {where}"),
+            Derived("supervisor.kappa_fixed", k_paper, f"paper slip: {where}"),
+        ]
+    if UNDERSTEER_FIELD not in skip:
+        tire = tire if tire is not None else cfg.make_tire()
+        out.append(Derived(UNDERSTEER_FIELD, *understeer_gradient(cfg, tire)))
     peak = max(v.motor.torque_max, v.motor.regen_torque_max)
     b_ref = wheel_gain(*REFERENCE_AXLE)
     b = wheel_gain(v.driveline.gear_ratio, effective_wheel_inertia(v), v.sensors.wheel_radius)
     pid = ControllerConfig.model_fields["pid"].default
-    k_us, why_us = understeer_gradient(cfg, tire)
-    return [
-        Derived("esc.kappa_init", k_iso, f"ISO slip: {where}"),
-        Derived("smc.kappa_init", k_smc, f"paper slip: {where}"),
-        Derived("supervisor.kappa_fixed", k_paper, f"paper slip: {where}"),
-        Derived("stability.understeer_gradient", k_us, why_us),
+    out += [
         Derived("supervisor.counter_torque", COUNTER_TORQUE_SHARE * v.motor.torque_max,
                 f"{COUNTER_TORQUE_SHARE:g} x the motor's peak torque"),
         Derived("estimator.free_torque", FREE_TORQUE_SHARE * peak,
@@ -92,6 +104,13 @@ def derived_controller_values(cfg, tire=None) -> list[Derived]:
                   f"the default gain x the reference axle's wheel gain over this car's "
                   f"({b_ref:.4g} / {b:.4g} m/s^2 per N m)") for k in ("kp", "ki", "kd")),
     ]
+    return [d for d in out if d.path not in skip]
+
+
+def set_paths(*sections: dict[str, Any]) -> frozenset[str]:
+    """The dotted ``[controller]`` paths that nested dicts such as ``model_dump(exclude_unset=
+    True)`` set."""
+    return frozenset(f"{s}.{k}" for sec in sections for s, fields in sec.items() for k in fields)
 
 
 #: A derived start value keeps this share of the search range from either end (a prior at a
@@ -105,10 +124,10 @@ def _inside(k: float, lo: float, hi: float) -> float:
     return min(max(k, lo + m), hi - m)
 
 
-def derived_overrides(cfg, tire=None) -> dict[str, Any]:
+def derived_overrides(cfg, tire=None, skip=frozenset()) -> dict[str, Any]:
     """:func:`derived_controller_values` as a nested ``[controller]`` dict."""
     out: dict[str, Any] = {}
-    for d in derived_controller_values(cfg, tire):
+    for d in derived_controller_values(cfg, tire, skip):
         section, key = d.path.split(".")
         out.setdefault(section, {})[key] = d.value
     return out

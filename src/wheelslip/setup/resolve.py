@@ -21,7 +21,7 @@ from ..scenarios import Scenario, get_scenario
 from ..vehicle.params import top_speed
 from ..vehicle.road import RoadConfig
 from .config import Config, load_config, scenario_config
-from .derive import derived_overrides, effective_wheel_inertia
+from .derive import derived_overrides, effective_wheel_inertia, set_paths
 
 
 @dataclass(frozen=True)
@@ -81,9 +81,9 @@ def controller_config_for(cfg: Config, tire=None) -> ControllerConfig:
         "limits": {"torque_max": v.motor.torque_max, "torque_min": -v.motor.regen_torque_max,
                    "power_max": v.motor.power_max, "regen_power_max": v.motor.regen_power_max},
     }
-    tire = tire if tire is not None else tire_for(cfg)
-    from_car = deep_merge(from_car, derived_overrides(cfg, tire))
     user = cfg.controller.model_dump(exclude_unset=True)
+    tire = tire if tire is not None else tire_for(cfg)
+    from_car = deep_merge(from_car, derived_overrides(cfg, tire, skip=set_paths(user)))
     merged = deep_merge(cfg.controller.model_dump(), deep_merge(from_car, user))
     return validate(ControllerConfig, merged, "controller")
 

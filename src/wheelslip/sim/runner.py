@@ -24,8 +24,8 @@ from ..control.stack import CONTROLLER_NAMES, make_controller
 from ..errors import CodegenError, ConfigError
 from ..scenarios import Scenario, TorqueLimits
 from ..setup import Config, RunSetup, resolve
+from ..setup.derive import static_rear_wheel_load
 from ..signals import PlantInput
-from ..vehicle.params import GRAVITY
 from ..vehicle.plant import Plant
 from ..version import __version__
 from .compiled import ECU_CHANNELS, run_loop
@@ -47,9 +47,8 @@ def _warn_ecu_radius(cfg: Config, tire) -> None:
     """Warn when ``[vehicle.sensors] wheel_radius`` (the ECU's one radius) is far from the rear
     tire's effective rolling radius at its static load and 30 m/s: every speed the ECU computes
     is then off by that share (a new tire file needs a new radius)."""
-    v = cfg.vehicle
-    fz = 0.5 * v.body.mass * GRAVITY * v.body.cg_to_front / v.body.wheelbase
-    r_ecu = v.sensors.wheel_radius
+    fz = static_rear_wheel_load(cfg.vehicle)
+    r_ecu = cfg.vehicle.sensors.wheel_radius
     re = float(tire.effective_rolling_radius(fz, 30.0 / r_ecu))
     if re > 0.0 and abs(r_ecu / re - 1.0) > RADIUS_TOLERANCE:  # (re <= 0: a broken tire, whose
         # run fails with its own message)

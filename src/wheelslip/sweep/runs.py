@@ -82,14 +82,10 @@ def pinned_derived(base: Config, scenario) -> dict[str, Any]:
     per configuration, so a sweep measures the nominal car once."""
     key = (config_hash(base), json.dumps(scenario.controller, sort_keys=True))
     if key not in _pinned:
-        from ..setup.derive import derived_overrides
+        from ..setup.derive import derived_overrides, set_paths
 
-        d = derived_overrides(base)
-        own = base.controller.model_dump(exclude_unset=True)
-        for sets in (scenario.controller, own):  # what is set stays set
-            for section, fields in sets.items():
-                for name in fields:
-                    d.get(section, {}).pop(name, None)
+        own = base.controller.model_dump(exclude_unset=True)  # what is set stays set
+        d = derived_overrides(base, skip=set_paths(scenario.controller, own))
         if len(_pinned) > 64:
             _pinned.clear()
         _pinned[key] = d
