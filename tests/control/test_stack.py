@@ -108,6 +108,12 @@ def test_unknown_name_and_bad_params():
         ({"lateral": {"a_kappa": 8.0, "a_0": 4.0}}, "a_kappa"),
         ({"limits": {"torque_min": 10.0}}, "limits.torque_min"),
         ({"supervisor": {"hold_samples": -1}}, "supervisor.hold_samples"),
+        ({"supervisor": {"start_feed_forward": 1.5}}, "supervisor.start_feed_forward"),
+        ({"supervisor": {"start_ramp": 0.0}}, "supervisor.start_ramp"),
+        ({"supervisor": {"road_prior": -0.5}}, "supervisor.road_prior"),
+        ({"supervisor": {"handover": "abrupt"}}, "supervisor.handover"),
+        ({"stability": {"path_yaw_check": "sometimes"}}, "stability.path_yaw_check"),
+        ({"mpc": {"weight_scaling": "tire"}}, "mpc.weight_scaling"),
         ({"mpc": {"horizon": 3}}, "unknown key"),
     ],
 )

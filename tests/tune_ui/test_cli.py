@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sqlite3
+from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
@@ -134,3 +135,15 @@ def test_three_runs_per_question_from_the_command_line(tmp_path):
         r = _run("tune", "--oracle", "engineer", "--session", g, *bad)
         assert r.exit_code == 2 and r.output.startswith("error: ") and message in r.output
         assert not g.exists()
+
+
+def test_tune_export_refuses_contradictory_options_in_one_line(tmp_path):
+    f = tmp_path / "s.sqlite"
+    f.write_bytes(b"")  # refused before the session is read
+    sweep = Path(__file__).resolve().parents[2] / "examples" / "sweep_gt.toml"
+    for args, needle in ((["--verify-sweep", sweep, "--no-verify"], "--verify-sweep: expected"),
+                         (["--workers", 0], "--workers: expected a positive number")):
+        r = _run("tune-export", f, "--out", tmp_path / "out", *args)
+        assert r.exit_code == 2 and needle in r.output, r.output
+        assert len(r.output.strip().splitlines()) == 1
+        assert not (tmp_path / "out" / "best.toml").exists()
