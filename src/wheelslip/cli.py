@@ -125,6 +125,13 @@ def _fail(msg: str) -> None:
     raise typer.Exit(2)
 
 
+def _check_duration(duration: float) -> None:
+    """``--duration`` within what a run can record (one line and exit 2 otherwise)."""
+    from .rules import check_duration
+
+    check_duration(duration, "--duration")
+
+
 def user_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
     """Turn WheelslipError (and a Ctrl-C) into one line and a non-zero exit."""
 
@@ -288,8 +295,8 @@ def simulate(
 
     if controller not in SIM_CONTROLLERS:
         _fail(f"--controller: expected one of {', '.join(SIM_CONTROLLERS)}, got {controller!r}")
-    if duration is not None and not duration > 0:
-        _fail(f"--duration: expected a positive number of seconds, got {duration}")
+    if duration is not None:
+        _check_duration(duration)
     _check_seed(seed)
     if scenario.endswith(".toml"):
         paths.input_file(Path(scenario), "SCENARIO", "a manoeuvre TOML file")
@@ -548,8 +555,8 @@ def sil(
         _fail(f"--frame-loss: expected a probability in [0, 1), got {frame_loss}")
     if not 0.0 <= bus_delay <= 1.0:
         _fail(f"--bus-delay: expected a latency in seconds in [0, 1], got {bus_delay}")
-    if duration is not None and not duration > 0:
-        _fail(f"--duration: expected a positive number of seconds, got {duration}")
+    if duration is not None:
+        _check_duration(duration)
     _check_seed(seed)
     if find_compiler() is None:
         _fail("sil: expected a C compiler (cc, gcc or clang on PATH, or $CC) to build the ECU")

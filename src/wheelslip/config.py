@@ -7,6 +7,7 @@ was expected and what was received.
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import json
 import re
@@ -58,7 +59,9 @@ def format_validation_error(err: ValidationError, source: str = "", model: type[
     """One line: ``source: field.path: expected ..., got value`` for the first error (+N more);
     an unknown key lists the valid keys (when ``model`` is given). ``prefix`` goes before the
     dotted path (``vehicle.``)."""
-    first = err.errors()[0]
+    errors = err.errors()
+    # an unknown key comes first: a misspelt key is also reported as the key it missed
+    first = next((e for e in errors if e.get("type") == "extra_forbidden"), errors[0])
     loc_t = tuple(first["loc"])
     loc = prefix + ".".join(str(p) for p in loc_t) if loc_t else prefix.rstrip(".") or "<root>"
     msg = str(first["msg"]).removeprefix("Value error, ")
@@ -70,7 +73,9 @@ def format_validation_error(err: ValidationError, source: str = "", model: type[
     got = first.get("input")
     if first.get("type") == "extra_forbidden":
         valid = _fields_at(model, loc_t[:-1])
-        msg = f"unknown key {last!r}" + (f" (valid keys: {', '.join(valid)})" if valid else "")
+        near = difflib.get_close_matches(last, valid, n=1)
+        msg = (f"unknown key {last!r}" + (f", did you mean {near[0]!r}?" if near else "")
+               + (f" (valid keys: {', '.join(valid)})" if valid else ""))
         got_s = ""
     else:
         for long, short in _PYDANTIC_WORDS.items():

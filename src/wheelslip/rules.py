@@ -34,6 +34,24 @@ PAPER_N = 1450
 PAPER_PQN = (PAPER_P, PAPER_Q, PAPER_N)
 
 
+#: Longest run one simulation takes (s): an hour of driving. Longer is a typing mistake, not a
+#: session (its recording alone would pass a gigabyte at 5 ms).
+MAX_DURATION = 3600.0
+
+
+def check_duration(value: Any, name: str = "duration") -> float:
+    """A run's duration (s), finite and in ``(0, MAX_DURATION]``; ConfigError naming ``name``."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = float("nan")
+    if not (np.isfinite(v) and 0.0 < v <= MAX_DURATION):
+        raise ConfigError(
+            f"{name}: expected a number of seconds in (0, {MAX_DURATION:g}], got {value!r}"
+        )
+    return v
+
+
 def check_weight(name: str, value: Any, *, strict: bool = False, size: int = 2) -> np.ndarray:
     """A cost weight as a ``size x size`` matrix: a scalar ``w`` (finite, >= 0, > 0 if
     ``strict``) is ``w I``; a matrix must be finite, symmetric and positive semidefinite

@@ -77,3 +77,26 @@ def test_a_diverging_car_points_at_the_configuration(tmp_path):
     _err(["simulate", "launch", "--duration", "1", "--no-plots", "--config", tmp_path / "c.toml",
           "--out", tmp_path / "o"], "simulation diverged", "check the configuration",
          "c.toml")
+
+
+@pytest.mark.parametrize("value", ["inf", "1e9", "nan", "-1", "0"])
+@pytest.mark.parametrize("command", ["simulate", "sil"])
+def test_a_duration_no_run_can_record_is_one_line(command, value, tmp_path):
+    _err([command, "launch", "--duration", value, "--out", tmp_path], "--duration", "(0, 3600]")
+
+
+def test_the_python_front_door_refuses_the_same_durations():
+    import wheelslip as ws
+    from wheelslip.errors import ConfigError
+
+    for value in (float("inf"), 1e9, 0.0):
+        with pytest.raises(ConfigError, match=r"^duration: expected a number of seconds"):
+            ws.simulate("launch", controller="none", duration=value)
+
+
+def test_a_misspelt_manoeuvre_key_is_named_with_its_likely_meaning(tmp_path):
+    f = tmp_path / "m.toml"
+    f.write_text('[scenario]\nname = "mine"\nduraton = 5.0\n'
+                 '[scenario.driver]\nthrottle = [[0.0, 1.0]]\n')
+    _err(["simulate", f, "--no-plots", "--out", tmp_path / "o"],
+         "scenario.duraton: unknown key 'duraton', did you mean 'duration'?")

@@ -39,6 +39,7 @@ from pydantic import Field, field_validator, model_validator
 
 from ..config import StrictModel, read_toml, validate
 from ..errors import ScenarioError
+from ..rules import MAX_DURATION
 from ..signals import DriverInput, Measurement
 from ..vehicle.road import RoadConfig
 from .driver import Profile, ProfileDriver, TorqueLimits, _pedal_to_torque
@@ -106,7 +107,7 @@ class ScenarioSpec(StrictModel):
 
     name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
     description: str = ""
-    duration: float = Field(gt=0.0, le=3600.0, description="s")
+    duration: float = Field(gt=0.0, le=MAX_DURATION, description="s")
     vx0: float = Field(0.5, ge=0.1, le=150.0, description="initial speed (m/s)")
     driver: DriverSpec
     road: RoadConfig = RoadConfig()
