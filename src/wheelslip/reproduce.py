@@ -35,7 +35,8 @@ PAPER_SCHEME = {
     "stability": {"enabled": False},
     "supervisor": {"counter_torque": 0.0, "activation": "paper", "handover": "paper",
                    "kappa_fixed": 0.044, "launch_slip_speed": 0.0},
-    "mpc": {"actuator_model": "none", "weight_scaling": "none", "low_speed_gain": 0.0},
+    "mpc": {"actuator_model": "none", "weight_scaling": "none", "low_speed_gain": 0.0,
+            "reference_preview": False},
     "limits": {"power_max": 0.0, "regen_power_max": 0.0},
     "estimator": {"enabled": False},
 }

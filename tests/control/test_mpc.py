@@ -9,11 +9,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from wheelslip.control.mpc import (
+    actuator_augmented_model,
     augmented_model,
     gain_batch,
     gain_riccati,
     plant_model,
     prediction_matrices,
+    preview_gains,
+    ramp_preview,
 )
 from wheelslip.errors import ControllerError
 
@@ -239,3 +242,57 @@ def test_bad_model_parameters_raise(name):
             "mass": MASS} | {name: -1.0}
     with pytest.raises(ControllerError, match=name):
         augmented_model(**args)
+
+
+def _ramp_qp_first_move(A, B, C, P, Q, R, N, x0, r0, dr, m):
+    """First move of the QP with the reference ramping from ``r0`` by ``dr`` over ``m`` samples
+    (then held), both outputs, by rollout least squares (no Riccati, no batch matrices)."""
+    sq_q, sq_p = np.sqrt(Q), np.sqrt(P)
+
+    def fun(dU):
+        res, x = [], x0.copy()
+        for i in range(N):
+            x = A @ x + B[:, 0] * dU[i]
+            r = r0 + dr * min(i + 1, m) / m
+            res.append((sq_p if i == N - 1 else sq_q) * (C @ x - r))
+            res.append([np.sqrt(R) * dU[i]])
+        return np.concatenate(res)
+
+    f0 = fun(np.zeros(N))
+    jac = np.column_stack([fun(e) - f0 for e in np.eye(N)])
+    return np.linalg.lstsq(jac, -f0, rcond=None)[0][0]
+
+
+@pytest.mark.parametrize("delay", [0, 3])
+def test_ramp_preview_is_the_first_move_of_the_ramping_reference_qp(delay):
+    """du_0 = -K (x - x_r(r_0)) + W_m (r_target - r_0) equals the QP with the ramp in its cost,
+    for ramps shorter and longer than the horizon, with and without the actuator path."""
+    A, B, C = ABC
+    if delay:
+        A, B, C = actuator_augmented_model(A, B, C, delay, 0.5)
+    P, Q, R, N = 40.0, 12.0, 1.0, 30
+    K = gain_riccati(A, B, C, P, Q, R, N)
+    kp = preview_gains(A, B, C, P, Q, R, N, M=N)
+    W = ramp_preview(kp, K[0, 3] + K[0, 4])
+    rng = np.random.default_rng(5)
+    x0 = np.zeros(A.shape[0])
+    x0[:5] = rng.normal(0, 1, 5) * [0.5, 0.5, 0.05, 1.0, 1.0]
+    r0, dr = 0.4, 1.1
+    xr = np.zeros(A.shape[0])
+    xr[3:5] = r0
+    for m in (1, 4, 11, N):
+        want = _ramp_qp_first_move(A, B, C, P, Q, R, N, x0, r0, dr, m)
+        got = -(K @ (x0 - xr))[0] + W[m - 1] * dr
+        assert got == pytest.approx(want, rel=1e-7, abs=1e-9)
+
+
+def test_preview_gains_sum_to_the_held_reference_gain():
+    """A reference held over the whole horizon is the plain law's x_r: sum_i kp_i = k3 + k4."""
+    A, B, C = actuator_augmented_model(*ABC, 2, 0.3)
+    K = gain_riccati(A, B, C, 250.0, 250.0, 1.0, 400)
+    kp = preview_gains(A, B, C, 250.0, 250.0, 1.0, 400, M=400)
+    assert kp.sum() == pytest.approx(K[0, 3] + K[0, 4], rel=1e-9)
+    # with the table cut at 32 samples, W_m for m <= 32 is the same
+    short = ramp_preview(preview_gains(A, B, C, 250.0, 250.0, 1.0, 400), K[0, 3] + K[0, 4])
+    full = ramp_preview(kp, K[0, 3] + K[0, 4])
+    np.testing.assert_allclose(short, full[:32], rtol=1e-12)

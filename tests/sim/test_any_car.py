@@ -64,3 +64,21 @@ def test_the_heavy_car_launches_onto_the_reference(controller):
     on = res["ctrl_active"][a:] > 0.5
     reached = np.flatnonzero(on & (k[a:] >= 0.9 * res["kappa_ref"][a:]))
     assert reached.size and reached[0] * res.dt <= 0.3
+
+
+def test_a_soft_tired_car_follows_its_reference_through_every_flip():
+    """900 kg, 400 N m, a tire 0.6 times as stiff (optimum ~7.5 %): the flips between drive and
+    regen need ~8 % of slip built in the other direction. The MPC previews the reference ramp the
+    supervisor plans: measured 0.48 pp slip RMS in the cycles, 0.59 without the preview."""
+    rms = {}
+    for preview in (True, False):
+        c = ws.load_config(overrides={"vehicle": {"body": {"mass": 900.0},
+                                                  "motor": {"torque_max": 400.0}},
+                                      "tire": {"LKX": 0.6},
+                                      "controller": {"mpc": {"reference_preview": preview}}})
+        res = ws.simulate("paper-esc-cycles", controller="mpc-esc", config=c)
+        m = compute_metrics(res, scenario_config(c, ws.get_scenario("paper-esc-cycles")))
+        assert not m["lost_control"] and m["overshoot_onset_pp"] <= 2.0
+        rms[preview] = 100 * m["slip_rms_error"]
+    assert rms[True] <= 0.5
+    assert rms[True] < rms[False] - 0.05

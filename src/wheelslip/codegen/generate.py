@@ -243,6 +243,7 @@ def _constants(
             *((f"MPC_KZ{j}", m.kz[j], f"on du(k-{j + 1}) in the delay line (-)")
               for j in range(m.d)),
             ("MPC_D", "mpc.d", "actuator + measurement delay of the model (samples)"),
+            ("MPC_N_PREVIEW", "mpc.n_preview", "samples of a reference ramp previewed (0: off)"),
             ("MPC_A", "mpc.a", "pole of the actuator lag of the model (-)"),
             ("MPC_V_GAIN", "mpc.v_gain", "below this speed the error is scaled up (m/s)"),
             ("MPC_V_FLOOR", "mpc.v_floor", "speed at which that scaling is held (m/s)"),
@@ -317,11 +318,17 @@ def _state_target() -> dict[type, str]:
     return out
 
 
+def _preview_binding(p: StackParams) -> dict[tuple[type, str], str]:
+    """The ramp preview table sits in the gain row after the delay line's gains."""
+    d = p.mpc.d if p.use_mpc and p.mpc is not None else 0
+    return {(MPCParams, "preview"): f"({_GAIN_ROW} + {N_GAIN + 1 + d})"}
+
+
 def target_for(p: StackParams, binding: dict[tuple[type, str], str]) -> Target:
     """The translator's target for one export: constants, run-time fields, static layout."""
     return Target(
         states=_state_target(),
-        params={**binding, **RUNTIME_BINDING},
+        params={**binding, **RUNTIME_BINDING, **_preview_binding(p)},
         static={(StackParams, "use_mpc"): p.use_mpc, (StackParams, "estimator"): p.estimator},
         names=C_NAMES,
         preprocessor={"FLOAT_BUILD": "WHEELSLIP_FLOAT"},
@@ -412,7 +419,12 @@ def _gain_sets(p: StackParams, cfg: ControllerConfig, name: str,
                 f"{p.mpc.radius:g} m), got {m.d}, {m.a:.6g}, {m.radius:g}; a gain set may "
                 "change [controller.mpc] only"
             )
-        vals = [m.k0, m.k1, m.k2, m.k3, m.k4, m.kt, *m.kz[: m.d]]
+        if m.n_preview != p.mpc.n_preview:
+            raise CodegenError(
+                f"--gain-set {label}: expected the reference preview of the exported "
+                f"configuration ({p.mpc.n_preview} samples), got {m.n_preview}"
+            )
+        vals = [m.k0, m.k1, m.k2, m.k3, m.k4, m.kt, *m.kz[: m.d], *m.preview]
         mp = c.mpc
         rows.append({"label": f"P={mp.P} Q={mp.Q} R={mp.R} N={mp.N}, {label}",
                      "literals": [c_real(v) for v in vals],
@@ -442,6 +454,7 @@ def _context(cfg: ControllerConfig, name: str,
         "config_hash": config_hash(cfg),
         "use_mpc": p.use_mpc,
         "mpc_d": p.mpc.d if p.use_mpc and p.mpc is not None else 0,
+        "mpc_row": (6 + p.mpc.d + p.mpc.n_preview) if p.use_mpc and p.mpc is not None else 6,
         "mpc_max_delay": MPC_MAX_DELAY,
         "estimator": est,
         "blocks": blocks,

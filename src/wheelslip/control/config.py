@@ -90,6 +90,11 @@ class MPCConfig(StrictModel):
     low_speed_gain_max: float = Field(
         3.0, ge=1.0, description="largest low-speed scaling of the tracking error (-)"
     )
+    reference_preview: bool = Field(
+        True, description="a reference ramp the supervisor plans (after a start or a flip) is "
+        "known ahead: the MPC's first move is optimal for the ramp over its horizon, not for a "
+        "reference held where it is (false: the paper's held reference)",
+    )
     actuator_model: Literal["delay-lag", "none"] = Field(
         "delay-lag",
         description="prediction model of the actuator path: delay as shift states and the "

@@ -39,6 +39,7 @@ from ..rules import check_weight
 
 NX, NY = 5, 2
 MAX_DELAY = 8  #: largest actuator + measurement delay the prediction model holds (samples)
+MAX_PREVIEW = 32  #: samples of a reference ramp the MPC previews exactly (longer: the same)
 TINY = 1e-12  #: decayed filter states below this are flushed to 0 (N m, rad)
 
 
@@ -194,25 +195,69 @@ def gain_batch(A, B, C, P, Q, R, N: int) -> np.ndarray:
     return X[:1, :].copy()
 
 
-def gain_riccati(A, B, C, P, Q, R, N: int) -> np.ndarray:
-    """The same gain by the backward Riccati recursion of the finite-horizon LQ problem (O(N)).
+def _riccati(A, B, C, Pm, Qm, R: float, N: int, keep: int = 0):
+    """Backward Riccati recursion of the finite-horizon LQ problem: ``(S_1, [K_1..K_keep])``.
 
     ``S_N = C'PC``; for ``i = N-1..1``: ``K_i = (R + B'S_{i+1}B)^{-1} B'S_{i+1}A``,
-    ``S_i = C'QC + A'S_{i+1}(A - B K_i)``; returns ``K_0`` (1 x n).
+    ``S_i = C'QC + A'S_{i+1}(A - B K_i)``; the gains of the first ``keep`` stages kept.
     """
-    A, B, C, Pm, Qm, R, N = _check(A, B, C, P, Q, R, N)
     S = C.T @ Pm @ C
     CQC = C.T @ Qm @ C
     At = A.T
     b = B[:, 0]
-    for _ in range(N - 1):
+    first: list[np.ndarray] = []
+    for i in range(N - 1, 0, -1):
         SB = S @ b  # (n,)
         SA = S @ A
         K = (b @ SA) / (R + b @ SB)  # (n,)
         S = CQC + At @ (SA - np.outer(SB, K))
         S = 0.5 * (S + S.T)
+        if i <= keep:
+            first.append(K)
+    return S, first[::-1]
+
+
+def gain_riccati(A, B, C, P, Q, R, N: int) -> np.ndarray:
+    """The same gain by the backward Riccati recursion of the finite-horizon LQ problem (O(N)):
+    ``K_0 = (R + B'S_1B)^{-1} B'S_1A`` (1 x n), see :func:`_riccati`."""
+    A, B, C, Pm, Qm, R, N = _check(A, B, C, P, Q, R, N)
+    S, _ = _riccati(A, B, C, Pm, Qm, R, N)
+    b = B[:, 0]
     SB = S @ b
     return ((b @ S @ A) / (R + b @ SB))[None, :]
+
+
+def preview_gains(A, B, C, P, Q, R, N: int, M: int = MAX_PREVIEW) -> np.ndarray:
+    """``kp_i`` (i = 1..min(M, N)): the first move's response to the reference of sample ``i``
+    ahead, the same on both outputs (1/s per m/s of slip velocity, times N m).
+
+    With a reference that changes over the horizon the optimal first move is
+    ``du_0 = -K_0 x + sum_i kp_i r_i``; ``kp_i = beta B' Phi_i' C' W_i 1`` with
+    ``beta = (R + B'S_1B)^{-1}``, ``Phi_i = (A - BK_{i-1})...(A - BK_1)`` the closed loop of the
+    first stages and ``W_i = Q`` (``P`` at ``i = N``). Their sum over the whole horizon is
+    ``K_0 x_r`` for a held reference (``k3 + k4``), so the tail past ``M`` is known.
+    """
+    A, B, C, Pm, Qm, R, N = _check(A, B, C, P, Q, R, N)
+    M = min(M, N)
+    S, first = _riccati(A, B, C, Pm, Qm, R, N, keep=M - 1)
+    b = B[:, 0]
+    ones = np.ones(C.shape[0])
+    p = b / (R + b @ S @ b)
+    kp = np.empty(M)
+    for i in range(1, M + 1):
+        kp[i - 1] = p @ (C.T @ ((Pm if i == N else Qm) @ ones))
+        if i < M:
+            p = (A - np.outer(b, first[i - 1])) @ p
+    return kp
+
+
+def ramp_preview(kp: np.ndarray, total: float) -> tuple[float, ...]:
+    """``W_m`` (m = 1..len(kp)): the preview term per unit of a reference step spread over the
+    next ``m`` samples, ``sum_{i<=m} (i/m) kp_i + sum_{i>m} kp_i`` (``total`` = the sum of every
+    ``kp_i`` over the horizon, ``k3 + k4``): ``du_0 += W_m (r_target - r_now)``."""
+    i = np.arange(1, kp.size + 1)
+    head = np.cumsum(i * kp)
+    return tuple(float(head[m - 1] / m + (total - np.sum(kp[:m]))) for m in range(1, kp.size + 1))
 
 
 @lru_cache(maxsize=64)
@@ -224,6 +269,16 @@ def _cached_gain(Ts, gear, inertia, radius, mass, P, Q, R, N, d=0, a=None) -> tu
     if not np.all(np.isfinite(K)):
         raise ControllerError(f"MPC gain is not finite for P={P}, Q={Q}, R={R}, N={N}")
     return tuple(float(k) for k in K[0])
+
+
+@lru_cache(maxsize=64)
+def _cached_preview(Ts, gear, inertia, radius, mass, P, Q, R, N, d=0, a=None) -> tuple[float, ...]:
+    A, B, C = augmented_model(Ts, gear, inertia, radius, mass)
+    if a is not None:
+        A, B, C = actuator_augmented_model(A, B, C, d, a)
+    K = _cached_gain(Ts, gear, inertia, radius, mass, P, Q, R, N, d, a)
+    kp = preview_gains(A, B, C, np.asarray(P), np.asarray(Q), R, N)
+    return ramp_preview(kp, K[3] + K[4])
 
 
 def actuator_of(cfg_model, cfg_mpc) -> tuple[int, float] | None:
@@ -266,23 +321,26 @@ def _scaled(w, k: float):
     return k * w
 
 
+def _gain_key(cfg_model, cfg_mpc) -> tuple:
+    """The arguments of the cached gain computations for a ModelConfig and MPCConfig."""
+    act = actuator_of(cfg_model, cfg_mpc)
+    k = weight_scale(cfg_model, cfg_mpc)
+    return (cfg_model.Ts, cfg_model.gear_ratio, cfg_model.wheel_inertia, cfg_model.wheel_radius,
+            cfg_model.mass, _scaled(cfg_mpc.P, k), _scaled(cfg_mpc.Q, k), float(cfg_mpc.R),
+            int(cfg_mpc.N), *(act if act is not None else ()))
+
+
 def mpc_gain(cfg_model, cfg_mpc) -> tuple[float, ...]:
     """Gain (5 floats, or 6 + d with the actuator path) for a ModelConfig and MPCConfig; cached,
     so a tuner changing P, Q, N only pays for the new combinations."""
-    act = actuator_of(cfg_model, cfg_mpc)
-    k = weight_scale(cfg_model, cfg_mpc)
-    return _cached_gain(
-        cfg_model.Ts,
-        cfg_model.gear_ratio,
-        cfg_model.wheel_inertia,
-        cfg_model.wheel_radius,
-        cfg_model.mass,
-        _scaled(cfg_mpc.P, k),
-        _scaled(cfg_mpc.Q, k),
-        float(cfg_mpc.R),
-        int(cfg_mpc.N),
-        *(act if act is not None else ()),
-    )
+    return _cached_gain(*_gain_key(cfg_model, cfg_mpc))
+
+
+def mpc_preview(cfg_model, cfg_mpc) -> tuple[float, ...]:
+    """The ramp preview table ``W_1..W_M`` (:func:`ramp_preview`), () when it is off."""
+    if not cfg_mpc.reference_preview:
+        return ()
+    return _cached_preview(*_gain_key(cfg_model, cfg_mpc))
 
 
 @dataclass(slots=True)
@@ -302,6 +360,8 @@ class MPCParams:
     a: float = 0.0
     v_gain: float = 0.0  #: below this speed the increment is scaled by v_gain / vx (m/s; 0 off)
     v_floor: float = 1.0  #: the speed below which the scaling is held (m/s)
+    preview: tuple[float, ...] = ()  #: W_m of a reference ramp over m samples (N m s/m)
+    n_preview: int = 0  #: entries of ``preview`` (0: off)
 
 
 @dataclass(slots=True)
@@ -322,9 +382,20 @@ def mpc_params(cfg_model, cfg_mpc) -> MPCParams:
     act = actuator_of(cfg_model, cfg_mpc)
     d, a = act if act is not None else (0, 0.0)
     v_gain = float(cfg_mpc.low_speed_gain)
+    preview = mpc_preview(cfg_model, cfg_mpc)
     return MPCParams(k[0], k[1], k[2], k[3], k[4], float(cfg_model.wheel_radius),
                      k[5] if len(k) > 5 else 0.0, tuple(k[6:]), d, a,
-                     v_gain, v_gain / float(cfg_mpc.low_speed_gain_max))
+                     v_gain, v_gain / float(cfg_mpc.low_speed_gain_max), preview, len(preview))
+
+
+def mpc_ramp_preview(r_now: float, r_target: float, n_left: int, p: MPCParams) -> float:
+    """The increment (N m) that previews a reference moving linearly from ``r_now`` to
+    ``r_target`` (m/s of slip velocity) over the next ``n_left`` samples (0 when off or none)."""
+    m = p.n_preview
+    if n_left < 1 or m == 0:
+        return 0.0
+    w = p.preview[(n_left if n_left < m else m) - 1]
+    return w * (r_target - r_now)
 
 
 def mpc_actuator(state: MPCState, du: float, p: MPCParams) -> None:

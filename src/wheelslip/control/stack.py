@@ -27,7 +27,8 @@ from ..slip import V_EPS, slip_velocity_reference_scalar
 from .config import ControllerConfig, controller_config, update_config
 from .esc import ESCParams, ESCState, esc_params, esc_update
 from .lateral import check_lateral, lateral_scale
-from .mpc import MPCParams, MPCState, mpc_actuator, mpc_params, mpc_update
+from .mpc import (MPCParams, MPCState, mpc_actuator, mpc_params, mpc_ramp_preview,
+                  mpc_update)
 from .pid import PIDParams, PIDState, pid_integrate, pid_output, pid_params, pid_start
 from .sliding_mode import SMCParams, SMCState, smc_params, smc_reset, smc_update
 from .speed import SpeedParams, SpeedState, speed_params, speed_update
@@ -242,11 +243,14 @@ def stack_step(
             smc_reset(state.smc, d * ax, p.smc)
             kmag = state.smc.kappa_hat * lateral_scale(ay, p.a_kappa, p.a_0)
         sup.k_start = d * kmean  # the slip at the start, as a magnitude of the new direction
+    k_target = kmag
+    n_left = 0  # samples the reference still ramps after this one
     if active and sup.n_active < sp.ramp_samples and sup.k_start < kmag:
         # after a start from below the reference (a flip, a launch) the reference moves from
         # the slip at the start to the estimate over ramp_time: a step no wheel can follow
         # would only wind the tracking controller up
         kmag = sup.k_start + (kmag - sup.k_start) * (sup.n_active + 1) / sp.ramp_samples
+        n_left = sp.ramp_samples - (sup.n_active + 1)
     kref = dd * kmag
     # the PID's slips scaled by the speed below its low_speed: the slip ratio's response to a
     # torque grows as 1 / v_x, so its loop gain would too (MPCConfig.low_speed_gain's twin)
@@ -258,6 +262,9 @@ def stack_step(
     if p.use_mpc:
         rv = slip_velocity_reference_scalar(kref, vx)
         du = mpc_update(state.mpc, wl, wr, vx, rv, rv, p.mpc)  # type: ignore[arg-type]  # set when use_mpc
+        if n_left > 0:  # the ramp is planned: the MPC sees it coming
+            rt = slip_velocity_reference_scalar(dd * k_target, vx)
+            du += mpc_ramp_preview(rv, rt, n_left, p.mpc)  # type: ignore[arg-type]
         v = sup.u_prev + du
     else:
         state.mpc.wl_prev = wl

@@ -22,6 +22,7 @@ from ..control.base import Controller
 from ..control.config import ControllerConfig
 from ..control.stack import CONTROLLER_NAMES, make_controller
 from ..errors import CodegenError, ConfigError
+from ..rules import check_duration
 from ..scenarios import Scenario, TorqueLimits
 from ..setup import Config, RunSetup, resolve
 from ..setup.derive import static_rear_wheel_load
@@ -114,6 +115,8 @@ def simulate(
         raise ConfigError(f"loop: expected one of {LOOPS}, got {loop!r}")
     if not isinstance(controller, str):
         controller_obj, controller = controller, "none"
+    if duration is not None:
+        duration = check_duration(duration)
     setup = resolve(config, scenario)
     sc, cfg = setup.scenario, setup.config
     seed = cfg.simulation.seed if seed is None else seed
