@@ -38,6 +38,7 @@ PAPER_SCHEME = {
     "mpc": {"actuator_model": "none", "weight_scaling": "none", "low_speed_gain": 0.0,
             "reference_preview": False},
     "limits": {"power_max": 0.0, "regen_power_max": 0.0},
+    "model": {"load_radius": False},
     "estimator": {"enabled": False},
 }
 ESC_RUNS = ("mpc-esc", "mpc-esc-paper", "pid-smc")

@@ -138,6 +138,7 @@ STATE_FIELDS = (
     Field("speed_vx", "real", 0, "speed estimator: estimate (m/s)"),
     Field("speed_var", "real", 0, "speed estimator: variance (m^2/s^2)"),
     Field("speed_n_reject", "int", 0, "speed estimator: samples with every usable wheel gated"),
+    Field("speed_gap", "real", 0, "speed estimator: wheels minus estimate as that count began"),
     Field("speed_primed", "int", 0, "speed estimator: initialised"),
     Field("vx", "real", 0, "vehicle speed used in the last sample (m/s)"),
     Field("kappa_est", "real", 0, "mean rear slip of the last sample (-)"),

@@ -42,6 +42,37 @@ class ModelConfig(StrictModel):
         0.005, ge=0.0, description="first-order lag of the motor torque (s)"
     )
     measurement_delay: float = Field(0.0, ge=0.0, description="wheel-speed sensor delay (s)")
+    load_radius: bool = Field(
+        True, description="the wheels' rolling radius follows their load (longitudinal load "
+        "transfer from a_x, downforce from the speed) as the tire's effective rolling radius "
+        "does; the coefficients below are derived from the car and its tire (false: one fixed "
+        "radius, the paper's ECU)",
+    )
+    radius_per_load_rear: float = Field(
+        0.0, description="relative change of a rear wheel's rolling radius per N of load "
+        "beyond its static load (1/N; 0: the fixed radius)",
+    )
+    radius_per_load_front: float = Field(
+        0.0, description="the same for a front wheel (1/N)"
+    )
+    front_radius_ratio: float = Field(
+        1.0, gt=0.0, description="a front wheel's rolling radius over a rear one's, both at "
+        "their static loads (-)",
+    )
+    load_per_ax: float = Field(
+        0.0, ge=0.0, description="load moved onto each rear wheel, and off each front one, per "
+        "m/s^2 of a_x: m h / (2 L) (kg)",
+    )
+    downforce_rear: float = Field(
+        0.0, ge=0.0, description="downforce on each rear wheel per (m/s)^2 of speed (kg/m)"
+    )
+    downforce_front: float = Field(
+        0.0, ge=0.0, description="downforce on each front wheel per (m/s)^2 of speed (kg/m)"
+    )
+    radius_per_speed2: float = Field(
+        0.0, description="relative growth of the rolling radius per (m/s)^2 of speed beyond "
+        "30 m/s, where wheel_radius holds (s^2/m^2)",
+    )
 
 
 class LimitsConfig(StrictModel):

@@ -414,14 +414,16 @@ def mpc_actuator(state: MPCState, du: float, p: MPCParams) -> None:
 
 
 def mpc_update(
-    state: MPCState, wl: float, wr: float, vx: float, r_l: float, r_r: float, p: MPCParams
+    state: MPCState, wl: float, wr: float, vx: float, r_l: float, r_r: float, radius: float,
+    p: MPCParams,
 ) -> float:
     """One MPC step: returns ``du = -K (x - x_r)`` (N m) and stores ``x_p(k)`` in ``state``.
 
     ``wl, wr`` rear wheel speeds (rad/s), ``vx`` vehicle speed (m/s), ``r_l, r_r`` slip-velocity
-    references (m/s). Plain float arithmetic (maps onto the exported C).
+    references (m/s), ``radius`` the rear wheels' rolling radius this sample (m; the model's
+    ``p.radius`` with a fixed one). Plain float arithmetic (maps onto the exported C).
     """
-    r = p.radius  # slip_velocity_scalar, inlined (the hot path)
+    r = radius  # slip_velocity_scalar, inlined (the hot path)
     yl = wl * r - vx
     yr = wr * r - vx
     g = 1.0  # low speed: the tracking error's weight held (MPCConfig.low_speed_gain)

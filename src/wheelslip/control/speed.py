@@ -9,7 +9,9 @@ Per sample (``z_i = r omega_i`` the wheel speeds as road speeds, ``r`` the ECU's
     gate      a usable wheel is used if (z_i - v)^2 <= gate^2 (P + sigma_w^2) + (tol v)^2
     update    for each used wheel (sequential):  K = P/(P + sigma_w^2),
               v <- v + K (z_i - v),  P <- (1 - K) P
-    recover   if usable wheels are rejected for ``recover_samples`` in a row, v <- their mean
+    recover   if usable wheels are rejected for ``recover_samples`` in a row and their gap to
+              v held still meanwhile (the estimate drifted), v <- their mean; a gap that moved
+              is a wheel still spinning up after a lock (start the count again)
 
 A braked front wheel under-reads and a driven rear wheel over-reads by its slip, so neither is
 trusted while that is so; the speed is then carried by the integrated acceleration, whose error
@@ -24,11 +26,18 @@ from dataclasses import dataclass
 
 @dataclass(slots=True)
 class SpeedParams:
-    """Run-time parameters (compiled from EstimatorConfig, the radius and Ts)."""
+    """Run-time parameters (compiled from EstimatorConfig, the radius model and Ts)."""
 
     on: bool
     Ts: float
-    radius: float  #: fixed wheel radius (m)
+    radius: float  #: the rear wheels' rolling radius at their static load (m)
+    load_rear: float  #: relative radius change per N on a rear wheel (1/N)
+    load_front: float  #: the same on a front wheel (1/N)
+    front_ratio: float  #: front over rear rolling radius at static loads (-)
+    load_ax: float  #: load onto each rear wheel per m/s^2 of a_x (kg)
+    aero_rear: float  #: downforce per rear wheel per (m/s)^2 (kg/m)
+    aero_front: float  #: downforce per front wheel per (m/s)^2 (kg/m)
+    per_speed2: float  #: relative radius growth per (m/s)^2 beyond RADIUS_SPEED (s^2/m^2)
     q: float  #: (Ts sigma_a)^2 (m^2/s^2)
     r: float  #: sigma_w^2 (m^2/s^2)
     free_torque: float  #: (N m)
@@ -42,27 +51,60 @@ class SpeedState:
     vx: float = 0.0  #: estimated speed (m/s)
     var: float = 0.0  #: its variance P (m^2/s^2)
     n_reject: int = 0  #: consecutive samples in which every usable wheel was rejected
+    gap: float = 0.0  #: the usable wheels' mean minus the estimate when that count began (m/s)
     primed: bool = False
 
 
-def speed_params(cfg, radius: float, Ts: float) -> SpeedParams:
-    """Compile SpeedParams from an :class:`~wheelslip.control.config.EstimatorConfig`."""
+def speed_params(cfg, model, Ts: float) -> SpeedParams:
+    """Compile SpeedParams from an :class:`~wheelslip.control.config.EstimatorConfig` and the
+    radius model of a :class:`~wheelslip.control.config.ModelConfig`."""
     return SpeedParams(
-        cfg.enabled, Ts, radius, (Ts * cfg.accel_noise) ** 2, cfg.wheel_noise**2,
+        cfg.enabled, Ts, model.wheel_radius, model.radius_per_load_rear,
+        model.radius_per_load_front, model.front_radius_ratio, model.load_per_ax,
+        model.downforce_rear, model.downforce_front, model.radius_per_speed2,
+        (Ts * cfg.accel_noise) ** 2, cfg.wheel_noise**2,
         cfg.free_torque, cfg.gate**2, cfg.gate_tolerance**2, int(round(cfg.recover_time / Ts)),
     )
 
 
+#: Speed at which the ECU's wheel radius holds at the rear static load (m/s).
+RADIUS_SPEED = 30.0
+#: Largest relative change of a rolling radius the load model applies (-): a tire's radius
+#: moves well under 1 % over its load range; beyond, an implausible a_x or speed is at work.
+RADIUS_CHANGE_MAX = 0.02
+
+
+def _radius_change(per_load: float, load: float, vx: float, p: SpeedParams) -> float:
+    """``per_load x load`` plus the growth with speed, within +-RADIUS_CHANGE_MAX (-)."""
+    c = per_load * load + p.per_speed2 * (vx * vx - RADIUS_SPEED * RADIUS_SPEED)
+    return RADIUS_CHANGE_MAX if c > RADIUS_CHANGE_MAX else (
+        -RADIUS_CHANGE_MAX if c < -RADIUS_CHANGE_MAX else c)
+
+
+def rear_radius(ax: float, vx: float, p: SpeedParams) -> float:
+    """A rear wheel's rolling radius (m) under the load change ``m h a_x / (2 L)`` plus its
+    downforce at ``vx`` (m/s): the tire's effective rolling radius shrinks as it is loaded (and
+    grows with speed)."""
+    return p.radius * (1.0 + _radius_change(p.load_rear, p.load_ax * ax + p.aero_rear * vx * vx,
+                                            vx, p))
+
+
+def front_radius(ax: float, vx: float, p: SpeedParams) -> float:
+    """A front wheel's rolling radius (m), unloaded by ``a_x`` as the rear is loaded."""
+    return p.radius * p.front_ratio * (
+        1.0 + _radius_change(p.load_front, p.aero_front * vx * vx - p.load_ax * ax, vx, p))
+
+
 def speed_update(
     state: SpeedState, w: tuple[float, float, float, float], ax: float, u_prev: float,
-    brake: float, vx_front: float, p: SpeedParams,
+    brake: float, vx_front: float, r_front: float, r_rear: float, p: SpeedParams,
 ) -> float:
     """One sample; returns the speed estimate (m/s). ``w``: wheel speeds FL, FR, RL, RR
     (rad/s); ``u_prev``: the motor torque commanded last sample (N m); ``vx_front``: the
-    front-wheel speed, returned unchanged when the estimator is off."""
+    front-wheel speed, returned unchanged when the estimator is off; ``r_front``, ``r_rear``:
+    the wheels' rolling radii this sample (m)."""
     if not p.on:
         return vx_front
-    r = p.radius
     if not state.primed:
         state.vx = vx_front
         state.var = p.r
@@ -83,7 +125,7 @@ def speed_update(
     tol2 = p.tol2 * v * v
     rn = p.r  # the wheels' noise variance, read once (the hot path)
     for k in range(n_usable):  # FL, FR, then RL, RR when free
-        z = r * w[k]
+        z = (r_front if k < 2 else r_rear) * w[k]
         zsum += z
         e = z - v
         s = var + rn
@@ -93,10 +135,18 @@ def speed_update(
             var -= g * var
             n_used += 1
     if n_used == 0:
+        gap = zsum / n_usable - v
+        if state.n_reject == 0:
+            state.gap = gap
         state.n_reject += 1
-        if state.n_reject >= p.recover_samples:  # the estimate has drifted: restart from the wheels
-            v = zsum / n_usable
-            var = p.r
+        if state.n_reject >= p.recover_samples:
+            moved = gap - state.gap
+            if moved * moved <= gate2 * (var + rn) + tol2:
+                # the wheels agree with each other over the whole count, the estimate does
+                # not: it has drifted, restart from the wheels
+                v = zsum / n_usable
+                var = p.r
+            # else the wheels are still coming up to speed (a lock released): count again
             state.n_reject = 0
     else:
         state.n_reject = 0

@@ -31,7 +31,8 @@ from .mpc import (MPCParams, MPCState, mpc_actuator, mpc_params, mpc_ramp_previe
                   mpc_update)
 from .pid import PIDParams, PIDState, pid_integrate, pid_output, pid_params, pid_start
 from .sliding_mode import SMCParams, SMCState, smc_params, smc_reset, smc_update
-from .speed import SpeedParams, SpeedState, speed_params, speed_update
+from .speed import (SpeedParams, SpeedState, front_radius, rear_radius, speed_params,
+                    speed_update)
 from .stability import StabilityParams, StabilityState, stability_params, stability_update
 from .state import reset_slots
 from .supervisor import (
@@ -117,7 +118,7 @@ def compile_params(cfg: ControllerConfig, name: str) -> StackParams:
         esc=esc_params(cfg.esc, Ts),
         smc=smc_params(cfg.smc, Ts),
         stab=stability_params(cfg.stability, cfg.model.wheelbase, cfg.model.cg_to_rear, Ts),
-        speed=speed_params(cfg.estimator, cfg.model.wheel_radius, Ts),
+        speed=speed_params(cfg.estimator, cfg.model, Ts),
         a_kappa=cfg.lateral.a_kappa,
         a_0=cfg.lateral.a_0,
         kappa_fixed=cfg.supervisor.kappa_fixed,
@@ -174,7 +175,10 @@ def stack_step(
     sup.fault_count = 0
     u_last = sup.u_prev  # the torque commanded last sample (the bumpless start rewrites u_prev)
     # w: the four wheel speeds as a list (an array in the C), typed as a 4-tuple in speed_update
-    vx = speed_update(state.speed, w, ax, sup.u_prev, brake, vx, p.speed)  # type: ignore[arg-type]
+    r_rear = rear_radius(ax, vx, p.speed)  # the radii under this sample's load
+    r_front = front_radius(ax, vx, p.speed)
+    vx = speed_update(state.speed, w, ax, sup.u_prev, brake, vx, r_front, r_rear,  # type: ignore[arg-type]
+                      p.speed)
     state.vx = vx
     if not sup.have_prev:
         state.mpc.wl_prev = wl
@@ -182,7 +186,7 @@ def stack_step(
         state.mpc.vx_prev = vx
         sup.have_prev = True
     # the rear wheels' slips: paper_slip_scalar for both, inlined (the hot path, two calls)
-    r = sp.radius
+    r = r_rear
     avx = vx if vx >= 0.0 else -vx
     vwl = wl * r
     vwr = wr * r
@@ -261,7 +265,7 @@ def stack_step(
     # --- tracking controller (its memory is updated every sample, also while inactive)
     if p.use_mpc:
         rv = slip_velocity_reference_scalar(kref, vx)
-        du = mpc_update(state.mpc, wl, wr, vx, rv, rv, p.mpc)  # type: ignore[arg-type]  # set when use_mpc
+        du = mpc_update(state.mpc, wl, wr, vx, rv, rv, r_rear, p.mpc)  # type: ignore[arg-type]  # set when use_mpc
         if n_left > 0:  # the ramp is planned: the MPC sees it coming
             rt = slip_velocity_reference_scalar(dd * k_target, vx)
             du += mpc_ramp_preview(rv, rt, n_left, p.mpc)  # type: ignore[arg-type]
@@ -286,7 +290,7 @@ def stack_step(
         # motor has at this speed with the slip below the reference: the power envelope, not
         # the road, limits the torque
         cap = hi if dd > 0.0 else lo
-        spent = sp.road_start and u == cap and dd * req > dd * cap and dd * kmean < kmag
+        spent = sp.road_start and u == cap and dd * req >= dd * cap and dd * kmean < kmag
         if dd * req < dd * u or spent:
             u = clip(u_drv, lo, hi)
             # but not on the sample control starts (u = request there by construction:

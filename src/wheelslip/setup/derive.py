@@ -20,6 +20,7 @@ from typing import Any
 
 from ..control.config import ControllerConfig
 from ..control.mpc import REFERENCE_AXLE, wheel_gain
+from ..control.speed import RADIUS_SPEED
 from ..tire.optimal import optimal_slip
 from ..vehicle.params import GRAVITY
 
@@ -91,6 +92,9 @@ def derived_controller_values(cfg, tire=None, skip=frozenset()) -> list[Derived]
     if UNDERSTEER_FIELD not in skip:
         tire = tire if tire is not None else cfg.make_tire()
         out.append(Derived(UNDERSTEER_FIELD, *understeer_gradient(cfg, tire)))
+    if cfg.controller.model.load_radius and not set(RADIUS_FIELDS) <= set(skip):
+        tire = tire if tire is not None else cfg.make_tire()
+        out += radius_model(v, tire)
     peak = max(v.motor.torque_max, v.motor.regen_torque_max)
     b_ref = wheel_gain(*REFERENCE_AXLE)
     b = wheel_gain(v.driveline.gear_ratio, effective_wheel_inertia(v), v.sensors.wheel_radius)
@@ -105,6 +109,58 @@ def derived_controller_values(cfg, tire=None, skip=frozenset()) -> list[Derived]
                   f"({b_ref:.4g} / {b:.4g} m/s^2 per N m)") for k in ("kp", "ki", "kd")),
     ]
     return [d for d in out if d.path not in skip]
+
+
+#: The ECU's rolling-radius model (:func:`radius_model`).
+RADIUS_FIELDS = ("model.radius_per_load_rear", "model.radius_per_load_front",
+                 "model.front_radius_ratio", "model.load_per_ax", "model.downforce_rear",
+                 "model.downforce_front", "model.radius_per_speed2")
+#: The load step of the central difference of the radius' slope (N), and the speeds between
+#: which its growth with speed is read (m/s).
+RADIUS_LOAD_STEP, RADIUS_SPEEDS = 100.0, (20.0, 40.0)
+
+
+def static_front_wheel_load(vehicle) -> float:
+    """Static load of one front wheel (N)."""
+    b = vehicle.body
+    return 0.5 * b.mass * GRAVITY * b.cg_to_rear / b.wheelbase
+
+
+def radius_model(vehicle, tire) -> list[Derived]:
+    """How the wheels' rolling radius follows their load, for the ECU: the tire's effective
+    rolling radius (at :data:`RADIUS_SPEED`) at each axle's static load and its slope there,
+    the longitudinal load transfer ``m h / (2 L)`` and the downforce per wheel."""
+    b, ae = vehicle.body, vehicle.aero
+    r_ecu = vehicle.sensors.wheel_radius
+
+    def re(fz: float, v: float = RADIUS_SPEED) -> float:
+        return float(tire.effective_rolling_radius(fz, v / r_ecu))
+
+    def per_load(fz: float) -> float:
+        return (re(fz + RADIUS_LOAD_STEP) - re(fz - RADIUS_LOAD_STEP)) / (
+            2.0 * RADIUS_LOAD_STEP * re(fz))
+
+    fr, ff = static_rear_wheel_load(vehicle), static_front_wheel_load(vehicle)
+    v0, v1 = RADIUS_SPEEDS
+    aero = 0.25 * ae.air_density * ae.downforce_area  # per wheel if an axle took it all, kg/m
+    tire_at = f"the tire's effective rolling radius at {RADIUS_SPEED:g} m/s"
+    return [
+        Derived("model.radius_per_load_rear", per_load(fr),
+                f"slope of {tire_at} at the rear static load ({fr:.0f} N), relative"),
+        Derived("model.radius_per_load_front", per_load(ff),
+                f"slope of {tire_at} at the front static load ({ff:.0f} N), relative"),
+        Derived("model.front_radius_ratio", re(ff) / re(fr),
+                f"{tire_at}: front ({ff:.0f} N) over rear ({fr:.0f} N) static load"),
+        Derived("model.load_per_ax", b.mass * b.cg_height / (2.0 * b.wheelbase),
+                "m h / (2 L): the load moved per wheel per m/s^2 of a_x"),
+        Derived("model.downforce_rear", aero * (1.0 - ae.balance_front),
+                "rho Cl A (1 - aero balance) / 4: rear downforce per wheel per (m/s)^2"),
+        Derived("model.downforce_front", aero * ae.balance_front,
+                "rho Cl A x aero balance / 4: front downforce per wheel per (m/s)^2"),
+        Derived("model.radius_per_speed2", (re(fr, v1) / re(fr, v0) - 1.0) / (v1 * v1 - v0 * v0),
+                f"{tire_at}'s growth with speed between {v0:g} and {v1:g} m/s at the rear "
+                "static load, relative"),
+    ]
 
 
 def set_paths(*sections: dict[str, Any]) -> frozenset[str]:
