@@ -69,7 +69,7 @@ def test_the_heavy_car_launches_onto_the_reference(controller):
 def test_a_soft_tired_car_follows_its_reference_through_every_flip():
     """900 kg, 400 N m, a tire 0.6 times as stiff (optimum ~7.5 %): the flips between drive and
     regen need ~8 % of slip built in the other direction. The MPC previews the reference ramp the
-    supervisor plans: measured 0.48 pp slip RMS in the cycles, 0.59 without the preview."""
+    supervisor plans: measured 0.45 pp slip RMS in the cycles, 0.56 without the preview."""
     rms = {}
     for preview in (True, False):
         c = ws.load_config(overrides={"vehicle": {"body": {"mass": 900.0},

@@ -34,15 +34,15 @@ def test_a_dither_that_grows_with_the_estimate_settles_closer_under_sensor_noise
     rms = lambda e: float(np.sqrt(np.mean(e**2)))  # noqa: E731
     # measured 0.054 against 0.118 pp (with a 1 s reject_hold: 0.040 against 0.074)
     assert rms(ratio) < 0.7 * rms(fixed)
-    # measured 0.241 (fixed dither: 0.30): seed 2's 6th event; over 48 seeds the late events'
-    # RMS is 0.050 pp and 47 of 48 seeds end every late event within 0.15 pp
+    # measured 0.218 (fixed dither: 0.33), seed 2's 6th event; RMS 0.059 against 0.124 pp. With
+    # the MPC's preview alone, over 48 seeds: RMS 0.050 pp, 47 of 48 seeds within 0.15 pp
     assert np.abs(ratio).max() < 0.25
 
 
 @pytest.mark.xfail(strict=True, reason="the bound before the MPC previewed its reference ramps "
                    "(max 0.107): with the preview the flips are 0.1-0.2 s faster, the events "
                    "shift in time against the sensor noise, and seed 2's 6th event (a braking "
-                   "on the soft tire) ends 0.241 pp off; over 48 seeds the late events' RMS is "
+                   "on the soft tire) ends 0.22-0.24 pp off; over 48 seeds the late events' RMS is "
                    "0.050 against 0.045 pp without the preview, the worst 0.24 against 0.13; "
                    "the bound is kept")
 def test_every_late_event_within_0p12_over_seeds_on_the_soft_tire():
