@@ -109,7 +109,9 @@ def test_layout_covers_the_python_state_and_signals():
     c_state = {f.name for f in STATE_FIELDS}
     st = StackState()
     py_state = {"vx", "kappa_est", "kappa_ref"}
-    for block in ("sup", "mpc", "pid", "esc", "smc", "stab", "speed"):
+    blocks = [f.name for f in dataclasses.fields(st) if dataclasses.is_dataclass(getattr(st, f.name))]
+    assert {"sup", "mpc", "pid", "esc", "smc", "stab", "speed", "plaus"} <= set(blocks)
+    for block in blocks:
         py_state |= {f"{block}_{s}" for s in type(getattr(st, block)).__slots__}
     # the setters' copies of parameters (C only: torque derating, on/off, gains); the ESC switch,
     # the sample counters and the SMC ramp memory are in the Python state (esc_on, sup_n_active,

@@ -10,7 +10,7 @@ import subprocess
 from pathlib import Path
 
 from ..errors import CodegenError
-from .generate import CFLAGS, FLOAT_FLAGS, LIB_NAMES, SHARED_FLAGS
+from .generate import CFLAGS, FLOAT_FLAGS, LIB_NAMES, SANITIZE_FLAGS, SHARED_FLAGS
 
 REALS = ("double", "float")
 
@@ -68,6 +68,18 @@ def build_smoke(src_dir: str | Path, *, real: str = "double", cc: str | None = N
     exe = "smoke" if real == "double" else "smoke_float"
     _compile([*compile_flags(real), "-o", exe, "main.c", "wheelslip_ctrl.c", "-lm"], src,
              f"smoke test build ({real})", cc)
+    return src / exe
+
+
+def build_fuzz(src_dir: str | Path, *, real: str = "double", sanitize: bool = True,
+               cc: str | None = None) -> Path:
+    """Compile the ``fuzz.c`` hostile-input test in ``src_dir`` (with AddressSanitizer and
+    UBSan unless ``sanitize`` is false); returns the executable's path."""
+    src = Path(src_dir)
+    exe = "fuzz" if real == "double" else "fuzz_float"
+    san = list(SANITIZE_FLAGS) if sanitize else []
+    _compile([*compile_flags(real), *san, "-o", exe, "fuzz.c", "wheelslip_ctrl.c", "-lm"], src,
+             f"fuzz test build ({real})", cc)
     return src / exe
 
 

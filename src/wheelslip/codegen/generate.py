@@ -73,8 +73,11 @@ CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2", "-ffp-c
 #: Added for the float build; -Wdouble-promotion proves that no double arithmetic is left in it.
 FLOAT_FLAGS = ("-DWHEELSLIP_FLOAT", "-Wdouble-promotion")
 SHARED_FLAGS = ("-shared", "-fPIC")
+#: The hostile-input test's sanitizers: any undefined behaviour or bad access stops it.
+SANITIZE_FLAGS = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-g")
 LIB_NAMES = {"double": "libwheelslip_ctrl.so", "float": "libwheelslip_ctrl_float.so"}
-SOURCES = ("wheelslip_ctrl.h", "wheelslip_ctrl.c", "main.c", "wheelslip_bench.c", "Makefile")
+SOURCES = ("wheelslip_ctrl.h", "wheelslip_ctrl.c", "main.c", "fuzz.c", "wheelslip_bench.c",
+           "Makefile")
 
 
 def _environment() -> jinja2.Environment:
@@ -137,6 +140,15 @@ def _constants(
             ("LAUNCH_KAPPA_MAX", "sup.launch_kappa_max", "largest slip of that floor (-)"),
             ("FEED_FORWARD", "sup.feed_forward", "share of the road's torque after a start (-)"),
             ("PID_V_LOW", "pid.v_low", "PID: below this speed its slips are scaled (m/s)"),
+        ]),
+        ("input plausibility (a finite value beyond these takes the bad-input path)", [
+            ("PLAUS_ON", "plaus.on", "1: check the inputs' ranges and the wheels' rate"),
+            ("PLAUS_WHEEL_SPEED_MAX", "plaus.wheel_speed_max", "largest |wheel speed| (rad/s)"),
+            ("PLAUS_WHEEL_STEP_MAX", "plaus.wheel_step_max", "largest wheel-speed step (rad/s)"),
+            ("PLAUS_SPEED_MAX", "plaus.speed_max", "largest |vx_est| (m/s)"),
+            ("PLAUS_ACCEL_MAX", "plaus.accel_max", "largest |a_x|, |a_y| (m/s^2)"),
+            ("PLAUS_YAW_RATE_MAX", "plaus.yaw_rate_max", "largest |yaw rate| (rad/s)"),
+            ("PLAUS_STEERING_MAX", "plaus.steering_max", "largest |steering| (rad)"),
         ]),
         ("speed estimator (Kalman filter of a_x and the plausible wheel speeds)", [
             ("SPEED_ON", "speed.on", "1: estimate vx; 0: the front-wheel speed"),
@@ -485,10 +497,15 @@ def _context(cfg: ControllerConfig, name: str,
         "torque_max": p.sup.torque_max,
         "radius": p.sup.radius,
         "kappa_init": search.kappa_init,
+        "kappa_min": search.kappa_min,
+        "kappa_max": search.kappa_max,
+        "has_estimate": est != "fixed",
+        "state_reals": [f for f in STATE_FIELDS if f.kind == "real"],
         "slip_clamp": SLIP_CLAMP,
         "cflags": CFLAGS,
         "float_flags": FLOAT_FLAGS,
         "shared_flags": SHARED_FLAGS,
+        "sanitize_flags": SANITIZE_FLAGS,
         "lib_double": LIB_NAMES["double"],
         "lib_float": LIB_NAMES["float"],
     }

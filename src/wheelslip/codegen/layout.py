@@ -140,6 +140,8 @@ STATE_FIELDS = (
     Field("speed_n_reject", "int", 0, "speed estimator: samples with every usable wheel gated"),
     Field("speed_gap", "real", 0, "speed estimator: wheels minus estimate as that count began"),
     Field("speed_primed", "int", 0, "speed estimator: initialised"),
+    Field("plaus_w_prev", "real", N_WHEELS, "plausibility: last plausible wheel speeds (rad/s)"),
+    Field("plaus_n_since", "int", 0, "plausibility: samples since those (0: none yet)"),
     Field("vx", "real", 0, "vehicle speed used in the last sample (m/s)"),
     Field("kappa_est", "real", 0, "mean rear slip of the last sample (-)"),
     Field("kappa_ref", "real", 0, "signed slip reference of the last sample (-)"),

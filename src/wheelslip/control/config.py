@@ -446,6 +446,28 @@ class EstimatorConfig(StrictModel):
     )
 
 
+class PlausibilityConfig(StrictModel):
+    """Input plausibility: a finite value beyond these takes the bad-input path as NaN does
+    (the wheel limits are derived from the car; :mod:`wheelslip.control.plausible`)."""
+
+    enabled: bool = Field(True, description="check every input's range and the wheels' rate")
+    wheel_speed_max: float = Field(
+        700.0, gt=0.0, description="largest wheel speed (rad/s): 1.5 x the motor's top speed "
+        "at the wheels, from the car",
+    )
+    wheel_accel_max: float = Field(
+        5000.0, gt=0.0, description="largest wheel acceleration (rad/s^2): 1.5 x what the "
+        "motor, the brakes and twice the car's weight at friction 2 can give a wheel, from the car",
+    )
+    accel_max: float = Field(
+        3.0 * 9.81, gt=0.0, description="largest |a_x| and |a_y| (m/s^2): 3 g"
+    )
+    yaw_rate_max: float = Field(
+        5.0, gt=0.0, description="largest |yaw rate| (rad/s), a car gyro's range (~290 deg/s)"
+    )
+    steering_max: float = Field(1.0, gt=0.0, description="largest |road-wheel angle| (rad)")
+
+
 class ControllerConfig(StrictModel):
     """All controller parameters, one section per block of the stack."""
 
@@ -459,6 +481,7 @@ class ControllerConfig(StrictModel):
     supervisor: SupervisorConfig = SupervisorConfig()
     stability: StabilityConfig = StabilityConfig()
     estimator: EstimatorConfig = EstimatorConfig()
+    plausibility: PlausibilityConfig = PlausibilityConfig()
 
 
 def controller_config(data: dict[str, Any] | None = None, source: str = "") -> ControllerConfig:

@@ -31,6 +31,8 @@ from .mpc import (MPCParams, MPCState, mpc_actuator, mpc_params, mpc_ramp_previe
                   mpc_update)
 from .pid import PIDParams, PIDState, pid_integrate, pid_output, pid_params, pid_start
 from .sliding_mode import SMCParams, SMCState, smc_params, smc_reset, smc_update
+from .plausible import (PlausibilityParams, PlausibilityState, plausibility_params,
+                        plausible)
 from .speed import (SpeedParams, SpeedState, front_radius, rear_radius, speed_params,
                     speed_update)
 from .stability import StabilityParams, StabilityState, stability_params, stability_update
@@ -79,6 +81,7 @@ class StackParams:
     smc: SMCParams
     stab: StabilityParams
     speed: SpeedParams
+    plaus: PlausibilityParams
     a_kappa: float
     a_0: float
     kappa_fixed: float
@@ -100,6 +103,7 @@ class StackState:
     smc: SMCState = field(default_factory=SMCState)
     stab: StabilityState = field(default_factory=StabilityState)
     speed: SpeedState = field(default_factory=SpeedState)
+    plaus: PlausibilityState = field(default_factory=PlausibilityState)
     vx: float = 0.0  #: vehicle speed used in the last sample (m/s)
     kappa_est: float = 0.0  #: mean rear slip, paper definition, signed (-)
     kappa_ref: float = 0.0  #: signed slip reference of the last step (-)
@@ -119,6 +123,7 @@ def compile_params(cfg: ControllerConfig, name: str) -> StackParams:
         smc=smc_params(cfg.smc, Ts),
         stab=stability_params(cfg.stability, cfg.model.wheelbase, cfg.model.cg_to_rear, Ts),
         speed=speed_params(cfg.estimator, cfg.model, Ts),
+        plaus=plausibility_params(cfg.plausibility, cfg.model.wheel_radius, Ts),
         a_kappa=cfg.lateral.a_kappa,
         a_0=cfg.lateral.a_0,
         kappa_fixed=cfg.supervisor.kappa_fixed,
@@ -172,6 +177,8 @@ def stack_step(
     # terms overflow, which no plausible measurement does)
     if not math.isfinite(w[0] + w[1] + wl + wr + vx + ax + ay + req + brake + yaw + steer):
         return bad_input(sup, req, sp)
+    if not plausible(state.plaus, w, vx, ax, ay, brake, yaw, steer, p.plaus):
+        return bad_input(sup, req, sp)  # finite, but no car's: as if it were not finite
     sup.fault_count = 0
     u_last = sup.u_prev  # the torque commanded last sample (the bumpless start rewrites u_prev)
     # w: the four wheel speeds as a list (an array in the C), typed as a 4-tuple in speed_update

@@ -95,6 +95,7 @@ def derived_controller_values(cfg, tire=None, skip=frozenset()) -> list[Derived]
     if cfg.controller.model.load_radius and not set(RADIUS_FIELDS) <= set(skip):
         tire = tire if tire is not None else cfg.make_tire()
         out += radius_model(v, tire)
+    out += [d for d in plausibility_limits(v) if d.path not in skip]
     peak = max(v.motor.torque_max, v.motor.regen_torque_max)
     b_ref = wheel_gain(*REFERENCE_AXLE)
     b = wheel_gain(v.driveline.gear_ratio, effective_wheel_inertia(v), v.sensors.wheel_radius)
@@ -160,6 +161,32 @@ def radius_model(vehicle, tire) -> list[Derived]:
         Derived("model.radius_per_speed2", (re(fr, v1) / re(fr, v0) - 1.0) / (v1 * v1 - v0 * v0),
                 f"{tire_at}'s growth with speed between {v0:g} and {v1:g} m/s at the rear "
                 "static load, relative"),
+    ]
+
+
+#: Margin of the plausibility limits over what the car can do (-), the friction factor and the
+#: share of the car's weight on one wheel they allow for (-).
+PLAUSIBLE_MARGIN, PLAUSIBLE_MU, PLAUSIBLE_LOAD_SHARE = 1.5, 1.5, 1.0
+
+
+def plausibility_limits(vehicle) -> list[Derived]:
+    """The wheels' plausible speed and acceleration: the motor's top speed at the wheels, and the
+    fastest a wheel's torques can spin it up or down (the whole motor torque on one wheel, its
+    share of the hydraulic brake, and the tire's force at friction PLAUSIBLE_MU under
+    PLAUSIBLE_LOAD_SHARE times the car's weight), each with PLAUSIBLE_MARGIN."""
+    m, g, br, wh = vehicle.motor, vehicle.driveline.gear_ratio, vehicle.brakes, vehicle.wheels
+    r = vehicle.sensors.wheel_radius
+    tire = PLAUSIBLE_MU * PLAUSIBLE_LOAD_SHARE * vehicle.body.mass * GRAVITY * r
+    motor = max(m.torque_max, m.regen_torque_max) * g
+    rear = (motor + 0.5 * br.torque_max * (1.0 - br.balance_front) + tire) / wh.inertia_rear
+    front = (0.5 * br.torque_max * br.balance_front + tire) / wh.inertia_front
+    return [
+        Derived("plausibility.wheel_speed_max", PLAUSIBLE_MARGIN * m.speed_max / g,
+                f"{PLAUSIBLE_MARGIN:g} x the motor's top speed at the wheels"),
+        Derived("plausibility.wheel_accel_max", PLAUSIBLE_MARGIN * max(rear, front),
+                f"{PLAUSIBLE_MARGIN:g} x the fastest a wheel's torques spin it (motor on one "
+                f"wheel, its brake, the tire at mu {PLAUSIBLE_MU:g} under "
+                f"{PLAUSIBLE_LOAD_SHARE:g} x the car's weight)"),
     ]
 
 
