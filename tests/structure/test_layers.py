@@ -7,13 +7,13 @@ from test_import_cycles import import_graph  # (tests/structure is not a package
 
 #: Lowest first. A package may import its own layer's and the ones below.
 LAYERS: list[set[str]] = [
-    {"errors", "config", "rules", "slip", "signals", "paths", "jit_cache", "version"},
+    {"errors", "config", "rules", "slip", "signals", "paths", "jit_cache", "version", "units"},
     {"tire"},
     {"vehicle"},
     {"control"},
     {"scenarios"},
     {"setup"},       # a configuration and a manoeuvre resolved once
-    {"codegen"},     # takes controller parameters
+    {"codegen", "fmi"},  # take controller parameters (fmi: the C as an FMU, and FMUs run)
     {"sim"},         # runs a resolved set-up
     {"plots", "save"},
     {"sweep", "replay", "sil"},

@@ -32,7 +32,10 @@ def compile_flags(real: str = "double") -> list[str]:
     return [*CFLAGS, *(FLOAT_FLAGS if real == "float" else ())]
 
 
-def _compile(args: list[str], cwd: Path, what: str, cc: str | None) -> None:
+def compile_in(args: list[str], cwd: Path, what: str, cc: str | None) -> None:
+    """Run the compiler (``cc`` or :func:`find_compiler`'s) with ``args`` in ``cwd``, which must
+    hold the generated controller; CodegenError naming ``what`` with the first lines of the
+    compiler's complaint if it fails."""
     compiler = cc or find_compiler()
     if compiler is None:
         raise CodegenError("C compiler: expected cc, gcc or clang on PATH (or $CC), found none")
@@ -57,7 +60,7 @@ def build(src_dir: str | Path, *, real: str = "double", cc: str | None = None) -
     src = Path(src_dir)
     flags = compile_flags(real)  # rejects any other real
     lib = LIB_NAMES[real]
-    _compile([*flags, *SHARED_FLAGS, "-o", lib, "wheelslip_ctrl.c", "wheelslip_bench.c", "-lm"],
+    compile_in([*flags, *SHARED_FLAGS, "-o", lib, "wheelslip_ctrl.c", "wheelslip_bench.c", "-lm"],
              src, f"build ({real})", cc)
     return src / lib
 
@@ -66,7 +69,7 @@ def build_smoke(src_dir: str | Path, *, real: str = "double", cc: str | None = N
     """Compile the ``main.c`` smoke test in ``src_dir``; returns the executable's path."""
     src = Path(src_dir)
     exe = "smoke" if real == "double" else "smoke_float"
-    _compile([*compile_flags(real), "-o", exe, "main.c", "wheelslip_ctrl.c", "-lm"], src,
+    compile_in([*compile_flags(real), "-o", exe, "main.c", "wheelslip_ctrl.c", "-lm"], src,
              f"smoke test build ({real})", cc)
     return src / exe
 

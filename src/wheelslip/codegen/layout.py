@@ -24,7 +24,8 @@ class Field(NamedTuple):
     comment: str
 
 
-N_WHEELS = 4  #: wheel arrays FL, FR, RL, RR
+WHEELS = ("FL", "FR", "RL", "RR")  #: the order of every wheel array
+N_WHEELS = len(WHEELS)
 N_GAIN = 5  #: MPC gain K = (k0..k4) on the plant states (kt, kz on the actuator path)
 MPC_MAX_DELAY = MAX_DELAY  #: the delay line of the MPC's actuator model
 
@@ -59,6 +60,30 @@ OUTPUT_FIELDS = (
     Field("vx_est", "real", 0, "vehicle speed the controller used (m/s)"),
     Field("vx_var", "real", 0, "variance of the speed estimate (m^2/s^2)"),
 )
+
+#: Channels recorded from the ECU side each period (measurement, driver, controller): the
+#: flattened C inputs in :data:`INPUT_FIELDS` order (the wheel speeds one per wheel), then the
+#: command, the first three :data:`OUTPUT_FIELDS`. The FMU's default channel map pairs them so.
+ECU_CHANNELS = (
+    "meas_omega_FL",
+    "meas_omega_FR",
+    "meas_omega_RL",
+    "meas_omega_RR",
+    "meas_ax",
+    "meas_ay",
+    "meas_yaw_rate",
+    "vx_est",
+    "torque_request",
+    "brake_pedal",
+    "steering",
+    "motor_torque_cmd",
+    "ctrl_active",
+    "kappa_ref",
+)
+#: Order of the C inputs written each period (the fields of the inputs struct).
+C_INPUTS = tuple(f.name for f in INPUT_FIELDS)
+#: The C output field of each numeric diagnostic whose name is not the field's own.
+C_DIAG_FIELD = {"mode_id": "mode"}
 
 #: The setters' copies of parameters (C only: in Python they are parameters, recompiled when the
 #: configuration changes); the generated code reads these where Python reads the parameter.

@@ -3,7 +3,6 @@ and MAP.toml, which names a foreign log's channels, their units and offsets (doc
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -11,18 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ReplayError
+from ..units import UNITS, Source, parse_source
 from .inputs import ECU_INPUTS
-
-#: Unit name -> (dimension, factor to SI).
-UNITS: dict[str, tuple[str, float]] = {
-    "rad/s": ("angular speed", 1.0), "rpm": ("angular speed", 2.0 * math.pi / 60.0),
-    "deg/s": ("angular speed", math.pi / 180.0),
-    "m/s^2": ("acceleration", 1.0), "m/s2": ("acceleration", 1.0), "g": ("acceleration", 9.80665),
-    "rad": ("angle", 1.0), "deg": ("angle", math.pi / 180.0),
-    "N m": ("torque", 1.0), "Nm": ("torque", 1.0),
-    "-": ("fraction", 1.0), "%": ("fraction", 0.01),
-    "s": ("time", 1.0), "ms": ("time", 1e-3), "us": ("time", 1e-6),
-}
 
 #: Channel -> (dimension, SI unit, plausible range in SI). Outside it, the map's unit is wrong.
 CHANNELS: dict[str, tuple[str, str, tuple[float, float]]] = {
@@ -39,17 +28,6 @@ assert set(CHANNELS) == set(ECU_INPUTS)
 
 #: Logged channels plotted against the replay when the log has them (same names or mapped).
 LOGGED_EXTRA = ("motor_torque_cmd",)
-
-
-@dataclass(frozen=True)
-class Source:
-    """Where one ECU input comes from: the log's channel ``name``, value in SI =
-    ``value * unit factor * scale + offset`` (offset in SI)."""
-
-    name: str
-    unit: str
-    scale: float = 1.0
-    offset: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -72,25 +50,7 @@ def identity_map() -> ChannelMap:
 
 
 def _source(where: str, entry: object, dimension: str, default_unit: str) -> Source:
-    if isinstance(entry, str):
-        entry = {"name": entry}
-    if not isinstance(entry, dict) or not isinstance(entry.get("name"), str):
-        raise ReplayError(f"{where}: expected a log channel name or a table with name = "
-                          f"\"...\" (and unit, scale, offset), got {entry!r}")
-    unknown = set(entry) - {"name", "unit", "scale", "offset"}
-    if unknown:
-        raise ReplayError(f"{where}: unknown key {sorted(unknown)[0]!r}; expected name, unit, "
-                          "scale, offset")
-    unit = entry.get("unit", default_unit)
-    if unit not in UNITS or UNITS[unit][0] != dimension:
-        ok = ", ".join(u for u, (d, _) in UNITS.items() if d == dimension)
-        raise ReplayError(f"{where}.unit: expected a unit of {dimension} ({ok}), got {unit!r}")
-    for key in ("scale", "offset"):
-        v = entry.get(key, 0.0 if key == "offset" else 1.0)
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise ReplayError(f"{where}.{key}: expected a finite number, got {v!r}")
-    return Source(entry["name"], unit, float(entry.get("scale", 1.0)),
-                  float(entry.get("offset", 0.0)))
+    return parse_source(where, entry, dimension, default_unit, ReplayError, "log channel")
 
 
 def load_map(path: Path) -> ChannelMap:

@@ -25,6 +25,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from .. import jit_cache
+from ..codegen.layout import C_DIAG_FIELD, C_INPUTS, ECU_CHANNELS
 from ..scenarios import ProfileDriver, SpeedCycleDriver, TorqueLimits
 from ..scenarios.user import SpeedTraceDriver
 from ..vehicle import dynamics as D
@@ -37,28 +38,6 @@ jit_cache.install()  # numba's cache follows this module's imports (before anyth
 
 DRV_TABLE, DRV_SPEED_CYCLE, DRV_SPEED_TRACE = 0, 1, 2
 CTL_C, CTL_PASS = 0, 1
-#: The C output field of each numeric diagnostic whose name is not the field's own.
-C_DIAG_FIELD = {"mode_id": "mode"}
-#: Order of the C inputs written each period (the fields of the inputs struct).
-C_INPUTS = ("wheel_speed", "ax", "ay", "yaw_rate", "vx_est", "torque_request", "brake_pedal",
-            "steering")
-#: Channels recorded from the ECU side each period (measurement, driver, controller).
-ECU_CHANNELS = (
-    "meas_omega_FL",
-    "meas_omega_FR",
-    "meas_omega_RL",
-    "meas_omega_RR",
-    "meas_ax",
-    "meas_ay",
-    "meas_yaw_rate",
-    "vx_est",
-    "torque_request",
-    "brake_pedal",
-    "steering",
-    "motor_torque_cmd",
-    "ctrl_active",
-    "kappa_ref",
-)
 N_ECU = len(ECU_CHANNELS)
 
 

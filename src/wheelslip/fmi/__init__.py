@@ -1,0 +1,1 @@
+"""FMI 2.0: the controller exported as an FMU, and FMUs run as controllers."""
