@@ -18,7 +18,7 @@ False
 ``save_run``              ``result.csv``, ``metrics.json`` and plots of a run
 ``load_config``           TOML configuration -> ``Config`` (:mod:`wheelslip.setup.config`)
 ``get_scenario``          a manoeuvre by name or ``.toml`` file
-``make_controller``       a controller stack by name, for a car (:mod:`wheelslip.setup`)
+``make_controller``       a controller by name or ``fmu:PATH``, for a car (:mod:`wheelslip.fmi`)
 ``check_controller``      the checker every controller passes
 ``load_tire``             a ``.tir`` file -> tire (:func:`wheelslip.tire.load`)
 ``Plant``                 the car: ``reset()``, ``step()`` (:mod:`wheelslip.vehicle.plant`)
@@ -43,7 +43,7 @@ _API: dict[str, tuple[str, str]] = {
     "save_run": ("wheelslip.save", "save_run"),
     "load_config": ("wheelslip.setup.config", "load_config"),
     "get_scenario": ("wheelslip.scenarios", "get_scenario"),
-    "make_controller": ("wheelslip.setup", "make_controller"),
+    "make_controller": ("wheelslip.fmi.factory", "make_controller"),
     "check_controller": ("wheelslip.control", "check_controller"),
     "load_tire": ("wheelslip.tire", "load"),
     "Plant": ("wheelslip.vehicle.plant", "Plant"),

@@ -264,6 +264,27 @@ def check_config(
         typer.echo(f"  {r['field']:40s} {r['value']:.6g}  ({r['why']})")
 
 
+def _controller_option(controller: str, allowed: tuple[str, ...], fmu_map: Path | None,
+                       map_option: str = "--map") -> str:
+    """``--controller``: one of ``allowed`` or ``fmu:PATH.fmu`` (with ``fmu_map`` added), the
+    FMU and its map checked to be files."""
+    from .fmi.spec import is_fmu, parse, with_map
+
+    if not is_fmu(controller):
+        if controller not in allowed:
+            _fail(f"--controller: expected one of {', '.join(allowed)} or fmu:PATH.fmu, got "
+                  f"{controller!r}")
+        if fmu_map is not None:
+            _fail(f"{map_option}: expected with an fmu: controller only, got --controller "
+                  f"{controller}")
+        return controller
+    spec = parse(with_map(controller, fmu_map))
+    paths.input_file(spec.path, "--controller", "an FMU file (.fmu)")
+    if spec.map is not None:
+        paths.input_file(spec.map, map_option, "an FMU channel map (MAP.toml)")
+    return spec.name
+
+
 @app.command()
 @user_errors
 def simulate(
@@ -274,11 +295,14 @@ def simulate(
     config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
     controller: Annotated[
         str, typer.Option("--controller",
-                          help=f"one of: {', '.join(SIM_CONTROLLERS)}")
+                          help=f"one of: {', '.join(SIM_CONTROLLERS)}, or fmu:PATH.fmu")
     ] = "none",
     seed: Annotated[int | None, typer.Option(help="sensor-noise seed")] = None,
     duration: Annotated[float | None, typer.Option(help="override the duration (s)")] = None,
     plots: Annotated[bool, typer.Option(help="write PNG plots")] = True,
+    fmu_map: Annotated[
+        Path | None, typer.Option("--map", help="MAP.toml: an fmu: controller's channel map")
+    ] = None,
 ) -> None:
     """Simulate SCENARIO; write result.csv, metrics.json and PNG plots into OUT."""
     from .save import save_run
@@ -286,8 +310,7 @@ def simulate(
     from .sim.metrics import summary_line
     from .sim.runner import simulate as run
 
-    if controller not in SIM_CONTROLLERS:
-        _fail(f"--controller: expected one of {', '.join(SIM_CONTROLLERS)}, got {controller!r}")
+    controller = _controller_option(controller, SIM_CONTROLLERS, fmu_map)
     if duration is not None and not duration > 0:
         _fail(f"--duration: expected a positive number of seconds, got {duration}")
     _check_seed(seed)
@@ -391,6 +414,37 @@ def sweep(
                f"({stats.failed} failed) in {stats.elapsed_s:.1f} s -> {report}")
 
 
+def _export_config(config: Path | None, session: Path | None, controller: str | None):
+    """(configuration, controller) of ``export-c`` and ``export-fmu``: ``--config`` or the best
+    of a tuning ``--session`` (whose controller is the default)."""
+    from .setup.config import load_config
+
+    if controller is not None and controller not in EXPORTABLE:
+        _fail(f"--controller: expected one of {', '.join(EXPORTABLE)}, got {controller!r}")
+    if session is not None and config is not None:
+        _fail("--session: expected either --session or --config, not both (a session brings "
+              "its configuration)")
+    if session is None:
+        return load_config(_config_file(config)), controller or "mpc-esc"
+    from .tune.session import open_session
+    from .tune.session_export import best_config_data
+
+    paths.input_file(session, "--session", "a tuning session file")
+    with open_session(session) as s:
+        data = best_config_data(s)
+        tuned = s.meta.get("controller")
+    if controller is None and tuned in EXPORTABLE:
+        controller = tuned  # the controller the session tuned (e.g. a pid-smc baseline)
+    if data is None:
+        _fail(f"--session: expected a session with at least one answered comparison, "
+              f"{session} has none")
+    cfg = load_config(None, overrides=data)
+    typer.echo("warning: --session takes the session's best as it is, without tune-export's "
+               "verification sweep against the defaults (tune-export writes a verified "
+               "best.toml for --config)", err=True)
+    return cfg, controller or "mpc-esc"
+
+
 @app.command("export-c")
 @user_errors
 def export_c(
@@ -422,31 +476,7 @@ def export_c(
     from .codegen import export_c as run
     from .setup.config import load_config
 
-    if controller is not None and controller not in EXPORTABLE:
-        _fail(f"--controller: expected one of {', '.join(EXPORTABLE)}, got {controller!r}")
-    if session is not None and config is not None:
-        _fail("--session: expected either --session or --config, not both (a session brings "
-              "its configuration)")
-    if session is not None:
-        from .tune.session import open_session
-        from .tune.session_export import best_config_data
-
-        paths.input_file(session, "--session", "a tuning session file")
-        with open_session(session) as s:
-            data = best_config_data(s)
-            tuned = s.meta.get("controller")
-        if controller is None and tuned in EXPORTABLE:
-            controller = tuned  # the controller the session tuned (e.g. a pid-smc baseline)
-        if data is None:
-            _fail(f"--session: expected a session with at least one answered comparison, "
-                  f"{session} has none")
-        cfg = load_config(None, overrides=data)
-        typer.echo("warning: --session takes the session's best as it is, without tune-export's "
-                   "verification sweep against the defaults (tune-export writes a verified "
-                   "best.toml for --config)", err=True)
-    else:
-        cfg = load_config(_config_file(config))
-    controller = controller or "mpc-esc"
+    cfg, controller = _export_config(config, session, controller)
     extra = []
     for f in gain_set or []:
         paths.input_file(f, "--gain-set", "a TOML configuration file")
@@ -464,12 +494,55 @@ def export_c(
     typer.echo(f"wrote {controller} C library to {d}/{checked}")
 
 
+@app.command("export-fmu")
+@user_errors
+def export_fmu(
+    out: Annotated[Path, typer.Option("--out", help="the FMU file to write (X.fmu)")],
+    config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
+    controller: Annotated[
+        str | None, typer.Option("--controller", help="one of: mpc-esc, mpc, pid-smc, pid "
+                                 "(default: the --session's controller, else mpc-esc)")
+    ] = None,
+    session: Annotated[
+        Path | None,
+        typer.Option("--session", help="tuning session: its best P, Q, N on its configuration"),
+    ] = None,
+    validate: Annotated[
+        bool, typer.Option(help="check the FMU with FMPy's validation after writing it")
+    ] = True,
+) -> None:
+    """Write the configured controller as an FMI 2.0 co-simulation FMU (the generated C inside,
+    its sources and this platform's binary) for Simulink, CarMaker, Dymola, OpenModelica
+    (docs/fmi.md)."""
+    from .codegen import find_compiler
+    from .fmi.export import export_fmu as run
+
+    cfg, controller = _export_config(config, session, controller)
+    if not out.name.endswith(".fmu"):
+        _fail(f"--out: expected a file name ending in .fmu, got {out}")
+    paths.output_dir(out.parent if str(out.parent) else Path("."))
+    if find_compiler() is None:
+        _fail("export-fmu: expected a C compiler (cc, gcc or clang on PATH, or $CC) for the "
+              "FMU's binary")
+    fmu = run(cfg, out, controller=controller, config_file=config or session)
+    checked = ""
+    if validate:
+        from .fmi.validate import validate
+
+        problems = validate(fmu)
+        if problems:
+            _fail(f"export-fmu: {fmu} fails FMPy's validation: {problems[0]}")
+        checked = " (FMPy's validation passed)"
+    typer.echo(f"wrote {controller} FMU (FMI 2.0 co-simulation) to {fmu}{checked}")
+
+
 @app.command()
 @user_errors
 def replay(
     log: Annotated[Path, typer.Argument(help="log: .csv, .mf4, or a CAN log (.log, .asc, .blf)")],
     controller: Annotated[
-        str, typer.Option("--controller", help=f"one of: {', '.join(CONTROLLERS)}")
+        str, typer.Option("--controller", help=f"one of: {', '.join(CONTROLLERS)}, or "
+                          "fmu:PATH.fmu")
     ],
     out: Annotated[Path, typer.Option("--out", help="output directory")],
     config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
@@ -480,6 +553,9 @@ def replay(
     scenario: Annotated[
         str | None, typer.Option("--scenario", help="apply this scenario's controller settings")
     ] = None,
+    fmu_map: Annotated[
+        Path | None, typer.Option("--fmu-map", help="MAP.toml: an fmu: controller's channel map")
+    ] = None,
 ) -> None:
     """Replay LOG through the controller: OUT/replay.csv (what it would have commanded, its
     estimates) and OUT/replay.png; see docs/replay.md."""
@@ -489,8 +565,7 @@ def replay(
     from .replay import replay as run
     from .setup.config import load_config
 
-    if controller not in CONTROLLERS:
-        _fail(f"--controller: expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    controller = _controller_option(controller, CONTROLLERS, fmu_map, "--fmu-map")
     paths.input_file(log, "LOG", "a log file (.csv, .mf4, .log, .asc, .blf)")
     cmap = None if channel_map is None else load_map(
         paths.input_file(channel_map, "--map", "a MAP.toml file"))
@@ -516,7 +591,8 @@ def sil(
     scenario: Annotated[str, typer.Argument(help="scenario name (see `wheelslip scenarios`)")],
     out: Annotated[Path, typer.Option("--out", help="output directory")],
     controller: Annotated[
-        str, typer.Option("--controller", help=f"one of: {', '.join(EXPORTABLE)}")
+        str, typer.Option("--controller", help=f"one of: {', '.join(EXPORTABLE)}, or "
+                          "fmu:PATH.fmu")
     ] = "mpc-esc",
     config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
     bus: Annotated[
@@ -533,6 +609,9 @@ def sil(
     compare: Annotated[
         bool, typer.Option(help="also run `simulate` and print the differences")
     ] = True,
+    fmu_map: Annotated[
+        Path | None, typer.Option("--map", help="MAP.toml: an fmu: controller's channel map")
+    ] = None,
 ) -> None:
     """Software in the loop: the exported C controller in its own process against the simulator,
     over a CAN bus; OUT gets result.csv, metrics.json, the .dbc (docs/sil.md)."""
@@ -540,8 +619,7 @@ def sil(
     from .setup.config import load_config
     from .sil.run import run_sil, write_sil_outputs
 
-    if controller not in EXPORTABLE:
-        _fail(f"--controller: expected one of {', '.join(EXPORTABLE)}, got {controller!r}")
+    controller = _controller_option(controller, EXPORTABLE, fmu_map)
     if bus != "virtual" and not (bus.startswith("socketcan:") and len(bus) > 10):
         _fail(f"--bus: expected virtual or socketcan:CHANNEL, got {bus!r}")
     if not 0.0 <= frame_loss < 1.0:
@@ -551,7 +629,8 @@ def sil(
     if duration is not None and not duration > 0:
         _fail(f"--duration: expected a positive number of seconds, got {duration}")
     _check_seed(seed)
-    if find_compiler() is None:
+    fmu = controller.startswith("fmu:")
+    if not fmu and find_compiler() is None:
         _fail("sil: expected a C compiler (cc, gcc or clang on PATH, or $CC) to build the ECU")
     from .scenarios import get_scenario
 
@@ -561,7 +640,9 @@ def sil(
     res, stats, wall = run_sil(scenario, controller, cfg, out, bus=bus, frame_loss=frame_loss,
                                bus_delay=bus_delay, seed=seed, duration=duration)
     m = write_sil_outputs(res, cfg, stats, wall, out)
-    line = (f"sil {scenario} [{controller}, C over {bus}]: {res.t.size} periods in {wall:.2f} s "
+    kind = "FMU" if fmu else "C"
+    line = (f"sil {scenario} [{controller}, {kind} over {bus}]: {res.t.size} periods in "
+            f"{wall:.2f} s "
             f"({stats['frames_sent'] / wall:.0f} frames/s), {stats['frames_lost']} frames lost, "
             f"inverter fallback {stats['inverter_fallback_periods']} periods")
     if m.get("lost_control"):

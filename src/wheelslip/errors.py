@@ -67,3 +67,9 @@ class PathArgumentError(WheelslipError, ValueError):
 class ReplayError(WheelslipError, ValueError):
     """A log that cannot be replayed (missing or out-of-range channel, bad map, unreadable file):
     names the file, the channel and what was expected."""
+
+
+class FmuError(WheelslipError, ValueError):
+    """A Functional Mock-up Unit that cannot run as a controller (file missing, not FMI 2.0
+    co-simulation, a channel map naming a variable it lacks, an error status from a step):
+    names the file and the problem."""

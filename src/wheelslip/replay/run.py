@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control.stack import make_controller
 from ..errors import ReplayError
+from ..fmi.factory import make_controller
 from ..scenarios import get_scenario
 from ..setup import controller_config_for
 from ..setup.config import Config, scenario_config
@@ -76,7 +76,7 @@ def replay(
         cols["motor_torque_cmd"][k] = cmd.motor_torque
         cols["ctrl_active"][k] = float(cmd.active)
         cols["kappa_ref"][k] = cmd.kappa_ref
-        cols["kappa_hat"][k] = d["kappa_hat"]
+        cols["kappa_hat"][k] = d.get("kappa_hat", np.nan)  # (an FMU may have none)
         cols["vx_est"][k] = d.get("vx_est", m.vx_est)  # the controller's estimate if it has one
         for name in diag_names:
             diag[f"ctrl_{name}"][k] = d[name]

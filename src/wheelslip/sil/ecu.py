@@ -1,6 +1,8 @@
-"""The ECU process of ``wheelslip sil``: the exported C controller (ctypes) behind the bus.
+"""The ECU process of ``wheelslip sil``: the exported C controller (ctypes), or an FMU
+controller (FMPy), behind the bus.
 
-``python -m wheelslip.sil.ecu --lib LIB --bus virtual --port P --wheel-radius R``. Frames are
+``python -m wheelslip.sil.ecu --lib LIB --bus virtual --port P --wheel-radius R`` (or
+``--fmu fmu:PATH --ts TS`` in place of ``--lib``). Frames are
 unpacked and packed with the DBC through cantools (the same DBC whose C packers ``export-c --dbc``
 writes). On every TICK the controller steps once with the latest value of each signal; a signal
 whose latest frame is older than ``--input-timeout`` (s) is NaN, so lost frames take the
@@ -23,7 +25,10 @@ from .protocol import STOP, TICK, TOCK, clock, clock_time, open_bus
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="wheelslip.sil.ecu")
-    ap.add_argument("--lib", required=True)
+    which = ap.add_mutually_exclusive_group(required=True)
+    which.add_argument("--lib", help="the compiled C controller library")
+    which.add_argument("--fmu", help="an FMU controller, fmu:PATH[?map=MAP] (needs --ts)")
+    ap.add_argument("--ts", type=float, help="controller period (s) of an --fmu controller")
     ap.add_argument("--bus", default="virtual")
     ap.add_argument("--port", type=int)
     ap.add_argument("--wheel-radius", type=float, required=True)
@@ -39,9 +44,14 @@ def main(argv: list[str] | None = None) -> int:
 
     import can
 
-    from ..codegen import load
+    if a.lib is not None:
+        from ..codegen import load
 
-    ctrl = load(a.lib)
+        ctrl = load(a.lib)
+    else:
+        from ..fmi.factory import make_controller
+
+        ctrl = make_controller(a.fmu, {"model": {"Ts": a.ts}})
     ctrl.reset()
     db = load_db()
     inputs = {m.frame_id: db.get_message_by_frame_id(m.frame_id)
@@ -90,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
                     buf = bytearray(cmd_msg.encode({
                         "motor_torque_cmd": min(max(cmd.motor_torque, -3276.8), 3276.7)
                         if math.isfinite(cmd.motor_torque) else 0.0,
-                        "ctrl_active": int(cmd.active), "mode": d["mode_id"],
+                        "ctrl_active": int(cmd.active), "mode": int(d.get("mode_id", 0)),
                         "alive_counter": alive, "checksum": 0}))
                     buf[7] = checksum(bytes(buf), cmd_msg.frame_id)
                     raw = bytes(buf)
@@ -103,8 +113,8 @@ def main(argv: list[str] | None = None) -> int:
                         slip_msg.encode(
                             {
                                 "kappa_ref": clip(cmd.kappa_ref),
-                                "kappa_hat": clip(d["kappa_hat"]),
-                                "esc_enabled": int(d["esc_enabled"]),
+                                "kappa_hat": clip(d.get("kappa_hat", 0.0)),
+                                "esc_enabled": int(d.get("esc_enabled", 0)),
                             }
                         ),
                     ),

@@ -17,6 +17,8 @@ import numpy as np
 from ..codegen import build, generate
 from ..codegen.dbc import ECU_MESSAGES, VEHICLE, checksum, load_db, write_dbc
 from ..errors import WheelslipError
+from ..fmi.factory import make_controller
+from ..fmi.spec import is_fmu
 from ..scenarios import get_scenario
 from ..setup import controller_config_for
 from ..setup.config import Config, scenario_config
@@ -230,7 +232,8 @@ def run_sil(
     timeout: float = 5.0,
     start_timeout: float = START_TIMEOUT,
 ):
-    """Generate and build the C controller into ``out/c``, write ``out/wheelslip_ecu.dbc``, start
+    """Generate and build the C controller into ``out/c`` (an ``fmu:`` controller: the FMU as it
+    is, stepped by FMPy in the ECU process), write ``out/wheelslip_ecu.dbc``, start
     the ECU process, log the bus to ``out/bus.log`` (candump, replayable with the DBC) and
     simulate ``scenario`` against it; returns (SimResult, bus stats, wall time s). The ECU
     process is stopped (and killed if it must be) whatever happens. ``timeout``: the longest
@@ -238,7 +241,11 @@ def run_sil(
     connect (s; a new Python process and its imports, longer on a loaded machine)."""
     sc = get_scenario(scenario).within(top_speed(cfg.vehicle))
     ccfg = controller_config_for(scenario_config(cfg, sc))
-    lib = build(generate(ccfg, out / "c", controller=controller))
+    if is_fmu(controller):  # the FMU is the ECU's controller: loaded here first, to fail early
+        make_controller(controller, ccfg).close()
+        which = ["--fmu", controller, "--ts", repr(ccfg.model.Ts)]
+    else:
+        which = ["--lib", str(build(generate(ccfg, out / "c", controller=controller)))]
     write_dbc(out)
     srv = None
     if bus == "virtual":
@@ -250,8 +257,7 @@ def run_sil(
         sys.executable,
         "-m",
         "wheelslip.sil.ecu",
-        "--lib",
-        str(lib),
+        *which,
         "--bus",
         bus,
         "--wheel-radius",

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..control.stability import yaw_rate_reference
 from ..slip import iso_to_driving
+from .esc_truth import stack_name
 from .result import SimResult
 from .series import REAR, paper_kappa, segments
 
@@ -82,7 +83,7 @@ def loss_of_control_metrics(res: SimResult, cfg: Any = None) -> dict[str, Any]:
     err = np.abs(res["yaw_rate"] - np.clip(r_ref, -r_max, r_max))
     out["yaw_rate_error_max"] = float(err[moving].max()) if moving.any() else 0.0
     if "ctrl_kappa_hat" in res:
-        ctrl = str(res.meta.get("controller", ""))
+        ctrl = stack_name(res)
         est = cfg.controller.esc if ctrl.endswith("esc") else (
             cfg.controller.smc if ctrl.endswith("smc") else None)
         if est is not None:

@@ -75,10 +75,16 @@ def optimum_as_measured(res: SimResult, truth: np.ndarray, braking: np.ndarray) 
     return truth + _magnitude_sign(braking) * smooth
 
 
+def stack_name(res: SimResult) -> str:
+    """The built-in controller the run's controller is (``meta["stack"]``, e.g. ``mpc-esc`` for
+    a wheelslip FMU of it), else the recorded controller name."""
+    return str(res.meta.get("stack") or res.meta.get("controller", ""))
+
+
 def estimator_enabled(res: SimResult) -> np.ndarray | None:
     """Samples where the run's optimal-slip estimator adapts: the ESC's own enable flag, or the
     slip controller being active for the sliding-mode estimator; None for fixed references."""
-    ctrl = str(res.meta.get("controller", ""))
+    ctrl = stack_name(res)
     if ctrl.endswith("esc") and "ctrl_esc_enabled" in res:
         return res["ctrl_esc_enabled"] > 0.5
     if ctrl.endswith("smc") and "ctrl_active" in res:

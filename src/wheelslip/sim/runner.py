@@ -22,6 +22,7 @@ from ..control.base import Controller
 from ..control.config import ControllerConfig
 from ..control.stack import CONTROLLER_NAMES, make_controller
 from ..errors import CodegenError, ConfigError
+from ..fmi.factory import make_controller as make_run_controller
 from ..scenarios import Scenario, TorqueLimits
 from ..setup import Config, RunSetup, resolve
 from ..setup.derive import static_rear_wheel_load
@@ -97,8 +98,9 @@ def simulate(
     ----------
     scenario : name in the registry or a Scenario.
     controller : ``mpc-esc``, ``mpc``, ``pid-smc``, ``pid`` or ``none`` (driver's request),
-        made for the car as :func:`wheelslip.make_controller` makes it, or a controller object
-        (as ``controller_obj``).
+        or ``fmu:PATH.fmu[?map=MAP.toml]`` (an FMU controller, docs/fmi.md), made for the car as
+        :func:`wheelslip.make_controller` makes it, or a controller object (as
+        ``controller_obj``).
     config : full configuration; default: the package's car, tire and controller defaults.
     seed : sensor-noise seed; default ``config.simulation.seed``.
     duration : override of the scenario's duration (s).
@@ -141,15 +143,17 @@ def simulate(
         if bad is not None:
             raise plant.diverged(bad[1])
         used = "compiled, C controller" if ctl.c_ctrl is not None else "compiled"
+        stack = None
     else:
         ctrl: Controller
         if controller_obj is None:
-            ctrl = make_controller(controller, setup.controller)
+            ctrl = make_run_controller(controller, setup.controller)
         else:
             ctrl = controller_obj
             controller = getattr(ctrl, "name", controller)
         names, rec = _python_loop(plant, ctrl, driver, sc.vx0, seed, n, progress)
         used = "python"
+        stack = getattr(ctrl, "stack", None)  # e.g. the built-in controller an FMU holds
     if progress is not None:
         progress(1.0)
 
@@ -163,6 +167,8 @@ def simulate(
         "wheelslip_version": __version__,
         "loop": used,
     }
+    if stack:
+        meta["stack"] = stack
     return SimResult(t=t, channels={nm: rec[:, i].copy() for i, nm in enumerate(names)}, meta=meta)
 
 
