@@ -147,6 +147,16 @@ def c_step_ns() -> float | None:
     return c_step_ns_figure()
 
 
+def fmu_step_ns() -> float | None:
+    """Mean nanoseconds of one communication step of the exported ``mpc-esc`` FMU (set the
+    inputs, ``fmi2DoStep``, read the command; a C loop, as a master calls it: see
+    :mod:`wheelslip.fmi.timing`), at the operating point of :func:`c_step_ns`; None without a C
+    compiler or FMPy."""
+    from .fmi.timing import fmu_step_ns_figure
+
+    return fmu_step_ns_figure()
+
+
 def sweep_runs_per_s() -> float:
     """Paper-tuning-manoeuvre runs (MPC+ESC) per second of a sweep on all local cores."""
     from .sweep import sweep_runs_per_s as measure
@@ -166,5 +176,6 @@ def run_all() -> dict[str, float | None]:
         "controller_step_us": round(controller_step_us("mpc-esc"), 2),
         "controller_step_us_pid_smc": round(controller_step_us("pid-smc"), 2),
         "c_step_ns": c_step_ns(),
+        "fmu_step_ns": fmu_step_ns(),
         "sweep_runs_per_s": round(sweep_runs_per_s(), 2),
     }

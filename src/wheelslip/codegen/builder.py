@@ -32,14 +32,15 @@ def compile_flags(real: str = "double") -> list[str]:
     return [*CFLAGS, *(FLOAT_FLAGS if real == "float" else ())]
 
 
-def compile_in(args: list[str], cwd: Path, what: str, cc: str | None) -> None:
+def compile_in(args: list[str], cwd: Path, what: str, cc: str | None,
+               needs: tuple[str, ...] = ("wheelslip_ctrl.c", "wheelslip_ctrl.h")) -> None:
     """Run the compiler (``cc`` or :func:`find_compiler`'s) with ``args`` in ``cwd``, which must
-    hold the generated controller; CodegenError naming ``what`` with the first lines of the
-    compiler's complaint if it fails."""
+    hold the files ``needs`` (the generated controller); CodegenError naming ``what`` with the
+    first lines of the compiler's complaint if it fails."""
     compiler = cc or find_compiler()
     if compiler is None:
         raise CodegenError("C compiler: expected cc, gcc or clang on PATH (or $CC), found none")
-    for name in ("wheelslip_ctrl.c", "wheelslip_ctrl.h"):
+    for name in needs:
         if not (cwd / name).is_file():
             raise CodegenError(f"{cwd}: expected generated sources, {name} is missing")
     cmd = [compiler, *args]

@@ -155,7 +155,7 @@ def build_fmu(fmu_dir: str | Path, *, cc: str | None = None) -> Path:
     bins.mkdir(parents=True, exist_ok=True)
     lib = bins / f"{ident}{suffix}"
     compile_in([*CFLAGS, *SHARED_FLAGS, "-I.", "-o", str(lib.resolve()), *SOURCE_FILES, "-lm"],
-               d / "sources", "FMU build", cc)
+               d / "sources", "FMU build", cc, needs=(*SOURCE_FILES, *C_FILES, *FMI2_HEADERS))
     return lib
 
 

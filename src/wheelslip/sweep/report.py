@@ -56,7 +56,8 @@ def rerun_command(spec: SweepSpec, run: Run, out: Path) -> str:
     """The shell command that re-simulates ``run`` (its config is in ``out/runs/<key>.toml``)."""
     if run.faults.active:  # `wheelslip simulate` knows no faults: replay through the sweep
         return f"wheelslip sweep {spec.source} --out {out} --rerun {run.key}"
-    cmd = (f"wheelslip simulate {run.scenario} --controller {run.controller} "
+    ctrl = f"'{run.controller}'" if "?" in run.controller else run.controller  # (fmu: ?map=)
+    cmd = (f"wheelslip simulate {run.scenario} --controller {ctrl} "
            f"--config {out}/runs/{run.key}.toml --seed {run.seed}")
     if run.duration is not None:
         cmd += f" --duration {run.duration:g}"

@@ -22,6 +22,8 @@ from pydantic import ValidationError
 
 from ..config import config_hash, deep_merge
 from ..errors import ConfigError, SimulationDiverged
+from ..fmi.spec import digest as fmu_digest
+from ..fmi.spec import is_fmu
 from ..scenarios import get_scenario
 from ..setup.config import Config, load_config
 from .faults import FaultsConfig, with_faults
@@ -67,13 +69,17 @@ class Run:
 
 def run_key(cfg: Config, scenario: str, controller: str, seed: int, duration: float | None,
             faults: FaultsConfig) -> str:
-    """Short hash (16 hex digits) of everything that determines a run's result."""
-    return _digest({
+    """Short hash (16 hex digits) of everything that determines a run's result (an FMU
+    controller's: the contents of the FMU and its map too)."""
+    payload = {
         "config": config_hash(cfg),
         "controller_set": cfg.controller.model_dump(mode="json", exclude_unset=True),
         "scenario": scenario, "controller": controller, "seed": seed, "duration": duration,
         "faults": faults.model_dump(mode="json"),
-    })[:16]
+    }
+    if is_fmu(controller):
+        payload["controller_files"] = fmu_digest(controller)
+    return _digest(payload)[:16]
 
 
 def pinned_derived(base: Config, scenario) -> dict[str, Any]:

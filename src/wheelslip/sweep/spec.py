@@ -4,7 +4,8 @@ A sweep TOML file has four sections::
 
     [sweep]
     scenario = "paper-tuning-manoeuvre"
-    controllers = ["mpc-esc", "pid-smc"]
+    controllers = ["mpc-esc", "pid-smc"]   # or "fmu:ctrl.fmu" (an FMU, docs/fmi.md)
+    map = "map.toml"         # optional channel map of the fmu: controllers
     seed = 1                 # seeds the random draws and every run's sensor noise
     samples = 20             # number of joint random draws (if any parameter is random)
     repeats = 1              # noise seeds per condition
@@ -48,6 +49,7 @@ from pydantic import BaseModel, Field, field_validator, model_validator
 from ..config import StrictModel, read_toml, validate
 from ..control.stack import CONTROLLER_NAMES
 from ..errors import ConfigError
+from ..fmi.spec import is_fmu, resolve_name
 from ..setup.config import Config, TireConfig
 from ..tire.coefficients import SCALING_FACTORS
 from .faults import FaultsConfig
@@ -71,13 +73,15 @@ class SweepSection(StrictModel):
     repeats: int = Field(1, ge=1, description="sensor-noise seeds per condition")
     duration: float | None = Field(None, gt=0.0, description="duration override (s)")
     config: str | None = Field(None, description="base configuration file (relative path ok)")
+    map: str | None = Field(None, description="channel map of the fmu: controllers (docs/fmi.md)")
 
     @field_validator("controllers")
     @classmethod
     def _known_controllers(cls, v: list[str]) -> list[str]:
         for c in v:
-            if c not in CONTROLLER_NAMES:
-                raise ValueError(f"expected one of {', '.join(CONTROLLER_NAMES)}, got {c!r}")
+            if c not in CONTROLLER_NAMES and not is_fmu(c):
+                raise ValueError(f"expected one of {', '.join(CONTROLLER_NAMES)} or "
+                                 f"fmu:PATH.fmu, got {c!r}")
         if len(set(v)) != len(v):
             raise ValueError(f"expected distinct controllers, got {v}")
         return v
@@ -320,7 +324,29 @@ def parse_sweep(data: dict[str, Any], source: str = "<memory>", base_dir: str = 
     if rand and spec.sweep.samples is None:
         sweep = spec.sweep.model_copy(update={"samples": ns.pop()})
         spec = spec.model_copy(update={"sweep": sweep})
-    return spec
+    return _resolve_fmus(spec)
+
+
+def _resolve_fmus(spec: SweepSpec) -> SweepSpec:
+    """The fmu: controllers with absolute paths (against the sweep file's directory) and the
+    sweep's ``map``, each FMU and map checked to exist, so every worker finds them."""
+    sw = spec.sweep
+    if sw.map is not None and not any(is_fmu(c) for c in sw.controllers):
+        raise ConfigError(f"{spec.source}: sweep.map: expected with an fmu: controller, the "
+                          f"controllers are {', '.join(sw.controllers)}")
+    names = [resolve_name(c, spec.base_dir, sw.map) for c in sw.controllers]
+    for c in names:
+        if is_fmu(c):
+            from ..fmi.spec import parse
+
+            fs = parse(c)
+            for what, p in (("the FMU", fs.path), ("the map", fs.map)):
+                if p is not None and not p.is_file():
+                    raise ConfigError(f"{spec.source}: sweep.controllers: {what} {p} of "
+                                      f"{c!r} is not a file")
+    if names == sw.controllers:
+        return spec
+    return spec.model_copy(update={"sweep": sw.model_copy(update={"controllers": names})})
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
