@@ -50,6 +50,7 @@ def read_fmu(path: Path):
     if not zipfile.is_zipfile(path):
         raise FmuError(f"fmu:{path}: not an FMU (expected a zip archive with "
                        "modelDescription.xml)")
+    _check_kind(path)
     try:
         md = fmpy.read_model_description(str(path), validate=False)
     except Exception as err:  # noqa: BLE001 - FMPy raises plain exceptions for bad XML
@@ -61,6 +62,29 @@ def read_fmu(path: Path):
         raise FmuError(f"fmu:{path}: a model-exchange-only FMU, expected co-simulation (the "
                        "controller's own solver and sample period); export it for co-simulation")
     return md
+
+
+def _check_kind(path: Path) -> None:
+    """FmuError unless the modelDescription says FMI 2.0 with co-simulation (read before FMPy,
+    which parses each FMI version its own way)."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            root = ET.fromstring(z.read("modelDescription.xml"))
+    except KeyError:
+        raise FmuError(f"fmu:{path}: not an FMU (no modelDescription.xml in the archive)"
+                       ) from None
+    except (ET.ParseError, zipfile.BadZipFile) as err:
+        raise FmuError(f"fmu:{path}: unreadable modelDescription.xml ({err})") from None
+    version = root.get("fmiVersion")
+    if version != "2.0":
+        raise FmuError(f"fmu:{path}: FMI version {version}, expected 2.0 (co-simulation)")
+    if root.find("CoSimulation") is None:
+        kind = "a model-exchange-only FMU" if root.find("ModelExchange") is not None else \
+            "no co-simulation interface"
+        raise FmuError(f"fmu:{path}: {kind}, expected co-simulation (the controller with its own "
+                       "sample period); export it for co-simulation")
 
 
 def _unzip(path: Path) -> Path:
@@ -110,6 +134,9 @@ class FmuController:
         self._k = 0
         self._cmd = Command()
         self._diag: dict[str, Any] = {b.channel: 0.0 for b in self.map.diagnostics}
+        self._ref_diag = any(b.channel == "kappa_ref" for b in self.map.outputs)
+        if self._ref_diag:  # as the C library's diagnostics have it
+            self._diag["kappa_ref"] = 0.0
         if "mode_id" in self._diag:
             self._diag["mode"] = MODE_NAMES[0]
         self._initialised = False
@@ -237,6 +264,8 @@ class FmuController:
         torque = values["motor_torque_cmd"]
         self._cmd = Command(torque, bool(values.get("ctrl_active", 0.0) > 0.5),
                             values.get("kappa_ref", 0.0))
+        if self._ref_diag:
+            self._diag["kappa_ref"] = self._cmd.kappa_ref
         for b in self.map.diagnostics:
             v = values[b.channel]
             self._diag[b.channel] = int(v) if b.var.type != "Real" else v
