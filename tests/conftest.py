@@ -21,3 +21,14 @@ def shared_tires() -> Path:
     if not SHARED_TIRES.is_dir():
         pytest.skip(f"{SHARED_TIRES} not present")
     return SHARED_TIRES
+
+
+@pytest.fixture(scope="session")
+def compiler() -> str:
+    """The C compiler of the C export and the FMU tests; skip without one."""
+    from wheelslip.codegen import find_compiler
+
+    cc = find_compiler()
+    if cc is None:
+        pytest.skip("no C compiler: the export needs cc, gcc or clang on PATH (or $CC)")
+    return cc

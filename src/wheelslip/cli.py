@@ -414,6 +414,16 @@ def sweep(
                f"({stats.failed} failed) in {stats.elapsed_s:.1f} s -> {report}")
 
 
+#: The options export-c and export-fmu share (the configuration resolved by _export_config).
+ConfigOption = Annotated[Path | None, typer.Option("--config", help="TOML configuration")]
+ExportControllerOption = Annotated[
+    str | None, typer.Option("--controller", help="one of: mpc-esc, mpc, pid-smc, pid "
+                             "(default: the --session's controller, else mpc-esc)")]
+SessionOption = Annotated[
+    Path | None,
+    typer.Option("--session", help="tuning session: its best P, Q, N on its configuration")]
+
+
 def _export_config(config: Path | None, session: Path | None, controller: str | None):
     """(configuration, controller) of ``export-c`` and ``export-fmu``: ``--config`` or the best
     of a tuning ``--session`` (whose controller is the default)."""
@@ -449,18 +459,12 @@ def _export_config(config: Path | None, session: Path | None, controller: str | 
 @user_errors
 def export_c(
     out: Annotated[Path, typer.Option("--out", help="output directory (created)")],
-    config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
-    controller: Annotated[
-        str | None, typer.Option("--controller", help="one of: mpc-esc, mpc, pid-smc, pid "
-                                 "(default: the --session's controller, else mpc-esc)")
-    ] = None,
+    config: ConfigOption = None,
+    controller: ExportControllerOption = None,
     check: Annotated[
         bool, typer.Option("--check", help="also compile and run the smoke tests (double, float)")
     ] = False,
-    session: Annotated[
-        Path | None,
-        typer.Option("--session", help="tuning session: its best P, Q, N on its configuration"),
-    ] = None,
+    session: SessionOption = None,
     gain_set: Annotated[
         list[Path] | None,
         typer.Option("--gain-set", help="TOML (e.g. another best.toml) whose MPC gains are "
@@ -498,15 +502,9 @@ def export_c(
 @user_errors
 def export_fmu(
     out: Annotated[Path, typer.Option("--out", help="the FMU file to write (X.fmu)")],
-    config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
-    controller: Annotated[
-        str | None, typer.Option("--controller", help="one of: mpc-esc, mpc, pid-smc, pid "
-                                 "(default: the --session's controller, else mpc-esc)")
-    ] = None,
-    session: Annotated[
-        Path | None,
-        typer.Option("--session", help="tuning session: its best P, Q, N on its configuration"),
-    ] = None,
+    config: ConfigOption = None,
+    controller: ExportControllerOption = None,
+    session: SessionOption = None,
     validate: Annotated[
         bool, typer.Option(help="check the FMU with FMPy's validation after writing it")
     ] = True,

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from wheelslip.codegen import CController, build, find_compiler, generate, load
+from wheelslip.codegen import CController, build, generate, load
 from wheelslip.config import config_hash
 from wheelslip.control.config import ControllerConfig
 from wheelslip.replay.inputs import measurements_from
@@ -21,14 +21,6 @@ from wheelslip.signals import Measurement
 def scenario_controller_config(scenario: str) -> ControllerConfig:
     """The controller configuration the runner builds for ``scenario`` (default car)."""
     return controller_config_for(scenario_config(load_config(), get_scenario(scenario)))
-
-
-@pytest.fixture(scope="session")
-def compiler() -> str:
-    cc = find_compiler()
-    if cc is None:
-        pytest.skip("no C compiler: the export needs cc, gcc or clang on PATH (or $CC)")
-    return cc
 
 
 @pytest.fixture(scope="session")

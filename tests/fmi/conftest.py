@@ -12,19 +12,10 @@ import pytest
 
 pytest.importorskip("fmpy", reason="the FMI tests need FMPy (pip install fmpy)")
 
-from wheelslip.codegen import find_compiler  # noqa: E402
 from wheelslip.fmi.export import build_fmu, generate_fmu, pack_fmu  # noqa: E402
 from wheelslip.scenarios import get_scenario  # noqa: E402
 from wheelslip.setup import controller_config_for  # noqa: E402
 from wheelslip.setup.config import load_config, scenario_config  # noqa: E402
-
-
-@pytest.fixture(scope="session")
-def compiler() -> str:
-    cc = find_compiler()
-    if cc is None:
-        pytest.skip("no C compiler: the FMU's binary needs cc, gcc or clang on PATH (or $CC)")
-    return cc
 
 
 @pytest.fixture(scope="session")

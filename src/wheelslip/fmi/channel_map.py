@@ -25,7 +25,7 @@ from pathlib import Path
 
 from ..codegen.layout import ECU_CHANNELS
 from ..errors import FmuError
-from ..units import UNITS, dimension_of, parse_source
+from ..units import UNITS, Source, dimension_of, parse_source
 from .variables import C_UNITS, fmu_variables
 
 SECTIONS = ("inputs", "outputs", "diagnostics", "parameters")
@@ -52,12 +52,20 @@ class FmuVar:
 
 @dataclass(frozen=True)
 class Binding:
-    """One mapped channel: wheelslip ``channel`` <-> FMU ``var``; SI = value * gain + offset."""
+    """One mapped channel: wheelslip ``channel`` <-> FMU ``var`` read as ``source`` (its unit,
+    scale and offset); SI = value * gain + offset."""
 
     channel: str
     var: FmuVar
-    gain: float = 1.0
-    offset: float = 0.0
+    source: Source
+
+    @property
+    def gain(self) -> float:
+        return self.source.gain
+
+    @property
+    def offset(self) -> float:
+        return self.source.offset
 
     @property
     def identity(self) -> bool:
@@ -140,7 +148,7 @@ def _bind(where: str, channel: str, entry: object, variables: dict[str, FmuVar],
                        f"expected a unit of {dim} for {channel}")
     default = declared if declared is not None and dimension_of(declared) == dim else si
     src = parse_source(where, entry, dim, default, FmuError, "FMU variable")
-    return Binding(channel, var, src.gain, src.offset)
+    return Binding(channel, var, src)
 
 
 def build_map(path: Path | None, variables: dict[str, FmuVar], fmu: Path, *,
