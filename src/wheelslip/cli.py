@@ -270,6 +270,8 @@ def _controller_option(controller: str, allowed: tuple[str, ...], fmu_map: Path 
     FMU and its map checked to be files."""
     from .fmi.spec import is_fmu, parse, with_map
 
+    if fmu_map is not None:
+        paths.input_file(fmu_map, map_option, "an FMU channel map (MAP.toml)")
     if not is_fmu(controller):
         if controller not in allowed:
             _fail(f"--controller: expected one of {', '.join(allowed)} or fmu:PATH.fmu, got "
@@ -505,8 +507,9 @@ def export_fmu(
     config: ConfigOption = None,
     controller: ExportControllerOption = None,
     session: SessionOption = None,
-    validate: Annotated[
-        bool, typer.Option(help="check the FMU with FMPy's validation after writing it")
+    check: Annotated[
+        bool, typer.Option("--validate/--no-validate",
+                           help="check the FMU with FMPy's validation after writing it")
     ] = True,
 ) -> None:
     """Write the configured controller as an FMI 2.0 co-simulation FMU (the generated C inside,
@@ -518,13 +521,13 @@ def export_fmu(
     cfg, controller = _export_config(config, session, controller)
     if not out.name.endswith(".fmu"):
         _fail(f"--out: expected a file name ending in .fmu, got {out}")
-    paths.output_dir(out.parent if str(out.parent) else Path("."))
+    paths.output_file(out, "--out")
     if find_compiler() is None:
         _fail("export-fmu: expected a C compiler (cc, gcc or clang on PATH, or $CC) for the "
               "FMU's binary")
     fmu = run(cfg, out, controller=controller, config_file=config or session)
     checked = ""
-    if validate:
+    if check:
         from .fmi.validate import validate
 
         problems = validate(fmu)

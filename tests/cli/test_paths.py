@@ -22,11 +22,12 @@ SWEEP = ROOT / "examples/sweep_friction.toml"
 # directory, "file" an output file, "in" an input file. The sentinel {} is where the path goes.
 COMMANDS = {
     "simulate": (["simulate", "launch", "--duration", "0.05", "--no-plots"],
-                 {"--out": "dir", "--config": "in"}),
+                 {"--out": "dir", "--config": "in", "--map": "in"}),
     "reproduce": (["reproduce", "--no-tuning"], {"--out": "dir", "--config": "in"}),
     "sweep": (["sweep", "SWEEP_FILE"], {"SWEEP_FILE": "in", "--out": "dir"}),
     "export-c": (["export-c"], {"--out": "dir", "--config": "in", "--session": "in",
                                 "--gain-set": "in"}),
+    "export-fmu": (["export-fmu"], {"--out": "file", "--config": "in", "--session": "in"}),
     "tune": (["tune", "--oracle", "engineer", "--iterations", "1"],
              {"--session": "file", "--config": "in"}),
     "tune-export": (["tune-export", "SESSION"], {"SESSION": "in", "--out": "dir",
@@ -35,8 +36,10 @@ COMMANDS = {
     "tire fit": (["tire", "fit", "DATA"], {"DATA": "in", "--start": "in", "--out": "file",
                                            "--report": "dir"}),
     "replay": (["replay", "LOG", "--controller", "mpc"],
-               {"LOG": "in", "--out": "dir", "--config": "in", "--map": "in", "--dbc": "in"}),
-    "sil": (["sil", "launch", "--duration", "0.05"], {"--out": "dir", "--config": "in"}),
+               {"LOG": "in", "--out": "dir", "--config": "in", "--map": "in", "--dbc": "in",
+                "--fmu-map": "in"}),
+    "sil": (["sil", "launch", "--duration", "0.05"], {"--out": "dir", "--config": "in",
+                                                       "--map": "in"}),
     "check-config": (["check-config", "CONFIG"], {"CONFIG": "in"}),
 }
 

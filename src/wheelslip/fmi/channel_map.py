@@ -31,7 +31,7 @@ from .variables import C_UNITS, fmu_variables
 SECTIONS = ("inputs", "outputs", "diagnostics", "parameters")
 _VARS = fmu_variables()
 #: Measurement channels a controller reads (the FMU's inputs) and the command channels it writes.
-INPUT_CHANNELS = tuple(v.channel for v in _VARS if v.causality == "input")
+INPUT_CHANNELS = tuple(str(v.channel) for v in _VARS if v.causality == "input")
 COMMAND_CHANNELS = tuple(c for c in ECU_CHANNELS if c not in INPUT_CHANNELS)
 #: The SI unit (a :data:`wheelslip.units.UNITS` name) of each channel; "-" where it has none.
 SI_UNIT = {v.channel: (C_UNITS[v.unit][0] or "-") if v.unit else "-" for v in _VARS if v.channel}
