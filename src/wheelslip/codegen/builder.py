@@ -71,7 +71,7 @@ def build_smoke(src_dir: str | Path, *, real: str = "double", cc: str | None = N
     src = Path(src_dir)
     exe = "smoke" if real == "double" else "smoke_float"
     compile_in([*compile_flags(real), "-o", exe, "main.c", "wheelslip_ctrl.c", "-lm"], src,
-             f"smoke test build ({real})", cc)
+               f"smoke test build ({real})", cc)
     return src / exe
 
 
@@ -82,8 +82,8 @@ def build_fuzz(src_dir: str | Path, *, real: str = "double", sanitize: bool = Tr
     src = Path(src_dir)
     exe = "fuzz" if real == "double" else "fuzz_float"
     san = list(SANITIZE_FLAGS) if sanitize else []
-    _compile([*compile_flags(real), *san, "-o", exe, "fuzz.c", "wheelslip_ctrl.c", "-lm"], src,
-             f"fuzz test build ({real})", cc)
+    compile_in([*compile_flags(real), *san, "-o", exe, "fuzz.c", "wheelslip_ctrl.c", "-lm"], src,
+               f"fuzz test build ({real})", cc)
     return src / exe
 
 
