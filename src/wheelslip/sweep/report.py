@@ -172,7 +172,8 @@ def _plot_vs(rows: list[dict[str, Any]], param: str, controllers: list[str], pat
                    if r["controller"] == c and param in r["params"]]
             pts = [(x, y * scale) for x, y in pts if _is_number(y) and math.isfinite(y)]
             if pts:
-                ax.plot(*zip(*pts, strict=True), "o", ms=3, alpha=0.6, label=c)
+                # one colour per controller in every panel, whichever have the metric
+                ax.plot(*zip(*pts, strict=True), "o", ms=3, alpha=0.6, label=c, color=f"C{i}")
         bad = [xval(r["params"][param]) for r in rows if r["status"] != "ok"]
         if bad:
             ax.plot(bad, [0.02] * len(bad), "kx", ms=5, transform=ax.get_xaxis_transform(),
