@@ -73,9 +73,9 @@ def format_validation_error(err: ValidationError, source: str = "", model: type[
     got = first.get("input")
     if first.get("type") == "extra_forbidden":
         valid = _fields_at(model, loc_t[:-1])
-        near = difflib.get_close_matches(last, valid, n=1)
-        msg = (f"unknown key {last!r}" + (f", did you mean {near[0]!r}?" if near else "")
-               + (f" (valid keys: {', '.join(valid)})" if valid else ""))
+        near = difflib.get_close_matches(last, valid or [], n=1)
+        msg = (f"unknown key {last!r}" + (f" (valid keys: {', '.join(valid)})" if valid else "")
+               + (f"; did you mean {near[0]!r}?" if near else ""))
         got_s = ""
     else:
         for long, short in _PYDANTIC_WORDS.items():

@@ -99,4 +99,4 @@ def test_a_misspelt_manoeuvre_key_is_named_with_its_likely_meaning(tmp_path):
     f.write_text('[scenario]\nname = "mine"\nduraton = 5.0\n'
                  '[scenario.driver]\nthrottle = [[0.0, 1.0]]\n')
     _err(["simulate", f, "--no-plots", "--out", tmp_path / "o"],
-         "scenario.duraton: unknown key 'duraton', did you mean 'duration'?")
+         "scenario.duraton: unknown key 'duraton' (valid keys: ", "did you mean 'duration'?")
