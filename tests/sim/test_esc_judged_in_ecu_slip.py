@@ -1,9 +1,10 @@
 """The optimal-slip estimate is a slip as the ECU measures it, and is judged in those terms.
 
-The ECU computes slip from wheel speeds with one radius and the free front wheels as the ground
-speed; on the default car that reads the rear's rolling radius under load and the fronts'
-rolling-resistance slip as slip. The bias belongs to the sensor, not the controller: a loop that
-tracks the ECU's slip to any reference leaves the true slip the same distance away.
+The ECU computes slip from wheel speeds with one radius (``model.load_radius = false``) and the
+free front wheels as the ground speed; on the default car that reads the rear's rolling radius
+under load and the fronts' rolling-resistance slip as slip. The bias belongs to the sensor, not
+the controller: a loop that tracks the ECU's slip to any reference leaves the true slip the same
+distance away. The radius model by load and speed (on by default) removes most of it.
 """
 
 from __future__ import annotations
@@ -21,10 +22,15 @@ from wheelslip.sim.runner import simulate
 CYCLES = "paper-esc-cycles"
 
 
-def _fixed_reference_bias(kappa: float) -> tuple[float, float]:
+FIXED_RADIUS = {"model": {"load_radius": False}}
+
+
+def _fixed_reference_bias(kappa: float, controller: dict | None = None) -> tuple[float, float]:
     """Mean ECU slip minus reference, and mean ECU minus true slip, over 11-13 s of the first
-    traction event with the fixed-reference MPC at ``kappa``."""
-    cfg = load_config(overrides={"controller": {"supervisor": {"kappa_fixed": kappa}}})
+    traction event with the fixed-reference MPC at ``kappa`` (one fixed radius unless
+    ``controller`` says otherwise)."""
+    c = {**FIXED_RADIUS, **(controller or {}), "supervisor": {"kappa_fixed": kappa}}
+    cfg = load_config(overrides={"controller": c})
     res = simulate(CYCLES, controller="mpc", config=cfg, duration=13.0)
     w = res.t >= 11.0
     assert np.all(res["ctrl_active"][w] > 0.5)
@@ -38,10 +44,13 @@ def test_the_slip_bias_is_the_sensors_whatever_the_reference():
     assert abs(track_a) < 5e-4 and abs(track_b) < 5e-4  # the MPC tracks what the ECU measures
     assert 0.001 < bias_a < 0.0025  # ... which reads 0.1-0.25 pp above the true rear slip
     assert abs(bias_a - bias_b) < 2e-4  # ... by the same amount at either reference
+    # the ECU's radius by load and speed: its slip within 0.1 pp of the true one
+    track, bias = _fixed_reference_bias(0.035, {"model": {"load_radius": True}})
+    assert abs(track) < 5e-4 and abs(bias) < 0.001 < bias_a
 
 
 def test_event_errors_are_the_raw_ones_less_the_measured_bias():
-    cfg = load_config()
+    cfg = load_config(overrides={"controller": FIXED_RADIUS})
     m = compute_metrics(simulate(CYCLES, controller="mpc-esc", config=cfg, duration=50.0), cfg)
     raw = np.array(m["esc_event_end_errors_raw"])
     bias = np.array(m["esc_event_slip_bias"])
