@@ -829,12 +829,22 @@ def tire_fit(
         float | None,
         typer.Option(help="MF 6.x: nominal pressure (Pa); MF 5.2: the data's pressure to fit"),
     ] = None,
+    rig_filter: Annotated[
+        bool, typer.Option("--filter/--no-filter",
+                           help="drop warm-up, transition and off-level samples first")
+    ] = True,
+    filter_rules: Annotated[
+        str | None,
+        typer.Option(help="filter thresholds, e.g. warmup=5,temp=5,window=0.5,load-rate=0.2,"
+                          "alpha-rate=10,kappa-rate=0.5,level-share=0.05,level-tol=0.05"),
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print the fit summary as JSON")] = False,
 ) -> None:
     """Fit Magic Formula coefficients to measured forces (staged scipy least squares, robust
     loss); write OUT, a report (RMS and optimal slip per load, data beside the fitted curves)
-    and one line. FNOMIN, the ranges, the speed and (MF 6.x) the nominal pressure come from the
-    data, the dimensions from the options; the file's header says where each came from."""
+    and one line. The rig's warm-up and transition samples are dropped first (reported). FNOMIN,
+    the ranges, the speed and (MF 6.x) the nominal pressure come from the data, the dimensions
+    from the options; the file's header says where each came from."""
     from .errors import ConfigError
     from .tire import load, load_default
     from .tire import save as save_tir
@@ -842,6 +852,7 @@ def tire_fit(
     from .tire.fit import STAGES, as_version, fit_tire
     from .tire.fitreport import summary_line, write_fit_report
     from .tire.measured import concat, read_measurements
+    from .tire.rigfilter import filter_samples, parse_rules, unfiltered
     from .tire.tested import tested_tire
 
     if fittyp is not None and fittyp not in (52, 61):
@@ -857,8 +868,15 @@ def tire_fit(
     paths.output_file(out, "--out")
     rep_dir = report if report is not None else out.with_name(out.stem + "_report")
     paths.output_dir(rep_dir, "--report")
+    rules = parse_rules(filter_rules)
+    if filter_rules is not None and not rig_filter:
+        raise ConfigError("--filter-rules: contradicts --no-filter (give one of them)")
     cmap = load_column_map(columns) if columns is not None else None
     meas = concat([read_measurements(d, cmap) for d in data])
+    if rig_filter:
+        meas, filtered = filter_samples(meas, rules)
+    else:
+        filtered = unfiltered(meas)
     tire0 = load(start) if start is not None else load_default()
     start_version = tire0.version
     if fittyp is not None:
@@ -879,7 +897,7 @@ def tire_fit(
         head += (f"\nStart: {tire0.name} (MF {start_version}) carried over to "
                  f"MF {tire0.version}")
     save_tir(res.tire, out, header=head, comments=tested.sources)
-    rep, written = write_fit_report(res, meas, rep_dir, out, plots=plots)
+    rep, written = write_fit_report(res, meas, rep_dir, out, plots=plots, filtered=filtered)
 
     if as_json:
         payload = json.loads(written[1].read_text(encoding="utf-8"))
@@ -887,6 +905,7 @@ def tire_fit(
                                "sources": tested.sources, "warnings": tested.warnings},
                               indent=2))
         return
+    typer.echo(f"note: {filtered.line()}", err=True)
     for msg in tested.warnings:
         typer.echo(f"warning: {msg}", err=True)
     for why, keys in res.undetermined.items():

@@ -45,7 +45,7 @@ def _write_ttc(path, tire, units=TTC_UNITS, names=TTC_NAMES, sae=True, alpha_lon
     s = -1.0 if sae else 1.0
     rows = []
     for i in range(fz.size):
-        d = dict(ET=0.01 * i, V=40.0, N=400.0, SA=s * math.degrees(alpha[i]),
+        d = dict(ET=1.0 * i, V=40.0, N=400.0, SA=s * math.degrees(alpha[i]),
                  IA=math.degrees(gamma[i]), RL=20.0, RE=20.5, P=83.0, FX=f.fx[i], FY=s * f.fy[i],
                  FZ=s * fz[i], MX=1.0, MZ=s * 5.0, NFX=0.0, NFY=0.0, RST=30.0, TSTI=50.0,
                  TSTC=50.0, TSTO=50.0, AMBTMP=25.0, SR=kappa[i])

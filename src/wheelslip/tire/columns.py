@@ -1,27 +1,29 @@
 """Column maps for measured tire data in other layouts: ``wheelslip tire fit --columns MAP``.
 
 A map is a TOML file that says, for each quantity of :mod:`wheelslip.tire.measured` (``fz,
-kappa, alpha, gamma, vx, fx, fy``, optional ``mz, pressure, rl``), which channel of the file holds
-it, in which unit and with which sign; every other channel of the file must be listed in
-``ignore``. Example (the built-in ``ttc`` preset, spelled out)::
+kappa, alpha, gamma, vx, fx, fy``, optional ``mz, pressure, rl, t, temp``), which channel of
+the file holds it, in which unit and with which sign; every other channel of the file must be
+listed in ``ignore``. Example (the built-in ``ttc`` preset, spelled out)::
 
     header_line = 2          # 1-based line with the channel names (default 1)
     units_line = 3           # line with the units (default 0: none)
     delimiter = "auto"       # ",", "tab", "space" or "auto" (the header line decides)
     convention = "SAE"       # "ISO-W" (default) or "SAE": Fz, alpha, Fy, Mz change sign
-    ignore = ["ET", "N", "RE", "MX", "NFX", "NFY", "RST", "TSTI", "TSTC", "TSTO",
-              "AMBTMP", "SL"]
+    ignore = ["N", "RE", "MX", "NFX", "NFY", "RST", "TSTI", "TSTO", "AMBTMP", "SL"]
 
     [columns]
     fz = "FZ"                              # unit from the units line (or SI without one)
     alpha = { name = "SA", unit = "deg" }  # a unit in the map must agree with the units line
     kappa = { name = "SR", sign = 1 }      # an explicit sign overrides the convention
     rl = { name = "RL", unit = "cm" }      # loaded radius: the fitted file's unloaded radius
+    t = "ET"                               # time (s): the warm-up and transition rules
+    temp = "TSTC"                          # tread temperature (degC): the warm-up rule
 
 A map file may start from a preset (``preset = "ttc"``) and change any of it. Units: N, kN,
 lbf; rad, deg; -, %, (none); m/s, km/h (kph), mph; Pa, kPa, bar, psi; N m, lbf ft; m, cm, mm,
-in. SAE (y right, z down) to ISO-W (y left, z up): Fz, Fy, alpha and Mz change sign, kappa,
-Fx and the inclination angle do not (with the usual negative cornering stiffness in both).
+in; s, ms; degC (temperatures in degC only: a kelvin or fahrenheit scale needs an offset).
+SAE (y right, z down) to ISO-W (y left, z up): Fz, Fy, alpha and Mz change sign, kappa, Fx and
+the inclination angle do not (with the usual negative cornering stiffness in both).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from ..errors import MeasurementError
 QUANTITIES = {
     "fz": "force", "kappa": "ratio", "alpha": "angle", "gamma": "angle", "vx": "speed",
     "fx": "force", "fy": "force", "mz": "moment", "pressure": "pressure", "rl": "length",
+    "t": "time", "temp": "temperature",
 }
 #: Unit -> (dimension, factor to SI). Spellings are compared case-insensitively.
 UNITS = {
@@ -54,10 +57,13 @@ UNITS = {
     "n m": ("moment", 1.0), "n-m": ("moment", 1.0), "nm": ("moment", 1.0),
     "lbf ft": ("moment", 1.3558179483314), "ft lbf": ("moment", 1.3558179483314),
     "ft-lbf": ("moment", 1.3558179483314), "lbf-ft": ("moment", 1.3558179483314),
+    "s": ("time", 1.0), "sec": ("time", 1.0), "ms": ("time", 1e-3),
+    "degc": ("temperature", 1.0), "deg c": ("temperature", 1.0), "°c": ("temperature", 1.0),
+    "c": ("temperature", 1.0),
 }
 #: SI unit of each dimension (a channel without a unit is taken to be in it).
 SI = {"force": "N", "ratio": "-", "angle": "rad", "speed": "m/s", "pressure": "Pa",
-      "moment": "N m", "length": "m"}
+      "moment": "N m", "length": "m", "time": "s", "temperature": "degC"}
 #: Quantities whose sign SAE and ISO-W axes differ in.
 SAE_FLIPPED = ("fz", "alpha", "fy", "mz")
 DELIMITERS = {"auto": None, ",": ",", "comma": ",", "tab": "\t", "\t": "\t", "space": " ",
@@ -67,13 +73,15 @@ PRESETS: dict[str, dict] = {
     # Tire Test Consortium (Calspan TIRF) run files, ASCII (.dat): a description line, the
     # channel names, their units, then tab-separated rows; SAE axes. kappa from SR, the slip
     # ratio from the effective rolling radius RE (the ISO definition); SL (from the loaded
-    # radius) is ignored; RL (loaded radius) gives the fitted file's unloaded radius.
+    # radius) is ignored; RL (loaded radius) gives the fitted file's unloaded radius; ET
+    # (elapsed time) and TSTC (centre tread temperature) feed the warm-up and transition rules
+    # (:mod:`wheelslip.tire.rigfilter`).
     "ttc": {
         "header_line": 2, "units_line": 3, "delimiter": "auto", "convention": "SAE",
-        "ignore": ["ET", "N", "RE", "MX", "NFX", "NFY", "RST", "TSTI", "TSTC", "TSTO",
-                   "AMBTMP", "SL"],
+        "ignore": ["N", "RE", "MX", "NFX", "NFY", "RST", "TSTI", "TSTO", "AMBTMP", "SL"],
         "columns": {"fz": "FZ", "kappa": "SR", "alpha": "SA", "gamma": "IA", "vx": "V",
-                    "fx": "FX", "fy": "FY", "mz": "MZ", "pressure": "P", "rl": "RL"},
+                    "fx": "FX", "fy": "FY", "mz": "MZ", "pressure": "P", "rl": "RL",
+                    "t": "ET", "temp": "TSTC"},
     },
 }
 

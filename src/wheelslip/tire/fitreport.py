@@ -5,7 +5,9 @@ also as a percentage of the largest measured |force| at that load); :func:`write
 writes ``fit_report.md``, ``fit_report.json`` and the PNGs: one figure per kind of sweep
 (``fit_fx_kappa.png``: Fx over kappa at each slip angle, ``fit_fy_kappa.png``: Fy over kappa,
 ``fit_fy_alpha.png``: Fy over alpha at each slip), one panel per load and camber (and pressure),
-measured points as dots and the fitted tire's curve through the same conditions as a line.
+measured points as dots and the fitted tire's curve through the same conditions as a line, and
+``fit_optimum.png`` (:mod:`~wheelslip.tire.optfigure`): per load, the optimal slip with its band
+on the data and the fitted curve. With the rig filter's report, what it dropped.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from . import coefficients as C
 from .fit import LOAD_LEVEL_TOL, MIN_SWEEP, PURE_TOL, FitResult, level_index, predict
 from .magic_formula import MagicFormula52
 from .measured import Measurements
+from .rigfilter import FilterReport
 
 #: Levels of the swept-over variable (rad for alpha, - for kappa) closer than this are one.
 SLIP_LEVEL_TOL = {"alpha": 2e-3, "kappa": 2e-3}
@@ -161,9 +164,14 @@ def summary_line(res: FitResult, rep: FitReport, out: Path | str) -> str:
     )
 
 
-def to_markdown(res: FitResult, rep: FitReport, out: Path | str, figures: list[str]) -> str:
+def to_markdown(
+    res: FitResult, rep: FitReport, out: Path | str, figures: list[str],
+    filtered: FilterReport | None = None,
+) -> str:
     """The fit report as markdown (figures by file name)."""
     lines = [f"# Tire fit: MF {res.tire.version}", "", summary_line(res, rep, out), ""]
+    if filtered is not None:
+        lines += ["## Rig filter (samples dropped before the fit)", "", filtered.line() + ".", ""]
     lines += ["## Stages", "", "| stage | points | coefficients | RMS before (N) | RMS after (N) "
               "| evaluations | s |", "|---|---|---|---|---|---|---|"]
     for s in res.stages:
@@ -196,7 +204,7 @@ def to_markdown(res: FitResult, rep: FitReport, out: Path | str, figures: list[s
         lines += [f"| {o.fz:.0f} | {100 * o.kappa_opt:.2f} | {100 * o.band:.2f} | "
                   f"{o.fx_peak:.0f} |" for o in rep.optimum]
     if figures:
-        lines += ["", "## Data (dots) and fitted curves (lines)", ""]
+        lines += ["", "## Data (dots) and fitted curves (lines); the optimal slip per load", ""]
         lines += [f"![{f}]({f})" for f in figures]
     return "\n".join(lines) + "\n"
 
@@ -295,9 +303,13 @@ def plot_fit(tire: MagicFormula52, m: Measurements, out: Path) -> list[Path]:
 
 
 def write_fit_report(
-    res: FitResult, data: Measurements, out_dir: Path | str, tir: Path | str, plots: bool = True
+    res: FitResult, data: Measurements, out_dir: Path | str, tir: Path | str, plots: bool = True,
+    filtered: FilterReport | None = None,
 ) -> tuple[FitReport, list[Path]]:
-    """Write fit_report.md, fit_report.json and (``plots``) the PNGs into ``out_dir``."""
+    """Write fit_report.md, fit_report.json and (``plots``) the PNGs into ``out_dir``;
+    ``filtered``: what the rig filter dropped from the data (reported)."""
+    from .optfigure import plot_optimum
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     done = {st.name: st.coefficients for st in res.stages}
@@ -306,11 +318,16 @@ def write_fit_report(
     else:
         rep = fit_report(res.tire, data, done.get("fx0"))
     pngs = plot_fit(res.tire, data, out) if plots else []
+    opt_png = plot_optimum(res.tire, data, rep.optimum, out) if plots else None
+    if opt_png is not None:
+        pngs.insert(0, opt_png)
     md = out / "fit_report.md"
-    md.write_text(to_markdown(res, rep, tir, [p.name for p in pngs]), encoding="utf-8")
+    md.write_text(to_markdown(res, rep, tir, [p.name for p in pngs], filtered), encoding="utf-8")
     js = out / "fit_report.json"
     payload = {**res.to_dict(), "loads": [asdict(r) for r in rep.loads],
                "overall": asdict(rep.overall), "optimum": [asdict(o) for o in rep.optimum],
                "out": str(tir)}
+    if filtered is not None:
+        payload["filter"] = filtered.to_dict()
     js.write_text(json.dumps(payload, indent=2), encoding="utf-8")
     return rep, [md, js, *pngs]

@@ -6,7 +6,8 @@ One row per measured point, a header line with the column names (case-insensitiv
 * ``fx``, ``fy`` (N, ISO-W): at least one of them;
 * ``gamma`` (rad, default 0), ``vx`` (m/s, default 20), ``pressure`` (Pa; default the tire's
   INFLPRES), ``mz`` (N m, read, not fitted), ``rl`` (loaded radius, m: gives the unloaded
-  radius of the fitted file): optional.
+  radius of the fitted file), ``t`` (time, s, rows in time order) and ``temp`` (tread
+  temperature, degC), which the rig filter (:mod:`wheelslip.tire.rigfilter`) uses: optional.
 
 Other channel names, units and sign conventions (SAE): a column map
 (:mod:`wheelslip.tire.columns`, ``--columns``). Every problem is one
@@ -30,7 +31,9 @@ from .columns import ColumnMap, unit_factor
 REQUIRED = ("fz", "kappa", "alpha")
 FORCES = ("fx", "fy")
 OPTIONAL = {"gamma": 0.0, "vx": 20.0, "pressure": math.nan}
-KNOWN = (*REQUIRED, *FORCES, *OPTIONAL, "mz", "rl")
+#: Channels read when present, None when not (no default value).
+CHANNELS = ("mz", "rl", "t", "temp")
+KNOWN = (*REQUIRED, *FORCES, *OPTIONAL, *CHANNELS)
 
 
 @dataclass(frozen=True)
@@ -50,12 +53,16 @@ class Measurements:
     rl: np.ndarray | None = None  # loaded radius (m), if measured
     #: the quantities the file had (None: every one, e.g. data made in code)
     given: frozenset[str] | None = None
+    t: np.ndarray | None = None  # time (s), non-decreasing within a run
+    temp: np.ndarray | None = None  # tread temperature (degC)
+    #: run (file) of each point, 0, 1, ... (None: one run)
+    run: np.ndarray | None = None
 
     def has(self, quantity: str) -> bool:
         """Whether ``quantity`` (``gamma``, ``vx``, ``pressure``, ...) was measured."""
         if quantity == "pressure" and np.all(np.isnan(self.pressure)):
             return False
-        if quantity in ("fx", "fy", "mz", "rl"):
+        if quantity in ("fx", "fy", *CHANNELS):
             return getattr(self, quantity) is not None
         return self.given is None or quantity in self.given
 
@@ -71,8 +78,12 @@ class Measurements:
         return Measurements(
             self.fz[mask], self.kappa[mask], self.alpha[mask], self.gamma[mask], self.vx[mask],
             self.pressure[mask], cut(self.fx), cut(self.fy), self.source, cut(self.mz),
-            cut(self.rl), self.given,
+            cut(self.rl), self.given, cut(self.t), cut(self.temp), cut(self.run),
         )
+
+    def runs(self) -> np.ndarray:
+        """The run index of every point (zeros if the data are one run)."""
+        return np.zeros(len(self), dtype=int) if self.run is None else self.run
 
 
 def read_measurements(path: str | Path, columns: ColumnMap | None = None) -> Measurements:
@@ -167,7 +178,8 @@ def read_measurements(path: str | Path, columns: ColumnMap | None = None) -> Mea
     return Measurements(
         fz=col["fz"], kappa=col["kappa"], alpha=col["alpha"], gamma=opt["gamma"], vx=opt["vx"],
         pressure=opt["pressure"], fx=col.get("fx"), fy=col.get("fy"), source=str(p),
-        mz=col.get("mz"), rl=col.get("rl"), given=frozenset(col),
+        mz=col.get("mz"), rl=col.get("rl"), given=frozenset(col), t=col.get("t"),
+        temp=col.get("temp"),
     )
 
 
@@ -217,8 +229,9 @@ def _mat_text(p: Path, columns: ColumnMap | None) -> str:
 
 
 def concat(parts: list[Measurements]) -> Measurements:
-    """Several run files as one set of points (cornering and drive/brake runs together); an
-    optional channel one file lacks takes the default there (``mz``, ``rl``: dropped)."""
+    """Several run files as one set of points (cornering and drive/brake runs together), each
+    file a run (:attr:`Measurements.run`); an optional channel one file lacks takes the default
+    there (``mz``, ``rl``, ``t``, ``temp``: dropped)."""
     if len(parts) == 1:
         return parts[0]
 
@@ -232,9 +245,15 @@ def concat(parts: list[Measurements]) -> Measurements:
     def req(name: str) -> np.ndarray:
         return np.concatenate([getattr(m, name) for m in parts])
 
+    runs, offset = [], 0
+    for m in parts:
+        r = m.runs()
+        runs.append(r + offset)
+        offset += int(r.max()) + 1 if r.size else 1
     return Measurements(
         req("fz"), req("kappa"), req("alpha"), req("gamma"), req("vx"), req("pressure"),
         cat("fx"), cat("fy"), " + ".join(m.source for m in parts), cat("mz"), cat("rl"), given,
+        cat("t"), cat("temp"), np.concatenate(runs),
     )
 
 
@@ -330,6 +349,18 @@ def _plausible(p, col, label, line_of, columns) -> None:
             f"{p}:{line_of[i]}: column {label['rl']}: loaded radius {col['rl'][i]:g} m, expected "
             '0.05-2 m: cm or mm? (map it with unit = "cm")'
         )
+    if "t" in col and col["t"].size > 1 and np.any(np.diff(col["t"]) < 0.0):
+        i = int(np.argmax(np.diff(col["t"]) < 0.0)) + 1
+        raise MeasurementError(
+            f"{p}:{line_of[i]}: column {label['t']}: time {col['t'][i]:g} s after "
+            f"{col['t'][i - 1]:g} s, expected the rows in time order"
+        )
+    if "temp" in col and not np.all((col["temp"] > -60.0) & (col["temp"] < 400.0)):
+        i = int(np.argmax((col["temp"] <= -60.0) | (col["temp"] >= 400.0)))
+        raise MeasurementError(
+            f"{p}:{line_of[i]}: column {label['temp']}: {col['temp'][i]:g} degC, expected "
+            "-60 to 400 degC: kelvin or fahrenheit? (convert to degC)"
+        )
     if "pressure" in col:
         i = int(np.argmax(np.abs(np.log(col["pressure"].clip(1e-30) / 2e5))))
         if not 2e4 <= col["pressure"][i] <= 2e7:
@@ -348,10 +379,9 @@ def write_measurements(m: Measurements, path: str | Path) -> None:
         cols["fx"] = m.fx
     if m.fy is not None:
         cols["fy"] = m.fy
-    if m.mz is not None:
-        cols["mz"] = m.mz
-    if m.rl is not None:
-        cols["rl"] = m.rl
+    for name in CHANNELS:
+        if getattr(m, name) is not None:
+            cols[name] = getattr(m, name)
     lines = [",".join(cols)]
     lines += [",".join(repr(float(v)) for v in vals) for vals in zip(*cols.values(), strict=True)]
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -28,6 +28,7 @@ the nominal one): the points at other pressures are left out, with a warning.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -196,9 +197,7 @@ def tested_tire(
             at = np.abs(data.pressure - p_fit) <= PRESSURE_LEVEL_TOL
             left = int(np.count_nonzero(~at))
             data = data.subset(at)
-            data = Measurements(data.fz, data.kappa, data.alpha, data.gamma, data.vx,
-                                np.full(len(data), np.nan), data.fx, data.fy, data.source,
-                                data.mz, data.rl, data.given)
+            data = dataclasses.replace(data, pressure=np.full(len(data), np.nan))
             warn.append(
                 f"MF 5.2 has no inflation pressure: fitted at the data's {p_fit / 1e3:.0f} kPa"
                 + (f", {left} points at other pressures left out" if left else "")
