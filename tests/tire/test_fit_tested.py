@@ -160,6 +160,34 @@ def test_optimal_slip_over_noise_seeds(mf61):
     assert np.all(rms["slick"] < 0.002) and np.all(rms["truth"] < 0.0015), rms
 
 
+@pytest.mark.slow
+def test_optimal_slip_bound_over_twelve_seeds(mf61):
+    """The 0.2 pp target over 12 noise seeds at 0.5, 0.75, 1, 1.25, 1.5, 2 FNOMIN and road
+    friction 0.4, 0.7, 1.0, and its noise bound: the fit started from the true tire itself.
+    Measured: from the slick 9 of 12 seeds within 0.2 pp everywhere (worst 0.23, 0.27, 0.27
+    pp, at 0.75 FNOMIN or 2 FNOMIN, mu 1), from the truth 11 of 12 (seed 5: 0.214 pp at 0.5
+    FNOMIN, mu 1); force RMS against the truth at most 0.20 % (Fx) and 0.53 % (Fy) of the
+    peak. 2 % noise on this grid puts 0.2 pp at every load just out of reach for one seed in
+    twelve even from the truth. About 5 minutes."""
+    loads = mf61["FNOMIN"] * np.array([0.5, 0.75, 1.0, 1.25, 1.5, 2.0])
+    worst: dict[str, list[float]] = {"slick": [], "truth": []}
+    for seed in range(12):
+        data, exact = rig_case(mf61, seed=seed)
+        for name, start in (("slick", load_default()), ("truth", mf61)):
+            tested = T.tested_tire(start, data)
+            res = fit_tire(tested.tire, tested.data)
+            err = [optimal_slip(res.tire, loads, mu).kappa_iso
+                   - optimal_slip(mf61, loads, mu).kappa_iso for mu in (0.4, 0.7, 1.0)]
+            worst[name].append(float(np.max(np.abs(err))))
+            f = res.tire.forces(data.fz, data.kappa, data.alpha, data.gamma, data.vx)
+            for c in ("fx", "fy"):
+                e = getattr(exact, c)
+                assert np.sqrt(np.mean((getattr(f, c) - e) ** 2)) < 0.01 * np.max(np.abs(e))
+    w = {k: np.array(v) for k, v in worst.items()}
+    assert np.sum(w["truth"] < 0.002) >= 11 and np.max(w["truth"]) < 0.0023, w
+    assert np.sum(w["slick"] < 0.002) >= 9 and np.max(w["slick"]) < 0.003, w
+
+
 def test_mf52_and_mf61_fits_of_pressure_data(mf61, shared_tires, tmp_path):
     data = _rig_data(mf61, [4000.0, 7000.0], noise=0.003, pressures=(2.2e5, 2.6e5))
     write_measurements(data, tmp_path / "p.csv")
@@ -220,3 +248,37 @@ def test_renormalised_keeps_what_the_fit_does_not_set(mf61, which):
     for f in checks:
         assert np.allclose(np.asarray(f(new), dtype=float), np.asarray(f(tire), dtype=float),
                            rtol=1e-12, atol=0.0)
+
+
+def test_repressurised_keeps_the_forces_at_every_pressure(mf61):
+    """The MF 6.1 sample (NOMPRES 260 kPa) restated at 160 kPa: forces, rolling resistance,
+    relaxation lengths and rolling radius equal at 120-280 kPa; the coefficients changed."""
+    new = T.repressurised(mf61, 1.6e5)
+    assert new["NOMPRES"] == new["INFLPRES"] == 1.6e5 and mf61["NOMPRES"] == 2.6e5
+    assert new["PPX1"] != mf61["PPX1"] and new["PDY1"] != mf61["PDY1"]
+    fz = np.array([2000.0, 6000.0, 9000.0])
+    kappa, alpha = np.array([0.05, -0.1, 0.2]), np.array([0.05, -0.1, 0.02])
+    gamma = np.array([0.0, 0.03, -0.02])
+    for p in (1.2e5, 1.6e5, 2.2e5, 2.8e5):
+        a, b = mf61.with_pressure(p), new.with_pressure(p)
+        fa, fb = a.forces(fz, kappa, alpha, gamma, 20.0), b.forces(fz, kappa, alpha, gamma, 20.0)
+        for c in ("fx", "fy", "my"):
+            assert np.allclose(getattr(fa, c), getattr(fb, c), rtol=1e-12, atol=1e-9), (p, c)
+        assert np.allclose(a.relaxation_lengths(fz), b.relaxation_lengths(fz), rtol=1e-12)
+        assert np.allclose(a.effective_rolling_radius(fz, 60.0),
+                           b.effective_rolling_radius(fz, 60.0), rtol=1e-12)
+    slick = load_default()  # MF 5.2: no pressure, unchanged
+    assert T.repressurised(slick, 1.6e5).packed.tolist() == slick.packed.tolist()
+
+
+def test_nompres_from_the_data_converts_the_start_file(mf61):
+    data = _rig_data(mf61, [4000.0, 7000.0], pressures=(2.2e5,))
+    tested = T.tested_tire(mf61, data)
+    assert tested.tire["NOMPRES"] == 2.2e5
+    line = [w for w in tested.warnings if w.startswith("NOMPRES 220 kPa, the start file's 260")]
+    assert len(line) == 1 and line[0].endswith("not fitted (one pressure level)"), tested.warnings
+    # the fit starts from the start tire's forces at the data's pressure (at the new FNOMIN)
+    ren = T.renormalised(mf61, tested.tire["FNOMIN"], tested.tire["LONGVL"])
+    f0 = ren.with_pressure(2.2e5).forces(data.fz, data.kappa, data.alpha, 0.0, 20.0)
+    f1 = tested.tire.forces(data.fz, data.kappa, data.alpha, 0.0, 20.0)
+    assert np.allclose(f0.fy, f1.fy, rtol=1e-10) and np.allclose(f0.fx, f1.fx, rtol=1e-10)

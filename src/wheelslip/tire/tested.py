@@ -17,7 +17,9 @@ FNOMIN and NOMPRES normalise the Magic Formula (``dfz = (Fz - Fz0) / Fz0``, ``dp
 p0``): they are set before the fit, so the fitted coefficients mean what the file says. The
 unloaded radius does not enter the steady-state Fx, Fy. The coefficients the fit does not set
 (rolling radius, relaxation lengths, rolling resistance) are carried over to the new FNOMIN and
-LONGVL so that they describe what they did in the start file (:func:`renormalised`). What the
+LONGVL so that they describe what they did in the start file (:func:`renormalised`), the
+pressure coefficients (MF 6.x) to the new NOMPRES so that the start file's forces at every
+pressure stay the same (:func:`repressurised`, exact; one warning line says so). What the
 data cannot give and no option sets keeps the start file's value and is named in
 :attr:`TestedTire.warnings` (one line); the source of every value is in
 :attr:`TestedTire.sources` and in the written file's header.
@@ -110,6 +112,49 @@ def renormalised(tire: MagicFormula52, fnomin: float, longvl: float) -> MagicFor
         out.update(PTX1=a * e * (c["PTX1"] + c["PTX2"] * b), PTX2=a * a * e * c["PTX2"],
                    PTX3=a * c["PTX3"], PTY2=c["PTY2"] / a, QSY2=c["QSY2"] * a,
                    QSY3=c["QSY3"] * g, QSY4=c["QSY4"] * g**4)
+    return tire.with_coefficients(**out)
+
+
+#: MF 6.x pressure factors ``1 + c1 dpi + c2 dpi^2`` (c2 None: linear) and the coefficients
+#: they multiply (3rd ed. 4.E13, 4.E15, 4.E23, 4.E25, 4.E30; Cz: Besselink et al. 2010 eq. 5;
+#: the carcass stiffnesses Cx, Cy).
+PRESSURE_FACTORS = (
+    ("PPX1", "PPX2", ("PKX1", "PKX2")), ("PPX3", "PPX4", ("PDX1", "PDX2")),
+    ("PPY1", None, ("PKY1",)), ("PPY2", None, ("PKY2", "PKY5")),
+    ("PPY3", "PPY4", ("PDY1", "PDY2")), ("PPY5", None, ("PKY6", "PKY7")),
+    ("PFZ1", None, ("VERTICAL_STIFFNESS",)), ("PCFX3", None, ("LONGITUDINAL_STIFFNESS",)),
+    ("PCFY3", None, ("LATERAL_STIFFNESS",)),
+)
+
+
+def repressurised(tire: MagicFormula52, nompres: float) -> MagicFormula52:
+    """MF 6.x ``tire`` with nominal pressure ``nompres`` (Pa, INFLPRES the same) and the same
+    forces and vertical stiffness at every inflation pressure: each pressure factor ``1 + c1 x
+    + c2 x^2`` (``x = (p - p0) / p0``) is a polynomial in p, so it is exactly ``f0 (1 + a1 y +
+    a2 y^2)`` with ``y = (p - p1) / p1``, ``r = p1 / p0``, ``x0 = r - 1``, ``f0 = 1 + c1 x0 +
+    c2 x0^2``, ``a1 = r (c1 + 2 c2 x0) / f0``, ``a2 = c2 r^2 / f0``, and ``f0`` goes into the
+    coefficients the factor multiplies; the rolling resistance's ``(p / p0)^QSY8`` puts
+    ``r^QSY8`` into QSY1-6. A stiffness the tire derives (VERTICAL_STIFFNESS 0) is set to its
+    derived value first. MF 5.2: unchanged."""
+    if tire.fittyp not in MF6_FITTYP:
+        return tire
+    c = dict(tire.coefficients)
+    r = nompres / c["NOMPRES"]
+    x0 = r - 1.0
+    out: dict[str, float] = {"NOMPRES": nompres, "INFLPRES": nompres}
+    if not c["VERTICAL_STIFFNESS"] > 0.0:
+        q = c["Q_FZ1"] if c["Q_FZ1"] > 0.0 else 1.0 / 0.03
+        c["VERTICAL_STIFFNESS"] = q * c["FNOMIN"] / c["UNLOADED_RADIUS"]
+    for k1, k2, bases in PRESSURE_FACTORS:
+        c1, c2 = c[k1], (c[k2] if k2 is not None else 0.0)
+        f0 = 1.0 + c1 * x0 + c2 * x0 * x0
+        out[k1] = r * (c1 + 2.0 * c2 * x0) / f0
+        if k2 is not None:
+            out[k2] = c2 * r * r / f0
+        for b in bases:
+            out[b] = c[b] * f0
+    for k in ("QSY1", "QSY2", "QSY3", "QSY4", "QSY5", "QSY6"):
+        out[k] = c[k] * r ** c["QSY8"]
     return tire.with_coefficients(**out)
 
 
@@ -261,4 +306,14 @@ def tested_tire(
         warn.insert(0, f"not in the data and no option given, kept from the start file "
                        f"{start.name}: {'; '.join(kept)}")
     base = renormalised(start, vals["FNOMIN"], vals.get("LONGVL", start["LONGVL"]))
+    if mf6 and "NOMPRES" in vals and vals["NOMPRES"] != start["NOMPRES"]:
+        base = repressurised(base, vals["NOMPRES"])
+        n_p = level_index(data.pressure, PRESSURE_LEVEL_TOL)[1].size if data.has("pressure") else 1
+        warn.append(
+            f"NOMPRES {vals['NOMPRES'] / 1e3:g} kPa, the start file's {start['NOMPRES'] / 1e3:g} "
+            "kPa: its pressure coefficients (PPX1-4, PPY1-5, PFZ1, PCFX3, PCFY3, QSY1-6 by "
+            "QSY8) converted to the new NOMPRES, the start file's forces at every pressure "
+            "unchanged; " + ("not fitted (one pressure level)" if n_p < 2 else
+                             "the fit's start values")
+        )
     return TestedTire(base.with_coefficients(**vals), data, sources, warn)
