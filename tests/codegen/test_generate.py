@@ -109,7 +109,8 @@ def test_layout_covers_the_python_state_and_signals():
     c_state = {f.name for f in STATE_FIELDS}
     st = StackState()
     py_state = {"vx", "kappa_est", "kappa_ref"}
-    blocks = [f.name for f in dataclasses.fields(st) if dataclasses.is_dataclass(getattr(st, f.name))]
+    blocks = [f.name for f in dataclasses.fields(st)
+              if dataclasses.is_dataclass(getattr(st, f.name))]
     assert {"sup", "mpc", "pid", "esc", "smc", "stab", "speed", "plaus"} <= set(blocks)
     for block in blocks:
         py_state |= {f"{block}_{s}" for s in type(getattr(st, block)).__slots__}

@@ -58,8 +58,9 @@ def test_the_mpc_slip_velocity_is_slip_velocity_scalar(wl, wr, vx, r):
     """With only the left error gain the step is ``-k3 (y_L - r_L)``; with the right, ``y_R``."""
     left = MPCParams(0.0, 0.0, 0.0, 1.0, 0.0, r)
     right = MPCParams(0.0, 0.0, 0.0, 0.0, 1.0, r)
-    assert mpc_update(MPCState(), wl, wr, vx, 0.0, 0.0, r, left) == -slip_velocity_scalar(wl, vx, r)
-    assert mpc_update(MPCState(), wl, wr, vx, 0.0, 0.0, r, right) == -slip_velocity_scalar(wr, vx, r)
+    du_l = mpc_update(MPCState(), wl, wr, vx, 0.0, 0.0, r, left)
+    du_r = mpc_update(MPCState(), wl, wr, vx, 0.0, 0.0, r, right)
+    assert du_l == -slip_velocity_scalar(wl, vx, r) and du_r == -slip_velocity_scalar(wr, vx, r)
 
 
 @given(vx=st.floats(5.5, 80.0), steer=st.floats(-0.3, 0.3))

@@ -91,7 +91,7 @@ def test_one_absurd_sample_leaves_the_estimator_as_it_was(name):
             xi.append(ctrl.diagnostics["xi"])
             hat.append(ctrl.diagnostics["kappa_hat"])
         runs[spike] = np.array(xi), np.array(hat), np.array(u)
-    (xi0, hat0, u0), (xi1, hat1, u1) = runs[False], runs[True]
+    (xi0, hat0, _), (xi1, hat1, u1) = runs[False], runs[True]
     assert u1[1500] == u1[1499]  # held
     assert np.all(np.isfinite(xi1)) and np.max(np.abs(xi1 - xi0)) <= 0.05 * np.max(np.abs(xi0))
     assert np.max(np.abs(hat1 - hat0)) < 1e-4

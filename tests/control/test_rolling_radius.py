@@ -7,9 +7,15 @@ import pytest
 
 import wheelslip as ws
 from wheelslip.control.config import ControllerConfig
-from wheelslip.control.speed import (RADIUS_CHANGE_MAX, RADIUS_SPEED, front_radius, rear_radius,
-                                     speed_params)
+from wheelslip.control.speed import (
+    RADIUS_CHANGE_MAX,
+    RADIUS_SPEED,
+    front_radius,
+    rear_radius,
+    speed_params,
+)
 from wheelslip.setup import default_config
+from wheelslip.setup.derive import static_rear_wheel_load
 from wheelslip.setup.resolve import controller_config_for
 from wheelslip.sim.series import paper_kappa
 
@@ -32,7 +38,7 @@ def test_the_loaded_axle_rolls_on_a_smaller_radius_as_the_tire_does():
     tire = cfg.make_tire()
     r0 = cc.model.wheel_radius
     # accelerating loads the rear and unloads the front; the tire's own radius says by how much
-    fz = 0.5 * cfg.vehicle.body.mass * 9.81 * cfg.vehicle.body.cg_to_front / cfg.vehicle.body.wheelbase
+    fz = static_rear_wheel_load(cfg.vehicle)
     dfz = cc.model.load_per_ax * 5.0
     want = float(tire.effective_rolling_radius(fz + dfz, RADIUS_SPEED / r0)
                  / tire.effective_rolling_radius(fz, RADIUS_SPEED / r0))

@@ -19,9 +19,15 @@ SHARED = {"direction_coupling": 1.0, "coupling_time": 0.0}  #: one estimate, as 
 FLAT = {"speed_slope_rate": 0.0}
 
 
+#: one fixed ECU radius: the wheel-speed bias that changes sign with the load transfer in full
+#: (with the radius by load and speed the directions differ less: the shared estimate's start
+#: errors have a median of 0.14 pp on the default tire)
+FIXED_RADIUS = {"load_radius": False}
+
+
 def _start_errors(esc: dict, tire: dict) -> np.ndarray:
     """|estimate - optimum as measured| over the first 0.5 s of every adapting event (pp)."""
-    _, m = run_mpc_esc(CYCLES, {"controller": {"esc": esc}, "tire": tire})
+    _, m = run_mpc_esc(CYCLES, {"controller": {"esc": esc, "model": FIXED_RADIUS}, "tire": tire})
     return 100.0 * np.abs(np.array(m["esc_event_start_errors"]))
 
 

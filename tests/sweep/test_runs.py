@@ -11,6 +11,7 @@ import pytest
 
 from wheelslip.scenarios import get_scenario
 from wheelslip.setup.config import load_config
+from wheelslip.setup.derive import RADIUS_FIELDS
 from wheelslip.sim.runner import simulate
 from wheelslip.sweep import FaultsConfig, parse_sweep, plan_runs, simulate_run, write_run_config
 from wheelslip.sweep.faults import DropoutDriver, with_faults
@@ -76,8 +77,10 @@ def test_run_config_round_trip(tmp_path: Path) -> None:
         assert run_key(cfg, run.scenario, run.controller, cfg.simulation.seed, run.duration,
                        run.faults) == run.key
         assert cfg.controller.mpc.N == 300 and cfg.vehicle.body.mass == 1111.0
-        # the car still fills the controller's model (fields left unset stay unset)
-        assert "model" not in cfg.controller.model_dump(exclude_unset=True)
+        # the car still fills the controller's model (fields left unset stay unset): only the
+        # ECU's radius model, derived from the nominal car, is pinned there
+        pinned = cfg.controller.model_dump(exclude_unset=True).get("model", {})
+        assert {f"model.{k}" for k in pinned} <= set(RADIUS_FIELDS)
 
 
 def test_no_fault_is_the_plain_simulation() -> None:

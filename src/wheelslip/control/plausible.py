@@ -6,7 +6,7 @@ Per sample, each limit from the car (``[controller.plausibility]``, derived by
 
     |omega_i|            <= wheel_speed_max        no wheel faster than the motor's top speed allows
     |omega_i - omega_i'| <= wheel_step_max n       nor faster in speed than its torques can spin it
-                                                   (omega_i' the last plausible sample, n samples ago)
+                                                   (omega_i' the last plausible one, n samples ago)
     |v_x|                <= speed_max              the front-wheel speed at that wheel speed
     |a_x|, |a_y|         <= accel_max              beyond ~3 g it is not acceleration
     |r|                  <= yaw_rate_max,  |delta| <= steering_max,  brake in [0, 1]

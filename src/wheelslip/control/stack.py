@@ -27,14 +27,11 @@ from ..slip import V_EPS, slip_velocity_reference_scalar
 from .config import ControllerConfig, controller_config, update_config
 from .esc import ESCParams, ESCState, esc_params, esc_update
 from .lateral import check_lateral, lateral_scale
-from .mpc import (MPCParams, MPCState, mpc_actuator, mpc_params, mpc_ramp_preview,
-                  mpc_update)
+from .mpc import MPCParams, MPCState, mpc_actuator, mpc_params, mpc_ramp_preview, mpc_update
 from .pid import PIDParams, PIDState, pid_integrate, pid_output, pid_params, pid_start
+from .plausible import PlausibilityParams, PlausibilityState, plausibility_params, plausible
 from .sliding_mode import SMCParams, SMCState, smc_params, smc_reset, smc_update
-from .plausible import (PlausibilityParams, PlausibilityState, plausibility_params,
-                        plausible)
-from .speed import (SpeedParams, SpeedState, front_radius, rear_radius, speed_params,
-                    speed_update)
+from .speed import SpeedParams, SpeedState, front_radius, rear_radius, speed_params, speed_update
 from .stability import StabilityParams, StabilityState, stability_params, stability_update
 from .state import reset_slots
 from .supervisor import (
