@@ -60,6 +60,60 @@ def test_forces_wrapper_equals_scalar_array_and_parallel_kernels(which):
     assert np.array_equal(px, ox) and np.array_equal(py, oy)
 
 
+def _array_tire(which, shared_tires):
+    """MF 5.2 (rich scaling, the default slick) or MF 6.1 / 6.2 (the shared sample at 15 % over
+    nominal pressure)."""
+    if which == "mf52":
+        return make_tire(**RICH_SCALING)
+    if which == "default":
+        return load_default()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mf6 = load(shared_tires / "MagicFormula61_Paramerters.tir")
+    return mf6.with_coefficients(FITTYP=62 if which == "mf62" else 61,
+                                 INFLPRES=1.15 * mf6["NOMPRES"])
+
+
+@pytest.mark.parametrize("which", ["mf52", "default", "mf61", "mf62"])
+def test_array_methods_equal_scalar_kernel_at_every_point(which, shared_tires):
+    # every vectorised method is one compiled loop over the points; each point must carry the
+    # bits of the scalar kernel function called with that point's numbers
+    tire = _array_tire(which, shared_tires)
+    p = tire.packed
+    fz, k, a, g, vx = _grid(n=600, seed=7)
+    omega = vx / 0.3 + 3.0
+    f = tire.forces(fz, k, a, g, vx)
+    fx0, fy0 = tire.fx_pure(fz, k, g, vx), tire.fy_pure(fz, a, g, vx)
+    mux, muy = tire.peak_friction(fz, g)
+    kx, ky = tire.slip_stiffness(fz), tire.cornering_stiffness(fz, g)
+    sk, sa = tire.relaxation_lengths(fz, g)
+    re = tire.effective_rolling_radius(fz, omega)
+    my = tire.rolling_resistance_moment(fz, 3.0 * fx0, vx, g)
+    for i in range(fz.size):
+        fxi, fyi = K.combined_forces(p, fz[i], k[i], a[i], g[i], vx[i])
+        assert (f.fx[i], f.fy[i]) == (fxi, fyi), i
+        assert f.my[i] == K.rolling_resistance_moment(p, fz[i], fxi, vx[i], g[i]), i
+        assert fx0[i] == K.combined_forces(p, fz[i], k[i], 0.0, g[i], vx[i])[0], i
+        assert fy0[i] == K.combined_forces(p, fz[i], 0.0, a[i], g[i], vx[i])[1], i
+        assert (mux[i], muy[i]) == K.peak_friction(p, fz[i], g[i]), i
+        assert kx[i] == K.slip_stiffnesses(p, fz[i], 0.0)[0], i
+        assert ky[i] == K.slip_stiffnesses(p, fz[i], g[i])[1], i
+        assert (sk[i], sa[i]) == K.relaxation_lengths(p, fz[i], g[i]), i
+        assert re[i] == K.effective_rolling_radius(p, fz[i], omega[i]), i
+        assert my[i] == K.rolling_resistance_moment(p, fz[i], 3.0 * fx0[i], vx[i], g[i]), i
+
+
+def test_array_methods_broadcast_and_keep_shapes(rich_tire):
+    f = rich_tire.forces(np.array([[2000.0], [4000.0]]), [0.0, 0.05, -0.1], 0.02)
+    assert f.fx.shape == f.fy.shape == f.my.shape == (2, 3)
+    assert rich_tire.fx_pure(3000.0, 0.05).shape == ()
+    assert rich_tire.peak_friction([1000.0, 2000.0])[0].shape == (2,)
+    assert rich_tire.effective_rolling_radius(np.full((2, 2), 3000.0), 60.0).shape == (2, 2)
+    assert rich_tire.forces([], [], []).my.shape == (0,)
+    with pytest.raises(ValueError, match="broadcast"):
+        rich_tire.relaxation_lengths([1000.0, 2000.0], [0.0, 0.1, 0.2])
+
+
 def test_shared_file_forces_equal_hand_written_equations(shared_tires):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -488,11 +488,15 @@ def apply_road_friction(out, p, mu):
 def peak_friction(p, fz, gamma):
     """Peak friction factors ``(mux, muy) = (Dx/Fz, Dy/Fz)`` (-) at load ``fz`` (N) and camber
     ``gamma`` (rad), scaling factors (and for MF 6.x the inflation pressure) included."""
-    gs = fm.sin(gamma)
     if is_mf6(p):
-        _, _, mux, muy = _mf(p, fz, 0.0, 0.0, gamma, gs, 1.0, True, True)
-    else:
-        _, _, mux, muy = _mf(p, fz, 0.0, 0.0, gamma, gs, 1.0, True, False)
+        return peak_friction_v(p, fz, gamma, True)
+    return peak_friction_v(p, fz, gamma, False)
+
+
+@njit(**_JIT_INLINE)
+def peak_friction_v(p, fz, gamma, v6):
+    """:func:`peak_friction` of the version ``v6`` (constant)."""
+    _, _, mux, muy = _mf(p, fz, 0.0, 0.0, gamma, fm.sin(gamma), 1.0, True, v6)
     return mux, muy
 
 
@@ -790,6 +794,61 @@ def combined_forces_array(p, fz, kappa, alpha, gamma, vx, out_fx, out_fy):
     ``out_fy`` (single thread, vectorised): the compiled loop of the version of ``p``
     (:data:`ARRAY_LOOPS`), the straight-line code of that version."""
     ARRAY_LOOPS[bool(p[FITTYP] > MF6_FITTYP_MIN)](p, fz, kappa, alpha, gamma, vx, out_fx, out_fy)
+
+
+#: The per-point functions :func:`point_loop` runs over arrays: name -> (inputs, outputs).
+POINT_FUNCTIONS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "rolling_resistance_moment": (("fz", "fx", "vx", "gamma"), ("my",)),
+    "peak_friction": (("fz", "gamma"), ("mux", "muy")),
+    "slip_stiffnesses": (("fz", "gamma"), ("kx", "ky")),
+    "relaxation_lengths": (("fz", "gamma"), ("sigma_kappa", "sigma_alpha")),
+    "effective_rolling_radius": (("fz", "omega"), ("re",)),
+}
+
+
+def _point_loop_of(name: str, v6: bool):
+    """The compiled loop of the scalar function ``name`` (:data:`POINT_FUNCTIONS`) for tire
+    version ``v6``. ``name`` and ``v6`` are closure constants: numba prunes the other branches
+    before typing, so only the function and version in use compile, each cached apart."""
+
+    @njit(**_JIT)
+    def point_loop(p, x0, x1, x2, x3, out0, out1):
+        # one loop for all five functions (inputs x0.. and outputs out0.. by the table; unused
+        # ones are any array): the scalar functions themselves, so the bits are theirs
+        for i in range(x0.shape[0]):
+            if name == "rolling_resistance_moment":
+                out0[i] = rolling_resistance_moment_v(p, x0[i], x1[i], x2[i], x3[i], v6)
+            elif name == "peak_friction":
+                out0[i], out1[i] = peak_friction_v(p, x0[i], x1[i], v6)
+            elif name == "slip_stiffnesses":
+                out0[i], out1[i] = slip_stiffnesses_v(p, x0[i], fm.sin(x1[i]), v6)
+            elif name == "relaxation_lengths":
+                out0[i], out1[i] = relaxation_lengths_v(p, x0[i], fm.sin(x1[i]), v6)
+            elif name == "effective_rolling_radius":
+                out0[i] = effective_rolling_radius_v(p, x0[i], x1[i], v6)
+
+    return point_loop
+
+
+_POINT_LOOPS: dict[tuple[str, bool], Any] = {}
+
+
+def point_loop(name: str, p: np.ndarray, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Evaluate the scalar function ``name`` (:data:`POINT_FUNCTIONS`, e.g.
+    ``"peak_friction"``) of the tire ``p`` at every point of its input arrays (equal-length 1-D
+    float64, C-contiguous, in the table's order and units), in one compiled loop of the version
+    of ``p``; returns the output arrays, equal bit for bit to calling the function per point."""
+    n_in, n_out = (len(x) for x in POINT_FUNCTIONS[name])
+    if len(arrays) != n_in:
+        raise TypeError(f"point_loop {name!r}: expected {n_in} input arrays, got {len(arrays)}")
+    key = (name, bool(p[FITTYP] > MF6_FITTYP_MIN))
+    loop = _POINT_LOOPS.get(key)
+    if loop is None:
+        loop = _POINT_LOOPS[key] = _point_loop_of(*key)
+    outs = tuple(np.empty(arrays[0].shape) for _ in range(n_out))
+    x = arrays + (arrays[0],) * (4 - n_in)
+    loop(p, *x, outs[0], outs[-1])
+    return outs
 
 
 @njit(cache=True, error_model="numpy", parallel=True)

@@ -31,11 +31,12 @@ SUPPORTED_FITTYP = C.FITTYP_MF52
 MF6_FITTYP = C.FITTYP_MF6
 _VERSION = {6: "5.2", 21: "5.2", 61: "6.1", 62: "6.2"}
 
-_rr = np.vectorize(K.rolling_resistance_moment, otypes=[float], excluded={0})
-_relax = np.vectorize(K.relaxation_lengths, otypes=[float, float], excluded={0})
-_stiff = np.vectorize(K.slip_stiffnesses, otypes=[float, float], excluded={0})
-_peak = np.vectorize(K.peak_friction, otypes=[float, float], excluded={0})
-_re = np.vectorize(K.effective_rolling_radius, otypes=[float], excluded={0})
+
+def _flat(*args: ArrayLike) -> tuple[tuple[int, ...], list[np.ndarray]]:
+    """The broadcast shape of ``args`` and each, broadcast, as a C-contiguous 1-D float64 array
+    (what the kernel's compiled loops take)."""
+    arrs = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in args))
+    return arrs[0].shape, [np.ascontiguousarray(a).ravel() for a in arrs]
 
 
 @dataclass(frozen=True)
@@ -292,53 +293,65 @@ class MagicFormula52:
         TireForces
             ``fx``, ``fy`` (N), ``my`` (N m), ISO-W signs, arrays of the broadcast shape.
         """
-        arrs = np.broadcast_arrays(
-            *(np.asarray(a, dtype=np.float64) for a in (fz, kappa, alpha, gamma, vx))
-        )
-        shape = arrs[0].shape
-        fz, kappa, alpha, gamma, vx = (np.ascontiguousarray(a).ravel() for a in arrs)
-        fx = np.empty(fz.shape)
-        fy = np.empty(fz.shape)
-        K.combined_forces_array(self._packed, fz, kappa, alpha, gamma, vx, fx, fy)
-        my = _rr(self._packed, fz, fx, vx, gamma) if fz.size else np.empty(0)
+        shape, (fz, kappa, alpha, gamma, vx) = _flat(fz, kappa, alpha, gamma, vx)
+        fx, fy = self._combined(fz, kappa, alpha, gamma, vx)
+        (my,) = K.point_loop("rolling_resistance_moment", self._packed, fz, fx, vx, gamma)
         return TireForces(fx=fx.reshape(shape), fy=fy.reshape(shape), my=my.reshape(shape))
+
+    def _combined(self, *flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Combined Fx, Fy (N) of the 1-D arrays ``fz, kappa, alpha, gamma, vx`` (the kernel's
+        compiled array loop)."""
+        fx = np.empty(flat[0].shape)
+        fy = np.empty(flat[0].shape)
+        K.combined_forces_array(self._packed, *flat, fx, fy)
+        return fx, fy
 
     def fx_pure(
         self, fz: ArrayLike, kappa: ArrayLike, gamma: ArrayLike = 0.0, vx: ArrayLike = 20.0
     ) -> np.ndarray:
         """Pure longitudinal force Fx0 (N) = combined Fx at alpha = 0 (Gxa = 1 exactly)."""
-        return self.forces(fz, kappa, 0.0, gamma, vx).fx
+        shape, (fz, kappa, alpha, gamma, vx) = _flat(fz, kappa, 0.0, gamma, vx)
+        return self._combined(fz, kappa, alpha, gamma, vx)[0].reshape(shape)
 
     def fy_pure(
         self, fz: ArrayLike, alpha: ArrayLike, gamma: ArrayLike = 0.0, vx: ArrayLike = 20.0
     ) -> np.ndarray:
         """Pure lateral force Fy0 (N) = combined Fy at kappa = 0 (Gyk = 1, SVyk = 0 exactly)."""
-        return self.forces(fz, 0.0, alpha, gamma, vx).fy
+        shape, (fz, kappa, alpha, gamma, vx) = _flat(fz, 0.0, alpha, gamma, vx)
+        return self._combined(fz, kappa, alpha, gamma, vx)[1].reshape(shape)
+
+    def _points(self, name: str, *args: ArrayLike) -> tuple[np.ndarray, ...]:
+        """The kernel's per-point function ``name`` (``kernel.POINT_FUNCTIONS``) over the
+        broadcast ``args``, one compiled loop; arrays of the broadcast shape."""
+        shape, flat = _flat(*args)
+        return tuple(o.reshape(shape) for o in K.point_loop(name, self._packed, *flat))
 
     def peak_friction(self, fz: ArrayLike, gamma: ArrayLike = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Peak friction factors (mux, muy) = Dx/Fz, Dy/Fz (-), scaling and pressure included."""
-        return _peak(self._packed, np.asarray(fz, float), np.asarray(gamma, float))
+        mux, muy = self._points("peak_friction", fz, gamma)
+        return mux, muy
 
     def slip_stiffness(self, fz: ArrayLike) -> np.ndarray:
         """Longitudinal slip stiffness Kx (N per unit slip)."""
-        return _stiff(self._packed, np.asarray(fz, float), 0.0)[0]
+        return self._points("slip_stiffnesses", fz, 0.0)[0]
 
     def cornering_stiffness(self, fz: ArrayLike, gamma: ArrayLike = 0.0) -> np.ndarray:
         """Cornering stiffness Ky = dFy0/dalpha at alpha* = -SHy (N/rad)."""
-        return _stiff(self._packed, np.asarray(fz, float), np.asarray(gamma, float))[1]
+        return self._points("slip_stiffnesses", fz, gamma)[1]
 
     def rolling_resistance_moment(
         self, fz: ArrayLike, fx: ArrayLike, vx: ArrayLike, gamma: ArrayLike = 0.0
     ) -> np.ndarray:
         """Rolling-resistance moment My (N m), see ``kernel.rolling_resistance_moment``."""
-        return _rr(self._packed, np.asarray(fz, float), fx, vx, gamma)
+        return self._points("rolling_resistance_moment", fz, fx, vx, gamma)[0]
 
     def relaxation_lengths(
         self, fz: ArrayLike, gamma: ArrayLike = 0.0
     ) -> tuple[np.ndarray, np.ndarray]:
         """Relaxation lengths (sigma_kappa, sigma_alpha) = (Kx/Cx, |Ky|/Cy) in m."""
-        return _relax(self._packed, np.asarray(fz, float), np.asarray(gamma, float))
+        sk, sa = self._points("relaxation_lengths", fz, gamma)
+        return sk, sa
 
     def effective_rolling_radius(self, fz: ArrayLike, omega: ArrayLike) -> np.ndarray:
         """Effective rolling radius Re (m), see ``kernel.effective_rolling_radius``."""
-        return _re(self._packed, np.asarray(fz, float), np.asarray(omega, float))
+        return self._points("effective_rolling_radius", fz, omega)[0]
