@@ -69,6 +69,90 @@ def tire_evals_per_s(n: int = 1_000_000, seed: int = 0, tire=None) -> float:
     return n / dt
 
 
+def _bench_points(n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``fz`` 1-6 kN, ``|kappa| <= 0.3``, ``|alpha| <= 0.2`` rad: ``n`` random points."""
+    rng = np.random.default_rng(seed)
+    return (rng.uniform(1000.0, 6000.0, n), rng.uniform(-0.3, 0.3, n),
+            rng.uniform(-0.2, 0.2, n))
+
+
+def numpy_mf52_forces(c, fz, kappa, alpha, gamma=0.0, vx=20.0):
+    """MF 5.2 combined-slip Fx, Fy (N) and rolling-resistance moment My (N m) written in plain
+    numpy from the equations of :mod:`wheelslip.tire.kernel` (book forms, numpy's elementary
+    functions), for ``fz > 0`` and ``|vx| >= VXLOW`` (no low-speed reduction). ``c``: the
+    tire's coefficient mapping. The yardstick of ``tire_api_vs_numpy``: how fast the same
+    equations run as whole-array numpy operations; the product never calls it."""
+    fz0 = c["FNOMIN"] * c["LFZO"]
+    dfz = (fz - fz0) / fz0
+    a = np.tan(alpha) * np.where(vx >= 0.0, 1.0, -1.0)
+    g = np.sin(gamma)
+    gx, gy = g * c["LGAX"], g * c["LGAY"]
+
+    def sgn(x):
+        return np.where(x >= 0.0, 1.0, -1.0)
+
+    def curve(b, cc, e, x):  # C atan(B x - E (B x - atan(B x)))
+        return cc * np.arctan(b * x - e * (b * x - np.arctan(b * x)))
+
+    def weight(b, cc, e, x, x0):  # cos(curve at x) / cos(curve at x0)
+        return np.cos(curve(b, cc, e, x)) / np.cos(curve(b, cc, e, x0))
+
+    kx = kappa + (c["PHX1"] + c["PHX2"] * dfz) * c["LHX"]
+    cx = c["PCX1"] * c["LCX"]
+    dx = (c["PDX1"] + c["PDX2"] * dfz) * (1.0 - c["PDX3"] * gx * gx) * c["LMUX"] * fz
+    ex = np.minimum((c["PEX1"] + c["PEX2"] * dfz + c["PEX3"] * dfz * dfz)
+                    * (1.0 - c["PEX4"] * sgn(kx)) * c["LEX"], 1.0)
+    kxk = fz * (c["PKX1"] + c["PKX2"] * dfz) * np.exp(c["PKX3"] * dfz) * c["LKX"]
+    svx = fz * (c["PVX1"] + c["PVX2"] * dfz) * c["LVX"] * c["LMUX"]
+    fx0 = dx * np.sin(curve(kxk / (cx * dx + 1e-6 * sgn(dx)), cx, ex, kx)) + svx
+    ay = a + (c["PHY1"] + c["PHY2"] * dfz) * c["LHY"] + c["PHY3"] * gy
+    cy = c["PCY1"] * c["LCY"]
+    muy = (c["PDY1"] + c["PDY2"] * dfz) * (1.0 - c["PDY3"] * gy * gy) * c["LMUY"]
+    dy = muy * fz
+    ey = np.minimum((c["PEY1"] + c["PEY2"] * dfz) * (1.0 - (c["PEY3"] + c["PEY4"] * gy) * sgn(ay))
+                    * c["LEY"], 1.0)
+    kya = (c["PKY1"] * fz0 * np.sin(2.0 * np.arctan(fz / (c["PKY2"] * fz0)))
+           * (1.0 - c["PKY3"] * np.abs(gy)) * c["LKY"])
+    svy = fz * ((c["PVY1"] + c["PVY2"] * dfz) * c["LVY"]
+                + (c["PVY3"] + c["PVY4"] * dfz) * gy) * c["LMUY"]
+    fy0 = dy * np.sin(curve(kya / (cy * dy + 1e-6 * sgn(dy)), cy, ey, ay)) + svy
+    bxa = c["RBX1"] * np.cos(np.arctan(c["RBX2"] * kappa)) * c["LXAL"]
+    exa = np.minimum(c["REX1"] + c["REX2"] * dfz, 1.0)
+    fx = weight(bxa, c["RCX1"], exa, a + c["RHX1"], c["RHX1"]) * fx0
+    byk = c["RBY1"] * np.cos(np.arctan(c["RBY2"] * (a - c["RBY3"]))) * c["LYKA"]
+    eyk = np.minimum(c["REY1"] + c["REY2"] * dfz, 1.0)
+    shyk = c["RHY1"] + c["RHY2"] * dfz
+    dvyk = muy * fz * (c["RVY1"] + c["RVY2"] * dfz + c["RVY3"] * gy) * np.cos(
+        np.arctan(c["RVY4"] * a))
+    svyk = dvyk * np.sin(c["RVY5"] * np.arctan(c["RVY6"] * kappa)) * c["LVYKA"]
+    fy = weight(byk, c["RCY1"], eyk, kappa + shyk, shyk) * fy0 + svyk
+    v = vx / c["LONGVL"]
+    my = -sgn(vx) * c["UNLOADED_RADIUS"] * fz * (
+        c["QSY1"] + c["QSY2"] * fx / c["FNOMIN"] + c["QSY3"] * np.abs(v) + c["QSY4"] * v**4
+    ) * c["LMY"]
+    return fx, fy, my
+
+
+def tire_api_evals_per_s(n: int = 1_000_000, seed: int = 0) -> float:
+    """Points per second of the public ``tire.forces(fz, kappa, alpha)`` (Fx, Fy, My; one core)
+    on ``n`` random points of the packaged MF 5.2 slick, the array handling included."""
+    from .tire import load_default
+
+    tire = load_default()
+    fz, kappa, alpha = _bench_points(n, seed)
+    return n / _best_time(lambda: tire.forces(fz, kappa, alpha))
+
+
+def tire_numpy_evals_per_s(n: int = 1_000_000, seed: int = 0) -> float:
+    """Points per second of :func:`numpy_mf52_forces` on the points of
+    :func:`tire_api_evals_per_s` (the yardstick of ``tire_api_vs_numpy``)."""
+    from .tire import load_default
+
+    coef = load_default().coefficients
+    fz, kappa, alpha = _bench_points(n, seed)
+    return n / _best_time(lambda: numpy_mf52_forces(coef, fz, kappa, alpha))
+
+
 def plant_realtime_factor(sim_seconds: float = 20.0) -> float:
     """Simulated seconds per wall second of the full plant at the configured step (one core).
 
@@ -159,6 +243,7 @@ def run_all() -> dict[str, float | None]:
     return {
         "tire_evals_per_s": round(tire_evals_per_s()),
         "tire_evals_per_s_mf61": round(tire_evals_per_s(tire=mf61_bench_tire())),
+        **_tire_api_figures(),
         "plant_realtime_factor": round(plant_realtime_factor(), 1),
         "closed_loop_realtime_factor": round(closed_loop_realtime_factor(), 1),
         "closed_loop_realtime_factor_pid_smc": round(closed_loop_realtime_factor("pid-smc"), 1),
@@ -168,3 +253,11 @@ def run_all() -> dict[str, float | None]:
         "c_step_ns": c_step_ns(),
         "sweep_runs_per_s": round(sweep_runs_per_s(), 2),
     }
+
+
+def _tire_api_figures() -> dict[str, float]:
+    """``tire_api_evals_per_s``, ``tire_numpy_evals_per_s`` and their ratio, measured in turn in
+    this run (the ratio holds on a loaded machine, where the two figures alone drift)."""
+    api, ref = tire_api_evals_per_s(), tire_numpy_evals_per_s()
+    return {"tire_api_evals_per_s": round(api), "tire_numpy_evals_per_s": round(ref),
+            "tire_api_vs_numpy": round(api / ref, 2)}

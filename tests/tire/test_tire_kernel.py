@@ -288,3 +288,39 @@ def test_optimal_slip_vectorised_and_combined():
             assert abs(opt.kappa_iso[i, j] - ks[np.argmax(fx)]) < 2e-5
     with_alpha = optimal_slip(tire, 3300.0, mu=0.6, alpha=0.08)
     assert float(with_alpha.fx_peak) < float(optimal_slip(tire, 3300.0, mu=0.6).fx_peak)
+
+
+@pytest.mark.parametrize("which", range(3))
+def test_numpy_yardstick_of_the_bench_equals_the_kernel(which):
+    # the bench's plain-numpy MF 5.2 (book forms, numpy's libm) is the same model: the ratio
+    # tire_api_vs_numpy compares like with like (and it is one more independent formulation)
+    from wheelslip import bench
+
+    tire = _tires()[which]
+    fz, k, a, g, vx = _grid(n=20_000, seed=11 + which)
+    fz = np.abs(fz) + 100.0
+    vx = np.where(np.abs(vx) < 2.0, 2.0, vx)  # above VXLOW: no low-speed reduction
+    f = tire.forces(fz, k, a, g, vx)
+    fx, fy, my = bench.numpy_mf52_forces(tire.coefficients, fz, k, a, g, vx)
+    _check_close(fx, f.fx, 1000.0)  # libm against the kernel's own elementary functions (1 ulp)
+    _check_close(fy, f.fy, 1000.0)
+    _check_close(my, f.my, 10.0)
+
+
+def test_bench_tire_api_figures_run():
+    from wheelslip import bench
+
+    assert bench.tire_api_evals_per_s(n=2000) > 0.0
+    assert bench.tire_numpy_evals_per_s(n=2000) > 0.0
+
+
+@pytest.mark.slow
+def test_bench_tire_api_against_numpy_in_one_run():
+    # the bar on an idle machine: >= 5 M points/s and >= 3x the numpy formulation
+    from wheelslip import bench
+
+    fig = bench._tire_api_figures()
+    print(fig)
+    assert fig["tire_api_vs_numpy"] == round(
+        fig["tire_api_evals_per_s"] / fig["tire_numpy_evals_per_s"], 2)
+    assert fig["tire_api_vs_numpy"] >= 3.0
