@@ -57,3 +57,24 @@ def test_road_section_replaces_the_scenarios_road():
     cfg = load_config(overrides={"road": {"mu": 0.3}})
     res = simulate("launch", config=cfg, duration=0.2)
     assert np.all(res["mu_RL"] == pytest.approx(0.3))
+
+
+_EDGE_FLOATS = [0.0, -0.0, np.nan, np.inf, -np.inf, 1e-5, 1.5e-4, 1e16, 9999999999999998.0,
+                1.0000000000000002, 5e-324, 2.2250738585072014e-308, 1.7976931348623157e308,
+                0.1 + 0.2, -123456789012345680.0, 1 / 3]
+
+
+def test_csv_is_the_bytes_pandas_writes(tmp_path):
+    from wheelslip.sim.result import SimResult
+
+    rng = np.random.default_rng(5)
+    n = len(_EDGE_FLOATS)
+    ch = {"edge": np.array(_EDGE_FLOATS), "rand": rng.standard_normal(n) * 10.0 ** rng.integers(
+        -12, 12, n), "mu_RL": np.full(n, np.nan)}
+    for res in (SimResult(t=np.arange(n) * 0.005, channels=ch),
+                SimResult(t=np.zeros(0), channels={"a": np.zeros(0)}),
+                SimResult(t=np.arange(3.0), channels={"flag": np.array([True, False, True]),
+                                                      "odd, name": np.ones(3)})):
+        res.to_csv(tmp_path / "a.csv")
+        res.to_pandas().to_csv(tmp_path / "b.csv", index=False)
+        assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()

@@ -57,9 +57,24 @@ class SimResult:
         return pd.DataFrame({"t": self.t, **self.channels})
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write all channels to CSV (what race engineers open); returns the path."""
+        """Write all channels to CSV (what race engineers open); returns the path.
+
+        Floats as the shortest string that reads back to the same number (replayable), NaN as
+        an empty field: the bytes pandas' ``to_csv`` writes, without importing pandas (0.3-0.5
+        s) or its per-row csv writer. Channels that are not all float64 go through pandas."""
         path = Path(path)
-        self.to_pandas().to_csv(path, index=False)  # shortest round-trip floats: replayable
+        cols = [self.t, *self.channels.values()]
+        names = ["t", *self.channels]
+        plain = all(isinstance(c, np.ndarray) and c.dtype == np.float64 and c.ndim == 1
+                    for c in cols)
+        if not plain or any(set(n) & set(',"\r\n') for n in names):  # (pandas quotes these)
+            self.to_pandas().to_csv(path, index=False)
+            return path
+        table = np.column_stack(cols)
+        text = table.astype(str)  # numpy's shortest round-trip repr, what pandas writes
+        text[np.isnan(table)] = ""
+        lines = [",".join(names), *(",".join(row) for row in text.tolist())]
+        path.write_text("\n".join(lines) + "\n", encoding="utf-8")
         return path
 
     def to_parquet(self, path: str | Path) -> Path:
