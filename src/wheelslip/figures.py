@@ -4,16 +4,19 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib.pyplot as plt
+import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 
-from .plots import _STYLE as WHEEL_STYLE  # (importing plots sets the Agg backend)
-from .rules import ESC_BAND
-from .setup.config import Config
-from .sim.metrics import paper_kappa
-from .sim.result import SimResult
-from .tire import optimal_slip
+matplotlib.use("Agg")  # files, not windows: works on a headless machine
+import matplotlib.pyplot as plt  # noqa: E402
+
+from .plots import _STYLE as WHEEL_STYLE  # noqa: E402
+from .rules import ESC_BAND  # noqa: E402
+from .setup.config import Config  # noqa: E402
+from .sim.metrics import paper_kappa  # noqa: E402
+from .sim.result import SimResult  # noqa: E402
+from .tire import optimal_slip  # noqa: E402
 
 LABEL = {
     "mpc-esc": "MPC + ESC (ours)",

@@ -1,20 +1,20 @@
-"""One function per figure; each takes a SimResult and returns a matplotlib Figure.
+"""One function per figure; each takes a SimResult and returns a matplotlib Figure (on the Agg
+canvas, :func:`wheelslip.canvas.new_figure`: no pyplot, nothing to close).
 
-Slips are shown in percent (user-facing); everything else in SI units.
+Slips are shown in percent (user-facing); everything else in SI units. A series longer than
+:data:`MAX_POINTS` is drawn from its envelope (:func:`thin`).
 """
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")  # files, not windows: works on a headless machine
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from .sim.result import SimResult  # noqa: E402
+from .canvas import DPI, new_figure, run_parallel
+from .sim.result import SimResult
 
 WHEELS = ("FL", "FR", "RL", "RR")
 #: One colour per wheel; left wheels wide and translucent, right wheels thin and dashed on top,
@@ -29,6 +29,39 @@ _STYLE = {
 SLIP_CLIP = 100.0
 
 
+#: Samples of a line beyond which it is drawn from its envelope: about two per pixel column of a
+#: 10-inch figure at 110 dpi, so the eye sees the same line.
+MAX_POINTS = 4000
+
+
+def thin(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np.ndarray, ...]:
+    """The samples of ``y(t)`` a line of a figure shows: all of them up to ``max_points``;
+    beyond, the first, smallest, largest and last sample of each of ``max_points / 4`` equal
+    spans (and every sample of the short remainder), in time order: every peak stays drawn, a
+    gap (NaN) of more than a span stays a gap."""
+    n = y.size
+    k = 4 * n // max_points  # samples per span
+    if n <= max_points or k < 5:
+        return t, y
+    m = n // k
+    spans = y[: m * k].reshape(m, k)
+    nan = np.isnan(spans)
+    start = np.arange(m) * k
+    idx = np.concatenate([
+        start, start + k - 1,
+        start + np.argmin(np.where(nan, np.inf, spans), axis=1),
+        start + np.argmax(np.where(nan, -np.inf, spans), axis=1),
+        np.arange(m * k, n),
+    ])
+    idx = np.unique(idx)
+    return t[idx], y[idx]
+
+
+def _line(ax, t: np.ndarray, y: np.ndarray, *fmt: str, **style) -> None:
+    """``ax.plot(t, y, *fmt, **style)`` of the samples the eye can see (:func:`thin`)."""
+    ax.plot(*thin(t, np.asarray(y, dtype=float)), *fmt, **style)
+
+
 def _legend(ax) -> None:
     """Legend to the right of the axes, never over the data."""
     ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8, frameon=False,
@@ -40,7 +73,7 @@ def _wheel_lines(ax, res: SimResult, prefix: str, scale: float = 1.0, wheels=WHE
     for w in wheels:
         name = f"{prefix}_{w}"
         if name in res:
-            ax.plot(res.t, res[name] * scale, label=f"{label}{w}", **_STYLE[w])
+            _line(ax, res.t, res[name] * scale, label=f"{label}{w}", **_STYLE[w])
     _legend(ax)
     ax.grid(True, alpha=0.3)
 
@@ -102,7 +135,8 @@ def mark_friction_steps(fig: Figure, res: SimResult) -> None:
 
 
 def _figure(rows: int, title: str, res: SimResult) -> tuple[Figure, np.ndarray]:
-    fig, axes = plt.subplots(rows, 1, figsize=(10, 2.6 * rows + 0.6), sharex=True, squeeze=False)
+    fig = new_figure((10, 2.6 * rows + 0.6))
+    axes = fig.subplots(rows, 1, sharex=True, squeeze=False)
     scen = res.meta.get("scenario", "")
     ctrl = res.meta.get("controller", "")
     fig.suptitle(f"{title}: {scen} ({ctrl})")
@@ -113,9 +147,9 @@ def _figure(rows: int, title: str, res: SimResult) -> tuple[Figure, np.ndarray]:
 def plot_speeds(res: SimResult) -> Figure:
     """Vehicle speed (true and estimated) and wheel circumferential speeds."""
     fig, (a1, a2) = _figure(2, "Speeds", res)
-    a1.plot(res.t, res["vx"], "k-", lw=1.2, label="vx (true)")
+    _line(a1, res.t, res["vx"], "k-", lw=1.2, label="vx (true)")
     if "vx_est" in res:
-        a1.plot(res.t, res["vx_est"], "C3:", lw=1.0, label="vx estimated (ECU)")
+        _line(a1, res.t, res["vx_est"], "C3:", lw=1.0, label="vx estimated (ECU)")
     a1.set_ylabel("speed (m/s)")
     _legend(a1)
     a1.grid(True, alpha=0.3)
@@ -136,7 +170,7 @@ def plot_slips(res: SimResult, tire=None) -> Figure:
     _wheel_lines(a1, res, "kappa", 100.0, wheels=("RL", "RR"))
     if "kappa_ref" in res and np.any(res["ctrl_active"] > 0.5):
         ref = np.where(res["ctrl_active"] > 0.5, res["kappa_ref"], np.nan) * 100.0
-        a1.plot(res.t, ref, "k:", lw=1.2, label="reference")
+        _line(a1, res.t, ref, "k:", lw=1.2, label="reference")
         _legend(a1)
     a1.set_ylabel("rear slip (%)")
     _wheel_lines(a2, res, "kappa", 100.0, wheels=("FL", "FR"))
@@ -149,10 +183,10 @@ def plot_slips(res: SimResult, tire=None) -> Figure:
         a3 = axes[2]
         braking = res["torque_request"] < 0
         truth = true_optimal_slip(res, tire, braking)
-        a3.plot(res.t, 100 * truth, "k-", lw=1.0, label="true optimum (rear load)")
-        a3.plot(res.t, 100 * optimum_as_measured(res, truth, braking), "k:", lw=1.0,
+        _line(a3, res.t, 100 * truth, "k-", lw=1.0, label="true optimum (rear load)")
+        _line(a3, res.t, 100 * optimum_as_measured(res, truth, braking), "k:", lw=1.0,
                 label="true optimum in the ECU's slip")
-        a3.plot(res.t, 100 * res["ctrl_kappa_hat"], "C4-", lw=1.6, label="estimate kappa_hat")
+        _line(a3, res.t, 100 * res["ctrl_kappa_hat"], "C4-", lw=1.6, label="estimate kappa_hat")
         a3.set_ylabel("optimal slip (%)")
         a3.grid(True, alpha=0.3)
         _legend(a3)
@@ -189,12 +223,12 @@ def plot_torques(res: SimResult) -> Figure:
         ("motor_torque_cmd", dict(color="C3", ls="--", lw=1.0), "command"),
     ):
         if name in res:
-            a1.plot(res.t, res[name], label=label, **style)
+            _line(a1, res.t, res[name], label=label, **style)
     a1.set_ylabel("motor torque (N m)")
     _legend(a1)
     a1.grid(True, alpha=0.3)
     if "lsd_torque" in res:
-        a2.plot(res.t, res["lsd_torque"], "k-", lw=1.0, label="LSD clutch")
+        _line(a2, res.t, res["lsd_torque"], "k-", lw=1.0, label="LSD clutch")
     _wheel_lines(a2, res, "brake_torque", label="brake ")
     a2.set_ylabel("LSD clutch and\nbrake torques (N m)")
     fig.tight_layout()
@@ -214,17 +248,17 @@ def plot_stability(res: SimResult) -> Figure:
     """Yaw rate and body sideslip (truth and the stability layer's estimate), and the layer's
     torque cap (1 = no intervention)."""
     fig, (a1, a2, a3) = _figure(3, "Stability", res)
-    a1.plot(res.t, res["yaw_rate"], "k-", lw=1.0, label="yaw rate (true)")
+    _line(a1, res.t, res["yaw_rate"], "k-", lw=1.0, label="yaw rate (true)")
     if "ctrl_yaw_rate_error" in res:
-        a1.plot(res.t, res["ctrl_yaw_rate_error"], "C3-", lw=1.0, label="oversteer yaw error")
+        _line(a1, res.t, res["ctrl_yaw_rate_error"], "C3-", lw=1.0, label="oversteer yaw error")
     a1.set_ylabel("yaw rate (rad/s)")
-    a2.plot(res.t, np.degrees(np.arctan2(res["vy"], res["vx"])), "k-", lw=1.0,
+    _line(a2, res.t, np.degrees(np.arctan2(res["vy"], res["vx"])), "k-", lw=1.0,
             label="body sideslip (true)")
     if "ctrl_beta_est" in res:
-        a2.plot(res.t, np.degrees(res["ctrl_beta_est"]), "C0--", lw=1.0, label="estimate (ECU)")
+        _line(a2, res.t, np.degrees(res["ctrl_beta_est"]), "C0--", lw=1.0, label="estimate (ECU)")
     a2.set_ylabel("sideslip (deg)")
     if "ctrl_stability_scale" in res:
-        a3.plot(res.t, res["ctrl_stability_scale"], "C2-", lw=1.2, label="torque cap")
+        _line(a3, res.t, res["ctrl_stability_scale"], "C2-", lw=1.2, label="torque cap")
     a3.set_ylim(-0.05, 1.1)
     a3.set_ylabel("torque cap (-)")
     for ax in (a1, a2, a3):
@@ -255,21 +289,26 @@ OVERVIEW = {
 
 
 def save_overview(
-    res: SimResult, out_dir: str | Path, dpi: int = 110, lost_control_t: float | None = None,
+    res: SimResult, out_dir: str | Path, dpi: int = DPI, lost_control_t: float | None = None,
     tire=None,
 ) -> list[Path]:
     """Write the overview figures as ``<name>.png`` into ``out_dir``; returns the paths.
     Friction steps are marked on every figure; ``lost_control_t`` (s): mark the moment control
-    was lost too; ``tire``: add the optimal-slip estimate against the truth to ``slips.png``."""
+    was lost too; ``tire``: add the optimal-slip estimate against the truth to ``slips.png``.
+    The figures are drawn on all cores (:func:`wheelslip.canvas.run_parallel`)."""
     out = Path(out_dir)
-    paths = []
-    for name, fn in OVERVIEW.items():
-        fig = fn(res, tire=tire) if fn is plot_slips else fn(res)
-        mark_friction_steps(fig, res)
-        if lost_control_t is not None:
-            mark_lost_control(fig, lost_control_t)
-        path = out / f"{name}.png"
-        fig.savefig(path, dpi=dpi)
-        plt.close(fig)
-        paths.append(path)
-    return paths
+    jobs = [partial(_save_one, name, res, out / f"{name}.png", dpi, lost_control_t, tire)
+            for name in OVERVIEW]
+    return run_parallel(jobs)
+
+
+def _save_one(name: str, res: SimResult, path: Path, dpi: int, lost_control_t: float | None,
+              tire) -> Path:
+    """Draw overview figure ``name`` with its marks and write it to ``path``."""
+    fn = OVERVIEW[name]
+    fig = fn(res, tire=tire) if fn is plot_slips else fn(res)
+    mark_friction_steps(fig, res)
+    if lost_control_t is not None:
+        mark_lost_control(fig, lost_control_t)
+    fig.savefig(path, dpi=dpi)
+    return path

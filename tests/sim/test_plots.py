@@ -131,3 +131,36 @@ def test_tuning_figure_legends_are_outside_the_data(braking):
         assert not _overlaps_data(fig, ax)
     assert fig.axes[2].get_ylabel() == "motor torque (N m)"
     plt.close(fig)
+
+
+def test_a_long_line_is_drawn_from_its_envelope():
+    t = np.arange(100_000) * 0.001
+    y = np.sin(t) + 0.1 * np.random.default_rng(0).standard_normal(t.size)
+    y[30_000:31_000] = np.nan  # a gap
+    y[77_777] = 9.0  # a one-sample spike
+    tt, yy = plots.thin(t, y)
+    assert yy.size <= plots.MAX_POINTS + 100 and np.all(np.diff(tt) > 0)
+    assert np.nanmax(yy) == 9.0 and np.nanmin(yy) == np.nanmin(y)
+    assert tt[0] == t[0] and tt[-1] == t[-1]
+    gap = np.isnan(yy)
+    assert gap.any() and np.all((tt[gap] >= t[29_900]) & (tt[gap] <= t[31_100]))
+    short = np.arange(1601.0)
+    assert plots.thin(short, short)[1] is short
+
+
+def _square(x):
+    return x * x
+
+
+def _fail():
+    raise ValueError("job failed")
+
+
+def test_parallel_jobs_return_in_order_and_raise_here():
+    from functools import partial
+
+    from wheelslip.canvas import run_parallel
+
+    assert run_parallel([partial(_square, i) for i in range(7)]) == [i * i for i in range(7)]
+    with pytest.raises(ValueError, match="job failed"):
+        run_parallel([partial(_square, 1), _fail, partial(_square, 2)])

@@ -7,7 +7,7 @@ from test_import_cycles import import_graph  # (tests/structure is not a package
 
 #: Lowest first. A package may import its own layer's and the ones below.
 LAYERS: list[set[str]] = [
-    {"errors", "config", "rules", "slip", "signals", "paths", "jit_cache", "version"},
+    {"errors", "config", "rules", "slip", "signals", "paths", "jit_cache", "version", "canvas"},
     {"tire"},
     {"vehicle"},
     {"control"},

@@ -32,7 +32,6 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
-import scipy.linalg
 
 from ..errors import ControllerError
 from ..rules import check_weight
@@ -183,6 +182,8 @@ def gain_batch(A, B, C, P, Q, R, N: int) -> np.ndarray:
     ``G = 2 (Psi + Gamma' Omega Gamma)``, ``F = 2 Gamma' Omega``, ``Omega = blkdiag(Q.., P)``,
     ``Psi = R I``. The control law is ``du = -K (x - x_r)``. Cost O(N^3); use for checks.
     """
+    import scipy.linalg  # here: only this check needs it, and it costs ~0.25 s of import time
+
     A, B, C, Pm, Qm, R, N = _check(A, B, C, P, Q, R, N)
     Phi, Gamma = prediction_matrices(A, B, C, N)
     Omega = scipy.linalg.block_diag(*([Qm] * (N - 1) + [Pm]))

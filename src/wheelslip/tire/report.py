@@ -15,6 +15,7 @@ import json
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -228,53 +229,68 @@ def to_markdown(rep: TireReport) -> str:
 
 
 def plot_curves(tire: MagicFormula52, rep: TireReport, out: Path) -> list[Path]:
-    """Fx(kappa), Fy(alpha) at the report's loads and Fx-Fy at constant slip angle; PNG files."""
-    import matplotlib
+    """Fx(kappa), Fy(alpha) at the report's loads and Fx-Fy at constant slip angle; PNG files
+    ``fx_kappa.png``, ``fy_alpha.png``, ``combined.png`` (drawn on all cores)."""
+    from ..canvas import run_parallel
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    return run_parallel([partial(fn, tire, rep, out) for fn in (_fx_kappa, _fy_alpha, _combined)])
 
-    paths = []
+
+def _save(fig, path: Path, legend_size: float | None = None) -> Path:
+    """Grid, legend and ``path`` (PNG, cropped to the drawing) of a curve figure."""
+    from ..canvas import DPI
+
+    ax = fig.axes[0]
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=legend_size)
+    fig.savefig(path, dpi=DPI, bbox_inches="tight")
+    return path
+
+
+def _fx_kappa(tire: MagicFormula52, rep: TireReport, out: Path) -> Path:
+    """Pure longitudinal slip: Fx (N) over kappa (%) at each load, the peaks marked."""
+    from ..canvas import new_figure
+
+    fig = new_figure((7, 4.5))
+    ax = fig.subplots()
     k = np.linspace(-0.5, 0.5, 801)
-    a = np.linspace(-0.35, 0.35, 701)
-    fig, ax = plt.subplots(figsize=(7, 4.5))
     for pt in rep.loads:
         ax.plot(100 * k, tire.forces(pt.fz, k, 0.0, 0.0, rep.speed).fx, label=f"Fz = {pt.fz:.0f} N")
         ax.plot(100 * pt.kappa_drive, pt.fx_drive, "k.", 100 * pt.kappa_brake, pt.fx_brake, "k.")
     ax.set(xlabel="ISO longitudinal slip kappa (%)", ylabel="Fx (N)",
            title=f"{rep.name}: pure longitudinal slip (MF {rep.version})")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    paths.append(out / "fx_kappa.png")
-    fig.savefig(paths[-1], dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    return _save(fig, out / "fx_kappa.png")
 
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+
+def _fy_alpha(tire: MagicFormula52, rep: TireReport, out: Path) -> Path:
+    """Pure lateral slip: Fy (N) over the slip angle (deg) at each load."""
+    from ..canvas import new_figure
+
+    fig = new_figure((7, 4.5))
+    ax = fig.subplots()
+    a = np.linspace(-0.35, 0.35, 701)
     for pt in rep.loads:
         ax.plot(np.degrees(a), tire.forces(pt.fz, 0.0, a, 0.0, rep.speed).fy,
                 label=f"Fz = {pt.fz:.0f} N")
     ax.set(xlabel="slip angle alpha (deg)", ylabel="Fy (N, ISO-W)",
            title=f"{rep.name}: pure lateral slip (MF {rep.version})")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    paths.append(out / "fy_alpha.png")
-    fig.savefig(paths[-1], dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    return _save(fig, out / "fy_alpha.png")
+
+
+def _combined(tire: MagicFormula52, rep: TireReport, out: Path) -> Path:
+    """Combined slip at FNOMIN: Fx against Fy (N) over kappa at five slip angles."""
+    from ..canvas import new_figure
 
     fz = rep.fnomin
-    fig, ax = plt.subplots(figsize=(5.5, 5.5))
+    fig = new_figure((5.5, 5.5))
+    ax = fig.subplots()
     kk = np.linspace(-1.0, 1.0, 801)
     for alpha in (0.0, 0.02, 0.05, 0.1, 0.2):
         f = tire.forces(fz, kk, alpha, 0.0, rep.speed)
         ax.plot(f.fy, f.fx, label=f"alpha = {math.degrees(alpha):.1f} deg")
     ax.set(xlabel="Fy (N)", ylabel="Fx (N)", title=f"combined slip at Fz = {fz:.0f} N")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    paths.append(out / "combined.png")
-    fig.savefig(paths[-1], dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return paths
+    return _save(fig, out / "combined.png", legend_size=8)
 
 
 def write_report(
