@@ -12,10 +12,10 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: Resolution of every PNG the package writes (dots per inch).
 DPI = 110
@@ -26,6 +26,9 @@ def new_figure(figsize: tuple[float, float]) -> Figure:
 
     Created at the resolution it is saved at, so that a layout pass (``tight_layout``) and the
     final drawing measure text with the same renderer (and its cache) instead of two."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # (matplotlib only when drawing)
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=figsize, dpi=DPI)
     FigureCanvasAgg(fig)
     return fig

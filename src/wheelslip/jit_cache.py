@@ -11,8 +11,8 @@ Other packages' functions are unaffected.
 
 from __future__ import annotations
 
-import ast
 import hashlib
+import re
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -43,28 +43,47 @@ def _module_file(parts: list[str]) -> Path | None:
     return f if f.is_file() else None
 
 
+#: An import statement at the start of a line: ``from <dots><module> import <names>`` (names
+#: in parentheses may span lines) or ``import <names>``.
+_IMPORT = re.compile(
+    r"^[ \t]*(?:from[ \t]+(\.*)([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n]*)|import[ \t]+([^\n]*))",
+    re.MULTILINE,
+)
+
+
+def _names(text: str) -> list[str]:
+    """The imported names of ``a as b, c`` or ``(a,  # note\n b)``."""
+    text = re.sub(r"#[^\n]*", "", text).strip("() \t\n")
+    return [part.split()[0] for part in text.split(",") if part.strip()]
+
+
 @cache
 def _imports(path: Path) -> tuple[Path, ...]:
-    """The package modules ``path`` imports (one level)."""
+    """The package modules ``path`` imports (one level), at module level or in a function.
+
+    Read with a regular expression, not ``ast``: parsing the ~35 modules under the compiled
+    functions took 0.15-0.4 s of every process's start, and a line that only looks like an
+    import (in a docstring) at worst adds a dependency."""
     here = list(path.relative_to(PKG_DIR).parts[:-1])  # the package the module is in
     try:
-        tree = ast.parse(path.read_text())
-    except (OSError, SyntaxError):
+        src = path.read_text()
+    except OSError:
         return ()
     targets: list[list[str]] = []
-    for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom):
-            names = node.module.split(".") if node.module else []
-            if node.level:
-                mod = here[: len(here) - (node.level - 1)] + names
-            elif names and names[0] == PKG:
-                mod = names[1:]
-            else:
-                continue
-            targets.append(mod)
-            targets += [mod + [a.name] for a in node.names]  # ``from . import dynamics``
-        elif isinstance(node, ast.Import):
-            targets += [a.name.split(".")[1:] for a in node.names if a.name.split(".")[0] == PKG]
+    for m in _IMPORT.finditer(src):
+        dots, module, names, plain = m.groups()
+        if plain is not None:
+            targets += [n.split(".")[1:] for n in _names(plain) if n.split(".")[0] == PKG]
+            continue
+        parts = module.split(".") if module else []
+        if dots:
+            mod = here[: len(here) - (len(dots) - 1)] + parts
+        elif parts and parts[0] == PKG:
+            mod = parts[1:]
+        else:
+            continue
+        targets.append(mod)
+        targets += [mod + [n] for n in _names(names)]  # ``from . import dynamics``
     found = {f for t in targets if (f := _module_file(t)) is not None and f != path}
     return tuple(sorted(found))
 

@@ -296,10 +296,18 @@ def save_overview(
     Friction steps are marked on every figure; ``lost_control_t`` (s): mark the moment control
     was lost too; ``tire``: add the optimal-slip estimate against the truth to ``slips.png``.
     The figures are drawn on all cores (:func:`wheelslip.canvas.run_parallel`)."""
+    return run_parallel(overview_jobs(res, out_dir, dpi, lost_control_t, tire))
+
+
+def overview_jobs(
+    res: SimResult, out_dir: str | Path, dpi: int = DPI, lost_control_t: float | None = None,
+    tire=None,
+) -> list[partial]:
+    """The figures of :func:`save_overview` as jobs for :func:`wheelslip.canvas.run_parallel`
+    (each draws one and returns its path), to run beside other work."""
     out = Path(out_dir)
-    jobs = [partial(_save_one, name, res, out / f"{name}.png", dpi, lost_control_t, tire)
+    return [partial(_save_one, name, res, out / f"{name}.png", dpi, lost_control_t, tire)
             for name in OVERVIEW]
-    return run_parallel(jobs)
 
 
 def _save_one(name: str, res: SimResult, path: Path, dpi: int, lost_control_t: float | None,

@@ -4,9 +4,11 @@ plots, written the same way by ``wheelslip simulate`` and a sweep's ``--rerun``.
 from __future__ import annotations
 
 import json
+from functools import partial
 from pathlib import Path
 from typing import Any
 
+from .canvas import run_parallel
 from .setup.config import Config
 from .sim.metrics import compute_metrics
 from .sim.result import SimResult
@@ -26,12 +28,13 @@ def save_run(res: SimResult, cfg: Config, out: str | Path, *, plots: bool = True
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    res.to_csv(out / "result.csv")
     metrics = compute_metrics(res, cfg)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
+    jobs = [partial(res.to_csv, out / "result.csv")]
     if plots:
-        from .plots import save_overview
+        from .plots import overview_jobs
 
-        save_overview(res, out, lost_control_t=metrics.get("lost_control_t"),
-                      tire=cfg.make_tire())
+        jobs += overview_jobs(res, out, lost_control_t=metrics.get("lost_control_t"),
+                              tire=cfg.make_tire())
+    run_parallel(jobs)  # the CSV beside the figures, on all cores
     return metrics

@@ -75,3 +75,37 @@ def test_the_hot_path_is_compiled_without_reference_counting():
     for f in hot:
         assert f.targetoptions.get("_nrt") is False, f.py_func.__qualname__
     assert dynamics.tire_rows.targetoptions.get("_nrt", True) is not False  # allocates
+
+
+def _imports_by_ast(path: Path) -> set[Path]:
+    """The package modules ``path`` imports, read with ``ast`` (the oracle of the regex)."""
+    import ast
+
+    here = list(path.relative_to(PKG).parts[:-1])
+    targets = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            names = node.module.split(".") if node.module else []
+            if node.level:
+                mod = here[: len(here) - (node.level - 1)] + names
+            elif names and names[0] == jit_cache.PKG:
+                mod = names[1:]
+            else:
+                continue
+            targets += [mod] + [mod + [a.name] for a in node.names]
+        elif isinstance(node, ast.Import):
+            targets += [a.name.split(".")[1:] for a in node.names
+                        if a.name.split(".")[0] == jit_cache.PKG]
+    return {f for t in targets if (f := jit_cache._module_file(t)) is not None and f != path}
+
+
+def test_the_import_scan_finds_what_python_parses():
+    # every module of the package: the regular expression finds each package import ast finds
+    # (and at most a few more, from docstring lines that read like imports)
+    extra = {}
+    for path in sorted(PKG.rglob("*.py")):
+        found = set(jit_cache._imports(path))
+        assert _imports_by_ast(path) <= found, path
+        if found - _imports_by_ast(path):
+            extra[path.name] = found - _imports_by_ast(path)
+    assert len(extra) <= 3, extra
