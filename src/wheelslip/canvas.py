@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -34,6 +35,14 @@ def new_figure(figsize: tuple[float, float]) -> Figure:
     return fig
 
 
+def tight_layout(fig: Figure) -> None:
+    """``fig.tight_layout()``, leaving no layout engine behind: the placeholder engine that
+    ``tight_layout`` sets makes every ``savefig`` draw the whole figure once more before drawing
+    it (a third of the time of a save)."""
+    fig.tight_layout()
+    fig.set_layout_engine(None)
+
+
 #: The jobs of the running :func:`run_parallel` (forked workers inherit them; no pickling).
 _JOBS: Sequence[Callable[[], Any]] = ()
 
@@ -52,12 +61,19 @@ def _cores() -> int:
 def run_parallel(jobs: Sequence[Callable[[], Any]], min_jobs: int = 3) -> list[Any]:
     """Call every job (e.g. draw and save one figure) and return their results in order: in
     forked worker processes, one per core, when there are at least ``min_jobs`` of them, the
-    machine has more than one core and the platform forks (Linux); in this process otherwise.
+    machine has more than one core, the platform forks (Linux) and this process runs no other
+    thread (a fork beside a running thread can inherit a held lock); in this process otherwise.
     A job's exception is raised here."""
-    global _JOBS
     workers = min(len(jobs), _cores())
-    if len(jobs) < min_jobs or workers < 2 or not sys.platform.startswith("linux"):
+    if (len(jobs) < min_jobs or workers < 2 or not sys.platform.startswith("linux")
+            or threading.active_count() > 1):
         return [job() for job in jobs]
+    return _run_forked(jobs, workers)
+
+
+def _run_forked(jobs: Sequence[Callable[[], Any]], workers: int) -> list[Any]:
+    """:func:`run_parallel`'s forked pool of ``workers`` processes."""
+    global _JOBS
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 

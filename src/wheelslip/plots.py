@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .canvas import DPI, new_figure, run_parallel
+from .canvas import DPI, new_figure, run_parallel, tight_layout
 from .sim.result import SimResult
 
 WHEELS = ("FL", "FR", "RL", "RR")
@@ -155,7 +155,7 @@ def plot_speeds(res: SimResult) -> Figure:
     a1.grid(True, alpha=0.3)
     _wheel_lines(a2, res, "omega")
     a2.set_ylabel("wheel speed (rad/s)")
-    fig.tight_layout()
+    tight_layout(fig)
     return fig
 
 
@@ -190,7 +190,7 @@ def plot_slips(res: SimResult, tire=None) -> Figure:
         a3.set_ylabel("optimal slip (%)")
         a3.grid(True, alpha=0.3)
         _legend(a3)
-    fig.tight_layout()
+    tight_layout(fig)
     return fig
 
 
@@ -200,7 +200,7 @@ def _per_wheel(res: SimResult, title: str, panels: tuple[tuple[str, str], ...]) 
     for ax, (prefix, label) in zip(axes, panels, strict=True):
         _wheel_lines(ax, res, prefix)
         ax.set_ylabel(label)
-    fig.tight_layout()
+    tight_layout(fig)
     return fig
 
 
@@ -231,7 +231,7 @@ def plot_torques(res: SimResult) -> Figure:
         _line(a2, res.t, res["lsd_torque"], "k-", lw=1.0, label="LSD clutch")
     _wheel_lines(a2, res, "brake_torque", label="brake ")
     a2.set_ylabel("LSD clutch and\nbrake torques (N m)")
-    fig.tight_layout()
+    tight_layout(fig)
     return fig
 
 
@@ -264,7 +264,7 @@ def plot_stability(res: SimResult) -> Figure:
     for ax in (a1, a2, a3):
         _legend(ax)
         ax.grid(True, alpha=0.3)
-    fig.tight_layout()
+    tight_layout(fig)
     return fig
 
 

@@ -159,8 +159,10 @@ def _fail():
 def test_parallel_jobs_return_in_order_and_raise_here():
     from functools import partial
 
-    from wheelslip.canvas import run_parallel
+    from wheelslip.canvas import _run_forked, run_parallel
 
-    assert run_parallel([partial(_square, i) for i in range(7)]) == [i * i for i in range(7)]
-    with pytest.raises(ValueError, match="job failed"):
-        run_parallel([partial(_square, 1), _fail, partial(_square, 2)])
+    jobs = [partial(_square, i) for i in range(7)]
+    assert run_parallel(jobs) == _run_forked(jobs, 2) == [i * i for i in range(7)]
+    for run in (run_parallel, partial(_run_forked, workers=2)):
+        with pytest.raises(ValueError, match="job failed"):
+            run([partial(_square, 1), _fail, partial(_square, 2)])
