@@ -9,6 +9,7 @@ writes seven of them.
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 import threading
@@ -80,9 +81,13 @@ def _run_forked(jobs: Sequence[Callable[[], Any]], workers: int) -> list[Any]:
     sys.stdout.flush()
     sys.stderr.flush()
     _JOBS = jobs
+    # the inherited objects out of the collector's reach: a collection in a worker would write
+    # to every one of them and so copy the parent's whole heap, page by page
+    gc.freeze()
     try:
         ctx = multiprocessing.get_context("fork")
         with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
             return list(pool.map(_run_job, range(len(jobs))))
     finally:
+        gc.unfreeze()
         _JOBS = ()
