@@ -2,10 +2,11 @@
 numba kernel reads, scaling, and the forces and characteristics evaluated by the kernel.
 
 The equations exist once, in :mod:`wheelslip.tire.kernel` (MF 5.2 and MF 6.1/6.2 branches; list
-and sources in its docstring); the methods here broadcast numpy arrays through the kernel's array
-loop and scalar helpers. The independent check is the hand-written scalar formulation of the
-published equations in the tests (``tests/tire/test_tire_equations.py``, ``test_mf61.py``).
-Reading and writing ``.tir`` files is :mod:`wheelslip.tire.tir_io`.
+and sources in its docstring); the methods here broadcast numpy arrays and run one of the
+kernel's compiled loops over the points (``combined_forces_array``, ``point_loop``). The
+independent check is the hand-written scalar formulation of the published equations in the tests
+(``tests/tire/test_tire_equations.py``, ``test_mf61.py``). Reading and writing ``.tir`` files is
+:mod:`wheelslip.tire.tir_io`.
 """
 
 from __future__ import annotations
@@ -298,12 +299,12 @@ class MagicFormula52:
         (my,) = K.point_loop("rolling_resistance_moment", self._packed, fz, fx, vx, gamma)
         return TireForces(fx=fx.reshape(shape), fy=fy.reshape(shape), my=my.reshape(shape))
 
-    def _combined(self, *flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Combined Fx, Fy (N) of the 1-D arrays ``fz, kappa, alpha, gamma, vx`` (the kernel's
-        compiled array loop)."""
-        fx = np.empty(flat[0].shape)
-        fy = np.empty(flat[0].shape)
-        K.combined_forces_array(self._packed, *flat, fx, fy)
+    def _combined(self, fz: np.ndarray, kappa: np.ndarray, alpha: np.ndarray, gamma: np.ndarray,
+                  vx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Combined Fx, Fy (N) of equal-length 1-D arrays (the kernel's compiled array loop)."""
+        fx = np.empty(fz.shape)
+        fy = np.empty(fz.shape)
+        K.combined_forces_array(self._packed, fz, kappa, alpha, gamma, vx, fx, fy)
         return fx, fy
 
     def fx_pure(
