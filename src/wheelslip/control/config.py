@@ -457,7 +457,8 @@ class PlausibilityConfig(StrictModel):
     )
     wheel_accel_max: float = Field(
         5000.0, gt=0.0, description="largest wheel acceleration (rad/s^2): 1.5 x what the "
-        "motor, the brakes and twice the car's weight at friction 2 can give a wheel, from the car",
+        "motor, its brake and the tire at friction 1.5 under the car's whole weight can give a "
+        "wheel, from the car",
     )
     accel_max: float = Field(
         3.0 * 9.81, gt=0.0, description="largest |a_x| and |a_y| (m/s^2): 3 g"
