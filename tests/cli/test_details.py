@@ -100,3 +100,12 @@ def test_a_misspelt_manoeuvre_key_is_named_with_its_likely_meaning(tmp_path):
                  '[scenario.driver]\nthrottle = [[0.0, 1.0]]\n')
     _err(["simulate", f, "--no-plots", "--out", tmp_path / "o"],
          "scenario.duraton: unknown key 'duraton' (valid keys: ", "did you mean 'duration'?")
+
+
+def test_python_dash_m_runs_the_command_line():
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-m", "wheelslip", "--version"], capture_output=True,
+                         text=True, timeout=120)
+    assert run.returncode == 0 and run.stdout == f"wheelslip {__version__}\n"

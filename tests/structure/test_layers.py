@@ -21,7 +21,7 @@ LAYERS: list[set[str]] = [
     {"tune"},
     {"figures"},
     {"reproduce", "bench"},
-    {"cli"},
+    {"cli", "__main__"},
     {"wheelslip"},   # the front door (__init__)
 ]
 
