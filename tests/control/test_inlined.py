@@ -56,8 +56,8 @@ def test_the_esc_reports_an_iso_estimate_as_iso_to_driving_scalar(hat):
        r=st.floats(0.2, 0.4))
 def test_the_mpc_slip_velocity_is_slip_velocity_scalar(wl, wr, vx, r):
     """With only the left error gain the step is ``-k3 (y_L - r_L)``; with the right, ``y_R``."""
-    left = MPCParams(0.0, 0.0, 0.0, 1.0, 0.0, r)
-    right = MPCParams(0.0, 0.0, 0.0, 0.0, 1.0, r)
+    left = MPCParams(0.0, 0.0, 0.0, 1.0, 0.0)
+    right = MPCParams(0.0, 0.0, 0.0, 0.0, 1.0)
     du_l = mpc_update(MPCState(), wl, wr, vx, 0.0, 0.0, r, left)
     du_r = mpc_update(MPCState(), wl, wr, vx, 0.0, 0.0, r, right)
     assert du_l == -slip_velocity_scalar(wl, vx, r) and du_r == -slip_velocity_scalar(wr, vx, r)

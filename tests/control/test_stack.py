@@ -52,7 +52,7 @@ def test_the_stack_inlines_the_scalar_slip_exactly(wl, wr, vx):
     c.reset()
     w = np.array([abs(vx) / RADIUS, abs(vx) / RADIUS, wl, wr])
     c.step(Measurement(wheel_speed=w, vx_est=vx, torque_request=0.0))
-    r = c.params.sup.radius
+    r = c.params.speed.radius
     assert c.diagnostics["kappa_est"] == 0.5 * (paper_slip_scalar(wl, vx, r)
                                                 + paper_slip_scalar(wr, vx, r))
 

@@ -113,7 +113,6 @@ def _constants(
     groups: list[tuple[str, list[tuple[str, float | int | str, str]]]] = [
         ("supervisor and slip estimation", [
             ("TS", "sup.Ts", "sample time (s)"),
-            ("RADIUS", "sup.radius", "fixed rear wheel radius (m)"),
             ("V_EPS", V_EPS, "smallest speed in slip denominators (m/s)"),
             ("V_MIN", "sup.v_min", "no slip control below this vx_est (m/s)"),
             ("DEADBAND", "sup.deadband", "|request| below this is neutral (N m)"),
@@ -257,7 +256,6 @@ def _constants(
             ("MPC_K2", "mpc.k2", "on d v_x (N m s/m)"),
             ("MPC_K3", "mpc.k3", "on the left slip-velocity error (N m s/m)"),
             ("MPC_K4", "mpc.k4", "on the right slip-velocity error (N m s/m)"),
-            ("MPC_RADIUS", "mpc.radius", "wheel radius of the model (m)"),
             ("MPC_KT", "mpc.kt", "on the torque increment at the wheels (-)"),
             *((f"MPC_KZ{j}", m.kz[j], f"on du(k-{j + 1}) in the delay line (-)")
               for j in range(m.d)),
@@ -428,15 +426,16 @@ def _gain_sets(p: StackParams, cfg: ControllerConfig, name: str,
         return [{"label": "PID: no MPC gains", "literals": ["WS_C(0.0)"] * 6, "mpc": None}]
     rows = []
     for c, label in ((cfg, "the exported configuration"), *extra):
-        m = compile_params(c, name).mpc
+        q = compile_params(c, name)
+        m = q.mpc
         assert m is not None
-        if (m.d, m.a, m.radius, m.v_gain, m.v_floor) != (
-                p.mpc.d, p.mpc.a, p.mpc.radius, p.mpc.v_gain, p.mpc.v_floor):
+        if (m.d, m.a, q.speed.radius, m.v_gain, m.v_floor) != (
+                p.mpc.d, p.mpc.a, p.speed.radius, p.mpc.v_gain, p.mpc.v_floor):
             raise CodegenError(
                 f"--gain-set {label}: expected the same prediction model as the exported "
                 f"configuration (delay {p.mpc.d} samples, lag pole {p.mpc.a:.6g}, radius "
-                f"{p.mpc.radius:g} m), got {m.d}, {m.a:.6g}, {m.radius:g}; a gain set may "
-                "change [controller.mpc] only"
+                f"{p.speed.radius:g} m), got {m.d}, {m.a:.6g}, {q.speed.radius:g}; a gain set "
+                "may change [controller.mpc] only"
             )
         if m.n_preview != p.mpc.n_preview:
             raise CodegenError(
@@ -495,7 +494,7 @@ def _context(cfg: ControllerConfig, name: str,
         "hold_samples": p.sup.hold_samples,
         "torque_min": p.sup.torque_min,
         "torque_max": p.sup.torque_max,
-        "radius": p.sup.radius,
+        "radius": p.speed.radius,
         "kappa_init": search.kappa_init,
         "kappa_min": search.kappa_min,
         "kappa_max": search.kappa_max,

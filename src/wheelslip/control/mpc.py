@@ -346,15 +346,14 @@ def mpc_preview(cfg_model, cfg_mpc) -> tuple[float, ...]:
 
 @dataclass(slots=True)
 class MPCParams:
-    """Run-time MPC parameters: the gain ``K = (k0..k4, kt, kz_1..kz_d)``, the wheel radius (m)
-    and the actuator path (``d`` samples, pole ``a``; kt = kz = 0 for the paper's model)."""
+    """Run-time MPC parameters: the gain ``K = (k0..k4, kt, kz_1..kz_d)`` and the actuator
+    path (``d`` samples, pole ``a``; kt = kz = 0 for the paper's model)."""
 
     k0: float
     k1: float
     k2: float
     k3: float
     k4: float
-    radius: float
     kt: float = 0.0
     kz: tuple[float, ...] = ()
     d: int = 0
@@ -384,7 +383,7 @@ def mpc_params(cfg_model, cfg_mpc) -> MPCParams:
     d, a = act if act is not None else (0, 0.0)
     v_gain = float(cfg_mpc.low_speed_gain)
     preview = mpc_preview(cfg_model, cfg_mpc)
-    return MPCParams(k[0], k[1], k[2], k[3], k[4], float(cfg_model.wheel_radius),
+    return MPCParams(k[0], k[1], k[2], k[3], k[4],
                      k[5] if len(k) > 5 else 0.0, tuple(k[6:]), d, a,
                      v_gain, v_gain / float(cfg_mpc.low_speed_gain_max), preview, len(preview))
 
@@ -421,8 +420,8 @@ def mpc_update(
     """One MPC step: returns ``du = -K (x - x_r)`` (N m) and stores ``x_p(k)`` in ``state``.
 
     ``wl, wr`` rear wheel speeds (rad/s), ``vx`` vehicle speed (m/s), ``r_l, r_r`` slip-velocity
-    references (m/s), ``radius`` the rear wheels' rolling radius this sample (m; the model's
-    ``p.radius`` with a fixed one). Plain float arithmetic (maps onto the exported C).
+    references (m/s), ``radius`` the rear wheels' rolling radius this sample (m). Plain float
+    arithmetic (maps onto the exported C).
     """
     r = radius  # slip_velocity_scalar, inlined (the hot path)
     yl = wl * r - vx

@@ -56,7 +56,6 @@ def samples_until(delay: float, ts: float) -> int:
 @dataclass(slots=True)
 class SupervisorParams:
     Ts: float
-    radius: float
     v_min: float
     deadband: float
     hold_samples: int
@@ -103,7 +102,7 @@ class SupervisorState:
 def supervisor_params(cfg_model, cfg_limits, cfg_sup) -> SupervisorParams:
     handover = cfg_sup.handover_time if cfg_sup.activation == "predictive" else 0.0
     return SupervisorParams(
-        cfg_model.Ts, cfg_model.wheel_radius, cfg_sup.v_min, cfg_sup.torque_deadband,
+        cfg_model.Ts, cfg_sup.v_min, cfg_sup.torque_deadband,
         cfg_sup.hold_samples, cfg_limits.torque_min, cfg_limits.torque_max,
         cfg_model.gear_ratio, cfg_limits.power_max, cfg_limits.regen_power_max,
         cfg_limits.rate_max * cfg_model.Ts, min(cfg_sup.counter_torque, cfg_limits.torque_max),
