@@ -115,6 +115,13 @@ def test_unknown_name_and_bad_params():
         ({"stability": {"path_yaw_check": "sometimes"}}, "stability.path_yaw_check"),
         ({"mpc": {"weight_scaling": "tire"}}, "mpc.weight_scaling"),
         ({"mpc": {"horizon": 3}}, "unknown key"),
+        ({"mpc": {"reference_preview": "maybe"}}, "mpc.reference_preview"),
+        ({"model": {"front_radius_ratio": 0.0}}, "model.front_radius_ratio"),
+        ({"model": {"load_per_ax": -1.0}}, "model.load_per_ax"),
+        ({"model": {"downforce_rear": -0.1}}, "model.downforce_rear"),
+        ({"plausibility": {"accel_max": -1.0}}, "plausibility.accel_max"),
+        ({"plausibility": {"wheel_speed_max": 0.0}}, "plausibility.wheel_speed_max"),
+        ({"plausibility": {"wheel_accel_max": -5.0}}, "plausibility.wheel_accel_max"),
     ],
 )
 def test_configuration_errors_name_the_field(data, field):
