@@ -98,3 +98,13 @@ def test_export_c_session_exports_the_controller_the_session_tuned(tmp_path):
     assert man["config"]["pid"]["kp"] == pytest.approx(kp, rel=1e-12)
     _run("export-c", "--session", f, "--controller", "mpc-esc", "--out", tmp_path / "m")
     assert json.loads((tmp_path / "m" / "manifest.json").read_text())["controller"] == "mpc-esc"
+
+
+def test_best_toml_header_names_every_manoeuvre_of_the_session():
+    from wheelslip.tune.session_export import _manoeuvres
+    from wheelslip.tune.session_spec import SessionSpec
+
+    one = SessionSpec(scenario="launch")
+    two = SessionSpec(scenario="launch", extra_scenarios=("paper-braking-mu-drop",))
+    assert _manoeuvres(one) == "scenario launch"
+    assert _manoeuvres(two) == "scenarios launch, paper-braking-mu-drop"

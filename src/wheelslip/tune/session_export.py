@@ -158,12 +158,18 @@ def export_best_toml(s: TuningSession, path: str | Path,
     head = (f"# wheelslip: the best {', '.join(s.spec.names)} of tuning session "
             f"{s.path.name} after "
             f"{s.n_answered} of {s.spec.iterations} comparisons\n"
-            f"# (scenario {s.spec.scenario}, configuration "
+            f"# ({_manoeuvres(s.spec)}, configuration "
             f"{s.spec.config_path or 'the package defaults'}).\n"
             + "".join(f"# {line}\n" for line in notes or ())
             + "# Use: wheelslip simulate / sweep / export-c --config best.toml\n\n")
     path.write_text(head + tomli_w.dumps(data))
     return path
+
+
+def _manoeuvres(spec) -> str:
+    """``scenario X`` or ``scenarios X, Y``: every manoeuvre the session judged."""
+    names = (spec.scenario, *spec.extra_scenarios)
+    return f"scenario{'s' if len(names) > 1 else ''} {', '.join(names)}"
 
 
 def best_refusals(s: TuningSession) -> list[str]:
