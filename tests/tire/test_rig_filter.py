@@ -87,7 +87,8 @@ def _fit_error(truth, data):
 
 def test_filtered_run_fits_as_the_clean_grid(mf61, run):
     """Measured (seed 2): the clean grid's optimal-slip error 0.01 to -0.16 pp; the filtered
-    run's within 0.01 pp of it; the run as it comes 0.5-0.9 pp off and FNOMIN 4726 N (the
+    run's within 0.01 pp of it; the run as it comes 0.2-1.1 pp off (0.5-0.9 pp before the
+    longitudinal stages weighted each load level by its noise) and FNOMIN 4726 N (the
     transitions' loads counted as levels) instead of the tested 6752 N."""
     clean, r_clean = _fit_error(mf61, run.clean)
     filtered, r_filt = _fit_error(mf61, filter_samples(run.data)[0])
@@ -95,7 +96,7 @@ def test_filtered_run_fits_as_the_clean_grid(mf61, run):
     assert r_filt.tire["FNOMIN"] == r_clean.tire["FNOMIN"] == 6752.0
     assert np.max(np.abs(filtered - clean)) < 0.03, (filtered, clean)
     assert np.max(np.abs(clean)) < 0.2 and np.max(np.abs(filtered)) < 0.2
-    assert np.min(np.abs(raw)) > 0.3 and r_raw.tire["FNOMIN"] != 6752.0, raw
+    assert np.max(np.abs(raw)) > 0.5 and r_raw.tire["FNOMIN"] != 6752.0, raw
     exact = mf61.forces(run.clean.fz, run.clean.kappa, run.clean.alpha, 0.0, 20.0).fx
     rms = {k: float(np.sqrt(np.mean((r.tire.forces(run.clean.fz, run.clean.kappa,
                                                    run.clean.alpha, 0.0, 20.0).fx - exact) ** 2)))

@@ -106,6 +106,80 @@ _WHY = {
 _BOUNDS = {"PCX1": (0.1, 3.0), "PCY1": (0.1, 3.0), "RCX1": (0.1, 3.0), "RCY1": (0.1, 3.0)}
 
 
+#: Stages of these forces weight each load level by its own noise (``_level_weights``).
+WEIGHTED_FORCES = ("fx",)
+#: Starts of PKX3 (the exponent of the slip stiffness' load dependence) tried besides the
+#: fitted one (``_kx_starts``).
+KX_STARTS: tuple[float, ...] = (-0.5, 0.0, 0.5)
+#: Function evaluations of each extra start at most (a start in a good basin converges in
+#: fewer than 20; one that runs away is not followed further).
+KX_START_NFEV = 100
+
+
+def _level_weights(r: np.ndarray, m: Measurements, tire: MagicFormula52) -> np.ndarray | None:
+    """Per-point weights 1 / sigma of the point's load level (and pressure level), sigma the
+    robust standard deviation (1.4826 MAD) of that level's residuals ``r``; normalised to a
+    mean square of 1. None with one level only.
+
+    A rig's force noise grows with the load (the load cell's range, the tread's vibration):
+    with equal weights the noisiest level decides as much as the quietest; weighted by the
+    inverse noise the fit is the maximum-likelihood one for noise that is normal within each
+    level. A level of fewer than 10 points takes the pooled sigma; each sigma is kept within
+    0.1-10 x the pooled one."""
+    lev = level_index(m.fz, LOAD_LEVEL_TOL * tire["FNOMIN"])[0]
+    pres = np.where(np.isnan(m.pressure), 0.0, m.pressure)
+    levels_p = np.unique(pres)
+    lev = lev * levels_p.size + np.searchsorted(levels_p, pres)
+    groups = np.unique(lev)
+    if groups.size < 2:
+        return None
+    pooled = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+    if not pooled > 0.0:
+        return None
+    sig = np.full(r.size, pooled)
+    for g in groups:
+        s = lev == g
+        if np.count_nonzero(s) >= 10:
+            rs = r[s]
+            sg = 1.4826 * float(np.median(np.abs(rs - np.median(rs))))
+            sig[s] = min(max(sg, 0.1 * pooled), 10.0 * pooled)
+    w = 1.0 / sig
+    return w / np.sqrt(np.mean(w * w))
+
+
+def _kx_starts(keys, x, after, res, p, m, col, scale, max_nfev, tick, w):
+    """Further starts over the load dependence of the slip stiffness
+    ``Kx/Fz = (PKX1 + PKX2 dfz) exp(PKX3 dfz)``; the best by the (weighted) data cost kept.
+
+    With four tested loads two (PKX2, PKX3) pairs of opposite signs give nearly the same Kx at
+    the tested loads and different ones between them, and which one the fit ends in depends on
+    the start (measured: the MF 6.1 sample's rig grid from the packaged slick, PKX2 +35
+    against the truth's -27 in 9 of 24 noise seeds, up to 0.39 pp off in the optimal slip).
+    Each start sets PKX3 to one of ``KX_STARTS`` and PKX2 so that Kx/Fz at the extreme tested
+    load stays the fitted one (Kx at FNOMIN is PKX1's alone)."""
+    i1, i2, i3 = (keys.index(k) for k in ("PKX1", "PKX2", "PKX3"))
+    fz0 = p[C.FNOMIN]
+    d_hi, d_lo = float(np.max(m.fz)) / fz0 - 1.0, float(np.min(m.fz)) / fz0 - 1.0
+    d = d_hi if abs(d_hi) >= abs(d_lo) else d_lo
+    if abs(d) < 1e-3:
+        return x, after, res
+    a, b, c = x[i1], x[i2], x[i3]
+    k_end = (a + b * d) * math.exp(c * d)
+    idx = np.array([C.NAMES.index(k) for k in keys])
+    for c_new in KX_STARTS:
+        if abs(c_new - c) < 0.1:
+            continue
+        q = p.copy()
+        q[idx] = x
+        q[C.PKX3] = c_new
+        q[C.PKX2] = (k_end * math.exp(-c_new * d) - a) / d
+        x2, _, after2, res2 = _solve(keys, q, m, col, scale, min(max_nfev, KX_START_NFEV),
+                                     tick, w=w)
+        if after2 < after:
+            x, after, res = x2, after2, res2
+    return x, after, res
+
+
 @dataclass(frozen=True)
 class StageResult:
     """One fitting stage: which coefficients, on how many points, RMS before/after (N)."""
@@ -236,10 +310,12 @@ def _rescale(p: np.ndarray, m: Measurements, force: str) -> None:
 
 
 def _solve(
-    keys, p, m, col, scale, max_nfev, tick, f_scale: float | None = None
+    keys, p, m, col, scale, max_nfev, tick, f_scale: float | None = None,
+    w: np.ndarray | None = None,
 ) -> tuple[np.ndarray, float, float, OptimizeResult]:
     """One least-squares problem over ``keys`` from ``p``: (x, rms before, rms after, result);
-    with ``f_scale`` (residual units, i.e. N / FNOMIN) the robust ``soft_l1`` loss."""
+    with ``f_scale`` (residual units, i.e. N / FNOMIN) the robust ``soft_l1`` loss; with ``w``
+    each residual multiplied by its weight (the RMS values are then of the weighted ones)."""
     idx = np.array([C.NAMES.index(k) for k in keys])
     meas = _measured(m, "fx" if col == 0 else "fy")
 
@@ -247,7 +323,8 @@ def _solve(
         q = p.copy()
         q[idx] = x
         tick()
-        return (predict(q, m)[col] - meas) / scale
+        r = (predict(q, m)[col] - meas) / scale
+        return r if w is None else r * w
 
     lo = np.array([_BOUNDS.get(k, (-np.inf, np.inf))[0] for k in keys])
     hi = np.array([_BOUNDS.get(k, (-np.inf, np.inf))[1] for k in keys])
@@ -298,6 +375,18 @@ def _stage(
         x2, _, after2, res2 = _solve(keys, q, m, col, scale, max_nfev, tick)
         if after2 < after:
             x, after, res = x2, after2, res2
+    # the noise of each load level as its weight (from the residuals of the plain fit), then
+    # the weighted fit: its cost decides from here on
+    meas = _measured(m, force)
+    plain_before = before
+    w = _level_weights(res.fun, m, tire) if force in WEIGHTED_FORCES else None
+    if w is not None:
+        q = p.copy()
+        q[idx] = x
+        before = _rms((predict(p, m)[col] - meas) * w)
+        x, _, after, res = _solve(keys, q, m, col, scale, max_nfev, tick, w=w)
+    if KX_STARTS and "PKX2" in keys and "PKX3" in keys:
+        x, after, res = _kx_starts(keys, x, after, res, p, m, col, scale, max_nfev, tick, w)
     # robust passes from the least-squares solution: soft_l1 with f_scale = 3 robust sigma of
     # the residuals, sigma re-estimated once (the first pass starts from a fit the outliers
     # pulled, whose residuals overstate sigma)
@@ -308,11 +397,11 @@ def _stage(
         sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
         if not sigma > 0.0:
             break
-        x, _, after, res = _solve(keys, q, m, col, scale, max_nfev, tick, 3.0 * sigma)
-    if after <= before:  # never return something worse than the start
+        x, _, after, res = _solve(keys, q, m, col, scale, max_nfev, tick, 3.0 * sigma, w)
+    if after <= before:  # never return something worse than the start (by its cost)
         p[idx] = x
-    else:
-        after = before
+    after = _rms(predict(p, m)[col] - meas)  # reported: the plain RMS (N)
+    before = plain_before
     return StageResult(
         name=name, force=force, n_points=len(m), coefficients=keys, rms_before=before,
         rms_after=after, nfev=count[0], seconds=time.perf_counter() - t0,

@@ -20,7 +20,15 @@ from pathlib import Path
 import numpy as np
 
 from . import coefficients as C
-from .fit import LOAD_LEVEL_TOL, MIN_SWEEP, PURE_TOL, FitResult, level_index, predict
+from .fit import (
+    LOAD_LEVEL_TOL,
+    MIN_SWEEP,
+    PURE_TOL,
+    FitResult,
+    _level_weights,
+    level_index,
+    predict,
+)
 from .magic_formula import MagicFormula52
 from .measured import Measurements
 from .rigfilter import FilterReport
@@ -114,6 +122,10 @@ def optimum_band(
         kp = optimal_slip(tire.with_coefficients(**{keys[j]: plus[i]}), fz, vx=vx).kappa_iso
         km = optimal_slip(tire.with_coefficients(**{keys[j]: minus[i]}), fz, vx=vx).kappa_iso
         grad[:, j] = (np.asarray(kp) - np.asarray(km)) / (2 * h)
+    # the fit's weights (each load level's noise): the covariance of the weighted fit
+    w = _level_weights(r0, sub, tire)
+    if w is not None:
+        r0, jac = r0 * w, jac * w[:, None]
     s2 = float(r0 @ r0) / (len(sub) - len(keys))
     cov = s2 * np.linalg.pinv(jac.T @ jac)
     var = np.einsum("ij,jk,ik->i", grad, cov, grad)
