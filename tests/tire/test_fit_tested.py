@@ -14,9 +14,10 @@ from typer.testing import CliRunner
 
 from wheelslip.cli import app
 from wheelslip.errors import MeasurementError
+from wheelslip.tire import fit as F
 from wheelslip.tire import load, load_default
 from wheelslip.tire import tested as T
-from wheelslip.tire.fit import as_version, fit_tire
+from wheelslip.tire.fit import _level_weights, as_version, fit_tire
 from wheelslip.tire.fitreport import fit_report
 from wheelslip.tire.measured import Measurements, write_measurements
 from wheelslip.tire.optimal import optimal_slip
@@ -137,6 +138,71 @@ def test_optimal_slip_of_the_rig_case(mf61):
     for o, k in zip(rep.optimum, truth, strict=True):
         # a 95 % band: within 1.5 bands (3 standard deviations) at each of the 4 loads
         assert 0.0005 < o.band < 0.005 and abs(o.kappa_opt - k) < 1.5 * o.band, (o, k)
+
+
+FX_STAGES = ("fx0", "fx", "fxall")  # Fx does not depend on the lateral coefficients
+
+
+def test_level_weights_follow_each_load_levels_noise():
+    """Residuals of two load levels with noise 1 and 4: weights in the ratio 4 to 1, mean
+    square 1; one level: no weights."""
+    rng = np.random.default_rng(0)
+    fz = np.repeat([3000.0, 6000.0], 400)
+    r = rng.standard_normal(800) * np.where(fz > 4000.0, 4.0, 1.0)
+    n = fz.size
+    m = Measurements(fz, np.zeros(n), np.zeros(n), np.zeros(n), np.full(n, 20.0),
+                     np.full(n, np.nan), r, None, "w")
+    w = _level_weights(r, m, load_default())
+    assert w is not None and np.mean(w * w) == pytest.approx(1.0)
+    assert w[0] / w[-1] == pytest.approx(4.0, rel=0.15) and np.ptp(w[:400]) == 0.0
+    one = m.subset(fz < 4000.0)
+    assert _level_weights(r[:400], one, load_default()) is None
+
+
+def test_slip_stiffness_starts_leave_the_wrong_minimum(mf61):
+    """Seed 5 of the rig case: from the packaged slick one start ended in the minimum of the
+    other sign (PKX2 +35, PKX3 -0.43: the truth's Kx at the four tested loads, another
+    between them; 0.27 pp off at 0.75 FNOMIN, mu 1). The starts over PKX3 find the truth's
+    (PKX2 -27, PKX3 0.86) by the data cost alone; measured 0.16 pp at worst."""
+    data, _ = rig_case(mf61, seed=5)
+    tested = T.tested_tire(load_default(), data)
+    res = fit_tire(tested.tire, tested.data, stages=FX_STAGES)
+    assert res.tire["PKX2"] < 0.0 < res.tire["PKX3"], (res.tire["PKX2"], res.tire["PKX3"])
+    loads = mf61["FNOMIN"] * np.linspace(0.5, 2.0, 13)
+    err = [optimal_slip(res.tire, loads, mu).kappa_iso - optimal_slip(mf61, loads, mu).kappa_iso
+           for mu in (0.4, 0.7, 1.0)]
+    assert np.max(np.abs(err)) < 0.0018, err
+    saved = F.KX_STARTS
+    try:  # without them the same fit ends in the other minimum
+        F.KX_STARTS = ()
+        res1 = fit_tire(tested.tire, tested.data, stages=FX_STAGES)
+    finally:
+        F.KX_STARTS = saved
+    assert res1.tire["PKX2"] > 0.0
+    assert np.max(np.abs(optimal_slip(res1.tire, loads).kappa_iso
+                         - optimal_slip(mf61, loads).kappa_iso)) > 0.002
+
+
+def test_optimal_slip_over_six_noise_seeds(mf61):
+    """The rig case, noise seeds 0-5, fitted from the packaged slick (the longitudinal stages
+    only: Fx does not depend on the lateral coefficients): the optimal slip within 0.2 pp at
+    0.5-2 FNOMIN (13 loads) and road friction 0.4-1.0 for at least 5 of the 6 (measured: 5 of
+    6, seed 1 0.235 pp, in the other minimum of Kx's load terms by a lower data cost; before
+    the level weights and the slip stiffness' starts 4 of 6, worst 0.27 pp), Fx RMS against
+    the truth below 0.3 % of the peak (measured at most 0.16 %)."""
+    loads = mf61["FNOMIN"] * np.linspace(0.5, 2.0, 13)
+    worst = []
+    for seed in range(6):
+        data, exact = rig_case(mf61, seed=seed)
+        tested = T.tested_tire(load_default(), data)
+        res = fit_tire(tested.tire, tested.data, stages=FX_STAGES)
+        err = [optimal_slip(res.tire, loads, mu).kappa_iso
+               - optimal_slip(mf61, loads, mu).kappa_iso for mu in (0.4, 0.7, 1.0)]
+        worst.append(float(np.max(np.abs(err))))
+        fx = res.tire.forces(data.fz, data.kappa, data.alpha, data.gamma, data.vx).fx
+        assert np.sqrt(np.mean((fx - exact.fx) ** 2)) < 0.003 * np.max(np.abs(exact.fx))
+    w = np.array(worst)
+    assert np.sum(w < 0.002) >= 5 and np.max(w) < 0.0026, w
 
 
 @pytest.mark.slow
