@@ -183,6 +183,31 @@ def test_slip_stiffness_starts_leave_the_wrong_minimum(mf61):
                          - optimal_slip(mf61, loads).kappa_iso)) > 0.002
 
 
+def test_slip_stiffness_starts_need_four_loads(mf61):
+    """With three load levels PKX1-3 interpolate the levels' Kx exactly: no further starts
+    (the fit is the one without them, to the bit); with four they run."""
+    data = _rig_data(mf61, mf61["FNOMIN"] * np.array([0.5, 1.25, 2.0]), noise=0.01, seed=1)
+    tested = T.tested_tire(load_default(), data)
+    saved = F.KX_STARTS
+    try:
+        F.KX_STARTS = ()
+        without = fit_tire(tested.tire, tested.data, stages=("fx0",))
+    finally:
+        F.KX_STARTS = saved
+    res = fit_tire(tested.tire, tested.data, stages=("fx0",))
+    assert res.tire.packed.tolist() == without.tire.packed.tolist()
+    assert res.stages[0].nfev == without.stages[0].nfev
+    data4 = _rig_data(mf61, mf61["FNOMIN"] * np.array(LOAD_FACTORS), noise=0.01, seed=1)
+    tested4 = T.tested_tire(load_default(), data4)
+    res4 = fit_tire(tested4.tire, tested4.data, stages=("fx0",))
+    try:
+        F.KX_STARTS = ()
+        without4 = fit_tire(tested4.tire, tested4.data, stages=("fx0",))
+    finally:
+        F.KX_STARTS = saved
+    assert res4.stages[0].nfev > without4.stages[0].nfev
+
+
 def test_optimal_slip_over_six_noise_seeds(mf61):
     """The rig case, noise seeds 0-5, fitted from the packaged slick (the longitudinal stages
     only: Fx does not depend on the lateral coefficients): the optimal slip within 0.2 pp at

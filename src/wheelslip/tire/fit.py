@@ -35,6 +35,15 @@ its start. Each stage ends with a robust pass (``loss="soft_l1"``, ``f_scale`` t
 standard deviations of the residuals, 1.4826 x their median absolute deviation) from the
 least-squares solution (twice, sigma re-estimated), so that a few outliers do not pull the
 curves.
+
+The longitudinal stages (``fx0``, ``fx``, ``fxall``) go on from the plain least-squares
+solution in two ways, both judged by the data cost alone: each load level (x pressure level) is
+weighted by the inverse of its own noise, the robust sigma of its residuals (``_level_weights``:
+a rig's force noise grows with the load, and equal weights let the noisiest level decide as much
+as the quietest), and the slip stiffness' load dependence (PKX2, PKX3) gets three more starts
+(``_kx_starts``), the one with the lowest weighted cost kept: with four tested loads two pairs
+of opposite signs fit the tested loads alike and differ between them, up to 0.4 pp in the
+optimal slip (docs/tire.md has the measurements).
 """
 
 from __future__ import annotations
@@ -111,6 +120,10 @@ WEIGHTED_FORCES = ("fx",)
 #: Starts of PKX3 (the exponent of the slip stiffness' load dependence) tried besides the
 #: fitted one (``_kx_starts``).
 KX_STARTS: tuple[float, ...] = (-0.5, 0.0, 0.5)
+#: ... with this many load levels or more (more than Kx's three load coefficients; with
+#: three the starts ended in minima that fit the tested loads as well and the loads between
+#: them worse: 7 against 10 of 20 noise seeds within 0.2 pp, docs/tire.md).
+KX_STARTS_LOADS = 4
 #: Function evaluations of each extra start at most (a start in a good basin converges in
 #: fewer than 20; one that runs away is not followed further).
 KX_START_NFEV = 100
@@ -385,7 +398,10 @@ def _stage(
         q[idx] = x
         before = _rms((predict(p, m)[col] - meas) * w)
         x, _, after, res = _solve(keys, q, m, col, scale, max_nfev, tick, w=w)
-    if KX_STARTS and "PKX2" in keys and "PKX3" in keys:
+    # more starts of Kx's load terms where the data can choose between them: with three load
+    # levels PKX1-3 interpolate the three levels' Kx exactly, both minima fit them alike
+    n_load = _levels(m.fz, LOAD_LEVEL_TOL * tire["FNOMIN"])
+    if KX_STARTS and "PKX2" in keys and "PKX3" in keys and n_load >= KX_STARTS_LOADS:
         x, after, res = _kx_starts(keys, x, after, res, p, m, col, scale, max_nfev, tick, w)
     # robust passes from the least-squares solution: soft_l1 with f_scale = 3 robust sigma of
     # the residuals, sigma re-estimated once (the first pass starts from a fit the outliers
