@@ -252,31 +252,27 @@ def test_optimal_slip_over_noise_seeds(mf61):
 
 
 @pytest.mark.slow
-def test_optimal_slip_bound_over_twelve_seeds(mf61):
-    """The 0.2 pp target over 12 noise seeds at 0.5, 0.75, 1, 1.25, 1.5, 2 FNOMIN and road
-    friction 0.4, 0.7, 1.0, and its noise bound: the fit started from the true tire itself.
-    Measured: from the slick 9 of 12 seeds within 0.2 pp everywhere (worst 0.23, 0.27, 0.27
-    pp, at 0.75 FNOMIN or 2 FNOMIN, mu 1), from the truth 11 of 12 (seed 5: 0.214 pp at 0.5
-    FNOMIN, mu 1); force RMS against the truth at most 0.20 % (Fx) and 0.53 % (Fy) of the
-    peak. 2 % noise on this grid puts 0.2 pp at every load just out of reach for one seed in
-    twelve even from the truth. About 5 minutes."""
-    loads = mf61["FNOMIN"] * np.array([0.5, 0.75, 1.0, 1.25, 1.5, 2.0])
-    worst: dict[str, list[float]] = {"slick": [], "truth": []}
-    for seed in range(12):
+def test_optimal_slip_bound_over_twenty_seeds(mf61):
+    """The 0.2 pp target over 20 noise seeds at 13 loads 0.5-2 FNOMIN and road friction 0.4,
+    0.7, 1.0, from the packaged slick (the longitudinal stages). Measured: 18 of 20 within
+    0.2 pp everywhere (seed 1 0.235 pp at 1.75 FNOMIN, in the other minimum of Kx's load terms
+    by a lower data cost; seed 15 0.255 pp at 2 FNOMIN), the same 18 and the same errors when
+    started from the true tire itself (the noise bound of this grid); before the level weights
+    and the slip stiffness' starts 13 of 20 from the slick (worst 0.31 pp) and 17 of 20 from
+    the truth. Fx RMS against the truth at most 0.16 % of the peak. About 1 minute."""
+    loads = mf61["FNOMIN"] * np.linspace(0.5, 2.0, 13)
+    worst = []
+    for seed in range(20):
         data, exact = rig_case(mf61, seed=seed)
-        for name, start in (("slick", load_default()), ("truth", mf61)):
-            tested = T.tested_tire(start, data)
-            res = fit_tire(tested.tire, tested.data)
-            err = [optimal_slip(res.tire, loads, mu).kappa_iso
-                   - optimal_slip(mf61, loads, mu).kappa_iso for mu in (0.4, 0.7, 1.0)]
-            worst[name].append(float(np.max(np.abs(err))))
-            f = res.tire.forces(data.fz, data.kappa, data.alpha, data.gamma, data.vx)
-            for c in ("fx", "fy"):
-                e = getattr(exact, c)
-                assert np.sqrt(np.mean((getattr(f, c) - e) ** 2)) < 0.01 * np.max(np.abs(e))
-    w = {k: np.array(v) for k, v in worst.items()}
-    assert np.sum(w["truth"] < 0.002) >= 11 and np.max(w["truth"]) < 0.0023, w
-    assert np.sum(w["slick"] < 0.002) >= 9 and np.max(w["slick"]) < 0.003, w
+        tested = T.tested_tire(load_default(), data)
+        res = fit_tire(tested.tire, tested.data, stages=FX_STAGES)
+        err = [optimal_slip(res.tire, loads, mu).kappa_iso
+               - optimal_slip(mf61, loads, mu).kappa_iso for mu in (0.4, 0.7, 1.0)]
+        worst.append(float(np.max(np.abs(err))))
+        fx = res.tire.forces(data.fz, data.kappa, data.alpha, data.gamma, data.vx).fx
+        assert np.sqrt(np.mean((fx - exact.fx) ** 2)) < 0.0025 * np.max(np.abs(exact.fx))
+    w = np.array(worst)
+    assert np.sum(w < 0.002) >= 18 and np.max(w) < 0.0027, w
 
 
 def test_mf52_and_mf61_fits_of_pressure_data(mf61, shared_tires, tmp_path):
