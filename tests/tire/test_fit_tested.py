@@ -259,7 +259,7 @@ def test_optimal_slip_bound_over_twenty_seeds(mf61):
     by a lower data cost; seed 15 0.255 pp at 2 FNOMIN), the same 18 and the same errors when
     started from the true tire itself (the noise bound of this grid); before the level weights
     and the slip stiffness' starts 13 of 20 from the slick (worst 0.31 pp) and 17 of 20 from
-    the truth. Fx RMS against the truth at most 0.16 % of the peak. About 1 minute."""
+    the truth. Fx RMS against the truth at most 0.16 % of the peak. 1-3 minutes."""
     loads = mf61["FNOMIN"] * np.linspace(0.5, 2.0, 13)
     worst = []
     for seed in range(20):
