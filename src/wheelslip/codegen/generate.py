@@ -20,6 +20,7 @@ import json
 import math
 import platform
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -324,6 +325,80 @@ C_NAMES = {
 }
 
 
+#: Constants the run-time-parameter build (:class:`RuntimeParams`) keeps at compile time: the
+#: MPC gain table's dimensions (the delay line's and the preview's lengths) and the module
+#: constants the translator writes by name (:data:`C_NAMES`). With the controller's blocks they
+#: are the library's structure; every other constant is a run-time field.
+STRUCTURAL = frozenset({"WSC_MPC_D", "WSC_MPC_N_PREVIEW",
+                        *(v for v in C_NAMES.values() if v.startswith("WSC_"))})
+INT32_MAX = 2**31 - 1
+
+
+def param_kind(row: dict[str, Any]) -> str:
+    """How the run-time-parameter build holds a row of :func:`_constants`: ``structural``
+    (a ``#define``, as in the export), ``int`` (an ``int32_t`` field) or ``real`` (``ws_real``)."""
+    if row["cname"] in STRUCTURAL:
+        return "structural"
+    return "int" if isinstance(row["value"], int) else "real"
+
+
+@dataclass(frozen=True)
+class RuntimeParams:
+    """One configuration's constants as the run-time-parameter build of the C holds them.
+
+    The exported C writes every constant as a ``#define``; the simulator's cached library
+    (:func:`generate_runtime`) reads the non-structural ones from ``s->prm``, a
+    ``wheelslip_ctrl_params`` struct at the end of the state, filled from :attr:`values` before
+    ``wheelslip_ctrl_init`` (:func:`wheelslip.codegen.loader.params_struct`). The values are the
+    rows of :func:`_constants` (ints as ``int32_t``, the others as doubles), then the MPC gain
+    row of the configuration. :meth:`structure` is what the library's code depends on.
+    """
+
+    controller: str
+    fields: tuple[tuple[str, str], ...]  #: (field of wheelslip_ctrl_params, "int" | "real")
+    values: tuple[float | int, ...]  #: one per field
+    structural: tuple[tuple[str, str], ...]  #: (WSC_ name, C literal) of the compile-time rows
+    gain_row: int  #: length of the MPC gain row (0: a PID controller, no table)
+    gains: tuple[float, ...]  #: the exported configuration's gain row (gain set 0)
+
+    def structure(self) -> dict[str, Any]:
+        """The library's code as data: equal for two configurations iff they can share it."""
+        return {"controller": self.controller, "fields": [list(f) for f in self.fields],
+                "structural": [list(r) for r in self.structural], "gain_row": self.gain_row}
+
+    def defines(self, constants: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        """The groups of :func:`_constants` with each run-time row's literal ``(s->prm.NAME)``."""
+        return [{"title": g["title"].split(" (")[0], "rows": [  # (a title may name a value)
+            r if param_kind(r) == "structural" else {**r, "literal": f"(s->prm.{_field(r)})"}
+            for r in g["rows"]]} for g in constants]
+
+
+def _field(row: dict[str, Any]) -> str:
+    return row["cname"].removeprefix("WSC_")
+
+
+def runtime_params(config: ControllerConfig, controller: str) -> RuntimeParams:
+    """The :class:`RuntimeParams` of ``controller`` for ``config`` (CodegenError for a
+    configuration the export refuses, as :func:`generate` does)."""
+    p = _checked_params(config, controller)
+    constants, _ = _constants(p, config)
+    fields, values, structural = [], [], []
+    for g in constants:
+        for r in g["rows"]:
+            kind = param_kind(r)
+            if kind == "structural":
+                structural.append((r["cname"], r["literal"]))
+                continue
+            if kind == "int" and abs(r["value"]) > INT32_MAX:
+                raise CodegenError(f"parameter {r['cname']}: {r['value']} does not fit the C "
+                                   "library's int32_t")
+            fields.append((_field(r), kind))
+            values.append(r["value"])
+    gains = _gain_sets(p, config, controller, ())[0]["values"] if p.use_mpc else []
+    return RuntimeParams(controller, tuple(fields), tuple(values), tuple(structural),
+                         len(gains), tuple(gains))
+
+
 def _state_target() -> dict[type, str]:
     """Each state dataclass of the stack -> the prefix of its fields in the C struct."""
     hints = _hints(StackState, "StackState")
@@ -341,14 +416,17 @@ def _preview_binding(p: StackParams) -> dict[tuple[type, str], str]:
     return {(MPCParams, "preview"): f"({_GAIN_ROW} + {N_GAIN + 1 + d})"}
 
 
-def target_for(p: StackParams, binding: dict[tuple[type, str], str]) -> Target:
-    """The translator's target for one export: constants, run-time fields, static layout."""
+def target_for(p: StackParams, binding: dict[tuple[type, str], str],
+               params_in_state: bool = False) -> Target:
+    """The translator's target for one export: constants, run-time fields, static layout
+    (``params_in_state``: the constants are fields of ``s->prm``, :class:`RuntimeParams`)."""
     return Target(
         states=_state_target(),
         params={**binding, **RUNTIME_BINDING, **_preview_binding(p)},
         static={(StackParams, "use_mpc"): p.use_mpc, (StackParams, "estimator"): p.estimator},
         names=C_NAMES,
         preprocessor={"FLOAT_BUILD": "WHEELSLIP_FLOAT"},
+        params_in_state=params_in_state,
     )
 
 
@@ -408,10 +486,11 @@ def reset_lines(target: Target, kept: bool = False) -> list[str]:
     return out
 
 
-def step_source(p: StackParams, binding: dict[tuple[type, str], str]) -> str:
+def step_source(p: StackParams, binding: dict[tuple[type, str], str],
+                params_in_state: bool = False) -> str:
     """The C of :func:`~wheelslip.control.stack.stack_step` and the functions it calls, for the
     controller layout of ``p`` (only its blocks), translated from the Python source."""
-    tr = Translator(target_for(p, binding))
+    tr = Translator(target_for(p, binding, params_in_state))
     tr.function(stack_step)
     return tr.source()
 
@@ -423,7 +502,8 @@ def _gain_sets(p: StackParams, cfg: ControllerConfig, name: str,
     if not p.use_mpc or p.mpc is None:
         if extra:
             raise CodegenError(f"--gain-set: controller {name} has no MPC gains to select")
-        return [{"label": "PID: no MPC gains", "literals": ["WS_C(0.0)"] * 6, "mpc": None}]
+        return [{"label": "PID: no MPC gains", "literals": ["WS_C(0.0)"] * 6, "values": [],
+                 "mpc": None}]
     rows = []
     for c, label in ((cfg, "the exported configuration"), *extra):
         q = compile_params(c, name)
@@ -445,13 +525,13 @@ def _gain_sets(p: StackParams, cfg: ControllerConfig, name: str,
         vals = [m.k0, m.k1, m.k2, m.k3, m.k4, m.kt, *m.kz[: m.d], *m.preview]
         mp = c.mpc
         rows.append({"label": f"P={mp.P} Q={mp.Q} R={mp.R} N={mp.N}, {label}",
-                     "literals": [c_real(v) for v in vals],
+                     "literals": [c_real(v) for v in vals], "values": vals,
                      "mpc": {"P": mp.P, "Q": mp.Q, "R": mp.R, "N": mp.N, "source": label}})
     return rows
 
 
-def _context(cfg: ControllerConfig, name: str,
-             gain_sets: Sequence[tuple[ControllerConfig, str]] = ()) -> dict[str, Any]:
+def _checked_params(cfg: ControllerConfig, name: str) -> StackParams:
+    """:func:`~wheelslip.control.stack.compile_params`, refusing what the C cannot export."""
     if name not in TARGETS:
         raise CodegenError(f"controller: expected one of {', '.join(TARGETS)}, got {name!r}")
     if not isinstance(cfg, ControllerConfig):
@@ -459,8 +539,17 @@ def _context(cfg: ControllerConfig, name: str,
     p = compile_params(cfg, name)
     if p.estimator == EST_ESC:
         c_samples_until(cfg.esc.activation_delay, cfg.model.Ts)  # refuses what C cannot count
+    return p
+
+
+def _context(cfg: ControllerConfig, name: str,
+             gain_sets: Sequence[tuple[ControllerConfig, str]] = (),
+             runtime: RuntimeParams | None = None, runtime_key: str = "") -> dict[str, Any]:
+    p = _checked_params(cfg, name)
     constants, binding = _constants(p, cfg)
-    target = target_for(p, binding)
+    if runtime is not None:
+        constants = runtime.defines(constants)
+    target = target_for(p, binding, params_in_state=runtime is not None)
     check_state_layout(target)
     est = {EST_ESC: "esc", EST_SMC: "smc"}.get(p.estimator, "fixed")
     search = cfg.esc if p.estimator != EST_SMC else cfg.smc
@@ -469,7 +558,8 @@ def _context(cfg: ControllerConfig, name: str,
         "name": name,
         "description": DESCRIPTIONS[name],
         "version": __version__,
-        "config_hash": config_hash(cfg),
+        "config_hash": config_hash(cfg) if runtime is None else runtime_key,
+        "runtime": runtime,
         "use_mpc": p.use_mpc,
         "mpc_d": p.mpc.d if p.use_mpc and p.mpc is not None else 0,
         "mpc_row": (6 + p.mpc.d + p.mpc.n_preview) if p.use_mpc and p.mpc is not None else 6,
@@ -477,7 +567,7 @@ def _context(cfg: ControllerConfig, name: str,
         "estimator": est,
         "blocks": blocks,
         "constants": constants,
-        "step_functions": step_source(p, binding),
+        "step_functions": step_source(p, binding, runtime is not None),
         "reset_lines": reset_lines(target),
         "init_lines": reset_lines(target, kept=True),
         "gain_sets": _gain_sets(p, cfg, name, gain_sets),
@@ -545,6 +635,38 @@ def generate(
         (out / fname).write_text(text)
     (out / "manifest.json").write_text(json.dumps(_manifest(ctx, config, source), indent=2) + "\n")
     return out
+
+
+#: The files of the run-time-parameter build (the library alone: no smoke test, no Makefile).
+RUNTIME_SOURCES = ("wheelslip_ctrl.h", "wheelslip_ctrl.c", "wheelslip_bench.c")
+
+
+def generate_runtime(config: ControllerConfig, out_dir: str | Path, *, controller: str,
+                     key: str) -> RuntimeParams:
+    """Write the run-time-parameter build of ``controller`` into ``out_dir``: the C of
+    :func:`generate` with every non-structural constant read from ``s->prm``
+    (:class:`RuntimeParams`), so one library serves every configuration of its
+    :meth:`~RuntimeParams.structure`; ``key`` (the simulator's cache key of that structure) is
+    its ``wheelslip_ctrl_config_hash()``. The text depends on the structure only (tested).
+    Returns ``config``'s parameters; ``manifest.json`` holds the layout for the loader."""
+    rp = runtime_params(config, controller)
+    ctx = _context(config, controller, (), rp, key)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    env = _environment()
+    for fname in RUNTIME_SOURCES:
+        (out / fname).write_text(env.get_template(fname + ".j2").render(**ctx))
+    manifest = {
+        "generator": "wheelslip simulator (run-time parameters)",
+        "wheelslip_version": __version__,
+        "controller": controller,
+        "config_hash": key,
+        "structure": rp.structure(),
+        "files": [*RUNTIME_SOURCES, "manifest.json"],
+        "build": {"cflags": list(CFLAGS), "libraries": {"double": LIB_NAMES["double"]}},
+    }
+    (out / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+    return rp
 
 
 def _manifest(ctx: dict[str, Any], cfg: ControllerConfig, source: dict[str, Any] | None):

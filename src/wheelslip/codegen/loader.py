@@ -61,6 +61,18 @@ def load(path: str | Path, *, real: str = "double") -> CController:
     return CController(p, manifest)
 
 
+def params_struct(structure: dict[str, Any], real: str = "double") -> type[ctypes.Structure]:
+    """The ``wheelslip_ctrl_params`` struct of a run-time-parameter build's ``structure``
+    (:meth:`wheelslip.codegen.generate.RuntimeParams.structure`): its fields in order, ints
+    as ``int32_t``, then the MPC gain row."""
+    rt = ctypes.c_float if real == "float" else ctypes.c_double
+    spec: list[tuple[str, Any]] = [(name, ctypes.c_int32 if kind == "int" else rt)
+                                   for name, kind in structure["fields"]]
+    if structure["gain_row"]:
+        spec.append(("mpc_gains", rt * structure["gain_row"] * 1))
+    return type("wheelslip_ctrl_params", (ctypes.Structure,), {"_fields_": spec})
+
+
 class CController:
     """The compiled controller behind the Python controller interface.
 
@@ -85,6 +97,13 @@ class CController:
             raise CodegenError(f"{library}: sizeof(ws_real) = {size_real}, expected 8 or 4")
         self.real = real
         self._State = ctypes_struct("wheelslip_ctrl_state", STATE_FIELDS, real)
+        #: the run-time-parameter build's ``wheelslip_ctrl_params`` (None for an export)
+        self.structure: dict[str, Any] | None = manifest.get("structure")
+        self.params_type: type[ctypes.Structure] | None = None
+        if self.structure is not None:
+            self.params_type = params_struct(self.structure, real)
+            self._State = type("wheelslip_ctrl_state", (ctypes.Structure,), {
+                "_fields_": [*self._State._fields_, ("prm", self.params_type)]})
         self._Inputs = ctypes_struct("wheelslip_ctrl_inputs", INPUT_FIELDS, real)
         self._Outputs = ctypes_struct("wheelslip_ctrl_outputs", OUTPUT_FIELDS, real)
         for which, cls in ((SIZEOF_STATE, self._State), (SIZEOF_INPUTS, self._Inputs),
@@ -122,7 +141,11 @@ class CController:
         self.library = Path(library)
         self.manifest = manifest
         self.name: str = manifest["controller"]
-        self.config: ControllerConfig = controller_config(manifest["config"], "manifest.json")
+        #: the configuration the code was generated from (None: a run-time-parameter build,
+        #: whose configuration is what :meth:`set_params` set)
+        self.config: ControllerConfig | None = (
+            controller_config(manifest["config"], "manifest.json") if "config" in manifest
+            else None)
         self.state = self._State()
         self._in = self._Inputs()
         self._out = self._Outputs()
@@ -130,6 +153,24 @@ class CController:
         self._pi = ctypes.byref(self._in)
         self._po = ctypes.byref(self._out)
         lib.wheelslip_ctrl_init(self._ps)
+
+    def params(self, rp: Any) -> ctypes.Structure:
+        """A ``wheelslip_ctrl_params`` holding ``rp``
+        (:class:`wheelslip.codegen.generate.RuntimeParams`) for a state's ``prm``;
+        CodegenError if this is not a run-time-parameter build of ``rp``'s structure."""
+        if self.params_type is None or rp.structure() != self.structure:
+            raise CodegenError(f"{self.library}: expected a run-time-parameter build of the "
+                               "configuration's structure")
+        obj = self.params_type(*rp.values)
+        if rp.gain_row:
+            obj.mpc_gains[0][:] = rp.gains  # type: ignore[attr-defined]
+        return obj
+
+    def set_params(self, rp: Any) -> None:
+        """Run-time-parameter build: the configuration's constants ``rp`` into the state, then
+        :meth:`init` (run-time parameters to those values, memory reset)."""
+        self.state.prm = self.params(rp)  # type: ignore[attr-defined]
+        self.init()
 
     def init(self) -> None:
         """Run-time parameters back to their configured values, then :meth:`reset`."""

@@ -106,7 +106,9 @@ class Target:
     static: ``(parameter class, field)`` -> value folded at generation time;
     names: module constant -> C identifier (else its value is written as a literal);
     preprocessor: module bool constant -> macro, ``if NAME:`` becomes ``#ifdef MACRO``;
-    modules: prefixes of the modules whose functions may be called (and are translated too).
+    modules: prefixes of the modules whose functions may be called (and are translated too);
+    params_in_state: the ``WSC_`` constants read ``s`` (the run-time-parameter build, where
+    they are fields of ``s->prm``), so a function that reads one takes ``s``.
     """
 
     states: dict[type, str]
@@ -115,6 +117,7 @@ class Target:
     names: dict[str, str] = field(default_factory=dict)
     preprocessor: dict[str, str] = field(default_factory=dict)
     modules: tuple[str, ...] = ("wheelslip.",)
+    params_in_state: bool = False
 
 
 @dataclass
@@ -652,7 +655,8 @@ class _Function:
                 code = self.tr.target.params[key]
                 hints = _hints(base.cls, base.cls.__name__)
                 k = self.tr.kind(hints[a], f"{base.cls.__name__}.{a}") if a in hints else REAL
-                if "s->" in code:
+                if "s->" in code or (self.tr.target.params_in_state
+                                     and code.startswith("WSC_")):
                     self.needs_s = True
                 prec = _PRIM if code.isidentifier() or code.startswith("(") else _POSTFIX
                 return _Ex(code, prec, k)

@@ -1,30 +1,44 @@
 """The exported C controller as the simulator's controller: generated, compiled (double build)
 and cached on disk, so the compiled loop (:mod:`.compiled`) runs the same code as the ECU.
 
-A library is found by a key of the controller name, its configuration hash, the compiler and the
-contents of every source the generated C depends on (:mod:`wheelslip.codegen` with its templates,
-:mod:`wheelslip.control`, :mod:`wheelslip.slip`): editing any of them builds a new library. The
-cache directory is ``$WHEELSLIP_CACHE_DIR/c-controller`` (default ``~/.cache/wheelslip``).
+The simulator's library is the run-time-parameter build of the C
+(:func:`wheelslip.codegen.generate.generate_runtime`): the translated code of the export, with
+every constant that is not structural read from a parameter struct at the end of the state,
+which each run fills from the values Python computes (``compile_params``, the rows of the
+export's ``#define`` constants). One library thus serves every configuration of a controller
+*structure* (the controller's blocks, the MPC's delay-line and preview lengths, the parameter
+struct's layout), so a sweep of many cars or a tuning of many candidates builds a library or two
+and sets the parameters per run. The cache key is that structure, the compiler and its flags,
+and the contents of every source the generated C depends on (:mod:`wheelslip.codegen` with its
+templates, :mod:`wheelslip.control`, :mod:`wheelslip.slip`, :mod:`wheelslip.signals`): editing
+any of them builds a new library. The cache directory is ``$WHEELSLIP_CACHE_DIR/c-controller``
+(default ``~/.cache/wheelslip``).
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import tempfile
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 from ..codegen.builder import build, compile_flags, find_compiler
-from ..codegen.generate import generate
+from ..codegen.generate import RuntimeParams, generate_runtime, runtime_params
 from ..codegen.loader import CController, load
-from ..config import config_hash
 from ..control.config import ControllerConfig
+
+__all__ = ["BoundController", "cache_root", "cached_controller", "find_compiler",
+           "sources_digest", "structure_key"]
 
 _PKG = Path(__file__).resolve().parents[1]
 #: Sources the generated controller depends on (files or directories of the package).
 SOURCES = ("codegen", "control", "slip.py", "signals.py")
+#: Marks the run-time-parameter build in the key (its flags are the export's).
+VARIANT = "runtime-params"
 
 
 def cache_root() -> Path:
@@ -50,49 +64,78 @@ def sources_digest() -> str:
     return h.hexdigest()
 
 
-def library_key(name: str, cfg: ControllerConfig, compiler: str) -> str:
-    """Cache key of the double build of controller ``name`` for ``cfg``."""
+def structure_key(rp: RuntimeParams, compiler: str) -> str:
+    """Cache key of the run-time-parameter library of ``rp``'s structure built by ``compiler``."""
     h = hashlib.sha256()
-    for part in (name, config_hash(cfg), compiler, " ".join(compile_flags("double")),
-                 sources_digest()):
+    for part in (VARIANT, json.dumps(rp.structure(), sort_keys=True), compiler,
+                 " ".join(compile_flags("double")), sources_digest()):
         h.update(part.encode())
         h.update(b"\0")
     return h.hexdigest()[:24]
 
 
+class BoundController:
+    """A structure's library with one configuration's parameters: what the compiled loop's
+    :class:`~wheelslip.sim.compiled.ControllerSetup` takes (each run gets its own structs, the
+    parameters copied into its state before ``wheelslip_ctrl_init``)."""
+
+    def __init__(self, library: CController, params: RuntimeParams) -> None:
+        self.library = library
+        self.params = params
+        self.name = library.name
+
+    @property
+    def diagnostics(self) -> dict[str, Any]:
+        """The diagnostics' names and types (:attr:`CController.diagnostics`)."""
+        return self.library.diagnostics
+
+    def kernel_handles(self) -> dict[str, Any]:
+        """:meth:`CController.kernel_handles` and ``params``, this configuration's
+        ``wheelslip_ctrl_params`` for the state's ``prm``."""
+        return {**self.library.kernel_handles(), "params": self.library.params(self.params)}
+
+
 _loaded: dict[str, CController] = {}
+#: Libraries built by this process (a count for the cold start's report and the tests).
+built: list[str] = []
 
 
 def cached_controller(name: str, cfg: ControllerConfig, *, build_missing: bool = True
-                      ) -> CController | None:
-    """The compiled controller ``name`` for ``cfg`` from the process or disk cache, built if it
-    is missing and ``build_missing``; None if there is no C compiler (or nothing cached and
-    ``build_missing`` is False). The object is shared (the compiled loop gives each run its own
-    structs, see :class:`wheelslip.sim.compiled.ControllerSetup`)."""
+                      ) -> BoundController | None:
+    """The compiled controller ``name`` for ``cfg``: the library of its structure from the
+    process or disk cache, built if it is missing and ``build_missing``, bound to ``cfg``'s
+    parameters; None if there is no C compiler (or nothing cached and ``build_missing`` is
+    False). CodegenError for a configuration the C export refuses or a failed build."""
     compiler = find_compiler()
     if compiler is None:
         return None
-    key = library_key(name, cfg, compiler)
-    ctrl = _loaded.get(key)
-    if ctrl is not None:
-        return ctrl
-    dest = cache_root() / "c-controller" / key
-    if not (dest / "manifest.json").is_file():
-        if not build_missing:
-            return None
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=dest.parent))
+    rp = runtime_params(cfg, name)
+    key = structure_key(rp, compiler)
+    lib = _loaded.get(key)
+    if lib is None:
+        dest = cache_root() / "c-controller" / key
+        if not (dest / "manifest.json").is_file():
+            if not build_missing:
+                return None
+            _build(cfg, name, key, dest, compiler)
+        lib = load(dest, real="double")
+        _loaded[key] = lib
+    return BoundController(lib, rp)
+
+
+def _build(cfg: ControllerConfig, name: str, key: str, dest: Path, compiler: str) -> None:
+    """Generate and compile the library of ``key`` into ``dest`` (atomically)."""
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=dest.parent))
+    try:
+        generate_runtime(cfg, tmp, controller=name, key=key)
+        build(tmp, real="double", cc=compiler)
         try:
-            generate(cfg, tmp, controller=name)
-            build(tmp, real="double", cc=compiler)
-            try:
-                os.rename(tmp, dest)  # atomic; another process may have won the race
-            except OSError:
-                if not (dest / "manifest.json").is_file():
-                    raise
-        finally:
-            if tmp.exists():
-                shutil.rmtree(tmp, ignore_errors=True)
-    ctrl = load(dest, real="double")
-    _loaded[key] = ctrl
-    return ctrl
+            os.rename(tmp, dest)  # atomic; another process may have won the race
+        except OSError:
+            if not (dest / "manifest.json").is_file():
+                raise
+        built.append(key)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)

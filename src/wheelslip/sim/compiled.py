@@ -291,6 +291,8 @@ class ControllerSetup:
             self.kind = CTL_C
             # this run's own structs (a shared controller object may serve several runs)
             self._structs = (h["state_type"](), ti(), to())
+            if h.get("params") is not None:  # the run-time-parameter build: this configuration
+                self._structs[0].prm = h["params"]
             h["init"](ctypes.byref(self._structs[0]))  # configured parameters, cleared memory
             self.fn = h["step"]
             self.ps, self.pi, self.po = (ctypes.addressof(x) for x in self._structs)

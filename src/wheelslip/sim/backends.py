@@ -1,0 +1,266 @@
+"""The simulation backends: the Python loop and the compiled loop, two objects behind one small
+interface, chosen by name (:func:`wheelslip.sim.runner.simulate`'s ``backend``).
+
+* :class:`PythonBackend` (``"python"``): the readable reference loop, one Python call of the
+  driver, the controller and the plant per period. It runs everything: user-written controller
+  objects, FMU controllers, drivers of any type.
+* :class:`CompiledBackend` (``"compiled"``): the whole loop in one numba function
+  (:mod:`.compiled`) calling the exported C controller (:mod:`.c_controller`, one library per
+  controller structure, the configuration's parameters set per run). It runs the built-in
+  controllers (and ``none``) with the drivers it knows, given a C compiler.
+
+Both give the same numbers, channel by channel and bit for bit (the tests hold them equal).
+``backend=None`` takes the compiled loop where it can run and the Python loop otherwise; the
+loop used is in ``SimResult.meta["loop"]``. Saving and plotting sit above :mod:`wheelslip.sim`
+(:mod:`wheelslip.save`, :mod:`wheelslip.plots`).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from ..codegen.layout import ECU_CHANNELS
+from ..control.base import Controller
+from ..control.stack import CONTROLLER_NAMES, make_controller
+from ..errors import CodegenError, ConfigError
+from ..fmi.factory import make_controller as make_run_controller
+from ..scenarios import ProfileDriver, SpeedCycleDriver, TorqueLimits
+from ..scenarios.user import SpeedTraceDriver
+from ..setup import RunSetup
+from ..signals import PlantInput
+from ..vehicle.plant import Plant
+
+#: The backends' names (``simulate(backend=...)``, ``--backend``).
+BACKEND_NAMES = ("compiled", "python")
+#: Driver types the compiled loop runs (exact types: a subclass may change ``step``).
+COMPILED_DRIVERS = (ProfileDriver, SpeedCycleDriver, SpeedTraceDriver)
+
+
+@dataclass
+class LoopRun:
+    """One run as a backend takes it: the resolved set-up, its plant (not yet reset), the reset
+    driver and its torque limits, the period times ``t`` (``n + 1`` of them), the sensor seed,
+    and the controller: a name (``none``, a built-in, ``fmu:...``) or ``controller_obj``."""
+
+    setup: RunSetup
+    plant: Plant
+    driver: Any
+    limits: TorqueLimits
+    t: np.ndarray
+    n: int
+    seed: int
+    controller: str
+    controller_obj: Controller | None = None
+    progress: Callable[[float], None] | None = None
+
+
+@dataclass
+class LoopOutput:
+    """What a backend recorded: channel names, the ``(n + 1, m)`` array, the loop used (for
+    ``meta["loop"]``), the controller's recorded name and the built-in stack it holds, if any."""
+
+    names: tuple[str, ...]
+    rec: np.ndarray
+    loop: str
+    controller: str
+    stack: str | None = None
+
+
+class Unavailable(Exception):
+    """The backend cannot run this run after all (e.g. its C library failed to build); raised
+    before the plant is touched, so another backend can run it."""
+
+
+class Backend(Protocol):
+    """A loop that runs :class:`LoopRun`\\ s."""
+
+    name: str
+
+    def unsupported(self, run: LoopRun) -> str | None:
+        """Why this backend cannot run ``run`` (None: it can try)."""
+
+    def run(self, run: LoopRun) -> LoopOutput:
+        """Run ``run``; :class:`Unavailable` if it cannot after all."""
+
+
+class PythonBackend:
+    """The reference loop in Python: any controller object, any driver."""
+
+    name = "python"
+
+    def unsupported(self, run: LoopRun) -> str | None:
+        return None
+
+    def run(self, run: LoopRun) -> LoopOutput:
+        controller = run.controller
+        if run.controller_obj is None:
+            ctrl = make_run_controller(controller, run.setup.controller)
+        else:
+            ctrl = run.controller_obj
+            controller = getattr(ctrl, "name", controller)
+        names, rec = python_loop(run.plant, ctrl, run.driver, run.setup.scenario.vx0, run.seed,
+                                 run.n, run.progress)
+        # e.g. the built-in controller an FMU holds
+        return LoopOutput(names, rec, "python", controller, getattr(ctrl, "stack", None))
+
+
+class CompiledBackend:
+    """The compiled loop (:mod:`.compiled`): a built-in controller's C library or ``none``."""
+
+    name = "compiled"
+
+    def unsupported(self, run: LoopRun) -> str | None:
+        from . import c_controller
+
+        if run.controller_obj is not None:
+            return "a controller object runs in Python"
+        if run.controller not in CONTROLLER_NAMES:
+            return f"controller {run.controller!r} runs in Python only"
+        if type(run.driver) not in COMPILED_DRIVERS:
+            return f"driver {type(run.driver).__name__} runs in Python only"
+        if run.controller != "none" and c_controller.find_compiler() is None:
+            return NO_COMPILER
+        return None
+
+    def run(self, run: LoopRun) -> LoopOutput:
+        from .compiled import driver_setup, run_loop
+
+        drv = driver_setup(run.driver, run.limits, run.t)
+        if drv is None:  # pragma: no cover - unsupported() checked the type
+            raise Unavailable(f"driver {type(run.driver).__name__} runs in Python only")
+        ctl = _controller_setup(run)
+        plant, sc = run.plant, run.setup.scenario
+        names = tuple(plant.channels) + ECU_CHANNELS + tuple(f"ctrl_{d}" for d in ctl.diag_names)
+        rec = np.full((run.n + 1, len(names)), np.nan)
+        plant.reset(vx0=sc.vx0, seed=run.seed)
+        bad = run_loop(plant, drv, ctl, rec, run.n, run.setup.config.simulation.ts, run.progress)
+        if bad is not None:
+            raise plant.diverged(bad[1])
+        used = "compiled, C controller" if ctl.c_ctrl is not None else "compiled"
+        return LoopOutput(names, rec, used, run.controller)
+
+
+NO_COMPILER = "no C compiler (cc, gcc or clang on PATH, or $CC)"
+
+
+def _controller_setup(run: LoopRun):
+    """The compiled loop's controller: pass-through for ``none``, else the C library of the
+    controller's structure with this configuration's parameters (built if missing)."""
+    from . import c_controller
+    from .compiled import ControllerSetup
+
+    ccfg = run.setup.controller
+    if run.controller == "none":
+        diag = make_controller("none", ccfg)
+        return ControllerSetup(numeric(diag.diagnostics), passthrough=diag)
+    try:
+        c_ctrl = c_controller.cached_controller(run.controller, ccfg)
+    except CodegenError as err:  # a configuration the C export refuses, a failed build
+        raise Unavailable(f"C controller: {err}") from None
+    except OSError as err:  # e.g. a cache directory that cannot be written
+        raise Unavailable(f"C controller cache: {err}") from None
+    if c_ctrl is None:
+        raise Unavailable(NO_COMPILER)
+    try:
+        return ControllerSetup(numeric(c_ctrl.diagnostics), c_ctrl=c_ctrl)
+    except KeyError as err:  # a C library whose outputs lack a diagnostic
+        raise Unavailable(str(err)) from None
+
+
+BACKENDS: dict[str, Backend] = {"compiled": CompiledBackend(), "python": PythonBackend()}
+
+
+def run_on(backend: str | None, run: LoopRun) -> LoopOutput:
+    """Run ``run`` on the backend named ``backend`` (ConfigError if it cannot), or with None on
+    the compiled loop where it can run and on the Python loop otherwise (warning once per
+    process when only a missing C compiler keeps a built-in controller in Python)."""
+    if backend is not None:
+        if backend not in BACKENDS:
+            raise ConfigError(f"backend: expected one of {BACKEND_NAMES}, got {backend!r}")
+        b = BACKENDS[backend]
+        why = b.unsupported(run)
+        if why is None:
+            try:
+                return b.run(run)
+            except Unavailable as err:
+                why = str(err)
+        raise ConfigError(f"backend {backend!r}: not available here ({why})")
+    compiled = BACKENDS["compiled"]
+    why = compiled.unsupported(run)
+    if why is None:
+        try:
+            return compiled.run(run)
+        except Unavailable as err:
+            why = str(err)
+    if why == NO_COMPILER:
+        _note_no_compiler()
+    return BACKENDS["python"].run(run)
+
+
+_noted: list[bool] = []
+
+
+def _note_no_compiler() -> None:
+    """Warn once per process that the Python loop runs for want of a C compiler."""
+    if not _noted:
+        _noted.append(True)
+        warnings.warn("no C compiler (cc, gcc or clang on PATH, or $CC): simulations run the "
+                      "Python loop, several times slower; install one for the compiled loop",
+                      RuntimeWarning, stacklevel=4)
+
+
+def python_loop(
+    plant: Plant, ctrl, driver, vx0: float, seed: int, n: int,
+    progress: Callable[[float], None] | None,
+) -> tuple[tuple[str, ...], np.ndarray]:
+    """The reference loop in Python: returns the channel names and the recorded (n+1, m) array."""
+    diag_names = numeric(ctrl.diagnostics)
+    names = tuple(plant.channels) + ECU_CHANNELS + tuple(f"ctrl_{d}" for d in diag_names)
+    rec = np.full((n + 1, len(names)), np.nan)
+    n_plant = len(plant.channels)
+    n_ecu = len(ECU_CHANNELS)
+
+    has_vx = "vx_est" in diag_names
+    i_vx = n_plant + ECU_CHANNELS.index("vx_est")
+    meas = plant.reset(vx0=vx0, seed=seed)
+    ctrl.reset()
+    u = PlantInput()
+    every = max(1, n // 100)
+    for k in range(n + 1):
+        d = driver.step(meas)
+        meas.torque_request = d.torque_request
+        meas.brake_pedal = d.brake_pedal
+        meas.steering = d.steering
+        cmd = ctrl.step(meas)
+        row = rec[k]
+        row[:n_plant] = plant.outputs
+        w = meas.wheel_speed
+        row[n_plant : n_plant + n_ecu] = (
+            w[0], w[1], w[2], w[3], meas.ax, meas.ay, meas.yaw_rate, meas.vx_est,
+            d.torque_request, d.brake_pedal, d.steering,
+            cmd.motor_torque, float(cmd.active), cmd.kappa_ref,
+        )
+        if diag_names:
+            diag = ctrl.diagnostics
+            row[n_plant + n_ecu :] = [diag[name] for name in diag_names]
+            if has_vx:  # the controller's own speed estimate is the ECU's vx_est
+                row[i_vx] = diag["vx_est"]
+        if k == n:
+            break
+        u.motor_torque = cmd.motor_torque
+        u.brake_pedal = d.brake_pedal
+        u.steering = d.steering
+        meas = plant.step(u)
+        if progress is not None and k % every == 0:
+            progress(k / n)
+    return names, rec
+
+
+def numeric(diag: dict) -> tuple[str, ...]:
+    """Names of the numeric diagnostics (bool is an int); text such as the mode is not recorded."""
+    return tuple(k for k, v in diag.items() if isinstance(v, int | float))
