@@ -20,7 +20,7 @@ from typer._click.globals import get_current_context
 from typer.core import TyperArgument, TyperGroup
 
 from . import paths
-from .errors import SimulationDiverged, WheelslipError
+from .errors import ConfigError, SimulationDiverged, WheelslipError
 
 
 def _tidy_help(cmd: Any) -> None:
@@ -177,6 +177,24 @@ def _config_file(config: Path | None, arg: str = "--config") -> Path | None:
     return None if config is None else paths.input_file(config, arg, "a TOML configuration file")
 
 
+#: ``--backend`` of the commands that simulate (:mod:`wheelslip.sim.backends`).
+BackendOption = Annotated[
+    str | None,
+    typer.Option("--backend", help="simulation loop: compiled or python (default: compiled "
+                 "where the controller allows; the numbers are the same)"),
+]
+
+
+def _check_backend(backend: str | None) -> None:
+    """ConfigError (one line) for a ``--backend`` that is not a backend's name."""
+    if backend is not None:
+        from .sim.backends import BACKEND_NAMES
+
+        if backend not in BACKEND_NAMES:
+            raise ConfigError(f"--backend: expected one of {', '.join(BACKEND_NAMES)}, got "
+                              f"{backend!r}")
+
+
 def _check_seed(seed: int | None, arg: str = "--seed") -> None:
     if seed is not None and seed < 0:
         _fail(f"{arg}: expected an integer >= 0, got {seed}")
@@ -312,6 +330,7 @@ def simulate(
     fmu_map: Annotated[
         Path | None, typer.Option("--map", help="MAP.toml: an fmu: controller's channel map")
     ] = None,
+    backend: BackendOption = None,
 ) -> None:
     """Simulate SCENARIO; write result.csv, metrics.json and PNG plots into OUT."""
     from .save import save_run
@@ -320,6 +339,7 @@ def simulate(
     from .sim.runner import simulate as run
 
     controller = _controller_option(controller, SIM_CONTROLLERS, fmu_map)
+    _check_backend(backend)
     if duration is not None:
         _check_duration(duration)
     _check_seed(seed)
@@ -334,7 +354,7 @@ def simulate(
     paths.output_dir(out)
     with _progress(f"{scenario} ({controller})") as cb:
         res = run(scenario, controller=stack, config=cfg, seed=seed, duration=duration,
-                  progress=cb)
+                  progress=cb, backend=backend)
     res.meta["controller"] = controller
     metrics = save_run(res, cfg, out, plots=plots)
     typer.echo(summary_line(res, metrics) + f" -> {out}/")
@@ -350,6 +370,7 @@ def reproduce(
         typer.Option(help="also run the 50-comparison C-GLISp tunings of the MPC and of the "
                      "PID baseline (~30 s)"),
     ] = True,
+    backend: BackendOption = None,
 ) -> None:
     """The paper's results for MPC+ESC and PID+SMC: figures, summary.json and summary.md in OUT."""
     import time
@@ -358,11 +379,12 @@ def reproduce(
     from .setup.config import load_config
 
     t0 = time.perf_counter()
+    _check_backend(backend)
     cfg = load_config(_config_file(config))
     paths.output_dir(out)
     summary = run(
         out, cfg, progress=lambda msg: typer.echo(f"running {msg}", err=True),
-        tuning=tuning, config_path=config,
+        tuning=tuning, config_path=config, backend=backend,
     )
     for row in summary["rows"]:
         paper = "" if row["paper"] is None else f"paper {row['paper']}, "
@@ -402,6 +424,7 @@ def sweep(
     rerun: Annotated[
         str | None, typer.Option(help="re-simulate one run (its key) into OUT/rerun/KEY")
     ] = None,
+    backend: BackendOption = None,
 ) -> None:
     """Run SWEEP_FILE (runs stored in OUT/runs.sqlite; a re-run resumes) and write OUT/report.md."""
     from .sweep import load_sweep, run_sweep, write_report
@@ -409,6 +432,7 @@ def sweep(
     from .sweep.execute import stop_on_signals
     from .sweep.progress import sweep_progress
 
+    _check_backend(backend)
     spec = load_sweep(paths.input_file(sweep_file, "SWEEP_FILE", "a sweep TOML file"))
     paths.output_dir(out)
     if rerun is not None:
@@ -417,7 +441,7 @@ def sweep(
         return
     with stop_on_signals(), sweep_progress(spec.name) as cb:
         stats = run_sweep(spec, out, workers=workers, scheduler=scheduler, progress=cb,
-                          retry_failed=retry_failed)
+                          retry_failed=retry_failed, backend=backend)
     report = write_report(spec, out)
     typer.echo(f"{stats.total} runs: {stats.skipped} already stored, {stats.executed} run "
                f"({stats.failed} failed) in {stats.elapsed_s:.1f} s -> {report}")
@@ -717,6 +741,7 @@ def tune(
     open_viewer: Annotated[
         bool, typer.Option("--open/--no-open", help="open the browser / image viewer")
     ] = True,
+    backend: BackendOption = None,
 ) -> None:
     """Tune configuration fields (default the MPC's P, Q, N) with C-GLISp: a person compares
     runs (--web, --terminal) or a virtual engineer does (--oracle NAME). Every answer is saved
@@ -724,13 +749,14 @@ def tune(
     from .tune.app import tune as run
 
     _check_seed(seed)
+    _check_backend(backend)
     paths.output_file(session, "--session")
     _config_file(config)
     run(
         session, web=web, terminal=terminal, oracle=oracle, iterations=iterations, seed=seed,
         scenario=scenario, duration=duration, n_initial=n_initial, bounds=bounds, params=param,
         config=config, candidates=candidates, robustness=robustness, host=host, port=port,
-        workers=workers, open_browser=open_viewer, say=typer.echo,
+        workers=workers, open_browser=open_viewer, say=typer.echo, backend=backend,
     )
 
 

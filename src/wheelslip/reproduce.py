@@ -73,9 +73,10 @@ PAPER_PQN_TEXT = ", ".join(f"{v:g}" for v in PAPER_PQN)
 
 
 def run_all(
-    config: Config | None = None, progress: Callable[[str], None] | None = None
+    config: Config | None = None, progress: Callable[[str], None] | None = None,
+    backend: str | None = None,
 ) -> dict[tuple[str, str], SimResult]:
-    """Simulate every (scenario, controller) pair of the reproduction."""
+    """Simulate every (scenario, controller) pair of the reproduction (on ``backend``)."""
     cfg = config if config is not None else load_config()
     out = {}
     for sc, ctrl in RUNS:
@@ -83,7 +84,7 @@ def run_all(
             progress(f"{sc} [{ctrl}]")
         paper = ctrl.endswith("-paper")
         out[(sc, ctrl)] = simulate(sc, controller=ctrl.removesuffix("-paper"),
-                                   config=paper_scheme(cfg) if paper else cfg)
+                                   config=paper_scheme(cfg) if paper else cfg, backend=backend)
     return out
 
 
@@ -248,14 +249,14 @@ def delay_free(cfg: Config) -> Config:
     )
 
 
-def differences(summary: dict[str, Any], cfg: Config) -> list[str]:
+def differences(summary: dict[str, Any], cfg: Config, backend: str | None = None) -> list[str]:
     """Sentences on where our numbers differ from the paper's, from what was measured."""
     m = summary["metrics"]
     mpc = m["paper-braking-mu-drop/mpc-paper"]
     ours = m["paper-braking-mu-drop/mpc"]
     pid = m["paper-braking-mu-drop/pid"]
     ideal = compute_metrics(simulate("paper-braking-mu-drop", controller="mpc",
-                                     config=paper_scheme(delay_free(cfg))), cfg)
+                                     config=paper_scheme(delay_free(cfg)), backend=backend), cfg)
     esc = m["paper-esc-cycles/mpc-esc"]
     smc_spread = summary["spread"]["pid-smc"]
     esc_spread = summary["spread"]["mpc-esc"]
@@ -388,6 +389,7 @@ def reproduce(
     *,
     tuning: bool = True,
     config_path: str | Path | None = None,
+    backend: str | None = None,
 ) -> dict[str, Any]:
     """Run everything, write figures, ``summary.json`` and ``summary.md`` into ``out_dir``.
 
@@ -395,14 +397,15 @@ def reproduce(
     (about 20 s; session stored as ``out_dir/tuning.sqlite``), compared with P, Q, N = 250,
     250, 1450, and the fair baseline: the PID + SMC gains tuned the same way (about 15 s,
     ``out_dir/tuning-baseline.sqlite``); ``config_path`` is the TOML the configuration came
-    from, for both tunings.
+    from, for both tunings. ``backend`` is the simulation backend of every run (None: the
+    compiled loop where it can run; the numbers are the same).
     """
     from . import figures
 
     cfg = config if config is not None else load_config()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    results = run_all(cfg, progress)
+    results = run_all(cfg, progress, backend)
     summary = summarise(results, cfg)
     if tuning:
         from .tune.oracle import paper_vs_oracle
@@ -413,7 +416,7 @@ def reproduce(
         session.unlink(missing_ok=True)
         result = paper_vs_oracle(
             session, oracle="engineer", iterations=50, seed=0,
-            config_path=None if config_path is None else str(config_path),
+            config_path=None if config_path is None else str(config_path), backend=backend,
         )
         summary["tuning"] = result
         summary["rows"] += tuning_rows(result)
@@ -425,7 +428,7 @@ def reproduce(
         base = paper_vs_oracle(
             base_session, oracle="engineer", iterations=50, seed=0,
             config_path=None if config_path is None else str(config_path),
-            params=BASELINE_PARAMS, controller=BASELINE_CONTROLLER,
+            params=BASELINE_PARAMS, controller=BASELINE_CONTROLLER, backend=backend,
         )
         summary["baseline_tuning"] = base
         summary["rows"] += baseline_rows(result, base)
@@ -440,5 +443,5 @@ def reproduce(
     (out / "summary.json").write_text(
         json.dumps(summary, indent=2, sort_keys=True, default=str) + "\n"
     )
-    write_summary_md(summary, out / "summary.md", differences(summary, cfg))
+    write_summary_md(summary, out / "summary.md", differences(summary, cfg, backend))
     return summary

@@ -50,8 +50,8 @@ def assert_same(a, b):
 
 
 def both(scenario, controller, **kw):
-    py = simulate(scenario, controller=controller, loop="python", **kw)
-    cl = simulate(scenario, controller=controller, loop="compiled", **kw)
+    py = simulate(scenario, controller=controller, backend="python", **kw)
+    cl = simulate(scenario, controller=controller, backend="compiled", **kw)
     assert py.meta["loop"] == "python"
     assert cl.meta["loop"].startswith("compiled")
     return py, cl
@@ -101,7 +101,7 @@ def test_unknown_drivers_and_own_controllers_keep_the_python_loop():
     res = simulate(sc, controller="none", duration=0.5)
     assert res.meta["loop"] == "python"
     with pytest.raises(ConfigError, match="DropoutDriver runs in Python only"):
-        simulate(sc, controller="none", duration=0.5, loop="compiled")
+        simulate(sc, controller="none", duration=0.5, backend="compiled")
     from wheelslip.control import make_controller
 
     res = simulate("launch", controller_obj=make_controller("pid"), duration=0.5)
@@ -117,7 +117,7 @@ def test_a_failed_c_build_keeps_the_python_loop(monkeypatch):
     monkeypatch.setattr(c_controller, "cached_controller", refuse)
     assert simulate("launch", controller="pid", duration=0.2).meta["loop"] == "python"
     with pytest.raises(ConfigError, match="C controller: build .double.: cc failed"):
-        simulate("launch", controller="pid", duration=0.2, loop="compiled")
+        simulate("launch", controller="pid", duration=0.2, backend="compiled")
 
 
 def test_an_unwritable_cache_keeps_the_python_loop(monkeypatch, tmp_path):
@@ -125,63 +125,73 @@ def test_an_unwritable_cache_keeps_the_python_loop(monkeypatch, tmp_path):
     blocker.write_text("")
     monkeypatch.setenv("WHEELSLIP_CACHE_DIR", str(blocker))  # a file: no directory under it
     monkeypatch.setattr(c_controller, "_loaded", {})
-    res = simulate("launch", controller="pid", duration=0.2, loop="auto")
+    res = simulate("launch", controller="pid", duration=0.2)
     assert res.meta["loop"] == "python"
     with pytest.raises(ConfigError, match="C controller cache"):
-        simulate("launch", controller="pid", duration=0.2, loop="compiled")
+        simulate("launch", controller="pid", duration=0.2, backend="compiled")
 
 
-def test_bad_loop_name():
+def test_bad_backend_and_loop_names():
     with pytest.raises(ConfigError, match="loop: expected one of"):
         simulate("launch", duration=0.1, loop="fast")
+    with pytest.raises(ConfigError, match="backend: expected one of"):
+        simulate("launch", duration=0.1, backend="auto")
+    with pytest.raises(ConfigError, match="give one of them"):
+        simulate("launch", duration=0.1, backend="python", loop="compiled")
+
+
+def test_loop_is_an_alias_of_backend():
+    for loop, used in (("auto", "compiled"), ("compiled", "compiled"), ("python", "python")):
+        assert simulate("launch", duration=0.1, loop=loop).meta["loop"] == used
+    assert simulate("launch", duration=0.1, loop="python", backend="python").meta["loop"] == (
+        "python")
 
 
 def test_without_a_c_compiler_the_python_loop_runs(monkeypatch):
-    from wheelslip.sim import runner
+    from wheelslip.sim import backends
 
     monkeypatch.setattr(c_controller, "find_compiler", lambda: None)
-    monkeypatch.setattr(runner, "_noted", [])
+    monkeypatch.setattr(backends, "_noted", [])
     with pytest.warns(RuntimeWarning, match="no C compiler.*Python loop"):
-        res = simulate("launch", controller="pid-smc", duration=0.5, loop="auto")
+        res = simulate("launch", controller="pid-smc", duration=0.5)
     assert res.meta["loop"] == "python"
     with pytest.raises(ConfigError, match="no C compiler"):
-        simulate("launch", controller="pid-smc", duration=0.5, loop="compiled")
+        simulate("launch", controller="pid-smc", duration=0.5, backend="compiled")
     assert simulate("launch", duration=0.5).meta["loop"] == "compiled"  # none needs no C
 
 
 @needs_cc
-def test_the_c_controller_is_built_once_a_configuration_has_run_100_s():
-    """Short runs of a new configuration stay in Python (a tuner's one-off tries would pay the
-    ~0.2 s build each); once 100 s have run the library is built, and later runs (also of other
-    processes) find it on disk."""
-    from wheelslip.setup import controller_config_for
-    from wheelslip.sim.runner import BUILD_PERIODS
-
+def test_a_new_configuration_runs_compiled_at_once():
+    """No counting of periods: the first short run of a configuration takes the compiled loop,
+    and a library on disk serves a new process (here: an emptied process cache)."""
     d = load_config().model_dump()
-    d["controller"]["pid"]["kp"] = 123.456  # a configuration no other test builds
+    d["controller"]["pid"]["kp"] = 123.456
     cfg = type(load_config()).model_validate(d)
-    loops = [simulate("launch", controller="pid", config=cfg, duration=40.0).meta["loop"]
-             for _ in range(3)]
-    assert BUILD_PERIODS == 20_000
-    assert loops == ["python", "python", "compiled, C controller"]  # 40, 80, 120 s
-    c_controller._loaded.clear()  # as in a new process: found on disk, not rebuilt
-    ccfg = controller_config_for(cfg)
-    assert c_controller.cached_controller("pid", ccfg, build_missing=False) is not None
-    assert simulate("launch", controller="pid", config=cfg, duration=0.5).meta["loop"] == (
+    assert simulate("launch", controller="pid", config=cfg, duration=0.2).meta["loop"] == (
         "compiled, C controller")
+    c_controller._loaded.clear()
+    built = len(c_controller.built)
+    assert simulate("launch", controller="pid", config=cfg, duration=0.2).meta["loop"] == (
+        "compiled, C controller")
+    assert len(c_controller.built) == built  # found on disk, not rebuilt
 
 
-def test_library_key_follows_config_and_sources(monkeypatch):
+def test_structure_key_follows_structure_and_sources_not_parameters(monkeypatch):
+    from wheelslip.codegen.generate import runtime_params
     from wheelslip.control.config import controller_config
 
-    a = controller_config({})
-    b = controller_config({"pid": {"kp": 1.0}})
-    key = c_controller.library_key
-    assert key("pid", a, "cc") != key("pid", b, "cc") != key("mpc", b, "cc")
-    assert key("pid", a, "cc") != key("pid", a, "gcc")
-    before = key("pid", a, "cc")
+    def key(name, over, cc="cc"):
+        return c_controller.structure_key(runtime_params(controller_config(over), name), cc)
+
+    assert key("pid", {}) == key("pid", {"pid": {"kp": 1.0}})  # a parameter: the same library
+    assert key("mpc", {}) == key("mpc", {"mpc": {"P": 10.0, "N": 300}})
+    assert key("pid", {}) != key("mpc", {}) != key("mpc-esc", {})
+    assert key("mpc", {}) != key("mpc", {"model": {"actuator_delay": 0.02}})  # delay line
+    assert key("mpc", {}) != key("mpc", {"mpc": {"reference_preview": False}})  # no preview
+    assert key("pid", {}) != key("pid", {}, "gcc")
+    before = key("pid", {})
     monkeypatch.setattr(c_controller, "sources_digest", lambda: "edited")
-    assert key("pid", a, "cc") != before
+    assert key("pid", {}) != before
 
 
 def test_divergence_is_reported_as_in_the_python_loop():
@@ -192,14 +202,14 @@ def test_divergence_is_reported_as_in_the_python_loop():
     errors = []
     for loop in ("python", "compiled"):
         with pytest.raises(SimulationDiverged) as err:
-            simulate("launch", controller="none", config=cfg, duration=3.0, loop=loop)
+            simulate("launch", controller="none", config=cfg, duration=3.0, backend=loop)
         errors.append(str(err.value))
     assert errors[0] == errors[1] and errors[0].startswith("t = 0.030 s: state motor_speed")
 
 
 def test_progress_is_reported():
     seen = []
-    simulate("launch", duration=2.0, progress=seen.append, loop="compiled")
+    simulate("launch", duration=2.0, progress=seen.append, backend="compiled")
     assert len(seen) >= 50 and seen[-1] == 1.0 and seen == sorted(seen)
 
 
@@ -210,11 +220,11 @@ def test_the_compiled_loop_is_several_times_faster():
     import time
 
     def best(loop):
-        simulate("paper-esc-cycles", controller="mpc-esc", duration=20.0, loop=loop)
+        simulate("paper-esc-cycles", controller="mpc-esc", duration=20.0, backend=loop)
         times = []
         for _ in range(3):
             t0 = time.perf_counter()
-            simulate("paper-esc-cycles", controller="mpc-esc", duration=20.0, loop=loop)
+            simulate("paper-esc-cycles", controller="mpc-esc", duration=20.0, backend=loop)
             times.append(time.perf_counter() - t0)
         return min(times)
 

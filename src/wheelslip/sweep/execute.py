@@ -199,10 +199,12 @@ def _executor_error_row(run: Run, err: BaseException) -> dict[str, Any]:
 
 
 def execute(runs: list[Run], executor: cf.Executor, n_workers: int, store: RunStore,
-            progress: Progress | None = None, done0: int = 0, total: int | None = None
-            ) -> tuple[int, int]:
-    """Run ``runs`` on ``executor`` with at most ``2 n_workers + 2`` in flight; store each row as
-    its future completes. Returns ``(executed, failed)``.
+            progress: Progress | None = None, done0: int = 0, total: int | None = None,
+            backend: str | None = None) -> tuple[int, int]:
+    """Run ``runs`` on ``executor`` (simulation ``backend``, None: the compiled loop where it can
+    run: each worker process loads a C library once per controller structure and sets each
+    run's parameters) with at most ``2 n_workers + 2`` in flight; store each row as its future
+    completes. Returns ``(executed, failed)``.
 
     A run that raises inside the worker is already a row (see
     :func:`~wheelslip.sweep.runs.execute_run`); an error of the executor itself for one task
@@ -224,7 +226,7 @@ def execute(runs: list[Run], executor: cf.Executor, n_workers: int, store: RunSt
                 if run is None:
                     break
                 try:
-                    pending[executor.submit(execute_run, run)] = run
+                    pending[executor.submit(execute_run, run, backend)] = run
                 except cf.BrokenExecutor as err:
                     broken = err
             if not pending:
@@ -262,6 +264,7 @@ def run_sweep(
     executor: cf.Executor | None = None,
     progress: Progress | None = None,
     retry_failed: bool = False,
+    backend: str | None = None,
 ) -> SweepStats:
     """Run every run of ``spec`` not yet stored in ``out/runs.sqlite``.
 
@@ -275,6 +278,7 @@ def run_sweep(
         ``workers`` or 1).
     progress : called with ``(runs done, total, failures)`` after each run.
     retry_failed : run again the stored runs that failed or diverged.
+    backend : simulation backend of the runs (:func:`wheelslip.sim.runner.simulate`).
     """
     t0 = time.perf_counter()
     runs = plan_runs(spec)  # validates every run before anything runs
@@ -291,10 +295,11 @@ def run_sweep(
         if todo:
             if executor is not None:
                 executed, failed = execute(todo, executor, workers or 1, store, progress,
-                                           skipped, len(runs))
+                                           skipped, len(runs), backend)
             else:
                 with open_executor(workers, scheduler) as (ex, n):
-                    executed, failed = execute(todo, ex, n, store, progress, skipped, len(runs))
+                    executed, failed = execute(todo, ex, n, store, progress, skipped, len(runs),
+                                               backend)
         elif progress is not None:
             progress(len(runs), len(runs), 0)
     return SweepStats(len(runs), skipped, executed, failed, time.perf_counter() - t0,

@@ -166,18 +166,20 @@ def plan_runs(spec: SweepSpec) -> list[Run]:
     return runs
 
 
-def simulate_run(run: Run):
-    """The :class:`~wheelslip.sim.result.SimResult` of one run (raises what the runner raises)."""
+def simulate_run(run: Run, backend: str | None = None):
+    """The :class:`~wheelslip.sim.result.SimResult` of one run on ``backend`` (None: the
+    compiled loop where it can run; raises what the runner raises)."""
     from ..sim.runner import simulate
 
     sc = with_faults(get_scenario(run.scenario), run.faults, run.seed,
                      run.config.vehicle.sensors.wheel_radius)
     return simulate(sc, controller=run.controller, config=run.config, seed=run.seed,
-                    duration=run.duration)
+                    duration=run.duration, backend=backend)
 
 
-def execute_run(run: Run) -> dict[str, Any]:
-    """Simulate one run and return its row: never raises for a failed or diverged run.
+def execute_run(run: Run, backend: str | None = None) -> dict[str, Any]:
+    """Simulate one run (on ``backend``, :func:`simulate_run`) and return its row: never raises
+    for a failed or diverged run.
 
     Returns ``{"key", "status" ("ok" | "diverged" | "failed"), "error", "metrics", "elapsed_s"}``.
     """
@@ -187,7 +189,7 @@ def execute_run(run: Run) -> dict[str, Any]:
     metrics: dict[str, Any] = {}
     error = None
     try:
-        res = simulate_run(run)
+        res = simulate_run(run, backend)
         metrics = compute_metrics(res, run.config)
         status = "ok"
     except SimulationDiverged as err:

@@ -6,6 +6,7 @@ import os
 import sys
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -71,9 +72,12 @@ def tune(
     png: Path | None = None,
     open_browser: bool = True,
     say: Callable[[str], None] = print,
+    backend: str | None = None,
 ) -> dict[str, Any]:
     """Run or resume the tuning session in ``session`` with one interface.
 
+    ``backend`` is the simulation backend of the runs (None: the compiled loop where it can
+    run, :func:`wheelslip.sim.runner.simulate`); it is not stored in the session.
     ``scenario`` may name several manoeuvres (each comparison shows and judges all of them).
     ``params`` are ``--param PATH=LOWER:UPPER[:int][:log]`` items (default: the MPC's P, Q, N).
     ``candidates`` is 2 (best against one candidate) or 3 (best against two, two answers).
@@ -152,11 +156,13 @@ def tune(
             return {"interface": interface, "complete": True, "best": _best(s)}
         if s.n_answered:
             say(f"resuming {s.path} at comparison {s.n_answered + 1} of {s.spec.iterations}")
+        spec = replace(s.spec.eval_spec, backend=backend)
         if interface.startswith("oracle:"):
-            return _run_oracle(s, interface.split(":", 1)[1], say)
+            return _run_oracle(s, spec, interface.split(":", 1)[1], say)
         if interface == "terminal":
-            return _run_terminal(s, workers, png or s.path.with_suffix(".png"), open_browser, say)
-        return _run_web(s, host, port, workers, open_browser, say)
+            return _run_terminal(s, spec, workers, png or s.path.with_suffix(".png"),
+                                 open_browser, say)
+        return _run_web(s, spec, host, port, workers, open_browser, say)
     finally:
         s.close()
 
@@ -183,7 +189,7 @@ def _best(s) -> dict[str, float] | None:
     return None if s.best is None else dict(zip(s.spec.names, s.best.tolist(), strict=True))
 
 
-def _run_oracle(s, name: str, say) -> dict[str, Any]:
+def _run_oracle(s, spec, name: str, say) -> dict[str, Any]:
     from wheelslip.tune.oracle import compare_with_paper, format_comparison, get_oracle, run_oracle
     from wheelslip.tune.pool import Evaluator
 
@@ -194,7 +200,7 @@ def _run_oracle(s, name: str, say) -> dict[str, Any]:
         if k == n or k % 10 == 0:
             say(f"  oracle {name}: comparison {k} of {n} ({time.perf_counter() - t0:.0f} s)")
 
-    with Evaluator(s.spec.eval_spec) as ev:
+    with Evaluator(spec) as ev:
         run = run_oracle(s, o, ev, progress)
         result = compare_with_paper(s, o, ev)
     result["seconds"] = run["seconds"]
@@ -202,12 +208,12 @@ def _run_oracle(s, name: str, say) -> dict[str, Any]:
     return {"interface": f"oracle:{name}", "complete": s.done, **result}
 
 
-def _run_terminal(s, workers: int, png: Path, viewer: bool, say) -> dict[str, Any]:
+def _run_terminal(s, spec, workers: int, png: Path, viewer: bool, say) -> dict[str, Any]:
     from wheelslip.tune.loop import TuningLoop
     from wheelslip.tune.pool import Evaluator
     from wheelslip.tune.terminal import run_terminal
 
-    with Evaluator(s.spec.eval_spec, workers=workers) as ev:
+    with Evaluator(spec, workers=workers) as ev:
         loop = TuningLoop(s, ev)
         try:
             complete = run_terminal(loop, png, say=say, viewer=viewer)
@@ -216,12 +222,13 @@ def _run_terminal(s, workers: int, png: Path, viewer: bool, say) -> dict[str, An
     return {"interface": "terminal", "complete": complete, "best": _best(s)}
 
 
-def _run_web(s, host: str, port: int, workers: int, open_browser: bool, say) -> dict[str, Any]:
+def _run_web(s, spec, host: str, port: int, workers: int, open_browser: bool, say
+             ) -> dict[str, Any]:
     from wheelslip.tune.loop import TuningLoop
     from wheelslip.tune.pool import Evaluator
     from wheelslip.tune.web.server import TuneServer
 
-    with Evaluator(s.spec.eval_spec, workers=workers) as ev:
+    with Evaluator(spec, workers=workers) as ev:
         loop = TuningLoop(s, ev)
         server = TuneServer(loop, host, port)
         say(f"tuning session {s.path}: open {server.url} (Ctrl-C stops; answers are saved)")

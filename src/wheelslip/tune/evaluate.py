@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from wheelslip.errors import ConfigError, SimulationDiverged
+from wheelslip.errors import SimulationDiverged
 from wheelslip.tune.defaults import (
     DEFAULT_CONTROLLER,
     DEFAULT_INTEGER,
@@ -58,6 +58,9 @@ class EvalSpec:
     robustness : tuple of Perturbation
         Perturbed runs of every candidate (:mod:`wheelslip.tune.robustness`), on the manoeuvres
         each applies to.
+    backend : str or None
+        Simulation backend of the runs (:func:`wheelslip.sim.runner.simulate`); None: the
+        compiled loop where it can run. Not part of a session (the numbers are the same).
     """
 
     scenario: str = DEFAULT_SCENARIO
@@ -69,6 +72,7 @@ class EvalSpec:
     integer: tuple[int, ...] = DEFAULT_INTEGER
     extra_scenarios: tuple[str, ...] = ()
     robustness: tuple[Perturbation, ...] = ()
+    backend: str | None = None
 
     @property
     def scenarios(self) -> tuple[str, ...]:
@@ -223,37 +227,24 @@ def evaluate(x: Sequence[float], spec: EvalSpec = EvalSpec()) -> Evaluation:
     the robustness set, and compute the metrics and traces.
 
     A :class:`~wheelslip.errors.SimulationDiverged` run is returned as an Evaluation with
-    ``diverged`` set (an unstable candidate), not raised. With a robustness set the candidate's
-    C controller is built first, so all its runs take the compiled loop.
+    ``diverged`` set (an unstable candidate), not raised. Every run takes ``spec.backend``
+    (by default the compiled loop: the C library of the controller's structure, built once and
+    given each candidate's parameters).
     """
     x = tuple(float(v) for v in x)
-    build = bool(spec.robustness)
-    first, *others = [_run(x, spec, sc, None, build) for sc in spec.scenarios]
+    first, *others = [_run(x, spec, sc, None) for sc in spec.scenarios]
     first.others = others
-    first.robust = [_run(x, spec, sc, p, build) for p in spec.robustness for sc in spec.scenarios
+    first.robust = [_run(x, spec, sc, p) for p in spec.robustness for sc in spec.scenarios
                     if p.applies_to(sc)]
     return first
 
 
-def _simulate(scenario: str, spec: EvalSpec, cfg, build: bool):
-    from wheelslip.sim.runner import simulate
-
-    if build:
-        try:
-            return simulate(scenario, controller=spec.controller, config=cfg, seed=spec.seed,
-                            duration=spec.duration, loop="compiled")
-        except ConfigError as err:
-            if "loop 'compiled'" not in str(err):
-                raise  # anything but "no compiled loop here" (no C compiler): the Python loop
-    return simulate(scenario, controller=spec.controller, config=cfg, seed=spec.seed,
-                    duration=spec.duration)
-
-
-def _run(x: tuple[float, ...], spec: EvalSpec, scenario: str, p: Perturbation | None,
-         build: bool) -> Evaluation:
+def _run(x: tuple[float, ...], spec: EvalSpec, scenario: str, p: Perturbation | None
+         ) -> Evaluation:
     """One run of candidate ``x`` on ``scenario``, nominal (``p`` None, with traces) or
     perturbed by ``p`` (metrics only)."""
     from wheelslip.sim.metrics import compute_metrics, paper_kappa
+    from wheelslip.sim.runner import simulate
 
     if p is None:
         cfg = _base_config(spec.config_path, x, tuple(spec.names), tuple(spec.integer))
@@ -265,7 +256,8 @@ def _run(x: tuple[float, ...], spec: EvalSpec, scenario: str, p: Perturbation | 
     name = "" if p is None else p.name
     t0 = time.perf_counter()
     try:
-        res = _simulate(scenario, spec, cfg, build)
+        res = simulate(scenario, controller=spec.controller, config=cfg, seed=spec.seed,
+                       duration=spec.duration, backend=spec.backend)
     except SimulationDiverged as err:
         return Evaluation(x, {}, str(err), {}, time.perf_counter() - t0, scenario,
                           perturbation=name)

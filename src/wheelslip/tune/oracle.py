@@ -37,7 +37,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -291,7 +291,8 @@ def paper_vs_oracle(session_path: str | Path | None = None, *, oracle: str = "en
                     progress: Callable[[int, int], None] | None = None,
                     params: Sequence[str] | None = None,
                     controller: str | None = None,
-                    robustness: Sequence[Any] | None = None) -> dict[str, Any]:
+                    robustness: Sequence[Any] | None = None,
+                    backend: str | None = None) -> dict[str, Any]:
     """Run (or resume) the oracle's tuning and compare its result with the paper's P, Q, N.
 
     Parameters
@@ -307,6 +308,8 @@ def paper_vs_oracle(session_path: str | Path | None = None, *, oracle: str = "en
         Controller stack tuned (default ``mpc-esc``).
     robustness : sequence of Perturbation, optional
         The session's robustness set (:mod:`wheelslip.tune.robustness`; default none).
+    backend : str, optional
+        Simulation backend of the runs (default: the compiled loop where it can run).
 
     Returns
     -------
@@ -339,7 +342,8 @@ def paper_vs_oracle(session_path: str | Path | None = None, *, oracle: str = "en
         given["robustness"] = tuple(robustness)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(session_path) if session_path is not None else Path(tmp) / "oracle.sqlite"
-        with TuningSession.open(path, **given) as s, Evaluator(s.spec.eval_spec) as ev:
+        with TuningSession.open(path, **given) as s, \
+                Evaluator(replace(s.spec.eval_spec, backend=backend)) as ev:
             run = run_oracle(s, o, ev, progress)
             out = compare_with_paper(s, o, ev)
     out["seconds"] = run["seconds"]

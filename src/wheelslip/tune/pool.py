@@ -34,7 +34,7 @@ def _warm_up(spec: EvalSpec) -> None:
     threading.Thread(target=_watch, name="parent-watch", daemon=True).start()
     try:
         evaluate(DEFAULT_UPPER, EvalSpec(spec.scenario, spec.seed, 0.1, spec.controller,
-                                         spec.config_path))
+                                         spec.config_path, backend=spec.backend))
     except Exception:  # noqa: BLE001 - a warm-up failure shows up again, clearly, in the real run
         pass
 
