@@ -122,7 +122,7 @@ def _step_with_fmpy(path, tmp_path, meas) -> np.ndarray:
 def test_fmpy_along_esc_cycles_equals_the_c_library_bit_for_bit(fmu, tmp_path, name):
     """paper-esc-cycles (100 s) closed with the C library (compiled loop); its recorded ECU
     inputs stepped through the FMU by FMPy give the same torque on every sample."""
-    res = simulate("paper-esc-cycles", controller=name, loop="compiled")
+    res = simulate("paper-esc-cycles", controller=name, backend="compiled")
     assert res.meta["loop"] == "compiled, C controller"
     meas = measurements_from(res.t, res.channels, load_config().vehicle.sensors.wheel_radius)
     torque = _step_with_fmpy(fmu(name, "paper-esc-cycles"), tmp_path, meas)

@@ -37,7 +37,7 @@ def test_simulate_with_the_fmu_gives_the_metrics_of_mpc_esc(fmu, tmp_path):
     a = _cli("simulate", "paper-braking-mu-drop", "--controller", f"fmu:{path}", "--map",
              str(EXAMPLE_MAP), "--out", str(tmp_path / "fmu"), "--no-plots")
     assert a.exit_code == 0, a.output
-    ref = ws.simulate("paper-braking-mu-drop", controller="mpc-esc", loop="compiled")
+    ref = ws.simulate("paper-braking-mu-drop", controller="mpc-esc", backend="compiled")
     m_ref = ws.compute_metrics(ref, load_config())
     m = json.loads((tmp_path / "fmu" / "metrics.json").read_text())
     assert m == json.loads(json.dumps(m_ref, default=float))
@@ -45,7 +45,7 @@ def test_simulate_with_the_fmu_gives_the_metrics_of_mpc_esc(fmu, tmp_path):
 
 
 def test_the_fmu_controller_records_what_the_c_library_records(fmu):
-    ref = ws.simulate("paper-braking-mu-drop", controller="mpc-esc", loop="compiled",
+    ref = ws.simulate("paper-braking-mu-drop", controller="mpc-esc", backend="compiled",
                       duration=3.0)
     res = ws.simulate("paper-braking-mu-drop", controller=f"fmu:{fmu('mpc-esc')}", duration=3.0)
     assert res.meta["stack"] == "mpc-esc" and res.meta["loop"] == "python"

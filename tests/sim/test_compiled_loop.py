@@ -5,6 +5,7 @@ driver and another car; drivers and controllers it does not know keep the Python
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -96,16 +97,47 @@ def test_speed_trace_driver_and_another_car():
             assert_same(py, cl)
 
 
+@needs_cc
+@pytest.mark.parametrize("mode", ["hold", "nan"])
+def test_the_sweeps_wheel_speed_dropouts_run_compiled(mode):
+    """The sweep's fault wrapper: the lost samples drawn ahead from the same stream, held or NaN,
+    the front axle's speed recomputed; the controller sees and the recorder shows the same."""
+    for prob, samples, wheels in ((0.05, 3, ["FL", "FR", "RL", "RR"]), (0.01, 30, ["FL"]),
+                                  (0.2, 1, ["RL", "FR"])):
+        faults = FaultsConfig(wheel_dropout_prob=prob, wheel_dropout_samples=samples,
+                              wheel_dropout_mode=mode, wheel_dropout_wheels=wheels)
+        sc = with_faults(get_scenario("paper-tuning-manoeuvre"), faults, 7, 0.33)
+        for ctrl in ("mpc-esc", "none"):
+            py, cl = both(sc, ctrl, duration=5.0)
+            assert_same(py, cl)
+    if mode == "nan":
+        assert np.isnan(cl["meas_omega_FR"]).any()  # dropouts in the comparison
+
+
 def test_unknown_drivers_and_own_controllers_keep_the_python_loop():
-    sc = with_faults(get_scenario("launch"), FaultsConfig(wheel_dropout_prob=0.05), 0, 0.33)
+    from wheelslip.scenarios import ProfileDriver
+
+    class OwnDriver(ProfileDriver):  # a subclass may change step: not the compiled twin's
+        pass
+
+    base = get_scenario("launch")
+    sc = dataclasses.replace(base, make_driver=lambda: OwnDriver(*_profile(base)))
     res = simulate(sc, controller="none", duration=0.5)
     assert res.meta["loop"] == "python"
-    with pytest.raises(ConfigError, match="DropoutDriver runs in Python only"):
+    with pytest.raises(ConfigError, match="OwnDriver runs in Python only"):
         simulate(sc, controller="none", duration=0.5, backend="compiled")
     from wheelslip.control import make_controller
 
     res = simulate("launch", controller_obj=make_controller("pid"), duration=0.5)
     assert res.meta["loop"] == "python" and res.meta["controller"] == "pid"
+    with pytest.raises(ConfigError, match="a controller object runs in Python"):
+        simulate("launch", controller_obj=make_controller("pid"), duration=0.5,
+                 backend="compiled")
+
+
+def _profile(sc):
+    d = sc.make_driver()
+    return d.throttle, d.brake, d.steering
 
 
 def test_a_failed_c_build_keeps_the_python_loop(monkeypatch):

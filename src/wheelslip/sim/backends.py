@@ -29,16 +29,13 @@ from ..control.base import Controller
 from ..control.stack import CONTROLLER_NAMES, make_controller
 from ..errors import CodegenError, ConfigError
 from ..fmi.factory import make_controller as make_run_controller
-from ..scenarios import ProfileDriver, SpeedCycleDriver, TorqueLimits
-from ..scenarios.user import SpeedTraceDriver
+from ..scenarios import TorqueLimits
 from ..setup import RunSetup
 from ..signals import PlantInput
 from ..vehicle.plant import Plant
 
 #: The backends' names (``simulate(backend=...)``, ``--backend``).
 BACKEND_NAMES = ("compiled", "python")
-#: Driver types the compiled loop runs (exact types: a subclass may change ``step``).
-COMPILED_DRIVERS = (ProfileDriver, SpeedCycleDriver, SpeedTraceDriver)
 
 
 @dataclass
@@ -121,7 +118,9 @@ class CompiledBackend:
             return "a controller object runs in Python"
         if run.controller not in CONTROLLER_NAMES:
             return f"controller {run.controller!r} runs in Python only"
-        if type(run.driver) not in COMPILED_DRIVERS:
+        from .compiled import knows_driver
+
+        if not knows_driver(run.driver):
             return f"driver {type(run.driver).__name__} runs in Python only"
         if run.controller != "none" and c_controller.find_compiler() is None:
             return NO_COMPILER

@@ -15,6 +15,7 @@ machines fed by the measured speed each period (:class:`SpeedCycleDriver`, the u
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -37,6 +38,7 @@ from ..vehicle.sensors import N_RAW, front_axle_speed, sample_into
 jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
 
 DRV_TABLE, DRV_SPEED_CYCLE, DRV_SPEED_TRACE = 0, 1, 2
+FAULT_NONE, FAULT_HOLD, FAULT_NAN = 0, 1, 2
 CTL_C, CTL_PASS = 0, 1
 N_ECU = len(ECU_CHANNELS)
 
@@ -112,7 +114,7 @@ def _loop_of(v6: bool):
     @njit(cache=True, **jit_cache.NO_NRT)  # allocates nothing: its scratch comes from run_loop
     def run_periods(k0, k1, n, ts, x, par, dbuf, dpos, n_sub, dt, out,
                     sbuf, spos, dw, di, q, radius, noise, y,
-                    dkind, tab, dpar, dst,
+                    dkind, tab, dpar, dst, fkind, flost, fheld, fradius,
                     ckind, cfn, cps, cpi, cpo, cin, cin_idx, coutf, couti, cout_idx, cpar,
                     rec, diag_src, diag_idx, diag_const, vx_col, vx_diag, status, scratch):
         """Periods ``k0 .. k1-1`` of the closed loop (period ``n`` is recorded, not integrated).
@@ -121,7 +123,11 @@ def _loop_of(v6: bool):
         outputs ``out`` (as :func:`wheelslip.vehicle.integrate.integrate`, tire version ``v6``).
         Sensors: ring ``sbuf``/``spos``, delays ``dw``/``di``, quantisation ``q``, ``noise`` row
         ``k`` for the sample after period ``k``, current sample ``y``. Driver:
-        :func:`driver_step`. Controller: ``ckind`` C (function ``cfn`` with struct addresses
+        :func:`driver_step`; wheel-speed dropouts ``fkind`` (0 none, :data:`FAULT_HOLD`,
+        :data:`FAULT_NAN`) of the wheels ``flost[k]`` marks in period ``k``, a lost sample held
+        at ``fheld`` (the last good one) or NaN, the front axle's speed recomputed with
+        ``fradius`` (the sweep's :class:`~wheelslip.sweep.faults.DropoutDriver`). Controller:
+        ``ckind`` C (function ``cfn`` with struct addresses
         ``cps``/``cpi``/``cpo``; ``cin`` the inputs as doubles at ``cin_idx``; outputs as doubles
         ``coutf`` / int32 ``couti`` at ``cout_idx`` = torque, active, kappa_ref) or pass-through
         (torque limits ``cpar``). Recorder: row ``k`` of ``rec``; diagnostic ``j`` from the C
@@ -140,6 +146,17 @@ def _loop_of(v6: bool):
             t = k * ts
             vx_meas = front_axle_speed(radius, y[0], y[1])
             driver_step(dkind, k, t, vx_meas, tab, dpar, dst, d)
+            if fkind != FAULT_NONE:  # DropoutDriver.apply: after the driver, before the ECU
+                front = False
+                for j in range(4):
+                    if flost[k, j] != 0:
+                        y[j] = fheld[j] if fkind == FAULT_HOLD else np.nan
+                        if j < 2:
+                            front = True
+                    else:
+                        fheld[j] = y[j]
+                if front:
+                    vx_meas = fradius * 0.5 * (y[0] + y[1])
             if ckind == CTL_C:
                 for j in range(4):
                     cin[cin_idx[0] + j] = y[j]
@@ -223,18 +240,40 @@ def loop_for(par: np.ndarray):
 
 @dataclass
 class DriverTables:
-    """A driver as the compiled loop runs it (:func:`driver_step`)."""
+    """A driver as the compiled loop runs it (:func:`driver_step`), with its wheel-speed
+    dropouts (``fault`` :data:`FAULT_NONE`, or the lost samples ``lost[k, wheel]``)."""
 
     kind: int
     tab: np.ndarray  #: (3, n + 1) per-period tables
     par: np.ndarray
     state: np.ndarray
+    fault: int = FAULT_NONE
+    lost: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((1, 4), np.uint8))
+    held: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(4))
+    radius: float = 0.0
+
+
+def knows_driver(driver: Any) -> bool:
+    """Whether :func:`driver_setup` runs ``driver``: a :data:`DRIVERS` type (exact: a subclass
+    may change ``step``), or a dropout wrapper (``compiled_dropouts``, the sweep's
+    :class:`~wheelslip.sweep.faults.DropoutDriver`) around one."""
+    if getattr(type(driver), "compiled_dropouts", None) is not None:
+        driver = getattr(driver, "inner", None)
+    return type(driver) in DRIVERS
 
 
 def driver_setup(driver: Any, limits: TorqueLimits, t: np.ndarray) -> DriverTables | None:
     """Tables, parameters and state of a reset ``driver`` at the period times ``t`` (s), or
-    None for a driver type the compiled loop does not know (exact types only: a subclass may
-    change ``step``)."""
+    None for a driver the compiled loop does not know (:func:`knows_driver`)."""
+    if getattr(type(driver), "compiled_dropouts", None) is not None:
+        inner, lost, nan_mode, radius = driver.compiled_dropouts(t.shape[0])
+        tables = driver_setup(inner, limits, t)
+        if tables is None:
+            return None
+        tables.fault = FAULT_NAN if nan_mode else FAULT_HOLD
+        tables.lost = np.ascontiguousarray(lost, dtype=np.uint8)
+        tables.radius = float(radius)
+        return tables
     kind = type(driver)
     if kind is ProfileDriver:
         throttle = np.interp(t, driver.throttle.t, driver.throttle.value)
@@ -257,6 +296,10 @@ def driver_setup(driver: Any, limits: TorqueLimits, t: np.ndarray) -> DriverTabl
         return DriverTables(DRV_SPEED_TRACE, tab, par, np.array([driver._integral,
                                                                   driver._t_last]))
     return None
+
+
+#: The driver types the compiled loop runs (:func:`driver_step`).
+DRIVERS = (ProfileDriver, SpeedCycleDriver, SpeedTraceDriver)
 
 
 def _double_index(struct: type, name: str) -> int:
@@ -331,6 +374,7 @@ def run_loop(plant: Plant, drv: DriverTables, ctl: ControllerSetup, rec: np.ndar
     index) of a divergence. ``progress`` is called about a hundred times."""
     sens = plant.sensors
     y = plant.sample.copy()
+    drv.held[:] = y[:4]  # a dropout in the first period holds the first sample
     noise = sens.take_noise(n)
     n_plant = len(plant.channels)
     has_vx = "vx_est" in ctl.diag_names  # the controller's own speed estimate is the ECU's
@@ -348,7 +392,7 @@ def run_loop(plant: Plant, drv: DriverTables, ctl: ControllerSetup, rec: np.ndar
             plant.dt, plant.outputs,
             sens.buf, sens.pos, sens.delay_wheel, sens.delay_imu, sens.quantisation,
             sens.radius, noise, y,
-            drv.kind, drv.tab, drv.par, drv.state,
+            drv.kind, drv.tab, drv.par, drv.state, drv.fault, drv.lost, drv.held, drv.radius,
             ctl.kind, ctl.fn, ctl.ps, ctl.pi, ctl.po, ctl.cin, ctl.cin_idx, ctl.coutf, ctl.couti,
             ctl.cout_idx, ctl.cpar,
             rec, ctl.diag_src, ctl.diag_idx, ctl.diag_const, vx_col, vx_diag, status, scratch,

@@ -70,6 +70,22 @@ class DropoutDriver:
         self._held = None
         self.n_lost = 0
 
+    def compiled_dropouts(self, periods: int) -> tuple[Driver, np.ndarray, bool, float]:
+        """What the compiled loop (:func:`wheelslip.sim.compiled.driver_setup`) needs to run
+        this driver after :meth:`reset`: the inner driver, the ``(periods, 4)`` table of the
+        samples :meth:`apply` would lose in each period (the same draws: the stream does not
+        depend on the measurements), NaN mode and the radius of ``vx_est``."""
+        f = self.faults
+        draws = np.random.default_rng([self.seed, FAULT_STREAM]).random((periods, 4))
+        lost = np.zeros((periods, 4), dtype=np.uint8)
+        for j in np.flatnonzero(self._mask):
+            free = 0  # first period with no dropout of this wheel running
+            for k in np.flatnonzero(draws[:, j] < f.wheel_dropout_prob):
+                if k >= free:
+                    free = k + f.wheel_dropout_samples
+                    lost[k:free, j] = 1
+        return self.inner, lost, f.wheel_dropout_mode == "nan", self.radius
+
     def step(self, meas: Measurement) -> DriverInput:
         d = self.inner.step(meas)
         self.apply(meas)
