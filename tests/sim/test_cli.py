@@ -116,3 +116,18 @@ def test_the_papers_scheme_runs_from_the_cli_as_reproduce_runs_it(tmp_path):
     res = ws.simulate("paper-braking-mu-drop", controller="mpc", duration=1.0,
                       config=paper_scheme(ws.load_config()))
     assert m == ws.compute_metrics(res, ws.load_config())
+
+
+def test_simulate_backend_option(tmp_path):
+    """``--backend python`` and the default (the compiled loop) write the same result.csv; a
+    name that is no backend is refused in one line."""
+    csv = []
+    for extra in ((), ("--backend", "python")):
+        out = tmp_path / ("run" + "".join(extra))
+        res = _run("simulate", "launch", "--controller", "pid", "--duration", "0.5", "--no-plots",
+                   "--out", str(out), *extra)
+        assert res.exit_code == 0, res.output
+        csv.append((out / "result.csv").read_bytes())
+    assert csv[0] == csv[1]
+    res = _run("simulate", "launch", "--backend", "fast", "--out", str(tmp_path / "x"))
+    assert res.exit_code != 0 and "--backend: expected one of compiled, python" in res.output
