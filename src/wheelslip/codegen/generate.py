@@ -394,7 +394,7 @@ def runtime_params(config: ControllerConfig, controller: str) -> RuntimeParams:
                                    "library's int32_t")
             fields.append((_field(r), kind))
             values.append(r["value"])
-    gains = _gain_sets(p, config, controller, ())[0]["values"] if p.use_mpc else []
+    gains = _gain_row(p.mpc) if p.use_mpc and p.mpc is not None else []
     return RuntimeParams(controller, tuple(fields), tuple(values), tuple(structural),
                          len(gains), tuple(gains))
 
@@ -495,6 +495,11 @@ def step_source(p: StackParams, binding: dict[tuple[type, str], str],
     return tr.source()
 
 
+def _gain_row(m: MPCParams) -> list[float]:
+    """One row of the MPC gain table: ``k0..k4, kt, kz0..kz(d-1)``, the ramp preview."""
+    return [m.k0, m.k1, m.k2, m.k3, m.k4, m.kt, *m.kz[: m.d], *m.preview]
+
+
 def _gain_sets(p: StackParams, cfg: ControllerConfig, name: str,
                extra: Sequence[tuple[ControllerConfig, str]]) -> list[dict[str, Any]]:
     """Rows ``k0..k4, kt, kz0..`` of the MPC gain sets: the exported configuration, then each
@@ -522,7 +527,7 @@ def _gain_sets(p: StackParams, cfg: ControllerConfig, name: str,
                 f"--gain-set {label}: expected the reference preview of the exported "
                 f"configuration ({p.mpc.n_preview} samples), got {m.n_preview}"
             )
-        vals = [m.k0, m.k1, m.k2, m.k3, m.k4, m.kt, *m.kz[: m.d], *m.preview]
+        vals = _gain_row(m)
         mp = c.mpc
         rows.append({"label": f"P={mp.P} Q={mp.Q} R={mp.R} N={mp.N}, {label}",
                      "literals": [c_real(v) for v in vals], "values": vals,

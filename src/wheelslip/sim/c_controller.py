@@ -29,6 +29,7 @@ from typing import Any
 from ..codegen.builder import build, compile_flags, find_compiler
 from ..codegen.generate import RuntimeParams, generate_runtime, runtime_params
 from ..codegen.loader import CController, load
+from ..config import config_hash
 from ..control.config import ControllerConfig
 
 __all__ = ["BoundController", "cache_root", "cached_controller", "find_compiler",
@@ -96,6 +97,9 @@ class BoundController:
 
 
 _loaded: dict[str, CController] = {}
+#: (controller, configuration hash, compiler) -> its parameters and structure key (a run of a
+#: configuration seen before skips ``compile_params``: ~1.2 ms of a 20 s run's ~35 ms)
+_params: dict[tuple[str, str, str], tuple[RuntimeParams, str]] = {}
 #: Libraries built by this process (a count for the cold start's report and the tests).
 built: list[str] = []
 
@@ -109,8 +113,14 @@ def cached_controller(name: str, cfg: ControllerConfig, *, build_missing: bool =
     compiler = find_compiler()
     if compiler is None:
         return None
-    rp = runtime_params(cfg, name)
-    key = structure_key(rp, compiler)
+    memo = (name, config_hash(cfg), compiler)
+    known = _params.get(memo)
+    if known is None:
+        rp = runtime_params(cfg, name)
+        if len(_params) >= 256:
+            _params.clear()
+        known = _params[memo] = (rp, structure_key(rp, compiler))
+    rp, key = known
     lib = _loaded.get(key)
     if lib is None:
         dest = cache_root() / "c-controller" / key
