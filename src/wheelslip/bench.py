@@ -176,18 +176,20 @@ def plant_realtime_factor(sim_seconds: float = 20.0) -> float:
     return sim_seconds / _best_time(run)
 
 
-def closed_loop_realtime_factor(controller: str = "mpc-esc", loop: str | None = None) -> float:
+def closed_loop_realtime_factor(controller: str = "mpc-esc", backend: str | None = None
+                                ) -> float:
     """Simulated seconds per wall second of a whole recorded run of paper-esc-cycles (driver,
     controller, plant, recorder): the compiled loop with the C controller if there is a C
-    compiler (else the Python loop), or ``loop``; best of 5 after a warm-up run."""
+    compiler (else the Python loop), or ``backend``; best of 5 after a warm-up run."""
     from .codegen import find_compiler
     from .sim.runner import simulate
 
-    if loop is None:
-        loop = "compiled" if find_compiler() is not None else "python"
+    if backend is None:
+        backend = "compiled" if find_compiler() is not None else "python"
     duration = 20.0
     return duration / _best_time(
-        lambda: simulate("paper-esc-cycles", controller=controller, duration=duration, loop=loop),
+        lambda: simulate("paper-esc-cycles", controller=controller, duration=duration,
+                         backend=backend),
         repeats=5,
     )
 
