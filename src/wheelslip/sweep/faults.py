@@ -80,7 +80,7 @@ class DropoutDriver:
         lost = np.zeros((periods, 4), dtype=np.uint8)
         for j in np.flatnonzero(self._mask):
             free = 0  # first period with no dropout of this wheel running
-            for k in np.flatnonzero(draws[:, j] < f.wheel_dropout_prob):
+            for k in np.flatnonzero(draws[:, j] < f.wheel_dropout_prob).tolist():
                 if k >= free:
                     free = k + f.wheel_dropout_samples
                     lost[k:free, j] = 1
