@@ -199,6 +199,7 @@ def test_a_new_configuration_runs_compiled_at_once():
     d = load_config().model_dump()
     d["controller"]["pid"]["kp"] = 123.456
     cfg = type(load_config()).model_validate(d)
+    c_controller._loaded.clear()  # (a library loaded from another test's cache)
     assert simulate("launch", controller="pid", config=cfg, duration=0.2).meta["loop"] == (
         "compiled, C controller")
     c_controller._loaded.clear()

@@ -10,6 +10,7 @@ next invocation runs exactly the missing keys.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import functools
 import logging
 import os
 import time
@@ -216,6 +217,7 @@ def execute(runs: list[Run], executor: cf.Executor, n_workers: int, store: RunSt
     todo = iter(runs)
     executed = failed = 0
     limit = 2 * n_workers + 2
+    task = execute_run if backend is None else functools.partial(execute_run, backend=backend)
     broken: BaseException | None = None
     if progress is not None:
         progress(done0, total, 0)
@@ -226,7 +228,7 @@ def execute(runs: list[Run], executor: cf.Executor, n_workers: int, store: RunSt
                 if run is None:
                     break
                 try:
-                    pending[executor.submit(execute_run, run, backend)] = run
+                    pending[executor.submit(task, run)] = run
                 except cf.BrokenExecutor as err:
                     broken = err
             if not pending:

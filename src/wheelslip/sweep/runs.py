@@ -189,7 +189,7 @@ def execute_run(run: Run, backend: str | None = None) -> dict[str, Any]:
     metrics: dict[str, Any] = {}
     error = None
     try:
-        res = simulate_run(run, backend)
+        res = simulate_run(run) if backend is None else simulate_run(run, backend)
         metrics = compute_metrics(res, run.config)
         status = "ok"
     except SimulationDiverged as err:
