@@ -30,6 +30,8 @@ from ..control import supervisor as _sup
 from ..control.config import ControllerConfig
 from ..control.esc import ESCParams
 from ..control.mpc import MPCParams
+from ..control.params import c_constants
+from ..control.params import doc as param_doc
 from ..control.sliding_mode import SMCParams
 from ..control.stack import (
     CONTROLLER_NAMES,
@@ -102,178 +104,83 @@ def c_samples_until(delay: float, ts: float) -> int:
     return _sup.samples_until(delay, ts)
 
 
+_Row = tuple[str, float | int | str, str]  #: (C name, value or path into StackParams, comment)
+
+
+class _Rows:
+    """The rows ``(C name, path, comment)`` of the parameter fields declared as C constants
+    (:mod:`wheelslip.control.params`), each field once: ``take("esc", "prior")`` gives that field's
+    row, ``take("esc")`` the rows of the block's fields not taken yet, in declaration order."""
+
+    def __init__(self, p: StackParams) -> None:
+        self.p = p
+        self.taken: set[str] = set()
+
+    def take(self, block: str, *names: str) -> list[_Row]:
+        obj = getattr(self.p, block) if block else self.p
+        declared = {f.name: (c, f) for c, f in c_constants(type(obj))}
+        rows: list[_Row] = []
+        for name in names or declared:
+            path = f"{block}.{name}" if block else name
+            if path in self.taken:
+                continue
+            if name not in declared:
+                raise CodegenError(f"{type(obj).__name__}.{name}: not declared as a C constant")
+            c, f = declared[name]
+            self.taken.add(path)
+            rows.append((c, path, param_doc(f)))
+        return rows
+
+
 def _constants(
     p: StackParams, cfg: ControllerConfig
 ) -> tuple[list[dict[str, Any]], dict[tuple[type, str], str]]:
     """Groups of ``{cname, value, literal, comment}``: every number the C code uses, and the
     binding ``(parameter class, field) -> WSC_ name`` of the rows given as a path into
-    :class:`~wheelslip.control.stack.StackParams` (``"esc.b0"``), which the translator uses."""
+    :class:`~wheelslip.control.stack.StackParams` (``"esc.b0"``), which the translator uses.
+    The parameters' rows come from their declarations (:class:`_Rows`); the others are listed
+    here: V_EPS, the slip search range's defaults and the MPC's delay-line gains."""
     est = p.estimator
     search = cfg.esc if est != EST_SMC else cfg.smc
-    groups: list[tuple[str, list[tuple[str, float | int | str, str]]]] = [
+    take = _Rows(p).take
+    groups: list[tuple[str, list[_Row]]] = [
         ("supervisor and slip estimation", [
-            ("TS", "sup.Ts", "sample time (s)"),
+            *take("sup", "Ts"),
             ("V_EPS", V_EPS, "smallest speed in slip denominators (m/s)"),
-            ("V_MIN", "sup.v_min", "no slip control below this vx_est (m/s)"),
-            ("DEADBAND", "sup.deadband", "|request| below this is neutral (N m)"),
-            ("HOLD_SAMPLES", "sup.hold_samples", "samples the torque is held on bad input"),
-            ("TORQUE_MIN", "sup.torque_min", "most negative torque (N m)"),
-            ("TORQUE_MAX", "sup.torque_max", "largest torque (N m)"),
-            ("GEAR", "sup.gear", "motor-to-wheel gear ratio (-)"),
-            ("POWER_MAX", "sup.power_max", "motor drive power limit (W), 0: none"),
-            ("REGEN_POWER_MAX", "sup.regen_power_max", "regenerative power limit (W), 0: none"),
-            ("DU_MAX", "sup.du_max", "rate limit per sample (N m)"),
-            ("COUNTER", "sup.counter", "drive torque allowed against the hydraulic brakes (N m)"),
-            ("LEAD", "sup.lead", "predictive activation: slip extrapolated this many samples"),
-            ("LEAD_V_MIN", "sup.lead_v_min", "no predicted activation below this speed (m/s)"),
-            ("HANDOVER_SAMPLES", "sup.handover_samples",
-             "output held to the request for this many samples after a start"),
-            ("KEEP_FLIP", "sup.keep_flip", "1: a direction flip under control keeps control"),
-            ("ROAD_START", "sup.road_start", "1: a request passes at once up to the road's torque"),
-            ("ROAD_RATE", "sup.road_rate", "Ts / tau of the road-torque memory (-)"),
-            ("ROAD_SETTLE", "sup.road_settle", "samples after a start before it follows"),
-            ("ROAD_PRIOR", "sup.road_prior", "torque passed at once, road unknown (N m)"),
-            ("RAMP", "sup.ramp", "rise per sample beyond the road's torque (N m)"),
-            ("RAMP_SAMPLES", "sup.ramp_samples", "samples of the reference ramp after a start"),
-            ("LAUNCH_SLIP", "sup.launch_slip", "least slip speed of the traction reference (m/s)"),
-            ("LAUNCH_KAPPA_MAX", "sup.launch_kappa_max", "largest slip of that floor (-)"),
-            ("FEED_FORWARD", "sup.feed_forward", "share of the road's torque after a start (-)"),
-            ("PID_V_LOW", "pid.v_low", "PID: below this speed its slips are scaled (m/s)"),
+            *take("sup"),
+            *take("pid", "v_low"),
         ]),
-        ("input plausibility (a finite value beyond these takes the bad-input path)", [
-            ("PLAUS_ON", "plaus.on", "1: check the inputs' ranges and the wheels' rate"),
-            ("PLAUS_WHEEL_SPEED_MAX", "plaus.wheel_speed_max", "largest |wheel speed| (rad/s)"),
-            ("PLAUS_WHEEL_STEP_MAX", "plaus.wheel_step_max", "largest wheel-speed step (rad/s)"),
-            ("PLAUS_SPEED_MAX", "plaus.speed_max", "largest |vx_est| (m/s)"),
-            ("PLAUS_ACCEL_MAX", "plaus.accel_max", "largest |a_x|, |a_y| (m/s^2)"),
-            ("PLAUS_YAW_RATE_MAX", "plaus.yaw_rate_max", "largest |yaw rate| (rad/s)"),
-            ("PLAUS_STEERING_MAX", "plaus.steering_max", "largest |steering| (rad)"),
-        ]),
-        ("speed estimator (Kalman filter of a_x and the plausible wheel speeds)", [
-            ("SPEED_ON", "speed.on", "1: estimate vx; 0: the front-wheel speed"),
-            ("SPEED_TS", "speed.Ts", "sample time (s)"),
-            ("SPEED_RADIUS", "speed.radius", "rear rolling radius at the static load (m)"),
-            ("SPEED_LOAD_REAR", "speed.load_rear", "rear radius change per N of load (1/N)"),
-            ("SPEED_LOAD_FRONT", "speed.load_front", "front radius change per N of load (1/N)"),
-            ("SPEED_FRONT_RATIO", "speed.front_ratio", "front over rear radius, static (-)"),
-            ("SPEED_LOAD_AX", "speed.load_ax", "load onto each rear wheel per m/s^2 (kg)"),
-            ("SPEED_AERO_REAR", "speed.aero_rear", "downforce per rear wheel per (m/s)^2 (kg/m)"),
-            ("SPEED_AERO_FRONT", "speed.aero_front", "the same per front wheel (kg/m)"),
-            ("SPEED_PER_SPEED2", "speed.per_speed2", "radius growth per (m/s)^2 (s^2/m^2)"),
-            ("SPEED_Q", "speed.q", "process variance per sample (m^2/s^2)"),
-            ("SPEED_R", "speed.r", "wheel-speed variance (m^2/s^2)"),
-            ("SPEED_FREE_TORQUE", "speed.free_torque", "rear wheels trusted below (N m)"),
-            ("SPEED_GATE2", "speed.gate2", "innovation gate squared (-)"),
-            ("SPEED_TOL2", "speed.tol2", "relative gate tolerance squared (-)"),
-            ("SPEED_RECOVER_SAMPLES", "speed.recover_samples", "gated samples before restart"),
-        ]),
-        ("stability layer", [
-            ("STAB_ON", "stab.on", "1: the layer caps the torque"),
-            ("STAB_TS", "stab.Ts", "sample time (s)"),
-            ("STAB_WHEELBASE", "stab.wheelbase", "wheelbase L (m)"),
-            ("STAB_CG_TO_REAR", "stab.cg_to_rear", "CoG to rear axle b (m)"),
-            ("STAB_UNDERSTEER", "stab.understeer", "understeer gradient K_us (rad s^2/m)"),
-            ("STAB_V_MIN", "stab.v_min", "layer inactive below this speed (m/s)"),
-            ("STAB_LEAK", "stab.leak", "Ts / tau of the sideslip integrator (-)"),
-            ("STAB_LAG", "stab.lag", "Ts / tau of the yaw-rate reference (-)"),
-            ("STAB_YAW_TOL", "stab.yaw_tol", "tolerated oversteer yaw rate (rad/s)"),
-            ("STAB_ALPHA_MAX", "stab.alpha_max", "tolerated rear slip angle (rad)"),
-            ("STAB_KAPPA_MAX", "stab.kappa_max", "tolerated rear slip magnitude (-)"),
-            ("STAB_CUT_GAIN", "stab.cut_gain", "torque fraction cut per unit excess (-)"),
-            ("STAB_RECOVER", "stab.recover", "torque scale given back per sample (-)"),
-            ("STAB_PATH_CHECK", "stab.path_check", "1: also the yaw rate beyond the path's"),
-        ]),
+        ("input plausibility (a finite value beyond these takes the bad-input path)",
+         take("plaus")),
+        ("speed estimator (Kalman filter of a_x and the plausible wheel speeds)", take("speed")),
+        ("stability layer", take("stab")),
         ("defaults of the run-time parameters (setters)", [
-            ("A_KAPPA", "a_kappa", "lateral map: reduction starts (m/s^2)"),
-            ("A_0", "a_0", "lateral map: reference reaches 0 (m/s^2)"),
+            *take("", "a_kappa", "a_0"),
             ("KAPPA_MIN", search.kappa_min, "lower end of the slip search range (-)"),
             ("KAPPA_MAX", search.kappa_max, "upper end of the slip search range (-)"),
             ("KAPPA_INIT", search.kappa_init, "initial estimate of the slip search (-)"),
-            ("ESC_KAPPA_INIT", "esc.prior", "ESC estimate after reset (-)"),
-            ("SMC_KAPPA_INIT", "smc.kappa_init", "SMC estimate after reset (-)"),
+            *take("esc", "prior"),
+            *take("smc", "kappa_init"),
         ]),
     ]
     if est == EST_ESC:
-        groups.append(("extremum seeking: 2nd-order Butterworth high-pass biquads, integrator", [
-            ("ESC_TS", "esc.Ts", "sample time (s)"),
-            ("ESC_DPHASE", "esc.dphase", "perturbation phase step omega_p Ts (rad)"),
-            ("ESC_AMPLITUDE", "esc.amplitude", "perturbation amplitude, or its floor (-)"),
-            ("ESC_AMPLITUDE_RATIO", "esc.amplitude_ratio",
-             "perturbation amplitude per unit of the estimate, 0 = fixed (-)"),
-            ("ESC_GAIN", "esc.gain", "integrator gain"),
-            ("ESC_NORM_GAIN", "esc.norm_gain",
-             "gain on the normalised gradient, 0 = ESC_GAIN (1/s)"),
-            ("ESC_DITHER_BIAS", "esc.dither_bias",
-             "perturbation centred this share of amplitude^2 / estimate above the estimate (-)"),
-            ("ESC_B0", "esc.b0", "high-pass numerator b0"),
-            ("ESC_B1", "esc.b1", "high-pass numerator b1"),
-            ("ESC_B2", "esc.b2", "high-pass numerator b2"),
-            ("ESC_A1", "esc.a1", "high-pass denominator a1 (a0 = 1)"),
-            ("ESC_A2", "esc.a2", "high-pass denominator a2"),
-            ("ESC_DELAY", "esc_delay", "ESC runs after control is active for (s)"),
-            ("ESC_DELAY_SAMPLES", "esc_delay_samples",
-             "first n with (((0 + Ts) + Ts) ... n times) >= ESC_DELAY in double"),
-            ("ESC_AY", "esc_ay", "ESC off above this |a_y| (m/s^2)"),
-            ("ESC_BRAKE", "esc_brake", "ESC off above this brake pedal (-)"),
-            ("ESC_SYMMETRIC", "esc.symmetric", "1: estimates in ISO slip"),
-            ("ESC_COUPLING", "esc.coupling", "share of an update given to the other direction (-)"),
-            ("ESC_ROBUST", "esc.robust", "1: gate, rate limit, bound fallback"),
-            ("ESC_GATE_SLIP", "esc.gate_slip",
-             "|H(kappa)| above this times the amplitude rejects the sample (-)"),
-            ("ESC_GATE_A2", "esc.gate_a2", "H(a_x)^2 above this x its mean square rejects (-)"),
-            ("ESC_FLOOR2", "esc.floor2", "smallest mean square of H(a_x) in the gate (m^2/s^4)"),
-            ("ESC_MS_RATE", "esc.ms_rate", "Ts / tau of the mean square of H(a_x) (-)"),
-            ("ESC_HOLD_SAMPLES", "esc.hold_samples", "samples rejected after a gate violation"),
-            ("ESC_DK_MAX", "esc.dk_max", "largest change of the estimate per sample (-)"),
-            ("ESC_BOUND_SAMPLES", "esc.bound_samples", "samples at a bound before the fallback"),
-            ("ESC_BOOST", "esc.boost", "gain factor for a consistent gradient, 1 = off (-)"),
-            ("ESC_SNR_RATE", "esc.snr_rate", "Ts / tau of the gradient's mean and mean square (-)"),
-            ("ESC_LEARN_SAMPLES", "esc.learn_samples",
-             "own adapting samples after which a direction no longer follows the other"),
-            ("ESC_LEARN_STEP", "esc.learn_step", "fall of the followed share per sample (-)"),
-            ("ESC_SLOPE_RATE", "esc.slope_rate",
-             "share of a step given to the slope over speed (-)"),
-            ("ESC_V_REF", "esc.v_ref", "speed of the estimates at zero slope term (m/s)"),
-            ("ESC_INV_V_SCALE", "esc.inv_v_scale", "1 / speed of one unit of slope (s/m)"),
-        ]))
+        groups.append(("extremum seeking: 2nd-order Butterworth high-pass biquads, integrator",
+                       take("esc")))
     elif est == EST_SMC:
-        groups.append(("sliding-mode optimal-slip search", [
-            ("SMC_TS", "smc.Ts", "sample time (s)"),
-            ("SMC_U0", "smc.U0", "reference slip rate (1/s)"),
-            ("SMC_PI_OVER_ALPHA", "smc.pi_over_alpha", "pi / surface spacing (s^2/m)"),
-            ("SMC_RHO_RATE", "smc.rho_rate", "ramp rate of rho (m/s^3)"),
-        ]))
+        groups.append(("sliding-mode optimal-slip search", take("smc")))
     else:
-        groups.append(("fixed slip reference", [
-            ("KAPPA_FIXED", "kappa_fixed", "slip reference magnitude (-)"),
-        ]))
+        groups.append(("fixed slip reference", take("", "kappa_fixed")))
     if p.use_mpc:
         m = p.mpc
         assert m is not None  # compile_params builds it whenever use_mpc
         groups.append((f"MPC gain K (Riccati, N = {cfg.mpc.N}), du = -K (x - x_r)", [
-            ("MPC_K0", "mpc.k0", "on d omega_L (N m s/rad)"),
-            ("MPC_K1", "mpc.k1", "on d omega_R (N m s/rad)"),
-            ("MPC_K2", "mpc.k2", "on d v_x (N m s/m)"),
-            ("MPC_K3", "mpc.k3", "on the left slip-velocity error (N m s/m)"),
-            ("MPC_K4", "mpc.k4", "on the right slip-velocity error (N m s/m)"),
-            ("MPC_KT", "mpc.kt", "on the torque increment at the wheels (-)"),
+            *take("mpc", "k0", "k1", "k2", "k3", "k4", "kt"),
             *((f"MPC_KZ{j}", m.kz[j], f"on du(k-{j + 1}) in the delay line (-)")
               for j in range(m.d)),
-            ("MPC_D", "mpc.d", "actuator + measurement delay of the model (samples)"),
-            ("MPC_N_PREVIEW", "mpc.n_preview", "samples of a reference ramp previewed (0: off)"),
-            ("MPC_A", "mpc.a", "pole of the actuator lag of the model (-)"),
-            ("MPC_V_GAIN", "mpc.v_gain", "below this speed the error is scaled up (m/s)"),
-            ("MPC_V_FLOOR", "mpc.v_floor", "speed at which that scaling is held (m/s)"),
+            *take("mpc"),
         ]))
     else:
-        groups.append(("PID on the mean rear slip, back-calculation anti-windup", [
-            ("PID_TS", "pid.Ts", "sample time (s)"),
-            ("PID_KP", "pid.kp", "proportional gain (N m)"),
-            ("PID_KI", "pid.ki", "integral gain (N m/s)"),
-            ("PID_KD", "pid.kd", "derivative gain (N m s)"),
-            ("PID_TAU_D", "pid.tau_d", "derivative filter time constant (s)"),
-            ("PID_T_TRACK", "pid.t_track", "anti-windup tracking time (s)"),
-        ]))
+        groups.append(("PID on the mean rear slip, back-calculation anti-windup", take("pid")))
     out = []
     binding: dict[tuple[type, str], str] = {}
     for title, items in groups:

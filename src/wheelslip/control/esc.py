@@ -27,49 +27,68 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 from ..errors import ControllerError
 from ..rules import SLIP_CLAMP, SPUN_ISO_SLIP
+from .params import from_config, param
 from .state import kept, reset_from, reset_slots
-from .supervisor import INT32_MAX
+from .supervisor import INT32_MAX, samples_until
 
 
 @dataclass(slots=True)
 class ESCParams:
-    """Run-time ESC parameters (compiled from ESCConfig and Ts)."""
+    """Run-time ESC parameters (compiled from ESCConfig and Ts; :mod:`.params`)."""
 
-    Ts: float
-    dphase: float  #: omega_p Ts (rad)
-    amplitude: float  #: perturbation amplitude, or its floor with ``amplitude_ratio`` (-)
-    amplitude_ratio: float  #: perturbation amplitude per unit of the estimate, 0 = fixed (-)
-    gain: float
-    norm_gain: float  #: gain on the normalised gradient, 0 = the plain ``gain`` (1/s)
-    dither_bias: float  #: the dither is centred this share of amp^2 / estimate above it (-)
-    kappa_min: float
-    kappa_max: float
-    b0: float  #: high-pass biquad numerator
-    b1: float
-    b2: float
-    a1: float  #: denominator (a0 = 1)
-    a2: float
-    symmetric: bool  #: estimate in ISO slip, converted to the paper's slip per direction
-    coupling: float  #: share of one direction's update applied to the other's estimate (-)
-    robust: bool  #: gate, rate limit, bound fallback and trusted resume (False: the paper's ESC)
-    gate_slip: float  #: |H(kappa)| above this times the amplitude rejects the sample (-)
-    gate_a2: float  #: H(a_x)^2 above gate_a^2 times the running mean square rejects (-)
-    floor2: float  #: smallest mean square of H(a_x) used by the gate (m^2/s^4)
-    ms_rate: float  #: Ts / tau of the running mean square of H(a_x) (-)
-    hold_samples: int  #: samples rejected after the last gate violation
-    dk_max: float  #: largest change of kappa_hat per sample (-)
-    bound_samples: int  #: samples at a bound before the estimate falls back to the prior
-    prior: float  #: the safe prior (kappa_init) (-)
-    boost: float  #: gain factor where the gradient is consistent, 1 = off (-)
-    snr_rate: float  #: Ts / tau of the gradient's running mean and mean square (-)
-    learn_samples: int  #: own adapting samples after which a direction no longer follows the other
-    learn_step: float  #: fall of the followed share per own adapting sample (-)
-    slope_rate: float  #: share of a step given to the estimate's slope over speed, 0 = none (-)
-    v_ref: float  #: speed of the estimates ``hat_*`` (m/s)
-    inv_v_scale: float  #: 1 / the speed of one unit of slope (s/m)
+    C_PREFIX: ClassVar[str] = "ESC_"
+    Ts: float = param("sample time (s)")
+    dphase: float = param("perturbation phase step omega_p Ts (rad)")
+    amplitude: float = param("perturbation amplitude, or its floor (-)", cfg="esc.amplitude")
+    amplitude_ratio: float = param(
+        "perturbation amplitude per unit of the estimate, 0 = fixed (-)", cfg="esc.amplitude_ratio")
+    gain: float = param("integrator gain", cfg="esc.gain")
+    norm_gain: float = param("gain on the normalised gradient, 0 = ESC_GAIN (1/s)",
+                             cfg="esc.normalised_gain")
+    dither_bias: float = param(
+        "perturbation centred this share of amplitude^2 / estimate above the estimate (-)",
+        cfg="esc.dither_bias")
+    kappa_min: float = param(cfg="esc.kappa_min", c=None)  # the C setters' s->kappa_min
+    kappa_max: float = param(cfg="esc.kappa_max", c=None)
+    b0: float = param("high-pass numerator b0")
+    b1: float = param("high-pass numerator b1")
+    b2: float = param("high-pass numerator b2")
+    a1: float = param("high-pass denominator a1 (a0 = 1)")
+    a2: float = param("high-pass denominator a2")
+    delay: float = param("ESC runs after control is active for (s)", cfg="esc.activation_delay")
+    delay_samples: int = param(
+        "first n with (((0 + Ts) + Ts) ... n times) >= ESC_DELAY in double")
+    ay: float = param(cfg="esc.ay_threshold")
+    brake: float = param(cfg="esc.brake_threshold")
+    symmetric: bool = param("1: estimates in ISO slip", cfg="esc.symmetric_slip")
+    coupling: float = param("share of an update given to the other direction (-)",
+                            cfg="esc.direction_coupling")
+    robust: bool = param("1: gate, rate limit, bound fallback", cfg="esc.robust")
+    gate_slip: float = param("|H(kappa)| above this times the amplitude rejects the sample (-)",
+                             cfg="esc.gate_slip")
+    gate_a2: float = param("H(a_x)^2 above this x its mean square rejects (-)")
+    floor2: float = param("smallest mean square of H(a_x) in the gate (m^2/s^4)")
+    ms_rate: float = param("Ts / tau of the mean square of H(a_x) (-)")
+    hold_samples: int = param("samples rejected after a gate violation")
+    dk_max: float = param("largest change of the estimate per sample (-)")
+    bound_samples: int = param("samples at a bound before the fallback")
+    prior: float = param("ESC estimate after reset (-)", cfg="esc.kappa_init",
+                         c="ESC_KAPPA_INIT")
+    boost: float = param("gain factor for a consistent gradient, 1 = off (-)",
+                         cfg="esc.gain_boost")
+    snr_rate: float = param("Ts / tau of the gradient's mean and mean square (-)")
+    learn_samples: int = param(
+        "own adapting samples after which a direction no longer follows the other")
+    learn_step: float = param("fall of the followed share per sample (-)")
+    slope_rate: float = param("share of a step given to the slope over speed (-)",
+                              cfg="esc.speed_slope_rate")
+    v_ref: float = param("speed of the estimates at zero slope term (m/s)",
+                         cfg="esc.speed_reference")
+    inv_v_scale: float = param("1 / speed of one unit of slope (s/m)")
 
 
 @dataclass(slots=True)
@@ -128,15 +147,15 @@ def esc_params(cfg, Ts: float) -> ESCParams:
     """Compile ESCParams from an :class:`~wheelslip.control.config.ESCConfig`."""
     b0, b1, b2, a1, a2 = highpass_coefficients(cfg.frequency, Ts)
     learn = int(round(cfg.coupling_time / Ts))
-    return ESCParams(
-        Ts, 2.0 * math.pi * cfg.frequency * Ts, cfg.amplitude, cfg.amplitude_ratio, cfg.gain,
-        cfg.normalised_gain, cfg.dither_bias, cfg.kappa_min, cfg.kappa_max, b0, b1, b2, a1, a2,
-        cfg.symmetric_slip, cfg.direction_coupling, cfg.robust, cfg.gate_slip,
-        cfg.gate_ax**2, cfg.gate_ax_floor**2, Ts / cfg.gate_ax_time_constant,
-        int(round(cfg.reject_hold / Ts)), cfg.rate_max * Ts, int(round(cfg.bound_time / Ts)),
-        cfg.kappa_init, cfg.gain_boost, Ts * cfg.frequency, learn,
-        (1.0 - cfg.direction_coupling) / learn if learn > 0 else 0.0,
-        cfg.speed_slope_rate, cfg.speed_reference, 1.0 / cfg.speed_scale,
+    return from_config(
+        ESCParams, {"esc": cfg}, Ts=Ts, dphase=2.0 * math.pi * cfg.frequency * Ts,
+        b0=b0, b1=b1, b2=b2, a1=a1, a2=a2, delay_samples=samples_until(cfg.activation_delay, Ts),
+        gate_a2=cfg.gate_ax**2, floor2=cfg.gate_ax_floor**2,
+        ms_rate=Ts / cfg.gate_ax_time_constant, hold_samples=int(round(cfg.reject_hold / Ts)),
+        dk_max=cfg.rate_max * Ts, bound_samples=int(round(cfg.bound_time / Ts)),
+        snr_rate=Ts * cfg.frequency, learn_samples=learn,
+        learn_step=(1.0 - cfg.direction_coupling) / learn if learn > 0 else 0.0,
+        inv_v_scale=1.0 / cfg.speed_scale,
     )
 
 

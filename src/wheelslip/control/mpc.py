@@ -30,11 +30,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import ClassVar
 
 import numpy as np
 
 from ..errors import ControllerError
 from ..rules import check_weight
+from .params import param
 
 NX, NY = 5, 2
 MAX_DELAY = 8  #: largest actuator + measurement delay the prediction model holds (samples)
@@ -347,21 +349,26 @@ def mpc_preview(cfg_model, cfg_mpc) -> tuple[float, ...]:
 @dataclass(slots=True)
 class MPCParams:
     """Run-time MPC parameters: the gain ``K = (k0..k4, kt, kz_1..kz_d)`` and the actuator
-    path (``d`` samples, pole ``a``; kt = kz = 0 for the paper's model)."""
+    path (``d`` samples, pole ``a``; kt = kz = 0 for the paper's model); :mod:`.params`."""
 
-    k0: float
-    k1: float
-    k2: float
-    k3: float
-    k4: float
-    kt: float = 0.0
-    kz: tuple[float, ...] = ()
-    d: int = 0
-    a: float = 0.0
-    v_gain: float = 0.0  #: below this speed the increment is scaled by v_gain / vx (m/s; 0 off)
-    v_floor: float = 1.0  #: the speed below which the scaling is held (m/s)
-    preview: tuple[float, ...] = ()  #: W_m of a reference ramp over m samples (N m s/m)
-    n_preview: int = 0  #: entries of ``preview`` (0: off)
+    C_PREFIX: ClassVar[str] = "MPC_"
+    k0: float = param("on d omega_L (N m s/rad)")
+    k1: float = param("on d omega_R (N m s/rad)")
+    k2: float = param("on d v_x (N m s/m)")
+    k3: float = param("on the left slip-velocity error (N m s/m)")
+    k4: float = param("on the right slip-velocity error (N m s/m)")
+    kt: float = param("on the torque increment at the wheels (-)", default=0.0)
+    # in the C one constant per delay sample, MPC_KZ0.. (codegen.generate writes them)
+    kz: tuple[float, ...] = param("on du(k-1), ..., du(k-d) in the delay line (-)", c=None,
+                                  default=())
+    d: int = param("actuator + measurement delay of the model (samples)", default=0)
+    n_preview: int = param("samples of a reference ramp previewed (0: off)", default=0)
+    a: float = param("pole of the actuator lag of the model (-)", default=0.0)
+    v_gain: float = param("below this speed the error is scaled up (m/s)", default=0.0)
+    v_floor: float = param("speed at which that scaling is held (m/s)", default=1.0)
+    # in the C's gain table, after the gains
+    preview: tuple[float, ...] = param(
+        "W_m of a reference ramp over m samples (N m s/m)", c=None, default=())
 
 
 @dataclass(slots=True)
@@ -383,9 +390,10 @@ def mpc_params(cfg_model, cfg_mpc) -> MPCParams:
     d, a = act if act is not None else (0, 0.0)
     v_gain = float(cfg_mpc.low_speed_gain)
     preview = mpc_preview(cfg_model, cfg_mpc)
-    return MPCParams(k[0], k[1], k[2], k[3], k[4],
-                     k[5] if len(k) > 5 else 0.0, tuple(k[6:]), d, a,
-                     v_gain, v_gain / float(cfg_mpc.low_speed_gain_max), preview, len(preview))
+    return MPCParams(k0=k[0], k1=k[1], k2=k[2], k3=k[3], k4=k[4],
+                     kt=k[5] if len(k) > 5 else 0.0, kz=tuple(k[6:]), d=d, a=a, v_gain=v_gain,
+                     v_floor=v_gain / float(cfg_mpc.low_speed_gain_max), preview=preview,
+                     n_preview=len(preview))
 
 
 def mpc_ramp_preview(r_now: float, r_target: float, n_left: int, p: MPCParams) -> float:

@@ -14,17 +14,23 @@ Bumpless activation: ``I`` is set so that ``v`` equals the torque applied when c
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
+
+from .params import from_config, param
 
 
 @dataclass(slots=True)
 class PIDParams:
-    Ts: float
-    kp: float
-    ki: float
-    kd: float
-    tau_d: float
-    t_track: float
-    v_low: float  #: below this speed the slips are scaled by v_x / v_low (m/s); 0: never
+    """Run-time PID parameters (compiled from PIDConfig and Ts; :mod:`.params`)."""
+
+    C_PREFIX: ClassVar[str] = "PID_"
+    Ts: float = param("sample time (s)")
+    kp: float = param("proportional gain (N m)", cfg="pid.kp")
+    ki: float = param("integral gain (N m/s)", cfg="pid.ki")
+    kd: float = param("derivative gain (N m s)", cfg="pid.kd")
+    tau_d: float = param("derivative filter time constant (s)", cfg="pid.tau_d")
+    t_track: float = param("anti-windup tracking time (s)", cfg="pid.t_track")
+    v_low: float = param("PID: below this speed its slips are scaled (m/s)", cfg="pid.low_speed")
 
 
 @dataclass(slots=True)
@@ -35,7 +41,7 @@ class PIDState:
 
 
 def pid_params(cfg, Ts: float) -> PIDParams:
-    return PIDParams(Ts, cfg.kp, cfg.ki, cfg.kd, cfg.tau_d, cfg.t_track, cfg.low_speed)
+    return from_config(PIDParams, {"pid": cfg}, Ts=Ts)
 
 
 def pid_start(state: PIDState, kappa: float, kappa_ref: float, u0: float, p: PIDParams) -> None:

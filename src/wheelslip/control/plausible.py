@@ -18,7 +18,9 @@ them runs), so one bad value cannot disturb a state, nor make one non-finite.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
+from .params import from_config, param
 from .supervisor import INT32_MAX
 
 #: The brake pedal's range, with this much beyond 0 and 1 taken as rounding (-).
@@ -27,15 +29,18 @@ PEDAL_TOLERANCE = 0.01
 
 @dataclass(slots=True)
 class PlausibilityParams:
-    """Run-time limits (compiled from PlausibilityConfig and Ts)."""
+    """Run-time limits (compiled from PlausibilityConfig and Ts; :mod:`.params`)."""
 
-    on: bool
-    wheel_speed_max: float  #: (rad/s)
-    wheel_step_max: float  #: wheel_accel_max x Ts (rad/s per sample)
-    speed_max: float  #: (m/s)
-    accel_max: float  #: (m/s^2)
-    yaw_rate_max: float  #: (rad/s)
-    steering_max: float  #: (rad)
+    C_PREFIX: ClassVar[str] = "PLAUS_"
+    on: bool = param("1: check the inputs' ranges and the wheels' rate",
+                     cfg="plausibility.enabled")
+    wheel_speed_max: float = param("largest |wheel speed| (rad/s)",
+                                   cfg="plausibility.wheel_speed_max")
+    wheel_step_max: float = param("largest wheel-speed step (rad/s)")
+    speed_max: float = param("largest |vx_est| (m/s)")
+    accel_max: float = param("largest |a_x|, |a_y| (m/s^2)", cfg="plausibility.accel_max")
+    yaw_rate_max: float = param("largest |yaw rate| (rad/s)", cfg="plausibility.yaw_rate_max")
+    steering_max: float = param("largest |steering| (rad)", cfg="plausibility.steering_max")
 
 
 @dataclass(slots=True)
@@ -48,9 +53,9 @@ class PlausibilityState:
 
 def plausibility_params(cfg, radius: float, Ts: float) -> PlausibilityParams:
     """Compile PlausibilityParams from a PlausibilityConfig, the ECU's radius (m) and Ts (s)."""
-    return PlausibilityParams(
-        cfg.enabled, cfg.wheel_speed_max, cfg.wheel_accel_max * Ts, cfg.wheel_speed_max * radius,
-        cfg.accel_max, cfg.yaw_rate_max, cfg.steering_max,
+    return from_config(
+        PlausibilityParams, {"plausibility": cfg}, wheel_step_max=cfg.wheel_accel_max * Ts,
+        speed_max=cfg.wheel_speed_max * radius,
     )
 
 

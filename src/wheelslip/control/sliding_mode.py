@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
+from .params import from_config, param
 from .state import reset_from
 from .supervisor import INT32_MAX
 
@@ -33,15 +35,16 @@ FLOAT_BUILD = False
 
 @dataclass(slots=True)
 class SMCParams:
-    """Run-time parameters (compiled from SMCConfig and Ts)."""
+    """Run-time parameters (compiled from SMCConfig and Ts; :mod:`.params`)."""
 
-    Ts: float
-    U0: float
-    pi_over_alpha: float
-    rho_rate: float
-    kappa_min: float
-    kappa_max: float
-    kappa_init: float
+    C_PREFIX: ClassVar[str] = "SMC_"
+    Ts: float = param("sample time (s)")
+    U0: float = param("reference slip rate (1/s)", cfg="smc.U0")
+    pi_over_alpha: float = param("pi / surface spacing (s^2/m)")
+    rho_rate: float = param(cfg="smc.rho_rate")
+    kappa_min: float = param(cfg="smc.kappa_min", c=None)  # the C setters' s->kappa_min
+    kappa_max: float = param(cfg="smc.kappa_max", c=None)
+    kappa_init: float = param("SMC estimate after reset (-)", cfg="smc.kappa_init")
 
 
 @dataclass(slots=True)
@@ -54,9 +57,7 @@ class SMCState:
 
 
 def smc_params(cfg, Ts: float) -> SMCParams:
-    return SMCParams(
-        Ts, cfg.U0, math.pi / cfg.alpha, cfg.rho_rate, cfg.kappa_min, cfg.kappa_max, cfg.kappa_init
-    )
+    return from_config(SMCParams, {"smc": cfg}, Ts=Ts, pi_over_alpha=math.pi / cfg.alpha)
 
 
 def smc_reset(state: SMCState, y: float, p: SMCParams) -> None:

@@ -22,28 +22,38 @@ paper's ``vx_est`` does, to within the filter's lag (a few samples).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
+
+from .params import from_config, param
 
 
 @dataclass(slots=True)
 class SpeedParams:
-    """Run-time parameters (compiled from EstimatorConfig, the radius model and Ts)."""
+    """Run-time parameters (compiled from EstimatorConfig, the radius model and Ts;
+    :mod:`.params`)."""
 
-    on: bool
-    Ts: float
-    radius: float  #: the rear wheels' rolling radius at their static load (m)
-    load_rear: float  #: relative radius change per N on a rear wheel (1/N)
-    load_front: float  #: the same on a front wheel (1/N)
-    front_ratio: float  #: front over rear rolling radius at static loads (-)
-    load_ax: float  #: load onto each rear wheel per m/s^2 of a_x (kg)
-    aero_rear: float  #: downforce per rear wheel per (m/s)^2 (kg/m)
-    aero_front: float  #: downforce per front wheel per (m/s)^2 (kg/m)
-    per_speed2: float  #: relative radius growth per (m/s)^2 beyond RADIUS_SPEED (s^2/m^2)
-    q: float  #: (Ts sigma_a)^2 (m^2/s^2)
-    r: float  #: sigma_w^2 (m^2/s^2)
-    free_torque: float  #: (N m)
-    gate2: float  #: gate^2 (-)
-    tol2: float  #: tol^2 (-)
-    recover_samples: int
+    C_PREFIX: ClassVar[str] = "SPEED_"
+    on: bool = param("1: estimate vx; 0: the front-wheel speed", cfg="estimator.enabled")
+    Ts: float = param("sample time (s)")
+    radius: float = param("rear rolling radius at the static load (m)", cfg="model.wheel_radius")
+    load_rear: float = param("rear radius change per N of load (1/N)",
+                             cfg="model.radius_per_load_rear")
+    load_front: float = param("front radius change per N of load (1/N)",
+                              cfg="model.radius_per_load_front")
+    front_ratio: float = param("front over rear radius, static (-)",
+                               cfg="model.front_radius_ratio")
+    load_ax: float = param("load onto each rear wheel per m/s^2 (kg)", cfg="model.load_per_ax")
+    aero_rear: float = param("downforce per rear wheel per (m/s)^2 (kg/m)",
+                             cfg="model.downforce_rear")
+    aero_front: float = param("the same per front wheel (kg/m)", cfg="model.downforce_front")
+    per_speed2: float = param("radius growth per (m/s)^2 (s^2/m^2)",
+                              cfg="model.radius_per_speed2")
+    q: float = param("process variance per sample (m^2/s^2)")
+    r: float = param("wheel-speed variance (m^2/s^2)")
+    free_torque: float = param("rear wheels trusted below (N m)", cfg="estimator.free_torque")
+    gate2: float = param("innovation gate squared (-)")
+    tol2: float = param("relative gate tolerance squared (-)")
+    recover_samples: int = param("gated samples before restart")
 
 
 @dataclass(slots=True)
@@ -58,12 +68,10 @@ class SpeedState:
 def speed_params(cfg, model, Ts: float) -> SpeedParams:
     """Compile SpeedParams from an :class:`~wheelslip.control.config.EstimatorConfig` and the
     radius model of a :class:`~wheelslip.control.config.ModelConfig`."""
-    return SpeedParams(
-        cfg.enabled, Ts, model.wheel_radius, model.radius_per_load_rear,
-        model.radius_per_load_front, model.front_radius_ratio, model.load_per_ax,
-        model.downforce_rear, model.downforce_front, model.radius_per_speed2,
-        (Ts * cfg.accel_noise) ** 2, cfg.wheel_noise**2,
-        cfg.free_torque, cfg.gate**2, cfg.gate_tolerance**2, int(round(cfg.recover_time / Ts)),
+    return from_config(
+        SpeedParams, {"estimator": cfg, "model": model}, Ts=Ts, q=(Ts * cfg.accel_noise) ** 2,
+        r=cfg.wheel_noise**2, gate2=cfg.gate**2, tol2=cfg.gate_tolerance**2,
+        recover_samples=int(round(cfg.recover_time / Ts)),
     )
 
 

@@ -27,26 +27,33 @@ sideslip estimate decay (the kinematic relations divide by ``v_x``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
+
+from .params import from_config, param
 
 
 @dataclass(slots=True)
 class StabilityParams:
-    """Run-time parameters (compiled from StabilityConfig, the car and Ts)."""
+    """Run-time parameters (compiled from StabilityConfig, the car and Ts; :mod:`.params`)."""
 
-    on: bool
-    Ts: float
-    wheelbase: float  #: L (m)
-    cg_to_rear: float  #: b (m)
-    understeer: float  #: K_us (rad s^2/m)
-    v_min: float  #: (m/s)
-    leak: float  #: Ts / tau of the sideslip integrator (-)
-    lag: float  #: Ts / tau_r of the yaw-rate reference (-)
-    yaw_tol: float  #: r_tol (rad/s)
-    alpha_max: float  #: (rad)
-    kappa_max: float  #: (-)
-    cut_gain: float  #: (-)
-    recover: float  #: recover_rate Ts (-)
-    path_check: bool  #: also compare |r| with |a_y| / v_x
+    C_PREFIX: ClassVar[str] = "STAB_"
+    on: bool = param("1: the layer caps the torque", cfg="stability.enabled")
+    Ts: float = param("sample time (s)")
+    wheelbase: float = param("wheelbase L (m)")
+    cg_to_rear: float = param("CoG to rear axle b (m)")
+    understeer: float = param("understeer gradient K_us (rad s^2/m)",
+                              cfg="stability.understeer_gradient")
+    v_min: float = param("layer inactive below this speed (m/s)", cfg="stability.v_min")
+    leak: float = param("Ts / tau of the sideslip integrator (-)")
+    lag: float = param("Ts / tau of the yaw-rate reference (-)")
+    yaw_tol: float = param("tolerated oversteer yaw rate (rad/s)",
+                           cfg="stability.yaw_rate_tolerance")
+    alpha_max: float = param("tolerated rear slip angle (rad)", cfg="stability.rear_slip_angle_max")
+    kappa_max: float = param("tolerated rear slip magnitude (-)", cfg="stability.rear_slip_max")
+    cut_gain: float = param("torque fraction cut per unit excess (-)", cfg="stability.cut_gain")
+    recover: float = param("torque scale given back per sample (-)")
+    path_check: bool = param("1: also the yaw rate beyond the path's",
+                             cfg="stability.path_yaw_check")
 
 
 @dataclass(slots=True)
@@ -62,11 +69,10 @@ class StabilityState:
 
 def stability_params(cfg, wheelbase: float, cg_to_rear: float, Ts: float) -> StabilityParams:
     """Compile StabilityParams from a :class:`~wheelslip.control.config.StabilityConfig`."""
-    return StabilityParams(
-        cfg.enabled, Ts, wheelbase, cg_to_rear, cfg.understeer_gradient, cfg.v_min,
-        Ts / cfg.sideslip_time_constant, Ts / cfg.yaw_response_time_constant,
-        cfg.yaw_rate_tolerance, cfg.rear_slip_angle_max,
-        cfg.rear_slip_max, cfg.cut_gain, cfg.recover_rate * Ts, cfg.path_yaw_check,
+    return from_config(
+        StabilityParams, {"stability": cfg}, Ts=Ts, wheelbase=wheelbase, cg_to_rear=cg_to_rear,
+        leak=Ts / cfg.sideslip_time_constant, lag=Ts / cfg.yaw_response_time_constant,
+        recover=cfg.recover_rate * Ts,
     )
 
 

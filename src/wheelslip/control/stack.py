@@ -28,6 +28,7 @@ from .config import ControllerConfig, controller_config, update_config
 from .esc import ESCParams, ESCState, esc_params, esc_update
 from .lateral import check_lateral, lateral_scale
 from .mpc import MPCParams, MPCState, mpc_actuator, mpc_params, mpc_ramp_preview, mpc_update
+from .params import from_config, param
 from .pid import PIDParams, PIDState, pid_integrate, pid_output, pid_params, pid_start
 from .plausible import PlausibilityParams, PlausibilityState, plausibility_params, plausible
 from .sliding_mode import SMCParams, SMCState, smc_params, smc_reset, smc_update
@@ -50,7 +51,6 @@ from .supervisor import (
     motor_envelope_min,
     remember_road,
     request_direction,
-    samples_until,
     supervisor_params,
     wants_activation,
 )
@@ -67,10 +67,9 @@ _LAYOUT = {
 
 @dataclass(slots=True)
 class StackParams:
-    """Run-time parameters of the whole stack (plain floats; one C struct)."""
+    """Run-time parameters of the whole stack: one block's per field, and the lateral map's and
+    the fixed reference (plain floats; :mod:`.params`)."""
 
-    use_mpc: bool
-    estimator: int
     sup: SupervisorParams
     mpc: MPCParams | None
     pid: PIDParams
@@ -79,13 +78,11 @@ class StackParams:
     stab: StabilityParams
     speed: SpeedParams
     plaus: PlausibilityParams
-    a_kappa: float
-    a_0: float
-    kappa_fixed: float
-    esc_delay: float
-    esc_delay_samples: int  #: the ESC delay as a sample count (:func:`.supervisor.samples_until`)
-    esc_ay: float
-    esc_brake: float
+    use_mpc: bool = param("the tracking controller is the MPC (else the PID)", c=None)
+    estimator: int = param("EST_FIXED, EST_ESC or EST_SMC", c=None)
+    a_kappa: float = param("lateral map: reduction starts (m/s^2)", cfg="lateral.a_kappa")
+    a_0: float = param("lateral map: reference reaches 0 (m/s^2)", cfg="lateral.a_0")
+    kappa_fixed: float = param("slip reference magnitude (-)", cfg="supervisor.kappa_fixed")
 
 
 @dataclass(slots=True)
@@ -110,7 +107,8 @@ def compile_params(cfg: ControllerConfig, name: str) -> StackParams:
     """Run-time parameters for controller ``name`` from a validated configuration."""
     use_mpc, est = _LAYOUT[name]
     Ts = cfg.model.Ts
-    return StackParams(
+    return from_config(
+        StackParams, dict(cfg),
         use_mpc=use_mpc,
         estimator=est,
         sup=supervisor_params(cfg.model, cfg.limits, cfg.supervisor),
@@ -121,13 +119,6 @@ def compile_params(cfg: ControllerConfig, name: str) -> StackParams:
         stab=stability_params(cfg.stability, cfg.model.wheelbase, cfg.model.cg_to_rear, Ts),
         speed=speed_params(cfg.estimator, cfg.model, Ts),
         plaus=plausibility_params(cfg.plausibility, cfg.model.wheel_radius, Ts),
-        a_kappa=cfg.lateral.a_kappa,
-        a_0=cfg.lateral.a_0,
-        kappa_fixed=cfg.supervisor.kappa_fixed,
-        esc_delay=cfg.esc.activation_delay,
-        esc_delay_samples=samples_until(cfg.esc.activation_delay, Ts),
-        esc_ay=cfg.esc.ay_threshold,
-        esc_brake=cfg.esc.brake_threshold,
     )
 
 
@@ -221,8 +212,8 @@ def stack_step(
     if p.estimator == EST_ESC:
         # the delay counted in samples: decides as t_active >= esc_delay (see samples_until)
         enable = (
-            state.esc.on and active and sup.n_active >= p.esc_delay_samples
-            and -p.esc_ay <= ay <= p.esc_ay and brake <= p.esc_brake
+            state.esc.on and active and sup.n_active >= p.esc.delay_samples
+            and -p.esc.ay <= ay <= p.esc.ay and brake <= p.esc.brake
         )
         free = lo < u_last < hi  # a torque at its limit cannot follow the perturbation
         kmag = esc_update(state.esc, dd * kmean, dd * ax, enable, dd < 0.0, vx, free, p.esc)

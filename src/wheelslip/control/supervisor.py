@@ -27,6 +27,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .params import from_config, param
+
 MODE_DRIVER = 0  #: driver's request passed through (limited)
 MODE_ACTIVE = 1  #: slip control overrides the driver
 MODE_HOLD = 2  #: bad input while active: last torque held
@@ -55,31 +57,38 @@ def samples_until(delay: float, ts: float) -> int:
 
 @dataclass(slots=True)
 class SupervisorParams:
-    Ts: float
-    v_min: float
-    deadband: float
-    hold_samples: int
-    torque_min: float
-    torque_max: float
-    gear: float  #: motor-to-wheel gear ratio (-)
-    power_max: float  #: drive power limit (W), 0: none
-    regen_power_max: float  #: regenerative power limit (W), 0: none
-    du_max: float  #: rate_max * Ts (N m per sample)
-    counter: float  #: drive torque allowed against the hydraulic brakes (N m)
-    lead: float  #: anticipation horizon over Ts (-); 0: the paper's activation rule
-    lead_v_min: float  #: no prediction below this speed, where slip estimates are noisy (m/s)
-    handover: float  #: time after activation in which the output is held to the request (s)
-    handover_samples: int  #: the same as a sample count (:func:`samples_until`)
-    keep_flip: bool  #: a direction flip under control keeps control in the new direction
-    road_start: bool  #: a start from the driver is capped at the torque the road carried last
-    road_rate: float  #: Ts / tau of that per-direction torque memory (-)
-    road_settle: int  #: samples after a start before the memory follows the torque
-    road_prior: float  #: torque let through at once before the road is known (N m)
-    ramp: float  #: rise per sample of a request beyond what the road carried (N m)
-    ramp_samples: int  #: samples over which the reference moves from the slip at a start (-)
-    launch_slip: float  #: slip speed the traction reference asks for at least (m/s), 0: off
-    launch_kappa_max: float  #: largest slip that floor asks for (-)
-    feed_forward: float  #: share of the road's torque a start from below is lifted to (-)
+    """Run-time supervisor parameters (compiled from the model, limits and supervisor
+    configuration; :mod:`.params`)."""
+
+    Ts: float = param("sample time (s)", cfg="model.Ts")
+    v_min: float = param(cfg="supervisor.v_min")
+    deadband: float = param(cfg="supervisor.torque_deadband")
+    hold_samples: int = param("samples the torque is held on bad input",
+                              cfg="supervisor.hold_samples")
+    torque_min: float = param("most negative torque (N m)", cfg="limits.torque_min")
+    torque_max: float = param("largest torque (N m)", cfg="limits.torque_max")
+    gear: float = param("motor-to-wheel gear ratio (-)", cfg="model.gear_ratio")
+    power_max: float = param("motor drive power limit (W), 0: none", cfg="limits.power_max")
+    regen_power_max: float = param("regenerative power limit (W), 0: none",
+                                   cfg="limits.regen_power_max")
+    du_max: float = param("rate limit per sample (N m)")
+    counter: float = param("drive torque allowed against the hydraulic brakes (N m)")
+    lead: float = param("predictive activation: slip extrapolated this many samples")
+    lead_v_min: float = param(cfg="supervisor.anticipation_v_min")
+    handover_samples: int = param(
+        "output held to the request for this many samples after a start")
+    keep_flip: bool = param("1: a direction flip under control keeps control")
+    road_start: bool = param("1: a request passes at once up to the road's torque")
+    road_rate: float = param("Ts / tau of the road-torque memory (-)")
+    road_settle: int = param("samples after a start before it follows")
+    road_prior: float = param("torque passed at once, road unknown (N m)")
+    ramp: float = param("rise per sample beyond the road's torque (N m)")
+    ramp_samples: int = param("samples of the reference ramp after a start")
+    launch_slip: float = param("least slip speed of the traction reference (m/s)",
+                               cfg="supervisor.launch_slip_speed")
+    launch_kappa_max: float = param("largest slip of that floor (-)",
+                                    cfg="supervisor.launch_slip_max")
+    feed_forward: float = param("share of the road's torque after a start (-)")
 
 
 @dataclass(slots=True)
@@ -100,24 +109,21 @@ class SupervisorState:
 
 
 def supervisor_params(cfg_model, cfg_limits, cfg_sup) -> SupervisorParams:
-    handover = cfg_sup.handover_time if cfg_sup.activation == "predictive" else 0.0
-    return SupervisorParams(
-        cfg_model.Ts, cfg_sup.v_min, cfg_sup.torque_deadband,
-        cfg_sup.hold_samples, cfg_limits.torque_min, cfg_limits.torque_max,
-        cfg_model.gear_ratio, cfg_limits.power_max, cfg_limits.regen_power_max,
-        cfg_limits.rate_max * cfg_model.Ts, min(cfg_sup.counter_torque, cfg_limits.torque_max),
-        cfg_sup.anticipation / cfg_model.Ts if cfg_sup.activation == "predictive" else 0.0,
-        cfg_sup.anticipation_v_min,
-        handover, samples_until(handover, cfg_model.Ts),
-        cfg_sup.handover == "controlled",
-        cfg_sup.handover == "controlled", cfg_model.Ts / cfg_sup.road_memory_time,
-        samples_until(cfg_sup.road_memory_settle, cfg_model.Ts),
-        road_prior_torque(cfg_model, cfg_limits, cfg_sup),
-        cfg_sup.start_ramp * cfg_limits.torque_max * cfg_model.Ts,
-        samples_until(cfg_sup.reference_ramp_time, cfg_model.Ts)
-        if cfg_sup.handover == "controlled" else 0,
-        cfg_sup.launch_slip_speed, cfg_sup.launch_slip_max,
-        cfg_sup.start_feed_forward if cfg_sup.handover == "controlled" else 0.0,
+    predictive = cfg_sup.activation == "predictive"
+    controlled = cfg_sup.handover == "controlled"
+    Ts = cfg_model.Ts
+    return from_config(
+        SupervisorParams, {"model": cfg_model, "limits": cfg_limits, "supervisor": cfg_sup},
+        du_max=cfg_limits.rate_max * Ts,
+        counter=min(cfg_sup.counter_torque, cfg_limits.torque_max),
+        lead=cfg_sup.anticipation / Ts if predictive else 0.0,
+        handover_samples=samples_until(cfg_sup.handover_time if predictive else 0.0, Ts),
+        keep_flip=controlled, road_start=controlled, road_rate=Ts / cfg_sup.road_memory_time,
+        road_settle=samples_until(cfg_sup.road_memory_settle, Ts),
+        road_prior=road_prior_torque(cfg_model, cfg_limits, cfg_sup),
+        ramp=cfg_sup.start_ramp * cfg_limits.torque_max * Ts,
+        ramp_samples=samples_until(cfg_sup.reference_ramp_time, Ts) if controlled else 0,
+        feed_forward=cfg_sup.start_feed_forward if controlled else 0.0,
     )
 
 
