@@ -39,3 +39,13 @@ def test_the_docs_link_only_to_files_that_exist():
                for target in link.findall(p.read_text())
                if not (p.parent / target).exists()]
     assert not missing, "\n".join(missing)
+
+
+def test_the_configuration_table_is_the_code_s():
+    """docs/configuration.md is generated from the pydantic fields (its first lines say how)."""
+    from wheelslip.control.config_doc import markdown
+
+    assert (ROOT / "docs" / "configuration.md").read_text() == markdown(), (
+        "docs/configuration.md is stale: python -m wheelslip.control.config_doc "
+        "docs/configuration.md"
+    )

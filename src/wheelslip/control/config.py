@@ -272,7 +272,9 @@ class LateralConfig(StrictModel):
 
     a_kappa: float = Field(2.0, ge=0.0, description="|a_y| where the reduction starts (m/s^2)")
     a_0: float = Field(8.0, gt=0.0, description="|a_y| where the reference reaches 0 (m/s^2)")
-    positions: tuple[tuple[float, float], ...] = ()
+    positions: tuple[tuple[float, float], ...] = Field(
+        (), description="rotary-switch settings (a_kappa, a_0) the driver can select (m/s^2)"
+    )
 
     @model_validator(mode="after")
     def _order(self) -> LateralConfig:
