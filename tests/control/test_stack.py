@@ -45,9 +45,9 @@ _NO_ESTIMATOR = make_controller("mpc-esc", controller_config({"estimator": {"ena
 
 
 @given(wl=st.floats(-400, 400), wr=st.floats(-400, 400), vx=st.floats(-60, 60))
-def test_the_stack_inlines_the_scalar_slip_exactly(wl, wr, vx):
-    """The stack computes both rear slips inline (the hot path): bit for bit paper_slip_scalar,
-    over traction, braking, reversing and speeds below its floor."""
+def test_the_stack_s_rear_slips_are_paper_slip_scalar(wl, wr, vx):
+    """The stack's mean rear slip is paper_slip_scalar's, over traction, braking, reversing and
+    speeds below its floor."""
     c = _NO_ESTIMATOR
     c.reset()
     w = np.array([abs(vx) / RADIUS, abs(vx) / RADIUS, wl, wr])

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from ..errors import ControllerError
-from ..rules import SLIP_CLAMP, SPUN_ISO_SLIP
+from ..slip import driving_to_iso_scalar, iso_to_driving_scalar
 from .params import from_config, param
 from .state import kept, reset_from, reset_slots
 from .supervisor import INT32_MAX, samples_until
@@ -196,11 +196,10 @@ def esc_update(
     Magic-Formula curves, so the centre settles there and the estimate (the reference while the
     ESC is off) on the peak.
     """
-    # ISO slip in, the paper's slip of the direction out (calls inlined: the hot path)
+    # ISO slip in, the paper's slip of the direction out
     to_iso = p.symmetric and not braking
-    if to_iso:  # driving_to_iso_scalar, inlined
-        kappa_est = (kappa_est / (1.0 - kappa_est) if kappa_est < SLIP_CLAMP
-                     else SPUN_ISO_SLIP)
+    if to_iso:
+        kappa_est = driving_to_iso_scalar(kappa_est)
     # the dither's amplitude: fixed, or a share of the estimate, which keeps it the same size
     # against the force peak's width (that scales with the optimal slip) on every tire
     amp = p.amplitude_ratio * state.kappa_hat
@@ -253,7 +252,7 @@ def esc_update(
             state.hold = p.hold_samples + 1
     if not enable:
         state.enabled = False
-        state.kappa_hat = own / (1.0 + own) if to_iso else own  # iso_to_driving, inlined
+        state.kappa_hat = iso_to_driving_scalar(own) if to_iso else own
         return state.kappa_hat
     if not state.enabled:  # perturbation restarts at phase 0: no step in the reference
         state.enabled = True
@@ -357,9 +356,9 @@ def esc_update(
     # own offset (docstring) above the estimate, so that the estimate settles on the peak
     centre = hat + p.dither_bias * amp * amp / hat if hat > 0.0 else hat
     dith = amp * math.sin(ph)
-    if to_iso:  # iso_to_driving, inlined
-        state.kappa_hat = hat / (1.0 + hat)
-        return centre / (1.0 + centre) + dith
+    if to_iso:
+        state.kappa_hat = iso_to_driving_scalar(hat)
+        return iso_to_driving_scalar(centre) + dith
     state.kappa_hat = hat
     return centre + dith
 

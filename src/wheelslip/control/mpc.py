@@ -36,6 +36,7 @@ import numpy as np
 
 from ..errors import ControllerError
 from ..rules import check_weight
+from ..slip import slip_velocity_scalar
 from .params import param
 
 NX, NY = 5, 2
@@ -431,9 +432,8 @@ def mpc_update(
     references (m/s), ``radius`` the rear wheels' rolling radius this sample (m). Plain float
     arithmetic (maps onto the exported C).
     """
-    r = radius  # slip_velocity_scalar, inlined (the hot path)
-    yl = wl * r - vx
-    yr = wr * r - vx
+    yl = slip_velocity_scalar(wl, vx, radius)
+    yr = slip_velocity_scalar(wr, vx, radius)
     g = 1.0  # low speed: the tracking error's weight held (MPCConfig.low_speed_gain)
     vg = p.v_gain
     if vx < vg and vg > 0.0:  # (v_gain 0: off)

@@ -90,8 +90,7 @@ def stability_update(
         return 1.0
     if vx > p.v_min:
         state.beta += p.Ts * (ay / vx - r) - p.leak * state.beta
-        # yaw_rate_reference, inlined (the hot path)
-        r_ss = vx * steering / (p.wheelbase + p.understeer * vx * vx)
+        r_ss = yaw_rate_reference(vx, steering, p.wheelbase, p.understeer)
         state.r_ref += p.lag * (r_ss - state.r_ref)
         rr = state.r_ref
         # the car's yaw rate lies between the steady-state and the lagged reference while it

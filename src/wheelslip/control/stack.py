@@ -23,7 +23,7 @@ from typing import Any
 
 from ..errors import ConfigError, ControllerError
 from ..signals import Command, Measurement
-from ..slip import V_EPS, slip_velocity_reference_scalar
+from ..slip import V_EPS, paper_slip_scalar, slip_velocity_reference_scalar
 from .config import ControllerConfig, controller_config, update_config
 from .esc import ESCParams, ESCState, esc_params, esc_update
 from .lateral import check_lateral, lateral_scale
@@ -180,17 +180,9 @@ def stack_step(
         state.mpc.wr_prev = wr
         state.mpc.vx_prev = vx
         sup.have_prev = True
-    # the rear wheels' slips: paper_slip_scalar for both, inlined (the hot path, two calls)
-    r = r_rear
-    avx = vx if vx >= 0.0 else -vx
-    vwl = wl * r
-    vwr = wr * r
-    sl = vwl - vx
-    sr = vwr - vx
-    dl = (vwl if vwl >= 0.0 else -vwl) if sl > 0.0 else avx
-    dr = (vwr if vwr >= 0.0 else -vwr) if sr > 0.0 else avx
-    kl = sl / (dl if dl > V_EPS else V_EPS)
-    kr = sr / (dr if dr > V_EPS else V_EPS)
+    # the rear wheels' slips
+    kl = paper_slip_scalar(wl, vx, r_rear)
+    kr = paper_slip_scalar(wr, vx, r_rear)
     kmean = 0.5 * (kl + kr)
     state.kappa_est = kmean
     # --- stability layer: the torque range this sample, whoever commands the torque
