@@ -58,11 +58,12 @@ def markdown() -> str:
         "default, its range and what it does. Generated from `wheelslip/control/config.py` by",
         "`python -m wheelslip.control.config_doc docs/configuration.md`; do not edit by hand.",
         "",
-        "The defaults are the package's; for a car, `[controller.model]`, the torque limits and the",
-        "fields listed in docs/controllers.md (*Defaults that follow the car*) are derived from its",
-        "configuration unless set (`wheelslip check-config CAR.toml` prints them). Besides each",
-        "field's range, a slip search range needs `kappa_min < kappa_max` holding `kappa_init`,",
-        "the torque range `torque_min < torque_max`, and the lateral map `a_kappa < a_0`.",
+        "The defaults are the package's; for a car, `[controller.model]`, the torque limits",
+        "and the fields listed in docs/controllers.md (*Defaults that follow the car*) are",
+        "derived from its configuration unless set (`wheelslip check-config CAR.toml` prints",
+        "them). Besides each field's range, a slip search range needs `kappa_min < kappa_max`",
+        "holding `kappa_init`, the torque range `torque_min < torque_max`, and the lateral map",
+        "`a_kappa < a_0`.",
     ]
     for section, sinfo in ControllerConfig.model_fields.items():
         model = sinfo.annotation
