@@ -13,6 +13,7 @@ LAYERS: list[set[str]] = [
     {"vehicle"},
     {"control"},
     {"scenarios"},
+    {"faults"},      # the faults of a run: its configuration and the injection
     {"setup"},       # a configuration and a manoeuvre resolved once
     {"codegen", "fmi"},  # take controller parameters (fmi: the C as an FMU, and FMUs run)
     {"sim"},         # runs a resolved set-up

@@ -1,7 +1,7 @@
 """The full run configuration: car, tire, controllers, road override and simulation settings.
 
 A user TOML file holds any subset of the sections ``[vehicle]``, ``[tire]``, ``[controller]``,
-``[road]`` and ``[simulation]``; what it leaves out keeps the package defaults. Unknown keys are
+``[road]``, ``[simulation]`` and ``[faults]`` (:mod:`wheelslip.faults`); what it leaves out keeps the package defaults. Unknown keys are
 errors naming the dotted field.
 """
 
@@ -11,11 +11,12 @@ import math
 from pathlib import Path
 from typing import Any
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_serializer, model_validator
 
 from ..config import StrictModel, deep_merge, read_toml, validate
 from ..control.config import ControllerConfig
 from ..errors import ConfigError
+from ..faults import FaultsConfig
 from ..scenarios import Scenario
 from ..tire import MagicFormula52, load_default
 from ..tire import load as load_tire
@@ -72,7 +73,16 @@ class Config(StrictModel):
     controller: ControllerConfig = ControllerConfig()
     road: RoadConfig | None = None
     simulation: SimulationConfig = SimulationConfig()
+    faults: FaultsConfig = FaultsConfig()
     base_dir: str = Field(".", description="directory relative paths (tire file) resolve against")
+
+    @model_serializer(mode="wrap")
+    def _without_default_faults(self, handler: Any) -> dict[str, Any]:
+        # no faults: the dump (and config_hash) is the one from before [faults] existed
+        out = handler(self)
+        if isinstance(out, dict) and self.faults == FaultsConfig():
+            out.pop("faults", None)
+        return out
 
     def make_tire(self) -> MagicFormula52:
         """The tire: the configured file (or the package default) with the configured scalings."""

@@ -22,6 +22,7 @@ from ..control.base import Controller
 from ..control.config import ControllerConfig
 from ..control.stack import CONTROLLER_NAMES, make_controller
 from ..errors import CodegenError, ConfigError
+from ..faults import FaultsConfig, injector_for
 from ..fmi.factory import make_controller as make_run_controller
 from ..rules import check_duration
 from ..scenarios import Scenario, TorqueLimits
@@ -92,6 +93,7 @@ def simulate(
     progress: Callable[[float], None] | None = None,
     controller_obj: Controller | None = None,
     loop: str = "auto",
+    faults: FaultsConfig | None = None,
 ) -> SimResult:
     """Run one scenario in closed loop and return the recorded :class:`SimResult`.
 
@@ -112,6 +114,8 @@ def simulate(
     loop : ``auto`` (the compiled loop where it can run, see :func:`_compiled_setup`), ``compiled``
         (ConfigError if it cannot) or ``python``. Both loops give the same result; the one used
         is in ``meta["loop"]``.
+    faults : the run's faults (:mod:`wheelslip.faults`); default ``config.faults``. A run with
+        sensor or actuator faults runs the Python loop.
     """
     if loop not in LOOPS:
         raise ConfigError(f"loop: expected one of {LOOPS}, got {loop!r}")
@@ -131,10 +135,12 @@ def simulate(
     n = int(round((duration if duration is not None else sc.duration) / ts))
     t = np.arange(n + 1) * ts
 
+    faults = cfg.faults if faults is None else faults
+    inj = injector_for(faults, cfg, seed, controller_obj)
     compiled = None
     if controller_obj is None and loop != "python":
-        compiled, why = _compiled_setup(setup.controller, controller, driver, limits, t, n,
-                                        loop == "compiled")
+        compiled, why = (None, "faults run in the Python loop") if inj else _compiled_setup(
+            setup.controller, controller, driver, limits, t, n, loop == "compiled")
         if compiled is None and loop == "compiled":
             raise ConfigError(f"loop 'compiled': not available here ({why})")
     if compiled is not None:
@@ -154,7 +160,7 @@ def simulate(
         else:
             ctrl = controller_obj
             controller = getattr(ctrl, "name", controller)
-        names, rec = _python_loop(plant, ctrl, driver, sc.vx0, seed, n, progress)
+        names, rec = _python_loop(plant, ctrl, driver, sc.vx0, seed, n, progress, inj)
         used = "python"
         stack = getattr(ctrl, "stack", None)  # e.g. the built-in controller an FMU holds
     if progress is not None:
@@ -172,14 +178,18 @@ def simulate(
     }
     if stack:
         meta["stack"] = stack
+    if faults.active:
+        meta["faults"] = faults.model_dump(mode="json")
     return SimResult(t=t, channels={nm: rec[:, i].copy() for i, nm in enumerate(names)}, meta=meta)
 
 
 def _python_loop(
     plant: Plant, ctrl, driver, vx0: float, seed: int, n: int,
-    progress: Callable[[float], None] | None,
+    progress: Callable[[float], None] | None, inj=None,
 ) -> tuple[tuple[str, ...], np.ndarray]:
-    """The reference loop in Python: returns the channel names and the recorded (n+1, m) array."""
+    """The reference loop in Python: returns the channel names and the recorded (n+1, m) array.
+    ``inj``: a :class:`wheelslip.faults.Injector` (sensor faults on what the controller reads and
+    records, actuator faults on the torque reaching the plant)."""
     diag_names = _numeric(ctrl.diagnostics)
     names = tuple(plant.channels) + ECU_CHANNELS + tuple(f"ctrl_{d}" for d in diag_names)
     rec = np.full((n + 1, len(names)), np.nan)
@@ -197,13 +207,15 @@ def _python_loop(
         meas.torque_request = d.torque_request
         meas.brake_pedal = d.brake_pedal
         meas.steering = d.steering
+        if inj is not None:
+            inj.sensors(meas)
         cmd = ctrl.step(meas)
         row = rec[k]
         row[:n_plant] = plant.outputs
         w = meas.wheel_speed
         row[n_plant : n_plant + n_ecu] = (
             w[0], w[1], w[2], w[3], meas.ax, meas.ay, meas.yaw_rate, meas.vx_est,
-            d.torque_request, d.brake_pedal, d.steering,
+            meas.torque_request, meas.brake_pedal, meas.steering,
             cmd.motor_torque, float(cmd.active), cmd.kappa_ref,
         )
         if diag_names:
@@ -213,7 +225,7 @@ def _python_loop(
                 row[i_vx] = diag["vx_est"]
         if k == n:
             break
-        u.motor_torque = cmd.motor_torque
+        u.motor_torque = cmd.motor_torque if inj is None else inj.torque(meas.t, cmd.motor_torque)
         u.brake_pedal = d.brake_pedal
         u.steering = d.steering
         meas = plant.step(u)
