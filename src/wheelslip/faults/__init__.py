@@ -13,7 +13,15 @@ from .config import (
     FaultsConfig,
     kinds_of,
 )
-from .inject import FAULT_STREAM, Dropout, Injector, first_detection, injector, injector_for
+from .inject import (
+    FAULT_STREAM,
+    Dropout,
+    Injector,
+    fault_metrics,
+    first_detection,
+    injector,
+    injector_for,
+)
 
 __all__ = [
     "ACTUATOR_CHANNELS",
@@ -26,6 +34,7 @@ __all__ = [
     "FaultEvent",
     "FaultsConfig",
     "Injector",
+    "fault_metrics",
     "first_detection",
     "injector",
     "injector_for",

@@ -193,3 +193,20 @@ def injector_for(faults: FaultsConfig, cfg, seed: int, controller=None) -> Injec
                           "`wheelslip sil` only (the bus and the ECU process are the SIL's)")
     return injector(faults, seed=seed, radius=cfg.vehicle.sensors.wheel_radius,
                     ts=cfg.simulation.ts, peak_torque=cfg.vehicle.motor.torque_max)
+
+
+#: The controller's diagnostic a detection time is read from (recorded as ``ctrl_fault_code``),
+#: when the controller has one.
+FAULT_CODE = "ctrl_fault_code"
+
+
+def fault_metrics(t: np.ndarray, channels: dict[str, np.ndarray],
+                  faults: FaultsConfig) -> dict[str, float | None]:
+    """A faulty run's extra metrics: ``fault_onset_s`` (the first event's start) and
+    ``fault_detect_s`` (seconds from it to the first non-zero ``ctrl_fault_code``; None without
+    that diagnostic or when it stays 0); {} for a run without fault events."""
+    if not faults.events:
+        return {}
+    onset = min(e.start for e in faults.events)
+    return {"fault_onset_s": onset,
+            "fault_detect_s": first_detection(t, channels.get(FAULT_CODE), onset)}

@@ -1,8 +1,8 @@
 """The full run configuration: car, tire, controllers, road override and simulation settings.
 
 A user TOML file holds any subset of the sections ``[vehicle]``, ``[tire]``, ``[controller]``,
-``[road]``, ``[simulation]`` and ``[faults]`` (:mod:`wheelslip.faults`); what it leaves out keeps the package defaults. Unknown keys are
-errors naming the dotted field.
+``[road]``, ``[simulation]`` and ``[faults]`` (:mod:`wheelslip.faults`); what it leaves out keeps
+the package defaults. Unknown keys are errors naming the dotted field.
 """
 
 from __future__ import annotations

@@ -26,8 +26,8 @@ from ..fmi.spec import digest as fmu_digest
 from ..fmi.spec import is_fmu
 from ..scenarios import get_scenario
 from ..setup.config import Config, load_config
-from .faults import FaultsConfig, with_faults
-from .spec import SweepSpec
+from .faults import FaultsConfig
+from .spec import CONFIG_PARAMETER, SweepSpec
 
 
 def _digest(payload: dict[str, Any]) -> str:
@@ -109,21 +109,31 @@ def resolve(spec: SweepSpec, point: dict[str, Any]) -> tuple[Config, FaultsConfi
     """
     sc = get_scenario(spec.sweep.scenario)
     cfg_over: dict[str, Any] = {}
-    fault_over: dict[str, Any] = spec.faults.model_dump()
+    fault_over: dict[str, Any] = {}
+    cfg_path = spec.config_path()
+    for path, val in point.items():
+        if path == CONFIG_PARAMETER:
+            cfg_path = spec.config_path(val)
+    where = f"{spec.source}: run {json.dumps(point)}" if point else spec.source
+    try:
+        base = load_config(cfg_path, overrides={k: v for k, v in spec.base.items()
+                                                if k != "road"})
+    except ConfigError as err:
+        raise ConfigError(f"{where}: {err}") from None
+    # the faults: the base configuration's [faults], the sweep's [faults] over them, then the
+    # faults.* parameters
+    fault_over = deep_merge(base.faults.model_dump(), spec.faults.model_dump(exclude_unset=True))
     for path, val in point.items():
         if path.startswith("faults."):
-            fault_over[path.split(".", 1)[1]] = val
-        else:
+            _set_fault(fault_over, path.split(".", 1)[1], val)
+        elif path != CONFIG_PARAMETER:
             _set_path(cfg_over, path, val)
     over = deep_merge(spec.base, cfg_over)
-    cfg_path = spec.config_path()
-    base = load_config(cfg_path, overrides={k: v for k, v in spec.base.items() if k != "road"})
     road = base.road.model_dump() if base.road is not None else dict(sc.road)
     over["road"] = deep_merge(road, over.get("road", {}))
     # the controller's car-derived defaults come from the nominal car, not from the perturbed
     # one of this run (a controller does not know the draw); the manoeuvre's settings stay
     over = deep_merge({"controller": pinned_derived(base, sc)}, over)
-    where = f"{spec.source}: run {json.dumps(point)}" if point else spec.source
     try:
         cfg = load_config(cfg_path, overrides=over)
         faults = FaultsConfig.model_validate(fault_over)
@@ -133,7 +143,27 @@ def resolve(spec: SweepSpec, point: dict[str, Any]) -> tuple[Config, FaultsConfi
         from ..config import format_validation_error
 
         raise ConfigError(f"{where}: faults: {format_validation_error(err)}") from None
-    return normalise(cfg), faults
+    # the faults travel in the run (Run.faults), not in its configuration: the configuration
+    # and its hash stay those of the car
+    return normalise(cfg.model_copy(update={"faults": FaultsConfig()})), faults
+
+
+def _set_fault(tree: dict[str, Any], path: str, value: Any) -> None:
+    """Set a ``faults.`` parameter: a field (``wheel_dropout_prob``), the list ``events``, one
+    event ``events.N`` (a table merged into it) or its field ``events.N.start``."""
+    parts = path.split(".")
+    if parts[0] != "events" or len(parts) == 1:
+        tree[path] = value
+        return
+    events = [dict(e) for e in tree.get("events", [])]
+    i = int(parts[1])
+    while len(events) <= i:
+        events.append({})
+    if len(parts) == 2:
+        events[i] = deep_merge(events[i], value) if isinstance(value, dict) else value
+    else:
+        events[i][parts[2]] = value
+    tree["events"] = events
 
 
 def plan_runs(spec: SweepSpec) -> list[Run]:
@@ -170,10 +200,8 @@ def simulate_run(run: Run):
     """The :class:`~wheelslip.sim.result.SimResult` of one run (raises what the runner raises)."""
     from ..sim.runner import simulate
 
-    sc = with_faults(get_scenario(run.scenario), run.faults, run.seed,
-                     run.config.vehicle.sensors.wheel_radius)
-    return simulate(sc, controller=run.controller, config=run.config, seed=run.seed,
-                    duration=run.duration)
+    return simulate(run.scenario, controller=run.controller, config=run.config, seed=run.seed,
+                    duration=run.duration, faults=run.faults)
 
 
 def execute_run(run: Run) -> dict[str, Any]:
@@ -189,6 +217,10 @@ def execute_run(run: Run) -> dict[str, Any]:
     try:
         res = simulate_run(run)
         metrics = compute_metrics(res, run.config)
+        if run.faults.events:
+            from ..faults import fault_metrics
+
+            metrics.update(fault_metrics(res.t, res.channels, run.faults))
         status = "ok"
     except SimulationDiverged as err:
         status, error = "diverged", f"SimulationDiverged: {err}"

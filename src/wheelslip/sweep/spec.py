@@ -21,9 +21,15 @@ A sweep TOML file has four sections::
     "vehicle.body.mass" = { loguniform = [1100.0, 1400.0] }
     "controller.mpc.N" = { randint = [200, 1450] }    # inclusive
     "faults.wheel_dropout_prob" = { choice = [0.0, 0.01] }
+    "faults.events.0.start" = { values = [1.0, 3.5] }   # a field of the first fault event
+    "sweep.config" = { values = ["gt_car.toml", "fs_car.toml"] }  # the base configuration
 
-    [faults]                 # optional sensor faults (see wheelslip.sweep.faults)
+    [faults]                 # optional faults (wheelslip.faults, docs/faults.md)
     wheel_dropout_mode = "hold"
+    [[faults.events]]
+    kind = "stuck"
+    channel = "omega_RL"
+    start = 1.0
 
 Grids combine as a Cartesian product; the random parameters are drawn jointly ``samples`` times
 (each parameter from its own generator seeded by the sweep seed and its name, so adding a
@@ -49,6 +55,7 @@ from pydantic import BaseModel, Field, field_validator, model_validator
 from ..config import StrictModel, read_toml, validate
 from ..control.stack import CONTROLLER_NAMES
 from ..errors import ConfigError
+from ..faults import FaultEvent
 from ..fmi.spec import is_fmu, resolve_name
 from ..setup.config import Config, TireConfig
 from ..tire.coefficients import SCALING_FACTORS
@@ -58,8 +65,12 @@ from .faults import FaultsConfig
 GRID_KINDS = ("values",)
 RANDOM_KINDS = ("uniform", "loguniform", "randint", "choice")
 KINDS = GRID_KINDS + RANDOM_KINDS
-#: Roots of a parameter path: the run configuration's sections and the sweep's faults.
-ROOTS = ("vehicle", "tire", "controller", "road", "simulation", "faults")
+#: Roots of a parameter path: the run configuration's sections, the sweep's faults and
+#: ``sweep.config``.
+ROOTS = ("vehicle", "tire", "controller", "road", "simulation", "faults", "sweep")
+#: The parameter that swaps the base configuration file (relative to the sweep file), e.g. one
+#: sweep over the example cars.
+CONFIG_PARAMETER = "sweep.config"
 
 
 class SweepSection(StrictModel):
@@ -185,11 +196,13 @@ class SweepSpec(StrictModel):
     def random_parameters(self) -> list[str]:
         return [k for k, p in self.parameters.items() if p.is_random]
 
-    def config_path(self) -> Path | None:
-        """The base configuration file, resolved against the sweep file's directory."""
-        if self.sweep.config is None:
+    def config_path(self, name: str | None = None) -> Path | None:
+        """The base configuration file (``name``, e.g. a ``sweep.config`` parameter's value, or
+        ``[sweep] config``), resolved against the sweep file's directory."""
+        name = self.sweep.config if name is None else name
+        if name is None:
             return None
-        p = Path(self.sweep.config)
+        p = Path(name)
         return p if p.is_absolute() else Path(self.base_dir) / p
 
     def points(self) -> list[dict[str, Any]]:
@@ -236,6 +249,20 @@ def check_parameter_path(path: str) -> None:
     parts = path.split(".")
     if parts[0] not in ROOTS:
         raise ValueError(f"unknown section {parts[0]!r} (expected one of: {', '.join(ROOTS)})")
+    if parts[0] == "sweep":
+        if path != CONFIG_PARAMETER:
+            raise ValueError(f"sweep: expected {CONFIG_PARAMETER} (the base configuration file), "
+                             f"got {path}")
+        return
+    if parts[:2] == ["faults", "events"] and len(parts) > 2:
+        if not parts[2].isdigit():
+            raise ValueError(f"faults.events: expected an event number (faults.events.0), got "
+                             f"{parts[2]!r}")
+        if len(parts) > 4 or (len(parts) == 4 and parts[3] not in FaultEvent.model_fields):
+            raise ValueError(f"faults.events.{parts[2]}: expected a field of an event "
+                             f"({', '.join(FaultEvent.model_fields)}), got "
+                             f"{'.'.join(parts[3:])!r}")
+        return
     model: type[BaseModel] | None = FaultsConfig if parts[0] == "faults" else Config
     start = 1 if parts[0] == "faults" else 0
     where = parts[0] if start else ""
