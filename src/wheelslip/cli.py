@@ -659,8 +659,9 @@ def sil(
         from .sim.metrics import compute_metrics
         from .sim.runner import simulate as run
 
+        in_loop = cfg.faults.model_copy(update={"events": list(cfg.faults.in_loop)})
         ref = compute_metrics(run(scenario, controller=controller, config=cfg, seed=seed,
-                                  duration=duration), cfg)
+                                  duration=duration, faults=in_loop), cfg)
         d_rms = 100 * (m["slip_rms_error"] - ref.get("slip_rms_error", float("nan")))
         d_os = m.get("overshoot_onset_pp", float("nan")) - ref.get("overshoot_onset_pp",
                                                                    float("nan"))

@@ -45,6 +45,8 @@ _PYDANTIC_WORDS = {
 def _fields_at(model: type[BaseModel] | None, loc: tuple) -> list[str] | None:
     """The keys valid at ``loc`` (a path of field names below ``model``), if known."""
     for part in loc:
+        if isinstance(part, int) and model is not None:  # an entry of a list of models
+            continue
         if model is None or not isinstance(part, str) or part not in model.model_fields:
             return None
         ann = model.model_fields[part].annotation

@@ -153,10 +153,11 @@ class Injector:
         for e in self.actuator:
             if not e.on(t):
                 continue
-            v = float(e.value) if e.share is None else e.share * self.peak
             if e.kind == "lost":
                 u = 0.0
-            elif e.kind == "limit":
+                continue
+            v = float(e.value) if e.share is None else e.share * self.peak  # type: ignore[arg-type]
+            if e.kind == "limit":
                 u = min(max(u, -v), v)
             else:  # offset
                 u = u + v

@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
 
 import can
@@ -17,6 +18,7 @@ import numpy as np
 from ..codegen import build, generate
 from ..codegen.dbc import ECU_MESSAGES, VEHICLE, checksum, load_db, write_dbc
 from ..errors import WheelslipError
+from ..faults import FaultEvent
 from ..fmi.factory import make_controller
 from ..fmi.spec import is_fmu
 from ..scenarios import get_scenario
@@ -37,7 +39,23 @@ class BusController:
     frames (DBC scaling; lost with probability ``frame_loss``, delivered ``bus_delay`` s late,
     rounded up to the next period) and a TICK, waits up to ``timeout`` s for the ECU's TOCK and
     returns what the inverter applies: the latest valid command frame (checksum right, alive
-    counter moved), or the driver's request once none was valid for ``cmd_timeout`` s."""
+    counter moved); once none was valid for ``cmd_timeout`` s, the inverter's fallback:
+    ``fallback = "zero"`` (the default) ramps the torque from the last applied one to 0 at
+    ``rate`` N m/s and holds 0 (a safe torque off: the driven wheels roll, whatever the road)
+    until valid commands return; ``"driver"`` applies the driver's request (clipped to the
+    motor's limits), which locks the rear wheels when the ECU is lost under a full
+    regenerative request.
+
+    ``faults``: the bus and ECU fault events (:mod:`wheelslip.faults`): ``loss`` (a share of the
+    frames both ways lost in the window, default all), ``bus_off`` (no frame to or from the ECU
+    in the window, traffic again after it: the recovery), ``checksum`` (the command frames
+    arrive with a wrong checksum), ``alive_frozen`` (the ECU's first command frame of the
+    window arrives again and again, its alive counter frozen), ``kill`` on ``ecu`` (the ECU
+    process is killed at the start; at the end of the window ``restart()`` starts a new one,
+    which returns its bus and process, and the run goes on with it; without a duration it stays
+    dead). The clock frames are never lost: while the ECU is dead the simulator steps alone."""
+
+    bus_faults = True  #: the simulator's loop leaves the bus and ECU events to this controller
 
     def __init__(
         self,
@@ -53,7 +71,15 @@ class BusController:
         timeout: float = 5.0,
         ecu: subprocess.Popen | None = None,
         log: can.Listener | None = None,
+        faults: tuple[FaultEvent, ...] = (),
+        restart: Callable[[], tuple[can.BusABC, subprocess.Popen]] | None = None,
+        fallback: str = "zero",
+        rate: float = math.inf,
     ) -> None:
+        if fallback not in ("zero", "driver"):
+            raise ValueError(f"fallback: expected 'zero' or 'driver', got {fallback!r}")
+        self.fallback, self.rate = fallback, rate
+        self._applied = 0.0  # the torque the inverter applied last (N m)
         self.name = name
         self.bus, self.ts, self.lim = bus, ts, torque_limits
         self.loss, self.delay, self.timeout, self.cmd_timeout = (
@@ -85,12 +111,60 @@ class BusController:
         self._alive: int | None = None
         self._t_valid = -math.inf
         self._fallback = False
+        self.faults = tuple(faults)
+        self.restart = restart
+        self._killed: set[int] = set()  # the kill events done
+        self._down: FaultEvent | None = None  # the kill event the ECU is dead for
+        self._frozen: dict[int, bytes] = {}  # alive_frozen: the frame it repeats
+        self.stats["ecu_restarts"] = 0
+        self.stats["frames_corrupted"] = 0
 
     def reset(self) -> None:
         """The ECU resets itself when it starts; nothing to do on this side."""
 
-    def _lost(self) -> bool:
+    def _lost(self, t: float = -1.0) -> bool:
+        for e in self.faults:
+            if e.on(t) and e.kind in ("loss", "bus_off"):
+                share = 1.0 if e.value is None or e.kind == "bus_off" else e.value
+                if share >= 1.0 or self.rng.random() < share:
+                    return True
         return self.loss > 0 and self.rng.random() < self.loss
+
+    def _ecu_faults(self, t: float) -> None:
+        """Kill the ECU process at a kill event's start; restart it at the event's end."""
+        for i, e in enumerate(self.faults):
+            if e.kind == "kill" and i not in self._killed and e.on(t):
+                self._killed.add(i)
+                self._down = e
+                if self.ecu is not None:
+                    self.ecu.kill()
+                    self.ecu.wait()
+                    if self.ecu.stderr is not None:
+                        self.ecu.stderr.close()
+                self.bus.shutdown()
+                self.out_q.clear()
+                self.in_q.clear()
+        e = self._down
+        if e is not None and t >= e.end - 1e-9 and self.restart is not None:
+            self.bus, self.ecu = self.restart()
+            self._down = None
+            self.stats["ecu_restarts"] += 1
+
+    def _received(self, t: float, fid: int, data: bytes) -> bytes:
+        """A command frame as the bus delivers it under the checksum and alive_frozen faults."""
+        if fid != self.cmd_msg.frame_id:
+            return data
+        for i, e in enumerate(self.faults):
+            if not e.on(t):
+                continue
+            if e.kind == "alive_frozen":
+                data = self._frozen.setdefault(i, data)
+            elif e.kind == "checksum":
+                buf = bytearray(data)
+                buf[7] ^= 0x5A
+                data = bytes(buf)
+                self.stats["frames_corrupted"] += 1
+        return data
 
     def _due(self, t: float) -> float:
         # at the first period at or after send + delay (the ECU's task reads once a period)
@@ -111,6 +185,10 @@ class BusController:
     def step(self, m: Measurement) -> Command:
         t = self.k * self.ts
         self.k += 1
+        if self.faults:
+            self._ecu_faults(t)
+        if self._down is not None:  # the ECU is dead: no frames, no clock; the inverter alone
+            return self._apply(t, m)
         vals = {
             "torque_request": m.torque_request,
             "brake_pedal": m.brake_pedal,
@@ -125,7 +203,7 @@ class BusController:
         }
         for msg in self.inputs:
             self.stats["frames_sent"] += 1
-            if self._lost():
+            if self._lost(t):
                 self.stats["frames_lost"] += 1
                 continue
             data = msg.encode(
@@ -157,10 +235,11 @@ class BusController:
                 break
             if msg.arbitration_id in (self.cmd_msg.frame_id, self.slip_msg.frame_id):
                 self.stats["frames_sent"] += 1
-                if self._lost():
+                if self._lost(t):
                     self.stats["frames_lost"] += 1
                     continue
-                self.in_q.append((self._due(t), msg.arbitration_id, bytes(msg.data)))
+                self.in_q.append((self._due(t), msg.arbitration_id,
+                                  self._received(t, msg.arbitration_id, bytes(msg.data))))
         while self.in_q and self.in_q[0][0] <= t + 1e-12:
             _, fid, data = self.in_q.popleft()
             if self.log is not None:
@@ -172,12 +251,22 @@ class BusController:
             else:
                 d = self.slip_msg.decode(data)
                 self._slip = (float(d["kappa_ref"]), float(d["kappa_hat"]), int(d["esc_enabled"]))
+        return self._apply(t, m)
+
+    def _apply(self, t: float, m: Measurement) -> Command:
+        """What the inverter applies at ``t``: the last valid command, or the driver's request."""
         self._fallback = t - self._t_valid > self.cmd_timeout + 1e-12
-        if self._fallback:  # no valid command: the inverter hands the torque back to the driver
+        if self._fallback:  # no valid command: the inverter's fallback (class docstring)
             self.stats["inverter_fallback_periods"] += 1
-            req = m.torque_request if math.isfinite(m.torque_request) else 0.0
-            return Command(min(max(req, self.lim[0]), self.lim[1]), False, 0.0)
+            if self.fallback == "driver":
+                req = m.torque_request if math.isfinite(m.torque_request) else 0.0
+                self._applied = min(max(req, self.lim[0]), self.lim[1])
+            else:
+                step = self.rate * self.ts
+                self._applied = math.copysign(max(abs(self._applied) - step, 0.0), self._applied)
+            return Command(self._applied, False, 0.0)
         torque, active, _ = self._cmd
+        self._applied = torque
         return Command(torque, active, self._slip[0])
 
     @property
@@ -231,6 +320,7 @@ def run_sil(
     freeze_alive_at: float | None = None,
     timeout: float = 5.0,
     start_timeout: float = START_TIMEOUT,
+    fallback: str = "zero",
 ):
     """Generate and build the C controller into ``out/c`` (an ``fmu:`` controller: the FMU as it
     is, stepped by FMPy in the ECU process), write ``out/wheelslip_ecu.dbc``, start
@@ -238,7 +328,10 @@ def run_sil(
     simulate ``scenario`` against it; returns (SimResult, bus stats, wall time s). The ECU
     process is stopped (and killed if it must be) whatever happens. ``timeout``: the longest
     wait for one answer of the running ECU (s); ``start_timeout``: for the started process to
-    connect (s; a new Python process and its imports, longer on a loaded machine)."""
+    connect (s; a new Python process and its imports, longer on a loaded machine);
+    ``fallback``: the inverter's, see :class:`BusController`. The bus and ECU fault events of
+    ``cfg.faults`` act on the bus (a ``kill`` restarts the ECU process mid-run), its sensor and
+    actuator events in the loop as in ``simulate``."""
     sc = get_scenario(scenario).within(top_speed(cfg.vehicle))
     ccfg = controller_config_for(scenario_config(cfg, sc))
     if is_fmu(controller):  # the FMU is the ECU's controller: loaded here first, to fail early
@@ -269,17 +362,25 @@ def run_sil(
         cmd += ["--port", str(port)]
     if freeze_alive_at is not None:
         cmd += ["--freeze-alive-at", repr(freeze_alive_at)]
-    ecu = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
-    b = None
-    log = can.Logger(str(out / "bus.log"))
-    try:
+    live: dict = {"ecu": None, "bus": None}  # the ECU process and its bus now (a kill fault
+    # replaces both)
+
+    def start_ecu() -> tuple[can.BusABC, subprocess.Popen]:
+        ecu = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+        live["ecu"] = ecu
         if srv is not None:
             b = open_bus(bus, sock=_accept(srv, ecu, start_timeout))
         else:
             b = open_bus(bus)
+        live["bus"] = b
         ready = b.recv(timeout=timeout)
         if ready is None or ready.arbitration_id != TOCK:
             raise SilError(f"the ECU process did not report ready within {timeout} s")
+        return b, ecu
+
+    log = can.Logger(str(out / "bus.log"))
+    try:
+        b, ecu = start_ecu()
         v = cfg.vehicle.motor
         ctrl = BusController(
             b,
@@ -292,6 +393,10 @@ def run_sil(
             timeout=timeout,
             ecu=ecu,
             log=log,
+            faults=cfg.faults.on_bus,
+            restart=start_ecu,
+            fallback=fallback,
+            rate=ccfg.limits.rate_max,
         )
         t0 = time.perf_counter()
         try:
@@ -305,24 +410,28 @@ def run_sil(
             "bus_delay": bus_delay,
             "controller": "exported C, separate process",
         }
+        if cfg.faults.on_bus:
+            res.meta["sil"]["faults"] = [e.model_dump(mode="json") for e in cfg.faults.on_bus]
         return res, ctrl.stats, wall
     finally:
+        b, ecu = live["bus"], live["ecu"]
         if b is not None:
             try:
                 b.send(clock(STOP, 0.0))
             except (OSError, can.CanOperationError):
                 pass
-        try:
-            ecu.wait(timeout=2.0)
-        except subprocess.TimeoutExpired:
-            ecu.kill()
-            ecu.wait()
+        if ecu is not None:
+            try:
+                ecu.wait(timeout=2.0)
+            except subprocess.TimeoutExpired:
+                ecu.kill()
+                ecu.wait()
         log.stop()
         if b is not None:
             b.shutdown()
         if srv is not None:
             srv.close()
-        if ecu.stderr is not None:
+        if ecu is not None and ecu.stderr is not None:
             ecu.stderr.close()
 
 

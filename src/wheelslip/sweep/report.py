@@ -234,8 +234,9 @@ def write_report(spec: SweepSpec, out: str | Path) -> Path:
             lines.append(f"\nRandom parameters drawn jointly {spec.n_samples} times.")
         lines.append("")
     if spec.faults.active or any(k.startswith("faults.") for k in spec.parameters):
-        lines += [f"Faults: `{json.dumps(spec.faults.model_dump())}` (wheel-speed dropouts "
-                  "injected between the sensors and the controller).", ""]
+        lines += [f"Faults: `{json.dumps(spec.faults.model_dump())}` (injected between the "
+                  "sensors and the controller, and between the controller and the motor: "
+                  "docs/faults.md).", ""]
 
     lines += ["## Loss of control", ""]
     lines.append("A run is lost when the car spins (body sideslip beyond 15 degrees, or it "
@@ -255,6 +256,8 @@ def write_report(spec: SweepSpec, out: str | Path) -> Path:
             lines += ["", f"What the lost `{c}` runs have in common:", "",
                       "| parameter | lost runs |", "| --- | --- |", *_drivers(spec, rc)]
     lines.append("")
+
+    lines += _fault_section(runs, ok, controllers)
 
     lines += ["## Results per controller", ""]
     lines.append("Percentiles over the runs that finished, and both ends: the largest value is "
@@ -341,6 +344,46 @@ def write_report(spec: SweepSpec, out: str | Path) -> Path:
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def _fault_section(runs: dict[str, Run], ok: list[dict[str, Any]],
+                   controllers: list[str]) -> list[str]:
+    """``## Faults``: per fault event (kind, value, channel, onset) and controller, the cars kept
+    and lost and the detection time (the median of ``fault_detect_s``, read from the
+    controller's ``fault_code`` diagnostic; empty when the controller has none); then the
+    losses per fault kind. Nothing when no run has fault events."""
+    faulty = [r for r in ok if runs[r["key"]].faults.events]
+    if not faulty:
+        return []
+    out = ["## Faults", "",
+           "Per injected fault (its onset in s) and controller: the runs, the cars kept and lost, "
+           "and the detection time (from the onset to the controller's first non-zero "
+           "`fault_code`; empty: the controller reports no `fault_code`, or never set it).", "",
+           "| fault | controller | runs | kept | lost | detected | detection (s) |",
+           "| --- | --- | --- | --- | --- | --- | --- |"]
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in faulty:
+        label = "; ".join(e.label for e in runs[r["key"]].faults.events)
+        groups.setdefault((label, r["controller"]), []).append(r)
+    for (label, c), rs in sorted(groups.items(), key=lambda kv: (controllers.index(kv[0][1]),
+                                                                 kv[0][0])):
+        det = [r["metrics"]["fault_detect_s"] for r in rs
+               if _is_number(r["metrics"].get("fault_detect_s"))]
+        n_lost = sum(_lost(r) for r in rs)
+        med = _fmt(float(np.median(det))) if det else ""
+        out.append(f"| {label} | `{c}` | {len(rs)} | {len(rs) - n_lost} | {n_lost} | "
+                   f"{len(det) if det else ''} | {med} |")
+    out += ["", "Cars lost per fault kind (every channel, onset and car of the kind):", "",
+            "| kind | channel | controller | runs | lost |", "| --- | --- | --- | --- | --- |"]
+    kinds: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    for r in faulty:
+        ev = runs[r["key"]].faults.events
+        kinds.setdefault((", ".join(e.kind for e in ev), ", ".join(e.channel for e in ev),
+                          r["controller"]), []).append(r)
+    for (kind, ch, c), rs in sorted(kinds.items(), key=lambda kv: (controllers.index(kv[0][2]),
+                                                                   kv[0][0], kv[0][1])):
+        out.append(f"| {kind} | {ch} | `{c}` | {len(rs)} | {sum(_lost(r) for r in rs)} |")
+    return [*out, ""]
 
 
 def _values_text(params: dict[str, Any]) -> str:

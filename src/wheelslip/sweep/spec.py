@@ -22,7 +22,7 @@ A sweep TOML file has four sections::
     "controller.mpc.N" = { randint = [200, 1450] }    # inclusive
     "faults.wheel_dropout_prob" = { choice = [0.0, 0.01] }
     "faults.events.0.start" = { values = [1.0, 3.5] }   # a field of the first fault event
-    "sweep.config" = { values = ["gt_car.toml", "fs_car.toml"] }  # the base configuration
+    "sweep.config" = { values = ["defaults", "gt_car.toml"] }  # the base configuration
 
     [faults]                 # optional faults (wheelslip.faults, docs/faults.md)
     wheel_dropout_mode = "hold"
@@ -71,6 +71,8 @@ ROOTS = ("vehicle", "tire", "controller", "road", "simulation", "faults", "sweep
 #: The parameter that swaps the base configuration file (relative to the sweep file), e.g. one
 #: sweep over the example cars.
 CONFIG_PARAMETER = "sweep.config"
+#: The ``sweep.config`` value that stands for the package's car (no file).
+DEFAULTS = "defaults"
 
 
 class SweepSection(StrictModel):
@@ -200,7 +202,7 @@ class SweepSpec(StrictModel):
         """The base configuration file (``name``, e.g. a ``sweep.config`` parameter's value, or
         ``[sweep] config``), resolved against the sweep file's directory."""
         name = self.sweep.config if name is None else name
-        if name is None:
+        if name is None or name == DEFAULTS:
             return None
         p = Path(name)
         return p if p.is_absolute() else Path(self.base_dir) / p
