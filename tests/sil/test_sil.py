@@ -19,6 +19,7 @@ from typer.testing import CliRunner
 
 from wheelslip.cli import app
 from wheelslip.codegen import find_compiler
+from wheelslip.faults import FaultsConfig
 from wheelslip.setup.config import load_config
 from wheelslip.sil.run import run_sil, write_sil_outputs
 from wheelslip.sil.tcpbus import TcpBus, listen
@@ -77,14 +78,65 @@ def test_lost_frames_hold_then_hand_back_and_the_car_is_kept(reference, tmp_path
     assert not m["lost_control"]
 
 
-def test_stale_command_frame_hands_the_torque_back_to_the_driver(reference, tmp_path):
+def test_stale_command_frame_takes_the_inverter_to_zero_torque(reference, tmp_path):
     cfg, _, _ = reference
     res, stats, _ = run_sil(SC, "mpc-esc", cfg, tmp_path, duration=2.0, freeze_alive_at=1.0)
     after = res.t > 0.995 + 0.02 + 1e-9  # last fresh frame at 0.995 s, 20 ms inverter timeout
     assert stats["inverter_fallback_periods"] == int(after.sum())
-    np.testing.assert_allclose(res["motor_torque_cmd"][after], res["torque_request"][after])
+    cmd = res["motor_torque_cmd"]
+    k = int(np.flatnonzero(after)[0])
+    rate = cfg.controller.limits.rate_max * cfg.simulation.ts  # N m a period
+    # from the last applied torque down to 0 at the controller's rate limit, then 0
+    np.testing.assert_allclose(cmd[k], np.sign(cmd[k - 1]) * max(abs(cmd[k - 1]) - rate, 0.0))
+    assert np.all(np.abs(np.diff(cmd[k - 1:])) <= rate + 1e-9) and np.all(cmd[-50:] == 0.0)
     before = (res.t > 0.5) & (res.t < 1.0)  # the ECU was limiting the regenerative torque
-    assert np.all(res["motor_torque_cmd"][before] > res["torque_request"][before] + 50.0)
+    assert np.all(cmd[before] > res["torque_request"][before] + 50.0)
+    assert not compute_metrics(res, cfg)["lost_control"]
+
+
+def test_the_drivers_request_as_the_inverters_fallback(reference, tmp_path):
+    cfg, _, _ = reference
+    res, stats, _ = run_sil(SC, "mpc-esc", cfg, tmp_path, duration=2.0, freeze_alive_at=1.0,
+                            fallback="driver")
+    after = res.t > 0.995 + 0.02 + 1e-9
+    assert stats["inverter_fallback_periods"] == int(after.sum())
+    np.testing.assert_allclose(res["motor_torque_cmd"][after], res["torque_request"][after])
+
+
+def _bus_faults(cfg, *events):
+    return cfg.model_copy(update={"faults": FaultsConfig(events=list(events))})
+
+
+def test_the_ecu_killed_and_restarted_mid_run_loses_no_car(reference, tmp_path):
+    cfg, _, _ = reference
+    kill = {"kind": "kill", "channel": "ecu", "start": 2.0, "duration": 0.5}
+    res, stats, _ = run_sil(SC, "mpc-esc", _bus_faults(cfg, kill), tmp_path, duration=T)
+    assert res.t.size == int(round(T / cfg.simulation.ts)) + 1  # the run finished
+    assert stats["ecu_restarts"] == 1
+    # dead from 2.0 s (no valid command after 20 ms: the inverter ramps to 0), back at 2.5 s
+    fb = res["ctrl_inverter_fallback"] > 0
+    assert np.all(fb[(res.t > 2.02 + 1e-9) & (res.t < 2.5 - 1e-9)])
+    assert not fb[res.t > 2.6].any() and not fb[res.t < 2.0].any()
+    assert not compute_metrics(res, cfg)["lost_control"]
+    assert res.meta["sil"]["faults"][0]["kind"] == "kill"
+
+
+def test_bus_faults_reject_or_lose_frames_and_the_car_is_kept(reference, tmp_path):
+    cfg, _, _ = reference
+    evs = [{"kind": "loss", "channel": "bus", "start": 0.5, "duration": 0.1},
+           {"kind": "checksum", "channel": "bus", "start": 1.0, "duration": 0.1},
+           {"kind": "alive_frozen", "channel": "bus", "start": 1.5, "duration": 0.1},
+           {"kind": "bus_off", "channel": "bus", "start": 2.0, "duration": 0.1}]
+    res, stats, _ = run_sil(SC, "mpc-esc", _bus_faults(cfg, *evs), tmp_path, duration=2.5)
+    fb = res["ctrl_inverter_fallback"] > 0
+    for e in evs:  # each window: no valid command after 20 ms, valid ones again after it
+        w = (res.t > e["start"] + 0.02 + 1e-9) & (res.t < e["start"] + 0.1 - 1e-9)
+        assert np.all(fb[w]), e["kind"]
+        assert not fb[(res.t > e["start"] + 0.15) & (res.t < e["start"] + 0.4)].any(), e["kind"]
+    assert stats["frames_corrupted"] == 20 and stats["commands_rejected"] >= 20 + 19
+    # two windows (loss, bus off) of 20 periods, 6 frames a period (4 from the car, 2 back)
+    assert stats["frames_lost"] == 2 * 20 * 6
+    assert not fb[res.t < 0.5].any() and not compute_metrics(res, cfg)["lost_control"]
 
 
 def test_cli_sil_writes_outputs_and_compares(tmp_path):
