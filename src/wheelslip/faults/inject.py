@@ -105,8 +105,8 @@ class Injector:
         self._rng = np.random.default_rng([self.seed, FAULT_STREAM, NOISE_STREAM])
         self._stuck: dict[int, float] = {}
         # the fault-free history of each delayed channel (newest last)
-        self._hist = {e.channel: deque(maxlen=self._depth) for e in self.sensor
-                      if e.kind == "delay"}
+        self._hist: dict[str, deque[float]] = {
+            e.channel: deque(maxlen=self._depth) for e in self.sensor if e.kind == "delay"}
 
     def sensors(self, meas: Measurement) -> None:
         """Apply the dropouts and the sensor events acting at ``meas.t`` to ``meas`` in place."""

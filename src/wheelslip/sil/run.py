@@ -144,8 +144,8 @@ class BusController:
                 self.bus.shutdown()
                 self.out_q.clear()
                 self.in_q.clear()
-        e = self._down
-        if e is not None and t >= e.end - 1e-9 and self.restart is not None:
+        down = self._down
+        if down is not None and t >= down.end - 1e-9 and self.restart is not None:
             self.bus, self.ecu = self.restart()
             self._down = None
             self.stats["ecu_restarts"] += 1
