@@ -117,7 +117,7 @@ def test_the_report_lists_each_fault_kept_or_lost(tmp_path):
     run_sweep(spec, tmp_path / "out", workers=1)
     text = write_report(spec, tmp_path / "out").read_text()
     assert "## Faults" in text
-    assert "| lost motor_torque @ 0.5 s | `mpc-esc` | 1 | 1 | 0 |  |  |" in text
+    assert "| lost motor_torque @ 0.5 s | `mpc-esc` | 1 | 1 | 0 |  |  | " in text
     assert "| sign omega_RL @ 0.5 s | `mpc-esc` | 1 |" in text
     from wheelslip.sweep import RunStore
 

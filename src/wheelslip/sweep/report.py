@@ -357,10 +357,12 @@ def _fault_section(runs: dict[str, Run], ok: list[dict[str, Any]],
         return []
     out = ["## Faults", "",
            "Per injected fault (its onset in s) and controller: the runs, the cars kept and lost, "
-           "and the detection time (from the onset to the controller's first non-zero "
-           "`fault_code`; empty: the controller reports no `fault_code`, or never set it).", "",
-           "| fault | controller | runs | kept | lost | detected | detection (s) |",
-           "| --- | --- | --- | --- | --- | --- | --- |"]
+           "the detection time (from the onset to the controller's first non-zero "
+           "`fault_code`; empty: the controller reports no `fault_code`, or never set it), the "
+           "median slip RMS error and the longest time a rear wheel slipped beyond 20 % "
+           "(`time_rear_spinning_s`; a car is lost beyond 50 % for 0.2 s).", "",
+           "| fault | controller | runs | kept | lost | detected | detection (s) | slip RMS "
+           "error (pp) | rear slip > 20 % (s) |", "|" + " --- |" * 9]
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for r in faulty:
         label = "; ".join(e.label for e in runs[r["key"]].faults.events)
@@ -371,10 +373,15 @@ def _fault_section(runs: dict[str, Run], ok: list[dict[str, Any]],
                if _is_number(r["metrics"].get("fault_detect_s"))]
         n_lost = sum(_lost(r) for r in rs)
         med = _fmt(float(np.median(det))) if det else ""
+        rms = _values(rs, "slip_rms_error") * 100.0
+        spin = _values(rs, "time_rear_spinning_s")
         out.append(f"| {label} | `{c}` | {len(rs)} | {len(rs) - n_lost} | {n_lost} | "
-                   f"{len(det) if det else ''} | {med} |")
+                   f"{len(det) if det else ''} | {med} | "
+                   f"{_fmt(float(np.median(rms))) if rms.size else '-'} | "
+                   f"{_fmt(float(spin.max())) if spin.size else '-'} |")
     out += ["", "Cars lost per fault kind (every channel, onset and car of the kind):", "",
-            "| kind | channel | controller | runs | lost |", "| --- | --- | --- | --- | --- |"]
+            "| kind | channel | controller | runs | lost | rear slip > 20 % (s), longest |",
+            "| --- | --- | --- | --- | --- | --- |"]
     kinds: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
     for r in faulty:
         ev = runs[r["key"]].faults.events
@@ -382,7 +389,9 @@ def _fault_section(runs: dict[str, Run], ok: list[dict[str, Any]],
                           r["controller"]), []).append(r)
     for (kind, ch, c), rs in sorted(kinds.items(), key=lambda kv: (controllers.index(kv[0][2]),
                                                                    kv[0][0], kv[0][1])):
-        out.append(f"| {kind} | {ch} | `{c}` | {len(rs)} | {sum(_lost(r) for r in rs)} |")
+        spin = _values(rs, "time_rear_spinning_s")
+        out.append(f"| {kind} | {ch} | `{c}` | {len(rs)} | {sum(_lost(r) for r in rs)} | "
+                   f"{_fmt(float(spin.max())) if spin.size else '-'} |")
     return [*out, ""]
 
 
