@@ -54,7 +54,7 @@ def _label(v: Any) -> str:
 
 def rerun_command(spec: SweepSpec, run: Run, out: Path) -> str:
     """The shell command that re-simulates ``run`` (its config is in ``out/runs/<key>.toml``)."""
-    if run.faults.active:  # `wheelslip simulate` knows no faults: replay through the sweep
+    if run.faults.active:  # the run's faults are not in its configuration file: the sweep's
         return f"wheelslip sweep {spec.source} --out {out} --rerun {run.key}"
     ctrl = f"'{run.controller}'" if "?" in run.controller else run.controller  # (fmu: ?map=)
     cmd = (f"wheelslip simulate {run.scenario} --controller {ctrl} "
