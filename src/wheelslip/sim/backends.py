@@ -28,6 +28,7 @@ from ..codegen.layout import ECU_CHANNELS
 from ..control.base import Controller
 from ..control.stack import CONTROLLER_NAMES, make_controller
 from ..errors import CodegenError, ConfigError
+from ..faults import Injector
 from ..fmi.factory import make_controller as make_run_controller
 from ..scenarios import TorqueLimits
 from ..setup import RunSetup
@@ -42,7 +43,8 @@ BACKEND_NAMES = ("compiled", "python")
 class LoopRun:
     """One run as a backend takes it: the resolved set-up, its plant (not yet reset), the reset
     driver and its torque limits, the period times ``t`` (``n + 1`` of them), the sensor seed,
-    and the controller: a name (``none``, a built-in, ``fmu:...``) or ``controller_obj``."""
+    the controller: a name (``none``, a built-in, ``fmu:...``) or ``controller_obj``, and the
+    faults' injector."""
 
     setup: RunSetup
     plant: Plant
@@ -54,6 +56,7 @@ class LoopRun:
     controller: str
     controller_obj: Controller | None = None
     progress: Callable[[float], None] | None = None
+    injector: Injector | None = None  #: the run's faults in the loop (None: none)
 
 
 @dataclass
@@ -101,7 +104,7 @@ class PythonBackend:
             ctrl = run.controller_obj
             controller = getattr(ctrl, "name", controller)
         names, rec = python_loop(run.plant, ctrl, run.driver, run.setup.scenario.vx0, run.seed,
-                                 run.n, run.progress)
+                                 run.n, run.progress, run.injector)
         # e.g. the built-in controller an FMU holds
         return LoopOutput(names, rec, "python", controller, getattr(ctrl, "stack", None))
 
@@ -122,16 +125,24 @@ class CompiledBackend:
 
         if not knows_driver(run.driver):
             return f"driver {type(run.driver).__name__} runs in Python only"
+        inj = run.injector
+        if inj is not None and (inj.sensor or inj.actuator):
+            return "sensor and actuator faults run in Python"
         if run.controller != "none" and c_controller.find_compiler() is None:
             return NO_COMPILER
         return None
 
     def run(self, run: LoopRun) -> LoopOutput:
-        from .compiled import driver_setup, run_loop
+        from .compiled import FAULT_HOLD, FAULT_NAN, driver_setup, run_loop
 
         drv = driver_setup(run.driver, run.limits, run.t)
         if drv is None:  # pragma: no cover - unsupported() checked the type
             raise Unavailable(f"driver {type(run.driver).__name__} runs in Python only")
+        dropout = run.injector.dropout if run.injector is not None else None
+        if dropout is not None:
+            drv.fault = FAULT_NAN if dropout.faults.wheel_dropout_mode == "nan" else FAULT_HOLD
+            drv.lost = dropout.lost_table(run.t.shape[0])
+            drv.radius = float(dropout.radius)
         ctl = _controller_setup(run)
         plant, sc = run.plant, run.setup.scenario
         names = tuple(plant.channels) + ECU_CHANNELS + tuple(f"ctrl_{d}" for d in ctl.diag_names)
@@ -215,9 +226,11 @@ def _note_no_compiler() -> None:
 
 def python_loop(
     plant: Plant, ctrl, driver, vx0: float, seed: int, n: int,
-    progress: Callable[[float], None] | None,
+    progress: Callable[[float], None] | None, inj: Injector | None = None,
 ) -> tuple[tuple[str, ...], np.ndarray]:
-    """The reference loop in Python: returns the channel names and the recorded (n+1, m) array."""
+    """The reference loop in Python: returns the channel names and the recorded (n+1, m) array.
+    ``inj``: the faults (sensor faults on what the controller reads and what is recorded,
+    actuator faults on the torque reaching the plant)."""
     diag_names = numeric(ctrl.diagnostics)
     names = tuple(plant.channels) + ECU_CHANNELS + tuple(f"ctrl_{d}" for d in diag_names)
     rec = np.full((n + 1, len(names)), np.nan)
@@ -235,13 +248,15 @@ def python_loop(
         meas.torque_request = d.torque_request
         meas.brake_pedal = d.brake_pedal
         meas.steering = d.steering
+        if inj is not None:
+            inj.sensors(meas)
         cmd = ctrl.step(meas)
         row = rec[k]
         row[:n_plant] = plant.outputs
         w = meas.wheel_speed
         row[n_plant : n_plant + n_ecu] = (
             w[0], w[1], w[2], w[3], meas.ax, meas.ay, meas.yaw_rate, meas.vx_est,
-            d.torque_request, d.brake_pedal, d.steering,
+            meas.torque_request, meas.brake_pedal, meas.steering,
             cmd.motor_torque, float(cmd.active), cmd.kappa_ref,
         )
         if diag_names:
@@ -251,7 +266,7 @@ def python_loop(
                 row[i_vx] = diag["vx_est"]
         if k == n:
             break
-        u.motor_torque = cmd.motor_torque
+        u.motor_torque = cmd.motor_torque if inj is None else inj.torque(meas.t, cmd.motor_torque)
         u.brake_pedal = d.brake_pedal
         u.steering = d.steering
         meas = plant.step(u)

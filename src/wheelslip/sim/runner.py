@@ -20,6 +20,7 @@ import numpy as np
 from ..config import config_hash
 from ..control.base import Controller
 from ..errors import ConfigError
+from ..faults import FaultsConfig, injector_for
 from ..rules import check_duration
 from ..scenarios import Scenario, TorqueLimits
 from ..setup import Config, RunSetup, resolve
@@ -84,6 +85,7 @@ def simulate(
     controller_obj: Controller | None = None,
     backend: str | None = None,
     loop: str | None = None,
+    faults: FaultsConfig | None = None,
 ) -> SimResult:
     """Run one scenario in closed loop and return the recorded :class:`SimResult`.
 
@@ -107,6 +109,8 @@ def simulate(
         compiler), else the Python loop (:mod:`wheelslip.sim.backends`). Both give the same
         result; the loop used is in ``meta["loop"]``.
     loop : the former name of ``backend`` (``auto`` is None).
+    faults : the run's faults (:mod:`wheelslip.faults`); default ``config.faults``. Sensor and
+        actuator fault events run on the Python loop; wheel-speed dropouts run on either.
     """
     backend = _backend_name(backend, loop)
     if not isinstance(controller, str):
@@ -124,8 +128,10 @@ def simulate(
     ts = cfg.simulation.ts
     n = int(round((duration if duration is not None else sc.duration) / ts))
     t = np.arange(n + 1) * ts
+    faults = cfg.faults if faults is None else faults
+    inj = injector_for(faults, cfg, seed, controller_obj)
     out = run_on(backend, LoopRun(setup, plant, driver, limits, t, n, seed, controller,
-                                  controller_obj, progress))
+                                  controller_obj, progress, inj))
     if progress is not None:
         progress(1.0)
 
@@ -141,6 +147,8 @@ def simulate(
     }
     if out.stack:
         meta["stack"] = out.stack
+    if faults.active:
+        meta["faults"] = faults.model_dump(mode="json")
     rec, names = out.rec, out.names
     return SimResult(t=t, channels={nm: rec[:, i].copy() for i, nm in enumerate(names)}, meta=meta)
 
