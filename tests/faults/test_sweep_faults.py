@@ -97,8 +97,8 @@ def test_dropouts_through_simulate_equal_the_driver_wrapper():
     sc = with_faults(get_scenario(run.scenario), run.faults, run.seed,
                      run.config.vehicle.sensors.wheel_radius)
     old = simulate(sc, controller=run.controller, config=run.config, seed=run.seed,
-                   duration=run.duration)
-    assert new.meta["loop"] == "python"
+                   duration=run.duration, backend="python")
+    assert new.meta["loop"].startswith("compiled")  # the dropouts' table, against the wrapper
     for ch in old.channels:
         np.testing.assert_array_equal(new[ch], old[ch], err_msg=ch)
 

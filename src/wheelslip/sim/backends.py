@@ -127,7 +127,7 @@ class CompiledBackend:
             return f"driver {type(run.driver).__name__} runs in Python only"
         inj = run.injector
         if inj is not None and (inj.sensor or inj.actuator):
-            return "sensor and actuator faults run in Python"
+            return "sensor and actuator faults run in the Python loop"
         if run.controller != "none" and c_controller.find_compiler() is None:
             return NO_COMPILER
         return None
