@@ -28,6 +28,7 @@ import jinja2
 from ..config import config_hash
 from ..control import supervisor as _sup
 from ..control.config import ControllerConfig
+from ..control.diagnosis import FAULTS
 from ..control.esc import ESCParams
 from ..control.mpc import MPCParams
 from ..control.sliding_mode import SMCParams
@@ -148,6 +149,45 @@ def _constants(
             ("PLAUS_ACCEL_MAX", "plaus.accel_max", "largest |a_x|, |a_y| (m/s^2)"),
             ("PLAUS_YAW_RATE_MAX", "plaus.yaw_rate_max", "largest |yaw rate| (rad/s)"),
             ("PLAUS_STEERING_MAX", "plaus.steering_max", "largest |steering| (rad)"),
+        ]),
+        ("sensor fault detection and diagnosis (the cross-checks of wheelslip.control.diagnosis)", [
+            ("DIAG_ON", "diag.on", "1: run the checks and the degraded modes"),
+            ("DIAG_TS", "diag.Ts", "sample time (s)"),
+            ("DIAG_V_MIN", "diag.v_min", "the checks run above this speed (m/s)"),
+            ("DIAG_HALF_TRACK_FRONT", "diag.half_track_front", "half the front track (m)"),
+            ("DIAG_HALF_TRACK_REAR", "diag.half_track_rear", "half the rear track (m)"),
+            ("DIAG_WHEELBASE", "diag.wheelbase", "wheelbase L (m)"),
+            ("DIAG_STEP", "diag.step", "largest wheel-speed step in a sample (rad/s)"),
+            ("DIAG_AWAY_SAMPLES", "diag.away_samples", "samples a jump may stay away"),
+            ("DIAG_JUMP_COUNT", "diag.jump_count", "jumps (leaky count) of an erratic wheel"),
+            ("DIAG_JUMP_LEAK", "diag.jump_leak", "the count's decay per sample"),
+            ("DIAG_STUCK_DV", "diag.stuck_dv", "speed change that shows a wheel stuck (m/s)"),
+            ("DIAG_RATIO_TOL", "diag.ratio_tol", "a low wheel's tolerance, share of v (-)"),
+            ("DIAG_SPEED_TOL", "diag.speed_tol", "its absolute part (m/s)"),
+            ("DIAG_FREE_SAMPLES", "diag.free_samples", "samples after brake/drive to be free"),
+            ("DIAG_FREE_TORQUE", "diag.free_torque", "rear wheels free below this (N m)"),
+            ("DIAG_CONFIRM_SAMPLES", "diag.confirm_samples", "samples a check must fail"),
+            ("DIAG_PRED_SAMPLES", "diag.pred_samples", "samples the a_x observer predicts alone"),
+            ("DIAG_LT_FRONT", "diag.lt_front", "load onto the outer front wheel per a_y (kg)"),
+            ("DIAG_LT_REAR", "diag.lt_rear", "the same at the rear (kg)"),
+            ("DIAG_L1", "diag.l1", "a_x observer: speed gain (-)"),
+            ("DIAG_L2", "diag.l2", "a_x observer: offset gain (1/s)"),
+            ("DIAG_AX_MAX", "diag.ax_max", "a_x offset tolerated (m/s^2)"),
+            ("DIAG_LAG", "diag.lag", "Ts / tau of the yaw and a_y residuals (-)"),
+            ("DIAG_YAW_TOL", "diag.yaw_tol", "yaw-rate residual tolerated (rad/s)"),
+            ("DIAG_YAW_REL", "diag.yaw_rel", "plus this share of |yaw rate| (-)"),
+            ("DIAG_AY_TOL", "diag.ay_tol", "|a_y - r v| tolerated on a straight (m/s^2)"),
+            ("DIAG_STRAIGHT_STEER", "diag.straight_steer", "|steering| of a straight (rad)"),
+            ("DIAG_STRAIGHT_YAW", "diag.straight_yaw", "|yaw rate| of a straight (rad/s)"),
+            ("DIAG_STEER_LAG", "diag.steer_lag", "Ts / tau of the steering's yaw rate (-)"),
+            ("DIAG_STEER_MARGIN", "diag.steer_margin", "yaw beyond a neutral car's (-)"),
+            ("DIAG_YAW_TURN", "diag.yaw_turn", "least |yaw rate| of the steering check (rad/s)"),
+            ("DIAG_SLIDE_TOL", "diag.slide_tol", "|a_y - r v| of a sliding car (m/s^2)"),
+            ("DIAG_STEER_MIN", "diag.steer_min", "steady steering that must turn the car (rad)"),
+            ("DIAG_AY_SMALL", "diag.ay_small", "'no turning': |a_y|, |r| v below (m/s^2)"),
+            ("DIAG_CAP", "diag.cap", "stability cap with a yaw, a_y or steering fault (-)"),
+            ("DIAG_FALLBACK", "diag.fallback", "fallback share of the torque limits (-)"),
+            ("DIAG_FALLBACK_STEP", "diag.fallback_step", "the fallback ramp's step (-)"),
         ]),
         ("speed estimator (Kalman filter of a_x and the plausible wheel speeds)", [
             ("SPEED_ON", "speed.on", "1: estimate vx; 0: the front-wheel speed"),
@@ -320,6 +360,7 @@ RUNTIME_BINDING: dict[tuple[type, str], str] = {
 C_NAMES = {
     **{f"MODE_{m.upper()}": f"WHEELSLIP_MODE_{m.upper()}" for m in MODE_NAMES},
     "INT32_MAX": "INT32_MAX",
+    **{f"FAULT_{f.name}": f"WHEELSLIP_FAULT_{f.name}" for f in FAULTS},
     "V_EPS": "WSC_V_EPS",
 }
 
@@ -482,6 +523,7 @@ def _context(cfg: ControllerConfig, name: str,
         "init_lines": reset_lines(target, kept=True),
         "gain_sets": _gain_sets(p, cfg, name, gain_sets),
         "modes": MODE_NAMES,
+        "faults": FAULTS,
         "structs": [
             {"ctype": "wheelslip_ctrl_inputs", "fields": INPUT_FIELDS,
              "comment": "one controller sample of input"},

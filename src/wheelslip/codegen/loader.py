@@ -175,6 +175,7 @@ class CController:
             "esc_hold": int(o.esc_hold),
             "vx_est": float(o.vx_est),
             "vx_var": float(o.vx_var),
+            "fault_code": int(o.fault_code),
         }
 
     def kernel_handles(self) -> dict[str, Any]:

@@ -20,9 +20,10 @@ The subset
 * Statements: one-target assignment and augmented assignment (``+= -= *= /=``) to locals, state
   fields and array elements; ``if``/``elif``/``else``; ``for i in range(...)`` with a constant step;
   ``return``; ``pass``; a call as a statement; local aliases of a state or parameter block
-  (``sup = state.sup``). Locals are declared at the top of the C function with the type of their
+  (``sup = state.sup``) or of a state array (``wv = state.diag.w``). Locals are declared at the top of the C function with the type of their
   first assignment.
-* Expressions: float/int/bool literals, ``+ - * /`` (an int / int is a real division), unary
+* Expressions: float/int/bool literals, ``+ - * /`` (an int / int is a real division), ``| &``
+  of ints (bit fields), unary
   ``-``/``not``, comparisons (chains become ``&&``), ``and``/``or``, ``x if c else y``, module
   constants (folded to literals, or the C name the target maps them to), ``math.pi``,
   ``math.sin``, ``math.isfinite``, ``abs`` and calls of other functions in the subset (translated
@@ -52,7 +53,7 @@ from ..errors import CodegenError
 REAL, INT, BOOL, VOID = "real", "int", "bool", "void"
 C_TYPES = {REAL: "ws_real", INT: "int", BOOL: "int", VOID: "void"}
 #: C precedence levels (higher binds tighter)
-_TERN, _OR, _AND, _EQ, _REL, _ADD, _MUL = 3, 4, 5, 9, 10, 12, 13
+_TERN, _OR, _AND, _BITOR, _BITAND, _EQ, _REL, _ADD, _MUL = 3, 4, 5, 6, 8, 9, 10, 12, 13
 _UNARY, _POSTFIX, _PRIM = 14, 15, 16
 _C_RESERVED = frozenset(
     "auto break case char const continue default do double else enum extern float for goto if "
@@ -411,6 +412,13 @@ class _Function:
                 raise self.error(st, f"{name!r}: an alias of a block must not be reassigned")
             self.aliases[name] = v
             return
+        if isinstance(v, _Ex) and isinstance(v.type, Array) and v.code.startswith("s->"):
+            # an alias of a state array (``wv = state.diag.w``): its reads are the field's
+            if name in self.locals or name in self.args or self.aliases.get(name, v) != v:
+                raise self.error(st, f"{name!r}: an alias of a state array must not be "
+                                     "reassigned")
+            self.aliases[name] = v
+            return
         if not isinstance(v, _Ex) or v.type == VOID or isinstance(v.type, Array):
             raise self.error(st, f"{name!r}: expected a scalar value")
         if name in self.aliases:
@@ -666,6 +674,8 @@ class _Function:
         raise self.error(node, f"attribute .{a} of a value that is not a block or math")
 
     def binop(self, node: ast.BinOp) -> _Ex:
+        if isinstance(node.op, ast.BitOr | ast.BitAnd):
+            return self.bitop(node)
         ops = {ast.Add: ("+", _ADD), ast.Sub: ("-", _ADD), ast.Mult: ("*", _MUL),
                ast.Div: ("/", _MUL)}
         if type(node.op) not in ops:
@@ -685,6 +695,19 @@ class _Function:
         if op == "/" and a.type == INT and b.type == INT:
             left = f"(ws_real){self.sub(a, _UNARY)}"
         return _Ex(f"{left} {op} {self.sub(b, prec + 1)}", prec, t)
+
+    def bitop(self, node: ast.BinOp) -> _Ex:
+        """``a | b``, ``a & b`` of two ints (bit fields such as the fault code); C binds them
+        below the comparisons, Python above: the precedence parenthesises them."""
+        op, prec = ("|", _BITOR) if isinstance(node.op, ast.BitOr) else ("&", _BITAND)
+        a = self.value(node.left)
+        b = self.value(node.right)
+        if a.type != INT or b.type != INT:
+            raise self.error(node, f"bit operator {op} of a {a.type} and a {b.type} (ints only)")
+        if a.static is not _NO_STATIC and b.static is not _NO_STATIC \
+                and not a.code.isidentifier() and not b.code.isidentifier():
+            return self.literal(a.static | b.static if op == "|" else a.static & b.static, node)
+        return _Ex(f"{self.sub(a, prec)} {op} {self.sub(b, prec + 1)}", prec, INT)
 
     def compare(self, node: ast.Compare) -> _Ex:
         ops = {ast.Lt: ("<", _REL), ast.LtE: ("<=", _REL), ast.Gt: (">", _REL),

@@ -469,6 +469,88 @@ class PlausibilityConfig(StrictModel):
     steering_max: float = Field(1.0, gt=0.0, description="largest |road-wheel angle| (rad)")
 
 
+class DiagnosisConfig(StrictModel):
+    """Sensor fault detection and diagnosis: cross-checks, the latched ``fault_code`` and the
+    degraded modes (:mod:`wheelslip.control.diagnosis`, docs/faults.md). The tracks and the wheel
+    acceleration limit are derived from the car."""
+
+    enabled: bool = Field(True, description="run the checks (false: fault_code stays 0)")
+    v_min: float = Field(5.0, gt=0.0, description="the checks run above this speed (m/s)")
+    track_front: float = Field(1.6, gt=0.0, description="front track (m), from the car")
+    track_rear: float = Field(1.6, gt=0.0, description="rear track (m), from the car")
+    load_per_ay_front: float = Field(
+        0.0, ge=0.0, description="load moved onto the outer front wheel per m/s^2 of a_y "
+        "(kg; with model.radius_per_load_front its radius change), from the car")
+    load_per_ay_rear: float = Field(
+        0.0, ge=0.0, description="the same on the rear axle (kg), from the car")
+    wheel_accel_max: float = Field(
+        6000.0, gt=0.0, description="largest wheel acceleration (rad/s^2): 1.2 x the most any "
+        "one of the motor (on one wheel), regen and brake together, or the tire alone can give "
+        "a wheel, from the car; a jump beyond it in a sample is no wheel's")
+    confirm_time: float = Field(
+        0.03, gt=0.0, le=1.0, description="a check must fail this long to latch its bit (s)")
+    recover_time: float = Field(
+        0.02, gt=0.0, le=1.0, description="a wheel that jumped beyond its step limit and has "
+        "not jumped back within this is a step fault (s)")
+    erratic_jumps: int = Field(
+        3, ge=2, le=1000, description="jumps beyond the step limit (leaky count) that make a "
+        "wheel erratic (a single spike is 2)")
+    erratic_time: float = Field(
+        0.2, gt=0.0, le=10.0, description="one jump leaks out of the count in this time (s)")
+    stuck_speed_change: float = Field(
+        0.3, gt=0.0, description="a wheel repeating its value exactly while the speed "
+        "estimate moves by this is stuck (m/s; above the wheel sensor's quantum x radius)")
+    ratio_tolerance: float = Field(
+        0.01, gt=0.0, lt=0.5, description="a free wheel below every other by this share of "
+        "the speed (plus speed_tolerance) reads low (-)")
+    speed_tolerance: float = Field(
+        0.15, ge=0.0, description="the absolute part of that tolerance (m/s)")
+    free_time: float = Field(
+        0.3, ge=0.0, le=10.0, description="a wheel counts as free (nothing brakes or drives it) "
+        "this long after the brake, regen or drive torque ended (s): a wheel spinning up after "
+        "a lock is not yet free")
+    ax_offset_max: float = Field(
+        1.2, gt=0.0, description="a_x offset tolerated (m/s^2): ~12 % of grade, which a road "
+        "may have and a_x cannot be told from")
+    ax_bandwidth: float = Field(
+        40.0, gt=0.0, le=200.0, description="the a_x observer's bandwidth (rad/s)")
+    check_time: float = Field(
+        0.02, gt=0.0, le=1.0, description="lag of the yaw-rate and a_y residuals (s)")
+    yaw_rate_tolerance: float = Field(
+        0.05, gt=0.0, description="yaw rate against the wheels and a_y / v (rad/s)")
+    yaw_rate_relative: float = Field(
+        0.15, ge=0.0, lt=1.0, description="plus this share of |yaw rate| (-)")
+    ay_tolerance: float = Field(
+        1.5, gt=0.0, description="|a_y - r v| tolerated on a straight (m/s^2)")
+    straight_steering: float = Field(
+        0.01, gt=0.0, description="|steering| of a straight (rad)")
+    straight_yaw_rate: float = Field(
+        0.03, gt=0.0, description="|yaw rate| of a straight (rad/s)")
+    yaw_response_time: float = Field(
+        0.2, gt=0.0, description="lag of the steering's yaw rate in the steering check (s)")
+    steering_margin: float = Field(
+        0.5, gt=0.0, lt=1.0, description="the yaw rate may exceed a neutral car's at the "
+        "(lagged) steering by this share before the steering is wrong (-)")
+    steering_yaw_rate_min: float = Field(
+        0.1, gt=0.0, description="the steering check's least |yaw rate| (rad/s)")
+    slide_tolerance: float = Field(
+        1.5, gt=0.0, description="|a_y - r v| above which the car slides (m/s^2)")
+    steering_min: float = Field(
+        0.03, gt=0.0, description="a steady steering angle beyond this with neither yaw nor "
+        "a_y is a steering fault (rad)")
+    ay_small: float = Field(
+        0.5, gt=0.0, description="'neither yaw nor a_y': |a_y| and |r| v below this (m/s^2), "
+        "under the lowest grip a road has (0.1 g)")
+    degraded_cap: float = Field(
+        0.5, ge=0.0, le=1.0, description="torque cap of the stability layer with a yaw-rate, "
+        "a_y or steering fault (share of the limits)")
+    fallback_torque: float = Field(
+        0.3, ge=0.0, lt=1.0, description="the torque-limited fallback's share of the limits "
+        "(two sensors or more failed)")
+    fallback_time: float = Field(
+        0.5, gt=0.0, le=10.0, description="the fallback ramps down over this (s)")
+
+
 class ControllerConfig(StrictModel):
     """All controller parameters, one section per block of the stack."""
 
@@ -483,6 +565,7 @@ class ControllerConfig(StrictModel):
     stability: StabilityConfig = StabilityConfig()
     estimator: EstimatorConfig = EstimatorConfig()
     plausibility: PlausibilityConfig = PlausibilityConfig()
+    diagnosis: DiagnosisConfig = DiagnosisConfig()
 
 
 def controller_config(data: dict[str, Any] | None = None, source: str = "") -> ControllerConfig:

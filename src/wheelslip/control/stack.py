@@ -25,6 +25,16 @@ from ..errors import ConfigError, ControllerError
 from ..signals import Command, Measurement
 from ..slip import V_EPS, slip_velocity_reference_scalar
 from .config import ControllerConfig, controller_config, update_config
+from .diagnosis import (
+    FAULT_AX,
+    FAULT_CAP,
+    FAULT_FALLBACK,
+    FAULT_FREEZE_ESC,
+    DiagnosisParams,
+    DiagnosisState,
+    diagnose,
+    diagnosis_params,
+)
 from .esc import ESCParams, ESCState, esc_params, esc_update
 from .lateral import check_lateral, lateral_scale
 from .mpc import MPCParams, MPCState, mpc_actuator, mpc_params, mpc_ramp_preview, mpc_update
@@ -79,6 +89,7 @@ class StackParams:
     stab: StabilityParams
     speed: SpeedParams
     plaus: PlausibilityParams
+    diag: DiagnosisParams
     a_kappa: float
     a_0: float
     kappa_fixed: float
@@ -101,6 +112,7 @@ class StackState:
     stab: StabilityState = field(default_factory=StabilityState)
     speed: SpeedState = field(default_factory=SpeedState)
     plaus: PlausibilityState = field(default_factory=PlausibilityState)
+    diag: DiagnosisState = field(default_factory=DiagnosisState)
     vx: float = 0.0  #: vehicle speed used in the last sample (m/s)
     kappa_est: float = 0.0  #: mean rear slip, paper definition, signed (-)
     kappa_ref: float = 0.0  #: signed slip reference of the last step (-)
@@ -121,6 +133,7 @@ def compile_params(cfg: ControllerConfig, name: str) -> StackParams:
         stab=stability_params(cfg.stability, cfg.model.wheelbase, cfg.model.cg_to_rear, Ts),
         speed=speed_params(cfg.estimator, cfg.model, Ts),
         plaus=plausibility_params(cfg.plausibility, cfg.model.wheel_radius, Ts),
+        diag=diagnosis_params(cfg.diagnosis, cfg.model, cfg.estimator.free_torque, Ts),
         a_kappa=cfg.lateral.a_kappa,
         a_0=cfg.lateral.a_0,
         kappa_fixed=cfg.supervisor.kappa_fixed,
@@ -168,20 +181,27 @@ def stack_step(
     (rad/s). Scalar float code: the exported C is translated from it (:mod:`wheelslip.codegen`)."""
     sup = state.sup
     sp = p.sup
-    wl = w[2]
-    wr = w[3]
     # one test for every field read: a sum is not finite if any term is not (or if finite
     # terms overflow, which no plausible measurement does)
-    if not math.isfinite(w[0] + w[1] + wl + wr + vx + ax + ay + req + brake + yaw + steer):
+    if not math.isfinite(w[0] + w[1] + w[2] + w[3] + vx + ax + ay + req + brake + yaw + steer):
         return bad_input(sup, req, sp)
-    if not plausible(state.plaus, w, vx, ax, ay, brake, yaw, steer, p.plaus):
+    # sensor faults (before the plausibility, which would reject a failed wheel's samples):
+    # the code latches, and wv is w with a failed wheel replaced by its axle partner
+    code = diagnose(state.diag, w, ax, ay, brake, yaw, steer, state.vx, sup.u_prev, p.diag,
+                    p.speed)
+    wv = state.diag.w
+    wl = wv[2]
+    wr = wv[3]
+    if not plausible(state.plaus, wv, vx, ax, ay, brake, yaw, steer, p.plaus):
         return bad_input(sup, req, sp)  # finite, but no car's: as if it were not finite
+    if (code & FAULT_AX) != 0:  # a_x less the offset estimated at detection
+        ax = ax - state.diag.ax_bias
     sup.fault_count = 0
     u_last = sup.u_prev  # the torque commanded last sample (the bumpless start rewrites u_prev)
     # w: the four wheel speeds as a list (an array in the C), typed as a 4-tuple in speed_update
     r_rear = rear_radius(ax, vx, p.speed)  # the radii under this sample's load
     r_front = front_radius(ax, vx, p.speed)
-    vx = speed_update(state.speed, w, ax, sup.u_prev, brake, vx, r_front, r_rear,  # type: ignore[arg-type]
+    vx = speed_update(state.speed, wv, ax, sup.u_prev, brake, vx, r_front, r_rear,  # type: ignore[arg-type]
                       p.speed)
     state.vx = vx
     if not sup.have_prev:
@@ -204,6 +224,11 @@ def stack_step(
     state.kappa_est = kmean
     # --- stability layer: the torque range this sample, whoever commands the torque
     scale = stability_update(state.stab, vx, ay, yaw, steer, kl, kr, p.stab)
+    if code != 0:  # degraded: a yaw-rate, a_y or steering fault caps, the fallback ramps
+        if (code & FAULT_CAP) != 0 and scale > p.diag.cap:
+            scale = p.diag.cap
+        if (code & FAULT_FALLBACK) != 0:
+            scale = scale * state.diag.fb
     lo = scale * motor_envelope_min(wl, wr, sp)  # what the motor delivers at this speed
     hi = scale * motor_envelope_max(wl, wr, sp)
     d = request_direction(req, brake, sp)
@@ -223,6 +248,7 @@ def stack_step(
         enable = (
             state.esc.on and active and sup.n_active >= p.esc_delay_samples
             and -p.esc_ay <= ay <= p.esc_ay and brake <= p.esc_brake
+            and (code & FAULT_FREEZE_ESC) == 0  # a_x or a_y failed: the estimate is held
         )
         free = lo < u_last < hi  # a torque at its limit cannot follow the perturbation
         kmag = esc_update(state.esc, dd * kmean, dd * ax, enable, dd < 0.0, vx, free, p.esc)
@@ -331,7 +357,8 @@ class SlipControlStack:
         Per-step values for the recorder: ``kappa_hat``, ``xi``, ``mode`` (name), ``mode_id``,
         ``esc_enabled``, ``kappa_est``, ``kappa_ref``, ``smc_s``, ``stability_scale`` (torque
         cap of the stability layer, 1 = none), ``beta_est`` (rad), ``yaw_rate_error`` (rad/s),
-        ``esc_hold`` (samples the ESC still rejects gradient samples).
+        ``esc_hold`` (samples the ESC still rejects gradient samples), ``fault_code`` (the
+        latched sensor faults, :mod:`.diagnosis`; 0: none).
     """
 
     def __init__(self, name: str, config: ControllerConfig) -> None:
@@ -404,6 +431,7 @@ class SlipControlStack:
             "esc_hold": s.esc.hold,
             "vx_est": s.vx,
             "vx_var": s.speed.var,
+            "fault_code": s.diag.code,
         }
 
 
@@ -435,7 +463,8 @@ class PassThrough:
     def diagnostics(self) -> dict[str, Any]:
         return {"kappa_hat": 0.0, "xi": 0.0, "mode": "driver", "mode_id": MODE_DRIVER,
                 "esc_enabled": False, "kappa_est": 0.0, "kappa_ref": 0.0, "smc_s": 0.0,
-                "stability_scale": 1.0, "beta_est": 0.0, "yaw_rate_error": 0.0, "esc_hold": 0}
+                "stability_scale": 1.0, "beta_est": 0.0, "yaw_rate_error": 0.0, "esc_hold": 0,
+                "fault_code": 0}
 
 
 def make_controller(

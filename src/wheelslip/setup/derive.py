@@ -96,6 +96,7 @@ def derived_controller_values(cfg, tire=None, skip=frozenset()) -> list[Derived]
         tire = tire if tire is not None else cfg.make_tire()
         out += radius_model(v, tire)
     out += [d for d in plausibility_limits(v) if d.path not in skip]
+    out += [d for d in diagnosis_limits(v) if d.path not in skip]
     peak = max(v.motor.torque_max, v.motor.regen_torque_max)
     b_ref = wheel_gain(*REFERENCE_AXLE)
     b = wheel_gain(v.driveline.gear_ratio, effective_wheel_inertia(v), v.sensors.wheel_radius)
@@ -188,6 +189,41 @@ def plausibility_limits(vehicle) -> list[Derived]:
                 f"wheel, its brake, the tire at mu {PLAUSIBLE_MU:g} under "
                 f"{PLAUSIBLE_LOAD_SHARE:g} x the car's weight)"),
     ]
+
+
+#: Margin of the fault checks' wheel acceleration over what the car can do (-).
+DIAGNOSIS_MARGIN = 1.2
+
+
+def diagnosis_limits(vehicle) -> list[Derived]:
+    """The tracks the fault checks move the wheel speeds to the car's centre line with, and the
+    fastest a wheel can change its speed: the most of the motor's torque on one wheel, regen and
+    its brake share together, or the tire alone (at friction PLAUSIBLE_MU under its axle's
+    static load) spinning it up after a lock, with DIAGNOSIS_MARGIN (the torques oppose the
+    tire's force, so they do not add up)."""
+    b, m, g, br, wh = (vehicle.body, vehicle.motor, vehicle.driveline.gear_ratio,
+                       vehicle.brakes, vehicle.wheels)
+    r = vehicle.sensors.wheel_radius
+    w = b.mass * GRAVITY
+    front_load = w * (b.wheelbase - b.cg_to_front) / b.wheelbase
+    rear_load = w - front_load
+    rear = max(m.torque_max * g, m.regen_torque_max * g
+               + 0.5 * br.torque_max * (1.0 - br.balance_front),
+               PLAUSIBLE_MU * rear_load * r) / wh.inertia_rear
+    front = max(0.5 * br.torque_max * br.balance_front,
+                PLAUSIBLE_MU * front_load * r) / wh.inertia_front
+    share = b.roll_stiffness_front
+    return [Derived("diagnosis.track_front", b.track_front, "the car's front track"),
+            Derived("diagnosis.track_rear", b.track_rear, "the car's rear track"),
+            Derived("diagnosis.load_per_ay_front", b.mass * b.cg_height * share / b.track_front,
+                    "m h x the front share of the lateral load transfer / t_f"),
+            Derived("diagnosis.load_per_ay_rear",
+                    b.mass * b.cg_height * (1.0 - share) / b.track_rear,
+                    "m h x the rear share of the lateral load transfer / t_r"),
+            Derived("diagnosis.wheel_accel_max", DIAGNOSIS_MARGIN * max(rear, front),
+                    f"{DIAGNOSIS_MARGIN:g} x the fastest one of the motor (on one wheel), regen "
+                    f"and brake, or the tire (mu {PLAUSIBLE_MU:g}, its axle's load) spins a "
+                    "wheel")]
 
 
 def set_paths(*sections: dict[str, Any]) -> frozenset[str]:

@@ -1,0 +1,222 @@
+"""Sensor fault detection, measured: every fault kind of docs/faults.md on every channel, with its
+onset during a launch, a regenerative braking and a corner; and the false-alarm check (every
+example car through every built-in scenario, plus split friction and locking fronts, with sensor
+noise: fault_code must stay 0).
+
+    PYTHONPATH=src python benchmarks/fault_detection.py detect [--json out.json]
+    PYTHONPATH=src python benchmarks/fault_detection.py false-alarms [--json out.json]
+
+The faults are injected here, in the Python loop, by editing the Measurement the controller sees
+(:class:`Injected`); the plant is not touched. Detection time: from the onset, or for a fault
+that only shows once the car does something (a steering sensor stuck before the driver steers),
+from then (``observable``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from typing import Any
+
+import numpy as np
+
+import wheelslip as ws
+from wheelslip.control.diagnosis import fault_names
+from wheelslip.setup import load_config
+from wheelslip.sim.metrics import compute_metrics
+
+WHEELS = ("FL", "FR", "RL", "RR")
+CARS = {"default": None, "gt_car": "examples/gt_car.toml", "fs_car": "examples/fs_car.toml",
+        "light_car": "examples/light_car.toml", "heavy_car": "examples/heavy_car.toml"}
+
+
+@dataclasses.dataclass
+class SensorFault:
+    """One fault: ``channel`` ("FL".."RR", "ax", "ay", "yaw", "steer"), ``kind`` ("stuck",
+    "zero", "gain", "sign", "noise", "offset"), from ``t0`` (s) on, ``value`` (the gain's
+    share low, the offset, the noise's standard deviation)."""
+
+    channel: str
+    kind: str
+    t0: float
+    value: float = 0.0
+    seed: int = 1
+
+
+class Injected:
+    """A controller that sees the measurement with ``fault`` applied (the controller
+    interface: ``reset``, ``step``, ``diagnostics``)."""
+
+    def __init__(self, ctrl: Any, fault: SensorFault, radius: float) -> None:
+        self.ctrl, self.fault, self.radius = ctrl, fault, radius
+        self.name = getattr(ctrl, "name", "injected")
+        self.reset()
+
+    def reset(self) -> None:
+        self.ctrl.reset()
+        self.held: float | None = None
+        self.rng = np.random.default_rng(self.fault.seed)
+
+    def _apply(self, x: float) -> float:
+        f = self.fault
+        if f.kind == "stuck":
+            if self.held is None:
+                self.held = x
+            return self.held
+        if f.kind == "zero":
+            return 0.0
+        if f.kind == "gain":
+            return x * (1.0 - f.value)
+        if f.kind == "sign":
+            return -x
+        if f.kind == "noise":
+            return x + f.value * float(self.rng.standard_normal())
+        if f.kind == "offset":
+            return x + f.value
+        raise ValueError(f"fault kind {f.kind!r}")
+
+    def step(self, m):
+        f = self.fault
+        if m.t + 1e-9 >= f.t0:
+            w = np.array(m.wheel_speed, dtype=float)
+            m = dataclasses.replace(m, wheel_speed=w)
+            if f.channel in WHEELS:
+                i = WHEELS.index(f.channel)
+                w[i] = self._apply(w[i])
+                if i < 2:
+                    m.vx_est = 0.5 * (w[0] + w[1]) * self.radius
+            elif f.channel == "ax":
+                m.ax = self._apply(m.ax)
+            elif f.channel == "ay":
+                m.ay = self._apply(m.ay)
+            elif f.channel == "yaw":
+                m.yaw_rate = self._apply(m.yaw_rate)
+            elif f.channel == "steer":
+                m.steering = self._apply(m.steering)
+        return self.ctrl.step(m)
+
+    @property
+    def diagnostics(self):
+        return self.ctrl.diagnostics
+
+
+def run_fault(scenario: str, fault: SensorFault | None, config=None, controller="mpc-esc",
+              seed: int = 3, duration: float | None = None):
+    """The closed loop with ``fault`` injected (None: none); returns the SimResult."""
+    cfg = config if config is not None else load_config()
+    from wheelslip.setup.resolve import resolve
+
+    setup = resolve(cfg, ws.get_scenario(scenario))
+    ctrl = ws.make_controller(controller, setup.controller)
+    if fault is not None:
+        ctrl = Injected(ctrl, fault, cfg.vehicle.sensors.wheel_radius)
+    return ws.simulate(scenario, controller_obj=ctrl, config=cfg, seed=seed, duration=duration)
+
+
+def detection(res, t0: float) -> tuple[float | None, int]:
+    """(seconds from ``t0`` to the first sample with a fault bit, the code at the end)."""
+    code = res.channels["ctrl_fault_code"]
+    hit = np.nonzero(code != 0)[0]
+    if hit.size == 0:
+        return None, 0
+    return float(res.t[hit[0]] - t0), int(code[-1])
+
+
+#: (situation, scenario, onset (s), duration (s)): a launch, a regenerative braking at the
+#: limit, a steady corner.
+SITUATIONS = (
+    ("launch", "launch", 2.0, 4.0),
+    ("braking", "paper-braking-mu-drop", 2.0, 4.0),
+    ("corner", "step-steer", 2.5, 4.5),
+    ("turn-in", "paper-tuning-manoeuvre", 7.5, 10.5),
+)
+#: (channel, kind, value) of every injected fault.
+FAULT_LIST = tuple(
+    [(w, k, v) for w in WHEELS for k, v in (("stuck", 0.0), ("zero", 0.0), ("gain", 0.03),
+                                          ("sign", 0.0), ("noise", 15.0))]
+    + [("ax", "offset", 2.0), ("ax", "offset", -2.0), ("ay", "offset", 2.0),
+       ("yaw", "offset", 0.1), ("yaw", "stuck", 0.0), ("yaw", "zero", 0.0), ("yaw", "sign", 0.0),
+       ("steer", "stuck", 0.0), ("steer", "zero", 0.0)]
+)
+
+
+def detect_table(situations=SITUATIONS, faults=FAULT_LIST) -> list[dict[str, Any]]:
+    rows = []
+    for name, scen, t0, dur in situations:
+        for ch, kind, val in faults:
+            f = SensorFault(ch, kind, t0, val)
+            res = run_fault(scen, f, duration=dur)
+            dt, code = detection(res, t0)
+            m = compute_metrics(res)
+            rows.append({"situation": name, "channel": ch, "kind": kind, "value": val,
+                         "detected_s": dt, "code": code, "names": fault_names(code),
+                         "lost_control": bool(m.get("lost_control"))})
+            print(f"{name:8s} {ch:5s} {kind:6s} {val:6g}  "
+                  f"{'-' if dt is None else f'{dt:.3f} s':>8s}  {code:6d} "
+                  f"{','.join(fault_names(code)):40s} lost={m.get('lost_control')}", flush=True)
+    return rows
+
+
+#: Road variants beyond the built-in scenarios: split friction in a braking and in the
+#: tuning manoeuvre's corner, and a hard hydraulic stop that locks the fronts.
+ROADS = {
+    "split-braking": ("paper-braking-mu-drop", {"road": {"mu": 0.6, "time_steps": [[3.0, 0.8, 0.2]]}}),
+    "split-corner": ("paper-tuning-manoeuvre",
+                     {"road": {"mu": 0.6, "time_steps": [[5.0, 0.8, 0.2], [7.0, 0.2, 0.8],
+                                              [9.0, 0.6, 0.6]]}}),
+    "low-grip": ("paper-tuning-manoeuvre", {"road": {"mu": 0.6, "time_steps": [[1.0, 0.3, 0.3]]}}),
+    "drop-0.1": ("paper-tuning-manoeuvre", {"road": {"mu": 0.6, "time_steps": [[5.0, 0.1, 0.1],
+                                                                    [7.0, 1.0, 1.0]]}}),
+}
+
+
+def false_alarms(cars=CARS, controllers=("mpc-esc", "pid-smc", "mpc", "pid"),
+                 noise: float = 0.05) -> list[dict[str, Any]]:
+    """fault_code over every car x built-in scenario x controller (and ROADS), with wheel
+    noise ``noise`` rad/s."""
+    from wheelslip.config import deep_merge
+    from wheelslip.setup.config import Config
+
+    rows = []
+    from wheelslip.scenarios.registry import list_scenarios
+
+    scenarios = [s.name for s in list_scenarios()]
+    runs = [(s, s, {}) for s in scenarios] + [(k, s, ch) for k, (s, ch) in ROADS.items()]
+    for car, path in cars.items():
+        base = load_config(path) if path else load_config()
+        for label, scen, change in runs:
+            data = deep_merge(base.model_dump(exclude_unset=True),
+                              {"vehicle": {"sensors": {"wheel_speed_noise": noise}}, **change})
+            cfg = Config.model_validate(data)
+            for c in controllers:
+                res = ws.simulate(scen, controller=c, config=cfg, seed=5)
+                code = int(np.max(res.channels["ctrl_fault_code"]))
+                first = np.nonzero(res.channels["ctrl_fault_code"])[0]
+                rows.append({"car": car, "run": label, "controller": c, "code": code,
+                             "names": fault_names(code),
+                             "t": float(res.t[first[0]]) if first.size else None})
+                print(f"{car:10s} {label:24s} {c:8s} {code:6d} {','.join(fault_names(code))}"
+                      f" {rows[-1]['t']}", flush=True)
+    return rows
+
+
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("what", choices=("detect", "false-alarms"))
+    ap.add_argument("--json")
+    a = ap.parse_args(argv)
+    rows = detect_table() if a.what == "detect" else false_alarms()
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(rows, fh, indent=1)
+    if a.what == "false-alarms":
+        bad = [r for r in rows if r["code"]]
+        print(f"false alarms: {len(bad)} of {len(rows)} runs")
+        return 1 if bad else 0
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,483 @@
+"""Sensor fault detection and diagnosis: cross-checks of the measurements against each other and
+against what the car can do, a latched diagnostic code (``fault_code``) and a degraded mode per
+fault (docs/faults.md has the table and the limits, measured).
+
+Per sample (before the input plausibility, so a wheel it keeps rejecting is seen too), with
+``z_i = r_i omega_i -+ r t/2`` a wheel's speed moved to the car's centre line (left wheels +,
+right -; ``r`` the yaw rate, ``t`` the axle's track) and ``v`` the speed estimate of the last
+sample, checks that run above ``v_min``::
+
+    sign      a wheel reads below -1 m/s while the car moves forwards          WHEEL_SIGN
+    step      a wheel jumps by more than its torques can move it in a sample    WHEEL_STEP
+              (wheel_accel_max Ts) and does not jump back within
+              recover_time (a drop to 0, a sign flip at speed)
+    erratic   such jumps erratic_jumps times within ~1 / erratic_leak samples   WHEEL_ERRATIC
+    stuck     a wheel repeats its value exactly while v moves by stuck_speed   WHEEL_STUCK
+    low       a wheel that nothing brakes (front: no hydraulic brake; rear: no  WHEEL_LOW
+              brake nor regen, each for free_time) reads below every other
+              healthy wheel by ratio_tolerance v + speed_tolerance, and one of
+              them is a wheel nothing drives (it cannot read high): a gain, a
+              tone-wheel tooth short, a drop to 0 below the step limit
+    a_x       a two-state observer of v and the a_x offset b on the free front  AX
+              wheels (bandwidth ax_bandwidth): |b| > ax_offset_max
+    yaw       r disagrees both with the front wheels' (z_FR - z_FL)/t_f and    YAW
+              with a_y / v (lagged over check_time) by yaw_tolerance
+    a_y       on a straight (|delta|, |r| small) with r confirmed by the wheels: AY
+              |a_y - r v| > ay_tolerance
+    steering  the car turns, not sliding (|a_y - r v| small) with r confirmed   STEER
+              by the wheels, at a yaw rate the steering cannot give a car that
+              does not oversteer (r > v delta / L, lagged, by steering_margin);
+              or it is steered steadily by > steering_min and neither turns nor
+              accelerates sideways
+
+Each check must hold for ``confirm_time`` (the step check: ``recover_time``), then its channel
+bit and its kind bit are latched until :func:`reset` (the controller's ``reset()``): a
+production ECU keeps its trouble codes. Degraded modes (applied by :mod:`.stack` only while a
+bit is set, so without a fault every result is what it was):
+
+* a wheel: replaced by its axle partner (speed from the remaining front wheel, slip from the
+  remaining rear wheel);
+* a_x: corrected by the offset estimated at detection, the ESC's estimate frozen;
+* a_y: the ESC's estimate frozen and the stability layer's cap (``degraded_cap``);
+* yaw rate, steering: the stability layer's cap;
+* two sensors or more, or both wheels of an axle: ``FALLBACK``, the torque range ramps down to
+  ``fallback_torque`` of the limits over ``fallback_time``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .speed import SpeedParams, front_radius, rear_radius
+from .supervisor import INT32_MAX
+
+# --- the diagnostic code: every bit declared once (the C header's #defines, the docs table and
+# --- the Python names all come from FAULTS) ------------------------------------------------
+FAULT_WHEEL_FL = 1
+FAULT_WHEEL_FR = 2
+FAULT_WHEEL_RL = 4
+FAULT_WHEEL_RR = 8
+FAULT_AX = 16
+FAULT_AY = 32
+FAULT_YAW = 64
+FAULT_STEER = 128
+FAULT_WHEEL_SIGN = 256
+FAULT_WHEEL_STEP = 512
+FAULT_WHEEL_ERRATIC = 1024
+FAULT_WHEEL_STUCK = 2048
+FAULT_WHEEL_LOW = 4096
+FAULT_FALLBACK = 8192
+FAULT_WHEEL_APART = 16384
+#: The channel bits (one per sensor) and the ones that freeze the ESC or cap the torque.
+FAULT_WHEELS = 15
+FAULT_CHANNELS = 255
+FAULT_FREEZE_ESC = 48  # AX | AY
+FAULT_CAP = 224  # AY | YAW | STEER
+
+_REPLACED = "its value is replaced by the {0} wheel's ({1} from the remaining {2} wheel)"
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One bit of ``fault_code``."""
+
+    name: str  #: FAULT_<name> in Python, WHEELSLIP_FAULT_<name> in C
+    value: int  #: the bit's value (a power of 2)
+    meaning: str
+    degraded: str  #: the degraded mode it starts ("" for a kind bit)
+
+
+FAULTS: tuple[Fault, ...] = (
+    Fault("WHEEL_FL", FAULT_WHEEL_FL, "front-left wheel-speed sensor failed",
+          _REPLACED.format("front-right", "speed", "front")),
+    Fault("WHEEL_FR", FAULT_WHEEL_FR, "front-right wheel-speed sensor failed",
+          _REPLACED.format("front-left", "speed", "front")),
+    Fault("WHEEL_RL", FAULT_WHEEL_RL, "rear-left wheel-speed sensor failed",
+          _REPLACED.format("rear-right", "slip", "rear")),
+    Fault("WHEEL_RR", FAULT_WHEEL_RR, "rear-right wheel-speed sensor failed",
+          _REPLACED.format("rear-left", "slip", "rear")),
+    Fault("AX", FAULT_AX, "longitudinal accelerometer: a_x disagrees with the derivative of the "
+          "free-rolling front wheels (an offset)",
+          "a_x corrected by the offset estimated at detection; the ESC's estimate frozen"),
+    Fault("AY", FAULT_AY, "lateral accelerometer: a_y disagrees with yaw rate x speed on a "
+          "straight", "the ESC's estimate frozen; the stability layer's torque cap"),
+    Fault("YAW", FAULT_YAW, "yaw-rate sensor: disagrees with the front wheels' speed difference "
+          "over the track and with a_y / v_x", "the stability layer's torque cap"),
+    Fault("STEER", FAULT_STEER, "steering sensor: the car turns as the measured steering angle "
+          "cannot make it, or is steered and does not turn", "the stability layer's torque cap"),
+    Fault("WHEEL_SIGN", FAULT_WHEEL_SIGN, "kind: a wheel reads backwards while the car moves "
+          "forwards", ""),
+    Fault("WHEEL_STEP", FAULT_WHEEL_STEP, "kind: a wheel jumped by more than its torques can "
+          "move it and did not come back (a drop to 0, a sign flip)", ""),
+    Fault("WHEEL_ERRATIC", FAULT_WHEEL_ERRATIC, "kind: repeated such jumps (a noise burst)", ""),
+    Fault("WHEEL_STUCK", FAULT_WHEEL_STUCK, "kind: a wheel repeats its value exactly while the "
+          "car's speed changes", ""),
+    Fault("WHEEL_LOW", FAULT_WHEEL_LOW, "kind: a wheel that nothing brakes reads below the "
+          "others, one of them a wheel that nothing drives (a gain, a tooth short, a 0)", ""),
+    Fault("WHEEL_APART", FAULT_WHEEL_APART, "kind: a front wheel apart from the other and from "
+          "the speed integrated from a_x since they agreed (a gain or a stick while the rears "
+          "are braked or driven)", ""),
+    Fault("FALLBACK", FAULT_FALLBACK, "two sensors or more failed, or both wheels of an axle",
+          "torque-limited fallback: the torque range ramps down to fallback_torque of the "
+          "limits over fallback_time"),
+)
+#: name -> bit value, e.g. ``FAULT_CODES["WHEEL_RL"] == 4``.
+FAULT_CODES = {f.name: f.value for f in FAULTS}
+
+
+def fault_names(code: int) -> list[str]:
+    """The names of the bits set in ``code``, in table order."""
+    return [f.name for f in FAULTS if code & f.value]
+
+
+def fault_table_markdown() -> str:
+    """The docs' table of the bits (docs/faults.md holds it; a test keeps them equal)."""
+    rows = ["| bit | value | name | meaning | degraded mode |", "|---|---|---|---|---|"]
+    for f in FAULTS:
+        rows.append(f"| {f.value.bit_length() - 1} | {f.value} | `{f.name}` | {f.meaning} | "
+                    f"{f.degraded or '-'} |")
+    return "\n".join(rows)
+
+
+@dataclass(slots=True)
+class DiagnosisParams:
+    """Run-time parameters (compiled from DiagnosisConfig, the car and Ts)."""
+
+    on: bool
+    Ts: float
+    v_min: float  #: (m/s)
+    half_track_front: float  #: t_f / 2 (m)
+    half_track_rear: float  #: t_r / 2 (m)
+    lt_front: float  #: load onto the outer front wheel per m/s^2 of a_y (kg)
+    lt_rear: float  #: the same at the rear (kg)
+    wheelbase: float  #: L (m)
+    step: float  #: largest wheel-speed step in one sample (rad/s)
+    away_samples: int  #: samples a jump may stay before it is a step fault
+    jump_count: float  #: jumps (leaky count) that make a wheel erratic
+    jump_leak: float  #: the count's decay per sample
+    stuck_dv: float  #: (m/s)
+    ratio_tol: float  #: (-)
+    speed_tol: float  #: (m/s)
+    free_samples: int  #: samples without brake (or regen, drive) before a wheel counts as free
+    free_torque: float  #: |motor torque| below which the rear wheels count as free (N m)
+    confirm_samples: int
+    pred_samples: int  #: samples the a_x observer may predict alone (1 s)
+    l1: float  #: a_x observer's speed gain (-)
+    l2: float  #: a_x observer's offset gain (1/s)
+    ax_max: float  #: (m/s^2)
+    lag: float  #: Ts / check_time (-)
+    yaw_tol: float  #: (rad/s)
+    yaw_rel: float  #: (-)
+    ay_tol: float  #: (m/s^2)
+    straight_steer: float  #: |delta| of a straight (rad)
+    straight_yaw: float  #: |r| of a straight (rad/s)
+    steer_lag: float  #: Ts / the yaw response time constant (-)
+    steer_margin: float  #: (-)
+    yaw_turn: float  #: least |r| of the steering check (rad/s)
+    slide_tol: float  #: |a_y - r v| below which the car does not slide (m/s^2)
+    steer_min: float  #: (rad)
+    ay_small: float  #: (m/s^2)
+    cap: float  #: torque cap of the degraded stability layer (-)
+    fallback: float  #: share of the torque limits in the fallback (-)
+    fallback_step: float  #: the ramp's step per sample (-)
+
+
+@dataclass(slots=True)
+class DiagnosisState:
+    """Memory of the checks and the latched code."""
+
+    code: int = 0  #: the latched fault_code
+    w: list[float] = field(default_factory=lambda: [0.0] * 4)  #: wheels used (rad/s)
+    last: list[float] = field(default_factory=lambda: [0.0] * 4)  #: last raw wheels (rad/s)
+    z: list[float] = field(default_factory=lambda: [0.0] * 4)  #: centre-line speeds (m/s)
+    away: list[float] = field(default_factory=lambda: [0.0] * 4)  #: samples since a jump
+    jumps: list[float] = field(default_factory=lambda: [0.0] * 4)  #: leaky count of jumps
+    neg: list[float] = field(default_factory=lambda: [0.0] * 4)  #: samples reading backwards
+    same: list[float] = field(default_factory=lambda: [0.0] * 4)  #: samples repeating exactly
+    anchor: list[float] = field(default_factory=lambda: [0.0] * 4)  #: v when that began (m/s)
+    low: list[float] = field(default_factory=lambda: [0.0] * 4)  #: samples reading low
+    apart: list[float] = field(default_factory=lambda: [0.0, 0.0])  #: fronts: samples apart
+    primed: bool = False  #: ``last`` holds a sample
+    n_front_free: int = 0  #: samples without hydraulic brake
+    n_rear_free: int = 0  #: samples without brake and regen
+    n_rear_undriven: int = 0  #: samples without drive torque
+    ax_on: bool = False  #: the a_x observer runs
+    vh: float = 0.0  #: its speed (m/s)
+    bh: float = 0.0  #: its a_x offset estimate (m/s^2)
+    ax_bias: float = 0.0  #: the offset at detection, subtracted from a_x (m/s^2)
+    n_pred: int = 0  #: samples the observer has predicted without the wheels
+    n_ax: int = 0
+    e_w: float = 0.0  #: lagged yaw rate minus the front wheels' (rad/s)
+    e_a: float = 0.0  #: lagged yaw rate minus a_y / v (rad/s)
+    n_yaw: int = 0
+    n_ay: int = 0
+    r_st: float = 0.0  #: lagged yaw rate of the steering, neutral car (rad/s)
+    n_steer: int = 0
+    fb: float = 1.0  #: torque share of the fallback ramp (-)
+
+
+def diagnosis_params(cfg, model, free_torque: float, Ts: float) -> DiagnosisParams:
+    """Compile DiagnosisParams from a DiagnosisConfig, the ModelConfig and the estimator's free
+    torque (N m)."""
+    w = cfg.ax_bandwidth
+    return DiagnosisParams(
+        cfg.enabled, Ts, cfg.v_min, 0.5 * cfg.track_front, 0.5 * cfg.track_rear,
+        cfg.load_per_ay_front, cfg.load_per_ay_rear,
+        model.wheelbase, cfg.wheel_accel_max * Ts,
+        max(1, int(round(cfg.recover_time / Ts))), float(cfg.erratic_jumps),
+        Ts / cfg.erratic_time, cfg.stuck_speed_change, cfg.ratio_tolerance,
+        cfg.speed_tolerance, int(round(cfg.free_time / Ts)), free_torque,
+        max(1, int(round(cfg.confirm_time / Ts))), int(round(1.0 / Ts)), 2.0 * w * Ts,
+        w * w * Ts,
+        cfg.ax_offset_max, Ts / cfg.check_time, cfg.yaw_rate_tolerance,
+        cfg.yaw_rate_relative, cfg.ay_tolerance, cfg.straight_steering, cfg.straight_yaw_rate,
+        Ts / cfg.yaw_response_time, cfg.steering_margin, cfg.steering_yaw_rate_min,
+        cfg.slide_tolerance, cfg.steering_min, cfg.ay_small, cfg.degraded_cap,
+        cfg.fallback_torque, (1.0 - cfg.fallback_torque) * Ts / cfg.fallback_time,
+    )
+
+
+def wheel_bit(k: int) -> int:
+    """FAULT_WHEEL_FL, _FR, _RL, _RR for wheel index 0..3."""
+    return FAULT_WHEEL_FL if k == 0 else (
+        FAULT_WHEEL_FR if k == 1 else (FAULT_WHEEL_RL if k == 2 else FAULT_WHEEL_RR))
+
+
+def _count(n: int, on: bool) -> int:
+    """A consecutive-sample counter: +1 (saturating) while ``on``, else 0."""
+    if not on:
+        return 0
+    return n + 1 if n < INT32_MAX else n
+
+
+def diagnose(
+    st: DiagnosisState, w: list[float], ax: float, ay: float, brake: float, yaw: float,
+    steer: float, v: float, u_prev: float, p: DiagnosisParams, ps: SpeedParams,
+) -> int:
+    """One sample of the checks (finite inputs): updates ``st.code`` (latched bits), writes the
+    wheel speeds the controller is to use into ``st.w`` (``w`` unless a wheel is latched) and
+    returns the code. ``v``: the speed estimate of the last sample (m/s); ``u_prev``: the motor
+    torque of the last sample (N m)."""
+    for k in range(4):
+        st.w[k] = w[k]
+    if not p.on:
+        return 0
+    code = st.code
+    moving = v > p.v_min
+    st.n_front_free = _count(st.n_front_free, brake <= 0.0)
+    st.n_rear_free = _count(st.n_rear_free, brake <= 0.0 and u_prev >= -p.free_torque)
+    st.n_rear_undriven = _count(st.n_rear_undriven, u_prev <= p.free_torque)
+    front_free = st.n_front_free >= p.free_samples
+    rear_free = st.n_rear_free >= p.free_samples
+    rear_undriven = st.n_rear_undriven >= p.free_samples
+    r_f = front_radius(ax, v, ps)
+    r_r = rear_radius(ax, v, ps)
+    hf = p.half_track_front * yaw
+    hr = p.half_track_rear * yaw
+    # a_y > 0 (left) loads the right wheels: their radius changes by load x a_y as the load
+    # model's does (the left ones the other way)
+    cf = ps.load_front * p.lt_front * ay
+    cr = ps.load_rear * p.lt_rear * ay
+    st.z[0] = r_f * (1.0 - cf) * w[0] + hf
+    st.z[1] = r_f * (1.0 + cf) * w[1] - hf
+    st.z[2] = r_r * (1.0 - cr) * w[2] + hr
+    st.z[3] = r_r * (1.0 + cr) * w[3] - hr
+    # --- each wheel against itself and the car's direction
+    for k in range(4):
+        bit = wheel_bit(k)
+        x = w[k]
+        if (code & bit) == 0 and st.primed:
+            d = x - st.last[k]
+            if d > p.step or d < -p.step:  # no torque moves a wheel so far in one sample
+                st.jumps[k] += 1.0
+                st.away[k] = 0.0 if st.away[k] > 0.0 else 1.0  # away, or back again
+            elif st.away[k] > 0.0:
+                st.away[k] += 1.0
+            if st.jumps[k] > 0.0:
+                st.jumps[k] -= p.jump_leak
+                if st.jumps[k] < 0.0:
+                    st.jumps[k] = 0.0
+            if st.jumps[k] >= p.jump_count:
+                code = code | bit | FAULT_WHEEL_ERRATIC
+            elif st.away[k] > p.away_samples:  # one jump, or more than a spike's two
+                code = code | bit | (FAULT_WHEEL_STEP if st.jumps[k] < 2.0
+                                     else FAULT_WHEEL_ERRATIC)
+            zk = st.z[k]
+            if moving and zk < -1.0:  # backwards while the car goes forwards
+                st.neg[k] += 1.0
+                if st.neg[k] >= p.confirm_samples:
+                    code = code | bit | FAULT_WHEEL_SIGN
+            else:
+                st.neg[k] = 0.0
+            # exactly the last value while its axle partner moves (a whole bus held, e.g. lost
+            # frames, repeats every wheel: not one sensor's fault)
+            if x == st.last[k] and abs(zk) > 1.0 and st.same[k + 1 if k == 0 or k == 2
+                                                            else k - 1] == 0.0:
+                if st.same[k] == 0.0:
+                    st.anchor[k] = v
+                st.same[k] += 1.0
+                dv = v - st.anchor[k]
+                if st.same[k] >= p.confirm_samples and (dv > p.stuck_dv or dv < -p.stuck_dv):
+                    code = code | bit | FAULT_WHEEL_STUCK
+            else:
+                st.same[k] = 0.0
+        st.last[k] = x
+    st.primed = True
+    # --- each wheel against the others: a wheel nothing brakes reads at least the car's speed,
+    # a wheel nothing drives at most (both up to the tolerance)
+    # (a steered front wheel reads v cos(delta): 1 - cos(delta) ~ delta^2 / 2 more)
+    tol = (p.ratio_tol + 0.5 * steer * steer) * v + p.speed_tol
+    for k in range(4):
+        bit = wheel_bit(k)
+        if moving and (code & bit) == 0 and (front_free if k < 2 else rear_free):
+            lowest = True
+            n_undriven = 0
+            for j in range(4):
+                if j != k and (code & wheel_bit(j)) == 0:
+                    if st.z[k] > st.z[j] - tol:
+                        lowest = False
+                    if j < 2 or rear_undriven:
+                        n_undriven += 1
+            if lowest and n_undriven > 0:
+                st.low[k] += 1.0
+                if st.low[k] >= p.confirm_samples:
+                    code = code | bit | FAULT_WHEEL_LOW
+            else:
+                st.low[k] = 0.0
+        else:
+            st.low[k] = 0.0
+    fronts_ok = (code & FAULT_WHEEL_FL) == 0 and (code & FAULT_WHEEL_FR) == 0
+    # the other checks take the front wheels as the truth: not while one of them is suspect (a
+    # wheel check counting, or the two apart by the tolerance)
+    quiet = True
+    for k in range(2):
+        if (code & wheel_bit(k)) == 0 and (st.low[k] > 0.0 or st.neg[k] > 0.0
+                                           or st.away[k] > 0.0 or st.jumps[k] > 0.0):
+            quiet = False
+    if fronts_ok and abs(st.z[0] - st.z[1]) > tol:
+        quiet = False
+    # --- a_x against the free front wheels: an observer of the speed and the a_x offset
+    if (code & 3) != (st.code & 3):
+        st.ax_on = False  # the front wheels it runs on changed: start again
+    if not quiet:
+        # a front wheel suspect: the observer predicts from a_x alone (for up to pred_samples),
+        # and a front wheel that leaves both the other one and that prediction has failed
+        st.n_ax = 0
+        if st.ax_on and st.n_pred < p.pred_samples:
+            st.n_pred += 1
+            st.vh += p.Ts * (ax - st.bh)
+            if fronts_ok and moving and front_free:
+                for k in range(2):
+                    dk = abs(st.z[k] - st.vh)
+                    d_other = abs(st.z[1 - k] - st.vh)
+                    if dk > tol and d_other < 0.5 * tol:
+                        st.apart[k] += 1.0
+                        if st.apart[k] >= p.confirm_samples:
+                            code = code | wheel_bit(k) | FAULT_WHEEL_APART
+                    else:
+                        st.apart[k] = 0.0
+        else:
+            st.ax_on = False
+    elif moving and front_free and (code & FAULT_AX) == 0 and (
+            (code & FAULT_WHEEL_FL) == 0 or (code & FAULT_WHEEL_FR) == 0):
+        if (code & FAULT_WHEEL_FL) != 0:
+            zf = st.z[1]
+        elif (code & FAULT_WHEEL_FR) != 0:
+            zf = st.z[0]
+        else:
+            zf = 0.5 * (st.z[0] + st.z[1])
+        if not st.ax_on:
+            st.vh = zf
+            st.bh = 0.0
+            st.ax_on = True
+        st.n_pred = 0
+        st.apart[0] = 0.0
+        st.apart[1] = 0.0
+        e = zf - st.vh
+        st.vh += p.Ts * (ax - st.bh) + p.l1 * e
+        st.bh -= p.l2 * e
+        st.n_ax = _count(st.n_ax, st.bh > p.ax_max or st.bh < -p.ax_max)
+        if st.n_ax >= p.confirm_samples:
+            code = code | FAULT_AX
+            st.ax_bias = st.bh
+    else:
+        st.ax_on = False
+        st.n_ax = 0
+    # --- yaw rate against the front wheels and a_y; a_y on a straight; the steering
+    ar = abs(yaw)
+    if not quiet:
+        confirmed = False
+    elif moving and front_free and fronts_ok:
+        rw = (st.z[1] - st.z[0] + 2.0 * hf) / (2.0 * p.half_track_front)  # (v_FR - v_FL) / t_f
+        st.e_w += p.lag * ((yaw - rw) - st.e_w)
+        st.e_a += p.lag * ((yaw - ay / v) - st.e_a)
+        lim = p.yaw_tol + p.yaw_rel * ar
+        bad_w = st.e_w > lim or st.e_w < -lim
+        bad_a = st.e_a > lim or st.e_a < -lim
+        if (code & FAULT_YAW) == 0:
+            st.n_yaw = _count(st.n_yaw, bad_w and bad_a)
+            if st.n_yaw >= p.confirm_samples:
+                code = code | FAULT_YAW
+        ea = v * st.e_a
+        straight = (-p.straight_steer <= steer <= p.straight_steer
+                    and -p.straight_yaw <= yaw <= p.straight_yaw)
+        if (code & FAULT_AY) == 0 and (code & FAULT_YAW) == 0:
+            st.n_ay = _count(st.n_ay, straight and not bad_w and (ea > p.ay_tol
+                                                                  or ea < -p.ay_tol))
+            if st.n_ay >= p.confirm_samples:
+                code = code | FAULT_AY
+        confirmed = not bad_w
+    else:
+        st.e_w = 0.0
+        st.e_a = 0.0
+        st.n_yaw = 0
+        st.n_ay = 0
+        confirmed = False
+    if moving and (code & FAULT_STEER) == 0 and (code & FAULT_YAW) == 0 and (
+            code & FAULT_AY) == 0:
+        r_st = v * steer / p.wheelbase  # the yaw rate of a neutral car at this steering
+        st.r_st += p.steer_lag * (r_st - st.r_st)
+        m = r_st if r_st > st.r_st else st.r_st
+        if yaw < 0.0:
+            m = -r_st if -r_st > -st.r_st else -st.r_st
+        slip = ay - yaw * v
+        slide = slip > p.slide_tol or slip < -p.slide_tol
+        # turning faster than the steering can make a car that does not oversteer, not sliding
+        s1 = confirmed and not slide and ar > p.yaw_turn and m < (1.0 - p.steer_margin) * ar
+        # steered steadily, and neither turning nor accelerating sideways
+        steady = abs(r_st - st.r_st) <= 0.1 * p.steer_margin * abs(st.r_st)
+        s2 = (abs(steer) > p.steer_min and steady and abs(ay) < p.ay_small
+              and ar * v < p.ay_small)
+        st.n_steer = _count(st.n_steer, s1 or s2)
+        if st.n_steer >= p.confirm_samples:
+            code = code | FAULT_STEER
+    elif not moving:
+        st.r_st = 0.0
+        st.n_steer = 0
+    # --- two sensors or more (or an axle's both wheels): the torque-limited fallback
+    n = 0
+    for k in range(8):
+        bit = FAULT_WHEEL_FL if k == 0 else (FAULT_WHEEL_FR if k == 1 else (
+            FAULT_WHEEL_RL if k == 2 else (FAULT_WHEEL_RR if k == 3 else (
+                FAULT_AX if k == 4 else (FAULT_AY if k == 5 else (
+                    FAULT_YAW if k == 6 else FAULT_STEER))))))
+        if (code & bit) != 0:
+            n += 1
+    if n >= 2:
+        code = code | FAULT_FALLBACK
+    if (code & FAULT_FALLBACK) != 0 and st.fb > p.fallback:
+        st.fb -= p.fallback_step
+        if st.fb < p.fallback:
+            st.fb = p.fallback
+    st.code = code
+    # --- the degraded wheels: a failed wheel's axle partner stands in for it
+    if (code & FAULT_WHEELS) != 0:
+        if (code & FAULT_WHEEL_FL) != 0:
+            st.w[0] = w[1] if (code & FAULT_WHEEL_FR) == 0 else r_r * w[2] / r_f
+        if (code & FAULT_WHEEL_FR) != 0:
+            st.w[1] = w[0] if (code & FAULT_WHEEL_FL) == 0 else r_r * w[3] / r_f
+        if (code & FAULT_WHEEL_RL) != 0:
+            st.w[2] = w[3] if (code & FAULT_WHEEL_RR) == 0 else r_f * st.w[0] / r_r
+        if (code & FAULT_WHEEL_RR) != 0:
+            st.w[3] = w[2] if (code & FAULT_WHEEL_RL) == 0 else r_f * st.w[1] / r_r
+    return code
