@@ -509,9 +509,17 @@ class DiagnosisConfig(StrictModel):
         0.3, ge=0.0, le=10.0, description="a wheel counts as free (nothing brakes or drives it) "
         "this long after the brake, regen or drive torque ended (s): a wheel spinning up after "
         "a lock is not yet free")
+    ax_free_time: float = Field(
+        1.0, ge=0.0, le=10.0, description="the a_x check runs this long after a hydraulic "
+        "braking ended (s): front wheels spinning up after a lock on a low-grip road accelerate "
+        "faster than the car for up to ~1 s")
     ax_offset_max: float = Field(
         1.2, gt=0.0, description="a_x offset tolerated (m/s^2): ~12 % of grade, which a road "
         "may have and a_x cannot be told from")
+    front_jump: float = Field(
+        0.1, gt=0.0, description="the front wheels' changes in one sample apart by this (m/s): "
+        "one of them stepped, and the a_x observer, which takes their mean as the truth, starts "
+        "again (a step of the mean by s moves its offset estimate by ~ax_bandwidth s / e)")
     ax_bandwidth: float = Field(
         40.0, gt=0.0, le=200.0, description="the a_x observer's bandwidth (rad/s)")
     check_time: float = Field(
@@ -529,10 +537,11 @@ class DiagnosisConfig(StrictModel):
     yaw_response_time: float = Field(
         0.2, gt=0.0, description="lag of the steering's yaw rate in the steering check (s)")
     steering_margin: float = Field(
-        0.5, gt=0.0, lt=1.0, description="the yaw rate may exceed a neutral car's at the "
-        "(lagged) steering by this share before the steering is wrong (-)")
+        0.8, gt=0.0, lt=1.0, description="the steering is wrong when a neutral car at the "
+        "(lagged) steering would yaw less than 1 - this share of the yaw rate (-): 0.8, five "
+        "times; split friction doubles the yaw rate of a gentle corner")
     steering_yaw_rate_min: float = Field(
-        0.1, gt=0.0, description="the steering check's least |yaw rate| (rad/s)")
+        0.05, gt=0.0, description="the steering check's least |yaw rate| (rad/s)")
     slide_tolerance: float = Field(
         1.5, gt=0.0, description="|a_y - r v| above which the car slides (m/s^2)")
     steering_min: float = Field(

@@ -159,9 +159,11 @@ class DiagnosisParams:
     ratio_tol: float  #: (-)
     speed_tol: float  #: (m/s)
     free_samples: int  #: samples without brake (or regen, drive) before a wheel counts as free
+    ax_free_samples: int  #: samples without hydraulic brake before the a_x observer runs
     free_torque: float  #: |motor torque| below which the rear wheels count as free (N m)
     confirm_samples: int
     pred_samples: int  #: samples the a_x observer may predict alone (1 s)
+    front_jump: float  #: the front wheels' changes in a sample apart by this: one stepped (m/s)
     l1: float  #: a_x observer's speed gain (-)
     l2: float  #: a_x observer's offset gain (1/s)
     ax_max: float  #: (m/s^2)
@@ -206,6 +208,7 @@ class DiagnosisState:
     bh: float = 0.0  #: its a_x offset estimate (m/s^2)
     ax_bias: float = 0.0  #: the offset at detection, subtracted from a_x (m/s^2)
     n_pred: int = 0  #: samples the observer has predicted without the wheels
+    was_quiet: bool = False  #: no front wheel was suspect in the last sample
     n_ax: int = 0
     e_w: float = 0.0  #: lagged yaw rate minus the front wheels' (rad/s)
     e_a: float = 0.0  #: lagged yaw rate minus a_y / v (rad/s)
@@ -213,6 +216,7 @@ class DiagnosisState:
     n_ay: int = 0
     r_st: float = 0.0  #: lagged yaw rate of the steering, neutral car (rad/s)
     n_steer: int = 0
+    n_alike: int = 0  #: samples the rear wheels read alike
     fb: float = 1.0  #: torque share of the fallback ramp (-)
 
 
@@ -226,8 +230,10 @@ def diagnosis_params(cfg, model, free_torque: float, Ts: float) -> DiagnosisPara
         model.wheelbase, cfg.wheel_accel_max * Ts,
         max(1, int(round(cfg.recover_time / Ts))), float(cfg.erratic_jumps),
         Ts / cfg.erratic_time, cfg.stuck_speed_change, cfg.ratio_tolerance,
-        cfg.speed_tolerance, int(round(cfg.free_time / Ts)), free_torque,
-        max(1, int(round(cfg.confirm_time / Ts))), int(round(1.0 / Ts)), 2.0 * w * Ts,
+        cfg.speed_tolerance, int(round(cfg.free_time / Ts)), int(round(cfg.ax_free_time / Ts)),
+        free_torque,
+        max(1, int(round(cfg.confirm_time / Ts))), int(round(1.0 / Ts)), cfg.front_jump,
+        2.0 * w * Ts,
         w * w * Ts,
         cfg.ax_offset_max, Ts / cfg.check_time, cfg.yaw_rate_tolerance,
         cfg.yaw_rate_relative, cfg.ay_tolerance, cfg.straight_steering, cfg.straight_yaw_rate,
@@ -278,8 +284,12 @@ def diagnose(
     # model's does (the left ones the other way)
     cf = ps.load_front * p.lt_front * ay
     cr = ps.load_rear * p.lt_rear * ay
-    st.z[0] = r_f * (1.0 - cf) * w[0] + hf
-    st.z[1] = r_f * (1.0 + cf) * w[1] - hf
+    z0 = r_f * (1.0 - cf) * w[0] + hf
+    z1 = r_f * (1.0 + cf) * w[1] - hf
+    # the front wheels' changes in this sample apart by more than front_jump: one stepped
+    jump_f = abs((z0 - st.z[0]) - (z1 - st.z[1])) > p.front_jump and st.primed
+    st.z[0] = z0
+    st.z[1] = z1
     st.z[2] = r_r * (1.0 - cr) * w[2] + hr
     st.z[3] = r_r * (1.0 + cr) * w[3] - hr
     # --- each wheel against itself and the car's direction
@@ -347,15 +357,23 @@ def diagnose(
         else:
             st.low[k] = 0.0
     fronts_ok = (code & FAULT_WHEEL_FL) == 0 and (code & FAULT_WHEEL_FR) == 0
+    # the rear wheels alike for free_time: no split-friction yaw moment (their slips differ
+    # when the road does), which turns the car unsteered and pushes it sideways
+    st.n_alike = _count(st.n_alike, abs(st.z[2] - st.z[3]) <= tol)
+    alike = st.n_alike >= p.free_samples
     # the other checks take the front wheels as the truth: not while one of them is suspect (a
     # wheel check counting, or the two apart by the tolerance)
     quiet = True
     for k in range(2):
         if (code & wheel_bit(k)) == 0 and (st.low[k] > 0.0 or st.neg[k] > 0.0
-                                           or st.away[k] > 0.0 or st.jumps[k] > 0.0):
+                                           or st.away[k] > 0.0 or st.jumps[k] > 0.0
+                                           or st.same[k] > 1.0):
             quiet = False
-    if fronts_ok and abs(st.z[0] - st.z[1]) > tol:
+    if fronts_ok and (abs(st.z[0] - st.z[1]) > tol or jump_f):
         quiet = False
+    if quiet and not st.was_quiet:
+        st.ax_on = False  # the observer starts again from the wheels as they are now
+    st.was_quiet = quiet
     # --- a_x against the free front wheels: an observer of the speed and the a_x offset
     if (code & 3) != (st.code & 3):
         st.ax_on = False  # the front wheels it runs on changed: start again
@@ -378,7 +396,7 @@ def diagnose(
                         st.apart[k] = 0.0
         else:
             st.ax_on = False
-    elif moving and front_free and (code & FAULT_AX) == 0 and (
+    elif moving and st.n_front_free >= p.ax_free_samples and (code & FAULT_AX) == 0 and (
             (code & FAULT_WHEEL_FL) == 0 or (code & FAULT_WHEEL_FR) == 0):
         if (code & FAULT_WHEEL_FL) != 0:
             zf = st.z[1]
@@ -422,8 +440,8 @@ def diagnose(
         straight = (-p.straight_steer <= steer <= p.straight_steer
                     and -p.straight_yaw <= yaw <= p.straight_yaw)
         if (code & FAULT_AY) == 0 and (code & FAULT_YAW) == 0:
-            st.n_ay = _count(st.n_ay, straight and not bad_w and (ea > p.ay_tol
-                                                                  or ea < -p.ay_tol))
+            st.n_ay = _count(st.n_ay, straight and alike and not bad_w
+                             and (ea > p.ay_tol or ea < -p.ay_tol))
             if st.n_ay >= p.confirm_samples:
                 code = code | FAULT_AY
         confirmed = not bad_w
@@ -443,10 +461,11 @@ def diagnose(
         slip = ay - yaw * v
         slide = slip > p.slide_tol or slip < -p.slide_tol
         # turning faster than the steering can make a car that does not oversteer, not sliding
-        s1 = confirmed and not slide and ar > p.yaw_turn and m < (1.0 - p.steer_margin) * ar
+        s1 = (confirmed and alike and not slide and ar > p.yaw_turn
+              and m < (1.0 - p.steer_margin) * ar)
         # steered steadily, and neither turning nor accelerating sideways
         steady = abs(r_st - st.r_st) <= 0.1 * p.steer_margin * abs(st.r_st)
-        s2 = (abs(steer) > p.steer_min and steady and abs(ay) < p.ay_small
+        s2 = (alike and abs(steer) > p.steer_min and steady and abs(ay) < p.ay_small
               and ar * v < p.ay_small)
         st.n_steer = _count(st.n_steer, s1 or s2)
         if st.n_steer >= p.confirm_samples:
