@@ -162,7 +162,8 @@ def detect_table(situations=SITUATIONS, faults=FAULT_LIST) -> list[dict[str, Any
 #: Road variants beyond the built-in scenarios: split friction in a braking and in the
 #: tuning manoeuvre's corner, and a hard hydraulic stop that locks the fronts.
 ROADS = {
-    "split-braking": ("paper-braking-mu-drop", {"road": {"mu": 0.6, "time_steps": [[3.0, 0.8, 0.2]]}}),
+    "split-braking": ("paper-braking-mu-drop",
+                      {"road": {"mu": 0.6, "time_steps": [[3.0, 0.8, 0.2]]}}),
     "split-corner": ("paper-tuning-manoeuvre",
                      {"road": {"mu": 0.6, "time_steps": [[5.0, 0.8, 0.2], [7.0, 0.2, 0.8],
                                               [9.0, 0.6, 0.6]]}}),

@@ -40,6 +40,7 @@ PAPER_SCHEME = {
     "limits": {"power_max": 0.0, "regen_power_max": 0.0},
     "model": {"load_radius": False},
     "estimator": {"enabled": False},
+    "diagnosis": {"enabled": False},
 }
 ESC_RUNS = ("mpc-esc", "mpc-esc-paper", "pid-smc")
 #: Every (scenario, controller) run: both stacks everywhere, plus MPC and PID on a fixed reference

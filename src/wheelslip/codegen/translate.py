@@ -20,14 +20,13 @@ The subset
 * Statements: one-target assignment and augmented assignment (``+= -= *= /=``) to locals, state
   fields and array elements; ``if``/``elif``/``else``; ``for i in range(...)`` with a constant step;
   ``return``; ``pass``; a call as a statement; local aliases of a state or parameter block
-  (``sup = state.sup``) or of a state array (``wv = state.diag.w``). Locals are declared at the top of the C function with the type of their
-  first assignment.
+  (``sup = state.sup``) or of a state array (``wv = state.diag.w``). Locals are declared at
+  the top of the C function with the type of their first assignment.
 * Expressions: float/int/bool literals, ``+ - * /`` (an int / int is a real division), ``| &``
-  of ints (bit fields), unary
-  ``-``/``not``, comparisons (chains become ``&&``), ``and``/``or``, ``x if c else y``, module
-  constants (folded to literals, or the C name the target maps them to), ``math.pi``,
-  ``math.sin``, ``math.isfinite``, ``abs`` and calls of other functions in the subset (translated
-  too, callees first).
+  of ints (bit fields), unary ``-``/``not``, comparisons (chains become ``&&``), ``and``/``or``,
+  ``x if c else y``, module constants (folded to literals, or the C name the target maps them
+  to), ``math.pi``, ``math.sin``, ``math.isfinite``, ``abs`` and calls of other functions in the
+  subset (translated too, callees first).
 * Folded at generation time: conditions over the parameters the target declares static (which
   estimator, MPC or PID), so each controller's C holds only its own blocks; ``if FLOAT_BUILD:``
   (a module constant, False in Python) becomes ``#ifdef WHEELSLIP_FLOAT``: the float build's own
