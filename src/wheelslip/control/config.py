@@ -498,7 +498,7 @@ class DiagnosisConfig(StrictModel):
     erratic_time: float = Field(
         0.2, gt=0.0, le=10.0, description="one jump leaks out of the count in this time (s)")
     stuck_speed_change: float = Field(
-        0.3, gt=0.0, description="a wheel repeating its value exactly while the speed "
+        0.15, gt=0.0, description="a wheel repeating its value exactly while the speed "
         "estimate moves by this is stuck (m/s; above the wheel sensor's quantum x radius)")
     ratio_tolerance: float = Field(
         0.01, gt=0.0, lt=0.5, description="a free wheel below every other by this share of "
