@@ -135,11 +135,32 @@ SITUATIONS = (
 #: (channel, kind, value) of every injected fault.
 FAULT_LIST = tuple(
     [(w, k, v) for w in WHEELS for k, v in (("stuck", 0.0), ("zero", 0.0), ("gain", 0.03),
-                                          ("sign", 0.0), ("noise", 15.0))]
+                                          ("sign", 0.0), ("noise", 15.0), ("noise", 3.0))]
     + [("ax", "offset", 2.0), ("ax", "offset", -2.0), ("ay", "offset", 2.0),
        ("yaw", "offset", 0.1), ("yaw", "stuck", 0.0), ("yaw", "zero", 0.0), ("yaw", "sign", 0.0),
        ("steer", "stuck", 0.0), ("steer", "zero", 0.0)]
 )
+
+
+def observable(res, f: SensorFault) -> float:
+    """When the fault first makes a difference the checks can see (s): a stuck value once the
+    truth has left it by the check's tolerance, a yaw-rate or steering fault once the car
+    turns; the onset for the others."""
+    d = ws.make_controller("mpc-esc").config.diagnosis
+    k0 = int(round(f.t0 / (res.t[1] - res.t[0])))
+    t, yaw = res.t[k0:], res.channels["yaw_rate"][k0:]
+    if f.channel in WHEELS and f.kind == "stuck":
+        moved = np.abs(res.channels["vx"][k0:] - res.channels["vx"][k0]) > d.stuck_speed_change
+    elif f.channel == "yaw" and f.kind == "stuck":
+        moved = np.abs(yaw - yaw[0]) > d.yaw_rate_tolerance
+    elif f.channel == "yaw" and f.kind in ("zero", "sign"):
+        moved = np.abs(yaw) * (2.0 if f.kind == "sign" else 1.0) > d.yaw_rate_tolerance
+    elif f.channel == "steer":
+        moved = np.abs(yaw) > d.steering_yaw_rate_min
+    else:
+        return f.t0
+    hit = np.nonzero(moved)[0]
+    return float(t[hit[0]]) if hit.size else float("inf")
 
 
 def detect_table(situations=SITUATIONS, faults=FAULT_LIST) -> list[dict[str, Any]]:
@@ -149,12 +170,16 @@ def detect_table(situations=SITUATIONS, faults=FAULT_LIST) -> list[dict[str, Any
             f = SensorFault(ch, kind, t0, val)
             res = run_fault(scen, f, duration=dur)
             dt, code = detection(res, t0)
+            t_obs = observable(res, f)
             m = compute_metrics(res)
+            dto = None if dt is None or not np.isfinite(t_obs) else dt + t0 - t_obs
             rows.append({"situation": name, "channel": ch, "kind": kind, "value": val,
-                         "detected_s": dt, "code": code, "names": fault_names(code),
+                         "detected_s": dt, "observable_t": t_obs, "from_observable_s": dto,
+                         "code": code, "names": fault_names(code),
                          "lost_control": bool(m.get("lost_control"))})
             print(f"{name:8s} {ch:5s} {kind:6s} {val:6g}  "
-                  f"{'-' if dt is None else f'{dt:.3f} s':>8s}  {code:6d} "
+                  f"{'-' if dt is None else f'{dt:.3f} s':>8s} "
+                  f"{'-' if dto is None else f'{dto:.3f} s':>8s} (obs {t_obs:.3f})  {code:6d} "
                   f"{','.join(fault_names(code)):40s} lost={m.get('lost_control')}", flush=True)
     return rows
 
