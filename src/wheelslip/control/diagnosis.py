@@ -70,6 +70,7 @@ FAULT_FALLBACK = 8192
 FAULT_WHEEL_APART = 16384
 #: The channel bits (one per sensor) and the ones that freeze the ESC or cap the torque.
 FAULT_WHEELS = 15
+FAULT_FRONTS = 3
 FAULT_CHANNELS = 255
 FAULT_FREEZE_ESC = 48  # AX | AY
 FAULT_CAP = 224  # AY | YAW | STEER
@@ -268,6 +269,11 @@ def diagnose(
         st.w[k] = w[k]
     if not p.on:
         return 0
+    z = st.z  # the state's arrays, by their short names (aliases, not copies)
+    last = st.last
+    away = st.away
+    jumps = st.jumps
+    same = st.same
     code = st.code
     moving = v > p.v_min
     st.n_front_free = _count(st.n_front_free, brake <= 0.0)
@@ -287,32 +293,32 @@ def diagnose(
     z0 = r_f * (1.0 - cf) * w[0] + hf
     z1 = r_f * (1.0 + cf) * w[1] - hf
     # the front wheels' changes in this sample apart by more than front_jump: one stepped
-    jump_f = abs((z0 - st.z[0]) - (z1 - st.z[1])) > p.front_jump and st.primed
-    st.z[0] = z0
-    st.z[1] = z1
-    st.z[2] = r_r * (1.0 - cr) * w[2] + hr
-    st.z[3] = r_r * (1.0 + cr) * w[3] - hr
+    jump_f = abs((z0 - z[0]) - (z1 - z[1])) > p.front_jump and st.primed
+    z[0] = z0
+    z[1] = z1
+    z[2] = r_r * (1.0 - cr) * w[2] + hr
+    z[3] = r_r * (1.0 + cr) * w[3] - hr
     # --- each wheel against itself and the car's direction
     for k in range(4):
         bit = wheel_bit(k)
         x = w[k]
         if (code & bit) == 0 and st.primed:
-            d = x - st.last[k]
+            d = x - last[k]
             if d > p.step or d < -p.step:  # no torque moves a wheel so far in one sample
-                st.jumps[k] += 1.0
-                st.away[k] = 0.0 if st.away[k] > 0.0 else 1.0  # away, or back again
-            elif st.away[k] > 0.0:
-                st.away[k] += 1.0
-            if st.jumps[k] > 0.0:
-                st.jumps[k] -= p.jump_leak
-                if st.jumps[k] < 0.0:
-                    st.jumps[k] = 0.0
-            if st.jumps[k] >= p.jump_count:
+                jumps[k] += 1.0
+                away[k] = 0.0 if away[k] > 0.0 else 1.0  # away, or back again
+            elif away[k] > 0.0:
+                away[k] += 1.0
+            if jumps[k] > 0.0:
+                jumps[k] -= p.jump_leak
+                if jumps[k] < 0.0:
+                    jumps[k] = 0.0
+            if jumps[k] >= p.jump_count:
                 code = code | bit | FAULT_WHEEL_ERRATIC
-            elif st.away[k] > p.away_samples:  # one jump, or more than a spike's two
-                code = code | bit | (FAULT_WHEEL_STEP if st.jumps[k] < 2.0
+            elif away[k] > p.away_samples:  # one jump, or more than a spike's two
+                code = code | bit | (FAULT_WHEEL_STEP if jumps[k] < 2.0
                                      else FAULT_WHEEL_ERRATIC)
-            zk = st.z[k]
+            zk = z[k]
             if moving and zk < -1.0:  # backwards while the car goes forwards
                 st.neg[k] += 1.0
                 if st.neg[k] >= p.confirm_samples:
@@ -321,37 +327,54 @@ def diagnose(
                 st.neg[k] = 0.0
             # exactly the last value while its axle partner moves (a whole bus held, e.g. lost
             # frames, repeats every wheel: not one sensor's fault)
-            if x == st.last[k] and abs(zk) > 1.0 and st.same[k + 1 if k == 0 or k == 2
+            if x == last[k] and abs(zk) > 1.0 and same[k + 1 if k == 0 or k == 2
                                                             else k - 1] == 0.0:
-                if st.same[k] == 0.0:
+                if same[k] == 0.0:
                     st.anchor[k] = v
-                st.same[k] += 1.0
+                same[k] += 1.0
                 dv = v - st.anchor[k]
-                if st.same[k] >= p.confirm_samples and (dv > p.stuck_dv or dv < -p.stuck_dv):
+                if same[k] >= p.confirm_samples and (dv > p.stuck_dv or dv < -p.stuck_dv):
                     code = code | bit | FAULT_WHEEL_STUCK
             else:
-                st.same[k] = 0.0
-        st.last[k] = x
+                same[k] = 0.0
+        last[k] = x
     st.primed = True
     # --- each wheel against the others: a wheel nothing brakes reads at least the car's speed,
-    # a wheel nothing drives at most (both up to the tolerance)
+    # a wheel nothing drives at most (both up to the tolerance); so the lowest wheel, if below
+    # all others by the tolerance while nothing brakes it and one of them is undriven, is wrong
     # (a steered front wheel reads v cos(delta): 1 - cos(delta) ~ delta^2 / 2 more)
     tol = (p.ratio_tol + 0.5 * steer * steer) * v + p.speed_tol
+    k_min = -1
+    z_min = 0.0
+    z_next = 0.0
+    n_front = 0
+    n_rear = 0
+    for j in range(4):  # the lowest healthy wheel and the next one above it
+        if (code & wheel_bit(j)) == 0:
+            zj = z[j]
+            if n_front + n_rear == 0:
+                z_min = zj
+                k_min = j
+            elif zj < z_min:
+                z_next = z_min
+                z_min = zj
+                k_min = j
+            elif n_front + n_rear == 1 or zj < z_next:
+                z_next = zj
+            if j < 2:
+                n_front += 1
+            else:
+                n_rear += 1
     for k in range(4):
-        bit = wheel_bit(k)
-        if moving and (code & bit) == 0 and (front_free if k < 2 else rear_free):
-            lowest = True
-            n_undriven = 0
-            for j in range(4):
-                if j != k and (code & wheel_bit(j)) == 0:
-                    if st.z[k] > st.z[j] - tol:
-                        lowest = False
-                    if j < 2 or rear_undriven:
-                        n_undriven += 1
-            if lowest and n_undriven > 0:
+        if k == k_min and n_front + n_rear >= 2 and moving and (
+                front_free if k < 2 else rear_free) and z_min < z_next - tol:
+            # another wheel that nothing drives: a front one, or a rear one with no drive torque
+            undriven = (n_front - (1 if k < 2 else 0)) > 0 or (
+                rear_undriven and (n_rear - (1 if k >= 2 else 0)) > 0)
+            if undriven:
                 st.low[k] += 1.0
                 if st.low[k] >= p.confirm_samples:
-                    code = code | bit | FAULT_WHEEL_LOW
+                    code = code | wheel_bit(k) | FAULT_WHEEL_LOW
             else:
                 st.low[k] = 0.0
         else:
@@ -359,23 +382,23 @@ def diagnose(
     fronts_ok = (code & FAULT_WHEEL_FL) == 0 and (code & FAULT_WHEEL_FR) == 0
     # the rear wheels alike for free_time: no split-friction yaw moment (their slips differ
     # when the road does), which turns the car unsteered and pushes it sideways
-    st.n_alike = _count(st.n_alike, abs(st.z[2] - st.z[3]) <= tol)
+    st.n_alike = _count(st.n_alike, abs(z[2] - z[3]) <= tol)
     alike = st.n_alike >= p.free_samples
     # the other checks take the front wheels as the truth: not while one of them is suspect (a
     # wheel check counting, or the two apart by the tolerance)
     quiet = True
     for k in range(2):
         if (code & wheel_bit(k)) == 0 and (st.low[k] > 0.0 or st.neg[k] > 0.0
-                                           or st.away[k] > 0.0 or st.jumps[k] > 0.0
-                                           or st.same[k] > 1.0):
+                                           or away[k] > 0.0 or jumps[k] > 0.0
+                                           or same[k] > 1.0):
             quiet = False
-    if fronts_ok and (abs(st.z[0] - st.z[1]) > tol or jump_f):
+    if fronts_ok and (abs(z[0] - z[1]) > tol or jump_f):
         quiet = False
     if quiet and not st.was_quiet:
         st.ax_on = False  # the observer starts again from the wheels as they are now
     st.was_quiet = quiet
     # --- a_x against the free front wheels: an observer of the speed and the a_x offset
-    if (code & 3) != (st.code & 3):
+    if (code & FAULT_FRONTS) != (st.code & FAULT_FRONTS):
         st.ax_on = False  # the front wheels it runs on changed: start again
     if not quiet:
         # a front wheel suspect: the observer predicts from a_x alone (for up to pred_samples),
@@ -386,8 +409,8 @@ def diagnose(
             st.vh += p.Ts * (ax - st.bh)
             if fronts_ok and moving and front_free:
                 for k in range(2):
-                    dk = abs(st.z[k] - st.vh)
-                    d_other = abs(st.z[1 - k] - st.vh)
+                    dk = abs(z[k] - st.vh)
+                    d_other = abs(z[1 - k] - st.vh)
                     if dk > tol and d_other < 0.5 * tol:
                         st.apart[k] += 1.0
                         if st.apart[k] >= p.confirm_samples:
@@ -399,11 +422,11 @@ def diagnose(
     elif moving and st.n_front_free >= p.ax_free_samples and (code & FAULT_AX) == 0 and (
             (code & FAULT_WHEEL_FL) == 0 or (code & FAULT_WHEEL_FR) == 0):
         if (code & FAULT_WHEEL_FL) != 0:
-            zf = st.z[1]
+            zf = z[1]
         elif (code & FAULT_WHEEL_FR) != 0:
-            zf = st.z[0]
+            zf = z[0]
         else:
-            zf = 0.5 * (st.z[0] + st.z[1])
+            zf = 0.5 * (z[0] + z[1])
         if not st.ax_on:
             st.vh = zf
             st.bh = 0.0
@@ -426,7 +449,7 @@ def diagnose(
     if not quiet:
         confirmed = False
     elif moving and front_free and fronts_ok:
-        rw = (st.z[1] - st.z[0] + 2.0 * hf) / (2.0 * p.half_track_front)  # (v_FR - v_FL) / t_f
+        rw = (z[1] - z[0] + 2.0 * hf) / (2.0 * p.half_track_front)  # (v_FR - v_FL) / t_f
         st.e_w += p.lag * ((yaw - rw) - st.e_w)
         st.e_a += p.lag * ((yaw - ay / v) - st.e_a)
         lim = p.yaw_tol + p.yaw_rel * ar
