@@ -157,6 +157,9 @@ def observable(res, f: SensorFault) -> float:
         moved = np.abs(yaw) * (2.0 if f.kind == "sign" else 1.0) > d.yaw_rate_tolerance
     elif f.channel == "steer":
         moved = np.abs(yaw) > d.steering_yaw_rate_min
+    elif f.channel in WHEELS and f.kind == "gain":  # beyond the low-wheel check's tolerance
+        vx = res.channels["vx"][k0:]
+        moved = (f.value - d.ratio_tolerance) * vx > d.speed_tolerance
     else:
         return f.t0
     hit = np.nonzero(moved)[0]

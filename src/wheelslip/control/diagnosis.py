@@ -284,14 +284,25 @@ def diagnose(
     rear_undriven = st.n_rear_undriven >= p.free_samples
     r_f = front_radius(ax, v, ps)
     r_r = rear_radius(ax, v, ps)
-    hf = p.half_track_front * yaw
-    hr = p.half_track_rear * yaw
     # a_y > 0 (left) loads the right wheels: their radius changes by load x a_y as the load
     # model's does (the left ones the other way)
     cf = ps.load_front * p.lt_front * ay
     cr = ps.load_rear * p.lt_rear * ay
-    z0 = r_f * (1.0 - cf) * w[0] + hf
-    z1 = r_f * (1.0 + cf) * w[1] - hf
+    vl = r_f * (1.0 - cf) * w[0]
+    vr = r_f * (1.0 + cf) * w[1]
+    # the yaw rate the wheels are moved to the centre line with: the median of the gyro's, the
+    # path's (a_y / v) and the front wheels' (v_FR - v_FL) / t_f, so that no one failed sensor
+    # (nor a slide, where the path's differs) moves them apart
+    ra = yaw
+    rb = ay / v if moving else yaw
+    rc = (vr - vl) / (2.0 * p.half_track_front)
+    lo = ra if ra < rb else rb
+    hi = rb if ra < rb else ra
+    rm = hi if rc > hi else (lo if rc < lo else rc)
+    hf = p.half_track_front * rm
+    hr = p.half_track_rear * rm
+    z0 = vl + hf
+    z1 = vr - hf
     # the front wheels' changes in this sample apart by more than front_jump: one stepped
     jump_f = abs((z0 - z[0]) - (z1 - z[1])) > p.front_jump and st.primed
     z[0] = z0
@@ -449,12 +460,14 @@ def diagnose(
     if not quiet:
         confirmed = False
     elif moving and front_free and fronts_ok:
-        rw = (z[1] - z[0] + 2.0 * hf) / (2.0 * p.half_track_front)  # (v_FR - v_FL) / t_f
+        rw = rc  # the front wheels' yaw rate
         st.e_w += p.lag * ((yaw - rw) - st.e_w)
         st.e_a += p.lag * ((yaw - ay / v) - st.e_a)
         lim = p.yaw_tol + p.yaw_rel * ar
         bad_w = st.e_w > lim or st.e_w < -lim
-        bad_a = st.e_a > lim or st.e_a < -lim
+        # the path's yaw rate lags the body's at turn-in (the sideslip builds up): half the
+        # tolerance, on the wheels' side
+        bad_a = (st.e_a > 0.5 * lim and st.e_w > 0.0) or (st.e_a < -0.5 * lim and st.e_w < 0.0)
         if (code & FAULT_YAW) == 0:
             st.n_yaw = _count(st.n_yaw, bad_w and bad_a)
             if st.n_yaw >= p.confirm_samples:
