@@ -59,7 +59,7 @@ def sync_state(c: CController, py) -> None:
     """Copy the Python stack's memory into the C state (same field names, block prefix)."""
     s = py.state
     cs = c.state
-    for block in ("sup", "mpc", "pid", "esc", "smc", "stab", "speed"):
+    for block in ("sup", "mpc", "pid", "esc", "smc", "stab", "speed", "diag"):
         obj = getattr(s, block)
         for f in obj.__slots__:
             name = f"{block}_{f}"

@@ -326,3 +326,59 @@ def test_reset_gives_identical_runs(c_controller):
     a = simulate("paper-tuning-manoeuvre", controller_obj=c, duration=3.0)
     b = simulate("paper-tuning-manoeuvre", controller_obj=c, duration=3.0)
     np.testing.assert_array_equal(a["motor_torque_cmd"], b["motor_torque_cmd"])
+
+
+class _Faulty:
+    """``ctrl`` seeing one sensor fault from ``t0`` on (the Measurement it gets is edited)."""
+
+    def __init__(self, ctrl, channel: str, kind: str, t0: float, value: float = 0.0) -> None:
+        self.ctrl, self.channel, self.kind, self.t0, self.value = ctrl, channel, kind, t0, value
+        self.name = ctrl.name
+        self.held: float | None = None
+
+    def reset(self) -> None:
+        self.ctrl.reset()
+        self.held = None
+
+    def step(self, m):
+        if m.t + 1e-9 >= self.t0:
+            w = np.array(m.wheel_speed, dtype=float)
+            m = Measurement(m.t, w, m.ax, m.ay, m.yaw_rate, m.vx_est, m.torque_request,
+                            m.brake_pedal, m.steering)
+            wheels = ("FL", "FR", "RL", "RR")
+            i = wheels.index(self.channel) if self.channel in wheels else -1
+            x = w[i] if i >= 0 else getattr(m, self.channel)
+            if self.kind == "stuck":
+                self.held = x if self.held is None else self.held
+                x = self.held
+            else:
+                x = {"zero": 0.0, "gain": x * (1.0 - self.value), "offset": x + self.value}[
+                    self.kind]
+            if i >= 0:
+                w[i] = x
+            else:
+                setattr(m, self.channel, x)
+        return self.ctrl.step(m)
+
+    @property
+    def diagnostics(self):
+        return self.ctrl.diagnostics
+
+
+@pytest.mark.parametrize("name", ["mpc-esc", "pid-smc"])
+@pytest.mark.parametrize("scenario,fault", [
+    ("paper-tuning-manoeuvre", ("RL", "zero", 3.0)),
+    ("paper-tuning-manoeuvre", ("FR", "gain", 3.0, 0.03)),
+    ("paper-tuning-manoeuvre", ("ax", "offset", 3.0, 2.0)),
+    ("paper-tuning-manoeuvre", ("steering", "stuck", 7.5)),
+    ("step-steer", ("yaw_rate", "offset", 2.0, 0.1)),
+])
+def test_double_closed_loop_with_a_sensor_fault_equals_python(c_controller, name, scenario,
+                                                               fault):
+    """Detection, the latched code and the degraded modes in C: every channel bit for bit."""
+    cfg = scenario_controller_config(scenario)
+    py = simulate(scenario, controller_obj=_Faulty(make_controller(name, cfg), *fault))
+    c = simulate(scenario, controller_obj=_Faulty(c_controller(name, cfg), *fault))
+    assert py["ctrl_fault_code"][-1] != 0
+    for k, v in py.channels.items():
+        assert np.array_equal(v, c.channels[k], equal_nan=True), k
