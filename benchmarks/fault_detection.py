@@ -135,7 +135,8 @@ SITUATIONS = (
 #: (channel, kind, value) of every injected fault.
 FAULT_LIST = tuple(
     [(w, k, v) for w in WHEELS for k, v in (("stuck", 0.0), ("zero", 0.0), ("gain", 0.03),
-                                          ("sign", 0.0), ("noise", 15.0), ("noise", 3.0))]
+                                          ("sign", 0.0), ("noise", 15.0), ("noise", 5.0),
+                                          ("noise", 3.0))]
     + [("ax", "offset", 2.0), ("ax", "offset", -2.0), ("ay", "offset", 2.0),
        ("yaw", "offset", 0.1), ("yaw", "stuck", 0.0), ("yaw", "zero", 0.0), ("yaw", "sign", 0.0),
        ("steer", "stuck", 0.0), ("steer", "zero", 0.0)]

@@ -75,6 +75,11 @@ FAULT_CHANNELS = 255
 FAULT_FREEZE_ESC = 48  # AX | AY
 FAULT_CAP = 224  # AY | YAW | STEER
 
+#: A wheel's second difference beyond this share of its step limit is a kink (the example cars'
+#: largest in every manoeuvre, friction steps and noise 0.05 rad/s included: 2.8 rad/s, a tenth
+#: of the default car's 28 rad/s limit).
+KINK_SHARE = 0.3
+
 _REPLACED = "its value is replaced by the {0} wheel's ({1} from the remaining {2} wheel)"
 
 
@@ -201,6 +206,9 @@ class DiagnosisState:
     low: list[float] = field(default_factory=lambda: [0.0] * 4)  #: samples reading low
     apart: list[float] = field(default_factory=lambda: [0.0, 0.0])  #: fronts: samples apart
     primed: bool = False  #: ``last`` holds a sample
+    prev: list[float] = field(default_factory=lambda: [0.0] * 4)  #: the raw wheels before
+    kinks: list[float] = field(default_factory=lambda: [0.0] * 4)  #: leaky count of kinks
+    primed2: bool = False  #: ``prev`` holds a sample
     n_front_free: int = 0  #: samples without hydraulic brake
     n_rear_free: int = 0  #: samples without brake and regen
     n_rear_undriven: int = 0  #: samples without drive torque
@@ -274,6 +282,8 @@ def diagnose(
     away = st.away
     jumps = st.jumps
     same = st.same
+    prev = st.prev
+    kinks = st.kinks
     code = st.code
     moving = v > p.v_min
     st.n_front_free = _count(st.n_front_free, brake <= 0.0)
@@ -324,7 +334,18 @@ def diagnose(
                 jumps[k] -= p.jump_leak
                 if jumps[k] < 0.0:
                     jumps[k] = 0.0
-            if jumps[k] >= p.jump_count:
+            # a real wheel's acceleration changes smoothly (torques and tire forces through
+            # lags; a friction step is one kink): kinks over KINK_SHARE of the step limit,
+            # repeated, are noise
+            kink = x - 2.0 * last[k] + prev[k]
+            if st.primed2 and abs(kink) > KINK_SHARE * p.step and not (d > p.step
+                                                                       or d < -p.step):
+                kinks[k] += 1.0
+            elif kinks[k] > 0.0:
+                kinks[k] -= p.jump_leak
+                if kinks[k] < 0.0:
+                    kinks[k] = 0.0
+            if jumps[k] >= p.jump_count or kinks[k] >= p.jump_count:
                 code = code | bit | FAULT_WHEEL_ERRATIC
             elif away[k] > p.away_samples:  # one jump, or more than a spike's two
                 code = code | bit | (FAULT_WHEEL_STEP if jumps[k] < 2.0
@@ -348,7 +369,9 @@ def diagnose(
                     code = code | bit | FAULT_WHEEL_STUCK
             else:
                 same[k] = 0.0
+        prev[k] = last[k]
         last[k] = x
+    st.primed2 = st.primed
     st.primed = True
     # --- each wheel against the others: a wheel nothing brakes reads at least the car's speed,
     # a wheel nothing drives at most (both up to the tolerance); so the lowest wheel, if below
