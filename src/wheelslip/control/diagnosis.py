@@ -48,6 +48,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from .plausible import PlausibilityParams
 from .speed import SpeedParams, front_radius, rear_radius
 from .supervisor import INT32_MAX
 
@@ -268,15 +269,25 @@ def _count(n: int, on: bool) -> int:
 def diagnose(
     st: DiagnosisState, w: list[float], ax: float, ay: float, brake: float, yaw: float,
     steer: float, v: float, u_prev: float, p: DiagnosisParams, ps: SpeedParams,
+    pp: PlausibilityParams,
 ) -> int:
     """One sample of the checks (finite inputs): updates ``st.code`` (latched bits), writes the
     wheel speeds the controller is to use into ``st.w`` (``w`` unless a wheel is latched) and
     returns the code. ``v``: the speed estimate of the last sample (m/s); ``u_prev``: the motor
-    torque of the last sample (N m)."""
+    torque of the last sample (N m). A sample beyond the plausibility's ranges (``pp``), which
+    takes the bad-input path anyway, is not looked at (its magnitudes could overflow a float)."""
+    ok = True
     for k in range(4):
-        st.w[k] = w[k]
+        wk = w[k]
+        st.w[k] = wk
+        if not -pp.wheel_speed_max <= wk <= pp.wheel_speed_max:
+            ok = False
     if not p.on:
         return 0
+    if not (ok and -pp.accel_max <= ax <= pp.accel_max and -pp.accel_max <= ay <= pp.accel_max
+            and -pp.yaw_rate_max <= yaw <= pp.yaw_rate_max
+            and -pp.steering_max <= steer <= pp.steering_max):
+        return st.code
     z = st.z  # the state's arrays, by their short names (aliases, not copies)
     last = st.last
     away = st.away

@@ -188,7 +188,7 @@ def stack_step(
     # sensor faults (before the plausibility, which would reject a failed wheel's samples):
     # the code latches, and wv is w with a failed wheel replaced by its axle partner
     code = diagnose(state.diag, w, ax, ay, brake, yaw, steer, state.vx, sup.u_prev, p.diag,
-                    p.speed)
+                    p.speed, p.plaus)
     wv = state.diag.w
     wl = wv[2]
     wr = wv[3]
