@@ -2,33 +2,35 @@
 against what the car can do, a latched diagnostic code (``fault_code``) and a degraded mode per
 fault (docs/faults.md has the table and the limits, measured).
 
-Per sample (before the input plausibility, so a wheel it keeps rejecting is seen too), with
-``z_i = r_i omega_i -+ r t/2`` a wheel's speed moved to the car's centre line (left wheels +,
-right -; ``r`` the yaw rate, ``t`` the axle's track) and ``v`` the speed estimate of the last
-sample, checks that run above ``v_min``::
+Per sample (before the input plausibility, so a wheel it keeps rejecting is seen too; a sample
+beyond the plausibility's ranges is not looked at), with ``z_i`` a wheel's speed moved to the
+car's centre line (its radius under load and under a_y, -+ r t/2 with ``r`` the median of the
+gyro's, the path's a_y / v and the front wheels' yaw rate) and ``v`` the speed estimate of the
+last sample, checks that run above ``v_min``::
 
     sign      a wheel reads below -1 m/s while the car moves forwards          WHEEL_SIGN
     step      a wheel jumps by more than its torques can move it in a sample    WHEEL_STEP
-              (wheel_accel_max Ts) and does not jump back within
-              recover_time (a drop to 0, a sign flip at speed)
-    erratic   such jumps erratic_jumps times within ~1 / erratic_leak samples   WHEEL_ERRATIC
-    stuck     a wheel repeats its value exactly while v moves by stuck_speed   WHEEL_STUCK
-    low       a wheel that nothing brakes (front: no hydraulic brake; rear: no  WHEEL_LOW
-              brake nor regen, each for free_time) reads below every other
-              healthy wheel by ratio_tolerance v + speed_tolerance, and one of
-              them is a wheel nothing drives (it cannot read high): a gain, a
-              tone-wheel tooth short, a drop to 0 below the step limit
+              (wheel_accel_max Ts) and does not jump back within recover_time
+    erratic   such jumps, or kinks (second differences beyond KINK_SHARE of    WHEEL_ERRATIC
+              that), erratic_jumps times within ~erratic_time each
+    stuck     a wheel repeats its value exactly while its axle partner moves   WHEEL_STUCK
+              and v moves by stuck_speed_change
+    low       the lowest wheel below the next by ratio_tolerance v +           WHEEL_LOW
+              speed_tolerance while nothing brakes it (front: no hydraulic
+              brake; rear: no brake nor regen, each for free_time) and another
+              is a wheel nothing drives (it cannot read high)
+    apart     a front wheel away from the other and from the speed predicted   WHEEL_APART
+              from a_x since they agreed (the other within half the tolerance)
     a_x       a two-state observer of v and the a_x offset b on the free front  AX
               wheels (bandwidth ax_bandwidth): |b| > ax_offset_max
-    yaw       r disagrees both with the front wheels' (z_FR - z_FL)/t_f and    YAW
-              with a_y / v (lagged over check_time) by yaw_tolerance
-    a_y       on a straight (|delta|, |r| small) with r confirmed by the wheels: AY
+    yaw       r against the front wheels' yaw rate (tolerance) and a_y / v      YAW
+              (half of it, same side), lagged over check_time
+    a_y       on a straight with r confirmed by the wheels and the rears alike: AY
               |a_y - r v| > ay_tolerance
-    steering  the car turns, not sliding (|a_y - r v| small) with r confirmed   STEER
-              by the wheels, at a yaw rate the steering cannot give a car that
-              does not oversteer (r > v delta / L, lagged, by steering_margin);
-              or it is steered steadily by > steering_min and neither turns nor
-              accelerates sideways
+    steering  the car turns, not sliding, r confirmed by the wheels, the rears  STEER
+              alike, at a yaw rate a neutral car at the (lagged) steering does
+              not reach by steering_margin; or it is steered steadily by more
+              than steering_min and neither turns nor accelerates sideways
 
 Each check must hold for ``confirm_time`` (the step check: ``recover_time``), then its channel
 bit and its kind bit are latched until :func:`reset` (the controller's ``reset()``): a
