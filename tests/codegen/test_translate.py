@@ -227,3 +227,34 @@ def test_math_constants_fold_to_exact_literals():
         return ph - 2.0 * math.pi if ph >= 2.0 * math.pi else ph
 
     assert repr(2.0 * math.pi) in c_of(two_pi_wrap)
+
+
+def bits(s: TTop, k: int) -> int:
+    """Bit fields: C binds | and & below ==, Python above (the translation parenthesises)."""
+    code = s.t.n | k
+    if (code & 4) == 0 and code & 2 != 0:
+        code = code | 8
+    s.t.n = code
+    buf = s.t.buf  # an alias of a state array
+    buf[0] = buf[1] + 1.0
+    return code & LIMIT
+
+
+def test_bit_operators_and_array_aliases():
+    c = c_of(bits)
+    assert "code = s->t_n | k;" in c
+    assert "if ((code & 4) == 0 && (code & 2) != 0) {" in c
+    assert "s->t_buf[0] = s->t_buf[1] + WS_C(1.0);" in c
+    assert "return code & 7;" in c
+    s = TTop()
+    s.t.n = 2
+    assert bits(s, 1) == 3 and s.t.n == 11 and s.t.buf[0] == 1.0
+
+
+def bad_bits(x: float) -> int:
+    return x | 1  # type: ignore[operator]
+
+
+def test_bit_operators_take_ints_only():
+    with pytest.raises(TranslationError, match="ints only"):
+        c_of(bad_bits)
