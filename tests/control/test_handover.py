@@ -73,7 +73,10 @@ def test_after_a_start_from_below_the_reference_ramps_from_the_slip():
 def test_control_hands_back_at_the_motor_envelope_with_the_slip_below_the_reference():
     """A power-limited car: at 60 m/s 100 kW is 167 N m at the motor (gear 10 of the models);
     control that commands all of it with the slip below the reference is not controlling."""
-    cfg = make_config(supervisor={"kappa_fixed": 0.05}, limits={"power_max": 100e3})
+    # (constant wheel speeds under a_x = 2 m/s^2: the fault checks would name a_x, so they are
+    # off for these made-up samples)
+    cfg = make_config(supervisor={"kappa_fixed": 0.05}, limits={"power_max": 100e3},
+                      diagnosis={"enabled": False})
     c = make_controller("mpc", cfg)
     vx = 60.0
     w_motor = c.params.sup.gear * vx * 1.06 / RADIUS
@@ -85,7 +88,8 @@ def test_control_hands_back_at_the_motor_envelope_with_the_slip_below_the_refere
         100e3 / (c.params.sup.gear * vx * 1.02 / RADIUS))
     paper = make_controller("mpc", make_config(supervisor={"kappa_fixed": 0.05,
                                                            "handover": "paper"},
-                                               limits={"power_max": 100e3}))
+                                               limits={"power_max": 100e3},
+                                               diagnosis={"enabled": False}))
     _steps(paper, 5, slip=0.06, req=400.0, vx=vx)
     assert _steps(paper, 400, slip=0.02, req=400.0, vx=vx)[-1].active  # waits for the request
 
@@ -120,7 +124,8 @@ def test_a_flip_lifts_the_torque_to_a_share_of_what_the_road_carried():
     controller alone builds it up."""
     outs = {}
     for share in (0.8, 0.0):
-        cfg = make_config(supervisor={"kappa_fixed": 0.05, "start_feed_forward": share})
+        cfg = make_config(supervisor={"kappa_fixed": 0.05, "start_feed_forward": share},
+                          diagnosis={"enabled": False})  # made-up samples: a_x without wheels
         c = make_controller("mpc", cfg)
         _steps(c, 300, slip=0.05, req=400.0)  # drive under control: the road is remembered
         road = c.state.sup.road_drive
