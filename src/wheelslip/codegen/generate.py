@@ -29,6 +29,7 @@ import jinja2
 from ..config import config_hash
 from ..control import supervisor as _sup
 from ..control.config import ControllerConfig
+from ..control.diagnosis import FAULTS
 from ..control.esc import ESCParams
 from ..control.mpc import MPCParams
 from ..control.params import c_constants
@@ -153,6 +154,8 @@ def _constants(
         ]),
         ("input plausibility (a finite value beyond these takes the bad-input path)",
          take("plaus")),
+        ("sensor fault detection and diagnosis (the cross-checks of wheelslip.control.diagnosis)",
+         take("diag")),
         ("speed estimator (Kalman filter of a_x and the plausible wheel speeds)", take("speed")),
         ("stability layer", take("stab")),
         ("defaults of the run-time parameters (setters)", [
@@ -228,6 +231,7 @@ RUNTIME_BINDING: dict[tuple[type, str], str] = {
 C_NAMES = {
     **{f"MODE_{m.upper()}": f"WHEELSLIP_MODE_{m.upper()}" for m in MODE_NAMES},
     "INT32_MAX": "INT32_MAX",
+    **{f"FAULT_{f.name}": f"WHEELSLIP_FAULT_{f.name}" for f in FAULTS},
     "V_EPS": "WSC_V_EPS",
 }
 
@@ -484,6 +488,7 @@ def _context(cfg: ControllerConfig, name: str,
         "init_lines": reset_lines(target, kept=True),
         "gain_sets": _gain_sets(p, cfg, name, gain_sets),
         "modes": MODE_NAMES,
+        "faults": FAULTS,
         "structs": [
             {"ctype": "wheelslip_ctrl_inputs", "fields": INPUT_FIELDS,
              "comment": "one controller sample of input"},
