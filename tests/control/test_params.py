@@ -11,6 +11,7 @@ import pytest
 
 from wheelslip.codegen import TARGETS, generate
 from wheelslip.control.config import ControllerConfig, controller_config
+from wheelslip.control.diagnosis import DiagnosisParams
 from wheelslip.control.esc import ESCParams
 from wheelslip.control.mpc import MPCParams
 from wheelslip.control.params import c_constants, doc, from_config, is_param, param, source
@@ -24,7 +25,7 @@ from wheelslip.control.supervisor import SupervisorParams
 
 BLOCKS = {"sup": SupervisorParams, "mpc": MPCParams, "pid": PIDParams, "esc": ESCParams,
           "smc": SMCParams, "stab": StabilityParams, "speed": SpeedParams,
-          "plaus": PlausibilityParams}
+          "plaus": PlausibilityParams, "diag": DiagnosisParams}
 CLASSES = [StackParams, *BLOCKS.values()]
 
 

@@ -124,5 +124,8 @@ def test_the_report_lists_each_fault_kept_or_lost(tmp_path):
     with RunStore(tmp_path / "out" / "runs.sqlite") as st:
         rows = st.rows()
     assert all(r["metrics"]["fault_onset_s"] == 0.5 for r in rows)
-    assert all(r["metrics"]["fault_detect_s"] is None for r in rows)  # no fault_code yet
+    detect = {json.loads(json.dumps(r["params"]))["faults.events.0"]["kind"]:
+              r["metrics"]["fault_detect_s"] for r in rows}
+    assert detect["lost"] is None  # the motor's torque is not a sensor the diagnosis checks
+    assert 0.0 <= detect["sign"] <= 0.1  # a wheel reading backwards is named within 0.1 s
     assert json.dumps(rows[0]["metrics"])  # stored as JSON
