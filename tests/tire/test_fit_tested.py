@@ -183,6 +183,34 @@ def test_slip_stiffness_starts_leave_the_wrong_minimum(mf61):
                          - optimal_slip(mf61, loads).kappa_iso)) > 0.002
 
 
+def test_curvature_asymmetry_starts_leave_the_wrong_minimum(shared_tires):
+    """The MF 5.2 sample's rig case, seed 12, from the packaged slick: without the PEX4 starts
+    the fit ends at PEX4 +1.19 against the truth's -1.7 (the driving side's curvature factor
+    1 - PEX4 near 0; 0.71 pp off, Fx 0.64 % of the peak off the truth, measured). With them it
+    ends where the fit from the true tire ends (PEX4 -1.74; 0.167 pp at worst, measured)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mf52 = load(shared_tires / "MagicFormula52_Paramerters.tir")
+    data, _ = rig_case(mf52, seed=12)
+    tested = T.tested_tire(load_default(), data)
+    loads = mf52["FNOMIN"] * np.linspace(0.5, 2.0, 13)
+
+    def worst(tire):
+        return max(np.max(np.abs(optimal_slip(tire, loads, mu).kappa_iso
+                                 - optimal_slip(mf52, loads, mu).kappa_iso))
+                   for mu in (0.4, 0.7, 1.0))
+
+    res = fit_tire(tested.tire, tested.data, stages=FX_STAGES)
+    assert -3.0 < res.tire["PEX4"] < -1.0 and worst(res.tire) < 0.002, res.tire["PEX4"]
+    saved = F.EX_STARTS
+    try:  # without them the same fit ends in the wrong minimum
+        F.EX_STARTS = ()
+        res1 = fit_tire(tested.tire, tested.data, stages=FX_STAGES)
+    finally:
+        F.EX_STARTS = saved
+    assert res1.tire["PEX4"] > 0.5 and worst(res1.tire) > 0.005, res1.tire["PEX4"]
+
+
 def test_slip_stiffness_starts_need_four_loads(mf61):
     """With three load levels PKX1-3 interpolate the levels' Kx exactly: no further starts
     (the fit is the one without them, to the bit); with four they run."""

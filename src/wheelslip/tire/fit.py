@@ -43,7 +43,11 @@ a rig's force noise grows with the load, and equal weights let the noisiest leve
 as the quietest), and the slip stiffness' load dependence (PKX2, PKX3) gets three more starts
 (``_kx_starts``), the one with the lowest weighted cost kept: with four tested loads two pairs
 of opposite signs fit the tested loads alike and differ between them, up to 0.4 pp in the
-optimal slip (docs/tire.md has the measurements).
+optimal slip; then the curvature's driving/braking asymmetry PEX4 gets three more starts
+(``_ex_starts``): ``Ex = e (1 - PEX4 sgn kappa)`` is bilinear, and a fit can end on the wrong
+side of PEX4 = 1 with the braking side and the load terms lost, 0.7 pp off in the optimal slip.
+All starts are judged by the robust cost (the squares prefer a start that follows gross errors;
+docs/tire.md has the measurements).
 """
 
 from __future__ import annotations
@@ -124,9 +128,12 @@ KX_STARTS: tuple[float, ...] = (-0.5, 0.0, 0.5)
 #: three the starts ended in minima that fit the tested loads as well and the loads between
 #: them worse: 7 against 10 of 20 noise seeds within 0.2 pp, docs/tire.md).
 KX_STARTS_LOADS = 4
+#: Starts of PEX4 (the driving/braking asymmetry of the longitudinal curvature) tried besides
+#: the fitted one (``_ex_starts``).
+EX_STARTS: tuple[float, ...] = (-1.5, 0.0, 1.5)
 #: Function evaluations of each extra start at most (a start in a good basin converges in
 #: fewer than 20; one that runs away is not followed further).
-KX_START_NFEV = 100
+START_NFEV = 100
 
 
 def _level_weights(r: np.ndarray, m: Measurements, tire: MagicFormula52) -> np.ndarray | None:
@@ -146,23 +153,57 @@ def _level_weights(r: np.ndarray, m: Measurements, tire: MagicFormula52) -> np.n
     groups = np.unique(lev)
     if groups.size < 2:
         return None
-    pooled = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+    pooled = _robust_sigma(r)
     if not pooled > 0.0:
         return None
     sig = np.full(r.size, pooled)
     for g in groups:
         s = lev == g
         if np.count_nonzero(s) >= 10:
-            rs = r[s]
-            sg = 1.4826 * float(np.median(np.abs(rs - np.median(rs))))
+            sg = _robust_sigma(r[s])
             sig[s] = min(max(sg, 0.1 * pooled), 10.0 * pooled)
     w = 1.0 / sig
     return w / np.sqrt(np.mean(w * w))
 
 
-def _kx_starts(keys, x, after, res, p, m, col, scale, max_nfev, tick, w):
+def _best_start(keys, x, res, p, m, col, scale, max_nfev, tick, w, starts, f_scale):
+    """Solve from each start of ``starts`` (full coefficient vectors) with at most
+    ``START_NFEV`` evaluations, with the robust loss if ``f_scale``; the lowest cost of all
+    kept (the robust cost where the fit is robust: a start's squares can be lower because it
+    follows gross errors better, measured on a rig grid with 3 % gross errors)."""
+    cost = _cost(res.fun, f_scale)
+    for q in starts:
+        x2, _, _, res2 = _solve(keys, q, m, col, scale, min(max_nfev, START_NFEV), tick,
+                                f_scale, w)
+        cost2 = _cost(res2.fun, f_scale)
+        if cost2 < cost:
+            x, res, cost = x2, res2, cost2
+    return x, res
+
+
+def _robust_sigma(r: np.ndarray) -> float:
+    """The robust standard deviation of ``r``: 1.4826 x its median absolute deviation."""
+    return 1.4826 * float(np.median(np.abs(r - np.median(r))))
+
+
+def _robust_scale(r: np.ndarray) -> float | None:
+    """The robust passes' soft-l1 scale: 3 robust sigma of residuals ``r`` (None if 0)."""
+    sigma = _robust_sigma(r)
+    return 3.0 * sigma if sigma > 0.0 else None
+
+
+def _cost(r: np.ndarray, f_scale: float | None) -> float:
+    """Sum of squares of ``r``, or with ``f_scale`` scipy's soft-l1 cost (``2 f^2 (sqrt(1 +
+    (r/f)^2) - 1)``, the same ranking as least_squares' robust loss)."""
+    if f_scale is None:
+        return float(np.sum(r * r))
+    z = (r / f_scale) ** 2
+    return float(np.sum(2.0 * f_scale**2 * (np.sqrt(1.0 + z) - 1.0)))
+
+
+def _kx_starts(keys, x, p, m):
     """Further starts over the load dependence of the slip stiffness
-    ``Kx/Fz = (PKX1 + PKX2 dfz) exp(PKX3 dfz)``; the best by the (weighted) data cost kept.
+    ``Kx/Fz = (PKX1 + PKX2 dfz) exp(PKX3 dfz)``.
 
     With four tested loads two (PKX2, PKX3) pairs of opposite signs give nearly the same Kx at
     the tested loads and different ones between them, and which one the fit ends in depends on
@@ -175,7 +216,7 @@ def _kx_starts(keys, x, after, res, p, m, col, scale, max_nfev, tick, w):
     d_hi, d_lo = float(np.max(m.fz)) / fz0 - 1.0, float(np.min(m.fz)) / fz0 - 1.0
     d = d_hi if abs(d_hi) >= abs(d_lo) else d_lo
     if abs(d) < 1e-3:
-        return x, after, res
+        return
     a, b, c = x[i1], x[i2], x[i3]
     k_end = (a + b * d) * math.exp(c * d)
     idx = np.array([C.NAMES.index(k) for k in keys])
@@ -186,11 +227,33 @@ def _kx_starts(keys, x, after, res, p, m, col, scale, max_nfev, tick, w):
         q[idx] = x
         q[C.PKX3] = c_new
         q[C.PKX2] = (k_end * math.exp(-c_new * d) - a) / d
-        x2, _, after2, res2 = _solve(keys, q, m, col, scale, min(max_nfev, KX_START_NFEV),
-                                     tick, w=w)
-        if after2 < after:
-            x, after, res = x2, after2, res2
-    return x, after, res
+        yield q
+
+
+def _ex_starts(keys, x, p):
+    """Further starts over the asymmetry of the longitudinal curvature
+    ``Ex = (PEX1 + PEX2 dfz + PEX3 dfz^2)(1 - PEX4 sgn kappa)``.
+
+    The product is bilinear, and the two sides' curvatures ``e (1 -+ PEX4)`` can be reached
+    from a wrong side of PEX4 = 1, where the driving side's factor vanishes: the fit can end
+    there with the braking side and the load dependence wrong (measured: the MF 5.2 sample's
+    rig grid from the packaged slick, seed 12, PEX4 +1.19 against the truth's -1.7, the optimal
+    slip 0.71 pp off; with the starts judged by the squares instead of the robust cost seed 0
+    slid to e ~ 0, PEX4 3.4e4). Each start sets PEX4 to one of ``EX_STARTS`` and scales PEX1-3
+    so that the driving side's Ex stays the fitted one."""
+    i4 = keys.index("PEX4")
+    e_idx = [keys.index(k) for k in ("PEX1", "PEX2", "PEX3") if k in keys]
+    idx = np.array([C.NAMES.index(k) for k in keys])
+    c = x[i4]
+    for c_new in EX_STARTS:
+        if abs(c_new - c) < 0.1:
+            continue
+        q = p.copy()
+        q[idx] = x
+        q[C.PEX4] = c_new
+        for i in e_idx:  # the driving side's e (1 - PEX4) kept
+            q[idx[i]] = x[i] * (1.0 - c) / (1.0 - c_new)
+        yield q
 
 
 @dataclass(frozen=True)
@@ -401,19 +464,30 @@ def _stage(
     # more starts of Kx's load terms where the data can choose between them: with three load
     # levels PKX1-3 interpolate the three levels' Kx exactly, both minima fit them alike
     n_load = _levels(m.fz, LOAD_LEVEL_TOL * tire["FNOMIN"])
+    starts = []
     if KX_STARTS and "PKX2" in keys and "PKX3" in keys and n_load >= KX_STARTS_LOADS:
-        x, after, res = _kx_starts(keys, x, after, res, p, m, col, scale, max_nfev, tick, w)
+        starts.append(lambda x: _kx_starts(keys, x, p, m))
+    if EX_STARTS and "PEX4" in keys and "PEX1" in keys:
+        starts.append(lambda x: _ex_starts(keys, x, p))
+    f_start = _robust_scale(res.fun) if robust and starts else None
+    if f_start is not None:  # the starts are judged by the robust cost: the best so far first
+        q = p.copy()
+        q[idx] = x
+        x, _, after, res = _solve(keys, q, m, col, scale, max_nfev, tick, f_start, w)
+    for group_starts in starts:  # each group from the best so far
+        x, res = _best_start(keys, x, res, p, m, col, scale, max_nfev, tick, w,
+                             list(group_starts(x)), f_start)
+    after = _rms(res.fun) * scale
     # robust passes from the least-squares solution: soft_l1 with f_scale = 3 robust sigma of
     # the residuals, sigma re-estimated once (the first pass starts from a fit the outliers
     # pulled, whose residuals overstate sigma)
     for _ in range(2 if robust else 0):
         q = p.copy()
         q[idx] = x
-        r = res.fun
-        sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
-        if not sigma > 0.0:
+        f_scale = _robust_scale(res.fun)
+        if f_scale is None:
             break
-        x, _, after, res = _solve(keys, q, m, col, scale, max_nfev, tick, 3.0 * sigma, w)
+        x, _, after, res = _solve(keys, q, m, col, scale, max_nfev, tick, f_scale, w)
     if after <= before:  # never return something worse than the start (by its cost)
         p[idx] = x
     after = _rms(predict(p, m)[col] - meas)  # reported: the plain RMS (N)
