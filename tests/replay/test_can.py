@@ -80,3 +80,21 @@ def test_export_c_dbc_writes_the_dbc_and_compilable_packers(tmp_path):
     if cc is not None:
         subprocess.run([cc, "-std=c99", "-Wall", "-Werror", "-c", str(d / "wheelslip_ecu.c"),
                         "-o", str(tmp_path / "p.o")], check=True, cwd=d)
+
+
+def test_an_export_is_the_same_files_every_time(tmp_path, monkeypatch):
+    """Two exports of one controller are byte-identical, the generated CAN packers included
+    (cantools' banner carries its version, not the time)."""
+    import time
+
+    _ctime = time.ctime
+    outs = []
+    for k, fake_now in enumerate((1.0e9, 1.7e9)):  # two different clocks
+        monkeypatch.setattr(time, "ctime", lambda secs=None, v=fake_now: _ctime(v))
+        d = tmp_path / f"c{k}"
+        r = CliRunner().invoke(app, ["export-c", "--out", str(d), "--dbc"])
+        assert r.exit_code == 0, r.output
+        outs.append({p.relative_to(d): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file()})
+    assert outs[0].keys() == outs[1].keys() and len(outs[0]) >= 8
+    assert [k for k in outs[0] if outs[0][k] != outs[1][k]] == []
+    assert b"cantools version" in outs[0][next(k for k in outs[0] if k.name == "wheelslip_ecu.h")]
