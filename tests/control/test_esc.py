@@ -24,6 +24,20 @@ def test_highpass_is_second_order_with_bandwidth_omega_p():
     assert abs(h[2]) == pytest.approx((0.01 / 1.0) ** 2, rel=0.02)  # 40 dB/decade
 
 
+
+def test_highpass_equals_scipy_butter_bit_for_bit():
+    """The hand-written design gives scipy.signal.butter's coefficients to the bit, over
+    cutoffs up to Nyquist and the sample times a configuration can have."""
+    from wheelslip.control.esc import _butter2_highpass
+
+    rng = np.random.default_rng(3)
+    for ts in (0.001, 0.0025, 0.004, 0.005, 0.01):
+        for f in [0.05, 0.2, 1.0, 2.0, 10.0, *rng.uniform(1e-3, 0.499 / ts, 400)]:
+            b, a = scipy.signal.butter(2, f, btype="highpass", fs=1.0 / ts)
+            b2, a2 = _butter2_highpass(f, 1.0 / ts)
+            assert b2.dtype == b.dtype and a2.dtype == a.dtype
+            assert np.array_equal(b2, b) and np.array_equal(a2, a), (ts, f)
+
 #: the paper's ESC exactly (but the gain, given per test)
 PAPER = {"robust": False, "symmetric_slip": False, "amplitude_ratio": 0.0,
          "direction_coupling": 1.0, "coupling_time": 0.0, "speed_slope_rate": 0.0,

@@ -29,6 +29,8 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
+import numpy as np
+
 from ..errors import ControllerError
 from ..slip import driving_to_iso_scalar, iso_to_driving_scalar
 from .params import from_config, param
@@ -128,10 +130,38 @@ def highpass_coefficients(frequency: float, Ts: float) -> tuple[float, float, fl
         raise ControllerError(
             f"esc.frequency: expected 0 < f < Nyquist ({0.5 / Ts} Hz), got {frequency}"
         )
-    import scipy.signal  # here, not at module level: it costs ~0.6 s of import time
-
-    b, a = scipy.signal.butter(2, frequency, btype="highpass", fs=1.0 / Ts)
+    b, a = _butter2_highpass(frequency, 1.0 / Ts)
     return float(b[0]), float(b[1]), float(b[2]), float(a[1]), float(a[2])
+
+
+def _butter2_highpass(frequency: float, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """``scipy.signal.butter(2, frequency, btype="highpass", fs=fs)``, the same operations in
+    the same order (prototype poles, high-pass inversion, bilinear transform, polynomials), so
+    the same bits (tested against scipy). Written here because importing scipy.signal takes
+    0.6-1 s, most of a ``simulate`` command's wall time without plots."""
+    wn = np.asarray(frequency, dtype=np.float64) / (fs / 2)
+    wo = float(2 * 2.0 * np.tan(np.pi * wn / 2.0))  # pre-warped for the bilinear transform at fs 2
+    p = -np.exp(1j * np.pi * np.arange(-1, 2, 2, dtype=np.float64) / (2 * 2))  # 2nd-order poles
+    z_hp, p_hp = np.zeros(2), wo / p  # high-pass: the prototype's zeros at infinity to 0
+    k_hp = 1.0 * np.real(np.prod(-np.asarray([], dtype=np.float64)) / np.prod(-p))
+    fs2 = 2.0 * 2.0
+    z_z, p_z = (fs2 + z_hp) / (fs2 - z_hp), (fs2 + p_hp) / (fs2 - p_hp)
+    k_z = k_hp * np.real(np.prod(fs2 - z_hp) / np.prod(fs2 - p_hp))
+    return np.multiply(np.asarray(k_z, dtype=np.float64), _poly(z_z)), _poly(p_z)
+
+
+def _poly(roots: np.ndarray) -> np.ndarray:
+    """Polynomial coefficients of ``roots`` as scipy's filter design forms them (real if the
+    roots are conjugate pairs)."""
+    a = np.ones((1,), dtype=roots.dtype)
+    one = np.ones_like(roots[0])
+    for r in roots:
+        a = np.convolve(a, np.stack((one, -r)), mode="full")
+    if np.iscomplexobj(a):
+        c = np.asarray(roots, dtype=np.complex128)
+        if np.all(np.sort(np.imag(c)) == np.sort(np.imag(np.conj(c)))):
+            a = np.real(a).copy()
+    return a
 
 
 X_MAX = 2.0  #: the slope extrapolates at most this many speed_scale from v_ref (-)
