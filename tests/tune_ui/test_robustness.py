@@ -133,7 +133,7 @@ def test_the_command_line_defaults_to_the_standard_set_and_reads_a_file(tmp_path
     ('[run.a]\nset = { "vehicle.body.mas" = 1.0 }\n', "run.a.set.vehicle.body.mas: "),
     ('[run.a]\nscale = { "tire.LKX" = -1 }\n', "run.a.scale.tire.LKX: expected a factor > 0"),
     ('[run.a]\nscale = { "tire.LKX" = 1.2 }\nrepeat = 2\n', "run.a: unknown key 'repeat'"),
-    ('[run.a]\nscenarios = ["launch"]\n', "run.a: expected set or scale"),
+    ('[run.a]\nscenarios = []\n', "run.a: expected set, scale or scenarios"),
     ('[run.a]\nset = { "faults.wheel_dropout_prob" = 0.1 }\n', "faults are sweep-only"),
     ('[run.a]\nscale = { "tire.LKX" = 1.2 }\nscenarios = ["nowhere"]\n', "run.a.scenarios: "),
     ('run = 3\n', "expected only [run.NAME] tables"),
@@ -158,8 +158,6 @@ def test_a_bad_robustness_file_is_one_line_naming_the_field(tmp_path, text, mess
                                                          "refuses it"),
     ('[run.a]\nset = { "vehicle.sensors.wheel_speed_delay" = 0.2 }\n',
      "robustness run 'a': the controller refuses it"),
-    ('[run.a]\nscale = { "tire.LKX" = 1.2 }\nscenarios = ["launch"]\n',
-     "robustness run 'a': expected scenarios among the session's manoeuvres"),
 ])
 def test_a_set_the_session_cannot_run_is_refused_before_a_file_exists(tmp_path, value, message):
     if value.startswith("[run"):
@@ -182,3 +180,17 @@ def test_a_person_is_shown_which_runs_lost_the_car():
     assert _flags(lost) == "  [loses the car: grip on s]"
     gone = Evaluation((1.0,), {}, "vx became nan", scenario="s")
     assert _flags(gone) == "  [diverged]"
+
+
+def test_a_run_on_another_manoeuvre_adds_it_and_skips_the_sessions_own():
+    """A run with only ``scenarios`` is the nominal car on those manoeuvres: the standard set's
+    ESC cycles run beside a session of the tuning and braking manoeuvres, not again when the
+    session has the cycles; a perturbed run names any manoeuvre."""
+    cycles = next(p for p in STANDARD if p.name == "esc-cycles")
+    assert not cycles.set and not cycles.scale
+    two = ("paper-tuning-manoeuvre", "paper-braking-mu-drop")
+    assert cycles.runs_on(two) == ("paper-esc-cycles",)
+    assert cycles.runs_on((*two, "paper-esc-cycles")) == ()
+    soft = Perturbation("soft", scale=(("tire.LKX", 0.7),), scenarios=("launch",))
+    assert soft.runs_on(two) == ("launch",)
+    assert Perturbation("all", scale=(("tire.LKX", 0.7),)).runs_on(two) == two

@@ -234,8 +234,8 @@ def evaluate(x: Sequence[float], spec: EvalSpec = EvalSpec()) -> Evaluation:
     x = tuple(float(v) for v in x)
     first, *others = [_run(x, spec, sc, None) for sc in spec.scenarios]
     first.others = others
-    first.robust = [_run(x, spec, sc, p) for p in spec.robustness for sc in spec.scenarios
-                    if p.applies_to(sc)]
+    first.robust = [_run(x, spec, sc, p) for p in spec.robustness
+                    for sc in p.runs_on(spec.scenarios)]
     return first
 
 

@@ -65,7 +65,9 @@ class Perturbation:
     scale : tuple of (path, factor)
         Numeric fields multiplied by a factor of the nominal car's value.
     scenarios : tuple of str
-        Manoeuvres it runs on; empty: every manoeuvre of the session.
+        Manoeuvres it runs on (any manoeuvre, the session's or others); empty: every manoeuvre
+        of the session. With neither ``set`` nor ``scale`` it is the nominal car on those
+        manoeuvres, skipped on the session's own (its nominal runs are those).
     """
 
     name: str
@@ -78,9 +80,13 @@ class Perturbation:
         object.__setattr__(self, "scale", tuple((str(k), float(v)) for k, v in self.scale))
         object.__setattr__(self, "scenarios", tuple(self.scenarios))
 
-    def applies_to(self, scenario: str) -> bool:
-        """True when this run is made on ``scenario``."""
-        return not self.scenarios or scenario in self.scenarios
+    def runs_on(self, session_scenarios: Sequence[str]) -> tuple[str, ...]:
+        """The manoeuvres this run is made on in a session of ``session_scenarios``."""
+        if not self.scenarios:
+            return tuple(session_scenarios)
+        if self.set or self.scale:
+            return self.scenarios
+        return tuple(sc for sc in self.scenarios if sc not in session_scenarios)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (stored in the session's meta table)."""
@@ -114,8 +120,9 @@ class Perturbation:
             except (TypeError, ValueError):
                 raise TunerError(f"{where}.{key}: expected a table of dotted paths, received "
                                  f"{d.get(key)!r}") from None
-        if not tables["set"] and not tables["scale"]:
-            raise TunerError(f"{where}: expected set or scale (a run that changes nothing)")
+        if not tables["set"] and not tables["scale"] and not d.get("scenarios"):
+            raise TunerError(f"{where}: expected set, scale or scenarios (a run that changes "
+                             f"nothing)")
         for path, factor in tables["scale"].items():
             if (isinstance(factor, bool) or not isinstance(factor, int | float)
                     or not (math.isfinite(factor) and factor > 0)):
@@ -158,8 +165,12 @@ class Perturbation:
 
 #: The built-in set: what a car must survive whatever its tuning. Grip steps (a drop to a
 #: quarter of the tuning manoeuvre's grip and back; grip halved in the tuning manoeuvre's
-#: corner), 20 ms of wheel-speed delay with a 30 ms inverter lag, and a tire 1.6 times
-#: stiffer and one 0.6 times as stiff (``LKX``).
+#: corner), 20 ms of wheel-speed delay with a 30 ms inverter lag, a tire 1.6 times stiffer and
+#: one 0.6 times as stiff (``LKX``), and the nominal car over the 100 s ESC cycles: the
+#: optimal-slip estimate's accuracy shows only over many events, and a tuning judged on the
+#: tuning and braking manoeuvres alone chose an ESC gain and horizon that the verification
+#: found worse over the cycles (the GT car: slip RMS 0.499 against the defaults' 0.483 pp,
+#: refused; with the cycles in the set, passed: optimal-slip error 0.071 against 0.072 pp).
 STANDARD: tuple[Perturbation, ...] = (
     Perturbation("grip-deep-drop", set=(("road.time_steps", [[5.0, 0.15, 0.15],
                                                              [7.0, 0.6, 0.6]]),)),
@@ -169,6 +180,7 @@ STANDARD: tuple[Perturbation, ...] = (
                                        ("vehicle.motor.time_constant", 0.03))),
     Perturbation("stiff-tire", scale=(("tire.LKX", 1.6),)),
     Perturbation("soft-tire", scale=(("tire.LKX", 0.6),)),
+    Perturbation("esc-cycles", scenarios=("paper-esc-cycles",)),
 )
 
 
@@ -277,7 +289,7 @@ def perturbed_config(p: Perturbation, config_path: str | None, scenario: str,
 def check_runs(runs: Sequence[Perturbation], config_path: str | None, scenarios: Sequence[str],
                names: Sequence[str], lower: Sequence[float], upper: Sequence[float],
                integer: Sequence[int] = (), controller: str | None = None) -> None:
-    """Load the configuration of every run of ``runs`` on each manoeuvre it applies to, with
+    """Load the configuration of every run of ``runs`` on each manoeuvre it runs on, with
     the tuned parameters at their bounds, and build its controller, so a value the
     configuration or the controller refuses is a one-line TunerError before a session file is
     created."""
@@ -289,14 +301,13 @@ def check_runs(runs: Sequence[Perturbation], config_path: str | None, scenarios:
     for x in (lower, upper):
         cand = overrides(names, [float(v) for v in x], integer)
         for p in runs:
-            for sc in scenarios:
-                if p.applies_to(sc):
-                    cfg = perturbed_config(p, config_path, sc, cand)
-                    try:
-                        make_controller(controller or DEFAULT_CONTROLLER, cfg)
-                    except ControllerError as err:
-                        raise TunerError(f"robustness run {p.name!r}: the controller refuses "
-                                         f"it ({err})") from None
+            for sc in p.runs_on(scenarios):
+                cfg = perturbed_config(p, config_path, sc, cand)
+                try:
+                    make_controller(controller or DEFAULT_CONTROLLER, cfg)
+                except ControllerError as err:
+                    raise TunerError(f"robustness run {p.name!r}: the controller refuses "
+                                     f"it ({err})") from None
 
 
 def describe(runs: Sequence[Perturbation]) -> str:

@@ -82,12 +82,6 @@ class SessionSpec:
         runs = tuple(p if isinstance(p, Perturbation) else Perturbation.from_dict(p)
                      for p in self.robustness)
         object.__setattr__(self, "robustness", runs)
-        for p in runs:
-            off = [sc for sc in p.scenarios if sc not in self.eval_spec.scenarios]
-            if off:
-                raise TunerError(f"robustness run {p.name!r}: expected scenarios among the "
-                                 f"session's manoeuvres ({', '.join(self.eval_spec.scenarios)}), "
-                                 f"received {', '.join(off)}")
         if len({p.name for p in runs}) != len(runs):
             raise TunerError(f"robustness: expected distinct run names, received "
                              f"{', '.join(p.name for p in runs)}")
