@@ -31,16 +31,17 @@ from wheelslip.scenarios import get_scenario
 from wheelslip.sim import c_controller
 from wheelslip.setup.config import load_config
 from wheelslip.sim.metrics import compute_metrics, summary_line
-from wheelslip.setup import controller_config_for, resolve
+from wheelslip.setup import resolve
 from wheelslip.sim.runner import build_plant, simulate
 from wheelslip.save import save_run
 t1 = time.perf_counter(); t["import"] = t1 - t0
 cfg = load_config()
 sc = get_scenario("paper-esc-cycles")
-plant = build_plant(resolve(cfg, sc))
+setup = resolve(cfg, sc, "mpc-esc")
+plant = build_plant(setup)
 plant.reset(vx0=sc.vx0, seed=0)
 t2 = time.perf_counter(); t["plant"] = t2 - t1
-c_controller.cached_controller("mpc-esc", controller_config_for(cfg))
+c_controller.cached_controller(setup.params)
 t3 = time.perf_counter(); t["c_build"] = t3 - t2
 res = simulate(sc, controller="mpc-esc", config=cfg)
 t4 = time.perf_counter(); t["loop"] = t4 - t3

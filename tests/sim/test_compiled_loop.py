@@ -212,9 +212,11 @@ def test_a_new_configuration_runs_compiled_at_once():
 def test_structure_key_follows_structure_and_sources_not_parameters(monkeypatch):
     from wheelslip.codegen.generate import runtime_params
     from wheelslip.control.config import controller_config
+    from wheelslip.control.stack import controller_params
 
     def key(name, over, cc="cc"):
-        return c_controller.structure_key(runtime_params(controller_config(over), name), cc)
+        cp = controller_params(name, controller_config(over))
+        return c_controller.structure_key(runtime_params(cp), cc)
 
     assert key("pid", {}) == key("pid", {"pid": {"kp": 1.0}})  # a parameter: the same library
     assert key("mpc", {}) == key("mpc", {"mpc": {"P": 10.0, "N": 300}})

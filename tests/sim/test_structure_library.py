@@ -13,6 +13,7 @@ import pytest
 
 from wheelslip.codegen import find_compiler
 from wheelslip.codegen.generate import generate, generate_runtime, runtime_params
+from wheelslip.control.stack import controller_params
 from wheelslip.setup import controller_config_for
 from wheelslip.setup.config import load_config
 from wheelslip.sim import c_controller
@@ -79,7 +80,7 @@ def test_configurations_differing_in_numbers_share_a_library_and_equal_python(na
     keys = set()
     for cfg in (base, other):
         ccfg = controller_config_for(cfg)
-        keys.add(c_controller.structure_key(runtime_params(ccfg, name), find_compiler()))
+        keys.add(c_controller.structure_key(runtime_params(controller_params(name, ccfg)), find_compiler()))
         cl = simulate(scenario, controller=name, config=cfg, duration=6.0, backend="compiled")
         py = simulate(scenario, controller=name, config=cfg, duration=6.0, backend="python")
         assert cl.meta["loop"] == "compiled, C controller"
@@ -115,8 +116,8 @@ def test_the_library_text_depends_on_the_structure_only(tmp_path):
     b = controller_config_for(_valid(dict(mpc={"P": 120.0, "N": 300}, esc={"normalised_gain": 0.4},
                                            pid={"kp": 40.0}, supervisor={"torque_deadband": 3.0})))
     for name in ("mpc-esc", "mpc", "pid-smc", "pid"):
-        ra = generate_runtime(a, tmp_path / f"{name}-a", controller=name, key="k")
-        rb = generate_runtime(b, tmp_path / f"{name}-b", controller=name, key="k")
+        ra = generate_runtime(controller_params(name, a), tmp_path / f"{name}-a", key="k")
+        rb = generate_runtime(controller_params(name, b), tmp_path / f"{name}-b", key="k")
         assert ra.structure() == rb.structure() and ra.values != rb.values
         for f in ("wheelslip_ctrl.h", "wheelslip_ctrl.c", "wheelslip_bench.c", "manifest.json"):
             assert (tmp_path / f"{name}-a" / f).read_bytes() == (
@@ -129,7 +130,7 @@ def test_the_library_text_depends_on_the_structure_only(tmp_path):
 
 
 def test_parameters_keep_their_kinds():
-    rp = runtime_params(controller_config_for(load_config()), "mpc-esc")
+    rp = runtime_params(controller_params("mpc-esc", controller_config_for(load_config())))
     kinds = dict(rp.fields)
     values = dict(zip((f for f, _ in rp.fields), rp.values, strict=True))
     assert kinds["HOLD_SAMPLES"] == "int" and isinstance(values["HOLD_SAMPLES"], int)

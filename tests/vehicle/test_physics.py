@@ -108,11 +108,11 @@ def test_lsd_preload_plus_ramp(make_plant, car):
     np.testing.assert_allclose(col(plant, out, "lsd_torque"), -(t_r - t_l) / 2, rtol=1e-9)
 
 
-def test_lsd_locks_where_open_differential_spins(make_plant):
+def test_lsd_locks_where_open_differential_spins(make_plant, car):
     plant, out = _split_launch(make_plant, {"preload": 3000.0})
     dw_locked = np.abs(col(plant, out, "omega_RL") - col(plant, out, "omega_RR"))
     # the smooth friction law keeps a side-gear slip speed below its smoothing speed w0
-    assert np.max(np.abs(col(plant, out, "lsd_speed_diff"))) < plant.vehicle.lsd.smoothing_speed
+    assert np.max(np.abs(col(plant, out, "lsd_speed_diff"))) < car.lsd.smoothing_speed
     assert np.max(dw_locked) < 0.5  # only the half-shaft twist difference
     plant, out = _split_launch(make_plant, {"preload": 0.0, "ramp_drive": 0.0, "ramp_coast": 0.0})
     t_l, t_r = col(plant, out, "shaft_torque_RL"), col(plant, out, "shaft_torque_RR")

@@ -46,7 +46,7 @@ def test_sensor_delay_and_front_wheel_speed_estimate(make_plant):
     ax = np.array([m.ax for m in meas])
     np.testing.assert_array_equal(ax[1:], truth[:-1, LY.O_AX])  # one period
     m = meas[-1]
-    r = plant.vehicle.sensors.wheel_radius
+    r = plant.sensors.radius
     assert m.vx_est == pytest.approx(r * 0.5 * (m.wheel_speed[0] + m.wheel_speed[1]))
     np.testing.assert_array_equal(
         estimate_slip(m, 0.33), paper_slip(m.wheel_speed[2:], m.vx_est, 0.33)

@@ -39,9 +39,10 @@ from ..control.stack import (
     CONTROLLER_NAMES,
     EST_ESC,
     EST_SMC,
+    ControllerParams,
     StackParams,
     StackState,
-    compile_params,
+    controller_params,
     stack_step,
 )
 from ..control.state import is_kept, reset_param
@@ -135,15 +136,17 @@ class _Rows:
 
 
 def _constants(
-    p: StackParams, cfg: ControllerConfig
+    cp: ControllerParams,
 ) -> tuple[list[dict[str, Any]], dict[tuple[type, str], str]]:
     """Groups of ``{cname, value, literal, comment}``: every number the C code uses, and the
     binding ``(parameter class, field) -> WSC_ name`` of the rows given as a path into
     :class:`~wheelslip.control.stack.StackParams` (``"esc.b0"``), which the translator uses.
     The parameters' rows come from their declarations (:class:`_Rows`); the others are listed
     here: V_EPS, the slip search range's defaults and the MPC's delay-line gains."""
+    p = _stack(cp)
     est = p.estimator
-    search = cfg.esc if est != EST_SMC else cfg.smc
+    lo, hi, init = ((p.smc.kappa_min, p.smc.kappa_max, p.smc.kappa_init) if est == EST_SMC
+                    else (p.esc.kappa_min, p.esc.kappa_max, p.esc.prior))
     take = _Rows(p).take
     groups: list[tuple[str, list[_Row]]] = [
         ("supervisor and slip estimation", [
@@ -160,9 +163,9 @@ def _constants(
         ("stability layer", take("stab")),
         ("defaults of the run-time parameters (setters)", [
             *take("", "a_kappa", "a_0"),
-            ("KAPPA_MIN", search.kappa_min, "lower end of the slip search range (-)"),
-            ("KAPPA_MAX", search.kappa_max, "upper end of the slip search range (-)"),
-            ("KAPPA_INIT", search.kappa_init, "initial estimate of the slip search (-)"),
+            ("KAPPA_MIN", lo, "lower end of the slip search range (-)"),
+            ("KAPPA_MAX", hi, "upper end of the slip search range (-)"),
+            ("KAPPA_INIT", init, "initial estimate of the slip search (-)"),
             *take("esc", "prior"),
             *take("smc", "kappa_init"),
         ]),
@@ -177,7 +180,7 @@ def _constants(
     if p.use_mpc:
         m = p.mpc
         assert m is not None  # compile_params builds it whenever use_mpc
-        groups.append((f"MPC gain K (Riccati, N = {cfg.mpc.N}), du = -K (x - x_r)", [
+        groups.append((f"MPC gain K (Riccati, N = {cp.config.mpc.N}), du = -K (x - x_r)", [
             *take("mpc", "k0", "k1", "k2", "k3", "k4", "kt"),
             *((f"MPC_KZ{j}", m.kz[j], f"on du(k-{j + 1}) in the delay line (-)")
               for j in range(m.d)),
@@ -288,11 +291,11 @@ def _field(row: dict[str, Any]) -> str:
     return row["cname"].removeprefix("WSC_")
 
 
-def runtime_params(config: ControllerConfig, controller: str) -> RuntimeParams:
-    """The :class:`RuntimeParams` of ``controller`` for ``config`` (CodegenError for a
-    configuration the export refuses, as :func:`generate` does)."""
-    p = _checked_params(config, controller)
-    constants, _ = _constants(p, config)
+def runtime_params(cp: ControllerParams) -> RuntimeParams:
+    """The :class:`RuntimeParams` of the compiled controller ``cp`` (CodegenError for parameters
+    the export refuses, as :func:`generate` does)."""
+    p = _checked(cp)
+    constants, _ = _constants(cp)
     fields, values, structural = [], [], []
     for g in constants:
         for r in g["rows"]:
@@ -306,7 +309,7 @@ def runtime_params(config: ControllerConfig, controller: str) -> RuntimeParams:
             fields.append((_field(r), kind))
             values.append(r["value"])
     gains = _gain_row(p.mpc) if p.use_mpc and p.mpc is not None else []
-    return RuntimeParams(controller, tuple(fields), tuple(values), tuple(structural),
+    return RuntimeParams(cp.name, tuple(fields), tuple(values), tuple(structural),
                          len(gains), tuple(gains))
 
 
@@ -411,18 +414,20 @@ def _gain_row(m: MPCParams) -> list[float]:
     return [m.k0, m.k1, m.k2, m.k3, m.k4, m.kt, *m.kz[: m.d], *m.preview]
 
 
-def _gain_sets(p: StackParams, cfg: ControllerConfig, name: str,
-               extra: Sequence[tuple[ControllerConfig, str]]) -> list[dict[str, Any]]:
-    """Rows ``k0..k4, kt, kz0..`` of the MPC gain sets: the exported configuration, then each
-    extra ``(config, label)``, whose actuator model must match (only P, Q, R, N may differ)."""
+def _gain_sets(cp: ControllerParams,
+               extra: Sequence[tuple[ControllerParams, str]]) -> list[dict[str, Any]]:
+    """Rows ``k0..k4, kt, kz0..`` of the MPC gain sets: the exported controller's, then each
+    extra ``(parameters, label)``'s, whose actuator model must match (only P, Q, R, N may
+    differ)."""
+    p = _stack(cp)
     if not p.use_mpc or p.mpc is None:
         if extra:
-            raise CodegenError(f"--gain-set: controller {name} has no MPC gains to select")
+            raise CodegenError(f"--gain-set: controller {cp.name} has no MPC gains to select")
         return [{"label": "PID: no MPC gains", "literals": ["WS_C(0.0)"] * 6, "values": [],
                  "mpc": None}]
     rows = []
-    for c, label in ((cfg, "the exported configuration"), *extra):
-        q = compile_params(c, name)
+    for c, label in ((cp, "the exported configuration"), *extra):
+        q = _stack(c)
         m = q.mpc
         assert m is not None
         if (m.d, m.a, q.speed.radius, m.v_gain, m.v_floor) != (
@@ -439,42 +444,56 @@ def _gain_sets(p: StackParams, cfg: ControllerConfig, name: str,
                 f"configuration ({p.mpc.n_preview} samples), got {m.n_preview}"
             )
         vals = _gain_row(m)
-        mp = c.mpc
+        mp = c.config.mpc
         rows.append({"label": f"P={mp.P} Q={mp.Q} R={mp.R} N={mp.N}, {label}",
                      "literals": [c_real(v) for v in vals], "values": vals,
                      "mpc": {"P": mp.P, "Q": mp.Q, "R": mp.R, "N": mp.N, "source": label}})
     return rows
 
 
-def _checked_params(cfg: ControllerConfig, name: str) -> StackParams:
-    """:func:`~wheelslip.control.stack.compile_params`, refusing what the C cannot export."""
+def compiled(cfg: ControllerConfig, name: str) -> ControllerParams:
+    """:func:`~wheelslip.control.stack.controller_params` of an exported controller (CodegenError
+    for another name or a configuration that is no ControllerConfig)."""
     if name not in TARGETS:
         raise CodegenError(f"controller: expected one of {', '.join(TARGETS)}, got {name!r}")
     if not isinstance(cfg, ControllerConfig):
         raise CodegenError(f"config: expected a ControllerConfig, got {type(cfg).__name__}")
-    p = compile_params(cfg, name)
-    if p.estimator == EST_ESC:
-        c_samples_until(cfg.esc.activation_delay, cfg.model.Ts)  # refuses what C cannot count
+    return controller_params(name, cfg)
+
+
+def _stack(cp: ControllerParams) -> StackParams:
+    """The stack's parameters of ``cp`` (CodegenError for a controller with nothing to export)."""
+    if cp.name not in TARGETS or not isinstance(cp.params, StackParams):
+        raise CodegenError(f"controller: expected one of {', '.join(TARGETS)}, got {cp.name!r}")
+    return cp.params
+
+
+def _checked(cp: ControllerParams) -> StackParams:
+    """The stack's parameters of ``cp``, refusing what the C cannot export."""
+    p = _stack(cp)
+    if p.estimator == EST_ESC:  # refuses what C cannot count
+        c_samples_until(cp.config.esc.activation_delay, p.sup.Ts)
     return p
 
 
-def _context(cfg: ControllerConfig, name: str,
-             gain_sets: Sequence[tuple[ControllerConfig, str]] = (),
+def _context(cp: ControllerParams,
+             gain_sets: Sequence[tuple[ControllerParams, str]] = (),
              runtime: RuntimeParams | None = None, runtime_key: str = "") -> dict[str, Any]:
-    p = _checked_params(cfg, name)
-    constants, binding = _constants(p, cfg)
+    p = _checked(cp)
+    name = cp.name
+    constants, binding = _constants(cp)
     if runtime is not None:
         constants = runtime.defines(constants)
     target = target_for(p, binding, params_in_state=runtime is not None)
     check_state_layout(target)
     est = {EST_ESC: "esc", EST_SMC: "smc"}.get(p.estimator, "fixed")
-    search = cfg.esc if p.estimator != EST_SMC else cfg.smc
+    search = p.smc if p.estimator == EST_SMC else p.esc
     blocks = ["MPC" if p.use_mpc else "PID", {"esc": "ESC", "smc": "SMC"}.get(est, "fixed ref")]
     return {
         "name": name,
         "description": DESCRIPTIONS[name],
         "version": __version__,
-        "config_hash": config_hash(cfg) if runtime is None else runtime_key,
+        "config_hash": config_hash(cp.config) if runtime is None else runtime_key,
         "runtime": runtime,
         "use_mpc": p.use_mpc,
         "mpc_d": p.mpc.d if p.use_mpc and p.mpc is not None else 0,
@@ -486,7 +505,7 @@ def _context(cfg: ControllerConfig, name: str,
         "step_functions": step_source(p, binding, runtime is not None),
         "reset_lines": reset_lines(target),
         "init_lines": reset_lines(target, kept=True),
-        "gain_sets": _gain_sets(p, cfg, name, gain_sets),
+        "gain_sets": _gain_sets(cp, gain_sets),
         "modes": MODE_NAMES,
         "faults": FAULTS,
         "structs": [
@@ -502,7 +521,7 @@ def _context(cfg: ControllerConfig, name: str,
         "torque_min": p.sup.torque_min,
         "torque_max": p.sup.torque_max,
         "radius": p.speed.radius,
-        "kappa_init": search.kappa_init,
+        "kappa_init": p.smc.kappa_init if p.estimator == EST_SMC else p.esc.prior,
         "kappa_min": search.kappa_min,
         "kappa_max": search.kappa_max,
         "has_estimate": est != "fixed",
@@ -540,7 +559,8 @@ def generate(
 
     Returns the output directory.
     """
-    ctx = _context(config, controller, gain_sets)
+    cp = compiled(config, controller)
+    ctx = _context(cp, [(compiled(c, controller), label) for c, label in gain_sets])
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -550,7 +570,8 @@ def generate(
     for fname in SOURCES:
         text = env.get_template(fname + ".j2").render(**ctx)
         (out / fname).write_text(text)
-    (out / "manifest.json").write_text(json.dumps(_manifest(ctx, config, source), indent=2) + "\n")
+    (out / "manifest.json").write_text(json.dumps(_manifest(ctx, cp.config, source), indent=2)
+                                       + "\n")
     return out
 
 
@@ -558,16 +579,16 @@ def generate(
 RUNTIME_SOURCES = ("wheelslip_ctrl.h", "wheelslip_ctrl.c", "wheelslip_bench.c")
 
 
-def generate_runtime(config: ControllerConfig, out_dir: str | Path, *, controller: str,
-                     key: str) -> RuntimeParams:
-    """Write the run-time-parameter build of ``controller`` into ``out_dir``: the C of
+def generate_runtime(cp: ControllerParams, out_dir: str | Path, *, key: str) -> RuntimeParams:
+    """Write the run-time-parameter build of the compiled controller ``cp`` into ``out_dir``:
+    the C of
     :func:`generate` with every non-structural constant read from ``s->prm``
     (:class:`RuntimeParams`), so one library serves every configuration of its
     :meth:`~RuntimeParams.structure`; ``key`` (the simulator's cache key of that structure) is
     its ``wheelslip_ctrl_config_hash()``. The text depends on the structure only (tested).
-    Returns ``config``'s parameters; ``manifest.json`` holds the layout for the loader."""
-    rp = runtime_params(config, controller)
-    ctx = _context(config, controller, (), rp, key)
+    Returns ``cp``'s library parameters; ``manifest.json`` holds the layout for the loader."""
+    rp = runtime_params(cp)
+    ctx = _context(cp, (), rp, key)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     env = _environment()
@@ -576,7 +597,7 @@ def generate_runtime(config: ControllerConfig, out_dir: str | Path, *, controlle
     manifest = {
         "generator": "wheelslip simulator (run-time parameters)",
         "wheelslip_version": __version__,
-        "controller": controller,
+        "controller": cp.name,
         "config_hash": key,
         "structure": rp.structure(),
         "files": [*RUNTIME_SOURCES, "manifest.json"],

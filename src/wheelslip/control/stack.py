@@ -135,6 +135,31 @@ def compile_params(cfg: ControllerConfig, name: str) -> StackParams:
     )
 
 
+@dataclass(frozen=True, eq=False)
+class ControllerParams:
+    """One controller resolved for a configuration: what the Python stack and the C library
+    (:mod:`wheelslip.codegen`) take, compiled once (:func:`controller_params`).
+
+    ``params`` is the stack's :class:`StackParams`, or for ``none`` the pass-through's
+    :class:`~.supervisor.SupervisorParams`; ``config`` is the configuration they were compiled
+    from (the export's manifest and hash record it). Two are equal only if they are one object
+    (a cache of what was computed from them keys on it)."""
+
+    name: str
+    config: ControllerConfig
+    params: StackParams | SupervisorParams
+
+
+def controller_params(name: str, cfg: ControllerConfig) -> ControllerParams:
+    """Controller ``name`` (``mpc-esc``, ``mpc``, ``pid-smc``, ``pid``, ``none``) compiled for
+    the validated configuration ``cfg``."""
+    if name == "none":
+        return ControllerParams(name, cfg, supervisor_params(cfg.model, cfg.limits, cfg.supervisor))
+    if name not in _LAYOUT:
+        raise ControllerError(f"controller name: expected one of {CONTROLLER_NAMES}, got {name!r}")
+    return ControllerParams(name, cfg, compile_params(cfg, name))
+
+
 def reset_state(state: StackState, p: StackParams) -> None:
     """Every field of every block to its reset value (the C ``wheelslip_ctrl_reset`` is
     generated from the same fields)."""
@@ -344,14 +369,16 @@ class SlipControlStack:
         latched sensor faults, :mod:`.diagnosis`; 0: none).
     """
 
-    def __init__(self, name: str, config: ControllerConfig) -> None:
+    def __init__(self, name: str, config: ControllerConfig,
+                 params: StackParams | None = None) -> None:
         if name not in _LAYOUT:
             raise ControllerError(
                 f"controller name: expected one of {CONTROLLER_NAMES}, got {name!r}"
             )
         self.name = name
         self._config = config
-        self.params = compile_params(config, name)
+        #: ``params``: the configuration's parameters compiled already (:class:`ControllerParams`)
+        self.params = compile_params(config, name) if params is None else params
         self.state = StackState()
         self.reset()
 
@@ -423,9 +450,10 @@ class PassThrough:
 
     name = "none"
 
-    def __init__(self, config: ControllerConfig) -> None:
+    def __init__(self, config: ControllerConfig, params: SupervisorParams | None = None) -> None:
         self._config = config
-        self.params = supervisor_params(config.model, config.limits, config.supervisor)
+        self.params = (supervisor_params(config.model, config.limits, config.supervisor)
+                       if params is None else params)
 
     @property
     def config(self) -> ControllerConfig:
@@ -471,3 +499,11 @@ def make_controller(
     if name not in _LAYOUT:
         raise ControllerError(f"controller name: expected one of {CONTROLLER_NAMES}, got {name!r}")
     return SlipControlStack(name, cfg)
+
+
+def controller_from(cp: ControllerParams) -> SlipControlStack | PassThrough:
+    """The Python controller of the resolved ``cp`` (equal to :func:`make_controller` of its
+    name and configuration)."""
+    if cp.name == "none":
+        return PassThrough(cp.config, cp.params)  # type: ignore[arg-type]
+    return SlipControlStack(cp.name, cp.config, cp.params)  # type: ignore[arg-type]

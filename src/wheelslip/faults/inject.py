@@ -199,16 +199,16 @@ def first_detection(t: np.ndarray, fault_code: np.ndarray | None, onset: float) 
 
 
 
-def injector_for(faults: FaultsConfig, cfg, seed: int, controller=None) -> Injector | None:
-    """:func:`injector` for a run of configuration ``cfg`` (its sensors' wheel radius, period and
-    peak motor torque). Bus and ECU faults need a controller on the SIL's bus (one with a true
-    ``bus_faults`` attribute): elsewhere a ConfigError."""
+def injector_for(faults: FaultsConfig, radius: float, ts: float, peak_torque: float, seed: int,
+                 controller=None) -> Injector | None:
+    """:func:`injector` for a run of a car with the ECU's wheel ``radius`` (m), period ``ts``
+    (s) and peak motor torque (N m). Bus and ECU faults need a controller on the SIL's bus (one
+    with a true ``bus_faults`` attribute): elsewhere a ConfigError."""
     if faults.on_bus and not getattr(controller, "bus_faults", False):
         e = faults.on_bus[0]
         raise ConfigError(f"faults.events: channel {e.channel!r} ({e.kind}): expected in "
                           "`wheelslip sil` only (the bus and the ECU process are the SIL's)")
-    return injector(faults, seed=seed, radius=cfg.vehicle.sensors.wheel_radius,
-                    ts=cfg.simulation.ts, peak_torque=cfg.vehicle.motor.torque_max)
+    return injector(faults, seed=seed, radius=radius, ts=ts, peak_torque=peak_torque)
 
 
 #: The controller's diagnostic a detection time is read from (recorded as ``ctrl_fault_code``),

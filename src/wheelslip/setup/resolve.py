@@ -2,26 +2,32 @@
 the C export take, so that nothing downstream derives from the car again.
 
 :func:`resolve` scales the manoeuvre to the car's top speed, applies the manoeuvre's settings
-to the configuration, reads the tire and builds the controller configuration for the car
-(:func:`controller_config_for`); :func:`make_controller` is the front door's controller, the
-one :func:`wheelslip.simulate` runs for the same configuration.
+to the configuration, reads the tire, resolves the plant (:class:`~wheelslip.vehicle.plant.
+PlantParams`: packed parameters, delays in samples, the sensors), builds the controller
+configuration for the car (:func:`controller_config_for`) and compiles the run's built-in
+controller from it (:class:`~wheelslip.control.stack.ControllerParams`, which the Python stack
+and the C library take); :func:`make_controller` is the front door's controller, the one
+:func:`wheelslip.simulate` runs for the same configuration.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..config import deep_merge, validate
+from ..config import config_hash, deep_merge, validate
 from ..control.config import ControllerConfig
+from ..control.stack import CONTROLLER_NAMES, ControllerParams, controller_params
 from ..control.stack import make_controller as make_stack
 from ..errors import ConfigError
-from ..scenarios import Scenario, get_scenario
-from ..vehicle.params import top_speed
+from ..scenarios import Scenario, TorqueLimits, get_scenario
+from ..vehicle.params import VehicleConfig, top_speed
+from ..vehicle.plant import PlantParams, plant_params
 from ..vehicle.road import RoadConfig
 from .config import Config, load_config, scenario_config
-from .derive import derived_overrides, effective_wheel_inertia, set_paths
+from .derive import derived_overrides, effective_wheel_inertia, set_paths, static_rear_wheel_load
 
 
 @dataclass(frozen=True)
@@ -31,7 +37,8 @@ class RunSetup:
     Attributes
     ----------
     config : Config
-        The configuration with the manoeuvre's settings applied.
+        The configuration with the manoeuvre's settings applied (the run's record: its hash,
+        seed and faults).
     scenario : Scenario
         The manoeuvre, its speeds scaled to the car's top speed where it asks for more.
     road : RoadConfig
@@ -39,6 +46,13 @@ class RunSetup:
     tire : the tire model of ``config``.
     controller : ControllerConfig
         Every controller the run builds takes this (Python stack and C export alike).
+    plant : PlantParams
+        The plant resolved: packed parameters, delays in samples, the sensors.
+    limits : TorqueLimits
+        The motor torque the driver's pedal maps onto.
+    params : ControllerParams or None
+        The run's built-in controller compiled from ``controller`` (the Python stack and the C
+        library take it); None for a controller that is no built-in (``fmu:...``, an object).
     """
 
     config: Config
@@ -46,18 +60,67 @@ class RunSetup:
     road: RoadConfig
     tire: Any
     controller: ControllerConfig
+    plant: PlantParams
+    limits: TorqueLimits
+    params: ControllerParams | None = None
 
 
-def resolve(config: Config | None, scenario: str | Scenario) -> RunSetup:
+def resolve(config: Config | None, scenario: str | Scenario,
+            controller: str | None = None) -> RunSetup:
     """``config`` (default: the package's car) and ``scenario`` (a name or a Scenario) resolved
-    for one run."""
+    for one run of ``controller`` (a built-in name compiles its parameters; else none are)."""
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     cfg = config if config is not None else default_config()
     sc = sc.within(top_speed(cfg.vehicle))
     cfg = scenario_config(cfg, sc)
     road = cfg.road if cfg.road is not None else validate(RoadConfig, sc.road, "road")
     tire = tire_for(cfg)
-    return RunSetup(cfg, sc, road, tire, controller_config_for(cfg, tire))
+    v = cfg.vehicle
+    _warn_ecu_radius(v, tire)
+    plant = plant_params(v, tire, road, ts=cfg.simulation.ts, dt=cfg.simulation.dt)
+    limits = TorqueLimits(drive=v.motor.torque_max, regen=v.motor.regen_torque_max)
+    ccfg = controller_config_for(cfg, tire)
+    params = compiled_params(controller, ccfg) if controller in CONTROLLER_NAMES else None
+    return RunSetup(cfg, sc, road, tire, ccfg, plant, limits, params)
+
+
+#: ECU wheel radius off the tire's rolling radius by more than this share gets a warning (-).
+RADIUS_TOLERANCE = 0.02
+
+
+def _warn_ecu_radius(vehicle: VehicleConfig, tire) -> None:
+    """Warn when ``[vehicle.sensors] wheel_radius`` (the ECU's one radius) is far from the rear
+    tire's effective rolling radius at its static load and 30 m/s: every speed the ECU computes
+    is then off by that share (a new tire file needs a new radius)."""
+    fz = static_rear_wheel_load(vehicle)
+    r_ecu = vehicle.sensors.wheel_radius
+    re = float(tire.effective_rolling_radius(fz, 30.0 / r_ecu))
+    if re > 0.0 and abs(r_ecu / re - 1.0) > RADIUS_TOLERANCE:  # (re <= 0: a broken tire, whose
+        # run fails with its own message)
+        warnings.warn(
+            f"[vehicle.sensors] wheel_radius = {r_ecu:.4g} m is "
+            f"{100 * (r_ecu / re - 1):+.1f} % off the tire's rolling radius {re:.4g} m (rear "
+            f"static load, 30 m/s): expected within {100 * RADIUS_TOLERANCE:.0f} %; the ECU's "
+            "speeds are off by as much",
+            stacklevel=3,
+        )
+
+
+#: (controller, controller configuration hash) -> its compiled parameters: a run of a
+#: configuration seen before (a sweep's, a tuning's) skips ``compile_params``
+_compiled: dict[tuple[str, str], ControllerParams] = {}
+
+
+def compiled_params(name: str, ccfg: ControllerConfig) -> ControllerParams:
+    """:func:`~wheelslip.control.stack.controller_params`, remembered per configuration (the
+    parameters are shared: nothing writes to them)."""
+    key = (name, config_hash(ccfg))
+    cp = _compiled.get(key)
+    if cp is None:
+        if len(_compiled) >= 256:
+            _compiled.clear()
+        cp = _compiled[key] = controller_params(name, ccfg)
+    return cp
 
 
 def controller_config_for(cfg: Config, tire=None) -> ControllerConfig:

@@ -26,11 +26,10 @@ import numpy as np
 
 from ..codegen.layout import ECU_CHANNELS
 from ..control.base import Controller
-from ..control.stack import CONTROLLER_NAMES, make_controller
+from ..control.stack import CONTROLLER_NAMES, controller_from
 from ..errors import CodegenError, ConfigError
 from ..faults import Injector
 from ..fmi.factory import make_controller as make_run_controller
-from ..scenarios import TorqueLimits
 from ..setup import RunSetup
 from ..signals import PlantInput
 from ..vehicle.plant import Plant
@@ -41,15 +40,14 @@ BACKEND_NAMES = ("compiled", "python")
 
 @dataclass
 class LoopRun:
-    """One run as a backend takes it: the resolved set-up, its plant (not yet reset), the reset
-    driver and its torque limits, the period times ``t`` (``n + 1`` of them), the sensor seed,
-    the controller: a name (``none``, a built-in, ``fmu:...``) or ``controller_obj``, and the
-    faults' injector."""
+    """One run as a backend takes it: the resolved set-up (its plant, torque limits and compiled
+    controller parameters), its plant (not yet reset), the reset driver, the period times ``t``
+    (``n + 1`` of them), the sensor seed, the controller: a name (``none``, a built-in,
+    ``fmu:...``) or ``controller_obj``, and the faults' injector."""
 
     setup: RunSetup
     plant: Plant
     driver: Any
-    limits: TorqueLimits
     t: np.ndarray
     n: int
     seed: int
@@ -98,11 +96,13 @@ class PythonBackend:
 
     def run(self, run: LoopRun) -> LoopOutput:
         controller = run.controller
-        if run.controller_obj is None:
-            ctrl = make_run_controller(controller, run.setup.controller)
-        else:
+        if run.controller_obj is not None:
             ctrl = run.controller_obj
             controller = getattr(ctrl, "name", controller)
+        elif run.setup.params is not None:
+            ctrl = controller_from(run.setup.params)
+        else:
+            ctrl = make_run_controller(controller, run.setup.controller)  # fmu:...
         names, rec = python_loop(run.plant, ctrl, run.driver, run.setup.scenario.vx0, run.seed,
                                  run.n, run.progress, run.injector)
         # e.g. the built-in controller an FMU holds
@@ -135,7 +135,7 @@ class CompiledBackend:
     def run(self, run: LoopRun) -> LoopOutput:
         from .compiled import FAULT_HOLD, FAULT_NAN, driver_setup, run_loop
 
-        drv = driver_setup(run.driver, run.limits, run.t)
+        drv = driver_setup(run.driver, run.setup.limits, run.t)
         if drv is None:  # pragma: no cover - unsupported() checked the type
             raise Unavailable(f"driver {type(run.driver).__name__} runs in Python only")
         dropout = run.injector.dropout if run.injector is not None else None
@@ -148,7 +148,7 @@ class CompiledBackend:
         names = tuple(plant.channels) + ECU_CHANNELS + tuple(f"ctrl_{d}" for d in ctl.diag_names)
         rec = np.full((run.n + 1, len(names)), np.nan)
         plant.reset(vx0=sc.vx0, seed=run.seed)
-        bad = run_loop(plant, drv, ctl, rec, run.n, run.setup.config.simulation.ts, run.progress)
+        bad = run_loop(plant, drv, ctl, rec, run.n, plant.ts, run.progress)
         if bad is not None:
             raise plant.diverged(bad[1])
         used = "compiled, C controller" if ctl.c_ctrl is not None else "compiled"
@@ -160,16 +160,18 @@ NO_COMPILER = "no C compiler (cc, gcc or clang on PATH, or $CC)"
 
 def _controller_setup(run: LoopRun):
     """The compiled loop's controller: pass-through for ``none``, else the C library of the
-    controller's structure with this configuration's parameters (built if missing)."""
+    controller's structure with the run's compiled parameters (built if missing)."""
     from . import c_controller
     from .compiled import ControllerSetup
 
-    ccfg = run.setup.controller
-    if run.controller == "none":
-        diag = make_controller("none", ccfg)
+    cp = run.setup.params
+    if cp is None:  # pragma: no cover - unsupported() checked the name
+        raise Unavailable(f"controller {run.controller!r} runs in Python only")
+    if cp.name == "none":
+        diag = controller_from(cp)
         return ControllerSetup(numeric(diag.diagnostics), passthrough=diag)
     try:
-        c_ctrl = c_controller.cached_controller(run.controller, ccfg)
+        c_ctrl = c_controller.cached_controller(cp)
     except CodegenError as err:  # a configuration the C export refuses, a failed build
         raise Unavailable(f"C controller: {err}") from None
     except OSError as err:  # e.g. a cache directory that cannot be written

@@ -4,8 +4,8 @@ and cached on disk, so the compiled loop (:mod:`.compiled`) runs the same code a
 The simulator's library is the run-time-parameter build of the C
 (:func:`wheelslip.codegen.generate.generate_runtime`): the translated code of the export, with
 every constant that is not structural read from a parameter struct at the end of the state,
-which each run fills from the values Python computes (``compile_params``, the rows of the
-export's ``#define`` constants). One library thus serves every configuration of a controller
+which each run fills from the parameters the run resolved (:class:`~wheelslip.control.stack.
+ControllerParams`, as the rows of the export's ``#define`` constants). One library thus serves every configuration of a controller
 *structure* (the controller's blocks, the MPC's delay-line and preview lengths, the parameter
 struct's layout), so a sweep of many cars or a tuning of many candidates builds a library or two
 and sets the parameters per run. The cache key is that structure, the compiler and its flags,
@@ -29,8 +29,7 @@ from typing import Any
 from ..codegen.builder import build, compile_flags, find_compiler
 from ..codegen.generate import RuntimeParams, generate_runtime, runtime_params
 from ..codegen.loader import CController, load
-from ..config import config_hash
-from ..control.config import ControllerConfig
+from ..control.stack import ControllerParams
 
 __all__ = ["BoundController", "cache_root", "cached_controller", "find_compiler",
            "sources_digest", "structure_key"]
@@ -97,26 +96,27 @@ class BoundController:
 
 
 _loaded: dict[str, CController] = {}
-#: (controller, configuration hash, compiler) -> its parameters and structure key (a run of a
-#: configuration seen before skips ``compile_params``: ~1.2 ms of a 20 s run's ~35 ms)
-_params: dict[tuple[str, str, str], tuple[RuntimeParams, str]] = {}
+#: (compiled parameters, compiler) -> the library's parameters and structure key (a run of
+#: parameters seen before, which :func:`wheelslip.setup.resolve` hands out again for a
+#: configuration seen before, skips the rows)
+_params: dict[tuple[ControllerParams, str], tuple[RuntimeParams, str]] = {}
 #: Libraries built by this process (a count for the cold start's report and the tests).
 built: list[str] = []
 
 
-def cached_controller(name: str, cfg: ControllerConfig, *, build_missing: bool = True
+def cached_controller(cp: ControllerParams, *, build_missing: bool = True
                       ) -> BoundController | None:
-    """The compiled controller ``name`` for ``cfg``: the library of its structure from the
-    process or disk cache, built if it is missing and ``build_missing``, bound to ``cfg``'s
+    """The compiled controller of the resolved ``cp``: the library of its structure from the
+    process or disk cache, built if it is missing and ``build_missing``, bound to ``cp``'s
     parameters; None if there is no C compiler (or nothing cached and ``build_missing`` is
-    False). CodegenError for a configuration the C export refuses or a failed build."""
+    False). CodegenError for parameters the C export refuses or a failed build."""
     compiler = find_compiler()
     if compiler is None:
         return None
-    memo = (name, config_hash(cfg), compiler)
+    memo = (cp, compiler)
     known = _params.get(memo)
     if known is None:
-        rp = runtime_params(cfg, name)
+        rp = runtime_params(cp)
         if len(_params) >= 256:
             _params.clear()
         known = _params[memo] = (rp, structure_key(rp, compiler))
@@ -127,18 +127,18 @@ def cached_controller(name: str, cfg: ControllerConfig, *, build_missing: bool =
         if not (dest / "manifest.json").is_file():
             if not build_missing:
                 return None
-            _build(cfg, name, key, dest, compiler)
+            _build(cp, key, dest, compiler)
         lib = load(dest, real="double")
         _loaded[key] = lib
     return BoundController(lib, rp)
 
 
-def _build(cfg: ControllerConfig, name: str, key: str, dest: Path, compiler: str) -> None:
+def _build(cp: ControllerParams, key: str, dest: Path, compiler: str) -> None:
     """Generate and compile the library of ``key`` into ``dest`` (atomically)."""
     dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=dest.parent))
     try:
-        generate_runtime(cfg, tmp, controller=name, key=key)
+        generate_runtime(cp, tmp, key=key)
         build(tmp, real="double", cc=compiler)
         try:
             os.rename(tmp, dest)  # atomic; another process may have won the race

@@ -11,7 +11,6 @@ loop (the readable reference, and the loop of user-written controllers and drive
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -22,9 +21,8 @@ from ..control.base import Controller
 from ..errors import ConfigError
 from ..faults import FaultsConfig, injector_for
 from ..rules import check_duration
-from ..scenarios import Scenario, TorqueLimits
+from ..scenarios import Scenario
 from ..setup import Config, RunSetup, resolve
-from ..setup.derive import static_rear_wheel_load
 from ..vehicle.plant import Plant
 from ..version import __version__
 from .backends import BACKEND_NAMES, LoopRun, run_on
@@ -33,31 +31,7 @@ from .result import SimResult
 
 def build_plant(setup: RunSetup) -> Plant:
     """The plant of a resolved run: the configured car and tire on the run's road."""
-    cfg = setup.config
-    _warn_ecu_radius(cfg, setup.tire)
-    return Plant(cfg.vehicle, setup.tire, setup.road, ts=cfg.simulation.ts, dt=cfg.simulation.dt)
-
-
-#: ECU wheel radius off the tire's rolling radius by more than this share gets a warning (-).
-RADIUS_TOLERANCE = 0.02
-
-
-def _warn_ecu_radius(cfg: Config, tire) -> None:
-    """Warn when ``[vehicle.sensors] wheel_radius`` (the ECU's one radius) is far from the rear
-    tire's effective rolling radius at its static load and 30 m/s: every speed the ECU computes
-    is then off by that share (a new tire file needs a new radius)."""
-    fz = static_rear_wheel_load(cfg.vehicle)
-    r_ecu = cfg.vehicle.sensors.wheel_radius
-    re = float(tire.effective_rolling_radius(fz, 30.0 / r_ecu))
-    if re > 0.0 and abs(r_ecu / re - 1.0) > RADIUS_TOLERANCE:  # (re <= 0: a broken tire, whose
-        # run fails with its own message)
-        warnings.warn(
-            f"[vehicle.sensors] wheel_radius = {r_ecu:.4g} m is "
-            f"{100 * (r_ecu / re - 1):+.1f} % off the tire's rolling radius {re:.4g} m (rear "
-            f"static load, 30 m/s): expected within {100 * RADIUS_TOLERANCE:.0f} %; the ECU's "
-            "speeds are off by as much",
-            stacklevel=3,
-        )
+    return Plant.of(setup.plant)
 
 
 #: The former ``loop`` names: ``auto`` is ``backend=None``.
@@ -117,21 +91,19 @@ def simulate(
         controller_obj, controller = controller, "none"
     if duration is not None:
         duration = check_duration(duration)
-    setup = resolve(config, scenario)
-    sc, cfg = setup.scenario, setup.config
+    setup = resolve(config, scenario, None if controller_obj is not None else controller)
+    sc, cfg, pp = setup.scenario, setup.config, setup.plant
     seed = cfg.simulation.seed if seed is None else seed
-    plant = build_plant(setup)
+    plant = Plant.of(pp)
     driver = sc.make_driver()
-    limits = TorqueLimits(drive=cfg.vehicle.motor.torque_max,
-                          regen=cfg.vehicle.motor.regen_torque_max)
-    driver.reset(limits)
-    ts = cfg.simulation.ts
+    driver.reset(setup.limits)
+    ts = pp.ts
     n = int(round((duration if duration is not None else sc.duration) / ts))
     t = np.arange(n + 1) * ts
     faults = cfg.faults if faults is None else faults
-    inj = injector_for(faults, cfg, seed, controller_obj)
-    out = run_on(backend, LoopRun(setup, plant, driver, limits, t, n, seed, controller,
-                                  controller_obj, progress, inj))
+    inj = injector_for(faults, pp.sensors.radius, ts, setup.limits.drive, seed, controller_obj)
+    out = run_on(backend, LoopRun(setup, plant, driver, t, n, seed, controller, controller_obj,
+                                  progress, inj))
     if progress is not None:
         progress(1.0)
 
@@ -140,7 +112,7 @@ def simulate(
         "controller": out.controller,
         "seed": seed,
         "ts": ts,
-        "dt": cfg.simulation.dt,
+        "dt": pp.dt,
         "config_hash": config_hash(cfg),
         "wheelslip_version": __version__,
         "loop": out.loop,

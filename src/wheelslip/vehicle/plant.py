@@ -8,6 +8,7 @@ single numba call (:func:`wheelslip.vehicle.integrate.integrate_with`), then sam
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -22,7 +23,7 @@ from . import layout as LY
 from . import packing as PK
 from .params import GRAVITY, VehicleConfig
 from .road import RoadConfig
-from .sensors import N_RAW, Sensors
+from .sensors import N_RAW, SensorParams, Sensors, sensor_params
 
 #: Default plant integration step (s); see docs/vehicle.md for the step-halving study.
 DEFAULT_DT = 0.0025
@@ -41,6 +42,70 @@ def _ratio(ts: float, dt: float) -> int:
     return n
 
 
+@dataclass(frozen=True)
+class PlantParams:
+    """A plant resolved (:func:`plant_params`): everything :class:`Plant` takes, checked once.
+
+    ``par`` is the packed parameter vector (vehicle | tire | state bounds | road,
+    :mod:`.packing`), read-only: each plant copies it."""
+
+    par: np.ndarray
+    tire: MagicFormula52  #: the tire on all four wheels
+    road: RoadConfig
+    ts: float  #: controller period (s)
+    dt: float  #: integration step (s)
+    n_sub: int  #: integration steps per period
+    n_delay: int  #: the motor command's transport delay (integration steps)
+    sensors: SensorParams
+    #: static load of the front and of the rear axle on the road's grade (N)
+    axle_weight: tuple[float, float]
+    downforce_factor: float  #: downforce per (m/s)^2 (N s^2/m^2)
+    downforce_front: float  #: the front axle's share of the downforce (-)
+    gear_ratio: float  #: motor to wheel (-)
+
+
+def plant_params(
+    vehicle: VehicleConfig,
+    tire: MagicFormula52,
+    road: RoadConfig | dict | None = None,
+    *,
+    ts: float = 0.005,
+    dt: float = DEFAULT_DT,
+) -> PlantParams:
+    """The plant of ``vehicle`` with ``tire`` on ``road`` (a RoadConfig or a dict of its fields;
+    default: a uniform road) at controller period ``ts`` and integration step ``dt`` (s);
+    ConfigError for a period, a delay or a time constant the integration cannot take."""
+    if road is None:
+        road = RoadConfig()
+    elif isinstance(road, dict):
+        road = validate(RoadConfig, road, "road")
+    ts, dt = float(ts), float(dt)
+    n_sub = _ratio(ts, dt)
+    if vehicle.brakes.hold_time_constant < 2.0 * dt:
+        raise ConfigError(
+            f"brakes.hold_time_constant: expected >= 2 dt = {2 * dt} s, "
+            f"got {vehicle.brakes.hold_time_constant} s"
+        )
+    nd = vehicle.motor.delay / dt
+    n_delay = int(round(nd))
+    if abs(nd - n_delay) > 1e-9:
+        raise ConfigError(
+            f"motor.delay: expected a multiple of dt = {dt} s, got {vehicle.motor.delay} s"
+        )
+    par = PK.pack_parameters(vehicle, tire.packed, road)
+    par.flags.writeable = False
+    bd, ae = vehicle.body, vehicle.aero
+    wgt = bd.mass * GRAVITY * math.cos(road.grade)
+    return PlantParams(
+        par=par, tire=tire, road=road, ts=ts, dt=dt, n_sub=n_sub, n_delay=n_delay,
+        sensors=sensor_params(vehicle.sensors, ts),
+        axle_weight=(wgt * bd.cg_to_rear / bd.wheelbase, wgt * bd.cg_to_front / bd.wheelbase),
+        downforce_factor=0.5 * ae.air_density * ae.downforce_area,
+        downforce_front=ae.balance_front,
+        gear_ratio=vehicle.driveline.gear_ratio,
+    )
+
+
 class Plant:
     """Vehicle + tires + driveline + LSD + brakes + sensors.
 
@@ -54,6 +119,9 @@ class Plant:
         Controller period (s).
     dt : float
         Integration step (s); ``ts/dt`` must be an integer.
+
+    :meth:`of` makes the plant of a :class:`PlantParams` resolved before
+    (:func:`wheelslip.setup.resolve`).
     """
 
     def __init__(
@@ -65,29 +133,25 @@ class Plant:
         ts: float = 0.005,
         dt: float = DEFAULT_DT,
     ) -> None:
-        if road is None:
-            road = RoadConfig()
-        elif isinstance(road, dict):
-            road = validate(RoadConfig, road, "road")
-        self.vehicle = vehicle
-        self.tire = tire
-        self.road = road
-        self.ts = float(ts)
-        self.dt = float(dt)
-        self.n_sub = _ratio(self.ts, self.dt)
-        if vehicle.brakes.hold_time_constant < 2.0 * self.dt:
-            raise ConfigError(
-                f"brakes.hold_time_constant: expected >= 2 dt = {2 * self.dt} s, "
-                f"got {vehicle.brakes.hold_time_constant} s"
-            )
-        nd = vehicle.motor.delay / self.dt
-        self.n_delay = int(round(nd))
-        if abs(nd - self.n_delay) > 1e-9:
-            raise ConfigError(
-                f"motor.delay: expected a multiple of dt = {self.dt} s, got {vehicle.motor.delay} s"
-            )
-        self.par = PK.pack_parameters(vehicle, tire.packed, road)
-        self.sensors = Sensors(vehicle.sensors, self.ts)
+        self._start(plant_params(vehicle, tire, road, ts=ts, dt=dt))
+
+    @classmethod
+    def of(cls, params: PlantParams) -> Plant:
+        """The plant of the resolved ``params``."""
+        plant = cls.__new__(cls)
+        plant._start(params)
+        return plant
+
+    def _start(self, params: PlantParams) -> None:
+        self.params = params
+        self.tire = params.tire
+        self.road = params.road
+        self.ts = params.ts
+        self.dt = params.dt
+        self.n_sub = params.n_sub
+        self.n_delay = params.n_delay
+        self.par = params.par.copy()
+        self.sensors = Sensors(params.sensors)
         self.channels: tuple[str, ...] = LY.CHANNELS
         self.state_names: tuple[str, ...] = LY.STATE_NAMES
         self.state = np.zeros(LY.NX)
@@ -107,15 +171,13 @@ class Plant:
                       ) -> np.ndarray:
         """State with the car at ``vx0`` (m/s), wheels free-rolling, static loads + downforce,
         driveline untwisted with the motor turning with the rear wheels."""
-        v = self.vehicle
+        pp = self.params
         s = np.zeros(LY.NX)
         s[LY.X_X], s[LY.X_Y], s[LY.X_PSI], s[LY.X_VX] = x, y, yaw, vx0
-        bd = v.body
-        grade = self.road.grade
-        wgt = bd.mass * GRAVITY * math.cos(grade)
-        down = 0.5 * v.aero.air_density * v.aero.downforce_area * vx0 * vx0
-        fz_f = 0.5 * (wgt * bd.cg_to_rear / bd.wheelbase + v.aero.balance_front * down)
-        fz_r = 0.5 * (wgt * bd.cg_to_front / bd.wheelbase + (1 - v.aero.balance_front) * down)
+        down = pp.downforce_factor * vx0 * vx0
+        w_f, w_r = pp.axle_weight
+        fz_f = 0.5 * (w_f + pp.downforce_front * down)
+        fz_r = 0.5 * (w_r + (1 - pp.downforce_front) * down)
         # the tire block of par (= tire.packed, but writable: the signature the plant compiles)
         p = self.par[LY.OFF_TIRE : LY.OFF_TIRE + self.tire.packed.shape[0]]
         for i, fz in enumerate((fz_f, fz_f, fz_r, fz_r)):
@@ -123,7 +185,7 @@ class Plant:
             for _ in range(4):  # Re depends (weakly) on omega
                 om = vx0 / effective_rolling_radius(p, fz, om)
             s[LY.X_OM + i] = om
-        s[LY.X_WM] = v.driveline.gear_ratio * 0.5 * (s[LY.X_OM + 2] + s[LY.X_OM + 3])
+        s[LY.X_WM] = pp.gear_ratio * 0.5 * (s[LY.X_OM + 2] + s[LY.X_OM + 3])
         return s
 
     def reset(

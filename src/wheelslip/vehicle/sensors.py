@@ -9,6 +9,8 @@ assumption), see :func:`estimate_slip`.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit
 
@@ -58,6 +60,30 @@ def sample_into(buf, pos, dw, di, q, noise_row, raw, y):
             y[j] = np.rint(y[j] / q) * q
 
 
+@dataclass(frozen=True)
+class SensorParams:
+    """The sensors resolved for a controller period (:func:`sensor_params`): delays in samples,
+    the noise's standard deviations, the quantum and the ECU's wheel radius."""
+
+    radius: float  #: the ECU's one wheel radius (m)
+    delay_wheel: int  #: wheel-speed delay (samples)
+    delay_imu: int  #: a_x, a_y and yaw-rate delay (samples)
+    std: tuple[float, ...]  #: noise standard deviation of each raw channel (length 7)
+    quantisation: float  #: wheel-speed quantum (rad/s, 0: off)
+
+
+def sensor_params(cfg: SensorsConfig, ts: float) -> SensorParams:
+    """``[vehicle.sensors]`` at the controller period ``ts`` (s); ConfigError for a delay that is
+    not a whole number of periods."""
+    return SensorParams(
+        radius=cfg.wheel_radius,
+        delay_wheel=delay_samples(cfg.wheel_speed_delay, ts, "sensors.wheel_speed_delay"),
+        delay_imu=delay_samples(cfg.imu_delay, ts, "sensors.imu_delay"),
+        std=(cfg.wheel_speed_noise,) * 4 + (cfg.accel_noise,) * 2 + (cfg.yaw_rate_noise,),
+        quantisation=cfg.wheel_speed_quantisation,
+    )
+
+
 class Sensors:
     """Delay line + noise + quantisation of the raw sensor vector (one sample per Ts).
 
@@ -68,17 +94,15 @@ class Sensors:
 
     BLOCK = 2048
 
-    def __init__(self, cfg: SensorsConfig, ts: float) -> None:
-        self.cfg = cfg
-        self.radius = cfg.wheel_radius
-        self.delay_wheel = delay_samples(cfg.wheel_speed_delay, ts, "sensors.wheel_speed_delay")
-        self.delay_imu = delay_samples(cfg.imu_delay, ts, "sensors.imu_delay")
+    def __init__(self, params: SensorParams) -> None:
+        self.params = params
+        self.radius = params.radius
+        self.delay_wheel = params.delay_wheel
+        self.delay_imu = params.delay_imu
         self.buf = np.zeros((max(self.delay_wheel, self.delay_imu) + 1, N_RAW))
         self.pos = np.zeros(1, dtype=np.int64)  #: ring position (an array: numba updates it)
-        self._std = np.array(
-            [cfg.wheel_speed_noise] * 4 + [cfg.accel_noise] * 2 + [cfg.yaw_rate_noise]
-        )
-        self.quantisation = cfg.wheel_speed_quantisation
+        self._std = np.array(params.std)
+        self.quantisation = params.quantisation
         self._rng = np.random.default_rng(0)
         self._noise = np.zeros((0, N_RAW))
         self._k = 0
