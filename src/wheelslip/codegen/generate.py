@@ -469,10 +469,14 @@ def _stack(cp: ControllerParams) -> StackParams:
 
 
 def _checked(cp: ControllerParams) -> StackParams:
-    """The stack's parameters of ``cp``, refusing what the C cannot export."""
+    """The stack's parameters of ``cp``, refusing what the C cannot export: an ESC delay the
+    C cannot count (:func:`c_samples_until`; the compiled count is then INT32_MAX)."""
     p = _stack(cp)
-    if p.estimator == EST_ESC:  # refuses what C cannot count
-        c_samples_until(cp.config.esc.activation_delay, p.sup.Ts)
+    if p.estimator == EST_ESC and p.esc.delay_samples == INT32_MAX:
+        raise CodegenError(
+            f"esc.activation_delay: expected a finite delay of at most {_sup.MAX_DELAY_SAMPLES} "
+            f"samples for the C export, got {cp.config.esc.activation_delay} s"
+        )
     return p
 
 

@@ -369,16 +369,10 @@ class SlipControlStack:
         latched sensor faults, :mod:`.diagnosis`; 0: none).
     """
 
-    def __init__(self, name: str, config: ControllerConfig,
-                 params: StackParams | None = None) -> None:
-        if name not in _LAYOUT:
-            raise ControllerError(
-                f"controller name: expected one of {CONTROLLER_NAMES}, got {name!r}"
-            )
-        self.name = name
-        self._config = config
-        #: ``params``: the configuration's parameters compiled already (:class:`ControllerParams`)
-        self.params = compile_params(config, name) if params is None else params
+    def __init__(self, cp: ControllerParams) -> None:
+        self.name = cp.name
+        self._config = cp.config
+        self.params: StackParams = cp.params  # type: ignore[assignment]
         self.state = StackState()
         self.reset()
 
@@ -450,10 +444,9 @@ class PassThrough:
 
     name = "none"
 
-    def __init__(self, config: ControllerConfig, params: SupervisorParams | None = None) -> None:
-        self._config = config
-        self.params = (supervisor_params(config.model, config.limits, config.supervisor)
-                       if params is None else params)
+    def __init__(self, cp: ControllerParams) -> None:
+        self._config = cp.config
+        self.params: SupervisorParams = cp.params  # type: ignore[assignment]
 
     @property
     def config(self) -> ControllerConfig:
@@ -472,10 +465,14 @@ class PassThrough:
 
     @property
     def diagnostics(self) -> dict[str, Any]:
-        return {"kappa_hat": 0.0, "xi": 0.0, "mode": "driver", "mode_id": MODE_DRIVER,
-                "esc_enabled": False, "kappa_est": 0.0, "kappa_ref": 0.0, "smc_s": 0.0,
-                "stability_scale": 1.0, "beta_est": 0.0, "yaw_rate_error": 0.0, "esc_hold": 0,
-                "fault_code": 0}
+        return dict(PASS_THROUGH_DIAGNOSTICS)
+
+
+#: The pass-through's diagnostics, the same every sample.
+PASS_THROUGH_DIAGNOSTICS: dict[str, Any] = {
+    "kappa_hat": 0.0, "xi": 0.0, "mode": "driver", "mode_id": MODE_DRIVER, "esc_enabled": False,
+    "kappa_est": 0.0, "kappa_ref": 0.0, "smc_s": 0.0, "stability_scale": 1.0, "beta_est": 0.0,
+    "yaw_rate_error": 0.0, "esc_hold": 0, "fault_code": 0}
 
 
 def make_controller(
@@ -494,16 +491,10 @@ def make_controller(
         raise ConfigError(
             f"params: expected a ControllerConfig or dict, got {type(params).__name__}"
         )
-    if name == "none":
-        return PassThrough(cfg)
-    if name not in _LAYOUT:
-        raise ControllerError(f"controller name: expected one of {CONTROLLER_NAMES}, got {name!r}")
-    return SlipControlStack(name, cfg)
+    return controller_from(controller_params(name, cfg))
 
 
 def controller_from(cp: ControllerParams) -> SlipControlStack | PassThrough:
     """The Python controller of the resolved ``cp`` (equal to :func:`make_controller` of its
     name and configuration)."""
-    if cp.name == "none":
-        return PassThrough(cp.config, cp.params)  # type: ignore[arg-type]
-    return SlipControlStack(cp.name, cp.config, cp.params)  # type: ignore[arg-type]
+    return PassThrough(cp) if cp.name == "none" else SlipControlStack(cp)

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..codegen.layout import ECU_CHANNELS
 from ..control.base import Controller
-from ..control.stack import CONTROLLER_NAMES, controller_from
+from ..control.stack import CONTROLLER_NAMES, PASS_THROUGH_DIAGNOSTICS, controller_from
 from ..errors import CodegenError, ConfigError
 from ..faults import Injector
 from ..fmi.factory import make_controller as make_run_controller
@@ -168,8 +168,7 @@ def _controller_setup(run: LoopRun):
     if cp is None:  # pragma: no cover - unsupported() checked the name
         raise Unavailable(f"controller {run.controller!r} runs in Python only")
     if cp.name == "none":
-        diag = controller_from(cp)
-        return ControllerSetup(numeric(diag.diagnostics), passthrough=diag)
+        return ControllerSetup(numeric(PASS_THROUGH_DIAGNOSTICS), limits=cp.params)
     try:
         c_ctrl = c_controller.cached_controller(cp)
     except CodegenError as err:  # a configuration the C export refuses, a failed build
