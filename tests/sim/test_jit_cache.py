@@ -27,6 +27,7 @@ def test_the_closure_reaches_modules_imported_indirectly():
     assert "cli.py" not in deps and "sim/runner.py" not in deps
     assert {"vehicle/dynamics.py", "vehicle/sensors.py", "codegen/loader.py"} - closure(
         "sim/compiled.py") == {"codegen/loader.py"}
+    assert "control/stack.py" not in closure("sim/compiled.py")  # the loop holds no controller
 
 
 def test_wheelslip_functions_are_stamped_with_their_dependencies():

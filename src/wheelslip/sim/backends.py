@@ -168,7 +168,10 @@ def _controller_setup(run: LoopRun):
     if cp is None:  # pragma: no cover - unsupported() checked the name
         raise Unavailable(f"controller {run.controller!r} runs in Python only")
     if cp.name == "none":
-        return ControllerSetup(numeric(PASS_THROUGH_DIAGNOSTICS), limits=cp.params)
+        sup = cp.params
+        return ControllerSetup(numeric(PASS_THROUGH_DIAGNOSTICS),
+                               limits=(sup.torque_min, sup.torque_max),
+                               constants=PASS_THROUGH_DIAGNOSTICS)
     try:
         c_ctrl = c_controller.cached_controller(cp)
     except CodegenError as err:  # a configuration the C export refuses, a failed build

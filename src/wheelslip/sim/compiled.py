@@ -27,7 +27,6 @@ from numba.extending import intrinsic
 
 from .. import jit_cache
 from ..codegen.layout import C_DIAG_FIELD, C_INPUTS, ECU_CHANNELS
-from ..control.stack import PASS_THROUGH_DIAGNOSTICS
 from ..scenarios import ProfileDriver, SpeedCycleDriver, TorqueLimits
 from ..scenarios.user import SpeedTraceDriver
 from ..vehicle import dynamics as D
@@ -318,11 +317,14 @@ def _view(address: int, struct: type, dtype: Any) -> np.ndarray:
 
 class ControllerSetup:
     """The controller side of ``run_periods``: a C library's step function with this run's
-    own (initialised) structs, or pass-through within the ``limits`` (the pass-through's
-    SupervisorParams). Raises KeyError if a diagnostic has no C field."""
+    own (initialised) structs, or pass-through within the torque ``limits`` (min, max; N m)
+    recording the ``constants`` as its diagnostics. Raises KeyError if a diagnostic has no C
+    field. (Nothing of :mod:`wheelslip.control` is imported here: this module's imports stamp
+    its numba cache.)"""
 
     def __init__(self, diag_names: tuple[str, ...], *, c_ctrl: Any = None,
-                 limits: Any = None) -> None:
+                 limits: tuple[float, float] = (0.0, 0.0),
+                 constants: dict[str, Any] | None = None) -> None:
         self.diag_names = diag_names
         self.c_ctrl = c_ctrl
         nd = len(diag_names)
@@ -364,8 +366,9 @@ class ControllerSetup:
             self.couti = np.zeros(1, dtype=np.int32)
             self.cin_idx = np.zeros(len(C_INPUTS), dtype=np.int64)
             self.cout_idx = np.zeros(3, dtype=np.int64)
-            self.cpar[:] = limits.torque_min, limits.torque_max
-            self.diag_const[:] = [float(PASS_THROUGH_DIAGNOSTICS[name]) for name in diag_names]
+            self.cpar[:] = limits
+            const = constants or {}
+            self.diag_const[:] = [float(const[name]) for name in diag_names]
 
 
 def run_loop(plant: Plant, drv: DriverTables, ctl: ControllerSetup, rec: np.ndarray, n: int,
