@@ -80,7 +80,8 @@ def test_configurations_differing_in_numbers_share_a_library_and_equal_python(na
     keys = set()
     for cfg in (base, other):
         ccfg = controller_config_for(cfg)
-        keys.add(c_controller.structure_key(runtime_params(controller_params(name, ccfg)), find_compiler()))
+        rp = runtime_params(controller_params(name, ccfg))
+        keys.add(c_controller.structure_key(rp, find_compiler()))
         cl = simulate(scenario, controller=name, config=cfg, duration=6.0, backend="compiled")
         py = simulate(scenario, controller=name, config=cfg, duration=6.0, backend="python")
         assert cl.meta["loop"] == "compiled, C controller"

@@ -4,11 +4,12 @@ and cached on disk, so the compiled loop (:mod:`.compiled`) runs the same code a
 The simulator's library is the run-time-parameter build of the C
 (:func:`wheelslip.codegen.generate.generate_runtime`): the translated code of the export, with
 every constant that is not structural read from a parameter struct at the end of the state,
-which each run fills from the parameters the run resolved (:class:`~wheelslip.control.stack.
-ControllerParams`, as the rows of the export's ``#define`` constants). One library thus serves every configuration of a controller
-*structure* (the controller's blocks, the MPC's delay-line and preview lengths, the parameter
-struct's layout), so a sweep of many cars or a tuning of many candidates builds a library or two
-and sets the parameters per run. The cache key is that structure, the compiler and its flags,
+which each run fills from the parameters the run resolved
+(:class:`~wheelslip.control.stack.ControllerParams`, as the rows of the export's ``#define``
+constants). One library thus serves every configuration of a controller *structure* (the
+controller's blocks, the MPC's delay-line and preview lengths, the parameter struct's layout), so
+a sweep of many cars or a tuning of many candidates builds a library or two and sets the
+parameters per run. The cache key is that structure, the compiler and its flags,
 and the contents of every source the generated C depends on (:mod:`wheelslip.codegen` with its
 templates, :mod:`wheelslip.control`, :mod:`wheelslip.slip`, :mod:`wheelslip.signals`): editing
 any of them builds a new library. The cache directory is ``$WHEELSLIP_CACHE_DIR/c-controller``
