@@ -109,7 +109,8 @@ def _main(
     """Wheel-slip control for electric race cars: simulate, control, tune, export."""
 
 CONTROLLERS = ("mpc-esc", "mpc", "pid-smc", "pid", "none")
-#: The paper's scheme as reproduce runs it beside ours (its figures' ``mpc-esc-paper``, ...).
+#: The paper's scheme as reproduce runs it beside ours (its figures' ``mpc-esc-paper``, ...):
+#: :mod:`wheelslip.setup.stacks`' names, spelt out here so that the CLI starts without it.
 PAPER_STACKS = ("mpc-esc-paper", "mpc-paper")
 SIM_CONTROLLERS = CONTROLLERS + PAPER_STACKS  #: what simulate runs
 EXPORTABLE = CONTROLLERS[:-1]  # export-c: every controller but the pass-through
@@ -335,6 +336,7 @@ def simulate(
     """Simulate SCENARIO; write result.csv, metrics.json and PNG plots into OUT."""
     from .save import save_run
     from .setup.config import load_config
+    from .setup.stacks import stack_for
     from .sim.metrics import summary_line
     from .sim.runner import simulate as run
 
@@ -346,17 +348,12 @@ def simulate(
     if scenario.endswith(".toml"):
         paths.input_file(Path(scenario), "SCENARIO", "a manoeuvre TOML file")
     cfg = load_config(_config_file(config))
-    stack = controller
-    if controller in PAPER_STACKS:  # the paper's scheme, exactly as reproduce runs it
-        from .reproduce import paper_scheme
-
-        cfg, stack = paper_scheme(cfg), controller.removesuffix("-paper")
     paths.output_dir(out)
     with _progress(f"{scenario} ({controller})") as cb:
-        res = run(scenario, controller=stack, config=cfg, seed=seed, duration=duration,
+        res = run(scenario, controller=controller, config=cfg, seed=seed, duration=duration,
                   progress=cb, backend=backend)
-    res.meta["controller"] = controller
-    metrics = save_run(res, cfg, out, plots=plots)
+    # metrics on the configuration the stack ran on (a paper stack's: the paper's scheme)
+    metrics = save_run(res, stack_for(controller, cfg)[1], out, plots=plots)
     typer.echo(summary_line(res, metrics) + f" -> {out}/")
 
 

@@ -15,33 +15,15 @@ from typing import Any
 
 import numpy as np
 
-from .config import deep_merge, validate
-from .control.config import ControllerConfig
 from .rules import PAPER_N, PAPER_P, PAPER_PQN, PAPER_Q
 from .setup.config import Config, load_config
+from .setup.stacks import PAPER_SCHEME, paper_scheme  # noqa: F401  (importable from here too)
 from .sim.metrics import compute_metrics
 from .sim.result import SimResult
 from .sim.runner import simulate
 
 SCENARIOS = ("paper-braking-mu-drop", "paper-esc-cycles", "paper-tuning-manoeuvre")
 CONTROLLERS = ("mpc-esc", "pid-smc")
-#: The paper's scheme exactly, run beside ours (``mpc-esc``, whose defaults add the robust ESC,
-#: the stability layer and counter torque: docs/controllers.md) as ``mpc-esc-paper``.
-PAPER_SCHEME = {
-    "esc": {"robust": False, "symmetric_slip": False, "frequency": 1.0, "gain": 60.0,
-            "amplitude_ratio": 0.0, "direction_coupling": 1.0, "coupling_time": 0.0,
-            "speed_slope_rate": 0.0, "normalised_gain": 0.0, "dither_bias": 0.0,
-            "kappa_init": 0.03},
-    "stability": {"enabled": False},
-    "supervisor": {"counter_torque": 0.0, "activation": "paper", "handover": "paper",
-                   "kappa_fixed": 0.044, "launch_slip_speed": 0.0},
-    "mpc": {"actuator_model": "none", "weight_scaling": "none", "low_speed_gain": 0.0,
-            "reference_preview": False},
-    "limits": {"power_max": 0.0, "regen_power_max": 0.0},
-    "model": {"load_radius": False},
-    "estimator": {"enabled": False},
-    "diagnosis": {"enabled": False},
-}
 ESC_RUNS = ("mpc-esc", "mpc-esc-paper", "pid-smc")
 #: Every (scenario, controller) run: both stacks everywhere, plus MPC and PID on a fixed reference
 #: in the braking (the paper's Fig. MPC_results compares the tracking controllers).
@@ -52,13 +34,6 @@ RUNS = tuple((s, c) for s in SCENARIOS for c in CONTROLLERS) + (
     ("paper-esc-cycles", "mpc-esc-paper"),
     ("paper-tuning-manoeuvre", "mpc-esc-paper"),
 )
-
-
-def paper_scheme(cfg: Config) -> Config:
-    """``cfg`` with the paper's ESC and without the additions of ours (PAPER_SCHEME)."""
-    user = cfg.controller.model_dump(exclude_unset=True)
-    ctrl = validate(ControllerConfig, deep_merge(user, PAPER_SCHEME), "paper scheme")
-    return cfg.model_copy(update={"controller": ctrl})
 
 #: What the paper reports (slips in percentage points / percent, as printed there).
 PAPER: dict[str, Any] = {
@@ -83,9 +58,7 @@ def run_all(
     for sc, ctrl in RUNS:
         if progress is not None:
             progress(f"{sc} [{ctrl}]")
-        paper = ctrl.endswith("-paper")
-        out[(sc, ctrl)] = simulate(sc, controller=ctrl.removesuffix("-paper"),
-                                   config=paper_scheme(cfg) if paper else cfg, backend=backend)
+        out[(sc, ctrl)] = simulate(sc, controller=ctrl, config=cfg, backend=backend)
     return out
 
 
@@ -256,8 +229,8 @@ def differences(summary: dict[str, Any], cfg: Config, backend: str | None = None
     mpc = m["paper-braking-mu-drop/mpc-paper"]
     ours = m["paper-braking-mu-drop/mpc"]
     pid = m["paper-braking-mu-drop/pid"]
-    ideal = compute_metrics(simulate("paper-braking-mu-drop", controller="mpc",
-                                     config=paper_scheme(delay_free(cfg)), backend=backend), cfg)
+    ideal = compute_metrics(simulate("paper-braking-mu-drop", controller="mpc-paper",
+                                     config=delay_free(cfg), backend=backend), cfg)
     esc = m["paper-esc-cycles/mpc-esc"]
     smc_spread = summary["spread"]["pid-smc"]
     esc_spread = summary["spread"]["mpc-esc"]

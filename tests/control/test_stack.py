@@ -15,7 +15,7 @@ from wheelslip.control import (
     make_controller,
 )
 from wheelslip.errors import ConfigError, ControllerError
-from wheelslip.reproduce import PAPER_SCHEME
+from wheelslip.setup.stacks import PAPER_SCHEME
 from wheelslip.signals import Command, Measurement
 from wheelslip.slip import (
     paper_slip,

@@ -106,7 +106,7 @@ def test_tune_benchmark_command_runs_a_short_benchmark():
 def test_the_papers_scheme_runs_from_the_cli_as_reproduce_runs_it(tmp_path):
     """Every stack in a figure runs from the CLI: ``mpc-esc-paper`` is reproduce's run."""
     import wheelslip as ws
-    from wheelslip.reproduce import paper_scheme
+    from wheelslip.setup.stacks import paper_scheme
 
     out = runner.invoke(app, ["simulate", "paper-braking-mu-drop", "--controller", "mpc-paper",
                               "--duration", "1", "--no-plots", "--out", str(tmp_path)])

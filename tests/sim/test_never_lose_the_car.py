@@ -1,6 +1,6 @@
 """Never lose the car, on the full plant: each of its mechanisms against the paper's scheme.
 
-The paper's scheme is `mpc-esc` with the additions off (wheelslip.reproduce.PAPER_SCHEME); each
+The paper's scheme is `mpc-esc` with the additions off (wheelslip.setup.stacks.PAPER_SCHEME); each
 case is one the paper's scheme (or no controller) loses and ours keeps.
 """
 
@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from wheelslip.control import make_controller
-from wheelslip.reproduce import PAPER_SCHEME
 from wheelslip.setup import controller_config_for
 from wheelslip.setup.config import load_config
+from wheelslip.setup.stacks import PAPER_SCHEME
 from wheelslip.sim.metrics import compute_metrics
 from wheelslip.sim.runner import simulate
 from wheelslip.tire.optimal import optimal_slip

@@ -13,7 +13,7 @@ delays as ``a_x``, the product is ``P(t) dg/dkappa`` with ``P(t) >= 0`` whatever
 plain floats. The filters run every sample; the integrator and the perturbation only while enabled,
 so ``kappa_hat`` is held while inactive.
 
-Beyond the paper (``PAPER_SCHEME`` in :mod:`wheelslip.reproduce` turns it all off): the estimates
+Beyond the paper (``PAPER_SCHEME`` in :mod:`wheelslip.setup.stacks` turns it all off): the estimates
 are ISO slips, one per direction once each has learned (``coupling_time``), each with a slope
 over vehicle speed (``speed_slope_rate``); gradient samples the perturbation cannot explain are
 rejected, the gradient is normalised (``normalised_gain``) and the gain grows while it is

@@ -13,7 +13,8 @@ from .spec import is_fmu, parse
 
 
 def make_controller(name: str, config: Config | ControllerConfig | dict | None = None) -> Any:
-    """Controller ``name`` for a car: ``mpc-esc``, ``mpc``, ``pid-smc``, ``pid``, ``none``, or
+    """Controller ``name`` for a car: ``mpc-esc``, ``mpc``, ``pid-smc``, ``pid``, ``none``, a
+    paper stack (``mpc-esc-paper``, ``mpc-paper``: :mod:`wheelslip.setup.stacks`), or
     ``fmu:PATH.fmu`` (``?map=MAP.toml`` for its channel map, docs/fmi.md).
 
     ``config``: a :class:`Config` (the controller made for its car, as :func:`wheelslip.simulate`

@@ -11,8 +11,11 @@ from .resolve import (
     resolve,
     tire_for,
 )
+from .stacks import PAPER_STACKS, STACK_NAMES, paper_scheme, stack_for
 
 __all__ = [
+    "PAPER_STACKS",
+    "STACK_NAMES",
     "Config",
     "RunSetup",
     "SimulationConfig",
@@ -21,7 +24,9 @@ __all__ = [
     "default_config",
     "load_config",
     "make_controller",
+    "paper_scheme",
     "resolve",
     "scenario_config",
+    "stack_for",
     "tire_for",
 ]

@@ -2,12 +2,13 @@
 the C export take, so that nothing downstream derives from the car again.
 
 :func:`resolve` scales the manoeuvre to the car's top speed, applies the manoeuvre's settings
-to the configuration, reads the tire, resolves the plant (:class:`~wheelslip.vehicle.plant.
-PlantParams`: packed parameters, delays in samples, the sensors), builds the controller
-configuration for the car (:func:`controller_config_for`) and compiles the run's built-in
-controller from it (:class:`~wheelslip.control.stack.ControllerParams`, which the Python stack
-and the C library take); :func:`make_controller` is the front door's controller, the one
-:func:`wheelslip.simulate` runs for the same configuration.
+to the configuration (on the paper's scheme for a paper stack, :mod:`.stacks`), reads the tire,
+resolves the plant (:class:`~wheelslip.vehicle.plant.PlantParams`: packed parameters, delays in
+samples, the sensors), builds the controller configuration for the car
+(:func:`controller_config_for`) and compiles the run's built-in controller from it
+(:class:`~wheelslip.control.stack.ControllerParams`, which the Python stack and the C library
+take); :func:`make_controller` is the front door's controller, the one :func:`wheelslip.simulate`
+runs for the same configuration.
 """
 
 from __future__ import annotations
@@ -21,13 +22,14 @@ from ..config import config_hash, deep_merge, validate
 from ..control.config import ControllerConfig
 from ..control.stack import CONTROLLER_NAMES, ControllerParams, controller_params
 from ..control.stack import make_controller as make_stack
-from ..errors import ConfigError
+from ..errors import ConfigError, ControllerError
 from ..scenarios import Scenario, TorqueLimits, get_scenario
 from ..vehicle.params import VehicleConfig, top_speed
 from ..vehicle.plant import PlantParams, plant_params
 from ..vehicle.road import RoadConfig
 from .config import Config, load_config, scenario_config
 from .derive import derived_overrides, effective_wheel_inertia, set_paths, static_rear_wheel_load
+from .stacks import STACK_NAMES, stack_for
 
 
 @dataclass(frozen=True)
@@ -52,7 +54,8 @@ class RunSetup:
         The motor torque the driver's pedal maps onto.
     params : ControllerParams or None
         The run's built-in controller compiled from ``controller`` (the Python stack and the C
-        library take it); None for a controller that is no built-in (``fmu:...``, an object).
+        library take it; ``params.name`` is the built-in a paper stack runs); None for a
+        controller that is no built-in (``fmu:...``, an object).
     """
 
     config: Config
@@ -68,9 +71,13 @@ class RunSetup:
 def resolve(config: Config | None, scenario: str | Scenario,
             controller: str | None = None) -> RunSetup:
     """``config`` (default: the package's car) and ``scenario`` (a name or a Scenario) resolved
-    for one run of ``controller`` (a built-in name compiles its parameters; else none are)."""
+    for one run of ``controller``: a stack name (:data:`~.stacks.STACK_NAMES`) compiles its
+    built-in controller's parameters, on the paper's scheme for a paper stack; for any other
+    controller none are compiled."""
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     cfg = config if config is not None else default_config()
+    if controller is not None:
+        controller, cfg = stack_for(controller, cfg)
     sc = sc.within(top_speed(cfg.vehicle))
     cfg = scenario_config(cfg, sc)
     road = cfg.road if cfg.road is not None else validate(RoadConfig, sc.road, "road")
@@ -152,21 +159,25 @@ def controller_config_for(cfg: Config, tire=None) -> ControllerConfig:
 
 
 def make_controller(name: str, config: Config | ControllerConfig | dict | None = None):
-    """Controller ``name`` (``mpc-esc``, ``mpc``, ``pid-smc``, ``pid``, ``none``) for a car.
+    """Controller ``name`` (``mpc-esc``, ``mpc``, ``pid-smc``, ``pid``, ``none``, or a paper
+    stack: ``mpc-esc-paper``, ``mpc-paper``, :mod:`.stacks`) for a car.
 
     ``config``: a :class:`Config` (the controller is made for its car, as
     :func:`wheelslip.simulate` makes it), ``None`` (the package's car), or a
     :class:`~wheelslip.control.config.ControllerConfig` or a (partial) dict of one, taken as
-    it is (no car: the model and limits are its own).
+    it is (no car: the model and limits are its own; a paper stack's scheme over it).
     """
     if config is None:
         config = default_config()
+    if not isinstance(config, Config | ControllerConfig | dict):
+        raise ConfigError(f"config: expected a Config, a ControllerConfig or a dict, got "
+                          f"{type(config).__name__}")
+    if name not in STACK_NAMES:
+        raise ControllerError(f"controller name: expected one of {STACK_NAMES}, got {name!r}")
+    name, config = stack_for(name, config)
     if isinstance(config, Config):
         return make_stack(name, controller_config_for(config))
-    if isinstance(config, ControllerConfig | dict):
-        return make_stack(name, config)
-    raise ConfigError(f"config: expected a Config, a ControllerConfig or a dict, got "
-                      f"{type(config).__name__}")
+    return make_stack(name, config)
 
 
 _default: list[Config] = []

@@ -26,7 +26,8 @@ import numpy as np
 
 from ..codegen.layout import ECU_CHANNELS
 from ..control.base import Controller
-from ..control.stack import CONTROLLER_NAMES, PASS_THROUGH_DIAGNOSTICS, controller_from
+from ..control.stack import PASS_THROUGH_DIAGNOSTICS, controller_from
+from ..control.supervisor import SupervisorParams
 from ..errors import CodegenError, ConfigError
 from ..faults import Injector
 from ..fmi.factory import make_controller as make_run_controller
@@ -119,7 +120,8 @@ class CompiledBackend:
 
         if run.controller_obj is not None:
             return "a controller object runs in Python"
-        if run.controller not in CONTROLLER_NAMES:
+        cp = run.setup.params
+        if cp is None:  # no built-in: an FMU, or a name that is none
             return f"controller {run.controller!r} runs in Python only"
         from .compiled import knows_driver
 
@@ -128,7 +130,7 @@ class CompiledBackend:
         inj = run.injector
         if inj is not None and (inj.sensor or inj.actuator):
             return "sensor and actuator faults run in the Python loop"
-        if run.controller != "none" and c_controller.find_compiler() is None:
+        if cp.name != "none" and c_controller.find_compiler() is None:
             return NO_COMPILER
         return None
 
@@ -169,6 +171,7 @@ def _controller_setup(run: LoopRun):
         raise Unavailable(f"controller {run.controller!r} runs in Python only")
     if cp.name == "none":
         sup = cp.params
+        assert isinstance(sup, SupervisorParams)  # the pass-through's parameters
         return ControllerSetup(numeric(PASS_THROUGH_DIAGNOSTICS),
                                limits=(sup.torque_min, sup.torque_max),
                                constants=PASS_THROUGH_DIAGNOSTICS)

@@ -66,7 +66,9 @@ def simulate(
     Parameters
     ----------
     scenario : name in the registry or a Scenario.
-    controller : ``mpc-esc``, ``mpc``, ``pid-smc``, ``pid`` or ``none`` (driver's request),
+    controller : ``mpc-esc``, ``mpc``, ``pid-smc``, ``pid`` or ``none`` (driver's request), a
+        paper stack (``mpc-esc-paper``, ``mpc-paper``: the built-in stack on the paper's scheme,
+        :mod:`wheelslip.setup.stacks`; ``meta["stack"]`` names the built-in),
         or ``fmu:PATH.fmu[?map=MAP.toml]`` (an FMU controller, docs/fmi.md), made for the car as
         :func:`wheelslip.make_controller` makes it, or a controller object (as
         ``controller_obj``).
@@ -117,8 +119,11 @@ def simulate(
         "wheelslip_version": __version__,
         "loop": out.loop,
     }
-    if out.stack:
-        meta["stack"] = out.stack
+    cp = setup.params
+    # the built-in stack an FMU holds, or the one a paper stack's name runs
+    stack = out.stack or (cp.name if cp is not None and cp.name != out.controller else None)
+    if stack:
+        meta["stack"] = stack
     if faults.active:
         meta["faults"] = faults.model_dump(mode="json")
     rec, names = out.rec, out.names
