@@ -135,6 +135,31 @@ def compile_params(cfg: ControllerConfig, name: str) -> StackParams:
     )
 
 
+@dataclass(frozen=True, eq=False)
+class ControllerParams:
+    """One controller resolved for a configuration: what the Python stack and the C library
+    (:mod:`wheelslip.codegen`) take, compiled once (:func:`controller_params`).
+
+    ``params`` is the stack's :class:`StackParams`, or for ``none`` the pass-through's
+    :class:`~.supervisor.SupervisorParams`; ``config`` is the configuration they were compiled
+    from (the export's manifest and hash record it). Two are equal only if they are one object
+    (a cache of what was computed from them keys on it)."""
+
+    name: str
+    config: ControllerConfig
+    params: StackParams | SupervisorParams
+
+
+def controller_params(name: str, cfg: ControllerConfig) -> ControllerParams:
+    """Controller ``name`` (``mpc-esc``, ``mpc``, ``pid-smc``, ``pid``, ``none``) compiled for
+    the validated configuration ``cfg``."""
+    if name == "none":
+        return ControllerParams(name, cfg, supervisor_params(cfg.model, cfg.limits, cfg.supervisor))
+    if name not in _LAYOUT:
+        raise ControllerError(f"controller name: expected one of {CONTROLLER_NAMES}, got {name!r}")
+    return ControllerParams(name, cfg, compile_params(cfg, name))
+
+
 def reset_state(state: StackState, p: StackParams) -> None:
     """Every field of every block to its reset value (the C ``wheelslip_ctrl_reset`` is
     generated from the same fields)."""
@@ -344,14 +369,10 @@ class SlipControlStack:
         latched sensor faults, :mod:`.diagnosis`; 0: none).
     """
 
-    def __init__(self, name: str, config: ControllerConfig) -> None:
-        if name not in _LAYOUT:
-            raise ControllerError(
-                f"controller name: expected one of {CONTROLLER_NAMES}, got {name!r}"
-            )
-        self.name = name
-        self._config = config
-        self.params = compile_params(config, name)
+    def __init__(self, cp: ControllerParams) -> None:
+        self.name = cp.name
+        self._config = cp.config
+        self.params: StackParams = cp.params  # type: ignore[assignment]
         self.state = StackState()
         self.reset()
 
@@ -423,9 +444,9 @@ class PassThrough:
 
     name = "none"
 
-    def __init__(self, config: ControllerConfig) -> None:
-        self._config = config
-        self.params = supervisor_params(config.model, config.limits, config.supervisor)
+    def __init__(self, cp: ControllerParams) -> None:
+        self._config = cp.config
+        self.params: SupervisorParams = cp.params  # type: ignore[assignment]
 
     @property
     def config(self) -> ControllerConfig:
@@ -444,10 +465,14 @@ class PassThrough:
 
     @property
     def diagnostics(self) -> dict[str, Any]:
-        return {"kappa_hat": 0.0, "xi": 0.0, "mode": "driver", "mode_id": MODE_DRIVER,
-                "esc_enabled": False, "kappa_est": 0.0, "kappa_ref": 0.0, "smc_s": 0.0,
-                "stability_scale": 1.0, "beta_est": 0.0, "yaw_rate_error": 0.0, "esc_hold": 0,
-                "fault_code": 0}
+        return dict(PASS_THROUGH_DIAGNOSTICS)
+
+
+#: The pass-through's diagnostics, the same every sample.
+PASS_THROUGH_DIAGNOSTICS: dict[str, Any] = {
+    "kappa_hat": 0.0, "xi": 0.0, "mode": "driver", "mode_id": MODE_DRIVER, "esc_enabled": False,
+    "kappa_est": 0.0, "kappa_ref": 0.0, "smc_s": 0.0, "stability_scale": 1.0, "beta_est": 0.0,
+    "yaw_rate_error": 0.0, "esc_hold": 0, "fault_code": 0}
 
 
 def make_controller(
@@ -466,8 +491,10 @@ def make_controller(
         raise ConfigError(
             f"params: expected a ControllerConfig or dict, got {type(params).__name__}"
         )
-    if name == "none":
-        return PassThrough(cfg)
-    if name not in _LAYOUT:
-        raise ControllerError(f"controller name: expected one of {CONTROLLER_NAMES}, got {name!r}")
-    return SlipControlStack(name, cfg)
+    return controller_from(controller_params(name, cfg))
+
+
+def controller_from(cp: ControllerParams) -> SlipControlStack | PassThrough:
+    """The Python controller of the resolved ``cp`` (equal to :func:`make_controller` of its
+    name and configuration)."""
+    return PassThrough(cp) if cp.name == "none" else SlipControlStack(cp)
