@@ -219,15 +219,11 @@ def _kx_starts(keys, x, p, m):
         return
     a, b, c = x[i1], x[i2], x[i3]
     k_end = (a + b * d) * math.exp(c * d)
-    idx = np.array([C.NAMES.index(k) for k in keys])
-    for c_new in KX_STARTS:
-        if abs(c_new - c) < 0.1:
-            continue
-        q = p.copy()
-        q[idx] = x
-        q[C.PKX3] = c_new
+
+    def keep_k_end(q: np.ndarray, c_new: float) -> None:
         q[C.PKX2] = (k_end * math.exp(-c_new * d) - a) / d
-        yield q
+
+    yield from _starts_over(keys, x, p, "PKX3", KX_STARTS, keep_k_end)
 
 
 def _ex_starts(keys, x, p):
@@ -241,18 +237,29 @@ def _ex_starts(keys, x, p):
     slip 0.71 pp off; with the starts judged by the squares instead of the robust cost seed 0
     slid to e ~ 0, PEX4 3.4e4). Each start sets PEX4 to one of ``EX_STARTS`` and scales PEX1-3
     so that the driving side's Ex stays the fitted one."""
-    i4 = keys.index("PEX4")
-    e_idx = [keys.index(k) for k in ("PEX1", "PEX2", "PEX3") if k in keys]
+    c = x[keys.index("PEX4")]
+    e_idx = [(C.NAMES.index(k), x[keys.index(k)]) for k in ("PEX1", "PEX2", "PEX3") if k in keys]
+
+    def keep_driving_ex(q: np.ndarray, c_new: float) -> None:
+        for i, v in e_idx:  # the driving side's e (1 - PEX4) kept
+            q[i] = v * (1.0 - c) / (1.0 - c_new)
+
+    yield from _starts_over(keys, x, p, "PEX4", EX_STARTS, keep_driving_ex)
+
+
+def _starts_over(keys, x, p, key, values, adjust):
+    """Start vectors: ``p`` with the fitted ``x`` (values of ``keys``), ``key`` set to each of
+    ``values`` not within 0.1 of its fitted value and ``adjust(q, value)`` applied to keep what
+    the start must keep."""
     idx = np.array([C.NAMES.index(k) for k in keys])
-    c = x[i4]
-    for c_new in EX_STARTS:
-        if abs(c_new - c) < 0.1:
+    fitted = x[keys.index(key)]
+    for v in values:
+        if abs(v - fitted) < 0.1:
             continue
         q = p.copy()
         q[idx] = x
-        q[C.PEX4] = c_new
-        for i in e_idx:  # the driving side's e (1 - PEX4) kept
-            q[idx[i]] = x[i] * (1.0 - c) / (1.0 - c_new)
+        q[C.NAMES.index(key)] = v
+        adjust(q, v)
         yield q
 
 
