@@ -560,6 +560,33 @@ class DiagnosisConfig(StrictModel):
         "(two sensors or more failed)")
     fallback_time: float = Field(
         0.5, gt=0.0, le=10.0, description="the fallback ramps down over this (s)")
+    step_min: float = Field(
+        1.5, gt=0.0, description="a wheel stepping by this in one sample with its acceleration "
+        "the same before and after (an offset's or a gain's onset) has failed (rad/s): above "
+        "what the wheel-speed noise makes of that pattern (7 sigma at 0.1 rad/s)")
+    drag: float = Field(
+        0.6, ge=0.0, description="the car's aerodynamic drag per (m/s)^2, rho Cd A / 2 "
+        "(N s^2/m^2), for the torque check; from the car")
+    rolling_resistance: float = Field(
+        0.012, ge=0.0, lt=0.2, description="rolling resistance of the four tires and the "
+        "bearings, share of the car's weight (-), for the torque check")
+    efficiency: float = Field(
+        0.97, gt=0.0, le=1.0, description="the driveline's efficiency (-), for the torque "
+        "check; from the car")
+    torque_tolerance: float = Field(
+        0.06, gt=0.0, description="torque check: the wheels' torque inferred from a_x and the "
+        "rear wheels' acceleration may differ from the command's by this share of the peak "
+        "drive torque (-) ...")
+    torque_relative: float = Field(
+        0.1, ge=0.0, lt=1.0, description="... plus this share of the command's (mass, radius "
+        "and efficiency errors) ...")
+    torque_dynamic: float = Field(
+        3.0, ge=0.0, description="... plus this many times its change per sample (the "
+        "driveline's wind-up in a torque step), each filtered over torque_filter_time (-)")
+    torque_filter_time: float = Field(
+        0.02, gt=0.0, le=1.0, description="the torque check's filter time constant (s)")
+    torque_confirm_time: float = Field(
+        0.01, gt=0.0, le=1.0, description="the torque check must fail this long (s)")
 
 
 class ControllerConfig(StrictModel):

@@ -56,6 +56,8 @@ from .plausible import PlausibilityParams
 from .speed import SpeedParams, front_radius, rear_radius
 from .supervisor import INT32_MAX
 
+GRAVITY = 9.81  #: m/s^2, the rolling resistance's weight
+
 # --- the diagnostic code: every bit declared once (the C header's #defines, the docs table and
 # --- the Python names all come from FAULTS) ------------------------------------------------
 FAULT_WHEEL_FL = 1
@@ -73,12 +75,14 @@ FAULT_WHEEL_STUCK = 2048
 FAULT_WHEEL_LOW = 4096
 FAULT_FALLBACK = 8192
 FAULT_WHEEL_APART = 16384
+FAULT_TORQUE = 32768
 #: The channel bits (one per sensor) and the ones that freeze the ESC or cap the torque.
 FAULT_WHEELS = 15
 FAULT_FRONTS = 3
 FAULT_CHANNELS = 255
 FAULT_FREEZE_ESC = 48  # AX | AY
 FAULT_CAP = 224  # AY | YAW | STEER
+FAULT_RAMP = 40960  # FALLBACK | TORQUE: the torque range ramps down
 
 #: A wheel's second difference beyond this share of its step limit is a kink (the example cars'
 #: largest in every manoeuvre, friction steps and noise 0.05 rad/s included: 2.8 rad/s, a tenth
@@ -119,7 +123,8 @@ FAULTS: tuple[Fault, ...] = (
     Fault("WHEEL_SIGN", FAULT_WHEEL_SIGN, "kind: a wheel reads backwards while the car moves "
           "forwards", ""),
     Fault("WHEEL_STEP", FAULT_WHEEL_STEP, "kind: a wheel jumped by more than its torques can "
-          "move it and did not come back (a drop to 0, a sign flip)", ""),
+          "move it and did not come back (a drop to 0, a sign flip), or stepped in one sample "
+          "with its acceleration the same before and after (an offset, a gain's onset)", ""),
     Fault("WHEEL_ERRATIC", FAULT_WHEEL_ERRATIC, "kind: repeated such jumps (a noise burst)", ""),
     Fault("WHEEL_STUCK", FAULT_WHEEL_STUCK, "kind: a wheel repeats its value exactly while the "
           "car's speed changes", ""),
@@ -131,6 +136,10 @@ FAULTS: tuple[Fault, ...] = (
     Fault("FALLBACK", FAULT_FALLBACK, "two sensors or more failed, or both wheels of an axle",
           "torque-limited fallback: the torque range ramps down to fallback_torque of the "
           "limits over fallback_time"),
+    Fault("TORQUE", FAULT_TORQUE, "actuator: the torque the wheels get (from a_x and the rear "
+          "wheels' acceleration) is not the command's through the motor's lag (lost, limited, "
+          "offset)", "the FALLBACK ramp: the torque range ramps down to fallback_torque of the "
+          "limits over fallback_time (slip control goes on within it)"),
 )
 #: name -> bit value, e.g. ``FAULT_CODES["WHEEL_RL"] == 4``.
 FAULT_CODES = {f.name: f.value for f in FAULTS}
@@ -195,6 +204,20 @@ class DiagnosisParams:
     cap: float = param("stability cap with a yaw, a_y or steering fault (-)")
     fallback: float = param("fallback share of the torque limits (-)")
     fallback_step: float = param("the fallback ramp's step (-)")
+    step_min: float = param("one-sample step with the same slope around it (rad/s)")
+    tq_lag: float = param("Ts / (Ts + the motor's lag and delay) (-)")
+    tq_flt: float = param("Ts / (Ts + torque filter time) (-)")
+    tq_gear: float = param("gear ratio motor to wheels (-)")
+    tq_eta: float = param("driveline efficiency (-)")
+    tq_inertia: float = param("a rear wheel's inertia with the driveline's (kg m^2)")
+    tq_radius: float = param("rear wheel radius (m)")
+    tq_mass: float = param("the car's mass (kg)")
+    tq_drag: float = param("aerodynamic drag per (m/s)^2 (N s^2/m^2)")
+    tq_roll: float = param("rolling resistance (N)")
+    tq_abs: float = param("torque residual tolerated (N m at the wheels)")
+    tq_rel: float = param("plus this share of the commanded torque (-)")
+    tq_dyn: float = param("plus this many times its change per sample (-)")
+    tq_confirm: int = param("samples the torque check must fail")
 
 
 @dataclass(slots=True)
@@ -234,11 +257,22 @@ class DiagnosisState:
     n_steer: int = 0
     n_alike: int = 0  #: samples the rear wheels read alike
     fb: float = 1.0  #: torque share of the fallback ramp (-)
+    prev2: list[float] = field(default_factory=lambda: [0.0] * 4)  #: the raw wheels before those
+    primed3: bool = False  #: ``prev2`` holds a sample
+    sev: list[float] = field(default_factory=lambda: [0.0] * 4)  #: samples since a one-sample step
+    scnt: list[float] = field(default_factory=lambda: [0.0] * 4)  #: such steps since then
+    tq_p: float = 0.0  #: the command through the motor's lag (N m)
+    tq_tp: float = 0.0  #: its torque at the wheels, last sample (N m)
+    tq_r: float = 0.0  #: filtered torque residual (N m)
+    tq_a: float = 0.0  #: filtered |commanded wheel torque| (N m)
+    tq_d: float = 0.0  #: filtered |its change per sample| (N m)
+    n_tq: int = 0
 
 
-def diagnosis_params(cfg, model, free_torque: float, Ts: float) -> DiagnosisParams:
-    """Compile DiagnosisParams from a DiagnosisConfig, the ModelConfig and the estimator's free
-    torque (N m)."""
+def diagnosis_params(cfg, model, free_torque: float, Ts: float,
+                     torque_max: float = 400.0) -> DiagnosisParams:
+    """Compile DiagnosisParams from a DiagnosisConfig, the ModelConfig, the estimator's free
+    torque (N m) and the motor's peak drive torque (N m)."""
     w = cfg.ax_bandwidth
     return DiagnosisParams(
         cfg.enabled, Ts, cfg.v_min, 0.5 * cfg.track_front, 0.5 * cfg.track_rear,
@@ -256,6 +290,13 @@ def diagnosis_params(cfg, model, free_torque: float, Ts: float) -> DiagnosisPara
         Ts / cfg.yaw_response_time, cfg.steering_margin, cfg.steering_yaw_rate_min,
         cfg.slide_tolerance, cfg.steering_min, cfg.ay_small, cfg.degraded_cap,
         cfg.fallback_torque, (1.0 - cfg.fallback_torque) * Ts / cfg.fallback_time,
+        cfg.step_min,
+        Ts / (Ts + model.actuator_time_constant + model.actuator_delay),
+        Ts / (Ts + cfg.torque_filter_time), model.gear_ratio, cfg.efficiency,
+        model.wheel_inertia, model.wheel_radius, model.mass, cfg.drag,
+        cfg.rolling_resistance * model.mass * GRAVITY,
+        cfg.torque_tolerance * torque_max * model.gear_ratio, cfg.torque_relative,
+        cfg.torque_dynamic, max(1, int(round(cfg.torque_confirm_time / Ts))),
     )
 
 
@@ -336,6 +377,8 @@ def diagnose(
     z[1] = z1
     z[2] = r_r * (1.0 - cr) * w[2] + hr
     z[3] = r_r * (1.0 + cr) * w[3] - hr
+    w_sum_last = last[2] + last[3]  # the rear wheels of the last sample (the torque check)
+    tq_primed = st.primed
     # --- each wheel against itself and the car's direction
     for k in range(4):
         bit = wheel_bit(k)
@@ -362,10 +405,29 @@ def diagnose(
                 kinks[k] -= p.jump_leak
                 if kinks[k] < 0.0:
                     kinks[k] = 0.0
+            # a step in one sample (the one before this) with the slope the same before and
+            # after it: a wheel's speed cannot jump (no impulse turns it), its acceleration can
+            # (a friction step: the slope changes and stays), a held sample repeats exactly (a
+            # dropout: the slope is 0 before the catch-up), a spike comes back (the slopes
+            # around it are opposite)
+            if st.primed3:
+                d1 = last[k] - prev[k]
+                d0 = prev[k] - st.prev2[k]
+                sj = d1 - 0.5 * (d0 + d)
+                if moving and (sj > p.step_min or sj < -p.step_min) and abs(
+                        d - d0) < 0.5 * abs(sj) and d0 != 0.0 and d1 != 0.0 and d != 0.0:
+                    st.scnt[k] += 1.0
+                    if st.sev[k] == 0.0:
+                        st.sev[k] = 1.0
+                if st.sev[k] > 0.0:
+                    st.sev[k] += 1.0
             if jumps[k] >= p.jump_count or kinks[k] >= p.jump_count:
                 code = code | bit | FAULT_WHEEL_ERRATIC
             elif away[k] > p.away_samples:  # one jump, or more than a spike's two
                 code = code | bit | (FAULT_WHEEL_STEP if jumps[k] < 2.0
+                                     else FAULT_WHEEL_ERRATIC)
+            elif st.sev[k] > p.away_samples:  # one such step (an offset), or more (noise)
+                code = code | bit | (FAULT_WHEEL_STEP if st.scnt[k] < 2.0
                                      else FAULT_WHEEL_ERRATIC)
             zk = z[k]
             if moving and zk < -1.0:  # backwards while the car goes forwards
@@ -386,8 +448,10 @@ def diagnose(
                     code = code | bit | FAULT_WHEEL_STUCK
             else:
                 same[k] = 0.0
+        st.prev2[k] = prev[k]
         prev[k] = last[k]
         last[k] = x
+    st.primed3 = st.primed2
     st.primed2 = st.primed
     st.primed = True
     # --- each wheel against the others: a wheel nothing brakes reads at least the car's speed,
@@ -441,7 +505,7 @@ def diagnose(
     for k in range(2):
         if (code & wheel_bit(k)) == 0 and (st.low[k] > 0.0 or st.neg[k] > 0.0
                                            or away[k] > 0.0 or jumps[k] > 0.0
-                                           or same[k] > 1.0):
+                                           or same[k] > 1.0 or st.sev[k] > 0.0):
             quiet = False
     if fronts_ok and (abs(z[0] - z[1]) > tol or jump_f):
         quiet = False
@@ -495,6 +559,38 @@ def diagnose(
     else:
         st.ax_on = False
         st.n_ax = 0
+    # --- the actuator: the torque the rear wheels get (their acceleration, and a_x with the
+    # road loads for the force the tires put down) against the command through the motor's lag
+    # and delay; on both rear wheels together, which no differential's torque moves apart. Not
+    # while a brake acts (its torque is not known), a rear wheel or a_x is suspect, or the a_x
+    # observer is not running with its offset small (an a_x offset is its fault, not the motor's)
+    st.tq_p += p.tq_lag * (u_prev - st.tq_p)
+    tp = p.tq_gear * (st.tq_p * p.tq_eta if st.tq_p > 0.0 else st.tq_p / p.tq_eta)
+    rear_quiet = True
+    for k in range(2, 4):
+        if st.low[k] > 0.0 or st.neg[k] > 0.0 or away[k] > 0.0 or jumps[k] > 0.0 or (
+                kinks[k] > 0.0 or same[k] > 1.0 or st.sev[k] > 0.0):
+            rear_quiet = False
+    if ((code & FAULT_TORQUE) == 0 and tq_primed and moving and quiet and rear_quiet
+            and st.ax_on and -0.5 * p.ax_max < st.bh < 0.5 * p.ax_max
+            and (code & FAULT_AX) == 0 and (code & FAULT_WHEEL_RL) == 0
+            and (code & FAULT_WHEEL_RR) == 0):
+        wdot = (w[2] + w[3] - w_sum_last) / p.Ts
+        fx = p.tq_mass * ax + p.tq_drag * v * v + p.tq_roll
+        res = p.tq_inertia * wdot + p.tq_radius * fx - tp
+        st.tq_r += p.tq_flt * (res - st.tq_r)
+        st.tq_a += p.tq_flt * (abs(tp) - st.tq_a)
+        st.tq_d += p.tq_flt * (abs(tp - st.tq_tp) - st.tq_d)
+        lim = p.tq_abs + p.tq_rel * st.tq_a + p.tq_dyn * st.tq_d
+        st.n_tq = _count(st.n_tq, st.tq_r > lim or st.tq_r < -lim)
+        if st.n_tq >= p.tq_confirm:
+            code = code | FAULT_TORQUE
+    else:
+        st.tq_r = 0.0
+        st.tq_a = abs(tp)
+        st.tq_d = 0.0
+        st.n_tq = 0
+    st.tq_tp = tp
     # --- yaw rate against the front wheels and a_y; a_y on a straight; the steering
     ar = abs(yaw)
     if not quiet:
@@ -560,7 +656,7 @@ def diagnose(
             n += 1
     if n >= 2:
         code = code | FAULT_FALLBACK
-    if (code & FAULT_FALLBACK) != 0 and st.fb > p.fallback:
+    if (code & FAULT_RAMP) != 0 and st.fb > p.fallback:
         st.fb -= p.fallback_step
         if st.fb < p.fallback:
             st.fb = p.fallback

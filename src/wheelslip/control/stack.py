@@ -28,8 +28,8 @@ from .config import ControllerConfig, controller_config, update_config
 from .diagnosis import (
     FAULT_AX,
     FAULT_CAP,
-    FAULT_FALLBACK,
     FAULT_FREEZE_ESC,
+    FAULT_RAMP,
     DiagnosisParams,
     DiagnosisState,
     diagnose,
@@ -131,7 +131,8 @@ def compile_params(cfg: ControllerConfig, name: str) -> StackParams:
         stab=stability_params(cfg.stability, cfg.model.wheelbase, cfg.model.cg_to_rear, Ts),
         speed=speed_params(cfg.estimator, cfg.model, Ts),
         plaus=plausibility_params(cfg.plausibility, cfg.model.wheel_radius, Ts),
-        diag=diagnosis_params(cfg.diagnosis, cfg.model, cfg.estimator.free_torque, Ts),
+        diag=diagnosis_params(cfg.diagnosis, cfg.model, cfg.estimator.free_torque, Ts,
+                              cfg.limits.torque_max),
     )
 
 
@@ -210,7 +211,7 @@ def stack_step(
     if code != 0:  # degraded: a yaw-rate, a_y or steering fault caps, the fallback ramps
         if (code & FAULT_CAP) != 0 and scale > p.diag.cap:
             scale = p.diag.cap
-        if (code & FAULT_FALLBACK) != 0:
+        if (code & FAULT_RAMP) != 0:  # the fallback, or the motor's torque is not the command's
             scale = scale * state.diag.fb
     lo = scale * motor_envelope_min(wl, wr, sp)  # what the motor delivers at this speed
     hi = scale * motor_envelope_max(wl, wr, sp)

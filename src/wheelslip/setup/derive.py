@@ -223,7 +223,11 @@ def diagnosis_limits(vehicle) -> list[Derived]:
             Derived("diagnosis.wheel_accel_max", DIAGNOSIS_MARGIN * max(rear, front),
                     f"{DIAGNOSIS_MARGIN:g} x the fastest one of the motor (on one wheel), regen "
                     f"and brake, or the tire (mu {PLAUSIBLE_MU:g}, its axle's load) spins a "
-                    "wheel")]
+                    "wheel"),
+            Derived("diagnosis.drag", 0.5 * vehicle.aero.air_density * vehicle.aero.drag_area,
+                    "rho Cd A / 2: the car's drag per (m/s)^2"),
+            Derived("diagnosis.efficiency", vehicle.driveline.efficiency,
+                    "the driveline's efficiency")]
 
 
 def set_paths(*sections: dict[str, Any]) -> frozenset[str]:
