@@ -372,6 +372,8 @@ class _Faulty:
     ("paper-tuning-manoeuvre", ("ax", "offset", 3.0, 2.0)),
     ("paper-tuning-manoeuvre", ("steering", "stuck", 7.5)),
     ("step-steer", ("yaw_rate", "offset", 2.0, 0.1)),
+    ("paper-tuning-manoeuvre", ("RL", "offset", 3.0, 3.0)),
+    ("paper-braking-mu-drop", ("RR", "gain", 2.0, 0.03)),
 ])
 def test_double_closed_loop_with_a_sensor_fault_equals_python(c_controller, name, scenario,
                                                                fault):
@@ -379,6 +381,28 @@ def test_double_closed_loop_with_a_sensor_fault_equals_python(c_controller, name
     cfg = scenario_controller_config(scenario)
     py = simulate(scenario, controller_obj=_Faulty(make_controller(name, cfg), *fault))
     c = simulate(scenario, controller_obj=_Faulty(c_controller(name, cfg), *fault))
+    assert py["ctrl_fault_code"][-1] != 0
+    for k, v in py.channels.items():
+        assert np.array_equal(v, c.channels[k], equal_nan=True), k
+
+
+@pytest.mark.parametrize("name", ["mpc-esc", "pid-smc"])
+@pytest.mark.parametrize("event", [
+    {"kind": "noise", "channel": "omega_RL", "value": 2.0, "start": 3.5},
+    {"kind": "lost", "channel": "motor_torque", "start": 1.0},
+    {"kind": "offset", "channel": "motor_torque", "share": 0.2, "start": 3.5},
+])
+def test_double_closed_loop_with_an_injected_fault_equals_python(c_controller, name, event):
+    """The noise and the torque checks in C (wheelslip.faults injecting): bit for bit."""
+    from wheelslip.faults import FaultsConfig
+
+    scenario = "paper-tuning-manoeuvre"
+    cfg = scenario_controller_config(scenario)
+    f = FaultsConfig(events=[event])
+    py = simulate(scenario, controller_obj=make_controller(name, cfg), faults=f, seed=3,
+                  duration=6.0)
+    c = simulate(scenario, controller_obj=c_controller(name, cfg), faults=f, seed=3,
+                 duration=6.0)
     assert py["ctrl_fault_code"][-1] != 0
     for k, v in py.channels.items():
         assert np.array_equal(v, c.channels[k], equal_nan=True), k

@@ -84,9 +84,11 @@ CASES = [
     ("launch", "RR", "sign", 0.0, 2.0, ("WHEEL_RR", "WHEEL_STEP")),
     ("launch", "RL", "stuck", 0.0, 2.0, ("WHEEL_RL", "WHEEL_STUCK")),
     ("launch", "FR", "gain", 0.03, 3.0, ("WHEEL_FR",)),
-    ("paper-braking-mu-drop", "FL", "gain", 0.03, 2.0, ("WHEEL_FL", "WHEEL_APART")),
+    ("paper-braking-mu-drop", "FL", "gain", 0.03, 2.0, ("WHEEL_FL", "WHEEL_STEP")),
     ("paper-braking-mu-drop", "RL", "noise", 15.0, 2.0, ("WHEEL_RL",)),
-    ("step-steer", "RR", "gain", 0.03, 2.5, ("WHEEL_RR", "WHEEL_LOW")),
+    ("paper-braking-mu-drop", "RR", "noise", 2.0, 2.0, ("WHEEL_RR", "WHEEL_ERRATIC")),
+    ("step-steer", "RR", "gain", 0.03, 2.5, ("WHEEL_RR", "WHEEL_STEP")),
+    ("launch", "RL", "offset", 3.0, 3.0, ("WHEEL_RL", "WHEEL_STEP")),
     ("launch", "ax", "offset", 2.0, 2.0, ("AX",)),
     ("paper-braking-mu-drop", "ay", "offset", 2.0, 2.0, ("AY",)),
     ("step-steer", "yaw_rate", "offset", 0.1, 2.5, ("YAW",)),
@@ -107,6 +109,34 @@ def test_each_fault_is_named_within_a_tenth_of_a_second(scenario, channel, kind,
     assert dt is not None and dt <= bound + 1e-9, (dt, D.fault_names(code))
     assert set(names) <= set(D.fault_names(code)), D.fault_names(code)
     assert not code & D.FAULT_FALLBACK  # one sensor: no fallback
+
+
+@pytest.mark.parametrize("event", [
+    {"kind": "lost", "channel": "motor_torque", "start": 1.0},
+    {"kind": "limit", "channel": "motor_torque", "share": 0.3, "start": 1.0},
+    {"kind": "offset", "channel": "motor_torque", "share": 0.2, "start": 3.5},
+])
+def test_a_motor_torque_fault_is_named_within_a_tenth_of_a_second(event):
+    """The torque the rear wheels get is not the command's: TORQUE, and the fallback ramp."""
+    from wheelslip.faults import FaultsConfig
+
+    t0 = event["start"]
+    res = ws.simulate("paper-tuning-manoeuvre", controller="mpc-esc", seed=3,
+                      faults=FaultsConfig(events=[event]), duration=t0 + 1.0)
+    dt, code = _first(res, t0)
+    assert dt is not None and dt <= 0.1 + 1e-9 and code == D.FAULT_TORQUE, (dt, code)
+    limit = load_config().vehicle.motor.torque_max * D_CFG.fallback_torque
+    after = res.t >= t0 + dt + D_CFG.fallback_time + 0.01
+    assert np.max(np.abs(res.channels["motor_torque_cmd"][after])) <= limit + 1e-9
+
+
+def test_a_wheel_spun_up_with_its_partner_is_no_step():
+    """The light car's rear wheels spun up together by a torque reversal (a one-sample kink
+    of both, paper-esc-cycles at 15.3 s) and a rear tire grabbing on a friction swap: no code."""
+    cfg = load_config(ROOT / "examples/light_car.toml")
+    res = ws.simulate("paper-esc-cycles", controller="pid-smc", config=cfg, seed=3,
+                      duration=16.0)
+    assert not np.any(res.channels["ctrl_fault_code"])
 
 
 def test_a_steering_sensor_stuck_before_the_turn_is_named_once_the_car_turns():
@@ -192,6 +222,7 @@ SPLIT = {"road": {"mu": 0.6, "time_steps": [[5.0, 0.8, 0.2], [7.0, 0.2, 0.8], [9
     ("examples/heavy_car.toml", "launch", "pid", {}),
     ("examples/gt_car.toml", "paper-tuning-manoeuvre", "mpc-esc",
      {"road": {"mu": 0.6, "time_steps": [[1.0, 0.3, 0.3]]}}),
+    ("examples/gt_car.toml", "paper-tuning-manoeuvre", "pid", SPLIT),
 ])
 def test_no_false_alarm(car, scenario, controller, change):
     """A representative subset of the false-alarm check (docs/faults.md): noisy wheel sensors,

@@ -80,3 +80,43 @@ def test_export_c_dbc_writes_the_dbc_and_compilable_packers(tmp_path):
     if cc is not None:
         subprocess.run([cc, "-std=c99", "-Wall", "-Werror", "-c", str(d / "wheelslip_ecu.c"),
                         "-o", str(tmp_path / "p.o")], check=True, cwd=d)
+
+
+def test_the_fault_code_travels_in_the_slip_status_frame_in_python_and_c(tmp_path):
+    """Every bit of fault_code (16: TORQUE the highest) packed by cantools and by the generated
+    C packers into the same bytes, and unpacked back by both."""
+    from wheelslip.codegen.dbc import write_c_packers
+    from wheelslip.control.diagnosis import FAULTS
+
+    db = cantools.database.load_string(dbc_text(), database_format="dbc")
+    m = db.get_message_by_name("SlipStatus")
+    code = sum(f.value for f in FAULTS)
+    assert code == 0xFFFF
+    vals = {"kappa_ref": 0.1, "kappa_hat": 0.125, "esc_enabled": 1, "fault_code": 0x8204}
+    raw = m.encode(vals)
+    assert m.decode(raw)["fault_code"] == 0x8204
+    assert m.decode(m.encode(dict(vals, fault_code=code)))["fault_code"] == code
+    cc = find_compiler()
+    if cc is None:
+        pytest.skip("no C compiler")
+    write_c_packers(tmp_path)
+    (tmp_path / "t.c").write_text("""#include <stdio.h>
+#include "wheelslip_ecu.h"
+int main(void) {
+    struct wheelslip_ecu_slip_status_t s = {0}, back = {0};
+    uint8_t d[8] = {0};
+    s.kappa_ref = 10000;  /* raw: 0.1 / 1e-5 */
+    s.kappa_hat = 12500;
+    s.esc_enabled = 1;
+    s.fault_code = 0x8204;
+    if (wheelslip_ecu_slip_status_pack(d, &s, 8) != 8) return 1;
+    if (wheelslip_ecu_slip_status_unpack(&back, d, 8) != 0) return 2;
+    for (int i = 0; i < 8; i++) printf("%02x", d[i]);
+    printf(" %u\\n", (unsigned)back.fault_code);
+    return 0;
+}
+""")
+    subprocess.run([cc, "-std=c99", "-Wall", "-Werror", "t.c", "wheelslip_ecu.c", "-o", "t"],
+                   check=True, cwd=tmp_path)
+    out = subprocess.run([str(tmp_path / "t")], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == [raw.hex(), str(0x8204)]

@@ -232,3 +232,19 @@ def test_the_bus_log_replays_through_python_to_the_c_command(reference, tmp_path
     np.testing.assert_allclose(rep.logged["motor_torque_cmd"], res["motor_torque_cmd"])
     diff = np.abs(rep.columns["motor_torque_cmd"] - res["motor_torque_cmd"])
     assert diff.max() <= 0.05 + 1e-9
+
+
+def test_the_ecus_fault_code_comes_back_over_the_bus(reference, tmp_path):
+    """A rear wheel reading 0 from 1.0 s: the C controller's fault_code, in the SlipStatus
+    frame, is the run's ctrl_fault_code (WHEEL_RL named within 0.1 s, the frame's 5 ms
+    included); before the onset it is 0."""
+    from wheelslip.control.diagnosis import FAULT_WHEEL_RL
+
+    cfg, _, _ = reference
+    ev = {"kind": "zero", "channel": "omega_RL", "start": 1.0}
+    res, _, _ = run_sil(SC, "mpc-esc", _bus_faults(cfg, ev), tmp_path, duration=1.5)
+    code = res["ctrl_fault_code"]
+    assert not np.any(code[res.t < 1.0])
+    hit = res.t[np.nonzero(code)[0]]
+    assert hit.size and hit[0] - 1.0 <= 0.1 + 0.005 + 1e-9
+    assert int(code[-1]) & FAULT_WHEEL_RL

@@ -80,7 +80,9 @@ ECU_MESSAGES: tuple[Msg, ...] = (
         Sig("kappa_hat", 16, 16, True, 0.00001, -0.32768, 0.32767, "-",
             "optimal-slip estimate (ESC)"),
         Sig("esc_enabled", 32, 1, False, 1, 0, 1, "", "the ESC is adapting kappa_hat"),
-    ), "slip reference, optimal-slip estimate, ESC state"),
+        Sig("fault_code", 40, 16, False, 1, 0, 65535, "",
+            "latched diagnostic code, a bit per WHEELSLIP_FAULT_<NAME> (docs/faults.md)"),
+    ), "slip reference, optimal-slip estimate, ESC state, diagnostic code"),
 )
 
 

@@ -564,6 +564,12 @@ class DiagnosisConfig(StrictModel):
         1.5, gt=0.0, description="a wheel stepping by this in one sample with its acceleration "
         "the same before and after (an offset's or a gain's onset) has failed (rad/s): above "
         "what the wheel-speed noise makes of that pattern (7 sigma at 0.1 rad/s)")
+    noise_min: float = Field(
+        1.4, gt=0.0, description="a wheel whose second difference's RMS over noise_time "
+        "exceeds this, and twice its axle partner's, is noisy (rad/s): the example cars' "
+        "largest in a spin-up on one wheel is ~1 (both wheels: the partner's too)")
+    noise_time: float = Field(
+        0.05, gt=0.0, le=1.0, description="the noise check's averaging time constant (s)")
     drag: float = Field(
         0.6, ge=0.0, description="the car's aerodynamic drag per (m/s)^2, rho Cd A / 2 "
         "(N s^2/m^2), for the torque check; from the car")
@@ -586,7 +592,8 @@ class DiagnosisConfig(StrictModel):
     torque_filter_time: float = Field(
         0.02, gt=0.0, le=1.0, description="the torque check's filter time constant (s)")
     torque_confirm_time: float = Field(
-        0.01, gt=0.0, le=1.0, description="the torque check must fail this long (s)")
+        0.04, gt=0.0, le=1.0, description="the torque check must fail this long (s): longer "
+        "than an a_x offset takes to show in the a_x observer's (its residual then is a_x's)")
 
 
 class ControllerConfig(StrictModel):

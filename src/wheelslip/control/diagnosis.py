@@ -88,6 +88,9 @@ FAULT_RAMP = 40960  # FALLBACK | TORQUE: the torque range ramps down
 #: largest in every manoeuvre, friction steps and noise 0.05 rad/s included: 2.8 rad/s, a tenth
 #: of the default car's 28 rad/s limit).
 KINK_SHARE = 0.3
+#: A wheel's second difference's mean square beyond this many times its axle partner's is its own
+#: (noise); a road's or the driveline's moves both wheels of an axle alike.
+NOISE_RATIO = 4.0
 
 _REPLACED = "its value is replaced by the {0} wheel's ({1} from the remaining {2} wheel)"
 
@@ -205,6 +208,8 @@ class DiagnosisParams:
     fallback: float = param("fallback share of the torque limits (-)")
     fallback_step: float = param("the fallback ramp's step (-)")
     step_min: float = param("one-sample step with the same slope around it (rad/s)")
+    noise_ms: float = param("noise: mean square second difference (rad^2/s^2)")
+    noise_flt: float = param("Ts / (Ts + noise_time) (-)")
     tq_lag: float = param("Ts / (Ts + the motor's lag and delay) (-)")
     tq_flt: float = param("Ts / (Ts + torque filter time) (-)")
     tq_gear: float = param("gear ratio motor to wheels (-)")
@@ -260,6 +265,11 @@ class DiagnosisState:
     prev2: list[float] = field(default_factory=lambda: [0.0] * 4)  #: the raw wheels before those
     primed3: bool = False  #: ``prev2`` holds a sample
     sev: list[float] = field(default_factory=lambda: [0.0] * 4)  #: samples since a one-sample step
+    s_base: list[float] = field(default_factory=lambda: [0.0] * 4)  #: the wheel after it
+    s_slope: list[float] = field(default_factory=lambda: [0.0] * 4)  #: the slope around it
+    s_tol: list[float] = field(default_factory=lambda: [0.0] * 4)  #: half of it (rad/s)
+    kv: list[float] = field(default_factory=lambda: [0.0] * 4)  #: mean square 2nd difference
+    n_noise: list[float] = field(default_factory=lambda: [0.0] * 4)  #: samples of noise
     scnt: list[float] = field(default_factory=lambda: [0.0] * 4)  #: such steps since then
     tq_p: float = 0.0  #: the command through the motor's lag (N m)
     tq_tp: float = 0.0  #: its torque at the wheels, last sample (N m)
@@ -290,7 +300,7 @@ def diagnosis_params(cfg, model, free_torque: float, Ts: float,
         Ts / cfg.yaw_response_time, cfg.steering_margin, cfg.steering_yaw_rate_min,
         cfg.slide_tolerance, cfg.steering_min, cfg.ay_small, cfg.degraded_cap,
         cfg.fallback_torque, (1.0 - cfg.fallback_torque) * Ts / cfg.fallback_time,
-        cfg.step_min,
+        cfg.step_min, cfg.noise_min * cfg.noise_min, Ts / (Ts + cfg.noise_time),
         Ts / (Ts + model.actuator_time_constant + model.actuator_delay),
         Ts / (Ts + cfg.torque_filter_time), model.gear_ratio, cfg.efficiency,
         model.wheel_inertia, model.wheel_radius, model.mass, cfg.drag,
@@ -311,6 +321,19 @@ def _count(n: int, on: bool) -> int:
     if not on:
         return 0
     return n + 1 if n < INT32_MAX else n
+
+
+def _step_size(x0: float, x1: float, x2: float, x3: float) -> float:
+    """A step between ``x1`` and ``x2`` of four samples with the slope the same before and
+    after it (x1 - x0 and x3 - x2 within half the step, none of the three differences 0): the
+    step less the slope around it; else 0."""
+    d0 = x1 - x0
+    d1 = x2 - x1
+    d = x3 - x2
+    sj = d1 - 0.5 * (d0 + d)
+    if abs(d - d0) < 0.5 * abs(sj) and d0 != 0.0 and d1 != 0.0 and d != 0.0:
+        return sj
+    return 0.0
 
 
 def diagnose(
@@ -379,6 +402,15 @@ def diagnose(
     z[3] = r_r * (1.0 + cr) * w[3] - hr
     w_sum_last = last[2] + last[3]  # the rear wheels of the last sample (the torque check)
     tq_primed = st.primed
+    # each axle's wheels' difference through the one-sample step pattern (below): a step of one
+    # wheel is one of the difference; the driveline's and the road's moves are both wheels'
+    s_front = 0.0
+    s_rear = 0.0
+    if st.primed3:
+        s_front = _step_size(st.prev2[0] - st.prev2[1], prev[0] - prev[1], last[0] - last[1],
+                             w[0] - w[1])
+        s_rear = _step_size(st.prev2[2] - st.prev2[3], prev[2] - prev[3], last[2] - last[3],
+                            w[2] - w[3])
     # --- each wheel against itself and the car's direction
     for k in range(4):
         bit = wheel_bit(k)
@@ -410,17 +442,32 @@ def diagnose(
             # (a friction step: the slope changes and stays), a held sample repeats exactly (a
             # dropout: the slope is 0 before the catch-up), a spike comes back (the slopes
             # around it are opposite)
+            # (and the same step in its difference to its axle partner: the partner did not
+            # step with it)
             if st.primed3:
-                d1 = last[k] - prev[k]
-                d0 = prev[k] - st.prev2[k]
-                sj = d1 - 0.5 * (d0 + d)
+                sj = _step_size(st.prev2[k], prev[k], last[k], x)
+                sp = s_front if k < 2 else s_rear
+                if k == 1 or k == 3:
+                    sp = -sp
+                if st.sev[k] > 1.0:  # after one: the wheel goes on along the slope it had
+                    e = x - (st.s_base[k] + (st.sev[k] - 1.0) * st.s_slope[k])
+                    if e > st.s_tol[k] or e < -st.s_tol[k]:  # it did not (a tire's grab)
+                        st.sev[k] = 0.0
+                        st.scnt[k] -= 1.0
                 if moving and (sj > p.step_min or sj < -p.step_min) and abs(
-                        d - d0) < 0.5 * abs(sj) and d0 != 0.0 and d1 != 0.0 and d != 0.0:
+                        sp - sj) < 0.5 * abs(sj):
                     st.scnt[k] += 1.0
                     if st.sev[k] == 0.0:
                         st.sev[k] = 1.0
+                        st.s_base[k] = x
+                        st.s_slope[k] = 0.5 * (prev[k] - st.prev2[k] + d)
+                        st.s_tol[k] = 0.5 * abs(sj)
                 if st.sev[k] > 0.0:
                     st.sev[k] += 1.0
+                # noise: the mean square of the second difference over noise_time, beyond
+                # noise_min^2 and NOISE_RATIO times its axle partner's (a rough road, a spin-up
+                # moves both wheels of an axle)
+                st.kv[k] += p.noise_flt * (kink * kink - st.kv[k])
             if jumps[k] >= p.jump_count or kinks[k] >= p.jump_count:
                 code = code | bit | FAULT_WHEEL_ERRATIC
             elif away[k] > p.away_samples:  # one jump, or more than a spike's two
@@ -451,6 +498,16 @@ def diagnose(
         st.prev2[k] = prev[k]
         prev[k] = last[k]
         last[k] = x
+    if st.primed3 and moving:
+        for k in range(4):
+            j = k + 1 if k == 0 or k == 2 else k - 1
+            if (code & wheel_bit(k)) == 0 and st.kv[k] > p.noise_ms and (
+                    st.kv[k] > NOISE_RATIO * st.kv[j]):
+                st.n_noise[k] += 1.0
+                if st.n_noise[k] >= p.confirm_samples:
+                    code = code | wheel_bit(k) | FAULT_WHEEL_ERRATIC
+            else:
+                st.n_noise[k] = 0.0
     st.primed3 = st.primed2
     st.primed2 = st.primed
     st.primed = True
@@ -576,7 +633,7 @@ def diagnose(
             and (code & FAULT_AX) == 0 and (code & FAULT_WHEEL_RL) == 0
             and (code & FAULT_WHEEL_RR) == 0):
         wdot = (w[2] + w[3] - w_sum_last) / p.Ts
-        fx = p.tq_mass * ax + p.tq_drag * v * v + p.tq_roll
+        fx = p.tq_mass * (ax - st.bh) + p.tq_drag * v * v + p.tq_roll
         res = p.tq_inertia * wdot + p.tq_radius * fx - tp
         st.tq_r += p.tq_flt * (res - st.tq_r)
         st.tq_a += p.tq_flt * (abs(tp) - st.tq_a)

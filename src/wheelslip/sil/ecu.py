@@ -115,6 +115,7 @@ def main(argv: list[str] | None = None) -> int:
                                 "kappa_ref": clip(cmd.kappa_ref),
                                 "kappa_hat": clip(d.get("kappa_hat", 0.0)),
                                 "esc_enabled": int(d.get("esc_enabled", 0)),
+                                "fault_code": int(d.get("fault_code", 0)) & 0xFFFF,
                             }
                         ),
                     ),

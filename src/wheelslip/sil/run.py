@@ -107,7 +107,7 @@ class BusController:
             "inverter_fallback_periods": 0,
         }
         self._cmd = (0.0, False, 0)
-        self._slip = (0.0, 0.0, 0)
+        self._slip = (0.0, 0.0, 0, 0)
         self._alive: int | None = None
         self._t_valid = -math.inf
         self._fallback = False
@@ -250,7 +250,8 @@ class BusController:
                 self._inverter(t, data)
             else:
                 d = self.slip_msg.decode(data)
-                self._slip = (float(d["kappa_ref"]), float(d["kappa_hat"]), int(d["esc_enabled"]))
+                self._slip = (float(d["kappa_ref"]), float(d["kappa_hat"]), int(d["esc_enabled"]),
+                              int(d["fault_code"]))
         return self._apply(t, m)
 
     def _apply(self, t: float, m: Measurement) -> Command:
@@ -271,12 +272,14 @@ class BusController:
 
     @property
     def diagnostics(self) -> dict:
-        """What the bus carries back (kappa_hat, mode) and the inverter's state."""
+        """What the bus carries back (kappa_hat, mode, the ECU's fault_code) and the inverter's
+        state."""
         return {
             "kappa_hat": self._slip[1],
             "kappa_ref": self._slip[0],
             "mode_id": self._cmd[2],
             "esc_enabled": self._slip[2],
+            "fault_code": self._slip[3],
             "inverter_fallback": float(self._fallback),
             "frames_lost": float(self.stats["frames_lost"]),
         }
