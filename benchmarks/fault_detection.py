@@ -5,6 +5,7 @@ noise: fault_code must stay 0).
 
     PYTHONPATH=src python benchmarks/fault_detection.py detect [--json out.json]
     PYTHONPATH=src python benchmarks/fault_detection.py false-alarms [--json out.json]
+    PYTHONPATH=src python benchmarks/fault_detection.py markdown --json out.json  # docs' table
 
 The faults are injected here, in the Python loop, by editing the Measurement the controller sees
 (:class:`Injected`); the plant is not touched. Detection time: from the onset, or for a fault
@@ -232,11 +233,64 @@ def false_alarms(cars=CARS, controllers=("mpc-esc", "pid-smc", "mpc", "pid"),
     return rows
 
 
+#: The degraded mode a channel's bit starts (docs/faults.md).
+DEGRADED = {"ax": "a_x corrected, ESC frozen", "ay": "ESC frozen, cap", "yaw": "cap",
+            "steer": "cap"}
+
+
+def _cell(r: dict[str, Any]) -> str:
+    """A detection time (s) from when the fault shows, and from its onset in parentheses when
+    that is earlier; ``-`` when not named."""
+    if r["detected_s"] is None:
+        return "-"
+    if r["from_observable_s"] is None or r["observable_t"] <= SITUATION_T0[r["situation"]]:
+        return f"{r['detected_s']:.3f}"
+    return f"{r['from_observable_s']:.3f} ({r['detected_s']:.2f})"
+
+
+SITUATION_T0 = {name: t0 for name, _, t0, _ in SITUATIONS}
+
+
+def detect_markdown(rows: list[dict[str, Any]]) -> str:
+    """docs/faults.md's table of :func:`detect_table`'s rows: a fault per line, a situation per
+    column, the kind bits named and the degraded mode."""
+    from wheelslip.control.diagnosis import FAULT_CHANNELS
+
+    names = [s[0] for s in SITUATIONS]
+    faults: dict[tuple[str, str, float], dict[str, dict[str, Any]]] = {}
+    for r in rows:
+        faults.setdefault((r["channel"], r["kind"], r["value"]), {})[r["situation"]] = r
+    label = {"stuck": "stuck", "zero": "0", "sign": "sign flip"}
+    out = ["| channel | fault | " + " | ".join(names) + " | named | degraded mode |",
+           "|---|---|" + "---|" * len(names) + "---|---|"]
+    for (ch, kind, val), by in faults.items():
+        if kind == "gain":
+            what = f"{val:g} low (gain)"
+        elif kind == "noise":
+            what = f"noise burst {val:g} rad/s"
+        elif kind == "offset":
+            unit = "rad/s" if ch == "yaw" else "m/s^2"
+            what = f"offset {val:+g} {unit}"
+        else:
+            what = label[kind]
+        kinds = sorted({n for r in by.values() for n in fault_names(r["code"] & ~FAULT_CHANNELS)})
+        named = sorted({n for r in by.values() for n in fault_names(r["code"] & FAULT_CHANNELS)})
+        shown = ", ".join(f"`{n}`" for n in (kinds or named))
+        out.append(f"| {ch} | {what} | " + " | ".join(_cell(by[n]) if n in by else "-"
+                                                      for n in names)
+                   + f" | {shown} | {DEGRADED.get(ch, 'wheel replaced')} |")
+    return "\n".join(out) + "\n"
+
+
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=("detect", "false-alarms"))
-    ap.add_argument("--json")
+    ap.add_argument("what", choices=("detect", "false-alarms", "markdown"))
+    ap.add_argument("--json", help="write the rows (detect, false-alarms); read them (markdown)")
     a = ap.parse_args(argv)
+    if a.what == "markdown":
+        with open(a.json) as fh:
+            print(detect_markdown(json.load(fh)), end="")
+        return 0
     rows = detect_table() if a.what == "detect" else false_alarms()
     if a.json:
         with open(a.json, "w") as fh:

@@ -10,9 +10,13 @@ last sample, checks that run above ``v_min``::
 
     sign      a wheel reads below -1 m/s while the car moves forwards          WHEEL_SIGN
     step      a wheel jumps by more than its torques can move it in a sample    WHEEL_STEP
-              (wheel_accel_max Ts) and does not jump back within recover_time
+              (wheel_accel_max Ts) and does not jump back within recover_time;
+              or steps by step_min in one sample, alone on its axle, with the
+              slope the same before and after it for recover_time (an offset)
     erratic   such jumps, or kinks (second differences beyond KINK_SHARE of    WHEEL_ERRATIC
-              that), erratic_jumps times within ~erratic_time each
+              that), erratic_jumps times within ~erratic_time each; or the
+              second difference's RMS over noise_time beyond noise_min and
+              twice the axle partner's
     stuck     a wheel repeats its value exactly while its axle partner moves   WHEEL_STUCK
               and v moves by stuck_speed_change
     low       the lowest wheel below the next by ratio_tolerance v +           WHEEL_LOW
@@ -31,6 +35,10 @@ last sample, checks that run above ``v_min``::
               alike, at a yaw rate a neutral car at the (lagged) steering does
               not reach by steering_margin; or it is steered steadily by more
               than steering_min and neither turns nor accelerates sideways
+    torque    the rear wheels' torque from their acceleration, a_x less the     TORQUE
+              observer's offset and the road loads against the command through
+              the motor's lag, beyond torque_tolerance (+ shares of the command
+              and its change) for torque_confirm_time; not while braked
 
 Each check must hold for ``confirm_time`` (the step check: ``recover_time``), then its channel
 bit and its kind bit are latched until :func:`reset` (the controller's ``reset()``): a
@@ -43,7 +51,8 @@ bit is set, so without a fault every result is what it was):
 * a_y: the ESC's estimate frozen and the stability layer's cap (``degraded_cap``);
 * yaw rate, steering: the stability layer's cap;
 * two sensors or more, or both wheels of an axle: ``FALLBACK``, the torque range ramps down to
-  ``fallback_torque`` of the limits over ``fallback_time``.
+  ``fallback_torque`` of the limits over ``fallback_time``; the motor's torque not the
+  command's (``TORQUE``): the same ramp.
 """
 
 from __future__ import annotations
@@ -128,7 +137,8 @@ FAULTS: tuple[Fault, ...] = (
     Fault("WHEEL_STEP", FAULT_WHEEL_STEP, "kind: a wheel jumped by more than its torques can "
           "move it and did not come back (a drop to 0, a sign flip), or stepped in one sample "
           "with its acceleration the same before and after (an offset, a gain's onset)", ""),
-    Fault("WHEEL_ERRATIC", FAULT_WHEEL_ERRATIC, "kind: repeated such jumps (a noise burst)", ""),
+    Fault("WHEEL_ERRATIC", FAULT_WHEEL_ERRATIC, "kind: repeated such jumps, or a second "
+          "difference's RMS beyond noise_min and twice its axle partner's (a noise burst)", ""),
     Fault("WHEEL_STUCK", FAULT_WHEEL_STUCK, "kind: a wheel repeats its value exactly while the "
           "car's speed changes", ""),
     Fault("WHEEL_LOW", FAULT_WHEEL_LOW, "kind: a wheel that nothing brakes reads below the "
@@ -139,9 +149,9 @@ FAULTS: tuple[Fault, ...] = (
     Fault("FALLBACK", FAULT_FALLBACK, "two sensors or more failed, or both wheels of an axle",
           "torque-limited fallback: the torque range ramps down to fallback_torque of the "
           "limits over fallback_time"),
-    Fault("TORQUE", FAULT_TORQUE, "actuator: the torque the wheels get (from a_x and the rear "
-          "wheels' acceleration) is not the command's through the motor's lag (lost, limited, "
-          "offset)", "the FALLBACK ramp: the torque range ramps down to fallback_torque of the "
+    Fault("TORQUE", FAULT_TORQUE, "actuator: the torque the wheels get (from a_x less the a_x "
+          "observer's offset, the road loads and the rear wheels' acceleration) is not the "
+          "command's through the motor's lag (lost, limited, offset)", "the FALLBACK ramp: the torque range ramps down to fallback_torque of the "
           "limits over fallback_time (slip control goes on within it)"),
 )
 #: name -> bit value, e.g. ``FAULT_CODES["WHEEL_RL"] == 4``.

@@ -349,8 +349,8 @@ def write_report(spec: SweepSpec, out: str | Path) -> Path:
 def _fault_section(runs: dict[str, Run], ok: list[dict[str, Any]],
                    controllers: list[str]) -> list[str]:
     """``## Faults``: per fault event (kind, value, channel, onset) and controller, the cars kept
-    and lost and the detection time (the median of ``fault_detect_s``, read from the
-    controller's ``fault_code`` diagnostic; empty when the controller has none); then the
+    and lost and the detection time (the median and the largest of ``fault_detect_s``, read
+    from the controller's ``fault_code`` diagnostic; empty when the controller has none); then the
     losses per fault kind. Nothing when no run has fault events."""
     faulty = [r for r in ok if runs[r["key"]].faults.events]
     if not faulty:
@@ -358,11 +358,12 @@ def _fault_section(runs: dict[str, Run], ok: list[dict[str, Any]],
     out = ["## Faults", "",
            "Per injected fault (its onset in s) and controller: the runs, the cars kept and lost, "
            "the detection time (from the onset to the controller's first non-zero "
-           "`fault_code`; empty: the controller reports no `fault_code`, or never set it), the "
+           "`fault_code`, the median and the slowest run; empty: the controller reports no "
+           "`fault_code`, or never set it), the "
            "median slip RMS error and the longest time a rear wheel slipped beyond 20 % "
            "(`time_rear_spinning_s`; a car is lost beyond 50 % for 0.2 s).", "",
-           "| fault | controller | runs | kept | lost | detected | detection (s) | slip RMS "
-           "error (pp) | rear slip > 20 % (s) |", "|" + " --- |" * 9]
+           "| fault | controller | runs | kept | lost | detected | detection (s) | slowest (s) "
+           "| slip RMS error (pp) | rear slip > 20 % (s) |", "|" + " --- |" * 10]
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for r in faulty:
         label = "; ".join(e.label for e in runs[r["key"]].faults.events)
@@ -373,10 +374,11 @@ def _fault_section(runs: dict[str, Run], ok: list[dict[str, Any]],
                if _is_number(r["metrics"].get("fault_detect_s"))]
         n_lost = sum(_lost(r) for r in rs)
         med = _fmt(float(np.median(det))) if det else ""
+        slow = _fmt(float(np.max(det))) if det else ""
         rms = _values(rs, "slip_rms_error") * 100.0
         spin = _values(rs, "time_rear_spinning_s")
         out.append(f"| {label} | `{c}` | {len(rs)} | {len(rs) - n_lost} | {n_lost} | "
-                   f"{len(det) if det else ''} | {med} | "
+                   f"{len(det) if det else ''} | {med} | {slow} | "
                    f"{_fmt(float(np.median(rms))) if rms.size else '-'} | "
                    f"{_fmt(float(spin.max())) if spin.size else '-'} |")
     out += ["", "Cars lost per fault kind (every channel, onset and car of the kind):", "",
