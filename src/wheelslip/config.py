@@ -123,7 +123,27 @@ def deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]
     return out
 
 
-def config_hash(model: BaseModel) -> str:
-    """Short SHA-256 of a model's canonical JSON (sorted keys), for provenance and caching."""
-    blob = json.dumps(model.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+#: ``json_schema_extra`` of a controller setting added with a default that leaves every result
+#: as it was: at its default it hashes as if absent (every configuration's hash stays), and the
+#: sweeps' noise seeds, which are the condition's and not the controller's, never take it.
+HASH_NEUTRAL: dict[str, Any] = {"hash": "omit-default"}
+
+
+def prune_neutral(model: BaseModel, dump: dict[str, Any], always: bool = False) -> dict[str, Any]:
+    """``dump`` (a JSON dump of ``model``, whole or ``exclude_unset``) less its
+    :data:`HASH_NEUTRAL` fields: those at their defaults, or with ``always`` every one."""
+    for name, f in type(model).model_fields.items():
+        value = getattr(model, name)
+        if f.json_schema_extra == HASH_NEUTRAL and (always or value == f.default):
+            dump.pop(name, None)
+        elif isinstance(value, BaseModel) and isinstance(dump.get(name), dict):
+            prune_neutral(value, dump[name], always)
+    return dump
+
+
+def config_hash(model: BaseModel, always_neutral: bool = False) -> str:
+    """Short SHA-256 of a model's canonical JSON (sorted keys), for provenance and caching;
+    :data:`HASH_NEUTRAL` fields left out at their defaults (``always_neutral``: every one)."""
+    dump = prune_neutral(model, model.model_dump(mode="json"), always_neutral)
+    blob = json.dumps(dump, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()[:16]

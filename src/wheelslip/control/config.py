@@ -15,7 +15,7 @@ from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from ..config import StrictModel, deep_merge, validate
+from ..config import HASH_NEUTRAL, StrictModel, deep_merge, validate
 from ..rules import PAPER_N, PAPER_P, PAPER_Q, SLIP_CLAMP, check_lateral_order, check_weight
 
 Weight = float | tuple[tuple[float, float], tuple[float, float]]
@@ -563,37 +563,48 @@ class DiagnosisConfig(StrictModel):
     step_min: float = Field(
         1.5, gt=0.0, description="a wheel stepping by this in one sample with its acceleration "
         "the same before and after (an offset's or a gain's onset) has failed (rad/s): above "
-        "what the wheel-speed noise makes of that pattern (7 sigma at 0.1 rad/s)")
+        "what the wheel-speed noise makes of that pattern (7 sigma at 0.1 rad/s)",
+        json_schema_extra=HASH_NEUTRAL)
     noise_min: float = Field(
         1.4, gt=0.0, description="a wheel whose second difference's RMS over noise_time "
-        "exceeds this, and twice its axle partner's, is noisy (rad/s): the example cars' "
-        "largest in a spin-up on one wheel is ~1 (both wheels: the partner's too)")
+        "exceeds this, and twice its axle partner's, is noisy (rad/s): a spin-up or a rough "
+        "road moves both wheels of an axle, a sensor's noise one",
+        json_schema_extra=HASH_NEUTRAL)
     noise_time: float = Field(
-        0.05, gt=0.0, le=1.0, description="the noise check's averaging time constant (s)")
+        0.05, gt=0.0, le=1.0, description="the noise check's averaging time constant (s)",
+        json_schema_extra=HASH_NEUTRAL)
     drag: float = Field(
         0.6, ge=0.0, description="the car's aerodynamic drag per (m/s)^2, rho Cd A / 2 "
-        "(N s^2/m^2), for the torque check; from the car")
+        "(N s^2/m^2), for the torque check; from the car",
+        json_schema_extra=HASH_NEUTRAL)
     rolling_resistance: float = Field(
         0.012, ge=0.0, lt=0.2, description="rolling resistance of the four tires and the "
-        "bearings, share of the car's weight (-), for the torque check")
+        "bearings, share of the car's weight (-), for the torque check",
+        json_schema_extra=HASH_NEUTRAL)
     efficiency: float = Field(
         0.97, gt=0.0, le=1.0, description="the driveline's efficiency (-), for the torque "
-        "check; from the car")
+        "check; from the car",
+        json_schema_extra=HASH_NEUTRAL)
     torque_tolerance: float = Field(
         0.06, gt=0.0, description="torque check: the wheels' torque inferred from a_x and the "
         "rear wheels' acceleration may differ from the command's by this share of the peak "
-        "drive torque (-) ...")
+        "drive torque (-) ...",
+        json_schema_extra=HASH_NEUTRAL)
     torque_relative: float = Field(
         0.1, ge=0.0, lt=1.0, description="... plus this share of the command's (mass, radius "
-        "and efficiency errors) ...")
+        "and efficiency errors) ...",
+        json_schema_extra=HASH_NEUTRAL)
     torque_dynamic: float = Field(
         3.0, ge=0.0, description="... plus this many times its change per sample (the "
-        "driveline's wind-up in a torque step), each filtered over torque_filter_time (-)")
+        "driveline's wind-up in a torque step), each filtered over torque_filter_time (-)",
+        json_schema_extra=HASH_NEUTRAL)
     torque_filter_time: float = Field(
-        0.02, gt=0.0, le=1.0, description="the torque check's filter time constant (s)")
+        0.02, gt=0.0, le=1.0, description="the torque check's filter time constant (s)",
+        json_schema_extra=HASH_NEUTRAL)
     torque_confirm_time: float = Field(
         0.04, gt=0.0, le=1.0, description="the torque check must fail this long (s): longer "
-        "than an a_x offset takes to show in the a_x observer's (its residual then is a_x's)")
+        "than an a_x offset takes to show in the a_x observer's (its residual then is a_x's)",
+        json_schema_extra=HASH_NEUTRAL)
 
 
 class ControllerConfig(StrictModel):

@@ -151,8 +151,9 @@ FAULTS: tuple[Fault, ...] = (
           "limits over fallback_time"),
     Fault("TORQUE", FAULT_TORQUE, "actuator: the torque the wheels get (from a_x less the a_x "
           "observer's offset, the road loads and the rear wheels' acceleration) is not the "
-          "command's through the motor's lag (lost, limited, offset)", "the FALLBACK ramp: the torque range ramps down to fallback_torque of the "
-          "limits over fallback_time (slip control goes on within it)"),
+          "command's through the motor's lag (lost, limited, offset)",
+          "the FALLBACK ramp: the torque range ramps down to fallback_torque of the limits over "
+          "fallback_time (slip control goes on within it)"),
 )
 #: name -> bit value, e.g. ``FAULT_CODES["WHEEL_RL"] == 4``.
 FAULT_CODES = {f.name: f.value for f in FAULTS}

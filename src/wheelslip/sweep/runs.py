@@ -20,7 +20,7 @@ from typing import Any
 import tomli_w
 from pydantic import ValidationError
 
-from ..config import config_hash, deep_merge
+from ..config import config_hash, deep_merge, prune_neutral
 from ..errors import ConfigError, SimulationDiverged
 from ..fmi.spec import digest as fmu_digest
 from ..fmi.spec import is_fmu
@@ -177,9 +177,10 @@ def plan_runs(spec: SweepSpec) -> list[Run]:
     for point in spec.points():
         cfg0, faults = resolve(spec, point)
         for rep in range(sw.repeats):
-            cond = _digest({
-                "sweep_seed": sw.seed, "config": config_hash(cfg0),
-                "controller_set": cfg0.controller.model_dump(mode="json", exclude_unset=True),
+            cond = _digest({  # the controller's diagnosis settings are not the condition's
+                "sweep_seed": sw.seed, "config": config_hash(cfg0, always_neutral=True),
+                "controller_set": prune_neutral(cfg0.controller, cfg0.controller.model_dump(
+                    mode="json", exclude_unset=True), always=True),
                 "scenario": sw.scenario, "duration": sw.duration,
                 "faults": faults.model_dump(mode="json"), "repeat": rep,
             })
