@@ -13,7 +13,8 @@ import pytest
 from typer.testing import CliRunner
 
 from wheelslip.cli import app
-from wheelslip.config import config_hash
+from wheelslip.config import HASH_NEUTRAL, config_hash
+from wheelslip.control.config import DiagnosisConfig
 from wheelslip.errors import ConfigError
 from wheelslip.faults import FaultsConfig
 from wheelslip.setup.config import load_config
@@ -148,6 +149,11 @@ def test_a_fault_free_configuration_hashes_as_before(car):
     cfg = load_config(None if car is None else EXAMPLES / car)
     dump = cfg.model_dump(mode="json")
     assert "faults" not in dump  # the configuration's dump has no trace of [faults] ...
+    # ... and the diagnosis settings added with results-neutral defaults none either
+    diag = dump["controller"]["diagnosis"]
+    for name, f in DiagnosisConfig.model_fields.items():
+        if f.json_schema_extra == HASH_NEUTRAL:
+            assert diag.pop(name) == f.default, name
     blob = json.dumps(dump, sort_keys=True, separators=(",", ":"))
     assert config_hash(cfg) == hashlib.sha256(blob.encode()).hexdigest()[:16]
     assert FaultsConfig().model_dump(mode="json") == OLD_DUMP  # ... nor the sweep's faults
