@@ -14,7 +14,11 @@ the example-car table from ``benchmarks/any_car.py --json`` and each car's robus
         --results-sweep hard=sw-hard --results-sweep harder=sw-harder \
         --results-sweep cycles_hard=sw-cycles --cars cars.json --sweep gt_car.toml=sweep-gt/ ...
 
-Prints Markdown to paste into the README.
+Prints Markdown to paste into the README. docs/speed.md's table from one or more ``wheelslip
+bench --json`` outputs (a range where they differ)::
+
+    wheelslip bench --json > b1.json; wheelslip bench --json > b2.json
+    python benchmarks/readme_tables.py --bench b1.json --bench b2.json
 """
 
 from __future__ import annotations
@@ -165,15 +169,71 @@ def car_table(cars: list[dict], sweeps: dict[str, str]) -> str:
     return "\n".join(rows)
 
 
+#: docs/speed.md's rows: bench figure, what it measures, its format, the target.
+SPEED_ROWS = (
+    ("plant_realtime_factor", "full plant, 2.5 ms RK4 step, stepped from Python", "{:.0f}x",
+     ">= 400x"),
+    ("closed_loop_realtime_factor", "paper-esc-cycles, mpc-esc, a whole recorded run on the "
+     "compiled loop, its set-up included", "{:.0f}x", ">= 1000x"),
+    ("closed_loop_realtime_factor_pid_smc", "the same with pid-smc", "{:.0f}x", ">= 1000x"),
+    ("closed_loop_us_per_period", "one 5 ms period of the compiled loop itself (a 40 s run "
+     "less a 10 s one)", "{:.2f} us", ""),
+    ("closed_loop_floor_us", "the period's 32 tire evaluations at `tire_evals_per_s`", "{:.2f} us",
+     ""),
+    ("closed_loop_vs_floor", "the two above, one run", "{:.2f}", "<= 1.25"),
+    ("tire_evals_per_s", "MF 5.2 combined Fx + Fy, the numba kernel", "{:,.0f}", ">= 10 M"),
+    ("tire_evals_per_s_mf61", "MF 6.1, the same loop", "{:,.0f}", ">= 10 M"),
+    ("tire_api_evals_per_s", "`tire.forces(fz, kappa, alpha)` on 1e6 points (Fx, Fy, My, the "
+     "array handling included)", "{:,.0f}", ">= 5 M"),
+    ("tire_numpy_evals_per_s", "the same MF 5.2 equations as whole-array numpy "
+     "(`bench.numpy_mf52_forces`, a yardstick)", "{:,.0f}", ""),
+    ("tire_api_vs_numpy", "the two above, measured in turn in one run", "{:.2f}", ">= 3"),
+    ("mpc_gain_ms_N1450", "Riccati recursion, N = 1450", "{:.1f} ms", "well under 50 ms"),
+    ("controller_step_us", "Python MPC + ESC step (estimator, stability layer, plausibility, "
+     "diagnosis, actuator model)", "{:.1f} us", "< 5 us"),
+    ("controller_step_us_pid_smc", "the same for pid-smc", "{:.1f} us", ""),
+    ("c_step_ns", "exported C controller step (mpc-esc, double, active)", "{:.0f} ns",
+     "< 100 ns"),
+    ("fmu_step_ns", "the exported FMU's step from a C master", "{:.0f} ns", ""),
+    ("sweep_runs_per_s", "tuning-manoeuvre runs with metrics, all cores", "{:.0f}", ">= 40"),
+)
+
+
+def speed_table(benches: list[dict]) -> str:
+    """docs/speed.md's table: each figure's value (min-max over ``benches``)."""
+    rows = ["| figure | what | measured | target |", "|---|---|---|---|"]
+    for key, what, fmt, target in SPEED_ROWS:
+        vals = sorted(b[key] for b in benches if b.get(key) is not None)
+        if not vals:
+            measured = "-"
+        elif fmt.format(vals[0]) == fmt.format(vals[-1]):
+            measured = fmt.format(vals[0])
+        else:
+            measured = f"{fmt.format(vals[0])} - {fmt.format(vals[-1])}"
+        rows.append(f"| `{key}` | {what} | {measured} | {target} |")
+    return "\n".join(rows)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--cars", required=True, help="any_car.py --json output")
+    ap.add_argument("--bench", action="append", default=[],
+                    help="`wheelslip bench --json` output: print docs/speed.md's table")
+    ap.add_argument("--cars", help="any_car.py --json output")
     ap.add_argument("--sweep", action="append", default=[], help="CAR.toml=SWEEP_OUT_DIR")
     ap.add_argument("--summary", help="reproduce's summary.json: print the results table too")
     ap.add_argument("--results-sweep", action="append", default=[],
                     help="NAME=SWEEP_OUT_DIR for the results table (friction, friction-paper, "
                          "hard, harder, cycles_hard)")
     a = ap.parse_args()
+    if a.bench:
+        benches = [json.loads(Path(f).read_text()) for f in a.bench]
+        print(f"Measured on one core of {machine()}, {len(benches)} run(s) of "
+              f"`wheelslip bench --json`:\n")
+        print(speed_table(benches))
+        if not a.cars:
+            return
+    if not a.cars:
+        ap.error("--cars is required (or --bench alone)")
     if a.summary:
         summary = json.loads(Path(a.summary).read_text())
         print(f"Results table, measured on {machine()}:\n")

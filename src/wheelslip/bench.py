@@ -194,6 +194,43 @@ def closed_loop_realtime_factor(controller: str = "mpc-esc", backend: str | None
     )
 
 
+def closed_loop_us_per_period(controller: str = "mpc-esc") -> float:
+    """Microseconds of one 5 ms period of the compiled closed loop itself (driver, C
+    controller, plant, sensors, recorder) on paper-esc-cycles: the difference of a 40 s and a
+    10 s run over their 6000 periods, so the run's set-up (resolve, library load, allocation)
+    cancels; best of 5 each."""
+    from .sim.runner import simulate
+
+    def run(duration: float) -> float:
+        return _best_time(lambda: simulate("paper-esc-cycles", controller=controller,
+                                           duration=duration, backend="compiled"), repeats=5)
+
+    long, short = run(40.0), run(10.0)
+    periods = round(30.0 / 0.005)
+    return 1e6 * (long - short) / periods
+
+
+def tire_evaluations_per_period() -> int:
+    """Tire evaluations of one controller period of the default plant: four wheels x the four
+    stages of each of its ``n_sub`` RK4 steps (the first stage of a period reuses the previous
+    period's output evaluation, which is one of them)."""
+    from .setup import load_config, resolve
+    from .sim.runner import build_plant
+
+    plant = build_plant(resolve(load_config(), "paper-esc-cycles"))
+    return 4 * 4 * plant.n_sub
+
+
+def _closed_loop_floor(tire_per_s: float) -> dict[str, float]:
+    """``closed_loop_us_per_period``, its floor (the period's tire evaluations at
+    ``tire_per_s``, measured in the same run) and their ratio."""
+    per = closed_loop_us_per_period()
+    floor = 1e6 * tire_evaluations_per_period() / tire_per_s
+    return {"closed_loop_us_per_period": round(per, 3),
+            "closed_loop_floor_us": round(floor, 3),
+            "closed_loop_vs_floor": round(per / floor, 2)}
+
+
 def mpc_gain_ms(N: int = 1450) -> float:
     """Milliseconds to compute the MPC gain by the Riccati recursion for horizon ``N``."""
     from .control.mpc import augmented_model, gain_riccati
@@ -252,13 +289,15 @@ def sweep_runs_per_s() -> float:
 
 def run_all() -> dict[str, float | None]:
     """Every figure, rounded for the report (``c_step_ns`` is None without a C compiler)."""
+    tire_per_s = tire_evals_per_s()
     return {
-        "tire_evals_per_s": round(tire_evals_per_s()),
+        "tire_evals_per_s": round(tire_per_s),
         "tire_evals_per_s_mf61": round(tire_evals_per_s(tire=mf61_bench_tire())),
         **_tire_api_figures(),
         "plant_realtime_factor": round(plant_realtime_factor(), 1),
         "closed_loop_realtime_factor": round(closed_loop_realtime_factor(), 1),
         "closed_loop_realtime_factor_pid_smc": round(closed_loop_realtime_factor("pid-smc"), 1),
+        **_closed_loop_floor(tire_per_s),
         "mpc_gain_ms_N1450": round(mpc_gain_ms(1450), 3),
         "controller_step_us": round(controller_step_us("mpc-esc"), 2),
         "controller_step_us_pid_smc": round(controller_step_us("pid-smc"), 2),
