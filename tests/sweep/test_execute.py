@@ -202,3 +202,19 @@ def test_cli_local_dask_cluster(tmp_path: Path, monkeypatch) -> None:
     bad = CliRunner().invoke(app, ["sweep", str(f), "--out", str(tmp_path / "p"),
                                    "--scheduler", "tcp://127.0.0.1:1"])
     assert bad.exit_code == 2 and "cannot reach a Dask scheduler" in bad.output
+
+
+def test_a_grid_of_tables_is_one_category_per_entry_whatever_the_key_order():
+    """The fault campaign's grid: the sweep file's tables (kind first) and the stored runs'
+    (keys sorted) are the same 14 entries on the x axis, in the file's order."""
+    from wheelslip.sweep.report import categories
+
+    order = [{"kind": "stuck", "channel": "omega_RL"}, {"kind": "zero", "channel": "omega_RL"},
+             {"kind": "offset", "channel": "ax", "value": 2.0}]
+    stored = [{"channel": "omega_RL", "kind": "zero"}, {"channel": "ax", "kind": "offset",
+                                                         "value": 2.0},
+              {"channel": "omega_RL", "kind": "stuck"}]
+    cats = categories(stored, order)
+    assert len(cats) == 3 and cats.index(categories([stored[1]])[0]) == 2
+    assert categories(stored + [{"kind": "sign", "channel": "omega_RL"}], order)[3] == (
+        '{"channel": "omega_RL", "kind": "sign"}')

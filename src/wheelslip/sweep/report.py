@@ -137,6 +137,19 @@ def _plot_distributions(ok: list[dict[str, Any]], controllers: list[str], path: 
     return True
 
 
+def _category(v: Any) -> str:
+    """A non-numeric grid value as one category: a table's keys in any order are one (the run
+    store sorts them, a sweep file need not)."""
+    return json.dumps(v, sort_keys=True)
+
+
+def categories(xs: list[Any], order: list[Any] | None = None) -> list[str]:
+    """The distinct categories of values ``xs``: those of ``order`` (the sweep file's grid)
+    first, in its order, then any other, sorted."""
+    cats = list(dict.fromkeys(_category(v) for v in order or ()))
+    return cats + sorted({_category(x) for x in xs} - set(cats))
+
+
 def _plot_vs(rows: list[dict[str, Any]], param: str, controllers: list[str], path: Path,
              order: list[Any] | None = None) -> bool:
     """Each metric against ``param``; ``order`` gives the categories of a non-numeric one."""
@@ -152,11 +165,10 @@ def _plot_vs(rows: list[dict[str, Any]], param: str, controllers: list[str], pat
         return False
     xs = [r["params"][param] for r in rows]
     numeric = all(_is_number(x) for x in xs)
-    cats = [json.dumps(v) for v in order] if order else []
-    cats += sorted({json.dumps(x) for x in xs} - set(cats))
+    cats = categories(xs, order)
 
     def xval(v: Any) -> float:
-        return float(v) if numeric else float(cats.index(json.dumps(v)))
+        return float(v) if numeric else float(cats.index(_category(v)))
 
     # few distinct x values (a grid): shift the controllers apart so their points do not overlap
     ux = np.unique([xval(x) for x in xs])
