@@ -267,3 +267,27 @@ def test_the_car_sets_the_tracks_and_the_wheel_limit():
     assert d.track_front == cfg.vehicle.body.track_front
     assert d.track_rear == cfg.vehicle.body.track_rear
     assert 2000.0 < d.wheel_accel_max < cfg.controller.plausibility.wheel_accel_max
+
+
+def test_a_wheel_beside_a_failed_partner_is_not_called_noisy():
+    """A sweep_friction run: lost wheel-speed frames (held) stick the rear-left reading at 1.3 s
+    (WHEEL_STUCK), then grip drops from 0.9 to 0.2 at 5 s and the rear-right wheel spins up
+    against a partner that no longer moves. That is no noise burst: called one, both rear
+    wheels failed, the fallback took over and the car was lost (measured before the noise check
+    skipped a failed partner)."""
+    from wheelslip.faults import FaultsConfig
+
+    data = deep_merge(load_config().model_dump(exclude_unset=True), {
+        "road": {"mu": 0.9, "time_steps": [[5.0, 0.2, 0.2], [7.0, 0.6, 0.6]]},
+        "vehicle": {"body": {"mass": 1226.6}, "aero": {"downforce_area": 1.584},
+                    "sensors": {"wheel_speed_noise": 0.0289, "wheel_speed_delay": 0.01},
+                    "motor": {"time_constant": 0.0148}},
+        "tire": {"LKX": 0.9487, "LMUX": 1.0971}, "controller": {"mpc": {"N": 1090}}})
+    faults = FaultsConfig(wheel_dropout_prob=0.01, wheel_dropout_samples=4,
+                          wheel_dropout_mode="hold")
+    res = ws.simulate("paper-tuning-manoeuvre", controller="mpc-esc",
+                      config=Config.model_validate(data), seed=1267873942, faults=faults)
+    code = res.channels["ctrl_fault_code"].astype(int)
+    assert code[-1] & D.wheel_bit(2)  # the held rear-left reading, named
+    assert not np.any(code & D.wheel_bit(3)) and not np.any(code & D.FAULT_FALLBACK)
+    assert not ws.compute_metrics(res)["lost_control"]

@@ -512,8 +512,11 @@ def diagnose(
     if st.primed3 and moving:
         for k in range(4):
             j = k + 1 if k == 0 or k == 2 else k - 1
-            if (code & wheel_bit(k)) == 0 and st.kv[k] > p.noise_ms and (
-                    st.kv[k] > NOISE_RATIO * st.kv[j]):
+            # (only against a partner still trusted: a failed one, stuck or replaced, has no
+            # roughness to compare with, and a wheel spinning up at a friction drop would look
+            # noisy beside it)
+            if (code & wheel_bit(k)) == 0 and (code & wheel_bit(j)) == 0 and (
+                    st.kv[k] > p.noise_ms and st.kv[k] > NOISE_RATIO * st.kv[j]):
                 st.n_noise[k] += 1.0
                 if st.n_noise[k] >= p.confirm_samples:
                     code = code | wheel_bit(k) | FAULT_WHEEL_ERRATIC
