@@ -93,7 +93,7 @@ def results_table(summary: dict, sweeps: dict[str, str]) -> str:
     ends = esc_end_errors(sweeps["cycles_hard"])
     median = ends[len(ends) // 2] if len(ends) % 2 else 0.5 * sum(ends[len(ends) // 2 - 1:][:2])
     within = 100.0 * sum(e <= 0.1 for e in ends) / len(ends)
-    cyc_lost = lost("cycles_hard", "mpc-esc")
+    cyc_lost, cyc_runs = lost_per_controller(sweeps["cycles_hard"])["mpc-esc"]
     rows = [
         "| result | paper | ours |",
         "|---|---|---|",
@@ -133,7 +133,7 @@ def results_table(summary: dict, sweeps: dict[str, str]) -> str:
         f"regen-to-drive flip. (4) oracle score {t['score']['found']:.2f} against the paper's "
         f"{t['score']['paper']:.2f}, lower is better. (5) tuned MPC {t['score']['found']:.2f}, "
         f"hand-set PID {bt['score']['paper']:.2f}. (8) median over the runs, 0.1 pp in "
-        f"{within:.0f} % of them, {cyc_lost} of {len(ends)} cars lost."
+        f"{within:.0f} % of the {len(ends)} with five events, {cyc_lost} of {cyc_runs} cars lost."
     )
     return "\n".join(rows) + "\n\n" + notes
 

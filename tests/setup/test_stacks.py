@@ -94,3 +94,13 @@ def test_an_unknown_stack_names_every_one():
         ws.simulate("launch", controller="lqr-paper", duration=0.05)
     with pytest.raises(ControllerError, match="mpc-paper"):
         ws.make_controller("lqr")
+
+
+def test_the_paper_scheme_sweep_runs_the_paper_scheme():
+    """examples/sweep_friction_paper.toml's base controller settings are PAPER_SCHEME, every
+    field of it (the README's "the paper's scheme" figure comes from that sweep)."""
+    from wheelslip.config import read_toml
+
+    root = Path(__file__).resolve().parents[2]
+    base = read_toml(root / "examples" / "sweep_friction_paper.toml")["base"]["controller"]
+    assert base == PAPER_SCHEME
