@@ -368,11 +368,12 @@ def reproduce(
     """Run everything, write figures, ``summary.json`` and ``summary.md`` into ``out_dir``.
 
     ``tuning`` adds the paper's 50-comparison C-GLISp tuning answered by the virtual engineer
-    (about 20 s; session stored as ``out_dir/tuning.sqlite``), compared with P, Q, N = 250,
-    250, 1450, and the fair baseline: the PID + SMC gains tuned the same way (about 15 s,
-    ``out_dir/tuning-baseline.sqlite``); ``config_path`` is the TOML the configuration came
-    from, for both tunings. ``backend`` is the simulation backend of every run (None: the
-    compiled loop where it can run; the numbers are the same).
+    (session stored as ``out_dir/tuning.sqlite``), compared with P, Q, N = 250, 250, 1450, and
+    the fair baseline: the PID + SMC gains tuned the same way
+    (``out_dir/tuning-baseline.sqlite``), the two side by side on two cores (about 12 s);
+    ``config_path`` is the TOML the configuration came from, for both tunings. ``backend`` is
+    the simulation backend of every run (None: the compiled loop where it can run; the numbers
+    are the same).
     """
     from . import figures
 
@@ -382,28 +383,28 @@ def reproduce(
     results = run_all(cfg, progress, backend)
     summary = summarise(results, cfg)
     if tuning:
+        from functools import partial
+
+        from .canvas import run_parallel
         from .tune.oracle import paper_vs_oracle
 
         if progress is not None:
-            progress("C-GLISp tuning, 50 comparisons by the virtual engineer")
-        session = out / "tuning.sqlite"
+            progress("C-GLISp tuning, 50 comparisons by the virtual engineer, and the fair "
+                     f"baseline: {BASELINE_CONTROLLER} gains, 50 comparisons by the same virtual "
+                     "engineer")
+        session, base_session = out / "tuning.sqlite", out / "tuning-baseline.sqlite"
         session.unlink(missing_ok=True)
-        result = paper_vs_oracle(
-            session, oracle="engineer", iterations=50, seed=0,
-            config_path=None if config_path is None else str(config_path), backend=backend,
-        )
+        base_session.unlink(missing_ok=True)
+        common = {"oracle": "engineer", "iterations": 50, "seed": 0, "backend": backend,
+                  "config_path": None if config_path is None else str(config_path)}
+        # the two tunings are independent: one per core (the same numbers, in worker processes)
+        result, base = run_parallel([
+            partial(paper_vs_oracle, session, **common),
+            partial(paper_vs_oracle, base_session, params=BASELINE_PARAMS,
+                    controller=BASELINE_CONTROLLER, **common),
+        ], min_jobs=2)
         summary["tuning"] = result
         summary["rows"] += tuning_rows(result)
-        if progress is not None:
-            progress(f"fair baseline: {BASELINE_CONTROLLER} gains, 50 comparisons by the same "
-                     f"virtual engineer")
-        base_session = out / "tuning-baseline.sqlite"
-        base_session.unlink(missing_ok=True)
-        base = paper_vs_oracle(
-            base_session, oracle="engineer", iterations=50, seed=0,
-            config_path=None if config_path is None else str(config_path),
-            params=BASELINE_PARAMS, controller=BASELINE_CONTROLLER, backend=backend,
-        )
         summary["baseline_tuning"] = base
         summary["rows"] += baseline_rows(result, base)
         from .tune.session import TuningSession
