@@ -15,11 +15,13 @@ from wheelslip.cli import app
 from wheelslip.errors import ExportRefused
 from wheelslip.tune.session_export import export_session, preferred_over, refusals
 from wheelslip.tune.verify import (
+    PAIRED_P,
     TOLERANCE,
     Side,
     builtin_sweeps,
     judge,
     optimal_slip_error,
+    paired,
     paired_runs,
 )
 
@@ -60,6 +62,36 @@ def test_judge_refuses_a_lost_car_a_failed_run_or_a_worse_median():
     assert judge(failed, base)[0] == "1 runs failed (x: boom)"
     assert judge(Side(runs=10), Side(runs=10)) == []  # no estimator, no figures: nothing worse
 
+
+
+def _rows(slip_rms, ends=None):
+    return [{"status": "ok", "metrics": {"slip_rms_error": v,
+                                         "esc_event_end_error_max": None if ends is None
+                                         else ends[i]}}
+            for i, v in enumerate(slip_rms)]
+
+
+def test_worse_run_for_run_is_refused_within_the_median_tolerance():
+    """The same 30 runs: the tuned slip RMS 1 % higher in every run (within the 2 % median
+    tolerance) is worse run for run, and refused; a symmetric scatter is not; the estimator's
+    error counts only where a run has one."""
+    rng = np.random.default_rng(0)
+    base = 0.005 + 0.002 * rng.random(30)
+    worse = paired(_rows(base * 1.01), _rows(base))
+    assert worse["slip RMS error"].worse == 30 and worse["slip RMS error"].p < PAIRED_P
+    assert worse["optimal-slip error"].runs == 0 and worse["optimal-slip error"].p is None
+    side = Side(runs=30, slip_rms_error=float(np.median(base)))
+    near = Side(runs=30, slip_rms_error=float(np.median(base * 1.01)))
+    assert judge(near, side) == []  # by the medians alone: no worse
+    why = judge(near, side, run_for_run=worse)
+    assert len(why) == 1 and why[0].startswith("slip RMS error worse run for run in 30 of 30")
+    scatter = base * (1.0 + 0.01 * rng.standard_normal(30))
+    assert judge(near, side, run_for_run=paired(_rows(scatter), _rows(base))) == []
+    ends = list(0.001 + 0.001 * rng.random(30))
+    with_esc = paired(_rows(base, [e * 1.5 for e in ends]), _rows(base, ends))
+    assert with_esc["optimal-slip error"].worse == 30 and with_esc["slip RMS error"].p is None
+    unfinished = _rows(base) + [{"status": "failed", "metrics": None}]
+    assert paired(unfinished, _rows(list(base) + [0.0]))["slip RMS error"].runs == 30
 
 def test_a_run_s_optimal_slip_error():
     assert optimal_slip_error({"esc_event_end_error_max": 0.002, "esc_error_final": -0.01}) == 0.002

@@ -4,9 +4,9 @@ The tuned configuration (the session's best on its ``--config``) and the default
 ``--config`` without the tuned values) run the same robustness sweep: the same perturbed cars,
 roads and sensor noise, run for run, so that only the tuned values differ. The verdict counts
 the cars lost on each side and compares the medians over the runs of the optimal-slip
-estimate's error (:func:`optimal_slip_error`) and of the slip tracking error. A tuned
-configuration that loses a car, or whose median is worse than the defaults' by more than
-:data:`TOLERANCE`, is refused.
+estimate's error (:func:`optimal_slip_error`) and of the slip tracking error, and the same two
+run for run. A tuned configuration that loses a car, whose median is worse than the defaults'
+by more than :data:`TOLERANCE`, or that is worse run for run (:data:`PAIRED_P`), is refused.
 
 The built-in sweep (:func:`builtin_sweeps`) is compact, 48 runs a side: the tuning manoeuvre
 with four friction profiles (the paper's drop, a deeper one, split friction, grip halved in the
@@ -34,6 +34,11 @@ from wheelslip.errors import TunerError
 #: A tuned median may exceed the defaults' by this share and still count as no worse (the
 #: medians of 48 perturbed runs move by about this much between noise seeds).
 TOLERANCE = 0.02
+#: A tuned configuration worse than the defaults run for run at this one-sided significance
+#: (Wilcoxon signed-rank test over the paired runs) is refused, within the tolerance too: the two
+#: sides share cars, roads and noise, so a loss in most runs is no noise (a GT tuning on two
+#: manoeuvres: slip RMS higher in 43 of 48 runs, p < 0.001, its median 2.1 % above).
+PAIRED_P = 0.01
 #: Seed of the built-in sweep's draws and noise.
 SEED = 24
 #: Where the runs are stored inside the export directory (a second export resumes them).
@@ -129,6 +134,44 @@ class Side:
 
 
 @dataclass
+class Paired:
+    """One metric run for run: the runs both sides finished with it, in how many the tuned
+    one is worse, and the one-sided p-value of "the tuned one is worse" (None: under 6 runs
+    that differ)."""
+
+    runs: int = 0
+    worse: int = 0
+    p: float | None = None
+
+
+#: The metrics compared run for run: label -> a run's value from its metrics.
+PAIRED_METRICS: dict[str, Callable[[dict[str, Any]], float | None]] = {
+    "optimal-slip error": lambda m: optimal_slip_error(m),
+    "slip RMS error": lambda m: m.get("slip_rms_error"),
+}
+
+
+def paired(tuned_rows: Sequence[dict[str, Any]], default_rows: Sequence[dict[str, Any]]
+           ) -> dict[str, Paired]:
+    """:data:`PAIRED_METRICS` of the same runs on both sides (rows in the same order)."""
+    from scipy.stats import wilcoxon  # here: scipy.stats costs ~0.5 s of import
+
+    out = {}
+    for label, value in PAIRED_METRICS.items():
+        diffs = []
+        for t, d in zip(tuned_rows, default_rows, strict=True):
+            if t["status"] == "ok" and d["status"] == "ok":
+                a, b = value(t["metrics"] or {}), value(d["metrics"] or {})
+                if a is not None and b is not None and math.isfinite(a) and math.isfinite(b):
+                    diffs.append(float(a) - float(b))
+        pr = Paired(runs=len(diffs), worse=sum(x > 0.0 for x in diffs))
+        if sum(x != 0.0 for x in diffs) >= 6:
+            pr.p = float(wilcoxon(diffs, alternative="greater").pvalue)
+        out[label] = pr
+    return out
+
+
+@dataclass
 class Verdict:
     """Tuned against defaults over the verification sweep, and why the tuned one is refused
     (an empty ``refused``: it passes)."""
@@ -138,6 +181,7 @@ class Verdict:
     defaults: Side
     refused: list[str] = field(default_factory=list)
     per_sweep: dict[str, dict[str, Side]] = field(default_factory=dict)
+    paired: dict[str, Paired] = field(default_factory=dict)
 
     @property
     def passed(self) -> bool:
@@ -148,7 +192,8 @@ class Verdict:
                 "tolerance": TOLERANCE, "tuned": asdict(self.tuned),
                 "defaults": asdict(self.defaults),
                 "per_sweep": {sc: {k: asdict(v) for k, v in d.items()}
-                              for sc, d in self.per_sweep.items()}}
+                              for sc, d in self.per_sweep.items()},
+                "paired": {k: asdict(v) for k, v in self.paired.items()}, "paired_p": PAIRED_P}
 
     def lines(self) -> list[str]:
         """The verdict as text lines (best.toml's header, the command's output)."""
@@ -162,6 +207,9 @@ class Verdict:
             f"  median slip RMS error: tuned {_pp(t.slip_rms_error)}, defaults "
             f"{_pp(d.slip_rms_error)}",
         ]
+        if self.paired:
+            out.append("  run for run, the tuned one worse: " + ", ".join(
+                f"{label} in {pr.worse} of {pr.runs}" for label, pr in self.paired.items()))
         out.append("  verdict: passed" if self.passed
                    else "  verdict: REFUSED: " + "; ".join(self.refused))
         return out
@@ -193,9 +241,11 @@ def _side(rows: list[dict[str, Any]]) -> Side:
     return s
 
 
-def judge(tuned: Side, defaults: Side, tolerance: float = TOLERANCE) -> list[str]:
-    """Why ``tuned`` is refused: a car lost, a failed run, or a median worse than the
-    defaults' by more than ``tolerance`` (a share)."""
+def judge(tuned: Side, defaults: Side, tolerance: float = TOLERANCE,
+          run_for_run: dict[str, Paired] | None = None) -> list[str]:
+    """Why ``tuned`` is refused: a car lost, a failed run, a median worse than the defaults'
+    by more than ``tolerance`` (a share), or a metric worse run for run (``run_for_run``, at
+    :data:`PAIRED_P`)."""
     out = []
     if tuned.failed or defaults.failed:
         first = (tuned.errors or defaults.errors)[0]
@@ -207,6 +257,10 @@ def judge(tuned: Side, defaults: Side, tolerance: float = TOLERANCE) -> list[str
                         ("slip RMS error", tuned.slip_rms_error, defaults.slip_rms_error)):
         if a is not None and b is not None and a > b * (1.0 + tolerance):
             out.append(f"median {label} {_pp(a)} against the defaults' {_pp(b)}")
+    for label, pr in (run_for_run or {}).items():
+        if pr.p is not None and pr.p < PAIRED_P:
+            out.append(f"{label} worse run for run in {pr.worse} of {pr.runs} runs "
+                       f"(Wilcoxon p {pr.p:.2g})")
     return out
 
 
@@ -301,5 +355,6 @@ def verify(tuned_config: str | Path, defaults_config: str | None, out_dir: str |
         for k in all_rows:
             all_rows[k] += sel[k]
     tuned_side, defaults_side = _side(all_rows["tuned"]), _side(all_rows["defaults"])
-    return Verdict(names, tuned_side, defaults_side, judge(tuned_side, defaults_side, tolerance),
-                   per)
+    pairs_of = paired(all_rows["tuned"], all_rows["defaults"])
+    return Verdict(names, tuned_side, defaults_side,
+                   judge(tuned_side, defaults_side, tolerance, pairs_of), per, pairs_of)
