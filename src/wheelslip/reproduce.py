@@ -395,13 +395,13 @@ def reproduce(
         session, base_session = out / "tuning.sqlite", out / "tuning-baseline.sqlite"
         session.unlink(missing_ok=True)
         base_session.unlink(missing_ok=True)
-        common = {"oracle": "engineer", "iterations": 50, "seed": 0, "backend": backend,
-                  "config_path": None if config_path is None else str(config_path)}
+        tune = partial(paper_vs_oracle, oracle="engineer", iterations=50, seed=0,
+                       backend=backend,
+                       config_path=None if config_path is None else str(config_path))
         # the two tunings are independent: one per core (the same numbers, in worker processes)
         result, base = run_parallel([
-            partial(paper_vs_oracle, session, **common),
-            partial(paper_vs_oracle, base_session, params=BASELINE_PARAMS,
-                    controller=BASELINE_CONTROLLER, **common),
+            partial(tune, session),
+            partial(tune, base_session, params=BASELINE_PARAMS, controller=BASELINE_CONTROLLER),
         ], min_jobs=2)
         summary["tuning"] = result
         summary["rows"] += tuning_rows(result)
