@@ -282,6 +282,13 @@ def check_config(
         typer.echo(json.dumps({"car": car, "derived": rows}, indent=1))
         return
     typer.echo(f"{config or 'package defaults'}: valid ({cfg.vehicle.name})")
+    layout = cfg.vehicle.drivetrain.layout
+    if layout != "rear-axle-lsd":
+        from .vehicle.layout import MOTOR_NAMES
+
+        typer.echo(f"drivetrain: {layout}, motors {', '.join(MOTOR_NAMES[layout])}: the plant "
+                   "runs it; the controllers below are the rear motor's (closed-loop runs "
+                   "expect 'rear-axle-lsd')")
     typer.echo("from the car:")
     for k, v in car.items():
         typer.echo(f"  {k:40s} {v:.6g}")

@@ -28,6 +28,9 @@ class PlantInput:
     motor_torque: float = 0.0  #: torque command to the inverter (N m), before lag/delay/limits
     brake_pedal: float = 0.0  #: hydraulic brake demand 0..1 (-)
     steering: float = 0.0  #: road-wheel steering angle (rad)
+    #: a multi-motor car's commands, one per motor in the plant's order (``Plant.motors``, N m);
+    #: None for a one-motor car (``motor_torque``)
+    motor_torques: tuple[float, ...] | None = None
 
 
 @dataclass(slots=True)

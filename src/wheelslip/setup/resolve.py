@@ -76,6 +76,7 @@ def resolve(config: Config | None, scenario: str | Scenario,
     controller none are compiled."""
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     cfg = config if config is not None else default_config()
+    _one_motor(cfg)
     if controller is not None:
         controller, cfg = stack_for(controller, cfg)
     sc = sc.within(top_speed(cfg.vehicle))
@@ -89,6 +90,18 @@ def resolve(config: Config | None, scenario: str | Scenario,
     ccfg = controller_config_for(cfg, tire)
     params = compiled_params(controller, ccfg) if controller in CONTROLLER_NAMES else None
     return RunSetup(cfg, sc, road, tire, ccfg, plant, limits, params)
+
+
+def _one_motor(cfg: Config) -> None:
+    """ConfigError unless the car has one motor: the closed loop (its driver, controllers,
+    C export) commands one torque; a multi-motor car's plant runs on its own
+    (:class:`~wheelslip.vehicle.plant.Plant` with ``PlantInput.motor_torques``)."""
+    layout = cfg.vehicle.drivetrain.layout
+    if layout != "rear-axle-lsd":
+        raise ConfigError(
+            f"vehicle.drivetrain.layout: {layout!r} runs in the plant only so far (Plant with "
+            "one command per motor); closed-loop runs, controllers and the C export expect "
+            "'rear-axle-lsd'")
 
 
 #: ECU wheel radius off the tire's rolling radius by more than this share gets a warning (-).

@@ -1,5 +1,7 @@
-"""The driveline's numba building blocks: the motor's torque limits and lag target, the
-limited-slip differential's locking torque (a Newton solve of the side-gear speed difference)."""
+"""The driveline's numba building blocks: a motor's torque limits and lag target, the
+limited-slip differential's locking torque (a Newton solve of the side-gear speed difference).
+Each reads its motor's block of ``par`` at offset ``o`` (:data:`~.layout.OFF_MOTOR` + m
+:data:`~.layout.N_MOTOR`)."""
 
 from __future__ import annotations
 
@@ -9,20 +11,25 @@ from numba import njit
 
 from .. import jit_cache
 from .layout import (
-    P_CSH,
-    P_ETA,
-    P_G,
-    P_KSH,
-    P_PMAX,
-    P_PRE,
-    P_PREG,
-    P_RAMP_C,
-    P_RAMP_D,
-    P_TMAX,
-    P_TREG,
-    P_W0,
-    P_WFADE,
-    P_WMAX,
+    KIND_AXLE,
+    M_CSH,
+    M_ETA,
+    M_G,
+    M_KIND,
+    M_KSH,
+    M_PMAX,
+    M_PRE,
+    M_PREG,
+    M_RAMP_C,
+    M_RAMP_D,
+    M_TMAX,
+    M_TREG,
+    M_W0,
+    M_WFADE,
+    M_WHEEL,
+    M_WMAX,
+    M_XWM,
+    X_OM,
 )
 
 jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
@@ -54,29 +61,29 @@ def lsd_speed_difference(b, c, t_lock, w0):
 
 
 @njit(cache=True, **jit_cache.NO_NRT)
-def lsd_torques(par, wm, th_l, th_r, om_l, om_r):
+def lsd_torques(par, o, wm, th_l, th_r, om_l, om_r):
     """Half-shaft torques of the compliant driveline with the massless-side-gear LSD.
 
     Returns ``(T_shaft_L, T_shaft_R, T_in, dT, z)``: shaft torques (N m, positive driving the
     wheel), their sum ``T_in``, the clutch's difference torque ``dT = T_L - T_R`` and the
     side-gear speed difference ``z = w_sL - w_sR`` (rad/s).
     """
-    k = par[P_KSH]
-    c = par[P_CSH]
-    wc = wm / par[P_G]
+    k = par[o + M_KSH]
+    c = par[o + M_CSH]
+    wc = wm / par[o + M_G]
     t_in = k * (th_l + th_r) + c * (2.0 * wc - om_l - om_r)
-    ramp = par[P_RAMP_D] if t_in >= 0.0 else par[P_RAMP_C]
-    t_lock = par[P_PRE] + ramp * abs(t_in)
+    ramp = par[o + M_RAMP_D] if t_in >= 0.0 else par[o + M_RAMP_C]
+    t_lock = par[o + M_PRE] + ramp * abs(t_in)
     b = c * (om_l - om_r) - k * (th_l - th_r)
-    z = lsd_speed_difference(b, c, t_lock, par[P_W0])
-    d_t = -t_lock * math.tanh(z / par[P_W0])
+    z = lsd_speed_difference(b, c, t_lock, par[o + M_W0])
+    d_t = -t_lock * math.tanh(z / par[o + M_W0])
     t_l = 0.5 * (t_in + d_t)
     t_r = 0.5 * (t_in - d_t)
     return t_l, t_r, t_in, d_t, z
 
 
 @njit(cache=True, **jit_cache.NO_NRT)
-def motor_torques(par, wm, tm_state, cmd):
+def motor_torques(par, o, wm, tm_state, cmd):
     """Motor: ``(target, actual, at_driveline)`` torques (N m).
 
     ``target`` = command clipped to the torque limits (regen limit faded out below
@@ -85,18 +92,27 @@ def motor_torques(par, wm, tm_state, cmd):
     clipped to the power limits; ``at_driveline`` = actual x efficiency when driving,
     / efficiency when regenerating.
     """
-    wf = par[P_WFADE]
+    wf = par[o + M_WFADE]
     if wf > 0.0:
         fade = min(max(wm / wf, 0.0), 1.0)
     else:
         fade = 1.0
-    wmax = par[P_WMAX]
+    wmax = par[o + M_WMAX]
     rev = min(max((wmax - wm) / (REV_LIMIT_BAND * wmax), 0.0), 1.0)
-    tgt = min(max(cmd, -par[P_TREG] * fade), par[P_TMAX] * rev)
+    tgt = min(max(cmd, -par[o + M_TREG] * fade), par[o + M_TMAX] * rev)
     aw = max(abs(wm), 1.0)
-    act = min(tm_state, par[P_PMAX] / aw)
-    act = max(act, -par[P_PREG] / aw)
-    eff = act * par[P_ETA] if act >= 0.0 else act / par[P_ETA]
+    act = min(tm_state, par[o + M_PMAX] / aw)
+    act = max(act, -par[o + M_PREG] / aw)
+    eff = act * par[o + M_ETA] if act >= 0.0 else act / par[o + M_ETA]
     return tgt, act, eff
+
+
+@njit(cache=True, **jit_cache.NO_NRT)
+def motor_speed(par, o, x):
+    """The speed of motor block ``o`` (rad/s): its state for an axle motor, its wheel's speed
+    times its reduction for a wheel motor."""
+    if par[o + M_KIND] == KIND_AXLE:
+        return x[int(par[o + M_XWM])]
+    return par[o + M_G] * x[X_OM + int(par[o + M_WHEEL])]
 
 

@@ -34,11 +34,26 @@ from ..tire.kernel import (
 )
 from .driveline import (
     lsd_torques,
+    motor_speed,
     motor_torques,
 )
 from .layout import (
-    NOUT,
-    NX,
+    KIND_AXLE,
+    M_BV,
+    M_CSH,
+    M_G,
+    M_JEQ,
+    M_KIND,
+    M_OLSD,
+    M_OUT,
+    M_TAU,
+    M_U,
+    M_WHEEL,
+    M_XTH,
+    M_XTM,
+    M_XWM,
+    N_MOTOR,
+    NOUT_MAX,
     O_ALP,
     O_AX,
     O_AY,
@@ -71,15 +86,13 @@ from .layout import (
     O_VXW,
     O_WM,
     O_X,
+    OFF_MOTOR,
     OFF_ROAD,
     OFF_TIRE,
     P_A,
     P_ABAL,
     P_B,
-    P_BV,
     P_CHI,
-    P_CSH,
-    P_G,
     P_GAMF,
     P_GAMR,
     P_GRAV,
@@ -87,14 +100,15 @@ from .layout import (
     P_IWF,
     P_IWR,
     P_IZ,
-    P_JEQ,
     P_KDOWN,
     P_KDRAG,
     P_M,
+    P_NMOT,
+    P_NX,
+    P_ODRV,
     P_TAU_B,
     P_TAU_H,
     P_TAU_LT,
-    P_TAU_M,
     P_TBBAL,
     P_TBMAX,
     P_TF,
@@ -108,12 +122,8 @@ from .layout import (
     X_PSI,
     X_R,
     X_S,
-    X_THL,
-    X_THR,
-    X_TM,
     X_VX,
     X_VY,
-    X_WM,
     X_X,
     X_Y,
 )
@@ -164,13 +174,52 @@ def iso_slip_scalar(omega, vx, radius):
 
 @njit(cache=True, **jit_cache.NO_NRT)
 def input_rates(x, u, par, dx):
-    """The two rates of the right-hand side that the inputs ``u`` drive directly, written into
-    ``dx``: the motor torque lag toward the limited command ``u[0]`` and the brake pressure lag
-    toward the pedal ``u[1]`` (the rest of ``dx`` depends on ``u`` only through the steering)."""
-    tgt, _, _ = motor_torques(par, x[X_WM], x[X_TM], u[0])
-    dx[X_TM] = (tgt - x[X_TM]) / par[P_TAU_M]
+    """The rates of the right-hand side that the inputs ``u`` drive directly, written into
+    ``dx``: each motor's torque lag toward its limited command (``u[M_U]``) and the brake
+    pressure lag toward the pedal ``u[1]`` (the rest of ``dx`` depends on ``u`` only through
+    the steering)."""
+    for m in range(int(par[P_NMOT])):
+        o = OFF_MOTOR + m * N_MOTOR
+        xt = int(par[o + M_XTM])
+        tgt, _, _ = motor_torques(par, o, motor_speed(par, o, x), x[xt], u[int(par[o + M_U])])
+        dx[xt] = (tgt - x[xt]) / par[o + M_TAU]
     pedal = min(max(u[1], 0.0), 1.0)
     dx[X_BR] = (pedal - x[X_BR]) / par[P_TAU_B]
+
+
+@njit(cache=True, **jit_cache.NO_NRT)
+def drive_unit(par, o, x, u, dx):
+    """Motor block ``o``'s drive: writes its speed and twist rates into ``dx`` (an axle motor)
+    and returns ``(target, actual, wm, torque into the left/only wheel, into the right wheel,
+    inertia it adds to its wheel, driveline loss power, LSD loss power, LSD torque, LSD speed
+    difference, kinetic energy of its rotor)``; torques N m, speeds rad/s, powers W, J."""
+    wm = motor_speed(par, o, x)
+    tgt, t_act, t_eff = motor_torques(par, o, wm, x[int(par[o + M_XTM])], u[int(par[o + M_U])])
+    g = par[o + M_G]
+    if par[o + M_KIND] == KIND_AXLE:
+        xth = int(par[o + M_XTH])
+        il = X_OM + int(par[o + M_WHEEL])
+        t_l, t_r, t_in, d_t, z = lsd_torques(par, o, wm, x[xth], x[xth + 1], x[il], x[il + 1])
+        wc = wm / g
+        w_sl = wc + 0.5 * z
+        w_sr = wc - 0.5 * z
+        dx[int(par[o + M_XWM])] = (t_eff - t_in / g - par[o + M_BV] * wm) / par[o + M_JEQ]
+        dx[xth] = w_sl - x[il]
+        dx[xth + 1] = w_sr - x[il + 1]
+        csh = par[o + M_CSH]
+        p_dl = (
+            (t_act - t_eff) * wm
+            + par[o + M_BV] * wm * wm
+            + csh * (w_sl - x[il]) ** 2
+            + csh * (w_sr - x[il + 1]) ** 2
+        )
+        ke = 0.5 * par[o + M_JEQ] * wm * wm
+        return tgt, t_act, wm, t_l, t_r, 0.0, p_dl, -0.5 * d_t * z, 0.5 * d_t, z, ke
+    # a wheel motor, rigid through its reduction: its rotor's inertia and drag seen at the wheel
+    bv = par[o + M_BV]
+    t_w = g * t_eff - g * bv * wm
+    p_dl = (t_act - t_eff) * wm + bv * wm * wm
+    return tgt, t_act, wm, t_w, 0.0, g * g * par[o + M_JEQ], p_dl, 0.0, 0.0, 0.0, 0.0
 
 
 # ---------------------------------------------------------------- right-hand side
@@ -218,13 +267,65 @@ def rhs_v(t, x, u, par, p4, dx, out, v6, want_out, cd, sd):
     dlat_f = par[P_CHI] * m * h * x[X_AYF] / par[P_TF]
     dlat_r = (1.0 - par[P_CHI]) * m * h * x[X_AYF] / par[P_TR]
 
-    # driveline
-    wm = x[X_WM]
-    tgt, t_act, t_eff = motor_torques(par, wm, x[X_TM], u[0])
-    t_shl, t_shr, t_in, d_t, z = lsd_torques(par, wm, x[X_THL], x[X_THR], x[X_OM + 2], x[X_OM + 3])
-    wc = wm / par[P_G]
-    w_sl = wc + 0.5 * z
-    w_sr = wc - 0.5 * z
+    # drivetrain: motor 0 (the rear), then the others of a multi-motor layout; the wheels'
+    # drive torques td* and the inertias ji* that wheel motors add (an axle motor: 0)
+    nmot = int(par[P_NMOT])
+    td0 = 0.0
+    td1 = 0.0
+    td2 = 0.0
+    td3 = 0.0
+    ji0 = 0.0
+    ji1 = 0.0
+    ji2 = 0.0
+    ji3 = 0.0
+    tgt0 = t_act0 = wm0 = tc0 = z0 = 0.0
+    p_motor = p_dl = p_lsd = ke_rot = 0.0
+    for mi in range(nmot):
+        o = OFF_MOTOR + mi * N_MOTOR
+        tgt, t_act, wm, t_l, t_r, j_add, pdl, plsd, tc, z, ke_m = drive_unit(par, o, x, u, dx)
+        wheel = int(par[o + M_WHEEL])  # each wheel is driven by one motor at most
+        axle = par[o + M_KIND] == KIND_AXLE
+        if wheel == 0:
+            td0 = t_l
+            ji0 = j_add
+            if axle:
+                td1 = t_r
+        elif wheel == 1:
+            td1 = t_l
+            ji1 = j_add
+        elif wheel == 2:
+            td2 = t_l
+            ji2 = j_add
+            if axle:
+                td3 = t_r
+        else:
+            td3 = t_l
+            ji3 = j_add
+        if mi == 0:  # the sums start at motor 0's values (bit for bit a one-motor car's)
+            tgt0, t_act0, wm0, tc0, z0 = tgt, t_act, wm, tc, z
+            p_motor, p_dl, p_lsd, ke_rot = t_act * wm, pdl, plsd, ke_m
+        else:
+            p_motor += t_act * wm
+            p_dl += pdl
+            p_lsd += plsd
+            ke_rot += ke_m
+            if want_out:
+                oo = int(par[o + M_OUT])
+                out[oo] = t_act
+                out[oo + 1] = tgt
+                out[oo + 2] = wm
+                ol = int(par[o + M_OLSD])
+                if ol >= 0:
+                    out[ol] = tc
+                    out[ol + 1] = z
+    if want_out and nmot > 1:
+        oo = int(par[OFF_MOTOR + M_OUT])
+        out[oo] = t_act0
+        out[oo + 1] = tgt0
+        out[oo + 2] = wm0
+        od = int(par[P_ODRV])
+        out[od] = td0
+        out[od + 1] = td1
 
     brk = max(x[X_BR], 0.0)
     sfx = 0.0
@@ -235,7 +336,7 @@ def rhs_v(t, x, u, par, p4, dx, out, v6, want_out, cd, sd):
     p_brake = 0.0
     ke = 0.0
     if want_out:
-        ke = 0.5 * m * (vx * vx + vy * vy) + 0.5 * par[P_IZ] * r * r + 0.5 * par[P_JEQ] * wm * wm
+        ke = 0.5 * m * (vx * vx + vy * vy) + 0.5 * par[P_IZ] * r * r + ke_rot
     s_cg = x[X_S]
     gs_f = fm.sin(par[P_GAMF])  # sin of the cambers, as the tire kernel takes them
     gs_r = fm.sin(par[P_GAMR])
@@ -249,16 +350,16 @@ def rhs_v(t, x, u, par, p4, dx, out, v6, want_out, cd, sd):
             ci, si = cd, sd
             gam = par[P_GAMF]
             gs = gs_f
-            iw = par[P_IWF]
-            t_drive = 0.0
+            iw = par[P_IWF] + (ji0 if left else ji1)
+            t_drive = td0 if left else td1
             tb_cap = brk * par[P_TBMAX] * par[P_TBBAL] * 0.5
         else:
             fz = fz_r + (-dlat_r if left else dlat_r)
             ci, si = 1.0, 0.0
             gam = par[P_GAMR]
             gs = gs_r
-            iw = par[P_IWR]
-            t_drive = t_shl if left else t_shr
+            iw = par[P_IWR] + (ji2 if left else ji3)
+            t_drive = td2 if left else td3
             tb_cap = brk * par[P_TBMAX] * (1.0 - par[P_TBBAL]) * 0.5
         if fz < 0.0:
             fz = 0.0
@@ -343,10 +444,6 @@ def rhs_v(t, x, u, par, p4, dx, out, v6, want_out, cd, sd):
     dx[X_R] = mz / par[P_IZ]
     dx[X_S] = math.sqrt(vx * vx + vy * vy)
 
-    # driveline
-    dx[X_WM] = (t_eff - t_in / par[P_G] - par[P_BV] * wm) / par[P_JEQ]
-    dx[X_THL] = w_sl - x[X_OM + 2]
-    dx[X_THR] = w_sr - x[X_OM + 3]
     input_rates(x, u, par, dx)
     dx[X_AXF] = (sfx / m - x[X_AXF]) / par[P_TAU_LT]
     dx[X_AYF] = (sfy / m - x[X_AYF]) / par[P_TAU_LT]
@@ -363,24 +460,18 @@ def rhs_v(t, x, u, par, p4, dx, out, v6, want_out, cd, sd):
     out[O_VX + 3] = s_cg
     out[O_AX] = (sfx - drag) / m
     out[O_AY] = sfy / m
-    out[O_TM] = t_act
-    out[O_TMT] = tgt
-    out[O_WM] = wm
-    out[O_TC] = 0.5 * d_t
-    out[O_DW] = z
-    out[O_TSHL] = t_shl
-    out[O_TSHR] = t_shr
-    out[O_PM] = t_act * wm
+    out[O_TM] = t_act0
+    out[O_TMT] = tgt0
+    out[O_WM] = wm0
+    out[O_TC] = tc0
+    out[O_DW] = z0
+    out[O_TSHL] = td2
+    out[O_TSHR] = td3
+    out[O_PM] = p_motor
     out[O_PAERO] = drag * vx
     out[O_PROLL] = p_roll
-    out[O_PLSD] = -0.5 * d_t * z
-    csh = par[P_CSH]
-    out[O_PDL] = (
-        (t_act - t_eff) * wm
-        + par[P_BV] * wm * wm
-        + csh * (w_sl - x[X_OM + 2]) ** 2
-        + csh * (w_sr - x[X_OM + 3]) ** 2
-    )
+    out[O_PLSD] = p_lsd
+    out[O_PDL] = p_dl
     out[O_PBR] = p_brake
     out[O_KE] = ke
     out[O_DRAG] = drag
@@ -401,8 +492,8 @@ def tire_rows(par):
 def rhs_outputs(t, x, u, par):
     """``(dx/dt, outputs)`` at state ``x``: the right-hand side ``f(t, x, u)`` and the recorder
     outputs (:data:`CHANNELS`) in new arrays (allocates its scratch; for tests and analysis)."""
-    dx = np.empty(NX)
-    out = np.empty(NOUT)
+    dx = np.zeros(int(par[P_NX]))
+    out = np.zeros(NOUT_MAX)
     rhs_into(t, x, u, par, tire_rows(par), dx, out, np.bool_(True))
     return dx, out
 

@@ -1,4 +1,4 @@
-"""The plant's fixed-step RK4 over the right-hand side of :mod:`.dynamics`, with the motor
+"""The plant's fixed-step RK4 over the right-hand side of :mod:`.dynamics`, with each motor
 command's transport delay as a ring buffer; one call per controller period.
 
 The tire's Magic Formula version is a compile-time constant of the right-hand side (only the
@@ -20,11 +20,17 @@ from ..tire.coefficients import FITTYP
 from ..tire.kernel import MF6_FITTYP_MIN
 from .dynamics import input_rates, rhs_v, tire_rows
 from .layout import (
+    M_ND,
+    M_U,
+    N_MOTOR,
     NU,
-    NX,
+    NX_MAX,
     OFF_BOUNDS,
+    OFF_MOTOR,
     OFF_ROAD,
     OFF_TIRE,
+    P_NMOT,
+    P_NX,
 )
 from .road import R_NT
 
@@ -38,7 +44,7 @@ WORK_ROWS = 7
 
 def new_work() -> np.ndarray:
     """The scratch of :func:`integrate_with` (zeros: no output evaluation to reuse yet)."""
-    return np.zeros((WORK_ROWS, NX))
+    return np.zeros((WORK_ROWS, NX_MAX))
 
 
 def tire_version(par: np.ndarray) -> bool:
@@ -65,8 +71,12 @@ def integrate_v(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu, v6):
     xs = work[4]
     xl = work[5]  # the state of the last output evaluation, its derivative in k1
     last = work[6]  # its time, steering, valid flag
-    nd = dbuf.shape[0]
-    uu[0] = dbuf[dpos[0]] if nd > 0 else u[0]  # n = 0: the outputs with the command now acting
+    nx = int(par[P_NX])
+    nmot = int(par[P_NMOT])
+    for m in range(nmot):  # n = 0: the outputs with the commands now acting
+        o = OFF_MOTOR + m * N_MOTOR
+        ui = int(par[o + M_U])
+        uu[ui] = dbuf[m, dpos[m]] if par[o + M_ND] > 0 else u[ui]
     uu[1] = u[1]
     uu[2] = u[2]
     cd = math.cos(u[2])
@@ -75,7 +85,7 @@ def integrate_v(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu, v6):
     same_t = last[0] == t0 or par[OFF_ROAD + R_NT] == 0.0
     reuse = n > 0 and last[2] == 1.0 and same_t and last[1] == u[2]
     if reuse:
-        for q in range(NX):
+        for q in range(nx):
             if not x[q] == xl[q]:
                 reuse = False
                 break
@@ -83,37 +93,41 @@ def integrate_v(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu, v6):
     final = np.bool_(True)
     stage = np.bool_(False)
     for j in range(n):
-        if nd > 0:
-            pos = dpos[0]
-            uu[0] = dbuf[pos]
-            dbuf[pos] = u[0]
-            dpos[0] = (pos + 1) % nd
-        else:
-            uu[0] = u[0]
+        for m in range(nmot):
+            o = OFF_MOTOR + m * N_MOTOR
+            ui = int(par[o + M_U])
+            nd = int(par[o + M_ND])
+            if nd > 0:
+                pos = dpos[m]
+                uu[ui] = dbuf[m, pos]
+                dbuf[m, pos] = u[ui]
+                dpos[m] = (pos + 1) % nd
+            else:
+                uu[ui] = u[ui]
         t = t0 + j * dt
         if j == 0 and reuse:
             input_rates(x, uu, par, k1)
         else:
             rhs_v(t, x, uu, par, p4, k1, out, v6, stage, cd, sd)
-        for q in range(NX):
+        for q in range(nx):
             xs[q] = x[q] + h2 * k1[q]
         rhs_v(t + h2, xs, uu, par, p4, k2, out, v6, stage, cd, sd)
-        for q in range(NX):
+        for q in range(nx):
             xs[q] = x[q] + h2 * k2[q]
         rhs_v(t + h2, xs, uu, par, p4, k3, out, v6, stage, cd, sd)
-        for q in range(NX):
+        for q in range(nx):
             xs[q] = x[q] + dt * k3[q]
         rhs_v(t + dt, xs, uu, par, p4, k4, out, v6, stage, cd, sd)
-        for q in range(NX):
+        for q in range(nx):
             x[q] += dt / 6.0 * (k1[q] + 2.0 * (k2[q] + k3[q]) + k4[q])
     tf = t0 + n * dt
     rhs_v(tf, x, uu, par, p4, k1, out, v6, final, cd, sd)
-    for q in range(NX):
+    for q in range(nx):
         xl[q] = x[q]
     last[0] = tf
     last[1] = u[2]
     last[2] = 1.0
-    for q in range(NX):
+    for q in range(nx):
         v = x[q]
         if not (abs(v) <= par[OFF_BOUNDS + q]):
             return q
@@ -156,10 +170,11 @@ def integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu):
 def integrate(x, t0, u, par, dbuf, dpos, n, dt, out):
     """Advance ``x`` in place by ``n`` RK4 steps of ``dt`` from time ``t0``.
 
-    ``u`` = (motor torque command, brake pedal, steering), held for the ``n`` steps. The motor
-    command passes a transport delay of ``len(dbuf)`` steps (ring buffer ``dbuf``, position
-    ``dpos[0]``). ``out`` receives the outputs at the final state. Returns the index of the first
-    state that is non-finite or outside its bound, or -1.
+    ``u`` (:data:`~.layout.NU`: motor 0's torque command, brake pedal, steering, the other
+    motors' commands) is held for the ``n`` steps. Motor ``m``'s command passes its transport
+    delay of ``par[M_ND]`` steps (ring buffer ``dbuf[m]``, position ``dpos[m]``). ``out``
+    receives the outputs at the final state. Returns the index of the first state that is
+    non-finite or outside its bound, or -1.
     """
     return integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, tire_rows(par), new_work(),
                           np.empty(NU))

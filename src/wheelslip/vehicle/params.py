@@ -10,12 +10,12 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field, model_validator
 
-from ..config import StrictModel, deep_merge, read_toml, validate
+from ..config import HASH_NEUTRAL, StrictModel, deep_merge, read_toml, validate
 from ..errors import ConfigError
 
 #: Gravitational acceleration (m/s^2).
@@ -169,6 +169,72 @@ class SensorsConfig(StrictModel):
     yaw_rate_noise: float = _nonneg("yaw-rate noise standard deviation (rad/s)")
 
 
+class FrontDriveConfig(StrictModel):
+    """``[drivetrain.front]``: the front drive of a multi-motor layout. With ``axle-motors`` the
+    front axle's motor, reduction, differential and half shafts; with ``in-wheel`` the motor and
+    reduction of each front wheel (rigidly coupled: its inertia through the reduction adds to
+    the wheel's)."""
+
+    motor: MotorConfig
+    gear_ratio: float = _pos("motor to carrier (axle) or to wheel (in-wheel) reduction (-)")
+    efficiency: float = Field(
+        gt=0.0, le=1.0, description="reduction efficiency (-)", allow_inf_nan=False
+    )
+    carrier_inertia: float = _nonneg(
+        "reduction output (and differential carrier) inertia at its output (kg m^2)", default=0.0
+    )
+    viscous_drag: float = _nonneg("viscous spin loss at the motor shaft (N m s/rad)", default=0.0)
+    halfshaft_stiffness: float | None = Field(
+        None, gt=0.0, allow_inf_nan=False,
+        description="axle-motors: torsional stiffness of one front half shaft (N m/rad)",
+    )
+    halfshaft_damping: float | None = Field(
+        None, gt=0.0, allow_inf_nan=False,
+        description="axle-motors: torsional damping of one front half shaft (N m s/rad)",
+    )
+    lsd: LsdConfig | None = Field(
+        None, description="axle-motors: the front differential (none: an open differential)"
+    )
+    regen_only: bool = Field(False, description="the front motor(s) only regenerate")
+
+
+#: The front differential when ``[drivetrain.front]`` names none: open (no locking torque).
+OPEN_DIFFERENTIAL = LsdConfig(preload=0.0, ramp_drive=0.0, ramp_coast=0.0, smoothing_speed=0.5)
+
+
+class DrivetrainConfig(StrictModel):
+    """``[drivetrain]``: how the motors drive the wheels.
+
+    ``rear-axle-lsd`` (default): one motor, single-speed reduction and limited-slip differential
+    on the rear axle (``[motor]``, ``[driveline]``, ``[lsd]``). ``axle-motors``: that rear axle
+    plus a front axle with its own motor and differential (``[drivetrain.front]``).
+    ``in-wheel``: a motor at each wheel, the rear ones as ``[motor]`` with ``[driveline]``'s
+    gear ratio, efficiency, carrier inertia and viscous drag (its half shafts and ``[lsd]`` are
+    not used), the front ones as ``[drivetrain.front]``.
+    """
+
+    layout: Literal["rear-axle-lsd", "axle-motors", "in-wheel"] = Field(
+        "rear-axle-lsd", description="drivetrain layout"
+    )
+    front: FrontDriveConfig | None = None
+
+    @model_validator(mode="after")
+    def _front_as_layout_needs(self) -> DrivetrainConfig:
+        if self.layout == "rear-axle-lsd":
+            if self.front is not None:
+                raise ValueError("front: the rear-axle-lsd layout has no front drive; "
+                                 "expected no [drivetrain.front] (or layout axle-motors/in-wheel)")
+        elif self.front is None:
+            raise ValueError(f"front: the {self.layout} layout needs [drivetrain.front] "
+                             "(its motor and reduction)")
+        elif self.layout == "axle-motors":
+            for key in ("halfshaft_stiffness", "halfshaft_damping"):
+                if getattr(self.front, key) is None:
+                    raise ValueError(f"front.{key}: expected a number > 0 for the axle-motors "
+                                     "layout, got none")
+        return self
+
+
 class VehicleConfig(StrictModel):
     """The whole car (``[vehicle]`` of a run configuration)."""
 
@@ -181,6 +247,8 @@ class VehicleConfig(StrictModel):
     brakes: BrakesConfig
     wheels: WheelsConfig
     sensors: SensorsConfig
+    #: hash-neutral at its default: a one-motor car's hashes (provenance, sweep seeds) stay
+    drivetrain: DrivetrainConfig = Field(DrivetrainConfig(), json_schema_extra=HASH_NEUTRAL)
 
 
 def default_car_path() -> Path:

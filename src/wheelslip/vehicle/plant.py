@@ -1,5 +1,8 @@
 """The simulated car as seen by the ECU: ``Plant.reset(...)`` / ``Plant.step(u)`` (SI units).
 
+A car with more than one motor (``[vehicle.drivetrain] layout``) takes one command per motor,
+``PlantInput.motor_torques``, in the order of ``plant.motors``.
+
 One :meth:`Plant.step` advances one controller period ``ts`` with ``ts/dt`` fixed RK4 steps in a
 single numba call (:func:`wheelslip.vehicle.integrate.integrate_with`), then samples the sensors.
 ``plant.outputs`` (names in ``plant.channels``) holds the ground truth after the last step.
@@ -55,13 +58,16 @@ class PlantParams:
     ts: float  #: controller period (s)
     dt: float  #: integration step (s)
     n_sub: int  #: integration steps per period
-    n_delay: int  #: the motor command's transport delay (integration steps)
+    n_delay: tuple[int, ...]  #: the rear and front motors' transport delays (integration steps)
     sensors: SensorParams
     #: static load of the front and of the rear axle on the road's grade (N)
     axle_weight: tuple[float, float]
     downforce_factor: float  #: downforce per (m/s)^2 (N s^2/m^2)
     downforce_front: float  #: the front axle's share of the downforce (-)
-    gear_ratio: float  #: motor to wheel (-)
+    gear_ratio: float  #: motor 0 to its wheel(s) (-)
+    layout: str  #: the drivetrain layout (:data:`~.layout.LAYOUTS`)
+    #: its motors' names, in the plant's order (:data:`~.layout.MOTOR_NAMES`)
+    motors: tuple[str, ...]
 
 
 def plant_params(
@@ -86,13 +92,8 @@ def plant_params(
             f"brakes.hold_time_constant: expected >= 2 dt = {2 * dt} s, "
             f"got {vehicle.brakes.hold_time_constant} s"
         )
-    nd = vehicle.motor.delay / dt
-    n_delay = int(round(nd))
-    if abs(nd - n_delay) > 1e-9:
-        raise ConfigError(
-            f"motor.delay: expected a multiple of dt = {dt} s, got {vehicle.motor.delay} s"
-        )
-    par = PK.pack_parameters(vehicle, tire.packed, road)
+    n_delay = tuple(_delay_steps(f"{where}.delay", mo.delay, dt) for where, mo in _motors(vehicle))
+    par = PK.pack_parameters(vehicle, tire.packed, road, dt)
     par.flags.writeable = False
     bd, ae = vehicle.body, vehicle.aero
     wgt = bd.mass * GRAVITY * math.cos(road.grade)
@@ -103,7 +104,25 @@ def plant_params(
         downforce_factor=0.5 * ae.air_density * ae.downforce_area,
         downforce_front=ae.balance_front,
         gear_ratio=vehicle.driveline.gear_ratio,
+        layout=vehicle.drivetrain.layout, motors=LY.MOTOR_NAMES[vehicle.drivetrain.layout],
     )
+
+
+def _motors(vehicle: VehicleConfig):
+    """(config path, MotorConfig) of the car's motor configurations: the rear, the front."""
+    out = [("motor", vehicle.motor)]
+    if vehicle.drivetrain.front is not None:
+        out.append(("drivetrain.front.motor", vehicle.drivetrain.front.motor))
+    return out
+
+
+def _delay_steps(field: str, delay: float, dt: float) -> int:
+    """``delay`` (s) in integration steps; ConfigError naming ``field`` unless a multiple of dt."""
+    nd = delay / dt
+    n = int(round(nd))
+    if abs(nd - n) > 1e-9:
+        raise ConfigError(f"{field}: expected a multiple of dt = {dt} s, got {delay} s")
+    return n
 
 
 class Plant:
@@ -150,16 +169,23 @@ class Plant:
         self.dt = params.dt
         self.n_sub = params.n_sub
         self.n_delay = params.n_delay
+        self.motors = params.motors
+        self.layout = params.layout
         self.par = params.par.copy()
+        nmot = len(self.motors)
+        nx = int(self.par[LY.P_NX])
         self.sensors = Sensors(params.sensors)
-        self.channels: tuple[str, ...] = LY.CHANNELS
-        self.state_names: tuple[str, ...] = LY.STATE_NAMES
-        self.state = np.zeros(LY.NX)
-        self.outputs = np.zeros(LY.NOUT)
+        self.channels: tuple[str, ...] = LY.CHANNELS + LY.extra_channels(self.layout)
+        self.state_names: tuple[str, ...] = (LY.STATE_NAMES
+                                             + LY.EXTRA_STATE_NAMES[self.layout])
+        self.state = np.zeros(nx)
+        self.outputs = np.zeros(len(self.channels))
         self.t = 0.0
         self._k = 0
-        self.delay_buf = np.zeros(self.n_delay)  #: motor-command transport delay (ring, N m)
-        self.delay_pos = np.zeros(1, dtype=np.int64)  #: its position
+        #: each motor's command transport delay (ring buffers, N m; one row per motor)
+        self.delay_buf = np.zeros((nmot, max(int(self.par[LY.OFF_MOTOR + m * LY.N_MOTOR
+                                                           + LY.M_ND]) for m in range(nmot))))
+        self.delay_pos = np.zeros(nmot, dtype=np.int64)  #: their positions
         self._u = np.zeros(LY.NU)
         self._scratch = (D.tire_rows(self.par), IN.new_work(), np.empty(LY.NU))
         self._integrate = IN.integrator(self.par)  #: the RK4 of this tire's version (compiled)
@@ -170,9 +196,9 @@ class Plant:
     def initial_state(self, vx0: float, *, yaw: float = 0.0, x: float = 0.0, y: float = 0.0
                       ) -> np.ndarray:
         """State with the car at ``vx0`` (m/s), wheels free-rolling, static loads + downforce,
-        driveline untwisted with the motor turning with the rear wheels."""
+        driveline untwisted with each axle motor turning with its wheels."""
         pp = self.params
-        s = np.zeros(LY.NX)
+        s = np.zeros(len(self.state_names))
         s[LY.X_X], s[LY.X_Y], s[LY.X_PSI], s[LY.X_VX] = x, y, yaw, vx0
         down = pp.downforce_factor * vx0 * vx0
         w_f, w_r = pp.axle_weight
@@ -185,7 +211,11 @@ class Plant:
             for _ in range(4):  # Re depends (weakly) on omega
                 om = vx0 / effective_rolling_radius(p, fz, om)
             s[LY.X_OM + i] = om
-        s[LY.X_WM] = pp.gear_ratio * 0.5 * (s[LY.X_OM + 2] + s[LY.X_OM + 3])
+        for m in range(len(self.motors)):  # axle motors turn with their wheels
+            o = LY.OFF_MOTOR + m * LY.N_MOTOR
+            if self.par[o + LY.M_KIND] == LY.KIND_AXLE:
+                il = LY.X_OM + int(self.par[o + LY.M_WHEEL])
+                s[int(self.par[o + LY.M_XWM])] = self.par[o + LY.M_G] * 0.5 * (s[il] + s[il + 1])
         return s
 
     def reset(
@@ -204,15 +234,16 @@ class Plant:
             raise ConfigError(f"reset: expected |vx0| < 150 m/s, got {vx0!r}")
         if state is not None:
             st = np.array(state, dtype=np.float64)
-            if st.shape != (LY.NX,):
-                raise ConfigError(f"reset: state must have shape ({LY.NX},), got {st.shape}")
+            if st.shape != self.state.shape:
+                raise ConfigError(f"reset: state must have shape {self.state.shape}, "
+                                  f"got {st.shape}")
             self.state = st
         else:
             self.state = self.initial_state(vx0, yaw=yaw, x=x, y=y)
         self.t = 0.0
         self._k = 0
         self.delay_buf[:] = 0.0
-        self.delay_pos[0] = 0
+        self.delay_pos[:] = 0
         self._u[:] = 0.0
         self.rng = np.random.default_rng(seed)
         self._integrate(self.state, 0.0, self._u, self.par, self.delay_buf, self.delay_pos, 0,
@@ -228,6 +259,15 @@ class Plant:
         uu[0] = u.motor_torque
         uu[1] = u.brake_pedal
         uu[2] = u.steering
+        if u.motor_torques is not None:
+            if len(u.motor_torques) != len(self.motors):
+                raise ConfigError(f"motor_torques: expected {len(self.motors)} commands "
+                                  f"({', '.join(self.motors)}), got {len(u.motor_torques)}")
+            for m, cmd in enumerate(u.motor_torques):
+                uu[LY.motor_input(m)] = cmd
+        elif len(self.motors) > 1:
+            raise ConfigError(f"motor_torques: the {self.layout} layout takes one command per "
+                              f"motor ({', '.join(self.motors)}), got motor_torque alone")
         bad = self._integrate(
             self.state, self.t, uu, self.par, self.delay_buf, self.delay_pos, self.n_sub, self.dt,
             self.outputs, *self._scratch,

@@ -17,7 +17,7 @@ from ..tire.coefficients import FNOMIN, LFZO, LMUX, LMUY, PDX1, PDX2, PDY1, PDY2
 from . import driveline as DL
 from . import dynamics as D
 from . import layout as LY
-from .params import GRAVITY, VehicleConfig
+from .params import GRAVITY, LsdConfig, VehicleConfig
 from .road import RoadConfig
 
 
@@ -41,11 +41,45 @@ def _mu(road: RoadConfig, t: float, s: np.ndarray, side: np.ndarray) -> np.ndarr
     return out
 
 
+OPEN = LsdConfig(preload=0.0, ramp_drive=0.0, ramp_coast=0.0, smoothing_speed=0.5)
+
+
+def _motor(mo, eff: float, wm: float, tm: float, cmd: float, drive: bool = True
+           ) -> tuple[float, float, float]:
+    """(target, actual, at the reduction) torques of motor ``mo`` at speed ``wm``, lag state
+    ``tm``, command ``cmd``; a regen-only motor has no drive torque."""
+    fade = np.clip(wm / mo.regen_fade_speed, 0, 1) if mo.regen_fade_speed > 0 else 1.0
+    rev = np.clip((mo.speed_max - wm) / (DL.REV_LIMIT_BAND * mo.speed_max), 0, 1)
+    tgt = float(np.clip(cmd, -mo.regen_torque_max * fade, (mo.torque_max if drive else 0.0) * rev))
+    aw = max(abs(wm), 1.0)
+    t_act = float(np.clip(tm, -mo.regen_power_max / aw, mo.power_max / aw))
+    t_eff = t_act * eff if t_act >= 0 else t_act / eff
+    return tgt, t_act, t_eff
+
+
+def _differential(k: float, c: float, ls, wc: float, tw: np.ndarray, om_l: float, om_r: float):
+    """Compliant shafts, massless side gears, LSD friction tanh law: (shaft torques L, R; side
+    gear speeds; input torque) at carrier speed ``wc``."""
+    t_in = k * tw.sum() + c * (2 * wc - om_l - om_r)
+    t_lock = ls.preload + (ls.ramp_drive if t_in >= 0 else ls.ramp_coast) * abs(t_in)
+    w0 = ls.smoothing_speed
+    rhs_b = c * (om_l - om_r) - k * (tw[0] - tw[1])
+
+    def f(z: float) -> float:
+        return c * z + t_lock * np.tanh(z / w0) - rhs_b
+
+    span = (abs(rhs_b) + t_lock) / c + 1.0
+    z = 0.0 if rhs_b == 0.0 else brentq(f, -span, span, xtol=1e-15, rtol=1e-15, maxiter=500)
+    w_side = wc + np.array([0.5, -0.5]) * z
+    return k * tw + c * (w_side - np.array([om_l, om_r])), w_side, t_in
+
+
 def rhs_reference(
     t: float, x: np.ndarray, u: np.ndarray, vehicle: VehicleConfig, tire_packed: np.ndarray,
     road: RoadConfig,
 ) -> tuple[np.ndarray, dict[str, np.ndarray | float]]:
-    """``(dx/dt, outputs)`` with the same state/input layout as :func:`dynamics.rhs`."""
+    """``(dx/dt, outputs)`` with the same state/input layout as :func:`dynamics.rhs` (``x`` of
+    the car's drivetrain layout, ``u`` of length :data:`~.layout.NU` or 3 for one motor)."""
     bd, ae, mo, dl, ls, br, wh = (
         vehicle.body, vehicle.aero, vehicle.motor, vehicle.driveline, vehicle.lsd,
         vehicle.brakes, vehicle.wheels,
@@ -74,32 +108,55 @@ def rhs_reference(
     lat_tr = chi * m * h * x[LY.X_AYF] / track * np.array([-1, 1, -1, 1])
     fz = np.maximum(axle_static + axle_aero + long_tr + lat_tr, 0.0)
 
-    # motor
-    wm = x[LY.X_WM]
-    fade = np.clip(wm / mo.regen_fade_speed, 0, 1) if mo.regen_fade_speed > 0 else 1.0
-    rev = np.clip((mo.speed_max - wm) / (DL.REV_LIMIT_BAND * mo.speed_max), 0, 1)
-    tgt = np.clip(u[0], -mo.regen_torque_max * fade, mo.torque_max * rev)
-    aw = max(abs(wm), 1.0)
-    t_act = np.clip(x[LY.X_TM], -mo.regen_power_max / aw, mo.power_max / aw)
-    t_eff = t_act * dl.efficiency if t_act >= 0 else t_act / dl.efficiency
-
-    # driveline: compliant shafts, massless side gears, LSD friction tanh law
-    k, c, G = dl.halfshaft_stiffness, dl.halfshaft_damping, dl.gear_ratio
-    wc = wm / G
-    tw = x[[LY.X_THL, LY.X_THR]]
-    t_in = k * tw.sum() + c * (2 * wc - om[2] - om[3])
-    t_lock = ls.preload + (ls.ramp_drive if t_in >= 0 else ls.ramp_coast) * abs(t_in)
-    w0 = ls.smoothing_speed
-    rhs_b = c * (om[2] - om[3]) - k * (tw[0] - tw[1])
-
-    def f(z: float) -> float:
-        return c * z + t_lock * np.tanh(z / w0) - rhs_b
-
-    span = (abs(rhs_b) + t_lock) / c + 1.0
-    z = 0.0 if rhs_b == 0.0 else brentq(f, -span, span, xtol=1e-15, rtol=1e-15, maxiter=500)
-    w_side = wc + np.array([0.5, -0.5]) * z
-    t_sh = k * tw + c * (w_side - om[2:])
-    t_drive = np.array([0.0, 0.0, t_sh[0], t_sh[1]])
+    # drivetrain: each motor's torque toward the wheels it drives, its state rates
+    dx = np.zeros(len(x))
+    t_drive = np.zeros(4)
+    j_add = np.zeros(4)
+    names = LY.MOTOR_NAMES[vehicle.drivetrain.layout]
+    fr = vehicle.drivetrain.front
+    t_sh = np.zeros(2)
+    t_act0 = 0.0
+    for j, name in enumerate(names):
+        cmd = u[LY.motor_input(j)]
+        is_front = name in ("front", "FL", "FR")
+        mot = fr.motor if is_front and fr is not None else mo
+        G, eff = (fr.gear_ratio, fr.efficiency) if is_front and fr is not None else (
+            dl.gear_ratio, dl.efficiency)
+        carrier, spin = (fr.carrier_inertia, fr.viscous_drag) if is_front and fr is not None \
+            else (dl.carrier_inertia, dl.viscous_drag)
+        j_eq = mot.inertia + carrier / G**2
+        if name in ("rear", "front"):  # an axle through a differential and two shafts
+            x_wm, x_th, x_tm, il = ((LY.X_WM2, LY.X_THL2, LY.X_TM2, 0) if is_front
+                                    else (LY.X_WM, LY.X_THL, LY.X_TM, 2))
+            wm = x[x_wm]
+            tgt, t_act, t_eff = _motor(mot, eff, wm, x[x_tm], cmd,
+                                       drive=not (is_front and fr is not None and fr.regen_only))
+            if is_front:
+                assert fr is not None and fr.halfshaft_stiffness and fr.halfshaft_damping
+                k, c, lsd = fr.halfshaft_stiffness, fr.halfshaft_damping, fr.lsd or OPEN
+            else:
+                k, c, lsd = dl.halfshaft_stiffness, dl.halfshaft_damping, ls
+            tw = x[[x_th, x_th + 1]]
+            t_pair, w_side, t_in = _differential(k, c, lsd, wm / G, tw, om[il], om[il + 1])
+            t_drive[il : il + 2] = t_pair
+            dx[x_wm] = (t_eff - t_in / G - spin * wm) / j_eq
+            dx[x_th] = w_side[0] - om[il]
+            dx[x_th + 1] = w_side[1] - om[il + 1]
+            if not is_front:
+                t_sh = t_pair
+        else:  # a wheel motor, rigid through its reduction
+            i = LY.WHEELS.index(name)
+            x_tm = LY.X_TMW + j
+            wm = G * om[i]
+            tgt, t_act, t_eff = _motor(mot, eff, wm, x[x_tm], cmd,
+                                       drive=not (is_front and fr is not None and fr.regen_only))
+            t_drive[i] = G * (t_eff - spin * wm)
+            j_add[i] = G**2 * j_eq
+            if i >= 2:
+                t_sh[i - 2] = t_drive[i]
+        dx[x_tm] = (tgt - x[x_tm]) / mot.time_constant
+        if j == 0:
+            t_act0 = t_act
 
     # tires
     p = np.array(tire_packed, dtype=float)
@@ -141,7 +198,7 @@ def rhs_reference(
         dk[i] = (-vsx - abs(vxw[i]) * kt[i]) / sk
         da[i] = (vyw[i] - abs(vxw[i]) * at[i]) / sa
 
-    iw = np.where(front, wh.inertia_front, wh.inertia_rear)
+    iw = np.where(front, wh.inertia_front, wh.inertia_rear) + j_add
     share = np.where(front, br.balance_front, 1 - br.balance_front) / 2
     cap = max(x[LY.X_BR], 0.0) * br.torque_max * share
     t_other = t_drive - re * fx + my
@@ -149,7 +206,6 @@ def rhs_reference(
     fxb = np.cos(delta) * fx - np.sin(delta) * fy
     fyb = np.sin(delta) * fx + np.cos(delta) * fy
 
-    dx = np.empty(LY.NX)
     psi = x[LY.X_PSI]
     dx[LY.X_X] = vx * np.cos(psi) - vy * np.sin(psi)
     dx[LY.X_Y] = vx * np.sin(psi) + vy * np.cos(psi)
@@ -161,18 +217,13 @@ def rhs_reference(
     dx[LY.X_OM : LY.X_OM + 4] = (t_other - tb) / iw
     dx[LY.X_KT : LY.X_KT + 4] = dk
     dx[LY.X_AT : LY.X_AT + 4] = da
-    j_eq = mo.inertia + dl.carrier_inertia / G**2
-    dx[LY.X_WM] = (t_eff - t_in / G - dl.viscous_drag * wm) / j_eq
-    dx[LY.X_THL] = w_side[0] - om[2]
-    dx[LY.X_THR] = w_side[1] - om[3]
-    dx[LY.X_TM] = (tgt - x[LY.X_TM]) / mo.time_constant
     dx[LY.X_BR] = (np.clip(u[1], 0, 1) - x[LY.X_BR]) / br.time_constant
     dx[LY.X_AXF] = (fxb.sum() / m - x[LY.X_AXF]) / bd.load_transfer_time_constant
     dx[LY.X_AYF] = (fyb.sum() / m - x[LY.X_AYF]) / bd.load_transfer_time_constant
     outs = {
         "fx": fx, "fy": fy, "fz": fz, "mu": mu, "re": re, "brake_torque": tb,
         "kappa": (om * re - vxw) / np.maximum(np.abs(vxw), V_EPS),
-        "shaft_torque": t_sh, "lsd_torque": 0.5 * (t_sh[0] - t_sh[1]), "motor_torque": t_act,
+        "shaft_torque": t_sh, "lsd_torque": 0.5 * (t_sh[0] - t_sh[1]), "motor_torque": t_act0,
         "ax": (fxb.sum() - drag) / m, "ay": fyb.sum() / m,
     }
     return dx, outs
