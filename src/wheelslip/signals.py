@@ -7,6 +7,7 @@ controller.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -43,6 +44,8 @@ class Measurement:
     torque_request: float = 0.0  #: driver's motor torque request (N m)
     brake_pedal: float = 0.0  #: driver's hydraulic brake demand (-)
     steering: float = 0.0  #: steering angle (rad)
+    #: ground-speed sensor: vx at the centre of gravity (m/s); NaN: the car has none
+    ground_speed: float = math.nan
 
 
 @dataclass(slots=True)

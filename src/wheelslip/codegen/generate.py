@@ -35,6 +35,7 @@ from ..control.mpc import MPCParams
 from ..control.params import c_constants
 from ..control.params import doc as param_doc
 from ..control.sliding_mode import SMCParams
+from ..control.speed import SpeedParams
 from ..control.stack import (
     CONTROLLER_NAMES,
     EST_ESC,
@@ -274,11 +275,16 @@ class RuntimeParams:
     structural: tuple[tuple[str, str], ...]  #: (WSC_ name, C literal) of the compile-time rows
     gain_row: int  #: length of the MPC gain row (0: a PID controller, no table)
     gains: tuple[float, ...]  #: the exported configuration's gain row (gain set 0)
+    #: (parameter, value) of the speed estimator's folded parameters not at their default
+    folded: tuple[tuple[str, int], ...] = ()
 
     def structure(self) -> dict[str, Any]:
         """The library's code as data: equal for two configurations iff they can share it."""
-        return {"controller": self.controller, "fields": [list(f) for f in self.fields],
-                "structural": [list(r) for r in self.structural], "gain_row": self.gain_row}
+        out = {"controller": self.controller, "fields": [list(f) for f in self.fields],
+               "structural": [list(r) for r in self.structural], "gain_row": self.gain_row}
+        if self.folded:  # (absent at the defaults: the cached libraries stay the same)
+            out["folded"] = [list(r) for r in self.folded]
+        return out
 
     def defines(self, constants: list[dict[str, Any]]) -> list[dict[str, Any]]:
         """The groups of :func:`_constants` with each run-time row's literal ``(s->prm.NAME)``."""
@@ -309,8 +315,9 @@ def runtime_params(cp: ControllerParams) -> RuntimeParams:
             fields.append((_field(r), kind))
             values.append(r["value"])
     gains = _gain_row(p.mpc) if p.use_mpc and p.mpc is not None else []
+    folded = tuple((f"speed.{k}", 1) for k in ("front_driven", "ground") if getattr(p.speed, k))
     return RuntimeParams(cp.name, tuple(fields), tuple(values), tuple(structural),
-                         len(gains), tuple(gains))
+                         len(gains), tuple(gains), folded)
 
 
 def _state_target() -> dict[type, str]:
@@ -330,6 +337,14 @@ def _preview_binding(p: StackParams) -> dict[tuple[type, str], str]:
     return {(MPCParams, "preview"): f"({_GAIN_ROW} + {N_GAIN + 1 + d})"}
 
 
+def static_params(p: StackParams) -> dict[tuple[type, str], Any]:
+    """The parameters folded at generation time: the blocks in use (which estimator, MPC or
+    PID) and the speed estimator's wheels and sensors (the library's code depends on them)."""
+    return {(StackParams, "use_mpc"): p.use_mpc, (StackParams, "estimator"): p.estimator,
+            (SpeedParams, "front_driven"): p.speed.front_driven,
+            (SpeedParams, "ground"): p.speed.ground}
+
+
 def target_for(p: StackParams, binding: dict[tuple[type, str], str],
                params_in_state: bool = False) -> Target:
     """The translator's target for one export: constants, run-time fields, static layout
@@ -337,7 +352,7 @@ def target_for(p: StackParams, binding: dict[tuple[type, str], str],
     return Target(
         states=_state_target(),
         params={**binding, **RUNTIME_BINDING, **_preview_binding(p)},
-        static={(StackParams, "use_mpc"): p.use_mpc, (StackParams, "estimator"): p.estimator},
+        static=static_params(p),
         names=C_NAMES,
         preprocessor={"FLOAT_BUILD": "WHEELSLIP_FLOAT"},
         params_in_state=params_in_state,

@@ -40,6 +40,8 @@ INPUT_FIELDS = (
     Field("torque_request", "real", 0, "driver's motor torque request (N m)"),
     Field("brake_pedal", "real", 0, "driver's hydraulic brake demand (0..1)"),
     Field("steering", "real", 0, "road-wheel steering angle (rad), positive left"),
+    Field("ground_speed", "real", 0, "ground-speed sensor, vx at the CoG (m/s); read only if "
+          "the car has one (NaN: no reading)"),
 )
 
 #: The command (:class:`wheelslip.signals.Command`) and the telemetry of the Python diagnostics.

@@ -193,6 +193,7 @@ class CController:
         i.torque_request = measurement.torque_request
         i.brake_pedal = measurement.brake_pedal
         i.steering = measurement.steering
+        i.ground_speed = measurement.ground_speed
         self._lib.wheelslip_ctrl_step(self._ps, self._pi, self._po)
         o = self._out
         return Command(float(o.motor_torque), bool(o.active), float(o.kappa_ref))

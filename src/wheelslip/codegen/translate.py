@@ -40,6 +40,7 @@ import builtins
 import inspect
 import io
 import math
+import re
 import textwrap
 import tokenize
 import types
@@ -298,7 +299,12 @@ class _Function:
         head = wrap(f"/* {doc} ({self.func.__module__}.{self.name}) */", "   ") if doc else []
         sig = wrap(f"static {C_TYPES[self.ret]} {cname}({', '.join(cparams) or 'void'})",
                    " " * (len(C_TYPES[self.ret]) + len(cname) + 8))
-        body_lines = [w for line in decls + self.lines for w in wrap(line)]
+        # a parameter only a folded branch read (the layout's other mode): said unused
+        text = "\n".join(self.lines)
+        unused = [f"    (void){self.cnames[n]};  /* not read in this layout */"
+                  for n, k in params if isinstance(k, Array | str)
+                  and not re.search(rf"\b{self.cnames[n]}\b", text)]
+        body_lines = [w for line in decls + unused + self.lines for w in wrap(line)]
         text = "\n".join([*head, *sig, "{", *body_lines, "}"]) + "\n"
         return CFunction(cname, self.needs_s, params, self.ret, text)
 

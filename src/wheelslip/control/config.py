@@ -446,6 +446,23 @@ class EstimatorConfig(StrictModel):
     recover_time: float = Field(
         0.2, gt=0.0, description="every usable wheel rejected this long: restart from them (s)"
     )
+    driven_wheels: Literal["rear", "all"] = Field(
+        "rear", description="which wheels a motor can drive: \"rear\" (the front wheels roll "
+        "free and carry the speed) or \"all\" (no wheel is free under torque: the least "
+        "slipping wheel bounds the integrated a_x), from the car's drivetrain",
+    )
+    ground_speed: bool = Field(
+        False, description="the car has a ground-speed sensor (its ECU input is fused while "
+        "finite), from the car",
+    )
+    ground_speed_noise: float = Field(
+        0.02, ge=0.0, description="ground-speed sensor noise the filter assumes (m/s; the "
+        "sensor is fused while its input is finite), from the car",
+    )
+    ground_speed_delay: float = Field(
+        0.0, ge=0.0, description="ground-speed sensor delay the filter extrapolates over with "
+        "a_x (s), from the car",
+    )
 
 
 class PlausibilityConfig(StrictModel):

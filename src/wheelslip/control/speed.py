@@ -21,6 +21,7 @@ paper's ``vx_est`` does, to within the filter's lag (a few samples).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -54,6 +55,12 @@ class SpeedParams:
     gate2: float = param("innovation gate squared (-)")
     tol2: float = param("relative gate tolerance squared (-)")
     recover_samples: int = param("gated samples before restart")
+    front_driven: bool = param(
+        "every wheel can be driven: the least slipping wheel bounds the estimate", c=None)
+    ground: bool = param("the car has a ground-speed sensor: fuse its input while finite",
+                         cfg="estimator.ground_speed", c=None)
+    r_ground: float = param("ground-speed sensor variance (m^2/s^2)")
+    ground_delay: float = param(cfg="estimator.ground_speed_delay")
 
 
 @dataclass(slots=True)
@@ -72,6 +79,7 @@ def speed_params(cfg, model, Ts: float) -> SpeedParams:
         SpeedParams, {"estimator": cfg, "model": model}, Ts=Ts, q=(Ts * cfg.accel_noise) ** 2,
         r=cfg.wheel_noise**2, gate2=cfg.gate**2, tol2=cfg.gate_tolerance**2,
         recover_samples=int(round(cfg.recover_time / Ts)),
+        front_driven=cfg.driven_wheels == "all", r_ground=cfg.ground_speed_noise**2,
     )
 
 
@@ -105,12 +113,13 @@ def front_radius(ax: float, vx: float, p: SpeedParams) -> float:
 
 def speed_update(
     state: SpeedState, w: tuple[float, float, float, float], ax: float, u_prev: float,
-    brake: float, vx_front: float, r_front: float, r_rear: float, p: SpeedParams,
+    brake: float, vx_front: float, r_front: float, r_rear: float, vg: float, p: SpeedParams,
 ) -> float:
     """One sample; returns the speed estimate (m/s). ``w``: wheel speeds FL, FR, RL, RR
     (rad/s); ``u_prev``: the motor torque commanded last sample (N m); ``vx_front``: the
     front-wheel speed, returned unchanged when the estimator is off; ``r_front``, ``r_rear``:
-    the wheels' rolling radii this sample (m)."""
+    the wheels' rolling radii this sample (m); ``vg``: the ground-speed sensor (m/s; not finite:
+    the car has none)."""
     if not p.on:
         return vx_front
     if not state.primed:
@@ -119,14 +128,30 @@ def speed_update(
         state.primed = True
     v = state.vx + p.Ts * ax
     var = state.var + p.q
+    if p.front_driven:
+        # one motor today; with a motor per wheel (or axle) driven is "any wheel's torque above
+        # free_torque" and braked "any wheel's below -free_torque", and awd_update is unchanged
+        driven = u_prev > p.free_torque
+        braked = brake > 0.0 or u_prev < -p.free_torque
+        awd_update(state, w, v, var, driven, braked, r_front, r_rear, p)
+        return ground_update(state, vg, ax, p)
     front = brake <= 0.0
     rear = front and -p.free_torque <= u_prev <= p.free_torque
     if not front:  # no wheel is plausible: the integrated acceleration alone
         state.vx = v
         state.var = var
         state.n_reject = 0
-        return v
-    n_usable = 4 if rear else 2
+        return ground_update(state, vg, ax, p)
+    wheel_update(state, w, v, var, 4 if rear else 2, r_front, r_rear, p)
+    return ground_update(state, vg, ax, p)
+
+
+def wheel_update(
+    state: SpeedState, w: tuple[float, float, float, float], v: float, var: float,
+    n_usable: int, r_front: float, r_rear: float, p: SpeedParams,
+) -> None:
+    """The update with the first ``n_usable`` wheels (2: the front ones, 4: all), each gated,
+    and the restart rule, from the prediction ``v`` (m/s), ``var`` (m^2/s^2); into ``state``."""
     n_used = 0
     zsum = 0.0
     gate2 = p.gate2
@@ -160,4 +185,88 @@ def speed_update(
         state.n_reject = 0
     state.vx = v
     state.var = var
+
+
+def awd_update(
+    state: SpeedState, w: tuple[float, float, float, float], v: float, var: float,
+    driven: bool, braked: bool, r_front: float, r_rear: float, p: SpeedParams,
+) -> None:
+    """The update when every wheel can be driven, from the prediction ``v`` (m/s), ``var``
+    (m^2/s^2); into ``state``. ``driven``: some wheel has drive torque beyond free_torque;
+    ``braked``: some wheel has regen beyond it or the hydraulic brake. Free (neither): the four
+    wheels as on a coasting car. Driven or braked alone: :func:`bound_update`. Both: no wheel
+    (a drive torque against the brakes leaves the slips' sign open)."""
+    if driven and braked:
+        state.vx = v
+        state.var = var
+        state.n_reject = 0
+    elif driven:
+        bound_update(state, w, v, var, 1.0, r_front, r_rear, p)
+    elif braked:
+        bound_update(state, w, v, var, -1.0, r_front, r_rear, p)
+    else:
+        wheel_update(state, w, v, var, 4, r_front, r_rear, p)
+
+
+def bound_update(
+    state: SpeedState, w: tuple[float, float, float, float], v: float, var: float,
+    sign: float, r_front: float, r_rear: float, p: SpeedParams,
+) -> None:
+    """The wheels as one-sided measurements (``sign`` +1: drive, -1: braking): a driven wheel
+    turns at or above the car's speed and a braked one at or below, so only a wheel reading the
+    car slower (drive) or faster (braking) than the estimate says something; it is fused with
+    the wheel variance plus its squared gap to the least slipping wheel (the slowest in drive,
+    the fastest braking), gated, and the restart rule brings the estimate to the least
+    slipping wheel. No such wheel: the prediction stands (into ``state``)."""
+    yb = sign * r_front * w[0]  # the least slipping wheel, as sign x its speed
+    for k in range(1, 4):
+        y = sign * (r_front if k < 2 else r_rear) * w[k]
+        if y < yb:
+            yb = y
+    zb = sign * yb
+    n_bound = 0
+    n_used = 0
+    gate2 = p.gate2
+    tol2 = p.tol2 * v * v
+    rn = p.r
+    for k in range(4):
+        z = (r_front if k < 2 else r_rear) * w[k]
+        e = z - v
+        if sign * e < 0.0:  # this wheel bounds the speed below the estimate's (drive)
+            n_bound += 1
+            d = z - zb
+            s = var + rn + d * d
+            if e * e <= gate2 * s + tol2:
+                g = var / s
+                v += g * e
+                var -= g * var
+                n_used += 1
+    if n_bound > 0 and n_used == 0:
+        gap = zb - v
+        if state.n_reject == 0:
+            state.gap = gap
+        state.n_reject += 1
+        if state.n_reject >= p.recover_samples:
+            moved = gap - state.gap
+            if moved * moved <= gate2 * (var + rn) + tol2:
+                v = zb  # the estimate drifted beyond what the wheels allow: restart at the bound
+                var = p.r
+            state.n_reject = 0
+    else:
+        state.n_reject = 0
+    state.vx = v
+    state.var = var
+
+
+def ground_update(state: SpeedState, vg: float, ax: float, p: SpeedParams) -> float:
+    """The ground-speed sensor's update of ``state`` when the car has one and ``vg`` (m/s) is
+    finite (a dropout is not a fault: the wheels and a_x carry on): its reading
+    carried over its delay by ``a_x`` (m/s^2), with its variance; returns the estimate (m/s)."""
+    v = state.vx
+    if p.ground and math.isfinite(vg):
+        var = state.var
+        g = var / (var + p.r_ground)
+        v += g * (vg + p.ground_delay * ax - v)
+        state.vx = v
+        state.var = var - g * var
     return v

@@ -185,17 +185,18 @@ def stack_command(state: StackState, m: Measurement, p: StackParams) -> Command:
     except AttributeError:  # any other sequence
         wheels = [float(x) for x in w]
     u = stack_step(state, wheels, m.vx_est, m.ax, m.ay, m.torque_request, m.brake_pedal,
-                   m.yaw_rate, m.steering, p)
+                   m.yaw_rate, m.steering, m.ground_speed, p)
     return Command(u, state.sup.active, state.kappa_ref)
 
 
 def stack_step(
     state: StackState, w: list[float], vx: float, ax: float, ay: float, req: float,
-    brake: float, yaw: float, steer: float, p: StackParams,
+    brake: float, yaw: float, steer: float, vg: float, p: StackParams,
 ) -> float:
     """One controller sample: returns the motor torque (N m); ``state.sup.active`` and
     ``state.kappa_ref`` hold the rest of the command. ``w``: wheel speeds FL, FR, RL, RR
-    (rad/s). Scalar float code: the exported C is translated from it (:mod:`wheelslip.codegen`)."""
+    (rad/s); ``vg``: the ground-speed sensor (m/s), read only by the speed estimator and only
+    if the car has one (not finite: no reading this sample, not a fault). Scalar float code: the exported C is translated from it (:mod:`wheelslip.codegen`)."""
     sup = state.sup
     sp = p.sup
     # one test for every field read: a sum is not finite if any term is not (or if finite
@@ -219,7 +220,7 @@ def stack_step(
     r_rear = rear_radius(ax, vx, p.speed)  # the radii under this sample's load
     r_front = front_radius(ax, vx, p.speed)
     vx = speed_update(state.speed, wv, ax, sup.u_prev, brake, vx, r_front, r_rear,  # type: ignore[arg-type]
-                      p.speed)
+                      vg, p.speed)
     state.vx = vx
     if not sup.have_prev:
         state.mpc.wl_prev = wl

@@ -44,7 +44,7 @@ class Derived:
     """One controller field derived from the car: dotted path in ``[controller]``, value, why."""
 
     path: str
-    value: float
+    value: float | bool | str
     why: str
 
 
@@ -95,6 +95,7 @@ def derived_controller_values(cfg, tire=None, skip=frozenset()) -> list[Derived]
     if cfg.controller.model.load_radius and not set(RADIUS_FIELDS) <= set(skip):
         tire = tire if tire is not None else cfg.make_tire()
         out += radius_model(v, tire)
+    out += ground_speed_sensor(v)
     out += [d for d in plausibility_limits(v) if d.path not in skip]
     out += [d for d in diagnosis_limits(v) if d.path not in skip]
     peak = max(v.motor.torque_max, v.motor.regen_torque_max)
@@ -111,6 +112,24 @@ def derived_controller_values(cfg, tire=None, skip=frozenset()) -> list[Derived]
                   f"({b_ref:.4g} / {b:.4g} m/s^2 per N m)") for k in ("kp", "ki", "kd")),
     ]
     return [d for d in out if d.path not in skip]
+
+
+#: The speed estimator's fields that follow the car's ground-speed sensor.
+GROUND_SPEED_FIELDS = ("estimator.ground_speed", "estimator.ground_speed_noise",
+                       "estimator.ground_speed_delay")
+
+
+def ground_speed_sensor(vehicle) -> list[Derived]:
+    """The estimator's ground-speed sensor fields from ``[vehicle.sensors]`` when the car has
+    one (none otherwise: the estimator's defaults, no sensor). ``estimator.driven_wheels`` is
+    set the same way by a car whose drivetrain drives the front wheels too."""
+    s = vehicle.sensors
+    if not s.ground_speed:
+        return []
+    why = "the car's ground-speed sensor ([vehicle.sensors])"
+    return [Derived("estimator.ground_speed", True, why),
+            Derived("estimator.ground_speed_noise", s.ground_speed_noise, why),
+            Derived("estimator.ground_speed_delay", s.ground_speed_delay, why)]
 
 
 #: The ECU's rolling-radius model (:func:`radius_model`).

@@ -33,7 +33,12 @@ from ..faults import Injector
 from ..fmi.factory import make_controller as make_run_controller
 from ..setup import RunSetup
 from ..signals import PlantInput
+from ..vehicle.layout import O_VX
 from ..vehicle.plant import Plant
+from ..vehicle.sensors import GroundSpeedSensor
+
+#: The recorded channel of the ground-speed sensor, on a car that has one (m/s).
+GROUND_CHANNEL = "meas_ground_speed"
 
 #: The backends' names (``simulate(backend=...)``, ``--backend``).
 BACKEND_NAMES = ("compiled", "python")
@@ -127,6 +132,8 @@ class CompiledBackend:
 
         if not knows_driver(run.driver):
             return f"driver {type(run.driver).__name__} runs in Python only"
+        if run.plant.sensors.params.ground_speed:
+            return "a ground-speed sensor runs in the Python loop"
         inj = run.injector
         if inj is not None and (inj.sensor or inj.actuator):
             return "sensor and actuator faults run in the Python loop"
@@ -239,14 +246,21 @@ def python_loop(
     ``inj``: the faults (sensor faults on what the controller reads and what is recorded,
     actuator faults on the torque reaching the plant)."""
     diag_names = numeric(ctrl.diagnostics)
-    names = tuple(plant.channels) + ECU_CHANNELS + tuple(f"ctrl_{d}" for d in diag_names)
+    # a ground-speed sensor: its reading into each measurement, recorded after the diagnostics
+    ground = GroundSpeedSensor(plant.sensors.params) if plant.sensors.params.ground_speed \
+        else None
+    names = tuple(plant.channels) + ECU_CHANNELS + tuple(f"ctrl_{d}" for d in diag_names) + (
+        (GROUND_CHANNEL,) if ground is not None else ())
     rec = np.full((n + 1, len(names)), np.nan)
     n_plant = len(plant.channels)
     n_ecu = len(ECU_CHANNELS)
+    n_diag = len(diag_names)
 
     has_vx = "vx_est" in diag_names
     i_vx = n_plant + ECU_CHANNELS.index("vx_est")
     meas = plant.reset(vx0=vx0, seed=seed)
+    if ground is not None:
+        meas.ground_speed = ground.reset(float(plant.outputs[O_VX]), seed)
     ctrl.reset()
     u = PlantInput()
     every = max(1, n // 100)
@@ -268,15 +282,19 @@ def python_loop(
         )
         if diag_names:
             diag = ctrl.diagnostics
-            row[n_plant + n_ecu :] = [diag[name] for name in diag_names]
+            row[n_plant + n_ecu : n_plant + n_ecu + n_diag] = [diag[name] for name in diag_names]
             if has_vx:  # the controller's own speed estimate is the ECU's vx_est
                 row[i_vx] = diag["vx_est"]
+        if ground is not None:
+            row[-1] = meas.ground_speed
         if k == n:
             break
         u.motor_torque = cmd.motor_torque if inj is None else inj.torque(meas.t, cmd.motor_torque)
         u.brake_pedal = d.brake_pedal
         u.steering = d.steering
         meas = plant.step(u)
+        if ground is not None:
+            meas.ground_speed = ground.sample(float(plant.outputs[O_VX]))
         if progress is not None and k % every == 0:
             progress(k / n)
     return names, rec

@@ -167,6 +167,13 @@ class SensorsConfig(StrictModel):
     imu_delay: float = _nonneg("accelerometer and yaw-rate delay (s), a multiple of Ts")
     accel_noise: float = _nonneg("accelerometer noise standard deviation (m/s^2)")
     yaw_rate_noise: float = _nonneg("yaw-rate noise standard deviation (rad/s)")
+    ground_speed: bool = Field(
+        False, strict=True, description="a ground-speed sensor (optical or GNSS) gives the ECU "
+        "vx at the centre of gravity",
+    )
+    ground_speed_noise: float = _nonneg("ground-speed noise standard deviation (m/s)",
+                                        default=0.02)
+    ground_speed_delay: float = _nonneg("ground-speed delay (s), a multiple of Ts", default=0.0)
 
 
 class VehicleConfig(StrictModel):

@@ -1,4 +1,5 @@
-"""ECU sensors: four wheel speeds, longitudinal and lateral acceleration, yaw rate.
+"""ECU sensors: four wheel speeds, longitudinal and lateral acceleration, yaw rate (and a
+ground-speed sensor on a car that has one, :class:`GroundSpeedSensor`).
 
 Each channel group has a delay (a whole number of controller periods Ts) and Gaussian noise from
 the plant's seeded :class:`numpy.random.Generator`; wheel speeds can be quantised. The vehicle
@@ -70,6 +71,9 @@ class SensorParams:
     delay_imu: int  #: a_x, a_y and yaw-rate delay (samples)
     std: tuple[float, ...]  #: noise standard deviation of each raw channel (length 7)
     quantisation: float  #: wheel-speed quantum (rad/s, 0: off)
+    ground_speed: bool = False  #: the car has a ground-speed sensor
+    delay_ground: int = 0  #: its delay (samples)
+    ground_noise: float = 0.0  #: its noise standard deviation (m/s)
 
 
 def sensor_params(cfg: SensorsConfig, ts: float) -> SensorParams:
@@ -81,7 +85,43 @@ def sensor_params(cfg: SensorsConfig, ts: float) -> SensorParams:
         delay_imu=delay_samples(cfg.imu_delay, ts, "sensors.imu_delay"),
         std=(cfg.wheel_speed_noise,) * 4 + (cfg.accel_noise,) * 2 + (cfg.yaw_rate_noise,),
         quantisation=cfg.wheel_speed_quantisation,
+        ground_speed=cfg.ground_speed,
+        delay_ground=delay_samples(cfg.ground_speed_delay, ts, "sensors.ground_speed_delay"),
+        ground_noise=cfg.ground_speed_noise,
     )
+
+
+#: Second word of the ground-speed sensor's noise seed ``(seed, GROUND_STREAM)``: its own stream,
+#: so the plant's sensor noise is the same with and without it.
+GROUND_STREAM = 0x67726F756E64
+
+
+class GroundSpeedSensor:
+    """The ground-speed sensor (``[vehicle.sensors] ground_speed``): the true vx at the centre of
+    gravity (m/s), delayed by whole periods, plus Gaussian noise from its own seeded stream. The
+    plant's :class:`Sensors` do not see vx; the loop (:mod:`wheelslip.sim.backends`) samples it
+    from the plant's outputs into :attr:`Measurement.ground_speed` (NaN without the sensor)."""
+
+    def __init__(self, params: SensorParams) -> None:
+        self.delay = params.delay_ground
+        self.std = params.ground_noise
+        self.buf = np.zeros(self.delay + 1)
+        self.pos = 0
+        self._rng = np.random.default_rng(0)
+
+    def reset(self, vx: float, seed: int) -> float:
+        """Fill the delay line with ``vx`` (m/s), seed the noise, return the first sample."""
+        self._rng = np.random.default_rng((seed, GROUND_STREAM))
+        self.buf[:] = vx
+        self.pos = 0
+        return self.sample(vx)
+
+    def sample(self, vx: float) -> float:
+        """Push the true ``vx`` (m/s), return the delayed, noisy reading (m/s)."""
+        n = self.buf.shape[0]
+        self.pos = (self.pos + 1) % n
+        self.buf[self.pos] = vx
+        return float(self.buf[(self.pos - self.delay) % n] + self.std * self._rng.standard_normal())
 
 
 class Sensors:
