@@ -196,7 +196,8 @@ def stack_step(
     """One controller sample: returns the motor torque (N m); ``state.sup.active`` and
     ``state.kappa_ref`` hold the rest of the command. ``w``: wheel speeds FL, FR, RL, RR
     (rad/s); ``vg``: the ground-speed sensor (m/s), read only by the speed estimator and only
-    if the car has one (not finite: no reading this sample, not a fault). Scalar float code: the exported C is translated from it (:mod:`wheelslip.codegen`)."""
+    if the car has one (not finite: no reading this sample, not a fault). Scalar float code:
+    the exported C is translated from it (:mod:`wheelslip.codegen`)."""
     sup = state.sup
     sp = p.sup
     # one test for every field read: a sum is not finite if any term is not (or if finite
