@@ -65,8 +65,9 @@ OUTPUT_FIELDS = (
 )
 
 #: Channels recorded from the ECU side each period (measurement, driver, controller): the
-#: flattened C inputs in :data:`INPUT_FIELDS` order (the wheel speeds one per wheel), then the
-#: command, the first three :data:`OUTPUT_FIELDS`. The FMU's default channel map pairs them so.
+#: flattened C inputs in :data:`INPUT_FIELDS` order (the wheel speeds one per wheel) but the
+#: optional ones (:data:`OPTIONAL_INPUT_CHANNELS`), then the command, the first three
+#: :data:`OUTPUT_FIELDS`. The FMU's default channel map pairs them so.
 ECU_CHANNELS = (
     "meas_omega_FL",
     "meas_omega_FR",
@@ -83,6 +84,9 @@ ECU_CHANNELS = (
     "ctrl_active",
     "kappa_ref",
 )
+#: C inputs of sensors a car may lack, and the channel each is recorded as on a car that has the
+#: sensor (absent from :data:`ECU_CHANNELS`: a run without it records what it always did).
+OPTIONAL_INPUT_CHANNELS = {"ground_speed": "meas_ground_speed"}
 #: Order of the C inputs written each period (the fields of the inputs struct).
 C_INPUTS = tuple(f.name for f in INPUT_FIELDS)
 #: The C output field of each numeric diagnostic whose name is not the field's own.

@@ -216,8 +216,9 @@ def bound_update(
     turns at or above the car's speed and a braked one at or below, so only a wheel reading the
     car slower (drive) or faster (braking) than the estimate says something; it is fused with
     the wheel variance plus its squared gap to the least slipping wheel (the slowest in drive,
-    the fastest braking), gated, and the restart rule brings the estimate to the least
-    slipping wheel. No such wheel: the prediction stands (into ``state``)."""
+    the fastest braking), gated; every such wheel gated for ``recover_samples`` in a row
+    restarts the estimate at the least slipping wheel. No such wheel: the prediction stands
+    (into ``state``)."""
     yb = sign * r_front * w[0]  # the least slipping wheel, as sign x its speed
     for k in range(1, 4):
         y = sign * (r_front if k < 2 else r_rear) * w[k]
@@ -242,15 +243,12 @@ def bound_update(
                 var -= g * var
                 n_used += 1
     if n_bound > 0 and n_used == 0:
-        gap = zb - v
-        if state.n_reject == 0:
-            state.gap = gap
         state.n_reject += 1
         if state.n_reject >= p.recover_samples:
-            moved = gap - state.gap
-            if moved * moved <= gate2 * (var + rn) + tol2:
-                v = zb  # the estimate drifted beyond what the wheels allow: restart at the bound
-                var = p.r
+            # beyond the bound for the whole count: the estimate drifted where the car cannot
+            # be (a wheel still spinning up after a lock is on the bound's inside, never here)
+            v = zb
+            var = p.r
             state.n_reject = 0
     else:
         state.n_reject = 0

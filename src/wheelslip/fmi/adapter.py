@@ -240,7 +240,7 @@ class FmuController:
               "meas_omega_RR": w[3], "meas_ax": m.ax, "meas_ay": m.ay,
               "meas_yaw_rate": m.yaw_rate, "vx_est": m.vx_est,
               "torque_request": m.torque_request, "brake_pedal": m.brake_pedal,
-              "steering": m.steering}
+              "steering": m.steering, "meas_ground_speed": m.ground_speed}
         fmu = self._fmu
         for t, (bs, vr, val) in self._in.items():
             for i, b in enumerate(bs):

@@ -16,6 +16,7 @@ from ..codegen.layout import (
     C_DIAG_FIELD,
     ECU_CHANNELS,
     INPUT_FIELDS,
+    OPTIONAL_INPUT_CHANNELS,
     OUTPUT_FIELDS,
     STATE_FIELDS,
     WHEELS,
@@ -104,16 +105,19 @@ def fmu_variables(setters: tuple[str, ...] | None = None,
     """
     out: list[Variable] = []
     inputs = list(_flat(INPUT_FIELDS, "f->in"))
-    n_cmd = len(ECU_CHANNELS) - len(inputs)
+    n_in = len([i for i in inputs if i[0] not in OPTIONAL_INPUT_CHANNELS])
+    n_cmd = len(ECU_CHANNELS) - n_in
     if n_cmd < 1:
         raise ValueError("ECU_CHANNELS: expected the flattened inputs followed by the command")
-    for (name, expr, f), ch in zip(inputs, ECU_CHANNELS, strict=False):
+    channels = iter(ECU_CHANNELS)
+    for name, expr, f in inputs:
+        ch = OPTIONAL_INPUT_CHANNELS.get(name) or next(channels)
         out.append(Variable(name, len(out), "input", "Real", expr, f.comment, unit_of(f.comment),
                             ch, 0.0))
     taken = {name for name, _, _ in inputs}
     for k, (name, expr, f) in enumerate(_flat(OUTPUT_FIELDS, "f->out")):
         name = f"{name}_out" if name in taken else name  # vx_est: the controller's own
-        ch = ECU_CHANNELS[len(inputs) + k] if k < n_cmd else _diagnostic(f.name)
+        ch = ECU_CHANNELS[n_in + k] if k < n_cmd else _diagnostic(f.name)
         out.append(Variable(name, len(out), "output", "Real" if f.kind == "real" else "Integer",
                             expr, f.comment, unit_of(f.comment), ch, 0 if f.kind == "int" else 0.0))
     comments = {f.name: f.comment for f in STATE_FIELDS}

@@ -347,6 +347,8 @@ class ControllerSetup:
             self.coutf = _view(self.po, to, np.float64)
             self.couti = _view(self.po, to, np.int32)
             self.cin_idx = np.array([_double_index(ti, f) for f in C_INPUTS], dtype=np.int64)
+            # no ground-speed sensor in this loop (a car with one runs in the Python loop)
+            self.cin[self.cin_idx[C_INPUTS.index("ground_speed")]] = math.nan
             kinds = {f: k for f, k in to._fields_}
             for j, name in enumerate(diag_names):
                 f = C_DIAG_FIELD.get(name, name)
