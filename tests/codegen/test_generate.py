@@ -82,7 +82,7 @@ def test_manifest(cfg, tmp_path):
     assert controller_config(man["config"]) == cfg
     assert man["sizes"]["wheels"] == 4 and man["sizes"]["mpc_gain"] == 5
     assert man["sizes"]["bytes"]["double"] == struct_sizes("double")
-    assert man["sizes"]["bytes"]["float"]["inputs"] == 4 * 11  # 4 wheel speeds + 7 scalars
+    assert man["sizes"]["bytes"]["float"]["inputs"] == 4 * 12  # 4 wheel speeds + 8 scalars
     assert man["runtime_parameters"]["a_kappa"] == cfg.lateral.a_kappa
     for f in man["files"]:
         assert (d / f).is_file()

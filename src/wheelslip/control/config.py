@@ -449,7 +449,8 @@ class EstimatorConfig(StrictModel):
     driven_wheels: Literal["rear", "all"] = Field(
         "rear", description="which wheels a motor can drive: \"rear\" (the front wheels roll "
         "free and carry the speed) or \"all\" (no wheel is free under torque: the least "
-        "slipping wheel bounds the integrated a_x), from the car's drivetrain",
+        "slipping wheel bounds the integrated a_x); \"all\" for a car whose motors drive the "
+        "front wheels too",
     )
     ground_speed: bool = Field(
         False, description="the car has a ground-speed sensor (its ECU input is fused while "

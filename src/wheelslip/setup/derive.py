@@ -121,8 +121,9 @@ GROUND_SPEED_FIELDS = ("estimator.ground_speed", "estimator.ground_speed_noise",
 
 def ground_speed_sensor(vehicle) -> list[Derived]:
     """The estimator's ground-speed sensor fields from ``[vehicle.sensors]`` when the car has
-    one (none otherwise: the estimator's defaults, no sensor). ``estimator.driven_wheels`` is
-    set the same way by a car whose drivetrain drives the front wheels too."""
+    one (none otherwise: the estimator's defaults, no sensor). ``estimator.driven_wheels``
+    ("all" for a drivetrain that drives the front wheels too) belongs in this list the same way
+    once the car's configuration says which wheels its motors drive."""
     s = vehicle.sensors
     if not s.ground_speed:
         return []
