@@ -69,6 +69,10 @@ ECU_MESSAGES: tuple[Msg, ...] = (
         Sig("brake_pedal", 0, 16, False, 0.00002, 0.0, 1.3107, "-",
             "hydraulic brake demand, fraction of full pressure"),
     ), "hydraulic brake demand"),
+    Msg(0x140, "GroundSpeed", VEHICLE, 5, (
+        Sig("meas_ground_speed", 0, 16, True, 0.005, -163.84, 163.835, "m/s",
+            "vehicle speed at the centre of gravity"),
+    ), "ground-speed sensor: sent only by a car that has one (no frame: no reading)"),
     Msg(0x200, "TorqueCommand", ECU, 5, (
         Sig("motor_torque_cmd", 0, 16, True, 0.1, -3276.8, 3276.7, "N m", "motor torque command"),
         Sig("ctrl_active", 16, 1, False, 1, 0, 1, "", "slip control overrides the driver"),

@@ -89,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
                     t=t, wheel_speed=w, ax=x["meas_ax"], ay=x["meas_ay"],
                     yaw_rate=x["meas_yaw_rate"], vx_est=a.wheel_radius * 0.5 * (w[0] + w[1]),
                     torque_request=x["torque_request"], brake_pedal=x["brake_pedal"],
-                    steering=x["steering"],
+                    steering=x["steering"], ground_speed=x["meas_ground_speed"],
                 )
                 cmd = ctrl.step(m)
                 d = ctrl.diagnostics

@@ -196,12 +196,15 @@ class BusController:
             "meas_ax": m.ax,
             "meas_ay": m.ay,
             "meas_yaw_rate": m.yaw_rate,
+            "meas_ground_speed": m.ground_speed,
             **{
                 f"meas_omega_{p}": float(m.wheel_speed[i])
                 for i, p in enumerate("FL FR RL RR".split())
             },
         }
         for msg in self.inputs:
+            if msg.name == "GroundSpeed" and not math.isfinite(m.ground_speed):
+                continue  # no sensor (or no reading): no frame
             self.stats["frames_sent"] += 1
             if self._lost(t):
                 self.stats["frames_lost"] += 1
