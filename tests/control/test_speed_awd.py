@@ -177,3 +177,20 @@ def test_a_ground_speed_delay_is_a_whole_number_of_periods():
     with pytest.raises(ConfigError, match=r"^sensors.ground_speed_delay: expected a multiple "
                        r"of the period 0.005 s, got 0.007 s"):
         sensor_params(cfg.vehicle.sensors, 0.005)
+
+
+def test_the_ground_speed_channel_replays_and_goes_on_the_bus_only_with_a_reading(tmp_path):
+    import can
+
+    from wheelslip.codegen.dbc import log_frames
+    from wheelslip.replay.inputs import ECU_INPUTS, measurements_from
+
+    t = np.arange(4) * TS
+    ch = {c: np.ones(4) for c in ECU_INPUTS}
+    assert all(math.isnan(m.ground_speed) for m in measurements_from(t, ch, R))
+    ch["meas_ground_speed"] = np.array([10.0, math.nan, 10.01, 10.02])
+    assert [m.ground_speed for m in measurements_from(t, ch, R)][2] == 10.01
+    log = log_frames(t, ch, tmp_path / "run.log")
+    with can.LogReader(str(log)) as frames:
+        ids = [f.arbitration_id for f in frames]
+    assert ids.count(0x140) == 3 and ids.count(0x100) == 4

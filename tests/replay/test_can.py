@@ -14,6 +14,7 @@ from wheelslip.cli import app
 from wheelslip.codegen import find_compiler
 from wheelslip.codegen.dbc import ECU_MESSAGES, checksum, dbc_text, log_frames, write_dbc
 from wheelslip.replay import ECU_INPUTS, replay
+from wheelslip.replay.inputs import OPTIONAL_ECU_INPUTS
 from wheelslip.setup.config import load_config
 
 from .conftest import SCENARIO
@@ -23,7 +24,7 @@ def test_dbc_loads_back_with_cantools_as_described(tmp_path):
     db = cantools.database.load_file(str(write_dbc(tmp_path)))
     assert {m.name for m in db.messages} == {m.name for m in ECU_MESSAGES}
     inputs = {s.name for m in db.messages if m.senders == ["Vehicle"] for s in m.signals}
-    assert inputs == set(ECU_INPUTS)
+    assert inputs == set(ECU_INPUTS) | set(OPTIONAL_ECU_INPUTS)
     cmd = db.get_message_by_name("TorqueCommand")
     assert cmd.cycle_time == 5 and cmd.senders == ["SlipECU"]
     sig = cmd.get_signal_by_name("motor_torque_cmd")

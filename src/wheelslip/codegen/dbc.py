@@ -5,6 +5,7 @@ a CAN log of this bus replays without a map. See docs/sil.md."""
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -91,6 +92,11 @@ ECU_MESSAGES: tuple[Msg, ...] = (
 )
 
 
+#: Signals of sensors a car may lack: their frame is sent only with a reading.
+OPTIONAL_SIGNALS = frozenset({"meas_ground_speed"})
+GROUND_FRAME = "GroundSpeed"  #: the ground-speed sensor's frame
+
+
 def checksum(data: bytes, frame_id: int) -> int:
     """The command frame's checksum: ``0xFF ^ ((sum(data[0:7]) + (frame_id & 0xFF)) & 0xFF)``."""
     return 0xFF ^ ((sum(data[:7]) + (frame_id & 0xFF)) & 0xFF)
@@ -143,7 +149,8 @@ def load_db():
 def log_frames(t, channels, path: Path) -> Path:
     """Write the ECU input frames of a run (``channels`` in SI, stamped ``t`` in s, every 5 ms
     frame encoded with the DBC's scaling, values clipped to its ranges) as a CAN log that
-    python-can writes by suffix (.log candump, .asc, .blf)."""
+    python-can writes by suffix (.log candump, .asc, .blf); a frame of an
+    :data:`OPTIONAL_SIGNALS` channel only where the run has a finite value."""
     import can
     import numpy as np
 
@@ -152,6 +159,9 @@ def log_frames(t, channels, path: Path) -> Path:
     with can.Logger(str(path)) as log:
         for k, tk in enumerate(np.asarray(t, float)):
             for m in msgs:
+                if any(s.name not in channels or not math.isfinite(channels[s.name][k])
+                       for s in m.signals if s.name in OPTIONAL_SIGNALS):
+                    continue  # a sensor the car lacks, or no reading: no frame
                 vals = {s.name: min(max(float(channels[s.name][k]), s.minimum), s.maximum)
                         for s in m.signals}
                 log.on_message_received(can.Message(

@@ -15,6 +15,8 @@ ECU_INPUTS = (
     "meas_omega_FL", "meas_omega_FR", "meas_omega_RL", "meas_omega_RR",
     "meas_ax", "meas_ay", "meas_yaw_rate", "torque_request", "brake_pedal", "steering",
 )
+#: The channels of sensors a car may lack (m/s): read where recorded, NaN (no reading) else.
+OPTIONAL_ECU_INPUTS = ("meas_ground_speed",)
 
 
 def measurements_from(
@@ -24,7 +26,8 @@ def measurements_from(
 
     ``vx_est`` is the sensors' front-wheel speed ``wheel_radius * 0.5 * (omega_FL + omega_FR)``
     (m/s; ``wheel_radius`` in m), not a recorded ``vx_est`` channel (that is the controller's own
-    estimate). NaNs are passed on: the controller's bad-input path handles them.
+    estimate). NaNs are passed on: the controller's bad-input path handles them. The
+    :data:`OPTIONAL_ECU_INPUTS` are read where ``ch`` has them.
     """
     w = np.stack([np.asarray(ch[f"meas_omega_{p}"], float) for p in ("FL", "FR", "RL", "RR")],
                  axis=1)
@@ -33,6 +36,8 @@ def measurements_from(
     ax, ay, r = (np.asarray(ch[n], float) for n in ("meas_ax", "meas_ay", "meas_yaw_rate"))
     req, brake, steer = (np.asarray(ch[n], float) for n in ("torque_request", "brake_pedal",
                                                              "steering"))
+    g = ch.get("meas_ground_speed")
+    ground = np.full(len(t), np.nan) if g is None else np.asarray(g, float)
     return [
         Measurement(
             t=float(t[k]),
@@ -44,6 +49,7 @@ def measurements_from(
             torque_request=float(req[k]),
             brake_pedal=float(brake[k]),
             steering=float(steer[k]),
+            ground_speed=float(ground[k]),
         )
         for k in range(len(t))
     ]

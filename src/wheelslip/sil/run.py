@@ -16,7 +16,7 @@ import can
 import numpy as np
 
 from ..codegen import build, generate
-from ..codegen.dbc import ECU_MESSAGES, VEHICLE, checksum, load_db, write_dbc
+from ..codegen.dbc import ECU_MESSAGES, GROUND_FRAME, VEHICLE, checksum, load_db, write_dbc
 from ..errors import WheelslipError
 from ..faults import FaultEvent
 from ..fmi.factory import make_controller
@@ -203,7 +203,7 @@ class BusController:
             },
         }
         for msg in self.inputs:
-            if msg.name == "GroundSpeed" and not math.isfinite(m.ground_speed):
+            if msg.name == GROUND_FRAME and not math.isfinite(m.ground_speed):
                 continue  # no sensor (or no reading): no frame
             self.stats["frames_sent"] += 1
             if self._lost(t):
