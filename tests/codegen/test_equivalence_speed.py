@@ -80,3 +80,15 @@ def test_double_closed_loop_equals_python(c_controller, scenario, changes):
     assert ("meas_ground_speed" in py.channels) == (changes is GROUND)
     for ch, y in py.channels.items():
         np.testing.assert_array_equal(res[ch], y, err_msg=ch)
+
+
+def test_the_compiled_loop_samples_the_ground_speed_sensor_as_the_python_loop(compiler):
+    """A car with the sensor in the compiled loop: every channel, ``meas_ground_speed`` too, bit
+    for bit the Python loop's (the sensor's own noise stream drawn ahead)."""
+    cfg = load_config(overrides={"controller": AWD, "vehicle": {"sensors": {
+        "ground_speed": True, "ground_speed_noise": 0.05, "ground_speed_delay": 0.01}}})
+    py = simulate("launch", controller="mpc-esc", config=cfg, seed=3, backend="python")
+    cl = simulate("launch", controller="mpc-esc", config=cfg, seed=3, backend="compiled")
+    assert cl.meta["loop"].startswith("compiled") and set(cl.channels) == set(py.channels)
+    for ch, y in py.channels.items():
+        np.testing.assert_array_equal(cl[ch], y, err_msg=ch)

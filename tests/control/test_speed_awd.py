@@ -145,7 +145,7 @@ def test_a_car_with_a_ground_speed_sensor_gives_the_estimator_its_fields():
 
 
 def test_the_simulated_sensor_reads_the_true_speed():
-    """The Python loop samples it (delayed, noisy) and records ``meas_ground_speed``; a car
+    """The loop samples it (delayed, noisy) and records ``meas_ground_speed``; a car
     without one records the channels it always did."""
     cfg = ws.load_config(overrides={"vehicle": {"sensors": {
         "ground_speed": True, "ground_speed_noise": 0.0, "ground_speed_delay": 0.01}}})

@@ -17,6 +17,7 @@ loop used is in ``SimResult.meta["loop"]``. Saving and plotting sit above :mod:`
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -132,8 +133,6 @@ class CompiledBackend:
 
         if not knows_driver(run.driver):
             return f"driver {type(run.driver).__name__} runs in Python only"
-        if run.plant.sensors.params.ground_speed:
-            return "a ground-speed sensor runs in the Python loop"
         inj = run.injector
         if inj is not None and (inj.sensor or inj.actuator):
             return "sensor and actuator faults run in the Python loop"
@@ -154,10 +153,15 @@ class CompiledBackend:
             drv.radius = float(dropout.radius)
         ctl = _controller_setup(run)
         plant, sc = run.plant, run.setup.scenario
-        names = tuple(plant.channels) + ECU_CHANNELS + tuple(f"ctrl_{d}" for d in ctl.diag_names)
+        ground = GroundSpeedSensor(plant.sensors.params) if plant.sensors.params.ground_speed \
+            else None
+        names = tuple(plant.channels) + ECU_CHANNELS + tuple(f"ctrl_{d}" for d in ctl.diag_names) \
+            + ((GROUND_CHANNEL,) if ground is not None else ())
         rec = np.full((run.n + 1, len(names)), np.nan)
         plant.reset(vx0=sc.vx0, seed=run.seed)
-        bad = run_loop(plant, drv, ctl, rec, run.n, plant.ts, run.progress)
+        g_first = ground.reset(float(plant.outputs[O_VX]), run.seed) if ground is not None \
+            else math.nan
+        bad = run_loop(plant, drv, ctl, rec, run.n, plant.ts, run.progress, ground, g_first)
         if bad is not None:
             raise plant.diverged(bad[1])
         used = "compiled, C controller" if ctl.c_ctrl is not None else "compiled"

@@ -33,7 +33,13 @@ from ..vehicle import dynamics as D
 from ..vehicle import integrate as IN
 from ..vehicle import layout as LY
 from ..vehicle.plant import RAW_INDEX, Plant
-from ..vehicle.sensors import N_RAW, front_axle_speed, sample_into
+from ..vehicle.sensors import (
+    N_RAW,
+    GroundSpeedSensor,
+    front_axle_speed,
+    ground_sample,
+    sample_into,
+)
 
 jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
 
@@ -114,6 +120,7 @@ def _loop_of(v6: bool):
     @njit(cache=True, **jit_cache.NO_NRT)  # allocates nothing: its scratch comes from run_loop
     def run_periods(k0, k1, n, ts, x, par, dbuf, dpos, n_sub, dt, out,
                     sbuf, spos, dw, di, q, radius, noise, y,
+                    gbuf, gpos, gdelay, gnoise, gval, g_col,
                     dkind, tab, dpar, dst, fkind, flost, fheld, fradius,
                     ckind, cfn, cps, cpi, cpo, cin, cin_idx, coutf, couti, cout_idx, cpar,
                     rec, diag_src, diag_idx, diag_const, vx_col, vx_diag, status, scratch):
@@ -122,7 +129,9 @@ def _loop_of(v6: bool):
         Plant: ``x``, ``par``, motor delay ring ``dbuf``/``dpos``, ``n_sub`` RK4 steps of ``dt``,
         outputs ``out`` (as :func:`wheelslip.vehicle.integrate.integrate`, tire version ``v6``).
         Sensors: ring ``sbuf``/``spos``, delays ``dw``/``di``, quantisation ``q``, ``noise`` row
-        ``k`` for the sample after period ``k``, current sample ``y``. Driver:
+        ``k`` for the sample after period ``k``, current sample ``y``. Ground-speed sensor
+        (``g_col`` >= 0: its recorded column): ring ``gbuf``/``gpos``, delay ``gdelay``, noise
+        ``gnoise[k]`` after period ``k``, current reading ``gval[0]``. Driver:
         :func:`driver_step`; wheel-speed dropouts ``fkind`` (0 none, :data:`FAULT_HOLD`,
         :data:`FAULT_NAN`) of the wheels ``flost[k]`` marks in period ``k``, a lost sample held
         at ``fheld`` (the last good one) or NaN, the front axle's speed recomputed with
@@ -167,6 +176,8 @@ def _loop_of(v6: bool):
                 cin[cin_idx[5]] = d[0]
                 cin[cin_idx[6]] = d[1]
                 cin[cin_idx[7]] = d[2]
+                if g_col >= 0:
+                    cin[cin_idx[8]] = gval[0]
                 _call_step(cfn, cps, cpi, cpo)
                 torque = coutf[cout_idx[0]]
                 active = 1.0 if couti[cout_idx[1]] != 0 else 0.0
@@ -203,6 +214,8 @@ def _loop_of(v6: bool):
                     row[e + j] = diag_const[j]
             if vx_col >= 0:
                 row[vx_col] = row[e + vx_diag]
+            if g_col >= 0:
+                row[g_col] = gval[0]
             if k == n:
                 break
             u[0] = torque
@@ -216,6 +229,8 @@ def _loop_of(v6: bool):
             for j in range(N_RAW):
                 raw[j] = out[RAW_INDEX[j]]
             sample_into(sbuf, spos, dw, di, q, noise[k], raw, y)
+            if g_col >= 0:
+                gval[0] = ground_sample(gbuf, gpos, gdelay, out[LY.O_VX], gnoise[k])
         return True
 
     return run_periods
@@ -347,7 +362,7 @@ class ControllerSetup:
             self.coutf = _view(self.po, to, np.float64)
             self.couti = _view(self.po, to, np.int32)
             self.cin_idx = np.array([_double_index(ti, f) for f in C_INPUTS], dtype=np.int64)
-            # no ground-speed sensor in this loop (a car with one runs in the Python loop)
+            # no reading until the loop writes one (a car without the sensor: never)
             self.cin[self.cin_idx[C_INPUTS.index("ground_speed")]] = math.nan
             kinds = {f: k for f, k in to._fields_}
             for j, name in enumerate(diag_names):
@@ -374,11 +389,19 @@ class ControllerSetup:
 
 
 def run_loop(plant: Plant, drv: DriverTables, ctl: ControllerSetup, rec: np.ndarray, n: int,
-             ts: float, progress: Any = None) -> tuple[int, int] | None:
+             ts: float, progress: Any = None, ground: GroundSpeedSensor | None = None,
+             g_first: float = math.nan) -> tuple[int, int] | None:
     """Run the closed loop from a freshly reset ``plant`` (its first measurement is in its
     sensors) for ``n`` periods, recording into ``rec`` (rows 0..n); None, or (period, state
-    index) of a divergence. ``progress`` is called about a hundred times."""
+    index) of a divergence. ``progress`` is called about a hundred times. ``ground``: the car's
+    ground-speed sensor, reset (its first reading ``g_first``), recorded in the last column."""
     sens = plant.sensors
+    if ground is not None:
+        gbuf, gpos, gdelay, gnoise = ground.buf, ground.pos, ground.delay, ground.take_noise(n)
+        g_col = rec.shape[1] - 1
+    else:
+        gbuf, gpos, gdelay, gnoise, g_col = np.zeros(1), np.zeros(1, np.int64), 0, np.zeros(1), -1
+    gval = np.array([g_first])
     y = plant.sample.copy()
     drv.held[:] = y[:4]  # a dropout in the first period holds the first sample
     noise = sens.take_noise(n)
@@ -398,6 +421,7 @@ def run_loop(plant: Plant, drv: DriverTables, ctl: ControllerSetup, rec: np.ndar
             plant.dt, plant.outputs,
             sens.buf, sens.pos, sens.delay_wheel, sens.delay_imu, sens.quantisation,
             sens.radius, noise, y,
+            gbuf, gpos, gdelay, gnoise, gval, g_col,
             drv.kind, drv.tab, drv.par, drv.state, drv.fault, drv.lost, drv.held, drv.radius,
             ctl.kind, ctl.fn, ctl.ps, ctl.pi, ctl.po, ctl.cin, ctl.cin_idx, ctl.coutf, ctl.couti,
             ctl.cout_idx, ctl.cpar,

@@ -106,22 +106,42 @@ class GroundSpeedSensor:
         self.delay = params.delay_ground
         self.std = params.ground_noise
         self.buf = np.zeros(self.delay + 1)
-        self.pos = 0
+        self.pos = np.zeros(1, dtype=np.int64)  #: ring position (an array: numba updates it)
         self._rng = np.random.default_rng(0)
 
     def reset(self, vx: float, seed: int) -> float:
         """Fill the delay line with ``vx`` (m/s), seed the noise, return the first sample."""
         self._rng = np.random.default_rng((seed, GROUND_STREAM))
         self.buf[:] = vx
-        self.pos = 0
+        self.pos[0] = 0
         return self.sample(vx)
+
+    def take_noise(self, n: int) -> np.ndarray:
+        """The noise (m/s) of the next ``n`` samples, the numbers :meth:`sample` would draw (the
+        compiled loop's)."""
+        return self.std * self._rng.standard_normal(n)
 
     def sample(self, vx: float) -> float:
         """Push the true ``vx`` (m/s), return the delayed, noisy reading (m/s)."""
-        n = self.buf.shape[0]
-        self.pos = (self.pos + 1) % n
-        self.buf[self.pos] = vx
-        return float(self.buf[(self.pos - self.delay) % n] + self.std * self._rng.standard_normal())
+        return ground_sample(self.buf, self.pos, self.delay, vx,
+                             self.std * self._rng.standard_normal())
+
+
+@njit(cache=True, **jit_cache.NO_NRT)
+def ground_sample(buf, pos, delay, vx, noise):
+    """Push ``vx`` (m/s) into the ring ``buf`` (position ``pos[0]``) and return the reading
+    ``delay`` samples old plus ``noise`` (m/s); shared by :class:`GroundSpeedSensor` and the
+    compiled loop."""
+    n = buf.shape[0]
+    p = pos[0] + 1
+    if p == n:
+        p = 0
+    pos[0] = p
+    buf[p] = vx
+    i = p - delay
+    if i < 0:
+        i += n
+    return buf[i] + noise
 
 
 class Sensors:
