@@ -452,6 +452,11 @@ class EstimatorConfig(StrictModel):
         "slipping wheel bounds the integrated a_x); \"all\" for a car whose motors drive the "
         "front wheels too",
     )
+    settle_time: float = Field(
+        0.1, ge=0.0, description="every wheel driven: after the torque's direction changes, "
+        "the wheels bound the speed only after this long (s; their slip turns with the "
+        "driveline)",
+    )
     ground_speed: bool = Field(
         False, description="the car has a ground-speed sensor (its ECU input is fused while "
         "finite), from the car",

@@ -22,7 +22,7 @@ paper's ``vx_est`` does, to within the filter's lag (a few samples).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 from .params import from_config, param
@@ -61,6 +61,7 @@ class SpeedParams:
                          cfg="estimator.ground_speed", c=None)
     r_ground: float = param("ground-speed sensor variance (m^2/s^2)")
     ground_delay: float = param(cfg="estimator.ground_speed_delay")
+    settle_samples: int = param("samples in one torque direction before the wheels bound vx")
 
 
 @dataclass(slots=True)
@@ -70,6 +71,10 @@ class SpeedState:
     n_reject: int = 0  #: consecutive samples in which every usable wheel was rejected
     gap: float = 0.0  #: the usable wheels' mean minus the estimate when that count began (m/s)
     primed: bool = False
+    #: the axles' road speeds of the last sample, front and rear (m/s; every wheel driven)
+    z_prev: list[float] = field(default_factory=lambda: [0.0] * 2)
+    direction: int = 0  #: +1 driven, -1 braked, 0 free or both, this sample (every wheel driven)
+    n_direction: int = 0  #: samples since it changed, up to settle_samples
 
 
 def speed_params(cfg, model, Ts: float) -> SpeedParams:
@@ -80,6 +85,7 @@ def speed_params(cfg, model, Ts: float) -> SpeedParams:
         r=cfg.wheel_noise**2, gate2=cfg.gate**2, tol2=cfg.gate_tolerance**2,
         recover_samples=int(round(cfg.recover_time / Ts)),
         front_driven=cfg.driven_wheels == "all", r_ground=cfg.ground_speed_noise**2,
+        settle_samples=int(round(cfg.settle_time / Ts)),
     )
 
 
@@ -194,49 +200,66 @@ def awd_update(
     """The update when every wheel can be driven, from the prediction ``v`` (m/s), ``var``
     (m^2/s^2); into ``state``. ``driven``: some wheel has drive torque beyond free_torque;
     ``braked``: some wheel has regen beyond it or the hydraulic brake. Free (neither): the four
-    wheels as on a coasting car. Driven or braked alone: :func:`bound_update`. Both: no wheel
-    (a drive torque against the brakes leaves the slips' sign open)."""
-    if driven and braked:
+    wheels as on a coasting car. Driven or braked alone: :func:`bound_update`. Each only once
+    the situation held ``settle_samples`` in a row (before, the wheels may still slip as in the
+    one before). Both, or settling: no wheel (a drive torque against the brakes leaves the
+    slips' sign open)."""
+    dv = v - state.vx  # the predicted change of the speed this sample
+    d = 0
+    if driven and not braked:
+        d = 1
+    elif braked and not driven:
+        d = -1
+    if d != state.direction:
+        state.direction = d
+        state.n_direction = 0
+    elif state.n_direction < p.settle_samples:
+        state.n_direction += 1
+    if driven and braked or state.n_direction < p.settle_samples:
         state.vx = v
         state.var = var
         state.n_reject = 0
     elif driven:
-        bound_update(state, w, v, var, 1.0, r_front, r_rear, p)
+        bound_update(state, w, v, var, dv, 1.0, r_front, r_rear, p)
     elif braked:
-        bound_update(state, w, v, var, -1.0, r_front, r_rear, p)
+        bound_update(state, w, v, var, dv, -1.0, r_front, r_rear, p)
     else:
         wheel_update(state, w, v, var, 4, r_front, r_rear, p)
+    zp = state.z_prev
+    zp[0] = 0.5 * r_front * (w[0] + w[1])
+    zp[1] = 0.5 * r_rear * (w[2] + w[3])
 
 
 def bound_update(
-    state: SpeedState, w: tuple[float, float, float, float], v: float, var: float,
+    state: SpeedState, w: tuple[float, float, float, float], v: float, var: float, dv: float,
     sign: float, r_front: float, r_rear: float, p: SpeedParams,
 ) -> None:
-    """The wheels as one-sided measurements (``sign`` +1: drive, -1: braking): a driven wheel
-    turns at or above the car's speed and a braked one at or below, so only a wheel reading the
-    car slower (drive) or faster (braking) than the estimate says something; it is fused with
-    the wheel variance plus its squared gap to the least slipping wheel (the slowest in drive,
-    the fastest braking), gated; every such wheel gated for ``recover_samples`` in a row
-    restarts the estimate at the least slipping wheel. No such wheel: the prediction stands
-    (into ``state``)."""
-    yb = sign * r_front * w[0]  # the least slipping wheel, as sign x its speed
-    for k in range(1, 4):
-        y = sign * (r_front if k < 2 else r_rear) * w[k]
-        if y < yb:
-            yb = y
-    zb = sign * yb
+    """The axles as one-sided measurements (``sign`` +1: drive, -1: braking): a driven wheel
+    turns at or above the car's speed and a braked one at or below, so only an axle (the mean
+    of its two wheels: free of the yaw rate's inner and outer wheel) reading the car slower
+    (drive) or faster (braking) than the estimate says something. It is fused with the axle's
+    noise variance plus its squared gap to the least slipping axle (the slower in drive, the
+    faster braking) plus its squared change beyond the car's predicted one ``dv`` (m/s) times
+    RATE_WEIGHT (a wheel in a torsional swing, not in steady slip), gated; an axle gated for
+    ``recover_samples`` in a row restarts the estimate at the least slipping axle. No such
+    axle: the prediction stands (into ``state``)."""
+    zf = 0.5 * r_front * (w[0] + w[1])
+    zr = 0.5 * r_rear * (w[2] + w[3])
+    zb = zf if sign * zf < sign * zr else zr  # the least slipping axle
     n_bound = 0
     n_used = 0
     gate2 = p.gate2
     tol2 = p.tol2 * v * v
-    rn = p.r
-    for k in range(4):
-        z = (r_front if k < 2 else r_rear) * w[k]
+    rn = 0.5 * p.r  # an axle's: the mean of two wheels
+    zp = state.z_prev
+    for k in range(2):
+        z = zf if k == 0 else zr
         e = z - v
-        if sign * e < 0.0:  # this wheel bounds the speed below the estimate's (drive)
+        if sign * e < 0.0:  # this axle bounds the speed below the estimate's (drive)
             n_bound += 1
             d = z - zb
-            s = var + rn + d * d
+            j = RATE_WEIGHT * (z - zp[k] - dv)  # its change beyond the car's this sample
+            s = var + rn + d * d + j * j
             if e * e <= gate2 * s + tol2:
                 g = var / s
                 v += g * e
@@ -254,6 +277,10 @@ def bound_update(
         state.n_reject = 0
     state.vx = v
     state.var = var
+
+
+#: Weight of a wheel's change beyond the car's predicted one in its bound's variance (-).
+RATE_WEIGHT = 10.0
 
 
 def ground_update(state: SpeedState, vg: float, ax: float, p: SpeedParams) -> float:
