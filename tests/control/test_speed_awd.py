@@ -83,8 +83,8 @@ def errors(t, v, est) -> tuple[float, float]:
 @pytest.mark.parametrize("kind", ["launch", "braking"])
 @pytest.mark.parametrize("seed", SEEDS)
 def test_all_mode_within_one_percent_where_the_rear_mode_follows_the_slip(kind, seed):
-    """Measured (seeds 1..5): "all" at most 0.58 % in the launch (0.15 % after 0.5 s) and
-    0.07 % braking on regen; "rear" trusts the slipping front wheels, 10-28 %."""
+    """Measured (seeds 1..5): "all" at most 0.27 % in the launch (0.13 % after 0.5 s) and
+    0.07 % braking on regen; "rear" trusts the slipping front wheels: 10-28 %."""
     all_max, all_late = errors(*estimate("all", kind, seed))
     rear_max, _ = errors(*estimate("rear", kind, seed))
     assert all_max <= 0.01 and all_late <= 0.003
@@ -92,8 +92,8 @@ def test_all_mode_within_one_percent_where_the_rear_mode_follows_the_slip(kind, 
 
 
 def test_all_mode_under_the_hydraulic_brakes():
-    """The hydraulic brake on all four: "all" bounds the estimate from below by the fastest
-    wheel ("rear" integrates a_x alone: as good here, with no a_x error)."""
+    """The hydraulic brake on all four: "all" bounds the estimate from below by the faster
+    axle ("rear" integrates a_x alone: as good here, with no a_x error; both 0.07 %)."""
     for seed in SEEDS:
         e_max, e_late = errors(*estimate("all", "braking", seed, hydraulic=True))
         assert e_max <= 0.01 and e_late <= 0.003
@@ -102,14 +102,16 @@ def test_all_mode_under_the_hydraulic_brakes():
 @pytest.mark.parametrize("kind", ["launch", "braking"])
 def test_the_ground_speed_sensor_removes_an_a_x_error(kind):
     """An a_x offset of 0.1 m/s^2 (a 1 % grade, a pitch or a sensor offset) integrates to
-    1.3-2.9 % after 0.5 s with the wheels as bounds alone; the ground-speed sensor (0.02 m/s)
-    holds 0.3 % (measured 0.11-0.30 %)."""
-    for seed in SEEDS[:2]:
+    1.4-2.9 % after 0.5 s with the wheels as bounds alone; with the ground-speed sensor (0.02
+    m/s) measured at most 0.35 % in the launch (where 0.02 m/s is 0.5 % of the speed at 0.5 s),
+    0.11 % braking. (Without an a_x error the sensor's noise costs a little: 0.18 % after 0.5 s
+    in the launch, 1.2 % at walking pace, 0.10 % braking.)"""
+    for seed in SEEDS:
         _, alone = errors(*estimate("all", kind, seed, ax_offset=0.1))
         e_max, e_late = errors(*estimate("all", kind, seed, ax_offset=0.1, ground=True))
         assert alone > 0.01
-        assert e_late <= 0.003 and e_late < alone / 4
-        assert e_max <= (0.015 if kind == "launch" else 0.003)  # at rest: the sensor's noise
+        assert e_late <= (0.004 if kind == "launch" else 0.002) and e_late < alone / 4
+        assert e_max <= (0.025 if kind == "launch" else 0.002)  # at rest: the sensor's noise
 
 
 def test_a_lost_ground_speed_sample_is_skipped_and_an_absent_sensor_ignored():

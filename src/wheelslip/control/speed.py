@@ -17,6 +17,11 @@ A braked front wheel under-reads and a driven rear wheel over-reads by its slip,
 trusted while that is so; the speed is then carried by the integrated acceleration, whose error
 grows as ``P`` tells (``vx_var``). With the front wheels free the estimate follows them as the
 paper's ``vx_est`` does, to within the filter's lag (a few samples).
+
+Every wheel driven (``front_driven``, ``estimator.driven_wheels = "all"``): no wheel rolls free
+under torque, so the axles bound the speed from one side instead (:func:`awd_update`,
+:func:`bound_update`). A ground-speed sensor (``ground``), when the car has one, is fused last
+with its own variance while its input is finite (:func:`ground_update`).
 """
 
 from __future__ import annotations
