@@ -196,3 +196,32 @@ def test_the_ground_speed_channel_replays_and_goes_on_the_bus_only_with_a_readin
     with can.LogReader(str(log)) as frames:
         ids = [f.arbitration_id for f in frames]
     assert ids.count(0x140) == 3 and ids.count(0x100) == 4
+
+
+@pytest.mark.parametrize("reading", [math.nan, math.inf, -math.inf])
+def test_no_ground_speed_reading_is_no_fault(reading):
+    """The stack with the sensor configured and no reading (not finite): no bad input, no
+    plausibility or diagnosis fault of its own (the same fault code), the same commands and
+    estimate to the bit as without the sensor."""
+    from wheelslip.control import make_controller
+    from wheelslip.control.config import ControllerConfig
+    from wheelslip.signals import Measurement
+
+    with_sensor = make_controller("mpc-esc", ControllerConfig.model_validate(
+        {"estimator": {"ground_speed": True}}))
+    without = make_controller("mpc-esc", ControllerConfig())
+    for c in (with_sensor, without):
+        c.reset()
+    r = ControllerConfig().model.wheel_radius
+    active = 0
+    for k in range(400):
+        v = 20.0 + 0.01 * k
+        slip = 1.25 if 100 <= k < 300 else 1.0  # the rear wheels spin: slip control acts
+        m = Measurement(wheel_speed=np.array([v, v, slip * v, slip * v]) / r, vx_est=v, ax=2.0,
+                        torque_request=400.0, ground_speed=reading)
+        a, b = with_sensor.step(m), without.step(m)
+        d, e = with_sensor.diagnostics, without.diagnostics
+        assert d["mode"] != "fault" and d["fault_code"] == e["fault_code"]
+        assert (a.motor_torque, a.active, d["vx_est"]) == (b.motor_torque, b.active, e["vx_est"])
+        active += a.active
+    assert active > 50

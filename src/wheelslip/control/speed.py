@@ -61,7 +61,7 @@ class SpeedParams:
     tol2: float = param("relative gate tolerance squared (-)")
     recover_samples: int = param("gated samples before restart")
     front_driven: bool = param(
-        "every wheel can be driven: the least slipping wheel bounds the estimate", c=None)
+        "every wheel can be driven: the least slipping axle bounds the estimate", c=None)
     ground: bool = param("the car has a ground-speed sensor: fuse its input while finite",
                          cfg="estimator.ground_speed", c=None)
     r_ground: float = param("ground-speed sensor variance (m^2/s^2)")
