@@ -5,6 +5,7 @@ a CAN log of this bus replays without a map. See docs/sil.md."""
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -69,6 +70,10 @@ ECU_MESSAGES: tuple[Msg, ...] = (
         Sig("brake_pedal", 0, 16, False, 0.00002, 0.0, 1.3107, "-",
             "hydraulic brake demand, fraction of full pressure"),
     ), "hydraulic brake demand"),
+    Msg(0x140, "GroundSpeed", VEHICLE, 5, (
+        Sig("meas_ground_speed", 0, 16, True, 0.005, -163.84, 163.835, "m/s",
+            "vehicle speed at the centre of gravity"),
+    ), "ground-speed sensor: sent only by a car that has one (no frame: no reading)"),
     Msg(0x200, "TorqueCommand", ECU, 5, (
         Sig("motor_torque_cmd", 0, 16, True, 0.1, -3276.8, 3276.7, "N m", "motor torque command"),
         Sig("ctrl_active", 16, 1, False, 1, 0, 1, "", "slip control overrides the driver"),
@@ -85,6 +90,11 @@ ECU_MESSAGES: tuple[Msg, ...] = (
             "latched diagnostic code, a bit per WHEELSLIP_FAULT_<NAME> (docs/faults.md)"),
     ), "slip reference, optimal-slip estimate, ESC state, diagnostic code"),
 )
+
+
+#: Signals of sensors a car may lack: their frame is sent only with a reading.
+OPTIONAL_SIGNALS = frozenset({"meas_ground_speed"})
+GROUND_FRAME = "GroundSpeed"  #: the ground-speed sensor's frame
 
 
 def checksum(data: bytes, frame_id: int) -> int:
@@ -139,7 +149,8 @@ def load_db():
 def log_frames(t, channels, path: Path) -> Path:
     """Write the ECU input frames of a run (``channels`` in SI, stamped ``t`` in s, every 5 ms
     frame encoded with the DBC's scaling, values clipped to its ranges) as a CAN log that
-    python-can writes by suffix (.log candump, .asc, .blf)."""
+    python-can writes by suffix (.log candump, .asc, .blf); a frame of an
+    :data:`OPTIONAL_SIGNALS` channel only where the run has a finite value."""
     import can
     import numpy as np
 
@@ -148,6 +159,9 @@ def log_frames(t, channels, path: Path) -> Path:
     with can.Logger(str(path)) as log:
         for k, tk in enumerate(np.asarray(t, float)):
             for m in msgs:
+                if any(s.name not in channels or not math.isfinite(channels[s.name][k])
+                       for s in m.signals if s.name in OPTIONAL_SIGNALS):
+                    continue  # a sensor the car lacks, or no reading: no frame
                 vals = {s.name: min(max(float(channels[s.name][k]), s.minimum), s.maximum)
                         for s in m.signals}
                 log.on_message_received(can.Message(

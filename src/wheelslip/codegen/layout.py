@@ -40,6 +40,8 @@ INPUT_FIELDS = (
     Field("torque_request", "real", 0, "driver's motor torque request (N m)"),
     Field("brake_pedal", "real", 0, "driver's hydraulic brake demand (0..1)"),
     Field("steering", "real", 0, "road-wheel steering angle (rad), positive left"),
+    Field("ground_speed", "real", 0, "ground-speed sensor, vx at the CoG (m/s); read only if "
+          "the car has one (NaN: no reading)"),
 )
 
 #: The command (:class:`wheelslip.signals.Command`) and the telemetry of the Python diagnostics.
@@ -63,8 +65,9 @@ OUTPUT_FIELDS = (
 )
 
 #: Channels recorded from the ECU side each period (measurement, driver, controller): the
-#: flattened C inputs in :data:`INPUT_FIELDS` order (the wheel speeds one per wheel), then the
-#: command, the first three :data:`OUTPUT_FIELDS`. The FMU's default channel map pairs them so.
+#: flattened C inputs in :data:`INPUT_FIELDS` order (the wheel speeds one per wheel) but the
+#: optional ones (:data:`OPTIONAL_INPUT_CHANNELS`), then the command, the first three
+#: :data:`OUTPUT_FIELDS`. The FMU's default channel map pairs them so.
 ECU_CHANNELS = (
     "meas_omega_FL",
     "meas_omega_FR",
@@ -81,6 +84,9 @@ ECU_CHANNELS = (
     "ctrl_active",
     "kappa_ref",
 )
+#: C inputs of sensors a car may lack, and the channel each is recorded as on a car that has the
+#: sensor (absent from :data:`ECU_CHANNELS`: a run without it records what it always did).
+OPTIONAL_INPUT_CHANNELS = {"ground_speed": "meas_ground_speed"}
 #: Order of the C inputs written each period (the fields of the inputs struct).
 C_INPUTS = tuple(f.name for f in INPUT_FIELDS)
 #: The C output field of each numeric diagnostic whose name is not the field's own.
@@ -166,6 +172,9 @@ STATE_FIELDS = (
     Field("speed_n_reject", "int", 0, "speed estimator: samples with every usable wheel gated"),
     Field("speed_gap", "real", 0, "speed estimator: wheels minus estimate as that count began"),
     Field("speed_primed", "int", 0, "speed estimator: initialised"),
+    Field("speed_z_prev", "real", 2, "speed estimator: axle road speeds, last sample (m/s)"),
+    Field("speed_direction", "int", 0, "speed estimator: +1 driven, -1 braked, 0 neither/both"),
+    Field("speed_n_direction", "int", 0, "speed estimator: samples in that direction (capped)"),
     Field("plaus_w_prev", "real", N_WHEELS, "plausibility: last plausible wheel speeds (rad/s)"),
     Field("plaus_n_since", "int", 0, "plausibility: samples since those (0: none yet)"),
     Field("diag_code", "int", 0, "diagnosis: latched fault_code"),

@@ -16,7 +16,7 @@ import can
 import numpy as np
 
 from ..codegen import build, generate
-from ..codegen.dbc import ECU_MESSAGES, VEHICLE, checksum, load_db, write_dbc
+from ..codegen.dbc import ECU_MESSAGES, GROUND_FRAME, VEHICLE, checksum, load_db, write_dbc
 from ..errors import WheelslipError
 from ..faults import FaultEvent
 from ..fmi.factory import make_controller
@@ -196,12 +196,15 @@ class BusController:
             "meas_ax": m.ax,
             "meas_ay": m.ay,
             "meas_yaw_rate": m.yaw_rate,
+            "meas_ground_speed": m.ground_speed,
             **{
                 f"meas_omega_{p}": float(m.wheel_speed[i])
                 for i, p in enumerate("FL FR RL RR".split())
             },
         }
         for msg in self.inputs:
+            if msg.name == GROUND_FRAME and not math.isfinite(m.ground_speed):
+                continue  # no sensor (or no reading): no frame
             self.stats["frames_sent"] += 1
             if self._lost(t):
                 self.stats["frames_lost"] += 1
