@@ -249,23 +249,62 @@ def check_config(
     """Validate CONFIG and print what the controller takes from the car: the prediction model
     and limits, and every default derived from the car and its tire, with the reason (a value
     the file sets is kept, and marked so)."""
-    from .control.mpc import weight_scale
-    from .control.supervisor import road_prior_torque
     from .setup import controller_config_for
     from .setup.config import load_config
-    from .setup.derive import derived_controller_values
     from .vehicle.params import top_speed
 
     cfg = load_config(_config_file(config, "CONFIG"))
-    ccfg = controller_config_for(cfg)
+    if cfg.vehicle.drivetrain.layout != "rear-axle-lsd":
+        from .setup.derive import understeer_gradient
+        from .setup.motors import motor_setups
+        from .setup.resolve import tire_for
+
+        tire = tire_for(cfg)
+        whole = {"stability.understeer_gradient": understeer_gradient(cfg, tire)[1]
+                 + ", the whole car"}
+        reports = {m.view.name: _controller_report(
+            cfg.model_copy(update={"vehicle": m.view.vehicle}), m.controller, tire, whole)
+            for m in motor_setups(cfg, tire, None)}
+    else:
+        reports = {"": _controller_report(cfg, controller_config_for(cfg), None)}
+    for car, _ in reports.values():
+        car["top speed (m/s)"] = top_speed(cfg.vehicle)
+    if as_json:
+        out = {"car": reports[""][0], "derived": reports[""][1]} if "" in reports else {
+            "motors": {k: {"car": c, "derived": r} for k, (c, r) in reports.items()}}
+        typer.echo(json.dumps(out, indent=1))
+        return
+    typer.echo(f"{config or 'package defaults'}: valid ({cfg.vehicle.name})")
+    for name, (car, rows) in reports.items():
+        if name:
+            typer.echo(f"motor {name} ({cfg.vehicle.drivetrain.layout}; its controller is made "
+                       "for the one-motor car its drive is, wheelslip.setup.motors):")
+        typer.echo("from the car:")
+        for k, v in car.items():
+            typer.echo(f"  {k:40s} {v:.6g}")
+        typer.echo("derived from the car and its tire:")
+        for r in rows:
+            typer.echo(f"  {r['field']:40s} {r['value']:.6g}  ({r['why']})")
+
+
+def _controller_report(cfg, ccfg, tire, why: dict[str, str] | None = None
+                       ) -> tuple[dict[str, float], list[dict]]:
+    """check-config's figures of one controller: what it takes from the car, and each derived
+    default with the reason (or "set in the configuration"; ``why``: reasons by path that
+    replace the derivation's)."""
+    from .control.mpc import weight_scale
+    from .control.supervisor import road_prior_torque
+    from .setup.derive import derived_controller_values
+
     user = cfg.controller.model_dump(exclude_unset=True)
     rows = []
-    for d in derived_controller_values(cfg):
+    for d in derived_controller_values(cfg, tire):
         section, key = d.path.split(".")
         own = key in (user.get(section) or {})
         used = getattr(getattr(ccfg, section), key)
+        reason = "set in the configuration" if own else (why or {}).get(d.path, d.why)
         rows.append({"field": f"controller.{d.path}", "value": used, "derived": d.value,
-                     "why": "set in the configuration" if own else d.why})
+                     "why": reason})
     m = ccfg.model
     car = {"controller.model.gear_ratio": m.gear_ratio,
            "controller.model.wheel_inertia": m.wheel_inertia,
@@ -276,25 +315,8 @@ def check_config(
            "controller.limits.power_max": ccfg.limits.power_max,
            "mpc weight scale (P, Q times)": weight_scale(m, ccfg.mpc),
            "start torque before the road is known": road_prior_torque(
-               m, ccfg.limits, ccfg.supervisor),
-           "top speed (m/s)": top_speed(cfg.vehicle)}
-    if as_json:
-        typer.echo(json.dumps({"car": car, "derived": rows}, indent=1))
-        return
-    typer.echo(f"{config or 'package defaults'}: valid ({cfg.vehicle.name})")
-    layout = cfg.vehicle.drivetrain.layout
-    if layout != "rear-axle-lsd":
-        from .vehicle.layout import MOTOR_NAMES
-
-        typer.echo(f"drivetrain: {layout}, motors {', '.join(MOTOR_NAMES[layout])}: the plant "
-                   "runs it; the controllers below are the rear motor's (closed-loop runs "
-                   "expect 'rear-axle-lsd')")
-    typer.echo("from the car:")
-    for k, v in car.items():
-        typer.echo(f"  {k:40s} {v:.6g}")
-    typer.echo("derived from the car and its tire:")
-    for r in rows:
-        typer.echo(f"  {r['field']:40s} {r['value']:.6g}  ({r['why']})")
+               m, ccfg.limits, ccfg.supervisor)}
+    return car, rows
 
 
 def _controller_option(controller: str, allowed: tuple[str, ...], fmu_map: Path | None,

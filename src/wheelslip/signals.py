@@ -58,3 +58,5 @@ class Command:
     motor_torque: float = 0.0  #: motor torque command (N m)
     active: bool = False  #: the slip controller is overriding the driver
     kappa_ref: float = 0.0  #: signed slip reference in use (paper definitions, fraction)
+    #: a multi-motor car's commands, one per motor (``Plant.motors``' order, N m); None: one motor
+    motor_torques: tuple[float, ...] | None = None

@@ -4,8 +4,6 @@ existed; bad specifications are one line naming the field."""
 
 from __future__ import annotations
 
-import hashlib
-import json
 from pathlib import Path
 
 import numpy as np
@@ -143,8 +141,15 @@ def test_fault_free_runs_are_todays(clean):
                  faults=_faults(kind="zero", channel="ax"))
 
 
-@pytest.mark.parametrize("car", [None, "gt_car.toml", "fs_car.toml", "light_car.toml",
-                                 "heavy_car.toml"])
+#: The example cars' configuration hashes before the fault, diagnosis, drivetrain, speed-
+#: estimator and request-split settings were added: each new setting is hash-neutral at its
+#: default, so a run's seed and provenance (and every sweep's noise draws) stay.
+HASHES = {None: "679cb940ce661cb6", "gt_car.toml": "0acf874f8d56c811",
+          "fs_car.toml": "80a4ff01457b566e", "light_car.toml": "92f7939562448c0b",
+          "heavy_car.toml": "f9a2a6d416dac9bb"}
+
+
+@pytest.mark.parametrize("car", list(HASHES))
 def test_a_fault_free_configuration_hashes_as_before(car):
     cfg = load_config(None if car is None else EXAMPLES / car)
     dump = cfg.model_dump(mode="json")
@@ -154,8 +159,7 @@ def test_a_fault_free_configuration_hashes_as_before(car):
     for name, f in DiagnosisConfig.model_fields.items():
         if f.json_schema_extra == HASH_NEUTRAL:
             assert diag.pop(name) == f.default, name
-    blob = json.dumps(dump, sort_keys=True, separators=(",", ":"))
-    assert config_hash(cfg) == hashlib.sha256(blob.encode()).hexdigest()[:16]
+    assert config_hash(cfg) == HASHES[car]
     assert FaultsConfig().model_dump(mode="json") == OLD_DUMP  # ... nor the sweep's faults
     faulty = cfg.model_copy(update={"faults": _faults(kind="zero", channel="ax")})
     assert config_hash(faulty) != config_hash(cfg)  # a faulty one hashes its faults

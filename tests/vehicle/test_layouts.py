@@ -238,12 +238,3 @@ def test_a_front_motor_delay_off_the_step_is_refused(in_wheel):
     dt = in_wheel.vehicle.drivetrain.model_copy(update={"front": odd})
     with pytest.raises(ConfigError, match="drivetrain.front.motor.delay: expected a multiple"):
         _plant(in_wheel, overrides={"drivetrain": dt})
-
-
-def test_a_closed_loop_run_of_a_multi_motor_car_is_refused_in_one_line(in_wheel):
-    import wheelslip as ws
-
-    with pytest.raises(ConfigError, match="vehicle.drivetrain.layout: 'in-wheel' runs in the "
-                                          "plant only") as err:
-        ws.simulate("launch", controller="mpc-esc", config=in_wheel, duration=0.1)
-    assert "\n" not in str(err.value)

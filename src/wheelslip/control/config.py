@@ -451,23 +451,28 @@ class EstimatorConfig(StrictModel):
         "free and carry the speed) or \"all\" (no wheel is free under torque: the least "
         "slipping wheel bounds the integrated a_x); \"all\" for a car whose motors drive the "
         "front wheels too",
+        json_schema_extra=HASH_NEUTRAL,
     )
     settle_time: float = Field(
         0.1, ge=0.0, description="every wheel driven: after the torque's direction changes, "
         "the wheels bound the speed only after this long (s; their slip turns with the "
         "driveline)",
+        json_schema_extra=HASH_NEUTRAL,
     )
     ground_speed: bool = Field(
         False, description="the car has a ground-speed sensor (its ECU input is fused while "
         "finite), from the car",
+        json_schema_extra=HASH_NEUTRAL,
     )
     ground_speed_noise: float = Field(
         0.02, ge=0.0, description="ground-speed sensor noise the filter assumes (m/s; the "
         "sensor is fused while its input is finite), from the car",
+        json_schema_extra=HASH_NEUTRAL,
     )
     ground_speed_delay: float = Field(
         0.0, ge=0.0, description="ground-speed sensor delay the filter extrapolates over with "
         "a_x (s), from the car",
+        json_schema_extra=HASH_NEUTRAL,
     )
 
 
@@ -630,6 +635,19 @@ class DiagnosisConfig(StrictModel):
         json_schema_extra=HASH_NEUTRAL)
 
 
+class SplitConfig(StrictModel):
+    """``[controller.split]``: a multi-motor car's driver request shared between the axles
+    (:mod:`wheelslip.control.multi`); a one-motor car has nothing to share."""
+
+    front_drive: float | None = Field(
+        None, ge=0.0, le=1.0, allow_inf_nan=False, json_schema_extra=HASH_NEUTRAL,
+        description="the front axle's share of the wheel torque in drive (-; none: its motors' "
+        "share of the car's drive capacity)")
+    front_regen: float | None = Field(
+        None, ge=0.0, le=1.0, allow_inf_nan=False, json_schema_extra=HASH_NEUTRAL,
+        description="the same under regen (-; none: by the motors' regen capacity)")
+
+
 class ControllerConfig(StrictModel):
     """All controller parameters, one section per block of the stack."""
 
@@ -645,6 +663,7 @@ class ControllerConfig(StrictModel):
     estimator: EstimatorConfig = EstimatorConfig()
     plausibility: PlausibilityConfig = PlausibilityConfig()
     diagnosis: DiagnosisConfig = DiagnosisConfig()
+    split: SplitConfig = Field(SplitConfig(), json_schema_extra=HASH_NEUTRAL)
 
 
 def controller_config(data: dict[str, Any] | None = None, source: str = "") -> ControllerConfig:

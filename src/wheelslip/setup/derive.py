@@ -22,6 +22,7 @@ from ..control.config import ControllerConfig
 from ..control.mpc import REFERENCE_AXLE, wheel_gain
 from ..control.speed import RADIUS_SPEED
 from ..tire.optimal import optimal_slip
+from ..vehicle.layout import M_TMAX, N_MOTOR, OFF_MOTOR
 from ..vehicle.params import GRAVITY
 
 #: Road friction factor at which the estimators' start values are the tire's optimum (-).
@@ -318,6 +319,9 @@ def _measured_understeer(key, cfg, tire) -> float:
         plant = Plant(cfg.vehicle, tire, RoadConfig(mu=1.0), ts=ts, dt=cfg.simulation.dt)
         plant.reset(vx0=v0, seed=0)
         u = PlantInput()
+        # a multi-motor car: every motor the same share of its own peak as motor 0
+        peaks = [plant.par[OFF_MOTOR + m * N_MOTOR + M_TMAX] / torque_max
+                 for m in range(len(plant.motors))] if len(plant.motors) > 1 else None
         integral = 0.0
         for k in range(n):
             t = k * ts
@@ -325,6 +329,8 @@ def _measured_understeer(key, cfg, tire) -> float:
             err = v0 - vx
             integral += err * ts
             u.motor_torque = min(torque_max, max(0.0, torque_max * (0.5 * err + 0.5 * integral)))
+            if peaks is not None:
+                u.motor_torques = tuple(s * u.motor_torque for s in peaks)
             u.steering = delta * min(1.0, max(0.0, (t - 0.5) / 0.5))
             plant.step(u)
             if t >= UNDERSTEER_TIME - 1.0:

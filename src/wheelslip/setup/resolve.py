@@ -66,6 +66,9 @@ class RunSetup:
     plant: PlantParams
     limits: TorqueLimits
     params: ControllerParams | None = None
+    #: a multi-motor car's motors, each with its view and its controller's parameters
+    #: (:mod:`.motors`); empty for a one-motor car
+    motors: tuple[Any, ...] = ()
 
 
 def resolve(config: Config | None, scenario: str | Scenario,
@@ -76,7 +79,6 @@ def resolve(config: Config | None, scenario: str | Scenario,
     controller none are compiled."""
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     cfg = config if config is not None else default_config()
-    _one_motor(cfg)
     if controller is not None:
         controller, cfg = stack_for(controller, cfg)
     sc = sc.within(top_speed(cfg.vehicle))
@@ -87,21 +89,14 @@ def resolve(config: Config | None, scenario: str | Scenario,
     _warn_ecu_radius(v, tire)
     plant = plant_params(v, tire, road, ts=cfg.simulation.ts, dt=cfg.simulation.dt)
     limits = TorqueLimits(drive=v.motor.torque_max, regen=v.motor.regen_torque_max)
+    if v.drivetrain.layout != "rear-axle-lsd":
+        from .motors import motor_setups
+
+        motors = motor_setups(cfg, tire, controller)
+        return RunSetup(cfg, sc, road, tire, motors[0].controller, plant, limits, None, motors)
     ccfg = controller_config_for(cfg, tire)
     params = compiled_params(controller, ccfg) if controller in CONTROLLER_NAMES else None
     return RunSetup(cfg, sc, road, tire, ccfg, plant, limits, params)
-
-
-def _one_motor(cfg: Config) -> None:
-    """ConfigError unless the car has one motor: the closed loop (its driver, controllers,
-    C export) commands one torque; a multi-motor car's plant runs on its own
-    (:class:`~wheelslip.vehicle.plant.Plant` with ``PlantInput.motor_torques``)."""
-    layout = cfg.vehicle.drivetrain.layout
-    if layout != "rear-axle-lsd":
-        raise ConfigError(
-            f"vehicle.drivetrain.layout: {layout!r} runs in the plant only so far (Plant with "
-            "one command per motor); closed-loop runs, controllers and the C export expect "
-            "'rear-axle-lsd'")
 
 
 #: ECU wheel radius off the tire's rolling radius by more than this share gets a warning (-).
@@ -146,8 +141,13 @@ def compiled_params(name: str, ccfg: ControllerConfig) -> ControllerParams:
 def controller_config_for(cfg: Config, tire=None) -> ControllerConfig:
     """The controller configuration for the car: the prediction model and torque limits taken
     from it and the fields that follow the car and tire derived from them
-    (:mod:`.derive`), except where the user (or the manoeuvre) set a field."""
+    (:mod:`.derive`), except where the user (or the manoeuvre) set a field. A car with more
+    than one motor has a controller per motor (:func:`.motors.motor_setups`): ConfigError."""
     v = cfg.vehicle
+    if v.drivetrain.layout != "rear-axle-lsd":
+        raise ConfigError(
+            f"vehicle.drivetrain.layout: {v.drivetrain.layout!r} has a controller per motor, run "
+            "in the Python loop; the C export and the FMU take a one-motor car ('rear-axle-lsd')")
     from_car = {
         "model": {
             "Ts": cfg.simulation.ts,

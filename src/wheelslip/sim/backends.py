@@ -33,6 +33,7 @@ from ..errors import CodegenError, ConfigError
 from ..faults import Injector
 from ..fmi.factory import make_controller as make_run_controller
 from ..setup import RunSetup
+from ..setup.motors import multi_motor_controller
 from ..signals import PlantInput
 from ..vehicle.layout import O_VX
 from ..vehicle.plant import Plant
@@ -106,6 +107,8 @@ class PythonBackend:
         if run.controller_obj is not None:
             ctrl = run.controller_obj
             controller = getattr(ctrl, "name", controller)
+        elif run.setup.motors:
+            ctrl = multi_motor_controller(run.setup)
         elif run.setup.params is not None:
             ctrl = controller_from(run.setup.params)
         else:
@@ -126,6 +129,8 @@ class CompiledBackend:
 
         if run.controller_obj is not None:
             return "a controller object runs in Python"
+        if run.setup.motors:
+            return "a car with more than one motor runs in the Python loop"
         cp = run.setup.params
         if cp is None:  # no built-in: an FMU, or a name that is none
             return f"controller {run.controller!r} runs in Python only"
@@ -294,6 +299,7 @@ def python_loop(
         if k == n:
             break
         u.motor_torque = cmd.motor_torque if inj is None else inj.torque(meas.t, cmd.motor_torque)
+        u.motor_torques = cmd.motor_torques
         u.brake_pedal = d.brake_pedal
         u.steering = d.steering
         meas = plant.step(u)

@@ -86,7 +86,8 @@ def acceleration_times(res: SimResult, v_from: float = 20.0, v_to: float = 60.0)
     return times
 
 
-def settling_band(res: SimResult) -> np.ndarray:
+def settling_band(res: SimResult, pre: str = "ctrl_", ref: np.ndarray | None = None
+                  ) -> np.ndarray:
     """Per sample, the tracking error (fraction of slip) within which the loop counts as settled.
 
     ``SETTLE_BAND`` around the reference; while an extremum-seeking estimator perturbs the
@@ -96,23 +97,28 @@ def settling_band(res: SimResult) -> np.ndarray:
     with some lag has settled all the same.
     """
     band = np.full(res.t.shape, SETTLE_BAND)
-    if "ctrl_esc_enabled" in res and "ctrl_kappa_hat" in res:
-        on = res["ctrl_esc_enabled"] > 0.5
+    if f"{pre}esc_enabled" in res and f"{pre}kappa_hat" in res:
+        on = res[f"{pre}esc_enabled"] > 0.5
         if on.any():
-            ref = res["kappa_ref"]
-            amp = float(np.max(np.abs(ref[on] - np.sign(ref[on]) * res["ctrl_kappa_hat"][on])))
+            ref = res["kappa_ref"] if ref is None else ref
+            amp = float(np.max(np.abs(ref[on] - np.sign(ref[on]) * res[f"{pre}kappa_hat"][on])))
             band[on] += amp
     return band
 
 
-def slip_control_metrics(res: SimResult) -> dict[str, Any]:
-    """Tracking error, overshoots, settling, torque-rate RMS while the slip controller is active."""
-    active = res["ctrl_active"] > 0.5
+def slip_control_metrics(res: SimResult, motor: str | None = None,
+                         wheels: tuple[str, ...] = REAR) -> dict[str, Any]:
+    """Tracking error, overshoots, settling, torque-rate RMS while the slip controller is
+    active: of the rear wheels' controller, or of a multi-motor car's ``motor`` driving
+    ``wheels`` (its channels ``ctrl_<motor>_active``, ``..._kappa_ref``, ``motor_torque_<motor>``
+    and its estimate ``ctrl_<motor>_kappa_hat``)."""
+    pre = "ctrl_" if motor is None else f"ctrl_{motor}_"
+    active = res["ctrl_active" if motor is None else f"{pre}active"] > 0.5
     out: dict[str, Any] = {"active_time_s": float(active.sum() * res.dt)}
     if not active.any():
         return out
-    ref = res["kappa_ref"]
-    kap = np.column_stack([paper_kappa(res, w) for w in REAR])
+    ref = res["kappa_ref" if motor is None else f"{pre}kappa_ref"]
+    kap = np.column_stack([paper_kappa(res, w) for w in wheels])
     err = kap - ref[:, None]
     out["slip_rms_error"] = float(np.sqrt(np.mean(err[active] ** 2)))
     sign = np.sign(ref)  # overshoot means more slip than asked for, in the direction of the ref
@@ -138,7 +144,7 @@ def slip_control_metrics(res: SimResult) -> dict[str, Any]:
     out["slip_peak_pp"] = float(max(0.0, excess[active].max()) * 100.0)
     settle = None
     seg_end = segments(active)[0][1]
-    band = settling_band(res)[a0:seg_end]
+    band = settling_band(res, pre, ref)[a0:seg_end]
     inside = np.all(np.abs(err[a0:seg_end]) <= band[:, None], axis=1)
     outside = np.flatnonzero(~inside)
     if outside.size == 0:
@@ -153,12 +159,32 @@ def slip_control_metrics(res: SimResult) -> dict[str, Any]:
         out["overshoot_mu_change_pp"] = float(
             max(max(0.0, excess[e : e + win].max()) for e in firsts) * 100.0
         )
-    cmd = res["motor_torque_cmd"]
+    cmd = res["motor_torque_cmd" if motor is None else f"{pre}torque_cmd"]
     rate = np.diff(cmd) / res.dt
     act_pairs = active[1:] & active[:-1]
     out["torque_rate_rms_Nmps"] = (
         float(np.sqrt(np.mean(rate[act_pairs] ** 2))) if act_pairs.any() else 0.0
     )
+    return out
+
+
+#: The figures a multi-motor car's run reports per motor (suffix ``_<motor>``), the largest as
+#: the car's own.
+PER_MOTOR = ("slip_rms_error", "overshoot_onset_pp", "slip_peak_pp", "overshoot_mu_change_pp",
+             "settling_time_s", "torque_rate_rms_Nmps", "active_time_s")
+
+
+def per_motor_metrics(res: SimResult, motors: dict[str, list[str]]) -> dict[str, Any]:
+    """:func:`slip_control_metrics` of each motor (``motors``: name -> the wheels it drives),
+    suffixed with its name, and the largest over the motors under the plain names (the car is
+    as good as its worst wheel)."""
+    out: dict[str, Any] = {}
+    for name, wheels in motors.items():
+        m = slip_control_metrics(res, name, tuple(wheels))
+        for k in PER_MOTOR:
+            if m.get(k) is not None:
+                out[f"{k}_{name}"] = m[k]
+                out[k] = max(out.get(k, m[k]), m[k])
     return out
 
 
@@ -169,7 +195,11 @@ def compute_metrics(res: SimResult, cfg: Any = None) -> dict[str, Any]:
     if acc:
         out["accel_time_20_60_s"] = acc
         out["accel_time_20_60_mean_s"] = float(np.mean(acc))
-    out.update(slip_control_metrics(res))
+    motors = res.meta.get("motors")
+    if motors:  # one slip controller per motor: each one's figures, the worst as the car's
+        out.update(per_motor_metrics(res, motors))
+    else:
+        out.update(slip_control_metrics(res))
     if cfg is not None and "ctrl_kappa_hat" in res:  # an optimal-slip estimator ran
         out.update(esc_metrics(res, cfg))
     out.update(loss_of_control_metrics(res, cfg))

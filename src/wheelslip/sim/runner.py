@@ -23,6 +23,7 @@ from ..faults import FaultsConfig, injector_for
 from ..rules import check_duration
 from ..scenarios import Scenario
 from ..setup import Config, RunSetup, resolve
+from ..vehicle.layout import WHEELS
 from ..vehicle.plant import Plant
 from ..version import __version__
 from .backends import BACKEND_NAMES, LoopRun, run_on
@@ -126,6 +127,9 @@ def simulate(
         meta["stack"] = stack
     if faults.active:
         meta["faults"] = faults.model_dump(mode="json")
+    if setup.motors:  # each motor's wheels, for its slip figures
+        meta["motors"] = {m.view.name: sorted({WHEELS[i] for i in m.view.wheels})
+                          for m in setup.motors}
     rec, names = out.rec, out.names
     return SimResult(t=t, channels={nm: rec[:, i].copy() for i, nm in enumerate(names)}, meta=meta)
 

@@ -167,13 +167,15 @@ class SensorsConfig(StrictModel):
     imu_delay: float = _nonneg("accelerometer and yaw-rate delay (s), a multiple of Ts")
     accel_noise: float = _nonneg("accelerometer noise standard deviation (m/s^2)")
     yaw_rate_noise: float = _nonneg("yaw-rate noise standard deviation (rad/s)")
+    # hash-neutral at their defaults: a car without the sensor keeps its hashes (sweep seeds)
     ground_speed: bool = Field(
         False, strict=True, description="a ground-speed sensor (optical or GNSS) gives the ECU "
-        "vx at the centre of gravity",
+        "vx at the centre of gravity", json_schema_extra=HASH_NEUTRAL,
     )
     ground_speed_noise: float = _nonneg("ground-speed noise standard deviation (m/s)",
-                                        default=0.02)
-    ground_speed_delay: float = _nonneg("ground-speed delay (s), a multiple of Ts", default=0.0)
+                                        default=0.02, json_schema_extra=HASH_NEUTRAL)
+    ground_speed_delay: float = _nonneg("ground-speed delay (s), a multiple of Ts", default=0.0,
+                                        json_schema_extra=HASH_NEUTRAL)
 
 
 class FrontDriveConfig(StrictModel):
@@ -295,18 +297,29 @@ TOP_SPEED_ROLLING = 0.015
 
 
 def top_speed(vehicle: VehicleConfig) -> float:
-    """The car's top speed on a level road (m/s): the motor's speed limit at the ECU's wheel
-    radius, or, if lower, the speed at which the drive power at the wheels equals the drag
-    and rolling resistance (a manoeuvre asking for more would never reach its speed)."""
-    m = vehicle.motor
-    v_limit = m.speed_max * vehicle.sensors.wheel_radius / vehicle.driveline.gear_ratio
-    if m.power_max <= 0.0:
+    """The car's top speed on a level road (m/s): its motors' speed limit at the ECU's wheel
+    radius (the lowest of them), or, if lower, the speed at which the drive power of every
+    motor at the wheels equals the drag and rolling resistance (a manoeuvre asking for more
+    would never reach its speed)."""
+    dl, fr = vehicle.driveline, vehicle.drivetrain.front
+    r = vehicle.sensors.wheel_radius
+    drives = [(vehicle.motor, dl.gear_ratio, dl.efficiency, _rear_motors(vehicle))]
+    if fr is not None:
+        drives.append((fr.motor, fr.gear_ratio, fr.efficiency,
+                       0 if fr.regen_only else _rear_motors(vehicle)))
+    v_limit = min(m.speed_max * r / g for m, g, _, _ in drives)
+    power = sum(n * m.power_max * eff for m, _, eff, n in drives)  # W at the wheels
+    if power <= 0.0:
         return v_limit
     ae = vehicle.aero
     k_drag = 0.5 * ae.air_density * ae.drag_area  # N / (m/s)^2
     roll = TOP_SPEED_ROLLING * vehicle.body.mass * GRAVITY  # N
-    power = m.power_max * vehicle.driveline.efficiency  # W at the wheels
     # the balance power = v (roll + k v^2) is a cubic with one positive root
     roots = np.roots([k_drag, 0.0, roll, -power])
     v_power = min(float(r.real) for r in roots if abs(r.imag) < 1e-9 and r.real > 0.0)
     return min(v_limit, v_power)
+
+
+def _rear_motors(vehicle: VehicleConfig) -> int:
+    """How many motors drive an axle: 2 in-wheel, else 1."""
+    return 2 if vehicle.drivetrain.layout == "in-wheel" else 1

@@ -1,0 +1,181 @@
+"""Slip control of a car with more than one motor: one slip-control stack per motor, each on its
+own wheels, with what the car shares computed once (:class:`MultiMotorController`).
+
+Per sample:
+
+1. **speed**: one estimate of the car's speed from all four wheels, the accelerometer and the
+   ground-speed sensor when there is one (:func:`~.speed.speed_update` in its all-wheel-driven
+   mode), given to every stack (each runs with its own estimator off);
+2. **request split**: the driver's request (N m of motor 0, the pedal's scale) is a share
+   ``theta`` of the car's drive (or regen) torque at the wheels; the front axle gets
+   ``front_share`` of it (default: its motors' share of the capacity, so every motor is asked
+   ``theta`` of its own peak), each motor its axle's part through its reduction;
+3. **per motor**: the motor's stack steps on its view of the measurement (its wheels in the
+   rear slots, the other axle's in the front slots; :mod:`wheelslip.setup.motors`);
+4. **stability**: the front motors' stacks run without their own stability layer (the steered
+   axle is theirs); the rear stacks' smallest torque scale limits them too.
+
+The stacks are the rear-axle stack unchanged, so each keeps its ESC (an optimal slip per
+motor), its MPC or PID and its supervisor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from ..signals import Command, Measurement
+from .speed import SpeedParams, SpeedState, front_radius, rear_radius, speed_update
+
+
+@dataclass(frozen=True)
+class MotorChannel:
+    """One motor as the coordinator drives it: its wheels (plant indices) in the stack's rear
+    slots and the other axle's in its front slots, whether it drives a front wheel or axle,
+    its reduction to the wheel (-), how many wheels it drives, its peak drive and regen
+    torques (N m) and whether it only regenerates."""
+
+    name: str
+    wheels: tuple[int, int]
+    others: tuple[int, int]
+    front: bool
+    gear: float
+    count: int
+    drive_max: float
+    regen_max: float
+    regen_only: bool = False
+
+
+@dataclass(frozen=True)
+class Split:
+    """The driver's request shared between the axles: the front axle's share of the wheel
+    torque in drive and in regen (None: its motors' share of the car's capacity)."""
+
+    front_drive: float | None = None
+    front_regen: float | None = None
+
+
+class MultiMotorController:
+    """``reset()`` / ``step(measurement) -> Command`` over one stack per motor (module
+    docstring). ``stacks``: the motors' controllers (e.g. :class:`~.stack.SlipControlStack`,
+    in the plant's motor order); ``channels``: their :class:`MotorChannel`; ``speed``: the
+    shared speed estimator's parameters (all-wheel-driven mode)."""
+
+    def __init__(self, name: str, stacks: list, channels: tuple[MotorChannel, ...],
+                 speed: SpeedParams, split: Split = Split()) -> None:
+        self.name = name
+        self.stacks = stacks
+        self.channels = channels
+        self.speed_params = speed
+        self.split = split
+        self.speed = SpeedState()
+        self._views = [Measurement() for _ in stacks]
+        self._shares = (_shares(channels, split.front_drive, drive=True),
+                        _shares(channels, split.front_regen, drive=False))
+        self._cmds = [0.0] * len(stacks)
+        self._active = [False] * len(stacks)
+        self._u_prev = 0.0
+        #: the rear motors first: their stability scale limits the front ones
+        self._order = sorted(range(len(channels)), key=lambda j: channels[j].front)
+
+    def reset(self) -> None:
+        for s in self.stacks:
+            s.reset()
+        self.speed = SpeedState()
+        self._cmds = [0.0] * len(self.stacks)
+        self._active = [False] * len(self.stacks)
+        self._u_prev = 0.0
+
+    def step(self, meas: Measurement) -> Command:
+        w = meas.wheel_speed
+        p = self.speed_params
+        ax = meas.ax
+        vx_now = self.speed.vx if self.speed.primed else meas.vx_est
+        vx = speed_update(self.speed, (w[0], w[1], w[2], w[3]), ax, self._u_prev,
+                          meas.brake_pedal, meas.vx_est, front_radius(ax, vx_now, p),
+                          rear_radius(ax, vx_now, p), meas.ground_speed, p)
+        req = meas.torque_request
+        shares = self._shares[0] if req >= 0.0 else self._shares[1]
+        ch0 = self.channels[0]
+        theta = req / ch0.drive_max if req >= 0.0 else (
+            req / ch0.regen_max if ch0.regen_max > 0.0 else 0.0)
+        scale = 1.0
+        cmds = self._cmds
+        first = None
+        active = False
+        for j in self._order:
+            ch, stack, view = self.channels[j], self.stacks[j], self._views[j]
+            _view_of(meas, ch, view, vx, theta * shares[j])
+            cmd = stack.step(view)
+            t = cmd.motor_torque
+            if ch.front:  # the rear stacks' stability layer holds the front motors too
+                t = min(max(t, -scale * ch.regen_max), scale * ch.drive_max)
+            else:
+                scale = min(scale, float(stack.diagnostics.get("stability_scale", 1.0)))
+            cmds[j] = t
+            self._active[j] = cmd.active
+            active = active or cmd.active
+            if j == 0:
+                first = cmd
+        self._u_prev = _drive_sign(cmds)
+        assert first is not None
+        return Command(motor_torque=cmds[0], active=active, kappa_ref=first.kappa_ref,
+                       motor_torques=tuple(cmds))
+
+    @property
+    def diagnostics(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"vx_est": self.speed.vx, "vx_var": self.speed.var}
+        for j, (ch, s) in enumerate(zip(self.channels, self.stacks, strict=True)):
+            for k, v in s.diagnostics.items():
+                if k not in ("vx_est", "vx_var"):
+                    out[f"{ch.name}_{k}"] = v
+            out[f"{ch.name}_active"] = self._active[j]
+            out[f"{ch.name}_torque_cmd"] = self._cmds[j]
+        return out
+
+
+def _view_of(meas: Measurement, ch: MotorChannel, view: Measurement, vx: float,
+             request: float) -> None:
+    """``view`` = ``meas`` as motor ``ch``'s stack reads it: its wheels in the rear slots, the
+    car's speed estimate, its share of the request."""
+    w = meas.wheel_speed
+    vw = view.wheel_speed
+    vw[0] = w[ch.others[0]]
+    vw[1] = w[ch.others[1]]
+    vw[2] = w[ch.wheels[0]]
+    vw[3] = w[ch.wheels[1]]
+    view.t = meas.t
+    view.ax = meas.ax
+    view.ay = meas.ay
+    view.yaw_rate = meas.yaw_rate
+    view.vx_est = vx
+    view.torque_request = request
+    view.brake_pedal = meas.brake_pedal
+    view.steering = meas.steering
+    view.ground_speed = meas.ground_speed
+
+
+def _shares(channels: tuple[MotorChannel, ...], front: float | None, drive: bool
+            ) -> tuple[float, ...]:
+    """Per motor, its torque per unit ``theta`` (N m): ``front`` (None: by capacity) of the
+    car's wheel torque to the front axle, the rest to the rear, each axle's part shared by its
+    motors and turned into motor torque through their reductions."""
+    peak = [(0.0 if (drive and c.regen_only) else (c.drive_max if drive else c.regen_max))
+            for c in channels]
+    if front is None:
+        return tuple(peak)
+    wheel = [c.gear * t for c, t in zip(channels, peak, strict=True)]
+    total = sum(wheel)
+    out = []
+    for c, wt in zip(channels, wheel, strict=True):
+        axle = sum(w for d, w in zip(channels, wheel, strict=True) if d.front == c.front)
+        part = front if c.front else 1.0 - front
+        out.append(0.0 if axle <= 0.0 else total * part * (wt / axle) / c.gear)
+    return tuple(out)
+
+
+def _drive_sign(cmds: list[float]) -> float:
+    """The commands as one torque for the speed estimator: the largest drive torque when any
+    motor drives, else the largest regen torque (N m)."""
+    hi = max(cmds)
+    return hi if hi > 0.0 else min(cmds)

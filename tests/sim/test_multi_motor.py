@@ -1,0 +1,127 @@
+"""Closed-loop runs of cars with more than one motor: a stack per motor on its own wheels, the
+request split between the axles, one speed estimate for the car, figures per driven wheel."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import wheelslip as ws
+from wheelslip.control.multi import MotorChannel, _shares
+from wheelslip.errors import ConfigError
+from wheelslip.setup.config import load_config
+from wheelslip.setup.motors import motor_views
+from wheelslip.setup.resolve import resolve
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+
+@pytest.fixture(scope="module")
+def fs4():
+    return load_config(EXAMPLES / "fs_4wd_car.toml")
+
+
+@pytest.fixture(scope="module")
+def gt2():
+    return load_config(EXAMPLES / "gt_axle_car.toml")
+
+
+@pytest.fixture(scope="module")
+def fs4_tuning(fs4):
+    res = ws.simulate("paper-tuning-manoeuvre", controller="mpc-esc", config=fs4)
+    return res, ws.compute_metrics(res, fs4)
+
+
+def test_a_stack_per_motor_holds_every_driven_wheel(fs4_tuning):
+    """The tuning manoeuvre on four in-wheel motors: each motor's slip within 0.5 pp RMS of its
+    own reference, overshoot at every activation within 2 pp, no car lost (measured 0.41-0.47
+    pp and 0.74-1.19 pp)."""
+    res, m = fs4_tuning
+    assert res.meta["motors"] == {"RL": ["RL"], "RR": ["RR"], "FL": ["FL"], "FR": ["FR"]}
+    assert res.meta["loop"] == "python"
+    assert not m["lost_control"]
+    for w in ("RL", "RR", "FL", "FR"):
+        assert m[f"slip_rms_error_{w}"] < 0.005, w
+        assert m[f"overshoot_onset_pp_{w}"] < 2.0, w
+        assert m[f"active_time_s_{w}"] > 3.0, w
+    assert m["slip_rms_error"] == max(m[f"slip_rms_error_{w}"] for w in ("RL", "RR", "FL", "FR"))
+
+
+def test_each_motor_has_its_own_optimal_slip_estimate(fs4_tuning):
+    """Every motor's ESC runs and moves its estimate from the start on its own wheel."""
+    res, _ = fs4_tuning
+    ends = [float(res[f"ctrl_{w}_kappa_hat"][-1]) for w in ("RL", "RR", "FL", "FR")]
+    starts = [float(res[f"ctrl_{w}_kappa_hat"][0]) for w in ("RL", "RR", "FL", "FR")]
+    assert all(np.isfinite(ends))
+    assert all(abs(e - s) > 1e-3 for e, s in zip(ends, starts, strict=True))
+    assert len(set(round(e, 6) for e in ends)) == 4  # four estimators, not one copied
+
+
+def test_one_speed_for_the_car_when_every_wheel_brakes(fs4):
+    """Regen braking at the friction limit on all four wheels (paper-braking-mu-drop): the
+    shared estimate within 0.3 % of the true speed above 3 m/s after the first 0.5 s (measured
+    0.20 %); the wheels' own speeds are 4-6 % slow all the while."""
+    res = ws.simulate("paper-braking-mu-drop", controller="mpc-esc", config=fs4)
+    vx, ve, t = res["vx"], res["vx_est"], res.t
+    use = (vx > 3.0) & (t > 0.5)
+    assert np.max(np.abs(ve[use] - vx[use]) / vx[use]) < 0.003
+    braking = use & (res["kappa_FL"] < -0.03) & (res["kappa_RR"] < -0.03)
+    assert braking.sum() * res.dt > 1.0  # every wheel slips for over a second
+
+
+def test_the_axle_motors_car_runs_a_stack_per_axle(gt2):
+    res = ws.simulate("paper-braking-mu-drop", controller="mpc-esc", config=gt2)
+    m = ws.compute_metrics(res, gt2)
+    assert res.meta["motors"] == {"rear": ["RL", "RR"], "front": ["FL", "FR"]}
+    assert not m["lost_control"]
+    assert m["slip_rms_error_rear"] < 0.005 and m["slip_rms_error_front"] < 0.005
+    assert np.min(res["motor_torque_front"]) < -100.0  # the front motor regenerates too
+
+
+def test_the_request_is_split_by_the_map(fs4):
+    """``[controller.split] front_drive``: the front axle's share of the wheel torque the driver
+    asks for (default: its share of the capacity, every motor asked the same fraction)."""
+    views = motor_views(fs4.vehicle)
+    chans = tuple(MotorChannel(v.name, v.wheels, v.others, v.front, v.gear, v.count, 21.0,
+                               21.0) for v in views)
+    assert _shares(chans, None, drive=True) == (21.0,) * 4
+    s = _shares(chans, 0.3, drive=True)
+    front = sum(x * 14.9 for x, c in zip(s, chans, strict=True) if c.front)
+    assert front / (sum(s) * 14.9) == pytest.approx(0.3)
+    assert sum(s) == pytest.approx(84.0)  # the whole request still asked for
+    cfg = fs4.model_copy(update={"controller": fs4.controller.model_copy(update={
+        "split": fs4.controller.split.model_copy(update={"front_drive": 0.25})})})
+    res = ws.simulate("launch", controller="none", config=cfg, duration=0.5)  # full pedal
+    # the front motors asked 0.25 x 84 / 2 each; the rear ones 0.75 x 84 / 2, within their 21
+    assert res["motor_torque_target_FL"][-1] == pytest.approx(10.5)
+    assert res["motor_torque_target_FR"][-1] == pytest.approx(10.5)
+    assert res["motor_torque_target_RL"][-1] == pytest.approx(21.0)
+
+
+def test_a_wheel_motor_view_is_its_wheel_twice(fs4):
+    """The stack's two-wheel model of a wheel motor: each copy G T, I_w + G^2 J (module
+    docstring of wheelslip.setup.motors)."""
+    from wheelslip.setup.derive import effective_wheel_inertia
+
+    v = fs4.vehicle
+    rl = motor_views(v)[0]
+    g, j, c = v.driveline.gear_ratio, v.motor.inertia, v.driveline.carrier_inertia
+    assert rl.vehicle.driveline.gear_ratio == pytest.approx(2 * g)
+    assert effective_wheel_inertia(rl.vehicle) == pytest.approx(
+        v.wheels.inertia_rear + g * g * j + c)
+    fl = motor_views(v)[2]
+    assert fl.front and fl.vehicle.wheels.inertia_rear == v.wheels.inertia_front
+    assert fl.vehicle.body.cg_to_rear == pytest.approx(v.body.cg_to_front)
+
+
+def test_what_a_multi_motor_car_cannot_run_is_refused_in_one_line(fs4):
+    with pytest.raises(ConfigError, match="more than one motor runs in the Python loop") as e:
+        ws.simulate("launch", controller="mpc-esc", config=fs4, duration=0.1, backend="compiled")
+    assert "\n" not in str(e.value)
+
+
+def test_a_one_motor_car_has_no_motor_views():
+    setup = resolve(None, "launch", "mpc-esc")
+    assert setup.motors == () and setup.params is not None
