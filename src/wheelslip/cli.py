@@ -287,7 +287,14 @@ def check_config(
         typer.echo(f"  {k:40s} {v:.6g}")
     typer.echo("derived from the car and its tire:")
     for r in rows:
-        typer.echo(f"  {r['field']:40s} {r['value']:.6g}  ({r['why']})")
+        typer.echo(f"  {r['field']:40s} {_shown(r['value'])}  ({r['why']})")
+
+
+def _shown(value) -> str:
+    """A configuration value as TOML writes it (true, "all") or a number to 6 digits."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return f'"{value}"' if isinstance(value, str) else f"{value:.6g}"
 
 
 def _controller_option(controller: str, allowed: tuple[str, ...], fmu_map: Path | None,
