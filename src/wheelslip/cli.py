@@ -256,8 +256,7 @@ def check_config(
     cfg = load_config(_config_file(config, "CONFIG"))
     if cfg.vehicle.drivetrain.layout != "rear-axle-lsd":
         from .setup.derive import understeer_gradient
-        from .setup.motors import motor_setups
-        from .setup.resolve import tire_for
+        from .setup.resolve import motor_setups, tire_for
 
         tire = tire_for(cfg)
         whole = {"stability.understeer_gradient": understeer_gradient(cfg, tire)[1]

@@ -165,6 +165,9 @@ def plot_slips(res: SimResult, tire=None) -> Figure:
     optimum at the recorded rear loads."""
     estimate = (tire is not None and "ctrl_kappa_hat" in res
                 and str(res.meta.get("controller", "")).endswith("esc"))
+    motors = res.meta.get("motors")
+    if motors:
+        return _plot_motor_slips(res, motors)
     fig, axes = _figure(3 if estimate else 2, "Slip", res)
     a1, a2 = axes[0], axes[1]
     _wheel_lines(a1, res, "kappa", 100.0, wheels=("RL", "RR"))
@@ -187,6 +190,36 @@ def plot_slips(res: SimResult, tire=None) -> Figure:
         _line(a3, res.t, 100 * optimum_as_measured(res, truth, braking), "k:", lw=1.0,
                 label="true optimum in the ECU's slip")
         _line(a3, res.t, 100 * res["ctrl_kappa_hat"], "C4-", lw=1.6, label="estimate kappa_hat")
+        a3.set_ylabel("optimal slip (%)")
+        a3.grid(True, alpha=0.3)
+        _legend(a3)
+    tight_layout(fig)
+    return fig
+
+
+def _plot_motor_slips(res: SimResult, motors: dict[str, list[str]]) -> Figure:
+    """A multi-motor car's slips: per axle its wheels' slips and each motor's reference while
+    its controller is active; below, each motor's optimal-slip estimate (%)."""
+    estimate = any(f"ctrl_{m}_kappa_hat" in res for m in motors)
+    fig, axes = _figure(3 if estimate else 2, "Slip", res)
+    for ax, axle, wheels in ((axes[0], "rear", ("RL", "RR")), (axes[1], "front", ("FL", "FR"))):
+        _wheel_lines(ax, res, "kappa", 100.0, wheels=wheels)
+        for j, (m, ws) in enumerate(motors.items()):
+            if set(ws) <= set(wheels) and f"ctrl_{m}_kappa_ref" in res:
+                on = res[f"ctrl_{m}_active"] > 0.5
+                if on.any():
+                    _line(ax, res.t, np.where(on, res[f"ctrl_{m}_kappa_ref"], np.nan) * 100.0,
+                          ":", color="k" if j % 2 == 0 else "0.45", lw=1.2,
+                          label=f"reference {m}")
+        ax.set_ylabel(f"{axle} slip (%)")
+        _clip_slips(ax, res, wheels)
+        _legend(ax)
+    if estimate:
+        a3 = axes[2]
+        for j, m in enumerate(motors):
+            if f"ctrl_{m}_kappa_hat" in res:
+                _line(a3, res.t, 100 * res[f"ctrl_{m}_kappa_hat"], "-", color=f"C{j + 4}",
+                      lw=1.4, label=f"estimate {m}")
         a3.set_ylabel("optimal slip (%)")
         a3.grid(True, alpha=0.3)
         _legend(a3)
@@ -217,12 +250,22 @@ def plot_loads(res: SimResult) -> Figure:
 def plot_torques(res: SimResult) -> Figure:
     """Motor torque (request, command, actual), LSD clutch torque and brake torques (N m)."""
     fig, (a1, a2) = _figure(2, "Torques", res)
+    motors = res.meta.get("motors")
+    if motors:  # each motor's actual torque and its controller's command
+        _line(a1, res.t, res["torque_request"], color="0.55", lw=1.2,
+              label="driver request (motor 0 scale)")
+        for j, m in enumerate(motors):
+            _line(a1, res.t, res[f"motor_torque_{m}"], color=f"C{j}", lw=2.4, alpha=0.45,
+                  label=f"{m} actual")
+            if f"ctrl_{m}_torque_cmd" in res:
+                _line(a1, res.t, res[f"ctrl_{m}_torque_cmd"], color=f"C{j}", ls="--", lw=0.9,
+                      label=f"{m} command")
     for name, style, label in (  # the thin dashed command on top of the wide actual torque
         ("torque_request", dict(color="0.55", lw=1.2), "driver request"),
         ("motor_torque", dict(color="k", lw=2.6, alpha=0.45), "motor (actual)"),
         ("motor_torque_cmd", dict(color="C3", ls="--", lw=1.0), "command"),
     ):
-        if name in res:
+        if name in res and not motors:
             _line(a1, res.t, res[name], label=label, **style)
     a1.set_ylabel("motor torque (N m)")
     _legend(a1)
@@ -248,17 +291,24 @@ def plot_stability(res: SimResult) -> Figure:
     """Yaw rate and body sideslip (truth and the stability layer's estimate), and the layer's
     torque cap (1 = no intervention)."""
     fig, (a1, a2, a3) = _figure(3, "Stability", res)
+    # a multi-motor car: the rear motors' layers (they hold the front motors too)
+    rear = [m for m, ws in (res.meta.get("motors") or {}).items() if set(ws) <= {"RL", "RR"}]
+    pre = f"ctrl_{rear[0]}_" if rear else "ctrl_"
     _line(a1, res.t, res["yaw_rate"], "k-", lw=1.0, label="yaw rate (true)")
-    if "ctrl_yaw_rate_error" in res:
-        _line(a1, res.t, res["ctrl_yaw_rate_error"], "C3-", lw=1.0, label="oversteer yaw error")
+    if f"{pre}yaw_rate_error" in res:
+        _line(a1, res.t, res[f"{pre}yaw_rate_error"], "C3-", lw=1.0, label="oversteer yaw error")
     a1.set_ylabel("yaw rate (rad/s)")
     _line(a2, res.t, np.degrees(np.arctan2(res["vy"], res["vx"])), "k-", lw=1.0,
             label="body sideslip (true)")
-    if "ctrl_beta_est" in res:
-        _line(a2, res.t, np.degrees(res["ctrl_beta_est"]), "C0--", lw=1.0, label="estimate (ECU)")
+    if f"{pre}beta_est" in res:
+        _line(a2, res.t, np.degrees(res[f"{pre}beta_est"]), "C0--", lw=1.0,
+              label="estimate (ECU)")
     a2.set_ylabel("sideslip (deg)")
-    if "ctrl_stability_scale" in res:
-        _line(a3, res.t, res["ctrl_stability_scale"], "C2-", lw=1.2, label="torque cap")
+    for j, m in enumerate(rear or [""]):
+        name = f"ctrl_{m}_stability_scale" if m else "ctrl_stability_scale"
+        if name in res:
+            _line(a3, res.t, res[name], "-", color=f"C{j + 2}", lw=1.2,
+                  label=f"torque cap {m}".strip())
     a3.set_ylim(-0.05, 1.1)
     a3.set_ylabel("torque cap (-)")
     for ax in (a1, a2, a3):

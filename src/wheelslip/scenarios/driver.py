@@ -128,3 +128,47 @@ class SpeedCycleDriver:
         self._out.brake_pedal = 0.0
         self._out.steering = 0.0
         return self._out
+
+
+#: The lane-keeping driver's preview: it aims at the lane centre this far ahead (s of travel, and
+#: at least LANE_PREVIEW_MIN m), steers a car of LANE_WHEELBASE (m) by pure pursuit, and its
+#: hands follow with a first-order lag of LANE_LAG (s) (a person's neuromuscular lag).
+LANE_PREVIEW_TIME = 0.8
+LANE_PREVIEW_MIN = 4.0
+LANE_WHEELBASE = 2.0
+LANE_LAG = 0.15
+
+
+@dataclass
+class LaneKeepingDriver:
+    """A driver who holds the lane: ``inner``'s pedals and steering, plus the steering that
+    brings the car back to the lane centre, from the heading and the offset the driver tracks
+    (the measured yaw rate and dashboard speed integrated, as a person sees the car turn and
+    drift): pure pursuit of the point :data:`LANE_PREVIEW_TIME` ahead, curvature
+    ``2 e / d^2``, through a lag of :data:`LANE_LAG`. A split-friction launch needs one: its
+    drive forces turn the car, and any driver counter-steers."""
+
+    inner: Driver
+    _psi: float = 0.0
+    _y: float = 0.0
+    _delta: float = 0.0
+    _t: float = 0.0
+
+    def reset(self, limits: TorqueLimits) -> None:
+        self.inner.reset(limits)
+        self._psi = self._y = self._delta = self._t = 0.0
+
+    def step(self, meas: Measurement) -> DriverInput:
+        out = self.inner.step(meas)
+        dt = meas.t - self._t
+        self._t = meas.t
+        v = max(meas.vx_est, 0.0)
+        if dt > 0.0 and np.isfinite(meas.yaw_rate) and np.isfinite(v):
+            self._psi += dt * meas.yaw_rate
+            self._y += dt * v * float(np.sin(self._psi))
+            d = max(LANE_PREVIEW_MIN, LANE_PREVIEW_TIME * v)
+            e = self._y + d * float(np.sin(self._psi))  # the lane centre's offset d ahead
+            target = -float(np.arctan(LANE_WHEELBASE * 2.0 * e / (d * d)))
+            self._delta += (target - self._delta) * min(1.0, dt / LANE_LAG)
+        out.steering = out.steering + self._delta
+        return out

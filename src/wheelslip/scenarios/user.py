@@ -42,7 +42,14 @@ from ..errors import ScenarioError
 from ..rules import MAX_DURATION
 from ..signals import DriverInput, Measurement
 from ..vehicle.road import RoadConfig
-from .driver import Profile, ProfileDriver, TorqueLimits, _pedal_to_torque
+from .driver import (
+    Driver,
+    LaneKeepingDriver,
+    Profile,
+    ProfileDriver,
+    TorqueLimits,
+    _pedal_to_torque,
+)
 from .scenario import Scenario
 
 #: Environment variable with directories or files of user manoeuvres (``:``-separated).
@@ -72,6 +79,8 @@ class DriverSpec(StrictModel):
     speed: Table | None = Field(None, description="[[t s, target speed m/s], ...]")
     kp: float = Field(0.5, gt=0.0, description="speed driver: pedal per m/s of speed error")
     ki: float = Field(0.5, ge=0.0, description="speed driver: pedal per m of integrated error")
+    lane_keeping: bool = Field(False, description="the driver also steers the car back to its "
+                               "lane (counter-steers), besides the steering table")
 
     @field_validator("throttle")
     @classmethod
@@ -153,10 +162,14 @@ def _profile(table: Table | None) -> Profile:
 
 
 def _make_driver(spec: DriverSpec):
+    driver: Driver
     if spec.speed is not None:
-        return SpeedTraceDriver(_profile(spec.speed), _profile(spec.steering), _profile(spec.brake),
-                                kp=spec.kp, ki=spec.ki)
-    return ProfileDriver(_profile(spec.throttle), _profile(spec.brake), _profile(spec.steering))
+        driver = SpeedTraceDriver(_profile(spec.speed), _profile(spec.steering),
+                                  _profile(spec.brake), kp=spec.kp, ki=spec.ki)
+    else:
+        driver = ProfileDriver(_profile(spec.throttle), _profile(spec.brake),
+                               _profile(spec.steering))
+    return LaneKeepingDriver(driver) if spec.lane_keeping else driver
 
 
 def load_scenario_file(path: str | Path) -> Scenario:

@@ -25,15 +25,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..config import deep_merge, validate
 from ..control.config import ControllerConfig, update_config
 from ..control.multi import MotorChannel, MultiMotorController, Split
 from ..control.speed import speed_params
-from ..control.stack import CONTROLLER_NAMES, ControllerParams, controller_from
+from ..control.stack import ControllerParams, controller_from
 from ..errors import ConfigError
 from ..vehicle.layout import MOTOR_NAMES, WHEELS
 from ..vehicle.params import OPEN_DIFFERENTIAL, DrivetrainConfig, VehicleConfig
-from .config import Config
 
 
 @dataclass(frozen=True)
@@ -137,41 +135,6 @@ class MotorSetup:
     view: MotorView
     controller: ControllerConfig
     params: ControllerParams | None
-
-
-#: What every motor's stack runs without, and why: the coordinator's shared speed estimate
-#: replaces each stack's own; the fault checks read both wheels of an axle, which a wheel
-#: motor's view (its wheel twice) and the driven front wheels of every view do not give.
-VIEW_SETTINGS = {"estimator": {"enabled": False}, "diagnosis": {"enabled": False}}
-#: ... and a front motor's: the stability layer (the rear stacks' holds it) and the load
-#: model of the radius (a front axle unloads under a_x where the mirrored car's "rear" loads).
-FRONT_SETTINGS = {"stability": {"enabled": False}, "model": {"load_radius": False}}
-
-
-def motor_setups(cfg: Config, tire, controller: str | None) -> tuple[MotorSetup, ...]:
-    """Each motor of ``cfg``'s car with its controller made for its one-motor car
-    (:func:`~.resolve.controller_config_for`, the car's own ``[controller]`` settings over the
-    derived ones) and compiled for ``controller`` when it is a built-in stack."""
-    from .derive import understeer_gradient
-    from .resolve import compiled_params, controller_config_for
-
-    out = []
-    user = cfg.controller.model_dump(exclude_unset=True)
-    if "understeer_gradient" not in (user.get("stability") or {}):
-        # the car's own, measured on the whole car (a motor's one-motor car corners otherwise)
-        k_us, _ = understeer_gradient(cfg, tire)
-        user = deep_merge(user, {"stability": {"understeer_gradient": k_us}})
-    car_cfg = cfg.model_copy(update={"controller": validate(ControllerConfig, user,
-                                                                "controller")})
-    for view in motor_views(cfg.vehicle):
-        own = car_cfg.model_copy(update={"vehicle": view.vehicle})
-        ccfg = update_config(controller_config_for(own, tire),
-                             deep_merge(VIEW_SETTINGS, FRONT_SETTINGS) if view.front
-                             else VIEW_SETTINGS)
-        params = (compiled_params(controller, ccfg) if controller in CONTROLLER_NAMES
-                  else None)
-        out.append(MotorSetup(view, ccfg, params))
-    return tuple(out)
 
 
 def multi_motor_controller(setup) -> MultiMotorController:

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from ..config import config_hash, deep_merge, validate
-from ..control.config import ControllerConfig
+from ..control.config import ControllerConfig, update_config
 from ..control.stack import CONTROLLER_NAMES, ControllerParams, controller_params
 from ..control.stack import make_controller as make_stack
 from ..errors import ConfigError, ControllerError
@@ -28,7 +28,14 @@ from ..vehicle.params import VehicleConfig, top_speed
 from ..vehicle.plant import PlantParams, plant_params
 from ..vehicle.road import RoadConfig
 from .config import Config, load_config, scenario_config
-from .derive import derived_overrides, effective_wheel_inertia, set_paths, static_rear_wheel_load
+from .derive import (
+    derived_overrides,
+    effective_wheel_inertia,
+    set_paths,
+    static_rear_wheel_load,
+    understeer_gradient,
+)
+from .motors import MotorSetup, motor_views
 from .stacks import STACK_NAMES, stack_for
 
 
@@ -90,8 +97,6 @@ def resolve(config: Config | None, scenario: str | Scenario,
     plant = plant_params(v, tire, road, ts=cfg.simulation.ts, dt=cfg.simulation.dt)
     limits = TorqueLimits(drive=v.motor.torque_max, regen=v.motor.regen_torque_max)
     if v.drivetrain.layout != "rear-axle-lsd":
-        from .motors import motor_setups
-
         motors = motor_setups(cfg, tire, controller)
         return RunSetup(cfg, sc, road, tire, motors[0].controller, plant, limits, None, motors)
     ccfg = controller_config_for(cfg, tire)
@@ -126,6 +131,38 @@ def _warn_ecu_radius(vehicle: VehicleConfig, tire) -> None:
 _compiled: dict[tuple[str, str], ControllerParams] = {}
 
 
+#: What every motor's stack runs without, and why: the coordinator's shared speed estimate
+#: replaces each stack's own; the fault checks read both wheels of an axle, which a wheel
+#: motor's view (its wheel twice) and the driven front wheels of every view do not give.
+VIEW_SETTINGS = {"estimator": {"enabled": False}, "diagnosis": {"enabled": False}}
+#: ... and a front motor's: the stability layer (the rear stacks' holds it) and the load
+#: model of the radius (a front axle unloads under a_x where the mirrored car's "rear" loads).
+FRONT_SETTINGS = {"stability": {"enabled": False}, "model": {"load_radius": False}}
+
+
+def motor_setups(cfg: Config, tire, controller: str | None) -> tuple[MotorSetup, ...]:
+    """Each motor of ``cfg``'s car with its controller made for its one-motor car
+    (:func:`~.resolve.controller_config_for`, the car's own ``[controller]`` settings over the
+    derived ones) and compiled for ``controller`` when it is a built-in stack."""
+    out = []
+    user = cfg.controller.model_dump(exclude_unset=True)
+    if "understeer_gradient" not in (user.get("stability") or {}):
+        # the car's own, measured on the whole car (a motor's one-motor car corners otherwise)
+        k_us, _ = understeer_gradient(cfg, tire)
+        user = deep_merge(user, {"stability": {"understeer_gradient": k_us}})
+    car_cfg = cfg.model_copy(update={"controller": validate(ControllerConfig, user,
+                                                                "controller")})
+    for view in motor_views(cfg.vehicle):
+        own = car_cfg.model_copy(update={"vehicle": view.vehicle})
+        ccfg = update_config(controller_config_for(own, tire),
+                             deep_merge(VIEW_SETTINGS, FRONT_SETTINGS) if view.front
+                             else VIEW_SETTINGS)
+        params = (compiled_params(controller, ccfg) if controller in CONTROLLER_NAMES
+                  else None)
+        out.append(MotorSetup(view, ccfg, params))
+    return tuple(out)
+
+
 def compiled_params(name: str, ccfg: ControllerConfig) -> ControllerParams:
     """:func:`~wheelslip.control.stack.controller_params`, remembered per configuration (the
     parameters are shared: nothing writes to them)."""
@@ -142,7 +179,7 @@ def controller_config_for(cfg: Config, tire=None) -> ControllerConfig:
     """The controller configuration for the car: the prediction model and torque limits taken
     from it and the fields that follow the car and tire derived from them
     (:mod:`.derive`), except where the user (or the manoeuvre) set a field. A car with more
-    than one motor has a controller per motor (:func:`.motors.motor_setups`): ConfigError."""
+    than one motor has a controller per motor (:func:`motor_setups`): ConfigError."""
     v = cfg.vehicle
     if v.drivetrain.layout != "rear-axle-lsd":
         raise ConfigError(
