@@ -159,3 +159,37 @@ def test_a_split_friction_launch_holds_each_side_and_the_lane(fs4):
     assert i < len(x) and np.max(np.abs(y[: i + 1])) < 1.5
     for low, high in (("RL", "RR"), ("FL", "FR")):
         assert res[f"ctrl_{high}_kappa_hat"][-1] > res[f"ctrl_{low}_kappa_hat"][-1] + 0.01
+
+
+def test_the_yaw_limit_holds_the_lane_on_split_friction_at_the_high_side_s_cost(fs4):
+    """``[controller.split] yaw_limit``: with it the split launch keeps the car within 0.3 m of
+    its lane (measured 0.09 m) against over a metre without, and the mu-1.0 side's torque is
+    held nearer the mu-0.3 side's (the car is slower to 50 m)."""
+    sc = str(EXAMPLES / "manoeuvres" / "split_launch.toml")
+    on = fs4.model_copy(update={"controller": fs4.controller.model_copy(update={
+        "split": fs4.controller.split.model_copy(update={"yaw_limit": True})})})
+
+    def lane_and_time(cfg):
+        res = ws.simulate(sc, controller="mpc-esc", config=cfg)
+        x, y = res["x"] - res["x"][0], res["y"] - res["y"][0]
+        i = int(np.searchsorted(x, 50.0))
+        return float(np.max(np.abs(y[: i + 1]))), float(res.t[i])
+
+    lane_on, t_on = lane_and_time(on)
+    lane_off, t_off = lane_and_time(fs4)
+    assert lane_on < 0.3 < 1.0 < lane_off
+    assert t_on > t_off
+
+
+def test_yaw_caps_hold_the_strong_side_only_when_it_turns_the_car_off():
+    from wheelslip.control.multi import YawLimit, yaw_caps
+
+    lim = YawLimit(True, 0.05, 0.1, 2.0, 0.0, 1.0)
+    pairs = ((0, 1),)  # (left, right)
+    cmds = [5.0, 15.0]  # the right side pushes: the car turns left
+    assert yaw_caps(cmds, pairs, 0.04, 10.0, 0.0, lim) == [None, None]  # within tolerance
+    caps = yaw_caps(cmds, pairs, 0.10, 10.0, 0.0, lim)  # 0.05 beyond: half the difference
+    assert caps[0] is None and caps[1] == pytest.approx(10.0)
+    assert yaw_caps(cmds, pairs, 0.20, 10.0, 0.0, lim)[1] == pytest.approx(5.0)
+    assert yaw_caps(cmds, pairs, -0.20, 10.0, 0.0, lim) == [None, None]  # it turns it back
+    assert yaw_caps([-15.0, -5.0], pairs, 0.20, 10.0, 0.0, lim)[0] == pytest.approx(-5.0)

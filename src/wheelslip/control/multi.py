@@ -55,6 +55,23 @@ class Split:
     front_regen: float | None = None
 
 
+@dataclass(frozen=True)
+class YawLimit:
+    """The yaw moment two wheel motors of one axle may make (:func:`yaw_caps`): when the
+    yaw rate is off the steering's reference by more than ``tolerance`` (rad/s) in the
+    direction their torque difference turns the car, the stronger side is held nearer the
+    weaker one, to it at ``tolerance + band``. The reference is the stability layer's,
+    ``v delta / (L + K v^2)`` (``wheelbase`` m, ``understeer`` rad s^2/m), above ``v_min``
+    (m/s)."""
+
+    on: bool = False
+    tolerance: float = 0.05
+    band: float = 0.1
+    wheelbase: float = 2.0
+    understeer: float = 0.0
+    v_min: float = 1.0
+
+
 class MultiMotorController:
     """``reset()`` / ``step(measurement) -> Command`` over one stack per motor (module
     docstring). ``stacks``: the motors' controllers (e.g. :class:`~.stack.SlipControlStack`,
@@ -62,8 +79,12 @@ class MultiMotorController:
     shared speed estimator's parameters (all-wheel-driven mode)."""
 
     def __init__(self, name: str, stacks: list, channels: tuple[MotorChannel, ...],
-                 speed: SpeedParams, split: Split = Split()) -> None:
+                 speed: SpeedParams, split: Split = Split(), yaw: YawLimit = YawLimit()
+                 ) -> None:
         self.name = name
+        self.yaw = yaw
+        #: the left-right pairs of wheel motors (their indices) whose yaw moment is limited
+        self._pairs = _wheel_pairs(channels)
         self.stacks = stacks
         self.channels = channels
         self.speed_params = speed
@@ -99,13 +120,18 @@ class MultiMotorController:
         ch0 = self.channels[0]
         theta = req / ch0.drive_max if req >= 0.0 else (
             req / ch0.regen_max if ch0.regen_max > 0.0 else 0.0)
+        caps = yaw_caps(self._cmds, self._pairs, meas.yaw_rate, vx, meas.steering, self.yaw)
         scale = 1.0
         cmds = self._cmds
         first = None
         active = False
         for j in self._order:
             ch, stack, view = self.channels[j], self.stacks[j], self._views[j]
-            _view_of(meas, ch, view, vx, theta * shares[j])
+            request = theta * shares[j]
+            cap = caps[j]
+            if cap is not None:  # the yaw limit lowers the strong side's request
+                request = min(request, cap) if request >= 0.0 else max(request, cap)
+            _view_of(meas, ch, view, vx, request)
             cmd = stack.step(view)
             t = cmd.motor_torque
             if ch.front:  # the rear stacks' stability layer holds the front motors too
@@ -172,6 +198,33 @@ def _shares(channels: tuple[MotorChannel, ...], front: float | None, drive: bool
         part = front if c.front else 1.0 - front
         out.append(0.0 if axle <= 0.0 else total * part * (wt / axle) / c.gear)
     return tuple(out)
+
+
+def _wheel_pairs(channels: tuple[MotorChannel, ...]) -> tuple[tuple[int, int], ...]:
+    """(left, right) indices of the wheel motors that share an axle."""
+    at = {c.wheels[0]: j for j, c in enumerate(channels) if c.count == 1}
+    return tuple((at[left], at[left + 1]) for left in (0, 2) if left in at and left + 1 in at)
+
+
+def yaw_caps(cmds: list[float], pairs: tuple[tuple[int, int], ...], yaw_rate: float,
+             vx: float, steering: float, lim: YawLimit) -> list[float | None]:
+    """Per motor, the torque its request is held to this sample (None: not limited), from
+    the last sample's commands ``cmds`` (:class:`YawLimit`): a bumpless cap, since each stack
+    sees a lower request instead of a command it did not make."""
+    caps: list[float | None] = [None] * len(cmds)
+    if not lim.on or not pairs or vx < lim.v_min:
+        return caps
+    err = yaw_rate - vx * steering / (lim.wheelbase + lim.understeer * vx * vx)
+    excess = abs(err) - lim.tolerance
+    if excess <= 0.0:
+        return caps
+    keep = max(0.0, 1.0 - excess / lim.band)
+    for left, right in pairs:
+        d = cmds[right] - cmds[left]  # > 0 turns the car left (positive yaw)
+        if d * err > 0.0:  # the difference turns the car further off its reference
+            strong, weak = (right, left) if abs(cmds[right]) >= abs(cmds[left]) else (left, right)
+            caps[strong] = cmds[weak] + (cmds[strong] - cmds[weak]) * keep
+    return caps
 
 
 def _drive_sign(cmds: list[float]) -> float:

@@ -26,7 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..control.config import ControllerConfig, update_config
-from ..control.multi import MotorChannel, MultiMotorController, Split
+from ..control.multi import MotorChannel, MultiMotorController, Split, YawLimit
 from ..control.speed import speed_params
 from ..control.stack import ControllerParams, controller_from
 from ..errors import ConfigError
@@ -149,8 +149,11 @@ def multi_motor_controller(setup) -> MultiMotorController:
     first = motors[0].controller
     speed_cfg = update_config(first, {"estimator": {"enabled": True, "driven_wheels": "all"}})
     sp = speed_params(speed_cfg.estimator, speed_cfg.model, speed_cfg.model.Ts)
-    split = Split(first.split.front_drive, first.split.front_regen)
-    return MultiMotorController(motors[0].params.name, stacks, channels, sp, split)
+    sc = first.split
+    split = Split(sc.front_drive, sc.front_regen)
+    yaw = YawLimit(sc.yaw_limit, sc.yaw_rate_tolerance, sc.yaw_rate_band, first.model.wheelbase,
+                   first.stability.understeer_gradient)
+    return MultiMotorController(motors[0].params.name, stacks, channels, sp, split, yaw)
 
 
 def _channel(m: MotorSetup) -> MotorChannel:
