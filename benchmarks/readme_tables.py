@@ -59,10 +59,11 @@ def lost_per_controller(out_dir: str) -> dict[str, tuple[int, int]]:
 
 #: What the table's short column names mean (printed under it; lines within the README's 120).
 LEGEND = (
-    "cycles: `paper-esc-cycles`, the largest overshoot over all activations / slip RMS /\n"
-    "the ESC's event-end error from the 5th event; tuning, braking: the tuning manoeuvre and\n"
-    "the braking with a friction drop, overshoot / slip RMS; launch: time to the reference;\n"
-    "cap: the stability layer's smallest torque cap in `step-steer` and the tuning corner.")
+    "cycles: `paper-esc-cycles`, the largest overshoot over all activations / slip RMS / the ESC's "
+    "event-end error\nfrom the 5th event; tuning, braking: overshoot / slip RMS; launch: time to "
+    "the reference; cap: the stability\nlayer's smallest torque cap in `step-steer` and the tuning "
+    "corner. Multi-motor cars (`fs_4wd_car.toml`,\n`gt_axle_car.toml`) run a stack per motor in "
+    "the Python loop, not yet within every target (docs/controllers.md).")
 
 
 def esc_end_errors(out_dir: str) -> list[float]:
