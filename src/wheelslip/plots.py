@@ -260,13 +260,14 @@ def plot_torques(res: SimResult) -> Figure:
             if f"ctrl_{m}_torque_cmd" in res:
                 _line(a1, res.t, res[f"ctrl_{m}_torque_cmd"], color=f"C{j}", ls="--", lw=0.9,
                       label=f"{m} command")
-    for name, style, label in (  # the thin dashed command on top of the wide actual torque
-        ("torque_request", dict(color="0.55", lw=1.2), "driver request"),
-        ("motor_torque", dict(color="k", lw=2.6, alpha=0.45), "motor (actual)"),
-        ("motor_torque_cmd", dict(color="C3", ls="--", lw=1.0), "command"),
-    ):
-        if name in res and not motors:
-            _line(a1, res.t, res[name], label=label, **style)
+    else:
+        for name, style, label in (  # the thin dashed command on top of the wide actual torque
+            ("torque_request", dict(color="0.55", lw=1.2), "driver request"),
+            ("motor_torque", dict(color="k", lw=2.6, alpha=0.45), "motor (actual)"),
+            ("motor_torque_cmd", dict(color="C3", ls="--", lw=1.0), "command"),
+        ):
+            if name in res:
+                _line(a1, res.t, res[name], label=label, **style)
     a1.set_ylabel("motor torque (N m)")
     _legend(a1)
     a1.grid(True, alpha=0.3)

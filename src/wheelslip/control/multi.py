@@ -137,7 +137,7 @@ class MultiMotorController:
             if ch.front:  # the rear stacks' stability layer holds the front motors too
                 t = min(max(t, -scale * ch.regen_max), scale * ch.drive_max)
             else:
-                scale = min(scale, float(stack.diagnostics.get("stability_scale", 1.0)))
+                scale = min(scale, _stability_scale(stack))
             cmds[j] = t
             self._active[j] = cmd.active
             active = active or cmd.active
@@ -198,6 +198,13 @@ def _shares(channels: tuple[MotorChannel, ...], front: float | None, drive: bool
         part = front if c.front else 1.0 - front
         out.append(0.0 if axle <= 0.0 else total * part * (wt / axle) / c.gear)
     return tuple(out)
+
+
+def _stability_scale(stack) -> float:
+    """A stack's stability-layer torque scale this sample (1 for a pass-through), read from its
+    state rather than its diagnostics (which build a dict every call)."""
+    state = getattr(stack, "state", None)
+    return float(state.stab.scale) if state is not None else 1.0
 
 
 def _wheel_pairs(channels: tuple[MotorChannel, ...]) -> tuple[tuple[int, int], ...]:

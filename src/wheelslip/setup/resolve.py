@@ -75,7 +75,7 @@ class RunSetup:
     params: ControllerParams | None = None
     #: a multi-motor car's motors, each with its view and its controller's parameters
     #: (:mod:`.motors`); empty for a one-motor car
-    motors: tuple[Any, ...] = ()
+    motors: tuple[MotorSetup, ...] = ()
 
 
 def resolve(config: Config | None, scenario: str | Scenario,

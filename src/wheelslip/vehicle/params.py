@@ -303,10 +303,10 @@ def top_speed(vehicle: VehicleConfig) -> float:
     would never reach its speed)."""
     dl, fr = vehicle.driveline, vehicle.drivetrain.front
     r = vehicle.sensors.wheel_radius
-    drives = [(vehicle.motor, dl.gear_ratio, dl.efficiency, _rear_motors(vehicle))]
+    drives = [(vehicle.motor, dl.gear_ratio, dl.efficiency, _motors_per_axle(vehicle))]
     if fr is not None:
         drives.append((fr.motor, fr.gear_ratio, fr.efficiency,
-                       0 if fr.regen_only else _rear_motors(vehicle)))
+                       0 if fr.regen_only else _motors_per_axle(vehicle)))
     v_limit = min(m.speed_max * r / g for m, g, _, _ in drives)
     power = sum(n * m.power_max * eff for m, _, eff, n in drives)  # W at the wheels
     if power <= 0.0:
@@ -320,6 +320,6 @@ def top_speed(vehicle: VehicleConfig) -> float:
     return min(v_limit, v_power)
 
 
-def _rear_motors(vehicle: VehicleConfig) -> int:
-    """How many motors drive an axle: 2 in-wheel, else 1."""
+def _motors_per_axle(vehicle: VehicleConfig) -> int:
+    """How many motors drive a driven axle: 2 in-wheel, else 1."""
     return 2 if vehicle.drivetrain.layout == "in-wheel" else 1

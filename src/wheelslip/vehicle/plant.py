@@ -58,7 +58,6 @@ class PlantParams:
     ts: float  #: controller period (s)
     dt: float  #: integration step (s)
     n_sub: int  #: integration steps per period
-    n_delay: tuple[int, ...]  #: the rear and front motors' transport delays (integration steps)
     sensors: SensorParams
     #: static load of the front and of the rear axle on the road's grade (N)
     axle_weight: tuple[float, float]
@@ -92,13 +91,14 @@ def plant_params(
             f"brakes.hold_time_constant: expected >= 2 dt = {2 * dt} s, "
             f"got {vehicle.brakes.hold_time_constant} s"
         )
-    n_delay = tuple(_delay_steps(f"{where}.delay", mo.delay, dt) for where, mo in _motors(vehicle))
+    for where, mo in _motors(vehicle):  # (packed per motor, in steps: par[M_ND])
+        _check_delay(f"{where}.delay", mo.delay, dt)
     par = PK.pack_parameters(vehicle, tire.packed, road, dt)
     par.flags.writeable = False
     bd, ae = vehicle.body, vehicle.aero
     wgt = bd.mass * GRAVITY * math.cos(road.grade)
     return PlantParams(
-        par=par, tire=tire, road=road, ts=ts, dt=dt, n_sub=n_sub, n_delay=n_delay,
+        par=par, tire=tire, road=road, ts=ts, dt=dt, n_sub=n_sub,
         sensors=sensor_params(vehicle.sensors, ts),
         axle_weight=(wgt * bd.cg_to_rear / bd.wheelbase, wgt * bd.cg_to_front / bd.wheelbase),
         downforce_factor=0.5 * ae.air_density * ae.downforce_area,
@@ -116,13 +116,10 @@ def _motors(vehicle: VehicleConfig):
     return out
 
 
-def _delay_steps(field: str, delay: float, dt: float) -> int:
-    """``delay`` (s) in integration steps; ConfigError naming ``field`` unless a multiple of dt."""
-    nd = delay / dt
-    n = int(round(nd))
-    if abs(nd - n) > 1e-9:
+def _check_delay(field: str, delay: float, dt: float) -> None:
+    """ConfigError naming ``field`` unless the transport ``delay`` (s) is a multiple of dt."""
+    if abs(delay / dt - PK.motor_delay_steps(delay, dt)) > 1e-9:
         raise ConfigError(f"{field}: expected a multiple of dt = {dt} s, got {delay} s")
-    return n
 
 
 class Plant:
@@ -168,7 +165,6 @@ class Plant:
         self.ts = params.ts
         self.dt = params.dt
         self.n_sub = params.n_sub
-        self.n_delay = params.n_delay
         self.motors = params.motors
         self.layout = params.layout
         self.par = params.par.copy()

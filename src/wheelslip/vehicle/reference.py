@@ -119,20 +119,23 @@ def rhs_reference(
     for j, name in enumerate(names):
         cmd = u[LY.motor_input(j)]
         is_front = name in ("front", "FL", "FR")
-        mot = fr.motor if is_front and fr is not None else mo
-        G, eff = (fr.gear_ratio, fr.efficiency) if is_front and fr is not None else (
-            dl.gear_ratio, dl.efficiency)
-        carrier, spin = (fr.carrier_inertia, fr.viscous_drag) if is_front and fr is not None \
-            else (dl.carrier_inertia, dl.viscous_drag)
+        if is_front:  # [drivetrain.front]; the rear drive is [motor] with [driveline]
+            assert fr is not None
+            mot, G, eff, carrier, spin = (fr.motor, fr.gear_ratio, fr.efficiency,
+                                          fr.carrier_inertia, fr.viscous_drag)
+            drive = not fr.regen_only
+        else:
+            mot, G, eff, carrier, spin = (mo, dl.gear_ratio, dl.efficiency, dl.carrier_inertia,
+                                          dl.viscous_drag)
+            drive = True
         j_eq = mot.inertia + carrier / G**2
         if name in ("rear", "front"):  # an axle through a differential and two shafts
             x_wm, x_th, x_tm, il = ((LY.X_WM2, LY.X_THL2, LY.X_TM2, 0) if is_front
                                     else (LY.X_WM, LY.X_THL, LY.X_TM, 2))
             wm = x[x_wm]
-            tgt, t_act, t_eff = _motor(mot, eff, wm, x[x_tm], cmd,
-                                       drive=not (is_front and fr is not None and fr.regen_only))
+            tgt, t_act, t_eff = _motor(mot, eff, wm, x[x_tm], cmd, drive)
             if is_front:
-                assert fr is not None and fr.halfshaft_stiffness and fr.halfshaft_damping
+                assert fr is not None and fr.halfshaft_stiffness and fr.halfshaft_damping  # mypy
                 k, c, lsd = fr.halfshaft_stiffness, fr.halfshaft_damping, fr.lsd or OPEN
             else:
                 k, c, lsd = dl.halfshaft_stiffness, dl.halfshaft_damping, ls
@@ -148,8 +151,7 @@ def rhs_reference(
             i = LY.WHEELS.index(name)
             x_tm = LY.X_TMW + j
             wm = G * om[i]
-            tgt, t_act, t_eff = _motor(mot, eff, wm, x[x_tm], cmd,
-                                       drive=not (is_front and fr is not None and fr.regen_only))
+            tgt, t_act, t_eff = _motor(mot, eff, wm, x[x_tm], cmd, drive)
             t_drive[i] = G * (t_eff - spin * wm)
             j_add[i] = G**2 * j_eq
             if i >= 2:
