@@ -248,3 +248,35 @@ def test_full_benchmark(name, at_least):
     print(format_benchmark(r))
     assert r["successes"] >= at_least
     assert r["s_per_iter_mean"] < 0.5
+
+
+def test_a_start_point_is_sample_zero_and_the_rest_of_the_design_stays():
+    start = [0.25, -0.5]
+    plain, started = small(seed=5), small(seed=5, start=start)
+    a, b = drive(plain, CAMEL, 6), drive(started, CAMEL, 6)  # the whole initial design
+    np.testing.assert_array_equal(b[0][0], start)
+    for (xa, _), (xb, _) in zip(a[1:], b[1:], strict=True):
+        np.testing.assert_array_equal(xa, xb)
+    resumed = small(seed=5, start=start).replay([h.to_dict() for h in started.history],
+                                                verify=True)
+    np.testing.assert_array_equal(resumed.ask()[0], started.ask()[0])
+
+
+def test_the_best_leaves_the_start_only_for_a_better_point():
+    """Started at the optimum of the synthetic comparator, the best never moves; started
+    elsewhere, every best it moves to is better than the start."""
+    opt = small(seed=2, start=CAMEL.x_opt, max_evals=14)
+    drive(opt, CAMEL, 14)
+    assert opt.best_index == 0
+    for start in ([0.3, 0.3], [-1.0, 0.2], [1.5, 0.8]):
+        opt = small(seed=2, start=start, max_evals=14)
+        drive(opt, CAMEL, 14)
+        assert opt.best_index == 0 or compare(CAMEL, opt.best, np.array(start)) == -1
+
+
+@pytest.mark.parametrize("start, match", [([9.0, 0.0], r"start\[0\]: expected a value in"),
+                                          ([0.0], "expected 2 finite values"),
+                                          ([0.0, float("nan")], "finite")])
+def test_a_start_off_the_bounds_is_refused(start, match):
+    with pytest.raises(TunerError, match=match):
+        small(start=start)

@@ -127,3 +127,43 @@ def test_tune_any_fields_resume_refusal_and_best_toml_for_other_commands(tmp_pat
     assert r.exit_code == 0, r.output
     r = _run("export-c", "--config", out / "best.toml", "--out", tmp_path / "ecu")
     assert r.exit_code == 0, r.output
+
+
+@pytest.mark.parametrize("config", [None, "examples/gt_car.toml", "examples/fs_car.toml"])
+def test_sample_zero_runs_exactly_as_the_configuration_does(config):
+    """The start of a new session is the configuration's own controller (derived values as
+    the car derives them): its runs equal the configuration's, sample for sample."""
+    from pathlib import Path
+
+    from wheelslip.tune.evaluate import EvalSpec, evaluate
+    from wheelslip.tune.params import start_point
+
+    path = None if config is None else str(Path(config).resolve())
+    ps = parse_params(["P=1:1000:log", "Q=1:1000:log", "N=10:2000:int",
+                       "controller.esc.normalised_gain=0.05:3:log",
+                       "controller.esc.kappa_init=0.005:0.2"])
+    x, why = start_point(path, ps.names, ps.lower, ps.upper, ps.integer)
+    assert x is not None, why
+    assert why.startswith("the configuration's values: P ")
+    spec = EvalSpec("paper-tuning-manoeuvre", 0, 3.0, "mpc-esc", path, ps.names, ps.integer)
+    plain = EvalSpec("paper-tuning-manoeuvre", 0, 3.0, "mpc-esc", path, (), ())
+    a, b = evaluate(x, spec), evaluate((), plain)
+    np.testing.assert_array_equal(a.traces["motor_torque_cmd"], b.traces["motor_torque_cmd"])
+    assert a.metrics == b.metrics
+
+
+def test_a_start_off_the_ranges_leaves_the_design_alone(tmp_path):
+    from wheelslip.tune.params import start_point
+
+    ps = parse_params(["N=10:200:int"])
+    assert start_point(None, ps.names, ps.lower, ps.upper, ps.integer) == (
+        None, "controller.mpc.N = 1450 is off its range 10..200")
+    f = tmp_path / "s.sqlite"
+    r = _run("tune", "--oracle", "engineer", "--session", f, "--param", "P=1:1000:log",
+             "--param", "Q=1:1000:log", *FAST)
+    assert r.exit_code == 0, r.output
+    assert "sample 0: the configuration's values: P 250, Q 250" in r.output
+    from wheelslip.tune.session import TuningSession
+
+    with TuningSession.open(f) as s:
+        assert s.spec.start == (250.0, 250.0) and tuple(s.rows[0]["x"]) == (250.0, 250.0)

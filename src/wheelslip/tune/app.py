@@ -141,6 +141,12 @@ def tune(
                    scenarios or [DEFAULT_SCENARIO], given.get("names", PARAMETERS),
                    given.get("lower", DEFAULT_LOWER), given.get("upper", DEFAULT_UPPER),
                    given.get("integer", DEFAULT_INTEGER))
+        from wheelslip.tune.params import start_point
+
+        given["start"], why = start_point(
+            given.get("config_path"), given.get("names", PARAMETERS),
+            given.get("lower", DEFAULT_LOWER), given.get("upper", DEFAULT_UPPER),
+            given.get("integer", DEFAULT_INTEGER))
     samples = 1 + (given.get("candidates", 2) - 1) * given.get("iterations", 50)
     if new and "n_initial" not in given and samples < 13:
         given["n_initial"] = max(given.get("candidates", 2), min(13, samples // 2))
@@ -148,6 +154,9 @@ def tune(
     interface = None if mode is None else (f"oracle:{oracle}" if mode == "oracle" else mode)
     s = TuningSession.open(session, interface=interface, **given)
     try:
+        if new:
+            say(f"sample 0: {why}" if s.spec.start is not None
+                else f"sample 0: the initial design's first point ({why})")
         if interface is None:
             interface = s.meta.get("interface") or "web"
         if s.done and not interface.startswith("oracle:"):

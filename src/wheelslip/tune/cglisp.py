@@ -142,6 +142,10 @@ class CGLISp:
         :data:`THREE_RUN_THETAS` with ``candidates = 3``.
     scale_delta : bool, optional
         C-GLISp's progress-scaled exploration term; default on when ``max_evals > 30``.
+    start : array_like, shape (n,), optional
+        Sample 0 in user units, in place of the design's first point (e.g. the configuration
+        the tuning starts from: the best then leaves it only for a point preferred to it).
+        Inside the bounds, integer variables integral.
     candidates : {2, 3}
         Runs shown per question: the best and ``candidates - 1`` new samples. With 3, the
         samples after sample 0 come in pairs (1-2, 3-4, ...) proposed together before either is
@@ -172,13 +176,14 @@ class CGLISp:
         thetas: Sequence[float] | None = None,
         scale_delta: bool | None = None,
         candidates: int = 2,
+        start: Sequence[float] | None = None,
     ) -> None:
         integer, log = tuple(integer), tuple(log)
         self._config = dict(
             lower=lower, upper=upper, integer=integer, log=log, n_initial=n_initial,
             max_evals=max_evals, seed=seed, delta=delta, sepvalue=sepvalue,
             eps_delta_f=eps_delta_f, rbf_epsilon=rbf_epsilon, calibrate=calibrate,
-            thetas=thetas, scale_delta=scale_delta, candidates=candidates,
+            thetas=thetas, scale_delta=scale_delta, candidates=candidates, start=start,
         )
         self.box = Box(lower, upper, integer, log)
         for name, v, lo in (("n_initial", n_initial, 2), ("seed", seed, 0)):
@@ -229,6 +234,8 @@ class CGLISp:
         )
 
         self._design = latin_hypercube(self.box, self.n_initial, np.random.default_rng(self.seed))
+        if start is not None:
+            self._design[0] = self._start(start)
         self._x: list[np.ndarray] = []  # samples in user units (canonical values)
         self._s: list[np.ndarray] = []  # the same samples scaled
         self._feasible: list[bool] = []
@@ -243,6 +250,19 @@ class CGLISp:
         self.history: list[Answer] = []
         #: per active sample: seconds spent in calibration, surrogate fit and acquisition
         self.timings: list[dict[str, float]] = []
+
+    def _start(self, start: Sequence[float]) -> np.ndarray:
+        """``start`` scaled; TunerError off the bounds or the integer grid."""
+        x = np.asarray(start, dtype=float).ravel()
+        if x.shape != self.box.lower.shape or not np.all(np.isfinite(x)):
+            raise TunerError(f"start: expected {self.box.dim} finite values, received {start!r}")
+        for i in range(x.size):
+            lo, hi = self.box.lower[i], self.box.upper[i]
+            if not lo <= x[i] <= hi or (self.box.integer[i] and x[i] != round(x[i])):
+                kind = "an integer " if self.box.integer[i] else "a value "
+                raise TunerError(f"start[{i}]: expected {kind}in [{lo:g}, {hi:g}], received "
+                                 f"{x[i]:g}")
+        return self.box.project(self.box.to_unit(x))
 
     # ------------------------------------------------------------------ public API
     @property

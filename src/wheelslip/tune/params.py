@@ -190,3 +190,33 @@ def check_acting(ps: ParamSet, config_file: str | None, controller: str | None =
                              f"{', '.join(scen)} (its bounds {ps.lower[i]:g} and "
                              f"{ps.upper[i]:g} give the same run); tune a field that acts, or "
                              f"set the one that switches it on")
+
+
+def start_point(config_file: str | None, names: Sequence[str], lower: Sequence[float],
+                upper: Sequence[float], integer: Sequence[int] = ()
+                ) -> tuple[tuple[float, ...] | None, str]:
+    """The values ``config_file``'s runs take for ``names`` (a controller field as the car's
+    controller is made: derived from the car unless set), and what was found: ``(None, why)``
+    when one is missing, off its bounds or, for an integer parameter, not integral (the
+    tuning then starts from its design alone)."""
+    from wheelslip.setup.config import load_config
+    from wheelslip.setup.resolve import controller_config_for
+
+    cfg = load_config(config_file)
+    try:
+        resolved: Any = controller_config_for(cfg)
+    except ConfigError:  # a car with a controller per motor: the configured values
+        resolved = cfg.controller
+    x = []
+    for i, name in enumerate(names):
+        path = config_path(name)
+        try:
+            v = (config_value(resolved, path.split(".", 1)[1]) if path.startswith("controller.")
+                 else config_value(cfg, path))
+        except (AttributeError, KeyError, TypeError, ValueError):
+            return None, f"{path} has no value in the configuration"
+        if not (lower[i] <= v <= upper[i]) or (i in integer and v != round(v)):
+            return None, f"{path} = {v:g} is off its range {lower[i]:g}..{upper[i]:g}"
+        x.append(v)
+    return tuple(x), "the configuration's values: " + ", ".join(
+        f"{short_name(config_path(n))} {v:g}" for n, v in zip(names, x, strict=True))

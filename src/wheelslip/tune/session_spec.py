@@ -52,6 +52,10 @@ class SessionSpec:
     robustness : tuple of Perturbation
         The robustness set: perturbed runs of every candidate; one that loses the car is
         infeasible (:mod:`wheelslip.tune.robustness`; none in files of earlier versions).
+    start : tuple of float or None
+        Sample 0: the values ``config_path`` runs with (``wheelslip tune`` starts there, so the
+        best leaves the configuration only for a point preferred to it); None: the initial
+        design's first point (the paper's procedure, and files of earlier versions).
     """
 
     lower: tuple[float, ...] = DEFAULT_LOWER
@@ -69,6 +73,7 @@ class SessionSpec:
     extra_scenarios: tuple[str, ...] = ()
     candidates: int = 2
     robustness: tuple[Perturbation, ...] = ()
+    start: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         lo = tuple(float(v) for v in self.lower)
@@ -79,6 +84,8 @@ class SessionSpec:
         object.__setattr__(self, "names", tuple(self.names))
         object.__setattr__(self, "log", tuple(sorted(int(i) for i in self.log)))
         object.__setattr__(self, "extra_scenarios", tuple(self.extra_scenarios))
+        if self.start is not None:
+            object.__setattr__(self, "start", tuple(float(v) for v in self.start))
         runs = tuple(p if isinstance(p, Perturbation) else Perturbation.from_dict(p)
                      for p in self.robustness)
         object.__setattr__(self, "robustness", runs)
@@ -131,7 +138,8 @@ class SessionSpec:
         """A fresh optimiser for this session."""
         return CGLISp(self.lower, self.upper, integer=self.integer, log=self.log,
                       n_initial=self.n_initial,
-                      max_evals=self.max_evals, seed=self.seed, candidates=self.candidates)
+                      max_evals=self.max_evals, seed=self.seed, candidates=self.candidates,
+                      start=self.start)
 
     def to_meta(self) -> dict[str, Any]:
         """JSON-ready dict (lists for tuples)."""
@@ -143,8 +151,8 @@ class SessionSpec:
     def from_meta(cls, meta: dict[str, Any]) -> SessionSpec:
         """The spec stored in a session's meta table."""
         kw = {k: meta[k] for k in cls.__dataclass_fields__ if k in meta}
-        for k in ("lower", "upper", "integer", "names", "log", "extra_scenarios"):
-            if k in kw:
+        for k in ("lower", "upper", "integer", "names", "log", "extra_scenarios", "start"):
+            if kw.get(k) is not None:
                 kw[k] = tuple(kw[k])
         kw["robustness"] = robustness_from_meta(kw.get("robustness"))
         return cls(**kw)
