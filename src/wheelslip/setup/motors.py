@@ -144,8 +144,8 @@ def multi_motor_controller(setup) -> MultiMotorController:
     if any(m.params is None for m in motors):
         raise ConfigError("controller: a car with more than one motor runs a built-in stack "
                           "per motor; expected one of mpc-esc, mpc, pid-smc, pid, none")
-    stacks = [controller_from(m.params) for m in motors]
     channels = tuple(_channel(m) for m in motors)
+    stacks = [controller_from(m.params) for m in motors]
     first = motors[0].controller
     speed_cfg = update_config(first, {"estimator": {"enabled": True, "driven_wheels": "all"}})
     sp = speed_params(speed_cfg.estimator, speed_cfg.model, speed_cfg.model.Ts)

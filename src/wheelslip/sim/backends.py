@@ -17,7 +17,6 @@ loop used is in ``SimResult.meta["loop"]``. Saving and plotting sit above :mod:`
 
 from __future__ import annotations
 
-import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -157,16 +156,12 @@ class CompiledBackend:
             drv.lost = dropout.lost_table(run.t.shape[0])
             drv.radius = float(dropout.radius)
         ctl = _controller_setup(run)
-        plant, sc = run.plant, run.setup.scenario
-        ground = GroundSpeedSensor(plant.sensors.params) if plant.sensors.params.ground_speed \
-            else None
+        plant = run.plant
         names = tuple(plant.channels) + ECU_CHANNELS + tuple(f"ctrl_{d}" for d in ctl.diag_names) \
-            + ((GROUND_CHANNEL,) if ground is not None else ())
+            + ((GROUND_CHANNEL,) if plant.sensors.params.ground_speed else ())
         rec = np.full((run.n + 1, len(names)), np.nan)
-        plant.reset(vx0=sc.vx0, seed=run.seed)
-        g_first = ground.reset(float(plant.outputs[O_VX]), run.seed) if ground is not None \
-            else math.nan
-        bad = run_loop(plant, drv, ctl, rec, run.n, plant.ts, run.progress, ground, g_first)
+        plant.reset(vx0=run.setup.scenario.vx0, seed=run.seed)
+        bad = run_loop(plant, drv, ctl, rec, run.n, run.seed, run.progress)
         if bad is not None:
             raise plant.diverged(bad[1])
         used = "compiled, C controller" if ctl.c_ctrl is not None else "compiled"

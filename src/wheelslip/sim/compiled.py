@@ -389,19 +389,24 @@ class ControllerSetup:
 
 
 def run_loop(plant: Plant, drv: DriverTables, ctl: ControllerSetup, rec: np.ndarray, n: int,
-             ts: float, progress: Any = None, ground: GroundSpeedSensor | None = None,
-             g_first: float = math.nan) -> tuple[int, int] | None:
+             seed: int, progress: Any = None) -> tuple[int, int] | None:
     """Run the closed loop from a freshly reset ``plant`` (its first measurement is in its
     sensors) for ``n`` periods, recording into ``rec`` (rows 0..n); None, or (period, state
-    index) of a divergence. ``progress`` is called about a hundred times. ``ground``: the car's
-    ground-speed sensor, reset (its first reading ``g_first``), recorded in the last column."""
+    index) of a divergence. ``progress`` is called about a hundred times. A car with a
+    ground-speed sensor (reset here with the sensor ``seed``, from the plant's first speed)
+    records its reading in the last column."""
+    loop = loop_for(plant.par)
+    scratch = loop_scratch(plant.par)
+    ts = plant.ts
     sens = plant.sensors
-    if ground is not None:
+    if sens.params.ground_speed:
+        ground = GroundSpeedSensor(sens.params)
+        gval = np.array([ground.reset(float(plant.outputs[LY.O_VX]), seed)])
         gbuf, gpos, gdelay, gnoise = ground.buf, ground.pos, ground.delay, ground.take_noise(n)
         g_col = rec.shape[1] - 1
     else:
+        gval = np.array([math.nan])
         gbuf, gpos, gdelay, gnoise, g_col = np.zeros(1), np.zeros(1, np.int64), 0, np.zeros(1), -1
-    gval = np.array([g_first])
     y = plant.sample.copy()
     drv.held[:] = y[:4]  # a dropout in the first period holds the first sample
     noise = sens.take_noise(n)
@@ -412,8 +417,6 @@ def run_loop(plant: Plant, drv: DriverTables, ctl: ControllerSetup, rec: np.ndar
     status = np.zeros(2, dtype=np.int64)
     every = n + 1 if progress is None else max(1, n // 100)
     k0 = 0
-    loop = loop_for(plant.par)
-    scratch = loop_scratch(plant.par)
     while True:
         k1 = min(n, k0 + every)
         ok = loop(
