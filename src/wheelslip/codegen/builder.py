@@ -7,10 +7,11 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+import tempfile
 from pathlib import Path
 
 from ..errors import CodegenError
-from .generate import CFLAGS, FLOAT_FLAGS, LIB_NAMES, SANITIZE_FLAGS, SHARED_FLAGS
+from .generate import CFLAGS, FLOAT_FLAGS, LIB_NAMES, SANITIZE_FLAGS, SHARED_FLAGS, RuntimeBuild
 
 REALS = ("double", "float")
 
@@ -64,6 +65,24 @@ def build(src_dir: str | Path, *, real: str = "double", cc: str | None = None) -
     compile_in([*flags, *SHARED_FLAGS, "-o", lib, "wheelslip_ctrl.c", "wheelslip_bench.c", "-lm"],
              src, f"build ({real})", cc)
     return src / lib
+
+
+def build_runtime(rb: RuntimeBuild, dest: Path, cc: str) -> None:
+    """Write and compile (double) the run-time-parameter library ``rb`` into ``dest``, atomically:
+    built beside it and renamed into place (another process may have won the race)."""
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{rb.key}-", dir=dest.parent))
+    try:
+        rb.write(tmp)
+        build(tmp, real="double", cc=cc)
+        try:
+            os.rename(tmp, dest)
+        except OSError:
+            if not (dest / "manifest.json").is_file():
+                raise
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
 
 
 def build_smoke(src_dir: str | Path, *, real: str = "double", cc: str | None = None) -> Path:

@@ -16,6 +16,7 @@ the compiled double build sees exactly the Python values. Nothing is compiled he
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import platform
@@ -257,6 +258,10 @@ def param_kind(row: dict[str, Any]) -> str:
     return "int" if isinstance(row["value"], int) else "real"
 
 
+#: Marks the run-time-parameter build in its cache key (its flags are the export's).
+RUNTIME_VARIANT = "runtime-params"
+
+
 @dataclass(frozen=True)
 class RuntimeParams:
     """One configuration's constants as the run-time-parameter build of the C holds them.
@@ -285,6 +290,16 @@ class RuntimeParams:
         if self.folded:  # (absent at the defaults: the cached libraries stay the same)
             out["folded"] = [list(r) for r in self.folded]
         return out
+
+    def cache_key(self, stamp: Sequence[str]) -> str:
+        """The cache key of the library of this structure: the SHA-256 of the variant
+        (:data:`RUNTIME_VARIANT`), :meth:`structure` and ``stamp`` (what else the library
+        depends on: the compiler, its flags, the sources' digest), 24 hex digits."""
+        h = hashlib.sha256()
+        for part in (RUNTIME_VARIANT, json.dumps(self.structure(), sort_keys=True), *stamp):
+            h.update(part.encode())
+            h.update(b"\0")
+        return h.hexdigest()[:24]
 
     def defines(self, constants: list[dict[str, Any]]) -> list[dict[str, Any]]:
         """The groups of :func:`_constants` with each run-time row's literal ``(s->prm.NAME)``."""
@@ -318,6 +333,29 @@ def runtime_params(cp: ControllerParams) -> RuntimeParams:
     folded = tuple((f"speed.{k}", 1) for k in ("front_driven", "ground") if getattr(p.speed, k))
     return RuntimeParams(cp.name, tuple(fields), tuple(values), tuple(structural),
                          len(gains), tuple(gains), folded)
+
+
+@dataclass(frozen=True)
+class RuntimeBuild:
+    """The run-time-parameter build of one compiled controller, described once: its
+    parameters (:class:`RuntimeParams`), the cache key of its structure
+    (:meth:`RuntimeParams.cache_key`), and its sources, written on demand (:meth:`write`)."""
+
+    cp: ControllerParams
+    params: RuntimeParams
+    key: str
+
+    def write(self, out_dir: str | Path) -> None:
+        """Write the build's sources and manifest into ``out_dir`` (:func:`generate_runtime`)."""
+        _write_runtime(self.cp, self.params, out_dir, self.key)
+
+
+def runtime_build(cp: ControllerParams, stamp: Sequence[str]) -> RuntimeBuild:
+    """The :class:`RuntimeBuild` of ``cp``, keyed with ``stamp``
+    (:meth:`RuntimeParams.cache_key`);
+    CodegenError for parameters the export refuses."""
+    rp = runtime_params(cp)
+    return RuntimeBuild(cp, rp, rp.cache_key(stamp))
 
 
 def _state_target() -> dict[type, str]:
@@ -415,11 +453,11 @@ def reset_lines(target: Target, kept: bool = False) -> list[str]:
     return out
 
 
-def step_source(p: StackParams, binding: dict[tuple[type, str], str],
-                params_in_state: bool = False) -> str:
+def step_source(target: Target) -> str:
     """The C of :func:`~wheelslip.control.stack.stack_step` and the functions it calls, for the
-    controller layout of ``p`` (only its blocks), translated from the Python source."""
-    tr = Translator(target_for(p, binding, params_in_state))
+    export whose translator's target is ``target`` (:func:`target_for`: only its blocks),
+    translated from the Python source."""
+    tr = Translator(target)
     tr.function(stack_step)
     return tr.source()
 
@@ -495,12 +533,15 @@ def _checked(cp: ControllerParams) -> StackParams:
     return p
 
 
-def _context(cp: ControllerParams,
+def _context(cp: ControllerParams, stamp: str,
              gain_sets: Sequence[tuple[ControllerParams, str]] = (),
-             runtime: RuntimeParams | None = None, runtime_key: str = "") -> dict[str, Any]:
+             runtime: RuntimeParams | None = None) -> dict[str, Any]:
+    """The templates' context of ``cp`` (``stamp``: its ``wheelslip_ctrl_config_hash()``; the
+    run-time-parameter build of ``runtime`` if given)."""
     p = _checked(cp)
     name = cp.name
     constants, binding = _constants(cp)
+    gains = _gain_sets(cp, gain_sets)
     if runtime is not None:
         constants = runtime.defines(constants)
     target = target_for(p, binding, params_in_state=runtime is not None)
@@ -508,11 +549,13 @@ def _context(cp: ControllerParams,
     est = {EST_ESC: "esc", EST_SMC: "smc"}.get(p.estimator, "fixed")
     search = p.smc if p.estimator == EST_SMC else p.esc
     blocks = ["MPC" if p.use_mpc else "PID", {"esc": "ESC", "smc": "SMC"}.get(est, "fixed ref")]
+    step_functions = step_source(target)
+    resets, inits = reset_lines(target), reset_lines(target, kept=True)
     return {
         "name": name,
         "description": DESCRIPTIONS[name],
         "version": __version__,
-        "config_hash": config_hash(cp.config) if runtime is None else runtime_key,
+        "config_hash": stamp,
         "runtime": runtime,
         "use_mpc": p.use_mpc,
         "mpc_d": p.mpc.d if p.use_mpc and p.mpc is not None else 0,
@@ -521,10 +564,10 @@ def _context(cp: ControllerParams,
         "estimator": est,
         "blocks": blocks,
         "constants": constants,
-        "step_functions": step_source(p, binding, runtime is not None),
-        "reset_lines": reset_lines(target),
-        "init_lines": reset_lines(target, kept=True),
-        "gain_sets": _gain_sets(cp, gain_sets),
+        "step_functions": step_functions,
+        "reset_lines": resets,
+        "init_lines": inits,
+        "gain_sets": gains,
         "modes": MODE_NAMES,
         "faults": FAULTS,
         "structs": [
@@ -579,7 +622,8 @@ def generate(
     Returns the output directory.
     """
     cp = compiled(config, controller)
-    ctx = _context(cp, [(compiled(c, controller), label) for c, label in gain_sets])
+    ctx = _context(cp, config_hash(cp.config),
+                   [(compiled(c, controller), label) for c, label in gain_sets])
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -607,7 +651,14 @@ def generate_runtime(cp: ControllerParams, out_dir: str | Path, *, key: str) -> 
     its ``wheelslip_ctrl_config_hash()``. The text depends on the structure only (tested).
     Returns ``cp``'s library parameters; ``manifest.json`` holds the layout for the loader."""
     rp = runtime_params(cp)
-    ctx = _context(cp, (), rp, key)
+    _write_runtime(cp, rp, out_dir, key)
+    return rp
+
+
+def _write_runtime(cp: ControllerParams, rp: RuntimeParams, out_dir: str | Path,
+                   key: str) -> None:
+    structure = rp.structure()
+    ctx = _context(cp, key, (), rp)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     env = _environment()
@@ -618,12 +669,11 @@ def generate_runtime(cp: ControllerParams, out_dir: str | Path, *, key: str) -> 
         "wheelslip_version": __version__,
         "controller": cp.name,
         "config_hash": key,
-        "structure": rp.structure(),
+        "structure": structure,
         "files": [*RUNTIME_SOURCES, "manifest.json"],
         "build": {"cflags": list(CFLAGS), "libraries": {"double": LIB_NAMES["double"]}},
     }
     (out / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
-    return rp
 
 
 def _manifest(ctx: dict[str, Any], cfg: ControllerConfig, source: dict[str, Any] | None):

@@ -21,7 +21,7 @@ from ..control.supervisor import MODE_NAMES
 from ..errors import CodegenError, ControllerError
 from ..rules import SLIP_CLAMP
 from ..signals import Command, Measurement
-from .generate import LIB_NAMES
+from .generate import LIB_NAMES, RuntimeParams
 from .layout import (
     INPUT_FIELDS,
     OUTPUT_FIELDS,
@@ -285,3 +285,24 @@ class CController:
             if k:  # k = 0 is the warm-up
                 best = min(best, dt)
         return 1e9 * best / n
+
+
+class BoundController:
+    """A structure's library with one configuration's parameters: what the compiled loop's
+    :class:`~wheelslip.sim.compiled.ControllerSetup` takes (each run gets its own structs, the
+    parameters copied into its state before ``wheelslip_ctrl_init``)."""
+
+    def __init__(self, library: CController, params: RuntimeParams) -> None:
+        self.library = library
+        self.params = params
+        self.name = library.name
+
+    @property
+    def diagnostics(self) -> dict[str, Any]:
+        """The diagnostics' names and types (:attr:`CController.diagnostics`)."""
+        return self.library.diagnostics
+
+    def kernel_handles(self) -> dict[str, Any]:
+        """:meth:`CController.kernel_handles` and ``params``, this configuration's
+        ``wheelslip_ctrl_params`` for the state's ``prm``."""
+        return {**self.library.kernel_handles(), "params": self.library.params(self.params)}

@@ -19,17 +19,13 @@ any of them builds a new library. The cache directory is ``$WHEELSLIP_CACHE_DIR/
 from __future__ import annotations
 
 import hashlib
-import json
 import os
-import shutil
-import tempfile
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
 
-from ..codegen.builder import build, compile_flags, find_compiler
-from ..codegen.generate import RuntimeParams, generate_runtime, runtime_params
-from ..codegen.loader import CController, load
+from ..codegen.builder import build_runtime, compile_flags, find_compiler
+from ..codegen.generate import RUNTIME_VARIANT, RuntimeBuild, RuntimeParams, runtime_build
+from ..codegen.loader import BoundController, CController, load
 from ..control.stack import ControllerParams
 
 __all__ = ["BoundController", "cache_root", "cached_controller", "find_compiler",
@@ -39,7 +35,7 @@ _PKG = Path(__file__).resolve().parents[1]
 #: Sources the generated controller depends on (files or directories of the package).
 SOURCES = ("codegen", "control", "slip.py", "signals.py")
 #: Marks the run-time-parameter build in the key (its flags are the export's).
-VARIANT = "runtime-params"
+VARIANT = RUNTIME_VARIANT
 
 
 def cache_root() -> Path:
@@ -65,42 +61,22 @@ def sources_digest() -> str:
     return h.hexdigest()
 
 
+def stamp(compiler: str) -> tuple[str, ...]:
+    """What a library depends on besides its structure: ``compiler``, the double build's flags
+    and :func:`sources_digest`."""
+    return (compiler, " ".join(compile_flags("double")), sources_digest())
+
+
 def structure_key(rp: RuntimeParams, compiler: str) -> str:
     """Cache key of the run-time-parameter library of ``rp``'s structure built by ``compiler``."""
-    h = hashlib.sha256()
-    for part in (VARIANT, json.dumps(rp.structure(), sort_keys=True), compiler,
-                 " ".join(compile_flags("double")), sources_digest()):
-        h.update(part.encode())
-        h.update(b"\0")
-    return h.hexdigest()[:24]
-
-
-class BoundController:
-    """A structure's library with one configuration's parameters: what the compiled loop's
-    :class:`~wheelslip.sim.compiled.ControllerSetup` takes (each run gets its own structs, the
-    parameters copied into its state before ``wheelslip_ctrl_init``)."""
-
-    def __init__(self, library: CController, params: RuntimeParams) -> None:
-        self.library = library
-        self.params = params
-        self.name = library.name
-
-    @property
-    def diagnostics(self) -> dict[str, Any]:
-        """The diagnostics' names and types (:attr:`CController.diagnostics`)."""
-        return self.library.diagnostics
-
-    def kernel_handles(self) -> dict[str, Any]:
-        """:meth:`CController.kernel_handles` and ``params``, this configuration's
-        ``wheelslip_ctrl_params`` for the state's ``prm``."""
-        return {**self.library.kernel_handles(), "params": self.library.params(self.params)}
+    return rp.cache_key(stamp(compiler))
 
 
 _loaded: dict[str, CController] = {}
-#: (compiled parameters, compiler) -> the library's parameters and structure key (a run of
-#: parameters seen before, which :func:`wheelslip.setup.resolve` hands out again for a
-#: configuration seen before, skips the rows)
-_params: dict[tuple[ControllerParams, str], tuple[RuntimeParams, str]] = {}
+#: (compiled parameters, compiler) -> the run-time build (a run of parameters seen before,
+#: which :func:`wheelslip.setup.resolve` hands out again for a configuration seen before,
+#: skips the rows)
+_builds: dict[tuple[ControllerParams, str], RuntimeBuild] = {}
 #: Libraries built by this process (a count for the cold start's report and the tests).
 built: list[str] = []
 
@@ -115,38 +91,19 @@ def cached_controller(cp: ControllerParams, *, build_missing: bool = True
     if compiler is None:
         return None
     memo = (cp, compiler)
-    known = _params.get(memo)
-    if known is None:
-        rp = runtime_params(cp)
-        if len(_params) >= 256:
-            _params.clear()
-        known = _params[memo] = (rp, structure_key(rp, compiler))
-    rp, key = known
-    lib = _loaded.get(key)
+    rb = _builds.get(memo)
+    if rb is None:
+        if len(_builds) >= 256:
+            _builds.clear()
+        rb = _builds[memo] = runtime_build(cp, stamp(compiler))
+    lib = _loaded.get(rb.key)
     if lib is None:
-        dest = cache_root() / "c-controller" / key
+        dest = cache_root() / "c-controller" / rb.key
         if not (dest / "manifest.json").is_file():
             if not build_missing:
                 return None
-            _build(cp, key, dest, compiler)
+            build_runtime(rb, dest, compiler)
+            built.append(rb.key)
         lib = load(dest, real="double")
-        _loaded[key] = lib
-    return BoundController(lib, rp)
-
-
-def _build(cp: ControllerParams, key: str, dest: Path, compiler: str) -> None:
-    """Generate and compile the library of ``key`` into ``dest`` (atomically)."""
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=dest.parent))
-    try:
-        generate_runtime(cp, tmp, key=key)
-        build(tmp, real="double", cc=compiler)
-        try:
-            os.rename(tmp, dest)  # atomic; another process may have won the race
-        except OSError:
-            if not (dest / "manifest.json").is_file():
-                raise
-        built.append(key)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+        _loaded[rb.key] = lib
+    return BoundController(lib, rb.params)
