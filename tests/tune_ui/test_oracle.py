@@ -218,3 +218,52 @@ def test_the_perturbed_runs_count_as_much_as_the_nominal_one():
     expected = ENGINEER.score(plain) + 0.5 * (ENGINEER.score(ev()) + ENGINEER.score(
         ev(slip_rms_error=0.005)))
     assert ENGINEER.score(better) == pytest.approx(expected, rel=1e-12)
+
+
+def _with_runs(nominal: dict, robust: list[dict]) -> Evaluation:
+    e = Evaluation((1.0,), {**BASE, **nominal}, None, scenario="paper-tuning-manoeuvre")
+    e.robust = [Evaluation((1.0,), {**BASE, **m}, None, scenario="paper-tuning-manoeuvre",
+                           perturbation=f"run{i}") for i, m in enumerate(robust)]
+    return e
+
+
+def test_from_a_reference_a_candidate_tracking_worse_loses_whatever_its_score():
+    """Started from the team's configuration, the engineer trades smoothness for tracking only
+    above what the configuration gives: a much smoother candidate whose slip RMS is worse on
+    average over the runs both made loses to the reference, and to a candidate that is no
+    worse; without a reference the score alone decides."""
+    from dataclasses import replace
+
+    ref = _with_runs({}, [{}, {}])
+    smoother = _with_runs({"torque_rate_rms_Nmps": 500.0, "slip_rms_error": 0.0104},
+                          [{"slip_rms_error": 0.0104}, {"slip_rms_error": 0.0099}])
+    assert ENGINEER.prefer(ref, smoother) == -1  # by score alone it wins
+    o = replace(ENGINEER, reference=ref)
+    assert o.keeps(ref) and not o.keeps(smoother)
+    assert o.prefer(ref, smoother) == 1 and o.prefer(smoother, ref) == -1
+    level = _with_runs({"torque_rate_rms_Nmps": 1900.0, "slip_rms_error": 0.0099},
+                       [{"slip_rms_error": 0.0101}, {"slip_rms_error": 0.0099}])
+    assert o.keeps(level) and o.prefer(smoother, level) == -1
+    # the estimate's error counts the same way
+    vague = _with_runs({"esc_event_end_error_rms": 0.006, "torque_rate_rms_Nmps": 500.0},
+                       [{}, {}])
+    assert not o.keeps(vague) and o.pick(ref, vague, smoother) == "A"
+    assert o.pick(vague, smoother, level) == "C"
+
+
+def test_a_session_started_from_the_configuration_is_judged_against_it(tmp_path):
+    """Every answer of a session with a start is the verdict of the oracle that holds the
+    start as its reference, and the best it ends on keeps to it."""
+    from dataclasses import replace
+
+    start = (250.0, 250.0, 1450.0)
+    with TuningSession.open(tmp_path / "s.sqlite", iterations=5, n_initial=3, duration=1.5,
+                            seed=1, start=start) as s:
+        with Evaluator(s.spec.eval_spec) as e:
+            run_oracle(s, "engineer", e)
+            o = replace(ENGINEER, reference=e.result(start))
+            rows = s.rows
+            assert tuple(rows[0]["x"]) == start
+            for r in rows[1:]:
+                assert o.prefer(e.result(rows[r["best"]]["x"]), e.result(r["x"])) == r["pref"]
+            assert o.keeps(e.result(s.best))

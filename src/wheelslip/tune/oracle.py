@@ -73,6 +73,12 @@ class Oracle:
         which a run is infeasible.
     satisfactory_limit : float
         Oscillation index above which a feasible run is still not satisfactory.
+    reference : Evaluation or None
+        The configuration the session started from (its sample 0): a candidate that tracks the
+        slip, or estimates the optimal slip, worse than it on the runs both made
+        (:meth:`keeps`) loses to one that does not, whatever its score. The engineer trades
+        smoothness for tracking only above what the team already has. None: scores alone
+        (the paper's procedure).
     """
 
     name: str
@@ -81,6 +87,7 @@ class Oracle:
     oscillation_limit: float = 0.15
     satisfactory_limit: float = 0.05
     floors: Mapping[str, float] = field(default_factory=lambda: dict(FLOORS))
+    reference: Evaluation | None = field(default=None, compare=False, repr=False)
 
     def feasible(self, ev: Evaluation) -> bool:
         """Stable and safe: every manoeuvre's run finished with a torque command that does not
@@ -128,12 +135,36 @@ class Oracle:
             return math.inf
         return float(sum(self.terms(ev).values()))
 
+    def keeps(self, ev: Evaluation) -> bool:
+        """No worse than :attr:`reference` where the export's verification looks: over the
+        runs both made (each manoeuvre, nominal and perturbed), the mean log-ratio of the slip
+        RMS error and that of the optimal-slip estimate's event-end error (each floored as in
+        the score) are at most 0. True without a reference."""
+        ref = self.reference
+        if ref is None:
+            return True
+        own = _runs_by_name(ev)
+        theirs = _runs_by_name(ref)
+        for key in KEPT_METRICS:
+            logs = []
+            for name, m in own.items():
+                a, b = m.get(key), theirs.get(name, {}).get(key)
+                if a is not None and b is not None:
+                    f = self.floors[key]
+                    logs.append(math.log((max(float(a), 0.0) + f) / (max(float(b), 0.0) + f)))
+            if logs and sum(logs) / len(logs) > 0.0:
+                return False
+        return True
+
     def prefer(self, a: Evaluation, b: Evaluation) -> int:
         """-1 when B (the candidate) is better, +1 when A (the best) is better, 0 when about the
         same (the optimiser's code)."""
         fa, fb = self.feasible(a), self.feasible(b)
         if fa != fb:
             return 1 if fa else -1
+        ka, kb = self.keeps(a), self.keeps(b)
+        if ka != kb:
+            return 1 if ka else -1
         sa, sb = self.score(a), self.score(b)
         if math.isinf(sa) and math.isinf(sb):
             return 0
@@ -151,6 +182,7 @@ class Oracle:
         """
         runs = {"A": a, "B": b, "C": c}
         pool = {k: r for k, r in runs.items() if self.feasible(r)} or runs
+        pool = {k: r for k, r in pool.items() if self.keeps(r)} or pool
         scores = {k: self.score(r) for k, r in pool.items()}
         finite = {k: v for k, v in scores.items() if math.isfinite(v)}
         if not finite:
@@ -161,6 +193,18 @@ class Oracle:
         if "A" in finite and finite["A"] <= low + self.tie:
             return "A"
         return min(finite, key=lambda k: (finite[k], k))
+
+
+#: What :meth:`Oracle.keeps` holds a candidate to: the verification's two figures.
+KEPT_METRICS = ("slip_rms_error", "esc_event_end_error_rms")
+
+
+def _runs_by_name(ev: Evaluation) -> dict[str, Mapping[str, Any]]:
+    """The metrics of every finished run of ``ev``, by manoeuvre and perturbation."""
+    out = {f"nominal {p.scenario}": p.metrics for p in ev.parts if p.diverged is None}
+    out.update({f"{r.perturbation} {r.scenario}": r.metrics for r in ev.robust
+                if r.diverged is None})
+    return out
 
 
 #: Named oracles. ``engineer``: the paper's criteria with tracking error, damping and the
@@ -202,6 +246,8 @@ def run_oracle(session, oracle: Oracle | str, evaluator: Evaluator | None = None
     ev = Evaluator(session.spec.eval_spec, workers=0) if evaluator is None else evaluator
     t0 = time.perf_counter()
     try:
+        if session.spec.start is not None and oracle.reference is None:
+            oracle = replace(oracle, reference=ev.result(session.spec.start))
         while (comp := session.current()) is not None:
             runs = [ev.result(x) for x in comp.xs]
             a, b = runs[0], runs[1]
