@@ -193,3 +193,27 @@ def test_yaw_caps_hold_the_strong_side_only_when_it_turns_the_car_off():
     assert yaw_caps(cmds, pairs, 0.20, 10.0, 0.0, lim)[1] == pytest.approx(5.0)
     assert yaw_caps(cmds, pairs, -0.20, 10.0, 0.0, lim) == [None, None]  # it turns it back
     assert yaw_caps([-15.0, -5.0], pairs, 0.20, 10.0, 0.0, lim)[0] == pytest.approx(-5.0)
+
+
+def test_a_locked_front_wheel_is_a_lost_car_when_a_motor_drives_it(fs4_tuning):
+    """The loss-of-control check watches every driven wheel: a front wheel held locked for
+    0.5 s in a four-motor run is a lost car; in the one-motor car's run the same lock of an
+    undriven front wheel is not."""
+    from wheelslip.sim.control_loss import driven_wheels, loss_of_control_metrics
+    from wheelslip.sim.result import SimResult
+
+    def locked(res):
+        ch = dict(res.channels)
+        k = ch["kappa_FL"].copy()
+        k[(res.t > 6.0) & (res.t < 6.5)] = -1.0
+        ch["kappa_FL"] = k
+        return SimResult(t=res.t, channels=ch, meta=res.meta)
+
+    res, _ = fs4_tuning
+    assert driven_wheels(res) == ("FL", "FR", "RL", "RR")
+    m = loss_of_control_metrics(locked(res))
+    assert m["lost_control"] and m["lost_control_cause"] == "driven wheel spun up or locked"
+    assert 6.19 < m["lost_control_t"] < 6.25  # SLIP_TIME after the lock began
+    one = ws.simulate("paper-tuning-manoeuvre", controller="mpc-esc", duration=7.0)
+    assert driven_wheels(one) == ("RL", "RR")
+    assert not loss_of_control_metrics(locked(one))["lost_control"]

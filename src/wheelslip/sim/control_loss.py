@@ -2,7 +2,8 @@
 
 * ``spin``: the body's sideslip ``|atan2(v_y, v_x)|`` exceeded ``SPIN_SIDESLIP`` (the car heads
   away from its path) at a speed above ``MIN_SPEED``, or the car ended up travelling backwards.
-* ``lost_control``: ``spin``, or a rear wheel beyond ``+-SLIP_LIMIT`` of slip (spun up or locked)
+* ``lost_control``: ``spin``, or a driven wheel (the rear ones; on a car with more than one
+  motor every wheel a motor drives) beyond ``+-SLIP_LIMIT`` of slip (spun up or locked)
   for longer than ``SLIP_TIME`` above ``MIN_SPEED``; below it (a launch) when it also slips
   faster than ``SPIN_SLIP_SPEED`` (a spinning axle at walking pace, not the few cm/s of slip a
   launch needs).
@@ -45,6 +46,16 @@ def _first_run(mask: np.ndarray, n: int) -> int | None:
     return None
 
 
+def driven_wheels(res: SimResult) -> tuple[str, ...]:
+    """The wheels a motor drives: the rear ones, or on a car with more than one motor every
+    wheel of ``meta["motors"]``, in the order FL, FR, RL, RR."""
+    motors = res.meta.get("motors")
+    if not motors:
+        return REAR
+    used = {w for ws in motors.values() for w in ws}
+    return tuple(w for w in ("FL", "FR", "RL", "RR") if w in used)
+
+
 def loss_of_control_metrics(res: SimResult, cfg: Any = None) -> dict[str, Any]:
     """The metrics of the module docstring (``cfg``: the run's Config, for the yaw reference and
     the estimator's range; without it the yaw-rate error and the bound time are left out)."""
@@ -54,15 +65,17 @@ def loss_of_control_metrics(res: SimResult, cfg: Any = None) -> dict[str, Any]:
     spun = moving & (np.abs(beta) > SPIN_SIDESLIP)
     backwards = vx < -1.0
     n_slip = max(1, int(round(SLIP_TIME / res.dt)))
-    rear = np.column_stack([paper_kappa(res, w) for w in REAR])
+    driven = driven_wheels(res)
+    rear = np.column_stack([paper_kappa(res, w) for w in driven])
     # below MIN_SPEED (a launch) a spun wheel is one that also slips faster than SPIN_SLIP_SPEED
-    slip_speed = np.column_stack([res[f"omega_{w}"] * res[f"re_{w}"] - vx for w in REAR])
+    slip_speed = np.column_stack([res[f"omega_{w}"] * res[f"re_{w}"] - vx for w in driven])
     spun_slow = (np.abs(rear) > SLIP_LIMIT) & (np.abs(slip_speed) > SPIN_SLIP_SPEED)
     slipping = np.any(np.abs(rear) > SLIP_LIMIT, axis=1) & moving
     slipping |= np.any(spun_slow, axis=1) & (np.abs(vx) > LAUNCH_SPEED)
     firsts = [(float(res.t[i]), cause) for i, cause in (
         (_first_run(spun, 1), "spin"), (_first_run(backwards, 1), "travelling backwards"),
-        (_first_run(slipping, n_slip), "rear wheel spun up or locked"),
+        (_first_run(slipping, n_slip),
+         "rear wheel spun up or locked" if driven == REAR else "driven wheel spun up or locked"),
     ) if i is not None]
     first = min(firsts) if firsts else (None, None)
     out: dict[str, Any] = {
