@@ -1,6 +1,8 @@
 """Figures of the multi-motor example cars in closed loop (mpc-esc, default settings): per
-motor the slip RMS error and the largest overshoot over its activations, the speed estimate's
-error, and in the split-friction launch the lateral offset after 50 m. Prints a markdown table
+motor the slip RMS error, the largest overshoot over its activations and the optimal-slip
+estimate's largest event-end error from the third event on (against the optimum at that motor's
+wheels' load and friction), the speed estimate's error, and in the split-friction launch the
+lateral offset after 50 m. Prints a markdown table
 (docs/controllers.md, "Cars with more than one motor")::
 
     python benchmarks/multi_motor.py [--json]
@@ -41,6 +43,8 @@ def figures(car: str, manoeuvre: str) -> dict:
     for name in res.meta["motors"]:
         out[f"rms_{name}"] = m.get(f"slip_rms_error_{name}")
         out[f"over_{name}"] = m.get(f"overshoot_onset_pp_{name}")
+        errs = m.get(f"esc_event_end_errors_{name}") or []
+        out[f"esc_{name}"] = max(map(abs, errs[2:])) if len(errs) > 2 else None
     x, y = res["x"] - res["x"][0], res["y"] - res["y"][0]
     if manoeuvre.endswith("split_launch.toml") and x[-1] >= 50.0:
         i = int(np.searchsorted(x, 50.0))
@@ -56,17 +60,20 @@ def main(as_json: bool) -> None:
         return
     print(f"machine: {platform.node()} ({platform.processor() or platform.machine()})")
     print("| car | manoeuvre | slip RMS per motor (pp) | overshoot per motor (pp) | "
-          "speed error (%) | lateral at 50 m (m) | lost |")
-    print("|---|---|---|---|---|---|---|")
+          "ESC error after two events per motor (pp) | speed error (%) | lateral at 50 m (m) | "
+          "lost |")
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         names = [k[4:] for k in r if k.startswith("rms_")]
         rms = " / ".join(f"{n} {100 * r['rms_' + n]:.2f}" if r["rms_" + n] is not None
                          else f"{n} -" for n in names)
         over = " / ".join(f"{r['over_' + n]:.1f}" if r["over_" + n] is not None else "-"
                           for n in names)
+        esc = " / ".join(f"{100 * r['esc_' + n]:.2f}" if r["esc_" + n] is not None else "-"
+                         for n in names)
         spd = f"{r['speed_error_pct']:.2f}" if r["speed_error_pct"] is not None else "-"
         lat = f"{r['lateral_at_50m_m']:.2f}" if "lateral_at_50m_m" in r else "-"
-        print(f"| {r['car']} | {r['manoeuvre']} | {rms} | {over} | {spd} | {lat} | "
+        print(f"| {r['car']} | {r['manoeuvre']} | {rms} | {over} | {esc} | {spd} | {lat} | "
               f"{'yes' if r['lost'] else 'no'} |")
 
 

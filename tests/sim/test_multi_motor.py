@@ -217,3 +217,30 @@ def test_a_locked_front_wheel_is_a_lost_car_when_a_motor_drives_it(fs4_tuning):
     one = ws.simulate("paper-tuning-manoeuvre", controller="mpc-esc", duration=7.0)
     assert driven_wheels(one) == ("RL", "RR")
     assert not loss_of_control_metrics(locked(one))["lost_control"]
+
+
+def test_each_motor_s_estimate_is_judged_at_its_own_wheels(fs4):
+    """The ESC truth of a motor is the optimum at its own wheels' load and friction (the
+    fronts' load differs from the rears'); the car's plain figures are the worst motor's."""
+    import numpy as np
+
+    from wheelslip.sim.series import segments
+    from wheelslip.tire import optimal_slip
+
+    res = ws.simulate("paper-esc-cycles", controller="mpc-esc", config=fs4, duration=14.0)
+    m = ws.compute_metrics(res, fs4)
+    tire = fs4.make_tire()
+    rms = {}
+    for w in ("RL", "RR", "FL", "FR"):
+        on = res[f"ctrl_{w}_esc_enabled"] > 0.5
+        a, b = segments(on)[-1]
+        last = slice(max(a, b - 100), b)  # the last event's end window (0.5 s)
+        braking = bool(res["torque_request"][b - 1] < 0)
+        fz, mu = float(np.mean(res[f"fz_{w}"][last])), float(res[f"mu_{w}"][b - 1])
+        own = abs(optimal_slip(tire, np.array([fz]), mu=mu, braking=braking).kappa_paper[0])
+        assert m[f"kappa_opt_true_{w}"] == pytest.approx(own, abs=1e-5), w
+        errs = m[f"esc_event_end_errors_{w}"]
+        rms[w] = float(np.sqrt(np.mean(np.square(errs))))
+    assert abs(m["kappa_opt_true_FL"] - m["kappa_opt_true_RL"]) > 5e-5  # 10 x the tolerance
+    worst = max(rms, key=rms.get)
+    assert m["esc_event_end_errors"] == m[f"esc_event_end_errors_{worst}"]

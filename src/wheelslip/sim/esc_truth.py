@@ -15,21 +15,23 @@ import numpy as np
 from ..rules import ESC_BAND
 from ..tire import optimal_slip
 from .result import SimResult
-from .series import paper_kappa, segments
+from .series import REAR, paper_kappa, segments
 
 END_WINDOW = 0.5  #: end part of an event over which the estimate is judged (s)
 SETTLED_EVENT = 5  #: events before this one count as convergence in esc_event_end_error_max
 _GRID = 48  #: load grid points for interpolating the truth
 
 
-def true_optimal_slip(res: SimResult, tire, braking: np.ndarray) -> np.ndarray:
-    """Optimal slip magnitude (paper definitions, fraction) per sample of the rear axle.
+def true_optimal_slip(res: SimResult, tire, braking: np.ndarray,
+                      wheels: tuple[str, ...] = REAR) -> np.ndarray:
+    """Optimal slip magnitude (paper definitions, fraction) per sample at the mean load and
+    friction of ``wheels`` (the rear axle's, or the wheels one motor drives).
 
     Evaluated on a load grid per (friction, mode) and interpolated: the optimum varies smoothly
     with load, and a grid of 48 loads keeps the cost independent of the run length.
     """
-    fz = 0.5 * (res["fz_RL"] + res["fz_RR"])
-    mu = 0.5 * (res["mu_RL"] + res["mu_RR"])
+    fz = sum(res[f"fz_{w}"] for w in wheels) / len(wheels)
+    mu = sum(res[f"mu_{w}"] for w in wheels) / len(wheels)
     out = np.full(fz.shape, np.nan)
     ok = fz > 1.0
     if not ok.any():
@@ -45,17 +47,19 @@ def true_optimal_slip(res: SimResult, tire, braking: np.ndarray) -> np.ndarray:
     return out
 
 
-def slip_measurement_bias(res: SimResult) -> np.ndarray | None:
-    """Per sample, the slip the controller measured minus the true rear slip (paper's signed
-    definitions, fraction); None when the run did not record the controller's slip.
+def slip_measurement_bias(res: SimResult, pre: str = "ctrl_",
+                          wheels: tuple[str, ...] = REAR) -> np.ndarray | None:
+    """Per sample, the slip the controller measured minus the true slip of its wheels (paper's
+    signed definitions, fraction; ``pre``: the controller's channels, ``ctrl_<motor>_`` for one
+    motor of several); None when the run did not record the controller's slip.
 
     The ECU computes slip from wheel speeds with one fixed radius and the free front wheels as the
     ground speed, so it reads the rear-axle load's rolling radius and the front tires' rolling-
     resistance slip as slip (+0.16 pp at 59 m/s in traction on the default car)."""
-    if "ctrl_kappa_est" not in res:
+    if f"{pre}kappa_est" not in res:
         return None
-    true = 0.5 * (paper_kappa(res, "RL") + paper_kappa(res, "RR"))
-    return res["ctrl_kappa_est"] - true
+    true = sum(paper_kappa(res, w) for w in wheels) / len(wheels)
+    return res[f"{pre}kappa_est"] - true
 
 
 def _magnitude_sign(braking: np.ndarray) -> np.ndarray:
@@ -81,18 +85,43 @@ def stack_name(res: SimResult) -> str:
     return str(res.meta.get("stack") or res.meta.get("controller", ""))
 
 
-def estimator_enabled(res: SimResult) -> np.ndarray | None:
+def estimator_enabled(res: SimResult, pre: str = "ctrl_") -> np.ndarray | None:
     """Samples where the run's optimal-slip estimator adapts: the ESC's own enable flag, or the
     slip controller being active for the sliding-mode estimator; None for fixed references."""
     ctrl = stack_name(res)
-    if ctrl.endswith("esc") and "ctrl_esc_enabled" in res:
-        return res["ctrl_esc_enabled"] > 0.5
-    if ctrl.endswith("smc") and "ctrl_active" in res:
-        return res["ctrl_active"] > 0.5
+    if ctrl.endswith("esc") and f"{pre}esc_enabled" in res:
+        return res[f"{pre}esc_enabled"] > 0.5
+    if ctrl.endswith("smc") and f"{pre}active" in res:
+        return res[f"{pre}active"] > 0.5
     return None
 
 
-def esc_metrics(res: SimResult, cfg: Any) -> dict[str, Any]:
+#: The ESC figures a multi-motor car's run reports per motor (suffix ``_<motor>``).
+PER_MOTOR_ESC = ("esc_error_final", "esc_event_end_error_max", "esc_events_to_0p25",
+                 "esc_time_within_0p25", "kappa_opt_true", "kappa_hat_final",
+                 "esc_event_end_errors")
+
+
+def per_motor_esc_metrics(res: SimResult, cfg: Any, motors: dict[str, list[str]]
+                          ) -> dict[str, Any]:
+    """:func:`esc_metrics` of each motor's estimator against the optimum at its own wheels'
+    load and friction, :data:`PER_MOTOR_ESC` suffixed with its name; the plain names are the
+    motor's whose event-end errors are the largest (RMS): the car is as good as its worst
+    wheel."""
+    out: dict[str, Any] = {}
+    worst, worst_rms = None, -1.0
+    for name, wheels in motors.items():
+        m = esc_metrics(res, cfg, f"ctrl_{name}_", tuple(wheels))
+        out.update({f"{k}_{name}": m[k] for k in PER_MOTOR_ESC if k in m})
+        errs = m.get("esc_event_end_errors")
+        rms = float(np.sqrt(np.mean(np.square(errs)))) if errs else -1.0
+        if worst is None or rms > worst_rms:
+            worst, worst_rms = m, rms
+    return {**(worst or {}), **out}
+
+
+def esc_metrics(res: SimResult, cfg: Any, pre: str = "ctrl_",
+                wheels: tuple[str, ...] = REAR) -> dict[str, Any]:
     """The estimator against the truth, judged at the end of each event in which it adapts.
 
     One estimate serves traction and braking (the paper's symmetric-tire assumption) while the
@@ -113,16 +142,16 @@ def esc_metrics(res: SimResult, cfg: Any) -> dict[str, Any]:
     on (None with fewer events). ``esc_event_start_errors`` is the same error over the first
     ``END_WINDOW`` of every event: what the estimate carried over from the previous events.
     """
-    on = estimator_enabled(res)
+    on = estimator_enabled(res, pre)
     if on is None:
         return {}
     out: dict[str, Any] = {"esc_active_time_s": float(on.sum() * res.dt)}
     if not on.any():
         return out
     braking = res["torque_request"] < 0
-    truth = true_optimal_slip(res, cfg.make_tire(), braking)
-    hat = res["ctrl_kappa_hat"]
-    bias = slip_measurement_bias(res)
+    truth = true_optimal_slip(res, cfg.make_tire(), braking, wheels)
+    hat = res[f"{pre}kappa_hat"]
+    bias = slip_measurement_bias(res, pre, wheels)
     sign = _magnitude_sign(braking)
     win = max(1, int(round(END_WINDOW / res.dt)))
     def raw_and_bias(w: slice) -> tuple[float, float]:

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from .control_loss import loss_of_control_metrics
-from .esc_truth import esc_metrics
+from .esc_truth import esc_metrics, per_motor_esc_metrics
 from .result import SimResult
 from .series import REAR, paper_kappa, segments
 
@@ -200,7 +200,9 @@ def compute_metrics(res: SimResult, cfg: Any = None) -> dict[str, Any]:
         out.update(per_motor_metrics(res, motors))
     else:
         out.update(slip_control_metrics(res))
-    if cfg is not None and "ctrl_kappa_hat" in res:  # an optimal-slip estimator ran
+    if cfg is not None and motors:
+        out.update(per_motor_esc_metrics(res, cfg, motors))
+    elif cfg is not None and "ctrl_kappa_hat" in res:  # an optimal-slip estimator ran
         out.update(esc_metrics(res, cfg))
     out.update(loss_of_control_metrics(res, cfg))
     return {k: (_finite(v) if isinstance(v, float) else v) for k, v in out.items()}
