@@ -48,7 +48,7 @@ def chain(config: str, sweep: str, scenarios: list[str], seed: int, out: Path) -
     out.mkdir(parents=True, exist_ok=True)
     session = out / "session.sqlite"
     args = ["tune", "--oracle", "engineer", "--iterations", "30", "--seed", str(seed),
-            "--session", str(session), "--config", config, "--no-open"]
+            "--session", str(session), "--no-open", *(["--config", config] if config else [])]
     for p in PARAMS:
         args += ["--param", p]
     for sc in scenarios:
@@ -92,7 +92,7 @@ def table(rows: list[dict]) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--config", required=True)
+    ap.add_argument("--config", default="", help="the car (default: the package's car)")
     ap.add_argument("--sweep", required=True, help="the car's robustness sweep file")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--set", action="append", default=None,
@@ -102,7 +102,8 @@ def main() -> None:
     a = ap.parse_args()
     sets = SETS if a.set is None else {
         n: v.split(",") for n, v in (s.split("=", 1) for s in a.set)}
-    config, sweep = str(Path(a.config).resolve()), str(Path(a.sweep).resolve())
+    config = str(Path(a.config).resolve()) if a.config else ""
+    sweep = str(Path(a.sweep).resolve())
     rows = []
     for name, scenarios in sets.items():
         for seed in a.seeds:

@@ -252,7 +252,8 @@ def write_report(spec: SweepSpec, out: str | Path) -> Path:
 
     lines += ["## Loss of control", ""]
     lines.append("A run is lost when the car spins (body sideslip beyond 15 degrees, or it "
-                 "travels backwards) or a rear wheel stays spun up or locked (slip beyond "
+                 "travels backwards) or a driven wheel (a rear one, or any a motor drives on a "
+                 "car with more than one) stays spun up or locked (slip beyond "
                  "+-50 % for 0.2 s) above 5 m/s (`lost_control` in each run's metrics).")
     lines += ["", "| controller | runs | lost | share | spins |", "| --- | --- | --- | --- | --- |"]
     for c in controllers:
