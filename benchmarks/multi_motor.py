@@ -3,7 +3,7 @@ motor the slip RMS error, the largest overshoot over its activations and the opt
 estimate's largest event-end error from the third event on (against the optimum at that motor's
 wheels' load and friction), the speed estimate's error, and in the split-friction launch the
 lateral offset after 50 m. Prints a markdown table
-(docs/controllers.md, "Cars with more than one motor")::
+(docs/controllers.md, "Cars with more than one motor"); slip RMS also above 3 m/s::
 
     python benchmarks/multi_motor.py [--json]
 
@@ -21,6 +21,7 @@ import numpy as np
 
 import wheelslip as ws
 from wheelslip.setup.config import load_config
+from wheelslip.sim.series import paper_kappa
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 CARS = ("fs_4wd_car.toml", "gt_axle_car.toml")
@@ -29,6 +30,18 @@ MANOEUVRES = ("launch", "paper-tuning-manoeuvre", "paper-braking-mu-drop", "pape
 #: Speed below which the speed error is not counted (m/s): a slip ratio, and a relative speed
 #: error, mean little at walking pace.
 V_FLOOR = 3.0
+
+
+def _rms_above(res, motor: str, v_min: float) -> float | None:
+    """Slip RMS error of ``motor``'s wheels while it is active and the car above ``v_min``: at
+    walking pace a slip ratio's error means little (0.1 m/s of slip speed is 17 % at 0.6 m/s;
+    the one-motor cars' launch RMS is 2-4 pp over the whole run for that reason)."""
+    act = (res[f"ctrl_{motor}_active"] > 0.5) & (res["vx"] > v_min)
+    if not act.any():
+        return None
+    err = np.column_stack([paper_kappa(res, w) for w in res.meta["motors"][motor]])
+    err = err - res[f"ctrl_{motor}_kappa_ref"][:, None]
+    return float(np.sqrt(np.mean(err[act] ** 2)))
 
 
 def figures(car: str, manoeuvre: str) -> dict:
@@ -42,6 +55,7 @@ def figures(car: str, manoeuvre: str) -> dict:
            if use.any() else None}
     for name in res.meta["motors"]:
         out[f"rms_{name}"] = m.get(f"slip_rms_error_{name}")
+        out[f"rms_moving_{name}"] = _rms_above(res, name, V_FLOOR)
         out[f"over_{name}"] = m.get(f"overshoot_onset_pp_{name}")
         errs = m.get(f"esc_event_end_errors_{name}") or []
         out[f"esc_{name}"] = max(map(abs, errs[2:])) if len(errs) > 2 else None
@@ -59,21 +73,24 @@ def main(as_json: bool) -> None:
         print(json.dumps({"machine": platform.node(), "rows": rows}, indent=1))
         return
     print(f"machine: {platform.node()} ({platform.processor() or platform.machine()})")
-    print("| car | manoeuvre | slip RMS per motor (pp) | overshoot per motor (pp) | "
-          "ESC error after two events per motor (pp) | speed error (%) | lateral at 50 m (m) | "
-          "lost |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| car | manoeuvre | slip RMS per motor (pp) | the same above 3 m/s | "
+          "overshoot per motor (pp) | ESC error after two events per motor (pp) | "
+          "speed error (%) | lateral at 50 m (m) | lost |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        names = [k[4:] for k in r if k.startswith("rms_")]
+        names = [k[5:] for k in r if k.startswith("over_")]
         rms = " / ".join(f"{n} {100 * r['rms_' + n]:.2f}" if r["rms_" + n] is not None
                          else f"{n} -" for n in names)
+        moving = " / ".join(f"{100 * r['rms_moving_' + n]:.2f}"
+                            if r["rms_moving_" + n] is not None else "-" for n in names)
         over = " / ".join(f"{r['over_' + n]:.1f}" if r["over_" + n] is not None else "-"
                           for n in names)
         esc = " / ".join(f"{100 * r['esc_' + n]:.2f}" if r["esc_" + n] is not None else "-"
                          for n in names)
         spd = f"{r['speed_error_pct']:.2f}" if r["speed_error_pct"] is not None else "-"
         lat = f"{r['lateral_at_50m_m']:.2f}" if "lateral_at_50m_m" in r else "-"
-        print(f"| {r['car']} | {r['manoeuvre']} | {rms} | {over} | {esc} | {spd} | {lat} | "
+        print(f"| {r['car']} | {r['manoeuvre']} | {rms} | {moving} | {over} | {esc} | {spd} | "
+              f"{lat} | "
               f"{'yes' if r['lost'] else 'no'} |")
 
 
