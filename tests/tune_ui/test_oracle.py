@@ -229,14 +229,15 @@ def _with_runs(nominal: dict, robust: list[dict]) -> Evaluation:
 
 def test_from_a_reference_a_candidate_tracking_worse_loses_whatever_its_score():
     """Started from the team's configuration, the engineer trades smoothness for tracking only
-    above what the configuration gives: a much smoother candidate whose slip RMS is worse on
-    average over the runs both made loses to the reference, and to a candidate that is no
-    worse; without a reference the score alone decides."""
+    above what the configuration gives: a much smoother candidate whose slip RMS is worse in
+    most of the runs both made (a large gain in one does not make up for it) loses to the
+    reference, and to a candidate that is no worse; without a reference the score alone
+    decides."""
     from dataclasses import replace
 
     ref = _with_runs({}, [{}, {}])
     smoother = _with_runs({"torque_rate_rms_Nmps": 500.0, "slip_rms_error": 0.0104},
-                          [{"slip_rms_error": 0.0104}, {"slip_rms_error": 0.0099}])
+                          [{"slip_rms_error": 0.0104}, {"slip_rms_error": 0.006}])
     assert ENGINEER.prefer(ref, smoother) == -1  # by score alone it wins
     o = replace(ENGINEER, reference=ref)
     assert o.keeps(ref) and not o.keeps(smoother)
@@ -246,7 +247,7 @@ def test_from_a_reference_a_candidate_tracking_worse_loses_whatever_its_score():
     assert o.keeps(level) and o.prefer(smoother, level) == -1
     # the estimate's error counts the same way
     vague = _with_runs({"esc_event_end_error_rms": 0.006, "torque_rate_rms_Nmps": 500.0},
-                       [{}, {}])
+                       [{"esc_event_end_error_rms": 0.0045}, {}])
     assert not o.keeps(vague) and o.pick(ref, vague, smoother) == "A"
     assert o.pick(vague, smoother, level) == "C"
 

@@ -35,6 +35,7 @@ The metrics (``wheelslip.sim.metrics`` plus ``oscillation_index``) are:
 from __future__ import annotations
 
 import math
+import statistics
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -136,10 +137,11 @@ class Oracle:
         return float(sum(self.terms(ev).values()))
 
     def keeps(self, ev: Evaluation) -> bool:
-        """No worse than :attr:`reference` where the export's verification looks: over the
-        runs both made (each manoeuvre, nominal and perturbed), the mean log-ratio of the slip
-        RMS error and that of the optimal-slip estimate's event-end error (each floored as in
-        the score) are at most 0. True without a reference."""
+        """No worse than :attr:`reference` where the export's verification looks, run for
+        run: over the runs both made (each manoeuvre, nominal and perturbed), the median
+        log-ratio of the slip RMS error and that of the optimal-slip estimate's event-end error
+        (each floored as in the score) are at most 0: a large gain in one run does not buy
+        small losses in most. True without a reference."""
         ref = self.reference
         if ref is None:
             return True
@@ -152,7 +154,7 @@ class Oracle:
                 if a is not None and b is not None:
                     f = self.floors[key]
                     logs.append(math.log((max(float(a), 0.0) + f) / (max(float(b), 0.0) + f)))
-            if logs and sum(logs) / len(logs) > 0.0:
+            if logs and statistics.median(logs) > 0.0:
                 return False
         return True
 
