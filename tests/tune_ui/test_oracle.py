@@ -245,9 +245,13 @@ def test_from_a_reference_a_candidate_tracking_worse_loses_whatever_its_score():
     level = _with_runs({"torque_rate_rms_Nmps": 1900.0, "slip_rms_error": 0.0099},
                        [{"slip_rms_error": 0.0101}, {"slip_rms_error": 0.0099}])
     assert o.keeps(level) and o.prefer(smoother, level) == -1
-    # the estimate's error counts the same way
-    vague = _with_runs({"esc_event_end_error_rms": 0.006, "torque_rate_rms_Nmps": 500.0},
-                       [{"esc_event_end_error_rms": 0.0045}, {}])
+    # the estimate's error counts the same way, as the verification measures it (the largest
+    # event-end error from the 5th event; BASE has none: the reference's are 0.004)
+    for r in (ref, smoother, level):
+        for run in (r, *r.robust):
+            run.metrics["esc_event_end_error_max"] = 0.004
+    vague = _with_runs({"esc_event_end_error_max": 0.006, "torque_rate_rms_Nmps": 500.0},
+                       [{"esc_event_end_error_max": 0.0045}, {}])
     assert not o.keeps(vague) and o.pick(ref, vague, smoother) == "A"
     assert o.pick(vague, smoother, level) == "C"
 

@@ -46,6 +46,7 @@ from wheelslip.errors import TunerError
 from wheelslip.tune.defaults import PAPER_VALUES
 from wheelslip.tune.evaluate import Evaluation
 from wheelslip.tune.pool import Evaluator
+from wheelslip.tune.verify import optimal_slip_error
 
 #: Metric -> floor added before the logarithm (same units as the metric).
 FLOORS = {
@@ -139,20 +140,19 @@ class Oracle:
     def keeps(self, ev: Evaluation) -> bool:
         """No worse than :attr:`reference` where the export's verification looks, run for
         run: over the runs both made (each manoeuvre, nominal and perturbed), the median
-        log-ratio of the slip RMS error and that of the optimal-slip estimate's event-end error
-        (each floored as in the score) are at most 0: a large gain in one run does not buy
-        small losses in most. True without a reference."""
+        log-ratio of each of the verification's figures (:data:`KEPT_METRICS`, floored) is at
+        most 0: a large gain in one run does not buy small losses in most. True without a
+        reference."""
         ref = self.reference
         if ref is None:
             return True
         own = _runs_by_name(ev)
         theirs = _runs_by_name(ref)
-        for key in KEPT_METRICS:
+        for value, f in KEPT_METRICS.values():
             logs = []
             for name, m in own.items():
-                a, b = m.get(key), theirs.get(name, {}).get(key)
+                a, b = value(m), (value(theirs[name]) if name in theirs else None)
                 if a is not None and b is not None:
-                    f = self.floors[key]
                     logs.append(math.log((max(float(a), 0.0) + f) / (max(float(b), 0.0) + f)))
             if logs and statistics.median(logs) > 0.0:
                 return False
@@ -197,10 +197,15 @@ class Oracle:
         return min(finite, key=lambda k: (finite[k], k))
 
 
-#: What :meth:`Oracle.keeps` holds a candidate to: the verification's two figures.
-KEPT_METRICS = ("slip_rms_error", "esc_event_end_error_rms")
+#: What :meth:`Oracle.keeps` holds a candidate to: the verification's two figures of a run
+#: (:mod:`wheelslip.tune.verify`), each with the floor of the score's term for it.
+KEPT_METRICS: dict[str, tuple[Callable[[Mapping[str, Any]], Any], float]] = {
+    "slip RMS error": (lambda m: m.get("slip_rms_error"), FLOORS["slip_rms_error"]),
+    "optimal-slip error": (lambda m: optimal_slip_error(dict(m)),
+                           FLOORS["esc_event_end_error_rms"]),
+}
 
-
+def _runs_by_name(ev: Evaluation) -> dict[str, dict[str, Any]]:
 def _runs_by_name(ev: Evaluation) -> dict[str, Mapping[str, Any]]:
     """The metrics of every finished run of ``ev``, by manoeuvre and perturbation."""
     out = {f"nominal {p.scenario}": p.metrics for p in ev.parts if p.diverged is None}
