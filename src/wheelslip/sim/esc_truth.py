@@ -22,6 +22,12 @@ SETTLED_EVENT = 5  #: events before this one count as convergence in esc_event_e
 _GRID = 48  #: load grid points for interpolating the truth
 
 
+def _mean_of(res: SimResult, channel: str, wheels: tuple[str, ...]) -> np.ndarray:
+    """The mean of ``channel_<wheel>`` over ``wheels``, per sample (for two wheels exactly
+    ``0.5 (a + b)``)."""
+    return np.asarray(sum(res[f"{channel}_{w}"] for w in wheels), dtype=float) / len(wheels)
+
+
 def true_optimal_slip(res: SimResult, tire, braking: np.ndarray,
                       wheels: tuple[str, ...] = REAR) -> np.ndarray:
     """Optimal slip magnitude (paper definitions, fraction) per sample at the mean load and
@@ -30,8 +36,8 @@ def true_optimal_slip(res: SimResult, tire, braking: np.ndarray,
     Evaluated on a load grid per (friction, mode) and interpolated: the optimum varies smoothly
     with load, and a grid of 48 loads keeps the cost independent of the run length.
     """
-    fz = sum(res[f"fz_{w}"] for w in wheels) / len(wheels)
-    mu = sum(res[f"mu_{w}"] for w in wheels) / len(wheels)
+    fz = _mean_of(res, "fz", wheels)
+    mu = _mean_of(res, "mu", wheels)
     out = np.full(fz.shape, np.nan)
     ok = fz > 1.0
     if not ok.any():
@@ -58,7 +64,7 @@ def slip_measurement_bias(res: SimResult, pre: str = "ctrl_",
     resistance slip as slip (+0.16 pp at 59 m/s in traction on the default car)."""
     if f"{pre}kappa_est" not in res:
         return None
-    true = sum(paper_kappa(res, w) for w in wheels) / len(wheels)
+    true = np.asarray(sum(paper_kappa(res, w) for w in wheels), dtype=float) / len(wheels)
     return res[f"{pre}kappa_est"] - true
 
 

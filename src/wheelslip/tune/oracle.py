@@ -205,8 +205,8 @@ KEPT_METRICS: dict[str, tuple[Callable[[Mapping[str, Any]], Any], float]] = {
                            FLOORS["esc_event_end_error_rms"]),
 }
 
+
 def _runs_by_name(ev: Evaluation) -> dict[str, dict[str, Any]]:
-def _runs_by_name(ev: Evaluation) -> dict[str, Mapping[str, Any]]:
     """The metrics of every finished run of ``ev``, by manoeuvre and perturbation."""
     out = {f"nominal {p.scenario}": p.metrics for p in ev.parts if p.diverged is None}
     out.update({f"{r.perturbation} {r.scenario}": r.metrics for r in ev.robust
