@@ -71,10 +71,14 @@ class SimResult:
             self.to_pandas().to_csv(path, index=False)
             return path
         table = np.column_stack(cols)
-        text = table.astype(str)  # numpy's shortest round-trip repr, what pandas writes
-        text[np.isnan(table)] = ""
-        lines = [",".join(names), *(",".join(row) for row in text.tolist())]
-        path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        # Python's float repr: the shortest round-trip string, the one numpy's ``astype(str)``
+        # and pandas write, at half the cost of numpy's; NaN ("nan", the only field with those
+        # letters) as an empty field
+        row = ",".join(["%r"] * len(cols))
+        lines = [row % tuple(r) for r in table.tolist()]
+        if np.isnan(table).any():
+            lines = [line.replace("nan", "") for line in lines]
+        path.write_text("\n".join([",".join(names), *lines]) + "\n", encoding="utf-8")
         return path
 
     def to_parquet(self, path: str | Path) -> Path:
