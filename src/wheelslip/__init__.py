@@ -34,10 +34,10 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from .version import __version__
-
 #: Public name -> (module, attribute), imported on first access.
 _API: dict[str, tuple[str, str]] = {
+    # (the installed metadata's version: reading it imports importlib.metadata, 30-60 ms)
+    "__version__": ("wheelslip.version", "__version__"),
     "simulate": ("wheelslip.sim.runner", "simulate"),
     "compute_metrics": ("wheelslip.sim.metrics", "compute_metrics"),
     "save_run": ("wheelslip.save", "save_run"),
@@ -53,7 +53,7 @@ _API: dict[str, tuple[str, str]] = {
     "load_c": ("wheelslip.codegen", "load"),
 }
 
-__all__ = ["__version__", *_API]
+__all__ = [*_API]
 
 
 def __getattr__(name: str) -> Any:

@@ -21,7 +21,7 @@ def test_import_is_light_and_the_api_resolves():
             "m.startswith('wheelslip')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
-    assert out.strip() == "['wheelslip', 'wheelslip.version']"  # no numpy, no subpackage
+    assert out.strip() == "['wheelslip']"  # no numpy, no subpackage, not even the version
     assert sorted(API) == sorted(n for n in wheelslip.__all__ if n != "__version__")
     for name in API:
         assert callable(getattr(wheelslip, name)), name

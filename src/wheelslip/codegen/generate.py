@@ -22,9 +22,7 @@ import platform
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
-import jinja2
+from typing import TYPE_CHECKING, Any
 
 from ..config import config_hash
 from ..control import supervisor as _sup
@@ -64,6 +62,9 @@ from .layout import (
 )
 from .translate import Target, Translator, _hints, _strip_optional, c_real, state_fields
 
+if TYPE_CHECKING:
+    import jinja2
+
 #: Controllers that can be exported (``none`` has no logic to export).
 TARGETS = tuple(n for n in CONTROLLER_NAMES if n != "none")
 DESCRIPTIONS = {
@@ -87,6 +88,10 @@ SOURCES = ("wheelslip_ctrl.h", "wheelslip_ctrl.c", "main.c", "fuzz.c", "wheelsli
 
 
 def _environment() -> jinja2.Environment:
+    """The templates' environment (jinja2 imported here: a run of a cached library needs
+    neither it nor the templates)."""
+    import jinja2
+
     env = jinja2.Environment(
         loader=jinja2.PackageLoader("wheelslip.codegen", "templates"),
         undefined=jinja2.StrictUndefined,
