@@ -6,7 +6,9 @@ Errors a user can cause (bad TOML, malformed .tir, unknown scenario, diverged ru
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import gc
 import json
 import sys
 import warnings
@@ -58,6 +60,8 @@ class OneLineErrors(TyperGroup):
         _tidy_help(self)
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        # the program itself reads sys.argv; a test's runner passes the arguments
+        _PROCESS["program"] = args is None
         try:
             rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         except click_exc.NoArgsIsHelpError as err:
@@ -77,7 +81,23 @@ class OneLineErrors(TyperGroup):
         except typer.Abort:
             typer.echo("interrupted", err=True)
             sys.exit(130)
+        finally:
+            _before_exit()
         sys.exit(rv if isinstance(rv, int) else 0)
+
+
+#: ``program``: this process runs the ``wheelslip`` program (not a test calling the CLI).
+_PROCESS = {"program": False}
+
+
+def _before_exit() -> None:
+    """The program's command has ended, and with it the process: every object it holds goes to
+    the collector's permanent generation (``gc.freeze``), so that the interpreter's final
+    collection does not traverse and free the whole heap, 0.3-0.5 s with numba loaded, for no
+    one (files are closed by the code that wrote them). Not in a test's process, which lives
+    on."""
+    if _PROCESS["program"]:
+        gc.freeze()
 
 
 def _version(value: bool) -> None:
@@ -169,6 +189,28 @@ def user_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
             raise typer.Exit(128 + signum) from None
         finally:
             warnings.formatwarning = saved
+
+    return wrapper
+
+
+def paused_collector(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Run the command with Python's cyclic garbage collector paused (its state restored after).
+
+    For the commands a person waits for, one run or one report: what they allocate is mostly
+    what lives until they end (modules, classes, numba's type registries, the records) and
+    holds few reference cycles, yet the collector traversed that growing heap again and again,
+    an eighth of the command's time (0.15-0.3 s). A figure's worker inherits the pause."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        was = gc.isenabled()
+        gc.disable()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            _before_exit()  # (the program: else the first collection took all that was made)
+            if was:
+                gc.enable()
 
     return wrapper
 
@@ -350,6 +392,7 @@ def _controller_option(controller: str, allowed: tuple[str, ...], fmu_map: Path 
 
 @app.command()
 @user_errors
+@paused_collector
 def simulate(
     scenario: Annotated[
         str, typer.Argument(help="scenario name (see `wheelslip scenarios`) or a manoeuvre .toml")
@@ -369,6 +412,18 @@ def simulate(
     backend: BackendOption = None,
 ) -> None:
     """Simulate SCENARIO; write result.csv, metrics.json and PNG plots into OUT."""
+    from .canvas import Painter
+
+    # the figures' process, forked first: it imports matplotlib while this one simulates
+    with Painter() if plots else contextlib.nullcontext() as painter:
+        _simulate(scenario, out, config, controller, seed, duration, plots, fmu_map, backend,
+                  painter)
+
+
+def _simulate(scenario: str, out: Path, config: Path | None, controller: str, seed: int | None,
+              duration: float | None, plots: bool, fmu_map: Path | None, backend: str | None,
+              painter: Any) -> None:
+    """:func:`simulate`, given the painter of its figures (None without plots)."""
     from .save import save_run
     from .setup.config import load_config
     from .setup.stacks import stack_for
@@ -388,7 +443,7 @@ def simulate(
         res = run(scenario, controller=controller, config=cfg, seed=seed, duration=duration,
                   progress=cb, backend=backend)
     # metrics on the configuration the stack ran on (a paper stack's: the paper's scheme)
-    metrics = save_run(res, stack_for(controller, cfg)[1], out, plots=plots)
+    metrics = save_run(res, stack_for(controller, cfg)[1], out, plots=plots, painter=painter)
     typer.echo(summary_line(res, metrics) + f" -> {out}/")
 
 
@@ -886,6 +941,7 @@ def _loads_option(text: str | None) -> list[float] | None:
 
 @tire_app.command("report")
 @user_errors
+@paused_collector
 def tire_report(
     file: Annotated[
         Path, typer.Argument(help=".tir file (any supported version), or 'default' for the slick")
@@ -902,6 +958,16 @@ def tire_report(
     as_json: Annotated[bool, typer.Option("--json", help="print the report as JSON")] = False,
 ) -> None:
     """Characteristic numbers and curves of a tire: report.md, report.json, PNGs in OUT."""
+    from .canvas import Painter
+
+    # the curves' process, forked first: it imports matplotlib while this one evaluates
+    with Painter() if plots else contextlib.nullcontext() as painter:
+        _tire_report(file, out, loads, pressure, speed, plots, as_json, painter)
+
+
+def _tire_report(file: Path, out: Path, loads: str | None, pressure: float | None, speed: float,
+                 plots: bool, as_json: bool, painter: Any) -> None:
+    """:func:`tire_report`, given the painter of its curves (None without plots)."""
     from .errors import ConfigError
     from .tire import MagicFormula61, default_tire_path, load
     from .tire.report import tire_report as make_report
@@ -918,7 +984,7 @@ def tire_report(
         tire = tire.with_pressure(pressure)
     with _progress("tire report") as cb:
         rep = make_report(tire, _loads_option(loads), speed=speed, progress=cb)
-    written = write_report(tire, rep, out, plots=plots)
+    written = write_report(tire, rep, out, plots=plots, painter=painter)
     if as_json:
         typer.echo(json.dumps(rep.to_dict(), indent=2))
     else:

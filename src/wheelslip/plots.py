@@ -9,12 +9,15 @@ from __future__ import annotations
 
 from functools import partial
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from .canvas import DPI, new_figure, run_parallel, tight_layout
 from .sim.result import SimResult
+
+if TYPE_CHECKING:  # (matplotlib is imported where a figure is drawn: canvas.new_figure)
+    from matplotlib.figure import Figure
 
 WHEELS = ("FL", "FR", "RL", "RR")
 #: One colour per wheel; left wheels wide and translucent, right wheels thin and dashed on top,
@@ -163,12 +166,29 @@ def plot_slips(res: SimResult, tire=None) -> Figure:
     """Longitudinal slip of every wheel (%, clipped at +-100 % with markers), the controller's
     reference where there is one, and, with ``tire``, the optimal-slip estimate against the true
     optimum at the recorded rear loads."""
-    estimate = (tire is not None and "ctrl_kappa_hat" in res
-                and str(res.meta.get("controller", "")).endswith("esc"))
+    return _plot_slips(res, esc_lines(res, tire))
+
+
+def esc_lines(res: SimResult, tire) -> tuple[np.ndarray, np.ndarray] | None:
+    """The optimum lines of :func:`plot_slips`' estimate panel (fractions): the true optimal
+    slip at the recorded rear loads and that optimum as the ECU measures it; None without
+    ``tire``, without an ESC estimate or on a multi-motor car (its own slip figure)."""
+    if (tire is None or "ctrl_kappa_hat" not in res or res.meta.get("motors")
+            or not str(res.meta.get("controller", "")).endswith("esc")):
+        return None
+    from .sim.esc_truth import optimum_as_measured, true_optimal_slip
+
+    braking = res["torque_request"] < 0
+    truth = true_optimal_slip(res, tire, braking)
+    return truth, optimum_as_measured(res, truth, braking)
+
+
+def _plot_slips(res: SimResult, lines: tuple[np.ndarray, np.ndarray] | None) -> Figure:
+    """:func:`plot_slips` with its optimum lines (:func:`esc_lines`) computed."""
     motors = res.meta.get("motors")
     if motors:
         return _plot_motor_slips(res, motors)
-    fig, axes = _figure(3 if estimate else 2, "Slip", res)
+    fig, axes = _figure(2 if lines is None else 3, "Slip", res)
     a1, a2 = axes[0], axes[1]
     _wheel_lines(a1, res, "kappa", 100.0, wheels=("RL", "RR"))
     if "kappa_ref" in res and np.any(res["ctrl_active"] > 0.5):
@@ -180,15 +200,11 @@ def plot_slips(res: SimResult, tire=None) -> Figure:
     a2.set_ylabel("front slip (%)")
     _clip_slips(a1, res, ("RL", "RR"))
     _clip_slips(a2, res, ("FL", "FR"))
-    if estimate:
-        from .sim.esc_truth import optimum_as_measured, true_optimal_slip
-
+    if lines is not None:
         a3 = axes[2]
-        braking = res["torque_request"] < 0
-        truth = true_optimal_slip(res, tire, braking)
+        truth, measured = lines
         _line(a3, res.t, 100 * truth, "k-", lw=1.0, label="true optimum (rear load)")
-        _line(a3, res.t, 100 * optimum_as_measured(res, truth, braking), "k:", lw=1.0,
-                label="true optimum in the ECU's slip")
+        _line(a3, res.t, 100 * measured, "k:", lw=1.0, label="true optimum in the ECU's slip")
         _line(a3, res.t, 100 * res["ctrl_kappa_hat"], "C4-", lw=1.6, label="estimate kappa_hat")
         a3.set_ylabel("optimal slip (%)")
         a3.grid(True, alpha=0.3)
@@ -355,17 +371,21 @@ def overview_jobs(
     tire=None,
 ) -> list[partial]:
     """The figures of :func:`save_overview` as jobs for :func:`wheelslip.canvas.run_parallel`
-    (each draws one and returns its path), to run beside other work."""
+    (each draws one and returns its path), to run beside other work. What the tire gives
+    (:func:`esc_lines`) is computed here: the jobs pickle and need neither the tire nor numba
+    (a :class:`wheelslip.canvas.Painter` can run them)."""
     out = Path(out_dir)
-    return [partial(_save_one, name, res, out / f"{name}.png", dpi, lost_control_t, tire)
+    lines = esc_lines(res, tire)
+    return [partial(_save_one, name, res, out / f"{name}.png", dpi, lost_control_t, lines)
             for name in OVERVIEW]
 
 
 def _save_one(name: str, res: SimResult, path: Path, dpi: int, lost_control_t: float | None,
-              tire) -> Path:
-    """Draw overview figure ``name`` with its marks and write it to ``path``."""
+              lines: tuple[np.ndarray, np.ndarray] | None) -> Path:
+    """Draw overview figure ``name`` with its marks (``lines``: :func:`esc_lines`, for the
+    slips) and write it to ``path``."""
     fn = OVERVIEW[name]
-    fig = fn(res, tire=tire) if fn is plot_slips else fn(res)
+    fig = _plot_slips(res, lines) if fn is plot_slips else fn(res)
     mark_friction_steps(fig, res)
     if lost_control_t is not None:
         mark_lost_control(fig, lost_control_t)

@@ -8,16 +8,18 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
-from .canvas import run_parallel
+from .canvas import Painter, run_parallel
 from .setup.config import Config
 from .sim.metrics import compute_metrics
 from .sim.result import SimResult
 
 
-def save_run(res: SimResult, cfg: Config, out: str | Path, *, plots: bool = True) -> dict[str, Any]:
+def save_run(res: SimResult, cfg: Config, out: str | Path, *, plots: bool = True,
+             painter: Painter | None = None) -> dict[str, Any]:
     """Write ``result.csv``, ``metrics.json`` and (``plots``) the overview PNGs of ``res``, run
     with configuration ``cfg``, into the directory ``out`` (created if missing); returns the
-    metrics.
+    metrics. ``painter``: a :class:`wheelslip.canvas.Painter` forked before the run, which
+    draws the figures while this process writes the CSV.
 
     >>> import tempfile, wheelslip as ws
     >>> res = ws.simulate("paper-braking-mu-drop", duration=0.05)
@@ -34,7 +36,13 @@ def save_run(res: SimResult, cfg: Config, out: str | Path, *, plots: bool = True
     if plots:
         from .plots import overview_jobs
 
-        jobs += overview_jobs(res, out, lost_control_t=metrics.get("lost_control_t"),
-                              tire=cfg.make_tire())
+        figures = overview_jobs(res, out, lost_control_t=metrics.get("lost_control_t"),
+                                tire=cfg.make_tire())
+        if painter is not None:
+            painter.submit(figures)
+            res.to_csv(out / "result.csv")
+            painter.collect()
+            return metrics
+        jobs += figures
     run_parallel(jobs)  # the CSV beside the figures, on all cores
     return metrics

@@ -166,3 +166,22 @@ def test_parallel_jobs_return_in_order_and_raise_here():
     for run in (run_parallel, partial(_run_forked, workers=2)):
         with pytest.raises(ValueError, match="job failed"):
             run([partial(_square, 1), _fail, partial(_square, 2)])
+
+
+def test_a_painter_forked_ahead_runs_the_jobs_it_is_handed_and_leaves_no_process():
+    import os
+    from functools import partial
+
+    from wheelslip.canvas import Painter
+
+    with Painter() as painter:
+        painter.submit([partial(_square, i) for i in range(5)])
+        assert painter.collect() == [i * i for i in range(5)]
+    with pytest.raises(ValueError, match="job failed"), Painter() as painter:
+        painter.submit([partial(_square, 1), _fail])
+        painter.collect()
+    with Painter() as painter:  # never handed anything: ended on leaving
+        pid = painter._pid
+    if pid is not None:
+        with pytest.raises(ChildProcessError):
+            os.waitpid(pid, os.WNOHANG)  # reaped

@@ -17,12 +17,16 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from functools import partial
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import ConfigError
 from .magic_formula import MagicFormula52
 from .optimal import optimal_slip
+
+if TYPE_CHECKING:
+    from ..canvas import Painter
 
 #: Slip angles (rad) of the lateral peak search, 0 to 0.5 rad.
 _ALPHA_GRID = np.linspace(0.0, 0.5, 5001)
@@ -228,12 +232,32 @@ def to_markdown(rep: TireReport) -> str:
     return head + body
 
 
-def plot_curves(tire: MagicFormula52, rep: TireReport, out: Path) -> list[Path]:
+def plot_curves(tire: MagicFormula52, rep: TireReport, out: Path,
+                painter: Painter | None = None) -> list[Path]:
     """Fx(kappa), Fy(alpha) at the report's loads and Fx-Fy at constant slip angle; PNG files
-    ``fx_kappa.png``, ``fy_alpha.png``, ``combined.png`` (drawn on all cores)."""
+    ``fx_kappa.png``, ``fy_alpha.png``, ``combined.png`` (drawn on all cores, or by
+    ``painter``, a :class:`wheelslip.canvas.Painter` forked before: the curves are evaluated
+    here, so its jobs need neither the tire nor numba)."""
     from ..canvas import run_parallel
 
-    return run_parallel([partial(fn, tire, rep, out) for fn in (_fx_kappa, _fy_alpha, _combined)])
+    k = np.linspace(-0.5, 0.5, 801)
+    a = np.linspace(-0.35, 0.35, 701)
+    kk = np.linspace(-1.0, 1.0, 801)
+    fx = [tire.forces(pt.fz, k, 0.0, 0.0, rep.speed).fx for pt in rep.loads]
+    fy = [tire.forces(pt.fz, 0.0, a, 0.0, rep.speed).fy for pt in rep.loads]
+    combined = [(alpha, tire.forces(rep.fnomin, kk, alpha, 0.0, rep.speed))
+                for alpha in _COMBINED_ALPHAS]
+    fxfy = [(alpha, f.fy, f.fx) for alpha, f in combined]
+    jobs = [partial(_fx_kappa, k, fx, rep, out), partial(_fy_alpha, a, fy, rep, out),
+            partial(_combined, fxfy, rep, out)]
+    if painter is None:
+        return run_parallel(jobs)
+    painter.submit(jobs)
+    return painter.collect()
+
+
+#: Slip angles (rad) of the combined-slip curves.
+_COMBINED_ALPHAS = (0.0, 0.02, 0.05, 0.1, 0.2)
 
 
 def _save(fig, path: Path, legend_size: float | None = None) -> Path:
@@ -247,61 +271,62 @@ def _save(fig, path: Path, legend_size: float | None = None) -> Path:
     return path
 
 
-def _fx_kappa(tire: MagicFormula52, rep: TireReport, out: Path) -> Path:
-    """Pure longitudinal slip: Fx (N) over kappa (%) at each load, the peaks marked."""
+def _fx_kappa(k: np.ndarray, fx: list[np.ndarray], rep: TireReport, out: Path) -> Path:
+    """Pure longitudinal slip: Fx (N) over kappa (%) at each load (``fx``: over the slips
+    ``k``), the peaks marked."""
     from ..canvas import new_figure
 
     fig = new_figure((7, 4.5))
     ax = fig.subplots()
-    k = np.linspace(-0.5, 0.5, 801)
-    for pt in rep.loads:
-        ax.plot(100 * k, tire.forces(pt.fz, k, 0.0, 0.0, rep.speed).fx, label=f"Fz = {pt.fz:.0f} N")
+    for pt, f in zip(rep.loads, fx, strict=True):
+        ax.plot(100 * k, f, label=f"Fz = {pt.fz:.0f} N")
         ax.plot(100 * pt.kappa_drive, pt.fx_drive, "k.", 100 * pt.kappa_brake, pt.fx_brake, "k.")
     ax.set(xlabel="ISO longitudinal slip kappa (%)", ylabel="Fx (N)",
            title=f"{rep.name}: pure longitudinal slip (MF {rep.version})")
     return _save(fig, out / "fx_kappa.png")
 
 
-def _fy_alpha(tire: MagicFormula52, rep: TireReport, out: Path) -> Path:
-    """Pure lateral slip: Fy (N) over the slip angle (deg) at each load."""
+def _fy_alpha(a: np.ndarray, fy: list[np.ndarray], rep: TireReport, out: Path) -> Path:
+    """Pure lateral slip: Fy (N) over the slip angle (deg) at each load (``fy``: over the slip
+    angles ``a``, rad)."""
     from ..canvas import new_figure
 
     fig = new_figure((7, 4.5))
     ax = fig.subplots()
-    a = np.linspace(-0.35, 0.35, 701)
-    for pt in rep.loads:
-        ax.plot(np.degrees(a), tire.forces(pt.fz, 0.0, a, 0.0, rep.speed).fy,
-                label=f"Fz = {pt.fz:.0f} N")
+    for pt, f in zip(rep.loads, fy, strict=True):
+        ax.plot(np.degrees(a), f, label=f"Fz = {pt.fz:.0f} N")
     ax.set(xlabel="slip angle alpha (deg)", ylabel="Fy (N, ISO-W)",
            title=f"{rep.name}: pure lateral slip (MF {rep.version})")
     return _save(fig, out / "fy_alpha.png")
 
 
-def _combined(tire: MagicFormula52, rep: TireReport, out: Path) -> Path:
-    """Combined slip at FNOMIN: Fx against Fy (N) over kappa at five slip angles."""
+def _combined(fxfy: list[tuple[float, np.ndarray, np.ndarray]], rep: TireReport,
+              out: Path) -> Path:
+    """Combined slip at FNOMIN: Fx against Fy (N) over kappa at five slip angles (``fxfy``:
+    per slip angle, Fy and Fx)."""
     from ..canvas import new_figure
 
     fz = rep.fnomin
     fig = new_figure((5.5, 5.5))
     ax = fig.subplots()
-    kk = np.linspace(-1.0, 1.0, 801)
-    for alpha in (0.0, 0.02, 0.05, 0.1, 0.2):
-        f = tire.forces(fz, kk, alpha, 0.0, rep.speed)
-        ax.plot(f.fy, f.fx, label=f"alpha = {math.degrees(alpha):.1f} deg")
+    for alpha, fy, fx in fxfy:
+        ax.plot(fy, fx, label=f"alpha = {math.degrees(alpha):.1f} deg")
     ax.set(xlabel="Fy (N)", ylabel="Fx (N)", title=f"combined slip at Fz = {fz:.0f} N")
     ax.set_aspect("equal", adjustable="datalim")
     return _save(fig, out / "combined.png", legend_size=8)
 
 
 def write_report(
-    tire: MagicFormula52, rep: TireReport, out: str | Path, plots: bool = True
+    tire: MagicFormula52, rep: TireReport, out: str | Path, plots: bool = True,
+    painter: Painter | None = None,
 ) -> list[Path]:
-    """Write ``report.md``, ``report.json`` (and the PNG curves) into directory ``out``."""
+    """Write ``report.md``, ``report.json`` (and the PNG curves, :func:`plot_curves`; drawn by
+    ``painter`` if given) into directory ``out``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "report.md", out / "report.json"]
     paths[0].write_text(to_markdown(rep), encoding="utf-8")
     paths[1].write_text(json.dumps(rep.to_dict(), indent=2) + "\n", encoding="utf-8")
     if plots:
-        paths += plot_curves(tire, rep, out)
+        paths += plot_curves(tire, rep, out, painter)
     return paths
