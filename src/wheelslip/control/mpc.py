@@ -226,6 +226,11 @@ def gain_riccati(A, B, C, P, Q, R, N: int) -> np.ndarray:
     ``K_0 = (R + B'S_1B)^{-1} B'S_1A`` (1 x n), see :func:`_riccati`."""
     A, B, C, Pm, Qm, R, N = _check(A, B, C, P, Q, R, N)
     S, _ = _riccati(A, B, C, Pm, Qm, R, N)
+    return _first_gain(A, B, R, S)
+
+
+def _first_gain(A, B, R: float, S) -> np.ndarray:
+    """``K_0 = (R + B'S_1B)^{-1} B'S_1A`` (1 x n) from the recursion's ``S_1``."""
     b = B[:, 0]
     SB = S @ b
     return ((b @ S @ A) / (R + b @ SB))[None, :]
@@ -244,6 +249,11 @@ def preview_gains(A, B, C, P, Q, R, N: int, M: int = MAX_PREVIEW) -> np.ndarray:
     A, B, C, Pm, Qm, R, N = _check(A, B, C, P, Q, R, N)
     M = min(M, N)
     S, first = _riccati(A, B, C, Pm, Qm, R, N, keep=M - 1)
+    return _preview_from(A, B, C, Pm, Qm, R, N, M, S, first)
+
+
+def _preview_from(A, B, C, Pm, Qm, R: float, N: int, M: int, S, first) -> np.ndarray:
+    """:func:`preview_gains` from the recursion's ``S_1`` and first ``M - 1`` stage gains."""
     b = B[:, 0]
     ones = np.ones(C.shape[0])
     p = b / (R + b @ S @ b)
@@ -264,12 +274,24 @@ def ramp_preview(kp: np.ndarray, total: float) -> tuple[float, ...]:
     return tuple(float(head[m - 1] / m + (total - np.sum(kp[:m]))) for m in range(1, kp.size + 1))
 
 
-@lru_cache(maxsize=64)
-def _cached_gain(Ts, gear, inertia, radius, mass, P, Q, R, N, d=0, a=None) -> tuple[float, ...]:
+@lru_cache(maxsize=8)
+def _cached_recursion(Ts, gear, inertia, radius, mass, P, Q, R, N, d=0, a=None) -> tuple:
+    """The model and one backward recursion (:func:`_riccati`, the first stages' gains kept for
+    the preview), which the gain and the preview share: ``(A, B, C, Pm, Qm, R, N, S, first)``.
+    (:func:`gain_riccati` and :func:`preview_gains` each ran it, ~13 ms at N = 1450.)"""
     A, B, C = augmented_model(Ts, gear, inertia, radius, mass)
     if a is not None:
         A, B, C = actuator_augmented_model(A, B, C, d, a)
-    K = gain_riccati(A, B, C, np.asarray(P), np.asarray(Q), R, N)
+    A, B, C, Pm, Qm, R, N = _check(A, B, C, np.asarray(P), np.asarray(Q), R, N)
+    S, first = _riccati(A, B, C, Pm, Qm, R, N, keep=min(MAX_PREVIEW, N) - 1)
+    return A, B, C, Pm, Qm, R, N, S, first
+
+
+@lru_cache(maxsize=64)
+def _cached_gain(Ts, gear, inertia, radius, mass, P, Q, R, N, d=0, a=None) -> tuple[float, ...]:
+    A, B, _, _, _, Rf, _, S, _ = _cached_recursion(Ts, gear, inertia, radius, mass, P, Q, R, N,
+                                                   d, a)
+    K = _first_gain(A, B, Rf, S)
     if not np.all(np.isfinite(K)):
         raise ControllerError(f"MPC gain is not finite for P={P}, Q={Q}, R={R}, N={N}")
     return tuple(float(k) for k in K[0])
@@ -277,11 +299,10 @@ def _cached_gain(Ts, gear, inertia, radius, mass, P, Q, R, N, d=0, a=None) -> tu
 
 @lru_cache(maxsize=64)
 def _cached_preview(Ts, gear, inertia, radius, mass, P, Q, R, N, d=0, a=None) -> tuple[float, ...]:
-    A, B, C = augmented_model(Ts, gear, inertia, radius, mass)
-    if a is not None:
-        A, B, C = actuator_augmented_model(A, B, C, d, a)
     K = _cached_gain(Ts, gear, inertia, radius, mass, P, Q, R, N, d, a)
-    kp = preview_gains(A, B, C, np.asarray(P), np.asarray(Q), R, N)
+    A, B, C, Pm, Qm, Rf, Nn, S, first = _cached_recursion(Ts, gear, inertia, radius, mass, P, Q,
+                                                          R, N, d, a)
+    kp = _preview_from(A, B, C, Pm, Qm, Rf, Nn, min(MAX_PREVIEW, Nn), S, first)
     return ramp_preview(kp, K[3] + K[4])
 
 
