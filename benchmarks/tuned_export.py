@@ -9,7 +9,8 @@ noise on both sides).
 Each seed runs once per manoeuvre set (``--set NAME=SCENARIO,SCENARIO``; default the tuning
 manoeuvre with the braking, the tuning manoeuvre with the cycles, and all three). Prints a
 Markdown table (docs/tuning.md "Tuned and exported"); a second call resumes every session and
-every sweep from the files in ``--out``.
+every sweep from the files in ``--out``; ``--table A.json B.json`` prints the table of several
+cars' ``--json`` files.
 """
 
 from __future__ import annotations
@@ -72,9 +73,9 @@ def _pp(v) -> str:
 
 
 def table(rows: list[dict]) -> str:
-    head = ("| manoeuvres | seed | P, Q, N, gain | built-in verification | car's sweep: lost "
-            "tuned / defaults | optimal-slip error (pp) | slip RMS (pp) |\n"
-            "|---|---|---|---|---|---|---|\n")
+    head = ("| car | manoeuvres | seed | P, Q, N, gain | built-in verification | car's sweep: "
+            "lost tuned / defaults | optimal-slip error (pp) | slip RMS (pp) |\n"
+            "|---|---|---|---|---|---|---|---|\n")
     lines = []
     for r in rows:
         b = r["best"]
@@ -83,7 +84,8 @@ def table(rows: list[dict]) -> str:
         e, s = r["export"], r["sweep"]
         verdict = "passed" if e["passed"] else "refused"
         lines.append(
-            f"| {r['set']} | {r['seed']} | {vals} | {verdict} | {s['lost'][0]} / {s['lost'][1]} "
+            f"| {r.get('car', '')} | {r['set']} | {r['seed']} | {vals} | {verdict} | "
+            f"{s['lost'][0]} / {s['lost'][1]} "
             f"of {s['lost'][2]} | {_pp(s['optimal_slip_error'][0])} / "
             f"{_pp(s['optimal_slip_error'][1])} | {_pp(s['slip_rms_error'][0])} / "
             f"{_pp(s['slip_rms_error'][1])} |")
@@ -93,13 +95,20 @@ def table(rows: list[dict]) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--config", default="", help="the car (default: the package's car)")
-    ap.add_argument("--sweep", required=True, help="the car's robustness sweep file")
+    ap.add_argument("--sweep", help="the car's robustness sweep file")
+    ap.add_argument("--table", nargs="+", default=None,
+                    help="only print the table of earlier --json files, one after the other")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--set", action="append", default=None,
                     help="NAME=SCENARIO,SCENARIO (repeatable; default three sets)")
-    ap.add_argument("--out", required=True)
+    ap.add_argument("--out")
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
+    if a.table:
+        print(table([r for f in a.table for r in json.loads(Path(f).read_text())]))
+        return
+    if not a.sweep or not a.out:
+        ap.error("--sweep and --out are required to run the chain")
     sets = SETS if a.set is None else {
         n: v.split(",") for n, v in (s.split("=", 1) for s in a.set)}
     config = str(Path(a.config).resolve()) if a.config else ""
@@ -109,7 +118,7 @@ def main() -> None:
         for seed in a.seeds:
             out = Path(a.out) / name.replace(" ", "_").replace("+", "_") / f"seed{seed}"
             row = chain(config, sweep, scenarios, seed, out)
-            rows.append({"set": name, **row})
+            rows.append({"car": Path(config).name if config else "default", "set": name, **row})
             print(f"{name} seed {seed}: export {'passed' if row['export']['passed'] else 'refused'}"
                   f", sweep {'passed' if row['sweep']['passed'] else 'refused'}", flush=True)
     if a.json:
