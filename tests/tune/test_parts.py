@@ -229,3 +229,41 @@ def test_acquisition_minimiser_stays_on_the_integer_grid():
     levels = box.to_unit(np.column_stack([np.zeros(9), np.arange(1.0, 10.0)]))[:, 1]
     G = np.array([[a, b] for a in g for b in levels])
     assert acq(s[None])[0] <= acq(G).min() + 1e-6
+
+
+def _run_generator(gen, f):
+    try:
+        x = next(gen)
+        while True:
+            x = gen.send(float(f(x)))
+    except StopIteration as stop:
+        return stop.value
+
+
+@pytest.mark.parametrize("maxfev", [1, 2, 3, 5, 8, 13, 40, 300])
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_lockstep_nelder_mead_is_scipys_bit_for_bit(maxfev, dim):
+    from scipy.optimize import minimize
+
+    from wheelslip.tune.acquisition import _nelder_mead, _simplex
+
+    rng = np.random.default_rng(dim * 1000 + maxfev)
+    for _ in range(5):
+        c = rng.uniform(-1.5, 1.5, dim)  # minimum possibly outside the bounds
+
+        def f(y, c=c):
+            return float(np.sum(np.abs(y - c) ** 1.5) + 0.3 * np.sin(5 * y).sum())
+
+        y0 = rng.uniform(-1.0, 1.0, dim)
+        y0[rng.uniform(size=dim) < 0.3] = 1.0  # simplex steps that must turn back inside
+        opts = {"xatol": 1e-6, "fatol": 1e-9, "maxfev": maxfev}
+        ref = minimize(f, y0, method="Nelder-Mead", bounds=[(-1.0, 1.0)] * dim,
+                       options={**opts, "initial_simplex": _simplex(y0, 0.05)})
+        calls = []
+
+        def counted(y, f=f, calls=calls):
+            calls.append(y.copy())
+            return f(y)
+
+        x, fun = _run_generator(_nelder_mead(_simplex(y0, 0.05), **opts), counted)
+        assert np.array_equal(x, ref.x) and fun == ref.fun and len(calls) == ref.nfev

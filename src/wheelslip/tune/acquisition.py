@@ -17,11 +17,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import differential_evolution, minimize
+from scipy.optimize import differential_evolution
 from scipy.stats import qmc
 
 from wheelslip.tune.design import Box
-from wheelslip.tune.idw import TOL, exploration, interpolate_labels
+from wheelslip.tune.idw import TOL, LabelWeights, exploration_masked
 from wheelslip.tune.rbf import inverse_quadratic, matvec, sq_distances
 
 
@@ -60,16 +60,27 @@ class Acquisition:
         P = np.atleast_2d(P)
         d2 = sq_distances(P, self.samples)
         fhat = matvec(inverse_quadratic(d2, self.eps), self.beta)
-        d2z = d2 if self.pending is None or len(self.pending) == 0 else np.hstack(
-            [d2, sq_distances(P, self.pending)])
-        z = exploration(
-            d2z, scale=self.scale, progress=self.progress, best_density=self.best_density
+        if self.pending is None or len(self.pending) == 0:
+            mask = mask_z = d2 < TOL
+            safe = safe_z = np.where(mask, 1.0, d2)
+        else:
+            mask_z = np.hstack([d2, sq_distances(P, self.pending)])
+            safe_z = np.where(mask_z < TOL, 1.0, mask_z)
+            mask_z = mask_z < TOL
+            n = d2.shape[1]
+            mask, safe = mask_z[:, :n], safe_z[:, :n]
+        z = exploration_masked(
+            mask_z, safe_z, scale=self.scale, progress=self.progress,
+            best_density=self.best_density,
         )
         a = fhat / self.dF - self.delta_e * z
-        if self.delta_g:
-            a = a + self.delta_g * (1.0 - interpolate_labels(d2, self.feasible))
-        if self.delta_s:
-            a = a + self.delta_s * (1.0 - interpolate_labels(d2, self.satisfactory))
+        if self.delta_g or self.delta_s:
+            # the label interpolants share their weights (same points, same samples)
+            weights = LabelWeights(d2, mask, safe)
+            if self.delta_g:
+                a = a + self.delta_g * (1.0 - weights.interpolate(self.feasible))
+            if self.delta_s:
+                a = a + self.delta_s * (1.0 - weights.interpolate(self.satisfactory))
         return a
 
 
@@ -124,36 +135,57 @@ def minimize_acquisition(
     candidates.append(box.project(de.x)[None, :])
     starts = np.vstack(candidates)
 
-    def polish(s: np.ndarray) -> np.ndarray:
-        s = box.project(s)
-        if cont.size == 0:
-            return s
-
-        def f(y: np.ndarray) -> float:
-            full = s.copy()
-            full[cont] = y
-            return float(acq(full[None, :])[0])
-
-        # Nelder-Mead, not L-BFGS-B: the acquisition has kinks at the samples, and scipy's
-        # L-BFGS-B calls LAPACK, whose OpenBLAS threads then spin on a shared machine.
-        res = minimize(
-            f, s[cont], method="Nelder-Mead", bounds=[(-1.0, 1.0)] * cont.size,
-            options={"xatol": 1e-6, "fatol": 1e-9, "maxfev": 150 * cont.size,
-                     "initial_simplex": _simplex(s[cont], 0.05)},
-        )
-        out = s.copy()
-        out[cont] = res.x if res.fun <= f(s[cont]) else s[cont]
-        return box.project(out)
-
-    polished = [polish(s) for s in starts]
+    if cont.size == 0:
+        polished = [box.project(s) for s in starts]
+    else:
+        polished = _polish_all([box.project(s) for s in starts], acq, box, cont)
     if ints.size:
-        polished = [_integer_neighbours(s, acq, box, ints, polish) for s in polished]
-    allc = np.vstack([starts, np.vstack(polished), P])
-    allv = acq(allc)
+        polished = _integer_neighbours_all(polished, acq, box, cont, ints)
+    allc = np.vstack([starts, np.vstack(polished)])
+    # the rows of P were evaluated above (row by row the same arithmetic as in one block)
+    allv = np.concatenate([acq(allc), vals])
+    allc = np.vstack([allc, P])
     fresh = sq_distances(allc, acq.explored).min(axis=1) >= TOL
     if fresh.any():
         allc, allv = allc[fresh], allv[fresh]
     return allc[int(np.argmin(allv))]
+
+
+def _polish_all(starts: list[np.ndarray], acq, box: Box, cont: np.ndarray) -> list[np.ndarray]:
+    """Nelder-Mead over the continuous variables from each (projected) start, integer variables
+    held fixed; the result or, when no better, the start, projected.
+
+    Nelder-Mead, not L-BFGS-B: the acquisition has kinks at the samples, and scipy's L-BFGS-B
+    calls LAPACK, whose OpenBLAS threads then spin on a shared machine. The runs are independent
+    and advance in lockstep, so each step evaluates the acquisition once for all of them.
+    """
+    runs = [_nelder_mead(_simplex(s[cont], 0.05), xatol=1e-6, fatol=1e-9,
+                         maxfev=150 * cont.size) for s in starts]
+    results: list[tuple[np.ndarray, float]] = [None] * len(runs)  # type: ignore[list-item]
+    first: dict[int, float] = {}  # value at the start itself: the simplex's first vertex
+    active = list(range(len(runs)))
+    points = {i: next(runs[i]) for i in active}
+    while active:
+        block = np.array([starts[i] for i in active])
+        block[:, cont] = np.array([points[i] for i in active])
+        values = acq(block)
+        still = []
+        for i, v in zip(active, values, strict=True):
+            fx = float(v)
+            first.setdefault(i, fx)
+            try:
+                points[i] = runs[i].send(fx)
+                still.append(i)
+            except StopIteration as stop:
+                results[i] = stop.value
+        active = still
+    out = []
+    for i, s in enumerate(starts):
+        x, fun = results[i]
+        p = s.copy()
+        p[cont] = x if fun <= first[i] else s[cont]
+        out.append(box.project(p))
+    return out
 
 
 def _simplex(y: np.ndarray, size: float) -> np.ndarray:
@@ -164,11 +196,14 @@ def _simplex(y: np.ndarray, size: float) -> np.ndarray:
     return pts
 
 
-def _integer_neighbours(s, acq, box: Box, ints: np.ndarray, polish, max_rounds: int = 30):
-    """Greedy pattern search over the integer levels, then one polish of the continuous part.
+def _integer_neighbours_all(starts: list[np.ndarray], acq, box: Box, cont: np.ndarray,
+                            ints: np.ndarray, max_rounds: int = 30) -> list[np.ndarray]:
+    """Greedy pattern search over the integer levels from each start, then one polish of the
+    continuous part (kept when no worse than the search's best).
 
-    Each round evaluates, in one vectorised call, the moves of +-1, +-2, +-4, ... levels along
-    each integer variable and takes the best improving one.
+    Each round evaluates the moves of +-1, +-2, +-4, ... levels along each integer variable and
+    takes the best improving one. The searches are independent; each round evaluates the
+    acquisition once for all of them.
     """
     levels = np.round(box.upper - box.lower).astype(int)
     move_list: list[np.ndarray] = []
@@ -181,16 +216,146 @@ def _integer_neighbours(s, acq, box: Box, ints: np.ndarray, polish, max_rounds: 
                 move_list.append(m)
             step *= 2
     moves = np.array(move_list)
-    best, fbest = s, float(acq(s[None, :])[0])
+    best = list(starts)
+    fbest = [float(v) for v in acq(np.array(starts))]
+    active = list(range(len(starts)))
     for _ in range(max_rounds):
-        trials = best[None, :] + moves
-        trials = box.project(trials[np.all(np.abs(trials) <= 1.0 + 1e-12, axis=1)])
-        if len(trials) == 0:
+        blocks = {}
+        for i in active:
+            trials = best[i][None, :] + moves
+            trials = box.project(trials[np.all(np.abs(trials) <= 1.0 + 1e-12, axis=1)])
+            if len(trials):
+                blocks[i] = trials
+        if not blocks:
             break
-        v = acq(trials)
-        i = int(np.argmin(v))
-        if v[i] >= fbest:
+        values = acq(np.vstack(list(blocks.values())))
+        active, at = [], 0
+        for i, trials in blocks.items():
+            v = values[at : at + len(trials)]
+            at += len(trials)
+            j = int(np.argmin(v))
+            if v[j] < fbest[i]:
+                best[i], fbest[i] = trials[j], float(v[j])
+                active.append(i)
+        if not active:
             break
-        best, fbest = trials[i], float(v[i])
-    polished = polish(best)
-    return polished if float(acq(polished[None, :])[0]) <= fbest else best
+    if cont.size:
+        polished = _polish_all([box.project(b) for b in best], acq, box, cont)
+    else:
+        polished = [box.project(b) for b in best]
+    fpol = acq(np.array(polished))
+    return [p if float(fp) <= fb else b
+            for p, fp, fb, b in zip(polished, fpol, fbest, best, strict=True)]
+
+
+class _MaxFev(Exception):
+    """The evaluation budget of a Nelder-Mead run is used up."""
+
+
+def _nelder_mead(sim: np.ndarray, *, xatol: float, fatol: float, maxfev: int):
+    """Bounded Nelder-Mead on [-1, 1]^N from the initial simplex ``sim``, as a generator.
+
+    It yields each point to evaluate, receives its value through ``send`` and returns ``(x,
+    fun)``. The steps, their floating-point arithmetic and the stopping rules are those of
+    ``scipy.optimize.minimize(method="Nelder-Mead", bounds=[(-1, 1)] * N, options={"xatol":
+    xatol, "fatol": fatol, "maxfev": maxfev, "initial_simplex": sim})`` (scipy 1.17), so the
+    runs give the same points bit for bit; as a generator, several runs can be evaluated
+    together.
+    """
+    # numpy's functions without their Python-level dispatch (the same ufuncs and reductions;
+    # np.clip(x, lo, hi) is maximum then minimum for values that are not NaN)
+    add_reduce, absolute = np.add.reduce, np.absolute
+
+    def clip(x, lo, hi):
+        return np.minimum(np.maximum(x, lo), hi)
+
+    rho, chi, psi, sigma = 1, 2, 0.5, 0.5
+    N = sim.shape[1]
+    lower_bound, upper_bound = np.full(N, -1.0), np.full(N, 1.0)
+    sim = np.asarray(sim, dtype=float).copy()
+    sim = np.where(sim > upper_bound, 2 * upper_bound - sim, sim)
+    sim = clip(sim, lower_bound, upper_bound)
+    fsim = np.full((N + 1,), np.inf, dtype=float)
+    ncalls = 0
+
+    try:
+        for k in range(N + 1):
+            if ncalls >= maxfev:
+                raise _MaxFev
+            ncalls += 1
+            fsim[k] = yield sim[k].copy()
+    except _MaxFev:
+        pass
+    ind = fsim.argsort()
+    sim = sim.take(ind, 0)
+    fsim = fsim.take(ind, 0)
+    ind = fsim.argsort()
+    fsim = fsim.take(ind, 0)
+    sim = sim.take(ind, 0)
+
+    while ncalls < maxfev:  # (maxiter is infinite when only maxfev is given)
+        try:
+            if (absolute(sim[1:] - sim[0]).max() <= xatol and
+                    absolute(fsim[0] - fsim[1:]).max() <= fatol):
+                break
+            xbar = add_reduce(sim[:-1], 0) / N
+            xr = clip((1 + rho) * xbar - rho * sim[-1], lower_bound, upper_bound)
+            if ncalls >= maxfev:
+                raise _MaxFev
+            ncalls += 1
+            fxr = yield xr
+            doshrink = 0
+            if fxr < fsim[0]:
+                xe = clip((1 + rho * chi) * xbar - rho * chi * sim[-1], lower_bound,
+                             upper_bound)
+                if ncalls >= maxfev:
+                    raise _MaxFev
+                ncalls += 1
+                fxe = yield xe
+                if fxe < fxr:
+                    sim[-1] = xe
+                    fsim[-1] = fxe
+                else:
+                    sim[-1] = xr
+                    fsim[-1] = fxr
+            elif fxr < fsim[-2]:
+                sim[-1] = xr
+                fsim[-1] = fxr
+            else:
+                if fxr < fsim[-1]:  # contraction
+                    xc = clip((1 + psi * rho) * xbar - psi * rho * sim[-1], lower_bound,
+                                 upper_bound)
+                    if ncalls >= maxfev:
+                        raise _MaxFev
+                    ncalls += 1
+                    fxc = yield xc
+                    if fxc <= fxr:
+                        sim[-1] = xc
+                        fsim[-1] = fxc
+                    else:
+                        doshrink = 1
+                else:  # inside contraction
+                    xcc = clip((1 - psi) * xbar + psi * sim[-1], lower_bound, upper_bound)
+                    if ncalls >= maxfev:
+                        raise _MaxFev
+                    ncalls += 1
+                    fxcc = yield xcc
+                    if fxcc < fsim[-1]:
+                        sim[-1] = xcc
+                        fsim[-1] = fxcc
+                    else:
+                        doshrink = 1
+                if doshrink:
+                    for j in range(1, N + 1):
+                        sim[j] = sim[0] + sigma * (sim[j] - sim[0])
+                        sim[j] = clip(sim[j], lower_bound, upper_bound)
+                        if ncalls >= maxfev:
+                            raise _MaxFev
+                        ncalls += 1
+                        fsim[j] = yield sim[j].copy()
+        except _MaxFev:
+            pass
+        ind = fsim.argsort()
+        sim = sim.take(ind, 0)
+        fsim = fsim.take(ind, 0)
+    return sim[0], float(fsim.min())

@@ -11,12 +11,6 @@ import numpy as np
 TOL = 1e-12  #: squared distance under which a query point coincides with a sample
 
 
-def _hits(d2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Mask of query rows that coincide with a sample, and the index of that sample."""
-    hit = d2 < TOL
-    return np.asarray(hit.any(axis=1)), hit.argmax(axis=1)
-
-
 def exploration(
     d2: np.ndarray, *, scale: bool = False, progress: float = 0.0, best_density: float = 0.0
 ) -> np.ndarray:
@@ -28,8 +22,18 @@ def exploration(
     1/d(x_best, x_j)^2`` (``best_density``), which makes early exploration relative to how densely
     the best sample is surrounded.
     """
-    hit, _ = _hits(d2)
-    inv = 1.0 / np.where(d2 < TOL, 1.0, d2)
+    mask = d2 < TOL
+    return exploration_masked(mask, np.where(mask, 1.0, d2), scale=scale, progress=progress,
+                              best_density=best_density)
+
+
+def exploration_masked(
+    mask: np.ndarray, safe: np.ndarray, *, scale: bool = False, progress: float = 0.0,
+    best_density: float = 0.0,
+) -> np.ndarray:
+    """:func:`exploration` from ``mask = d2 < TOL`` and ``safe = where(mask, 1, d2)``."""
+    hit = np.asarray(mask.any(axis=1))
+    inv = 1.0 / safe
     aux = 1.0 / inv.sum(axis=1)
     if scale:
         z = (1.0 - progress) * np.arctan(aux * best_density) + progress * np.arctan(aux)
@@ -46,16 +50,40 @@ def idw_weights(d2: np.ndarray) -> np.ndarray:
 
 def interpolate_labels(d2: np.ndarray, labels: np.ndarray) -> np.ndarray:
     """IDW interpolant of 0/1 labels (feasible, satisfactory): a value in [0, 1]."""
-    labels = np.asarray(labels, dtype=float)
-    hit, idx = _hits(d2)
-    w = idw_weights(d2)
-    sw = w.sum(axis=1)
-    # every weight can underflow far from all samples (d^2 > ~700): fall back to the nearest one
-    nearest = labels[np.argmin(d2, axis=1)]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        num = np.einsum("ij,j->i", w, labels)
-        val = np.where(sw > 0.0, num / np.where(sw > 0.0, sw, 1.0), nearest)
-    return np.where(hit, labels[idx], val)
+    return LabelWeights(d2).interpolate(labels)
+
+
+class LabelWeights:
+    """The parts of the IDW label interpolant that do not depend on the labels.
+
+    Built once from ``d2`` (and, optionally, the mask ``d2 < TOL`` and the masked distances when
+    the caller has them), it interpolates several label vectors at the same query points with
+    the arithmetic of :func:`interpolate_labels`.
+    """
+
+    __slots__ = ("hit", "idx", "w", "sw", "positive", "denominator", "nearest_idx")
+
+    def __init__(self, d2: np.ndarray, mask: np.ndarray | None = None,
+                 safe: np.ndarray | None = None) -> None:
+        if mask is None:
+            mask = d2 < TOL
+        self.hit, self.idx = np.asarray(mask.any(axis=1)), mask.argmax(axis=1)
+        if safe is None:
+            safe = np.where(mask, 1.0, d2)
+        self.w = np.exp(-safe) / safe  # idw_weights(d2)
+        self.sw = self.w.sum(axis=1)
+        self.positive = self.sw > 0.0
+        self.denominator = np.where(self.positive, self.sw, 1.0)
+        self.nearest_idx = np.argmin(d2, axis=1)
+
+    def interpolate(self, labels: np.ndarray) -> np.ndarray:
+        labels = np.asarray(labels, dtype=float)
+        # every weight can underflow far from all samples (d^2 > ~700): fall back to the nearest
+        nearest = labels[self.nearest_idx]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            num = np.einsum("ij,j->i", self.w, labels)
+            val = np.where(self.positive, num / self.denominator, nearest)
+        return np.where(self.hit, labels[self.idx], val)
 
 
 def adaptive_weight(d2_samples: np.ndarray, labels: np.ndarray, delta: float) -> float:
