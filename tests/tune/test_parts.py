@@ -267,3 +267,31 @@ def test_lockstep_nelder_mead_is_scipys_bit_for_bit(maxfev, dim):
 
         x, fun = _run_generator(_nelder_mead(_simplex(y0, 0.05), **opts), counted)
         assert np.array_equal(x, ref.x) and fun == ref.fun and len(calls) == ref.nfev
+
+
+@pytest.mark.parametrize("maxiter", [1, 2, 7, 60])
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_differential_evolution_is_scipys_bit_for_bit(maxiter, dim):
+    from scipy.optimize import differential_evolution
+
+    from wheelslip.tune.acquisition import _differential_evolution
+
+    for seed in range(4):
+        c = np.random.default_rng(seed).uniform(-1.2, 1.2, dim)
+
+        def f(P, c=c):  # rows in, values out; flat regions make ties (accepted, <=)
+            return np.round(np.sum(np.abs(P - c) ** 1.5, axis=1) + 0.2 * np.sin(7 * P).sum(1), 2)
+
+        ref = differential_evolution(lambda Z: f(Z.T), bounds=[(-1.0, 1.0)] * dim,
+                                     maxiter=maxiter, popsize=15, tol=1e-8,
+                                     rng=np.random.default_rng(seed), polish=False,
+                                     vectorized=True, updating="deferred")
+        rng = np.random.default_rng(seed)
+        x = _differential_evolution(f, dim, rng, maxiter=maxiter, popsize=15, tol=1e-8)
+        assert np.array_equal(x, ref.x)
+        # the generator is left where scipy leaves it
+        ref_rng = np.random.default_rng(seed)
+        differential_evolution(lambda Z: f(Z.T), bounds=[(-1.0, 1.0)] * dim, maxiter=maxiter,
+                               popsize=15, tol=1e-8, rng=ref_rng, polish=False,
+                               vectorized=True, updating="deferred")
+        assert rng.uniform() == ref_rng.uniform()

@@ -17,7 +17,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import differential_evolution
 from scipy.stats import qmc
 
 from wheelslip.tune.design import Box
@@ -121,18 +120,8 @@ def minimize_acquisition(
     vals = acq(P)
     candidates = [_distinct_best(P, vals, n_starts, radius=0.1)]
 
-    de = differential_evolution(
-        lambda Z: fvec(Z.T),
-        bounds=[(-1.0, 1.0)] * n,
-        maxiter=de_maxiter,
-        popsize=15,
-        tol=1e-8,
-        rng=rng,
-        polish=False,
-        vectorized=True,
-        updating="deferred",
-    )
-    candidates.append(box.project(de.x)[None, :])
+    de_x = _differential_evolution(fvec, n, rng, maxiter=de_maxiter, popsize=15, tol=1e-8)
+    candidates.append(box.project(de_x)[None, :])
     starts = np.vstack(candidates)
 
     if cont.size == 0:
@@ -359,3 +348,83 @@ def _nelder_mead(sim: np.ndarray, *, xatol: float, fatol: float, maxfev: int):
         sim = sim.take(ind, 0)
         fsim = fsim.take(ind, 0)
     return sim[0], float(fsim.min())
+
+
+def _differential_evolution(f, n: int, rng: np.random.Generator, *, maxiter: int,
+                            popsize: int, tol: float) -> np.ndarray:
+    """Minimiser over [-1, 1]^n of the vectorised ``f`` (rows in, values out) by differential
+    evolution.
+
+    The steps, the random draws in their order and the arithmetic are those of
+    ``scipy.optimize.differential_evolution(lambda Z: f(Z.T), bounds=[(-1, 1)] * n,
+    maxiter=maxiter, popsize=popsize, tol=tol, rng=rng, polish=False, vectorized=True,
+    updating="deferred")`` (scipy 1.17: strategy best1bin, dithered mutation in [0.5, 1),
+    recombination 0.7, Latin-hypercube initial population, no constraints), so it returns the
+    same point bit for bit, without scipy's per-member bookkeeping in Python.
+    """
+    limits = np.array([(-1.0, 1.0)] * n, dtype=float).T
+    scale_arg1 = 0.5 * (limits[0] + limits[1])
+    scale_arg2 = np.fabs(limits[0] - limits[1])
+    m = max(5, popsize * n)
+    recombination = 0.7
+
+    def scaled(trial: np.ndarray) -> np.ndarray:
+        return scale_arg1 + (trial - 0.5) * scale_arg2
+
+    def energies(population: np.ndarray) -> np.ndarray:
+        out = np.full(len(population), np.inf)
+        out[0:len(population)] = np.squeeze(list(np.atleast_1d(f(scaled(population)))))
+        return out
+
+    def promote_lowest(population: np.ndarray, energy: np.ndarray) -> None:
+        low = int(np.argmin(energy))
+        swap, back = np.array([0, low]), np.array([low, 0])
+        energy[swap] = energy[back]
+        population[swap, :] = population[back, :]
+
+    # Latin-hypercube initial population
+    segsize = 1.0 / m
+    samples = (segsize * rng.uniform(size=(m, n))
+               + np.linspace(0.0, 1.0, m, endpoint=False)[:, np.newaxis])
+    population = np.zeros_like(samples)
+    for j in range(n):
+        order = rng.permutation(range(m))
+        population[:, j] = samples[order, j]
+    energy = np.full(m, np.inf)
+    index = np.arange(m)
+    members = np.arange(m)
+
+    if np.all(np.isinf(energy)):
+        energy[:] = energies(population)
+        promote_lowest(population, energy)
+    shuffle = rng.shuffle
+    drawn = np.empty((m, 3), dtype=index.dtype)
+    for _ in range(maxiter):
+        if np.all(np.isinf(energy)):
+            energy[:] = energies(population)
+            promote_lowest(population, energy)
+        scale = rng.uniform(0.5, 1.0)
+        # mutation best1bin: two distinct members other than the candidate, from one shuffle
+        # of the index array per candidate
+        for c in range(m):
+            shuffle(index)
+            drawn[c] = index[:3]
+        first = drawn[:, 0] == members
+        r0 = np.where(first, drawn[:, 1], drawn[:, 0])
+        r1 = np.where(first | (drawn[:, 1] == members), drawn[:, 2], drawn[:, 1])
+        bprime = population[0] + scale * (population[r0] - population[r1])
+        fill_point = rng.integers(n, high=None, size=m, dtype="int64", endpoint=False)
+        crossovers = rng.uniform(size=(m, n)) < recombination
+        crossovers[members, fill_point[members]] = True
+        trial = np.where(crossovers, bprime, np.copy(population[members]))
+        mask = np.bitwise_or(trial > 1, trial < 0)
+        if oob := np.count_nonzero(mask):
+            trial[mask] = rng.uniform(size=oob)
+        trial_energy = energies(trial)
+        accept = trial_energy <= energy  # every member feasible: scipy's _accept_trial
+        population = np.where(accept[:, np.newaxis], trial, population)
+        energy = np.where(accept, trial_energy, energy)
+        promote_lowest(population, energy)
+        if not np.any(np.isinf(energy)) and np.std(energy) <= 0 + tol * np.abs(np.mean(energy)):
+            break
+    return scaled(population[0])
