@@ -295,3 +295,24 @@ def test_differential_evolution_is_scipys_bit_for_bit(maxiter, dim):
                                popsize=15, tol=1e-8, rng=ref_rng, polish=False,
                                vectorized=True, updating="deferred")
         assert rng.uniform() == ref_rng.uniform()
+
+
+def test_label_interpolant_matches_the_plain_formula_bit_for_bit():
+    # the formula written out once, as the shared-weights version must reproduce it
+    def plain(d2, labels):
+        hit = d2 < 1e-12
+        safe = np.where(hit, 1.0, d2)
+        w = np.exp(-safe) / safe
+        sw = w.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            val = np.where(sw > 0.0, np.einsum("ij,j->i", w, labels) / np.where(sw > 0, sw, 1.0),
+                           labels[np.argmin(d2, axis=1)])
+        return np.where(hit.any(axis=1), labels[hit.argmax(axis=1)], val)
+
+    rng = np.random.default_rng(0)
+    S = rng.uniform(-1, 1, (30, 3))
+    y = (rng.uniform(size=30) < 0.5).astype(float)
+    for P in (rng.uniform(-1, 1, (50, 3)), np.vstack([S[:5], rng.uniform(-1, 1, (5, 3))]),
+              np.vstack([rng.uniform(-1, 1, (3, 3)), [[40.0, 0.0, 0.0]], S[7:8]])):
+        d2 = sq_distances(P, S)
+        assert np.array_equal(interpolate_labels(d2, y), plain(d2, y))

@@ -32,14 +32,13 @@ def exploration_masked(
     best_density: float = 0.0,
 ) -> np.ndarray:
     """:func:`exploration` from ``mask = d2 < TOL`` and ``safe = where(mask, 1, d2)``."""
-    hit = np.asarray(mask.any(axis=1))
     inv = 1.0 / safe
     aux = 1.0 / inv.sum(axis=1)
     if scale:
         z = (1.0 - progress) * np.arctan(aux * best_density) + progress * np.arctan(aux)
     else:
         z = np.arctan(aux)
-    return np.where(hit, 0.0, z)
+    return np.where(mask.any(axis=1), 0.0, z) if mask.any() else z
 
 
 def idw_weights(d2: np.ndarray) -> np.ndarray:
@@ -61,29 +60,40 @@ class LabelWeights:
     the arithmetic of :func:`interpolate_labels`.
     """
 
-    __slots__ = ("hit", "idx", "w", "sw", "positive", "denominator", "nearest_idx")
+    __slots__ = ("hit", "idx", "w", "positive", "denominator", "nearest_idx")
 
     def __init__(self, d2: np.ndarray, mask: np.ndarray | None = None,
                  safe: np.ndarray | None = None) -> None:
         if mask is None:
             mask = d2 < TOL
-        self.hit, self.idx = np.asarray(mask.any(axis=1)), mask.argmax(axis=1)
+        # rows that coincide with a sample, and that sample (None: no row does)
+        self.hit: np.ndarray | None = None
+        self.idx: np.ndarray | None = None
+        if mask.any():
+            self.hit, self.idx = np.asarray(mask.any(axis=1)), mask.argmax(axis=1)
         if safe is None:
             safe = np.where(mask, 1.0, d2)
         self.w = np.exp(-safe) / safe  # idw_weights(d2)
-        self.sw = self.w.sum(axis=1)
-        self.positive = self.sw > 0.0
-        self.denominator = np.where(self.positive, self.sw, 1.0)
-        self.nearest_idx = np.argmin(d2, axis=1)
+        sw = self.w.sum(axis=1)
+        positive = sw > 0.0
+        # rows with a positive weight sum (None: all of them, the usual case), the nearest sample
+        self.positive: np.ndarray | None = None
+        self.nearest_idx: np.ndarray | None = None
+        self.denominator = sw
+        if not positive.all():
+            self.positive, self.nearest_idx = positive, np.argmin(d2, axis=1)
+            self.denominator = np.where(positive, sw, 1.0)
 
     def interpolate(self, labels: np.ndarray) -> np.ndarray:
         labels = np.asarray(labels, dtype=float)
-        # every weight can underflow far from all samples (d^2 > ~700): fall back to the nearest
-        nearest = labels[self.nearest_idx]
         with np.errstate(invalid="ignore", divide="ignore"):
             num = np.einsum("ij,j->i", self.w, labels)
-            val = np.where(self.positive, num / self.denominator, nearest)
-        return np.where(self.hit, labels[self.idx], val)
+            val = num / self.denominator
+            if self.positive is not None:
+                # every weight can underflow far from all samples (d^2 > ~700): fall back to
+                # the nearest sample
+                val = np.where(self.positive, val, labels[self.nearest_idx])
+        return val if self.hit is None else np.where(self.hit, labels[self.idx], val)
 
 
 def adaptive_weight(d2_samples: np.ndarray, labels: np.ndarray, delta: float) -> float:
