@@ -229,3 +229,90 @@ def test_acquisition_minimiser_stays_on_the_integer_grid():
     levels = box.to_unit(np.column_stack([np.zeros(9), np.arange(1.0, 10.0)]))[:, 1]
     G = np.array([[a, b] for a in g for b in levels])
     assert acq(s[None])[0] <= acq(G).min() + 1e-6
+
+
+def _run_generator(gen, f):
+    try:
+        x = next(gen)
+        while True:
+            x = gen.send(float(f(x)))
+    except StopIteration as stop:
+        return stop.value
+
+
+@pytest.mark.parametrize("maxfev", [1, 2, 3, 5, 8, 13, 40, 300])
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_lockstep_nelder_mead_is_scipys_bit_for_bit(maxfev, dim):
+    from scipy.optimize import minimize
+
+    from wheelslip.tune.acquisition import _nelder_mead, _simplex
+
+    rng = np.random.default_rng(dim * 1000 + maxfev)
+    for _ in range(5):
+        c = rng.uniform(-1.5, 1.5, dim)  # minimum possibly outside the bounds
+
+        def f(y, c=c):
+            return float(np.sum(np.abs(y - c) ** 1.5) + 0.3 * np.sin(5 * y).sum())
+
+        y0 = rng.uniform(-1.0, 1.0, dim)
+        y0[rng.uniform(size=dim) < 0.3] = 1.0  # simplex steps that must turn back inside
+        opts = {"xatol": 1e-6, "fatol": 1e-9, "maxfev": maxfev}
+        ref = minimize(f, y0, method="Nelder-Mead", bounds=[(-1.0, 1.0)] * dim,
+                       options={**opts, "initial_simplex": _simplex(y0, 0.05)})
+        calls = []
+
+        def counted(y, f=f, calls=calls):
+            calls.append(y.copy())
+            return f(y)
+
+        x, fun = _run_generator(_nelder_mead(_simplex(y0, 0.05), **opts), counted)
+        assert np.array_equal(x, ref.x) and fun == ref.fun and len(calls) == ref.nfev
+
+
+@pytest.mark.parametrize("maxiter", [1, 2, 7, 60])
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_differential_evolution_is_scipys_bit_for_bit(maxiter, dim):
+    from scipy.optimize import differential_evolution
+
+    from wheelslip.tune.acquisition import _differential_evolution
+
+    for seed in range(4):
+        c = np.random.default_rng(seed).uniform(-1.2, 1.2, dim)
+
+        def f(P, c=c):  # rows in, values out; flat regions make ties (accepted, <=)
+            return np.round(np.sum(np.abs(P - c) ** 1.5, axis=1) + 0.2 * np.sin(7 * P).sum(1), 2)
+
+        ref = differential_evolution(lambda Z: f(Z.T), bounds=[(-1.0, 1.0)] * dim,
+                                     maxiter=maxiter, popsize=15, tol=1e-8,
+                                     rng=np.random.default_rng(seed), polish=False,
+                                     vectorized=True, updating="deferred")
+        rng = np.random.default_rng(seed)
+        x = _differential_evolution(f, dim, rng, maxiter=maxiter, popsize=15, tol=1e-8)
+        assert np.array_equal(x, ref.x)
+        # the generator is left where scipy leaves it
+        ref_rng = np.random.default_rng(seed)
+        differential_evolution(lambda Z: f(Z.T), bounds=[(-1.0, 1.0)] * dim, maxiter=maxiter,
+                               popsize=15, tol=1e-8, rng=ref_rng, polish=False,
+                               vectorized=True, updating="deferred")
+        assert rng.uniform() == ref_rng.uniform()
+
+
+def test_label_interpolant_matches_the_plain_formula_bit_for_bit():
+    # the formula written out once, as the shared-weights version must reproduce it
+    def plain(d2, labels):
+        hit = d2 < 1e-12
+        safe = np.where(hit, 1.0, d2)
+        w = np.exp(-safe) / safe
+        sw = w.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            val = np.where(sw > 0.0, np.einsum("ij,j->i", w, labels) / np.where(sw > 0, sw, 1.0),
+                           labels[np.argmin(d2, axis=1)])
+        return np.where(hit.any(axis=1), labels[hit.argmax(axis=1)], val)
+
+    rng = np.random.default_rng(0)
+    S = rng.uniform(-1, 1, (30, 3))
+    y = (rng.uniform(size=30) < 0.5).astype(float)
+    for P in (rng.uniform(-1, 1, (50, 3)), np.vstack([S[:5], rng.uniform(-1, 1, (5, 3))]),
+              np.vstack([rng.uniform(-1, 1, (3, 3)), [[40.0, 0.0, 0.0]], S[7:8]])):
+        d2 = sq_distances(P, S)
+        assert np.array_equal(interpolate_labels(d2, y), plain(d2, y))
