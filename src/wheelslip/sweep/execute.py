@@ -130,6 +130,27 @@ def _end_workers(ex: cf.ProcessPoolExecutor) -> None:
             proc.terminate()
 
 
+@contextmanager
+def _quiet_pool_manager() -> Iterator[None]:
+    """Within the block an exception of a process pool's manager thread prints nothing: it may
+    be reading a result from a worker the moment :func:`_end_workers` ends it, and then dies
+    with a traceback on stderr (seen once under load after SIGHUP), while the sweep is stopping
+    because it was told to."""
+    import threading
+
+    default = threading.excepthook
+
+    def quiet(args) -> None:
+        if type(args.thread).__name__ != "_ExecutorManagerThread":
+            default(args)
+
+    threading.excepthook = quiet
+    try:
+        yield
+    finally:
+        threading.excepthook = default
+
+
 def local_workers(workers: int | None) -> int:
     """``workers`` or the number of cores this process may use."""
     if workers is not None:
@@ -154,13 +175,18 @@ def open_executor(workers: int | None = None, scheduler: str | None = None
         n = local_workers(workers)
         ex = cf.ProcessPoolExecutor(max_workers=n, initializer=_warm_worker,
                                     initargs=(os.getpid(),))
+        ending = False
         try:
             yield ex, n
         except BaseException:
-            _end_workers(ex)
+            ending = True
+            with _quiet_pool_manager():
+                _end_workers(ex)
+                ex.shutdown(wait=True, cancel_futures=True)
             raise
         finally:
-            ex.shutdown(wait=True, cancel_futures=True)
+            if not ending:
+                ex.shutdown(wait=True, cancel_futures=True)
         return
     try:
         from dask.distributed import Client, LocalCluster
