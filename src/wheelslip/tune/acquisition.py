@@ -249,7 +249,8 @@ def _nelder_mead(sim: np.ndarray, *, xatol: float, fatol: float, maxfev: int):
     ``scipy.optimize.minimize(method="Nelder-Mead", bounds=[(-1, 1)] * N, options={"xatol":
     xatol, "fatol": fatol, "maxfev": maxfev, "initial_simplex": sim})`` (scipy 1.17), so the
     runs give the same points bit for bit; as a generator, several runs can be evaluated
-    together.
+    together. Its steps follow scipy's ``_minimize_neldermead`` (scipy.optimize._optimize,
+    BSD-3-Clause, Copyright (c) 2001-2002 Enthought, Inc. and 2003- SciPy Developers).
     """
     # numpy's functions without their Python-level dispatch (the same ufuncs and reductions;
     # np.clip(x, lo, hi) is maximum then minimum for values that are not NaN)
@@ -360,7 +361,9 @@ def _differential_evolution(f, n: int, rng: np.random.Generator, *, maxiter: int
     maxiter=maxiter, popsize=popsize, tol=tol, rng=rng, polish=False, vectorized=True,
     updating="deferred")`` (scipy 1.17: strategy best1bin, dithered mutation in [0.5, 1),
     recombination 0.7, Latin-hypercube initial population, no constraints), so it returns the
-    same point bit for bit, without scipy's per-member bookkeeping in Python.
+    same point bit for bit, without scipy's per-member bookkeeping in Python. Its steps follow
+    scipy's ``DifferentialEvolutionSolver`` (scipy.optimize._differentialevolution,
+    BSD-3-Clause, Copyright (c) 2001-2002 Enthought, Inc. and 2003- SciPy Developers).
     """
     limits = np.array([(-1.0, 1.0)] * n, dtype=float).T
     scale_arg1 = 0.5 * (limits[0] + limits[1])
