@@ -814,7 +814,8 @@ def tune(
         typer.Option("--param", help="PATH=LOWER:UPPER[:int][:log], repeatable: the tuned "
                      "configuration fields (default controller.mpc.P, Q, N)"),
     ] = None,
-    config: Annotated[Path | None, typer.Option("--config", help="TOML configuration")] = None,
+    config: Annotated[Path | None, typer.Option(
+        "--config", help="TOML configuration; a new session's first sample is its values")] = None,
     robustness: Annotated[
         str | None,
         typer.Option("--robustness", help="perturbed runs every candidate must survive (one "
