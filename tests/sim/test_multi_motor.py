@@ -222,8 +222,6 @@ def test_a_locked_front_wheel_is_a_lost_car_when_a_motor_drives_it(fs4_tuning):
 def test_each_motor_s_estimate_is_judged_at_its_own_wheels(fs4):
     """The ESC truth of a motor is the optimum at its own wheels' load and friction (the
     fronts' load differs from the rears'); the car's plain figures are the worst motor's."""
-    import numpy as np
-
     from wheelslip.sim.series import segments
     from wheelslip.tire import optimal_slip
 

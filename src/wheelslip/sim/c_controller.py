@@ -24,7 +24,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from ..codegen.builder import build_runtime, compile_flags, find_compiler
-from ..codegen.generate import RUNTIME_VARIANT, RuntimeBuild, RuntimeParams, runtime_build
+from ..codegen.generate import RuntimeBuild, RuntimeParams, runtime_build
 from ..codegen.loader import BoundController, CController, load
 from ..control.stack import ControllerParams
 
@@ -34,8 +34,6 @@ __all__ = ["BoundController", "cache_root", "cached_controller", "find_compiler"
 _PKG = Path(__file__).resolve().parents[1]
 #: Sources the generated controller depends on (files or directories of the package).
 SOURCES = ("codegen", "control", "slip.py", "signals.py")
-#: Marks the run-time-parameter build in the key (its flags are the export's).
-VARIANT = RUNTIME_VARIANT
 
 
 def cache_root() -> Path:

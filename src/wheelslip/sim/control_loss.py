@@ -25,6 +25,7 @@ import numpy as np
 
 from ..control.stability import yaw_rate_reference
 from ..slip import iso_to_driving
+from ..vehicle.layout import WHEELS
 from .esc_truth import stack_name
 from .result import SimResult
 from .series import REAR, paper_kappa, segments
@@ -53,7 +54,7 @@ def driven_wheels(res: SimResult) -> tuple[str, ...]:
     if not motors:
         return REAR
     used = {w for ws in motors.values() for w in ws}
-    return tuple(w for w in ("FL", "FR", "RL", "RR") if w in used)
+    return tuple(w for w in WHEELS if w in used)
 
 
 def loss_of_control_metrics(res: SimResult, cfg: Any = None) -> dict[str, Any]:

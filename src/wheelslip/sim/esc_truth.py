@@ -22,10 +22,9 @@ SETTLED_EVENT = 5  #: events before this one count as convergence in esc_event_e
 _GRID = 48  #: load grid points for interpolating the truth
 
 
-def _mean_of(res: SimResult, channel: str, wheels: tuple[str, ...]) -> np.ndarray:
-    """The mean of ``channel_<wheel>`` over ``wheels``, per sample (for two wheels exactly
-    ``0.5 (a + b)``)."""
-    return np.asarray(sum(res[f"{channel}_{w}"] for w in wheels), dtype=float) / len(wheels)
+def _mean(per_wheel: list[np.ndarray]) -> np.ndarray:
+    """The per-sample mean of one series per wheel (for two wheels exactly ``0.5 (a + b)``)."""
+    return np.asarray(sum(per_wheel), dtype=float) / len(per_wheel)
 
 
 def true_optimal_slip(res: SimResult, tire, braking: np.ndarray,
@@ -36,8 +35,8 @@ def true_optimal_slip(res: SimResult, tire, braking: np.ndarray,
     Evaluated on a load grid per (friction, mode) and interpolated: the optimum varies smoothly
     with load, and a grid of 48 loads keeps the cost independent of the run length.
     """
-    fz = _mean_of(res, "fz", wheels)
-    mu = _mean_of(res, "mu", wheels)
+    fz = _mean([res[f"fz_{w}"] for w in wheels])
+    mu = _mean([res[f"mu_{w}"] for w in wheels])
     out = np.full(fz.shape, np.nan)
     ok = fz > 1.0
     if not ok.any():
@@ -64,7 +63,7 @@ def slip_measurement_bias(res: SimResult, pre: str = "ctrl_",
     resistance slip as slip (+0.16 pp at 59 m/s in traction on the default car)."""
     if f"{pre}kappa_est" not in res:
         return None
-    true = np.asarray(sum(paper_kappa(res, w) for w in wheels), dtype=float) / len(wheels)
+    true = _mean([paper_kappa(res, w) for w in wheels])
     return res[f"{pre}kappa_est"] - true
 
 
@@ -114,16 +113,16 @@ def per_motor_esc_metrics(res: SimResult, cfg: Any, motors: dict[str, list[str]]
     load and friction, :data:`PER_MOTOR_ESC` suffixed with its name; the plain names are the
     motor's whose event-end errors are the largest (RMS): the car is as good as its worst
     wheel."""
-    out: dict[str, Any] = {}
-    worst, worst_rms = None, -1.0
-    for name, wheels in motors.items():
-        m = esc_metrics(res, cfg, f"ctrl_{name}_", tuple(wheels))
-        out.update({f"{k}_{name}": m[k] for k in PER_MOTOR_ESC if k in m})
+    own = {name: esc_metrics(res, cfg, f"ctrl_{name}_", tuple(wheels))
+           for name, wheels in motors.items()}
+
+    def rms(m: dict[str, Any]) -> float:
         errs = m.get("esc_event_end_errors")
-        rms = float(np.sqrt(np.mean(np.square(errs)))) if errs else -1.0
-        if worst is None or rms > worst_rms:
-            worst, worst_rms = m, rms
-    return {**(worst or {}), **out}
+        return float(np.sqrt(np.mean(np.square(errs)))) if errs else -1.0
+
+    worst = max(own.values(), key=rms)  # the first of equals, as motors are ordered
+    return {**worst, **{f"{k}_{name}": m[k] for name, m in own.items()
+                        for k in PER_MOTOR_ESC if k in m}}
 
 
 def esc_metrics(res: SimResult, cfg: Any, pre: str = "ctrl_",

@@ -113,7 +113,7 @@ def slip_control_metrics(res: SimResult, motor: str | None = None,
     ``wheels`` (its channels ``ctrl_<motor>_active``, ``..._kappa_ref``, ``motor_torque_<motor>``
     and its estimate ``ctrl_<motor>_kappa_hat``)."""
     pre = "ctrl_" if motor is None else f"ctrl_{motor}_"
-    active = res["ctrl_active" if motor is None else f"{pre}active"] > 0.5
+    active = res[f"{pre}active"] > 0.5
     out: dict[str, Any] = {"active_time_s": float(active.sum() * res.dt)}
     if not active.any():
         return out
@@ -198,12 +198,12 @@ def compute_metrics(res: SimResult, cfg: Any = None) -> dict[str, Any]:
     motors = res.meta.get("motors")
     if motors:  # one slip controller per motor: each one's figures, the worst as the car's
         out.update(per_motor_metrics(res, motors))
+        if cfg is not None:
+            out.update(per_motor_esc_metrics(res, cfg, motors))
     else:
         out.update(slip_control_metrics(res))
-    if cfg is not None and motors:
-        out.update(per_motor_esc_metrics(res, cfg, motors))
-    elif cfg is not None and "ctrl_kappa_hat" in res:  # an optimal-slip estimator ran
-        out.update(esc_metrics(res, cfg))
+        if cfg is not None and "ctrl_kappa_hat" in res:  # an optimal-slip estimator ran
+            out.update(esc_metrics(res, cfg))
     out.update(loss_of_control_metrics(res, cfg))
     return {k: (_finite(v) if isinstance(v, float) else v) for k, v in out.items()}
 

@@ -175,18 +175,15 @@ def open_executor(workers: int | None = None, scheduler: str | None = None
         n = local_workers(workers)
         ex = cf.ProcessPoolExecutor(max_workers=n, initializer=_warm_worker,
                                     initargs=(os.getpid(),))
-        ending = False
         try:
             yield ex, n
         except BaseException:
-            ending = True
             with _quiet_pool_manager():
                 _end_workers(ex)
                 ex.shutdown(wait=True, cancel_futures=True)
             raise
-        finally:
-            if not ending:
-                ex.shutdown(wait=True, cancel_futures=True)
+        else:
+            ex.shutdown(wait=True, cancel_futures=True)
         return
     try:
         from dask.distributed import Client, LocalCluster

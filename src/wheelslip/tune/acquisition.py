@@ -59,15 +59,14 @@ class Acquisition:
         P = np.atleast_2d(P)
         d2 = sq_distances(P, self.samples)
         fhat = matvec(inverse_quadratic(d2, self.eps), self.beta)
-        if self.pending is None or len(self.pending) == 0:
-            mask = mask_z = d2 < TOL
-            safe = safe_z = np.where(mask, 1.0, d2)
-        else:
-            mask_z = np.hstack([d2, sq_distances(P, self.pending)])
-            safe_z = np.where(mask_z < TOL, 1.0, mask_z)
-            mask_z = mask_z < TOL
-            n = d2.shape[1]
-            mask, safe = mask_z[:, :n], safe_z[:, :n]
+        # the exploration term keeps away from the pending samples too; the labels' weights
+        # are those of the samples alone (the first columns)
+        d2z = d2 if self.pending is None or len(self.pending) == 0 else np.hstack(
+            [d2, sq_distances(P, self.pending)])
+        mask_z = d2z < TOL
+        safe_z = np.where(mask_z, 1.0, d2z)
+        n = d2.shape[1]
+        mask, safe = mask_z[:, :n], safe_z[:, :n]
         z = exploration_masked(
             mask_z, safe_z, scale=self.scale, progress=self.progress,
             best_density=self.best_density,
@@ -124,10 +123,7 @@ def minimize_acquisition(
     candidates.append(box.project(de_x)[None, :])
     starts = np.vstack(candidates)
 
-    if cont.size == 0:
-        polished = [box.project(s) for s in starts]
-    else:
-        polished = _polish_all([box.project(s) for s in starts], acq, box, cont)
+    polished = _polish_all([box.project(s) for s in starts], acq, box, cont)
     if ints.size:
         polished = _integer_neighbours_all(polished, acq, box, cont, ints)
     allc = np.vstack([starts, np.vstack(polished)])
@@ -147,7 +143,10 @@ def _polish_all(starts: list[np.ndarray], acq, box: Box, cont: np.ndarray) -> li
     Nelder-Mead, not L-BFGS-B: the acquisition has kinks at the samples, and scipy's L-BFGS-B
     calls LAPACK, whose OpenBLAS threads then spin on a shared machine. The runs are independent
     and advance in lockstep, so each step evaluates the acquisition once for all of them.
+    Without continuous variables the starts are returned (projected).
     """
+    if cont.size == 0:
+        return [box.project(s) for s in starts]
     runs = [_nelder_mead(_simplex(s[cont], 0.05), xatol=1e-6, fatol=1e-9,
                          maxfev=150 * cont.size) for s in starts]
     results: list[tuple[np.ndarray, float]] = [None] * len(runs)  # type: ignore[list-item]
@@ -228,10 +227,7 @@ def _integer_neighbours_all(starts: list[np.ndarray], acq, box: Box, cont: np.nd
                 active.append(i)
         if not active:
             break
-    if cont.size:
-        polished = _polish_all([box.project(b) for b in best], acq, box, cont)
-    else:
-        polished = [box.project(b) for b in best]
+    polished = _polish_all([box.project(b) for b in best], acq, box, cont)
     fpol = acq(np.array(polished))
     return [p if float(fp) <= fb else b
             for p, fp, fb, b in zip(polished, fpol, fbest, best, strict=True)]

@@ -148,7 +148,7 @@ class Oracle:
             return True
         own = _runs_by_name(ev)
         theirs = _runs_by_name(ref)
-        for value, f in KEPT_METRICS.values():
+        for value, f in KEPT_METRICS:
             logs = []
             for name, m in own.items():
                 a, b = value(m), (value(theirs[name]) if name in theirs else None)
@@ -198,12 +198,12 @@ class Oracle:
 
 
 #: What :meth:`Oracle.keeps` holds a candidate to: the verification's two figures of a run
-#: (:mod:`wheelslip.tune.verify`), each with the floor of the score's term for it.
-KEPT_METRICS: dict[str, tuple[Callable[[Mapping[str, Any]], Any], float]] = {
-    "slip RMS error": (lambda m: m.get("slip_rms_error"), FLOORS["slip_rms_error"]),
-    "optimal-slip error": (lambda m: optimal_slip_error(dict(m)),
-                           FLOORS["esc_event_end_error_rms"]),
-}
+#: (:mod:`wheelslip.tune.verify`: the slip RMS error and the optimal-slip error), each with the
+#: floor of the score's term for it.
+KEPT_METRICS: tuple[tuple[Callable[[dict[str, Any]], Any], float], ...] = (
+    (lambda m: m.get("slip_rms_error"), FLOORS["slip_rms_error"]),
+    (optimal_slip_error, FLOORS["esc_event_end_error_rms"]),
+)
 
 
 def _runs_by_name(ev: Evaluation) -> dict[str, dict[str, Any]]:
