@@ -192,6 +192,20 @@ def test_kill_9_of_the_ecu_stops_the_simulator_with_one_line(tmp_path):
     assert err.count("\n") == 1 and "ECU" in err and "Traceback" not in err
 
 
+def test_an_ecu_gone_between_connecting_and_ready_is_a_sil_error(reference, tmp_path, monkeypatch):
+    """The window a kill -9 can land in under load: the ECU connected, then died before its
+    first frame; the run ends with the bus named, not a traceback."""
+    import wheelslip.sil.run as sil_run
+
+    class Reset(TcpBus):
+        def recv(self, timeout=None):
+            raise can.CanOperationError("bus connection lost (connection reset by peer)")
+
+    monkeypatch.setattr(sil_run, "open_bus", lambda spec, sock=None, port=None: Reset(sock=sock))
+    with pytest.raises(sil_run.SilError, match="the bus to the ECU process failed"):
+        run_sil(SC, "mpc-esc", reference[0], tmp_path, duration=0.1)
+
+
 def test_kill_9_of_the_simulator_stops_the_ecu(tmp_path):
     p, ecu = _start_long_sil(tmp_path)
     p.send_signal(signal.SIGKILL)

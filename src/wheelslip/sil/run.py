@@ -374,12 +374,13 @@ def run_sil(
     def start_ecu() -> tuple[can.BusABC, subprocess.Popen]:
         ecu = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
         live["ecu"] = ecu
-        if srv is not None:
-            b = open_bus(bus, sock=_accept(srv, ecu, start_timeout))
-        else:
-            b = open_bus(bus)
-        live["bus"] = b
-        ready = b.recv(timeout=timeout)
+        sock = None if srv is None else _accept(srv, ecu, start_timeout)
+        try:  # the ECU may die between connecting and reporting ready
+            b = open_bus(bus, sock=sock)
+            live["bus"] = b
+            ready = b.recv(timeout=timeout)
+        except (can.CanOperationError, OSError) as err:
+            raise SilError(f"the bus to the ECU process failed: {err}") from None
         if ready is None or ready.arbitration_id != TOCK:
             raise SilError(f"the ECU process did not report ready within {timeout} s")
         return b, ecu
