@@ -41,7 +41,8 @@ def _verdict(out: Path) -> dict:
             "lost": (v["tuned"]["lost"], v["defaults"]["lost"], v["tuned"]["runs"]),
             "optimal_slip_error": (v["tuned"]["optimal_slip_error"],
                                    v["defaults"]["optimal_slip_error"]),
-            "slip_rms_error": (v["tuned"]["slip_rms_error"], v["defaults"]["slip_rms_error"])}
+            "slip_rms_error": (v["tuned"]["slip_rms_error"], v["defaults"]["slip_rms_error"]),
+            "median_ratio": {k: p.get("median_ratio") for k, p in v["paired"].items()}}
 
 
 def chain(config: str, sweep: str, scenarios: list[str], seed: int, out: Path) -> dict:
@@ -72,10 +73,16 @@ def _pp(v) -> str:
     return "-" if v is None else f"{100 * v:.3f}"
 
 
+def _ratio(verdict: dict, label: str) -> str:
+    v = verdict.get("median_ratio", {}).get(label)
+    return "-" if v is None else f"{v:.3f}"
+
+
 def table(rows: list[dict]) -> str:
     head = ("| car | manoeuvres | seed | P, Q, N, gain | built-in verification | car's sweep: "
-            "lost tuned / defaults | optimal-slip error (pp) | slip RMS (pp) |\n"
-            "|---|---|---|---|---|---|---|---|\n")
+            "lost tuned / defaults | optimal-slip error (pp) | slip RMS (pp) | run for run: "
+            "median ratio, optimal-slip error / slip RMS |\n"
+            "|---|---|---|---|---|---|---|---|---|\n")
     lines = []
     for r in rows:
         b = r["best"]
@@ -88,7 +95,8 @@ def table(rows: list[dict]) -> str:
             f"{s['lost'][0]} / {s['lost'][1]} "
             f"of {s['lost'][2]} | {_pp(s['optimal_slip_error'][0])} / "
             f"{_pp(s['optimal_slip_error'][1])} | {_pp(s['slip_rms_error'][0])} / "
-            f"{_pp(s['slip_rms_error'][1])} |")
+            f"{_pp(s['slip_rms_error'][1])} | {_ratio(s, 'optimal-slip error')} / "
+            f"{_ratio(s, 'slip RMS error')} |")
     return head + "\n".join(lines)
 
 

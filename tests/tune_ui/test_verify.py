@@ -45,25 +45,6 @@ def _run(*args):
     return runner.invoke(app, [str(a) for a in args])
 
 
-def test_judge_refuses_a_lost_car_a_failed_run_or_a_worse_median():
-    base = Side(runs=10, lost=0, optimal_slip_error=0.001, slip_rms_error=0.01)
-    assert judge(Side(runs=10, optimal_slip_error=0.001, slip_rms_error=0.01), base) == []
-    near = Side(runs=10, optimal_slip_error=0.001 * (1 + TOLERANCE * 0.9),
-                slip_rms_error=0.01 * (1 + TOLERANCE * 0.9))
-    assert judge(near, base) == []  # within the tolerance: no worse
-    worse = Side(runs=10, optimal_slip_error=0.0011 * (1 + TOLERANCE), slip_rms_error=0.01)
-    assert judge(worse, base) == [
-        f"median optimal-slip error {100 * worse.optimal_slip_error:.3f} pp against the "
-        f"defaults' 0.100 pp"]
-    assert "median slip RMS error" in judge(Side(runs=10, slip_rms_error=0.0103), base)[0]
-    lost = Side(runs=10, lost=1, optimal_slip_error=0.0005, slip_rms_error=0.005)
-    assert judge(lost, Side(runs=10, lost=3)) == ["loses 1 of 10 cars (defaults 3)"]
-    failed = Side(runs=10, failed=1, errors=["x: boom"])
-    assert judge(failed, base)[0] == "1 runs failed (x: boom)"
-    assert judge(Side(runs=10), Side(runs=10)) == []  # no estimator, no figures: nothing worse
-
-
-
 def _rows(slip_rms, ends=None):
     return [{"status": "ok", "metrics": {"slip_rms_error": v,
                                          "esc_event_end_error_max": None if ends is None
@@ -71,8 +52,44 @@ def _rows(slip_rms, ends=None):
             for i, v in enumerate(slip_rms)]
 
 
+def test_judge_refuses_a_lost_car_a_failed_run_or_a_worse_median_ratio():
+    base = Side(runs=10)
+    rms = 0.004 + 0.004 * np.arange(10) / 9
+    assert judge(Side(runs=10), base, paired(_rows(rms), _rows(rms))) == []
+    # 4 of 10 runs 1.8 times worse, 6 better: the median ratio below 1 + TOLERANCE passes
+    mixed = np.where(np.arange(10) < 4, 1.8, 0.97) * rms
+    assert judge(Side(runs=10), base, paired(_rows(mixed), _rows(rms))) == []
+    worse = paired(_rows(rms * (1.0 + 3 * TOLERANCE)), _rows(rms))
+    floored = (rms * (1.0 + 3 * TOLERANCE) + 0.002) / (rms + 0.002)  # the 0.2 pp floor
+    assert worse["slip RMS error"].median_ratio == pytest.approx(float(np.median(floored)))
+    why = judge(Side(runs=10), base, worse)
+    assert why[0].startswith("slip RMS error 1.1") and "times the defaults' (the median over 10" \
+        in why[0] and "worse run for run in 10 of 10" in why[1]
+    lost = Side(runs=10, lost=1)
+    assert judge(lost, Side(runs=10, lost=3)) == ["loses 1 of 10 cars (defaults 3)"]
+    failed = Side(runs=10, failed=1, errors=["x: boom"])
+    assert judge(failed, base)[0] == "1 runs failed (x: boom)"
+    assert judge(Side(runs=10), Side(runs=10)) == []  # no estimator, no figures: nothing worse
+
+
+def test_the_ratio_is_run_for_run_where_the_pooled_medians_mislead():
+    """Two kinds of run, the tuned one better in every run of each: its pooled median is worse
+    (the pool's median sits where the groups meet), the median ratio is not, and it passes."""
+    short = np.full(6, 0.0070)  # a manoeuvre whose runs track worse
+    long = np.full(6, 0.0040)
+    base = np.r_[short[:3] * 0.5, long[:3] * 1.4, short[3:], long[3:]]  # ... per car
+    tuned = base * 0.97
+    tuned[3:6] = base[3:6] * 1.25  # three runs worse, nine better
+    t_rows, d_rows = _rows(tuned), _rows(base)
+    pr = paired(t_rows, d_rows)
+    assert pr["slip RMS error"].worse == 3 and pr["slip RMS error"].median_ratio < 1.0
+    pooled_t, pooled_d = float(np.median(tuned)), float(np.median(base))
+    assert pooled_t > pooled_d * (1 + TOLERANCE)  # side against side it looks worse
+    assert judge(Side(runs=12), Side(runs=12), pr) == []
+
+
 def test_worse_run_for_run_is_refused_within_the_median_tolerance():
-    """The same 30 runs: the tuned slip RMS 1 % higher in every run (within the 2 % median
+    """The same 30 runs: the tuned slip RMS 1 % higher in every run (within the median
     tolerance) is worse run for run, and refused; a symmetric scatter is not; the estimator's
     error counts only where a run has one."""
     rng = np.random.default_rng(0)
@@ -80,18 +97,17 @@ def test_worse_run_for_run_is_refused_within_the_median_tolerance():
     worse = paired(_rows(base * 1.01), _rows(base))
     assert worse["slip RMS error"].worse == 30 and worse["slip RMS error"].p < PAIRED_P
     assert worse["optimal-slip error"].runs == 0 and worse["optimal-slip error"].p is None
-    side = Side(runs=30, slip_rms_error=float(np.median(base)))
-    near = Side(runs=30, slip_rms_error=float(np.median(base * 1.01)))
-    assert judge(near, side) == []  # by the medians alone: no worse
-    why = judge(near, side, run_for_run=worse)
+    assert worse["slip RMS error"].median_ratio < 1.0 + TOLERANCE
+    why = judge(Side(runs=30), Side(runs=30), worse)
     assert len(why) == 1 and why[0].startswith("slip RMS error worse run for run in 30 of 30")
     scatter = base * (1.0 + 0.01 * rng.standard_normal(30))
-    assert judge(near, side, run_for_run=paired(_rows(scatter), _rows(base))) == []
+    assert judge(Side(runs=30), Side(runs=30), paired(_rows(scatter), _rows(base))) == []
     ends = list(0.001 + 0.001 * rng.random(30))
     with_esc = paired(_rows(base, [e * 1.5 for e in ends]), _rows(base, ends))
     assert with_esc["optimal-slip error"].worse == 30 and with_esc["slip RMS error"].p is None
     unfinished = _rows(base) + [{"status": "failed", "metrics": None}]
     assert paired(unfinished, _rows(list(base) + [0.0]))["slip RMS error"].runs == 30
+
 
 def test_a_run_s_optimal_slip_error():
     assert optimal_slip_error({"esc_event_end_error_max": 0.002, "esc_error_final": -0.01}) == 0.002
@@ -135,7 +151,7 @@ def test_export_refuses_a_configuration_worse_than_the_defaults_unless_forced(tm
     assert r.exit_code == 2, r.output
     err = [ln for ln in r.output.splitlines() if ln.startswith("error: ")]
     assert len(err) == 1 and "best.toml not written" in err[0] and "--force" in err[0]
-    assert "median slip RMS error" in err[0]
+    assert "slip RMS error" in err[0] and "times the defaults'" in err[0]
     assert not (out / "best.toml").exists() and (out / "answers.csv").exists()
     verdict = json.loads((out / "verification.json").read_text())
     assert not verdict["passed"] and verdict["tuned"]["runs"] == 2
@@ -143,7 +159,7 @@ def test_export_refuses_a_configuration_worse_than_the_defaults_unless_forced(tm
     r = _run("tune-export", f, "--out", out, "--verify-sweep", sweep, "--workers", 1, "--force")
     assert r.exit_code == 0, r.output
     head = (out / "best.toml").read_text().split("\n\n")[0]
-    assert "verdict: REFUSED: median slip RMS error" in head and "--force" in head
+    assert "verdict: REFUSED: slip RMS error" in head and "--force" in head
     assert tomllib.loads((out / "best.toml").read_text())["controller"]["pid"]["kp"] < 331
 
 

@@ -46,7 +46,7 @@ from wheelslip.errors import TunerError
 from wheelslip.tune.defaults import PAPER_VALUES
 from wheelslip.tune.evaluate import Evaluation
 from wheelslip.tune.pool import Evaluator
-from wheelslip.tune.verify import optimal_slip_error
+from wheelslip.tune.verify import PAIRED_METRICS
 
 #: Metric -> floor added before the logarithm (same units as the metric).
 FLOORS = {
@@ -197,13 +197,11 @@ class Oracle:
         return min(finite, key=lambda k: (finite[k], k))
 
 
-#: What :meth:`Oracle.keeps` holds a candidate to: the verification's two figures of a run
-#: (:mod:`wheelslip.tune.verify`: the slip RMS error and the optimal-slip error), each with the
-#: floor of the score's term for it.
-KEPT_METRICS: tuple[tuple[Callable[[dict[str, Any]], Any], float], ...] = (
-    (lambda m: m.get("slip_rms_error"), FLOORS["slip_rms_error"]),
-    (optimal_slip_error, FLOORS["esc_event_end_error_rms"]),
-)
+#: What :meth:`Oracle.keeps` holds a candidate to: the verification's figures of a run and their
+#: floors (:data:`wheelslip.tune.verify.PAIRED_METRICS`: the optimal-slip error and the slip
+#: RMS error), so that the session keeps what the export's verification will check.
+KEPT_METRICS: tuple[tuple[Callable[[dict[str, Any]], Any], float], ...] = tuple(
+    PAIRED_METRICS.values())
 
 
 def _runs_by_name(ev: Evaluation) -> dict[str, dict[str, Any]]:

@@ -3,10 +3,18 @@
 The tuned configuration (the session's best on its ``--config``) and the defaults (the same
 ``--config`` without the tuned values) run the same robustness sweep: the same perturbed cars,
 roads and sensor noise, run for run, so that only the tuned values differ. The verdict counts
-the cars lost on each side and compares the medians over the runs of the optimal-slip
-estimate's error (:func:`optimal_slip_error`) and of the slip tracking error, and the same two
-run for run. A tuned configuration that loses a car, whose median is worse than the defaults'
-by more than :data:`TOLERANCE`, or that is worse run for run (:data:`PAIRED_P`), is refused.
+the cars lost on each side and compares, run for run, the optimal-slip estimate's error
+(:func:`optimal_slip_error`) and the slip tracking error. A tuned configuration that loses a
+car, whose median over the runs of the per-run ratio tuned / defaults (each figure floored, as
+the oracle floors it) exceeds 1 + :data:`TOLERANCE`, or that is worse run for run at
+:data:`PAIRED_P`, is refused.
+
+The ratio is taken run for run because the runs are not alike: a sweep mixes manoeuvres and
+roads whose figures differ by a factor of ten and more, and the median of such a pool sits
+wherever the groups meet. Compared side against side, the light car's tuned configuration had
+the better median slip RMS in each of the two sweeps (0.685 against 0.777 pp, 0.443 against
+0.474 pp) and the worse pooled one (0.625 against 0.597 pp); the sides' medians are still
+reported.
 
 The built-in sweep (:func:`builtin_sweeps`) is compact, 48 runs a side: the tuning manoeuvre
 with four friction profiles (the paper's drop, a deeper one, split friction, grip halved in the
@@ -31,9 +39,12 @@ import numpy as np
 
 from wheelslip.errors import TunerError
 
-#: A tuned median may exceed the defaults' by this share and still count as no worse (the
-#: medians of 48 perturbed runs move by about this much between noise seeds).
-TOLERANCE = 0.02
+#: The median per-run ratio tuned / defaults may exceed 1 by this share and still count as no
+#: worse: the ratio's own noise. Over the 48 runs of the built-in sweep its bootstrap standard
+#: deviation was 0.011-0.064 for the optimal-slip error (median 0.047, 20 tuned configurations of
+#: five cars) and 0.001-0.011 for the slip RMS, whose small consistent losses the paired test
+#: (:data:`PAIRED_P`) refuses.
+TOLERANCE = 0.05
 #: A tuned configuration worse than the defaults run for run at this one-sided significance
 #: (Wilcoxon signed-rank test over the paired runs) is refused, within the tolerance too: the two
 #: sides share cars, roads and noise, so a loss in most runs is no noise (a GT tuning on two
@@ -136,18 +147,21 @@ class Side:
 @dataclass
 class Paired:
     """One metric run for run: the runs both sides finished with it, in how many the tuned
-    one is worse, and the one-sided p-value of "the tuned one is worse" (None: under 6 runs
-    that differ)."""
+    one is worse, the median over them of the ratio tuned / defaults (each value plus the
+    metric's floor; None without runs) and the one-sided p-value of "the tuned one is worse"
+    (None: under 6 runs that differ)."""
 
     runs: int = 0
     worse: int = 0
+    median_ratio: float | None = None
     p: float | None = None
 
 
-#: The metrics compared run for run: label -> a run's value from its metrics.
-PAIRED_METRICS: dict[str, Callable[[dict[str, Any]], float | None]] = {
-    "optimal-slip error": lambda m: optimal_slip_error(m),
-    "slip RMS error": lambda m: m.get("slip_rms_error"),
+#: The figures compared run for run: label -> (a run's value from its metrics, the floor added
+#: to it before a ratio: the oracle's floor for the same figure, 0.1 and 0.2 pp).
+PAIRED_METRICS: dict[str, tuple[Callable[[dict[str, Any]], float | None], float]] = {
+    "optimal-slip error": (optimal_slip_error, 0.001),
+    "slip RMS error": (lambda m: m.get("slip_rms_error"), 0.002),
 }
 
 
@@ -157,14 +171,18 @@ def paired(tuned_rows: Sequence[dict[str, Any]], default_rows: Sequence[dict[str
     from scipy.stats import wilcoxon  # here: scipy.stats costs ~0.5 s of import
 
     out = {}
-    for label, value in PAIRED_METRICS.items():
-        diffs = []
+    for label, (value, floor) in PAIRED_METRICS.items():
+        pairs = []
         for t, d in zip(tuned_rows, default_rows, strict=True):
             if t["status"] == "ok" and d["status"] == "ok":
                 a, b = value(t["metrics"] or {}), value(d["metrics"] or {})
                 if a is not None and b is not None and math.isfinite(a) and math.isfinite(b):
-                    diffs.append(float(a) - float(b))
+                    pairs.append((float(a), float(b)))
+        diffs = [a - b for a, b in pairs]
         pr = Paired(runs=len(diffs), worse=sum(x > 0.0 for x in diffs))
+        if pairs:
+            pr.median_ratio = float(np.median([(max(a, 0.0) + floor) / (max(b, 0.0) + floor)
+                                               for a, b in pairs]))
         if sum(x != 0.0 for x in diffs) >= 6:
             pr.p = float(wilcoxon(diffs, alternative="greater").pvalue)
         out[label] = pr
@@ -210,6 +228,8 @@ class Verdict:
         if self.paired:
             out.append("  run for run, the tuned one worse: " + ", ".join(
                 f"{label} in {pr.worse} of {pr.runs}" for label, pr in self.paired.items()))
+            out.append("  median ratio tuned / defaults: " + ", ".join(
+                f"{label} {_ratio(pr.median_ratio)}" for label, pr in self.paired.items()))
         out.append("  verdict: passed" if self.passed
                    else "  verdict: REFUSED: " + "; ".join(self.refused))
         return out
@@ -217,6 +237,10 @@ class Verdict:
 
 def _pp(v: float | None) -> str:
     return "-" if v is None else f"{100 * v:.3f} pp"
+
+
+def _ratio(v: float | None) -> str:
+    return "-" if v is None else f"{v:.3f}"
 
 
 def _median(values: Sequence[float | None]) -> float | None:
@@ -241,23 +265,21 @@ def _side(rows: list[dict[str, Any]]) -> Side:
     return s
 
 
-def judge(tuned: Side, defaults: Side, tolerance: float = TOLERANCE,
-          run_for_run: dict[str, Paired] | None = None) -> list[str]:
-    """Why ``tuned`` is refused: a car lost, a failed run, a median worse than the defaults'
-    by more than ``tolerance`` (a share), or a metric worse run for run (``run_for_run``, at
-    :data:`PAIRED_P`)."""
+def judge(tuned: Side, defaults: Side, run_for_run: dict[str, Paired] | None = None,
+          tolerance: float = TOLERANCE) -> list[str]:
+    """Why ``tuned`` is refused: a car lost, a failed run, or a figure of ``run_for_run`` worse
+    than the defaults': its median ratio above 1 + ``tolerance``, or worse run for run at
+    :data:`PAIRED_P`."""
     out = []
     if tuned.failed or defaults.failed:
         first = (tuned.errors or defaults.errors)[0]
         out.append(f"{tuned.failed + defaults.failed} runs failed ({first})")
     if tuned.lost:
         out.append(f"loses {tuned.lost} of {tuned.runs} cars (defaults {defaults.lost})")
-    for label, a, b in (("optimal-slip error", tuned.optimal_slip_error,
-                         defaults.optimal_slip_error),
-                        ("slip RMS error", tuned.slip_rms_error, defaults.slip_rms_error)):
-        if a is not None and b is not None and a > b * (1.0 + tolerance):
-            out.append(f"median {label} {_pp(a)} against the defaults' {_pp(b)}")
     for label, pr in (run_for_run or {}).items():
+        if pr.median_ratio is not None and pr.median_ratio > 1.0 + tolerance:
+            out.append(f"{label} {pr.median_ratio:.3f} times the defaults' (the median over "
+                       f"{pr.runs} runs)")
         if pr.p is not None and pr.p < PAIRED_P:
             out.append(f"{label} worse run for run in {pr.worse} of {pr.runs} runs "
                        f"(Wilcoxon p {pr.p:.2g})")
@@ -357,4 +379,4 @@ def verify(tuned_config: str | Path, defaults_config: str | None, out_dir: str |
     tuned_side, defaults_side = _side(all_rows["tuned"]), _side(all_rows["defaults"])
     pairs_of = paired(all_rows["tuned"], all_rows["defaults"])
     return Verdict(names, tuned_side, defaults_side,
-                   judge(tuned_side, defaults_side, tolerance, pairs_of), per, pairs_of)
+                   judge(tuned_side, defaults_side, pairs_of, tolerance), per, pairs_of)
