@@ -98,9 +98,11 @@ class Painter:
     its machine code again in the painter. Where :func:`run_parallel` would not fork (one core,
     not Linux, a running thread), nothing is forked and :meth:`collect` runs the jobs here.
     Use it as a context manager: leaving the block unsubmitted ends the process, leaving it
-    submitted waits for it (an error or Ctrl-C of this process leaves no process behind)."""
+    submitted waits for it (an error or Ctrl-C of this process leaves no process behind).
+    ``min_jobs``: as :func:`run_parallel`'s (``reproduce`` hands it its two tunings with 2)."""
 
-    def __init__(self) -> None:
+    def __init__(self, min_jobs: int = 3) -> None:
+        self._min_jobs = min_jobs  #: as run_parallel's: fewer jobs run one after the other
         self._pid: int | None = None
         self._jobs: Sequence[Callable[[], Any]] | None = None
         if _cores() < 2 or not _can_fork():
@@ -141,7 +143,7 @@ class Painter:
             (size,) = struct.unpack("<Q", head)
             fd = self._file.fileno()
             data = b"".join(_pread_all(fd, size))
-            outcome: tuple[str, Any] = ("ok", run_parallel(pickle.loads(data)))
+            outcome: tuple[str, Any] = ("ok", run_parallel(pickle.loads(data), self._min_jobs))
         except BaseException as err:  # noqa: BLE001 - every failure goes back to the caller
             outcome = ("error", err)
             text = "".join(traceback.format_exception(err))
@@ -174,7 +176,7 @@ class Painter:
         if self._jobs is None:
             raise RuntimeError("nothing submitted")
         if self._pid is None:
-            return run_parallel(self._jobs)
+            return run_parallel(self._jobs, self._min_jobs)
         blob = _read_all(self._done)
         self._end()
         if not blob:

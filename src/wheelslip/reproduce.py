@@ -356,6 +356,19 @@ def baseline_rows(mpc: dict[str, Any], base: dict[str, Any]) -> list[dict[str, A
     return rows
 
 
+def _tune_and_plot(session: Path, landscape: Path, **tuning: Any) -> dict[str, Any]:
+    """The oracle's tuning into ``session`` (:func:`~wheelslip.tune.oracle.paper_vs_oracle`)
+    and its landscape figure drawn into ``landscape``; the tuning's result."""
+    from .tune.oracle import paper_vs_oracle
+    from .tune.session import TuningSession
+    from .tune.session_plots import plot_landscape
+
+    result = paper_vs_oracle(session, **tuning)
+    with TuningSession.open(session) as s:
+        plot_landscape(s, landscape)
+    return result
+
+
 def reproduce(
     out_dir: str | Path,
     config: Config | None = None,
@@ -382,11 +395,12 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
     results = run_all(cfg, progress, backend)
     summary = summarise(results, cfg)
-    if tuning:
+    if not tuning:
+        figures.save_paper_figures(results, cfg, out)
+    else:
         from functools import partial
 
-        from .canvas import run_parallel
-        from .tune.oracle import paper_vs_oracle
+        from .canvas import Painter
 
         if progress is not None:
             progress("C-GLISp tuning, 50 comparisons by the virtual engineer, and the fair "
@@ -395,26 +409,24 @@ def reproduce(
         session, base_session = out / "tuning.sqlite", out / "tuning-baseline.sqlite"
         session.unlink(missing_ok=True)
         base_session.unlink(missing_ok=True)
-        tune = partial(paper_vs_oracle, oracle="engineer", iterations=50, seed=0,
+        tune = partial(_tune_and_plot, oracle="engineer", iterations=50, seed=0,
                        backend=backend,
                        config_path=None if config_path is None else str(config_path))
-        # the two tunings are independent: one per core (the same numbers, in worker processes)
-        result, base = run_parallel([
-            partial(tune, session),
-            partial(tune, base_session, params=BASELINE_PARAMS, controller=BASELINE_CONTROLLER),
-        ], min_jobs=2)
+        # the two tunings are independent: one per core, forked after the runs (so that they
+        # inherit the loaded machine code), each drawing its landscape, while this process
+        # draws the paper's figures (the same numbers and figures as one after the other)
+        with Painter(min_jobs=2) as painter:
+            painter.submit([
+                partial(tune, session, out / "fig_tuning_landscape.png"),
+                partial(tune, base_session, out / "fig_baseline_landscape.png",
+                        params=BASELINE_PARAMS, controller=BASELINE_CONTROLLER),
+            ])
+            figures.save_paper_figures(results, cfg, out)
+            result, base = painter.collect()
         summary["tuning"] = result
         summary["rows"] += tuning_rows(result)
         summary["baseline_tuning"] = base
         summary["rows"] += baseline_rows(result, base)
-        from .tune.session import TuningSession
-        from .tune.session_plots import plot_landscape
-
-        for f, name in ((session, "fig_tuning_landscape.png"),
-                        (base_session, "fig_baseline_landscape.png")):
-            with TuningSession.open(f) as s:
-                plot_landscape(s, out / name)
-    figures.save_paper_figures(results, cfg, out)
     (out / "summary.json").write_text(
         json.dumps(summary, indent=2, sort_keys=True, default=str) + "\n"
     )

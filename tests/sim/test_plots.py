@@ -180,6 +180,12 @@ def test_a_painter_forked_ahead_runs_the_jobs_it_is_handed_and_leaves_no_process
     with pytest.raises(ValueError, match="job failed"), Painter() as painter:
         painter.submit([partial(_square, 1), _fail])
         painter.collect()
+    with Painter(min_jobs=2) as painter:  # two jobs on the painter's workers, not in it
+        painter.submit([os.getpid, os.getpid])  # (reproduce's tunings)
+        own = painter._pid
+        pids = painter.collect()
+    if own is not None:
+        assert own not in pids and os.getpid() not in pids
     with Painter() as painter:  # never handed anything: ended on leaving
         pid = painter._pid
     if pid is not None:
