@@ -1,9 +1,17 @@
 """Shared pytest configuration."""
 
 import os
+import sys
 from pathlib import Path
 
 import pytest
+
+# The suite starts many Python processes (the CLI, the SIL's ECU, tuning sessions killed and
+# resumed). Where PYTHONDONTWRITEBYTECODE is set (the CI machine sets it), each compiled the
+# project's modules from source again, ~0.4 s a process; here they are cached as Python
+# caches them by default (in the checkout's __pycache__ folders, which git ignores).
+sys.dont_write_bytecode = False
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 
 #: Where MFeval's public sample .tir files may be (outside the repository, never copied into it):
 #: $WHEELSLIP_SHARED_TIRES, the checkout's sibling ``shared/tires``, or the workplace's copy.
