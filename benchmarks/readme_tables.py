@@ -17,7 +17,7 @@ the example-car table from ``benchmarks/any_car.py --json`` and each car's robus
 Prints Markdown to paste into the README. docs/speed.md's table from one or more ``wheelslip
 bench --json`` outputs (a range where they differ)::
 
-    wheelslip bench --json > b1.json; wheelslip bench --json > b2.json
+    wheelslip bench --json --commands > b1.json; wheelslip bench --json --commands > b2.json
     python benchmarks/readme_tables.py --bench b1.json --bench b2.json
 """
 
@@ -200,6 +200,32 @@ SPEED_ROWS = (
 )
 
 
+#: docs/speed.md's "Waiting for a command" rows (``bench --json --commands``): figure, the
+#: command, the target on the idle machine.
+WAIT_ROWS = (
+    ("wait_import_s", '`python -c "import wheelslip"`', "<= 0.3 s"),
+    ("wait_simulate_s", "`wheelslip simulate paper-braking-mu-drop --controller mpc-esc`",
+     "<= 1.5 s"),
+    ("wait_simulate_no_plots_s", "the same with `--no-plots`", "<= 0.7 s"),
+    ("wait_tire_report_s", "`wheelslip tire report default`", "<= 1.5 s"),
+    ("wait_reproduce_s", "`wheelslip reproduce --out results` (its two tunings side by side on "
+     "the two cores)", "<= 10 s"),
+)
+
+
+def wait_table(benches: list[dict]) -> str | None:
+    """docs/speed.md's "Waiting for a command" table (None: no run measured the commands)."""
+    rows = ["| command | measured | target (idle machine) |", "|---|---|---|"]
+    for key, what, target in WAIT_ROWS:
+        vals = sorted(b[key] for b in benches if b.get(key) is not None)
+        if not vals:
+            return None
+        span = f"{vals[0]:.2f} s" if f"{vals[0]:.2f}" == f"{vals[-1]:.2f}" else \
+            f"{vals[0]:.2f} - {vals[-1]:.2f} s"
+        rows.append(f"| {what} | {span} | {target} |")
+    return "\n".join(rows)
+
+
 def speed_table(benches: list[dict]) -> str:
     """docs/speed.md's table: each figure's value (min-max over ``benches``)."""
     rows = ["| figure | what | measured | target |", "|---|---|---|---|"]
@@ -231,6 +257,9 @@ def main() -> None:
         print(f"Measured on one core of {machine()}, {len(benches)} run(s) of "
               f"`wheelslip bench --json`:\n")
         print(speed_table(benches))
+        if (wait := wait_table(benches)) is not None:
+            print("\nWhole-process wall time (`wheelslip bench --json --commands`, medians):\n")
+            print(wait)
         if not a.cars:
             return
     if not a.cars:

@@ -313,3 +313,49 @@ def _tire_api_figures() -> dict[str, float]:
     api, ref = tire_api_evals_per_s(), tire_numpy_evals_per_s()
     return {"tire_api_evals_per_s": round(api), "tire_numpy_evals_per_s": round(ref),
             "tire_api_vs_numpy": round(api / ref, 2)}
+
+
+#: The commands a person waits for (docs/speed.md, "Waiting for a command"): figure -> the
+#: command's arguments after ``python``; ``{out}`` is a scratch directory.
+COMMANDS: dict[str, tuple[str, ...]] = {
+    "wait_import_s": ("-c", "import wheelslip"),
+    "wait_simulate_s": ("-m", "wheelslip", "simulate", "paper-braking-mu-drop", "--controller",
+                        "mpc-esc", "--out", "{out}"),
+    "wait_simulate_no_plots_s": ("-m", "wheelslip", "simulate", "paper-braking-mu-drop",
+                                 "--controller", "mpc-esc", "--out", "{out}", "--no-plots"),
+    "wait_tire_report_s": ("-m", "wheelslip", "tire", "report", "default", "--out", "{out}"),
+    "wait_reproduce_s": ("-m", "wheelslip", "reproduce", "--out", "{out}"),
+}
+#: Runs per command, after one warm-up run (``reproduce``, ~10 s a run, fewer).
+COMMAND_RUNS = {"wait_reproduce_s": 3}
+
+
+def command_wall_s(runs: int = 5, commands: dict[str, tuple[str, ...]] | None = None
+                   ) -> dict[str, float]:
+    """Median whole-process wall time (s) of each of :data:`COMMANDS`, from its start to its
+    exit, over ``runs`` runs (:data:`COMMAND_RUNS` for some) after one warm-up run with warm
+    caches: numba's, the C libraries' and Python's bytecode (PYTHONDONTWRITEBYTECODE is dropped
+    for the children, so that the warm-up writes it). A command that fails: RuntimeError."""
+    import os
+    import statistics
+    import subprocess
+    import sys
+    import tempfile
+
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    out: dict[str, float] = {}
+    with tempfile.TemporaryDirectory(prefix="wheelslip-bench-") as tmp:
+        for name, args in (commands or COMMANDS).items():
+            cmd = [sys.executable, *(a.replace("{out}", os.path.join(tmp, name)) for a in args)]
+            times = []
+            for i in range(1 + COMMAND_RUNS.get(name, runs)):
+                t0 = time.perf_counter()
+                r = subprocess.run(cmd, env=env, capture_output=True, text=True)
+                if r.returncode:
+                    last = (r.stderr.strip().splitlines() or ["no output"])[-1]
+                    raise RuntimeError(f"bench: {' '.join(args)} exited with {r.returncode}: "
+                                       f"{last}")
+                if i:  # the first run warms the caches
+                    times.append(time.perf_counter() - t0)
+            out[name] = round(statistics.median(times), 3)
+    return out

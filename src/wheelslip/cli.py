@@ -484,11 +484,17 @@ def reproduce(
 @user_errors
 def bench(
     as_json: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
+    commands: Annotated[bool, typer.Option(
+        "--commands", help="also the whole-process wall time of the commands a person waits "
+        "for (import, simulate, tire report, reproduce; median of 5, 3 for reproduce; about "
+        "2 minutes)")] = False,
 ) -> None:
     """Measure the speed figures of this machine (one core, after JIT warm-up)."""
-    from .bench import run_all
+    from .bench import command_wall_s, run_all
 
     figures = run_all()
+    if commands:
+        figures.update(command_wall_s())
     if as_json:
         typer.echo(json.dumps(figures, indent=2))
     else:
