@@ -150,3 +150,42 @@ def test_cli_writes_csv_and_png(sim_run, tmp_path):
                                     "kappa_hat", "vx_est"]
     assert "ctrl_vx_var" in df.columns and "logged_motor_torque_cmd" in df.columns
     assert (tmp_path / "o" / "replay.png").stat().st_size > 10_000
+
+
+@pytest.fixture(scope="module")
+def in_wheel_run(request, tmp_path_factory):
+    """1.5 s of the four-in-wheel-motor car's braking, and its result.csv."""
+    from wheelslip.sim.runner import simulate
+
+    cfg = load_config(request.config.rootpath / "examples" / "fs_4wd_car.toml")
+    res = simulate(SCENARIO, controller="mpc-esc", config=cfg, duration=1.5)
+    path = tmp_path_factory.mktemp("in_wheel") / "result.csv"
+    res.to_csv(path)
+    return cfg, res, path
+
+
+def test_a_multi_motor_log_replays_through_a_stack_per_motor(in_wheel_run):
+    """Each motor's command and estimate come back as simulate recorded them (its coordinator,
+    its shared speed estimate); the first columns are the first motor's."""
+    cfg, res, path = in_wheel_run
+    rep = replay(path, "mpc-esc", cfg, scenario=SCENARIO)
+    c = rep.columns
+    motors = res.meta["motors"]
+    assert len(motors) == 4
+    for m in motors:
+        assert np.max(np.abs(c[f"ctrl_{m}_torque_cmd"] - res[f"ctrl_{m}_torque_cmd"])) <= 1e-9
+        np.testing.assert_array_equal(c[f"ctrl_{m}_kappa_hat"], res[f"ctrl_{m}_kappa_hat"])
+        assert c[f"ctrl_{m}_active"].max() == 1.0  # every motor's stack took over
+    first = next(iter(motors))
+    np.testing.assert_array_equal(c["kappa_hat"], res[f"ctrl_{first}_kappa_hat"])
+    np.testing.assert_array_equal(c["vx_est"], res["vx_est"])
+
+
+def test_a_multi_motor_log_through_an_fmu_is_one_line(in_wheel_run, tmp_path):
+    cfg, _, path = in_wheel_run
+    fmu = tmp_path / "x.fmu"
+    fmu.write_bytes(b"")  # refused for the car before it is read
+    r = runner.invoke(app, ["replay", str(path), "--controller", f"fmu:{fmu}", "--config",
+                            "examples/fs_4wd_car.toml", "--out", str(tmp_path)])
+    assert r.exit_code == 2 and r.output.count("\n") == 1 and "built-in stack per motor" in \
+        r.output, r.output

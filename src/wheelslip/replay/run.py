@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -63,7 +64,7 @@ def replay(
         cfg = scenario_config(cfg, get_scenario(scenario))
     si = to_si(log, read_log(log, cmap, dbc), cmap)
     grid, ch = resample(si, cfg.simulation.ts, cmap.stale_after)
-    ctrl = make_controller(controller, controller_config_for(cfg))
+    ctrl, first = _controller(controller, cfg)
     ctrl.reset()
     diag_names = [k for k, v in ctrl.diagnostics.items()
                   if isinstance(v, int | float) and k not in REPLAY_COLUMNS]
@@ -76,11 +77,25 @@ def replay(
         cols["motor_torque_cmd"][k] = cmd.motor_torque
         cols["ctrl_active"][k] = float(cmd.active)
         cols["kappa_ref"][k] = cmd.kappa_ref
-        cols["kappa_hat"][k] = d.get("kappa_hat", np.nan)  # (an FMU may have none)
+        cols["kappa_hat"][k] = d.get(f"{first}kappa_hat", np.nan)  # (an FMU may have none)
         cols["vx_est"][k] = d.get("vx_est", m.vx_est)  # the controller's estimate if it has one
         for name in diag_names:
             diag[f"ctrl_{name}"][k] = d[name]
     return Replay({**cols, **diag}, ch)
+
+
+def _controller(controller: str, cfg: Config) -> tuple[Any, str]:
+    """The controller ``controller`` made for the car ``cfg`` and the prefix of the diagnostics
+    the first columns show: on a car with more than one motor the coordinator of one built-in
+    stack per motor, as simulate runs it, and its first motor's estimate (each motor's own
+    columns follow, ``ctrl_<motor>_*``, as simulate records them)."""
+    if cfg.vehicle.drivetrain.layout == "rear-axle-lsd":
+        return make_controller(controller, controller_config_for(cfg)), ""
+    from ..setup.motors import multi_motor_controller
+    from ..setup.resolve import motor_setups, tire_for
+
+    ctrl = multi_motor_controller(motor_setups(cfg, tire_for(cfg), controller))
+    return ctrl, f"{ctrl.channels[0].name}_"
 
 
 def write_outputs(rep: Replay, out: Path, title: str) -> tuple[Path, Path]:

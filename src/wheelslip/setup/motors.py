@@ -137,15 +137,16 @@ class MotorSetup:
     params: ControllerParams | None
 
 
-def multi_motor_controller(setup) -> MultiMotorController:
-    """The Python controller of a resolved multi-motor run (``setup``: a
-    :class:`~.resolve.RunSetup` with ``motors``): each motor's stack and the coordinator."""
-    motors = setup.motors
-    if any(m.params is None for m in motors):
+def multi_motor_controller(motors: tuple[MotorSetup, ...]) -> MultiMotorController:
+    """The Python controller of a multi-motor car's resolved motors (a
+    :class:`~.resolve.RunSetup`'s ``motors``, :func:`~.resolve.motor_setups`): each motor's
+    stack and the coordinator."""
+    params = [p for m in motors if (p := m.params) is not None]
+    if len(params) < len(motors):
         raise ConfigError("controller: a car with more than one motor runs a built-in stack "
                           "per motor; expected one of mpc-esc, mpc, pid-smc, pid, none")
     channels = tuple(_channel(m) for m in motors)
-    stacks = [controller_from(m.params) for m in motors]
+    stacks = [controller_from(p) for p in params]
     first = motors[0].controller
     speed_cfg = update_config(first, {"estimator": {"enabled": True, "driven_wheels": "all"}})
     sp = speed_params(speed_cfg.estimator, speed_cfg.model, speed_cfg.model.Ts)
@@ -153,7 +154,7 @@ def multi_motor_controller(setup) -> MultiMotorController:
     split = Split(sc.front_drive, sc.front_regen)
     yaw = YawLimit(sc.yaw_limit, sc.yaw_rate_tolerance, sc.yaw_rate_band, first.model.wheelbase,
                    first.stability.understeer_gradient)
-    return MultiMotorController(motors[0].params.name, stacks, channels, sp, split, yaw)
+    return MultiMotorController(params[0].name, stacks, channels, sp, split, yaw)
 
 
 def _channel(m: MotorSetup) -> MotorChannel:

@@ -107,7 +107,7 @@ class PythonBackend:
             ctrl = run.controller_obj
             controller = getattr(ctrl, "name", controller)
         elif run.setup.motors:
-            ctrl = multi_motor_controller(run.setup)
+            ctrl = multi_motor_controller(run.setup.motors)
         elif run.setup.params is not None:
             ctrl = controller_from(run.setup.params)
         else:
