@@ -43,6 +43,21 @@ def test_the_front_doors_controller_is_the_one_simulate_runs():
     assert default.config.model.gear_ratio == wheelslip.load_config().vehicle.driveline.gear_ratio
 
 
+def test_the_front_doors_controller_of_a_multi_motor_car_is_simulate_s():
+    """On a car with a motor per wheel the front door gives simulate's coordinator of a stack
+    per motor: a run with the object equals the run with the name, motor for motor."""
+    from wheelslip.control.multi import MultiMotorController
+
+    cfg = wheelslip.load_config(EXAMPLE.parent / "fs_4wd_car.toml")
+    ctrl = wheelslip.make_controller("mpc-esc", cfg)
+    assert isinstance(ctrl, MultiMotorController) and len(ctrl.stacks) == 4
+    by_name = wheelslip.simulate("launch", controller="mpc-esc", config=cfg, duration=0.5)
+    by_obj = wheelslip.simulate("launch", controller=ctrl, config=cfg, duration=0.5)
+    for m in by_name.meta["motors"]:
+        assert (by_obj[f"ctrl_{m}_torque_cmd"] == by_name[f"ctrl_{m}_torque_cmd"]).all()
+        assert by_name[f"ctrl_{m}_active"].max() == 1.0
+
+
 def test_unknown_name_is_an_attribute_error():
     try:
         wheelslip.simulat  # noqa: B018

@@ -17,6 +17,7 @@ from wheelslip.tune.oracle import run_oracle
 from wheelslip.tune.robustness import (
     STANDARD,
     Perturbation,
+    check_runs,
     parse_robustness,
     perturbed_config,
 )
@@ -194,3 +195,10 @@ def test_a_run_on_another_manoeuvre_adds_it_and_skips_the_sessions_own():
     soft = Perturbation("soft", scale=(("tire.LKX", 0.7),), scenarios=("launch",))
     assert soft.runs_on(two) == ("launch",)
     assert Perturbation("all", scale=(("tire.LKX", 0.7),)).runs_on(two) == two
+
+
+def test_the_set_s_controllers_build_on_a_car_with_a_motor_per_wheel(request):
+    """Before a session file exists every run's controller is built: on a multi-motor car
+    that is simulate's stack per motor (it was refused as a one-motor controller)."""
+    car = str(request.config.rootpath / "examples" / "fs_4wd_car.toml")
+    check_runs(STANDARD, car, ["paper-tuning-manoeuvre"], ["controller.mpc.Q"], [1.0], [1000.0])

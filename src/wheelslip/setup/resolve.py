@@ -35,7 +35,7 @@ from .derive import (
     static_rear_wheel_load,
     understeer_gradient,
 )
-from .motors import MotorSetup, motor_views
+from .motors import MotorSetup, motor_views, multi_motor_controller
 from .stacks import STACK_NAMES, stack_for
 
 
@@ -213,7 +213,8 @@ def make_controller(name: str, config: Config | ControllerConfig | dict | None =
     stack: ``mpc-esc-paper``, ``mpc-paper``, :mod:`.stacks`) for a car.
 
     ``config``: a :class:`Config` (the controller is made for its car, as
-    :func:`wheelslip.simulate` makes it), ``None`` (the package's car), or a
+    :func:`wheelslip.simulate` makes it: on a car with more than one motor its coordinator of
+    a stack per motor, :func:`~.motors.multi_motor_controller`), ``None`` (the package's car), or a
     :class:`~wheelslip.control.config.ControllerConfig` or a (partial) dict of one, taken as
     it is (no car: the model and limits are its own; a paper stack's scheme over it).
     """
@@ -226,6 +227,8 @@ def make_controller(name: str, config: Config | ControllerConfig | dict | None =
         raise ControllerError(f"controller name: expected one of {STACK_NAMES}, got {name!r}")
     name, config = stack_for(name, config)
     if isinstance(config, Config):
+        if config.vehicle.drivetrain.layout != "rear-axle-lsd":  # a stack per motor
+            return multi_motor_controller(motor_setups(config, tire_for(config), name))
         return make_stack(name, controller_config_for(config))
     return make_stack(name, config)
 
