@@ -152,6 +152,29 @@ def test_sample_zero_runs_exactly_as_the_configuration_does(config):
     assert a.metrics == b.metrics
 
 
+def test_a_multi_motor_car_starts_from_its_motors_values_where_they_agree():
+    """A field every motor's stack takes the same: sample 0 is it, and its runs equal the
+    configuration's; a field derived per motor (the ESC's start at each axle's load) differs,
+    so no one value starts from them all and the design stays."""
+    from pathlib import Path
+
+    from wheelslip.tune.evaluate import EvalSpec, evaluate
+    from wheelslip.tune.params import start_point
+
+    path = str(Path("examples/fs_4wd_car.toml").resolve())
+    ps = parse_params(["P=1:1000:log", "Q=1:1000:log", "controller.esc.normalised_gain=0.05:3"])
+    x, why = start_point(path, ps.names, ps.lower, ps.upper, ps.integer)
+    assert x is not None, why
+    spec = EvalSpec("paper-tuning-manoeuvre", 0, 2.0, "mpc-esc", path, ps.names, ps.integer)
+    plain = EvalSpec("paper-tuning-manoeuvre", 0, 2.0, "mpc-esc", path, (), ())
+    a, b = evaluate(x, spec), evaluate((), plain)
+    np.testing.assert_array_equal(a.traces["motor_torque_cmd"], b.traces["motor_torque_cmd"])
+    assert a.metrics == b.metrics
+    per = parse_params(["controller.esc.kappa_init=0.005:0.2"])
+    x, why = start_point(path, per.names, per.lower, per.upper, per.integer)
+    assert x is None and why.startswith("controller.esc.kappa_init differs per motor (RL 0.046")
+
+
 def test_a_start_off_the_ranges_leaves_the_design_alone(tmp_path):
     from wheelslip.tune.params import start_point
 

@@ -200,21 +200,25 @@ def start_point(config_file: str | None, names: Sequence[str], lower: Sequence[f
     when one is missing, off its bounds or, for an integer parameter, not integral (the
     tuning then starts from its design alone)."""
     from wheelslip.setup.config import load_config
-    from wheelslip.setup.resolve import controller_config_for
+    from wheelslip.setup.resolve import controller_config_for, motor_setups, tire_for
 
     cfg = load_config(config_file)
-    try:
-        resolved: Any = controller_config_for(cfg)
-    except ConfigError:  # a car with a controller per motor: the configured values
-        resolved = cfg.controller
+    if cfg.vehicle.drivetrain.layout == "rear-axle-lsd":
+        resolved: dict[str, Any] = {"": controller_config_for(cfg)}
+    else:  # a stack per motor, each made (and derived) for its own motor's car
+        resolved = {m.view.name: m.controller for m in motor_setups(cfg, tire_for(cfg), None)}
     x = []
     for i, name in enumerate(names):
         path = config_path(name)
         try:
-            v = (config_value(resolved, path.split(".", 1)[1]) if path.startswith("controller.")
-                 else config_value(cfg, path))
+            per = {k: (config_value(c, path.split(".", 1)[1]) if path.startswith("controller.")
+                       else config_value(cfg, path)) for k, c in resolved.items()}
         except (AttributeError, KeyError, TypeError, ValueError):
             return None, f"{path} has no value in the configuration"
+        if len(set(per.values())) > 1:
+            return None, f"{path} differs per motor (" + ", ".join(
+                f"{k} {v:g}" for k, v in per.items()) + "): one value cannot start from them all"
+        v = next(iter(per.values()))
         if not (lower[i] <= v <= upper[i]) or (i in integer and v != round(v)):
             return None, f"{path} = {v:g} is off its range {lower[i]:g}..{upper[i]:g}"
         x.append(v)
