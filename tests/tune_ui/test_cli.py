@@ -22,9 +22,13 @@ def _run(*args):
 
 
 def test_oracle_tuning_then_resume_and_export(tmp_path):
+    import signal
+
     f = tmp_path / "o.sqlite"
+    before = signal.getsignal(signal.SIGTERM)
     r = _run("tune", "--oracle", "engineer", "--session", f, "--iterations", 3, "--seed", 0, *FAST)
     assert r.exit_code == 0, r.output
+    assert signal.getsignal(signal.SIGTERM) is before  # tune's SIGTERM-as-Ctrl-C is undone
     assert "P, Q, N" in r.output and "250, 250, 1450" in r.output and "oracle prefers" in r.output
     rows = sqlite3.connect(f).execute("SELECT source FROM answers").fetchall()
     assert rows == [("oracle:engineer",)] * 4

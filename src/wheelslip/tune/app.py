@@ -5,7 +5,8 @@ from __future__ import annotations
 import os
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -133,61 +134,68 @@ def tune(
     runs = parse_robustness(robustness)
     if runs is not None:
         given["robustness"] = runs
-    _stop_on_sigterm()
-    new = not (Path(session).exists() and Path(session).stat().st_size > 0)
-    if new:
-        given.setdefault("robustness", STANDARD)
-        check_runs(given["robustness"], given.get("config_path"),
-                   scenarios or [DEFAULT_SCENARIO], given.get("names", PARAMETERS),
-                   given.get("lower", DEFAULT_LOWER), given.get("upper", DEFAULT_UPPER),
-                   given.get("integer", DEFAULT_INTEGER))
-        from wheelslip.tune.params import start_point
-
-        given["start"], why = start_point(
-            given.get("config_path"), given.get("names", PARAMETERS),
-            given.get("lower", DEFAULT_LOWER), given.get("upper", DEFAULT_UPPER),
-            given.get("integer", DEFAULT_INTEGER))
-    samples = 1 + (given.get("candidates", 2) - 1) * given.get("iterations", 50)
-    if new and "n_initial" not in given and samples < 13:
-        given["n_initial"] = max(given.get("candidates", 2), min(13, samples // 2))
-    mode = modes[0] if modes else None
-    interface = None if mode is None else (f"oracle:{oracle}" if mode == "oracle" else mode)
-    s = TuningSession.open(session, interface=interface, **given)
-    try:
+    with _stop_on_sigterm():  # (restored on leaving: tune may run inside a program)
+        new = not (Path(session).exists() and Path(session).stat().st_size > 0)
         if new:
-            say(f"sample 0: {why}" if s.spec.start is not None
-                else f"sample 0: the initial design's first point ({why})")
-        if interface is None:
-            interface = s.meta.get("interface") or "web"
-        if s.done and not interface.startswith("oracle:"):
-            say(f"session {s.path} is complete ({s.spec.iterations} comparisons); best "
-                + _params(s.spec.names, s.best))
-            return {"interface": interface, "complete": True, "best": _best(s)}
-        if s.n_answered:
-            say(f"resuming {s.path} at comparison {s.n_answered + 1} of {s.spec.iterations}")
-        spec = replace(s.spec.eval_spec, backend=backend)
-        if interface.startswith("oracle:"):
-            return _run_oracle(s, spec, interface.split(":", 1)[1], say)
-        if interface == "terminal":
-            return _run_terminal(s, spec, workers, png or s.path.with_suffix(".png"),
-                                 open_browser, say)
-        return _run_web(s, spec, host, port, workers, open_browser, say)
-    finally:
-        s.close()
+            given.setdefault("robustness", STANDARD)
+            check_runs(given["robustness"], given.get("config_path"),
+                       scenarios or [DEFAULT_SCENARIO], given.get("names", PARAMETERS),
+                       given.get("lower", DEFAULT_LOWER), given.get("upper", DEFAULT_UPPER),
+                       given.get("integer", DEFAULT_INTEGER))
+            from wheelslip.tune.params import start_point
+
+            given["start"], why = start_point(
+                given.get("config_path"), given.get("names", PARAMETERS),
+                given.get("lower", DEFAULT_LOWER), given.get("upper", DEFAULT_UPPER),
+                given.get("integer", DEFAULT_INTEGER))
+        samples = 1 + (given.get("candidates", 2) - 1) * given.get("iterations", 50)
+        if new and "n_initial" not in given and samples < 13:
+            given["n_initial"] = max(given.get("candidates", 2), min(13, samples // 2))
+        mode = modes[0] if modes else None
+        interface = None if mode is None else (f"oracle:{oracle}" if mode == "oracle" else mode)
+        s = TuningSession.open(session, interface=interface, **given)
+        try:
+            if new:
+                say(f"sample 0: {why}" if s.spec.start is not None
+                    else f"sample 0: the initial design's first point ({why})")
+            if interface is None:
+                interface = s.meta.get("interface") or "web"
+            if s.done and not interface.startswith("oracle:"):
+                say(f"session {s.path} is complete ({s.spec.iterations} comparisons); best "
+                    + _params(s.spec.names, s.best))
+                return {"interface": interface, "complete": True, "best": _best(s)}
+            if s.n_answered:
+                say(f"resuming {s.path} at comparison {s.n_answered + 1} of {s.spec.iterations}")
+            spec = replace(s.spec.eval_spec, backend=backend)
+            if interface.startswith("oracle:"):
+                return _run_oracle(s, spec, interface.split(":", 1)[1], say)
+            if interface == "terminal":
+                return _run_terminal(s, spec, workers, png or s.path.with_suffix(".png"),
+                                     open_browser, say)
+            return _run_web(s, spec, host, port, workers, open_browser, say)
+        finally:
+            s.close()
 
 
-def _stop_on_sigterm() -> None:
-    """Treat SIGTERM like Ctrl-C (workers are stopped, the file closed) in the main thread."""
+@contextmanager
+def _stop_on_sigterm() -> Iterator[None]:
+    """Within the block, SIGTERM is like Ctrl-C (workers are stopped, the file closed) in the
+    main thread; the handler before it is restored on leaving."""
     import signal
     import threading
 
     if threading.current_thread() is not threading.main_thread():
+        yield
         return
 
     def _handler(signum, frame):  # noqa: ARG001 - signal handler signature
         raise KeyboardInterrupt
 
-    signal.signal(signal.SIGTERM, _handler)
+    previous = signal.signal(signal.SIGTERM, _handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _params(names, x) -> str:
