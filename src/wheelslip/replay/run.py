@@ -91,10 +91,9 @@ def _controller(controller: str, cfg: Config) -> tuple[Any, str]:
     columns follow, ``ctrl_<motor>_*``, as simulate records them)."""
     if cfg.vehicle.drivetrain.layout == "rear-axle-lsd":
         return make_controller(controller, controller_config_for(cfg)), ""
-    from ..setup.motors import multi_motor_controller
-    from ..setup.resolve import motor_setups, tire_for
+    from ..setup.resolve import multi_motor_for
 
-    ctrl = multi_motor_controller(motor_setups(cfg, tire_for(cfg), controller))
+    ctrl = multi_motor_for(cfg, controller)
     return ctrl, f"{ctrl.channels[0].name}_"
 
 

@@ -208,6 +208,12 @@ def controller_config_for(cfg: Config, tire=None) -> ControllerConfig:
     return validate(ControllerConfig, merged, "controller")
 
 
+def multi_motor_for(cfg: Config, name: str):
+    """The controller simulate runs on ``cfg``'s car with more than one motor: the built-in
+    stack ``name`` per motor under the coordinator (ConfigError for any other name)."""
+    return multi_motor_controller(motor_setups(cfg, tire_for(cfg), name))
+
+
 def make_controller(name: str, config: Config | ControllerConfig | dict | None = None):
     """Controller ``name`` (``mpc-esc``, ``mpc``, ``pid-smc``, ``pid``, ``none``, or a paper
     stack: ``mpc-esc-paper``, ``mpc-paper``, :mod:`.stacks`) for a car.
@@ -227,8 +233,8 @@ def make_controller(name: str, config: Config | ControllerConfig | dict | None =
         raise ControllerError(f"controller name: expected one of {STACK_NAMES}, got {name!r}")
     name, config = stack_for(name, config)
     if isinstance(config, Config):
-        if config.vehicle.drivetrain.layout != "rear-axle-lsd":  # a stack per motor
-            return multi_motor_controller(motor_setups(config, tire_for(config), name))
+        if config.vehicle.drivetrain.layout != "rear-axle-lsd":
+            return multi_motor_for(config, name)
         return make_stack(name, controller_config_for(config))
     return make_stack(name, config)
 

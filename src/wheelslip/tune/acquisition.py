@@ -262,42 +262,40 @@ def _nelder_mead(sim: np.ndarray, *, xatol: float, fatol: float, maxfev: int):
     sim = np.where(sim > upper_bound, 2 * upper_bound - sim, sim)
     sim = clip(sim, lower_bound, upper_bound)
     fsim = np.full((N + 1,), np.inf, dtype=float)
-    ncalls = 0
+    calls = [0]  # evaluations asked for so far
+
+    def ask(x):
+        """The value of ``x`` from the caller, within the budget (else _MaxFev)."""
+        if calls[0] >= maxfev:
+            raise _MaxFev
+        calls[0] += 1
+        return (yield x)
 
     try:
         for k in range(N + 1):
-            if ncalls >= maxfev:
-                raise _MaxFev
-            ncalls += 1
-            fsim[k] = yield sim[k].copy()
+            fsim[k] = yield from ask(sim[k].copy())
     except _MaxFev:
         pass
     ind = fsim.argsort()
     sim = sim.take(ind, 0)
     fsim = fsim.take(ind, 0)
-    ind = fsim.argsort()
+    ind = fsim.argsort()  # (scipy sorts twice here; kept: ties then order as in scipy)
     fsim = fsim.take(ind, 0)
     sim = sim.take(ind, 0)
 
-    while ncalls < maxfev:  # (maxiter is infinite when only maxfev is given)
+    while calls[0] < maxfev:  # (maxiter is infinite when only maxfev is given)
         try:
             if (absolute(sim[1:] - sim[0]).max() <= xatol and
                     absolute(fsim[0] - fsim[1:]).max() <= fatol):
                 break
             xbar = add_reduce(sim[:-1], 0) / N
             xr = clip((1 + rho) * xbar - rho * sim[-1], lower_bound, upper_bound)
-            if ncalls >= maxfev:
-                raise _MaxFev
-            ncalls += 1
-            fxr = yield xr
+            fxr = yield from ask(xr)
             doshrink = 0
             if fxr < fsim[0]:
                 xe = clip((1 + rho * chi) * xbar - rho * chi * sim[-1], lower_bound,
                              upper_bound)
-                if ncalls >= maxfev:
-                    raise _MaxFev
-                ncalls += 1
-                fxe = yield xe
+                fxe = yield from ask(xe)
                 if fxe < fxr:
                     sim[-1] = xe
                     fsim[-1] = fxe
@@ -311,10 +309,7 @@ def _nelder_mead(sim: np.ndarray, *, xatol: float, fatol: float, maxfev: int):
                 if fxr < fsim[-1]:  # contraction
                     xc = clip((1 + psi * rho) * xbar - psi * rho * sim[-1], lower_bound,
                                  upper_bound)
-                    if ncalls >= maxfev:
-                        raise _MaxFev
-                    ncalls += 1
-                    fxc = yield xc
+                    fxc = yield from ask(xc)
                     if fxc <= fxr:
                         sim[-1] = xc
                         fsim[-1] = fxc
@@ -322,10 +317,7 @@ def _nelder_mead(sim: np.ndarray, *, xatol: float, fatol: float, maxfev: int):
                         doshrink = 1
                 else:  # inside contraction
                     xcc = clip((1 - psi) * xbar + psi * sim[-1], lower_bound, upper_bound)
-                    if ncalls >= maxfev:
-                        raise _MaxFev
-                    ncalls += 1
-                    fxcc = yield xcc
+                    fxcc = yield from ask(xcc)
                     if fxcc < fsim[-1]:
                         sim[-1] = xcc
                         fsim[-1] = fxcc
@@ -335,10 +327,7 @@ def _nelder_mead(sim: np.ndarray, *, xatol: float, fatol: float, maxfev: int):
                     for j in range(1, N + 1):
                         sim[j] = sim[0] + sigma * (sim[j] - sim[0])
                         sim[j] = clip(sim[j], lower_bound, upper_bound)
-                        if ncalls >= maxfev:
-                            raise _MaxFev
-                        ncalls += 1
-                        fsim[j] = yield sim[j].copy()
+                        fsim[j] = yield from ask(sim[j].copy())
         except _MaxFev:
             pass
         ind = fsim.argsort()
