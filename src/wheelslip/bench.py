@@ -335,12 +335,14 @@ def command_wall_s(runs: int = 5, commands: dict[str, tuple[str, ...]] | None = 
     """Median whole-process wall time (s) of each of :data:`COMMANDS`, from its start to its
     exit, over ``runs`` runs (:data:`COMMAND_RUNS` for some) after one warm-up run with warm
     caches: numba's, the C libraries' and Python's bytecode (PYTHONDONTWRITEBYTECODE is dropped
-    for the children, so that the warm-up writes it). A command that fails: RuntimeError."""
+    for the children, so that the warm-up writes it). A command that fails: BenchError."""
     import os
     import statistics
     import subprocess
     import sys
     import tempfile
+
+    from .errors import BenchError
 
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     out: dict[str, float] = {}
@@ -353,7 +355,7 @@ def command_wall_s(runs: int = 5, commands: dict[str, tuple[str, ...]] | None = 
                 r = subprocess.run(cmd, env=env, capture_output=True, text=True)
                 if r.returncode:
                     last = (r.stderr.strip().splitlines() or ["no output"])[-1]
-                    raise RuntimeError(f"bench: {' '.join(args)} exited with {r.returncode}: "
+                    raise BenchError(f"bench: {' '.join(args)} exited with {r.returncode}: "
                                        f"{last}")
                 if i:  # the first run warms the caches
                     times.append(time.perf_counter() - t0)

@@ -73,3 +73,7 @@ class FmuError(WheelslipError, ValueError):
     """A Functional Mock-up Unit that cannot run as a controller (file missing, not FMI 2.0
     co-simulation, a channel map naming a variable it lacks, an error status from a step):
     names the file and the problem."""
+
+
+class BenchError(WheelslipError, RuntimeError):
+    """A command ``wheelslip bench`` times failed (its exit code and last line)."""
