@@ -177,6 +177,10 @@ SPEED_ROWS = (
     ("closed_loop_realtime_factor", "paper-esc-cycles, mpc-esc, a whole recorded run on the "
      "compiled loop, its set-up included", "{:.0f}x", ">= 1000x"),
     ("closed_loop_realtime_factor_pid_smc", "the same with pid-smc", "{:.0f}x", ">= 1000x"),
+    ("closed_loop_realtime_factor_in_wheel", "the same on `examples/fs_4wd_car.toml`: four "
+     "in-wheel motors, a C library per motor under the compiled coordinator", "{:.0f}x", ""),
+    ("closed_loop_in_wheel_vs_one_motor", "the in-wheel figure over `closed_loop_realtime_factor`, "
+     "one run", "{:.2f}", ">= 0.5"),
     ("closed_loop_us_per_period", "one 5 ms period of the compiled loop itself (a 40 s run "
      "less a 10 s one)", "{:.2f} us", ""),
     ("closed_loop_floor_us", "the period's 32 tire evaluations at `tire_evals_per_s`", "{:.2f} us",

@@ -9,6 +9,7 @@ from __future__ import annotations
 import gc
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -176,22 +177,30 @@ def plant_realtime_factor(sim_seconds: float = 20.0) -> float:
     return sim_seconds / _best_time(run)
 
 
-def closed_loop_realtime_factor(controller: str = "mpc-esc", backend: str | None = None
-                                ) -> float:
+def closed_loop_realtime_factor(controller: str = "mpc-esc", backend: str | None = None,
+                                car: str | None = None) -> float:
     """Simulated seconds per wall second of a whole recorded run of paper-esc-cycles (driver,
     controller, plant, recorder): the compiled loop with the C controller if there is a C
-    compiler (else the Python loop), or ``backend``; best of 5 after a warm-up run."""
+    compiler (else the Python loop), or ``backend``; best of 5 after a warm-up run. ``car``:
+    a TOML of examples/ (None: the package's car)."""
     from .codegen import find_compiler
+    from .setup.config import load_config
     from .sim.runner import simulate
 
     if backend is None:
         backend = "compiled" if find_compiler() is not None else "python"
+    cfg = load_config(_EXAMPLES / car) if car is not None else None
     duration = 20.0
     return duration / _best_time(
         lambda: simulate("paper-esc-cycles", controller=controller, duration=duration,
-                         backend=backend),
+                         backend=backend, config=cfg),
         repeats=5,
     )
+
+
+#: The example cars of the multi-motor figure (``closed_loop_realtime_factor_in_wheel``).
+_EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+IN_WHEEL_CAR = "fs_4wd_car.toml"
 
 
 def closed_loop_us_per_period(controller: str = "mpc-esc") -> float:
@@ -295,8 +304,7 @@ def run_all() -> dict[str, float | None]:
         "tire_evals_per_s_mf61": round(tire_evals_per_s(tire=mf61_bench_tire())),
         **_tire_api_figures(),
         "plant_realtime_factor": round(plant_realtime_factor(), 1),
-        "closed_loop_realtime_factor": round(closed_loop_realtime_factor(), 1),
-        "closed_loop_realtime_factor_pid_smc": round(closed_loop_realtime_factor("pid-smc"), 1),
+        **_closed_loop_figures(),
         **_closed_loop_floor(tire_per_s),
         "mpc_gain_ms_N1450": round(mpc_gain_ms(1450), 3),
         "controller_step_us": round(controller_step_us("mpc-esc"), 2),
@@ -305,6 +313,23 @@ def run_all() -> dict[str, float | None]:
         "fmu_step_ns": fmu_step_ns(),
         "sweep_runs_per_s": round(sweep_runs_per_s(), 2),
     }
+
+
+def _closed_loop_figures() -> dict[str, float | None]:
+    """``closed_loop_realtime_factor`` with mpc-esc and with pid-smc, the same on the
+    four-in-wheel-motor example car (a C library per motor under the compiled coordinator;
+    None where examples/ is not beside the package, as in an installed wheel) and its ratio
+    to the one-motor figure, measured in turn in this run."""
+    one = closed_loop_realtime_factor()
+    out: dict[str, float | None] = {
+        "closed_loop_realtime_factor": round(one, 1),
+        "closed_loop_realtime_factor_pid_smc": round(closed_loop_realtime_factor("pid-smc"), 1),
+        "closed_loop_realtime_factor_in_wheel": None, "closed_loop_in_wheel_vs_one_motor": None}
+    if (_EXAMPLES / IN_WHEEL_CAR).is_file():
+        four = closed_loop_realtime_factor(car=IN_WHEEL_CAR)
+        out["closed_loop_realtime_factor_in_wheel"] = round(four, 1)
+        out["closed_loop_in_wheel_vs_one_motor"] = round(four / one, 2)
+    return out
 
 
 def _tire_api_figures() -> dict[str, float]:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import wheelslip as ws
-from wheelslip.control.multi import MotorChannel, _shares
+from wheelslip.control.multi import MotorChannel, motor_shares
 from wheelslip.errors import ConfigError
 from wheelslip.setup.config import load_config
 from wheelslip.setup.motors import motor_views
@@ -40,7 +40,7 @@ def test_a_stack_per_motor_holds_every_driven_wheel(fs4_tuning):
     pp and 0.74-1.19 pp)."""
     res, m = fs4_tuning
     assert res.meta["motors"] == {"RL": ["RL"], "RR": ["RR"], "FL": ["FL"], "FR": ["FR"]}
-    assert res.meta["loop"] == "python"
+    assert res.meta["loop"] == "compiled, C controller"
     assert not m["lost_control"]
     for w in ("RL", "RR", "FL", "FR"):
         assert m[f"slip_rms_error_{w}"] < 0.005, w
@@ -86,8 +86,8 @@ def test_the_request_is_split_by_the_map(fs4):
     views = motor_views(fs4.vehicle)
     chans = tuple(MotorChannel(v.name, v.wheels, v.others, v.front, v.gear, v.count, 21.0,
                                21.0) for v in views)
-    assert _shares(chans, None, drive=True) == (21.0,) * 4
-    s = _shares(chans, 0.3, drive=True)
+    assert motor_shares(chans, None, drive=True) == (21.0,) * 4
+    s = motor_shares(chans, 0.3, drive=True)
     front = sum(x * 14.9 for x, c in zip(s, chans, strict=True) if c.front)
     assert front / (sum(s) * 14.9) == pytest.approx(0.3)
     assert sum(s) == pytest.approx(84.0)  # the whole request still asked for
@@ -116,9 +116,9 @@ def test_a_wheel_motor_view_is_its_wheel_twice(fs4):
     assert fl.vehicle.body.cg_to_rear == pytest.approx(v.body.cg_to_front)
 
 
-def test_what_a_multi_motor_car_cannot_run_is_refused_in_one_line(fs4):
+def test_what_a_multi_motor_car_cannot_run_compiled_is_refused_in_one_line(fs4):
     with pytest.raises(ConfigError, match="more than one motor runs in the Python loop") as e:
-        ws.simulate("launch", controller="mpc-esc", config=fs4, duration=0.1, backend="compiled")
+        ws.simulate("launch", controller="none", config=fs4, duration=0.1, backend="compiled")
     assert "\n" not in str(e.value)
 
 

@@ -34,7 +34,7 @@ from ..control.mpc import MPCParams
 from ..control.params import c_constants
 from ..control.params import doc as param_doc
 from ..control.sliding_mode import SMCParams
-from ..control.speed import SpeedParams
+from ..control.speed import SpeedParams, shared_speed
 from ..control.stack import (
     CONTROLLER_NAMES,
     EST_ESC,
@@ -464,7 +464,16 @@ def step_source(target: Target) -> str:
     translated from the Python source."""
     tr = Translator(target)
     tr.function(stack_step)
+    if shares_speed(target):
+        tr.function(shared_speed)
     return tr.source()
+
+
+def shares_speed(target: Target) -> bool:
+    """Whether the export also holds ``wheelslip_ctrl_speed`` (:func:`~wheelslip.control.speed.
+    shared_speed`): the speed estimator of a car whose every wheel can be driven, which the
+    coordinator of a car with more than one motor runs once for all its stacks."""
+    return bool(target.static.get((SpeedParams, "front_driven")))
 
 
 def _gain_row(m: MPCParams) -> list[float]:
@@ -570,6 +579,7 @@ def _context(cp: ControllerParams, stamp: str,
         "blocks": blocks,
         "constants": constants,
         "step_functions": step_functions,
+        "shared_speed": shares_speed(target),
         "reset_lines": resets,
         "init_lines": inits,
         "gain_sets": gains,

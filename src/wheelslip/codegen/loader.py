@@ -137,6 +137,11 @@ class CController:
             f = getattr(lib, fn)
             f.argtypes = args
             f.restype = res
+        #: ``wheelslip_ctrl_speed`` (the speed estimate a multi-motor car shares), if it has it
+        self._speed = getattr(lib, "wheelslip_ctrl_speed", None)
+        if self._speed is not None:
+            self._speed.argtypes = [ps, pi, rt]
+            self._speed.restype = rt
         self._lib = lib
         self.library = Path(library)
         self.manifest = manifest
@@ -223,10 +228,13 @@ class CController:
     def kernel_handles(self) -> dict[str, Any]:
         """What compiled code needs to call ``wheelslip_ctrl_step`` itself (see
         :mod:`wheelslip.sim.compiled`): ``step`` (the function's address), ``init`` (the ctypes
-        function ``wheelslip_ctrl_init``) and ``state_type``, ``inputs_type``, ``outputs_type``
+        function ``wheelslip_ctrl_init``), ``speed`` (``wheelslip_ctrl_speed``'s address, None
+        if the library has none) and ``state_type``, ``inputs_type``, ``outputs_type``
         (the ctypes struct classes, for allocating a run's own structs and the field offsets)."""
         return {
             "step": ctypes.cast(self._lib.wheelslip_ctrl_step, ctypes.c_void_p).value,
+            "speed": (ctypes.cast(self._speed, ctypes.c_void_p).value
+                      if self._speed is not None else None),
             "init": self._lib.wheelslip_ctrl_init,
             "state_type": self._State,
             "inputs_type": self._Inputs,

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..signals import Command, Measurement
-from .speed import SpeedParams, SpeedState, front_radius, rear_radius, speed_update
+from .speed import SpeedParams, SpeedState, shared_speed
 
 
 @dataclass(frozen=True)
@@ -84,15 +84,15 @@ class MultiMotorController:
         self.name = name
         self.yaw = yaw
         #: the left-right pairs of wheel motors (their indices) whose yaw moment is limited
-        self._pairs = _wheel_pairs(channels)
+        self._pairs = wheel_pairs(channels)
         self.stacks = stacks
         self.channels = channels
         self.speed_params = speed
         self.split = split
         self.speed = SpeedState()
         self._views = [Measurement() for _ in stacks]
-        self._shares = (_shares(channels, split.front_drive, drive=True),
-                        _shares(channels, split.front_regen, drive=False))
+        self._shares = (motor_shares(channels, split.front_drive, drive=True),
+                        motor_shares(channels, split.front_regen, drive=False))
         self._cmds = [0.0] * len(stacks)
         self._active = [False] * len(stacks)
         self._u_prev = 0.0
@@ -108,13 +108,9 @@ class MultiMotorController:
         self._u_prev = 0.0
 
     def step(self, meas: Measurement) -> Command:
-        w = meas.wheel_speed
-        p = self.speed_params
-        ax = meas.ax
-        vx_now = self.speed.vx if self.speed.primed else meas.vx_est
-        vx = speed_update(self.speed, (w[0], w[1], w[2], w[3]), ax, self._u_prev,
-                          meas.brake_pedal, meas.vx_est, front_radius(ax, vx_now, p),
-                          rear_radius(ax, vx_now, p), meas.ground_speed, p)
+        vx = shared_speed(self.speed, meas.wheel_speed,  # type: ignore[arg-type]  # an array
+                          meas.ax, self._u_prev, meas.brake_pedal, meas.vx_est,
+                          meas.ground_speed, self.speed_params)
         req = meas.torque_request
         shares = self._shares[0] if req >= 0.0 else self._shares[1]
         ch0 = self.channels[0]
@@ -181,7 +177,7 @@ def _view_of(meas: Measurement, ch: MotorChannel, view: Measurement, vx: float,
     view.ground_speed = meas.ground_speed
 
 
-def _shares(channels: tuple[MotorChannel, ...], front: float | None, drive: bool
+def motor_shares(channels: tuple[MotorChannel, ...], front: float | None, drive: bool
             ) -> tuple[float, ...]:
     """Per motor, its torque per unit ``theta`` (N m): ``front`` (None: by capacity) of the
     car's wheel torque to the front axle, the rest to the rear, each axle's part shared by its
@@ -207,7 +203,7 @@ def _stability_scale(stack) -> float:
     return float(state.stab.scale) if state is not None else 1.0
 
 
-def _wheel_pairs(channels: tuple[MotorChannel, ...]) -> tuple[tuple[int, int], ...]:
+def wheel_pairs(channels: tuple[MotorChannel, ...]) -> tuple[tuple[int, int], ...]:
     """(left, right) indices of the wheel motors that share an axle."""
     at = {c.wheels[0]: j for j, c in enumerate(channels) if c.count == 1}
     return tuple((at[left], at[left + 1]) for left in (0, 2) if left in at and left + 1 in at)

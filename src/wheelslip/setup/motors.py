@@ -26,9 +26,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..control.config import ControllerConfig, update_config
-from ..control.multi import MotorChannel, MultiMotorController, Split, YawLimit
-from ..control.speed import speed_params
-from ..control.stack import ControllerParams, controller_from
+from ..control.multi import (
+    MotorChannel,
+    MultiMotorController,
+    Split,
+    YawLimit,
+    motor_shares,
+    wheel_pairs,
+)
+from ..control.speed import SpeedParams
+from ..control.stack import ControllerParams, StackParams, controller_from, controller_params
 from ..errors import ConfigError
 from ..vehicle.layout import MOTOR_NAMES, WHEELS
 from ..vehicle.params import OPEN_DIFFERENTIAL, DrivetrainConfig, VehicleConfig
@@ -137,24 +144,65 @@ class MotorSetup:
     params: ControllerParams | None
 
 
-def multi_motor_controller(motors: tuple[MotorSetup, ...]) -> MultiMotorController:
-    """The Python controller of a multi-motor car's resolved motors (a
-    :class:`~.resolve.RunSetup`'s ``motors``, :func:`~.resolve.motor_setups`): each motor's
-    stack and the coordinator."""
+@dataclass(frozen=True)
+class Coordination:
+    """What the coordinator of a multi-motor car's stacks shares, described once for the
+    Python controller (:func:`multi_motor_controller`) and the compiled loop: the motors'
+    channels, the shared speed estimator as a stack's compiled parameters (the first motor's
+    configuration with its estimator on all four wheels: its C library holds
+    ``wheelslip_ctrl_speed``), the request split and the yaw limit."""
+
+    name: str
+    channels: tuple[MotorChannel, ...]
+    speed: ControllerParams
+    split: Split
+    yaw: YawLimit
+
+    @property
+    def shares(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Per motor, its torque per unit of the driver's share, in drive and in regen (N m)."""
+        return (motor_shares(self.channels, self.split.front_drive, drive=True),
+                motor_shares(self.channels, self.split.front_regen, drive=False))
+
+    @property
+    def pairs(self) -> tuple[tuple[int, int], ...]:
+        """The left-right pairs of wheel motors whose yaw moment is limited (their indices)."""
+        return wheel_pairs(self.channels)
+
+    @property
+    def speed_params(self) -> SpeedParams:
+        """The shared estimator's parameters (all-wheel-driven mode)."""
+        p = self.speed.params
+        assert isinstance(p, StackParams)
+        return p.speed
+
+
+def coordination(motors: tuple[MotorSetup, ...]) -> Coordination:
+    """The :class:`Coordination` of a multi-motor car's resolved motors (a
+    :class:`~.resolve.RunSetup`'s ``motors``, :func:`~.resolve.motor_setups`): ConfigError
+    unless every motor runs a built-in stack."""
     params = [p for m in motors if (p := m.params) is not None]
     if len(params) < len(motors):
         raise ConfigError("controller: a car with more than one motor runs a built-in stack "
                           "per motor; expected one of mpc-esc, mpc, pid-smc, pid, none")
-    channels = tuple(_channel(m) for m in motors)
-    stacks = [controller_from(p) for p in params]
     first = motors[0].controller
+    name = params[0].name
     speed_cfg = update_config(first, {"estimator": {"enabled": True, "driven_wheels": "all"}})
-    sp = speed_params(speed_cfg.estimator, speed_cfg.model, speed_cfg.model.Ts)
+    # the estimator's parameters are the same in every built-in; pid compiles the fewest blocks
+    speed = controller_params("pid", speed_cfg)
     sc = first.split
-    split = Split(sc.front_drive, sc.front_regen)
     yaw = YawLimit(sc.yaw_limit, sc.yaw_rate_tolerance, sc.yaw_rate_band, first.model.wheelbase,
                    first.stability.understeer_gradient)
-    return MultiMotorController(params[0].name, stacks, channels, sp, split, yaw)
+    return Coordination(name, tuple(_channel(m) for m in motors), speed,
+                        Split(sc.front_drive, sc.front_regen), yaw)
+
+
+def multi_motor_controller(motors: tuple[MotorSetup, ...]) -> MultiMotorController:
+    """The Python controller of a multi-motor car's resolved motors: each motor's stack and
+    the coordinator (:func:`coordination`)."""
+    c = coordination(motors)
+    stacks = [controller_from(m.params) for m in motors if m.params is not None]
+    return MultiMotorController(c.name, stacks, c.channels, c.speed_params, c.split, c.yaw)
 
 
 def _channel(m: MotorSetup) -> MotorChannel:

@@ -32,7 +32,7 @@ from ..errors import CodegenError, ConfigError
 from ..faults import Injector
 from ..fmi.factory import make_controller as make_run_controller
 from ..setup import RunSetup
-from ..setup.motors import multi_motor_controller
+from ..setup.motors import coordination, multi_motor_controller
 from ..signals import PlantInput
 from ..vehicle.layout import O_VX
 from ..vehicle.plant import Plant
@@ -128,9 +128,11 @@ class CompiledBackend:
 
         if run.controller_obj is not None:
             return "a controller object runs in Python"
-        if run.setup.motors:
-            return "a car with more than one motor runs in the Python loop"
-        cp = run.setup.params
+        motors = run.setup.motors
+        if motors and any(m.params is None or m.params.name == "none" for m in motors):
+            return f"controller {run.controller!r} on a car with more than one motor runs in " \
+                "the Python loop"
+        cp = motors[0].params if motors else run.setup.params
         if cp is None:  # no built-in: an FMU, or a name that is none
             return f"controller {run.controller!r} runs in Python only"
         from .compiled import knows_driver
@@ -177,6 +179,8 @@ def _controller_setup(run: LoopRun):
     from . import c_controller
     from .compiled import ControllerSetup
 
+    if run.setup.motors:
+        return _multi_setup(run)
     cp = run.setup.params
     if cp is None:  # pragma: no cover - unsupported() checked the name
         raise Unavailable(f"controller {run.controller!r} runs in Python only")
@@ -198,6 +202,32 @@ def _controller_setup(run: LoopRun):
         return ControllerSetup(numeric(c_ctrl.diagnostics), c_ctrl=c_ctrl)
     except KeyError as err:  # a C library whose outputs lack a diagnostic
         raise Unavailable(str(err)) from None
+
+
+def _multi_setup(run: LoopRun):
+    """The compiled loop's coordinator of a car with more than one motor: each motor's C
+    library with its parameters and the shared speed estimator's (built if missing)."""
+    from . import c_controller
+    from .compiled import ControllerSetup
+    from .coordinator import MultiSetup
+
+    co = coordination(run.setup.motors)
+    try:
+        libs = [c_controller.cached_controller(m.params) for m in run.setup.motors
+                if m.params is not None]
+        speed = c_controller.cached_controller(co.speed)
+    except CodegenError as err:
+        raise Unavailable(f"C controller: {err}") from None
+    except OSError as err:
+        raise Unavailable(f"C controller cache: {err}") from None
+    if speed is None or any(c is None for c in libs):
+        raise Unavailable(NO_COMPILER)
+    try:
+        multi = MultiSetup(libs, speed, co.channels, co.shares, co.pairs, co.yaw,
+                           lambda c: numeric(c.diagnostics))
+    except KeyError as err:
+        raise Unavailable(str(err)) from None
+    return ControllerSetup((), c_ctrl=libs[0], multi=multi)
 
 
 BACKENDS: dict[str, Backend] = {"compiled": CompiledBackend(), "python": PythonBackend()}

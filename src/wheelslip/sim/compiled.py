@@ -6,10 +6,12 @@ drivers' time tables, the C library) and wraps the recorded array;
 hold the two equal channel by channel.
 
 The controller is the exported C library (:mod:`.c_controller`), called through its
-``wheelslip_ctrl_step`` function pointer (:func:`_call_step`), or the driver's request within the
-torque limits for ``none``. Drivers are time tables (:class:`ProfileDriver`) or small state
-machines fed by the measured speed each period (:class:`SpeedCycleDriver`, the user scenarios'
-:class:`SpeedTraceDriver`); other drivers (e.g. the sweep's fault injector) keep the Python loop.
+``wheelslip_ctrl_step`` function pointer (:func:`~.ccall.call_step`), or the driver's request
+within the torque limits for ``none``; a car with more than one motor steps each motor's
+library under the coordinator (:func:`~.coordinator.multi_step`). Drivers are time tables
+(:class:`ProfileDriver`) or small state machines fed by the measured speed each period
+(:class:`SpeedCycleDriver`, the user scenarios' :class:`SpeedTraceDriver`); other drivers
+(e.g. the sweep's fault injector) keep the Python loop.
 """
 
 from __future__ import annotations
@@ -21,9 +23,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from llvmlite import ir
-from numba import njit, types
-from numba.extending import intrinsic
+from numba import njit
 
 from .. import jit_cache
 from ..codegen.layout import C_DIAG_FIELD, C_INPUTS, ECU_CHANNELS
@@ -40,28 +40,15 @@ from ..vehicle.sensors import (
     ground_sample,
     sample_into,
 )
+from .ccall import call_step
+from .coordinator import MV_REST, MultiSetup, idle_args, multi_step
 
 jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
 
 DRV_TABLE, DRV_SPEED_CYCLE, DRV_SPEED_TRACE = 0, 1, 2
 FAULT_NONE, FAULT_HOLD, FAULT_NAN = 0, 1, 2
-CTL_C, CTL_PASS = 0, 1
+CTL_C, CTL_PASS, CTL_MULTI = 0, 1, 2
 N_ECU = len(ECU_CHANNELS)
-
-
-@intrinsic
-def _call_step(typingctx, fn, state, inputs, outputs):
-    """Call the C function at address ``fn`` as ``void f(void *, void *, void *)``."""
-    sig = types.void(types.intp, types.intp, types.intp, types.intp)
-
-    def codegen(context, builder, signature, args):
-        vp = ir.IntType(8).as_pointer()
-        fnty = ir.FunctionType(ir.VoidType(), [vp, vp, vp])
-        f = builder.inttoptr(args[0], fnty.as_pointer())
-        builder.call(f, [builder.inttoptr(a, vp) for a in args[1:]])
-        return context.get_dummy_value()
-
-    return sig, codegen
 
 
 @njit(cache=True, **jit_cache.NO_NRT)
@@ -123,7 +110,7 @@ def _loop_of(v6: bool):
                     gbuf, gpos, gdelay, gnoise, gval, g_col,
                     dkind, tab, dpar, dst, fkind, flost, fheld, fradius,
                     ckind, cfn, cps, cpi, cpo, cin, cin_idx, coutf, couti, cout_idx, cpar,
-                    rec, diag_src, diag_idx, diag_const, vx_col, vx_diag, status, scratch):
+                    rec, diag_src, diag_idx, diag_const, vx_col, vx_diag, status, scratch, mc):
         """Periods ``k0 .. k1-1`` of the closed loop (period ``n`` is recorded, not integrated).
 
         Plant: ``x``, ``par``, motor delay ring ``dbuf``/``dpos``, ``n_sub`` RK4 steps of ``dt``,
@@ -139,8 +126,11 @@ def _loop_of(v6: bool):
         ``ckind`` C (function ``cfn`` with struct addresses
         ``cps``/``cpi``/``cpo``; ``cin`` the inputs as doubles at ``cin_idx``; outputs as doubles
         ``coutf`` / int32 ``couti`` at ``cout_idx`` = torque, active, kappa_ref) or pass-through
-        (torque limits ``cpar``). Recorder: row ``k`` of ``rec``; diagnostic ``j`` from the C
-        doubles (``diag_src`` 0), ints (1) or ``diag_const`` (2) at ``diag_idx``; ``vx_col`` >= 0:
+        (torque limits ``cpar``), or a stack per motor (:data:`CTL_MULTI`: ``mc``, the
+        :class:`~.coordinator.MultiSetup`'s arrays; ``coutf``/``couti`` every motor's outputs
+        in a row). Recorder: row ``k`` of ``rec``; diagnostic ``j`` from the C
+        doubles (``diag_src`` 0), ints (1), ``diag_const`` (2) or the coordinator's memory (3)
+        at ``diag_idx``; ``vx_col`` >= 0:
         the ECU's ``vx_est`` column, overwritten by the controller's own speed estimate,
         diagnostic ``vx_diag``. ``scratch``: :func:`loop_scratch`.
         Returns False on divergence with ``status`` = (period, state index)."""
@@ -178,9 +168,19 @@ def _loop_of(v6: bool):
                 cin[cin_idx[7]] = d[2]
                 if g_col >= 0:
                     cin[cin_idx[8]] = gval[0]
-                _call_step(cfn, cps, cpi, cpo)
+                call_step(cfn, cps, cpi, cpo)
                 torque = coutf[cout_idx[0]]
                 active = 1.0 if couti[cout_idx[1]] != 0 else 0.0
+                kref = coutf[cout_idx[2]]
+            elif ckind == CTL_MULTI:  # a stack per motor under the coordinator
+                multi_step(y, vx_meas, d, gval[0], cin_idx, mc)
+                mv = mc[-1]
+                n_m = mc[0].shape[0]
+                torque = mv[MV_REST + n_m]
+                active = 0.0
+                for j in range(n_m):
+                    if mv[MV_REST + j] != 0.0:
+                        active = 1.0
                 kref = coutf[cout_idx[2]]
             else:  # PassThrough: supervisor.driver_torque
                 req = d[0]
@@ -210,8 +210,10 @@ def _loop_of(v6: bool):
                     row[e + j] = coutf[diag_idx[j]]
                 elif s == 1:
                     row[e + j] = couti[diag_idx[j]]
-                else:
+                elif s == 2:
                     row[e + j] = diag_const[j]
+                else:  # the coordinator's memory
+                    row[e + j] = mc[-1][diag_idx[j]]
             if vx_col >= 0:
                 row[vx_col] = row[e + vx_diag]
             if g_col >= 0:
@@ -221,6 +223,11 @@ def _loop_of(v6: bool):
             u[0] = torque
             u[1] = d[1]
             u[2] = d[2]
+            if ckind == CTL_MULTI:  # motors 1.. (LY.motor_input)
+                mv = mc[-1]
+                n_m = mc[0].shape[0]
+                for j in range(1, n_m):
+                    u[2 + j] = mv[MV_REST + n_m + j]
             bad = integrate(x, t, u, par, dbuf, dpos, n_sub, dt, out, p4, work, uu)
             if bad >= 0:
                 status[0] = k
@@ -339,7 +346,8 @@ class ControllerSetup:
 
     def __init__(self, diag_names: tuple[str, ...], *, c_ctrl: Any = None,
                  limits: tuple[float, float] = (0.0, 0.0),
-                 constants: dict[str, Any] | None = None) -> None:
+                 constants: dict[str, Any] | None = None,
+                 multi: MultiSetup | None = None) -> None:
         self.diag_names = diag_names
         self.c_ctrl = c_ctrl
         nd = len(diag_names)
@@ -347,7 +355,23 @@ class ControllerSetup:
         self.diag_idx = np.zeros(nd, dtype=np.int64)
         self.diag_const = np.zeros(nd)
         self.cpar = np.zeros(2)
-        if c_ctrl is not None:
+        self.multi = multi  # owns the structs whose addresses the loop calls with
+        self.mc = idle_args() if multi is None else multi.args
+        if multi is not None:  # a stack per motor: the coordinator reads its own arrays
+            assert LY.motor_input(1) == 3  # run_periods writes motor j's command at u[2 + j]
+            self.kind = CTL_MULTI
+            self.diag_names = multi.diag_names
+            self.diag_src, self.diag_idx = multi.diag_src, multi.diag_idx
+            self.diag_const = np.zeros(len(multi.diag_names))
+            self.fn = self.ps = self.pi = self.po = 0
+            self.cin = np.zeros(1)
+            self.coutf = multi.coutf.reshape(-1)  # motor j's outputs from j * row length
+            self.couti = multi.couti.reshape(-1)
+            assert np.shares_memory(self.coutf, multi.coutf)
+            self.cin_idx = multi.cin_idx
+            ix = multi.idx  # motor 0's torque, active flag and kappa_ref
+            self.cout_idx = np.array([ix[1], ix[4], ix[2]], dtype=np.int64)
+        elif c_ctrl is not None:
             h = c_ctrl.kernel_handles()
             ti, to = h["inputs_type"], h["outputs_type"]
             self.kind = CTL_C
@@ -429,6 +453,7 @@ def run_loop(plant: Plant, drv: DriverTables, ctl: ControllerSetup, rec: np.ndar
             ctl.kind, ctl.fn, ctl.ps, ctl.pi, ctl.po, ctl.cin, ctl.cin_idx, ctl.coutf, ctl.couti,
             ctl.cout_idx, ctl.cpar,
             rec, ctl.diag_src, ctl.diag_idx, ctl.diag_const, vx_col, vx_diag, status, scratch,
+            ctl.mc,
         )
         if not ok:
             plant.set_period(int(status[0]) + 1)
