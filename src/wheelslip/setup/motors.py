@@ -188,8 +188,8 @@ def coordination(motors: tuple[MotorSetup, ...]) -> Coordination:
     first = motors[0].controller
     name = params[0].name
     speed_cfg = update_config(first, {"estimator": {"enabled": True, "driven_wheels": "all"}})
-    # the estimator's parameters are the same in every built-in; pid compiles the fewest blocks
-    speed = controller_params("pid", speed_cfg)
+    # the motors' own structure (their estimator off, its all-wheel code in): one C library
+    speed = controller_params("pid" if name == "none" else name, speed_cfg)
     sc = first.split
     yaw = YawLimit(sc.yaw_limit, sc.yaw_rate_tolerance, sc.yaw_rate_band, first.model.wheelbase,
                    first.stability.understeer_gradient)

@@ -133,8 +133,11 @@ _compiled: dict[tuple[str, str], ControllerParams] = {}
 
 #: What every motor's stack runs without, and why: the coordinator's shared speed estimate
 #: replaces each stack's own; the fault checks read both wheels of an axle, which a wheel
-#: motor's view (its wheel twice) and the driven front wheels of every view do not give.
-VIEW_SETTINGS = {"estimator": {"enabled": False}, "diagnosis": {"enabled": False}}
+#: motor's view (its wheel twice) and the driven front wheels of every view do not give. (The
+#: estimator's all-wheel mode, unused while it is off, gives every stack the code of the
+#: coordinator's estimator: one C library serves both.)
+VIEW_SETTINGS = {"estimator": {"enabled": False, "driven_wheels": "all"},
+                 "diagnosis": {"enabled": False}}
 #: ... and a front motor's: the stability layer (the rear stacks' holds it) and the load
 #: model of the radius (a front axle unloads under a_x where the mirrored car's "rear" loads).
 FRONT_SETTINGS = {"stability": {"enabled": False}, "model": {"load_radius": False}}

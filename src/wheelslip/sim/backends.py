@@ -25,6 +25,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from ..codegen.layout import ECU_CHANNELS
+from ..codegen.multi import MultiController, MultiLayout
 from ..control.base import Controller
 from ..control.stack import PASS_THROUGH_DIAGNOSTICS, controller_from
 from ..control.supervisor import SupervisorParams
@@ -205,29 +206,33 @@ def _controller_setup(run: LoopRun):
 
 
 def _multi_setup(run: LoopRun):
-    """The compiled loop's coordinator of a car with more than one motor: each motor's C
-    library with its parameters and the shared speed estimator's (built if missing)."""
+    """The compiled loop's controller of a car with more than one motor: the C coordinator of
+    its layout over each motor's C library with its parameters and the shared speed
+    estimator's (every library built if missing)."""
     from . import c_controller
     from .compiled import ControllerSetup
-    from .coordinator import MultiSetup
 
     co = coordination(run.setup.motors)
+    layout = MultiLayout(co.channels, co.pairs)
     try:
         libs = [c_controller.cached_controller(m.params) for m in run.setup.motors
                 if m.params is not None]
         speed = c_controller.cached_controller(co.speed)
-    except CodegenError as err:
+        if speed is None or any(c is None for c in libs):
+            raise Unavailable(NO_COMPILER)
+        lib = c_controller.cached_multi(layout, speed)
+        if lib is None:  # pragma: no cover - the controllers' libraries needed a compiler
+            raise Unavailable(NO_COMPILER)
+        mc = MultiController(lib, layout, libs, speed, co.shares, co.yaw,
+                             numeric(speed.diagnostics))
+    except CodegenError as err:  # a configuration the C export refuses, a failed build
         raise Unavailable(f"C controller: {err}") from None
-    except OSError as err:
+    except OSError as err:  # e.g. a cache directory that cannot be written
         raise Unavailable(f"C controller cache: {err}") from None
-    if speed is None or any(c is None for c in libs):
-        raise Unavailable(NO_COMPILER)
     try:
-        multi = MultiSetup(libs, speed, co.channels, co.shares, co.pairs, co.yaw,
-                           lambda c: numeric(c.diagnostics))
-    except KeyError as err:
+        return ControllerSetup(mc.diag_names, c_ctrl=mc, multi=mc)
+    except KeyError as err:  # a C library whose outputs lack a diagnostic
         raise Unavailable(str(err)) from None
-    return ControllerSetup((), c_ctrl=libs[0], multi=multi)
 
 
 BACKENDS: dict[str, Backend] = {"compiled": CompiledBackend(), "python": PythonBackend()}

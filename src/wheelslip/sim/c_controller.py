@@ -26,9 +26,11 @@ from pathlib import Path
 from ..codegen.builder import build_runtime, compile_flags, find_compiler
 from ..codegen.generate import RuntimeBuild, RuntimeParams, runtime_build
 from ..codegen.loader import BoundController, CController, load
+from ..codegen.multi import LIB_NAME as MULTI_LIB
+from ..codegen.multi import MultiLayout, build_library
 from ..control.stack import ControllerParams
 
-__all__ = ["BoundController", "cache_root", "cached_controller", "find_compiler",
+__all__ = ["BoundController", "cache_root", "cached_controller", "cached_multi", "find_compiler",
            "sources_digest", "structure_key"]
 
 _PKG = Path(__file__).resolve().parents[1]
@@ -77,6 +79,22 @@ _loaded: dict[str, CController] = {}
 _builds: dict[tuple[ControllerParams, str], RuntimeBuild] = {}
 #: Libraries built by this process (a count for the cold start's report and the tests).
 built: list[str] = []
+
+
+def cached_multi(layout: MultiLayout, header_from: BoundController) -> Path | None:
+    """The coordinator library (:mod:`wheelslip.codegen.multi`) of a multi-motor car's
+    ``layout`` from the disk cache, built if missing with the controllers' header of
+    ``header_from`` (any motor's library); None without a C compiler. CodegenError for a
+    failed build."""
+    compiler = find_compiler()
+    if compiler is None:
+        return None
+    dest = cache_root() / "c-multi" / layout.key(stamp(compiler))
+    lib = dest / MULTI_LIB
+    if not (dest / "manifest.json").is_file():
+        build_library(layout, header_from.library.library.parent, dest, compiler)
+        built.append(dest.name)
+    return lib
 
 
 def cached_controller(cp: ControllerParams, *, build_missing: bool = True

@@ -6,11 +6,11 @@ drivers' time tables, the C library) and wraps the recorded array;
 hold the two equal channel by channel.
 
 The controller is the exported C library (:mod:`.c_controller`), called through its
-``wheelslip_ctrl_step`` function pointer (:func:`~.ccall.call_step`), or the driver's request
-within the torque limits for ``none``; a car with more than one motor steps each motor's
-library under the coordinator (:func:`~.coordinator.multi_step`). Drivers are time tables
-(:class:`ProfileDriver`) or small state machines fed by the measured speed each period
-(:class:`SpeedCycleDriver`, the user scenarios' :class:`SpeedTraceDriver`); other drivers
+``wheelslip_ctrl_step`` function pointer (:func:`_call_step`), or the driver's request within the
+torque limits for ``none``; on a car with more than one motor, the C coordinator's
+``wheelslip_multi_step`` over each motor's library (:mod:`wheelslip.codegen.multi`). Drivers
+are time tables (:class:`ProfileDriver`) or small state machines fed by the measured speed each
+period (:class:`SpeedCycleDriver`, the user scenarios' :class:`SpeedTraceDriver`); other drivers
 (e.g. the sweep's fault injector) keep the Python loop.
 """
 
@@ -23,7 +23,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 from .. import jit_cache
 from ..codegen.layout import C_DIAG_FIELD, C_INPUTS, ECU_CHANNELS
@@ -40,15 +42,28 @@ from ..vehicle.sensors import (
     ground_sample,
     sample_into,
 )
-from .ccall import call_step
-from .coordinator import MV_REST, MultiSetup, idle_args, multi_step
 
 jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
 
 DRV_TABLE, DRV_SPEED_CYCLE, DRV_SPEED_TRACE = 0, 1, 2
 FAULT_NONE, FAULT_HOLD, FAULT_NAN = 0, 1, 2
-CTL_C, CTL_PASS, CTL_MULTI = 0, 1, 2
+CTL_C, CTL_PASS = 0, 1
 N_ECU = len(ECU_CHANNELS)
+
+
+@intrinsic
+def _call_step(typingctx, fn, state, inputs, outputs):
+    """Call the C function at address ``fn`` as ``void f(void *, void *, void *)``."""
+    sig = types.void(types.intp, types.intp, types.intp, types.intp)
+
+    def codegen(context, builder, signature, args):
+        vp = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [vp, vp, vp])
+        f = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(f, [builder.inttoptr(a, vp) for a in args[1:]])
+        return context.get_dummy_value()
+
+    return sig, codegen
 
 
 @njit(cache=True, **jit_cache.NO_NRT)
@@ -110,7 +125,8 @@ def _loop_of(v6: bool):
                     gbuf, gpos, gdelay, gnoise, gval, g_col,
                     dkind, tab, dpar, dst, fkind, flost, fheld, fradius,
                     ckind, cfn, cps, cpi, cpo, cin, cin_idx, coutf, couti, cout_idx, cpar,
-                    rec, diag_src, diag_idx, diag_const, vx_col, vx_diag, status, scratch, mc):
+                    rec, diag_src, diag_idx, diag_const, vx_col, vx_diag, motor_cmd, status,
+                    scratch):
         """Periods ``k0 .. k1-1`` of the closed loop (period ``n`` is recorded, not integrated).
 
         Plant: ``x``, ``par``, motor delay ring ``dbuf``/``dpos``, ``n_sub`` RK4 steps of ``dt``,
@@ -126,13 +142,12 @@ def _loop_of(v6: bool):
         ``ckind`` C (function ``cfn`` with struct addresses
         ``cps``/``cpi``/``cpo``; ``cin`` the inputs as doubles at ``cin_idx``; outputs as doubles
         ``coutf`` / int32 ``couti`` at ``cout_idx`` = torque, active, kappa_ref) or pass-through
-        (torque limits ``cpar``), or a stack per motor (:data:`CTL_MULTI`: ``mc``, the
-        :class:`~.coordinator.MultiSetup`'s arrays; ``coutf``/``couti`` every motor's outputs
-        in a row). Recorder: row ``k`` of ``rec``; diagnostic ``j`` from the C
-        doubles (``diag_src`` 0), ints (1), ``diag_const`` (2) or the coordinator's memory (3)
-        at ``diag_idx``; ``vx_col`` >= 0:
+        (torque limits ``cpar``). Recorder: row ``k`` of ``rec``; diagnostic ``j`` from the C
+        doubles (``diag_src`` 0), ints (1) or ``diag_const`` (2) at ``diag_idx``; ``vx_col`` >= 0:
         the ECU's ``vx_est`` column, overwritten by the controller's own speed estimate,
-        diagnostic ``vx_diag``. ``scratch``: :func:`loop_scratch`.
+        diagnostic ``vx_diag``. ``motor_cmd``: the commands of motors 1.. in ``coutf`` (a
+        multi-motor car's coordinator, whose state ``coutf``/``couti`` view; empty else).
+        ``scratch``: :func:`loop_scratch`.
         Returns False on divergence with ``status`` = (period, state index)."""
         if v6:  # a constant: numba keeps one branch (one plant compiled, its cached entry)
             integrate = IN.INTEGRATE_MF6
@@ -168,19 +183,9 @@ def _loop_of(v6: bool):
                 cin[cin_idx[7]] = d[2]
                 if g_col >= 0:
                     cin[cin_idx[8]] = gval[0]
-                call_step(cfn, cps, cpi, cpo)
+                _call_step(cfn, cps, cpi, cpo)
                 torque = coutf[cout_idx[0]]
                 active = 1.0 if couti[cout_idx[1]] != 0 else 0.0
-                kref = coutf[cout_idx[2]]
-            elif ckind == CTL_MULTI:  # a stack per motor under the coordinator
-                multi_step(y, vx_meas, d, gval[0], cin_idx, mc)
-                mv = mc[-1]
-                n_m = mc[0].shape[0]
-                torque = mv[MV_REST + n_m]
-                active = 0.0
-                for j in range(n_m):
-                    if mv[MV_REST + j] != 0.0:
-                        active = 1.0
                 kref = coutf[cout_idx[2]]
             else:  # PassThrough: supervisor.driver_torque
                 req = d[0]
@@ -210,10 +215,8 @@ def _loop_of(v6: bool):
                     row[e + j] = coutf[diag_idx[j]]
                 elif s == 1:
                     row[e + j] = couti[diag_idx[j]]
-                elif s == 2:
+                else:
                     row[e + j] = diag_const[j]
-                else:  # the coordinator's memory
-                    row[e + j] = mc[-1][diag_idx[j]]
             if vx_col >= 0:
                 row[vx_col] = row[e + vx_diag]
             if g_col >= 0:
@@ -223,11 +226,8 @@ def _loop_of(v6: bool):
             u[0] = torque
             u[1] = d[1]
             u[2] = d[2]
-            if ckind == CTL_MULTI:  # motors 1.. (LY.motor_input)
-                mv = mc[-1]
-                n_m = mc[0].shape[0]
-                for j in range(1, n_m):
-                    u[2 + j] = mv[MV_REST + n_m + j]
+            for j in range(motor_cmd.shape[0]):  # motors 1.. of a multi-motor car
+                u[3 + j] = coutf[motor_cmd[j]]
             bad = integrate(x, t, u, par, dbuf, dpos, n_sub, dt, out, p4, work, uu)
             if bad >= 0:
                 status[0] = k
@@ -346,8 +346,7 @@ class ControllerSetup:
 
     def __init__(self, diag_names: tuple[str, ...], *, c_ctrl: Any = None,
                  limits: tuple[float, float] = (0.0, 0.0),
-                 constants: dict[str, Any] | None = None,
-                 multi: MultiSetup | None = None) -> None:
+                 constants: dict[str, Any] | None = None, multi: Any = None) -> None:
         self.diag_names = diag_names
         self.c_ctrl = c_ctrl
         nd = len(diag_names)
@@ -355,22 +354,9 @@ class ControllerSetup:
         self.diag_idx = np.zeros(nd, dtype=np.int64)
         self.diag_const = np.zeros(nd)
         self.cpar = np.zeros(2)
-        self.multi = multi  # owns the structs whose addresses the loop calls with
-        self.mc = idle_args() if multi is None else multi.args
-        if multi is not None:  # a stack per motor: the coordinator reads its own arrays
-            assert LY.motor_input(1) == 3  # run_periods writes motor j's command at u[2 + j]
-            self.kind = CTL_MULTI
-            self.diag_names = multi.diag_names
-            self.diag_src, self.diag_idx = multi.diag_src, multi.diag_idx
-            self.diag_const = np.zeros(len(multi.diag_names))
-            self.fn = self.ps = self.pi = self.po = 0
-            self.cin = np.zeros(1)
-            self.coutf = multi.coutf.reshape(-1)  # motor j's outputs from j * row length
-            self.couti = multi.couti.reshape(-1)
-            assert np.shares_memory(self.coutf, multi.coutf)
-            self.cin_idx = multi.cin_idx
-            ix = multi.idx  # motor 0's torque, active flag and kappa_ref
-            self.cout_idx = np.array([ix[1], ix[4], ix[2]], dtype=np.int64)
+        self.motor_cmd = np.zeros(0, dtype=np.int64)
+        if multi is not None:
+            self._multi(multi)
         elif c_ctrl is not None:
             h = c_ctrl.kernel_handles()
             ti, to = h["inputs_type"], h["outputs_type"]
@@ -410,6 +396,56 @@ class ControllerSetup:
             self.cpar[:] = limits
             const = constants or {}
             self.diag_const[:] = [float(const[name]) for name in diag_names]
+
+
+    def _multi(self, mc: Any) -> None:
+        """A multi-motor car's C coordinator ``mc`` (:class:`~wheelslip.codegen.multi.
+        MultiController`): its step with its state, this run's inputs and outputs; the loop
+        reads the commands and the recorded diagnostics (``diag_names`` as the Python
+        coordinator's, ``<motor>_<name>``) from the coordinator's state."""
+        assert LY.motor_input(1) == 3  # run_periods writes motor j's command at u[2 + j]
+        ti, st = mc.inputs_type, mc.state_type
+        self.kind = CTL_C
+        self._structs = (mc, ti(), mc.multi_outputs_type())
+        self.fn = mc.step_address
+        self.ps = ctypes.addressof(mc.state)
+        self.pi, self.po = (ctypes.addressof(x) for x in self._structs[1:])
+        self.cin = _view(self.pi, ti, np.float64)
+        self.coutf = _view(self.ps, st, np.float64)
+        self.couti = _view(self.ps, st, np.int32)
+        self.cin_idx = np.array([_double_index(ti, f) for f in C_INPUTS], dtype=np.int64)
+        self.cin[self.cin_idx[C_INPUTS.index("ground_speed")]] = math.nan
+        to = mc.outputs_type
+        rt = ctypes.sizeof(ctypes.c_double)
+        n_out = ctypes.sizeof(to)
+        kinds = dict(to._fields_)
+
+        def field(offset: int, kind: Any = None) -> tuple[int, int]:
+            """(diag_src, diag_idx) of the field at byte ``offset`` of the state."""
+            if kind is ctypes.c_int32:
+                return 1, offset // 4
+            assert offset % rt == 0, offset  # doubles of the double build are 8-byte aligned
+            return 0, offset // rt
+
+        at = [field(st.speed_out.offset + to.vx_est.offset),
+              field(st.speed_out.offset + to.vx_var.offset)]
+        for j in range(len(mc.motor_names)):
+            base = st.out.offset + j * n_out
+            for k in mc.diagnostics:
+                if k in ("vx_est", "vx_var"):
+                    continue
+                f = C_DIAG_FIELD.get(k, k)
+                at.append(field(base + getattr(to, f).offset, kinds[f]))
+            at.append(field(st.active.offset + 4 * j, ctypes.c_int32))
+            at.append(field(st.cmd.offset + rt * j))
+        assert len(at) == len(self.diag_names), (len(at), self.diag_names)
+        self.diag_src = np.array([a for a, _ in at], dtype=np.int64)
+        self.diag_idx = np.array([b for _, b in at], dtype=np.int64)
+        self.diag_const = np.zeros(len(at))
+        self.cout_idx = np.array([st.cmd.offset // rt, st.any_active.offset // 4,
+                                  (st.out.offset + to.kappa_ref.offset) // rt], dtype=np.int64)
+        self.motor_cmd = np.array([(st.cmd.offset + rt * j) // rt
+                                   for j in range(1, len(mc.motor_names))], dtype=np.int64)
 
 
 def run_loop(plant: Plant, drv: DriverTables, ctl: ControllerSetup, rec: np.ndarray, n: int,
@@ -452,8 +488,8 @@ def run_loop(plant: Plant, drv: DriverTables, ctl: ControllerSetup, rec: np.ndar
             drv.kind, drv.tab, drv.par, drv.state, drv.fault, drv.lost, drv.held, drv.radius,
             ctl.kind, ctl.fn, ctl.ps, ctl.pi, ctl.po, ctl.cin, ctl.cin_idx, ctl.coutf, ctl.couti,
             ctl.cout_idx, ctl.cpar,
-            rec, ctl.diag_src, ctl.diag_idx, ctl.diag_const, vx_col, vx_diag, status, scratch,
-            ctl.mc,
+            rec, ctl.diag_src, ctl.diag_idx, ctl.diag_const, vx_col, vx_diag, ctl.motor_cmd,
+            status, scratch,
         )
         if not ok:
             plant.set_period(int(status[0]) + 1)
