@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..config import config_hash
+from ..errors import CodegenError
 from ..signals import Measurement
 from .builder import build, build_smoke, run_smoke
 from .generate import generate
@@ -48,12 +49,38 @@ def export_c(
         "config_file": None if config_file is None else str(Path(config_file).resolve()),
         "full_config_hash": config_hash(config),
     }
+    if config.vehicle.drivetrain.layout != "rear-axle-lsd":
+        if gain_sets:
+            raise CodegenError("--gain-set: a car with more than one motor exports its "
+                               "configured controllers only")
+        return export_car(config, out_dir, controller=controller, check=check, source=source,
+                          name=Path(config_file).stem if config_file else "car")
     extra = [(controller_config_for(c), label) for c, label in gain_sets]
     out = generate(controller_config_for(config), out_dir, controller=controller, source=source,
                    gain_sets=extra)
     if check:
         for real in ("double", "float"):
             run_smoke(build_smoke(out, real=real))
+    return out
+
+
+def export_car(config: Config, out_dir: str | Path, *, controller: str, check: bool,
+               source: dict, name: str) -> Path:
+    """:func:`export_c` of a car with more than one motor: each motor's controller, the
+    shared speed estimator and the coordinator (:func:`wheelslip.codegen.multi.write_car`);
+    ``check`` also compiles and runs its smoke tests (double, float)."""
+    from ..setup.motors import coordination
+    from ..setup.resolve import motor_setups, tire_for
+    from .multi import MultiLayout, build_car_smoke, write_car
+
+    motors = motor_setups(config, tire_for(config), controller)
+    co = coordination(motors)
+    params = [m.params for m in motors if m.params is not None]
+    out = write_car(out_dir, MultiLayout(co.channels, co.pairs), params, co.speed, co.shares,
+                    co.yaw, car=name, radius=config.vehicle.sensors.wheel_radius, source=source)
+    if check:
+        for real in ("double", "float"):
+            run_smoke(build_car_smoke(out, real=real))
     return out
 
 

@@ -213,3 +213,175 @@ class MultiController:
         h["init"](ctypes.byref(st))
         self._own.append(st)
         return st
+
+
+#: The files of a multi-motor car's ECU export (:func:`write_car`) besides its manifest.
+CAR_SOURCES = ("wheelslip_ctrl.h", "wheelslip_ctrl.c", "wheelslip_multi.h", "wheelslip_multi.c",
+               "wheelslip_car.h", "wheelslip_car.c", "car_main.c", "Makefile")
+CAR_LIB = "libwheelslip_car.so"
+
+
+def _literal(value: Any, kind: str) -> str:
+    from .generate import c_real
+
+    return str(int(value)) if kind == "int" else c_real(value)
+
+
+def _params_literals(rp: Any) -> dict[str, Any]:
+    """A run-time build's parameters (:class:`~.generate.RuntimeParams`) as C literals."""
+    return {"fields": [(name, _literal(v, kind))
+                       for (name, kind), v in zip(rp.fields, rp.values, strict=True)],
+            "gains": [_literal(g, "real") for g in rp.gains]}
+
+
+def write_car(out_dir: str | Path, layout: MultiLayout, motors: Sequence[Any], speed: Any,
+              shares: tuple[Sequence[float], Sequence[float]], yaw: YawLimit, *,
+              car: str, radius: float, source: dict[str, Any]) -> Path:
+    """The ECU export of a car with more than one motor into ``out_dir``: the controllers'
+    C (the run-time-parameter build every motor's controller shares, :data:`CAR_SOURCES`), the
+    coordinator, ``wheelslip_car.[ch]`` with each motor's parameters, the shared estimator's
+    and the coordinator's as constants, a smoke test, a Makefile and ``manifest.json``.
+    ``motors``/``speed``: the compiled parameters (:class:`~wheelslip.control.stack.
+    ControllerParams`) of each motor's controller and of the estimator; ``car``: its name,
+    ``radius``: its wheel radius (m, the smoke test's). CodegenError if the motors'
+    controllers differ in structure (one build must serve them all)."""
+    from .generate import (
+        CFLAGS,
+        FLOAT_FLAGS,
+        RUNTIME_SOURCES,
+        RuntimeBuild,
+        c_real,
+        runtime_params,
+    )
+
+    rps = [runtime_params(cp) for cp in motors]
+    srp = runtime_params(speed)
+    base = rps[0].structure()
+    for c, rp in zip(layout.channels[1:], rps[1:], strict=True):
+        if rp.structure() != base:
+            raise CodegenError(
+                f"export-c: motor {c.name}'s controller differs in structure from motor "
+                f"{layout.channels[0].name}'s ({_difference(rp.structure(), base)}); the ECU "
+                "export takes motors whose controllers share one build")
+    if srp.structure() != base:  # pragma: no cover - coordination() gives it the motors' build
+        raise CodegenError("export-c: the shared speed estimator's build differs from the "
+                           f"motors' ({_difference(srp.structure(), base)})")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    key = rps[0].cache_key((config_stamp(source),))
+    tmp = Path(tempfile.mkdtemp(prefix=".ctrl-", dir=out))
+    try:  # the controllers' sources: the run-time-parameter build (its manifest replaced)
+        RuntimeBuild(motors[0], rps[0], key).write(tmp)
+        for name in RUNTIME_SOURCES:
+            if name != "wheelslip_bench.c":
+                shutil.move(str(tmp / name), out / name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    write_sources(layout, out)
+    from .generate import _environment
+
+    env = _environment()
+    multi = {"drive_max": [c_real(c.drive_max) for c in layout.channels],
+             "regen_max": [c_real(c.regen_max) for c in layout.channels],
+             "share_drive": [c_real(v) for v in shares[0]],
+             "share_regen": [c_real(v) for v in shares[1]], "yaw_limit": int(yaw.on),
+             "yaw_tolerance": c_real(yaw.tolerance), "yaw_band": c_real(yaw.band),
+             "wheelbase": c_real(yaw.wheelbase), "understeer": c_real(yaw.understeer),
+             "yaw_v_min": c_real(yaw.v_min)}
+    ctx = {**layout.context(), "car": car, "name": motors[0].name, "config_hash": key,
+           "motor_params": [_params_literals(rp) for rp in rps],
+           "speed_params": _params_literals(srp), "multi": multi,
+           "drive_max0": f"{layout.channels[0].drive_max:g}", "radius": c_real(radius),
+           "spin_wheels": layout.channels[0].wheels, "cflags": CFLAGS,
+           "float_flags": FLOAT_FLAGS, "shared_flags": SHARED_FLAGS, "lib": CAR_LIB}
+    for name, template in (("wheelslip_car.h", "wheelslip_car.h.j2"),
+                           ("wheelslip_car.c", "wheelslip_car.c.j2"),
+                           ("car_main.c", "car_main.c.j2"), ("Makefile", "car_Makefile.j2")):
+        (out / name).write_text(env.get_template(template).render(**ctx))
+    manifest = {"generator": "wheelslip export-c (a car with more than one motor)",
+                "wheelslip_version": __version__, "controller": motors[0].name,
+                "config_hash": key, "source": source, "car": car,
+                "motors": [{"name": c.name, "wheels": list(c.wheels), "front": c.front,
+                            "drive_max": c.drive_max, "regen_max": c.regen_max}
+                           for c in layout.channels],
+                "sample_time": motors[0].config.model.Ts,
+                "files": [*CAR_SOURCES, "manifest.json"],
+                "build": {"cflags": list(CFLAGS), "library": CAR_LIB}}
+    (out / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+    return out
+
+
+def config_stamp(source: dict[str, Any]) -> str:
+    """What the export's ``config_hash`` follows besides the controllers' structure: the
+    car's whole configuration."""
+    return str(source.get("full_config_hash", ""))
+
+
+def _difference(a: dict[str, Any], b: dict[str, Any]) -> str:
+    """The first part of two structures that differs, for the error message."""
+    for k in sorted(set(a) | set(b)):
+        if a.get(k) != b.get(k):
+            return f"{k}: {a.get(k)!r} against {b.get(k)!r}"
+    return "equal"
+
+
+def build_car(out_dir: str | Path, *, real: str = "double", cc: str | None = None) -> Path:
+    """Compile the car export's shared library in ``out_dir``; returns its path."""
+    out = Path(out_dir)
+    lib = CAR_LIB if real == "double" else CAR_LIB.replace(".so", "_float.so")
+    compile_in([*compile_flags(real), *SHARED_FLAGS, "-o", lib, "wheelslip_ctrl.c",
+                "wheelslip_multi.c", "wheelslip_car.c", "-lm"], out, f"car build ({real})", cc,
+               needs=CAR_SOURCES[:6])
+    return out / lib
+
+
+def build_car_smoke(out_dir: str | Path, *, real: str = "double", cc: str | None = None) -> Path:
+    """Compile the car export's smoke test (``car_main.c``); returns the executable."""
+    out = Path(out_dir)
+    exe = "smoke" if real == "double" else "smoke_float"
+    compile_in([*compile_flags(real), "-o", exe, "car_main.c", "wheelslip_ctrl.c",
+                "wheelslip_multi.c", "wheelslip_car.c", "-lm"], out, f"car smoke build ({real})",
+               cc, needs=CAR_SOURCES[:7])
+    return out / exe
+
+
+class CarController:
+    """A car export's library (:func:`build_car`) behind the controller interface
+    (``reset()``, ``step(measurement) -> Command`` with ``motor_torques``), for tests and
+    replays: the ECU's code stepped from Python."""
+
+    def __init__(self, library: str | Path, n: int, real: str = "double") -> None:
+        from .layout import INPUT_FIELDS, OUTPUT_FIELDS, ctypes_struct
+
+        self._lib = lib = ctypes.CDLL(str(library))
+        lib.wheelslip_car_sizeof.restype = ctypes.c_size_t
+        self._car = ctypes.create_string_buffer(lib.wheelslip_car_sizeof())
+        self._in = ctypes_struct("wheelslip_ctrl_inputs", INPUT_FIELDS, real)()
+        outputs = ctypes_struct("wheelslip_ctrl_outputs", OUTPUT_FIELDS, real)
+        self._out = struct_types(n, type(self._in), outputs, real)[2]()
+        for fn in ("wheelslip_car_init", "wheelslip_car_reset", "wheelslip_car_step"):
+            getattr(lib, fn).restype = None
+        lib.wheelslip_car_init(self._car)
+        self.n = n
+
+    def reset(self) -> None:
+        self._lib.wheelslip_car_reset(self._car)
+
+    def step(self, m: Any) -> Any:
+        from ..signals import Command
+
+        i = self._in
+        for k in range(4):
+            i.wheel_speed[k] = float(m.wheel_speed[k])
+        i.ax, i.ay, i.yaw_rate, i.vx_est = m.ax, m.ay, m.yaw_rate, m.vx_est
+        i.torque_request, i.brake_pedal, i.steering = m.torque_request, m.brake_pedal, m.steering
+        i.ground_speed = m.ground_speed
+        self._lib.wheelslip_car_step(self._car, ctypes.byref(i), ctypes.byref(self._out))
+        o = self._out
+        torques = tuple(float(o.motor_torque[j]) for j in range(self.n))
+        return Command(motor_torque=torques[0], active=bool(o.any_active),
+                       kappa_ref=float(o.kappa_ref[0]), motor_torques=torques)
+
+    @property
+    def diagnostics(self) -> dict[str, Any]:
+        return {"vx_est": float(self._out.vx_est)}

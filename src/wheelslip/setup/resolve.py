@@ -186,8 +186,9 @@ def controller_config_for(cfg: Config, tire=None) -> ControllerConfig:
     v = cfg.vehicle
     if v.drivetrain.layout != "rear-axle-lsd":
         raise ConfigError(
-            f"vehicle.drivetrain.layout: {v.drivetrain.layout!r} has a controller per motor, run "
-            "in the Python loop; the C export and the FMU take a one-motor car ('rear-axle-lsd')")
+            f"vehicle.drivetrain.layout: {v.drivetrain.layout!r} has a controller per motor "
+            "under a coordinator (simulate, export-c); the FMU takes a one-motor car "
+            "('rear-axle-lsd')")
     from_car = {
         "model": {
             "Ts": cfg.simulation.ts,
