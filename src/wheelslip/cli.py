@@ -618,8 +618,10 @@ def export_c(
     if dbc:
         from .codegen.dbc import write_c_packers, write_dbc
 
-        write_dbc(d)
-        write_c_packers(d)
+        manifest = json.loads((d / "manifest.json").read_text())
+        motors = tuple(m["name"] for m in manifest.get("motors", ()))  # a frame pair per motor
+        write_dbc(d, motors=motors)
+        write_c_packers(d, motors=motors)
         checked += ", wheelslip_ecu.dbc and its C packers"
     typer.echo(f"wrote {controller} C library to {d}/{checked}")
 

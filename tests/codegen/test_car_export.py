@@ -39,7 +39,7 @@ class Recording:
     def step(self, meas):
         self.seen.append(dataclasses.replace(meas, wheel_speed=meas.wheel_speed.copy()))
         cmd = self.inner.step(meas)
-        self.commands.append(cmd)
+        self.commands.append((cmd, self.inner.diagnostics))
         return cmd
 
     @property
@@ -58,13 +58,16 @@ def test_the_exported_car_commands_every_motor_as_python_does(tmp_path, car, con
     out = export_c(cfg, tmp_path / "car", controller=controller, check=True)
     rec = Recording(multi_motor_for(cfg, controller))
     res = ws.simulate(scenario, controller=rec, config=cfg)
-    n = len(res.meta["motors"])
-    ecu = CarController(build_car(out), n)
-    for meas, cmd in zip(rec.seen, rec.commands, strict=True):
+    ecu = CarController(build_car(out), tuple(res.meta["motors"]))
+    for meas, (cmd, want) in zip(rec.seen, rec.commands, strict=True):
         got = ecu.step(meas)
         assert got.motor_torques == cmd.motor_torques, meas.t
         assert (got.active, got.kappa_ref) == (cmd.active, cmd.kappa_ref), meas.t
-    active = np.array([c.active for c in rec.commands])
+        d = ecu.diagnostics
+        for k in ("vx_est", *(f"{m}_{x}" for m in res.meta["motors"]
+                              for x in ("kappa_hat", "mode_id", "fault_code", "torque_cmd"))):
+            assert d[k] == want[k], (k, meas.t)
+    active = np.array([c.active for c, _ in rec.commands])
     assert active.mean() > 0.05  # slip control in the comparison
     manifest = json.loads((out / "manifest.json").read_text())
     assert [m["name"] for m in manifest["motors"]] == list(res.meta["motors"])

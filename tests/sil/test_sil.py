@@ -262,3 +262,36 @@ def test_the_ecus_fault_code_comes_back_over_the_bus(reference, tmp_path):
     hit = res.t[np.nonzero(code)[0]]
     assert hit.size and hit[0] - 1.0 <= 0.1 + 0.005 + 1e-9
     assert int(code[-1]) & FAULT_WHEEL_RL
+
+
+def test_a_car_with_four_motors_over_the_bus_a_frame_pair_per_motor(tmp_path):
+    """The in-wheel car's export as the ECU: a command and a status frame per motor, every
+    motor's torque applied by its own inverter; lossless it matches simulate, and with 5 % of
+    the frames lost the car is kept."""
+    cfg = load_config(Path(__file__).resolve().parents[2] / "examples" / "fs_4wd_car.toml")
+    ref = simulate("paper-tuning-manoeuvre", controller="mpc-esc", config=cfg, duration=6.0)
+    mref = compute_metrics(ref, cfg)
+    res, stats, _ = run_sil("paper-tuning-manoeuvre", "mpc-esc", cfg, tmp_path / "a",
+                            duration=6.0)
+    m = compute_metrics(res, cfg)
+    assert stats["frames_lost"] == 0 and stats["commands_rejected"] == 0
+    for motor in ("RL", "RR", "FL", "FR"):
+        assert abs(m[f"slip_rms_error_{motor}"] - mref[f"slip_rms_error_{motor}"]) * 100 < 0.1
+        diff = np.abs(res[f"motor_torque_target_{motor}"] - ref[f"motor_torque_target_{motor}"])
+        assert np.median(diff) < 0.2, motor  # the DBC's 0.1 N m steps
+        assert res[f"ctrl_{motor}_active"].mean() > 0.2, motor
+    dbc = (tmp_path / "a" / "wheelslip_ecu.dbc").read_text()
+    assert all(f"TorqueCommand_{w}" in dbc for w in ("RL", "RR", "FL", "FR"))
+    res, stats, _ = run_sil("paper-tuning-manoeuvre", "mpc-esc", cfg, tmp_path / "b",
+                            duration=6.0, frame_loss=0.05)
+    assert stats["frames_lost"] > 0
+    assert not compute_metrics(res, cfg)["lost_control"]
+
+
+def test_a_multi_motor_car_refuses_the_drivers_fallback_in_one_line(tmp_path):
+    from wheelslip.sil.run import SilError
+
+    cfg = load_config(Path(__file__).resolve().parents[2] / "examples" / "gt_axle_car.toml")
+    with pytest.raises(SilError, match="falls back to zero torque") as e:
+        run_sil(SC, "mpc-esc", cfg, tmp_path, duration=0.1, fallback="driver")
+    assert "\n" not in str(e.value)

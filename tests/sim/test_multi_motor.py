@@ -242,3 +242,24 @@ def test_each_motor_s_estimate_is_judged_at_its_own_wheels(fs4):
     assert abs(m["kappa_opt_true_FL"] - m["kappa_opt_true_RL"]) > 5e-5  # 10 x the tolerance
     worst = max(rms, key=rms.get)
     assert m["esc_event_end_errors"] == m[f"esc_event_end_errors_{worst}"]
+
+
+def test_a_sample_that_is_not_finite_leaves_the_shared_speed_estimate_as_it_was(fs4):
+    """A lost a_x frame (NaN) once: the estimate holds over it and goes on, as each stack holds
+    on such a sample (before, the NaN stayed in the shared estimate and every stack handed its
+    motor to the driver for the rest of the run)."""
+    from wheelslip.setup.resolve import multi_motor_for
+    from wheelslip.signals import Measurement
+
+    ctrl = multi_motor_for(fs4, "mpc-esc")
+    ctrl.reset()
+    r = fs4.vehicle.sensors.wheel_radius
+    for k in range(200):
+        m = Measurement(t=k * 0.005, wheel_speed=np.full(4, 20.0 / r), vx_est=20.0,
+                        torque_request=5.0, ax=float("nan") if k == 100 else 0.0,
+                        ground_speed=float("nan"))
+        ctrl.step(m)
+        if k == 100:
+            held = ctrl.diagnostics["vx_est"]
+    assert held == pytest.approx(20.0, abs=0.1)
+    assert ctrl.diagnostics["vx_est"] == pytest.approx(20.0, abs=0.1)

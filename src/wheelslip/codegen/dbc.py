@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 #: Node names: the car's sensors and driver inputs, and the slip-control ECU.
@@ -92,6 +92,47 @@ ECU_MESSAGES: tuple[Msg, ...] = (
 )
 
 
+#: The command and status frames of a car with more than one motor: motor ``j``'s at these ids
+#: plus ``j`` (its signals named as the simulator records that motor's channels).
+MOTOR_COMMAND_ID, MOTOR_STATUS_ID = 0x200, 0x210
+MAX_MOTORS = 16
+
+
+def ecu_messages(motors: tuple[str, ...] = ()) -> tuple[Msg, ...]:
+    """The bus of a car's ECU: :data:`ECU_MESSAGES` for a one-motor car (``motors`` empty);
+    for a car with more than one motor the same inputs and, per motor ``m`` (in the plant's
+    motor order), ``TorqueCommand_m`` (``ctrl_m_torque_cmd``, ``ctrl_m_active``,
+    ``ctrl_m_mode_id``, alive counter, checksum) and ``SlipStatus_m``."""
+    if not motors:
+        return ECU_MESSAGES
+    if len(motors) > MAX_MOTORS:
+        raise ValueError(f"motors: expected at most {MAX_MOTORS}, got {len(motors)}")
+    inputs = tuple(m for m in ECU_MESSAGES if m.sender == VEHICLE)
+    cmd = next(m for m in ECU_MESSAGES if m.name == "TorqueCommand")
+    slip = next(m for m in ECU_MESSAGES if m.name == "SlipStatus")
+    own = {"motor_torque_cmd": "torque_cmd", "ctrl_active": "active", "mode": "mode_id",
+           "kappa_ref": "kappa_ref", "kappa_hat": "kappa_hat", "esc_enabled": "esc_enabled",
+           "fault_code": "fault_code"}
+    out = []
+    for j, name in enumerate(motors):
+        for base, frame_id in ((cmd, MOTOR_COMMAND_ID + j), (slip, MOTOR_STATUS_ID + j)):
+            sigs = tuple(replace(s, name=f"ctrl_{name}_{own[s.name]}",
+                                 comment=f"motor {name}: {s.comment}") if s.name in own else s
+                         for s in base.signals)
+            out.append(Msg(frame_id, f"{base.name}_{name}", ECU, base.cycle_ms, sigs,
+                           f"motor {name}: {base.comment}"))
+    return inputs + tuple(out)
+
+
+def command_signal(motor: str | None, what: str) -> str:
+    """The name of a command or status frame's signal ``what`` (``motor_torque_cmd``,
+    ``ctrl_active``, ``mode``, ``kappa_ref``, ...) for ``motor`` (None: a one-motor car)."""
+    if motor is None:
+        return what
+    own = {"motor_torque_cmd": "torque_cmd", "ctrl_active": "active", "mode": "mode_id"}
+    return f"ctrl_{motor}_{own.get(what, what)}"
+
+
 #: Signals of sensors a car may lack: their frame is sent only with a reading.
 OPTIONAL_SIGNALS = frozenset({"meas_ground_speed"})
 GROUND_FRAME = "GroundSpeed"  #: the ground-speed sensor's frame
@@ -132,18 +173,19 @@ def dbc_text(messages: tuple[Msg, ...] = ECU_MESSAGES) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_dbc(out: Path, name: str = "wheelslip_ecu") -> Path:
-    """Write ``out/NAME.dbc`` and return its path."""
+def write_dbc(out: Path, name: str = "wheelslip_ecu", motors: tuple[str, ...] = ()) -> Path:
+    """Write ``out/NAME.dbc`` (the bus of :func:`ecu_messages` of ``motors``), return its path."""
     path = Path(out) / f"{name}.dbc"
-    path.write_text(dbc_text())
+    path.write_text(dbc_text(ecu_messages(motors)))
     return path
 
 
-def load_db():
+def load_db(motors: tuple[str, ...] = ()):
     """The description as a cantools database (parsed from :func:`dbc_text`)."""
     import cantools
 
-    return cantools.database.load_string(dbc_text(), database_format="dbc")
+    return cantools.database.load_string(dbc_text(ecu_messages(motors)),
+                                         database_format="dbc")
 
 
 def log_frames(t, channels, path: Path) -> Path:
@@ -170,11 +212,13 @@ def log_frames(t, channels, path: Path) -> Path:
     return path
 
 
-def write_c_packers(out: Path, name: str = "wheelslip_ecu") -> tuple[Path, Path]:
+def write_c_packers(out: Path, name: str = "wheelslip_ecu", motors: tuple[str, ...] = ()
+                    ) -> tuple[Path, Path]:
     """cantools' generated C pack/unpack sources of the DBC: ``out/NAME.h``, ``out/NAME.c``."""
     from cantools.database.can.c_source import generate
 
-    header, source, _, _ = generate(load_db(), name, f"{name}.h", f"{name}.c", f"{name}_fuzzer.c")
+    header, source, _, _ = generate(load_db(motors), name, f"{name}.h", f"{name}.c",
+                                    f"{name}_fuzzer.c")
     h, c = Path(out) / f"{name}.h", Path(out) / f"{name}.c"
     h.write_text(_undated(header))
     c.write_text(_undated(source))

@@ -127,7 +127,7 @@ def struct_types(n: int, inputs: Any, outputs: Any, real: str = "double"
         ("cmd", rt * n), ("active", i32 * n), ("any_active", i32), ("u_prev", rt)]})
     outs = type("wheelslip_multi_outputs", (ctypes.Structure,), {"_fields_": [
         ("motor_torque", rt * n), ("active", i32 * n), ("kappa_ref", rt * n), ("vx_est", rt),
-        ("any_active", i32)]})
+        ("any_active", i32), ("motor", outputs * n)]})
     return params, state, outs
 
 
@@ -350,7 +350,10 @@ class CarController:
     (``reset()``, ``step(measurement) -> Command`` with ``motor_torques``), for tests and
     replays: the ECU's code stepped from Python."""
 
-    def __init__(self, library: str | Path, n: int, real: str = "double") -> None:
+    def __init__(self, library: str | Path, motors: Sequence[str], real: str = "double"
+                 ) -> None:
+        n = len(motors)
+        self.motors = tuple(motors)
         from .layout import INPUT_FIELDS, OUTPUT_FIELDS, ctypes_struct
 
         self._lib = lib = ctypes.CDLL(str(library))
@@ -384,4 +387,14 @@ class CarController:
 
     @property
     def diagnostics(self) -> dict[str, Any]:
-        return {"vx_est": float(self._out.vx_est)}
+        """The speed estimate and per motor its controller's telemetry of the last step, named
+        as the simulator records them (``<motor>_kappa_hat``, ``<motor>_mode_id``, ...)."""
+        o = self._out
+        out: dict[str, Any] = {"vx_est": float(o.vx_est)}
+        for j, m in enumerate(self.motors):
+            c = o.motor[j]
+            out.update({f"{m}_kappa_ref": float(c.kappa_ref), f"{m}_kappa_hat": float(c.kappa_hat),
+                        f"{m}_mode_id": int(c.mode), f"{m}_esc_enabled": int(c.esc_enabled),
+                        f"{m}_fault_code": int(c.fault_code), f"{m}_active": int(o.active[j]),
+                        f"{m}_torque_cmd": float(o.motor_torque[j])})
+        return out

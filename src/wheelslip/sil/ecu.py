@@ -2,7 +2,9 @@
 controller (FMPy), behind the bus.
 
 ``python -m wheelslip.sil.ecu --lib LIB --bus virtual --port P --wheel-radius R`` (or
-``--fmu fmu:PATH --ts TS`` in place of ``--lib``). Frames are
+``--fmu fmu:PATH --ts TS`` in place of ``--lib``; or ``--car LIB --motors RL,RR,FL,FR``, the
+export of a car with more than one motor, which sends a command and a status frame per motor).
+Frames are
 unpacked and packed with the DBC through cantools (the same DBC whose C packers ``export-c --dbc``
 writes). On every TICK the controller steps once with the latest value of each signal; a signal
 whose latest frame is older than ``--input-timeout`` (s) is NaN, so lost frames take the
@@ -15,12 +17,58 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from typing import Any
 
 import numpy as np
 
-from ..codegen.dbc import ECU_MESSAGES, VEHICLE, checksum, load_db
+from ..codegen.dbc import ECU_MESSAGES, VEHICLE, checksum, command_signal, load_db
 from ..signals import Measurement
 from .protocol import STOP, TICK, TOCK, clock, clock_time, open_bus
+
+
+def _clip(v: float, lo: float, hi: float) -> float:
+    """``v`` within a signal's range (not finite: 0)."""
+    return min(max(v, lo), hi) if math.isfinite(v) else 0.0
+
+
+class Sender:
+    """The ECU's command and status frames of one motor (None: the one-motor car's frames):
+    each step the torque, the controller's flags and its telemetry, the alive counter moved
+    and the checksum set; frozen (a hung task), the last command frame again."""
+
+    def __init__(self, db: Any, motor: str | None) -> None:
+        tail = "" if motor is None else f"_{motor}"
+        self.cmd = db.get_message_by_name("TorqueCommand" + tail)
+        self.slip = db.get_message_by_name("SlipStatus" + tail)
+        self.motor = motor
+        self.alive = 0
+        self.last: bytes | None = None
+
+    def _key(self, what: str) -> str:
+        """The controller's diagnostic ``what`` of this motor."""
+        return what if self.motor is None else f"{self.motor}_{what}"
+
+    def frames(self, torque: float, cmd: Any, d: dict[str, Any], frozen: bool
+               ) -> tuple[tuple[int, bytes], tuple[int, bytes]]:
+        sig = lambda what: command_signal(self.motor, what)  # noqa: E731
+        if frozen and self.last is not None:
+            raw = self.last  # a hung task: the same frame again, counter not moving
+        else:
+            self.alive = (self.alive + 1) % 16
+            active = cmd.active if self.motor is None else d[self._key("active")]
+            buf = bytearray(self.cmd.encode({
+                sig("motor_torque_cmd"): _clip(torque, -3276.8, 3276.7),
+                sig("ctrl_active"): int(active), sig("mode"): int(d.get(self._key("mode_id"), 0)),
+                "alive_counter": self.alive, "checksum": 0}))
+            buf[7] = checksum(bytes(buf), self.cmd.frame_id)
+            raw = self.last = bytes(buf)
+        kref = cmd.kappa_ref if self.motor is None else d[self._key("kappa_ref")]
+        status = self.slip.encode({
+            sig("kappa_ref"): _clip(kref, -0.32768, 0.32767),
+            sig("kappa_hat"): _clip(d.get(self._key("kappa_hat"), 0.0), -0.32768, 0.32767),
+            sig("esc_enabled"): int(d.get(self._key("esc_enabled"), 0)),
+            sig("fault_code"): int(d.get(self._key("fault_code"), 0)) & 0xFFFF})
+        return (self.cmd.frame_id, raw), (self.slip.frame_id, status)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -28,6 +76,9 @@ def main(argv: list[str] | None = None) -> int:
     which = ap.add_mutually_exclusive_group(required=True)
     which.add_argument("--lib", help="the compiled C controller library")
     which.add_argument("--fmu", help="an FMU controller, fmu:PATH[?map=MAP] (needs --ts)")
+    which.add_argument("--car", help="the compiled library of a car with more than one motor "
+                       "(needs --motors)")
+    ap.add_argument("--motors", default="", help="the car's motors, comma separated")
     ap.add_argument("--ts", type=float, help="controller period (s) of an --fmu controller")
     ap.add_argument("--bus", default="virtual")
     ap.add_argument("--port", type=int)
@@ -44,7 +95,12 @@ def main(argv: list[str] | None = None) -> int:
 
     import can
 
-    if a.lib is not None:
+    motors = tuple(m for m in a.motors.split(",") if m)
+    if a.car is not None:
+        from ..codegen.multi import CarController
+
+        ctrl: Any = CarController(a.car, motors)
+    elif a.lib is not None:
         from ..codegen import load
 
         ctrl = load(a.lib)
@@ -53,17 +109,14 @@ def main(argv: list[str] | None = None) -> int:
 
         ctrl = make_controller(a.fmu, {"model": {"Ts": a.ts}})
     ctrl.reset()
-    db = load_db()
+    db = load_db(motors)
     inputs = {m.frame_id: db.get_message_by_frame_id(m.frame_id)
               for m in ECU_MESSAGES if m.sender == VEHICLE}
-    cmd_msg = db.get_message_by_name("TorqueCommand")
-    slip_msg = db.get_message_by_name("SlipStatus")
+    senders = [Sender(db, m) for m in (motors or (None,))]
     names = [s.name for m in inputs.values() for s in m.signals]
     value = dict.fromkeys(names, math.nan)
     stamp = dict.fromkeys(names, -math.inf)
     bus = open_bus(a.bus, port=a.port)
-    alive = 0
-    last_cmd: bytes | None = None
     try:
         bus.send(clock(TOCK, -1.0))  # ready
         while True:
@@ -93,35 +146,12 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 cmd = ctrl.step(m)
                 d = ctrl.diagnostics
-                if t >= a.freeze_alive_at and last_cmd is not None:
-                    raw = last_cmd  # a hung task: the same frame again, counter not moving
-                else:
-                    alive = (alive + 1) % 16
-                    buf = bytearray(cmd_msg.encode({
-                        "motor_torque_cmd": min(max(cmd.motor_torque, -3276.8), 3276.7)
-                        if math.isfinite(cmd.motor_torque) else 0.0,
-                        "ctrl_active": int(cmd.active), "mode": int(d.get("mode_id", 0)),
-                        "alive_counter": alive, "checksum": 0}))
-                    buf[7] = checksum(bytes(buf), cmd_msg.frame_id)
-                    raw = bytes(buf)
-                    last_cmd = raw
-                clip = lambda v: min(max(v, -0.32768), 0.32767) if math.isfinite(v) else 0.0  # noqa: E731
-                for fid_out, data in (
-                    (cmd_msg.frame_id, raw),
-                    (
-                        slip_msg.frame_id,
-                        slip_msg.encode(
-                            {
-                                "kappa_ref": clip(cmd.kappa_ref),
-                                "kappa_hat": clip(d.get("kappa_hat", 0.0)),
-                                "esc_enabled": int(d.get("esc_enabled", 0)),
-                                "fault_code": int(d.get("fault_code", 0)) & 0xFFFF,
-                            }
-                        ),
-                    ),
-                ):
-                    bus.send(can.Message(arbitration_id=fid_out, is_extended_id=False,
-                                         timestamp=t, data=data))
+                torques = cmd.motor_torques if motors else (cmd.motor_torque,)
+                for j, snd in enumerate(senders):
+                    frozen = t >= a.freeze_alive_at
+                    for fid_out, data in snd.frames(torques[j], cmd, d, frozen):
+                        bus.send(can.Message(arbitration_id=fid_out, is_extended_id=False,
+                                             timestamp=t, data=data))
                 bus.send(clock(TOCK, t))
             elif fid == STOP:
                 return 0

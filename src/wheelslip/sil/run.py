@@ -16,7 +16,15 @@ import can
 import numpy as np
 
 from ..codegen import build, generate
-from ..codegen.dbc import ECU_MESSAGES, GROUND_FRAME, VEHICLE, checksum, load_db, write_dbc
+from ..codegen.dbc import (
+    ECU_MESSAGES,
+    GROUND_FRAME,
+    VEHICLE,
+    checksum,
+    command_signal,
+    load_db,
+    write_dbc,
+)
 from ..errors import WheelslipError
 from ..faults import FaultEvent
 from ..fmi.factory import make_controller
@@ -75,11 +83,16 @@ class BusController:
         restart: Callable[[], tuple[can.BusABC, subprocess.Popen]] | None = None,
         fallback: str = "zero",
         rate: float = math.inf,
+        motors: tuple[str, ...] = (),
+        motor_rates: tuple[float, ...] = (),
     ) -> None:
         if fallback not in ("zero", "driver"):
             raise ValueError(f"fallback: expected 'zero' or 'driver', got {fallback!r}")
+        if motors and fallback == "driver":
+            raise ValueError("fallback: a car with more than one motor falls back to zero "
+                             "torque ('zero'); the driver's request has no per-motor split there")
         self.fallback, self.rate = fallback, rate
-        self._applied = 0.0  # the torque the inverter applied last (N m)
+        self.motors = motors
         self.name = name
         self.bus, self.ts, self.lim = bus, ts, torque_limits
         self.loss, self.delay, self.timeout, self.cmd_timeout = (
@@ -91,12 +104,16 @@ class BusController:
         self.rng = np.random.default_rng(seed)
         self.ecu = ecu
         self.log = log  # the frames as the car's side of the bus sees them (after loss, delay)
-        db = load_db()
+        db = load_db(motors)
         self.inputs = [
             db.get_message_by_frame_id(m.frame_id) for m in ECU_MESSAGES if m.sender == VEHICLE
         ]
-        self.cmd_msg = db.get_message_by_name("TorqueCommand")
-        self.slip_msg = db.get_message_by_name("SlipStatus")
+        #: each motor's inverter (one for a one-motor car), by its command and status frames
+        self.inverters = [Inverter(db, m) for m in (motors or (None,))]
+        for inv, r in zip(self.inverters, motor_rates, strict=False):
+            inv.rate = r
+        self._by_id = {f: inv for inv in self.inverters for f in (inv.cmd.frame_id,
+                                                                    inv.slip.frame_id)}
         self.k = 0
         self.out_q: deque = deque()
         self.in_q: deque = deque()
@@ -106,16 +123,12 @@ class BusController:
             "commands_rejected": 0,
             "inverter_fallback_periods": 0,
         }
-        self._cmd = (0.0, False, 0)
-        self._slip = (0.0, 0.0, 0, 0)
-        self._alive: int | None = None
-        self._t_valid = -math.inf
         self._fallback = False
         self.faults = tuple(faults)
         self.restart = restart
         self._killed: set[int] = set()  # the kill events done
         self._down: FaultEvent | None = None  # the kill event the ECU is dead for
-        self._frozen: dict[int, bytes] = {}  # alive_frozen: the frame it repeats
+        self._frozen: dict[tuple[int, int], bytes] = {}  # alive_frozen: the frame it repeats
         self.stats["ecu_restarts"] = 0
         self.stats["frames_corrupted"] = 0
 
@@ -152,13 +165,13 @@ class BusController:
 
     def _received(self, t: float, fid: int, data: bytes) -> bytes:
         """A command frame as the bus delivers it under the checksum and alive_frozen faults."""
-        if fid != self.cmd_msg.frame_id:
+        if fid != self._by_id[fid].cmd.frame_id:
             return data
         for i, e in enumerate(self.faults):
             if not e.on(t):
                 continue
             if e.kind == "alive_frozen":
-                data = self._frozen.setdefault(i, data)
+                data = self._frozen.setdefault((i, fid), data)
             elif e.kind == "checksum":
                 buf = bytearray(data)
                 buf[7] ^= 0x5A
@@ -170,17 +183,6 @@ class BusController:
         # at the first period at or after send + delay (the ECU's task reads once a period)
         return t + math.ceil(self.delay / self.ts - 1e-9) * self.ts if self.delay > 0 else t
 
-    def _inverter(self, t: float, data: bytes) -> None:
-        dec = self.cmd_msg.decode(data, decode_choices=False)
-        if (
-            dec["checksum"] != checksum(data, self.cmd_msg.frame_id)
-            or dec["alive_counter"] == self._alive
-        ):
-            self.stats["commands_rejected"] += 1
-            return
-        self._alive = dec["alive_counter"]
-        self._cmd = (float(dec["motor_torque_cmd"]), bool(dec["ctrl_active"]), int(dec["mode"]))
-        self._t_valid = t
 
     def step(self, m: Measurement) -> Command:
         t = self.k * self.ts
@@ -236,7 +238,7 @@ class BusController:
                 )
             if msg.arbitration_id == TOCK and clock_time(msg) == t:
                 break
-            if msg.arbitration_id in (self.cmd_msg.frame_id, self.slip_msg.frame_id):
+            if msg.arbitration_id in self._by_id:
                 self.stats["frames_sent"] += 1
                 if self._lost(t):
                     self.stats["frames_lost"] += 1
@@ -249,43 +251,92 @@ class BusController:
                 self.log.on_message_received(
                     can.Message(arbitration_id=fid, is_extended_id=False, timestamp=t, data=data)
                 )
-            if fid == self.cmd_msg.frame_id:
-                self._inverter(t, data)
+            inv = self._by_id[fid]
+            if fid == inv.cmd.frame_id:
+                if not inv.command(t, data):
+                    self.stats["commands_rejected"] += 1
             else:
-                d = self.slip_msg.decode(data)
-                self._slip = (float(d["kappa_ref"]), float(d["kappa_hat"]), int(d["esc_enabled"]),
-                              int(d["fault_code"]))
+                inv.status(data)
         return self._apply(t, m)
 
     def _apply(self, t: float, m: Measurement) -> Command:
-        """What the inverter applies at ``t``: the last valid command, or the driver's request."""
-        self._fallback = t - self._t_valid > self.cmd_timeout + 1e-12
-        if self._fallback:  # no valid command: the inverter's fallback (class docstring)
-            self.stats["inverter_fallback_periods"] += 1
-            if self.fallback == "driver":
-                req = m.torque_request if math.isfinite(m.torque_request) else 0.0
-                self._applied = min(max(req, self.lim[0]), self.lim[1])
+        """What the inverters apply at ``t``: each its last valid command, or its fallback."""
+        torques, active, fallback = [], False, False
+        for inv in self.inverters:
+            if t - inv.t_valid > self.cmd_timeout + 1e-12:  # the fallback (class docstring)
+                fallback = True
+                if self.fallback == "driver":
+                    req = m.torque_request if math.isfinite(m.torque_request) else 0.0
+                    inv.applied = min(max(req, self.lim[0]), self.lim[1])
+                else:
+                    step = (self.rate if inv.rate is None else inv.rate) * self.ts
+                    inv.applied = math.copysign(max(abs(inv.applied) - step, 0.0), inv.applied)
             else:
-                step = self.rate * self.ts
-                self._applied = math.copysign(max(abs(self._applied) - step, 0.0), self._applied)
-            return Command(self._applied, False, 0.0)
-        torque, active, _ = self._cmd
-        self._applied = torque
-        return Command(torque, active, self._slip[0])
+                inv.applied = inv.cmd_value[0]
+                active = active or inv.cmd_value[1]
+            torques.append(inv.applied)
+        self._fallback = fallback
+        if fallback:
+            self.stats["inverter_fallback_periods"] += 1
+        first = self.inverters[0]
+        kref = 0.0 if t - first.t_valid > self.cmd_timeout + 1e-12 else first.slip_value[0]
+        return Command(torques[0], active, kref,
+                       motor_torques=tuple(torques) if self.motors else None)
 
     @property
     def diagnostics(self) -> dict:
-        """What the bus carries back (kappa_hat, mode, the ECU's fault_code) and the inverter's
-        state."""
-        return {
-            "kappa_hat": self._slip[1],
-            "kappa_ref": self._slip[0],
-            "mode_id": self._cmd[2],
-            "esc_enabled": self._slip[2],
-            "fault_code": self._slip[3],
-            "inverter_fallback": float(self._fallback),
-            "frames_lost": float(self.stats["frames_lost"]),
-        }
+        """What the bus carries back (kappa_hat, mode, the ECU's fault_code; per motor
+        ``<motor>_...`` on a car with more than one) and the inverters' state."""
+        out: dict = {}
+        for inv in self.inverters:
+            key = (lambda k: k) if inv.motor is None else (lambda k, m=inv.motor: f"{m}_{k}")
+            kref, khat, esc, code = inv.slip_value
+            out.update({key("kappa_hat"): khat, key("kappa_ref"): kref,
+                        key("mode_id"): inv.cmd_value[2], key("esc_enabled"): esc,
+                        key("fault_code"): code})
+            if inv.motor is not None:
+                out[key("active")] = float(inv.cmd_value[1])
+                out[key("torque_cmd")] = inv.applied
+        out["inverter_fallback"] = float(self._fallback)
+        out["frames_lost"] = float(self.stats["frames_lost"])
+        return out
+
+
+class Inverter:
+    """One motor's inverter on the bus (None: a one-motor car's): its command and status
+    frames, the last valid command (torque N m, active, mode) and when it came (s), the torque
+    it applied last, the status the ECU sent."""
+
+    def __init__(self, db, motor: str | None) -> None:
+        tail = "" if motor is None else f"_{motor}"
+        self.motor = motor
+        self.cmd = db.get_message_by_name("TorqueCommand" + tail)
+        self.slip = db.get_message_by_name("SlipStatus" + tail)
+        self.cmd_value: tuple[float, bool, int] = (0.0, False, 0)
+        self.slip_value: tuple[float, float, int, int] = (0.0, 0.0, 0, 0)
+        self.alive: int | None = None
+        self.t_valid = -math.inf
+        self.applied = 0.0
+        self.rate: float | None = None  #: its zero-torque ramp (N m/s; None: the car's)
+
+    def command(self, t: float, data: bytes) -> bool:
+        """Take a command frame if its checksum is right and its alive counter moved."""
+        dec = self.cmd.decode(data, decode_choices=False)
+        sig = lambda what: command_signal(self.motor, what)  # noqa: E731
+        if dec["checksum"] != checksum(data, self.cmd.frame_id) or dec["alive_counter"] == \
+                self.alive:
+            return False
+        self.alive = dec["alive_counter"]
+        self.cmd_value = (float(dec[sig("motor_torque_cmd")]), bool(dec[sig("ctrl_active")]),
+                          int(dec[sig("mode")]))
+        self.t_valid = t
+        return True
+
+    def status(self, data: bytes) -> None:
+        d = self.slip.decode(data)
+        sig = lambda what: command_signal(self.motor, what)  # noqa: E731
+        self.slip_value = (float(d[sig("kappa_ref")]), float(d[sig("kappa_hat")]),
+                           int(d[sig("esc_enabled")]), int(d[sig("fault_code")]))
 
 
 #: The longest wait for the started ECU process to connect (s): starting Python and importing
@@ -339,13 +390,27 @@ def run_sil(
     ``cfg.faults`` act on the bus (a ``kill`` restarts the ECU process mid-run), its sensor and
     actuator events in the loop as in ``simulate``."""
     sc = get_scenario(scenario).within(top_speed(cfg.vehicle))
-    ccfg = controller_config_for(scenario_config(cfg, sc))
-    if is_fmu(controller):  # the FMU is the ECU's controller: loaded here first, to fail early
-        make_controller(controller, ccfg).close()
-        which = ["--fmu", controller, "--ts", repr(ccfg.model.Ts)]
+    run_cfg = scenario_config(cfg, sc)
+    motors: tuple[str, ...] = ()
+    rates: tuple[float, ...] = ()
+    if run_cfg.vehicle.drivetrain.layout != "rear-axle-lsd":  # a car with more than one motor
+        if is_fmu(controller):
+            raise SilError("--controller: an FMU takes a one-motor car; a car with more than "
+                           "one motor runs its export (mpc-esc, mpc, pid-smc, pid)")
+        if fallback == "driver":
+            raise SilError("--fallback: a car with more than one motor falls back to zero "
+                           "torque ('zero'); the driver's request has no per-motor split there")
+        motors, rates, which = _car_ecu(run_cfg, controller, out / "c")
+        rate = rates[0]
     else:
-        which = ["--lib", str(build(generate(ccfg, out / "c", controller=controller)))]
-    write_dbc(out)
+        ccfg = controller_config_for(run_cfg)
+        rate = ccfg.limits.rate_max
+        if is_fmu(controller):  # the FMU is the ECU's controller: loaded here first, to fail
+            make_controller(controller, ccfg).close()
+            which = ["--fmu", controller, "--ts", repr(ccfg.model.Ts)]
+        else:
+            which = ["--lib", str(build(generate(ccfg, out / "c", controller=controller)))]
+    write_dbc(out, motors=motors)
     srv = None
     if bus == "virtual":
         from .tcpbus import listen
@@ -403,7 +468,9 @@ def run_sil(
             faults=cfg.faults.on_bus,
             restart=start_ecu,
             fallback=fallback,
-            rate=ccfg.limits.rate_max,
+            rate=rate,
+            motors=motors,
+            motor_rates=rates,
         )
         t0 = time.perf_counter()
         try:
@@ -440,6 +507,21 @@ def run_sil(
             srv.close()
         if ecu is not None and ecu.stderr is not None:
             ecu.stderr.close()
+
+
+def _car_ecu(cfg: Config, controller: str, out: Path
+             ) -> tuple[tuple[str, ...], tuple[float, ...], list[str]]:
+    """The ECU of a car with more than one motor: its export built into ``out``; returns its
+    motors, each motor's torque rate limit (N m/s) and the ECU process's arguments."""
+    from ..codegen.export import export_car
+    from ..codegen.multi import build_car
+    from ..setup.resolve import motor_setups, tire_for
+
+    setups = motor_setups(cfg, tire_for(cfg), controller)
+    export_car(cfg, out, controller=controller, check=False, source={}, name="car")
+    motors = tuple(m.view.name for m in setups)
+    rates = tuple(m.controller.limits.rate_max for m in setups)
+    return motors, rates, ["--car", str(build_car(out)), "--motors", ",".join(motors)]
 
 
 def write_sil_outputs(res, cfg, stats: dict, wall: float, out: Path) -> dict:
