@@ -110,15 +110,12 @@ def ecu_messages(motors: tuple[str, ...] = ()) -> tuple[Msg, ...]:
     inputs = tuple(m for m in ECU_MESSAGES if m.sender == VEHICLE)
     cmd = next(m for m in ECU_MESSAGES if m.name == "TorqueCommand")
     slip = next(m for m in ECU_MESSAGES if m.name == "SlipStatus")
-    own = {"motor_torque_cmd": "torque_cmd", "ctrl_active": "active", "mode": "mode_id",
-           "kappa_ref": "kappa_ref", "kappa_hat": "kappa_hat", "esc_enabled": "esc_enabled",
-           "fault_code": "fault_code"}
     out = []
     for j, name in enumerate(motors):
         for base, frame_id in ((cmd, MOTOR_COMMAND_ID + j), (slip, MOTOR_STATUS_ID + j)):
-            sigs = tuple(replace(s, name=f"ctrl_{name}_{own[s.name]}",
-                                 comment=f"motor {name}: {s.comment}") if s.name in own else s
-                         for s in base.signals)
+            sigs = tuple(replace(s, name=command_signal(name, s.name),
+                                 comment=f"motor {name}: {s.comment}")
+                         if s not in (ALIVE, CHECKSUM) else s for s in base.signals)
             out.append(Msg(frame_id, f"{base.name}_{name}", ECU, base.cycle_ms, sigs,
                            f"motor {name}: {base.comment}"))
     return inputs + tuple(out)
@@ -129,8 +126,11 @@ def command_signal(motor: str | None, what: str) -> str:
     ``ctrl_active``, ``mode``, ``kappa_ref``, ...) for ``motor`` (None: a one-motor car)."""
     if motor is None:
         return what
-    own = {"motor_torque_cmd": "torque_cmd", "ctrl_active": "active", "mode": "mode_id"}
-    return f"ctrl_{motor}_{own.get(what, what)}"
+    return f"ctrl_{motor}_{_MOTOR_CHANNEL.get(what, what)}"
+
+
+#: A one-motor frame's signals whose per-motor channel is named otherwise.
+_MOTOR_CHANNEL = {"motor_torque_cmd": "torque_cmd", "ctrl_active": "active", "mode": "mode_id"}
 
 
 #: Signals of sensors a car may lack: their frame is sent only with a reading.
