@@ -96,3 +96,39 @@ def test_motors_whose_controllers_differ_in_structure_are_refused_in_one_line():
     # ... which the simulator still runs compiled: each motor its own library
     res = ws.simulate("launch", controller="mpc-esc", config=cfg, duration=1.0)
     assert res.meta["loop"] == "compiled, C controller"
+
+
+def test_hostile_inputs_keep_every_motor_s_command_finite_and_within_its_limits(tmp_path):
+    """The car's export stepped on random samples where any input may be NaN, infinite, huge
+    or of the wrong sign: every motor's command stays finite and within its motor's limits,
+    and ordinary samples afterwards drive the car again."""
+    from wheelslip.signals import Measurement
+
+    cfg = load_config(EXAMPLES / "fs_4wd_car.toml")
+    out = export_c(cfg, tmp_path / "car", controller="mpc-esc")
+    manifest = json.loads((out / "manifest.json").read_text())
+    motors = manifest["motors"]
+    ecu = CarController(build_car(out), tuple(m["name"] for m in motors))
+    rng = np.random.default_rng(7)
+    bad = np.array([np.nan, np.inf, -np.inf, 1e308, -1e308, -50.0, 0.0])
+    r = cfg.vehicle.sensors.wheel_radius
+
+    def sample(k, hostile):
+        if hostile:
+            vals = rng.normal([20 / r] * 4 + [0, 0, 0, 20, 10, 0, 0, np.nan],
+                              [5] * 4 + [3, 3, 0.3, 2, 10, 0.1, 0.05, 1])
+            hit = rng.random(vals.size) < 0.3
+            vals[hit] = rng.choice(bad, hit.sum())
+        else:  # a car at 20 m/s, the driver asking for 10 N m
+            vals = np.array([20 / r] * 4 + [0, 0, 0, 20, 10, 0, 0, np.nan])
+            vals[:4] += rng.normal(0.0, 0.02, 4)
+        return Measurement(t=k * 0.005, wheel_speed=vals[:4], ax=vals[4], ay=vals[5],
+                           yaw_rate=vals[6], vx_est=vals[7], torque_request=vals[8],
+                           brake_pedal=abs(vals[9]), steering=vals[10], ground_speed=vals[11])
+
+    for k in range(3000):
+        cmd = ecu.step(sample(k, hostile=k < 2000))
+        for m, u in zip(motors, cmd.motor_torques, strict=True):
+            assert np.isfinite(u) and -m["regen_max"] <= u <= m["drive_max"], (k, m["name"], u)
+    assert ecu.diagnostics["vx_est"] == pytest.approx(20.0, abs=0.5)  # ordinary samples again
+    assert min(cmd.motor_torques) > 0.0  # ... drive every motor

@@ -246,10 +246,11 @@ def test_each_motor_s_estimate_is_judged_at_its_own_wheels(fs4):
     assert m["esc_event_end_errors"] == m[f"esc_event_end_errors_{worst}"]
 
 
-def test_a_sample_that_is_not_finite_leaves_the_shared_speed_estimate_as_it_was(fs4):
-    """A lost a_x frame (NaN) once: the estimate holds over it and goes on, as each stack holds
-    on such a sample (before, the NaN stayed in the shared estimate and every stack handed its
-    motor to the driver for the rest of the run)."""
+@pytest.mark.parametrize("bad", [float("nan"), 1e200, -1e30])
+def test_a_sample_no_car_gives_leaves_the_shared_speed_estimate_as_it_was(fs4, bad):
+    """A lost a_x frame (NaN) once, or a value no car produces: the estimate holds over it and
+    goes on, as each stack holds on such a sample (before, the NaN, or 5e197 m/s, stayed in the
+    shared estimate and every stack handed its motor to the driver for the rest of the run)."""
     from wheelslip.setup.resolve import multi_motor_for
     from wheelslip.signals import Measurement
 
@@ -258,7 +259,7 @@ def test_a_sample_that_is_not_finite_leaves_the_shared_speed_estimate_as_it_was(
     r = fs4.vehicle.sensors.wheel_radius
     for k in range(200):
         m = Measurement(t=k * 0.005, wheel_speed=np.full(4, 20.0 / r), vx_est=20.0,
-                        torque_request=5.0, ax=float("nan") if k == 100 else 0.0,
+                        torque_request=5.0, ax=bad if k == 100 else 0.0,
                         ground_speed=float("nan"))
         ctrl.step(m)
         if k == 100:

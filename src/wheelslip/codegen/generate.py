@@ -31,10 +31,11 @@ from ..control.config import ControllerConfig
 from ..control.diagnosis import FAULTS
 from ..control.esc import ESCParams
 from ..control.mpc import MPCParams
+from ..control.multi import shared_speed
 from ..control.params import c_constants
 from ..control.params import doc as param_doc
 from ..control.sliding_mode import SMCParams
-from ..control.speed import SpeedParams, shared_speed
+from ..control.speed import SpeedParams
 from ..control.stack import (
     CONTROLLER_NAMES,
     EST_ESC,
@@ -470,7 +471,7 @@ def step_source(target: Target) -> str:
 
 
 def shares_speed(target: Target) -> bool:
-    """Whether the export also holds ``wheelslip_ctrl_speed`` (:func:`~wheelslip.control.speed.
+    """Whether the export also holds ``wheelslip_ctrl_speed`` (:func:`~wheelslip.control.multi.
     shared_speed`): the speed estimator of a car whose every wheel can be driven, which the
     coordinator of a car with more than one motor runs once for all its stacks."""
     return bool(target.static.get((SpeedParams, "front_driven")))

@@ -21,11 +21,14 @@ motor), its MPC or PID and its supervisor.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 from ..signals import Command, Measurement
-from .speed import SpeedParams, SpeedState, shared_speed
+from .plausible import plausible
+from .speed import front_radius, rear_radius, speed_update
+from .stack import StackParams, StackState, reset_state
 
 
 @dataclass(frozen=True)
@@ -79,7 +82,7 @@ class MultiMotorController:
     shared speed estimator's parameters (all-wheel-driven mode)."""
 
     def __init__(self, name: str, stacks: list, channels: tuple[MotorChannel, ...],
-                 speed: SpeedParams, split: Split = Split(), yaw: YawLimit = YawLimit()
+                 speed: StackParams, split: Split = Split(), yaw: YawLimit = YawLimit()
                  ) -> None:
         self.name = name
         self.yaw = yaw
@@ -87,9 +90,12 @@ class MultiMotorController:
         self._pairs = wheel_pairs(channels)
         self.stacks = stacks
         self.channels = channels
+        #: the shared speed estimator: a stack's parameters and state (its speed estimator in
+        #: the all-wheel-driven mode and its plausibility limits; nothing else of it runs)
         self.speed_params = speed
         self.split = split
-        self.speed = SpeedState()
+        self.shared = StackState()
+        reset_state(self.shared, speed)
         self._views = [Measurement() for _ in stacks]
         self._shares = (motor_shares(channels, split.front_drive, drive=True),
                         motor_shares(channels, split.front_regen, drive=False))
@@ -102,15 +108,15 @@ class MultiMotorController:
     def reset(self) -> None:
         for s in self.stacks:
             s.reset()
-        self.speed = SpeedState()
+        reset_state(self.shared, self.speed_params)
         self._cmds = [0.0] * len(self.stacks)
         self._active = [False] * len(self.stacks)
         self._u_prev = 0.0
 
     def step(self, meas: Measurement) -> Command:
-        vx = shared_speed(self.speed, meas.wheel_speed,  # type: ignore[arg-type]  # an array
-                          meas.ax, self._u_prev, meas.brake_pedal, meas.vx_est,
-                          meas.ground_speed, self.speed_params)
+        vx = shared_speed(self.shared, meas.wheel_speed,  # type: ignore[arg-type]  # an array
+                          meas.ax, meas.ay, meas.yaw_rate, meas.steering, self._u_prev,
+                          meas.brake_pedal, meas.vx_est, meas.ground_speed, self.speed_params)
         req = meas.torque_request
         shares = self._shares[0] if req >= 0.0 else self._shares[1]
         ch0 = self.channels[0]
@@ -146,7 +152,8 @@ class MultiMotorController:
 
     @property
     def diagnostics(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"vx_est": self.speed.vx, "vx_var": self.speed.var}
+        sp = self.shared.speed
+        out: dict[str, Any] = {"vx_est": sp.vx, "vx_var": sp.var}
         for j, (ch, s) in enumerate(zip(self.channels, self.stacks, strict=True)):
             for k, v in s.diagnostics.items():
                 if k not in ("vx_est", "vx_var"):
@@ -154,6 +161,28 @@ class MultiMotorController:
             out[f"{ch.name}_active"] = self._active[j]
             out[f"{ch.name}_torque_cmd"] = self._cmds[j]
         return out
+
+
+def shared_speed(state: StackState, w: list[float], ax: float, ay: float, yaw: float,
+                 steer: float, u_prev: float, brake: float, vx_front: float, vg: float,
+                 p: StackParams) -> float:
+    """The speed of a car with more than one motor, estimated once for all its stacks (the C
+    ``wheelslip_ctrl_speed``): :func:`~.speed.speed_update` of ``state.speed`` with the rolling
+    radii at the last estimate (the front-wheel speed ``vx_front`` before the first),
+    ``u_prev`` the motors' commands as one torque (N m). A sample with an input that is not
+    finite, or that no car produces (:func:`~.plausible.plausible`, ``state.plaus``), leaves
+    the estimate as it is, as each stack holds on such a sample: one NaN, or one a_x of 1e200,
+    would stay in it for good."""
+    sp = state.speed
+    if not math.isfinite(w[0] + w[1] + w[2] + w[3] + ax + ay + yaw + steer + u_prev + brake
+                         + vx_front):
+        return sp.vx if sp.primed else vx_front
+    if not plausible(state.plaus, w, vx_front, ax, ay, brake, yaw, steer, p.plaus):
+        return sp.vx if sp.primed else vx_front
+    vx_now = sp.vx if sp.primed else vx_front
+    return speed_update(sp, w, ax, u_prev, brake, vx_front,  # type: ignore[arg-type]
+                        front_radius(ax, vx_now, p.speed), rear_radius(ax, vx_now, p.speed), vg,
+                        p.speed)
 
 
 def _view_of(meas: Measurement, ch: MotorChannel, view: Measurement, vx: float,

@@ -157,21 +157,6 @@ def speed_update(
     return ground_update(state, vg, ax, p)
 
 
-def shared_speed(state: SpeedState, w: list[float], ax: float, u_prev: float, brake: float,
-                 vx_front: float, vg: float, p: SpeedParams) -> float:
-    """The speed of a car with more than one motor, estimated once for all its stacks
-    (:class:`~wheelslip.control.multi.MultiMotorController`; the C ``wheelslip_ctrl_speed``):
-    :func:`speed_update` with the rolling radii at the last estimate (the front-wheel speed
-    ``vx_front`` before the first), ``u_prev`` the motors' commands as one torque (N m). A
-    sample with an input that is not finite (a lost frame, a failed sensor) leaves the estimate
-    as it is, as each stack holds on such a sample: one NaN would stay in it for good."""
-    if not math.isfinite(w[0] + w[1] + w[2] + w[3] + ax + u_prev + brake + vx_front):
-        return state.vx if state.primed else vx_front
-    vx_now = state.vx if state.primed else vx_front
-    return speed_update(state, w, ax, u_prev, brake, vx_front,  # type: ignore[arg-type]
-                        front_radius(ax, vx_now, p), rear_radius(ax, vx_now, p), vg, p)
-
-
 def wheel_update(
     state: SpeedState, w: tuple[float, float, float, float], v: float, var: float,
     n_usable: int, r_front: float, r_rear: float, p: SpeedParams,

@@ -34,7 +34,6 @@ from ..control.multi import (
     motor_shares,
     wheel_pairs,
 )
-from ..control.speed import SpeedParams
 from ..control.stack import ControllerParams, StackParams, controller_from, controller_params
 from ..errors import ConfigError
 from ..vehicle.layout import MOTOR_NAMES, WHEELS
@@ -170,11 +169,11 @@ class Coordination:
         return wheel_pairs(self.channels)
 
     @property
-    def speed_params(self) -> SpeedParams:
-        """The shared estimator's parameters (all-wheel-driven mode)."""
+    def speed_params(self) -> StackParams:
+        """The shared estimator's stack parameters (its estimator in the all-wheel mode)."""
         p = self.speed.params
         assert isinstance(p, StackParams)
-        return p.speed
+        return p
 
 
 def coordination(motors: tuple[MotorSetup, ...]) -> Coordination:
