@@ -8,6 +8,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 from ..errors import CodegenError
@@ -68,13 +69,24 @@ def build(src_dir: str | Path, *, real: str = "double", cc: str | None = None) -
 
 
 def build_runtime(rb: RuntimeBuild, dest: Path, cc: str) -> None:
-    """Write and compile (double) the run-time-parameter library ``rb`` into ``dest``, atomically:
-    built beside it and renamed into place (another process may have won the race)."""
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{rb.key}-", dir=dest.parent))
-    try:
+    """Write and compile (double) the run-time-parameter library ``rb`` into ``dest``
+    (:func:`build_atomically`)."""
+
+    def fill(tmp: Path) -> None:
         rb.write(tmp)
         build(tmp, real="double", cc=cc)
+
+    build_atomically(dest, fill)
+
+
+def build_atomically(dest: Path, fill: Callable[[Path], None]) -> None:
+    """A cached build into ``dest``: ``fill`` writes and compiles it (its ``manifest.json``
+    included) in a new directory beside ``dest``, which is then renamed into place (another
+    process may have won the race: its build stays)."""
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}-", dir=dest.parent))
+    try:
+        fill(tmp)
         try:
             os.rename(tmp, dest)
         except OSError:

@@ -20,7 +20,6 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import json
-import os
 import shutil
 import tempfile
 from collections.abc import Sequence
@@ -31,7 +30,7 @@ from typing import Any
 from ..control.multi import MotorChannel, YawLimit
 from ..errors import CodegenError
 from ..version import __version__
-from .builder import compile_flags, compile_in
+from .builder import build_atomically, compile_flags, compile_in
 from .generate import SHARED_FLAGS
 from .layout import REALS
 
@@ -91,9 +90,8 @@ def build_library(layout: MultiLayout, header_dir: Path, dest: Path, cc: str) ->
     """Write and compile (double, shared) the coordinator of ``layout`` into ``dest``,
     atomically, with the controllers' header from ``header_dir`` (any structure's: the
     coordinator reads only the inputs and outputs, which every structure shares)."""
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}-", dir=dest.parent))
-    try:
+
+    def fill(tmp: Path) -> None:
         shutil.copy(header_dir / "wheelslip_ctrl.h", tmp / "wheelslip_ctrl.h")
         write_sources(layout, tmp)
         compile_in([*compile_flags("double"), *SHARED_FLAGS, "-o", LIB_NAME, "wheelslip_multi.c",
@@ -101,14 +99,8 @@ def build_library(layout: MultiLayout, header_dir: Path, dest: Path, cc: str) ->
         (tmp / "manifest.json").write_text(json.dumps(
             {"generator": "wheelslip simulator (coordinator)", "wheelslip_version": __version__,
              "structure": layout.structure()}, indent=2) + "\n")
-        try:
-            os.rename(tmp, dest)
-        except OSError:
-            if not (dest / "manifest.json").is_file():
-                raise
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+
+    build_atomically(dest, fill)
 
 
 def struct_types(n: int, inputs: Any, outputs: Any, real: str = "double"
