@@ -148,26 +148,33 @@ def test_the_lane_keeping_driver_counter_steers_a_drift():
 
 def test_a_split_friction_launch_holds_each_side_and_the_lane(fs4):
     """Left wheels on mu 0.3, right on 1.0, a lane-keeping driver: each side's ESC finds its
-    own optimum (the right ones higher), nothing is lost, and the car ends within 1.5 m of its
-    lane at 50 m (measured 1.12 m; the issue asks for 1 m: the yaw moment is unlimited)."""
+    own optimum (the right ones higher), nothing is lost, and the car stays within 1 m of its
+    lane over 50 m (measured 0.65 m with the default yaw limit), its high side's torque
+    without a ripple (sample-to-sample SD 0.15 N m; 0.67-0.94 N m under the yaw limit's
+    former law, 0.10-0.13 without a limit)."""
     res = ws.simulate(str(EXAMPLES / "manoeuvres" / "split_launch.toml"), controller="mpc-esc",
                       config=fs4)
     m = ws.compute_metrics(res, fs4)
     assert not m["lost_control"]
     x, y = res["x"] - res["x"][0], res["y"] - res["y"][0]
     i = int(np.searchsorted(x, 50.0))
-    assert i < len(x) and np.max(np.abs(y[: i + 1])) < 1.5
+    assert i < len(x) and np.max(np.abs(y[: i + 1])) < 1.0
+    late = res.t > 2.0
+    for w in ("RR", "FR"):
+        assert np.std(np.diff(res[f"ctrl_{w}_torque_cmd"][late])) < 0.3, w
     for low, high in (("RL", "RR"), ("FL", "FR")):
         assert res[f"ctrl_{high}_kappa_hat"][-1] > res[f"ctrl_{low}_kappa_hat"][-1] + 0.01
 
 
 def test_the_yaw_limit_holds_the_lane_on_split_friction_at_the_high_side_s_cost(fs4):
-    """``[controller.split] yaw_limit``: with it the split launch keeps the car within 0.3 m of
-    its lane (measured 0.09 m) against over a metre without, and the mu-1.0 side's torque is
-    held nearer the mu-0.3 side's (the car is slower to 50 m)."""
+    """``[controller.split] yaw_limit`` (on by default): with it the split launch keeps the car
+    within 1 m of its lane (measured 0.65 m) against over a metre without (1.12 m), and the
+    mu-1.0 side's torque is held nearer the mu-0.3 side's (the car is slower to 50 m: 4.39
+    against 4.31 s)."""
     sc = str(EXAMPLES / "manoeuvres" / "split_launch.toml")
-    on = fs4.model_copy(update={"controller": fs4.controller.model_copy(update={
-        "split": fs4.controller.split.model_copy(update={"yaw_limit": True})})})
+    on = fs4
+    fs4 = fs4.model_copy(update={"controller": fs4.controller.model_copy(update={
+        "split": fs4.controller.split.model_copy(update={"yaw_limit": False})})})
 
     def lane_and_time(cfg):
         res = ws.simulate(sc, controller="mpc-esc", config=cfg)
@@ -177,7 +184,7 @@ def test_the_yaw_limit_holds_the_lane_on_split_friction_at_the_high_side_s_cost(
 
     lane_on, t_on = lane_and_time(on)
     lane_off, t_off = lane_and_time(fs4)
-    assert lane_on < 0.3 < 1.0 < lane_off
+    assert lane_on < 1.0 < lane_off
     assert t_on > t_off
 
 
@@ -187,12 +194,17 @@ def test_yaw_caps_hold_the_strong_side_only_when_it_turns_the_car_off():
     lim = YawLimit(True, 0.05, 0.1, 2.0, 0.0, 1.0)
     pairs = ((0, 1),)  # (left, right)
     cmds = [5.0, 15.0]  # the right side pushes: the car turns left
-    assert yaw_caps(cmds, pairs, 0.04, 10.0, 0.0, lim) == [None, None]  # within tolerance
-    caps = yaw_caps(cmds, pairs, 0.10, 10.0, 0.0, lim)  # 0.05 beyond: half the difference
-    assert caps[0] is None and caps[1] == pytest.approx(10.0)
-    assert yaw_caps(cmds, pairs, 0.20, 10.0, 0.0, lim)[1] == pytest.approx(5.0)
-    assert yaw_caps(cmds, pairs, -0.20, 10.0, 0.0, lim) == [None, None]  # it turns it back
-    assert yaw_caps([-15.0, -5.0], pairs, 0.20, 10.0, 0.0, lim)[0] == pytest.approx(-5.0)
+    req = [20.0, 20.0]
+    assert yaw_caps(cmds, req, pairs, 0.04, 10.0, 0.0, lim) == [None, None]  # within tolerance
+    caps = yaw_caps(cmds, req, pairs, 0.10, 10.0, 0.0, lim)  # 0.05 beyond: half the way
+    assert caps[0] is None and caps[1] == pytest.approx(12.5)  # from the weak side's 5 to 20
+    assert yaw_caps(cmds, req, pairs, 0.20, 10.0, 0.0, lim)[1] == pytest.approx(5.0)
+    assert yaw_caps(cmds, req, pairs, -0.20, 10.0, 0.0, lim) == [None, None]  # it turns it back
+    assert yaw_caps([-15.0, -5.0], [-20.0, -20.0], pairs, 0.20, 10.0, 0.0, lim)[0] == \
+        pytest.approx(-5.0)
+    # a static law: the same error and requests give the same cap whatever the strong side
+    # commanded last (a share of the last difference shrank it sample by sample)
+    assert yaw_caps([5.0, 18.0], req, pairs, 0.10, 10.0, 0.0, lim)[1] == pytest.approx(12.5)
 
 
 def test_a_locked_front_wheel_is_a_lost_car_when_a_motor_drives_it(fs4_tuning):

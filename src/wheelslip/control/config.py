@@ -647,17 +647,18 @@ class SplitConfig(StrictModel):
         None, ge=0.0, le=1.0, allow_inf_nan=False, json_schema_extra=HASH_NEUTRAL,
         description="the same under regen (-; none: by the motors' regen capacity)")
     yaw_limit: bool = Field(
-        False, json_schema_extra=HASH_NEUTRAL,
+        True, json_schema_extra=HASH_NEUTRAL,
         description="hold the yaw moment of an axle's two wheel motors when the car turns off "
-        "the steering's yaw-rate reference the way their torque difference turns it (off: "
-        "on split friction it also holds the high side below its optimum; docs/controllers.md)")
+        "the steering's yaw-rate reference the way their torque difference turns it (on split "
+        "friction it holds the high side below its optimum; off: the car leaves its lane; "
+        "docs/controllers.md)")
     yaw_rate_tolerance: float = Field(
         0.05, gt=0.0, le=1.0, allow_inf_nan=False, json_schema_extra=HASH_NEUTRAL,
         description="yaw-rate error tolerated before the moment is held (rad/s)")
     yaw_rate_band: float = Field(
-        0.1, gt=0.0, le=1.0, allow_inf_nan=False, json_schema_extra=HASH_NEUTRAL,
-        description="further error over which the stronger side comes down to the weaker "
-        "(rad/s)")
+        0.3, gt=0.0, le=1.0, allow_inf_nan=False, json_schema_extra=HASH_NEUTRAL,
+        description="further error over which the stronger side's request comes down to the "
+        "weaker side's command (rad/s)")
 
 
 class ControllerConfig(StrictModel):

@@ -62,14 +62,14 @@ class Split:
 class YawLimit:
     """The yaw moment two wheel motors of one axle may make (:func:`yaw_caps`): when the
     yaw rate is off the steering's reference by more than ``tolerance`` (rad/s) in the
-    direction their torque difference turns the car, the stronger side is held nearer the
-    weaker one, to it at ``tolerance + band``. The reference is the stability layer's,
-    ``v delta / (L + K v^2)`` (``wheelbase`` m, ``understeer`` rad s^2/m), above ``v_min``
-    (m/s)."""
+    direction their torque difference turns the car, the stronger side's request is held
+    between its own and the weaker side's command, at the weaker one at ``tolerance + band``.
+    The reference is the stability layer's, ``v delta / (L + K v^2)`` (``wheelbase`` m,
+    ``understeer`` rad s^2/m), above ``v_min`` (m/s)."""
 
-    on: bool = False
+    on: bool = True
     tolerance: float = 0.05
-    band: float = 0.1
+    band: float = 0.3
     wheelbase: float = 2.0
     understeer: float = 0.0
     v_min: float = 1.0
@@ -100,6 +100,7 @@ class MultiMotorController:
         self._shares = (motor_shares(channels, split.front_drive, drive=True),
                         motor_shares(channels, split.front_regen, drive=False))
         self._cmds = [0.0] * len(stacks)
+        self._requests = [0.0] * len(stacks)  # each motor's share of the request this sample
         self._active = [False] * len(stacks)
         self._u_prev = 0.0
         #: the rear motors first: their stability scale limits the front ones
@@ -122,14 +123,18 @@ class MultiMotorController:
         ch0 = self.channels[0]
         theta = req / ch0.drive_max if req >= 0.0 else (
             req / ch0.regen_max if ch0.regen_max > 0.0 else 0.0)
-        caps = yaw_caps(self._cmds, self._pairs, meas.yaw_rate, vx, meas.steering, self.yaw)
+        requests = self._requests
+        for j, share in enumerate(shares):
+            requests[j] = theta * share
+        caps = yaw_caps(self._cmds, requests, self._pairs, meas.yaw_rate, vx, meas.steering,
+                        self.yaw)
         scale = 1.0
         cmds = self._cmds
         first = None
         active = False
         for j in self._order:
             ch, stack, view = self.channels[j], self.stacks[j], self._views[j]
-            request = theta * shares[j]
+            request = requests[j]
             cap = caps[j]
             if cap is not None:  # the yaw limit lowers the strong side's request
                 request = min(request, cap) if request >= 0.0 else max(request, cap)
@@ -238,11 +243,17 @@ def wheel_pairs(channels: tuple[MotorChannel, ...]) -> tuple[tuple[int, int], ..
     return tuple((at[left], at[left + 1]) for left in (0, 2) if left in at and left + 1 in at)
 
 
-def yaw_caps(cmds: list[float], pairs: tuple[tuple[int, int], ...], yaw_rate: float,
-             vx: float, steering: float, lim: YawLimit) -> list[float | None]:
+def yaw_caps(cmds: list[float], requests: list[float], pairs: tuple[tuple[int, int], ...],
+             yaw_rate: float, vx: float, steering: float, lim: YawLimit
+             ) -> list[float | None]:
     """Per motor, the torque its request is held to this sample (None: not limited), from
-    the last sample's commands ``cmds`` (:class:`YawLimit`): a bumpless cap, since each stack
-    sees a lower request instead of a command it did not make."""
+    the last sample's commands ``cmds`` and this sample's ``requests`` (N m;
+    :class:`YawLimit`): a bumpless cap, since each stack sees a lower request instead of a
+    command it did not make. The cap is a share ``keep`` of the way from the weaker side's
+    command to the stronger side's request, ``keep`` falling with the yaw-rate error: a static
+    law. (A share of the last commands' difference, the law before, shrank it sample by sample:
+    an integrator of high gain whose cycle with the yaw response rippled the stronger side's
+    torque at ~9 Hz.)"""
     caps: list[float | None] = [None] * len(cmds)
     if not lim.on or not pairs or vx < lim.v_min:
         return caps
@@ -255,7 +266,7 @@ def yaw_caps(cmds: list[float], pairs: tuple[tuple[int, int], ...], yaw_rate: fl
         d = cmds[right] - cmds[left]  # > 0 turns the car left (positive yaw)
         if d * err > 0.0:  # the difference turns the car further off its reference
             strong, weak = (right, left) if abs(cmds[right]) >= abs(cmds[left]) else (left, right)
-            caps[strong] = cmds[weak] + (cmds[strong] - cmds[weak]) * keep
+            caps[strong] = cmds[weak] + (requests[strong] - cmds[weak]) * keep
     return caps
 
 
