@@ -4,8 +4,9 @@ own wheels, with what the car shares computed once (:class:`MultiMotorController
 Per sample:
 
 1. **speed**: one estimate of the car's speed from all four wheels, the accelerometer and the
-   ground-speed sensor when there is one (:func:`~.speed.speed_update` in its all-wheel-driven
-   mode), given to every stack (each runs with its own estimator off);
+   ground-speed sensor when there is one (:func:`shared_speed`: :func:`~.speed.speed_update`
+   in its all-wheel-driven mode, holding over a sample that is not finite or not plausible),
+   given to every stack (each runs with its own estimator off);
 2. **request split**: the driver's request (N m of motor 0, the pedal's scale) is a share
    ``theta`` of the car's drive (or regen) torque at the wheels; the front axle gets
    ``front_share`` of it (default: its motors' share of the capacity, so every motor is asked
@@ -13,7 +14,13 @@ Per sample:
 3. **per motor**: the motor's stack steps on its view of the measurement (its wheels in the
    rear slots, the other axle's in the front slots; :mod:`wheelslip.setup.motors`);
 4. **stability**: the front motors' stacks run without their own stability layer (the steered
-   axle is theirs); the rear stacks' smallest torque scale limits them too.
+   axle is theirs); the rear stacks' smallest torque scale limits them too; the yaw limit of
+   a wheel-motor pair (:func:`yaw_caps`) holds the stronger side's request back while the
+   car turns off the steering's yaw-rate reference the way their difference turns it.
+
+The C coordinator (``wheelslip_multi.c``, :mod:`wheelslip.codegen.multi`) does the same step
+by step; the compiled loop and the ECU export run it, and the tests hold it equal to this one
+bit for bit.
 
 The stacks are the rear-axle stack unchanged, so each keeps its ESC (an optimal slip per
 motor), its MPC or PID and its supervisor.
