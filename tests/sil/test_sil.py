@@ -295,3 +295,22 @@ def test_a_multi_motor_car_refuses_the_drivers_fallback_in_one_line(tmp_path):
     with pytest.raises(SilError, match="falls back to zero torque") as e:
         run_sil(SC, "mpc-esc", cfg, tmp_path, duration=0.1, fallback="driver")
     assert "\n" not in str(e.value)
+
+
+def test_bus_faults_reach_every_motor_s_inverter_and_the_car_is_kept(tmp_path):
+    """The axle car over the bus (two motors, a frame pair each): a checksum and a frozen alive
+    counter window corrupt both motors' command frames, both inverters reject them and fall back
+    after 20 ms, and take valid commands again after the window."""
+    cfg = load_config(Path(__file__).resolve().parents[2] / "examples" / "gt_axle_car.toml")
+    evs = [{"kind": "checksum", "channel": "bus", "start": 1.0, "duration": 0.1},
+           {"kind": "alive_frozen", "channel": "bus", "start": 1.5, "duration": 0.1}]
+    res, stats, _ = run_sil("paper-tuning-manoeuvre", "mpc-esc", _bus_faults(cfg, *evs),
+                            tmp_path, duration=2.0)
+    fb = res["ctrl_inverter_fallback"] > 0
+    for e in evs:
+        w = (res.t > e["start"] + 0.02 + 1e-9) & (res.t < e["start"] + 0.1 - 1e-9)
+        assert np.all(fb[w]), e["kind"]
+        assert not fb[(res.t > e["start"] + 0.15) & (res.t < e["start"] + 0.4)].any(), e["kind"]
+    assert stats["frames_corrupted"] == 2 * 20  # both motors' command frames, 20 periods
+    assert stats["commands_rejected"] >= 2 * (20 + 19)
+    assert not compute_metrics(res, cfg)["lost_control"]
