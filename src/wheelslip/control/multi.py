@@ -124,7 +124,8 @@ class MultiMotorController:
     def step(self, meas: Measurement) -> Command:
         vx = shared_speed(self.shared, meas.wheel_speed,  # type: ignore[arg-type]  # an array
                           meas.ax, meas.ay, meas.yaw_rate, meas.steering, self._u_prev,
-                          meas.brake_pedal, meas.vx_est, meas.ground_speed, self.speed_params)
+                          meas.brake_pedal, meas.vx_est, meas.ground_speed,
+                          _sideslip(self.stacks[0]), self.speed_params)
         req = meas.torque_request
         shares = self._shares[0] if req >= 0.0 else self._shares[1]
         ch0 = self.channels[0]
@@ -177,24 +178,35 @@ class MultiMotorController:
 
 def shared_speed(state: StackState, w: list[float], ax: float, ay: float, yaw: float,
                  steer: float, u_prev: float, brake: float, vx_front: float, vg: float,
-                 p: StackParams) -> float:
+                 beta: float, p: StackParams) -> float:
     """The speed of a car with more than one motor, estimated once for all its stacks (the C
     ``wheelslip_ctrl_speed``): :func:`~.speed.speed_update` of ``state.speed`` with the rolling
     radii at the last estimate (the front-wheel speed ``vx_front`` before the first),
-    ``u_prev`` the motors' commands as one torque (N m). A sample with an input that is not
-    finite, or that no car produces (:func:`~.plausible.plausible`, ``state.plaus``), leaves
-    the estimate as it is, as each stack holds on such a sample: one NaN, or one a_x of 1e200,
-    would stay in it for good."""
+    ``u_prev`` the motors' commands as one torque (N m), and the speed's rate ``a_x + r v_y``:
+    the accelerometer reads ``dv_x/dt - v_y r``, and no wheel corrects an estimate that drifts
+    above the car while every wheel drives (in a 35 m/s corner the drift was +0.14 m/s, 0.11 of
+    it ``v_y r``); ``v_y = beta v_x`` with ``beta`` the rear stack's sideslip estimate of the
+    last sample (rad). A sample with an input that is not finite, or that no car produces
+    (:func:`~.plausible.plausible`, ``state.plaus``), leaves the estimate as it is, as each
+    stack holds on such a sample: one NaN, or one a_x of 1e200, would stay in it for good."""
     sp = state.speed
     if not math.isfinite(w[0] + w[1] + w[2] + w[3] + ax + ay + yaw + steer + u_prev + brake
-                         + vx_front):
+                         + vx_front + beta):
         return sp.vx if sp.primed else vx_front
     if not plausible(state.plaus, w, vx_front, ax, ay, brake, yaw, steer, p.plaus):
         return sp.vx if sp.primed else vx_front
     vx_now = sp.vx if sp.primed else vx_front
-    return speed_update(sp, w, ax, u_prev, brake, vx_front,  # type: ignore[arg-type]
+    rate = ax + yaw * beta * vx_now
+    return speed_update(sp, w, rate, u_prev, brake, vx_front,  # type: ignore[arg-type]
                         front_radius(ax, vx_now, p.speed), rear_radius(ax, vx_now, p.speed), vg,
                         p.speed)
+
+
+def _sideslip(stack) -> float:
+    """A stack's sideslip estimate of its last sample (rad; 0 for a pass-through), read from
+    its state as :func:`_stability_scale` reads the scale."""
+    state = getattr(stack, "state", None)
+    return float(state.stab.beta) if state is not None else 0.0
 
 
 def _view_of(meas: Measurement, ch: MotorChannel, view: Measurement, vx: float,
