@@ -132,3 +132,11 @@ def test_hostile_inputs_keep_every_motor_s_command_finite_and_within_its_limits(
             assert np.isfinite(u) and -m["regen_max"] <= u <= m["drive_max"], (k, m["name"], u)
     assert ecu.diagnostics["vx_est"] == pytest.approx(20.0, abs=0.5)  # ordinary samples again
     assert min(cmd.motor_torques) > 0.0  # ... drive every motor
+
+
+def test_gain_sets_of_a_multi_motor_car_are_refused_in_one_line(tmp_path):
+    cfg = load_config(EXAMPLES / "gt_axle_car.toml")
+    with pytest.raises(CodegenError, match="--gain-set: a car with more than one motor") as e:
+        export_c(cfg, tmp_path / "c", gain_sets=[(cfg, "again")])
+    assert "\n" not in str(e.value)
+    assert not (tmp_path / "c").exists()

@@ -295,6 +295,9 @@ def test_a_multi_motor_car_refuses_the_drivers_fallback_in_one_line(tmp_path):
     with pytest.raises(SilError, match="falls back to zero torque") as e:
         run_sil(SC, "mpc-esc", cfg, tmp_path, duration=0.1, fallback="driver")
     assert "\n" not in str(e.value)
+    with pytest.raises(SilError, match="an FMU takes a one-motor car") as e:
+        run_sil(SC, "fmu:never.fmu", cfg, tmp_path, duration=0.1)
+    assert "\n" not in str(e.value)
 
 
 def test_bus_faults_reach_every_motor_s_inverter_and_the_car_is_kept(tmp_path):

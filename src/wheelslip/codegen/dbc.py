@@ -133,6 +133,26 @@ def command_signal(motor: str | None, what: str) -> str:
 _MOTOR_CHANNEL = {"motor_torque_cmd": "torque_cmd", "ctrl_active": "active", "mode": "mode_id"}
 
 
+class MotorFrames:
+    """A motor's command and status frames in a cantools ``db`` (:func:`load_db`; ``motor``
+    None: the one-motor car's): ``cmd``, ``slip``, ``sig[what]`` the signal name of each of
+    the one-motor frames' signals (:func:`command_signal`) and ``diag(what)`` the name of
+    the controller's diagnostic ``what`` for this motor (``<motor>_what``)."""
+
+    def __init__(self, db, motor: str | None) -> None:
+        tail = "" if motor is None else f"_{motor}"
+        self.motor = motor
+        self.cmd = db.get_message_by_name("TorqueCommand" + tail)
+        self.slip = db.get_message_by_name("SlipStatus" + tail)
+        base = next(m for m in ECU_MESSAGES if m.name == "TorqueCommand").signals + next(
+            m for m in ECU_MESSAGES if m.name == "SlipStatus").signals
+        self.sig = {s.name: command_signal(motor, s.name) for s in base}
+        self._prefix = "" if motor is None else f"{motor}_"
+
+    def diag(self, what: str) -> str:
+        return self._prefix + what
+
+
 #: Signals of sensors a car may lack: their frame is sent only with a reading.
 OPTIONAL_SIGNALS = frozenset({"meas_ground_speed"})
 GROUND_FRAME = "GroundSpeed"  #: the ground-speed sensor's frame

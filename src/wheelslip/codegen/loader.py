@@ -140,8 +140,8 @@ class CController:
         #: ``wheelslip_ctrl_speed`` (the speed estimate a multi-motor car shares), if it has it
         self._speed = getattr(lib, "wheelslip_ctrl_speed", None)
         if self._speed is not None:
-            self._speed.argtypes = [ps, pi, rt]
-            self._speed.restype = rt
+            self._speed.argtypes = [ps, pi, rt, rt, po]
+            self._speed.restype = None
         self._lib = lib
         self.library = Path(library)
         self.manifest = manifest
@@ -187,18 +187,7 @@ class CController:
 
     def step(self, measurement: Measurement) -> Command:
         """One sample through the compiled ``wheelslip_ctrl_step``."""
-        i = self._in
-        w = measurement.wheel_speed
-        ws = i.wheel_speed
-        ws[0], ws[1], ws[2], ws[3] = float(w[0]), float(w[1]), float(w[2]), float(w[3])
-        i.ax = measurement.ax
-        i.ay = measurement.ay
-        i.yaw_rate = measurement.yaw_rate
-        i.vx_est = measurement.vx_est
-        i.torque_request = measurement.torque_request
-        i.brake_pedal = measurement.brake_pedal
-        i.steering = measurement.steering
-        i.ground_speed = measurement.ground_speed
+        fill_inputs(self._in, measurement)
         self._lib.wheelslip_ctrl_step(self._ps, self._pi, self._po)
         o = self._out
         return Command(float(o.motor_torque), bool(o.active), float(o.kappa_ref))
@@ -293,6 +282,21 @@ class CController:
             if k:  # k = 0 is the warm-up
                 best = min(best, dt)
         return 1e9 * best / n
+
+
+def fill_inputs(i: ctypes.Structure, measurement: Measurement) -> None:
+    """A ``wheelslip_ctrl_inputs`` struct ``i`` from ``measurement``."""
+    w = measurement.wheel_speed
+    ws = i.wheel_speed  # type: ignore[attr-defined]
+    ws[0], ws[1], ws[2], ws[3] = float(w[0]), float(w[1]), float(w[2]), float(w[3])
+    i.ax = measurement.ax  # type: ignore[attr-defined]
+    i.ay = measurement.ay  # type: ignore[attr-defined]
+    i.yaw_rate = measurement.yaw_rate  # type: ignore[attr-defined]
+    i.vx_est = measurement.vx_est  # type: ignore[attr-defined]
+    i.torque_request = measurement.torque_request  # type: ignore[attr-defined]
+    i.brake_pedal = measurement.brake_pedal  # type: ignore[attr-defined]
+    i.steering = measurement.steering  # type: ignore[attr-defined]
+    i.ground_speed = measurement.ground_speed  # type: ignore[attr-defined]
 
 
 class BoundController:

@@ -123,28 +123,33 @@ def struct_types(n: int, inputs: Any, outputs: Any, real: str = "double"
     return params, state, outs
 
 
-def fill_params(prm: ctypes.Structure, channels: Sequence[MotorChannel],
-                shares: tuple[Sequence[float], Sequence[float]], yaw: YawLimit) -> None:
-    """The car's numbers into a ``wheelslip_multi_params``."""
-    for j, c in enumerate(channels):
-        prm.drive_max[j] = c.drive_max
-        prm.regen_max[j] = c.regen_max
-        prm.share_drive[j] = shares[0][j]
-        prm.share_regen[j] = shares[1][j]
-    prm.yaw_limit = int(yaw.on)
-    prm.yaw_tolerance = yaw.tolerance
-    prm.yaw_band = yaw.band
-    prm.wheelbase = yaw.wheelbase
-    prm.understeer = yaw.understeer
-    prm.yaw_v_min = yaw.v_min
+def multi_params(channels: Sequence[MotorChannel],
+                 shares: tuple[Sequence[float], Sequence[float]], yaw: YawLimit
+                 ) -> dict[str, Any]:
+    """The car's numbers, field by field of ``wheelslip_multi_params`` in its order: per-motor
+    lists, then scalars (``yaw_limit`` an int)."""
+    return {"drive_max": [c.drive_max for c in channels],
+            "regen_max": [c.regen_max for c in channels],
+            "share_drive": list(shares[0]), "share_regen": list(shares[1]),
+            "yaw_limit": int(yaw.on), "yaw_tolerance": yaw.tolerance, "yaw_band": yaw.band,
+            "wheelbase": yaw.wheelbase, "understeer": yaw.understeer, "yaw_v_min": yaw.v_min}
+
+
+def fill_params(prm: ctypes.Structure, numbers: dict[str, Any]) -> None:
+    """:func:`multi_params`' numbers into a ``wheelslip_multi_params``."""
+    for name, value in numbers.items():
+        if isinstance(value, list):
+            getattr(prm, name)[:] = value
+        else:
+            setattr(prm, name, value)
 
 
 class MultiController:
     """A run's coordinator in C: the coordinator library ``lib_path`` of the run's layout over
     each motor's bound controller (``motors``, :class:`~.loader.BoundController`) and the
     shared speed estimator's (``speed``: its library has ``wheelslip_ctrl_speed``), each
-    with its own initialised state; :meth:`kernel_handles` gives compiled code what it needs
-    to call ``wheelslip_multi_step``."""
+    with its own initialised state; compiled code calls ``wheelslip_multi_step`` at
+    :attr:`step_address` on :attr:`state` (:class:`~wheelslip.sim.compiled.ControllerSetup`)."""
 
     _libs: dict[str, ctypes.CDLL] = {}
 
@@ -186,7 +191,7 @@ class MultiController:
         sst = self._controller_state(hs)
         self.state.speed_state = ctypes.addressof(sst)
         self.state.speed = hs["speed"]
-        fill_params(self.state.prm, layout.channels, shares, yaw)
+        fill_params(self.state.prm, multi_params(layout.channels, shares, yaw))
         lib.wheelslip_multi_reset(ctypes.byref(self.state))
         self.step_address = ctypes.cast(lib.wheelslip_multi_step, ctypes.c_void_p).value
 
@@ -273,13 +278,9 @@ def write_car(out_dir: str | Path, layout: MultiLayout, motors: Sequence[Any], s
     from .generate import _environment
 
     env = _environment()
-    multi = {"drive_max": [c_real(c.drive_max) for c in layout.channels],
-             "regen_max": [c_real(c.regen_max) for c in layout.channels],
-             "share_drive": [c_real(v) for v in shares[0]],
-             "share_regen": [c_real(v) for v in shares[1]], "yaw_limit": int(yaw.on),
-             "yaw_tolerance": c_real(yaw.tolerance), "yaw_band": c_real(yaw.band),
-             "wheelbase": c_real(yaw.wheelbase), "understeer": c_real(yaw.understeer),
-             "yaw_v_min": c_real(yaw.v_min)}
+    multi = {k: ([c_real(x) for x in v] if isinstance(v, list) else
+                 (str(v) if isinstance(v, int) else c_real(v)))
+             for k, v in multi_params(layout.channels, shares, yaw).items()}
     ctx = {**layout.context(), "car": car, "name": motors[0].name, "config_hash": key,
            "motor_params": [_params_literals(rp) for rp in rps],
            "speed_params": _params_literals(srp), "multi": multi,
@@ -344,36 +345,31 @@ class CarController:
 
     def __init__(self, library: str | Path, motors: Sequence[str], real: str = "double"
                  ) -> None:
-        n = len(motors)
-        self.motors = tuple(motors)
         from .layout import INPUT_FIELDS, OUTPUT_FIELDS, ctypes_struct
+
+        self.motors = tuple(motors)
 
         self._lib = lib = ctypes.CDLL(str(library))
         lib.wheelslip_car_sizeof.restype = ctypes.c_size_t
         self._car = ctypes.create_string_buffer(lib.wheelslip_car_sizeof())
         self._in = ctypes_struct("wheelslip_ctrl_inputs", INPUT_FIELDS, real)()
         outputs = ctypes_struct("wheelslip_ctrl_outputs", OUTPUT_FIELDS, real)
-        self._out = struct_types(n, type(self._in), outputs, real)[2]()
+        self._out = struct_types(len(self.motors), type(self._in), outputs, real)[2]()
         for fn in ("wheelslip_car_init", "wheelslip_car_reset", "wheelslip_car_step"):
             getattr(lib, fn).restype = None
         lib.wheelslip_car_init(self._car)
-        self.n = n
 
     def reset(self) -> None:
         self._lib.wheelslip_car_reset(self._car)
 
     def step(self, m: Any) -> Any:
         from ..signals import Command
+        from .loader import fill_inputs
 
-        i = self._in
-        for k in range(4):
-            i.wheel_speed[k] = float(m.wheel_speed[k])
-        i.ax, i.ay, i.yaw_rate, i.vx_est = m.ax, m.ay, m.yaw_rate, m.vx_est
-        i.torque_request, i.brake_pedal, i.steering = m.torque_request, m.brake_pedal, m.steering
-        i.ground_speed = m.ground_speed
-        self._lib.wheelslip_car_step(self._car, ctypes.byref(i), ctypes.byref(self._out))
+        fill_inputs(self._in, m)
+        self._lib.wheelslip_car_step(self._car, ctypes.byref(self._in), ctypes.byref(self._out))
         o = self._out
-        torques = tuple(float(o.motor_torque[j]) for j in range(self.n))
+        torques = tuple(float(o.motor_torque[j]) for j in range(len(self.motors)))
         return Command(motor_torque=torques[0], active=bool(o.any_active),
                        kappa_ref=float(o.kappa_ref[0]), motor_torques=torques)
 

@@ -86,7 +86,8 @@ class MultiMotorController:
     """``reset()`` / ``step(measurement) -> Command`` over one stack per motor (module
     docstring). ``stacks``: the motors' controllers (e.g. :class:`~.stack.SlipControlStack`,
     in the plant's motor order); ``channels``: their :class:`MotorChannel`; ``speed``: the
-    shared speed estimator's parameters (all-wheel-driven mode)."""
+    shared speed estimator's stack parameters (its estimator in the all-wheel-driven mode,
+    its plausibility limits; :func:`shared_speed`)."""
 
     def __init__(self, name: str, stacks: list, channels: tuple[MotorChannel, ...],
                  speed: StackParams, split: Split = Split(), yaw: YawLimit = YawLimit()
@@ -125,7 +126,7 @@ class MultiMotorController:
         vx = shared_speed(self.shared, meas.wheel_speed,  # type: ignore[arg-type]  # an array
                           meas.ax, meas.ay, meas.yaw_rate, meas.steering, self._u_prev,
                           meas.brake_pedal, meas.vx_est, meas.ground_speed,
-                          _sideslip(self.stacks[0]), self.speed_params)
+                          _stability(self.stacks[0])[1], self.speed_params)
         req = meas.torque_request
         shares = self._shares[0] if req >= 0.0 else self._shares[1]
         ch0 = self.channels[0]
@@ -152,7 +153,7 @@ class MultiMotorController:
             if ch.front:  # the rear stacks' stability layer holds the front motors too
                 t = min(max(t, -scale * ch.regen_max), scale * ch.drive_max)
             else:
-                scale = min(scale, _stability_scale(stack))
+                scale = min(scale, _stability(stack)[0])
             cmds[j] = t
             self._active[j] = cmd.active
             active = active or cmd.active
@@ -202,13 +203,6 @@ def shared_speed(state: StackState, w: list[float], ax: float, ay: float, yaw: f
                         p.speed)
 
 
-def _sideslip(stack) -> float:
-    """A stack's sideslip estimate of its last sample (rad; 0 for a pass-through), read from
-    its state as :func:`_stability_scale` reads the scale."""
-    state = getattr(stack, "state", None)
-    return float(state.stab.beta) if state is not None else 0.0
-
-
 def _view_of(meas: Measurement, ch: MotorChannel, view: Measurement, vx: float,
              request: float) -> None:
     """``view`` = ``meas`` as motor ``ch``'s stack reads it: its wheels in the rear slots, the
@@ -249,11 +243,14 @@ def motor_shares(channels: tuple[MotorChannel, ...], front: float | None, drive:
     return tuple(out)
 
 
-def _stability_scale(stack) -> float:
-    """A stack's stability-layer torque scale this sample (1 for a pass-through), read from its
-    state rather than its diagnostics (which build a dict every call)."""
+def _stability(stack) -> tuple[float, float]:
+    """A stack's stability layer after its last sample: its torque scale (-) and sideslip
+    estimate (rad); (1, 0) for a pass-through. Read from its state rather than its diagnostics
+    (which build a dict every call)."""
     state = getattr(stack, "state", None)
-    return float(state.stab.scale) if state is not None else 1.0
+    if state is None:
+        return 1.0, 0.0
+    return float(state.stab.scale), float(state.stab.beta)
 
 
 def wheel_pairs(channels: tuple[MotorChannel, ...]) -> tuple[tuple[int, int], ...]:

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ..codegen.dbc import ECU_MESSAGES, VEHICLE, checksum, command_signal, load_db
+from ..codegen.dbc import ECU_MESSAGES, VEHICLE, MotorFrames, checksum, load_db
 from ..signals import Measurement
 from .protocol import STOP, TICK, TOCK, clock, clock_time, open_bus
 
@@ -31,43 +31,36 @@ def _clip(v: float, lo: float, hi: float) -> float:
     return min(max(v, lo), hi) if math.isfinite(v) else 0.0
 
 
-class Sender:
+class Sender(MotorFrames):
     """The ECU's command and status frames of one motor (None: the one-motor car's frames):
     each step the torque, the controller's flags and its telemetry, the alive counter moved
     and the checksum set; frozen (a hung task), the last command frame again."""
 
     def __init__(self, db: Any, motor: str | None) -> None:
-        tail = "" if motor is None else f"_{motor}"
-        self.cmd = db.get_message_by_name("TorqueCommand" + tail)
-        self.slip = db.get_message_by_name("SlipStatus" + tail)
-        self.motor = motor
+        super().__init__(db, motor)
         self.alive = 0
         self.last: bytes | None = None
 
-    def _key(self, what: str) -> str:
-        """The controller's diagnostic ``what`` of this motor."""
-        return what if self.motor is None else f"{self.motor}_{what}"
-
     def frames(self, torque: float, cmd: Any, d: dict[str, Any], frozen: bool
                ) -> tuple[tuple[int, bytes], tuple[int, bytes]]:
-        sig = lambda what: command_signal(self.motor, what)  # noqa: E731
+        sig, key = self.sig, self.diag
         if frozen and self.last is not None:
             raw = self.last  # a hung task: the same frame again, counter not moving
         else:
             self.alive = (self.alive + 1) % 16
-            active = cmd.active if self.motor is None else d[self._key("active")]
+            active = cmd.active if self.motor is None else d[key("active")]
             buf = bytearray(self.cmd.encode({
-                sig("motor_torque_cmd"): _clip(torque, -3276.8, 3276.7),
-                sig("ctrl_active"): int(active), sig("mode"): int(d.get(self._key("mode_id"), 0)),
+                sig["motor_torque_cmd"]: _clip(torque, -3276.8, 3276.7),
+                sig["ctrl_active"]: int(active), sig["mode"]: int(d.get(key("mode_id"), 0)),
                 "alive_counter": self.alive, "checksum": 0}))
             buf[7] = checksum(bytes(buf), self.cmd.frame_id)
             raw = self.last = bytes(buf)
-        kref = cmd.kappa_ref if self.motor is None else d[self._key("kappa_ref")]
+        kref = cmd.kappa_ref if self.motor is None else d[key("kappa_ref")]
         status = self.slip.encode({
-            sig("kappa_ref"): _clip(kref, -0.32768, 0.32767),
-            sig("kappa_hat"): _clip(d.get(self._key("kappa_hat"), 0.0), -0.32768, 0.32767),
-            sig("esc_enabled"): int(d.get(self._key("esc_enabled"), 0)),
-            sig("fault_code"): int(d.get(self._key("fault_code"), 0)) & 0xFFFF})
+            sig["kappa_ref"]: _clip(kref, -0.32768, 0.32767),
+            sig["kappa_hat"]: _clip(d.get(key("kappa_hat"), 0.0), -0.32768, 0.32767),
+            sig["esc_enabled"]: int(d.get(key("esc_enabled"), 0)),
+            sig["fault_code"]: int(d.get(key("fault_code"), 0)) & 0xFFFF})
         return (self.cmd.frame_id, raw), (self.slip.frame_id, status)
 
 

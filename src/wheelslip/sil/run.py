@@ -20,8 +20,8 @@ from ..codegen.dbc import (
     ECU_MESSAGES,
     GROUND_FRAME,
     VEHICLE,
+    MotorFrames,
     checksum,
-    command_signal,
     load_db,
     write_dbc,
 )
@@ -40,6 +40,11 @@ from .protocol import STOP, TICK, TOCK, clock, clock_time, open_bus
 
 class SilError(WheelslipError, RuntimeError):
     """The SIL run cannot go on (ECU silent or gone, bus closed): names the cause."""
+
+
+#: Why a car with more than one motor has no driver's-request fallback of its inverters.
+NO_DRIVER_FALLBACK = ("a car with more than one motor falls back to zero torque ('zero'); the "
+                      "driver's request has no per-motor split there")
 
 
 class BusController:
@@ -89,8 +94,7 @@ class BusController:
         if fallback not in ("zero", "driver"):
             raise ValueError(f"fallback: expected 'zero' or 'driver', got {fallback!r}")
         if motors and fallback == "driver":
-            raise ValueError("fallback: a car with more than one motor falls back to zero "
-                             "torque ('zero'); the driver's request has no per-motor split there")
+            raise ValueError(f"fallback: {NO_DRIVER_FALLBACK}")
         self.fallback, self.rate = fallback, rate
         self.motors = motors
         self.name = name
@@ -109,9 +113,9 @@ class BusController:
             db.get_message_by_frame_id(m.frame_id) for m in ECU_MESSAGES if m.sender == VEHICLE
         ]
         #: each motor's inverter (one for a one-motor car), by its command and status frames
-        self.inverters = [Inverter(db, m) for m in (motors or (None,))]
-        for inv, r in zip(self.inverters, motor_rates, strict=False):
-            inv.rate = r
+        rates = motor_rates or (None,) * max(1, len(motors))
+        self.inverters = [Inverter(db, m, r) for m, r in zip(motors or (None,), rates,
+                                                             strict=True)]
         self._by_id = {f: inv for inv in self.inverters for f in (inv.cmd.frame_id,
                                                                     inv.slip.frame_id)}
         self.k = 0
@@ -182,7 +186,6 @@ class BusController:
     def _due(self, t: float) -> float:
         # at the first period at or after send + delay (the ECU's task reads once a period)
         return t + math.ceil(self.delay / self.ts - 1e-9) * self.ts if self.delay > 0 else t
-
 
     def step(self, m: Measurement) -> Command:
         t = self.k * self.ts
@@ -263,7 +266,7 @@ class BusController:
         """What the inverters apply at ``t``: each its last valid command, or its fallback."""
         torques, active, fallback = [], False, False
         for inv in self.inverters:
-            if t - inv.t_valid > self.cmd_timeout + 1e-12:  # the fallback (class docstring)
+            if inv.stale(t, self.cmd_timeout):  # the fallback (class docstring)
                 fallback = True
                 if self.fallback == "driver":
                     req = m.torque_request if math.isfinite(m.torque_request) else 0.0
@@ -279,7 +282,7 @@ class BusController:
         if fallback:
             self.stats["inverter_fallback_periods"] += 1
         first = self.inverters[0]
-        kref = 0.0 if t - first.t_valid > self.cmd_timeout + 1e-12 else first.slip_value[0]
+        kref = 0.0 if first.stale(t, self.cmd_timeout) else first.slip_value[0]
         return Command(torques[0], active, kref,
                        motor_torques=tuple(torques) if self.motors else None)
 
@@ -289,7 +292,7 @@ class BusController:
         ``<motor>_...`` on a car with more than one) and the inverters' state."""
         out: dict = {}
         for inv in self.inverters:
-            key = (lambda k: k) if inv.motor is None else (lambda k, m=inv.motor: f"{m}_{k}")
+            key = inv.diag
             kref, khat, esc, code = inv.slip_value
             out.update({key("kappa_hat"): khat, key("kappa_ref"): kref,
                         key("mode_id"): inv.cmd_value[2], key("esc_enabled"): esc,
@@ -302,41 +305,41 @@ class BusController:
         return out
 
 
-class Inverter:
+class Inverter(MotorFrames):
     """One motor's inverter on the bus (None: a one-motor car's): its command and status
     frames, the last valid command (torque N m, active, mode) and when it came (s), the torque
-    it applied last, the status the ECU sent."""
+    it applied last, its zero-torque ramp (N m/s; None: the car's), the status the ECU sent."""
 
-    def __init__(self, db, motor: str | None) -> None:
-        tail = "" if motor is None else f"_{motor}"
-        self.motor = motor
-        self.cmd = db.get_message_by_name("TorqueCommand" + tail)
-        self.slip = db.get_message_by_name("SlipStatus" + tail)
+    def __init__(self, db, motor: str | None, rate: float | None = None) -> None:
+        super().__init__(db, motor)
         self.cmd_value: tuple[float, bool, int] = (0.0, False, 0)
         self.slip_value: tuple[float, float, int, int] = (0.0, 0.0, 0, 0)
         self.alive: int | None = None
         self.t_valid = -math.inf
         self.applied = 0.0
-        self.rate: float | None = None  #: its zero-torque ramp (N m/s; None: the car's)
+        self.rate = rate
+
+    def stale(self, t: float, timeout: float) -> bool:
+        """No valid command for more than ``timeout`` s at ``t``."""
+        return t - self.t_valid > timeout + 1e-12
 
     def command(self, t: float, data: bytes) -> bool:
         """Take a command frame if its checksum is right and its alive counter moved."""
         dec = self.cmd.decode(data, decode_choices=False)
-        sig = lambda what: command_signal(self.motor, what)  # noqa: E731
         if dec["checksum"] != checksum(data, self.cmd.frame_id) or dec["alive_counter"] == \
                 self.alive:
             return False
         self.alive = dec["alive_counter"]
-        self.cmd_value = (float(dec[sig("motor_torque_cmd")]), bool(dec[sig("ctrl_active")]),
-                          int(dec[sig("mode")]))
+        sig = self.sig
+        self.cmd_value = (float(dec[sig["motor_torque_cmd"]]), bool(dec[sig["ctrl_active"]]),
+                          int(dec[sig["mode"]]))
         self.t_valid = t
         return True
 
     def status(self, data: bytes) -> None:
-        d = self.slip.decode(data)
-        sig = lambda what: command_signal(self.motor, what)  # noqa: E731
-        self.slip_value = (float(d[sig("kappa_ref")]), float(d[sig("kappa_hat")]),
-                           int(d[sig("esc_enabled")]), int(d[sig("fault_code")]))
+        d, sig = self.slip.decode(data), self.sig
+        self.slip_value = (float(d[sig["kappa_ref"]]), float(d[sig["kappa_hat"]]),
+                           int(d[sig["esc_enabled"]]), int(d[sig["fault_code"]]))
 
 
 #: The longest wait for the started ECU process to connect (s): starting Python and importing
@@ -398,8 +401,7 @@ def run_sil(
             raise SilError("--controller: an FMU takes a one-motor car; a car with more than "
                            "one motor runs its export (mpc-esc, mpc, pid-smc, pid)")
         if fallback == "driver":
-            raise SilError("--fallback: a car with more than one motor falls back to zero "
-                           "torque ('zero'); the driver's request has no per-motor split there")
+            raise SilError(f"--fallback: {NO_DRIVER_FALLBACK}")
         motors, rates, which = _car_ecu(run_cfg, controller, out / "c")
         rate = rates[0]
     else:

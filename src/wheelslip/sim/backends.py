@@ -230,7 +230,7 @@ def _multi_setup(run: LoopRun):
     except OSError as err:  # e.g. a cache directory that cannot be written
         raise Unavailable(f"C controller cache: {err}") from None
     try:
-        return ControllerSetup(mc.diag_names, c_ctrl=mc, multi=mc)
+        return ControllerSetup(multi=mc)
     except KeyError as err:  # a C library whose outputs lack a diagnostic
         raise Unavailable(str(err)) from None
 

@@ -344,7 +344,7 @@ class ControllerSetup:
     field. (Nothing of :mod:`wheelslip.control` is imported here: this module's imports stamp
     its numba cache.)"""
 
-    def __init__(self, diag_names: tuple[str, ...], *, c_ctrl: Any = None,
+    def __init__(self, diag_names: tuple[str, ...] = (), *, c_ctrl: Any = None,
                  limits: tuple[float, float] = (0.0, 0.0),
                  constants: dict[str, Any] | None = None, multi: Any = None) -> None:
         self.diag_names = diag_names
@@ -374,15 +374,8 @@ class ControllerSetup:
             self.cin_idx = np.array([_double_index(ti, f) for f in C_INPUTS], dtype=np.int64)
             # no reading until the loop writes one (a car without the sensor: never)
             self.cin[self.cin_idx[C_INPUTS.index("ground_speed")]] = math.nan
-            kinds = {f: k for f, k in to._fields_}
             for j, name in enumerate(diag_names):
-                f = C_DIAG_FIELD.get(name, name)
-                if f not in kinds:
-                    raise KeyError(f"diagnostic {name}: no C output field {f}")
-                if kinds[f] is ctypes.c_int32:
-                    self.diag_src[j], self.diag_idx[j] = 1, getattr(to, f).offset // 4
-                else:
-                    self.diag_src[j], self.diag_idx[j] = 0, _double_index(to, f)
+                self.diag_src[j], self.diag_idx[j] = _diag_source(to, name)
             self.cout_idx = np.array([_double_index(to, "motor_torque"),
                                       to.active.offset // 4,
                                       _double_index(to, "kappa_ref")], dtype=np.int64)
@@ -397,15 +390,16 @@ class ControllerSetup:
             const = constants or {}
             self.diag_const[:] = [float(const[name]) for name in diag_names]
 
-
     def _multi(self, mc: Any) -> None:
         """A multi-motor car's C coordinator ``mc`` (:class:`~wheelslip.codegen.multi.
         MultiController`): its step with its state, this run's inputs and outputs; the loop
-        reads the commands and the recorded diagnostics (``diag_names`` as the Python
-        coordinator's, ``<motor>_<name>``) from the coordinator's state."""
+        reads the commands and the recorded diagnostics (``mc.diag_names``, as the Python
+        coordinator names them) from the coordinator's state."""
         assert LY.motor_input(1) == 3  # run_periods writes motor j's command at u[2 + j]
-        ti, st = mc.inputs_type, mc.state_type
+        ti, st, to = mc.inputs_type, mc.state_type, mc.outputs_type
         self.kind = CTL_C
+        self.c_ctrl = mc
+        self.diag_names = mc.diag_names
         self._structs = (mc, ti(), mc.multi_outputs_type())
         self.fn = mc.step_address
         self.ps = ctypes.addressof(mc.state)
@@ -415,37 +409,40 @@ class ControllerSetup:
         self.couti = _view(self.ps, st, np.int32)
         self.cin_idx = np.array([_double_index(ti, f) for f in C_INPUTS], dtype=np.int64)
         self.cin[self.cin_idx[C_INPUTS.index("ground_speed")]] = math.nan
-        to = mc.outputs_type
-        rt = ctypes.sizeof(ctypes.c_double)
-        n_out = ctypes.sizeof(to)
-        kinds = dict(to._fields_)
-
-        def field(offset: int, kind: Any = None) -> tuple[int, int]:
-            """(diag_src, diag_idx) of the field at byte ``offset`` of the state."""
-            if kind is ctypes.c_int32:
-                return 1, offset // 4
-            assert offset % rt == 0, offset  # doubles of the double build are 8-byte aligned
-            return 0, offset // rt
-
-        at = [field(st.speed_out.offset + to.vx_est.offset),
-              field(st.speed_out.offset + to.vx_var.offset)]
+        speed, n_out = st.speed_out.offset, ctypes.sizeof(to)
+        at = [_diag_source(to, "vx_est", speed), _diag_source(to, "vx_var", speed)]
         for j in range(len(mc.motor_names)):
-            base = st.out.offset + j * n_out
-            for k in mc.diagnostics:
-                if k in ("vx_est", "vx_var"):
-                    continue
-                f = C_DIAG_FIELD.get(k, k)
-                at.append(field(base + getattr(to, f).offset, kinds[f]))
-            at.append(field(st.active.offset + 4 * j, ctypes.c_int32))
-            at.append(field(st.cmd.offset + rt * j))
+            at += [_diag_source(to, k, st.out.offset + j * n_out) for k in mc.diagnostics
+                   if k not in ("vx_est", "vx_var")]
+            at += [_diag_source(st, "active", index=j), _diag_source(st, "cmd", index=j)]
         assert len(at) == len(self.diag_names), (len(at), self.diag_names)
         self.diag_src = np.array([a for a, _ in at], dtype=np.int64)
         self.diag_idx = np.array([b for _, b in at], dtype=np.int64)
         self.diag_const = np.zeros(len(at))
-        self.cout_idx = np.array([st.cmd.offset // rt, st.any_active.offset // 4,
-                                  (st.out.offset + to.kappa_ref.offset) // rt], dtype=np.int64)
-        self.motor_cmd = np.array([(st.cmd.offset + rt * j) // rt
+        self.cout_idx = np.array([_diag_source(st, "cmd")[1], _diag_source(st, "any_active")[1],
+                                  _diag_source(to, "kappa_ref", st.out.offset)[1]],
+                                 dtype=np.int64)
+        self.motor_cmd = np.array([_diag_source(st, "cmd", index=j)[1]
                                    for j in range(1, len(mc.motor_names))], dtype=np.int64)
+
+
+def _diag_source(struct: Any, name: str, base: int = 0, index: int = 0) -> tuple[int, int]:
+    """Where the loop reads diagnostic ``name`` (an output field, :data:`C_DIAG_FIELD`) of a
+    ctypes ``struct`` that sits ``base`` bytes into the viewed memory (element ``index`` of an
+    array field): ``(1, int32 index)`` for an int field, ``(0, double index)`` else. KeyError
+    if the struct has no such field."""
+    f = C_DIAG_FIELD.get(name, name)
+    kinds = dict(struct._fields_)
+    if f not in kinds:
+        raise KeyError(f"diagnostic {name}: no C output field {f}")
+    kind = kinds[f]
+    if issubclass(kind, ctypes.Array):  # an array field: its element's
+        kind = kind._type_
+    offset = base + getattr(struct, f).offset + index * ctypes.sizeof(kind)
+    if kind is ctypes.c_int32:
+        return 1, offset // 4
+    assert offset % 8 == 0, name  # doubles of the double build are 8-byte aligned
+    return 0, offset // 8
 
 
 def run_loop(plant: Plant, drv: DriverTables, ctl: ControllerSetup, rec: np.ndarray, n: int,
