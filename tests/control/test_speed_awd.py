@@ -129,6 +129,39 @@ def test_a_lost_ground_speed_sample_is_skipped_and_an_absent_sensor_ignored():
         assert x == y
 
 
+#: A torsional rebound after a lock: the wheels' speed above the car's per sample (-), as an
+#: in-wheel car's after a lock at 1.8 m/s (7 samples, up to 10 % above).
+REBOUND = (0.02, 0.05, 0.07, 0.08, 0.08, 0.07, 0.05)
+
+
+def _rebound(bound_time: float, profile: tuple[float, ...]) -> list[float]:
+    """Regen braking at 2 m/s and -3 m/s^2, every wheel 1 % below the car, except from sample
+    60 on, where all four read ``profile`` above it; the estimate's error per sample (m/s),
+    less the error before."""
+    p = speed_params(EstimatorConfig(driven_wheels="all", bound_time=bound_time),
+                     ModelConfig(), TS)
+    st, v, err = SpeedState(), 2.0, []
+    for k in range(120):
+        z = v * (1.0 + profile[k - 60] if 60 <= k < 60 + len(profile) else 0.99)
+        prime = v + 3.0 * TS  # (the first sample: the filter starts at the true speed)
+        err.append(speed_update(st, (z / R,) * 4, -3.0, -200.0, 0.0, prime, R, R, math.nan, p)
+                   - v)
+        v -= 3.0 * TS
+    return [e - err[59] for e in err]
+
+
+def test_a_wheel_s_rebound_above_the_car_does_not_lift_a_braking_estimate():
+    """Under braking no wheel turns faster than the car except in a torsional rebound, which
+    crosses the car's speed for a few samples; at its turning point it changes with the car,
+    and the rate term lets it through. An axle bounds the estimate only after ``bound_time``
+    beyond it: the rebound leaves the estimate where it was (without, it is lifted), and an
+    estimate truly below the wheels is still pulled up once that time has passed."""
+    assert max(map(abs, _rebound(0.05, REBOUND))) < 0.002
+    assert max(_rebound(0.0, REBOUND)) > 0.02
+    late = _rebound(0.05, (0.03,) * 40)  # the estimate is 3 % below the wheels throughout
+    assert abs(late[60 + 8]) < 0.002 and late[60 + 12] > 0.02
+
+
 def test_the_rear_mode_is_the_default_and_a_finite_ground_input_needs_the_sensor():
     cfg = EstimatorConfig()
     assert cfg.driven_wheels == "rear" and not cfg.ground_speed

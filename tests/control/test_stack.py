@@ -341,3 +341,24 @@ def test_step_benchmark(benchmark):
         c.step(m)
     out = benchmark(c.step, m)
     assert isinstance(out, Command)
+
+
+@pytest.mark.parametrize("fade, vx, expected", [
+    (0.0, 1.0, 0.10),   # held: the slip speed 0.1 m/s over the speed
+    (0.0, 1.6, 0.0625),
+    (4.0, 1.0, 0.075),  # faded: 0.1 x (1 - 1/4) m/s
+    (4.0, 3.0, 0.05),   # 0.1 x (1 - 3/4) / 3 < kappa_fixed: the estimate alone
+    (2.0, 2.5, 0.05),   # beyond the fade speed: no floor at all
+])
+def test_the_launch_floor_is_a_slip_speed_that_fades_out_with_speed(fade, vx, expected):
+    """In traction the reference asks for at least ``launch_slip_speed`` of slip speed; with
+    ``launch_slip_fade_speed`` that floor falls linearly to nothing at that speed."""
+    cfg = make_config(supervisor={
+        "kappa_fixed": 0.05, "launch_slip_speed": 0.1, "launch_slip_fade_speed": fade,
+        "activation": "paper", "reference_ramp_time": 0.0})
+    c = make_controller("mpc", cfg)
+    out = c.step(meas(slip=0.3, vx=vx, req=300.0))
+    assert out.active and out.kappa_ref == pytest.approx(expected, rel=0.01)
+    c.reset()
+    out = c.step(meas(slip=-0.3, vx=vx, req=-300.0, ax=-5.0))
+    assert out.active and out.kappa_ref == pytest.approx(-0.05)  # braking: no floor

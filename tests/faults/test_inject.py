@@ -150,7 +150,9 @@ ADDED = (("vehicle", "drivetrain"), ("vehicle", "sensors", "ground_speed"),
          ("controller", "split"), ("controller", "estimator", "driven_wheels"),
          ("controller", "estimator", "settle_time"), ("controller", "estimator", "ground_speed"),
          ("controller", "estimator", "ground_speed_noise"),
-         ("controller", "estimator", "ground_speed_delay"))
+         ("controller", "estimator", "ground_speed_delay"),
+         ("controller", "estimator", "bound_time"),
+         ("controller", "supervisor", "launch_slip_fade_speed"))
 
 
 @pytest.mark.parametrize("car", [None, "gt_car.toml", "fs_car.toml", "light_car.toml",

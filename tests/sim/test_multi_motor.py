@@ -146,6 +146,21 @@ def test_the_lane_keeping_driver_counter_steers_a_drift():
     assert drv.step(m).torque_request == pytest.approx(50.0)  # the pedals are the inner's
 
 
+def test_the_in_wheel_launch_stays_within_2_pp_at_every_activation(fs4):
+    """Full pedal from 0.5 m/s: every motor's slip within 2 pp of its reference at each of its
+    activations (measured 0.37-0.68 pp), because the car's launch floor fades out by 2 m/s
+    (``launch_slip_fade_speed``). Held, the floor asks for 8 % at 1.2 m/s on a slick whose
+    peak is at 4.4 %, and three wheels overshoot by 14-22 pp."""
+    m = ws.compute_metrics(ws.simulate("launch", controller="mpc-esc", config=fs4), fs4)
+    assert not m["lost_control"]
+    for w in ("RL", "RR", "FL", "FR"):
+        assert m[f"overshoot_onset_pp_{w}"] < 2.0, w
+    held = load_config(EXAMPLES / "fs_4wd_car.toml", overrides={
+        "controller": {"supervisor": {"launch_slip_fade_speed": 0.0}}})
+    mh = ws.compute_metrics(ws.simulate("launch", controller="mpc-esc", config=held), held)
+    assert mh["overshoot_onset_pp"] > 10.0
+
+
 def test_a_split_friction_launch_holds_each_side_and_the_lane(fs4):
     """Left wheels on mu 0.3, right on 1.0, a lane-keeping driver: each side's ESC finds its
     own optimum (the right ones higher), nothing is lost, and the car stays within 1 m of its

@@ -371,6 +371,13 @@ class SupervisorConfig(StrictModel):
     launch_slip_max: float = Field(
         0.3, gt=0.0, lt=SLIP_CLAMP, description="largest slip that floor asks for (-)"
     )
+    launch_slip_fade_speed: float = Field(
+        0.0, ge=0.0, description="that floor falls linearly to 0 at this speed (m/s): once "
+        "the tire's deflection has caught up with its slip, a floor above the optimum drives "
+        "the wheel past the peak of its force (0: the floor is held until the estimate "
+        "exceeds it)",
+        json_schema_extra=HASH_NEUTRAL,
+    )
     road_prior: float = Field(
         0.5, gt=0.0, description="before control has held the road in a direction, a request "
         "passes at once up to the torque that drives the rear axle at this share of its static "
@@ -457,6 +464,12 @@ class EstimatorConfig(StrictModel):
         0.1, ge=0.0, description="every wheel driven: after the torque's direction changes, "
         "the wheels bound the speed only after this long (s; their slip turns with the "
         "driveline)",
+        json_schema_extra=HASH_NEUTRAL,
+    )
+    bound_time: float = Field(
+        0.05, ge=0.0, description="every wheel driven: an axle bounds the speed only once it "
+        "has read beyond the estimate this long (s): a wheel's torsional rebound after a lock "
+        "or a spin crosses the car's speed for a few hundredths of a second",
         json_schema_extra=HASH_NEUTRAL,
     )
     ground_speed: bool = Field(

@@ -67,6 +67,7 @@ class SpeedParams:
     r_ground: float = param("ground-speed sensor variance (m^2/s^2)")
     ground_delay: float = param(cfg="estimator.ground_speed_delay")
     settle_samples: int = param("samples in one torque direction before the wheels bound vx")
+    bound_samples: int = param("samples an axle reads beyond the estimate before it bounds it")
 
 
 @dataclass(slots=True)
@@ -80,6 +81,8 @@ class SpeedState:
     z_prev: list[float] = field(default_factory=lambda: [0.0] * 2)
     direction: int = 0  #: +1 driven, -1 braked, 0 free or both, this sample (every wheel driven)
     n_direction: int = 0  #: samples since it changed, up to settle_samples
+    n_beyond_front: int = 0  #: samples the front axle has read beyond the estimate, capped
+    n_beyond_rear: int = 0  #: the same of the rear axle
 
 
 def speed_params(cfg, model, Ts: float) -> SpeedParams:
@@ -91,6 +94,7 @@ def speed_params(cfg, model, Ts: float) -> SpeedParams:
         recover_samples=int(round(cfg.recover_time / Ts)),
         front_driven=cfg.driven_wheels == "all", r_ground=cfg.ground_speed_noise**2,
         settle_samples=int(round(cfg.settle_time / Ts)),
+        bound_samples=int(round(cfg.bound_time / Ts)),
     )
 
 
@@ -230,6 +234,9 @@ def awd_update(
         bound_update(state, w, v, var, dv, -1.0, r_front, r_rear, p)
     else:
         wheel_update(state, w, v, var, 4, r_front, r_rear, p)
+    if d == 0 or driven and braked or state.n_direction < p.settle_samples:
+        state.n_beyond_front = 0  # no axle bounds: the counts start again
+        state.n_beyond_rear = 0
     zp = state.z_prev
     zp[0] = 0.5 * r_front * (w[0] + w[1])
     zp[1] = 0.5 * r_rear * (w[2] + w[3])
@@ -242,7 +249,10 @@ def bound_update(
     """The axles as one-sided measurements (``sign`` +1: drive, -1: braking): a driven wheel
     turns at or above the car's speed and a braked one at or below, so only an axle (the mean
     of its two wheels: free of the yaw rate's inner and outer wheel) reading the car slower
-    (drive) or faster (braking) than the estimate says something. It is fused with the axle's
+    (drive) or faster (braking) than the estimate says something, once it has done so for
+    ``bound_samples`` in a row (a wheel's torsional rebound after a lock crosses the car's
+    speed for a few samples: at its turning point it changes with the car, and it had put an
+    in-wheel car's estimate 0.05 m/s high at 1.6 m/s). It is fused with the axle's
     noise variance plus its squared gap to the least slipping axle (the slower in drive, the
     faster braking) plus its squared change beyond the car's predicted one ``dv`` (m/s) times
     RATE_WEIGHT (a wheel in a torsional swing, not in steady slip), gated; an axle gated for
@@ -260,7 +270,13 @@ def bound_update(
     for k in range(2):
         z = zf if k == 0 else zr
         e = z - v
-        if sign * e < 0.0:  # this axle bounds the speed below the estimate's (drive)
+        n = state.n_beyond_front if k == 0 else state.n_beyond_rear
+        n = (n + 1 if n < p.bound_samples else n) if sign * e < 0.0 else 0
+        if k == 0:
+            state.n_beyond_front = n
+        else:
+            state.n_beyond_rear = n
+        if sign * e < 0.0 and n >= p.bound_samples:  # this axle bounds the speed (drive: below)
             n_bound += 1
             d = z - zb
             j = RATE_WEIGHT * (z - zp[k] - dv)  # its change beyond the car's this sample

@@ -268,7 +268,10 @@ def stack_step(
     else:
         kmag = p.kappa_fixed
     if dd > 0.0 and sp.launch_slip > 0.0:  # at walking pace a slip speed, not a slip ratio
-        k_launch = sp.launch_slip / (vx if vx > V_EPS else V_EPS)
+        s_launch = sp.launch_slip
+        if sp.launch_fade > 0.0:  # (the held floor's arithmetic untouched when off)
+            s_launch = s_launch * (1.0 - vx / sp.launch_fade)
+        k_launch = s_launch / (vx if vx > V_EPS else V_EPS)
         if kmag < k_launch:
             kmag = k_launch if k_launch < sp.launch_kappa_max else sp.launch_kappa_max
     kmag *= lateral_scale(ay, p.a_kappa, p.a_0)  # the driver's map has the last word

@@ -88,6 +88,8 @@ class SupervisorParams:
                                cfg="supervisor.launch_slip_speed")
     launch_kappa_max: float = param("largest slip of that floor (-)",
                                     cfg="supervisor.launch_slip_max")
+    launch_fade: float = param("speed at which that floor reaches 0 (m/s; 0: held)",
+                               cfg="supervisor.launch_slip_fade_speed")
     feed_forward: float = param("share of the road's torque after a start (-)")
 
 
@@ -106,6 +108,7 @@ class SupervisorState:
     k_start: float = 0.0  #: slip at the last start, a magnitude of its direction (-)
     road_drive: float = 0.0  #: torque the road carried under control in traction (N m; 0 unknown)
     road_brake: float = 0.0  #: its magnitude in braking (N m; 0 unknown)
+    x_start: float = 0.0  #: distance travelled since vx_est was last below v_min (m)
 
 
 def supervisor_params(cfg_model, cfg_limits, cfg_sup) -> SupervisorParams:
