@@ -148,7 +148,7 @@ def test_the_lane_keeping_driver_counter_steers_a_drift():
 
 def test_the_in_wheel_launch_stays_within_2_pp_at_every_activation(fs4):
     """Full pedal from 0.5 m/s: every motor's slip within 2 pp of its reference at each of its
-    activations (measured 0.37-0.68 pp), because the car's launch floor fades out by 2 m/s
+    activations (measured 0.44-1.25 pp), because the car's launch floor fades out by 1.5 m/s
     (``launch_slip_fade_speed``). Held, the floor asks for 8 % at 1.2 m/s on a slick whose
     peak is at 4.4 %, and three wheels overshoot by 14-22 pp."""
     m = ws.compute_metrics(ws.simulate("launch", controller="mpc-esc", config=fs4), fs4)
