@@ -182,3 +182,14 @@ def test_example_sweep_file_is_valid() -> None:
     assert len(spec.points()) == 2 * 3 * 24
     runs = plan_runs(spec)
     assert len(runs) == 2 * 3 * 24 * 2 and len({r.key for r in runs}) == len(runs)
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).parents[2] / "examples").glob(
+    "sweep_*.toml")), ids=lambda p: p.name)
+def test_every_example_sweep_plans_the_runs_its_header_states(path):
+    """Each example sweep loads, and plans as many runs as its header's ``= N runs`` says."""
+    import re
+
+    runs = plan_runs(load_sweep(path))
+    stated = re.search(r"= (\d+) runs", path.read_text())
+    assert runs and (stated is None or len(runs) == int(stated.group(1)))
