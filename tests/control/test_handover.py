@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from wheelslip.control import make_controller
-from wheelslip.control.config import StabilityConfig
+from wheelslip.control.config import ModelConfig, StabilityConfig
 from wheelslip.control.stability import StabilityState, stability_params, stability_update
 
 from .models import RADIUS, TS, make_config
@@ -98,7 +98,7 @@ def _stab(path_check: bool):
     # the rear slip-angle limit out of the way: the sideslip integral would see it later
     p = stability_params(StabilityConfig(understeer_gradient=1e-4, path_yaw_check=path_check,
                                          rear_slip_angle_max=10.0),
-                         wheelbase=2.7, cg_to_rear=1.2, Ts=TS)
+                         ModelConfig(wheelbase=2.7, cg_to_rear=1.2), Ts=TS)
     return StabilityState(), p
 
 
@@ -115,6 +115,31 @@ def test_the_path_check_cuts_a_car_rotating_faster_than_its_path():
     r_ss = vx * steer / (2.7 + 1e-4 * vx * vx)
     scales = [stability_update(s, vx, vx * r_ss, r_ss, steer, 0.05, 0.05, p) for _ in range(2000)]
     assert min(scales) == 1.0
+
+
+def test_the_sideslip_estimate_leaks_toward_the_rear_axle_s_steady_state():
+    """In a steady corner (``a_y = v_x r``: the kinematics say nothing) the estimate leaks
+    toward 0 without a tire model, and with one toward ``b r / v_x - m a_y a / (L C_r)``, C_r
+    grown by the downforce; without a model the update is the leak to 0, to the bit."""
+    vx, r = 35.0, 0.14
+    ay = vx * r
+    model = ModelConfig(wheelbase=2.7, cg_to_rear=1.2, mass=1000.0, downforce_rear=1.5,
+                        cornering_stiffness_rear=80_000.0, cornering_stiffness_load1=0.6,
+                        cornering_stiffness_load2=-0.1)
+    cfg = StabilityConfig(rear_slip_angle_max=10.0, yaw_rate_tolerance=10.0)
+    with_model = stability_params(cfg, model, Ts=TS)
+    x = 1.5 * vx * vx / (0.5 * 9.81 * 1000.0 * 1.5 / 2.7)  # downforce over the static load
+    c_r = 80_000.0 * (1.0 + 0.6 * x - 0.1 * x * x)
+    expected = 1.2 * r / vx - 1000.0 * (1.5 / 2.7) * ay / c_r
+    plain = stability_params(cfg, ModelConfig(wheelbase=2.7, cg_to_rear=1.2), Ts=TS)
+    a, b = StabilityState(beta=0.003), StabilityState(beta=0.003)
+    for _ in range(2000):  # 10 s, ten times the leak's time constant
+        stability_update(a, vx, ay, r, 0.0, 0.0, 0.0, with_model)
+        before = b.beta
+        stability_update(b, vx, ay, r, 0.0, 0.0, 0.0, plain)
+        assert b.beta == before + TS * (ay / vx - r) - plain.leak * before
+    assert a.beta == pytest.approx(expected, rel=1e-4) and expected < -0.005
+    assert abs(b.beta) < 1e-6
 
 
 def test_a_flip_lifts_the_torque_to_a_share_of_what_the_road_carried():

@@ -152,7 +152,10 @@ ADDED = (("vehicle", "drivetrain"), ("vehicle", "sensors", "ground_speed"),
          ("controller", "estimator", "ground_speed_noise"),
          ("controller", "estimator", "ground_speed_delay"),
          ("controller", "estimator", "bound_time"),
-         ("controller", "supervisor", "launch_slip_fade_speed"))
+         ("controller", "supervisor", "launch_slip_fade_speed"),
+         ("controller", "model", "cornering_stiffness_rear"),
+         ("controller", "model", "cornering_stiffness_load1"),
+         ("controller", "model", "cornering_stiffness_load2"))
 
 
 @pytest.mark.parametrize("car", [None, "gt_car.toml", "fs_car.toml", "light_car.toml",

@@ -14,6 +14,7 @@ from wheelslip.scenarios.scenario import TOP_SPEED_SHARE
 from wheelslip.setup import controller_config_for
 from wheelslip.setup.derive import (
     REFERENCE_MU,
+    cornering_model,
     derived_overrides,
     effective_wheel_inertia,
     static_rear_wheel_load,
@@ -125,3 +126,22 @@ def test_fields_the_configuration_sets_are_not_derived_and_cost_nothing(monkeypa
     assert rest == {k: v for k, v in full.items() if k not in skip}
     assert derive.set_paths({"esc": {"kappa_init": 0.04}}, {"pid": {"kp": 1.0}}) == {
         "esc.kappa_init", "pid.kp"}
+
+
+def test_the_rear_cornering_stiffness_follows_the_tire_under_downforce():
+    """``cornering_model``: both rear tires' cornering stiffness at their static load, and its
+    change with downforce as a quadratic through the tire's at one and two static loads added;
+    below two it stays within 3 % of the tire's (measured 2.8 %)."""
+    cfg = _cfg("fs_4wd_car.toml")
+    tire = cfg.make_tire()
+    d = {x.path.split(".")[1]: x.value for x in cornering_model(cfg.vehicle, tire)}
+    fz = static_rear_wheel_load(cfg.vehicle)
+
+    def ky(load):
+        f = tire.forces(np.full(2, load), np.zeros(2), np.array([1e-3, -1e-3]))
+        return abs(float(f.fy[0] - f.fy[1])) / 2e-3
+
+    assert d["cornering_stiffness_rear"] == pytest.approx(2.0 * ky(fz))
+    for x, tol in ((1.0, 1e-9), (2.0, 1e-9), (0.25, 0.03), (0.5, 0.03), (1.5, 0.03)):
+        model = 1.0 + x * (d["cornering_stiffness_load1"] + x * d["cornering_stiffness_load2"])
+        assert model * ky(fz) == pytest.approx(ky(fz * (1.0 + x)), rel=tol), x

@@ -36,8 +36,8 @@ def fs4_tuning(fs4):
 
 def test_a_stack_per_motor_holds_every_driven_wheel(fs4_tuning):
     """The tuning manoeuvre on four in-wheel motors: each motor's slip within 0.5 pp RMS of its
-    own reference, overshoot at every activation within 2 pp, no car lost (measured 0.41-0.47
-    pp and 0.74-1.19 pp)."""
+    own reference, overshoot at every activation within 2 pp, no car lost (measured 0.28-0.38
+    pp and 0.19-0.54 pp)."""
     res, m = fs4_tuning
     assert res.meta["motors"] == {"RL": ["RL"], "RR": ["RR"], "FL": ["FL"], "FR": ["FR"]}
     assert res.meta["loop"] == "compiled, C controller"
@@ -47,6 +47,21 @@ def test_a_stack_per_motor_holds_every_driven_wheel(fs4_tuning):
         assert m[f"overshoot_onset_pp_{w}"] < 2.0, w
         assert m[f"active_time_s_{w}"] > 3.0, w
     assert m["slip_rms_error"] == max(m[f"slip_rms_error_{w}"] for w in ("RL", "RR", "FL", "FR"))
+
+
+def test_the_shared_speed_estimate_holds_through_the_35_m_s_corner(fs4_tuning):
+    """Every wheel drives through the tuning manoeuvre's corner, so no wheel pulls back an
+    estimate that drifts: the speed's rate takes ``v_y r``, with the sideslip leaking toward the
+    rear axle's steady state (the tire's cornering stiffness under the downforce). Within 0.3 %
+    above 3 m/s after the first 0.5 s (measured 0.14 %; 0.43 % with the sideslip leaking toward
+    0, which reads a third of the true -0.013 rad late in the corner)."""
+    res, _ = fs4_tuning
+    vx, ve, t = res["vx"], res["vx_est"], res.t
+    use = (vx > 3.0) & (t > t[0] + 0.5)
+    assert np.max(np.abs(ve[use] - vx[use]) / vx[use]) < 0.003
+    corner = (t > 9.0) & (t < 10.0)
+    beta = res["vy"][corner] / vx[corner]
+    assert np.max(np.abs(res["ctrl_RL_beta_est"][corner] - beta)) < 0.2 * np.max(np.abs(beta))
 
 
 def test_each_motor_has_its_own_optimal_slip_estimate(fs4_tuning):

@@ -73,6 +73,22 @@ class ModelConfig(StrictModel):
         0.0, description="relative growth of the rolling radius per (m/s)^2 of speed beyond "
         "30 m/s, where wheel_radius holds (s^2/m^2)",
     )
+    cornering_stiffness_rear: float = Field(
+        0.0, ge=0.0, description="the rear tires' cornering stiffness at their static load, "
+        "both together (N/rad): the stability layer's sideslip estimate leaks toward the rear "
+        "axle's steady state b r / v_x - m a_y a / (L C_r) instead of toward 0 (0: toward 0; "
+        "derived from the tire for a car with more than one motor, whose shared speed "
+        "estimate predicts with it)",
+        json_schema_extra=HASH_NEUTRAL,
+    )
+    cornering_stiffness_load1: float = Field(
+        0.0, description="its change with the downforce on each rear wheel x (a share of the "
+        "static wheel load, held beyond 2): C_r (1 + c_1 x + c_2 x^2), c_1 (-)",
+        json_schema_extra=HASH_NEUTRAL,
+    )
+    cornering_stiffness_load2: float = Field(
+        0.0, description="the same, c_2 (-)", json_schema_extra=HASH_NEUTRAL,
+    )
 
 
 class LimitsConfig(StrictModel):

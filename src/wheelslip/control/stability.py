@@ -8,7 +8,10 @@ Per sample, from signals every ECU has (yaw rate ``r``, lateral acceleration ``a
     r_ref    = v_x delta / (L + K_us v_x^2)              steady-state bicycle model (rad/s)
     r_f     <- r_f + Ts/tau_r (r_ref - r_f)              the car's yaw response lag
     r_c      = r_ref if |r_ref| > |r_f| (same sign), else r_f   the reference compared with
-    beta    <- beta + Ts (a_y / v_x - r) - Ts/tau beta   kinematic sideslip, leaky integral (rad)
+    beta    <- beta + Ts (a_y / v_x - r) - Ts/tau (beta - beta_ss)   kinematic sideslip, its
+               integral leaking toward the rear axle's steady state (0 without a tire model)
+    beta_ss  = b r / v_x - m a_y a / (L C_r),  C_r = C_0 (1 + c_1 x + c_2 x^2),
+               x = min(q v_x^2 / F_z0, 2)   the rear downforce per wheel over its static load
     alpha_r  = beta - b r / v_x                          rear-axle slip angle estimate (rad)
     e_r      = |r| - |r_c|   (|r| if r and r_c differ in sign)    oversteer yaw rate (rad/s)
     e_p     <- e_p + Ts/tau_r (|r| - |a_y| / v_x - e_p)   with path_yaw_check: rotating faster
@@ -30,6 +33,11 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from .params import from_config, param
+from .supervisor import GRAVITY
+
+#: Downforce per rear wheel, as a share of its static load, beyond which the cornering
+#: stiffness is held (the range its fit spans, :func:`wheelslip.setup.derive.cornering_model`).
+DOWNFORCE_SHARE_MAX = 2.0
 
 
 @dataclass(slots=True)
@@ -54,6 +62,15 @@ class StabilityParams:
     recover: float = param("torque scale given back per sample (-)")
     path_check: bool = param("1: also the yaw rate beyond the path's",
                              cfg="stability.path_yaw_check")
+    rear_mass: float = param("mass the rear axle turns, m a / L (kg)")
+    fz_rear: float = param("static load of a rear wheel (N)")
+    k_rear: float = param("rear cornering stiffness at the static load (N/rad; 0: beta_ss 0)",
+                          cfg="model.cornering_stiffness_rear")
+    k_load: float = param("its change with the downforce share c_1 (-)",
+                          cfg="model.cornering_stiffness_load1")
+    k_load2: float = param("c_2 (-)", cfg="model.cornering_stiffness_load2")
+    aero_rear: float = param("downforce per rear wheel per (m/s)^2 (kg/m)",
+                             cfg="model.downforce_rear")
 
 
 @dataclass(slots=True)
@@ -67,13 +84,29 @@ class StabilityState:
     path_error: float = 0.0  #: lagged |r| - |a_y| / v_x (rad/s)
 
 
-def stability_params(cfg, wheelbase: float, cg_to_rear: float, Ts: float) -> StabilityParams:
-    """Compile StabilityParams from a :class:`~wheelslip.control.config.StabilityConfig`."""
+def stability_params(cfg, model, Ts: float) -> StabilityParams:
+    """Compile StabilityParams from a :class:`~wheelslip.control.config.StabilityConfig` and
+    the car of a :class:`~wheelslip.control.config.ModelConfig`."""
     return from_config(
-        StabilityParams, {"stability": cfg}, Ts=Ts, wheelbase=wheelbase, cg_to_rear=cg_to_rear,
-        leak=Ts / cfg.sideslip_time_constant, lag=Ts / cfg.yaw_response_time_constant,
-        recover=cfg.recover_rate * Ts,
+        StabilityParams, {"stability": cfg, "model": model}, Ts=Ts, wheelbase=model.wheelbase,
+        cg_to_rear=model.cg_to_rear, leak=Ts / cfg.sideslip_time_constant,
+        lag=Ts / cfg.yaw_response_time_constant, recover=cfg.recover_rate * Ts,
+        rear_mass=model.mass * (model.wheelbase - model.cg_to_rear) / model.wheelbase,
+        fz_rear=0.5 * GRAVITY * model.mass * (model.wheelbase - model.cg_to_rear)
+        / model.wheelbase,
     )
+
+
+def steady_sideslip(vx: float, ay: float, r: float, p: StabilityParams) -> float:
+    """The rear axle's steady-state sideslip (rad) at ``vx`` (m/s, above v_min), ``ay``
+    (m/s^2) and ``r`` (rad/s): its slip angle carries the rear's share of ``m a_y`` on the
+    cornering stiffness under the downforce; 0 without a tire model (``k_rear`` 0)."""
+    if p.k_rear <= 0.0:
+        return 0.0
+    x = p.aero_rear * vx * vx / p.fz_rear
+    x = DOWNFORCE_SHARE_MAX if x > DOWNFORCE_SHARE_MAX else x
+    c = p.k_rear * (1.0 + x * (p.k_load + x * p.k_load2))
+    return p.cg_to_rear * r / vx - p.rear_mass * ay / c
 
 
 def yaw_rate_reference(vx: float, steering: float, wheelbase: float, understeer: float) -> float:
@@ -89,7 +122,7 @@ def stability_update(
     if not p.on:
         return 1.0
     if vx > p.v_min:
-        state.beta += p.Ts * (ay / vx - r) - p.leak * state.beta
+        state.beta += p.Ts * (ay / vx - r) - p.leak * (state.beta - steady_sideslip(vx, ay, r, p))
         r_ss = yaw_rate_reference(vx, steering, p.wheelbase, p.understeer)
         state.r_ref += p.lag * (r_ss - state.r_ref)
         rr = state.r_ref

@@ -128,7 +128,7 @@ def compile_params(cfg: ControllerConfig, name: str) -> StackParams:
         pid=pid_params(cfg.pid, Ts),
         esc=esc_params(cfg.esc, Ts),
         smc=smc_params(cfg.smc, Ts),
-        stab=stability_params(cfg.stability, cfg.model.wheelbase, cfg.model.cg_to_rear, Ts),
+        stab=stability_params(cfg.stability, cfg.model, Ts),
         speed=speed_params(cfg.estimator, cfg.model, Ts),
         plaus=plausibility_params(cfg.plausibility, cfg.model.wheel_radius, Ts),
         diag=diagnosis_params(cfg.diagnosis, cfg.model, cfg.estimator.free_torque, Ts,

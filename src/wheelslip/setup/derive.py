@@ -18,9 +18,12 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from ..control.config import ControllerConfig
 from ..control.mpc import REFERENCE_AXLE, wheel_gain
 from ..control.speed import RADIUS_SPEED
+from ..control.stability import DOWNFORCE_SHARE_MAX
 from ..tire.optimal import optimal_slip
 from ..vehicle.layout import M_TMAX, N_MOTOR, OFF_MOTOR
 from ..vehicle.params import GRAVITY
@@ -184,6 +187,33 @@ def radius_model(vehicle, tire) -> list[Derived]:
                 f"{tire_at}'s growth with speed between {v0:g} and {v1:g} m/s at the rear "
                 "static load, relative"),
     ]
+
+
+#: The fields of :func:`cornering_model` (set by the user, none is derived).
+CORNERING_FIELDS = frozenset({"cornering_stiffness_rear", "cornering_stiffness_load1",
+                              "cornering_stiffness_load2"})
+
+
+def cornering_model(vehicle, tire) -> list[Derived]:
+    """The rear tires' cornering stiffness (both, N/rad) at their static load ``F_z0``, and its
+    change with each rear wheel's downforce ``x F_z0``, ``1 + c_1 x + c_2 x^2`` through the
+    tire's at ``x`` = 1 and :data:`~wheelslip.control.stability.DOWNFORCE_SHARE_MAX` (held
+    beyond; within 3 % of the tire's below): the steady-state sideslip the stability layer's
+    estimate leaks toward (``model.cornering_stiffness_*``)."""
+    fz = static_rear_wheel_load(vehicle)
+
+    def ky(load: float) -> float:  # N/rad per tire, from +-1 mrad of slip angle
+        f = tire.forces(np.full(2, load), np.zeros(2), np.array([1e-3, -1e-3]))
+        return abs(float(f.fy[0] - f.fy[1])) / 2e-3
+
+    k0, top = ky(fz), DOWNFORCE_SHARE_MAX
+    y1, y2 = ky(2.0 * fz) / k0 - 1.0, ky((1.0 + top) * fz) / k0 - 1.0
+    c2 = (y2 / top - y1) / (top - 1.0)
+    why = f"the tire's cornering stiffness at the rear static load ({fz:.0f} N)"
+    fit = f"{why}, relative, through its values at 1 and {top:g} times that load added"
+    return [Derived("model.cornering_stiffness_rear", 2.0 * k0, f"both rear tires: {why}"),
+            Derived("model.cornering_stiffness_load1", y1 - c2, fit),
+            Derived("model.cornering_stiffness_load2", c2, fit)]
 
 
 #: Margin of the plausibility limits over what the car can do (-), the friction factor and the

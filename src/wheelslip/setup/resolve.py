@@ -29,6 +29,8 @@ from ..vehicle.plant import PlantParams, plant_params
 from ..vehicle.road import RoadConfig
 from .config import Config, load_config, scenario_config
 from .derive import (
+    CORNERING_FIELDS,
+    cornering_model,
     derived_overrides,
     effective_wheel_inertia,
     set_paths,
@@ -155,11 +157,15 @@ def motor_setups(cfg: Config, tire, controller: str | None) -> tuple[MotorSetup,
         user = deep_merge(user, {"stability": {"understeer_gradient": k_us}})
     car_cfg = cfg.model_copy(update={"controller": validate(ControllerConfig, user,
                                                                 "controller")})
+    own_model = set(user.get("model") or {})
     for view in motor_views(cfg.vehicle):
         own = car_cfg.model_copy(update={"vehicle": view.vehicle})
-        ccfg = update_config(controller_config_for(own, tire),
-                             deep_merge(VIEW_SETTINGS, FRONT_SETTINGS) if view.front
-                             else VIEW_SETTINGS)
+        settings = deep_merge(VIEW_SETTINGS, FRONT_SETTINGS) if view.front else VIEW_SETTINGS
+        if not view.front and not own_model & CORNERING_FIELDS:
+            # the sideslip the shared speed estimate predicts with (the first rear stack's)
+            settings = deep_merge(settings, {"model": {
+                d.path.split(".")[1]: d.value for d in cornering_model(view.vehicle, tire)}})
+        ccfg = update_config(controller_config_for(own, tire), settings)
         params = (compiled_params(controller, ccfg) if controller in CONTROLLER_NAMES
                   else None)
         out.append(MotorSetup(view, ccfg, params))
