@@ -297,14 +297,15 @@ def check_config(
 
     cfg = load_config(_config_file(config, "CONFIG"))
     if cfg.vehicle.drivetrain.layout != "rear-axle-lsd":
-        from .setup.derive import understeer_gradient
+        from .setup.derive import cornering_model, understeer_gradient
         from .setup.resolve import motor_setups, tire_for
 
         tire = tire_for(cfg)
         whole = {"stability.understeer_gradient": understeer_gradient(cfg, tire)[1]
                  + ", the whole car"}
         reports = {m.view.name: _controller_report(
-            cfg.model_copy(update={"vehicle": m.view.vehicle}), m.controller, tire, whole)
+            cfg.model_copy(update={"vehicle": m.view.vehicle}), m.controller, tire, whole,
+            [] if m.view.front else cornering_model(m.view.vehicle, tire))
             for m in motor_setups(cfg, tire, None)}
     else:
         reports = {"": _controller_report(cfg, controller_config_for(cfg), None)}
@@ -328,18 +329,19 @@ def check_config(
             typer.echo(f"  {r['field']:40s} {_shown(r['value'])}  ({r['why']})")
 
 
-def _controller_report(cfg, ccfg, tire, why: dict[str, str] | None = None
-                       ) -> tuple[dict[str, float], list[dict]]:
+def _controller_report(cfg, ccfg, tire, why: dict[str, str] | None = None,
+                       extra: list | None = None) -> tuple[dict[str, float], list[dict]]:
     """check-config's figures of one controller: what it takes from the car, and each derived
     default with the reason (or "set in the configuration"; ``why``: reasons by path that
-    replace the derivation's)."""
+    replace the derivation's; ``extra``: what a multi-motor car's stack derives beyond a
+    one-motor car's)."""
     from .control.mpc import weight_scale
     from .control.supervisor import road_prior_torque
     from .setup.derive import derived_controller_values
 
     user = cfg.controller.model_dump(exclude_unset=True)
     rows = []
-    for d in derived_controller_values(cfg, tire):
+    for d in [*derived_controller_values(cfg, tire), *(extra or [])]:
         section, key = d.path.split(".")
         own = key in (user.get(section) or {})
         used = getattr(getattr(ccfg, section), key)

@@ -1,6 +1,7 @@
 """Defaults that follow the car: derived values against independent computations, the order in
 which defaults, derived values and the user's settings win, and the manoeuvres' speed scaling."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -145,3 +146,18 @@ def test_the_rear_cornering_stiffness_follows_the_tire_under_downforce():
     for x, tol in ((1.0, 1e-9), (2.0, 1e-9), (0.25, 0.03), (0.5, 0.03), (1.5, 0.03)):
         model = 1.0 + x * (d["cornering_stiffness_load1"] + x * d["cornering_stiffness_load2"])
         assert model * ky(fz) == pytest.approx(ky(fz * (1.0 + x)), rel=tol), x
+
+
+def test_check_config_of_a_multi_motor_car_shows_each_rear_stack_s_cornering_model():
+    """The rear stacks' sideslip model is derived from the tire and shown with its reason (the
+    front stacks run without a stability layer: none); a value the file sets is kept."""
+    out = CliRunner().invoke(app, ["check-config", str(EXAMPLES / "fs_4wd_car.toml"), "--json"])
+    assert out.exit_code == 0
+    motors = json.loads(out.stdout)["motors"]
+
+    def rows(name):
+        return {r["field"]: r for r in motors[name]["derived"]}
+
+    rl = rows("RL")["controller.model.cornering_stiffness_rear"]
+    assert rl["value"] == rl["derived"] > 10_000.0 and "cornering stiffness" in rl["why"]
+    assert "controller.model.cornering_stiffness_rear" not in rows("FL")
