@@ -21,6 +21,10 @@ from .errors import ConfigError
 SLIP_CLAMP = 0.99
 #: ISO slip of a driving slip at or above :data:`SLIP_CLAMP` (a spun wheel), -.
 SPUN_ISO_SLIP = 99.0
+#: Downforce per rear wheel, as a share of its static load, beyond which the controller's rear
+#: cornering stiffness is held (-): the range its fit spans (``setup.derive.cornering_model``,
+#: ``control.stability.steady_sideslip``).
+DOWNFORCE_SHARE_MAX = 2.0
 
 #: The paper's accuracy band of the extremum-seeking estimate around the true optimal slip
 #: (fraction of slip: 0.25 percentage points).

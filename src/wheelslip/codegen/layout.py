@@ -126,7 +126,6 @@ STATE_FIELDS = (
     Field("sup_k_start", "real", 0, "supervisor: slip at the last start, its direction's (-)"),
     Field("sup_road_drive", "real", 0, "supervisor: torque the road carried in traction (N m)"),
     Field("sup_road_brake", "real", 0, "supervisor: torque the road carried braking (N m)"),
-    Field("sup_x_start", "real", 0, "supervisor: distance since vx_est < v_min (m)"),
     Field("mpc_wl_prev", "real", 0, "MPC: rear-left wheel speed of the last sample (rad/s)"),
     Field("mpc_wr_prev", "real", 0, "MPC: rear-right wheel speed of the last sample (rad/s)"),
     Field("mpc_vx_prev", "real", 0, "MPC: vehicle speed of the last sample (m/s)"),

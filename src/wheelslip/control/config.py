@@ -16,7 +16,15 @@ from typing import Any, Literal
 from pydantic import Field, field_validator, model_validator
 
 from ..config import HASH_NEUTRAL, StrictModel, deep_merge, validate
-from ..rules import PAPER_N, PAPER_P, PAPER_Q, SLIP_CLAMP, check_lateral_order, check_weight
+from ..rules import (
+    DOWNFORCE_SHARE_MAX,
+    PAPER_N,
+    PAPER_P,
+    PAPER_Q,
+    SLIP_CLAMP,
+    check_lateral_order,
+    check_weight,
+)
 
 Weight = float | tuple[tuple[float, float], tuple[float, float]]
 
@@ -74,21 +82,35 @@ class ModelConfig(StrictModel):
         "30 m/s, where wheel_radius holds (s^2/m^2)",
     )
     cornering_stiffness_rear: float = Field(
-        0.0, ge=0.0, description="the rear tires' cornering stiffness at their static load, "
-        "both together (N/rad): the stability layer's sideslip estimate leaks toward the rear "
-        "axle's steady state b r / v_x - m a_y a / (L C_r) instead of toward 0 (0: toward 0; "
+        0.0, ge=0.0, allow_inf_nan=False,
+        description="the rear tires' cornering stiffness at their static load, both together "
+        "(N/rad): the stability layer's sideslip estimate leaks toward the rear axle's steady "
+        "state b r / v_x - m a_y a / (L C_r) instead of toward 0 (0: toward 0; "
         "derived from the tire for a car with more than one motor, whose shared speed "
         "estimate predicts with it)",
         json_schema_extra=HASH_NEUTRAL,
     )
     cornering_stiffness_load1: float = Field(
-        0.0, description="its change with the downforce on each rear wheel x (a share of the "
-        "static wheel load, held beyond 2): C_r (1 + c_1 x + c_2 x^2), c_1 (-)",
+        0.0, allow_inf_nan=False,
+        description="its change with the downforce on each rear wheel x (a share of the static "
+        "wheel load, held beyond 2): C_r (1 + c_1 x + c_2 x^2), c_1 (-)",
         json_schema_extra=HASH_NEUTRAL,
     )
     cornering_stiffness_load2: float = Field(
-        0.0, description="the same, c_2 (-)", json_schema_extra=HASH_NEUTRAL,
+        0.0, allow_inf_nan=False, description="the same, c_2 (-)",
+        json_schema_extra=HASH_NEUTRAL,
     )
+
+    @model_validator(mode="after")
+    def _cornering_positive(self) -> ModelConfig:
+        c1, c2 = self.cornering_stiffness_load1, self.cornering_stiffness_load2
+        xs = [0.0, DOWNFORCE_SHARE_MAX] + ([-c1 / (2.0 * c2)] if c2 != 0.0 else [])
+        low = min(1.0 + x * (c1 + x * c2) for x in xs if 0.0 <= x <= DOWNFORCE_SHARE_MAX)
+        if low <= 0.0:
+            raise ValueError(
+                f"cornering_stiffness_load1/_load2: expected 1 + c_1 x + c_2 x^2 > 0 for x in "
+                f"[0, {DOWNFORCE_SHARE_MAX:g}], got c_1 = {c1}, c_2 = {c2} (down to {low:.3g})")
+        return self
 
 
 class LimitsConfig(StrictModel):
@@ -388,10 +410,10 @@ class SupervisorConfig(StrictModel):
         0.3, gt=0.0, lt=SLIP_CLAMP, description="largest slip that floor asks for (-)"
     )
     launch_slip_fade_speed: float = Field(
-        0.0, ge=0.0, description="that floor falls linearly to 0 at this speed (m/s): once "
-        "the tire's deflection has caught up with its slip, a floor above the optimum drives "
-        "the wheel past the peak of its force (0: the floor is held until the estimate "
-        "exceeds it)",
+        0.0, ge=0.0, allow_inf_nan=False,
+        description="that floor falls linearly to 0 at this speed (m/s): once the tire's "
+        "deflection has caught up with its slip, a floor above the optimum drives the wheel "
+        "past the peak of its force (0: the floor is held until the estimate exceeds it)",
         json_schema_extra=HASH_NEUTRAL,
     )
     road_prior: float = Field(
@@ -483,9 +505,10 @@ class EstimatorConfig(StrictModel):
         json_schema_extra=HASH_NEUTRAL,
     )
     bound_time: float = Field(
-        0.05, ge=0.0, description="every wheel driven: an axle bounds the speed only once it "
-        "has read beyond the estimate this long (s): a wheel's torsional rebound after a lock "
-        "or a spin crosses the car's speed for a few hundredths of a second",
+        0.05, ge=0.0, le=1.0, allow_inf_nan=False,
+        description="every wheel driven: an axle bounds the speed only once it has read beyond "
+        "the estimate this long (s): a wheel's torsional rebound after a lock or a spin "
+        "crosses the car's speed for a few hundredths of a second",
         json_schema_extra=HASH_NEUTRAL,
     )
     ground_speed: bool = Field(

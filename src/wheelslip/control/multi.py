@@ -185,11 +185,12 @@ def shared_speed(state: StackState, w: list[float], ax: float, ay: float, yaw: f
     radii at the last estimate (the front-wheel speed ``vx_front`` before the first),
     ``u_prev`` the motors' commands as one torque (N m), and the speed's rate ``a_x + r v_y``:
     the accelerometer reads ``dv_x/dt - v_y r``, and no wheel corrects an estimate that drifts
-    above the car while every wheel drives (in a 35 m/s corner the drift was +0.14 m/s, 0.11 of
-    it ``v_y r``); ``v_y = beta v_x`` with ``beta`` the rear stack's sideslip estimate of the
-    last sample (rad). A sample with an input that is not finite, or that no car produces
-    (:func:`~.plausible.plausible`, ``state.plaus``), leaves the estimate as it is, as each
-    stack holds on such a sample: one NaN, or one a_x of 1e200, would stay in it for good."""
+    above the car while every wheel drives; ``v_y = beta v_x`` with ``beta`` the rear stack's
+    sideslip estimate of the last sample (rad; its stability layer's, leaking toward the rear
+    axle's steady state, :func:`~.stability.steady_sideslip`). A sample with an input that is
+    not finite, or that no car produces (:func:`~.plausible.plausible`, ``state.plaus``),
+    leaves the estimate as it is, as each stack holds on such a sample: one NaN, or one a_x of
+    1e200, would stay in it for good."""
     sp = state.speed
     if not math.isfinite(w[0] + w[1] + w[2] + w[3] + ax + ay + yaw + steer + u_prev + brake
                          + vx_front + beta):

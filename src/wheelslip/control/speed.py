@@ -222,6 +222,8 @@ def awd_update(
     if d != state.direction:
         state.direction = d
         state.n_direction = 0
+        state.n_beyond_front = 0  # the bounds' counts start again in the new direction
+        state.n_beyond_rear = 0
     elif state.n_direction < p.settle_samples:
         state.n_direction += 1
     if driven and braked or state.n_direction < p.settle_samples:
@@ -234,9 +236,6 @@ def awd_update(
         bound_update(state, w, v, var, dv, -1.0, r_front, r_rear, p)
     else:
         wheel_update(state, w, v, var, 4, r_front, r_rear, p)
-    if d == 0 or driven and braked or state.n_direction < p.settle_samples:
-        state.n_beyond_front = 0  # no axle bounds: the counts start again
-        state.n_beyond_rear = 0
     zp = state.z_prev
     zp[0] = 0.5 * r_front * (w[0] + w[1])
     zp[1] = 0.5 * r_rear * (w[2] + w[3])

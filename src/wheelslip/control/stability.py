@@ -11,7 +11,7 @@ Per sample, from signals every ECU has (yaw rate ``r``, lateral acceleration ``a
     beta    <- beta + Ts (a_y / v_x - r) - Ts/tau (beta - beta_ss)   kinematic sideslip, its
                integral leaking toward the rear axle's steady state (0 without a tire model)
     beta_ss  = b r / v_x - m a_y a / (L C_r),  C_r = C_0 (1 + c_1 x + c_2 x^2),
-               x = min(q v_x^2 / F_z0, 2)   the rear downforce per wheel over its static load
+               x = min(q v_x^2, 2)   the rear downforce per wheel over its static load
     alpha_r  = beta - b r / v_x                          rear-axle slip angle estimate (rad)
     e_r      = |r| - |r_c|   (|r| if r and r_c differ in sign)    oversteer yaw rate (rad/s)
     e_p     <- e_p + Ts/tau_r (|r| - |a_y| / v_x - e_p)   with path_yaw_check: rotating faster
@@ -32,12 +32,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
+from ..rules import DOWNFORCE_SHARE_MAX
 from .params import from_config, param
 from .supervisor import GRAVITY
-
-#: Downforce per rear wheel, as a share of its static load, beyond which the cornering
-#: stiffness is held (the range its fit spans, :func:`wheelslip.setup.derive.cornering_model`).
-DOWNFORCE_SHARE_MAX = 2.0
 
 
 @dataclass(slots=True)
@@ -63,14 +60,13 @@ class StabilityParams:
     path_check: bool = param("1: also the yaw rate beyond the path's",
                              cfg="stability.path_yaw_check")
     rear_mass: float = param("mass the rear axle turns, m a / L (kg)")
-    fz_rear: float = param("static load of a rear wheel (N)")
     k_rear: float = param("rear cornering stiffness at the static load (N/rad; 0: beta_ss 0)",
                           cfg="model.cornering_stiffness_rear")
     k_load: float = param("its change with the downforce share c_1 (-)",
                           cfg="model.cornering_stiffness_load1")
     k_load2: float = param("c_2 (-)", cfg="model.cornering_stiffness_load2")
-    aero_rear: float = param("downforce per rear wheel per (m/s)^2 (kg/m)",
-                             cfg="model.downforce_rear")
+    aero_share: float = param("rear downforce per wheel over its static load, per (m/s)^2 q "
+                              "(s^2/m^2)")
 
 
 @dataclass(slots=True)
@@ -87,13 +83,12 @@ class StabilityState:
 def stability_params(cfg, model, Ts: float) -> StabilityParams:
     """Compile StabilityParams from a :class:`~wheelslip.control.config.StabilityConfig` and
     the car of a :class:`~wheelslip.control.config.ModelConfig`."""
+    rear_mass = model.mass * (model.wheelbase - model.cg_to_rear) / model.wheelbase
     return from_config(
         StabilityParams, {"stability": cfg, "model": model}, Ts=Ts, wheelbase=model.wheelbase,
         cg_to_rear=model.cg_to_rear, leak=Ts / cfg.sideslip_time_constant,
         lag=Ts / cfg.yaw_response_time_constant, recover=cfg.recover_rate * Ts,
-        rear_mass=model.mass * (model.wheelbase - model.cg_to_rear) / model.wheelbase,
-        fz_rear=0.5 * GRAVITY * model.mass * (model.wheelbase - model.cg_to_rear)
-        / model.wheelbase,
+        rear_mass=rear_mass, aero_share=model.downforce_rear / (0.5 * GRAVITY * rear_mass),
     )
 
 
@@ -103,7 +98,7 @@ def steady_sideslip(vx: float, ay: float, r: float, p: StabilityParams) -> float
     cornering stiffness under the downforce; 0 without a tire model (``k_rear`` 0)."""
     if p.k_rear <= 0.0:
         return 0.0
-    x = p.aero_rear * vx * vx / p.fz_rear
+    x = p.aero_share * vx * vx
     x = DOWNFORCE_SHARE_MAX if x > DOWNFORCE_SHARE_MAX else x
     c = p.k_rear * (1.0 + x * (p.k_load + x * p.k_load2))
     return p.cg_to_rear * r / vx - p.rear_mass * ay / c

@@ -108,7 +108,6 @@ class SupervisorState:
     k_start: float = 0.0  #: slip at the last start, a magnitude of its direction (-)
     road_drive: float = 0.0  #: torque the road carried under control in traction (N m; 0 unknown)
     road_brake: float = 0.0  #: its magnitude in braking (N m; 0 unknown)
-    x_start: float = 0.0  #: distance travelled since vx_est was last below v_min (m)
 
 
 def supervisor_params(cfg_model, cfg_limits, cfg_sup) -> SupervisorParams:

@@ -15,6 +15,7 @@ drier road, and the extremum seeking finds the rest.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,7 +24,7 @@ import numpy as np
 from ..control.config import ControllerConfig
 from ..control.mpc import REFERENCE_AXLE, wheel_gain
 from ..control.speed import RADIUS_SPEED
-from ..control.stability import DOWNFORCE_SHARE_MAX
+from ..rules import DOWNFORCE_SHARE_MAX
 from ..tire.optimal import optimal_slip
 from ..vehicle.layout import M_TMAX, N_MOTOR, OFF_MOTOR
 from ..vehicle.params import GRAVITY
@@ -197,7 +198,7 @@ CORNERING_FIELDS = frozenset({"cornering_stiffness_rear", "cornering_stiffness_l
 def cornering_model(vehicle, tire) -> list[Derived]:
     """The rear tires' cornering stiffness (both, N/rad) at their static load ``F_z0``, and its
     change with each rear wheel's downforce ``x F_z0``, ``1 + c_1 x + c_2 x^2`` through the
-    tire's at ``x`` = 1 and :data:`~wheelslip.control.stability.DOWNFORCE_SHARE_MAX` (held
+    tire's at ``x`` = 1 and :data:`~wheelslip.rules.DOWNFORCE_SHARE_MAX` (held
     beyond; within 3 % of the tire's below): the steady-state sideslip the stability layer's
     estimate leaks toward (``model.cornering_stiffness_*``)."""
     fz = static_rear_wheel_load(vehicle)
@@ -300,8 +301,13 @@ def _inside(k: float, lo: float, hi: float) -> float:
 
 def derived_overrides(cfg, tire=None, skip=frozenset()) -> dict[str, Any]:
     """:func:`derived_controller_values` as a nested ``[controller]`` dict."""
+    return nested(derived_controller_values(cfg, tire, skip))
+
+
+def nested(derived: Iterable[Derived]) -> dict[str, Any]:
+    """``derived`` values as a nested ``[controller]`` dict, ``{"model": {"mass": ...}}``."""
     out: dict[str, Any] = {}
-    for d in derived_controller_values(cfg, tire, skip):
+    for d in derived:
         section, key = d.path.split(".")
         out.setdefault(section, {})[key] = d.value
     return out

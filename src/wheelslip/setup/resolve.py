@@ -33,6 +33,7 @@ from .derive import (
     cornering_model,
     derived_overrides,
     effective_wheel_inertia,
+    nested,
     set_paths,
     static_rear_wheel_load,
     understeer_gradient,
@@ -163,8 +164,7 @@ def motor_setups(cfg: Config, tire, controller: str | None) -> tuple[MotorSetup,
         settings = deep_merge(VIEW_SETTINGS, FRONT_SETTINGS) if view.front else VIEW_SETTINGS
         if not view.front and not own_model & CORNERING_FIELDS:
             # the sideslip the shared speed estimate predicts with (the first rear stack's)
-            settings = deep_merge(settings, {"model": {
-                d.path.split(".")[1]: d.value for d in cornering_model(view.vehicle, tire)}})
+            settings = deep_merge(settings, nested(cornering_model(view.vehicle, tire)))
         ccfg = update_config(controller_config_for(own, tire), settings)
         params = (compiled_params(controller, ccfg) if controller in CONTROLLER_NAMES
                   else None)
