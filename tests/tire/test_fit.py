@@ -238,3 +238,19 @@ def test_cli_fit_errors_are_one_line(tmp_path):
         assert res.exit_code == 2, res.output
         err = res.output.strip()
         assert err.startswith("error: ") and "\n" not in err and needle in err, err
+
+
+def test_the_batched_jacobian_fits_bit_for_bit_as_scipys_own_loop(mf61, monkeypatch):
+    # the finite-difference steps in one kernel call (least_squares' workers) against scipy
+    # evaluating them one by one: the same tire, the same evaluations, to the bit; with two
+    # pressures (a kernel call per pressure) and noise
+    import wheelslip.tire.fit as fit
+
+    data = _rig_data(mf61, [3000.0, 6000.0, 9000.0], noise=0.004, seed=3,
+                     pressures=(2.0e5, 2.6e5))
+    batched = fit_tire(_start(mf61), data)
+    monkeypatch.setattr(fit, "BATCH_JACOBIAN", False)
+    plain = fit_tire(_start(mf61), data)
+    assert np.array_equal(batched.tire.packed, plain.tire.packed)
+    assert [s.nfev for s in batched.stages] == [s.nfev for s in plain.stages]
+    assert batched.rms_fx_after < 0.5 * batched.rms_fx_before  # a fit that moved

@@ -324,3 +324,26 @@ def test_bench_tire_api_against_numpy_in_one_run():
     assert fig["tire_api_vs_numpy"] == round(
         fig["tire_api_evals_per_s"] / fig["tire_numpy_evals_per_s"], 2)
     assert fig["tire_api_vs_numpy"] >= 3.0
+
+
+@pytest.mark.parametrize("version", ["5.2", "6.1"])
+def test_batch_rows_equal_the_array_loop_per_tire(version, shared_tires):
+    # k tires of one version on the same points: row r is combined_forces_array of tire r
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        base = (load_default() if version == "5.2"
+                else load(shared_tires / "MagicFormula61_Paramerters.tir")).packed
+    rng = np.random.default_rng(7)
+    ps = np.repeat(base[None, :], 5, axis=0)
+    for row, scale in zip(ps[1:], (0.9, 1.1, 0.95, 1.05), strict=True):
+        row[[K.PDX1, K.PDY1]] *= scale
+    n = 300
+    fz, kap = rng.uniform(500, 8000, n), rng.uniform(-0.4, 0.4, n)
+    alp, gam, vx = rng.uniform(-0.3, 0.3, n), rng.uniform(-0.05, 0.05, n), np.full(n, 15.0)
+    bx, by = np.empty((5, n)), np.empty((5, n))
+    K.combined_forces_batch(ps, fz, kap, alp, gam, vx, bx, by)
+    for r in range(5):
+        ox, oy = np.empty(n), np.empty(n)
+        K.combined_forces_array(ps[r].copy(), fz, kap, alp, gam, vx, ox, oy)
+        assert np.array_equal(bx[r], ox) and np.array_equal(by[r], oy), r
+    assert not np.array_equal(bx[0], bx[1])  # the rows are different tires

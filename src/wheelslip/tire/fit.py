@@ -64,7 +64,7 @@ from scipy.optimize import OptimizeResult, least_squares
 
 from ..errors import MeasurementError
 from . import coefficients as C
-from .kernel import combined_forces_array
+from .kernel import combined_forces_batch
 from .magic_formula import MagicFormula52
 from .measured import Measurements
 
@@ -131,6 +131,10 @@ KX_STARTS_LOADS = 4
 #: Starts of PEX4 (the driving/braking asymmetry of the longitudinal curvature) tried besides
 #: the fitted one (``_ex_starts``).
 EX_STARTS: tuple[float, ...] = (-1.5, 0.0, 1.5)
+#: Evaluate a Jacobian's finite-difference steps in one kernel call (``least_squares``'
+#: ``workers``) instead of one Python call each: the same residuals bit for bit, ~60 us of
+#: Python a step less (False: scipy's own loop, kept to compare against).
+BATCH_JACOBIAN = True
 #: Function evaluations of each extra start at most (a start in a good basin converges in
 #: fewer than 20; one that runs away is not followed further).
 START_NFEV = 100
@@ -327,22 +331,40 @@ def _levels(x: np.ndarray, tol: float) -> int:
 
 def predict(p: np.ndarray, m: Measurements) -> tuple[np.ndarray, np.ndarray]:
     """Model Fx, Fy (N) at the measured points; one kernel call per inflation pressure."""
-    fx = np.empty(len(m))
-    fy = np.empty(len(m))
-    pres = m.pressure
-    groups = [np.isnan(pres)] + [pres == v for v in np.unique(pres[~np.isnan(pres)])]
-    for g in groups:
-        if not g.any():
-            continue
-        q = p
-        if not np.isnan(pres[g][0]):
-            q = p.copy()
-            q[C.INFLPRES] = pres[g][0]
-        ox, oy = np.empty(int(g.sum())), np.empty(int(g.sum()))
-        combined_forces_array(q, m.fz[g], m.kappa[g], m.alpha[g], m.gamma[g], m.vx[g], ox, oy)
-        fx[g] = ox
-        fy[g] = oy
-    return fx, fy
+    fx, fy = _Points(m).predict(p[None, :])
+    return fx[0], fy[0]
+
+
+class _Points:
+    """The measured points of ``m`` grouped by inflation pressure (a group's points
+    contiguous, its pressure the tire's where not measured), to evaluate many parameter sets
+    on: :meth:`predict` makes one kernel call per group for all of them."""
+
+    def __init__(self, m: Measurements) -> None:
+        pres = m.pressure
+        masks = [np.isnan(pres)] + [pres == v for v in np.unique(pres[~np.isnan(pres)])]
+        self.n = len(m)
+        self.groups = [(g, None if np.isnan(pres[g][0]) else float(pres[g][0]),
+                        (m.fz[g], m.kappa[g], m.alpha[g], m.gamma[g], m.vx[g]))
+                       for g in masks if g.any()]
+
+    def predict(self, ps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Model Fx, Fy (N) of each row of ``ps`` (k, N) at the points: (k, n) each."""
+        k = ps.shape[0]
+        fx, fy = np.empty((k, self.n)), np.empty((k, self.n))
+        for g, pressure, points in self.groups:
+            q = ps
+            if pressure is not None:
+                q = ps.copy()
+                q[:, C.INFLPRES] = pressure
+            if len(self.groups) == 1:
+                combined_forces_batch(q, *points, fx, fy)
+                continue
+            ox, oy = np.empty((k, points[0].size)), np.empty((k, points[0].size))
+            combined_forces_batch(q, *points, ox, oy)
+            fx[:, g] = ox
+            fy[:, g] = oy
+        return fx, fy
 
 
 def _rms(a: np.ndarray) -> float:
@@ -401,13 +423,24 @@ def _solve(
     each residual multiplied by its weight (the RMS values are then of the weighted ones)."""
     idx = np.array([C.NAMES.index(k) for k in keys])
     meas = _measured(m, "fx" if col == 0 else "fy")
+    points = _Points(m)
+
+    def residuals(xs: np.ndarray) -> np.ndarray:
+        """The residuals of each row of ``xs`` (k, len(keys)): (k, n)."""
+        q = np.repeat(p[None, :], xs.shape[0], axis=0)
+        q[:, idx] = xs
+        for _ in range(xs.shape[0]):
+            tick()
+        r = (points.predict(q)[col] - meas) / scale
+        return r if w is None else r * w
 
     def residual(x):
-        q = p.copy()
-        q[idx] = x
-        tick()
-        r = (predict(q, m)[col] - meas) / scale
-        return r if w is None else r * w
+        return residuals(x[None, :])[0]
+
+    def jacobian_columns(fun, xs) -> list[np.ndarray]:
+        """``least_squares``' map of the finite-difference steps (``workers``): every step's
+        residuals in one kernel call (``fun`` is ``residual``, wrapped; bit for bit the same)."""
+        return list(residuals(np.array(list(xs))))
 
     lo = np.array([_BOUNDS.get(k, (-np.inf, np.inf))[0] for k in keys])
     hi = np.array([_BOUNDS.get(k, (-np.inf, np.inf))[1] for k in keys])
@@ -415,7 +448,8 @@ def _solve(
     before = _rms(residual(x0)) * scale
     robust = {} if f_scale is None else {"loss": "soft_l1", "f_scale": f_scale}
     res = least_squares(residual, x0, bounds=(lo, hi), x_scale="jac", max_nfev=max_nfev,
-                        method="trf", **robust)
+                        method="trf", workers=jacobian_columns if BATCH_JACOBIAN else None,
+                        **robust)
     return res.x, before, _rms(res.fun) * scale, res
 
 

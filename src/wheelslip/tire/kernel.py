@@ -774,13 +774,17 @@ def _array_loop_of(v6: bool):
 
     @njit(**_JIT)
     def combined_forces_loop(p, fz, kappa, alpha, gamma, vx, out_fx, out_fy):
-        # the coefficients in a tuple (registers): loads from ``p`` could alias the outputs,
-        # which would keep LLVM from hoisting and vectorising them
-        c = to_fixed_tuple(p, N_COEF)
-        for i in range(fz.shape[0]):
-            fx, fy = _combined_forces_v(c, fz[i], kappa[i], alpha[i], gamma[i], vx[i], False, v6)
-            out_fx[i] = fx
-            out_fy[i] = fy
+        # p: one parameter set a row, out_fx/out_fy: one row each (2-D, C order)
+        for r in range(p.shape[0]):
+            # the coefficients in a tuple (registers): loads from ``p`` could alias the
+            # outputs, which would keep LLVM from hoisting and vectorising them
+            c = to_fixed_tuple(p[r], N_COEF)
+            ox, oy = out_fx[r], out_fy[r]
+            for i in range(fz.shape[0]):
+                fx, fy = _combined_forces_v(c, fz[i], kappa[i], alpha[i], gamma[i], vx[i],
+                                            False, v6)
+                ox[i] = fx
+                oy[i] = fy
 
     return combined_forces_loop
 
@@ -793,7 +797,18 @@ def combined_forces_array(p, fz, kappa, alpha, gamma, vx, out_fx, out_fy):
     """Loop of :func:`combined_forces` over equal-length 1-D float64 arrays into ``out_fx``,
     ``out_fy`` (single thread, vectorised): the compiled loop of the version of ``p``
     (:data:`ARRAY_LOOPS`), the straight-line code of that version."""
-    ARRAY_LOOPS[bool(p[FITTYP] > MF6_FITTYP_MIN)](p, fz, kappa, alpha, gamma, vx, out_fx, out_fy)
+    combined_forces_batch(p[None, :], fz, kappa, alpha, gamma, vx, out_fx[None, :],
+                          out_fy[None, :])
+
+
+def combined_forces_batch(ps, fz, kappa, alpha, gamma, vx, out_fx, out_fy):
+    """:func:`combined_forces_array` of several tires of one version at once: ``ps`` (k, N)
+    one packed parameter set a row, the points as there, ``out_fx`` and ``out_fy`` (k, n) one
+    row a tire (C order). One compiled call instead of k: a fit's finite-difference Jacobian
+    (:mod:`wheelslip.tire.fit`) is k near-equal tires on the same points. Row r equals
+    :func:`combined_forces_array` of ``ps[r]`` bit for bit (the same loop)."""
+    ARRAY_LOOPS[bool(ps[0, FITTYP] > MF6_FITTYP_MIN)](ps, fz, kappa, alpha, gamma, vx, out_fx,
+                                                      out_fy)
 
 
 #: The per-point functions :func:`point_loop` runs over arrays: name -> (inputs, outputs).
