@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import ast
 import builtins
+import functools
 import inspect
 import io
 import math
@@ -45,6 +46,7 @@ import textwrap
 import tokenize
 import types
 import typing
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, is_dataclass
 from typing import Any
 
@@ -140,9 +142,18 @@ class CFunction:
     text: str
 
 
-def _hints(obj: Any, where: str) -> dict[str, Any]:
+@functools.cache
+def _resolved_hints(obj: Any) -> Mapping[str, Any]:
+    """``typing.get_type_hints(obj)``, once per class or function: it evaluates every string
+    annotation again on each call (the package's modules postpone their annotations), and a
+    library's translation asks it thousands of times (2346 calls, 1.3 s of the 1.8 s of one
+    mpc-esc library and export, before this cache). Read-only: every caller shares it."""
+    return types.MappingProxyType(typing.get_type_hints(obj))
+
+
+def _hints(obj: Any, where: str) -> Mapping[str, Any]:
     try:
-        return typing.get_type_hints(obj)
+        return _resolved_hints(obj)
     except Exception as err:  # a NameError of a string annotation, typically
         raise TranslationError(f"{where}: cannot resolve the annotations ({err})") from None
 
