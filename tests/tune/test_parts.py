@@ -73,6 +73,25 @@ def test_latin_hypercube_has_one_point_per_stratum():
     np.testing.assert_array_equal(s, latin_hypercube(box, n, np.random.default_rng(4)))
 
 
+@pytest.mark.parametrize("seed", [0, 5])
+def test_a_remembered_design_is_scipys_draw_and_leaves_the_generator_as_it_would(seed):
+    # drawn again from the same state (a replay, a resume) it comes from memory: the same points
+    # as scipy draws them, the generator where scipy's draw leaves it, and a copy each time
+    from scipy.stats import qmc
+
+    box = Box([0.0, 0.0], [1.0, 1.0])
+    ref_rng = np.random.default_rng(seed)
+    ref = 2.0 * qmc.LatinHypercube(d=2, optimization="random-cd", rng=ref_rng).random(6) - 1.0
+    for _ in range(2):
+        rng = np.random.default_rng(seed)
+        s = latin_hypercube(box, 6, rng)
+        np.testing.assert_array_equal(s, box.project(ref))
+        assert rng.bit_generator.state == ref_rng.bit_generator.state
+        s[:] = 9.0  # the caller's own copy
+    other = latin_hypercube(box, 6, np.random.default_rng(seed + 100))
+    assert not np.array_equal(other, box.project(ref))
+
+
 # ----------------------------------------------------------------------------- preference LP
 def test_lp_fit_reproduces_consistent_preferences():
     rng = np.random.default_rng(0)

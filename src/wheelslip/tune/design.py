@@ -119,7 +119,29 @@ def latin_hypercube(box: Box, n: int, rng: np.random.Generator) -> np.ndarray:
     """Initial design of ``n`` points in scaled units (rows), projected onto the integer grid.
 
     Uses scipy's scrambled Latin hypercube optimised for centred discrepancy (the reference code
-    uses pyDOE's maximin LHS; both are space-filling LHS designs).
+    uses pyDOE's maximin LHS; both are space-filling LHS designs). A design drawn before in this
+    process from the same generator state is not drawn again (:func:`_unit_design`).
     """
-    sampler = qmc.LatinHypercube(d=box.dim, optimization="random-cd", rng=rng)
-    return box.project(2.0 * sampler.random(n) - 1.0)
+    return box.project(2.0 * _unit_design(box.dim, n, rng) - 1.0)
+
+
+#: The designs drawn in this process: (dimension, points, the generator's state) -> (the design
+#: in the unit cube, the generator's state after drawing it).
+_DESIGNS: dict[tuple[int, int, str], tuple[np.ndarray, dict]] = {}
+
+
+def _unit_design(dim: int, n: int, rng: np.random.Generator) -> np.ndarray:
+    """scipy's optimised Latin hypercube of ``n`` points in ``[0, 1)^dim`` drawn with ``rng``,
+    remembered by the generator's state (``rng`` is left where the draw leaves it, as if drawn
+    again). A session and its replays, resumes and speculative copies start from the same seed,
+    and the optimisation is slow where the design is small: scipy's random-cd stops after 100
+    perturbations without improvement or 10 000 in all, and a 2 x 6 design keeps finding
+    improvements of a few ulps (0.01-1.0 s by the seed, against 0.05 s at 3 x 13)."""
+    key = (dim, n, repr(rng.bit_generator.state))
+    hit = _DESIGNS.get(key)
+    if hit is None:
+        unit = qmc.LatinHypercube(d=dim, optimization="random-cd", rng=rng).random(n)
+        hit = _DESIGNS[key] = (unit, rng.bit_generator.state)
+    else:
+        rng.bit_generator.state = hit[1]
+    return hit[0].copy()
