@@ -10,6 +10,7 @@ bounds) and rounded to 12 significant digits, so the round trip through user uni
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 from scipy.stats import qmc
@@ -127,7 +128,7 @@ def latin_hypercube(box: Box, n: int, rng: np.random.Generator) -> np.ndarray:
 
 #: The designs drawn in this process: (dimension, points, the generator's state) -> (the design
 #: in the unit cube, the generator's state after drawing it).
-_DESIGNS: dict[tuple[int, int, str], tuple[np.ndarray, dict]] = {}
+_DESIGNS: dict[tuple[int, int, str], tuple[np.ndarray, Any]] = {}
 
 
 def _unit_design(dim: int, n: int, rng: np.random.Generator) -> np.ndarray:
