@@ -215,31 +215,42 @@ class Translator:
         raise TranslationError(f"{where}: type {t!r} is not in the C subset")
 
 
+@functools.cache
+def _source(func: Any) -> tuple[str, int, str, Mapping[int, str]]:
+    """``func``'s dedented source, its first line in its file, the file, and its comments by
+    line (linter notes left out), read once per function: finding a function's source
+    tokenizes its file's text from the function on (``inspect.getsourcelines``), a third of a
+    library's generation when every generation read every function again."""
+    lines, first = inspect.getsourcelines(func)
+    file = inspect.getsourcefile(func) or "?"
+    src = textwrap.dedent("".join(lines))
+    comments: dict[int, str] = {}
+    try:
+        for tok in tokenize.generate_tokens(io.StringIO(src).readline):
+            if tok.type == tokenize.COMMENT:
+                text = tok.string.lstrip("#").strip().replace("*/", "* /")
+                if text and not text.startswith(("fmt:", "noqa", "type:")):  # linter notes
+                    comments[tok.start[0]] = text
+    except tokenize.TokenError:  # pragma: no cover - a source that does not parse fails later
+        pass
+    return src, first, file, types.MappingProxyType(comments)
+
+
 class _Function:
     def __init__(self, tr: Translator, func: Any) -> None:
         self.tr = tr
         self.func = func
         self.name = func.__qualname__
         try:
-            lines, first = inspect.getsourcelines(func)
-            self.file = inspect.getsourcefile(func) or "?"
+            src, first, self.file, comments = _source(func)
         except (OSError, TypeError) as err:
             raise TranslationError(f"{self.name}: no Python source to translate ({err})") from None
         self.offset = first - 1
-        src = textwrap.dedent("".join(lines))
         tree = ast.parse(src).body[0]
         if not isinstance(tree, ast.FunctionDef):
             raise TranslationError(f"{self.name}: expected a function definition")
         self.tree: ast.FunctionDef = tree
-        self.comments: dict[int, str] = {}
-        try:
-            for tok in tokenize.generate_tokens(io.StringIO(src).readline):
-                if tok.type == tokenize.COMMENT:
-                    text = tok.string.lstrip("#").strip().replace("*/", "* /")
-                    if text and not text.startswith(("fmt:", "noqa", "type:")):  # linter notes
-                        self.comments[tok.start[0]] = text
-        except tokenize.TokenError:  # pragma: no cover - the source parsed above
-            pass
+        self.comments: dict[int, str] = dict(comments)
         self.globals = func.__globals__
         self.locals: dict[str, Any] = {}  # python name -> type
         self.cnames: dict[str, str] = {}
