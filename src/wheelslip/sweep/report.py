@@ -7,11 +7,13 @@ from __future__ import annotations
 import json
 import math
 import re
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..canvas import DPI, new_figure, run_parallel, tight_layout
 from .execute import STORE_NAME
 from .runs import Run, plan_runs, write_run_config
 from .spec import SweepSpec
@@ -109,17 +111,13 @@ def _drivers(spec: SweepSpec, rows: list[dict[str, Any]]) -> list[str]:
 
 
 def _plot_distributions(ok: list[dict[str, Any]], controllers: list[str], path: Path) -> bool:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     present = [m for m in KEY_METRICS if _values(ok, m[0]).size]
     if not present:
         return False
     ncol = min(3, len(present))
     nrow = -(-len(present) // ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(3.4 * ncol, 3.2 * nrow), squeeze=False)
+    fig = new_figure((3.4 * ncol, 3.2 * nrow))
+    axes = fig.subplots(nrow, ncol, squeeze=False)
     for ax in list(axes.flat)[len(present):]:
         ax.set_visible(False)
     for ax, (m, label, scale, unit) in zip(axes.flat, present, strict=False):
@@ -131,9 +129,8 @@ def _plot_distributions(ok: list[dict[str, Any]], controllers: list[str], path: 
         ax.set_ylabel(unit)
         ax.grid(alpha=0.3)
     fig.suptitle("metric distributions per controller (whiskers p5-p95)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    tight_layout(fig)
+    fig.savefig(path, dpi=DPI)
     return True
 
 
@@ -153,11 +150,6 @@ def categories(xs: list[Any], order: list[Any] | None = None) -> list[str]:
 def _plot_vs(rows: list[dict[str, Any]], param: str, controllers: list[str], path: Path,
              order: list[Any] | None = None) -> bool:
     """Each metric against ``param``; ``order`` gives the categories of a non-numeric one."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     ok = [r for r in rows if r["status"] == "ok"]
     present = [m for m in KEY_METRICS if _values(ok, m[0]).size]
     rows = [r for r in rows if param in r["params"]]
@@ -176,7 +168,8 @@ def _plot_vs(rows: list[dict[str, Any]], param: str, controllers: list[str], pat
     shift = 0.12 * step if ux.size <= 12 else 0.0
     ncol = min(3, len(present))
     nrow = -(-len(present) // ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(3.6 * ncol, 3.0 * nrow), squeeze=False)
+    fig = new_figure((3.6 * ncol, 3.0 * nrow))
+    axes = fig.subplots(nrow, ncol, squeeze=False)
     for ax, (m, label, scale, unit) in zip(axes.flat, present, strict=False):
         for i, c in enumerate(controllers):
             dx = shift * (i - 0.5 * (len(controllers) - 1))
@@ -198,9 +191,8 @@ def _plot_vs(rows: list[dict[str, Any]], param: str, controllers: list[str], pat
     for ax in list(axes.flat)[len(present):]:
         ax.set_visible(False)
     axes.flat[0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    tight_layout(fig)
+    fig.savefig(path, dpi=DPI)
     return True
 
 
@@ -297,14 +289,18 @@ def write_report(spec: SweepSpec, out: str | Path) -> Path:
             worst_keys.append((c, f"lowest {label}", float(v.min()), unit, lo["key"]))
 
     lines += ["", "## Plots", ""]
-    if _plot_distributions(ok, controllers, out / "distributions.png"):
-        lines += ["![metric distributions per controller](distributions.png)", ""]
-    for p in spec.parameters:
-        name = f"vs_{_safe(p)}.png"
-        pspec = spec.parameters[p]
+    # the figures are drawn at once, on every core (each is seconds of matplotlib's layout)
+    jobs = [partial(_plot_distributions, ok, controllers, out / "distributions.png")]
+    names = {p: f"vs_{_safe(p)}.png" for p in spec.parameters}
+    for p, pspec in spec.parameters.items():
         order = pspec.values if pspec.kind == "values" else pspec.choice
-        if _plot_vs(rows, p, controllers, out / name, order):
-            lines += [f"![metrics vs {p}]({name})", ""]
+        jobs.append(partial(_plot_vs, rows, p, controllers, out / names[p], order))
+    drawn = run_parallel(jobs)
+    if drawn[0]:
+        lines += ["![metric distributions per controller](distributions.png)", ""]
+    for p, done in zip(spec.parameters, drawn[1:], strict=True):
+        if done:
+            lines += [f"![metrics vs {p}]({names[p]})", ""]
     if not ok:
         lines += ["No finished run to plot.", ""]
 
