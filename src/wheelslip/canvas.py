@@ -29,15 +29,16 @@ if TYPE_CHECKING:
 DPI = 110
 
 
-def new_figure(figsize: tuple[float, float]) -> Figure:
-    """An empty Figure of ``figsize`` (inches) at :data:`DPI`, drawn by the Agg canvas.
+def new_figure(figsize: tuple[float, float], dpi: float = DPI) -> Figure:
+    """An empty Figure of ``figsize`` (inches) at ``dpi`` (default :data:`DPI`), drawn by the
+    Agg canvas.
 
     Created at the resolution it is saved at, so that a layout pass (``tight_layout``) and the
     final drawing measure text with the same renderer (and its cache) instead of two."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg  # (matplotlib only when drawing)
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=figsize, dpi=DPI)
+    fig = Figure(figsize=figsize, dpi=dpi)
     FigureCanvasAgg(fig)
     return fig
 

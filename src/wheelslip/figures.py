@@ -4,19 +4,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 
-matplotlib.use("Agg")  # files, not windows: works on a headless machine
-import matplotlib.pyplot as plt  # noqa: E402
-
-from .plots import _STYLE as WHEEL_STYLE  # noqa: E402
-from .rules import ESC_BAND  # noqa: E402
-from .setup.config import Config  # noqa: E402
-from .sim.metrics import paper_kappa  # noqa: E402
-from .sim.result import SimResult  # noqa: E402
-from .tire import optimal_slip  # noqa: E402
+from .canvas import new_figure, tight_layout
+from .plots import _STYLE as WHEEL_STYLE
+from .rules import ESC_BAND
+from .setup.config import Config
+from .sim.metrics import paper_kappa
+from .sim.result import SimResult
+from .tire import optimal_slip
 
 LABEL = {
     "mpc-esc": "MPC + ESC (ours)",
@@ -28,6 +25,8 @@ LABEL = {
 }
 #: Rear wheels: one colour each, the same in every figure.
 REAR = {"RL": "C2", "RR": "C3"}
+#: Resolution the figures are drawn and saved at (dots per inch).
+PAPER_DPI = 120
 
 
 def _ref(res: SimResult) -> np.ndarray:
@@ -36,8 +35,8 @@ def _ref(res: SimResult) -> np.ndarray:
 
 def fig_braking(runs: dict[str, SimResult]) -> Figure:
     """Paper Fig. MPC_results: rear slip vs reference in braking with mu 0.6 -> 0.4 at 4 s."""
-    fig, axes = plt.subplots(len(runs), 1, figsize=(8, 2.8 * len(runs) + 0.5), sharex=True,
-                             squeeze=False)
+    fig = new_figure((8, 2.8 * len(runs) + 0.5), PAPER_DPI)
+    axes = fig.subplots(len(runs), 1, sharex=True, squeeze=False)
     for ax, (name, res) in zip(axes[:, 0], runs.items(), strict=True):
         for w in REAR:  # RL wide behind, RR thin dashed on top: both visible
             ax.plot(res.t, 100 * paper_kappa(res, w), label=f"slip {w}", **WHEEL_STYLE[w])
@@ -50,7 +49,7 @@ def fig_braking(runs: dict[str, SimResult]) -> Figure:
         ax.legend(fontsize=8, loc="lower right", ncol=3)
     axes[-1, 0].set_xlabel("time (s)   (mu = 0.6 for t <= 4 s, 0.4 after)")
     fig.suptitle("Straight-line braking with a friction drop")
-    fig.tight_layout()
+    tight_layout(fig)
     return fig
 
 
@@ -58,8 +57,8 @@ def fig_operating_points(runs: dict[str, SimResult], cfg: Config) -> Figure:
     """Paper Fig. ESC_results: operating points of each rear tire (RL left column, RR right) on
     the mu-kappa curve, one row per run."""
     tire = cfg.make_tire()
-    fig, axes = plt.subplots(len(runs), 2, figsize=(10, 3.0 * len(runs) + 0.7), sharex=True,
-                             sharey=True, squeeze=False)
+    fig = new_figure((10, 3.0 * len(runs) + 0.7), PAPER_DPI)
+    axes = fig.subplots(len(runs), 2, sharex=True, sharey=True, squeeze=False)
     mu_road = 0.0
     for row, (name, res) in zip(axes, runs.items(), strict=True):
         act = res["ctrl_active"] > 0.5
@@ -91,7 +90,7 @@ def fig_operating_points(runs: dict[str, SimResult], cfg: Config) -> Figure:
     for ax in axes[-1]:
         ax.set_xlabel("longitudinal slip (%)")
     fig.suptitle(f"Operating points, acceleration and braking cycles on mu = {mu_road:g}")
-    fig.tight_layout()
+    tight_layout(fig)
     return fig
 
 
@@ -100,7 +99,8 @@ def fig_esc_estimate(runs: dict[str, SimResult], cfg: Config | None = None) -> F
     run, the sliding mode thin and behind, with the true optimum when ``cfg`` is given."""
     from .sim.esc_truth import optimum_as_measured, true_optimal_slip
 
-    fig, ax = plt.subplots(figsize=(10, 3.8))
+    fig = new_figure((10, 3.8), PAPER_DPI)
+    ax = fig.subplots()
     band = 100.0 * ESC_BAND
     ax.axhspan(4.4 - band, 4.4 + band, color="0.9", label=f"paper's band: 4.4 % +- {band:g} %")
     order = sorted(runs, key=lambda n: not n.endswith("smc"))  # sliding mode first (behind)
@@ -122,7 +122,7 @@ def fig_esc_estimate(runs: dict[str, SimResult], cfg: Config | None = None) -> F
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.005, 1.0), frameon=False)
     ax.set_title("Optimal-slip estimate: ESC (thick) and sliding mode (thin, behind)", fontsize=10)
-    fig.tight_layout()
+    tight_layout(fig)
     return fig
 
 
@@ -134,8 +134,8 @@ def _outside_legend(ax) -> None:
 def fig_tuning(runs: dict[str, SimResult]) -> Figure:
     """Paper Fig. cGLISpTuning: the tuning manoeuvre (slips, torque, friction, driver inputs)."""
     first = next(iter(runs.values()))
-    fig, axes = plt.subplots(len(runs) + 2, 1, figsize=(10, 2.4 * (len(runs) + 2) + 0.5),
-                             sharex=True)
+    fig = new_figure((10, 2.4 * (len(runs) + 2) + 0.5), PAPER_DPI)
+    axes = fig.subplots(len(runs) + 2, 1, sharex=True)
     for ax, (name, res) in zip(axes, runs.items(), strict=False):
         for w in REAR:  # RL wide behind, RR thin dashed on top: both visible
             ax.plot(res.t, 100 * paper_kappa(res, w), label=f"slip {w}", **WHEEL_STYLE[w])
@@ -161,12 +161,12 @@ def fig_tuning(runs: dict[str, SimResult]) -> Figure:
     ax.grid(True, alpha=0.3)
     _outside_legend(ax)
     fig.suptitle("Tuning manoeuvre")
-    fig.tight_layout()
+    tight_layout(fig)
     return fig
 
 
 def save_paper_figures(
-    results: dict[tuple[str, str], SimResult], cfg: Config, out: Path, dpi: int = 120
+    results: dict[tuple[str, str], SimResult], cfg: Config, out: Path, dpi: int = PAPER_DPI
 ) -> list[Path]:
     """Write ``fig_braking.png`` (the paper's MPC, ours and the PID on a fixed reference),
     ``fig_braking_estimators.png`` (the stacks), ``fig_operating_points.png``,
@@ -191,6 +191,5 @@ def save_paper_figures(
     for name, fig in figs.items():
         path = out / f"{name}.png"
         fig.savefig(path, dpi=dpi)
-        plt.close(fig)
         paths.append(path)
     return paths

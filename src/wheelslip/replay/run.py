@@ -111,14 +111,12 @@ def write_outputs(rep: Replay, out: Path, title: str) -> tuple[Path, Path]:
 
 
 def _plot(rep: Replay, path: Path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..canvas import new_figure, tight_layout
 
     c, lg = rep.columns, rep.logged
     t = c["t"]
-    fig, ax = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    fig = new_figure((9, 8))
+    ax = fig.subplots(3, 1, sharex=True)
     ax[0].plot(t, lg["torque_request"], color="0.6", lw=1, label="logged driver request")
     if "motor_torque_cmd" in lg:
         ax[0].plot(t, lg["motor_torque_cmd"], color="C1", lw=1, label="logged command")
@@ -138,6 +136,5 @@ def _plot(rep: Replay, path: Path, title: str) -> None:
     ax[2].set_xlabel("time (s)")
     ax[2].legend(loc="best", fontsize=8)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    tight_layout(fig)
     fig.savefig(path, dpi=110)
-    plt.close(fig)

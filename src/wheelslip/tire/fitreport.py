@@ -257,10 +257,7 @@ def _sweeps(m: Measurements, mask: np.ndarray, over: str) -> list[tuple[float, n
 
 def plot_fit(tire: MagicFormula52, m: Measurements, out: Path) -> list[Path]:
     """The PNGs of the module docstring that the data have sweeps for."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..canvas import new_figure, tight_layout
 
     panels = _panels(tire, m)
     loads = sorted({t.split(",")[0] for t, _ in panels}, key=lambda s: float(s.split()[1]))
@@ -274,8 +271,8 @@ def plot_fit(tire: MagicFormula52, m: Measurements, out: Path) -> list[Path]:
         if not any(s for _, _, s in sweeps):
             continue
         nrow = math.ceil(len(panels) / ncol)
-        fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.0 * nrow), squeeze=False,
-                                 sharex=True)
+        fig = new_figure((4.2 * ncol, 3.0 * nrow), dpi=100)
+        axes = fig.subplots(nrow, ncol, squeeze=False, sharex=True)
         for ax, (title, _mask, group) in zip(axes.flat, sweeps, strict=False):
             for level, sel in group:
                 x = getattr(m, over)[sel]
@@ -307,10 +304,9 @@ def plot_fit(tire: MagicFormula52, m: Measurements, out: Path) -> list[Path]:
             ax.set_ylabel(f"{force.capitalize()} (N)", fontsize=8)
         fig.suptitle(f"{force.capitalize()} over {over}: measured (dots), fitted MF "
                      f"{tire.version} (lines)", fontsize=9)
-        fig.tight_layout()
+        tight_layout(fig)
         paths.append(out / f"fit_{force}_{over}.png")
         fig.savefig(paths[-1], dpi=100)
-        plt.close(fig)
     return paths
 
 

@@ -44,10 +44,7 @@ def plot_optimum(
     :class:`~wheelslip.tire.fitreport.LoadOptimum` per load level. None if there is no Fx."""
     if m.fx is None or not optimum:
         return None
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..canvas import new_figure, tight_layout
 
     base = _nominal(tire, m)
     lev, centres = level_index(m.fz, LOAD_LEVEL_TOL * tire["FNOMIN"])
@@ -56,7 +53,8 @@ def plot_optimum(
     lateral = m.fy is not None and len(level_index(m.alpha[pure_y], 1e-4)[1]) >= MIN_SWEEP
     n = len(optimum)
     nrow = 2 if lateral else 1
-    fig, axes = plt.subplots(nrow, n, figsize=(3.6 * n, 3.3 * nrow), squeeze=False)
+    fig = new_figure((3.6 * n, 3.3 * nrow))
+    axes = fig.subplots(nrow, n, squeeze=False)
     for j, o in enumerate(optimum):
         at = lev == int(np.argmin(np.abs(centres - o.fz)))
         ax = axes[0, j]
@@ -106,8 +104,7 @@ def plot_optimum(
             ay.legend(fontsize=6, loc="best")
     fig.suptitle("Optimal slip per load: data, fitted curve, optimum with its 95 % band "
                  "(driving, camber 0, road friction 1)", fontsize=9)
-    fig.tight_layout()
+    tight_layout(fig)
     path = out / "fit_optimum.png"
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
