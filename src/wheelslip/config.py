@@ -7,7 +7,9 @@ was expected and what was received.
 
 from __future__ import annotations
 
+import copy
 import difflib
+import functools
 import hashlib
 import json
 import re
@@ -101,15 +103,24 @@ def validate(model: type[M], data: dict[str, Any], source: str = "", prefix: str
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
-    """Read a TOML file; a missing file or a syntax error is a one-line ConfigError."""
+    """Read a TOML file; a missing file or a syntax error is a one-line ConfigError. The caller
+    owns the dict it gets (a copy of the file's parse, which is kept while the file's size and
+    modification time stay: a sweep reads the same car file for each of its runs)."""
     p = Path(path)
     try:
-        with p.open("rb") as fh:
-            return tomllib.load(fh)
+        st = p.stat()
+        return copy.deepcopy(_parsed_toml(str(p.resolve()), st.st_mtime_ns, st.st_size))
     except FileNotFoundError:
         raise ConfigError(f"{p}: file not found") from None
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{p}: invalid TOML: {err}") from None
+
+
+@functools.lru_cache(maxsize=64)
+def _parsed_toml(path: str, mtime_ns: int, size: int) -> dict[str, Any]:
+    """The parse of the TOML file ``path`` as of ``mtime_ns`` and ``size`` (the cache's key)."""
+    with open(path, "rb") as fh:
+        return tomllib.load(fh)
 
 
 def deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:

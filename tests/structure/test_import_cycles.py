@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 import wheelslip
@@ -23,6 +24,13 @@ def _module_name(path: Path, src: Path) -> str:
 
 
 def import_graph(src: Path = SRC) -> dict[str, set[str]]:
+    """:func:`_graph` of ``src``, read once per process (several structure tests ask for the
+    package's; read-only)."""
+    return _graph(src)
+
+
+@functools.cache
+def _graph(src: Path) -> dict[str, set[str]]:
     """Module -> the package modules it imports anywhere in its body (``ast``, not executed).
 
     ``from a import b`` counts as an import of ``a.b`` when that is a module, else of ``a``;

@@ -216,14 +216,16 @@ class Translator:
 
 
 @functools.cache
-def _source(func: Any) -> tuple[str, int, str, Mapping[int, str]]:
-    """``func``'s dedented source, its first line in its file, the file, and its comments by
-    line (linter notes left out), read once per function: finding a function's source
-    tokenizes its file's text from the function on (``inspect.getsourcelines``), a third of a
-    library's generation when every generation read every function again."""
+def _source(func: Any) -> tuple[ast.stmt, int, str, Mapping[int, str]]:
+    """``func``'s parsed source (its first statement: the definition), its first line in its
+    file, the file, and its comments by line (linter notes left out), read once per function:
+    finding a function's source tokenizes its file's text from the function on
+    (``inspect.getsourcelines``), a third of a library's generation when every generation read
+    every function again. The tree is shared: the translator only reads it."""
     lines, first = inspect.getsourcelines(func)
     file = inspect.getsourcefile(func) or "?"
     src = textwrap.dedent("".join(lines))
+    tree = ast.parse(src).body[0]
     comments: dict[int, str] = {}
     try:
         for tok in tokenize.generate_tokens(io.StringIO(src).readline):
@@ -233,7 +235,7 @@ def _source(func: Any) -> tuple[str, int, str, Mapping[int, str]]:
                     comments[tok.start[0]] = text
     except tokenize.TokenError:  # pragma: no cover - a source that does not parse fails later
         pass
-    return src, first, file, types.MappingProxyType(comments)
+    return tree, first, file, types.MappingProxyType(comments)
 
 
 class _Function:
@@ -242,11 +244,10 @@ class _Function:
         self.func = func
         self.name = func.__qualname__
         try:
-            src, first, self.file, comments = _source(func)
+            tree, first, self.file, comments = _source(func)
         except (OSError, TypeError) as err:
             raise TranslationError(f"{self.name}: no Python source to translate ({err})") from None
         self.offset = first - 1
-        tree = ast.parse(src).body[0]
         if not isinstance(tree, ast.FunctionDef):
             raise TranslationError(f"{self.name}: expected a function definition")
         self.tree: ast.FunctionDef = tree
