@@ -331,14 +331,15 @@ def _levels(x: np.ndarray, tol: float) -> int:
 
 def predict(p: np.ndarray, m: Measurements) -> tuple[np.ndarray, np.ndarray]:
     """Model Fx, Fy (N) at the measured points; one kernel call per inflation pressure."""
-    fx, fy = _Points(m).predict(p[None, :])
+    fx, fy = MeasuredPoints(m).predict(p[None, :])
     return fx[0], fy[0]
 
 
-class _Points:
+class MeasuredPoints:
     """The measured points of ``m`` grouped by inflation pressure (a group's points
     contiguous, its pressure the tire's where not measured), to evaluate many parameter sets
-    on: :meth:`predict` makes one kernel call per group for all of them."""
+    on (a finite-difference Jacobian's): :meth:`predict` makes one kernel call per group for
+    all of them."""
 
     def __init__(self, m: Measurements) -> None:
         pres = m.pressure
@@ -423,7 +424,7 @@ def _solve(
     each residual multiplied by its weight (the RMS values are then of the weighted ones)."""
     idx = np.array([C.NAMES.index(k) for k in keys])
     meas = _measured(m, "fx" if col == 0 else "fy")
-    points = _Points(m)
+    points = MeasuredPoints(m)
 
     def residuals(xs: np.ndarray) -> np.ndarray:
         """The residuals of each row of ``xs`` (k, len(keys)): (k, n)."""

@@ -25,6 +25,7 @@ from .fit import (
     MIN_SWEEP,
     PURE_TOL,
     FitResult,
+    MeasuredPoints,
     _level_weights,
     level_index,
     predict,
@@ -84,8 +85,6 @@ def _rms_pct(model, meas) -> tuple[float | None, float | None]:
 
 def _model(tire: MagicFormula52, m: Measurements) -> tuple[np.ndarray, np.ndarray]:
     """Fitted Fx, Fy (N) at the measured points (each point at its own pressure)."""
-    from .fit import predict
-
     return predict(tire.packed, m)
 
 
@@ -110,17 +109,21 @@ def optimum_band(
     assert sub.fx is not None
     idx = [C.NAMES.index(k) for k in keys]
     p0 = np.array(tire.packed, dtype=float)
-    r0 = predict(p0, sub)[0] - sub.fx
+    # the tire and each coefficient's plus and minus steps, in one kernel call
+    steps = np.repeat(p0[None, :], 1 + 2 * len(idx), axis=0)
+    hs = [1e-4 * max(abs(p0[i]), 1e-2) for i in idx]
+    for j, (i, h) in enumerate(zip(idx, hs, strict=True)):
+        steps[1 + 2 * j, i] += h
+        steps[2 + 2 * j, i] -= h
+    fx = MeasuredPoints(sub).predict(steps)[0]
+    r0 = fx[0] - sub.fx
     jac = np.empty((len(sub), len(keys)))
     grad = np.empty((k0.size, len(keys)))
-    for j, i in enumerate(idx):
-        h = 1e-4 * max(abs(p0[i]), 1e-2)
-        plus, minus = p0.copy(), p0.copy()
-        plus[i] += h
-        minus[i] -= h
-        jac[:, j] = (predict(plus, sub)[0] - predict(minus, sub)[0]) / (2 * h)
-        kp = optimal_slip(tire.with_coefficients(**{keys[j]: plus[i]}), fz, vx=vx).kappa_iso
-        km = optimal_slip(tire.with_coefficients(**{keys[j]: minus[i]}), fz, vx=vx).kappa_iso
+    for j, (i, h) in enumerate(zip(idx, hs, strict=True)):
+        plus, minus = steps[1 + 2 * j, i], steps[2 + 2 * j, i]
+        jac[:, j] = (fx[1 + 2 * j] - fx[2 + 2 * j]) / (2 * h)
+        kp = optimal_slip(tire.with_coefficients(**{keys[j]: plus}), fz, vx=vx).kappa_iso
+        km = optimal_slip(tire.with_coefficients(**{keys[j]: minus}), fz, vx=vx).kappa_iso
         grad[:, j] = (np.asarray(kp) - np.asarray(km)) / (2 * h)
     # the fit's weights (each load level's noise): the covariance of the weighted fit
     w = _level_weights(r0, sub, tire)
