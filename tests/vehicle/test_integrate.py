@@ -3,6 +3,7 @@ evaluation changes no number, and a run compiles only the tire version it uses."
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
@@ -93,5 +94,7 @@ def test_a_run_compiles_one_tire_version(tmp_path):
         "print(len(IN._INTEGRATORS[0].signatures), len(IN._INTEGRATORS[1].signatures),"
         " len(compiled._LOOPS[0].signatures), len(compiled._LOOPS[1].signatures))\n"
     )
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    env = {**os.environ, "WHEELSLIP_AOT": "0"}  # numba's compilation, not the extension's
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                       env=env)
     assert r.stdout.split() == ["1", "0", "1", "0"]  # MF 5.2 only, cached or compiled

@@ -28,6 +28,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from .. import jit_cache
+from ..aot import ahead
 from ..codegen.layout import C_DIAG_FIELD, C_INPUTS, ECU_CHANNELS
 from ..scenarios import ProfileDriver, SpeedCycleDriver, TorqueLimits
 from ..scenarios.user import SpeedTraceDriver
@@ -247,17 +248,33 @@ def loop_scratch(par: np.ndarray) -> tuple[np.ndarray, ...]:
     """The scratch arrays of ``run_periods`` for the plant parameters ``par``: plant inputs,
     the tire rows and the integrator's work (:func:`wheelslip.vehicle.integrate.new_work`:
     nothing to reuse yet), its inputs, the raw sensor vector and the driver's inputs."""
-    return (np.empty(LY.NU), D.tire_rows(par), IN.new_work(), np.empty(LY.NU), np.empty(N_RAW),
-            np.empty(3))
+    return (np.empty(LY.NU), D.tire_rows_entry(par), IN.new_work(), np.empty(LY.NU),
+            np.empty(N_RAW), np.empty(3))
 
 
 #: The compiled loops, indexed by :func:`wheelslip.vehicle.integrate.tire_version`.
 _LOOPS = (_loop_of(False), _loop_of(True))
+_F1, _F2, _I1 = "f8[::1]", "f8[:, ::1]", "i8[::1]"
+#: ``run_periods``'s signature (its arguments in order; the one :func:`run_loop` passes)
+RUN_PERIODS_SIGNATURE = "b1(" + ", ".join((
+    "i8", "i8", "i8", "f8", _F1, _F1, _F2, _I1, "i8", "f8", _F1,  # periods, plant
+    _F2, _I1, "i8", "i8", "f8", "f8", _F2, _F1,  # sensors
+    _F1, _I1, "i8", _F1, _F1, "i8",  # ground-speed sensor
+    "i8", _F2, _F1, _F1, "i8", "u1[:, ::1]", _F1, "f8",  # driver, dropouts
+    "i8", "i8", "i8", "i8", "i8", _F1, _I1, _F1, "i4[::1]", _I1, _F1,  # controller
+    _F2, _I1, _I1, _F1, "i8", "i8", _I1, _I1,  # recorder, motors, status
+    f"Tuple(({_F1}, {_F2}, {_F2}, {_F1}, {_F1}, {_F1}))",  # scratch
+)) + ")"
+#: ... as called from Python (built ahead of time, :mod:`wheelslip.aot`)
+_LOOP_ENTRIES = tuple(ahead(f"run_periods_{v}", loop, RUN_PERIODS_SIGNATURE)
+                      for v, loop in zip(("mf52", "mf6"), _LOOPS, strict=True))
+pedal_to_torque_array_entry = ahead("pedal_to_torque_array", pedal_to_torque_array,
+                                    "f8[::1](f8[::1], f8, f8)")
 
 
 def loop_for(par: np.ndarray):
     """The compiled ``run_periods`` for the tire version of the plant parameter vector ``par``."""
-    return _LOOPS[IN.tire_version(par)]
+    return _LOOP_ENTRIES[IN.tire_version(par)]
 
 
 @dataclass
@@ -300,7 +317,7 @@ def driver_setup(driver: Any, limits: TorqueLimits, t: np.ndarray) -> DriverTabl
     if kind is ProfileDriver:
         throttle = np.interp(t, driver.throttle.t, driver.throttle.value)
         brake = np.interp(t, driver.brake.t, driver.brake.value)
-        tab = np.vstack([pedal_to_torque_array(throttle, limits.drive, limits.regen),
+        tab = np.vstack([pedal_to_torque_array_entry(throttle, limits.drive, limits.regen),
                          np.minimum(1.0, np.maximum(0.0, brake)),
                          np.interp(t, driver.steering.t, driver.steering.value)])
         return DriverTables(DRV_TABLE, tab, np.zeros(1), np.zeros(1))

@@ -89,6 +89,7 @@ from numba import njit, prange
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from .. import jit_cache
+from ..aot import ahead
 from . import fastmath as fm
 from .coefficients import (
     BREFF,
@@ -791,6 +792,16 @@ def _array_loop_of(v6: bool):
 
 #: The compiled array loops, indexed by the version (False: MF 5.2, True: MF 6.x).
 ARRAY_LOOPS = (_array_loop_of(False), _array_loop_of(True))
+_RO1, _RO2 = "Array(f8, 1, 'C', readonly=True)", "Array(f8, 2, 'C', readonly=True)"
+#: ... as called from Python (built ahead of time, :mod:`wheelslip.aot`)
+_ARRAY_ENTRIES = tuple(
+    ahead(f"forces_{v}", f, f"void({_RO2}, {', '.join([_RO1] * 5)}, f8[:, ::1], f8[:, ::1])")
+    for v, f in zip(("mf52", "mf6"), ARRAY_LOOPS, strict=True))
+#: :func:`apply_road_friction` and :func:`effective_rolling_radius` as called from Python
+apply_road_friction_entry = ahead("apply_road_friction", apply_road_friction,
+                                  f"void(f8[::1], {_RO1}, f8)")
+effective_rolling_radius_entry = ahead("effective_rolling_radius", effective_rolling_radius,
+                                       f"f8({_RO1}, f8, f8)")
 
 
 def combined_forces_array(p, fz, kappa, alpha, gamma, vx, out_fx, out_fy):
@@ -807,7 +818,7 @@ def combined_forces_batch(ps, fz, kappa, alpha, gamma, vx, out_fx, out_fy):
     row a tire (C order). One compiled call instead of k: a fit's finite-difference Jacobian
     (:mod:`wheelslip.tire.fit`) is k near-equal tires on the same points. Row r equals
     :func:`combined_forces_array` of ``ps[r]`` bit for bit (the same loop)."""
-    ARRAY_LOOPS[bool(ps[0, FITTYP] > MF6_FITTYP_MIN)](ps, fz, kappa, alpha, gamma, vx, out_fx,
+    _ARRAY_ENTRIES[bool(ps[0, FITTYP] > MF6_FITTYP_MIN)](ps, fz, kappa, alpha, gamma, vx, out_fx,
                                                       out_fy)
 
 
@@ -845,7 +856,11 @@ def _point_loop_of(name: str, v6: bool):
     return point_loop
 
 
-_POINT_LOOPS: dict[tuple[str, bool], Any] = {}
+#: The point loops, by (name, version), as called from Python (built ahead of time)
+_POINT_LOOPS = {
+    (name, v6): ahead(f"point_{name}_{'mf6' if v6 else 'mf52'}", _point_loop_of(name, v6),
+                      f"void({', '.join([_RO1] * 5)}, f8[::1], f8[::1])")
+    for name in POINT_FUNCTIONS for v6 in (False, True)}
 
 
 def point_loop(name: str, p: np.ndarray, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -857,9 +872,7 @@ def point_loop(name: str, p: np.ndarray, *arrays: np.ndarray) -> tuple[np.ndarra
     if len(arrays) != n_in:
         raise TypeError(f"point_loop {name!r}: expected {n_in} input arrays, got {len(arrays)}")
     key = (name, bool(p[FITTYP] > MF6_FITTYP_MIN))
-    loop = _POINT_LOOPS.get(key)
-    if loop is None:
-        loop = _POINT_LOOPS[key] = _point_loop_of(*key)
+    loop = _POINT_LOOPS[key]
     outs = tuple(np.empty(arrays[0].shape) for _ in range(n_out))
     x = arrays + (arrays[0],) * (4 - n_in)
     loop(p, *x, outs[0], outs[-1])

@@ -219,7 +219,7 @@ class MagicFormula52:
         if not (math.isfinite(mu) and mu >= 0.0):
             raise ConfigError(f"road friction: expected a finite mu >= 0, got {mu!r}")
         p = self._packed.copy()
-        K.apply_road_friction(p, self._packed, float(mu))
+        K.apply_road_friction_entry(p, self._packed, float(mu))
         return self.with_coefficients(LMUX=p[C.LMUX], LMUY=p[C.LMUY])
 
     # ---- accessors ------------------------------------------------------------------------

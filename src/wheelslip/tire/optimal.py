@@ -9,7 +9,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import ConfigError
 from ..slip import iso_to_driving
-from .kernel import apply_road_friction, combined_forces_array
+from .kernel import apply_road_friction_entry, combined_forces_array
 from .magic_formula import MagicFormula52
 
 #: Search range of |kappa_iso| (-): a grid brackets the peak, a golden-section search refines it.
@@ -123,7 +123,7 @@ def optimal_slip(
     for mu_v in np.unique(flat[1]):  # one coefficient set per road friction
         sel = np.flatnonzero(flat[1] == mu_v)
         p = base.copy()
-        apply_road_friction(p, base, mu_v)
+        apply_road_friction_entry(p, base, mu_v)
         load, a_s, g_s, v_s = (flat[j][sel] for j in (0, 2, 3, 4))
         k_flat[sel], f_flat[sel] = _peak(p, sign, grid, load, a_s, g_s, v_s)
     k_opt = k_flat.reshape(fz.shape)

@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from .. import jit_cache
+from ..aot import ahead
 from ..slip import V_EPS
 from ..tire import fastmath as fm
 from ..tire.coefficients import FNOMIN, LFZO, LMUX, LMUY, N_COEF, PDX1, PDX2, PDY1, PDY2
@@ -486,6 +487,10 @@ def tire_rows(par):
         for j in range(N_COEF):  # element by element: a slice copy compiles its shape checks
             p4[i, j] = par[OFF_TIRE + j]
     return p4
+
+
+#: :func:`tire_rows` as called from Python (built ahead of time, :mod:`wheelslip.aot`)
+tire_rows_entry = ahead("tire_rows", tire_rows, "f8[:, ::1](f8[::1])")
 
 
 @njit(cache=True)

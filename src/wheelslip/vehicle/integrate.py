@@ -16,9 +16,10 @@ import numpy as np
 from numba import njit
 
 from .. import jit_cache
+from ..aot import ahead
 from ..tire.coefficients import FITTYP
 from ..tire.kernel import MF6_FITTYP_MIN
-from .dynamics import input_rates, rhs_v, tire_rows
+from .dynamics import input_rates, rhs_v, tire_rows_entry
 from .layout import (
     M_ND,
     M_U,
@@ -151,12 +152,17 @@ INTEGRATE_MF52 = _integrator_of(False)
 INTEGRATE_MF6 = _integrator_of(True)
 #: ... indexed by :func:`tire_version`
 _INTEGRATORS = (INTEGRATE_MF52, INTEGRATE_MF6)
+#: ... as called from Python (built ahead of time, :mod:`wheelslip.aot`)
+_ENTRIES = tuple(
+    ahead(f"integrate_{v}", f, "i8(f8[::1], f8, f8[::1], f8[::1], f8[:, ::1], i8[::1], i8, f8, "
+          "f8[::1], f8[:, ::1], f8[:, ::1], f8[::1])")
+    for v, f in zip(("mf52", "mf6"), _INTEGRATORS, strict=True))
 
 
 def integrator(par: np.ndarray):
     """The compiled :func:`integrate_with` for the tire version of ``par`` (look it up once and
     call it every period)."""
-    return _INTEGRATORS[tire_version(par)]
+    return _ENTRIES[tire_version(par)]
 
 
 def integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, p4, work, uu):
@@ -176,5 +182,5 @@ def integrate(x, t0, u, par, dbuf, dpos, n, dt, out):
     receives the outputs at the final state. Returns the index of the first state that is
     non-finite or outside its bound, or -1.
     """
-    return integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, tire_rows(par), new_work(),
+    return integrate_with(x, t0, u, par, dbuf, dpos, n, dt, out, tire_rows_entry(par), new_work(),
                           np.empty(NU))

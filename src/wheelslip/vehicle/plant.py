@@ -19,7 +19,7 @@ from ..config import validate
 from ..errors import ConfigError, SimulationDiverged
 from ..signals import Measurement, PlantInput
 from ..tire import MagicFormula52
-from ..tire.kernel import effective_rolling_radius
+from ..tire.kernel import effective_rolling_radius_entry
 from . import dynamics as D
 from . import integrate as IN
 from . import layout as LY
@@ -183,7 +183,7 @@ class Plant:
                                                            + LY.M_ND]) for m in range(nmot))))
         self.delay_pos = np.zeros(nmot, dtype=np.int64)  #: their positions
         self._u = np.zeros(LY.NU)
-        self._scratch = (D.tire_rows(self.par), IN.new_work(), np.empty(LY.NU))
+        self._scratch = (D.tire_rows_entry(self.par), IN.new_work(), np.empty(LY.NU))
         self._integrate = IN.integrator(self.par)  #: the RK4 of this tire's version (compiled)
         self.rng = np.random.default_rng(0)
         self.sample = np.zeros(N_RAW)  #: the last sensor sample (4 wheel speeds, ax, ay, yaw rate)
@@ -205,7 +205,7 @@ class Plant:
         for i, fz in enumerate((fz_f, fz_f, fz_r, fz_r)):
             om = vx0 / self.tire.r0
             for _ in range(4):  # Re depends (weakly) on omega
-                om = vx0 / effective_rolling_radius(p, fz, om)
+                om = vx0 / effective_rolling_radius_entry(p, fz, om)
             s[LY.X_OM + i] = om
         for m in range(len(self.motors)):  # axle motors turn with their wheels
             o = LY.OFF_MOTOR + m * LY.N_MOTOR

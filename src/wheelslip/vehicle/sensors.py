@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from .. import jit_cache
+from ..aot import ahead
 from ..rules import delay_samples
 from ..signals import Measurement
 from ..slip import paper_slip
@@ -59,6 +60,13 @@ def sample_into(buf, pos, dw, di, q, noise_row, raw, y):
     if q > 0.0:
         for j in range(4):
             y[j] = np.rint(y[j] / q) * q
+
+
+#: :func:`sample_into` and :func:`front_axle_speed` as called from Python (built ahead of time,
+#: :mod:`wheelslip.aot`)
+sample_into_entry = ahead("sample_into", sample_into,
+                          "void(f8[:, ::1], i8[::1], i8, i8, f8, f8[::1], f8[::1], f8[::1])")
+front_axle_speed_entry = ahead("front_axle_speed", front_axle_speed, "f8(f8, f8, f8)")
 
 
 @dataclass(frozen=True)
@@ -199,7 +207,7 @@ class Sensors:
         if self._k == self._noise.shape[0]:
             self._next_block()
         y = np.empty(N_RAW)
-        sample_into(self.buf, self.pos, self.delay_wheel, self.delay_imu, self.quantisation,
+        sample_into_entry(self.buf, self.pos, self.delay_wheel, self.delay_imu, self.quantisation,
                     self._noise[self._k], raw, y)
         self._k += 1
         return y
@@ -213,7 +221,7 @@ class Sensors:
             ax=v[4],
             ay=v[5],
             yaw_rate=v[6],
-            vx_est=front_axle_speed(self.radius, v[0], v[1]),
+            vx_est=front_axle_speed_entry(self.radius, v[0], v[1]),
         )
 
 
