@@ -4,7 +4,7 @@ numba compiles a function on its first call and caches it on disk; a fresh insta
 ``simulate`` spent about 20 s in numba's type inference (the plant, its RK4, the closed loop and
 the tire API's loops), and every later process still paid numba's set-up (about 0.5 s) to load
 the cached code. The package's build (``setup.py``) therefore compiles these entry points ahead
-of time into one extension module, ``wheelslip._aot``, with numba's own AOT compiler
+of time into two extension modules (:data:`EXTENSIONS`), with numba's own AOT compiler
 (:mod:`numba.pycc`): the same numba functions and options, loaded as a plain extension.
 
 Each entry point is declared where it is defined, with its one signature::
@@ -12,12 +12,14 @@ Each entry point is declared where it is defined, with its one signature::
     ARRAY_LOOPS = (ahead("forces_mf52", _array_loop_of(False), "void(f8[:, ::1], ...)"), ...)
 
 :func:`ahead` returns a callable that runs the extension's code when (a) the extension is
-installed, (b) it was built from the source on disk (a digest of every module the entry points
-depend on, :func:`source_stamp`) and (c) the arguments have the signature's types (the extension
-converts nothing and checks nothing: a strided or integer array would be read as contiguous
-doubles). Otherwise it calls the numba dispatcher, which compiles (or loads from numba's cache)
-on first use as before: a package edited after installation stays right, only slower until it
-is reinstalled. ``WHEELSLIP_AOT=0`` turns the extension off (the tests compare the two).
+installed, (b) it was built from the source on disk and for this processor (a digest of every
+module the entry points depend on and of the processor, :func:`source_stamp`) and (c) the
+arguments have the signature's types (the extension converts nothing and checks nothing: a
+strided or integer array would be read as contiguous doubles). Otherwise it calls the numba
+dispatcher, which compiles (or loads from numba's cache) on first use as before: a package
+edited after installation stays right, only slower until it is reinstalled. ``WHEELSLIP_AOT=0``
+turns the extension off (the tests compare the two).
+
 Results are equal bit for bit: the same numba functions, compiled by the same LLVM (no fused
 multiply-adds and no reassociation either way).
 """
@@ -38,8 +40,10 @@ from . import jit_cache
 #: The modules that declare entry points (imported by :func:`build`).
 MODULES = ("wheelslip.sim.compiled", "wheelslip.tire.kernel", "wheelslip.vehicle.integrate",
            "wheelslip.vehicle.sensors")
-EXTENSION = "wheelslip._aot"
-#: The environment variable that turns the extension off (``0``).
+#: The extension modules, one per part of the entry points: the MF 6.x versions (name ending
+#: ``_mf6``) and the rest, built side by side (two processes: the build takes half as long).
+EXTENSIONS = {"common": "wheelslip._aot", "mf6": "wheelslip._aot_mf6"}
+#: The environment variable that turns the extension off (``0``), at installation too.
 ENV = "WHEELSLIP_AOT"
 
 #: name -> entry point, filled as the modules of :data:`MODULES` are imported.
@@ -65,22 +69,28 @@ def source_stamp() -> int:
     return int(h.hexdigest()[:15], 16)
 
 
-_extension: Any = None
+def part_of(name: str) -> str:
+    """The part (:data:`EXTENSIONS`) that holds entry point ``name``."""
+    return "mf6" if name.endswith("_mf6") else "common"
 
 
-def extension() -> Any:
-    """The installed extension if it is enabled and built from this source, else None."""
-    global _extension
-    if _extension is None:
-        _extension = False
+_extensions: dict[str, Any] = {}
+
+
+def extension(part: str = "common") -> Any:
+    """The installed extension module of ``part`` if it is enabled and built from this source,
+    else None."""
+    if part not in _extensions:
+        mod = None
         if os.environ.get(ENV, "1") != "0":
             try:
-                mod = importlib.import_module(EXTENSION)
+                mod = importlib.import_module(EXTENSIONS[part])
             except ImportError:
+                pass
+            if mod is not None and mod.source_stamp() != source_stamp():
                 mod = None
-            if mod is not None and mod.source_stamp() == source_stamp():
-                _extension = mod
-    return _extension or None
+        _extensions[part] = mod
+    return _extensions[part]
 
 
 def _checker(arg_types: tuple) -> Callable[[tuple], bool]:
@@ -132,7 +142,7 @@ class AheadOfTime:
     def __call__(self, *args: Any) -> Any:
         fn = self._fn
         if fn is None:
-            ext = extension()
+            ext = extension(part_of(self.name))
             fn = self._fn = getattr(ext, self.name, False) if ext is not None else False
             if fn is not False:
                 from numba.core import sigutils
@@ -158,8 +168,7 @@ def ahead(name: str, jit: Any, signature: str) -> AheadOfTime:
 
 def reset() -> None:
     """Forget the extension lookup (the tests switch :data:`ENV`)."""
-    global _extension
-    _extension = None
+    _extensions.clear()
     for entry in REGISTRY.values():
         entry.reset()
 
@@ -173,23 +182,23 @@ def _forwarder(name: str, jit: Any, n_args: int) -> Callable:
     return scope[name]
 
 
-def build(target: Path, *, verbose: bool = False) -> Path:
-    """Compile every entry point into the extension file ``target`` (its directory is created);
-    about half a minute on the 2-core machine (numba's type inference, as a first run)."""
+def _build_part(part: str, target: Path, verbose: bool) -> Path:
+    """Compile the entry points of ``part`` into the extension file ``target``."""
     from numba.core import sigutils
+    from numba.core.codegen import AOTCPUCodegen
     from numba.pycc import CC
 
     for module in MODULES:
         importlib.import_module(module)
-    target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
-    cc = CC(EXTENSION.rsplit(".", 1)[1])
+    cc = CC(EXTENSIONS[part].rsplit(".", 1)[1])
     cc.output_dir = str(target.parent)
     cc.output_file = target.name
     cc.verbose = verbose
     for name, entry in sorted(REGISTRY.items()):
-        n_args = len(sigutils.normalize_signature(entry.signature)[0])
-        cc.export(name, entry.signature)(_forwarder(name, entry.jit, n_args))
+        if part_of(name) == part:
+            n_args = len(sigutils.normalize_signature(entry.signature)[0])
+            cc.export(name, entry.signature)(_forwarder(name, entry.jit, n_args))
     stamp = source_stamp()
 
     def stamp_of_source():
@@ -201,8 +210,6 @@ def build(target: Path, *, verbose: bool = False) -> Path:
     # numba's AOT code generator takes the processor's name but not its features (it leaves
     # them to the model, which may claim more than a virtual machine offers): give it the
     # host's, exactly as numba's own compilation does
-    from numba.core.codegen import AOTCPUCodegen
-
     plain = AOTCPUCodegen._customize_tm_features
     AOTCPUCodegen._customize_tm_features = lambda self: features  # type: ignore[method-assign]
     try:
@@ -210,3 +217,18 @@ def build(target: Path, *, verbose: bool = False) -> Path:
     finally:
         AOTCPUCodegen._customize_tm_features = plain  # type: ignore[method-assign]
     return target
+
+
+def build(targets: dict[str, Path], *, verbose: bool = False) -> list[Path]:
+    """Compile every entry point into the extension files ``targets`` (part -> file, every part
+    of :data:`EXTENSIONS`), the parts side by side in forked processes where the machine has
+    the cores; about 25 s on the 2-core machine (numba's type inference, as a first run)."""
+    import multiprocessing as mp
+
+    for module in MODULES:  # once, before the fork
+        importlib.import_module(module)
+    jobs = [(part, Path(targets[part]), verbose) for part in EXTENSIONS]
+    if (os.cpu_count() or 1) > 1 and "fork" in mp.get_all_start_methods():
+        with mp.get_context("fork").Pool(len(jobs)) as pool:
+            return pool.starmap(_build_part, jobs)
+    return [_build_part(*job) for job in jobs]

@@ -23,7 +23,7 @@ from wheelslip.tire import kernel as K
 from wheelslip.tire import load_default, save
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
-built = pytest.mark.skipif(aot.extension() is None,
+built = pytest.mark.skipif(any(aot.extension(p) is None for p in aot.EXTENSIONS),
                            reason="wheelslip._aot not built from this source")
 
 
@@ -51,15 +51,16 @@ class numba_only:
 def test_the_installation_built_the_extension_from_this_source():
     if os.environ.get(aot.ENV) == "0":
         pytest.skip(f"{aot.ENV}=0")
-    try:
-        mod = importlib.import_module(aot.EXTENSION)
-    except ImportError:
-        pytest.fail("wheelslip._aot is missing: `pip install -e .` builds it (setup.py)")
-    if mod.source_stamp() != aot.source_stamp():
-        pytest.skip("wheelslip._aot was built from other source: `pip install -e .` again")
-    assert aot.extension() is mod
+    for part, name in aot.EXTENSIONS.items():
+        try:
+            mod = importlib.import_module(name)
+        except ImportError:
+            pytest.fail(f"{name} is missing: `pip install -e .` builds it (setup.py)")
+        if mod.source_stamp() != aot.source_stamp():
+            pytest.skip(f"{name} was built from other source: `pip install -e .` again")
+        assert aot.extension(part) is mod
     for name in aot.REGISTRY:
-        assert callable(getattr(mod, name)), name
+        assert callable(getattr(aot.extension(aot.part_of(name)), name)), name
 
 
 def mf61_config(tmp_path):
