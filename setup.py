@@ -18,6 +18,7 @@ class BuildAheadOfTime(build_ext):
     def build_extensions(self) -> None:
         if os.environ.get("WHEELSLIP_AOT", "1") == "0":
             print("wheelslip: WHEELSLIP_AOT=0, kernels not built ahead of time")
+            self.extensions = []  # nothing to install
             return
         sys.path.insert(0, str(Path(__file__).resolve().parent / "src"))
         try:
@@ -28,6 +29,7 @@ class BuildAheadOfTime(build_ext):
         except Exception as exc:  # noqa: BLE001 - the package works without them, only slower
             print(f"wheelslip: kernels not built ahead of time ({type(exc).__name__}: {exc}); "
                   "numba compiles them on first use", file=sys.stderr)
+            self.extensions = []  # nothing to install
 
 
 setup(ext_modules=[Extension(name, sources=[]) for name in PARTS.values()],

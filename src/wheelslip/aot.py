@@ -29,13 +29,16 @@ from __future__ import annotations
 import hashlib
 import importlib
 import os
+import platform
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from . import jit_cache
+from .jit import Lazy, ready
 
 #: The modules that declare entry points (imported by :func:`build`).
 MODULES = ("wheelslip.sim.compiled", "wheelslip.tire.kernel", "wheelslip.vehicle.integrate",
@@ -51,18 +54,30 @@ REGISTRY: dict[str, AheadOfTime] = {}
 
 
 def _host() -> tuple[str, str]:
-    """This processor's LLVM name and features: the extension is built for it, as numba's own
-    compilation is (vector instructions), and is not used on another."""
+    """This processor's LLVM name and features: what the extension is compiled for, as numba's
+    own compilation is (vector instructions)."""
     import llvmlite.binding as ll
 
     return ll.get_host_cpu_name(), ll.get_host_cpu_features().flatten()
+
+
+def _machine() -> str:
+    """This processor, as the extension's stamp tells it apart from another: the kernel's
+    description of it (read without loading LLVM, which took 40-70 ms), else LLVM's."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return " ".join(_host())
+    lines = [ln for ln in text.splitlines()
+             if ln.split(":")[0].strip() in ("vendor_id", "model name", "flags", "Features")]
+    return platform.machine() + "\n" + "\n".join(dict.fromkeys(lines))
 
 
 def source_stamp() -> int:
     """A 60-bit digest of the source of every module in :data:`MODULES`, their package imports,
     this module and the processor (:func:`_host`): what the extension was built from and for
     (its ``source_stamp()``)."""
-    h = hashlib.sha256(" ".join(_host()).encode())
+    h = hashlib.sha256(_machine().encode())
     for name in (*MODULES, __name__):
         rel = Path(*name.split(".")[1:]).with_suffix(".py")
         h.update(jit_cache.dependency_digest(str(jit_cache.PKG_DIR / rel)).encode())
@@ -93,37 +108,84 @@ def extension(part: str = "common") -> Any:
     return _extensions[part]
 
 
-def _checker(arg_types: tuple) -> Callable[[tuple], bool]:
-    """A test that a call's arguments have exactly the numba types ``arg_types``, in
-    what the extension reads: dtype, dimensions, C order and, for a written array, writability."""
-    from numba.core import types as T
+@dataclass(frozen=True)
+class _Array:
+    """An array argument of a signature: dtype, dimensions, C order; written or only read."""
+
+    dtype: np.dtype
+    ndim: int
+    writable: bool = True
+
+    def __call__(self, *args: Any) -> tuple:  # ``f8[::1](...)``: the arguments
+        return args
+
+
+class _Scalar:
+    """A scalar type of a signature string; ``f8[:, ::1]`` is a C-ordered 2-D array of it."""
+
+    def __init__(self, dtype: str) -> None:
+        self.dtype = np.dtype(dtype)
+
+    def __getitem__(self, index: Any) -> _Array:
+        dims = index if isinstance(index, tuple) else (index,)
+        full = slice(None)
+        if dims[-1] != slice(None, None, 1) or any(d != full for d in dims[:-1]):
+            raise TypeError(f"ahead-of-time signature: {index!r} is not a C-ordered array")
+        return _Array(self.dtype, len(dims))
+
+    def __call__(self, *args: Any) -> tuple:  # ``f8(...)``: the arguments
+        return args
+
+
+def _array(scalar: _Scalar, ndim: int, layout: str, readonly: bool = False) -> _Array:
+    if layout != "C":
+        raise TypeError(f"ahead-of-time signature: layout {layout!r} is not C")
+    return _Array(scalar.dtype, ndim, not readonly)
+
+
+#: The names of numba's signature strings that the entry points use, for :func:`arguments`.
+_NAMES: dict[str, Any] = {
+    "f8": _Scalar("float64"), "i8": _Scalar("int64"), "i4": _Scalar("int32"),
+    "u1": _Scalar("uint8"), "b1": _Scalar("bool"), "void": _Scalar("float64"),
+    "Array": _array, "Tuple": tuple,
+}
+
+
+def arguments(signature: str) -> tuple:
+    """The arguments of a numba signature string (``"f8(f8, i8[::1])"``) as checkable types,
+    read without numba (a run through the extension never imports it)."""
+    return eval(signature, {"__builtins__": {}}, _NAMES)  # noqa: S307 - the package's own text
+
+
+def _checker(signature: str) -> Callable[[tuple], bool]:
+    """A test that a call's arguments have exactly the types of ``signature``, in what the
+    extension reads: dtype, dimensions, C order and, for a written array, writability."""
 
     def one(ty: Any) -> Callable[[Any], bool]:
-        if isinstance(ty, T.Array):
-            if ty.layout != "C":
-                raise TypeError(f"ahead-of-time signature: {ty} is not C-ordered")
-            dtype, ndim, writable = np.dtype(str(ty.dtype)), ty.ndim, ty.mutable
+        if isinstance(ty, _Array):
+            dtype, ndim, writable = ty.dtype, ty.ndim, ty.writable
 
             def array(a: Any) -> bool:
                 return (type(a) is np.ndarray and a.dtype == dtype and a.ndim == ndim
                         and a.flags.c_contiguous and a.flags.aligned
                         and (not writable or a.flags.writeable))
             return array
-        if isinstance(ty, T.BaseTuple):
-            parts = [one(t) for t in ty.types]  # type: ignore[attr-defined]
+        if isinstance(ty, tuple):
+            parts = [one(t) for t in ty]
             return lambda a: (type(a) is tuple and len(a) == len(parts)
                               and all(f(x) for f, x in zip(parts, a, strict=True)))
-        if isinstance(ty, T.Boolean):
+        # the scalars numba types as int64, float64 and bool (a float32 or int32 would be
+        # another compilation, with other numbers)
+        kind = ty.dtype if isinstance(ty, _Scalar) else None
+        if kind == np.dtype(bool):
             return lambda a: isinstance(a, bool | np.bool_)
-        # the scalars numba types as int64 and float64 (a float32 or int32 would be another
-        # compilation, with other numbers)
-        if ty == T.int64:
+        if kind == np.dtype(np.int64):
             return lambda a: isinstance(a, int | np.int64) and not isinstance(a, bool)
-        if ty == T.float64:
+        if kind == np.dtype(np.float64):
             return lambda a: isinstance(a, float)  # np.float64 is a float
-        raise TypeError(f"ahead-of-time signature: unsupported argument type {ty}")
+        raise TypeError(f"ahead-of-time signature: unsupported argument type {ty!r}")
 
-    checks = [one(t) for t in arg_types]
+    checks = [one(t) for t in arguments(signature)]
     n = len(checks)
     return lambda args: len(args) == n and all(f(a) for f, a in zip(checks, args, strict=True))
 
@@ -145,9 +207,7 @@ class AheadOfTime:
             ext = extension(part_of(self.name))
             fn = self._fn = getattr(ext, self.name, False) if ext is not None else False
             if fn is not False:
-                from numba.core import sigutils
-
-                self._check = _checker(sigutils.normalize_signature(self.signature)[0])
+                self._check = _checker(self.signature)
         if fn is not False and self._check(args):  # type: ignore[misc]
             return fn(*args)
         return self.jit(*args)
@@ -184,12 +244,12 @@ def _forwarder(name: str, jit: Any, n_args: int) -> Callable:
 
 def _build_part(part: str, target: Path, verbose: bool) -> Path:
     """Compile the entry points of ``part`` into the extension file ``target``."""
-    from numba.core import sigutils
     from numba.core.codegen import AOTCPUCodegen
     from numba.pycc import CC
 
     for module in MODULES:
         importlib.import_module(module)
+    ready()  # numba, and the package's declarations bound to its objects
     target.parent.mkdir(parents=True, exist_ok=True)
     cc = CC(EXTENSIONS[part].rsplit(".", 1)[1])
     cc.output_dir = str(target.parent)
@@ -197,8 +257,9 @@ def _build_part(part: str, target: Path, verbose: bool) -> Path:
     cc.verbose = verbose
     for name, entry in sorted(REGISTRY.items()):
         if part_of(name) == part:
-            n_args = len(sigutils.normalize_signature(entry.signature)[0])
-            cc.export(name, entry.signature)(_forwarder(name, entry.jit, n_args))
+            n_args = len(arguments(entry.signature))
+            jit = entry.jit.get() if isinstance(entry.jit, Lazy) else entry.jit
+            cc.export(name, entry.signature)(_forwarder(name, jit, n_args))
     stamp = source_stamp()
 
     def stamp_of_source():

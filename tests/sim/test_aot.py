@@ -6,7 +6,6 @@ to numba, and a run calls no numba compilation at all."""
 from __future__ import annotations
 
 import importlib
-import json
 import os
 import subprocess
 import sys
@@ -145,9 +144,7 @@ def test_a_call_the_extension_cannot_take_goes_to_numba():
 
 
 def test_scalar_arguments_are_checked_by_kind():
-    from numba.core import sigutils
-
-    check = aot._checker(sigutils.normalize_signature("f8(i8, f8, b1)")[0])
+    check = aot._checker("f8(i8, f8, b1)")
     assert check((1, 2.0, True)) and check((np.int64(1), np.float64(2.0), np.bool_(False)))
     assert not check((True, 2.0, True))  # a bool is not an integer here
     assert not check((1, 2, True))  # nor an int a double (numba would compile an int version)
@@ -156,20 +153,14 @@ def test_scalar_arguments_are_checked_by_kind():
 
 
 @built
-def test_a_run_compiles_nothing(tmp_path):
-    """Every function a run calls from Python is in the extension: the default car, an MF 6.1
-    tire, a four-motor car, the Python reference loop and the tire report compile nothing."""
+def test_a_run_imports_no_numba(tmp_path):
+    """Every function a run calls from Python is in the extension, so numba is not even
+    imported: the default car, an MF 6.1 tire, a four-motor car, the Python reference loop and
+    the tire report."""
     tir = tmp_path / "mf61.tir"
     save(mf61_bench_tire(), tir)
     code = f"""
-import json
-from numba.core import dispatcher
-compiled = []
-orig = dispatcher.Dispatcher._compile_for_args
-def record(self, *a, **k):
-    compiled.append(self.py_func.__qualname__)
-    return orig(self, *a, **k)
-dispatcher.Dispatcher._compile_for_args = record
+import sys
 from pathlib import Path
 from wheelslip.setup.config import load_config
 from wheelslip.sim.runner import simulate
@@ -182,9 +173,22 @@ simulate("paper-tuning-manoeuvre", controller="mpc-esc", config=mf61, duration=2
 simulate("launch", controller="mpc-esc", duration=2.0,
          config=load_config(Path({str(EXAMPLES)!r}) / "fs_4wd_car.toml"))
 tire_report(mf61.make_tire())
-print(json.dumps(compiled))
+print(sorted(m for m in sys.modules if m.split(".")[0] in ("numba", "llvmlite")))
 """
     env = {**os.environ, "WHEELSLIP_CACHE_DIR": str(tmp_path / "cache")}
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
                        check=True)
-    assert json.loads(r.stdout.strip().splitlines()[-1]) == []
+    assert r.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_the_first_use_binds_every_declaration_to_numba():
+    """What numba compiles sees only numba's objects: after the first use, no module of the
+    package holds a declaration (wheelslip.jit) any more."""
+    from wheelslip import jit
+
+    K.combined_forces.py_func  # noqa: B018 - an attribute: numba in use
+    assert jit._ready
+    left = [f"{name}.{attr}" for name, mod in list(sys.modules.items())
+            if name.startswith("wheelslip.") and mod is not None
+            for attr, v in vars(mod).items() if isinstance(v, jit.Lazy)]
+    assert left == []

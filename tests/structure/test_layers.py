@@ -7,8 +7,8 @@ from test_import_cycles import import_graph  # (tests/structure is not a package
 
 #: Lowest first. A package may import its own layer's and the ones below.
 LAYERS: list[set[str]] = [
-    {"errors", "config", "rules", "slip", "signals", "paths", "jit_cache", "aot", "version",
-     "units", "canvas"},
+    {"errors", "config", "rules", "slip", "signals", "paths", "jit_cache", "jit", "aot",
+     "version", "units", "canvas"},
     {"tire"},
     {"vehicle"},
     {"control"},

@@ -23,13 +23,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from llvmlite import ir
-from numba import njit, types
-from numba.extending import intrinsic
 
 from .. import jit_cache
 from ..aot import ahead
 from ..codegen.layout import C_DIAG_FIELD, C_INPUTS, ECU_CHANNELS
+from ..jit import imported, intrinsic, njit
 from ..scenarios import ProfileDriver, SpeedCycleDriver, TorqueLimits
 from ..scenarios.user import SpeedTraceDriver
 from ..vehicle import dynamics as D
@@ -44,7 +42,7 @@ from ..vehicle.sensors import (
     sample_into,
 )
 
-jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
+ir, types = imported("llvmlite.ir"), imported("numba.core.types")  # for the intrinsic
 
 DRV_TABLE, DRV_SPEED_CYCLE, DRV_SPEED_TRACE = 0, 1, 2
 FAULT_NONE, FAULT_HOLD, FAULT_NAN = 0, 1, 2

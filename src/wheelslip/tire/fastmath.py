@@ -60,13 +60,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from llvmlite import ir
-from numba import njit, types
-from numba.extending import intrinsic
-
 from .. import jit_cache
+from ..jit import imported, intrinsic, njit
 
-jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
+ir, types = imported("llvmlite.ir"), imported("numba.core.types")  # for the intrinsics
 
 _JIT: dict[str, Any] = {"cache": True, "error_model": "numpy", "forceinline": True}
 #: helpers only compiled code calls (no wrappers, :data:`wheelslip.jit_cache.INNER`)

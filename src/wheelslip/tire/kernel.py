@@ -85,11 +85,10 @@ import math
 from typing import Any
 
 import numpy as np
-from numba import njit, prange
-from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from .. import jit_cache
 from ..aot import ahead
+from ..jit import imported, njit
 from . import fastmath as fm
 from .coefficients import (
     BREFF,
@@ -223,7 +222,8 @@ from .coefficients import (
     VXLOW,
 )
 
-jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
+prange = imported("numba", "prange")
+to_fixed_tuple = imported("numba.np.unsafe.ndarray", "to_fixed_tuple")
 
 # error_model="numpy": IEEE inf/NaN instead of Python ZeroDivisionError checks, which would
 # block vectorisation (no division here has a zero denominator for a valid tire file). No

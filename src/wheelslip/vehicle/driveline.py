@@ -7,9 +7,8 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
 from .. import jit_cache
+from ..jit import njit
 from .layout import (
     KIND_AXLE,
     M_CSH,
@@ -31,8 +30,6 @@ from .layout import (
     M_XWM,
     X_OM,
 )
-
-jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
 
 #: Fraction of ``speed_max`` over which the drive torque limit fades to zero (rev limiter).
 REV_LIMIT_BAND = 0.03

@@ -17,10 +17,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from .. import jit_cache
 from ..aot import ahead
+from ..jit import njit
 from ..slip import V_EPS
 from ..tire import fastmath as fm
 from ..tire.coefficients import FNOMIN, LFZO, LMUX, LMUY, N_COEF, PDX1, PDX2, PDY1, PDY2
@@ -129,9 +129,6 @@ from .layout import (
     X_Y,
 )
 from .road import R_GRADE, road_mu
-
-jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
-
 
 #: Below this wheel speed (m/s) the relaxation lengths shrink with the secant slip stiffness.
 V_NL = 5.0

@@ -13,10 +13,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from .. import jit_cache
 from ..aot import ahead
+from ..jit import njit
 from ..tire.coefficients import FITTYP
 from ..tire.kernel import MF6_FITTYP_MIN
 from .dynamics import input_rates, rhs_v, tire_rows_entry
@@ -34,9 +34,6 @@ from .layout import (
     P_NX,
 )
 from .road import R_NT
-
-jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
-
 
 #: Rows of the integrator's scratch (:func:`new_work`): k1..k4, the stage state, the state of
 #: the last output evaluation, and its time, steering and a valid flag.

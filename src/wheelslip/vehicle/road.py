@@ -20,13 +20,11 @@ overrides the time profile.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 from pydantic import Field, field_validator
 
 from .. import jit_cache
 from ..config import StrictModel
-
-jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
+from ..jit import njit
 
 Step = tuple[float, float, float]
 

@@ -13,16 +13,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from .. import jit_cache
 from ..aot import ahead
+from ..jit import njit
 from ..rules import delay_samples
 from ..signals import Measurement
 from ..slip import paper_slip
 from .params import SensorsConfig
-
-jit_cache.install()  # numba's cache follows this module's imports (before anything compiles)
 
 #: Raw sensor vector layout: 4 wheel speeds (rad/s), ax, ay (m/s^2), yaw rate (rad/s).
 N_RAW = 7
