@@ -11,6 +11,7 @@ writes seven of them. Why a :class:`Painter` forked ahead: importing matplotlib 
 from __future__ import annotations
 
 import gc
+import importlib
 import os
 import pickle
 import signal
@@ -100,10 +101,13 @@ class Painter:
     not Linux, a running thread), nothing is forked and :meth:`collect` runs the jobs here.
     Use it as a context manager: leaving the block unsubmitted ends the process, leaving it
     submitted waits for it (an error or Ctrl-C of this process leaves no process behind).
-    ``min_jobs``: as :func:`run_parallel`'s (``reproduce`` hands it its two tunings with 2)."""
+    ``min_jobs``: as :func:`run_parallel`'s (``reproduce`` hands it its two tunings with 2).
+    ``preload``: modules the painter imports beside matplotlib before the jobs come, which the
+    processes it forks for them inherit (``reproduce``'s tunings: scipy.stats alone 0.66 s)."""
 
-    def __init__(self, min_jobs: int = 3) -> None:
+    def __init__(self, min_jobs: int = 3, preload: Sequence[str] = ()) -> None:
         self._min_jobs = min_jobs  #: as run_parallel's: fewer jobs run one after the other
+        self._preload = tuple(preload)
         self._pid: int | None = None
         self._jobs: Sequence[Callable[[], Any]] | None = None
         if _cores() < 2 or not _can_fork():
@@ -138,6 +142,8 @@ class Painter:
         text = ""
         try:
             _import_matplotlib()
+            for module in self._preload:
+                importlib.import_module(module)
             head = _read_all(go)
             if len(head) != 8:  # closed unsubmitted: nothing to draw
                 return 0

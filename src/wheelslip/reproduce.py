@@ -393,36 +393,22 @@ def reproduce(
     cfg = config if config is not None else load_config()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    results = run_all(cfg, progress, backend)
-    summary = summarise(results, cfg)
     if not tuning:
+        results = run_all(cfg, progress, backend)
+        summary = summarise(results, cfg)
         figures.save_paper_figures(results, cfg, out)
     else:
-        from functools import partial
 
         from .canvas import Painter
 
-        if progress is not None:
-            progress("C-GLISp tuning, 50 comparisons by the virtual engineer, and the fair "
-                     f"baseline: {BASELINE_CONTROLLER} gains, 50 comparisons by the same virtual "
-                     "engineer")
-        session, base_session = out / "tuning.sqlite", out / "tuning-baseline.sqlite"
-        session.unlink(missing_ok=True)
-        base_session.unlink(missing_ok=True)
-        tune = partial(_tune_and_plot, oracle="engineer", iterations=50, seed=0,
-                       backend=backend,
-                       config_path=None if config_path is None else str(config_path))
-        # the two tunings are independent: one per core, forked after the runs (so that they
-        # inherit the loaded machine code), each drawing its landscape, while this process
-        # draws the paper's figures (the same numbers and figures as one after the other)
-        with Painter(min_jobs=2) as painter:
-            painter.submit([
-                partial(tune, session, out / "fig_tuning_landscape.png"),
-                partial(tune, base_session, out / "fig_baseline_landscape.png",
-                        params=BASELINE_PARAMS, controller=BASELINE_CONTROLLER),
-            ])
-            figures.save_paper_figures(results, cfg, out)
-            result, base = painter.collect()
+        # the two tunings are independent: one per core, forked from a process forked now,
+        # which imports what they use on the other core while this one runs the manoeuvres;
+        # each draws its landscape while this process draws the paper's figures (the same
+        # numbers and figures as one after the other)
+        with Painter(min_jobs=2, preload=_TUNING_MODULES) as painter:
+            results = run_all(cfg, progress, backend)
+            summary = summarise(results, cfg)
+            result, base = _tunings(painter, results, cfg, out, progress, backend, config_path)
         summary["tuning"] = result
         summary["rows"] += tuning_rows(result)
         summary["baseline_tuning"] = base
@@ -432,3 +418,37 @@ def reproduce(
     )
     write_summary_md(summary, out / "summary.md", differences(summary, cfg, backend))
     return summary
+
+
+#: What the tunings import (scipy.stats, for their designs, alone 0.66 s): in the painter,
+#: before they are forked from it
+_TUNING_MODULES = ("wheelslip.tune.oracle", "wheelslip.tune.session",
+                   "wheelslip.tune.session_plots")
+
+
+def _tunings(painter: Any, results: dict, cfg: Config, out: Path,
+             progress: Callable[[str], None] | None, backend: str | None,
+             config_path: str | Path | None) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The MPC's and the baseline's tunings on ``painter``, beside the paper's figures of
+    ``results`` drawn here; their results."""
+    from functools import partial
+
+    from . import figures
+
+    if progress is not None:
+        progress("C-GLISp tuning, 50 comparisons by the virtual engineer, and the fair "
+                 f"baseline: {BASELINE_CONTROLLER} gains, 50 comparisons by the same virtual "
+                 "engineer")
+    session, base_session = out / "tuning.sqlite", out / "tuning-baseline.sqlite"
+    session.unlink(missing_ok=True)
+    base_session.unlink(missing_ok=True)
+    tune = partial(_tune_and_plot, oracle="engineer", iterations=50, seed=0,
+                   backend=backend,
+                   config_path=None if config_path is None else str(config_path))
+    painter.submit([
+        partial(tune, session, out / "fig_tuning_landscape.png"),
+        partial(tune, base_session, out / "fig_baseline_landscape.png",
+                params=BASELINE_PARAMS, controller=BASELINE_CONTROLLER),
+    ])
+    figures.save_paper_figures(results, cfg, out)
+    return painter.collect()
