@@ -159,35 +159,44 @@ def arguments(signature: str) -> tuple:
 
 def _checker(signature: str) -> Callable[[tuple], bool]:
     """A test that a call's arguments have exactly the types of ``signature``, in what the
-    extension reads: dtype, dimensions, C order and, for a written array, writability."""
+    extension reads: dtype, dimensions, C order and alignment and, for a written array,
+    writability; the scalars numba types as int64, float64 and bool (a float32 or an int32
+    would be another compilation, with other numbers). Generated as one expression: a plant
+    step from Python calls it every period (12 arguments in about 1 us)."""
+    scope: dict[str, Any] = {"nd": np.ndarray, "f64": np.float64, "i64": np.int64,
+                             "b_": np.bool_}
 
-    def one(ty: Any) -> Callable[[Any], bool]:
+    def test(ty: Any, a: str) -> str:
         if isinstance(ty, _Array):
-            dtype, ndim, writable = ty.dtype, ty.ndim, ty.writable
-
-            def array(a: Any) -> bool:
-                return (type(a) is np.ndarray and a.dtype == dtype and a.ndim == ndim
-                        and a.flags.c_contiguous and a.flags.aligned
-                        and (not writable or a.flags.writeable))
-            return array
+            scope[f"dt{len(scope)}"] = ty.dtype
+            dt = f"dt{len(scope) - 1}"
+            flags = f"(f := {a}.flags).c_contiguous and f.aligned"
+            if ty.writable:
+                flags += " and f.writeable"
+            # ``is`` first (numpy's builtin dtypes are one object; not those of arrays the
+            # extension made, nor those of ctypes views)
+            dtype = f"({a}.dtype is {dt} or {a}.dtype == {dt})"
+            return f"(type({a}) is nd and {dtype} and {a}.ndim == {ty.ndim} and {flags})"
         if isinstance(ty, tuple):
-            parts = [one(t) for t in ty]
-            return lambda a: (type(a) is tuple and len(a) == len(parts)
-                              and all(f(x) for f, x in zip(parts, a, strict=True)))
-        # the scalars numba types as int64, float64 and bool (a float32 or int32 would be
-        # another compilation, with other numbers)
+            parts = " and ".join(test(t, f"{a}[{k}]") for k, t in enumerate(ty))
+            return f"(type({a}) is tuple and len({a}) == {len(ty)} and {parts})"
         kind = ty.dtype if isinstance(ty, _Scalar) else None
         if kind == np.dtype(bool):
-            return lambda a: isinstance(a, bool | np.bool_)
+            return f"(type({a}) is bool or type({a}) is b_)"
         if kind == np.dtype(np.int64):
-            return lambda a: isinstance(a, int | np.int64) and not isinstance(a, bool)
+            return f"(type({a}) is int or type({a}) is i64)"
         if kind == np.dtype(np.float64):
-            return lambda a: isinstance(a, float)  # np.float64 is a float
+            return f"(type({a}) is float or type({a}) is f64)"
         raise TypeError(f"ahead-of-time signature: unsupported argument type {ty!r}")
 
-    checks = [one(t) for t in arguments(signature)]
-    n = len(checks)
-    return lambda args: len(args) == n and all(f(a) for f, a in zip(checks, args, strict=True))
+    types = arguments(signature)
+    names = [f"a{k}" for k in range(len(types))]
+    body = " and ".join(test(t, n) for t, n in zip(types, names, strict=True)) or "True"
+    unpack = f"    {', '.join(names)}, = args\n" if names else ""
+    code = (f"def check(args):\n    if len(args) != {len(names)}:\n        return False\n"
+            f"{unpack}    return {body}\n")
+    exec(code, scope)  # noqa: S102 - generated from the package's own signature strings
+    return scope["check"]
 
 
 class AheadOfTime:
@@ -201,16 +210,27 @@ class AheadOfTime:
         self._fn: Any = None
         self._check: Callable[[tuple], bool] | None = None
 
-    def __call__(self, *args: Any) -> Any:
+    def _resolve(self) -> Any:
         fn = self._fn
         if fn is None:
             ext = extension(part_of(self.name))
             fn = self._fn = getattr(ext, self.name, False) if ext is not None else False
             if fn is not False:
                 self._check = _checker(self.signature)
+        return fn
+
+    def __call__(self, *args: Any) -> Any:
+        fn = self._fn if self._fn is not None else self._resolve()
         if fn is not False and self._check(args):  # type: ignore[misc]
             return fn(*args)
         return self.jit(*args)
+
+    def trusted(self, *args: Any) -> Callable:
+        """The extension's function itself, unchecked, if ``args`` pass the check, else this
+        entry: for a caller that passes the same arrays (and scalars of the same types) on
+        every call, and looks at their identity (a plant step, every period)."""
+        fn = self._resolve()
+        return fn if fn is not False and self._check(args) else self  # type: ignore[misc]
 
     def reset(self) -> None:
         """Look the extension up again at the next call (after :data:`ENV` changed)."""

@@ -192,3 +192,24 @@ def test_the_first_use_binds_every_declaration_to_numba():
             if name.startswith("wheelslip.") and mod is not None
             for attr, v in vars(mod).items() if isinstance(v, jit.Lazy)]
     assert left == []
+
+
+def test_a_plant_step_checks_arrays_replaced_since_the_reset():
+    """Plant.step calls the extension unchecked while its arrays are the ones the reset checked;
+    a state replaced between steps (here a copy) goes through the checked entry, same numbers."""
+    from wheelslip.scenarios import get_scenario
+    from wheelslip.setup import resolve
+    from wheelslip.signals import PlantInput
+    from wheelslip.sim.runner import build_plant
+
+    def run(replace: bool) -> np.ndarray:
+        plant = build_plant(resolve(load_config(), get_scenario("paper-esc-cycles")))
+        plant.reset(vx0=20.0, seed=0)
+        u = PlantInput(motor_torque=200.0, steering=0.005)
+        for k in range(200):
+            if replace and k % 7 == 3:
+                plant.state = plant.state.copy()
+            plant.step(u)
+        return plant.state.copy()
+
+    np.testing.assert_array_equal(run(False), run(True))

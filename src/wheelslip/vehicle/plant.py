@@ -244,6 +244,12 @@ class Plant:
         self.rng = np.random.default_rng(seed)
         self._integrate(self.state, 0.0, self._u, self.par, self.delay_buf, self.delay_pos, 0,
                         self.dt, self.outputs, *self._scratch)  # no step: the outputs at t = 0
+        # the step's arrays, checked once: step() calls the extension unchecked while they are
+        # these very objects (2 us a period, a fifth of a step)
+        self._trusted = (self._integrate.trusted(
+            self.state, 0.0, self._u, self.par, self.delay_buf, self.delay_pos, self.n_sub,
+            self.dt, self.outputs, *self._scratch),
+            self.state, self.par, self.outputs, self.delay_buf, self.delay_pos)
         raw = self.outputs[RAW_INDEX]
         self.sample = self.sensors.reset(raw, self.rng)
         return self.sensors.measurement(0.0, self.sample)
@@ -264,7 +270,11 @@ class Plant:
         elif len(self.motors) > 1:
             raise ConfigError(f"motor_torques: the {self.layout} layout takes one command per "
                               f"motor ({', '.join(self.motors)}), got motor_torque alone")
-        bad = self._integrate(
+        fn, state, par, outputs, dbuf, dpos = self._trusted
+        if not (self.state is state and self.par is par and self.outputs is outputs
+                and self.delay_buf is dbuf and self.delay_pos is dpos and type(self.t) is float):
+            fn = self._integrate  # replaced since the reset: checked
+        bad = fn(
             self.state, self.t, uu, self.par, self.delay_buf, self.delay_pos, self.n_sub, self.dt,
             self.outputs, *self._scratch,
         )
