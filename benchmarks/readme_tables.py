@@ -258,8 +258,11 @@ def main() -> None:
     a = ap.parse_args()
     if a.bench:
         benches = [json.loads(Path(f).read_text()) for f in a.bench]
+        kernels = {b.get("kernels_ahead_of_time") for b in benches}
+        how = {frozenset({True}): ", the kernels built ahead of time",
+               frozenset({False}): ", the kernels compiled by numba"}.get(frozenset(kernels), "")
         print(f"Measured on one core of {machine()}, {len(benches)} run(s) of "
-              f"`wheelslip bench --json`:\n")
+              f"`wheelslip bench --json`{how}:\n")
         print(speed_table(benches))
         if (wait := wait_table(benches)) is not None:
             print("\nWhole-process wall time (`wheelslip bench --json --commands`, medians):\n")

@@ -297,9 +297,14 @@ def sweep_runs_per_s() -> float:
 
 
 def run_all() -> dict[str, float | None]:
-    """Every figure, rounded for the report (``c_step_ns`` is None without a C compiler)."""
+    """Every figure, rounded for the report (``c_step_ns`` is None without a C compiler), and
+    ``kernels_ahead_of_time``: whether the runs took the kernels built at installation
+    (:mod:`wheelslip.aot`; False: numba compiled them, e.g. after an edit of their source)."""
+    from . import aot
+
     tire_per_s = tire_evals_per_s()
     return {
+        "kernels_ahead_of_time": all(aot.extension(p) is not None for p in aot.EXTENSIONS),
         "tire_evals_per_s": round(tire_per_s),
         "tire_evals_per_s_mf61": round(tire_evals_per_s(tire=mf61_bench_tire())),
         **_tire_api_figures(),

@@ -500,8 +500,8 @@ def bench(
     if as_json:
         typer.echo(json.dumps(figures, indent=2))
     else:
-        for k, v in figures.items():
-            typer.echo(f"{k:32s} {v:,}")
+        for k, v in figures.items():  # a flag or a figure not measured (None) as it is
+            typer.echo(f"{k:32s} {v:,}" if type(v) in (int, float) else f"{k:32s} {v}")
 
 
 @app.command()
