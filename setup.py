@@ -11,7 +11,8 @@ from pathlib import Path
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
-PARTS = {"common": "wheelslip._aot", "mf6": "wheelslip._aot_mf6"}  # = wheelslip.aot.EXTENSIONS
+sys.path.insert(0, str(Path(__file__).resolve().parent / "src"))
+from wheelslip.aot import EXTENSIONS  # noqa: E402 - the package's source, before it is installed
 
 
 class BuildAheadOfTime(build_ext):
@@ -20,17 +21,17 @@ class BuildAheadOfTime(build_ext):
             print("wheelslip: WHEELSLIP_AOT=0, kernels not built ahead of time")
             self.extensions = []  # nothing to install
             return
-        sys.path.insert(0, str(Path(__file__).resolve().parent / "src"))
         try:
             from wheelslip import aot
 
             print("wheelslip: compiling the simulation kernels ahead of time (about 25 s)")
-            aot.build({part: Path(self.get_ext_fullpath(name)) for part, name in PARTS.items()})
+            aot.build({part: Path(self.get_ext_fullpath(name))
+                       for part, name in EXTENSIONS.items()})
         except Exception as exc:  # noqa: BLE001 - the package works without them, only slower
             print(f"wheelslip: kernels not built ahead of time ({type(exc).__name__}: {exc}); "
                   "numba compiles them on first use", file=sys.stderr)
             self.extensions = []  # nothing to install
 
 
-setup(ext_modules=[Extension(name, sources=[]) for name in PARTS.values()],
+setup(ext_modules=[Extension(name, sources=[]) for name in EXTENSIONS.values()],
       cmdclass={"build_ext": BuildAheadOfTime})

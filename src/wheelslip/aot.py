@@ -86,7 +86,7 @@ def source_stamp() -> int:
 
 def part_of(name: str) -> str:
     """The part (:data:`EXTENSIONS`) that holds entry point ``name``."""
-    return "mf6" if name.endswith("_mf6") else "common"
+    return "mf6" if name.endswith("_" + VERSIONS[1]) else "common"
 
 
 _extensions: dict[str, Any] = {}
@@ -146,7 +146,8 @@ def _array(scalar: _Scalar, ndim: int, layout: str, readonly: bool = False) -> _
 #: The names of numba's signature strings that the entry points use, for :func:`arguments`.
 _NAMES: dict[str, Any] = {
     "f8": _Scalar("float64"), "i8": _Scalar("int64"), "i4": _Scalar("int32"),
-    "u1": _Scalar("uint8"), "b1": _Scalar("bool"), "void": _Scalar("float64"),
+    "u1": _Scalar("uint8"), "b1": _Scalar("bool"),
+    "void": _Scalar("float64"),  # a return type only: calling it gives the arguments
     "Array": _array, "Tuple": tuple,
 }
 
@@ -246,6 +247,16 @@ def ahead(name: str, jit: Any, signature: str) -> AheadOfTime:
     return entry
 
 
+#: The names of the tire versions' entry points (``_mf6``: the part :func:`part_of` tells apart).
+VERSIONS = ("mf52", "mf6")
+
+
+def ahead_versions(stem: str, jits: tuple[Any, Any], signature: str) -> tuple[AheadOfTime, ...]:
+    """:func:`ahead` of a function's MF 5.2 and MF 6.x dispatchers ``jits`` (one signature),
+    as ``<stem>_mf52`` and ``<stem>_mf6``, indexed as ``jits`` by the tire version."""
+    return tuple(ahead(f"{stem}_{v}", f, signature) for v, f in zip(VERSIONS, jits, strict=True))
+
+
 def reset() -> None:
     """Forget the extension lookup (the tests switch :data:`ENV`)."""
     _extensions.clear()
@@ -267,8 +278,6 @@ def _build_part(part: str, target: Path, verbose: bool) -> Path:
     from numba.core.codegen import AOTCPUCodegen
     from numba.pycc import CC
 
-    for module in MODULES:
-        importlib.import_module(module)
     ready()  # numba, and the package's declarations bound to its objects
     target.parent.mkdir(parents=True, exist_ok=True)
     cc = CC(EXTENSIONS[part].rsplit(".", 1)[1])

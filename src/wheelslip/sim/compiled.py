@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from .. import jit_cache
-from ..aot import ahead
+from ..aot import ahead, ahead_versions
 from ..codegen.layout import C_DIAG_FIELD, C_INPUTS, ECU_CHANNELS
 from ..jit import imported, intrinsic, njit
 from ..scenarios import ProfileDriver, SpeedCycleDriver, TorqueLimits
@@ -264,8 +264,7 @@ RUN_PERIODS_SIGNATURE = "b1(" + ", ".join((
     f"Tuple(({_F1}, {_F2}, {_F2}, {_F1}, {_F1}, {_F1}))",  # scratch
 )) + ")"
 #: ... as called from Python (built ahead of time, :mod:`wheelslip.aot`)
-_LOOP_ENTRIES = tuple(ahead(f"run_periods_{v}", loop, RUN_PERIODS_SIGNATURE)
-                      for v, loop in zip(("mf52", "mf6"), _LOOPS, strict=True))
+_LOOP_ENTRIES = ahead_versions("run_periods", _LOOPS, RUN_PERIODS_SIGNATURE)
 pedal_to_torque_array_entry = ahead("pedal_to_torque_array", pedal_to_torque_array,
                                     "f8[::1](f8[::1], f8, f8)")
 

@@ -87,7 +87,7 @@ from typing import Any
 import numpy as np
 
 from .. import jit_cache
-from ..aot import ahead
+from ..aot import VERSIONS, ahead, ahead_versions
 from ..jit import imported, njit
 from . import fastmath as fm
 from .coefficients import (
@@ -794,9 +794,8 @@ def _array_loop_of(v6: bool):
 ARRAY_LOOPS = (_array_loop_of(False), _array_loop_of(True))
 _RO1, _RO2 = "Array(f8, 1, 'C', readonly=True)", "Array(f8, 2, 'C', readonly=True)"
 #: ... as called from Python (built ahead of time, :mod:`wheelslip.aot`)
-_ARRAY_ENTRIES = tuple(
-    ahead(f"forces_{v}", f, f"void({_RO2}, {', '.join([_RO1] * 5)}, f8[:, ::1], f8[:, ::1])")
-    for v, f in zip(("mf52", "mf6"), ARRAY_LOOPS, strict=True))
+_ARRAY_ENTRIES = ahead_versions(
+    "forces", ARRAY_LOOPS, f"void({_RO2}, {', '.join([_RO1] * 5)}, f8[:, ::1], f8[:, ::1])")
 #: :func:`apply_road_friction` and :func:`effective_rolling_radius` as called from Python
 apply_road_friction_entry = ahead("apply_road_friction", apply_road_friction,
                                   f"void(f8[::1], {_RO1}, f8)")
@@ -858,7 +857,7 @@ def _point_loop_of(name: str, v6: bool):
 
 #: The point loops, by (name, version), as called from Python (built ahead of time)
 _POINT_LOOPS = {
-    (name, v6): ahead(f"point_{name}_{'mf6' if v6 else 'mf52'}", _point_loop_of(name, v6),
+    (name, v6): ahead(f"point_{name}_{VERSIONS[v6]}", _point_loop_of(name, v6),
                       f"void({', '.join([_RO1] * 5)}, f8[::1], f8[::1])")
     for name in POINT_FUNCTIONS for v6 in (False, True)}
 

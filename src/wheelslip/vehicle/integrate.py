@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from .. import jit_cache
-from ..aot import ahead
+from ..aot import ahead_versions
 from ..jit import njit
 from ..tire.coefficients import FITTYP
 from ..tire.kernel import MF6_FITTYP_MIN
@@ -150,10 +150,9 @@ INTEGRATE_MF6 = _integrator_of(True)
 #: ... indexed by :func:`tire_version`
 _INTEGRATORS = (INTEGRATE_MF52, INTEGRATE_MF6)
 #: ... as called from Python (built ahead of time, :mod:`wheelslip.aot`)
-_ENTRIES = tuple(
-    ahead(f"integrate_{v}", f, "i8(f8[::1], f8, f8[::1], f8[::1], f8[:, ::1], i8[::1], i8, f8, "
-          "f8[::1], f8[:, ::1], f8[:, ::1], f8[::1])")
-    for v, f in zip(("mf52", "mf6"), _INTEGRATORS, strict=True))
+_ENTRIES = ahead_versions(
+    "integrate", _INTEGRATORS, "i8(f8[::1], f8, f8[::1], f8[::1], f8[:, ::1], i8[::1], i8, f8, "
+    "f8[::1], f8[:, ::1], f8[:, ::1], f8[::1])")
 
 
 def integrator(par: np.ndarray):
